@@ -1,0 +1,361 @@
+//! Straight-line wrist moves by the paper's incremental method: horizontal
+//! (3.5)-(3.9) and vertical (3.10)-(3.13). Each increment changes theta2 by
+//! the differential estimate, quantised to whole shoulder steps, then solves
+//! theta3 on the line for the new theta2 and quantises its change to whole
+//! elbow steps (method.md §3). The planner is an iterator: it streams
+//! increments, so memory stays flat however long the move.
+
+use super::{Arm, KinError, Steps, ELBOW, SHOULDER, WRIST_A, WRIST_B};
+
+/// Which coordinate the line holds constant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Axis {
+    /// Horizontal move: Z is held, X changes.
+    Horizontal,
+    /// Vertical move: X is held, Z changes.
+    Vertical,
+}
+
+/// How long a line runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Extent {
+    /// Exactly this many increments of the nominal size (the paper's tables).
+    Count(u64),
+    /// Until the moving coordinate reaches this value; the last increment is shortened.
+    To(f64),
+}
+
+/// A straight-line move, fully specified.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LineSpec {
+    pub axis: Axis,
+    /// The held coordinate: Zc for a horizontal move, Xc for a vertical one.
+    pub at: f64,
+    /// Nominal increment of the moving coordinate (signed), mm.
+    pub d: f64,
+    pub extent: Extent,
+}
+
+/// One increment: the step counts to send and the counters after it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Increment {
+    pub steps: Steps,
+    pub counters: Steps,
+}
+
+/// Streams the increments of a line from a start pose.
+pub struct LinePlanner<'a> {
+    arm: &'a Arm,
+    spec: LineSpec,
+    c: Steps,
+    done: u64,
+    /// Upper bound on increments for `To`, so a line can never run forever.
+    budget: u64,
+    finished: bool,
+    min_elbow: f64,
+    min_forearm_sin: f64,
+}
+
+impl Arm {
+    /// Start planning a line from the counters `from`. Fails at once if the
+    /// start is off the line or the spec is unusable.
+    pub fn line(&self, from: &Steps, spec: LineSpec) -> Result<LinePlanner<'_>, KinError> {
+        if !(spec.at.is_finite() && spec.d.is_finite()) || spec.d == 0.0 {
+            return Err(KinError::Invalid(format!(
+                "a straight move needs a finite, non-zero increment (got {})",
+                spec.d
+            )));
+        }
+        let pose = self.pose(from);
+        let (held, name) = match spec.axis {
+            Axis::Horizontal => (pose.z, "Z"),
+            Axis::Vertical => (pose.x, "X"),
+        };
+        let tol = self.profile.straight.line_tolerance_mm;
+        if (held - spec.at).abs() > tol {
+            return Err(KinError::OffLine {
+                axis: name,
+                line: spec.at,
+                off: held - spec.at,
+                tol,
+            });
+        }
+        let budget = match spec.extent {
+            Extent::Count(n) => n,
+            Extent::To(t) => {
+                if !t.is_finite() {
+                    return Err(KinError::Invalid(format!("line end {t} is not finite")));
+                }
+                let cur = match spec.axis {
+                    Axis::Horizontal => pose.x,
+                    Axis::Vertical => pose.z,
+                };
+                // Twice the nominal count plus slack: increments may come out short.
+                (((t - cur).abs() / spec.d.abs()).ceil() as u64)
+                    .saturating_mul(2)
+                    .saturating_add(8)
+            }
+        };
+        Ok(LinePlanner {
+            arm: self,
+            spec,
+            c: *from,
+            done: 0,
+            budget,
+            finished: false,
+            min_elbow: self.profile.straight.min_elbow_deg,
+            min_forearm_sin: self.profile.straight.min_forearm_deg.to_radians().sin(),
+        })
+    }
+}
+
+/// Increments closer to the end than this finish a `To` line, mm.
+const END_TOLERANCE_MM: f64 = 0.05;
+
+impl LinePlanner<'_> {
+    /// Counters after the increments produced so far.
+    pub fn counters(&self) -> Steps {
+        self.c
+    }
+
+    /// Plan one increment of nominal size `d` from the current counters.
+    #[inline]
+    fn increment(&self, d: f64) -> Result<Increment, KinError> {
+        let arm = self.arm;
+        let steps = &arm.profile.steps;
+        let (n2, n3) = (self.c[SHOULDER], self.c[ELBOW]);
+        let t2 = arm.shoulder_deg(n2);
+        let t3 = arm.elbow_deg(n3);
+        if t3 < self.min_elbow {
+            return Err(KinError::ArmStraight {
+                elbow: t3,
+                min: self.min_elbow,
+            });
+        }
+        let fa = (t2 - t3).to_radians();
+        let (sf, cf) = fa.sin_cos();
+        let s3 = t3.to_radians().sin();
+        // (3.8) / (3.13): the differential change of theta2, in radians.
+        let dt2 = match self.spec.axis {
+            Axis::Horizontal => {
+                if cf.abs() < self.min_forearm_sin {
+                    return Err(KinError::Forearm {
+                        what: "nearly vertical",
+                        dir: "horizontally",
+                        forearm: fa.to_degrees(),
+                    });
+                }
+                -cf * d / (arm.l2() * s3)
+            }
+            Axis::Vertical => {
+                if sf.abs() < self.min_forearm_sin {
+                    return Err(KinError::Forearm {
+                        what: "level",
+                        dir: "vertically",
+                        forearm: fa.to_degrees(),
+                    });
+                }
+                -sf * d / (arm.l2() * s3)
+            }
+        };
+        // (3.9): quantise the change to whole steps, INT(v + 0.5).
+        let k2 = (dt2.to_degrees() / steps.shoulder_deg + 0.5).floor() as i64;
+        let t2n = arm.shoulder_deg(n2 + k2);
+        let (s2, c2) = t2n.to_radians().sin_cos();
+        // (3.6)-(3.7) / (3.11)-(3.12): theta3 on the line, on the forearm's current branch.
+        let fa_new = match self.spec.axis {
+            Axis::Horizontal => {
+                let st = (self.spec.at - arm.l2() * s2) / arm.l3();
+                if !(-1.0..=1.0).contains(&st) {
+                    return Err(self.out_of_reach(t2n));
+                }
+                let a = st.asin();
+                if cf >= 0.0 { a } else { std::f64::consts::PI - a }
+            }
+            Axis::Vertical => {
+                let ct = (self.spec.at - arm.l2() * c2) / arm.l3();
+                if !(-1.0..=1.0).contains(&ct) {
+                    return Err(self.out_of_reach(t2n));
+                }
+                let a = ct.acos();
+                if sf <= 0.0 { -a } else { a }
+            }
+        };
+        let t3_target = t2n - fa_new.to_degrees();
+        let k3 = ((t3_target - t3) / steps.elbow_deg + 0.5).floor() as i64;
+        // A positive M3 count lowers theta3.
+        let (m2, m3) = (k2, -k3);
+        let w = arm.wrist_steps(&self.c, n2 + m2, n3 + m3);
+        let mut s = [0i64; 6];
+        s[SHOULDER] = m2;
+        s[ELBOW] = m3;
+        s[WRIST_A] = w;
+        s[WRIST_B] = -w;
+        let counters = Arm::apply(&self.c, &s);
+        let p = arm.pose(&counters);
+        arm.check_limits(p.waist, p.shoulder, p.elbow)?;
+        arm.check_wrist(&self.c, &s)?;
+        if p.elbow < self.min_elbow {
+            return Err(KinError::ArmStraight {
+                elbow: p.elbow,
+                min: self.min_elbow,
+            });
+        }
+        Ok(Increment { steps: s, counters })
+    }
+
+    fn out_of_reach(&self, t2: f64) -> KinError {
+        let (x, z) = match self.spec.axis {
+            Axis::Horizontal => (f64::NAN, self.spec.at),
+            Axis::Vertical => (self.spec.at, f64::NAN),
+        };
+        let _ = t2;
+        let a = self.arm;
+        let cur = a.pose(&self.c);
+        let (x, z) = (
+            if x.is_nan() { cur.x } else { x },
+            if z.is_nan() { cur.z } else { z },
+        );
+        KinError::OutOfReach {
+            x,
+            z,
+            dist: (x * x + z * z).sqrt(),
+            min: (a.l2() - a.l3()).abs(),
+            max: a.l2() + a.l3(),
+        }
+    }
+}
+
+impl Iterator for LinePlanner<'_> {
+    type Item = Result<Increment, KinError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.finished || self.done >= self.budget {
+            return None;
+        }
+        let d = match self.spec.extent {
+            Extent::Count(_) => self.spec.d,
+            Extent::To(t) => {
+                let p = self.arm.pose(&self.c);
+                let cur = match self.spec.axis {
+                    Axis::Horizontal => p.x,
+                    Axis::Vertical => p.z,
+                };
+                let rem = t - cur;
+                if rem.abs() <= END_TOLERANCE_MM || rem.signum() != self.spec.d.signum() {
+                    self.finished = true;
+                    return None;
+                }
+                rem.signum() * rem.abs().min(self.spec.d.abs())
+            }
+        };
+        match self.increment(d) {
+            Ok(inc) => {
+                if inc.steps[SHOULDER] == 0 && inc.steps[ELBOW] == 0 {
+                    self.finished = true;
+                    // In a `To` line a tiny last remainder just ends the line.
+                    return match self.spec.extent {
+                        Extent::To(_) if d.abs() < self.spec.d.abs() => None,
+                        _ => Some(Err(KinError::NoProgress { d })),
+                    };
+                }
+                self.c = inc.counters;
+                self.done += 1;
+                Some(Ok(inc))
+            }
+            Err(e) => {
+                self.finished = true;
+                Some(Err(e))
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kinematics::JointTarget;
+    use crate::profile::Profile;
+
+    fn start(arm: &Arm, s: f64, e: f64) -> Steps {
+        let t = JointTarget {
+            shoulder: Some(s),
+            elbow: Some(e),
+            waist: None,
+        };
+        arm.joint_move(&[0; 6], &t).unwrap()
+    }
+
+    /// Figure 7 of the paper: every step field and every printed value.
+    #[test]
+    fn figure7() {
+        let arm = Arm::new(Profile::rm101());
+        let c = start(&arm, 41.0, 111.32);
+        let spec = LineSpec {
+            axis: Axis::Horizontal,
+            at: -10.0,
+            d: 5.0,
+            extent: Extent::Count(10),
+        };
+        let rows: Vec<_> = arm.line(&c, spec).unwrap().map(|r| r.unwrap()).collect();
+        let expect: [([i64; 4], f64, f64, f64, f64); 10] = [
+            ([-13, 26, 31, -31], 40.48, 109.24, 206.47, -9.97),
+            ([-14, 26, 30, -30], 39.92, 107.16, 211.42, -9.98),
+            ([-14, 25, 29, -29], 39.36, 105.16, 216.12, -9.98),
+            ([-15, 26, 30, -30], 38.76, 103.08, 220.96, -9.97),
+            ([-16, 26, 29, -29], 38.12, 101.00, 225.72, -10.05),
+            ([-17, 28, 31, -31], 37.44, 98.76, 230.79, -10.01),
+            ([-17, 27, 30, -30], 36.76, 96.60, 235.59, -10.00),
+            ([-18, 28, 30, -30], 36.04, 94.36, 240.50, -9.98),
+            ([-19, 29, 31, -31], 35.28, 92.04, 245.49, -9.94),
+            ([-20, 29, 30, -30], 34.48, 89.72, 250.39, -10.01),
+        ];
+        assert_eq!(rows.len(), 10);
+        for (r, (s, t2, t3, x, z)) in rows.iter().zip(expect) {
+            assert_eq!(&r.steps[1..5], &s[..]);
+            let p = arm.pose(&r.counters);
+            assert!((p.shoulder - t2).abs() < 0.005, "{p:?}");
+            assert!((p.elbow - t3).abs() < 0.005, "{p:?}");
+            assert!((p.x - x).abs() <= 0.01, "{p:?} x {x}");
+            assert!((p.z - z).abs() <= 0.01, "{p:?} z {z}");
+        }
+    }
+
+    /// Figure 9 of the paper: the angle, Z and X columns (its step column is
+    /// not self-consistent, method.md §3).
+    #[test]
+    fn figure9() {
+        let arm = Arm::new(Profile::rm101());
+        let c = start(&arm, 41.92, 89.48);
+        assert_eq!(c, [0, -77, -556, -951, 951, 0]);
+        let spec = LineSpec {
+            axis: Axis::Vertical,
+            at: 250.0,
+            d: -10.0,
+            extent: Extent::Count(11),
+        };
+        let expect: [(f64, f64, f64, f64); 11] = [
+            (39.80, 89.80, 13.12, 250.08),
+            (37.60, 89.96, 3.25, 250.06),
+            (35.32, 89.96, -6.70, 249.99),
+            (33.00, 89.72, -16.47, 250.04),
+            (30.60, 89.32, -26.39, 250.03),
+            (28.16, 88.76, -36.30, 249.96),
+            (25.68, 87.96, -46.12, 250.02),
+            (23.16, 87.00, -55.97, 250.01),
+            (20.60, 85.88, -65.89, 249.94),
+            (18.00, 84.52, -75.78, 249.98),
+            (15.36, 83.00, -85.75, 249.92),
+        ];
+        let rows: Vec<_> = arm.line(&c, spec).unwrap().map(|r| r.unwrap()).collect();
+        assert_eq!(rows.len(), 11);
+        for (r, (t2, t3, z, x)) in rows.iter().zip(expect) {
+            let p = arm.pose(&r.counters);
+            // 0.01 mm: the paper printed 250.08 where double precision gives 250.0748.
+            assert!((p.shoulder - t2).abs() < 0.005, "{p:?}");
+            assert!((p.elbow - t3).abs() < 0.005, "{p:?}");
+            assert!((p.x - x).abs() <= 0.01, "{p:?} x {x}");
+            assert!((p.z - z).abs() <= 0.01, "{p:?} z {z}");
+        }
+    }
+}

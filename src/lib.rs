@@ -1,0 +1,6 @@
+//! armscript: a small language and interpreter for sensor-guided stepper arms.
+//! Pipeline: `syntax` (pest → AST) → `compile` (AST → checked `Program`) →
+//! `vm` (runs instructions) → `machine` (simulator or serial board).
+
+pub mod kinematics;
+pub mod profile;

@@ -1,0 +1,243 @@
+//! The robot profile: link lengths, step sizes, home pose, joint limits and
+//! sensor geometry, as data. The RM-101 profile is built in; `--profile FILE`
+//! loads another from TOML. Values the paper does not give are marked
+//! "assumption" here and in `docs/profile.md`.
+
+use serde::{Deserialize, Serialize};
+
+/// How the wrist motors M4/M5 follow the forearm to keep the hand level.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum WristTracking {
+    /// The paper's rule (Figure 7): round each increment's change of
+    /// (theta2 - theta3) to whole wrist steps. Rounding errors accumulate.
+    #[default]
+    PerIncrement,
+    /// Round the absolute hand angle instead: never drifts more than half a step.
+    Absolute,
+}
+
+/// Link lengths in mm (paper: L2 = 200, L3 = 150).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Links {
+    pub upper_arm_mm: f64,
+    pub forearm_mm: f64,
+}
+
+/// Degrees (or mm for the gripper) per motor step.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Steps {
+    pub waist_deg: f64,
+    pub shoulder_deg: f64,
+    pub elbow_deg: f64,
+    pub wrist_deg: f64,
+    /// Gripper opening per step; negative steps close (paper: 80 mm per -2000).
+    pub grip_mm: f64,
+}
+
+/// The home pose; the step counters are zero here.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Home {
+    pub waist_deg: f64,
+    pub shoulder_deg: f64,
+    pub elbow_deg: f64,
+    /// Gripper opening at home (fully open), mm.
+    pub grip_open_mm: f64,
+}
+
+/// An inclusive range `[min, max]`.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+pub struct Range(pub f64, pub f64);
+
+impl Range {
+    pub fn contains(&self, v: f64) -> bool {
+        v >= self.0 - 1e-9 && v <= self.1 + 1e-9
+    }
+}
+
+/// Joint limits in degrees, gripper limit in steps (assumptions: the paper gives none).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Limits {
+    pub waist_deg: Range,
+    pub shoulder_deg: Range,
+    pub elbow_deg: Range,
+    /// Wrist pitch relative to the forearm, degrees.
+    pub wrist_deg: Range,
+    pub speed: Range,
+}
+
+/// Stop conditions of the straight-line planner (paper §3: forearm level,
+/// arm nearly straight). Assumptions.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Straight {
+    /// The planner refuses poses with theta3 below this (arm nearly straight).
+    pub min_elbow_deg: f64,
+    /// A horizontal move stops when the forearm is within this of vertical,
+    /// a vertical move when it is within this of level.
+    pub min_forearm_deg: f64,
+    /// How far the start may be off the line before the move is refused, mm.
+    pub line_tolerance_mm: f64,
+    pub wrist: WristTracking,
+}
+
+/// Sensor and hand geometry used by the simulator (all assumptions).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Geometry {
+    /// Shoulder axis height above the floor; it lies on the waist axis.
+    pub shoulder_height_mm: f64,
+    /// Wrist axis to the light beams and touch switches, along the hand.
+    pub finger_reach_mm: f64,
+    /// Height of the upper beam above the wrist axis.
+    pub upper_beam_mm: f64,
+    /// Height of the lower beam below the wrist axis (positive number).
+    pub lower_beam_mm: f64,
+    /// How far the fingers move forward as the gripper closes fully.
+    pub finger_forward_mm: f64,
+    /// Finger length measured down/up from the wrist axis (half height of the finger pad).
+    pub finger_half_height_mm: f64,
+    /// Finger thickness along the hand.
+    pub finger_length_mm: f64,
+    /// Ultrasonic sensor: in front of the waist axis, mm.
+    pub sonar_forward_mm: f64,
+    /// Ultrasonic sensor height above the floor, mm.
+    pub sonar_height_mm: f64,
+    /// Half-angle of the ultrasonic cone, degrees.
+    pub sonar_half_angle_deg: f64,
+    /// Nearest and farthest echo, mm from the sensor.
+    pub sonar_min_mm: f64,
+    pub sonar_max_mm: f64,
+}
+
+/// The ultrasonic calibration: distance = slope × count + offset at the given temperature.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Sonar {
+    pub slope_mm: f64,
+    pub offset_mm: f64,
+    pub calibrated_at_c: f64,
+    /// Standard deviation of simulated noise, mm (0 = off).
+    pub noise_mm: f64,
+    pub noise_seed: u64,
+    /// Simulate the paper's end-of-range residuals (> 2 mm outside 175–500 mm).
+    pub end_residuals: bool,
+}
+
+/// A robot profile.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Profile {
+    pub name: String,
+    pub links: Links,
+    pub steps: Steps,
+    pub home: Home,
+    pub limits: Limits,
+    pub straight: Straight,
+    pub geometry: Geometry,
+    pub sonar: Sonar,
+    /// Speed setting used until a script says `speed` (the paper's constant 10).
+    pub default_speed: u32,
+}
+
+/// The built-in RM-101 profile, as TOML: the single source of its values.
+pub const RM101_TOML: &str = include_str!("rm101.toml");
+
+impl Profile {
+    /// The built-in Mitsubishi Movemaster RM-101 profile.
+    pub fn rm101() -> Profile {
+        // ok: the built-in file is tested to parse (profile::tests::builtin_parses).
+        toml::from_str(RM101_TOML).expect("built-in RM-101 profile parses")
+    }
+
+    /// Parse a profile from TOML, checking that its values make sense.
+    pub fn from_toml(text: &str) -> Result<Profile, ProfileError> {
+        let p: Profile = toml::from_str(text).map_err(|e| ProfileError {
+            message: e.message().to_string(),
+            span: e.span(),
+        })?;
+        p.validate().map_err(|message| ProfileError {
+            message,
+            span: None,
+        })?;
+        Ok(p)
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        let positive = [
+            ("links.upper_arm_mm", self.links.upper_arm_mm),
+            ("links.forearm_mm", self.links.forearm_mm),
+            ("steps.waist_deg", self.steps.waist_deg),
+            ("steps.shoulder_deg", self.steps.shoulder_deg),
+            ("steps.elbow_deg", self.steps.elbow_deg),
+            ("steps.wrist_deg", self.steps.wrist_deg),
+            ("steps.grip_mm", self.steps.grip_mm),
+            ("sonar.slope_mm", self.sonar.slope_mm),
+        ];
+        for (key, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("`{key}` must be a positive number, got {v}"));
+            }
+        }
+        let ranges = [
+            ("limits.waist_deg", self.limits.waist_deg),
+            ("limits.shoulder_deg", self.limits.shoulder_deg),
+            ("limits.elbow_deg", self.limits.elbow_deg),
+            ("limits.wrist_deg", self.limits.wrist_deg),
+            ("limits.speed", self.limits.speed),
+        ];
+        for (key, r) in ranges {
+            if !(r.0.is_finite() && r.1.is_finite() && r.0 <= r.1) {
+                return Err(format!("`{key}` must be [min, max] with min <= max"));
+            }
+        }
+        if !self.limits.speed.contains(self.default_speed as f64) {
+            return Err("`default_speed` lies outside `limits.speed`".into());
+        }
+        Ok(())
+    }
+
+    /// Maximum wrist distance from the shoulder axis.
+    pub fn reach_mm(&self) -> f64 {
+        self.links.upper_arm_mm + self.links.forearm_mm
+    }
+
+    /// Gripper steps that close it fully from home (negative).
+    pub fn grip_closed_steps(&self) -> i64 {
+        -(self.home.grip_open_mm / self.steps.grip_mm).round() as i64
+    }
+}
+
+/// A profile file that could not be read.
+#[derive(Debug, Clone, thiserror::Error)]
+#[error("{message}")]
+pub struct ProfileError {
+    pub message: String,
+    pub span: Option<std::ops::Range<usize>>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn builtin_parses() {
+        let p = Profile::from_toml(RM101_TOML).unwrap();
+        assert_eq!(p.links.upper_arm_mm, 200.0);
+        assert_eq!(p.steps.elbow_deg, 0.08);
+        assert_eq!(p.grip_closed_steps(), -2000);
+    }
+
+    #[test]
+    fn bad_values_are_refused() {
+        let text = RM101_TOML.replace("forearm_mm = 150.0", "forearm_mm = -1.0");
+        let e = Profile::from_toml(&text).unwrap_err();
+        assert!(e.message.contains("links.forearm_mm"), "{}", e.message);
+        let e = Profile::from_toml("name = 3").unwrap_err();
+        assert!(e.span.is_some());
+    }
+}
