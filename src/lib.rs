@@ -2,5 +2,7 @@
 //! Pipeline: `syntax` (pest → AST) → `compile` (AST → checked `Program`) →
 //! `vm` (runs instructions) → `machine` (simulator or serial board).
 
+pub mod diag;
 pub mod kinematics;
 pub mod profile;
+pub mod syntax;

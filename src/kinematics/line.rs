@@ -5,7 +5,7 @@
 //! elbow steps (method.md §3). The planner is an iterator: it streams
 //! increments, so memory stays flat however long the move.
 
-use super::{Arm, KinError, Steps, ELBOW, SHOULDER, WRIST_A, WRIST_B};
+use super::{Arm, ELBOW, KinError, SHOULDER, Steps, WRIST_A, WRIST_B};
 
 /// Which coordinate the line holds constant.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -170,7 +170,11 @@ impl LinePlanner<'_> {
                     return Err(self.out_of_reach(t2n));
                 }
                 let a = st.asin();
-                if cf >= 0.0 { a } else { std::f64::consts::PI - a }
+                if cf >= 0.0 {
+                    a
+                } else {
+                    std::f64::consts::PI - a
+                }
             }
             Axis::Vertical => {
                 let ct = (self.spec.at - arm.l2() * c2) / arm.l3();

@@ -68,7 +68,9 @@ impl fmt::Display for Joint {
 /// Why a target or a path cannot be reached.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum KinError {
-    #[error("wrist target X={x:.2} Z={z:.2} mm is {dist:.2} mm from the shoulder; the arm reaches {min:.2}…{max:.2} mm")]
+    #[error(
+        "wrist target X={x:.2} Z={z:.2} mm is {dist:.2} mm from the shoulder; the arm reaches {min:.2}…{max:.2} mm"
+    )]
     OutOfReach {
         x: f64,
         z: f64,
@@ -83,15 +85,21 @@ pub enum KinError {
         min: f64,
         max: f64,
     },
-    #[error("the arm is nearly straight (elbow {elbow:.2}°, limit {min}°): the straight-line method is inaccurate there")]
+    #[error(
+        "the arm is nearly straight (elbow {elbow:.2}°, limit {min}°): the straight-line method is inaccurate there"
+    )]
     ArmStraight { elbow: f64, min: f64 },
-    #[error("the forearm is {what} ({forearm:.2}° from horizontal): the wrist cannot go further {dir} this way")]
+    #[error(
+        "the forearm is {what} ({forearm:.2}° from horizontal): the wrist cannot go further {dir} this way"
+    )]
     Forearm {
         what: &'static str,
         dir: &'static str,
         forearm: f64,
     },
-    #[error("the move starts {off:.2} mm off its line {axis}={line:.2} (tolerance {tol} mm); move onto the line first")]
+    #[error(
+        "the move starts {off:.2} mm off its line {axis}={line:.2} (tolerance {tol} mm); move onto the line first"
+    )]
     OffLine {
         axis: &'static str,
         line: f64,

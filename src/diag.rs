@@ -1,0 +1,248 @@
+//! Errors as data: a kind (code), a message, a span and a help line. Rendering
+//! (`file:line:col`, source line, caret) is separate, through miette, so the
+//! stages never format text for a terminal.
+
+use crate::syntax::ast::Span;
+use std::fmt;
+
+/// Which stage found the error; it fixes the exit code.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Phase {
+    /// Parse, compile and static check: exit 65.
+    Script,
+    /// While running: exit 70.
+    Runtime,
+    /// Files, ports, the board link: exit 74.
+    Io,
+}
+
+impl Phase {
+    pub fn exit_code(self) -> i32 {
+        match self {
+            Phase::Script => 65,
+            Phase::Runtime => 70,
+            Phase::Io => 74,
+        }
+    }
+}
+
+/// An error with its location. `file` names the source it points into when
+/// that is not the main script (a `use`d Rhai file).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Error {
+    pub phase: Phase,
+    pub code: Code,
+    pub message: String,
+    pub span: Option<Span>,
+    pub label: Option<String>,
+    pub help: Option<String>,
+    pub file: Option<(String, String)>,
+}
+
+impl Error {
+    pub fn new(phase: Phase, code: Code, message: impl Into<String>) -> Error {
+        Error {
+            phase,
+            code,
+            message: message.into(),
+            span: None,
+            label: None,
+            help: None,
+            file: None,
+        }
+    }
+    pub fn script(code: Code, message: impl Into<String>, span: Span) -> Error {
+        Error::new(Phase::Script, code, message).at(span)
+    }
+    pub fn runtime(code: Code, message: impl Into<String>, span: Span) -> Error {
+        Error::new(Phase::Runtime, code, message).at(span)
+    }
+    pub fn at(mut self, span: Span) -> Error {
+        self.span = Some(span);
+        self
+    }
+    pub fn help(mut self, help: impl Into<String>) -> Error {
+        self.help = Some(help.into());
+        self
+    }
+    pub fn label(mut self, label: impl Into<String>) -> Error {
+        self.label = Some(label.into());
+        self
+    }
+    /// Point into another file (name, text) instead of the script.
+    pub fn in_file(mut self, name: String, text: String) -> Error {
+        self.file = Some((name, text));
+        self
+    }
+}
+
+impl fmt::Display for Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl std::error::Error for Error {}
+
+/// Error codes; `arm explain CODE` prints the long form.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Code {
+    Syntax,
+    Unterminated,
+    UnknownStatement,
+    UnknownParam,
+    MissingParam,
+    BadParam,
+    UnknownSensor,
+    UnknownName,
+    Type,
+    Unreachable,
+    Limit,
+    Motion,
+    SearchFailed,
+    Sensor,
+    Collision,
+    Machine,
+    Rhai,
+    Cancelled,
+    Budget,
+    Io,
+}
+
+impl Code {
+    /// The code as shown: `A` + number.
+    pub fn id(self) -> &'static str {
+        match self {
+            Code::Syntax => "A001",
+            Code::Unterminated => "A002",
+            Code::UnknownStatement => "A003",
+            Code::UnknownParam => "A004",
+            Code::MissingParam => "A005",
+            Code::BadParam => "A006",
+            Code::UnknownSensor => "A007",
+            Code::UnknownName => "A008",
+            Code::Type => "A009",
+            Code::Unreachable => "A010",
+            Code::Limit => "A011",
+            Code::Motion => "A012",
+            Code::SearchFailed => "A013",
+            Code::Sensor => "A014",
+            Code::Collision => "A015",
+            Code::Machine => "A016",
+            Code::Rhai => "A017",
+            Code::Cancelled => "A018",
+            Code::Budget => "A019",
+            Code::Io => "A020",
+        }
+    }
+}
+
+/// Line (1-based) and column (1-based, in characters) of a byte offset.
+pub fn line_col(src: &str, offset: usize) -> (usize, usize) {
+    let offset = offset.min(src.len());
+    let before = &src[..floor_char_boundary(src, offset)];
+    let line = before.matches('\n').count() + 1;
+    let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, col)
+}
+
+fn floor_char_boundary(s: &str, mut i: usize) -> usize {
+    while i > 0 && !s.is_char_boundary(i) {
+        i -= 1;
+    }
+    i
+}
+
+#[derive(Debug)]
+struct Rendered<'a> {
+    err: &'a Error,
+    src: miette::NamedSource<String>,
+    span: Option<miette::SourceSpan>,
+}
+
+impl fmt::Display for Rendered<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.err.message)
+    }
+}
+impl std::error::Error for Rendered<'_> {}
+
+impl miette::Diagnostic for Rendered<'_> {
+    fn code<'b>(&'b self) -> Option<Box<dyn fmt::Display + 'b>> {
+        Some(Box::new(format!("error[{}]", self.err.code.id())))
+    }
+    fn help<'b>(&'b self) -> Option<Box<dyn fmt::Display + 'b>> {
+        self.err
+            .help
+            .as_ref()
+            .map(|h| Box::new(h) as Box<dyn fmt::Display>)
+    }
+    fn source_code(&self) -> Option<&dyn miette::SourceCode> {
+        self.span.map(|_| &self.src as &dyn miette::SourceCode)
+    }
+    fn labels(&self) -> Option<Box<dyn Iterator<Item = miette::LabeledSpan> + '_>> {
+        let span = self.span?;
+        let label = self.err.label.clone().unwrap_or_else(|| "here".into());
+        Some(Box::new(std::iter::once(
+            miette::LabeledSpan::new_with_span(Some(label), span),
+        )))
+    }
+}
+
+/// Render an error: a `file:line:col: error[code]: message` line for tools,
+/// then the source line with a caret and the help (miette, no colour).
+pub fn render(err: &Error, file: &str, src: &str) -> String {
+    let (file, src) = match &err.file {
+        Some((f, s)) => (f.as_str(), s.as_str()),
+        None => (file, src),
+    };
+    let mut out = String::new();
+    let head = match err.span {
+        Some(s) => {
+            let (l, c) = line_col(src, s.start);
+            format!("{file}:{l}:{c}: ")
+        }
+        None => format!("{file}: "),
+    };
+    out.push_str(&format!(
+        "{head}error[{}]: {}\n",
+        err.code.id(),
+        err.message
+    ));
+    let Some(span) = err.span else {
+        if let Some(h) = &err.help {
+            out.push_str(&format!("  help: {h}\n"));
+        }
+        return out;
+    };
+    let start = floor_char_boundary(src, span.start.min(src.len()));
+    let end = floor_char_boundary(src, span.end.min(src.len())).max(start);
+    let r = Rendered {
+        err,
+        src: miette::NamedSource::new(file, src.to_string()),
+        span: Some((start, end - start).into()),
+    };
+    let handler =
+        miette::GraphicalReportHandler::new_themed(miette::GraphicalTheme::unicode_nocolor())
+            .with_width(100)
+            .with_context_lines(1);
+    let mut snippet = String::new();
+    if handler.render_report(&mut snippet, &r).is_ok() {
+        out.push_str(&snippet);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn line_col_counts_characters() {
+        let src = "home\nmöve x=1\n";
+        assert_eq!(line_col(src, 0), (1, 1));
+        assert_eq!(line_col(src, 5), (2, 1));
+        assert_eq!(line_col(src, 12), (2, 7));
+        assert_eq!(line_col(src, 999), (3, 1));
+    }
+}

@@ -1,0 +1,136 @@
+//! The abstract syntax tree. Every node that an error can point at carries its
+//! byte [`Span`] in the source.
+
+/// A byte range in the source.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash)]
+pub struct Span {
+    pub start: usize,
+    pub end: usize,
+}
+
+impl Span {
+    pub fn new(start: usize, end: usize) -> Span {
+        Span { start, end }
+    }
+    pub fn to(self, other: Span) -> Span {
+        Span::new(self.start.min(other.start), self.end.max(other.end))
+    }
+}
+
+impl From<pest::Span<'_>> for Span {
+    fn from(s: pest::Span<'_>) -> Span {
+        Span::new(s.start(), s.end())
+    }
+}
+
+/// A name with where it was written.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Ident {
+    pub name: String,
+    pub span: Span,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum UnOp {
+    Neg,
+    Not,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BinOp {
+    Or,
+    And,
+    Eq,
+    Ne,
+    Lt,
+    Le,
+    Gt,
+    Ge,
+    Add,
+    Sub,
+    Mul,
+    Div,
+    Rem,
+}
+
+impl BinOp {
+    pub fn symbol(self) -> &'static str {
+        match self {
+            BinOp::Or => "or",
+            BinOp::And => "and",
+            BinOp::Eq => "==",
+            BinOp::Ne => "!=",
+            BinOp::Lt => "<",
+            BinOp::Le => "<=",
+            BinOp::Gt => ">",
+            BinOp::Ge => ">=",
+            BinOp::Add => "+",
+            BinOp::Sub => "-",
+            BinOp::Mul => "*",
+            BinOp::Div => "/",
+            BinOp::Rem => "%",
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum ExprKind {
+    Num(f64),
+    Str(String),
+    Bool(bool),
+    Var(String),
+    List(Vec<Expr>),
+    Unary(UnOp, Box<Expr>),
+    Binary(BinOp, Box<Expr>, Box<Expr>),
+    Call(Ident, Vec<Expr>),
+    Field(Box<Expr>, Ident),
+    Index(Box<Expr>, Box<Expr>),
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Expr {
+    pub kind: ExprKind,
+    pub span: Span,
+}
+
+/// `key=value`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Named {
+    pub key: Ident,
+    pub value: Expr,
+}
+
+/// A generic command: `name positional… key=value… [until c] [-> bind] [else {…}]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Command {
+    pub name: Ident,
+    pub positional: Vec<Expr>,
+    pub named: Vec<Named>,
+    pub until: Option<Expr>,
+    pub bind: Option<Ident>,
+    pub else_block: Option<Block>,
+}
+
+pub type Block = Vec<Stmt>;
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum StmtKind {
+    Let(Ident, Expr),
+    Param(Ident, Option<Expr>),
+    Assign(Ident, Expr),
+    If(Expr, Block, Option<Block>),
+    Repeat(Expr, Block),
+    While(Expr, Block),
+    Print(Vec<Expr>),
+    Report(Vec<Named>),
+    /// Inline Rhai; the span covers the code between the braces.
+    Rhai(String),
+    Use(String),
+    Command(Command),
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Stmt {
+    pub kind: StmtKind,
+    pub span: Span,
+}

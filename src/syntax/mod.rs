@@ -1,0 +1,535 @@
+//! Source text → AST with spans, by the pest grammar in `grammar/arm.pest`
+//! and a Pratt parser for expressions. Parse errors become [`Error`]s with
+//! the position pest reports, worded for people.
+
+pub mod ast;
+
+use crate::diag::{Code, Error};
+use ast::*;
+use pest::Parser;
+use pest::iterators::{Pair, Pairs};
+use pest::pratt_parser::{Assoc, Op, PrattParser};
+use std::sync::OnceLock;
+
+#[derive(pest_derive::Parser)]
+#[grammar = "../grammar/arm.pest"]
+struct ArmParser;
+
+/// Limits that keep the parser's memory and recursion bounded.
+pub const MAX_SOURCE_BYTES: usize = 1 << 20;
+pub const MAX_NESTING: usize = 64;
+
+fn pratt() -> &'static PrattParser<Rule> {
+    static P: OnceLock<PrattParser<Rule>> = OnceLock::new();
+    P.get_or_init(|| {
+        PrattParser::new()
+            .op(Op::infix(Rule::or, Assoc::Left))
+            .op(Op::infix(Rule::and, Assoc::Left))
+            .op(Op::prefix(Rule::not))
+            .op(Op::infix(Rule::eq, Assoc::Left)
+                | Op::infix(Rule::ne, Assoc::Left)
+                | Op::infix(Rule::lt, Assoc::Left)
+                | Op::infix(Rule::le, Assoc::Left)
+                | Op::infix(Rule::gt, Assoc::Left)
+                | Op::infix(Rule::ge, Assoc::Left))
+            .op(Op::infix(Rule::add, Assoc::Left) | Op::infix(Rule::sub, Assoc::Left))
+            .op(Op::infix(Rule::mul, Assoc::Left)
+                | Op::infix(Rule::div, Assoc::Left)
+                | Op::infix(Rule::rem, Assoc::Left))
+            .op(Op::prefix(Rule::neg))
+            .op(Op::postfix(Rule::field) | Op::postfix(Rule::index))
+    })
+}
+
+/// Parse a whole script.
+pub fn parse(src: &str) -> Result<Vec<Stmt>, Error> {
+    if src.len() > MAX_SOURCE_BYTES {
+        return Err(Error::script(
+            Code::Syntax,
+            format!(
+                "the script is {} bytes; the limit is {MAX_SOURCE_BYTES}",
+                src.len()
+            ),
+            Span::new(0, 0),
+        ));
+    }
+    check_nesting(src)?;
+    let mut pairs = ArmParser::parse(Rule::program, src).map_err(|e| parse_error(src, e))?;
+    let program = pairs.next().map(|p| p.into_inner()).into_iter().flatten();
+    let mut out = Vec::new();
+    for p in program {
+        if p.as_rule() == Rule::EOI {
+            break;
+        }
+        out.push(stmt(p)?);
+    }
+    Ok(out)
+}
+
+/// Find unbalanced braces and parentheses before pest does, so the message can
+/// point at the opening brace, and refuse nesting deep enough to exhaust the stack.
+fn check_nesting(src: &str) -> Result<(), Error> {
+    let mut stack: Vec<(char, usize)> = Vec::new();
+    let bytes = src.as_bytes();
+    let mut i = 0;
+    let mut in_rhai_depth: Option<usize> = None;
+    while i < bytes.len() {
+        let c = bytes[i];
+        match c {
+            b'#' if in_rhai_depth.is_none() => {
+                while i < bytes.len() && bytes[i] != b'\n' {
+                    i += 1;
+                }
+                continue;
+            }
+            b'"' => {
+                i += 1;
+                while i < bytes.len() && bytes[i] != b'"' && bytes[i] != b'\n' {
+                    if bytes[i] == b'\\' {
+                        i += 1;
+                    }
+                    i += 1;
+                }
+            }
+            b'/' if in_rhai_depth.is_some() && bytes.get(i + 1) == Some(&b'/') => {
+                while i < bytes.len() && bytes[i] != b'\n' {
+                    i += 1;
+                }
+                continue;
+            }
+            b'{' | b'(' | b'[' => {
+                if c == b'{' && in_rhai_depth.is_none() && src[..i].trim_end().ends_with("rhai") {
+                    in_rhai_depth = Some(stack.len());
+                }
+                stack.push((c as char, i));
+                if stack.len() > MAX_NESTING {
+                    return Err(Error::script(
+                        Code::Syntax,
+                        format!("blocks and brackets nest deeper than {MAX_NESTING} levels"),
+                        Span::new(i, i + 1),
+                    )
+                    .help("split the script into shallower blocks"));
+                }
+            }
+            b'}' | b')' | b']' => {
+                let want = match c {
+                    b'}' => '{',
+                    b')' => '(',
+                    _ => '[',
+                };
+                match stack.pop() {
+                    Some((open, _)) if open == want => {}
+                    Some((open, at)) => {
+                        return Err(Error::script(
+                            Code::Unterminated,
+                            format!("`{}` closes `{open}` opened earlier", c as char),
+                            Span::new(i, i + 1),
+                        )
+                        .label(format!(
+                            "expected the `{}` of line's `{open}` first",
+                            closer(open)
+                        ))
+                        .help(format!("the `{open}` was opened at byte {at}")));
+                    }
+                    None => {
+                        return Err(Error::script(
+                            Code::Unterminated,
+                            format!("`{}` has nothing to close", c as char),
+                            Span::new(i, i + 1),
+                        ));
+                    }
+                }
+                if in_rhai_depth == Some(stack.len()) {
+                    in_rhai_depth = None;
+                }
+            }
+            _ => {}
+        }
+        i += 1;
+    }
+    if let Some((open, at)) = stack.pop() {
+        let what = if open == '{' { "block" } else { "bracket" };
+        return Err(Error::script(
+            Code::Unterminated,
+            format!("this {what} is never closed"),
+            Span::new(at, at + 1),
+        )
+        .label(format!("`{open}` opened here"))
+        .help(format!("add a matching `{}`", closer(open))));
+    }
+    Ok(())
+}
+
+fn closer(open: char) -> char {
+    match open {
+        '{' => '}',
+        '(' => ')',
+        _ => ']',
+    }
+}
+
+fn rule_name(r: &Rule) -> Option<&'static str> {
+    Some(match r {
+        Rule::expr | Rule::prefix | Rule::postfixed | Rule::primary => "an expression",
+        Rule::number => "a number",
+        Rule::string => "a string",
+        Rule::ident | Rule::callee => "a name",
+        Rule::named => "`key=value`",
+        Rule::block => "`{`",
+        Rule::stmt | Rule::command => "a statement",
+        Rule::EOI => "the end of the script",
+        Rule::sep => "a new line",
+        Rule::infix => "an operator",
+        Rule::until_clause => "`until`",
+        Rule::bind => "`->`",
+        Rule::else_clause | Rule::kw_else => "`else`",
+        Rule::rhai_block => "`{` and Rhai code",
+        _ => return None,
+    })
+}
+
+fn parse_error(src: &str, e: pest::error::Error<Rule>) -> Error {
+    use pest::error::{ErrorVariant, InputLocation};
+    let (start, end) = match e.location {
+        InputLocation::Pos(p) => (p, p),
+        InputLocation::Span((a, b)) => (a, b),
+    };
+    // Point at the whole offending token when there is one.
+    let tok_end = src[start.min(src.len())..]
+        .find(|c: char| c.is_whitespace())
+        .map_or(src.len(), |n| start + n)
+        .max(end);
+    let found = &src[start.min(src.len())..tok_end.min(src.len())];
+    let mut expected: Vec<&str> = match &e.variant {
+        ErrorVariant::ParsingError { positives, .. } => {
+            positives.iter().filter_map(rule_name).collect()
+        }
+        ErrorVariant::CustomError { .. } => vec![],
+    };
+    expected.sort();
+    expected.dedup();
+    let found_text = if found.is_empty() {
+        if start >= src.len() {
+            "the end of the script".to_string()
+        } else {
+            "the end of the line".to_string()
+        }
+    } else {
+        format!("`{}`", found.chars().take(40).collect::<String>())
+    };
+    let msg = if expected.is_empty() {
+        format!("unexpected {found_text}")
+    } else {
+        format!("expected {}, found {found_text}", join_or(&expected))
+    };
+    let mut err = Error::script(Code::Syntax, msg, Span::new(start, tok_end.max(start)));
+    if found.starts_with('=') || found.starts_with(':') {
+        err = err.help("parameters are written `key=value`, with no spaces around `=`");
+    }
+    err
+}
+
+fn join_or(items: &[&str]) -> String {
+    match items {
+        [] => String::new(),
+        [a] => a.to_string(),
+        [rest @ .., last] => format!("{} or {last}", rest.join(", ")),
+    }
+}
+
+fn ident(p: Pair<Rule>) -> Ident {
+    Ident {
+        name: p.as_str().to_string(),
+        span: p.as_span().into(),
+    }
+}
+
+fn block(p: Pair<Rule>) -> Result<Block, Error> {
+    p.into_inner().map(stmt).collect()
+}
+
+fn stmt(p: Pair<Rule>) -> Result<Stmt, Error> {
+    let span: Span = p.as_span().into();
+    let rule = p.as_rule();
+    let mut it = p.into_inner();
+    let kind = match rule {
+        Rule::let_stmt => {
+            it.next(); // kw
+            let name = ident(next(&mut it)?);
+            StmtKind::Let(name, expr(next(&mut it)?)?)
+        }
+        Rule::param_stmt => {
+            it.next();
+            let name = ident(next(&mut it)?);
+            let default = it.next().map(expr).transpose()?;
+            StmtKind::Param(name, default)
+        }
+        Rule::assign_stmt => {
+            let name = ident(next(&mut it)?);
+            StmtKind::Assign(name, expr(next(&mut it)?)?)
+        }
+        Rule::if_stmt => {
+            it.next();
+            let cond = expr(next(&mut it)?)?;
+            let then = block(next(&mut it)?)?;
+            let mut els = None;
+            for q in it {
+                match q.as_rule() {
+                    Rule::block => els = Some(block(q)?),
+                    Rule::if_stmt => els = Some(vec![stmt(q)?]),
+                    _ => {}
+                }
+            }
+            StmtKind::If(cond, then, els)
+        }
+        Rule::repeat_stmt | Rule::while_stmt => {
+            it.next();
+            let e = expr(next(&mut it)?)?;
+            let body = block(next(&mut it)?)?;
+            if rule == Rule::repeat_stmt {
+                StmtKind::Repeat(e, body)
+            } else {
+                StmtKind::While(e, body)
+            }
+        }
+        Rule::print_stmt => {
+            it.next();
+            StmtKind::Print(it.map(expr).collect::<Result<_, _>>()?)
+        }
+        Rule::report_stmt => {
+            it.next();
+            StmtKind::Report(it.map(named).collect::<Result<_, _>>()?)
+        }
+        Rule::use_stmt => {
+            it.next();
+            StmtKind::Use(unescape(next(&mut it)?))
+        }
+        Rule::rhai_stmt => {
+            it.next();
+            let code = next(&mut it)?.into_inner().next();
+            let (text, cspan) = match code {
+                Some(c) => (c.as_str().to_string(), Span::from(c.as_span())),
+                None => (String::new(), span),
+            };
+            return Ok(Stmt {
+                kind: StmtKind::Rhai(text),
+                span: cspan,
+            });
+        }
+        Rule::command => {
+            let name = ident(next(&mut it)?);
+            let mut c = Command {
+                name,
+                positional: vec![],
+                named: vec![],
+                until: None,
+                bind: None,
+                else_block: None,
+            };
+            for q in it {
+                match q.as_rule() {
+                    Rule::named => c.named.push(named(q)?),
+                    Rule::expr => c.positional.push(expr(q)?),
+                    Rule::until_clause => {
+                        let mut inner = q.into_inner();
+                        inner.next();
+                        c.until = Some(expr(next(&mut inner)?)?);
+                    }
+                    Rule::bind => c.bind = Some(ident(next(&mut q.into_inner())?)),
+                    Rule::else_clause => {
+                        let b = q.into_inner().find(|x| x.as_rule() == Rule::block);
+                        c.else_block = Some(match b {
+                            Some(b) => block(b)?,
+                            None => vec![],
+                        });
+                    }
+                    _ => {}
+                }
+            }
+            StmtKind::Command(c)
+        }
+        _ => {
+            return Err(Error::script(Code::Syntax, "unexpected input", span));
+        }
+    };
+    Ok(Stmt { kind, span })
+}
+
+fn next<'a>(it: &mut Pairs<'a, Rule>) -> Result<Pair<'a, Rule>, Error> {
+    it.next().ok_or_else(|| {
+        Error::new(
+            crate::diag::Phase::Script,
+            Code::Syntax,
+            "internal: the parse tree is missing a part",
+        )
+    })
+}
+
+fn named(p: Pair<Rule>) -> Result<Named, Error> {
+    let mut it = p.into_inner();
+    let key = ident(next(&mut it)?);
+    let value = expr(next(&mut it)?)?;
+    Ok(Named { key, value })
+}
+
+fn unescape(p: Pair<Rule>) -> String {
+    let raw = p.into_inner().next().map_or("", |x| x.as_str());
+    let mut out = String::with_capacity(raw.len());
+    let mut chars = raw.chars();
+    while let Some(c) = chars.next() {
+        if c == '\\' {
+            match chars.next() {
+                Some('n') => out.push('\n'),
+                Some('t') => out.push('\t'),
+                Some(o) => out.push(o),
+                None => {}
+            }
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+/// An expression from its `expr` pair.
+pub fn expr(p: Pair<Rule>) -> Result<Expr, Error> {
+    pratt()
+        .map_primary(primary)
+        .map_prefix(|op, rhs| {
+            let rhs = rhs?;
+            let span = Span::from(op.as_span()).to(rhs.span);
+            let o = if op.as_rule() == Rule::neg {
+                UnOp::Neg
+            } else {
+                UnOp::Not
+            };
+            Ok(Expr {
+                kind: ExprKind::Unary(o, Box::new(rhs)),
+                span,
+            })
+        })
+        .map_postfix(|lhs, op| {
+            let lhs = lhs?;
+            let span = lhs.span.to(op.as_span().into());
+            let kind = match op.as_rule() {
+                Rule::field => ExprKind::Field(Box::new(lhs), ident(next(&mut op.into_inner())?)),
+                _ => ExprKind::Index(Box::new(lhs), Box::new(expr(next(&mut op.into_inner())?)?)),
+            };
+            Ok(Expr { kind, span })
+        })
+        .map_infix(|lhs, op, rhs| {
+            let (lhs, rhs) = (lhs?, rhs?);
+            let o = match op.as_rule() {
+                Rule::or => BinOp::Or,
+                Rule::and => BinOp::And,
+                Rule::eq => BinOp::Eq,
+                Rule::ne => BinOp::Ne,
+                Rule::lt => BinOp::Lt,
+                Rule::le => BinOp::Le,
+                Rule::gt => BinOp::Gt,
+                Rule::ge => BinOp::Ge,
+                Rule::add => BinOp::Add,
+                Rule::sub => BinOp::Sub,
+                Rule::mul => BinOp::Mul,
+                Rule::div => BinOp::Div,
+                _ => BinOp::Rem,
+            };
+            let span = lhs.span.to(rhs.span);
+            Ok(Expr {
+                kind: ExprKind::Binary(o, Box::new(lhs), Box::new(rhs)),
+                span,
+            })
+        })
+        .parse(p.into_inner())
+}
+
+fn primary(p: Pair<Rule>) -> Result<Expr, Error> {
+    let span: Span = p.as_span().into();
+    let kind = match p.as_rule() {
+        Rule::number => {
+            let v: f64 = p.as_str().parse().map_err(|_| {
+                Error::script(
+                    Code::BadParam,
+                    format!("`{}` is not a number", p.as_str()),
+                    span,
+                )
+            })?;
+            if !v.is_finite() {
+                return Err(Error::script(
+                    Code::BadParam,
+                    format!("the number `{}` is too large", p.as_str()),
+                    span,
+                ));
+            }
+            ExprKind::Num(v)
+        }
+        Rule::string => ExprKind::Str(unescape(p)),
+        Rule::boolean => ExprKind::Bool(p.as_str().starts_with('t')),
+        Rule::ident => ExprKind::Var(p.as_str().to_string()),
+        Rule::list => ExprKind::List(p.into_inner().map(expr).collect::<Result<_, _>>()?),
+        Rule::call => {
+            let mut it = p.into_inner();
+            let name = ident(next(&mut it)?);
+            ExprKind::Call(name, it.map(expr).collect::<Result<_, _>>()?)
+        }
+        Rule::expr => return expr(p),
+        _ => return Err(Error::script(Code::Syntax, "unexpected input", span)),
+    };
+    Ok(Expr { kind, span })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cmd(src: &str) -> Command {
+        match parse(src).unwrap().remove(0).kind {
+            StmtKind::Command(c) => c,
+            k => panic!("{k:?}"),
+        }
+    }
+
+    #[test]
+    fn command_shape() {
+        let c = cmd("hmove z=-10 dx=5 count=10 until light else { home }");
+        assert_eq!(c.name.name, "hmove");
+        assert_eq!(c.named.len(), 3);
+        assert!(c.until.is_some());
+        assert_eq!(c.else_block.as_ref().map(|b| b.len()), Some(1));
+        let c = cmd("vmove up dz=2 max=40 -> top");
+        assert_eq!(c.positional.len(), 1);
+        assert_eq!(c.bind.unwrap().name, "top");
+    }
+
+    #[test]
+    fn precedence() {
+        let s = parse("let a = 1 + 2 * 3 > 4 and not b").unwrap();
+        let StmtKind::Let(_, e) = &s[0].kind else {
+            panic!()
+        };
+        let ExprKind::Binary(BinOp::And, l, _) = &e.kind else {
+            panic!("{e:?}")
+        };
+        assert!(matches!(l.kind, ExprKind::Binary(BinOp::Gt, _, _)));
+    }
+
+    #[test]
+    fn comments_blocks_and_else_on_next_line() {
+        let s = parse("# c\nif a > 1 {\n  home # here\n}\nelse {\n  print \"x\", 2\n}\n").unwrap();
+        assert!(matches!(&s[0].kind, StmtKind::If(_, t, Some(e)) if t.len() == 1 && e.len() == 1));
+    }
+
+    #[test]
+    fn rhai_block_keeps_its_text() {
+        let s = parse("rhai {\n let m = #{a: 1}; if x { \"}\" }\n}\nhome").unwrap();
+        assert!(matches!(&s[0].kind, StmtKind::Rhai(t) if t.contains("#{a: 1}")));
+        assert_eq!(s.len(), 2);
+    }
+
+    #[test]
+    fn unterminated_block_points_at_its_brace() {
+        let e = parse("repeat 3 {\n home\n").unwrap_err();
+        assert_eq!(e.code, Code::Unterminated);
+        assert_eq!(e.span, Some(Span::new(9, 10)));
+    }
+}
