@@ -168,9 +168,6 @@ impl fmt::Display for Rendered<'_> {
 impl std::error::Error for Rendered<'_> {}
 
 impl miette::Diagnostic for Rendered<'_> {
-    fn code<'b>(&'b self) -> Option<Box<dyn fmt::Display + 'b>> {
-        Some(Box::new(format!("error[{}]", self.err.code.id())))
-    }
     fn help<'b>(&'b self) -> Option<Box<dyn fmt::Display + 'b>> {
         self.err
             .help
@@ -228,7 +225,12 @@ pub fn render(err: &Error, file: &str, src: &str) -> String {
             .with_context_lines(1);
     let mut snippet = String::new();
     if handler.render_report(&mut snippet, &r).is_ok() {
-        out.push_str(&snippet);
+        // The message is already in the header line: keep miette's snippet only.
+        let body = snippet
+            .find("╭─[")
+            .and_then(|i| snippet[..i].rfind('\n').map(|n| n + 1))
+            .map_or(snippet.as_str(), |i| &snippet[i..]);
+        out.push_str(body);
     }
     out
 }

@@ -1,0 +1,285 @@
+//! The static check: before anything moves, follow the program's pose
+//! through every path (a small dataflow over the instructions) and try each
+//! motion whose start and targets are known, with the same planner the VM
+//! uses. An unreachable `move` on line 40 fails here, before line 1 runs.
+
+use super::instr::{Arg, Bound, Instr, Program, Slot};
+use crate::diag::{Code, Error};
+use crate::kinematics::line::{Axis, Extent, LineSpec};
+use crate::kinematics::{Arm, JointTarget, KinError, Steps};
+use std::collections::HashMap;
+
+/// What the checker knows of the pose before an instruction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum State {
+    Known(Steps),
+    Unknown,
+}
+
+fn merge(a: Option<State>, b: State) -> State {
+    match a {
+        None => b,
+        Some(s) if s == b => s,
+        Some(_) => State::Unknown,
+    }
+}
+
+/// The error code and help for a kinematic error.
+pub fn kin_code(e: &KinError) -> (Code, Option<String>) {
+    match e {
+        KinError::OutOfReach { min, max, .. } => (
+            Code::Unreachable,
+            Some(format!(
+                "the wrist can reach {min:.0}…{max:.0} mm from the shoulder axis"
+            )),
+        ),
+        KinError::JointLimit { joint, min, max, .. } => (
+            Code::Limit,
+            Some(format!("the {joint} moves within {min}…{max}° (profile limits)")),
+        ),
+        KinError::OffLine { .. } => (
+            Code::Motion,
+            Some("a straight move starts on its line: `move` there first".into()),
+        ),
+        _ => (Code::Motion, None),
+    }
+}
+
+/// A kinematic error as a located script error quoting the statement.
+pub fn kin_error(p: &Program, pc: usize, e: &KinError, phase: crate::diag::Phase) -> Error {
+    let (code, help) = kin_code(e);
+    let mut err = Error::new(
+        phase,
+        code,
+        format!("`{}`: {e}", p.statement_text(pc)),
+    )
+    .at(p.spans[pc]);
+    if let Some(h) = help {
+        err = err.help(h);
+    }
+    err
+}
+
+pub(super) fn check(p: &mut Program, arm: &Arm, consts: &HashMap<Slot, f64>) -> Result<(), Error> {
+    check_from(p, arm, consts, Some([0; 6]))
+}
+
+/// Check with a given start pose (`None`: unknown, as on a real arm).
+pub fn check_from(
+    p: &Program,
+    arm: &Arm,
+    consts: &HashMap<Slot, f64>,
+    start: Option<Steps>,
+) -> Result<(), Error> {
+    let n = p.code.len();
+    let mut states: Vec<Option<State>> = vec![None; n + 1];
+    if n == 0 {
+        return Ok(());
+    }
+    states[0] = Some(start.map_or(State::Unknown, State::Known));
+    let mut work = vec![0usize];
+    // Each pc is revisited only when its state falls from Known to Unknown,
+    // so this ends after at most 2·n visits.
+    while let Some(pc) = work.pop() {
+        let Some(state) = states[pc] else { continue };
+        let instr = &p.code[pc];
+        let out = step(p, arm, consts, pc, instr, state)?;
+        let mut succ: [Option<usize>; 2] = [None, None];
+        match instr {
+            Instr::Halt => {}
+            Instr::Jump(t) => succ[0] = Some(*t),
+            Instr::JumpIfFalse(t) | Instr::JumpIfFalseKeep(t) | Instr::JumpIfTrueKeep(t) => {
+                succ = [Some(pc + 1), Some(*t)];
+            }
+            Instr::Line {
+                on_miss: Some(t), ..
+            } => succ = [Some(pc + 1), Some(*t)],
+            _ => succ[0] = Some(pc + 1),
+        }
+        for s in succ.into_iter().flatten() {
+            if s >= n {
+                continue;
+            }
+            let m = merge(states[s], out);
+            if states[s] != Some(m) {
+                states[s] = Some(m);
+                work.push(s);
+            }
+        }
+    }
+    Ok(())
+}
+
+fn val(a: &Arg, consts: &HashMap<Slot, f64>) -> Option<f64> {
+    match a {
+        Arg::Const(v) => Some(*v),
+        Arg::Var(s) => consts.get(s).copied(),
+    }
+}
+
+fn opt_val(a: &Option<Arg>, consts: &HashMap<Slot, f64>) -> Option<Option<f64>> {
+    match a {
+        None => Some(None),
+        Some(a) => val(a, consts).map(Some),
+    }
+}
+
+fn step(
+    p: &Program,
+    arm: &Arm,
+    consts: &HashMap<Slot, f64>,
+    pc: usize,
+    instr: &Instr,
+    state: State,
+) -> Result<State, Error> {
+    let fail = |e: KinError| kin_error(p, pc, &e, crate::diag::Phase::Script);
+    let lim = &arm.profile.limits;
+    Ok(match instr {
+        Instr::Home => State::Known([0; 6]),
+        Instr::Joints {
+            waist,
+            shoulder,
+            elbow,
+        } => {
+            // Limits of the joints that are known, whatever the pose.
+            for (a, r, j) in [
+                (waist, lim.waist_deg, crate::kinematics::Joint::Waist),
+                (shoulder, lim.shoulder_deg, crate::kinematics::Joint::Shoulder),
+                (elbow, lim.elbow_deg, crate::kinematics::Joint::Elbow),
+            ] {
+                if let Some(Some(v)) = opt_val(a, consts)
+                    && !r.contains(v)
+                {
+                    return Err(fail(KinError::JointLimit {
+                        joint: j,
+                        value: v,
+                        min: r.0,
+                        max: r.1,
+                    }));
+                }
+            }
+            match (
+                state,
+                opt_val(waist, consts),
+                opt_val(shoulder, consts),
+                opt_val(elbow, consts),
+            ) {
+                (State::Known(c), Some(w), Some(s), Some(e)) => {
+                    let t = JointTarget {
+                        waist: w,
+                        shoulder: s,
+                        elbow: e,
+                    };
+                    let d = arm.joint_move(&c, &t).map_err(fail)?;
+                    State::Known(Arm::apply(&c, &d))
+                }
+                _ => State::Unknown,
+            }
+        }
+        Instr::Move { x, z, waist } => match (val(x, consts), val(z, consts)) {
+            (Some(x), Some(z)) => {
+                let (s, e) = arm.inverse(x, z).map_err(fail)?;
+                let w = opt_val(waist, consts);
+                if let Some(Some(w)) = w {
+                    arm.check_limits(w, s, e).map_err(fail)?;
+                } else {
+                    arm.check_limits(0.0, s, e)
+                        .or_else(|err| match err {
+                            KinError::JointLimit {
+                                joint: crate::kinematics::Joint::Waist,
+                                ..
+                            } => Ok(()),
+                            other => Err(other),
+                        })
+                        .map_err(fail)?;
+                }
+                match (state, w) {
+                    (State::Known(c), Some(w)) => {
+                        let d = arm.cartesian_move(&c, x, z, w).map_err(fail)?;
+                        State::Known(Arm::apply(&c, &d))
+                    }
+                    _ => State::Unknown,
+                }
+            }
+            _ => State::Unknown,
+        },
+        Instr::Line {
+            axis,
+            at,
+            d,
+            bound,
+            guard,
+            ..
+        } => {
+            let State::Known(c) = state else {
+                return Ok(State::Unknown);
+            };
+            let pose = arm.pose(&c);
+            let (Some(at), Some(d)) = (opt_val(at, consts), val(d, consts)) else {
+                return Ok(State::Unknown);
+            };
+            let at = at.unwrap_or(match axis {
+                Axis::Horizontal => pose.z,
+                Axis::Vertical => pose.x,
+            });
+            let extent = match bound {
+                Bound::Count(a) => val(a, consts).map(|v| Extent::Count(v as u64)),
+                Bound::Max(a) => val(a, consts).map(|v| {
+                    let cur = if *axis == Axis::Horizontal { pose.x } else { pose.z };
+                    Extent::To(cur + v * d.signum())
+                }),
+                Bound::To(a) => val(a, consts).map(Extent::To),
+            };
+            let Some(extent) = extent else {
+                return Ok(State::Unknown);
+            };
+            let spec = LineSpec {
+                axis: *axis,
+                at,
+                d,
+                extent,
+            };
+            let mut end = c;
+            for inc in arm.line(&c, spec).map_err(fail)? {
+                end = inc.map_err(fail)?.counters;
+            }
+            if guard.is_some() {
+                State::Unknown
+            } else {
+                State::Known(end)
+            }
+        }
+        Instr::Turn { angle, relative } => match (val(angle, consts), state) {
+            (Some(a), State::Known(c)) => {
+                let target = if *relative {
+                    arm.pose(&c).waist + a
+                } else {
+                    a
+                };
+                let d = arm.waist_move(&c, target).map_err(fail)?;
+                State::Known(Arm::apply(&c, &d))
+            }
+            (Some(a), State::Unknown) if !relative => {
+                arm.waist_move(&[0; 6], a).map_err(fail)?;
+                State::Unknown
+            }
+            _ => State::Unknown,
+        },
+        Instr::Sweep { from, to, .. } => {
+            for a in [from, to] {
+                if let Some(v) = val(a, consts) {
+                    arm.waist_move(&[0; 6], v).map_err(fail)?;
+                }
+            }
+            match (state, val(to, consts)) {
+                (State::Known(c), Some(t)) => {
+                    let d = arm.waist_move(&c, t).map_err(fail)?;
+                    State::Known(Arm::apply(&c, &d))
+                }
+                _ => State::Unknown,
+            }
+        }
+        Instr::Rhai(_) | Instr::CallRhai(..) => State::Unknown,
+        _ => state,
+    })
+}

@@ -1,0 +1,456 @@
+//! The instruction set and the compiled [`Program`]. Expressions run on a
+//! value stack; motion instructions carry their operands as [`Arg`]s (a
+//! constant or a variable slot) so the disassembly reads like the source.
+//! Source spans sit beside the code in `Program::spans`, not in the hot path.
+
+use crate::kinematics::line::Axis;
+use crate::syntax::ast::{BinOp, Span};
+use crate::vm::value::Value;
+use std::fmt;
+
+/// A variable slot.
+pub type Slot = u16;
+
+/// An operand of a motion instruction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Arg {
+    Const(f64),
+    Var(Slot),
+}
+
+/// A travel bound of a straight move.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Bound {
+    /// This many increments.
+    Count(Arg),
+    /// At most this far, mm.
+    Max(Arg),
+    /// Until the moving coordinate reaches this value.
+    To(Arg),
+}
+
+/// A light beam.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Beam {
+    Upper,
+    Lower,
+}
+
+/// A touch switch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Finger {
+    Left,
+    Right,
+}
+
+/// A stop condition on the sensors, evaluated by the machine at every motor step.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub enum Cond {
+    /// The beam is blocked.
+    Blocked(Beam),
+    /// The switch is closed.
+    Touch(Finger),
+    Not(Box<Cond>),
+    And(Box<Cond>, Box<Cond>),
+    Or(Box<Cond>, Box<Cond>),
+}
+
+impl Cond {
+    /// Evaluate on a sensor reading.
+    pub fn holds(&self, s: &crate::machine::Sensors) -> bool {
+        match self {
+            Cond::Blocked(Beam::Upper) => s.upper_blocked,
+            Cond::Blocked(Beam::Lower) => s.lower_blocked,
+            Cond::Touch(Finger::Left) => s.touch_left,
+            Cond::Touch(Finger::Right) => s.touch_right,
+            Cond::Not(c) => !c.holds(s),
+            Cond::And(a, b) => a.holds(s) && b.holds(s),
+            Cond::Or(a, b) => a.holds(s) || b.holds(s),
+        }
+    }
+}
+
+impl fmt::Display for Cond {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Cond::Blocked(Beam::Upper) => f.write_str("light_upper"),
+            Cond::Blocked(Beam::Lower) => f.write_str("light_lower"),
+            Cond::Touch(Finger::Left) => f.write_str("touch_left"),
+            Cond::Touch(Finger::Right) => f.write_str("touch_right"),
+            Cond::Not(c) => write!(f, "not {c}"),
+            Cond::And(a, b) => write!(f, "({a} and {b})"),
+            Cond::Or(a, b) => write!(f, "({a} or {b})"),
+        }
+    }
+}
+
+/// Built-in functions of the expression language (angles in degrees).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Builtin {
+    Abs,
+    Sqrt,
+    Sin,
+    Cos,
+    Tan,
+    Asin,
+    Acos,
+    Atan,
+    Atan2,
+    Hypot,
+    Min,
+    Max,
+    Round,
+    Floor,
+    Ceil,
+    Len,
+}
+
+impl Builtin {
+    /// (name, arity, what it does); arity `None` means one or more.
+    pub const ALL: &'static [(Builtin, &'static str, Option<usize>, &'static str)] = &[
+        (Builtin::Abs, "abs", Some(1), "absolute value"),
+        (Builtin::Sqrt, "sqrt", Some(1), "square root"),
+        (Builtin::Sin, "sin", Some(1), "sine of degrees"),
+        (Builtin::Cos, "cos", Some(1), "cosine of degrees"),
+        (Builtin::Tan, "tan", Some(1), "tangent of degrees"),
+        (Builtin::Asin, "asin", Some(1), "arc sine, in degrees"),
+        (Builtin::Acos, "acos", Some(1), "arc cosine, in degrees"),
+        (Builtin::Atan, "atan", Some(1), "arc tangent, in degrees"),
+        (Builtin::Atan2, "atan2", Some(2), "atan2(y, x), in degrees"),
+        (Builtin::Hypot, "hypot", Some(2), "sqrt(a² + b²)"),
+        (Builtin::Min, "min", None, "smallest argument"),
+        (Builtin::Max, "max", None, "largest argument"),
+        (Builtin::Round, "round", Some(1), "nearest whole number"),
+        (Builtin::Floor, "floor", Some(1), "round down"),
+        (Builtin::Ceil, "ceil", Some(1), "round up"),
+        (Builtin::Len, "len", Some(1), "length of a list, map or string"),
+    ];
+
+    pub fn lookup(name: &str) -> Option<(Builtin, Option<usize>)> {
+        Self::ALL
+            .iter()
+            .find(|b| b.1 == name)
+            .map(|b| (b.0, b.2))
+    }
+
+    pub fn name(self) -> &'static str {
+        Self::ALL
+            .iter()
+            .find(|b| b.0 == self)
+            .map_or("?", |b| b.1)
+    }
+}
+
+/// What `grip` does.
+#[derive(Debug, Clone, PartialEq)]
+pub enum GripOp {
+    /// Open fully.
+    Open,
+    /// Close until the condition holds, at most `max` steps.
+    Close { until: Cond, max: Option<Arg> },
+    /// Set the opening, mm.
+    Width(Arg),
+}
+
+/// One instruction. Jump targets are instruction indices.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Instr {
+    // --- expressions and variables ---
+    /// Push a constant.
+    Push(Value),
+    /// Push a variable's value.
+    Load(Slot),
+    /// Pop into a variable.
+    Store(Slot),
+    /// Discard the top of the stack.
+    Pop,
+    /// Negate or logically invert the top of the stack.
+    Neg,
+    Not,
+    /// Pop b, pop a, push a op b (`and`/`or` are compiled to jumps instead).
+    Binary(BinOp),
+    /// Pop `argc` arguments, push the built-in's result.
+    Call(Builtin, u8),
+    /// Pop `argc` arguments, call a Rhai function, push its result.
+    CallRhai(String, u8),
+    /// Pop a map, push its field.
+    Field(String),
+    /// Pop an index, pop a list (or map), push the element.
+    Index,
+    /// Pop `n` values, push them as a list.
+    MakeList(u16),
+    /// Push whether a variable has a value (`defined(name)`).
+    Defined(Slot),
+    /// Read the sensors and push whether the condition holds.
+    Sense(Cond),
+    /// Push the pose as a map.
+    Pose,
+    // --- control flow ---
+    Jump(usize),
+    /// Pop; jump if false.
+    JumpIfFalse(usize),
+    /// Jump if the top is false, else pop it (for `and`).
+    JumpIfFalseKeep(usize),
+    /// Jump if the top is true, else pop it (for `or`).
+    JumpIfTrueKeep(usize),
+    // --- output ---
+    /// Pop `n` values and print them, separated by spaces.
+    Print(u8),
+    /// Pop a value and record it in the report under this key.
+    Report(String),
+    // --- motion and machine ---
+    /// Point-to-point to the home pose.
+    Home,
+    /// Point-to-point to joint angles; `None` keeps the joint.
+    Joints {
+        waist: Option<Arg>,
+        shoulder: Option<Arg>,
+        elbow: Option<Arg>,
+    },
+    /// Point-to-point to a wrist position.
+    Move {
+        x: Arg,
+        z: Arg,
+        waist: Option<Arg>,
+    },
+    /// A straight-line move. `at` is the held coordinate (`None`: the current
+    /// one); `d` the signed increment. With a guard, a bound that runs out jumps
+    /// to `on_miss` (the `else` block), or is a runtime error if there is none.
+    Line {
+        axis: Axis,
+        at: Option<Arg>,
+        d: Arg,
+        bound: Bound,
+        guard: Option<Cond>,
+        on_miss: Option<usize>,
+        bind: Option<Slot>,
+    },
+    /// Turn the waist to an angle (`relative`: by an amount).
+    Turn { angle: Arg, relative: bool },
+    /// The gripper.
+    Grip(GripOp),
+    /// Sweep the waist, ranging at each step; bind the result.
+    Sweep {
+        from: Arg,
+        to: Arg,
+        step: Arg,
+        bind: Option<Slot>,
+    },
+    /// One ultrasonic reading; bind the result.
+    Range { bind: Option<Slot> },
+    /// Set the speed setting.
+    Speed(Arg),
+    /// Set the assumed air temperature.
+    Temperature(Arg),
+    /// Run an inline Rhai block (index into `Program::rhai`).
+    Rhai(usize),
+    /// End of program.
+    Halt,
+}
+
+/// An inline Rhai block or a `use`d file, kept for the script engine.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RhaiChunk {
+    /// The code.
+    pub code: String,
+    /// Where it starts in its file.
+    pub offset: usize,
+    /// `None`: the script itself; `Some`: a used file (path, text).
+    pub file: Option<(String, String)>,
+    /// A library (`use`) defines functions only; a block runs.
+    pub library: bool,
+}
+
+/// A script parameter that `--set` may give.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParamInfo {
+    pub name: String,
+    pub slot: Slot,
+    pub span: Span,
+}
+
+/// A compiled, checked program.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Program {
+    pub code: Vec<Instr>,
+    /// The source span of the statement each instruction came from.
+    pub spans: Vec<Span>,
+    /// Variable names by slot.
+    pub slots: Vec<String>,
+    pub params: Vec<ParamInfo>,
+    pub rhai: Vec<RhaiChunk>,
+    /// The script's source, for line numbers and messages.
+    pub source: String,
+}
+
+impl Program {
+    /// 1-based source line of an instruction.
+    pub fn line_of(&self, pc: usize) -> usize {
+        self.spans
+            .get(pc)
+            .map_or(0, |s| crate::diag::line_col(&self.source, s.start).0)
+    }
+
+    /// The source text of the statement an instruction came from (first line).
+    pub fn statement_text(&self, pc: usize) -> &str {
+        let Some(s) = self.spans.get(pc) else {
+            return "";
+        };
+        let t = self.source.get(s.start..s.end).unwrap_or("");
+        t.lines().next().unwrap_or("").trim()
+    }
+
+    fn arg(&self, a: &Arg) -> String {
+        match a {
+            Arg::Const(v) => fmt_num(*v),
+            Arg::Var(s) => self.slot_name(*s),
+        }
+    }
+
+    fn slot_name(&self, s: Slot) -> String {
+        self.slots
+            .get(s as usize)
+            .cloned()
+            .unwrap_or_else(|| format!("${s}"))
+    }
+
+    fn opt(&self, key: &str, a: &Option<Arg>) -> String {
+        a.as_ref()
+            .map(|a| format!(" {key}={}", self.arg(a)))
+            .unwrap_or_default()
+    }
+
+    /// One instruction as text.
+    pub fn show(&self, i: &Instr) -> String {
+        match i {
+            Instr::Push(v) => format!("PUSH {}", v.repr()),
+            Instr::Load(s) => format!("LOAD {}", self.slot_name(*s)),
+            Instr::Store(s) => format!("STORE {}", self.slot_name(*s)),
+            Instr::Pop => "POP".into(),
+            Instr::Neg => "NEG".into(),
+            Instr::Not => "NOT".into(),
+            Instr::Binary(op) => format!("BINARY {}", op.symbol()),
+            Instr::Call(b, n) => format!("CALL {}/{n}", b.name()),
+            Instr::CallRhai(f, n) => format!("CALL_RHAI {f}/{n}"),
+            Instr::Field(f) => format!("FIELD {f}"),
+            Instr::Index => "INDEX".into(),
+            Instr::MakeList(n) => format!("LIST {n}"),
+            Instr::Defined(s) => format!("DEFINED {}", self.slot_name(*s)),
+            Instr::Sense(c) => format!("SENSE {c}"),
+            Instr::Pose => "POSE".into(),
+            Instr::Jump(t) => format!("JUMP {t:04}"),
+            Instr::JumpIfFalse(t) => format!("JUMP_IF_FALSE {t:04}"),
+            Instr::JumpIfFalseKeep(t) => format!("JUMP_IF_FALSE_KEEP {t:04}"),
+            Instr::JumpIfTrueKeep(t) => format!("JUMP_IF_TRUE_KEEP {t:04}"),
+            Instr::Print(n) => format!("PRINT {n}"),
+            Instr::Report(k) => format!("REPORT {k}"),
+            Instr::Home => "HOME".into(),
+            Instr::Joints {
+                waist,
+                shoulder,
+                elbow,
+            } => format!(
+                "JOINTS{}{}{}",
+                self.opt("waist", waist),
+                self.opt("shoulder", shoulder),
+                self.opt("elbow", elbow)
+            ),
+            Instr::Move { x, z, waist } => format!(
+                "MOVE x={} z={}{}",
+                self.arg(x),
+                self.arg(z),
+                self.opt("waist", waist)
+            ),
+            Instr::Line {
+                axis,
+                at,
+                d,
+                bound,
+                guard,
+                on_miss,
+                bind,
+            } => {
+                let (name, at_key, d_key) = match axis {
+                    Axis::Horizontal => ("HLINE", "z", "dx"),
+                    Axis::Vertical => ("VLINE", "x", "dz"),
+                };
+                let b = match bound {
+                    Bound::Count(a) => format!("count={}", self.arg(a)),
+                    Bound::Max(a) => format!("max={}", self.arg(a)),
+                    Bound::To(a) => format!("to={}", self.arg(a)),
+                };
+                let mut s = format!(
+                    "{name}{} {d_key}={} {b}",
+                    self.opt(at_key, at),
+                    self.arg(d)
+                );
+                if let Some(g) = guard {
+                    s.push_str(&format!(" until {g}"));
+                }
+                if let Some(t) = on_miss {
+                    s.push_str(&format!(" else {t:04}"));
+                }
+                if let Some(b) = bind {
+                    s.push_str(&format!(" -> {}", self.slot_name(*b)));
+                }
+                s
+            }
+            Instr::Turn { angle, relative } => {
+                format!(
+                    "TURN {}={}",
+                    if *relative { "by" } else { "to" },
+                    self.arg(angle)
+                )
+            }
+            Instr::Grip(GripOp::Open) => "GRIP open".into(),
+            Instr::Grip(GripOp::Close { until, max }) => {
+                format!("GRIP until {until}{}", self.opt("max", max))
+            }
+            Instr::Grip(GripOp::Width(a)) => format!("GRIP width={}", self.arg(a)),
+            Instr::Sweep {
+                from,
+                to,
+                step,
+                bind,
+            } => format!(
+                "SWEEP from={} to={} step={}{}",
+                self.arg(from),
+                self.arg(to),
+                self.arg(step),
+                bind.map(|b| format!(" -> {}", self.slot_name(b)))
+                    .unwrap_or_default()
+            ),
+            Instr::Range { bind } => format!(
+                "RANGE{}",
+                bind.map(|b| format!(" -> {}", self.slot_name(b)))
+                    .unwrap_or_default()
+            ),
+            Instr::Speed(a) => format!("SPEED {}", self.arg(a)),
+            Instr::Temperature(a) => format!("TEMPERATURE {}", self.arg(a)),
+            Instr::Rhai(i) => format!("RHAI #{i}"),
+            Instr::Halt => "HALT".into(),
+        }
+    }
+
+    /// The disassembly: one instruction per line with its source line.
+    pub fn disassemble(&self) -> String {
+        let mut out = String::new();
+        for (pc, i) in self.code.iter().enumerate() {
+            out.push_str(&format!(
+                "{pc:04}  line {:<4} {}\n",
+                self.line_of(pc),
+                self.show(i)
+            ));
+        }
+        out
+    }
+}
+
+/// A number as the shortest text that reads back the same.
+pub fn fmt_num(v: f64) -> String {
+    if v == v.trunc() && v.abs() < 1e15 {
+        format!("{}", v as i64)
+    } else {
+        format!("{v}")
+    }
+}

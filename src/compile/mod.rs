@@ -1,0 +1,1071 @@
+//! AST → checked [`Program`]. Commands are validated against the statement
+//! table (names, words, parameters, units, ranges), variables are resolved to
+//! slots, control flow is lowered to jumps, and the static checker
+//! ([`check`]) tries every motion whose targets are known before anything moves.
+
+pub mod check;
+pub mod instr;
+pub mod statements;
+
+use crate::diag::{Code, Error};
+use crate::kinematics::Arm;
+use crate::kinematics::line::Axis;
+use crate::syntax::ast::*;
+use crate::vm::value::Value;
+use instr::*;
+use statements::{Positional, STATEMENTS, StatementSpec, did_you_mean};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::rc::Rc;
+
+/// Most variables (including hidden temporaries) a script may have.
+pub const MAX_SLOTS: usize = 4096;
+/// Most instructions a script may compile to.
+pub const MAX_CODE: usize = 1 << 20;
+
+/// Where the script lives, for `use` and messages.
+#[derive(Debug, Clone, Default)]
+pub struct Source {
+    pub name: String,
+    pub text: String,
+    /// Folder that `use` paths are resolved inside.
+    pub dir: Option<PathBuf>,
+}
+
+impl Source {
+    pub fn new(name: impl Into<String>, text: impl Into<String>) -> Source {
+        Source {
+            name: name.into(),
+            text: text.into(),
+            dir: None,
+        }
+    }
+
+    pub fn with_dir(mut self, dir: impl AsRef<Path>) -> Source {
+        self.dir = Some(dir.as_ref().to_path_buf());
+        self
+    }
+}
+
+/// Parse, compile and statically check a script.
+pub fn compile(src: &Source, arm: &Arm) -> Result<Program, Error> {
+    compile_with(src, arm, &[])
+}
+
+/// As [`compile`], with names that exist before the script (REPL sessions,
+/// `--set` values are separate: they must name `param`s).
+pub fn compile_with(src: &Source, arm: &Arm, predeclared: &[String]) -> Result<Program, Error> {
+    let ast = crate::syntax::parse(&src.text)?;
+    let mut c = Compiler::new(src, arm);
+    for n in predeclared {
+        c.declare_raw(n);
+    }
+    c.block(&ast)?;
+    let end = Span::new(src.text.len(), src.text.len());
+    c.emit(Instr::Halt, end);
+    let mut program = Program {
+        code: c.code,
+        spans: c.spans,
+        slots: c.slots,
+        params: c.params,
+        rhai: c.rhai,
+        source: src.text.clone(),
+    };
+    let consts = if program.rhai.is_empty() {
+        c.consts
+    } else {
+        // Rhai may set any variable: nothing but literals is known.
+        HashMap::new()
+    };
+    check::check(&mut program, arm, &consts)?;
+    Ok(program)
+}
+
+struct Compiler<'a> {
+    src: &'a Source,
+    arm: &'a Arm,
+    code: Vec<Instr>,
+    spans: Vec<Span>,
+    slots: Vec<String>,
+    names: HashMap<String, Slot>,
+    params: Vec<ParamInfo>,
+    rhai: Vec<RhaiChunk>,
+    /// Variables assigned exactly once, by a `let` with a constant value.
+    consts: HashMap<Slot, f64>,
+    assigned: HashMap<Slot, usize>,
+    temps: usize,
+    rhai_functions: Vec<String>,
+}
+
+fn is_sensor(name: &str) -> bool {
+    statements::SENSORS.iter().any(|s| s.0 == name)
+}
+
+impl<'a> Compiler<'a> {
+    fn new(src: &'a Source, arm: &'a Arm) -> Compiler<'a> {
+        Compiler {
+            src,
+            arm,
+            code: vec![],
+            spans: vec![],
+            slots: vec![],
+            names: HashMap::new(),
+            params: vec![],
+            rhai: vec![],
+            consts: HashMap::new(),
+            assigned: HashMap::new(),
+            temps: 0,
+            rhai_functions: vec![],
+        }
+    }
+
+    fn emit(&mut self, i: Instr, span: Span) -> usize {
+        self.code.push(i);
+        self.spans.push(span);
+        self.code.len() - 1
+    }
+
+    fn here(&self) -> usize {
+        self.code.len()
+    }
+
+    fn patch(&mut self, at: usize, target: usize) {
+        match &mut self.code[at] {
+            Instr::Jump(t)
+            | Instr::JumpIfFalse(t)
+            | Instr::JumpIfFalseKeep(t)
+            | Instr::JumpIfTrueKeep(t) => *t = target,
+            Instr::Line { on_miss, .. } => *on_miss = Some(target),
+            _ => {}
+        }
+    }
+
+    fn check_size(&self, span: Span) -> Result<(), Error> {
+        if self.code.len() > MAX_CODE || self.slots.len() > MAX_SLOTS {
+            return Err(Error::script(
+                Code::Budget,
+                format!(
+                    "the script is too large: more than {MAX_CODE} instructions or {MAX_SLOTS} variables"
+                ),
+                span,
+            ));
+        }
+        Ok(())
+    }
+
+    fn declare_raw(&mut self, name: &str) -> Slot {
+        if let Some(s) = self.names.get(name) {
+            return *s;
+        }
+        let s = self.slots.len() as Slot;
+        self.slots.push(name.to_string());
+        self.names.insert(name.to_string(), s);
+        s
+    }
+
+    fn declare(&mut self, id: &Ident) -> Result<Slot, Error> {
+        if is_sensor(&id.name) || id.name == "pose" {
+            return Err(Error::script(
+                Code::BadParam,
+                format!("`{}` is a built-in name and cannot be a variable", id.name),
+                id.span,
+            )
+            .help("choose another name"));
+        }
+        if let Some(s) = self.names.get(&id.name) {
+            return Err(Error::script(
+                Code::BadParam,
+                format!("`{}` is already declared", id.name),
+                id.span,
+            )
+            .help(format!("to change it, write `{} = …` without `let`", id.name))
+            .label(format!("slot {s}")));
+        }
+        self.check_size(id.span)?;
+        Ok(self.declare_raw(&id.name))
+    }
+
+    fn temp(&mut self) -> Slot {
+        let name = format!("$t{}", self.temps);
+        self.temps += 1;
+        self.declare_raw(&name)
+    }
+
+    fn resolve(&self, id: &str, span: Span) -> Result<Slot, Error> {
+        self.names.get(id).copied().ok_or_else(|| {
+            let mut e = Error::script(
+                Code::UnknownName,
+                format!("unknown variable `{id}`"),
+                span,
+            );
+            let cands = self
+                .names
+                .keys()
+                .filter(|k| !k.starts_with('$'))
+                .map(String::as_str)
+                .chain(statements::SENSORS.iter().map(|s| s.0));
+            if let Some(m) = did_you_mean(id, cands) {
+                e = e.help(format!("did you mean `{m}`?"));
+            } else {
+                e = e.help(format!("declare it first: `let {id} = …`"));
+            }
+            e
+        })
+    }
+
+    fn note_assign(&mut self, slot: Slot) {
+        *self.assigned.entry(slot).or_insert(0) += 1;
+        self.consts.remove(&slot);
+    }
+
+    fn block(&mut self, stmts: &[Stmt]) -> Result<(), Error> {
+        for s in stmts {
+            self.stmt(s)?;
+        }
+        Ok(())
+    }
+
+    fn stmt(&mut self, s: &Stmt) -> Result<(), Error> {
+        self.check_size(s.span)?;
+        match &s.kind {
+            StmtKind::Let(name, e) => {
+                self.expr(e, s.span)?;
+                let slot = self.declare(name)?;
+                self.emit(Instr::Store(slot), s.span);
+                let first = !self.assigned.contains_key(&slot);
+                self.note_assign(slot);
+                if first && let Some(v) = self.fold(e) {
+                    self.consts.insert(slot, v);
+                }
+            }
+            StmtKind::Param(name, default) => {
+                let slot = self.declare(name)?;
+                self.params.push(ParamInfo {
+                    name: name.name.clone(),
+                    slot,
+                    span: name.span,
+                });
+                self.note_assign(slot);
+                if let Some(d) = default {
+                    self.emit(Instr::Defined(slot), s.span);
+                    let skip = self.emit(Instr::JumpIfFalse(0), s.span);
+                    let end = self.emit(Instr::Jump(0), s.span);
+                    let set = self.here();
+                    self.patch(skip, set);
+                    self.expr(d, s.span)?;
+                    self.emit(Instr::Store(slot), s.span);
+                    let h = self.here();
+                    self.patch(end, h);
+                }
+            }
+            StmtKind::Assign(name, e) => {
+                let slot = self.resolve(&name.name, name.span)?;
+                self.expr(e, s.span)?;
+                self.emit(Instr::Store(slot), s.span);
+                self.note_assign(slot);
+            }
+            StmtKind::If(cond, then, els) => {
+                self.expr(cond, s.span)?;
+                let jf = self.emit(Instr::JumpIfFalse(0), cond.span);
+                self.block(then)?;
+                match els {
+                    Some(e) => {
+                        let j = self.emit(Instr::Jump(0), s.span);
+                        let h = self.here();
+                        self.patch(jf, h);
+                        self.block(e)?;
+                        let h = self.here();
+                        self.patch(j, h);
+                    }
+                    None => {
+                        let h = self.here();
+                        self.patch(jf, h);
+                    }
+                }
+            }
+            StmtKind::Repeat(n, body) => {
+                if let Some(v) = self.fold(n)
+                    && (v < 0.0 || v.fract() != 0.0)
+                {
+                    return Err(Error::script(
+                        Code::BadParam,
+                        format!("`repeat` needs a whole number of times ≥ 0, got {}", fmt_num(v)),
+                        n.span,
+                    ));
+                }
+                let counter = self.temp();
+                self.expr(n, s.span)?;
+                self.emit(Instr::Store(counter), s.span);
+                let top = self.here();
+                self.emit(Instr::Load(counter), s.span);
+                self.emit(Instr::Push(Value::Num(0.0)), s.span);
+                self.emit(Instr::Binary(BinOp::Gt), s.span);
+                let jf = self.emit(Instr::JumpIfFalse(0), s.span);
+                self.block(body)?;
+                self.emit(Instr::Load(counter), s.span);
+                self.emit(Instr::Push(Value::Num(1.0)), s.span);
+                self.emit(Instr::Binary(BinOp::Sub), s.span);
+                self.emit(Instr::Store(counter), s.span);
+                self.emit(Instr::Jump(top), s.span);
+                let h = self.here();
+                self.patch(jf, h);
+            }
+            StmtKind::While(cond, body) => {
+                let top = self.here();
+                self.expr(cond, s.span)?;
+                let jf = self.emit(Instr::JumpIfFalse(0), cond.span);
+                self.block(body)?;
+                self.emit(Instr::Jump(top), s.span);
+                let h = self.here();
+                self.patch(jf, h);
+            }
+            StmtKind::Print(es) => {
+                if es.len() > 255 {
+                    return Err(Error::script(Code::BadParam, "`print` takes at most 255 values", s.span));
+                }
+                for e in es {
+                    self.expr(e, s.span)?;
+                }
+                self.emit(Instr::Print(es.len() as u8), s.span);
+            }
+            StmtKind::Report(items) => {
+                let mut seen: Vec<&str> = vec![];
+                for n in items {
+                    if seen.contains(&n.key.name.as_str()) {
+                        return Err(Error::script(
+                            Code::BadParam,
+                            format!("`{}` is reported twice in one statement", n.key.name),
+                            n.key.span,
+                        ));
+                    }
+                    seen.push(&n.key.name);
+                    self.expr(&n.value, s.span)?;
+                    self.emit(Instr::Report(n.key.name.clone()), s.span);
+                }
+            }
+            StmtKind::Rhai(code) => {
+                let idx = self.rhai.len();
+                self.rhai.push(RhaiChunk {
+                    code: code.clone(),
+                    offset: s.span.start,
+                    file: None,
+                    library: false,
+                });
+                self.emit(Instr::Rhai(idx), s.span);
+            }
+            StmtKind::Use(path) => self.use_file(path, s.span)?,
+            StmtKind::Command(cmd) => self.command(cmd, s.span)?,
+        }
+        Ok(())
+    }
+
+    fn use_file(&mut self, path: &str, span: Span) -> Result<(), Error> {
+        let io = |msg: String| Error::script(Code::Io, msg, span);
+        let dir = self.src.dir.clone().unwrap_or_else(|| PathBuf::from("."));
+        let rel = Path::new(path);
+        if rel.is_absolute()
+            || rel
+                .components()
+                .any(|c| matches!(c, std::path::Component::ParentDir))
+        {
+            return Err(io(format!(
+                "`use \"{path}\"`: the file must be inside the script's folder"
+            ))
+            .help("give a path relative to the script, without `..`"));
+        }
+        let full = dir.join(rel);
+        let canon_dir = dir.canonicalize().map_err(|e| io(format!("{}: {e}", dir.display())))?;
+        let canon = full
+            .canonicalize()
+            .map_err(|e| io(format!("cannot read `{path}`: {e}")))?;
+        if !canon.starts_with(&canon_dir) {
+            return Err(io(format!(
+                "`use \"{path}\"` leads outside the script's folder"
+            )));
+        }
+        let text = std::fs::read_to_string(&canon)
+            .map_err(|e| io(format!("cannot read `{path}`: {e}")))?;
+        self.rhai.push(RhaiChunk {
+            code: text.clone(),
+            offset: 0,
+            file: Some((path.to_string(), text)),
+            library: true,
+        });
+        Ok(())
+    }
+
+    /// Constant value of an expression, if it has one.
+    fn fold(&self, e: &Expr) -> Option<f64> {
+        match &e.kind {
+            ExprKind::Num(v) => Some(*v),
+            ExprKind::Var(n) => self.names.get(n).and_then(|s| self.consts.get(s)).copied(),
+            ExprKind::Unary(UnOp::Neg, x) => self.fold(x).map(|v| -v),
+            ExprKind::Binary(op, a, b) => {
+                let (a, b) = (self.fold(a)?, self.fold(b)?);
+                let v = match op {
+                    BinOp::Add => a + b,
+                    BinOp::Sub => a - b,
+                    BinOp::Mul => a * b,
+                    BinOp::Div if b != 0.0 => a / b,
+                    _ => return None,
+                };
+                v.is_finite().then_some(v)
+            }
+            _ => None,
+        }
+    }
+
+    fn expr(&mut self, e: &Expr, stmt: Span) -> Result<(), Error> {
+        let _ = stmt;
+        let sp = e.span;
+        match &e.kind {
+            ExprKind::Num(v) => {
+                self.emit(Instr::Push(Value::Num(*v)), sp);
+            }
+            ExprKind::Str(s) => {
+                self.emit(Instr::Push(Value::Str(Rc::from(s.as_str()))), sp);
+            }
+            ExprKind::Bool(b) => {
+                self.emit(Instr::Push(Value::Bool(*b)), sp);
+            }
+            ExprKind::Var(n) => {
+                if n == "pose" {
+                    self.emit(Instr::Pose, sp);
+                } else if is_sensor(n) && !self.names.contains_key(n) {
+                    let c = self.cond(e)?;
+                    self.emit(Instr::Sense(c), sp);
+                } else {
+                    let s = self.resolve(n, sp)?;
+                    self.emit(Instr::Load(s), sp);
+                }
+            }
+            ExprKind::List(items) => {
+                if items.len() > u16::MAX as usize {
+                    return Err(Error::script(Code::Budget, "the list is too long", sp));
+                }
+                for i in items {
+                    self.expr(i, stmt)?;
+                }
+                self.emit(Instr::MakeList(items.len() as u16), sp);
+            }
+            ExprKind::Unary(op, x) => {
+                self.expr(x, stmt)?;
+                self.emit(if *op == UnOp::Neg { Instr::Neg } else { Instr::Not }, sp);
+            }
+            ExprKind::Binary(BinOp::And, a, b) | ExprKind::Binary(BinOp::Or, a, b) => {
+                let is_and = matches!(e.kind, ExprKind::Binary(BinOp::And, ..));
+                self.expr(a, stmt)?;
+                let j = self.emit(
+                    if is_and {
+                        Instr::JumpIfFalseKeep(0)
+                    } else {
+                        Instr::JumpIfTrueKeep(0)
+                    },
+                    sp,
+                );
+                self.expr(b, stmt)?;
+                let h = self.here();
+                self.patch(j, h);
+            }
+            ExprKind::Binary(op, a, b) => {
+                self.expr(a, stmt)?;
+                self.expr(b, stmt)?;
+                self.emit(Instr::Binary(*op), sp);
+            }
+            ExprKind::Call(name, args) => self.call(name, args, sp, stmt)?,
+            ExprKind::Field(base, f) => {
+                self.expr(base, stmt)?;
+                self.emit(Instr::Field(f.name.clone()), sp);
+            }
+            ExprKind::Index(base, i) => {
+                self.expr(base, stmt)?;
+                self.expr(i, stmt)?;
+                self.emit(Instr::Index, sp);
+            }
+        }
+        Ok(())
+    }
+
+    fn call(&mut self, name: &Ident, args: &[Expr], sp: Span, stmt: Span) -> Result<(), Error> {
+        if name.name == "defined" {
+            let [Expr {
+                kind: ExprKind::Var(v),
+                span,
+            }] = args
+            else {
+                return Err(Error::script(
+                    Code::BadParam,
+                    "`defined` takes one variable name",
+                    sp,
+                ));
+            };
+            let s = self.resolve(v, *span)?;
+            self.emit(Instr::Defined(s), sp);
+            return Ok(());
+        }
+        if args.len() > 255 {
+            return Err(Error::script(Code::BadParam, "too many arguments", sp));
+        }
+        if let Some((b, arity)) = Builtin::lookup(&name.name) {
+            let ok = match arity {
+                Some(n) => args.len() == n,
+                None => !args.is_empty(),
+            };
+            if !ok {
+                let want = arity.map_or("at least one argument".to_string(), |n| {
+                    format!("{n} argument{}", if n == 1 { "" } else { "s" })
+                });
+                return Err(Error::script(
+                    Code::BadParam,
+                    format!("`{}` takes {want}, got {}", name.name, args.len()),
+                    sp,
+                ));
+            }
+            for a in args {
+                self.expr(a, stmt)?;
+            }
+            self.emit(Instr::Call(b, args.len() as u8), sp);
+            return Ok(());
+        }
+        if !self.rhai.is_empty() || self.rhai_functions.contains(&name.name) {
+            // Resolved against the Rhai code when the engine loads it.
+            for a in args {
+                self.expr(a, stmt)?;
+            }
+            self.emit(Instr::CallRhai(name.name.clone(), args.len() as u8), sp);
+            return Ok(());
+        }
+        let mut e = Error::script(
+            Code::UnknownName,
+            format!("unknown function `{}`", name.name),
+            name.span,
+        );
+        if let Some(m) = did_you_mean(&name.name, Builtin::ALL.iter().map(|b| b.1)) {
+            e = e.help(format!("did you mean `{m}`?"));
+        } else {
+            e = e.help("define it in a `rhai { … }` block or a `use`d file");
+        }
+        Err(e)
+    }
+
+    /// A sensor condition (`until light or touch`).
+    fn cond(&self, e: &Expr) -> Result<Cond, Error> {
+        let bad = |span: Span, what: &str| {
+            Error::script(
+                Code::UnknownSensor,
+                format!("{what} is not a sensor condition"),
+                span,
+            )
+            .help(format!(
+                "a condition combines sensor names with `and`, `or`, `not`: {}",
+                statements::SENSORS
+                    .iter()
+                    .map(|s| s.0)
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ))
+        };
+        Ok(match &e.kind {
+            ExprKind::Var(n) => match n.as_str() {
+                "light" | "light_upper" => Cond::Blocked(Beam::Upper),
+                "clear" | "clear_upper" => Cond::Not(Box::new(Cond::Blocked(Beam::Upper))),
+                "light_lower" => Cond::Blocked(Beam::Lower),
+                "clear_lower" => Cond::Not(Box::new(Cond::Blocked(Beam::Lower))),
+                "touch" => Cond::Or(
+                    Box::new(Cond::Touch(Finger::Left)),
+                    Box::new(Cond::Touch(Finger::Right)),
+                ),
+                "touch_left" => Cond::Touch(Finger::Left),
+                "touch_right" => Cond::Touch(Finger::Right),
+                "touch_both" => Cond::And(
+                    Box::new(Cond::Touch(Finger::Left)),
+                    Box::new(Cond::Touch(Finger::Right)),
+                ),
+                other => {
+                    let mut err = Error::script(
+                        Code::UnknownSensor,
+                        format!("unknown sensor `{other}`"),
+                        e.span,
+                    );
+                    if let Some(m) = did_you_mean(other, statements::SENSORS.iter().map(|s| s.0)) {
+                        err = err.help(format!("did you mean `{m}`?"));
+                    } else {
+                        err = bad(e.span, &format!("`{other}`"));
+                        err.code = Code::UnknownSensor;
+                        err.message = format!("unknown sensor `{other}`");
+                    }
+                    return Err(err);
+                }
+            },
+            ExprKind::Unary(UnOp::Not, x) => Cond::Not(Box::new(self.cond(x)?)),
+            ExprKind::Binary(BinOp::And, a, b) => {
+                Cond::And(Box::new(self.cond(a)?), Box::new(self.cond(b)?))
+            }
+            ExprKind::Binary(BinOp::Or, a, b) => {
+                Cond::Or(Box::new(self.cond(a)?), Box::new(self.cond(b)?))
+            }
+            _ => return Err(bad(e.span, "this expression")),
+        })
+    }
+
+    /// A value operand: a constant, a variable, or a temporary computed here.
+    fn arg(&mut self, e: &Expr, stmt: Span) -> Result<Arg, Error> {
+        if let Some(v) = literal(e) {
+            return Ok(Arg::Const(v));
+        }
+        if let ExprKind::Var(n) = &e.kind
+            && n != "pose"
+            && !(is_sensor(n) && !self.names.contains_key(n))
+        {
+            return Ok(Arg::Var(self.resolve(n, e.span)?));
+        }
+        self.expr(e, stmt)?;
+        let t = self.temp();
+        self.emit(Instr::Store(t), e.span);
+        if let Some(v) = self.fold(e) {
+            self.consts.insert(t, v);
+        }
+        Ok(Arg::Var(t))
+    }
+
+    fn command(&mut self, c: &Command, span: Span) -> Result<(), Error> {
+        let Some(spec) = statements::find(&c.name.name) else {
+            let mut e = Error::script(
+                Code::UnknownStatement,
+                format!("unknown statement `{}`", c.name.name),
+                c.name.span,
+            );
+            let cands = STATEMENTS
+                .iter()
+                .map(|s| s.name)
+                .chain(statements::KEYWORDS.iter().copied());
+            e = match did_you_mean(&c.name.name, cands) {
+                Some(m) => e.help(format!("did you mean `{m}`?")),
+                None => e.help(format!(
+                    "the statements are: {}",
+                    STATEMENTS.iter().map(|s| s.name).collect::<Vec<_>>().join(", ")
+                )),
+            };
+            return Err(e);
+        };
+        let args = self.validate(spec, c, span)?;
+        let get = |k: &str| args.named.iter().find(|(n, _)| *n == k).map(|(_, e)| *e);
+        let quote = self.src.text.get(span.start..span.end).unwrap_or("").lines().next().unwrap_or("").trim().to_string();
+        match spec.name {
+            "home" => {
+                self.emit(Instr::Home, span);
+            }
+            "joints" => {
+                let waist = get("waist").map(|e| self.arg(e, span)).transpose()?;
+                let shoulder = get("shoulder").map(|e| self.arg(e, span)).transpose()?;
+                let elbow = get("elbow").map(|e| self.arg(e, span)).transpose()?;
+                if waist.is_none() && shoulder.is_none() && elbow.is_none() {
+                    return Err(Error::script(
+                        Code::MissingParam,
+                        "`joints` needs at least one of waist=, shoulder=, elbow=",
+                        span,
+                    )
+                    .help("e.g. `joints shoulder=41 elbow=111.32`"));
+                }
+                self.emit(Instr::Joints { waist, shoulder, elbow }, span);
+            }
+            "move" => {
+                let x = self.req_arg(&args, "x", span)?;
+                let z = self.req_arg(&args, "z", span)?;
+                let waist = get("waist").map(|e| self.arg(e, span)).transpose()?;
+                self.emit(Instr::Move { x, z, waist }, span);
+            }
+            "hmove" | "vmove" => {
+                let horizontal = spec.name == "hmove";
+                let (axis, at_key, d_key) = if horizontal {
+                    (Axis::Horizontal, "z", "dx")
+                } else {
+                    (Axis::Vertical, "x", "dz")
+                };
+                let at = get(at_key).map(|e| self.arg(e, span)).transpose()?;
+                let d_expr = get(d_key).ok_or_else(|| self.missing(spec, d_key, span))?;
+                if self.fold(d_expr) == Some(0.0) {
+                    return Err(Error::script(
+                        Code::BadParam,
+                        format!("`{quote}`: {d_key}=0 would never move"),
+                        d_expr.span,
+                    )
+                    .help(format!("give a non-zero increment, e.g. {d_key}=5")));
+                }
+                let down = args.word == Some("down");
+                let d = if down {
+                    match self.fold(d_expr) {
+                        Some(v) => Arg::Const(-v),
+                        None => {
+                            self.expr(d_expr, span)?;
+                            self.emit(Instr::Neg, d_expr.span);
+                            let t = self.temp();
+                            self.emit(Instr::Store(t), d_expr.span);
+                            Arg::Var(t)
+                        }
+                    }
+                } else {
+                    self.arg(d_expr, span)?
+                };
+                let bound = if let Some(e) = get("count") {
+                    if let Some(v) = self.fold(e)
+                        && v.fract() != 0.0
+                    {
+                        return Err(Error::script(
+                            Code::BadParam,
+                            format!("`{quote}`: count={} is not a whole number", fmt_num(v)),
+                            e.span,
+                        ));
+                    }
+                    Bound::Count(self.arg(e, span)?)
+                } else if let Some(e) = get("max") {
+                    Bound::Max(self.arg(e, span)?)
+                } else {
+                    Bound::To(self.req_arg(&args, "to", span)?)
+                };
+                let guard = c.until.as_ref().map(|u| self.cond(u)).transpose()?;
+                let bind = c.bind.as_ref().map(|b| self.bind_slot(b)).transpose()?;
+                let at_line = self.emit(
+                    Instr::Line {
+                        axis,
+                        at,
+                        d,
+                        bound,
+                        guard,
+                        on_miss: None,
+                        bind,
+                    },
+                    span,
+                );
+                if let Some(b) = &c.else_block {
+                    let skip = self.emit(Instr::Jump(0), span);
+                    let h = self.here();
+                    self.patch(at_line, h);
+                    self.block(b)?;
+                    let h = self.here();
+                    self.patch(skip, h);
+                }
+            }
+            "turn" => {
+                if let Some(e) = args.value {
+                    let a = self.arg(e, span)?;
+                    self.emit(Instr::Turn { angle: a, relative: false }, span);
+                } else if let Some(e) = get("to") {
+                    let a = self.arg(e, span)?;
+                    self.emit(Instr::Turn { angle: a, relative: false }, span);
+                } else {
+                    let a = self.req_arg(&args, "by", span)?;
+                    self.emit(Instr::Turn { angle: a, relative: true }, span);
+                }
+            }
+            "grip" => {
+                let op = match (args.word, &c.until, get("width")) {
+                    (Some(_), None, None) if get("max").is_none() => GripOp::Open,
+                    (None, Some(u), None) => {
+                        let until = self.cond(u)?;
+                        let max = get("max").map(|e| self.arg(e, span)).transpose()?;
+                        GripOp::Close { until, max }
+                    }
+                    (None, None, Some(w)) if get("max").is_none() => GripOp::Width(self.arg(w, span)?),
+                    _ => {
+                        return Err(Error::script(
+                            Code::BadParam,
+                            format!("`{quote}`: grip takes one form"),
+                            span,
+                        )
+                        .help(format!("write one of: {}", spec.usage)));
+                    }
+                };
+                self.emit(Instr::Grip(op), span);
+            }
+            "sweep" => {
+                let from = match get("from") {
+                    Some(e) => self.arg(e, span)?,
+                    None => Arg::Const(-40.0),
+                };
+                let to = match get("to") {
+                    Some(e) => self.arg(e, span)?,
+                    None => Arg::Const(40.0),
+                };
+                let step = self.req_arg(&args, "step", span)?;
+                let bind = c.bind.as_ref().map(|b| self.bind_slot(b)).transpose()?;
+                self.emit(Instr::Sweep { from, to, step, bind }, span);
+            }
+            "range" => {
+                let bind = c.bind.as_ref().map(|b| self.bind_slot(b)).transpose()?;
+                self.emit(Instr::Range { bind }, span);
+            }
+            "speed" => {
+                let e = args.value.ok_or_else(|| self.missing(spec, "<n>", span))?;
+                let r = self.arm.profile.limits.speed;
+                if let Some(v) = self.fold(e)
+                    && (!r.contains(v) || v.fract() != 0.0)
+                {
+                    return Err(Error::script(
+                        Code::Limit,
+                        format!("`{quote}`: speed {} is outside {}…{} (whole numbers)", fmt_num(v), r.0, r.1),
+                        e.span,
+                    )
+                    .help(format!("the profile allows speeds {}…{}", r.0, r.1)));
+                }
+                let a = self.arg(e, span)?;
+                self.emit(Instr::Speed(a), span);
+            }
+            "temperature" => {
+                let e = args.value.ok_or_else(|| self.missing(spec, "<deg C>", span))?;
+                let a = self.arg(e, span)?;
+                self.emit(Instr::Temperature(a), span);
+            }
+            _ => {
+                return Err(Error::script(
+                    Code::UnknownStatement,
+                    format!("`{}` is not implemented", spec.name),
+                    span,
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn bind_slot(&mut self, b: &Ident) -> Result<Slot, Error> {
+        match self.names.get(&b.name) {
+            Some(s) => {
+                let s = *s;
+                self.note_assign(s);
+                Ok(s)
+            }
+            None => {
+                let s = self.declare(b)?;
+                self.note_assign(s);
+                Ok(s)
+            }
+        }
+    }
+
+    fn missing(&self, spec: &StatementSpec, key: &str, span: Span) -> Error {
+        Error::script(
+            Code::MissingParam,
+            format!("`{}` needs `{key}`", spec.name),
+            span,
+        )
+        .help(format!("usage: {}", spec.usage))
+    }
+
+    fn req_arg(&mut self, args: &Validated<'_>, key: &str, span: Span) -> Result<Arg, Error> {
+        let spec = args.spec;
+        let e = args
+            .named
+            .iter()
+            .find(|(n, _)| *n == key)
+            .map(|(_, e)| *e)
+            .ok_or_else(|| self.missing(spec, key, span))?;
+        self.arg(e, span)
+    }
+
+    /// Check a command's shape against its spec and constant values against ranges.
+    fn validate<'c>(
+        &self,
+        spec: &'static StatementSpec,
+        c: &'c Command,
+        span: Span,
+    ) -> Result<Validated<'c>, Error> {
+        let quote = self.src.text.get(span.start..span.end).unwrap_or("").lines().next().unwrap_or("").trim();
+        let mut v = Validated {
+            spec,
+            word: None,
+            value: None,
+            named: vec![],
+        };
+        let mut pos = c.positional.iter();
+        match spec.positional {
+            Positional::None => {}
+            Positional::Word(words) | Positional::OptWord(words) => {
+                let first = pos.next();
+                match first {
+                    Some(Expr {
+                        kind: ExprKind::Var(w),
+                        ..
+                    }) if words.contains(&w.as_str()) => {
+                        v.word = words.iter().find(|x| **x == w.as_str()).copied();
+                    }
+                    Some(e) => {
+                        let mut err = Error::script(
+                            Code::BadParam,
+                            format!(
+                                "`{}` expects {} here",
+                                spec.name,
+                                words.iter().map(|w| format!("`{w}`")).collect::<Vec<_>>().join(" or ")
+                            ),
+                            e.span,
+                        );
+                        if let ExprKind::Var(w) = &e.kind
+                            && let Some(m) = did_you_mean(w, words.iter().copied())
+                        {
+                            err = err.help(format!("did you mean `{m}`?"));
+                        } else {
+                            err = err.help(format!("usage: {}", spec.usage));
+                        }
+                        return Err(err);
+                    }
+                    None if matches!(spec.positional, Positional::Word(_)) => {
+                        return Err(Error::script(
+                            Code::MissingParam,
+                            format!(
+                                "`{}` needs {}",
+                                spec.name,
+                                words.iter().map(|w| format!("`{w}`")).collect::<Vec<_>>().join(" or ")
+                            ),
+                            c.name.span,
+                        )
+                        .help(format!("usage: {}", spec.usage)));
+                    }
+                    None => {}
+                }
+            }
+            Positional::Value(unit, range) => {
+                let e = pos.next();
+                if let (Some(e), Some((lo, hi))) = (e, range)
+                    && let Some(x) = self.fold(e)
+                    && !(lo..=hi).contains(&x)
+                {
+                    return Err(Error::script(
+                        Code::BadParam,
+                        format!("`{quote}`: {}{} is outside {lo}…{hi}{}", fmt_num(x), unit.suffix(), unit.suffix()),
+                        e.span,
+                    ));
+                }
+                v.value = e;
+            }
+        }
+        // `turn 10`: the one command whose value is optional.
+        if spec.name == "turn" && v.value.is_none() {
+            v.value = pos.next();
+        }
+        if let Some(extra) = pos.next() {
+            let mut err = Error::script(
+                Code::BadParam,
+                format!("unexpected value in `{}`", spec.name),
+                extra.span,
+            )
+            .help(format!("usage: {}", spec.usage));
+            if let ExprKind::Var(n) = &extra.kind
+                && let Some(m) = did_you_mean(n, spec.params.iter().map(|p| p.name))
+            {
+                err = err.help(format!("parameters are written `key=value`: did you mean `{m}=…`?"));
+            }
+            return Err(err);
+        }
+        for n in &c.named {
+            let Some(ps) = spec.params.iter().find(|p| p.name == n.key.name) else {
+                let mut err = Error::script(
+                    Code::UnknownParam,
+                    format!("`{}` has no parameter `{}`", spec.name, n.key.name),
+                    n.key.span,
+                );
+                err = match did_you_mean(&n.key.name, spec.params.iter().map(|p| p.name)) {
+                    Some(m) => err.help(format!("did you mean `{m}`?")),
+                    None if spec.params.is_empty() => err.help(format!("`{}` takes no parameters", spec.name)),
+                    None => err.help(format!("usage: {}", spec.usage)),
+                };
+                return Err(err);
+            };
+            if v.named.iter().any(|(k, _)| *k == ps.name) {
+                return Err(Error::script(
+                    Code::BadParam,
+                    format!("`{}` is given twice", ps.name),
+                    n.key.span,
+                ));
+            }
+            if let Some((lo, hi)) = ps.range
+                && let Some(x) = self.fold(&n.value)
+                && !(lo..=hi).contains(&x)
+            {
+                return Err(Error::script(
+                    Code::BadParam,
+                    format!(
+                        "`{quote}`: {}={}{} is outside {}…{}{}",
+                        ps.name,
+                        fmt_num(x),
+                        ps.unit.suffix(),
+                        fmt_num(lo),
+                        fmt_num(hi),
+                        ps.unit.suffix()
+                    ),
+                    n.value.span,
+                )
+                .help(format!("{}: {}", ps.name, ps.doc)));
+            }
+            v.named.push((ps.name, &n.value));
+        }
+        let given = |k: &str| v.named.iter().any(|(n, _)| *n == k);
+        for ps in spec.params.iter().filter(|p| p.required) {
+            if !given(ps.name) {
+                return Err(self.missing(spec, &format!("{}=", ps.name), span));
+            }
+        }
+        if !spec.one_of.is_empty() {
+            let n = spec.one_of.iter().filter(|k| given(k)).count()
+                + usize::from(spec.name == "turn" && v.value.is_some());
+            if n != 1 {
+                let list = spec
+                    .one_of
+                    .iter()
+                    .map(|k| format!("`{k}=`"))
+                    .collect::<Vec<_>>()
+                    .join(", ");
+                let (code, msg) = if n == 0 {
+                    (Code::MissingParam, format!("`{}` needs a travel bound: one of {list}", spec.name))
+                } else {
+                    (Code::BadParam, format!("`{}` takes only one of {list}", spec.name))
+                };
+                let example = if spec.name == "turn" {
+                    "e.g. `turn 10` or `turn by=-5`".to_string()
+                } else {
+                    format!("e.g. `{} count=10`", quote)
+                };
+                return Err(Error::script(code, msg, span).help(example));
+            }
+        }
+        if c.until.is_some() && !spec.until {
+            return Err(Error::script(
+                Code::BadParam,
+                format!("`{}` cannot be guarded with `until`", spec.name),
+                c.until.as_ref().map_or(span, |u| u.span),
+            ));
+        }
+        if c.else_block.is_some() && (c.until.is_none() || spec.name == "grip") {
+            return Err(Error::script(
+                Code::BadParam,
+                format!("`else` needs a guarded `{}` (with `until`)", spec.name),
+                span,
+            )
+            .help("the `else` block runs when the condition never held within the bound"));
+        }
+        if let Some(b) = &c.bind
+            && !spec.bind
+        {
+            return Err(Error::script(
+                Code::BadParam,
+                format!("`{}` has no result to bind", spec.name),
+                b.span,
+            ));
+        }
+        Ok(v)
+    }
+}
+
+/// A number literal, possibly negated.
+fn literal(e: &Expr) -> Option<f64> {
+    match &e.kind {
+        ExprKind::Num(v) => Some(*v),
+        ExprKind::Unary(UnOp::Neg, x) => literal(x).map(|v| -v),
+        _ => None,
+    }
+}
+
+struct Validated<'c> {
+    spec: &'static StatementSpec,
+    word: Option<&'static str>,
+    value: Option<&'c Expr>,
+    named: Vec<(&'static str, &'c Expr)>,
+}

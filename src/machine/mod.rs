@@ -1,0 +1,123 @@
+//! The machine layer: the one interface between the VM and hardware. A step
+//! command (speed and six signed step counts, optionally with a stop condition
+//! the machine evaluates at every motor step), sensor reads, ranging, stop.
+//! Implementations: the in-process simulator ([`sim`]), a scripted test machine
+//! ([`scripted`]), and the serial board driver.
+
+pub mod scripted;
+pub mod sim;
+
+use crate::compile::instr::Cond;
+use crate::kinematics::Steps;
+
+/// The binary sensors at the fingertips.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Sensors {
+    pub upper_blocked: bool,
+    pub lower_blocked: bool,
+    pub touch_left: bool,
+    pub touch_right: bool,
+}
+
+/// One command to the motors.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepCommand {
+    pub speed: u32,
+    /// M1 (waist) … M6 (gripper).
+    pub steps: Steps,
+    /// Stop at the first motor step at which this holds.
+    pub until: Option<Cond>,
+}
+
+/// What a step command did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StepResult {
+    /// Steps actually made by each motor (all of them unless the condition fired).
+    pub made: Steps,
+    /// The stop condition fired.
+    pub fired: bool,
+}
+
+/// Why the machine could not do what it was asked.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MachineError {
+    /// The arm ran into something; the message names it.
+    #[error("{message}")]
+    Collision { message: String, made: Steps },
+    /// A sensor reported something impossible.
+    #[error("sensor fault: {0}")]
+    Sensor(String),
+    /// The link to the board failed (exit 74).
+    #[error("{0}")]
+    Io(String),
+    /// The board refused or reported an error.
+    #[error("board error: {0}")]
+    Board(String),
+    /// The run was cancelled while the machine was moving.
+    #[error("cancelled")]
+    Cancelled { made: Steps },
+}
+
+/// An ultrasonic reading: the echo count, or none.
+pub type Echo = Option<u32>;
+
+/// The hardware interface.
+pub trait Machine {
+    /// A short name for messages ("simulator", "board on /dev/ttyUSB0").
+    fn name(&self) -> String;
+    /// Run one step command; returns the steps made.
+    fn step(&mut self, cmd: &StepCommand) -> Result<StepResult, MachineError>;
+    /// Read the fingertip sensors.
+    fn sensors(&mut self) -> Result<Sensors, MachineError>;
+    /// One ultrasonic ranging: the echo count.
+    fn range(&mut self) -> Result<Echo, MachineError>;
+    /// Stop everything now.
+    fn stop(&mut self) -> Result<(), MachineError>;
+    /// The object held between both closed touch switches, if the machine can tell.
+    fn held(&mut self) -> Option<String> {
+        None
+    }
+}
+
+/// Motor positions along a step command, one motor step at a time: after tick
+/// `t` of `n`, motor `i` has made `round(steps[i]·t/n)` steps. The board does
+/// the same, so the simulator and a real arm stop at the same point.
+pub fn interpolate(steps: &Steps, tick: u64, ticks: u64) -> Steps {
+    let mut out = [0i64; 6];
+    if ticks == 0 {
+        return out;
+    }
+    for i in 0..6 {
+        let s = steps[i] as i128 * tick as i128;
+        let n = ticks as i128;
+        // Round half away from zero, in integers.
+        let q = (2 * s.abs() + n) / (2 * n);
+        out[i] = (if s < 0 { -q } else { q }) as i64;
+    }
+    out
+}
+
+/// Ticks of a step command: the largest motor count.
+pub fn ticks(steps: &Steps) -> u64 {
+    steps.iter().map(|s| s.unsigned_abs()).max().unwrap_or(0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn interpolation_ends_exactly_and_moves_one_step_per_tick() {
+        let s = [0, -100, -829, -1406, 1406, 7];
+        let n = ticks(&s);
+        assert_eq!(interpolate(&s, n, n), s);
+        let mut prev = [0; 6];
+        for t in 1..=n {
+            let p = interpolate(&s, t, n);
+            for i in 0..6 {
+                assert!((p[i] - prev[i]).abs() <= 1);
+            }
+            prev = p;
+        }
+    }
+}

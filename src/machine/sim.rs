@@ -1,0 +1,208 @@
+//! The in-process simulator of the arm: exact step counters, motor-step
+//! interpolation of every command (as a board does it), stop conditions
+//! evaluated at each motor step, and sensors and collisions from an
+//! [`Environment`] (the world). It receives exactly the stream a board would.
+
+use super::{Echo, Machine, MachineError, Sensors, StepCommand, StepResult, interpolate, ticks};
+use crate::kinematics::{Arm, Steps};
+
+/// What the simulated arm senses and bumps into.
+pub trait Environment {
+    /// True when nothing in it can be sensed or hit (the sensors never change).
+    fn is_empty(&self) -> bool;
+    /// The fingertip sensors at a pose.
+    fn sense(&self, arm: &Arm, c: &Steps) -> Sensors;
+    /// The object the arm would be inside at this pose, if any.
+    fn collision(&self, arm: &Arm, c: &Steps) -> Option<String>;
+    /// Distance from the ultrasonic sensor to the nearest echoing surface, mm.
+    fn echo_mm(&self, arm: &Arm, c: &Steps) -> Option<f64>;
+    /// Air temperature, °C.
+    fn temperature_c(&self) -> f64;
+    /// The object between both closed fingers, if any.
+    fn held(&self, arm: &Arm, c: &Steps) -> Option<String>;
+}
+
+/// A world with nothing in it.
+#[derive(Debug, Clone)]
+pub struct EmptyWorld {
+    pub temperature_c: f64,
+}
+
+impl Default for EmptyWorld {
+    fn default() -> Self {
+        EmptyWorld {
+            temperature_c: 31.0,
+        }
+    }
+}
+
+impl Environment for EmptyWorld {
+    fn is_empty(&self) -> bool {
+        true
+    }
+    fn sense(&self, _: &Arm, _: &Steps) -> Sensors {
+        Sensors::default()
+    }
+    fn collision(&self, _: &Arm, _: &Steps) -> Option<String> {
+        None
+    }
+    fn echo_mm(&self, _: &Arm, _: &Steps) -> Option<f64> {
+        None
+    }
+    fn temperature_c(&self) -> f64 {
+        self.temperature_c
+    }
+    fn held(&self, _: &Arm, _: &Steps) -> Option<String> {
+        None
+    }
+}
+
+/// Speed-of-sound factor relative to the calibration temperature (paper §2).
+pub fn sound_factor(t_c: f64, calibrated_at_c: f64) -> f64 {
+    ((273.2 + t_c) / (273.2 + calibrated_at_c)).sqrt()
+}
+
+/// The simulator.
+pub struct Sim {
+    pub arm: Arm,
+    counters: Steps,
+    env: Box<dyn Environment>,
+    /// Motor steps simulated so far (for statistics).
+    pub ticks: u64,
+    noise: Noise,
+}
+
+/// A small deterministic generator for sonar noise (seeded; no crate needed
+/// for one normal variate per reading).
+struct Noise(u64);
+
+impl Noise {
+    fn next_f64(&mut self) -> f64 {
+        // xorshift64*
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn normal(&mut self) -> f64 {
+        let (u1, u2) = (self.next_f64().max(1e-12), self.next_f64());
+        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    }
+}
+
+impl Sim {
+    pub fn new(arm: Arm, env: Box<dyn Environment>) -> Sim {
+        let seed = arm.profile.sonar.noise_seed.max(1);
+        Sim {
+            arm,
+            counters: [0; 6],
+            env,
+            ticks: 0,
+            noise: Noise(seed),
+        }
+    }
+
+    /// The simulator's own step counters (the truth).
+    pub fn counters(&self) -> Steps {
+        self.counters
+    }
+
+    /// Put the arm somewhere (tests).
+    pub fn set_counters(&mut self, c: Steps) {
+        self.counters = c;
+    }
+
+    pub fn environment(&self) -> &dyn Environment {
+        self.env.as_ref()
+    }
+
+    /// The echo count the sensor would return for a true distance.
+    pub fn count_for(&mut self, d_mm: f64) -> u32 {
+        let s = &self.arm.profile.sonar;
+        let k = sound_factor(self.env.temperature_c(), s.calibrated_at_c);
+        let mut d = d_mm;
+        if s.noise_mm > 0.0 {
+            d += s.noise_mm * self.noise.normal();
+        }
+        if s.end_residuals {
+            // The paper's ends: the horn near, a weak echo far (> 2 mm residuals).
+            if d < 175.0 {
+                d += 0.02 * (175.0 - d);
+            } else if d > 500.0 {
+                d += 0.03 * (d - 500.0);
+            }
+        }
+        let c = ((d / k - s.offset_mm) / s.slope_mm).round();
+        c.max(0.0) as u32
+    }
+}
+
+impl Machine for Sim {
+    fn name(&self) -> String {
+        "simulator".into()
+    }
+
+    fn step(&mut self, cmd: &StepCommand) -> Result<StepResult, MachineError> {
+        let n = ticks(&cmd.steps);
+        let start = self.counters;
+        let empty = self.env.is_empty();
+        // With nothing to sense, the sensors cannot change during the move.
+        if let Some(cond) = &cmd.until
+            && cond.holds(&self.env.sense(&self.arm, &start))
+        {
+            return Ok(StepResult {
+                made: [0; 6],
+                fired: true,
+            });
+        }
+        if empty {
+            self.counters = Arm::apply(&start, &cmd.steps);
+            self.ticks += n;
+            return Ok(StepResult {
+                made: cmd.steps,
+                fired: false,
+            });
+        }
+        let mut made = [0; 6];
+        for t in 1..=n {
+            let m = interpolate(&cmd.steps, t, n);
+            let c = Arm::apply(&start, &m);
+            if let Some(obj) = self.env.collision(&self.arm, &c) {
+                self.counters = Arm::apply(&start, &made);
+                return Err(MachineError::Collision {
+                    message: format!("the hand would run into `{obj}`"),
+                    made,
+                });
+            }
+            made = m;
+            self.counters = c;
+            self.ticks += 1;
+            if let Some(cond) = &cmd.until
+                && cond.holds(&self.env.sense(&self.arm, &c))
+            {
+                return Ok(StepResult { made, fired: true });
+            }
+        }
+        Ok(StepResult { made, fired: false })
+    }
+
+    fn sensors(&mut self) -> Result<Sensors, MachineError> {
+        Ok(self.env.sense(&self.arm, &self.counters))
+    }
+
+    fn range(&mut self) -> Result<Echo, MachineError> {
+        let g = &self.arm.profile.geometry;
+        match self.env.echo_mm(&self.arm, &self.counters) {
+            Some(d) if d >= g.sonar_min_mm && d <= g.sonar_max_mm => Ok(Some(self.count_for(d))),
+            _ => Ok(None),
+        }
+    }
+
+    fn stop(&mut self) -> Result<(), MachineError> {
+        Ok(())
+    }
+
+    fn held(&mut self) -> Option<String> {
+        self.env.held(&self.arm, &self.counters)
+    }
+}

@@ -1,0 +1,159 @@
+//! One run of a script, end to end, as a library call: compile and check,
+//! build the host over a machine, run the VM, collect the report, the trace
+//! and the final pose. The CLI, the tests and the benchmarks use this.
+
+use crate::compile::{self, Source, instr::Program};
+use crate::diag::{Error, Phase};
+use crate::kinematics::{Arm, Pose};
+use crate::machine::Machine;
+use crate::machine::sim::{Environment, Sim};
+use crate::profile::Profile;
+use crate::vm::host::{Host, TraceRow};
+use crate::vm::value::Value;
+use crate::vm::{Limits, Vm};
+use std::cell::RefCell;
+use std::io::Write;
+use std::rc::Rc;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+/// How to run.
+pub struct RunOptions {
+    pub profile: Profile,
+    /// `--set name=value`.
+    pub sets: Vec<(String, Value)>,
+    pub limits: Limits,
+    pub cancel: Arc<AtomicBool>,
+    /// Where `print` goes.
+    pub output: Box<dyn Write>,
+    /// Keep the trace rows.
+    pub trace: bool,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        RunOptions {
+            profile: Profile::rm101(),
+            sets: vec![],
+            limits: Limits::default(),
+            cancel: Arc::new(AtomicBool::new(false)),
+            output: Box::new(std::io::sink()),
+            trace: true,
+        }
+    }
+}
+
+/// What a run produced; on error, everything up to the error.
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    pub report: Vec<(String, Value)>,
+    pub trace: Vec<TraceRow>,
+    pub pose: Pose,
+    pub held: Option<String>,
+    pub error: Option<Error>,
+}
+
+/// A `--set` value: a number, `true`/`false`, or else a string.
+pub fn parse_set_value(s: &str) -> Value {
+    match s {
+        "true" => Value::Bool(true),
+        "false" => Value::Bool(false),
+        _ => match s.parse::<f64>() {
+            Ok(v) if v.is_finite() => Value::Num(v),
+            _ => Value::Str(Rc::from(s)),
+        },
+    }
+}
+
+/// Compile and check a script for a profile.
+pub fn check(src: &Source, profile: &Profile) -> Result<Program, Error> {
+    compile::compile(src, &Arm::new(profile.clone()))
+}
+
+/// Run a compiled program on the simulator in an environment.
+pub fn run_sim(program: &Program, env: Box<dyn Environment>, opts: RunOptions) -> RunResult {
+    let arm = Arm::new(opts.profile.clone());
+    let sim = Sim::new(arm, env);
+    run_on(program, Box::new(sim), opts)
+}
+
+/// A `Vec<TraceRow>` shared with the caller.
+#[derive(Clone, Default)]
+pub struct SharedTrace(pub Rc<RefCell<Vec<TraceRow>>>);
+
+impl crate::vm::host::TraceSink for SharedTrace {
+    fn row(&mut self, row: &TraceRow) {
+        self.0.borrow_mut().push(*row);
+    }
+}
+
+/// Run a compiled program on any machine.
+pub fn run_on(program: &Program, machine: Box<dyn Machine>, opts: RunOptions) -> RunResult {
+    let arm = Arm::new(opts.profile.clone());
+    let mut host = Host::new(arm, machine);
+    host.cancel = opts.cancel.clone();
+    let trace = SharedTrace::default();
+    if opts.trace {
+        host.trace = Box::new(trace.clone());
+    }
+    let mut vm = Vm::new(program, host);
+    vm.limits = opts.limits;
+    vm.set_output(opts.output);
+    for (k, v) in opts.sets {
+        if let Err(m) = vm.set_param(&k, v) {
+            return RunResult {
+                report: vec![],
+                trace: vec![],
+                pose: vm.host.borrow().pose(),
+                held: None,
+                error: Some(Error::new(Phase::Script, crate::diag::Code::UnknownName, m)),
+            };
+        }
+    }
+    if !program.rhai.is_empty() {
+        match crate::script::Engine::load(program, &opts.cancel) {
+            Ok(engine) => vm.set_script_host(Box::new(engine)),
+            Err(e) => {
+                return RunResult {
+                    report: vec![],
+                    trace: vec![],
+                    pose: vm.host.borrow().pose(),
+                    held: None,
+                    error: Some(e),
+                };
+            }
+        }
+    }
+    let result = vm.run();
+    let pose = vm.host.borrow().pose();
+    let held = vm.host.borrow_mut().machine.held();
+    let rows = std::mem::take(&mut *trace.0.borrow_mut());
+    match result {
+        Ok(o) => RunResult {
+            report: o.report,
+            trace: rows,
+            pose,
+            held,
+            error: None,
+        },
+        Err(e) => RunResult {
+            report: vm.take_report(),
+            trace: rows,
+            pose,
+            held,
+            error: Some(e),
+        },
+    }
+}
+
+/// The trace as CSV text, header first.
+pub fn trace_csv(rows: &[TraceRow]) -> String {
+    let mut s = String::with_capacity(rows.len() * 80 + 64);
+    s.push_str(crate::vm::host::TRACE_HEADER);
+    s.push('\n');
+    for r in rows {
+        s.push_str(&r.csv());
+        s.push('\n');
+    }
+    s
+}

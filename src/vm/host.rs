@@ -1,0 +1,352 @@
+//! The host side of motion: owns the machine, the host's step counters (all
+//! an open-loop arm knows of its pose), the speed, the assumed temperature and
+//! the trace. Every motion, from the VM or from Rhai, goes through here.
+
+use crate::compile::instr::Cond;
+use crate::kinematics::line::{Extent, Increment, LineSpec};
+use crate::kinematics::{Arm, GRIP, KinError, Pose, Steps};
+use crate::machine::{Machine, MachineError, Sensors, StepCommand, StepResult};
+use crate::vm::value::Value;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// One row of the trace: a step command and the pose after it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TraceRow {
+    pub line: usize,
+    pub speed: u32,
+    pub steps: Steps,
+    pub pose: Pose,
+}
+
+/// The trace CSV header (the format golden tests compare).
+pub const TRACE_HEADER: &str = "line,speed,m1,m2,m3,m4,m5,m6,waist,shoulder,elbow,x,z";
+
+impl TraceRow {
+    /// The row as CSV, 4 decimals.
+    pub fn csv(&self) -> String {
+        let s = &self.steps;
+        let p = &self.pose;
+        format!(
+            "{},{},{},{},{},{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4}",
+            self.line,
+            self.speed,
+            s[0],
+            s[1],
+            s[2],
+            s[3],
+            s[4],
+            s[5],
+            p.waist + 0.0,
+            p.shoulder + 0.0,
+            p.elbow + 0.0,
+            p.x + 0.0,
+            p.z + 0.0
+        )
+    }
+}
+
+/// Where trace rows go.
+pub trait TraceSink {
+    fn row(&mut self, row: &TraceRow);
+}
+
+impl TraceSink for Vec<TraceRow> {
+    fn row(&mut self, row: &TraceRow) {
+        self.push(*row);
+    }
+}
+
+/// A sink that drops rows.
+pub struct NoTrace;
+impl TraceSink for NoTrace {
+    fn row(&mut self, _: &TraceRow) {}
+}
+
+/// Why a motion did not complete.
+#[derive(Debug)]
+pub enum MotionError {
+    Kin(KinError),
+    Machine(MachineError),
+    Cancelled,
+}
+
+impl From<KinError> for MotionError {
+    fn from(e: KinError) -> Self {
+        MotionError::Kin(e)
+    }
+}
+impl From<MachineError> for MotionError {
+    fn from(e: MachineError) -> Self {
+        match e {
+            MachineError::Cancelled { .. } => MotionError::Cancelled,
+            e => MotionError::Machine(e),
+        }
+    }
+}
+
+/// The outcome of a guarded or unguarded line.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LineOutcome {
+    /// The condition fired (always false without one).
+    pub found: bool,
+    /// Increments sent.
+    pub increments: u64,
+}
+
+pub struct Host {
+    pub arm: Arm,
+    pub machine: Box<dyn Machine>,
+    pub counters: Steps,
+    pub speed: u32,
+    /// The air temperature the host assumes for ranging, °C.
+    pub temperature_c: f64,
+    pub trace: Box<dyn TraceSink>,
+    pub cancel: Arc<AtomicBool>,
+    /// Source line of the statement now running (for the trace).
+    pub line: usize,
+    /// Step commands sent.
+    pub commands: u64,
+    /// The last sensor reading taken.
+    pub last_sensors: Option<Sensors>,
+}
+
+impl Host {
+    pub fn new(arm: Arm, machine: Box<dyn Machine>) -> Host {
+        let speed = arm.profile.default_speed;
+        let t = arm.profile.sonar.calibrated_at_c;
+        Host {
+            arm,
+            machine,
+            counters: [0; 6],
+            speed,
+            temperature_c: t,
+            trace: Box::new(NoTrace),
+            cancel: Arc::new(AtomicBool::new(false)),
+            line: 0,
+            commands: 0,
+            last_sensors: None,
+        }
+    }
+
+    pub fn pose(&self) -> Pose {
+        self.arm.pose(&self.counters)
+    }
+
+    fn check_cancel(&self) -> Result<(), MotionError> {
+        if self.cancel.load(Ordering::Relaxed) {
+            return Err(MotionError::Cancelled);
+        }
+        Ok(())
+    }
+
+    /// Send one step command; the counters follow what the machine made.
+    pub fn send(&mut self, steps: Steps, until: Option<&Cond>) -> Result<StepResult, MotionError> {
+        self.check_cancel()?;
+        let cmd = StepCommand {
+            speed: self.speed,
+            steps,
+            until: until.cloned(),
+        };
+        let result = self.machine.step(&cmd);
+        let made = match &result {
+            Ok(r) => r.made,
+            Err(MachineError::Collision { made, .. }) | Err(MachineError::Cancelled { made }) => {
+                *made
+            }
+            Err(_) => [0; 6],
+        };
+        self.counters = Arm::apply(&self.counters, &made);
+        self.commands += 1;
+        let row = TraceRow {
+            line: self.line,
+            speed: self.speed,
+            steps: made,
+            pose: self.pose(),
+        };
+        self.trace.row(&row);
+        Ok(result?)
+    }
+
+    /// Send a point-to-point command, unless it is empty.
+    fn send_ptp(&mut self, d: Steps) -> Result<(), MotionError> {
+        if d != [0; 6] {
+            self.send(d, None)?;
+        }
+        Ok(())
+    }
+
+    pub fn home(&mut self) -> Result<(), MotionError> {
+        let mut d = [0; 6];
+        for (i, v) in d.iter_mut().enumerate() {
+            *v = -self.counters[i];
+        }
+        self.send_ptp(d)
+    }
+
+    pub fn joints(&mut self, t: &crate::kinematics::JointTarget) -> Result<(), MotionError> {
+        let d = self.arm.joint_move(&self.counters, t)?;
+        self.send_ptp(d)
+    }
+
+    pub fn move_to(&mut self, x: f64, z: f64, waist: Option<f64>) -> Result<(), MotionError> {
+        let d = self.arm.cartesian_move(&self.counters, x, z, waist)?;
+        self.send_ptp(d)
+    }
+
+    pub fn turn_to(&mut self, deg: f64) -> Result<(), MotionError> {
+        let d = self.arm.waist_move(&self.counters, deg)?;
+        self.send_ptp(d)
+    }
+
+    /// A straight line: planned whole first (so a path that would fail never
+    /// starts), then streamed increment by increment.
+    pub fn line(&mut self, spec: LineSpec, guard: Option<&Cond>) -> Result<LineOutcome, MotionError> {
+        let start = self.counters;
+        for inc in self.arm.line(&start, spec)? {
+            inc?;
+        }
+        let arm = self.arm.clone();
+        let mut n = 0;
+        let mut planner = arm.line(&start, spec)?;
+        loop {
+            // Re-plan from where the arm really is: a machine may make fewer steps.
+            let Some(inc) = planner.next() else { break };
+            let Increment { steps, .. } = inc?;
+            let r = self.send(steps, guard)?;
+            n += 1;
+            if r.fired {
+                return Ok(LineOutcome {
+                    found: true,
+                    increments: n,
+                });
+            }
+            if r.made != steps {
+                return Err(MotionError::Machine(MachineError::Board(format!(
+                    "the machine made {:?} of {:?} steps without its condition firing",
+                    r.made, steps
+                ))));
+            }
+        }
+        Ok(LineOutcome {
+            found: false,
+            increments: n,
+        })
+    }
+
+    /// The extent of a line bounded by travel from the current pose.
+    pub fn max_extent(&self, horizontal: bool, d: f64, max: f64) -> Extent {
+        let p = self.pose();
+        let cur = if horizontal { p.x } else { p.z };
+        Extent::To(cur + max * d.signum())
+    }
+
+    pub fn grip_open(&mut self) -> Result<(), MotionError> {
+        let mut d = [0; 6];
+        d[GRIP] = -self.counters[GRIP];
+        self.send_ptp(d)
+    }
+
+    /// Set the gripper opening in mm.
+    pub fn grip_width(&mut self, mm: f64) -> Result<(), MotionError> {
+        let p = &self.arm.profile;
+        if !(0.0..=p.home.grip_open_mm).contains(&mm) {
+            return Err(MotionError::Kin(KinError::JointLimit {
+                joint: crate::kinematics::Joint::Grip,
+                value: mm,
+                min: 0.0,
+                max: p.home.grip_open_mm,
+            }));
+        }
+        let target = ((mm - p.home.grip_open_mm) / p.steps.grip_mm).round() as i64;
+        let mut d = [0; 6];
+        d[GRIP] = target - self.counters[GRIP];
+        self.send_ptp(d)
+    }
+
+    /// Close the gripper until the condition holds; returns whether it did.
+    pub fn grip_close(&mut self, until: &Cond, max: Option<u64>) -> Result<bool, MotionError> {
+        let closed = self.arm.profile.grip_closed_steps();
+        let room = (self.counters[GRIP] - closed).max(0) as u64;
+        let n = max.map_or(room, |m| m.min(room));
+        let mut d = [0; 6];
+        d[GRIP] = -(n as i64);
+        if n == 0 {
+            return Ok(until.holds(&self.sensors()?));
+        }
+        Ok(self.send(d, Some(until))?.fired)
+    }
+
+    pub fn sensors(&mut self) -> Result<Sensors, MotionError> {
+        let s = self.machine.sensors()?;
+        self.last_sensors = Some(s);
+        Ok(s)
+    }
+
+    /// Sensor distance for an echo count, corrected for the assumed temperature.
+    pub fn echo_distance(&self, count: u32) -> f64 {
+        let s = &self.arm.profile.sonar;
+        let k = crate::machine::sim::sound_factor(self.temperature_c, s.calibrated_at_c);
+        (s.slope_mm * count as f64 + s.offset_mm) * k
+    }
+
+    /// One ranging, as a map: `found`, `count`, `sensor_mm` (from the sensor),
+    /// `distance` (from the waist axis), `direction` (waist angle).
+    pub fn range(&mut self) -> Result<Value, MotionError> {
+        self.check_cancel()?;
+        let echo = self.machine.range()?;
+        let dir = self.pose().waist;
+        let fwd = self.arm.profile.geometry.sonar_forward_mm;
+        Ok(match echo {
+            Some(c) => {
+                let d = self.echo_distance(c);
+                Value::map([
+                    ("found", Value::Bool(true)),
+                    ("count", Value::Num(c as f64)),
+                    ("sensor_mm", Value::Num(d)),
+                    ("distance", Value::Num(d + fwd)),
+                    ("direction", Value::Num(dir)),
+                ])
+            }
+            None => Value::map([
+                ("found", Value::Bool(false)),
+                ("count", Value::Nil),
+                ("sensor_mm", Value::Nil),
+                ("distance", Value::Nil),
+                ("direction", Value::Num(dir)),
+            ]),
+        })
+    }
+
+    /// The pose as a map for scripts, with the fingertip geometry.
+    pub fn pose_value(&self) -> Value {
+        let p = self.pose();
+        let g = &self.arm.profile.geometry;
+        let open = self.arm.profile.home.grip_open_mm;
+        let forward = g.finger_forward_mm * (1.0 - (p.grip_mm / open).clamp(0.0, 1.0));
+        Value::map([
+            ("waist", Value::Num(p.waist)),
+            ("shoulder", Value::Num(p.shoulder)),
+            ("elbow", Value::Num(p.elbow)),
+            ("wrist", Value::Num(p.wrist)),
+            ("x", Value::Num(p.x)),
+            ("z", Value::Num(p.z)),
+            ("grip", Value::Num(p.grip_mm)),
+            // Horizontal distance from the waist axis to the beams and switches.
+            ("tip_x", Value::Num(p.x + g.finger_reach_mm + forward)),
+            // Heights above the floor of the wrist axis and the two beams.
+            ("wrist_z", Value::Num(g.shoulder_height_mm + p.z)),
+            ("beam_z", Value::Num(g.shoulder_height_mm + p.z + g.upper_beam_mm)),
+            ("lower_beam_z", Value::Num(g.shoulder_height_mm + p.z - g.lower_beam_mm)),
+        ])
+    }
+
+    /// "X=… Z=… (waist …°, shoulder …°, elbow …°)".
+    pub fn where_text(&self) -> String {
+        let p = self.pose();
+        format!(
+            "X={:.2} Z={:.2} mm (waist {:.2}°, shoulder {:.2}°, elbow {:.2}°)",
+            p.x, p.z, p.waist, p.shoulder, p.elbow
+        )
+    }
+}

@@ -1,0 +1,791 @@
+//! The VM: runs a checked [`Program`] instruction by instruction over a value
+//! stack and variable slots, sending motion through the [`Host`]. Runtime
+//! errors carry the statement's span and say where the arm stopped.
+
+pub mod host;
+pub mod value;
+
+use crate::compile::instr::{Arg, Bound, Builtin, GripOp, Instr, Program};
+use crate::diag::{Code, Error, Phase};
+use crate::kinematics::JointTarget;
+use crate::kinematics::line::{Axis, Extent, LineSpec};
+use crate::syntax::ast::BinOp;
+use host::{Host, MotionError};
+use std::cell::RefCell;
+use std::io::Write;
+use std::rc::Rc;
+use std::sync::atomic::Ordering;
+use value::Value;
+
+/// Most values on the stack at once (expressions are shallow; this is a guard).
+const MAX_STACK: usize = 4096;
+
+/// Limits of one run.
+#[derive(Debug, Clone, Copy)]
+pub struct Limits {
+    /// Instructions executed before the run stops with an error.
+    pub max_instructions: u64,
+    /// Step commands sent before the run stops with an error.
+    pub max_commands: u64,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits {
+            max_instructions: 200_000_000,
+            max_commands: 10_000_000,
+        }
+    }
+}
+
+/// Hooks for Rhai (implemented in `script`): the VM knows nothing of the engine.
+pub trait ScriptHost {
+    /// Run inline block `idx`, with the VM's variables visible and settable.
+    fn run_block(&mut self, idx: usize, pc: usize, vm: &mut VmState<'_>) -> Result<(), Error>;
+    /// Call a function with arguments.
+    fn call(&mut self, name: &str, args: Vec<Value>, pc: usize, vm: &mut VmState<'_>) -> Result<Value, Error>;
+}
+
+/// What a script host may touch while Rhai runs.
+pub struct VmState<'a> {
+    pub program: &'a Program,
+    pub slots: &'a mut Vec<Value>,
+    pub host: &'a Rc<RefCell<Host>>,
+    pub out: &'a mut dyn Write,
+}
+
+/// The result of a finished run.
+#[derive(Debug, Clone, Default)]
+pub struct Outcome {
+    /// `report` values in the order first reported.
+    pub report: Vec<(String, Value)>,
+}
+
+pub struct Vm<'p> {
+    program: &'p Program,
+    pub host: Rc<RefCell<Host>>,
+    slots: Vec<Value>,
+    stack: Vec<Value>,
+    report: Vec<(String, Value)>,
+    out: Box<dyn Write>,
+    pub limits: Limits,
+    script: Option<Box<dyn ScriptHost>>,
+    executed: u64,
+}
+
+impl<'p> Vm<'p> {
+    pub fn new(program: &'p Program, host: Host) -> Vm<'p> {
+        Vm {
+            program,
+            host: Rc::new(RefCell::new(host)),
+            slots: vec![Value::Nil; program.slots.len()],
+            stack: Vec::with_capacity(64),
+            report: vec![],
+            out: Box::new(std::io::stdout()),
+            limits: Limits::default(),
+            script: None,
+            executed: 0,
+        }
+    }
+
+    /// Where `print` writes.
+    pub fn set_output(&mut self, out: Box<dyn Write>) {
+        self.out = out;
+    }
+
+    pub fn set_script_host(&mut self, s: Box<dyn ScriptHost>) {
+        self.script = Some(s);
+    }
+
+    /// Give a `param` its value from outside (`--set`).
+    pub fn set_param(&mut self, name: &str, v: Value) -> Result<(), String> {
+        match self.program.params.iter().find(|p| p.name == name) {
+            Some(p) => {
+                self.slots[p.slot as usize] = v;
+                Ok(())
+            }
+            None => {
+                let known: Vec<&str> = self.program.params.iter().map(|p| p.name.as_str()).collect();
+                Err(if known.is_empty() {
+                    format!("--set {name}: the script declares no `param`s")
+                } else {
+                    format!(
+                        "--set {name}: the script has no `param {name}` (it has: {})",
+                        known.join(", ")
+                    )
+                })
+            }
+        }
+    }
+
+    /// Current value of a variable (REPL, tests).
+    pub fn var(&self, name: &str) -> Option<&Value> {
+        let i = self.program.slots.iter().position(|s| s == name)?;
+        self.slots.get(i)
+    }
+
+    /// Seed variables (REPL sessions carry values across statements).
+    pub fn set_slots(&mut self, values: Vec<Value>) {
+        for (i, v) in values.into_iter().enumerate() {
+            if i < self.slots.len() {
+                self.slots[i] = v;
+            }
+        }
+    }
+
+    /// The report so far (after an error: what was reported before it).
+    pub fn take_report(&mut self) -> Vec<(String, Value)> {
+        std::mem::take(&mut self.report)
+    }
+
+    pub fn slots(&self) -> &[Value] {
+        &self.slots
+    }
+
+    /// Run to the end.
+    pub fn run(&mut self) -> Result<Outcome, Error> {
+        let r = self.run_from(0);
+        if r.is_err() {
+            // The arm stays where it stopped; tell the machine to halt.
+            let _ = self.host.borrow_mut().machine.stop();
+        }
+        r?;
+        let _ = self.out.flush();
+        Ok(Outcome {
+            report: std::mem::take(&mut self.report),
+        })
+    }
+
+    fn err(&self, pc: usize, code: Code, msg: impl std::fmt::Display) -> Error {
+        Error::runtime(
+            code,
+            format!("`{}`: {msg}", self.program.statement_text(pc)),
+            self.program.spans.get(pc).copied().unwrap_or_default(),
+        )
+    }
+
+    fn where_help(&self) -> String {
+        format!("the arm stopped at {}", self.host.borrow().where_text())
+    }
+
+    fn motion_err(&self, pc: usize, e: MotionError) -> Error {
+        match e {
+            MotionError::Kin(k) => {
+                let mut err = crate::compile::check::kin_error(self.program, pc, &k, Phase::Runtime);
+                err.help = Some(match err.help {
+                    Some(h) => format!("{h}; {}", self.where_help()),
+                    None => self.where_help(),
+                });
+                err
+            }
+            MotionError::Machine(m) => {
+                use crate::machine::MachineError as M;
+                let (code, phase) = match &m {
+                    M::Collision { .. } => (Code::Collision, Phase::Runtime),
+                    M::Sensor(_) => (Code::Sensor, Phase::Runtime),
+                    M::Io(_) => (Code::Io, Phase::Io),
+                    _ => (Code::Machine, Phase::Runtime),
+                };
+                let mut e = self.err(pc, code, m).help(self.where_help());
+                e.phase = phase;
+                e
+            }
+            MotionError::Cancelled => self
+                .err(pc, Code::Cancelled, "the run was cancelled")
+                .help(self.where_help()),
+        }
+    }
+
+    fn pop(&mut self) -> Value {
+        self.stack.pop().unwrap_or(Value::Nil)
+    }
+
+    fn num(&self, pc: usize, v: &Value, what: &str) -> Result<f64, Error> {
+        match v {
+            Value::Num(n) if n.is_finite() => Ok(*n),
+            Value::Num(n) => Err(self.err(pc, Code::Type, format!("{what} is {n}, not a finite number"))),
+            Value::Nil => Err(self
+                .err(pc, Code::Type, format!("{what} has no value"))
+                .help("a `param` without a default needs `--set name=value`")),
+            other => Err(self.err(
+                pc,
+                Code::Type,
+                format!("{what} must be a number, not {} ({other})", other.type_name()),
+            )),
+        }
+    }
+
+    fn arg(&self, pc: usize, a: &Arg, what: &str) -> Result<f64, Error> {
+        match a {
+            Arg::Const(v) => Ok(*v),
+            Arg::Var(s) => {
+                let name = &self.program.slots[*s as usize];
+                let what = if name.starts_with('$') {
+                    what.to_string()
+                } else {
+                    format!("{what} (`{name}`)")
+                };
+                self.num(pc, &self.slots[*s as usize], &what)
+            }
+        }
+    }
+
+    fn opt_arg(&self, pc: usize, a: &Option<Arg>, what: &str) -> Result<Option<f64>, Error> {
+        a.as_ref().map(|a| self.arg(pc, a, what)).transpose()
+    }
+
+    fn truthy(&self, pc: usize, v: &Value) -> Result<bool, Error> {
+        match v {
+            Value::Bool(b) => Ok(*b),
+            other => Err(self.err(
+                pc,
+                Code::Type,
+                format!("a condition must be true or false, not {} ({other})", other.type_name()),
+            )),
+        }
+    }
+
+    fn run_from(&mut self, mut pc: usize) -> Result<(), Error> {
+        let code = &self.program.code;
+        loop {
+            let Some(instr) = code.get(pc) else {
+                return Ok(());
+            };
+            self.executed += 1;
+            if self.executed & 1023 == 0 {
+                if self.host.borrow().cancel.load(Ordering::Relaxed) {
+                    return Err(self
+                        .err(pc, Code::Cancelled, "the run was cancelled")
+                        .help(self.where_help()));
+                }
+                if self.executed > self.limits.max_instructions {
+                    return Err(self
+                        .err(
+                            pc,
+                            Code::Budget,
+                            format!(
+                                "the script ran {} instructions without finishing",
+                                self.limits.max_instructions
+                            ),
+                        )
+                        .help("an endless loop? raise the budget with --max-instructions"));
+                }
+            }
+            if self.stack.len() > MAX_STACK {
+                return Err(self.err(pc, Code::Budget, "the expression stack overflowed"));
+            }
+            let mut next = pc + 1;
+            match instr {
+                Instr::Push(v) => self.stack.push(v.clone()),
+                Instr::Load(s) => self.stack.push(self.slots[*s as usize].clone()),
+                Instr::Store(s) => {
+                    let v = self.pop();
+                    self.slots[*s as usize] = v;
+                }
+                Instr::Pop => {
+                    self.pop();
+                }
+                Instr::Neg => {
+                    let v = self.pop();
+                    let n = self.num(pc, &v, "the operand of `-`")?;
+                    self.stack.push(Value::Num(-n));
+                }
+                Instr::Not => {
+                    let v = self.pop();
+                    let b = self.truthy(pc, &v)?;
+                    self.stack.push(Value::Bool(!b));
+                }
+                Instr::Binary(op) => {
+                    let b = self.pop();
+                    let a = self.pop();
+                    let v = self.binary(pc, *op, a, b)?;
+                    self.stack.push(v);
+                }
+                Instr::Call(f, n) => {
+                    let at = self.stack.len().saturating_sub(*n as usize);
+                    let args: Vec<Value> = self.stack.split_off(at);
+                    let v = self.builtin(pc, *f, &args)?;
+                    self.stack.push(v);
+                }
+                Instr::CallRhai(name, n) => {
+                    let at = self.stack.len().saturating_sub(*n as usize);
+                    let args: Vec<Value> = self.stack.split_off(at);
+                    let v = self.with_script(pc, |s, st| s.call(name, args, pc, st))?;
+                    self.stack.push(v);
+                }
+                Instr::Rhai(idx) => {
+                    let idx = *idx;
+                    self.with_script(pc, |s, st| s.run_block(idx, pc, st))?;
+                }
+                Instr::Field(f) => {
+                    let v = self.pop();
+                    let r = match &v {
+                        Value::Map(m) => m.get(f).cloned().ok_or_else(|| {
+                            let keys: Vec<&str> = m.keys().map(String::as_str).collect();
+                            let mut e = self.err(pc, Code::Type, format!("the map has no field `{f}`"));
+                            e = match crate::compile::statements::did_you_mean(f, keys.iter().copied()) {
+                                Some(k) => e.help(format!("did you mean `{k}`?")),
+                                None => e.help(format!("its fields are: {}", keys.join(", "))),
+                            };
+                            e
+                        })?,
+                        other => {
+                            return Err(self.err(
+                                pc,
+                                Code::Type,
+                                format!("`.{f}` needs a map, not {}", other.type_name()),
+                            ));
+                        }
+                    };
+                    self.stack.push(r);
+                }
+                Instr::Index => {
+                    let i = self.pop();
+                    let v = self.pop();
+                    let r = match (&v, &i) {
+                        (Value::List(l), Value::Num(n)) => {
+                            if n.fract() != 0.0 || *n < 0.0 || *n as usize >= l.len() {
+                                return Err(self.err(
+                                    pc,
+                                    Code::Type,
+                                    format!("index {i} is outside the list (length {})", l.len()),
+                                ));
+                            }
+                            l[*n as usize].clone()
+                        }
+                        (Value::Map(m), Value::Str(k)) => m.get(&**k).cloned().unwrap_or(Value::Nil),
+                        _ => {
+                            return Err(self.err(
+                                pc,
+                                Code::Type,
+                                format!("cannot index {} with {}", v.type_name(), i.type_name()),
+                            ));
+                        }
+                    };
+                    self.stack.push(r);
+                }
+                Instr::MakeList(n) => {
+                    let at = self.stack.len().saturating_sub(*n as usize);
+                    let items = self.stack.split_off(at);
+                    self.stack.push(Value::list(items));
+                }
+                Instr::Defined(s) => {
+                    let d = !matches!(self.slots[*s as usize], Value::Nil);
+                    self.stack.push(Value::Bool(d));
+                }
+                Instr::Sense(c) => {
+                    let s = self
+                        .host
+                        .borrow_mut()
+                        .sensors()
+                        .map_err(|e| self.motion_err(pc, e))?;
+                    self.stack.push(Value::Bool(c.holds(&s)));
+                }
+                Instr::Pose => {
+                    let v = self.host.borrow().pose_value();
+                    self.stack.push(v);
+                }
+                Instr::Jump(t) => next = *t,
+                Instr::JumpIfFalse(t) => {
+                    let v = self.pop();
+                    if !self.truthy(pc, &v)? {
+                        next = *t;
+                    }
+                }
+                Instr::JumpIfFalseKeep(t) | Instr::JumpIfTrueKeep(t) => {
+                    let want = matches!(instr, Instr::JumpIfTrueKeep(_));
+                    let v = self.stack.last().cloned().unwrap_or(Value::Nil);
+                    if self.truthy(pc, &v)? == want {
+                        next = *t;
+                    } else {
+                        self.pop();
+                    }
+                }
+                Instr::Print(n) => {
+                    let at = self.stack.len().saturating_sub(*n as usize);
+                    let items = self.stack.split_off(at);
+                    let line: Vec<String> = items.iter().map(|v| v.to_string()).collect();
+                    writeln!(self.out, "{}", line.join(" ")).map_err(|e| {
+                        let mut er = self.err(pc, Code::Io, format!("cannot print: {e}"));
+                        er.phase = Phase::Io;
+                        er
+                    })?;
+                }
+                Instr::Report(k) => {
+                    let v = self.pop();
+                    match self.report.iter_mut().find(|(n, _)| n == k) {
+                        Some(slot) => slot.1 = v,
+                        None => self.report.push((k.clone(), v)),
+                    }
+                }
+                Instr::Halt => return Ok(()),
+                _ => {
+                    if let Some(t) = self.motion(pc, instr)? {
+                        next = t;
+                    }
+                }
+            }
+            pc = next;
+        }
+    }
+
+    fn with_script<T>(
+        &mut self,
+        pc: usize,
+        f: impl FnOnce(&mut dyn ScriptHost, &mut VmState<'_>) -> Result<T, Error>,
+    ) -> Result<T, Error> {
+        let Some(mut script) = self.script.take() else {
+            return Err(self.err(pc, Code::Rhai, "this run has no Rhai engine"));
+        };
+        let mut st = VmState {
+            program: self.program,
+            slots: &mut self.slots,
+            host: &self.host,
+            out: &mut *self.out,
+        };
+        let r = f(script.as_mut(), &mut st);
+        self.script = Some(script);
+        r
+    }
+
+    /// Motion instructions; returns a jump target when one is taken.
+    fn motion(&mut self, pc: usize, instr: &Instr) -> Result<Option<usize>, Error> {
+        let line = self.program.line_of(pc);
+        {
+            let mut h = self.host.borrow_mut();
+            h.line = line;
+            if h.commands >= self.limits.max_commands {
+                drop(h);
+                return Err(self.err(
+                    pc,
+                    Code::Budget,
+                    format!("the run sent {} step commands without finishing", self.limits.max_commands),
+                ));
+            }
+        }
+        let r: Result<Option<usize>, MotionError> = match instr {
+            Instr::Home => self.host.borrow_mut().home().map(|_| None),
+            Instr::Joints {
+                waist,
+                shoulder,
+                elbow,
+            } => {
+                let t = JointTarget {
+                    waist: self.opt_arg(pc, waist, "waist")?,
+                    shoulder: self.opt_arg(pc, shoulder, "shoulder")?,
+                    elbow: self.opt_arg(pc, elbow, "elbow")?,
+                };
+                self.host.borrow_mut().joints(&t).map(|_| None)
+            }
+            Instr::Move { x, z, waist } => {
+                let (x, z) = (self.arg(pc, x, "x")?, self.arg(pc, z, "z")?);
+                let w = self.opt_arg(pc, waist, "waist")?;
+                self.host.borrow_mut().move_to(x, z, w).map(|_| None)
+            }
+            Instr::Line {
+                axis,
+                at,
+                d,
+                bound,
+                guard,
+                on_miss,
+                bind,
+            } => return self.line(pc, *axis, at, d, bound, guard.as_ref(), *on_miss, *bind),
+            Instr::Turn { angle, relative } => {
+                let a = self.arg(pc, angle, "the angle")?;
+                let mut h = self.host.borrow_mut();
+                let target = if *relative { h.pose().waist + a } else { a };
+                h.turn_to(target).map(|_| None)
+            }
+            Instr::Grip(op) => match op {
+                GripOp::Open => self.host.borrow_mut().grip_open().map(|_| None),
+                GripOp::Width(w) => {
+                    let w = self.arg(pc, w, "width")?;
+                    self.host.borrow_mut().grip_width(w).map(|_| None)
+                }
+                GripOp::Close { until, max } => {
+                    let max = self.opt_arg(pc, max, "max")?;
+                    if let Some(m) = max
+                        && (m < 0.0 || m.fract() != 0.0)
+                    {
+                        return Err(self.err(pc, Code::BadParam, format!("max={m} must be a whole number of steps ≥ 0")));
+                    }
+                    let fired = self
+                        .host
+                        .borrow_mut()
+                        .grip_close(until, max.map(|m| m as u64))
+                        .map_err(|e| self.motion_err(pc, e))?;
+                    if !fired {
+                        let g = self.host.borrow().pose().grip_mm;
+                        return Err(self
+                            .err(
+                                pc,
+                                Code::SearchFailed,
+                                format!("the gripper closed to {g:.1} mm and `{until}` never held"),
+                            )
+                            .help(format!("nothing was between the fingers; {}", self.where_help())));
+                    }
+                    Ok(None)
+                }
+            },
+            Instr::Sweep {
+                from,
+                to,
+                step,
+                bind,
+            } => {
+                let (f, t, s) = (
+                    self.arg(pc, from, "from")?,
+                    self.arg(pc, to, "to")?,
+                    self.arg(pc, step, "step")?,
+                );
+                let v = self.sweep(pc, f, t, s)?;
+                if let Some(b) = bind {
+                    self.slots[*b as usize] = v;
+                }
+                Ok(None)
+            }
+            Instr::Range { bind } => {
+                let v = self.host.borrow_mut().range().map_err(|e| self.motion_err(pc, e))?;
+                if let Some(b) = bind {
+                    self.slots[*b as usize] = v;
+                }
+                Ok(None)
+            }
+            Instr::Speed(a) => {
+                let v = self.arg(pc, a, "speed")?;
+                let r = self.host.borrow().arm.profile.limits.speed;
+                if !r.contains(v) || v.fract() != 0.0 {
+                    return Err(self.err(
+                        pc,
+                        Code::Limit,
+                        format!("speed {v} is outside {}…{} (whole numbers)", r.0, r.1),
+                    ));
+                }
+                self.host.borrow_mut().speed = v as u32;
+                Ok(None)
+            }
+            Instr::Temperature(a) => {
+                let v = self.arg(pc, a, "temperature")?;
+                if !(-40.0..=60.0).contains(&v) {
+                    return Err(self.err(pc, Code::BadParam, format!("{v} °C is outside -40…60 °C")));
+                }
+                self.host.borrow_mut().temperature_c = v;
+                Ok(None)
+            }
+            _ => Ok(None),
+        };
+        r.map_err(|e| self.motion_err(pc, e))
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn line(
+        &mut self,
+        pc: usize,
+        axis: Axis,
+        at: &Option<Arg>,
+        d: &Arg,
+        bound: &Bound,
+        guard: Option<&crate::compile::instr::Cond>,
+        on_miss: Option<usize>,
+        bind: Option<u16>,
+    ) -> Result<Option<usize>, Error> {
+        let horizontal = axis == Axis::Horizontal;
+        let (at_key, d_key) = if horizontal { ("z", "dx") } else { ("x", "dz") };
+        let at = self.opt_arg(pc, at, at_key)?;
+        let d = self.arg(pc, d, d_key)?;
+        if d == 0.0 || d.abs() > crate::compile::statements::MAX_INCREMENT_MM {
+            return Err(self.err(
+                pc,
+                Code::BadParam,
+                format!("{d_key}={d} must be non-zero and at most {} mm", crate::compile::statements::MAX_INCREMENT_MM),
+            ));
+        }
+        let pose = self.host.borrow().pose();
+        let at = at.unwrap_or(if horizontal { pose.z } else { pose.x });
+        let extent = match bound {
+            Bound::Count(a) => {
+                let n = self.arg(pc, a, "count")?;
+                if n < 0.0 || n.fract() != 0.0 || n > crate::compile::statements::MAX_COUNT {
+                    return Err(self.err(
+                        pc,
+                        Code::BadParam,
+                        format!("count={n} must be a whole number 0…{}", crate::compile::statements::MAX_COUNT),
+                    ));
+                }
+                Extent::Count(n as u64)
+            }
+            Bound::Max(a) => {
+                let m = self.arg(pc, a, "max")?;
+                if m < 0.0 {
+                    return Err(self.err(pc, Code::BadParam, format!("max={m} must not be negative")));
+                }
+                self.host.borrow().max_extent(horizontal, d, m)
+            }
+            Bound::To(a) => Extent::To(self.arg(pc, a, "to")?),
+        };
+        let spec = LineSpec {
+            axis,
+            at,
+            d,
+            extent,
+        };
+        let outcome = self
+            .host
+            .borrow_mut()
+            .line(spec, guard)
+            .map_err(|e| self.motion_err(pc, e))?;
+        if let Some(b) = bind {
+            let p = self.host.borrow().pose_value();
+            let mut m = match p {
+                Value::Map(m) => (*m).clone(),
+                _ => Default::default(),
+            };
+            m.insert("found".into(), Value::Bool(outcome.found));
+            m.insert("increments".into(), Value::Num(outcome.increments as f64));
+            self.slots[b as usize] = Value::Map(Rc::new(m));
+        }
+        match guard {
+            Some(g) if !outcome.found => match on_miss {
+                Some(t) => Ok(Some(t)),
+                None => Err(self
+                    .err(
+                        pc,
+                        Code::SearchFailed,
+                        format!("`{g}` never held within the move's bound"),
+                    )
+                    .help(format!(
+                        "{}; add `else {{ … }}` to handle a miss",
+                        self.where_help()
+                    ))),
+            },
+            _ => Ok(None),
+        }
+    }
+
+    /// Sweep the waist, ranging at each angle, and analyse the profile.
+    fn sweep(&mut self, pc: usize, from: f64, to: f64, step: f64) -> Result<Value, Error> {
+        if !(step > 0.0) || !step.is_finite() {
+            return Err(self.err(pc, Code::BadParam, format!("step={step} must be positive")));
+        }
+        let n = ((to - from).abs() / step + 1e-9).floor() as usize;
+        if n > 100_000 {
+            return Err(self.err(pc, Code::BadParam, "the sweep would take more than 100000 readings"));
+        }
+        let dir = if to >= from { 1.0 } else { -1.0 };
+        let mut readings = Vec::with_capacity(n + 1);
+        for i in 0..=n {
+            let a = from + dir * step * i as f64;
+            let mut h = self.host.borrow_mut();
+            h.turn_to(a).map_err(|e| {
+                drop(h);
+                self.motion_err(pc, e)
+            })?;
+            let mut h = self.host.borrow_mut();
+            let r = h.range();
+            drop(h);
+            readings.push(r.map_err(|e| self.motion_err(pc, e))?);
+        }
+        let v = crate::vm::sweep::analyse(readings);
+        if matches!(&v, Value::Map(m) if matches!(m.get("found"), Some(Value::Bool(false)))) {
+            return Err(self
+                .err(pc, Code::SearchFailed, format!("no echo between {from}° and {to}°"))
+                .help(format!("nothing within the sensor's range in that arc; {}", self.where_help())));
+        }
+        Ok(v)
+    }
+
+    fn binary(&self, pc: usize, op: BinOp, a: Value, b: Value) -> Result<Value, Error> {
+        use BinOp::*;
+        Ok(match op {
+            Eq => Value::Bool(a == b),
+            Ne => Value::Bool(a != b),
+            Add if matches!((&a, &b), (Value::Str(_), _) | (_, Value::Str(_))) => {
+                Value::Str(Rc::from(format!("{a}{b}").as_str()))
+            }
+            _ => {
+                let what = format!("the operands of `{}`", op.symbol());
+                let x = self.num(pc, &a, &what)?;
+                let y = self.num(pc, &b, &what)?;
+                let r = match op {
+                    Add => x + y,
+                    Sub => x - y,
+                    Mul => x * y,
+                    Div | Rem if y == 0.0 => {
+                        return Err(self.err(pc, Code::Type, "division by zero"));
+                    }
+                    Div => x / y,
+                    Rem => x % y,
+                    Lt => return Ok(Value::Bool(x < y)),
+                    Le => return Ok(Value::Bool(x <= y)),
+                    Gt => return Ok(Value::Bool(x > y)),
+                    Ge => return Ok(Value::Bool(x >= y)),
+                    _ => unreachable!("handled above"), // ok: Eq/Ne/And/Or never reach here
+                };
+                if !r.is_finite() {
+                    return Err(self.err(pc, Code::Type, format!("{x} {} {y} overflows", op.symbol())));
+                }
+                Value::Num(r)
+            }
+        })
+    }
+
+    fn builtin(&self, pc: usize, f: Builtin, args: &[Value]) -> Result<Value, Error> {
+        let name = f.name();
+        if f == Builtin::Len {
+            return Ok(Value::Num(match &args[0] {
+                Value::List(l) => l.len() as f64,
+                Value::Map(m) => m.len() as f64,
+                Value::Str(s) => s.chars().count() as f64,
+                other => {
+                    return Err(self.err(pc, Code::Type, format!("len() needs a list, map or string, not {}", other.type_name())));
+                }
+            }));
+        }
+        let mut xs = Vec::with_capacity(args.len());
+        for (i, a) in args.iter().enumerate() {
+            xs.push(self.num(pc, a, &format!("argument {} of {name}()", i + 1))?);
+        }
+        let x = xs[0];
+        let domain = |ok: bool| -> Result<(), Error> {
+            if ok {
+                Ok(())
+            } else {
+                Err(self.err(pc, Code::Type, format!("{name}({x}) is undefined")))
+            }
+        };
+        let r = match f {
+            Builtin::Abs => x.abs(),
+            Builtin::Sqrt => {
+                domain(x >= 0.0)?;
+                x.sqrt()
+            }
+            Builtin::Sin => x.to_radians().sin(),
+            Builtin::Cos => x.to_radians().cos(),
+            Builtin::Tan => x.to_radians().tan(),
+            Builtin::Asin => {
+                domain((-1.0..=1.0).contains(&x))?;
+                x.asin().to_degrees()
+            }
+            Builtin::Acos => {
+                domain((-1.0..=1.0).contains(&x))?;
+                x.acos().to_degrees()
+            }
+            Builtin::Atan => x.atan().to_degrees(),
+            Builtin::Atan2 => x.atan2(xs[1]).to_degrees(),
+            Builtin::Hypot => x.hypot(xs[1]),
+            Builtin::Min => xs.iter().copied().fold(f64::INFINITY, f64::min),
+            Builtin::Max => xs.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+            Builtin::Round => x.round(),
+            Builtin::Floor => x.floor(),
+            Builtin::Ceil => x.ceil(),
+            Builtin::Len => 0.0,
+        };
+        if !r.is_finite() {
+            return Err(self.err(pc, Code::Type, format!("{name}() gave {r}")));
+        }
+        Ok(Value::Num(r))
+    }
+}
+
+pub mod sweep;
