@@ -2,6 +2,10 @@
 //! Pipeline: `syntax` (pest → AST) → `compile` (AST → checked `Program`) →
 //! `vm` (runs instructions) → `machine` (simulator or serial board).
 
+// Errors carry a message, a span and help: they are the cold path, so their
+// size does not matter.
+#![allow(clippy::result_large_err)]
+
 pub mod compile;
 pub mod diag;
 pub mod kinematics;

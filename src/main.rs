@@ -18,7 +18,11 @@ const EX_USAGE: u8 = 64;
 const EX_IO: u8 = 74;
 
 #[derive(Parser)]
-#[command(name = "arm", version, about = "armscript: program sensor-guided stepper robot arms")]
+#[command(
+    name = "arm",
+    version,
+    about = "armscript: program sensor-guided stepper robot arms"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Cmd,
@@ -146,14 +150,22 @@ fn load(common: &Common) -> Result<(Source, Profile), ExitCode> {
     let name = common.file.display().to_string();
     let mut src = Source::new(name, text);
     if let Some(dir) = common.file.parent() {
-        src = src.with_dir(if dir.as_os_str().is_empty() { Path::new(".") } else { dir });
+        src = src.with_dir(if dir.as_os_str().is_empty() {
+            Path::new(".")
+        } else {
+            dir
+        });
     }
     let profile = match &common.profile {
         None => Profile::rm101(),
         Some(p) => {
             let text = read(p, "profile")?;
             Profile::from_toml(&text).map_err(|e| {
-                let err = Error::new(Phase::Script, diag::Code::BadParam, format!("bad profile: {}", e.message));
+                let err = Error::new(
+                    Phase::Script,
+                    diag::Code::BadParam,
+                    format!("bad profile: {}", e.message),
+                );
                 let err = match e.span {
                     Some(s) => err.at(armscript::syntax::ast::Span::new(s.start, s.end)),
                     None => err,
@@ -186,7 +198,9 @@ fn cmd_run(
     if let Some(t) = timeout
         && !(t.is_finite() && t > 0.0)
     {
-        return usage(&format!("--timeout {t}: expected a positive number of seconds"));
+        return usage(&format!(
+            "--timeout {t}: expected a positive number of seconds"
+        ));
     }
     let (src, profile) = match load(&common) {
         Ok(x) => x,
@@ -202,7 +216,11 @@ fn cmd_run(
             match World::from_toml(&text) {
                 Ok(w) => w,
                 Err(e) => {
-                    let err = Error::new(Phase::Script, diag::Code::BadParam, format!("bad world: {}", e.message));
+                    let err = Error::new(
+                        Phase::Script,
+                        diag::Code::BadParam,
+                        format!("bad world: {}", e.message),
+                    );
                     let err = match e.span {
                         Some(s) => err.at(armscript::syntax::ast::Span::new(s.start, s.end)),
                         None => err,
@@ -290,8 +308,11 @@ fn cmd_run(
 
 fn json_result(r: &run::RunResult, src: &Source) -> serde_json::Value {
     use serde_json::json;
-    let report: serde_json::Map<String, serde_json::Value> =
-        r.report.iter().map(|(k, v)| (k.clone(), v.to_json())).collect();
+    let report: serde_json::Map<String, serde_json::Value> = r
+        .report
+        .iter()
+        .map(|(k, v)| (k.clone(), v.to_json()))
+        .collect();
     let p = &r.pose;
     let mut out = json!({
         "status": if r.error.is_none() { "ok" } else { "error" },

@@ -33,9 +33,13 @@ pub fn kin_code(e: &KinError) -> (Code, Option<String>) {
                 "the wrist can reach {min:.0}…{max:.0} mm from the shoulder axis"
             )),
         ),
-        KinError::JointLimit { joint, min, max, .. } => (
+        KinError::JointLimit {
+            joint, min, max, ..
+        } => (
             Code::Limit,
-            Some(format!("the {joint} moves within {min}…{max}° (profile limits)")),
+            Some(format!(
+                "the {joint} moves within {min}…{max}° (profile limits)"
+            )),
         ),
         KinError::OffLine { .. } => (
             Code::Motion,
@@ -48,12 +52,8 @@ pub fn kin_code(e: &KinError) -> (Code, Option<String>) {
 /// A kinematic error as a located script error quoting the statement.
 pub fn kin_error(p: &Program, pc: usize, e: &KinError, phase: crate::diag::Phase) -> Error {
     let (code, help) = kin_code(e);
-    let mut err = Error::new(
-        phase,
-        code,
-        format!("`{}`: {e}", p.statement_text(pc)),
-    )
-    .at(p.spans[pc]);
+    let mut err =
+        Error::new(phase, code, format!("`{}`: {e}", p.statement_text(pc))).at(p.spans[pc]);
     if let Some(h) = help {
         err = err.help(h);
     }
@@ -144,7 +144,11 @@ fn step(
             // Limits of the joints that are known, whatever the pose.
             for (a, r, j) in [
                 (waist, lim.waist_deg, crate::kinematics::Joint::Waist),
-                (shoulder, lim.shoulder_deg, crate::kinematics::Joint::Shoulder),
+                (
+                    shoulder,
+                    lim.shoulder_deg,
+                    crate::kinematics::Joint::Shoulder,
+                ),
                 (elbow, lim.elbow_deg, crate::kinematics::Joint::Elbow),
             ] {
                 if let Some(Some(v)) = opt_val(a, consts)
@@ -225,7 +229,11 @@ fn step(
             let extent = match bound {
                 Bound::Count(a) => val(a, consts).map(|v| Extent::Count(v as u64)),
                 Bound::Max(a) => val(a, consts).map(|v| {
-                    let cur = if *axis == Axis::Horizontal { pose.x } else { pose.z };
+                    let cur = if *axis == Axis::Horizontal {
+                        pose.x
+                    } else {
+                        pose.z
+                    };
                     Extent::To(cur + v * d.signum())
                 }),
                 Bound::To(a) => val(a, consts).map(Extent::To),
@@ -251,11 +259,7 @@ fn step(
         }
         Instr::Turn { angle, relative } => match (val(angle, consts), state) {
             (Some(a), State::Known(c)) => {
-                let target = if *relative {
-                    arm.pose(&c).waist + a
-                } else {
-                    a
-                };
+                let target = if *relative { arm.pose(&c).waist + a } else { a };
                 let d = arm.waist_move(&c, target).map_err(fail)?;
                 State::Known(Arm::apply(&c, &d))
             }

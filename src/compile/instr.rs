@@ -123,21 +123,20 @@ impl Builtin {
         (Builtin::Round, "round", Some(1), "nearest whole number"),
         (Builtin::Floor, "floor", Some(1), "round down"),
         (Builtin::Ceil, "ceil", Some(1), "round up"),
-        (Builtin::Len, "len", Some(1), "length of a list, map or string"),
+        (
+            Builtin::Len,
+            "len",
+            Some(1),
+            "length of a list, map or string",
+        ),
     ];
 
     pub fn lookup(name: &str) -> Option<(Builtin, Option<usize>)> {
-        Self::ALL
-            .iter()
-            .find(|b| b.1 == name)
-            .map(|b| (b.0, b.2))
+        Self::ALL.iter().find(|b| b.1 == name).map(|b| (b.0, b.2))
     }
 
     pub fn name(self) -> &'static str {
-        Self::ALL
-            .iter()
-            .find(|b| b.0 == self)
-            .map_or("?", |b| b.1)
+        Self::ALL.iter().find(|b| b.0 == self).map_or("?", |b| b.1)
     }
 }
 
@@ -226,7 +225,10 @@ pub enum Instr {
         bind: Option<Slot>,
     },
     /// Turn the waist to an angle (`relative`: by an amount).
-    Turn { angle: Arg, relative: bool },
+    Turn {
+        angle: Arg,
+        relative: bool,
+    },
     /// The gripper.
     Grip(GripOp),
     /// Sweep the waist, ranging at each step; bind the result.
@@ -237,7 +239,9 @@ pub enum Instr {
         bind: Option<Slot>,
     },
     /// One ultrasonic reading; bind the result.
-    Range { bind: Option<Slot> },
+    Range {
+        bind: Option<Slot>,
+    },
     /// Set the speed setting.
     Speed(Arg),
     /// Set the assumed air temperature.
@@ -379,11 +383,7 @@ impl Program {
                     Bound::Max(a) => format!("max={}", self.arg(a)),
                     Bound::To(a) => format!("to={}", self.arg(a)),
                 };
-                let mut s = format!(
-                    "{name}{} {d_key}={} {b}",
-                    self.opt(at_key, at),
-                    self.arg(d)
-                );
+                let mut s = format!("{name}{} {d_key}={} {b}", self.opt(at_key, at), self.arg(d));
                 if let Some(g) = guard {
                     s.push_str(&format!(" until {g}"));
                 }

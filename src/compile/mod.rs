@@ -178,7 +178,10 @@ impl<'a> Compiler<'a> {
                 format!("`{}` is already declared", id.name),
                 id.span,
             )
-            .help(format!("to change it, write `{} = …` without `let`", id.name))
+            .help(format!(
+                "to change it, write `{} = …` without `let`",
+                id.name
+            ))
             .label(format!("slot {s}")));
         }
         self.check_size(id.span)?;
@@ -193,11 +196,7 @@ impl<'a> Compiler<'a> {
 
     fn resolve(&self, id: &str, span: Span) -> Result<Slot, Error> {
         self.names.get(id).copied().ok_or_else(|| {
-            let mut e = Error::script(
-                Code::UnknownName,
-                format!("unknown variable `{id}`"),
-                span,
-            );
+            let mut e = Error::script(Code::UnknownName, format!("unknown variable `{id}`"), span);
             let cands = self
                 .names
                 .keys()
@@ -289,7 +288,10 @@ impl<'a> Compiler<'a> {
                 {
                     return Err(Error::script(
                         Code::BadParam,
-                        format!("`repeat` needs a whole number of times ≥ 0, got {}", fmt_num(v)),
+                        format!(
+                            "`repeat` needs a whole number of times ≥ 0, got {}",
+                            fmt_num(v)
+                        ),
                         n.span,
                     ));
                 }
@@ -321,7 +323,11 @@ impl<'a> Compiler<'a> {
             }
             StmtKind::Print(es) => {
                 if es.len() > 255 {
-                    return Err(Error::script(Code::BadParam, "`print` takes at most 255 values", s.span));
+                    return Err(Error::script(
+                        Code::BadParam,
+                        "`print` takes at most 255 values",
+                        s.span,
+                    ));
                 }
                 for e in es {
                     self.expr(e, s.span)?;
@@ -374,7 +380,9 @@ impl<'a> Compiler<'a> {
             .help("give a path relative to the script, without `..`"));
         }
         let full = dir.join(rel);
-        let canon_dir = dir.canonicalize().map_err(|e| io(format!("{}: {e}", dir.display())))?;
+        let canon_dir = dir
+            .canonicalize()
+            .map_err(|e| io(format!("{}: {e}", dir.display())))?;
         let canon = full
             .canonicalize()
             .map_err(|e| io(format!("cannot read `{path}`: {e}")))?;
@@ -450,7 +458,14 @@ impl<'a> Compiler<'a> {
             }
             ExprKind::Unary(op, x) => {
                 self.expr(x, stmt)?;
-                self.emit(if *op == UnOp::Neg { Instr::Neg } else { Instr::Not }, sp);
+                self.emit(
+                    if *op == UnOp::Neg {
+                        Instr::Neg
+                    } else {
+                        Instr::Not
+                    },
+                    sp,
+                );
             }
             ExprKind::Binary(BinOp::And, a, b) | ExprKind::Binary(BinOp::Or, a, b) => {
                 let is_and = matches!(e.kind, ExprKind::Binary(BinOp::And, ..));
@@ -488,10 +503,12 @@ impl<'a> Compiler<'a> {
 
     fn call(&mut self, name: &Ident, args: &[Expr], sp: Span, stmt: Span) -> Result<(), Error> {
         if name.name == "defined" {
-            let [Expr {
-                kind: ExprKind::Var(v),
-                span,
-            }] = args
+            let [
+                Expr {
+                    kind: ExprKind::Var(v),
+                    span,
+                },
+            ] = args
             else {
                 return Err(Error::script(
                     Code::BadParam,
@@ -615,7 +632,7 @@ impl<'a> Compiler<'a> {
         }
         if let ExprKind::Var(n) = &e.kind
             && n != "pose"
-            && !(is_sensor(n) && !self.names.contains_key(n))
+            && (!is_sensor(n) || self.names.contains_key(n))
         {
             return Ok(Arg::Var(self.resolve(n, e.span)?));
         }
@@ -643,14 +660,27 @@ impl<'a> Compiler<'a> {
                 Some(m) => e.help(format!("did you mean `{m}`?")),
                 None => e.help(format!(
                     "the statements are: {}",
-                    STATEMENTS.iter().map(|s| s.name).collect::<Vec<_>>().join(", ")
+                    STATEMENTS
+                        .iter()
+                        .map(|s| s.name)
+                        .collect::<Vec<_>>()
+                        .join(", ")
                 )),
             };
             return Err(e);
         };
         let args = self.validate(spec, c, span)?;
         let get = |k: &str| args.named.iter().find(|(n, _)| *n == k).map(|(_, e)| *e);
-        let quote = self.src.text.get(span.start..span.end).unwrap_or("").lines().next().unwrap_or("").trim().to_string();
+        let quote = self
+            .src
+            .text
+            .get(span.start..span.end)
+            .unwrap_or("")
+            .lines()
+            .next()
+            .unwrap_or("")
+            .trim()
+            .to_string();
         match spec.name {
             "home" => {
                 self.emit(Instr::Home, span);
@@ -667,7 +697,14 @@ impl<'a> Compiler<'a> {
                     )
                     .help("e.g. `joints shoulder=41 elbow=111.32`"));
                 }
-                self.emit(Instr::Joints { waist, shoulder, elbow }, span);
+                self.emit(
+                    Instr::Joints {
+                        waist,
+                        shoulder,
+                        elbow,
+                    },
+                    span,
+                );
             }
             "move" => {
                 let x = self.req_arg(&args, "x", span)?;
@@ -749,13 +786,31 @@ impl<'a> Compiler<'a> {
             "turn" => {
                 if let Some(e) = args.value {
                     let a = self.arg(e, span)?;
-                    self.emit(Instr::Turn { angle: a, relative: false }, span);
+                    self.emit(
+                        Instr::Turn {
+                            angle: a,
+                            relative: false,
+                        },
+                        span,
+                    );
                 } else if let Some(e) = get("to") {
                     let a = self.arg(e, span)?;
-                    self.emit(Instr::Turn { angle: a, relative: false }, span);
+                    self.emit(
+                        Instr::Turn {
+                            angle: a,
+                            relative: false,
+                        },
+                        span,
+                    );
                 } else {
                     let a = self.req_arg(&args, "by", span)?;
-                    self.emit(Instr::Turn { angle: a, relative: true }, span);
+                    self.emit(
+                        Instr::Turn {
+                            angle: a,
+                            relative: true,
+                        },
+                        span,
+                    );
                 }
             }
             "grip" => {
@@ -766,7 +821,9 @@ impl<'a> Compiler<'a> {
                         let max = get("max").map(|e| self.arg(e, span)).transpose()?;
                         GripOp::Close { until, max }
                     }
-                    (None, None, Some(w)) if get("max").is_none() => GripOp::Width(self.arg(w, span)?),
+                    (None, None, Some(w)) if get("max").is_none() => {
+                        GripOp::Width(self.arg(w, span)?)
+                    }
                     _ => {
                         return Err(Error::script(
                             Code::BadParam,
@@ -789,7 +846,15 @@ impl<'a> Compiler<'a> {
                 };
                 let step = self.req_arg(&args, "step", span)?;
                 let bind = c.bind.as_ref().map(|b| self.bind_slot(b)).transpose()?;
-                self.emit(Instr::Sweep { from, to, step, bind }, span);
+                self.emit(
+                    Instr::Sweep {
+                        from,
+                        to,
+                        step,
+                        bind,
+                    },
+                    span,
+                );
             }
             "range" => {
                 let bind = c.bind.as_ref().map(|b| self.bind_slot(b)).transpose()?;
@@ -803,7 +868,12 @@ impl<'a> Compiler<'a> {
                 {
                     return Err(Error::script(
                         Code::Limit,
-                        format!("`{quote}`: speed {} is outside {}…{} (whole numbers)", fmt_num(v), r.0, r.1),
+                        format!(
+                            "`{quote}`: speed {} is outside {}…{} (whole numbers)",
+                            fmt_num(v),
+                            r.0,
+                            r.1
+                        ),
                         e.span,
                     )
                     .help(format!("the profile allows speeds {}…{}", r.0, r.1)));
@@ -812,7 +882,9 @@ impl<'a> Compiler<'a> {
                 self.emit(Instr::Speed(a), span);
             }
             "temperature" => {
-                let e = args.value.ok_or_else(|| self.missing(spec, "<deg C>", span))?;
+                let e = args
+                    .value
+                    .ok_or_else(|| self.missing(spec, "<deg C>", span))?;
                 let a = self.arg(e, span)?;
                 self.emit(Instr::Temperature(a), span);
             }
@@ -869,7 +941,15 @@ impl<'a> Compiler<'a> {
         c: &'c Command,
         span: Span,
     ) -> Result<Validated<'c>, Error> {
-        let quote = self.src.text.get(span.start..span.end).unwrap_or("").lines().next().unwrap_or("").trim();
+        let quote = self
+            .src
+            .text
+            .get(span.start..span.end)
+            .unwrap_or("")
+            .lines()
+            .next()
+            .unwrap_or("")
+            .trim();
         let mut v = Validated {
             spec,
             word: None,
@@ -894,7 +974,11 @@ impl<'a> Compiler<'a> {
                             format!(
                                 "`{}` expects {} here",
                                 spec.name,
-                                words.iter().map(|w| format!("`{w}`")).collect::<Vec<_>>().join(" or ")
+                                words
+                                    .iter()
+                                    .map(|w| format!("`{w}`"))
+                                    .collect::<Vec<_>>()
+                                    .join(" or ")
                             ),
                             e.span,
                         );
@@ -913,7 +997,11 @@ impl<'a> Compiler<'a> {
                             format!(
                                 "`{}` needs {}",
                                 spec.name,
-                                words.iter().map(|w| format!("`{w}`")).collect::<Vec<_>>().join(" or ")
+                                words
+                                    .iter()
+                                    .map(|w| format!("`{w}`"))
+                                    .collect::<Vec<_>>()
+                                    .join(" or ")
                             ),
                             c.name.span,
                         )
@@ -930,7 +1018,12 @@ impl<'a> Compiler<'a> {
                 {
                     return Err(Error::script(
                         Code::BadParam,
-                        format!("`{quote}`: {}{} is outside {lo}…{hi}{}", fmt_num(x), unit.suffix(), unit.suffix()),
+                        format!(
+                            "`{quote}`: {}{} is outside {lo}…{hi}{}",
+                            fmt_num(x),
+                            unit.suffix(),
+                            unit.suffix()
+                        ),
                         e.span,
                     ));
                 }
@@ -951,7 +1044,9 @@ impl<'a> Compiler<'a> {
             if let ExprKind::Var(n) = &extra.kind
                 && let Some(m) = did_you_mean(n, spec.params.iter().map(|p| p.name))
             {
-                err = err.help(format!("parameters are written `key=value`: did you mean `{m}=…`?"));
+                err = err.help(format!(
+                    "parameters are written `key=value`: did you mean `{m}=…`?"
+                ));
             }
             return Err(err);
         }
@@ -964,7 +1059,9 @@ impl<'a> Compiler<'a> {
                 );
                 err = match did_you_mean(&n.key.name, spec.params.iter().map(|p| p.name)) {
                     Some(m) => err.help(format!("did you mean `{m}`?")),
-                    None if spec.params.is_empty() => err.help(format!("`{}` takes no parameters", spec.name)),
+                    None if spec.params.is_empty() => {
+                        err.help(format!("`{}` takes no parameters", spec.name))
+                    }
                     None => err.help(format!("usage: {}", spec.usage)),
                 };
                 return Err(err);
@@ -1014,9 +1111,15 @@ impl<'a> Compiler<'a> {
                     .collect::<Vec<_>>()
                     .join(", ");
                 let (code, msg) = if n == 0 {
-                    (Code::MissingParam, format!("`{}` needs a travel bound: one of {list}", spec.name))
+                    (
+                        Code::MissingParam,
+                        format!("`{}` needs a travel bound: one of {list}", spec.name),
+                    )
                 } else {
-                    (Code::BadParam, format!("`{}` takes only one of {list}", spec.name))
+                    (
+                        Code::BadParam,
+                        format!("`{}` takes only one of {list}", spec.name),
+                    )
                 };
                 let example = if spec.name == "turn" {
                     "e.g. `turn 10` or `turn by=-5`".to_string()

@@ -115,7 +115,11 @@ pub static STATEMENTS: &[StatementSpec] = &[
         params: &[
             p("waist", Unit::Deg, "waist angle, positive to the right"),
             p("shoulder", Unit::Deg, "theta2: upper arm above horizontal"),
-            p("elbow", Unit::Deg, "theta3: forearm below the upper arm's extension"),
+            p(
+                "elbow",
+                Unit::Deg,
+                "theta3: forearm below the upper arm's extension",
+            ),
         ],
         one_of: &[],
         until: false,
@@ -127,7 +131,11 @@ pub static STATEMENTS: &[StatementSpec] = &[
         summary: "point-to-point to a wrist position relative to the shoulder axis (inverse kinematics), hand level",
         positional: Positional::None,
         params: &[
-            req("x", Unit::Mm, "wrist distance in front of the shoulder axis"),
+            req(
+                "x",
+                Unit::Mm,
+                "wrist distance in front of the shoulder axis",
+            ),
             req("z", Unit::Mm, "wrist height above the shoulder axis"),
             p("waist", Unit::Deg, "waist angle, positive to the right"),
         ],
@@ -141,9 +149,25 @@ pub static STATEMENTS: &[StatementSpec] = &[
         summary: "straight horizontal wrist move at height z by the paper's method (3.5)-(3.9)",
         positional: Positional::None,
         params: &[
-            ranged(p("z", Unit::Mm, "the line's height (default: the wrist's current Z)"), -LEN, LEN),
-            ranged(req("dx", Unit::Mm, "increment along X; negative moves back"), -MAX_INCREMENT_MM, MAX_INCREMENT_MM),
-            ranged(p("count", Unit::Count, "number of increments"), 0.0, MAX_COUNT),
+            ranged(
+                p(
+                    "z",
+                    Unit::Mm,
+                    "the line's height (default: the wrist's current Z)",
+                ),
+                -LEN,
+                LEN,
+            ),
+            ranged(
+                req("dx", Unit::Mm, "increment along X; negative moves back"),
+                -MAX_INCREMENT_MM,
+                MAX_INCREMENT_MM,
+            ),
+            ranged(
+                p("count", Unit::Count, "number of increments"),
+                0.0,
+                MAX_COUNT,
+            ),
             ranged(p("max", Unit::Mm, "travel bound"), 0.0, LEN),
             ranged(p("to", Unit::Mm, "end X"), -LEN, LEN),
         ],
@@ -157,9 +181,29 @@ pub static STATEMENTS: &[StatementSpec] = &[
         summary: "straight vertical wrist move at distance x by the paper's method (3.10)-(3.13)",
         positional: Positional::Word(&["up", "down"]),
         params: &[
-            ranged(req("dz", Unit::Mm, "increment size (positive; the word gives the direction)"), 0.0, MAX_INCREMENT_MM),
-            ranged(p("x", Unit::Mm, "the line's X (default: the wrist's current X)"), -LEN, LEN),
-            ranged(p("count", Unit::Count, "number of increments"), 0.0, MAX_COUNT),
+            ranged(
+                req(
+                    "dz",
+                    Unit::Mm,
+                    "increment size (positive; the word gives the direction)",
+                ),
+                0.0,
+                MAX_INCREMENT_MM,
+            ),
+            ranged(
+                p(
+                    "x",
+                    Unit::Mm,
+                    "the line's X (default: the wrist's current X)",
+                ),
+                -LEN,
+                LEN,
+            ),
+            ranged(
+                p("count", Unit::Count, "number of increments"),
+                0.0,
+                MAX_COUNT,
+            ),
             ranged(p("max", Unit::Mm, "travel bound"), 0.0, LEN),
             ranged(p("to", Unit::Mm, "end Z"), -LEN, LEN),
         ],
@@ -173,7 +217,11 @@ pub static STATEMENTS: &[StatementSpec] = &[
         summary: "turn the waist to an absolute angle, or by an amount",
         positional: Positional::None,
         params: &[
-            p("to", Unit::Deg, "absolute waist angle, positive to the right"),
+            p(
+                "to",
+                Unit::Deg,
+                "absolute waist angle, positive to the right",
+            ),
             p("by", Unit::Deg, "relative turn"),
         ],
         one_of: &["to", "by"],
@@ -186,7 +234,15 @@ pub static STATEMENTS: &[StatementSpec] = &[
         summary: "open the gripper, close it until the touch switches close, or set its opening",
         positional: Positional::OptWord(&["open"]),
         params: &[
-            ranged(p("max", Unit::Steps, "most closing steps (default: fully closed)"), 0.0, 100_000.0),
+            ranged(
+                p(
+                    "max",
+                    Unit::Steps,
+                    "most closing steps (default: fully closed)",
+                ),
+                0.0,
+                100_000.0,
+            ),
             ranged(p("width", Unit::Mm, "gripper opening"), 0.0, LEN),
         ],
         one_of: &[],
@@ -246,7 +302,10 @@ pub fn find(name: &str) -> Option<&'static StatementSpec> {
 
 /// Sensor names usable in conditions and expressions.
 pub static SENSORS: &[(&str, &str)] = &[
-    ("light", "the upper light beam between the fingers is blocked"),
+    (
+        "light",
+        "the upper light beam between the fingers is blocked",
+    ),
     ("clear", "the upper light beam is clear"),
     ("light_upper", "the upper beam is blocked"),
     ("light_lower", "the lower beam is blocked"),
@@ -265,7 +324,10 @@ pub static KEYWORDS: &[&str] = &[
 ];
 
 /// The closest candidate within a small edit distance, for "did you mean".
-pub fn did_you_mean<'a>(word: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
+pub fn did_you_mean<'a>(
+    word: &str,
+    candidates: impl IntoIterator<Item = &'a str>,
+) -> Option<&'a str> {
     let mut best: Option<(usize, &str)> = None;
     for c in candidates {
         let d = edit_distance(word, c);
@@ -277,20 +339,9 @@ pub fn did_you_mean<'a>(word: &str, candidates: impl IntoIterator<Item = &'a str
     best.map(|(_, c)| c)
 }
 
-// Levenshtein distance; small enough not to need a crate.
 fn edit_distance(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut prev: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().enumerate() {
-        let mut cur = vec![i + 1; b.len() + 1];
-        for (j, cb) in b.iter().enumerate() {
-            cur[j + 1] = (prev[j] + usize::from(ca != *cb))
-                .min(prev[j + 1] + 1)
-                .min(cur[j] + 1);
-        }
-        prev = cur;
-    }
-    prev[b.len()]
+    // Transpositions count as one edit: "lihgt" is one slip from "light".
+    strsim::osa_distance(a, b)
 }
 
 #[cfg(test)]
@@ -299,8 +350,17 @@ mod tests {
 
     #[test]
     fn suggestions() {
-        assert_eq!(did_you_mean("hmov", STATEMENTS.iter().map(|s| s.name)), Some("hmove"));
-        assert_eq!(did_you_mean("lihgt", SENSORS.iter().map(|s| s.0)), Some("light"));
-        assert_eq!(did_you_mean("zzzzzz", STATEMENTS.iter().map(|s| s.name)), None);
+        assert_eq!(
+            did_you_mean("hmov", STATEMENTS.iter().map(|s| s.name)),
+            Some("hmove")
+        );
+        assert_eq!(
+            did_you_mean("lihgt", SENSORS.iter().map(|s| s.0)),
+            Some("light")
+        );
+        assert_eq!(
+            did_you_mean("zzzzzz", STATEMENTS.iter().map(|s| s.name)),
+            None
+        );
     }
 }

@@ -73,8 +73,8 @@ impl Machine for Scripted {
                 }
             }
         }
-        for i in 0..6 {
-            self.counters[i] += made[i];
+        for (c, m) in self.counters.iter_mut().zip(made) {
+            *c += m;
         }
         Ok(StepResult { made, fired })
     }

@@ -12,7 +12,11 @@ pub struct Engine;
 
 impl Engine {
     pub fn load(_program: &Program, _cancel: &Arc<AtomicBool>) -> Result<Engine, Error> {
-        Err(Error::new(Phase::Script, Code::Rhai, "Rhai is not available in this build"))
+        Err(Error::new(
+            Phase::Script,
+            Code::Rhai,
+            "Rhai is not available in this build",
+        ))
     }
 }
 
@@ -20,7 +24,13 @@ impl ScriptHost for Engine {
     fn run_block(&mut self, _: usize, _: usize, _: &mut VmState<'_>) -> Result<(), Error> {
         Ok(())
     }
-    fn call(&mut self, _: &str, _: Vec<Value>, _: usize, _: &mut VmState<'_>) -> Result<Value, Error> {
+    fn call(
+        &mut self,
+        _: &str,
+        _: Vec<Value>,
+        _: usize,
+        _: &mut VmState<'_>,
+    ) -> Result<Value, Error> {
         Ok(Value::Nil)
     }
 }

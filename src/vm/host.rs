@@ -201,7 +201,11 @@ impl Host {
 
     /// A straight line: planned whole first (so a path that would fail never
     /// starts), then streamed increment by increment.
-    pub fn line(&mut self, spec: LineSpec, guard: Option<&Cond>) -> Result<LineOutcome, MotionError> {
+    pub fn line(
+        &mut self,
+        spec: LineSpec,
+        guard: Option<&Cond>,
+    ) -> Result<LineOutcome, MotionError> {
         let start = self.counters;
         for inc in self.arm.line(&start, spec)? {
             inc?;
@@ -209,9 +213,8 @@ impl Host {
         let arm = self.arm.clone();
         let mut n = 0;
         let mut planner = arm.line(&start, spec)?;
-        loop {
-            // Re-plan from where the arm really is: a machine may make fewer steps.
-            let Some(inc) = planner.next() else { break };
+        // A machine makes every step of an increment unless its condition fires.
+        for inc in planner.by_ref() {
             let Increment { steps, .. } = inc?;
             let r = self.send(steps, guard)?;
             n += 1;
@@ -336,8 +339,14 @@ impl Host {
             ("tip_x", Value::Num(p.x + g.finger_reach_mm + forward)),
             // Heights above the floor of the wrist axis and the two beams.
             ("wrist_z", Value::Num(g.shoulder_height_mm + p.z)),
-            ("beam_z", Value::Num(g.shoulder_height_mm + p.z + g.upper_beam_mm)),
-            ("lower_beam_z", Value::Num(g.shoulder_height_mm + p.z - g.lower_beam_mm)),
+            (
+                "beam_z",
+                Value::Num(g.shoulder_height_mm + p.z + g.upper_beam_mm),
+            ),
+            (
+                "lower_beam_z",
+                Value::Num(g.shoulder_height_mm + p.z - g.lower_beam_mm),
+            ),
         ])
     }
 

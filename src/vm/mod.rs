@@ -43,7 +43,13 @@ pub trait ScriptHost {
     /// Run inline block `idx`, with the VM's variables visible and settable.
     fn run_block(&mut self, idx: usize, pc: usize, vm: &mut VmState<'_>) -> Result<(), Error>;
     /// Call a function with arguments.
-    fn call(&mut self, name: &str, args: Vec<Value>, pc: usize, vm: &mut VmState<'_>) -> Result<Value, Error>;
+    fn call(
+        &mut self,
+        name: &str,
+        args: Vec<Value>,
+        pc: usize,
+        vm: &mut VmState<'_>,
+    ) -> Result<Value, Error>;
 }
 
 /// What a script host may touch while Rhai runs.
@@ -105,7 +111,12 @@ impl<'p> Vm<'p> {
                 Ok(())
             }
             None => {
-                let known: Vec<&str> = self.program.params.iter().map(|p| p.name.as_str()).collect();
+                let known: Vec<&str> = self
+                    .program
+                    .params
+                    .iter()
+                    .map(|p| p.name.as_str())
+                    .collect();
                 Err(if known.is_empty() {
                     format!("--set {name}: the script declares no `param`s")
                 } else {
@@ -171,7 +182,8 @@ impl<'p> Vm<'p> {
     fn motion_err(&self, pc: usize, e: MotionError) -> Error {
         match e {
             MotionError::Kin(k) => {
-                let mut err = crate::compile::check::kin_error(self.program, pc, &k, Phase::Runtime);
+                let mut err =
+                    crate::compile::check::kin_error(self.program, pc, &k, Phase::Runtime);
                 err.help = Some(match err.help {
                     Some(h) => format!("{h}; {}", self.where_help()),
                     None => self.where_help(),
@@ -203,14 +215,21 @@ impl<'p> Vm<'p> {
     fn num(&self, pc: usize, v: &Value, what: &str) -> Result<f64, Error> {
         match v {
             Value::Num(n) if n.is_finite() => Ok(*n),
-            Value::Num(n) => Err(self.err(pc, Code::Type, format!("{what} is {n}, not a finite number"))),
+            Value::Num(n) => Err(self.err(
+                pc,
+                Code::Type,
+                format!("{what} is {n}, not a finite number"),
+            )),
             Value::Nil => Err(self
                 .err(pc, Code::Type, format!("{what} has no value"))
                 .help("a `param` without a default needs `--set name=value`")),
             other => Err(self.err(
                 pc,
                 Code::Type,
-                format!("{what} must be a number, not {} ({other})", other.type_name()),
+                format!(
+                    "{what} must be a number, not {} ({other})",
+                    other.type_name()
+                ),
             )),
         }
     }
@@ -240,7 +259,10 @@ impl<'p> Vm<'p> {
             other => Err(self.err(
                 pc,
                 Code::Type,
-                format!("a condition must be true or false, not {} ({other})", other.type_name()),
+                format!(
+                    "a condition must be true or false, not {} ({other})",
+                    other.type_name()
+                ),
             )),
         }
     }
@@ -322,8 +344,12 @@ impl<'p> Vm<'p> {
                     let r = match &v {
                         Value::Map(m) => m.get(f).cloned().ok_or_else(|| {
                             let keys: Vec<&str> = m.keys().map(String::as_str).collect();
-                            let mut e = self.err(pc, Code::Type, format!("the map has no field `{f}`"));
-                            e = match crate::compile::statements::did_you_mean(f, keys.iter().copied()) {
+                            let mut e =
+                                self.err(pc, Code::Type, format!("the map has no field `{f}`"));
+                            e = match crate::compile::statements::did_you_mean(
+                                f,
+                                keys.iter().copied(),
+                            ) {
                                 Some(k) => e.help(format!("did you mean `{k}`?")),
                                 None => e.help(format!("its fields are: {}", keys.join(", "))),
                             };
@@ -353,7 +379,9 @@ impl<'p> Vm<'p> {
                             }
                             l[*n as usize].clone()
                         }
-                        (Value::Map(m), Value::Str(k)) => m.get(&**k).cloned().unwrap_or(Value::Nil),
+                        (Value::Map(m), Value::Str(k)) => {
+                            m.get(&**k).cloned().unwrap_or(Value::Nil)
+                        }
                         _ => {
                             return Err(self.err(
                                 pc,
@@ -459,7 +487,10 @@ impl<'p> Vm<'p> {
                 return Err(self.err(
                     pc,
                     Code::Budget,
-                    format!("the run sent {} step commands without finishing", self.limits.max_commands),
+                    format!(
+                        "the run sent {} step commands without finishing",
+                        self.limits.max_commands
+                    ),
                 ));
             }
         }
@@ -508,7 +539,11 @@ impl<'p> Vm<'p> {
                     if let Some(m) = max
                         && (m < 0.0 || m.fract() != 0.0)
                     {
-                        return Err(self.err(pc, Code::BadParam, format!("max={m} must be a whole number of steps ≥ 0")));
+                        return Err(self.err(
+                            pc,
+                            Code::BadParam,
+                            format!("max={m} must be a whole number of steps ≥ 0"),
+                        ));
                     }
                     let fired = self
                         .host
@@ -523,7 +558,10 @@ impl<'p> Vm<'p> {
                                 Code::SearchFailed,
                                 format!("the gripper closed to {g:.1} mm and `{until}` never held"),
                             )
-                            .help(format!("nothing was between the fingers; {}", self.where_help())));
+                            .help(format!(
+                                "nothing was between the fingers; {}",
+                                self.where_help()
+                            )));
                     }
                     Ok(None)
                 }
@@ -546,7 +584,11 @@ impl<'p> Vm<'p> {
                 Ok(None)
             }
             Instr::Range { bind } => {
-                let v = self.host.borrow_mut().range().map_err(|e| self.motion_err(pc, e))?;
+                let v = self
+                    .host
+                    .borrow_mut()
+                    .range()
+                    .map_err(|e| self.motion_err(pc, e))?;
                 if let Some(b) = bind {
                     self.slots[*b as usize] = v;
                 }
@@ -568,7 +610,11 @@ impl<'p> Vm<'p> {
             Instr::Temperature(a) => {
                 let v = self.arg(pc, a, "temperature")?;
                 if !(-40.0..=60.0).contains(&v) {
-                    return Err(self.err(pc, Code::BadParam, format!("{v} °C is outside -40…60 °C")));
+                    return Err(self.err(
+                        pc,
+                        Code::BadParam,
+                        format!("{v} °C is outside -40…60 °C"),
+                    ));
                 }
                 self.host.borrow_mut().temperature_c = v;
                 Ok(None)
@@ -598,7 +644,10 @@ impl<'p> Vm<'p> {
             return Err(self.err(
                 pc,
                 Code::BadParam,
-                format!("{d_key}={d} must be non-zero and at most {} mm", crate::compile::statements::MAX_INCREMENT_MM),
+                format!(
+                    "{d_key}={d} must be non-zero and at most {} mm",
+                    crate::compile::statements::MAX_INCREMENT_MM
+                ),
             ));
         }
         let pose = self.host.borrow().pose();
@@ -610,7 +659,10 @@ impl<'p> Vm<'p> {
                     return Err(self.err(
                         pc,
                         Code::BadParam,
-                        format!("count={n} must be a whole number 0…{}", crate::compile::statements::MAX_COUNT),
+                        format!(
+                            "count={n} must be a whole number 0…{}",
+                            crate::compile::statements::MAX_COUNT
+                        ),
                     ));
                 }
                 Extent::Count(n as u64)
@@ -618,7 +670,11 @@ impl<'p> Vm<'p> {
             Bound::Max(a) => {
                 let m = self.arg(pc, a, "max")?;
                 if m < 0.0 {
-                    return Err(self.err(pc, Code::BadParam, format!("max={m} must not be negative")));
+                    return Err(self.err(
+                        pc,
+                        Code::BadParam,
+                        format!("max={m} must not be negative"),
+                    ));
                 }
                 self.host.borrow().max_extent(horizontal, d, m)
             }
@@ -665,12 +721,16 @@ impl<'p> Vm<'p> {
 
     /// Sweep the waist, ranging at each angle, and analyse the profile.
     fn sweep(&mut self, pc: usize, from: f64, to: f64, step: f64) -> Result<Value, Error> {
-        if !(step > 0.0) || !step.is_finite() {
+        if step.is_nan() || step <= 0.0 || !step.is_finite() {
             return Err(self.err(pc, Code::BadParam, format!("step={step} must be positive")));
         }
         let n = ((to - from).abs() / step + 1e-9).floor() as usize;
         if n > 100_000 {
-            return Err(self.err(pc, Code::BadParam, "the sweep would take more than 100000 readings"));
+            return Err(self.err(
+                pc,
+                Code::BadParam,
+                "the sweep would take more than 100000 readings",
+            ));
         }
         let dir = if to >= from { 1.0 } else { -1.0 };
         let mut readings = Vec::with_capacity(n + 1);
@@ -689,8 +749,15 @@ impl<'p> Vm<'p> {
         let v = crate::vm::sweep::analyse(readings);
         if matches!(&v, Value::Map(m) if matches!(m.get("found"), Some(Value::Bool(false)))) {
             return Err(self
-                .err(pc, Code::SearchFailed, format!("no echo between {from}° and {to}°"))
-                .help(format!("nothing within the sensor's range in that arc; {}", self.where_help())));
+                .err(
+                    pc,
+                    Code::SearchFailed,
+                    format!("no echo between {from}° and {to}°"),
+                )
+                .help(format!(
+                    "nothing within the sensor's range in that arc; {}",
+                    self.where_help()
+                )));
         }
         Ok(v)
     }
@@ -723,7 +790,11 @@ impl<'p> Vm<'p> {
                     _ => unreachable!("handled above"), // ok: Eq/Ne/And/Or never reach here
                 };
                 if !r.is_finite() {
-                    return Err(self.err(pc, Code::Type, format!("{x} {} {y} overflows", op.symbol())));
+                    return Err(self.err(
+                        pc,
+                        Code::Type,
+                        format!("{x} {} {y} overflows", op.symbol()),
+                    ));
                 }
                 Value::Num(r)
             }
@@ -738,7 +809,14 @@ impl<'p> Vm<'p> {
                 Value::Map(m) => m.len() as f64,
                 Value::Str(s) => s.chars().count() as f64,
                 other => {
-                    return Err(self.err(pc, Code::Type, format!("len() needs a list, map or string, not {}", other.type_name())));
+                    return Err(self.err(
+                        pc,
+                        Code::Type,
+                        format!(
+                            "len() needs a list, map or string, not {}",
+                            other.type_name()
+                        ),
+                    ));
                 }
             }));
         }

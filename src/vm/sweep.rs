@@ -29,7 +29,10 @@ pub fn analyse(readings: Vec<Value>) -> Value {
             .map(|r| {
                 Value::map([
                     ("angle", Value::Num(num(r, "direction").unwrap_or(0.0))),
-                    ("distance", num(r, "distance").map_or(Value::Nil, Value::Num)),
+                    (
+                        "distance",
+                        num(r, "distance").map_or(Value::Nil, Value::Num),
+                    ),
                     ("count", num(r, "count").map_or(Value::Nil, Value::Num)),
                 ])
             })
@@ -56,7 +59,11 @@ pub fn analyse(readings: Vec<Value>) -> Value {
         hi += 1;
     }
     let (a_lo, a_hi) = (pts[lo].0, pts[hi].0);
-    let (left, right) = if a_lo <= a_hi { (a_lo, a_hi) } else { (a_hi, a_lo) };
+    let (left, right) = if a_lo <= a_hi {
+        (a_lo, a_hi)
+    } else {
+        (a_hi, a_lo)
+    };
     Value::map([
         ("found", Value::Bool(true)),
         ("profile", profile),

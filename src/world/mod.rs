@@ -102,9 +102,7 @@ impl World {
             let mut off = t.end;
             for line in rest[..stop].split_inclusive('\n') {
                 let trimmed = line.trim_start();
-                if trimmed.starts_with(key)
-                    && trimmed[key.len()..].trim_start().starts_with('=')
-                {
+                if trimmed.starts_with(key) && trimmed[key.len()..].trim_start().starts_with('=') {
                     let start = off + (line.len() - trimmed.len());
                     return Some(start..start + line.trim().len());
                 }
@@ -128,7 +126,10 @@ impl World {
             };
             let positive = |key: &str, v: Option<f64>| -> Result<f64, WorldError> {
                 match v {
-                    None => Err(bad(key, format!("is required for a {:?}", o.shape).to_lowercase())),
+                    None => Err(bad(
+                        key,
+                        format!("is required for a {:?}", o.shape).to_lowercase(),
+                    )),
                     Some(v) if !(v.is_finite() && v > 0.0) => {
                         Err(bad(key, format!("must be a positive number, got {v}")))
                     }
@@ -140,23 +141,35 @@ impl World {
                     positive("width_mm", o.width_mm)?;
                     positive("depth_mm", o.depth_mm)?;
                     if o.diameter_mm.is_some() {
-                        return Err(bad("diameter_mm", "is for cylinders; a box has width_mm and depth_mm".into()));
+                        return Err(bad(
+                            "diameter_mm",
+                            "is for cylinders; a box has width_mm and depth_mm".into(),
+                        ));
                     }
                 }
                 Shape::Cylinder => {
                     positive("diameter_mm", o.diameter_mm)?;
                     if o.width_mm.is_some() || o.depth_mm.is_some() {
-                        return Err(bad("width_mm", "is for boxes; a cylinder has diameter_mm".into()));
+                        return Err(bad(
+                            "width_mm",
+                            "is for boxes; a cylinder has diameter_mm".into(),
+                        ));
                     }
                 }
             }
             positive("height_mm", Some(o.height_mm))?;
             positive("distance_mm", Some(o.distance_mm))?;
             if !(o.platform_mm.is_finite() && o.platform_mm >= 0.0) {
-                return Err(bad("platform_mm", format!("must be 0 or more, got {}", o.platform_mm)));
+                return Err(bad(
+                    "platform_mm",
+                    format!("must be 0 or more, got {}", o.platform_mm),
+                ));
             }
             if !(o.direction_deg.is_finite() && (-180.0..=180.0).contains(&o.direction_deg)) {
-                return Err(bad("direction_deg", format!("must be within -180…180, got {}", o.direction_deg)));
+                return Err(bad(
+                    "direction_deg",
+                    format!("must be within -180…180, got {}", o.direction_deg),
+                ));
             }
             if self.objects[..i].iter().any(|p| p.name == o.name) {
                 return Err(bad("name", "is used twice".into()));
@@ -164,6 +177,40 @@ impl World {
         }
         Ok(())
     }
+}
+
+impl crate::machine::sim::Environment for World {
+    fn is_empty(&self) -> bool {
+        self.objects.is_empty()
+    }
+    fn sense(
+        &self,
+        _: &crate::kinematics::Arm,
+        _: &crate::kinematics::Steps,
+    ) -> crate::machine::Sensors {
+        crate::machine::Sensors::default()
+    }
+    fn collision(
+        &self,
+        _: &crate::kinematics::Arm,
+        _: &crate::kinematics::Steps,
+    ) -> Option<String> {
+        None
+    }
+    fn echo_mm(&self, _: &crate::kinematics::Arm, _: &crate::kinematics::Steps) -> Option<f64> {
+        None
+    }
+    fn temperature_c(&self) -> f64 {
+        self.temperature_c
+    }
+    fn held(&self, _: &crate::kinematics::Arm, _: &crate::kinematics::Steps) -> Option<String> {
+        None
+    }
+}
+
+/// The world `arm run` uses when none is given.
+pub fn default_world() -> World {
+    World::default()
 }
 
 #[cfg(test)]
@@ -186,30 +233,4 @@ mod tests {
         let e = World::from_toml("temperature_c = 20\ncolour = 1\n").unwrap_err();
         assert!(e.message.contains("colour"), "{}", e.message);
     }
-}
-
-impl crate::machine::sim::Environment for World {
-    fn is_empty(&self) -> bool {
-        self.objects.is_empty()
-    }
-    fn sense(&self, _: &crate::kinematics::Arm, _: &crate::kinematics::Steps) -> crate::machine::Sensors {
-        crate::machine::Sensors::default()
-    }
-    fn collision(&self, _: &crate::kinematics::Arm, _: &crate::kinematics::Steps) -> Option<String> {
-        None
-    }
-    fn echo_mm(&self, _: &crate::kinematics::Arm, _: &crate::kinematics::Steps) -> Option<f64> {
-        None
-    }
-    fn temperature_c(&self) -> f64 {
-        self.temperature_c
-    }
-    fn held(&self, _: &crate::kinematics::Arm, _: &crate::kinematics::Steps) -> Option<String> {
-        None
-    }
-}
-
-/// The world `arm run` uses when none is given.
-pub fn default_world() -> World {
-    World::default()
 }
