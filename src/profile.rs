@@ -99,10 +99,22 @@ pub struct Geometry {
     pub lower_beam_mm: f64,
     /// How far the fingers move forward as the gripper closes fully.
     pub finger_forward_mm: f64,
-    /// Finger length measured down/up from the wrist axis (half height of the finger pad).
+    /// Half the height of a finger, about the wrist axis.
     pub finger_half_height_mm: f64,
-    /// Finger thickness along the hand.
+    /// Length along the hand of the touch pad at the fingertip, centred on the beams.
     pub finger_length_mm: f64,
+    /// Thickness of a finger across the hand.
+    pub finger_thickness_mm: f64,
+    /// Wrist axis to where the fingers begin (the palm ends), along the hand.
+    pub palm_length_mm: f64,
+    /// Half the height of the palm, about the wrist axis.
+    pub palm_half_height_mm: f64,
+    /// How far a free-standing object may be pushed sideways by a finger
+    /// before that counts as a collision.
+    pub max_slide_mm: f64,
+    /// How far a finger may press into an object's surface (the switch's
+    /// travel and the object's give) before that counts as a collision.
+    pub squeeze_mm: f64,
     /// Ultrasonic sensor: in front of the waist axis, mm.
     pub sonar_forward_mm: f64,
     /// Ultrasonic sensor height above the floor, mm.
@@ -177,7 +189,38 @@ impl Profile {
             ("steps.wrist_deg", self.steps.wrist_deg),
             ("steps.grip_mm", self.steps.grip_mm),
             ("sonar.slope_mm", self.sonar.slope_mm),
+            ("geometry.finger_reach_mm", self.geometry.finger_reach_mm),
+            ("geometry.finger_half_height_mm", self.geometry.finger_half_height_mm),
+            ("geometry.finger_length_mm", self.geometry.finger_length_mm),
+            ("geometry.finger_thickness_mm", self.geometry.finger_thickness_mm),
+            ("geometry.palm_length_mm", self.geometry.palm_length_mm),
+            ("geometry.palm_half_height_mm", self.geometry.palm_half_height_mm),
+            ("geometry.squeeze_mm", self.geometry.squeeze_mm),
+            ("geometry.sonar_half_angle_deg", self.geometry.sonar_half_angle_deg),
+            ("geometry.sonar_max_mm", self.geometry.sonar_max_mm),
         ];
+        let non_negative = [
+            ("geometry.shoulder_height_mm", self.geometry.shoulder_height_mm),
+            ("geometry.upper_beam_mm", self.geometry.upper_beam_mm),
+            ("geometry.lower_beam_mm", self.geometry.lower_beam_mm),
+            ("geometry.finger_forward_mm", self.geometry.finger_forward_mm),
+            ("geometry.max_slide_mm", self.geometry.max_slide_mm),
+            ("geometry.sonar_forward_mm", self.geometry.sonar_forward_mm),
+            ("geometry.sonar_height_mm", self.geometry.sonar_height_mm),
+            ("geometry.sonar_min_mm", self.geometry.sonar_min_mm),
+            ("sonar.noise_mm", self.sonar.noise_mm),
+        ];
+        for (key, v) in non_negative {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("`{key}` must be 0 or more, got {v}"));
+            }
+        }
+        if self.geometry.sonar_half_angle_deg >= 45.0 {
+            return Err("`geometry.sonar_half_angle_deg` must be below 45".into());
+        }
+        if self.geometry.palm_length_mm >= self.geometry.finger_reach_mm {
+            return Err("`geometry.palm_length_mm` must be less than `finger_reach_mm`".into());
+        }
         for (key, v) in positive {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!("`{key}` must be a positive number, got {v}"));

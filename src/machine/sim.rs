@@ -12,7 +12,8 @@ pub trait Environment {
     fn is_empty(&self) -> bool;
     /// The fingertip sensors at a pose.
     fn sense(&self, arm: &Arm, c: &Steps) -> Sensors;
-    /// The object the arm would be inside at this pose, if any.
+    /// What the hand would run into at this pose, as a phrase naming the
+    /// part and the object ("the left finger would run into `box`").
     fn collision(&self, arm: &Arm, c: &Steps) -> Option<String>;
     /// Distance from the ultrasonic sensor to the nearest echoing surface, mm.
     fn echo_mm(&self, arm: &Arm, c: &Steps) -> Option<f64>;
@@ -167,12 +168,9 @@ impl Machine for Sim {
         for t in 1..=n {
             let m = interpolate(&cmd.steps, t, n);
             let c = Arm::apply(&start, &m);
-            if let Some(obj) = self.env.collision(&self.arm, &c) {
+            if let Some(message) = self.env.collision(&self.arm, &c) {
                 self.counters = Arm::apply(&start, &made);
-                return Err(MachineError::Collision {
-                    message: format!("the hand would run into `{obj}`"),
-                    made,
-                });
+                return Err(MachineError::Collision { message, made });
             }
             made = m;
             self.counters = c;

@@ -1,8 +1,14 @@
 //! World files (TOML): the air temperature and the objects on the floor
 //! around the arm. Parsing and validation live here; errors name the key and
-//! its line. The simulator senses the world through [`crate::machine::sim::Environment`].
+//! its line. The simulator senses the world through
+//! [`crate::machine::sim::Environment`], answered by [`geometry`].
 
+pub mod geometry;
+
+use crate::kinematics::{Arm, Steps};
+use geometry::{Footprint, Scene, Solid};
 use serde::Deserialize;
+use std::cell::OnceCell;
 
 /// Object shapes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -42,6 +48,38 @@ impl Object {
     }
 }
 
+impl Object {
+    /// The object as a solid for the simulator's queries (pedestal included).
+    pub fn solid(&self) -> Solid {
+        let footprint = match self.shape {
+            Shape::Box => Footprint::Rect {
+                near: self.distance_mm,
+                far: self.distance_mm + self.depth_mm.unwrap_or(0.0),
+                half_width: self.width_mm.unwrap_or(0.0) / 2.0,
+            },
+            Shape::Cylinder => {
+                let r = self.diameter_mm.unwrap_or(0.0) / 2.0;
+                Footprint::Circle {
+                    centre: self.distance_mm + r,
+                    radius: r,
+                }
+            }
+        };
+        Solid::new(
+            &self.name,
+            footprint,
+            self.direction_deg,
+            self.platform_mm,
+            self.top_mm(),
+        )
+    }
+
+    /// Width across the bearing, mm.
+    pub fn width(&self) -> f64 {
+        self.width_mm.or(self.diameter_mm).unwrap_or(0.0)
+    }
+}
+
 /// A world.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -49,14 +87,14 @@ pub struct World {
     pub temperature_c: f64,
     #[serde(default, rename = "object")]
     pub objects: Vec<Object>,
+    /// The objects as solids, built on first use.
+    #[serde(skip)]
+    scene: OnceCell<Scene>,
 }
 
 impl Default for World {
     fn default() -> Self {
-        World {
-            temperature_c: 31.0,
-            objects: vec![],
-        }
+        World::new(31.0, vec![])
     }
 }
 
@@ -69,6 +107,27 @@ pub struct WorldError {
 }
 
 impl World {
+    pub fn new(temperature_c: f64, objects: Vec<Object>) -> World {
+        World {
+            temperature_c,
+            objects,
+            scene: OnceCell::new(),
+        }
+    }
+
+    /// The solids the simulator queries.
+    pub fn scene(&self) -> &Scene {
+        self.scene.get_or_init(|| Scene {
+            solids: self.objects.iter().map(Object::solid).collect(),
+        })
+    }
+
+    /// Check a world built in code (generated worlds) as a file would be.
+    pub fn validated(self) -> Result<World, WorldError> {
+        self.validate("")?;
+        Ok(self)
+    }
+
     /// Parse and validate a world file.
     pub fn from_toml(text: &str) -> Result<World, WorldError> {
         let w: World = toml::from_str(text).map_err(|e| WorldError {
@@ -174,48 +233,132 @@ impl World {
             if self.objects[..i].iter().any(|p| p.name == o.name) {
                 return Err(bad("name", "is used twice".into()));
             }
+            if o.distance_mm < MIN_DISTANCE_MM {
+                return Err(bad(
+                    "distance_mm",
+                    format!(
+                        "= {} is inside the robot's base (objects start {MIN_DISTANCE_MM} mm from the waist axis)",
+                        o.distance_mm
+                    ),
+                ));
+            }
+            if let Some(p) = self.objects[..i].iter().find(|p| overlaps(p, o)) {
+                return Err(bad(
+                    "distance_mm",
+                    format!("puts it inside `{}`: objects may not overlap", p.name),
+                ));
+            }
         }
         Ok(())
     }
+}
+
+/// Objects may not stand nearer the waist axis than this (the robot's base), mm.
+pub const MIN_DISTANCE_MM: f64 = 150.0;
+
+/// Whether two objects' footprints overlap (sampled on the second's outline).
+fn overlaps(a: &Object, b: &Object) -> bool {
+    let (sa, sb) = (a.solid(), b.solid());
+    // Points of b's footprint boundary, in the floor plane.
+    let outline: Vec<(f64, f64)> = match sb.footprint {
+        Footprint::Rect {
+            near,
+            far,
+            half_width,
+        } => {
+            let mut v = vec![];
+            for i in 0..=8 {
+                let t = i as f64 / 8.0;
+                let u = near + t * (far - near);
+                let w = -half_width + t * 2.0 * half_width;
+                v.extend([
+                    (u, -half_width),
+                    (u, half_width),
+                    (near, w),
+                    (far, w),
+                ]);
+            }
+            v
+        }
+        Footprint::Circle { centre, radius } => (0..32)
+            .map(|i| {
+                let t = i as f64 * std::f64::consts::TAU / 32.0;
+                (centre + radius * t.cos(), radius * t.sin())
+            })
+            .chain(std::iter::once((centre, 0.0)))
+            .collect(),
+    };
+    outline.into_iter().any(|(u, w)| {
+        let (x, y) = (u * sb.cos - w * sb.sin, u * sb.sin + w * sb.cos);
+        // Into a's frame.
+        let (ua, wa) = (x * sa.cos + y * sa.sin, -x * sa.sin + y * sa.cos);
+        match sa.footprint {
+            Footprint::Rect {
+                near,
+                far,
+                half_width,
+            } => ua > near && ua < far && wa.abs() < half_width,
+            Footprint::Circle { centre, radius } => (ua - centre).hypot(wa) < radius,
+        }
+    })
 }
 
 impl crate::machine::sim::Environment for World {
     fn is_empty(&self) -> bool {
         self.objects.is_empty()
     }
-    fn sense(
-        &self,
-        _: &crate::kinematics::Arm,
-        _: &crate::kinematics::Steps,
-    ) -> crate::machine::Sensors {
-        crate::machine::Sensors::default()
+    fn sense(&self, arm: &Arm, c: &Steps) -> crate::machine::Sensors {
+        self.scene().sense(arm, c)
     }
-    fn collision(
-        &self,
-        _: &crate::kinematics::Arm,
-        _: &crate::kinematics::Steps,
-    ) -> Option<String> {
-        None
+    fn collision(&self, arm: &Arm, c: &Steps) -> Option<String> {
+        self.scene().collision(arm, c)
     }
-    fn echo_mm(&self, _: &crate::kinematics::Arm, _: &crate::kinematics::Steps) -> Option<f64> {
-        None
+    fn echo_mm(&self, arm: &Arm, c: &Steps) -> Option<f64> {
+        self.scene().echo_mm(arm, c)
     }
     fn temperature_c(&self) -> f64 {
         self.temperature_c
     }
-    fn held(&self, _: &crate::kinematics::Arm, _: &crate::kinematics::Steps) -> Option<String> {
-        None
+    fn held(&self, arm: &Arm, c: &Steps) -> Option<String> {
+        self.scene().held(arm, c)
     }
 }
 
-/// The world `arm run` uses when none is given.
+/// The paper's case a (method.md §4), the world `arm run` uses when none is given.
+pub const PAPER_A_TOML: &str = include_str!("../../scripts/worlds/paper-a.toml");
+
+/// The world `arm run` uses when none is given: the paper's case a.
 pub fn default_world() -> World {
-    World::default()
+    // ok: the built-in file is tested to parse (world::tests::default_world_is_paper_a).
+    World::from_toml(PAPER_A_TOML).expect("built-in world parses")
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn default_world_is_paper_a() {
+        let w = default_world();
+        assert_eq!(w.objects.len(), 1);
+        let o = &w.objects[0];
+        assert_eq!((o.direction_deg, o.distance_mm), (10.0, 320.0));
+        assert_eq!((o.platform_mm, o.height_mm), (47.5, 137.0));
+    }
+
+    #[test]
+    fn overlapping_objects_are_refused() {
+        let one = |name: &str, dir: f64| {
+            format!(
+                "[[object]]\nname = \"{name}\"\nshape = \"cylinder\"\ndirection_deg = {dir}\ndistance_mm = 300\ndiameter_mm = 60\nheight_mm = 100\n"
+            )
+        };
+        let text = format!("temperature_c = 20\n{}{}", one("a", 0.0), one("b", 5.0));
+        let e = World::from_toml(&text).unwrap_err();
+        assert!(e.message.contains("inside `a`"), "{}", e.message);
+        let text = format!("temperature_c = 20\n{}{}", one("a", 0.0), one("b", 30.0));
+        assert!(World::from_toml(&text).is_ok());
+    }
 
     #[test]
     fn empty_world_is_valid() {

@@ -1,0 +1,689 @@
+//! The simulated world's geometry: where the hand, fingers, light beams,
+//! touch switches and ultrasonic sensor are at a pose, and what they meet.
+//!
+//! Frames (all mm): the floor plane has the waist axis at its origin, x ahead
+//! at waist angle 0 and y to the robot's right, so a bearing φ is the unit
+//! vector (cos φ, sin φ), clockwise seen from above. An object's own frame has
+//! u along its bearing and w across it (positive to the right). The hand's
+//! frame has `a` along the waist's bearing from the waist axis and `v` across
+//! it. Heights are above the floor. Objects are upright prisms from the floor
+//! to their top (a pedestal has the object's footprint). docs/worlds.md
+//! states the sensor and collision model; the profile's `[geometry]` gives
+//! its sizes.
+
+use crate::kinematics::{Arm, Steps};
+use crate::machine::Sensors;
+use crate::profile::Geometry;
+
+/// A finger's face counts as touching within this of a surface, mm.
+pub const TOUCH_MM: f64 = 0.05;
+
+/// An object's footprint in its own frame (u along its bearing, w across).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Footprint {
+    /// `near ≤ u ≤ far`, `|w| ≤ half_width`: a box facing the waist axis.
+    Rect {
+        near: f64,
+        far: f64,
+        half_width: f64,
+    },
+    /// A circle centred at u = `centre`, w = 0.
+    Circle { centre: f64, radius: f64 },
+}
+
+/// One solid of the world, ready for queries.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Solid {
+    pub name: String,
+    pub footprint: Footprint,
+    /// The bearing's unit vector (cos φ, sin φ).
+    pub cos: f64,
+    pub sin: f64,
+    /// The pedestal's top (the object's own bottom) and the object's top.
+    pub platform: f64,
+    pub top: f64,
+    /// Bounding circle in the floor plane.
+    bx: f64,
+    by: f64,
+    br: f64,
+}
+
+/// A lateral interval `[lo, hi]` in the hand frame.
+type Span = (f64, f64);
+
+impl Solid {
+    pub fn new(name: &str, footprint: Footprint, bearing_deg: f64, platform: f64, top: f64) -> Solid {
+        let (sin, cos) = bearing_deg.to_radians().sin_cos();
+        let (mid, br) = match footprint {
+            Footprint::Rect {
+                near,
+                far,
+                half_width,
+            } => ((near + far) / 2.0, ((far - near) / 2.0).hypot(half_width)),
+            Footprint::Circle { centre, radius } => (centre, radius),
+        };
+        Solid {
+            name: name.to_string(),
+            footprint,
+            cos,
+            sin,
+            platform,
+            top,
+            bx: mid * cos,
+            by: mid * sin,
+            br,
+        }
+    }
+
+    /// (cos ε, sin ε) of ε = the hand's bearing minus the object's.
+    #[inline]
+    fn relative(&self, ct: f64, st: f64) -> (f64, f64) {
+        (ct * self.cos + st * self.sin, st * self.cos - ct * self.sin)
+    }
+
+    /// The lateral extent, in the hand frame, of the footprint's part whose
+    /// `a` lies in `[a1, a2]`; `None` if no part does.
+    pub fn span(&self, ce: f64, se: f64, a1: f64, a2: f64) -> Option<Span> {
+        match self.footprint {
+            Footprint::Circle { centre, radius } => {
+                let (ca, cv) = (centre * ce, -centre * se);
+                let h = if ca < a1 {
+                    a1 - ca
+                } else if ca > a2 {
+                    ca - a2
+                } else {
+                    0.0
+                };
+                if h >= radius {
+                    return None;
+                }
+                let half = (radius * radius - h * h).sqrt();
+                Some((cv - half, cv + half))
+            }
+            Footprint::Rect {
+                near,
+                far,
+                half_width,
+            } => {
+                let to_hand = |u: f64, w: f64| (u * ce + w * se, -u * se + w * ce);
+                let c = [
+                    to_hand(near, -half_width),
+                    to_hand(near, half_width),
+                    to_hand(far, half_width),
+                    to_hand(far, -half_width),
+                ];
+                let mut lo = f64::INFINITY;
+                let mut hi = f64::NEG_INFINITY;
+                for i in 0..4 {
+                    let (p, q) = (c[i], c[(i + 1) % 4]);
+                    let da = q.0 - p.0;
+                    let (t0, t1) = if da.abs() < 1e-12 {
+                        if p.0 < a1 || p.0 > a2 {
+                            continue;
+                        }
+                        (0.0, 1.0)
+                    } else {
+                        let (x, y) = ((a1 - p.0) / da, (a2 - p.0) / da);
+                        let (x, y) = if x <= y { (x, y) } else { (y, x) };
+                        (x.max(0.0), y.min(1.0))
+                    };
+                    if t0 > t1 {
+                        continue;
+                    }
+                    for t in [t0, t1] {
+                        let v = p.1 + t * (q.1 - p.1);
+                        lo = lo.min(v);
+                        hi = hi.max(v);
+                    }
+                }
+                (lo <= hi).then_some((lo, hi))
+            }
+        }
+    }
+
+    /// Distance from a sensor `fwd` ahead of the waist axis on bearing
+    /// (ct, st) to the nearest point of the footprint inside the fan of
+    /// half-angle α (given as cos α and the two edge rays' directions
+    /// relative to the axis).
+    pub fn echo(&self, ct: f64, st: f64, fwd: f64, cone: &Cone) -> Option<f64> {
+        let (ce, se) = self.relative(ct, st);
+        // The sensor and the axis in the object's frame.
+        let (su, sw) = (fwd * ce, fwd * se);
+        let axis = (ce, se);
+        let in_cone = |du: f64, dw: f64, d: f64| du * axis.0 + dw * axis.1 >= d * cone.cos_half;
+        let nearest = match self.footprint {
+            Footprint::Rect {
+                near,
+                far,
+                half_width,
+            } => {
+                let (pu, pw) = (su.clamp(near, far), sw.clamp(-half_width, half_width));
+                let (du, dw) = (pu - su, pw - sw);
+                let d = du.hypot(dw);
+                if d == 0.0 {
+                    return Some(0.0);
+                }
+                in_cone(du, dw, d).then_some(d)
+            }
+            Footprint::Circle { centre, radius } => {
+                let (du, dw) = (centre - su, -sw);
+                let dc = du.hypot(dw);
+                if dc <= radius {
+                    return Some(0.0);
+                }
+                in_cone(du, dw, dc).then_some(dc - radius)
+            }
+        };
+        if nearest.is_some() {
+            return nearest;
+        }
+        // Otherwise the nearest point of the part inside the fan lies on one of its edges.
+        let mut best: Option<f64> = None;
+        for (rc, rs) in [cone.left, cone.right] {
+            // Rotate the edge ray from the axis frame into the object frame.
+            let r = (ce * rc - se * rs, se * rc + ce * rs);
+            if let Some(t) = self.ray_entry(su, sw, r.0, r.1) {
+                best = Some(best.map_or(t, |b: f64| b.min(t)));
+            }
+        }
+        best
+    }
+
+    /// Where a ray from (su, sw) along the unit (ru, rw) first enters the footprint.
+    pub fn ray_entry(&self, su: f64, sw: f64, ru: f64, rw: f64) -> Option<f64> {
+        match self.footprint {
+            Footprint::Rect {
+                near,
+                far,
+                half_width,
+            } => {
+                let mut t0 = f64::NEG_INFINITY;
+                let mut t1 = f64::INFINITY;
+                for (s, r, lo, hi) in [(su, ru, near, far), (sw, rw, -half_width, half_width)] {
+                    if r.abs() < 1e-15 {
+                        if s < lo || s > hi {
+                            return None;
+                        }
+                    } else {
+                        let (a, b) = ((lo - s) / r, (hi - s) / r);
+                        let (a, b) = if a <= b { (a, b) } else { (b, a) };
+                        t0 = t0.max(a);
+                        t1 = t1.min(b);
+                    }
+                }
+                (t0 <= t1 && t1 >= 0.0).then_some(t0.max(0.0))
+            }
+            Footprint::Circle { centre, radius } => {
+                let (ou, ow) = (su - centre, sw);
+                let b = ru * ou + rw * ow;
+                let c = ou * ou + ow * ow - radius * radius;
+                let disc = b * b - c;
+                if disc < 0.0 {
+                    return None;
+                }
+                let q = disc.sqrt();
+                if -b + q < 0.0 {
+                    return None;
+                }
+                Some((-b - q).max(0.0))
+            }
+        }
+    }
+}
+
+/// The ultrasonic fan: cos of its half-angle, and its two edge rays as
+/// (cos, sin) of ∓α relative to its axis.
+#[derive(Debug, Clone, Copy)]
+pub struct Cone {
+    pub cos_half: f64,
+    pub left: (f64, f64),
+    pub right: (f64, f64),
+}
+
+impl Cone {
+    pub fn new(half_angle_deg: f64) -> Cone {
+        let (s, c) = half_angle_deg.to_radians().sin_cos();
+        Cone {
+            cos_half: c,
+            left: (c, -s),
+            right: (c, s),
+        }
+    }
+}
+
+/// The hand at a pose: the waist bearing, the wrist axis (its distance from
+/// the waist axis and its height), the hand's pitch, the gripper opening and
+/// the fingers' forward shift.
+#[derive(Debug, Clone, Copy)]
+pub struct Hand {
+    pub ct: f64,
+    pub st: f64,
+    pub x: f64,
+    pub h: f64,
+    /// sin and cos of the hand's pitch above level.
+    pub sp: f64,
+    pub cp: f64,
+    pub g: f64,
+    pub shift: f64,
+}
+
+impl Hand {
+    pub fn new(arm: &Arm, c: &Steps) -> Hand {
+        let p = arm.pose(c);
+        let geo = &arm.profile.geometry;
+        let open = arm.profile.home.grip_open_mm;
+        let g = p.grip_mm.max(0.0);
+        let closed = if open > 0.0 {
+            (1.0 - g / open).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let (st, ct) = p.waist.to_radians().sin_cos();
+        let (sp, cp) = p.hand().to_radians().sin_cos();
+        Hand {
+            ct,
+            st,
+            x: p.x,
+            h: geo.shoulder_height_mm + p.z,
+            sp,
+            cp,
+            g,
+            shift: geo.finger_forward_mm * closed,
+        }
+    }
+
+    /// A point of the hand `a` ahead of the wrist axis and `b` above it:
+    /// its distance from the waist axis (along the bearing) and its height.
+    #[inline]
+    pub fn point(&self, a: f64, b: f64) -> (f64, f64) {
+        (
+            self.x + a * self.cp - b * self.sp,
+            self.h + a * self.sp + b * self.cp,
+        )
+    }
+
+    /// The bounding box (along the bearing, and in height) of the hand's part
+    /// from `a1` to `a2` ahead of the wrist axis and `±half` about it.
+    fn band(&self, a1: f64, a2: f64, half: f64) -> ((f64, f64), (f64, f64)) {
+        let corners = [
+            self.point(a1, -half),
+            self.point(a1, half),
+            self.point(a2, -half),
+            self.point(a2, half),
+        ];
+        let mut r = (f64::INFINITY, f64::NEG_INFINITY);
+        let mut z = (f64::INFINITY, f64::NEG_INFINITY);
+        for (a, h) in corners {
+            r = (r.0.min(a), r.1.max(a));
+            z = (z.0.min(h), z.1.max(h));
+        }
+        (r, z)
+    }
+}
+
+/// Where the parts of the hand are at a pose, in the hand frame.
+struct Parts {
+    /// Along the bearing and in height: the palm, the fingers, the touch pads.
+    palm: ((f64, f64), (f64, f64)),
+    fingers: ((f64, f64), (f64, f64)),
+    pads: ((f64, f64), (f64, f64)),
+    /// The upper and lower beam: distance along the bearing and height.
+    upper: (f64, f64),
+    lower: (f64, f64),
+    /// Half the palm's width.
+    palm_half: f64,
+}
+
+fn parts(hand: &Hand, geo: &Geometry, open: f64) -> Parts {
+    let pad = geo.finger_reach_mm + hand.shift;
+    let half_len = geo.finger_length_mm / 2.0;
+    Parts {
+        palm: hand.band(0.0, geo.palm_length_mm, geo.palm_half_height_mm),
+        fingers: hand.band(geo.palm_length_mm, pad + half_len, geo.finger_half_height_mm),
+        pads: hand.band(pad - half_len, pad + half_len, geo.finger_half_height_mm),
+        upper: hand.point(pad, geo.upper_beam_mm),
+        lower: hand.point(pad, -geo.lower_beam_mm),
+        palm_half: open / 2.0 + geo.finger_thickness_mm,
+    }
+}
+
+/// Length of the overlap of two intervals (negative when apart).
+#[inline]
+fn overlap(a: (f64, f64), b: (f64, f64)) -> f64 {
+    a.1.min(b.1) - a.0.max(b.0)
+}
+
+/// How a free-standing object sits between the fingers: pushed sideways by
+/// `shift` (positive to the right) so that it fits between them, and
+/// squeezed by `squeeze` if it is wider than the opening.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Fit {
+    shift: f64,
+    squeeze: f64,
+}
+
+/// What one solid does to the hand at a pose.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Probe {
+    pub sensors: Sensors,
+    /// Both switches touch it, it lies across the pads and at the pads' height.
+    pub held: bool,
+}
+
+/// A world's solids, ready for the simulator's queries.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Scene {
+    pub solids: Vec<Solid>,
+}
+
+impl Scene {
+    /// The fingers' fit around a solid, if it lies between them; `Err` names
+    /// the finger that would run into it instead.
+    fn fit(
+        s: &Solid,
+        span: Option<Span>,
+        hand: &Hand,
+        geo: &Geometry,
+    ) -> Result<Option<Fit>, &'static str> {
+        let Some((lo, hi)) = span else {
+            return Ok(None);
+        };
+        let half = hand.g / 2.0;
+        let t = geo.finger_thickness_mm;
+        let sq = geo.squeeze_mm;
+        let _ = s;
+        let mid = (lo + hi) / 2.0;
+        if mid.abs() < half {
+            // Between the fingers: it slides to fit, or is squeezed.
+            let width = hi - lo;
+            if width > hand.g {
+                let squeeze = (width - hand.g) / 2.0;
+                if squeeze > sq || mid.abs() > geo.max_slide_mm {
+                    return Err("gripper");
+                }
+                return Ok(Some(Fit {
+                    shift: -mid,
+                    squeeze,
+                }));
+            }
+            let shift = if lo < -half {
+                -half - lo
+            } else if hi > half {
+                half - hi
+            } else {
+                0.0
+            };
+            if shift.abs() > geo.max_slide_mm {
+                return Err(if shift > 0.0 {
+                    "left finger"
+                } else {
+                    "right finger"
+                });
+            }
+            return Ok(Some(Fit {
+                shift,
+                squeeze: 0.0,
+            }));
+        }
+        // Outside the fingers: it must not reach into either.
+        if overlap((lo, hi), (-half - t, -half)) > sq {
+            return Err("left finger");
+        }
+        if overlap((lo, hi), (half, half + t)) > sq {
+            return Err("right finger");
+        }
+        Ok(None)
+    }
+
+    /// Quick rejection: the hand's bounding circle misses the solid's.
+    #[inline]
+    fn far_from(s: &Solid, hand: &Hand, reach: f64, half_width: f64) -> bool {
+        let mid = hand.x + reach / 2.0;
+        let (hx, hy) = (mid * hand.ct, mid * hand.st);
+        let r = (reach / 2.0).hypot(half_width) + s.br + 1.0;
+        (hx - s.bx).powi(2) + (hy - s.by).powi(2) > r * r
+    }
+
+    /// The sensors and the grasp on one solid.
+    fn probe(s: &Solid, hand: &Hand, p: &Parts, geo: &Geometry) -> Probe {
+        let mut out = Probe::default();
+        let (ce, se) = s.relative(hand.ct, hand.st);
+        let solid_z = (0.0, s.top);
+        let fit = if overlap(p.fingers.1, solid_z) > 0.0 {
+            Self::fit(s, s.span(ce, se, p.fingers.0.0, p.fingers.0.1), hand, geo)
+                .ok()
+                .flatten()
+        } else {
+            None
+        };
+        let shift = fit.map_or(0.0, |f| f.shift);
+        let half = hand.g / 2.0;
+        let beam = |(a, z): (f64, f64)| {
+            z >= 0.0
+                && z <= s.top
+                && s
+                    .span(ce, se, a, a)
+                    .is_some_and(|(lo, hi)| overlap((lo + shift, hi + shift), (-half, half)) >= 0.0)
+        };
+        out.sensors.upper_blocked = beam(p.upper);
+        out.sensors.lower_blocked = beam(p.lower);
+        if overlap(p.pads.1, solid_z) > 0.0
+            && let Some((lo, hi)) = s.span(ce, se, p.pads.0.0, p.pads.0.1)
+        {
+            let (lo, hi) = (lo + shift, hi + shift);
+            let between = (lo + hi).abs() / 2.0 < half;
+            out.sensors.touch_left = between && lo <= -half + TOUCH_MM;
+            out.sensors.touch_right = between && hi >= half - TOUCH_MM;
+            let pad_mid = (p.pads.0.0 + p.pads.0.1) / 2.0;
+            let across = match s.footprint {
+                Footprint::Circle { centre, .. } => {
+                    (centre * ce - pad_mid).abs() <= geo.finger_length_mm / 2.0
+                }
+                Footprint::Rect { near, far, .. } => {
+                    // The pad's centre, in the object's frame (it moved by `shift`).
+                    let u = pad_mid * ce + shift * se;
+                    (near..=far).contains(&u)
+                }
+            };
+            let wrist_z = (p.pads.1.0 + p.pads.1.1) / 2.0;
+            out.held = out.sensors.touch_left
+                && out.sensors.touch_right
+                && across
+                && wrist_z >= s.platform
+                && wrist_z <= s.top;
+        }
+        out
+    }
+
+    fn each_near<'a>(
+        &'a self,
+        hand: &'a Hand,
+        p: &'a Parts,
+        geo: &'a Geometry,
+    ) -> impl Iterator<Item = (&'a Solid, Probe)> + 'a {
+        let reach = geo.finger_reach_mm + hand.shift + geo.finger_length_mm / 2.0;
+        let low = p.fingers.1.0.min(p.palm.1.0);
+        self.solids
+            .iter()
+            .filter(move |s| low <= s.top && !Self::far_from(s, hand, reach, p.palm_half))
+            .map(move |s| (s, Self::probe(s, hand, p, geo)))
+    }
+
+    /// The fingertip sensors at a pose.
+    pub fn sense(&self, arm: &Arm, c: &Steps) -> Sensors {
+        let hand = Hand::new(arm, c);
+        let geo = &arm.profile.geometry;
+        let p = parts(&hand, geo, arm.profile.home.grip_open_mm);
+        let mut out = Sensors::default();
+        for (_, pr) in self.each_near(&hand, &p, geo) {
+            let s = pr.sensors;
+            out.upper_blocked |= s.upper_blocked;
+            out.lower_blocked |= s.lower_blocked;
+            out.touch_left |= s.touch_left;
+            out.touch_right |= s.touch_right;
+        }
+        out
+    }
+
+    /// The object held between both closed switches, if any.
+    pub fn held(&self, arm: &Arm, c: &Steps) -> Option<String> {
+        let hand = Hand::new(arm, c);
+        let geo = &arm.profile.geometry;
+        let p = parts(&hand, geo, arm.profile.home.grip_open_mm);
+        self.each_near(&hand, &p, geo)
+            .find(|(_, pr)| pr.held)
+            .map(|(s, _)| s.name.clone())
+    }
+
+    /// What the hand would run into at a pose, as a phrase.
+    pub fn collision(&self, arm: &Arm, c: &Steps) -> Option<String> {
+        let hand = Hand::new(arm, c);
+        let geo = &arm.profile.geometry;
+        let p = parts(&hand, geo, arm.profile.home.grip_open_mm);
+        let sq = geo.squeeze_mm;
+        if p.fingers.1.0 < -sq {
+            return Some("the fingers would run into the floor".into());
+        }
+        if p.palm.1.0 < -sq {
+            return Some("the hand would run into the floor".into());
+        }
+        let reach = geo.finger_reach_mm + hand.shift + geo.finger_length_mm / 2.0;
+        let low = p.fingers.1.0.min(p.palm.1.0);
+        for s in &self.solids {
+            if low > s.top - sq || Self::far_from(s, &hand, reach, p.palm_half) {
+                continue;
+            }
+            let (ce, se) = s.relative(hand.ct, hand.st);
+            let solid_z = (0.0, s.top);
+            if overlap(p.palm.1, solid_z) > sq
+                && let Some(span) = s.span(ce, se, p.palm.0.0 + sq, p.palm.0.1 - sq)
+                && overlap(span, (-p.palm_half, p.palm_half)) > sq
+            {
+                return Some(format!("the hand would run into `{}`", s.name));
+            }
+            if overlap(p.fingers.1, solid_z) > sq {
+                let span = s.span(ce, se, p.fingers.0.0 + sq, p.fingers.0.1 - sq);
+                if let Err(part) = Self::fit(s, span, &hand, geo) {
+                    return Some(if part == "gripper" {
+                        format!("the gripper would crush `{}`", s.name)
+                    } else {
+                        format!("the {part} would run into `{}`", s.name)
+                    });
+                }
+            }
+        }
+        None
+    }
+
+    /// Distance from the ultrasonic sensor to the nearest surface in its fan.
+    pub fn echo_mm(&self, arm: &Arm, c: &Steps) -> Option<f64> {
+        let geo = &arm.profile.geometry;
+        let waist = arm.pose(c).waist;
+        let (st, ct) = waist.to_radians().sin_cos();
+        let cone = Cone::new(geo.sonar_half_angle_deg);
+        self.solids
+            .iter()
+            .filter(|s| geo.sonar_height_mm <= s.top)
+            .filter_map(|s| s.echo(ct, st, geo.sonar_forward_mm, &cone))
+            .min_by(f64::total_cmp)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::profile::Profile;
+
+    fn boxed(bearing: f64) -> Solid {
+        Solid::new(
+            "b",
+            Footprint::Rect {
+                near: 320.0,
+                far: 380.0,
+                half_width: 30.0,
+            },
+            bearing,
+            0.0,
+            150.0,
+        )
+    }
+
+    #[test]
+    fn echo_of_a_facing_box_is_its_near_face() {
+        let cone = Cone::new(2.5);
+        let b = boxed(10.0);
+        let (s, c) = 10f64.to_radians().sin_cos();
+        let d = b.echo(c, s, 120.0, &cone).unwrap();
+        assert!((d - 200.0).abs() < 1e-9, "{d}");
+        // Just off the bearing the face is still straight ahead.
+        let (s, c) = 11f64.to_radians().sin_cos();
+        let d = b.echo(c, s, 120.0, &cone).unwrap();
+        assert!((d - (320.0 - 120.0 * 1f64.to_radians().cos())).abs() < 1e-9, "{d}");
+        // Far off, nothing.
+        let (s, c) = 40f64.to_radians().sin_cos();
+        assert_eq!(b.echo(c, s, 120.0, &cone), None);
+    }
+
+    #[test]
+    fn echo_of_a_cylinder_is_its_nearest_point() {
+        let cone = Cone::new(2.5);
+        let s = Solid::new(
+            "c",
+            Footprint::Circle {
+                centre: 346.5,
+                radius: 26.5,
+            },
+            -5.0,
+            0.0,
+            133.0,
+        );
+        let (sn, cs) = (-5f64).to_radians().sin_cos();
+        assert!((s.echo(cs, sn, 120.0, &cone).unwrap() - 200.0).abs() < 1e-9);
+        // Off-centre the echo is longer, and it ends past the tangent.
+        let (sn, cs) = (-9f64).to_radians().sin_cos();
+        let d = s.echo(cs, sn, 120.0, &cone).unwrap();
+        assert!(d > 200.5 && d < 230.0, "{d}");
+    }
+
+    #[test]
+    fn spans_of_a_rotated_box_and_a_circle() {
+        let b = boxed(0.0);
+        assert_eq!(b.span(1.0, 0.0, 300.0, 330.0), Some((-30.0, 30.0)));
+        assert_eq!(b.span(1.0, 0.0, 200.0, 300.0), None);
+        let c = Solid::new(
+            "c",
+            Footprint::Circle {
+                centre: 350.0,
+                radius: 30.0,
+            },
+            0.0,
+            0.0,
+            100.0,
+        );
+        let (lo, hi) = c.span(1.0, 0.0, 330.0, 335.0).unwrap();
+        assert!((hi + lo).abs() < 1e-12 && (hi - (900.0f64 - 225.0).sqrt()).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_beam_blocks_in_front_of_a_box_and_clears_above_it() {
+        let arm = Arm::new(Profile::rm101());
+        let scene = Scene {
+            solids: vec![boxed(0.0)],
+        };
+        // Wrist at X=230, Z=-60: the beams 330 mm out, 143 and 137 mm up.
+        let d = arm.cartesian_move(&[0; 6], 230.0, -60.0, None).unwrap();
+        let c = Arm::apply(&[0; 6], &d);
+        let s = scene.sense(&arm, &c);
+        assert!(s.upper_blocked && s.lower_blocked && !s.touch_left, "{s:?}");
+        assert_eq!(scene.collision(&arm, &c), None);
+        // Between the beams: the box's top is 150 mm.
+        let d = arm.cartesian_move(&[0; 6], 230.0, -50.0, None).unwrap();
+        let c = Arm::apply(&[0; 6], &d);
+        let s = scene.sense(&arm, &c);
+        assert!(!s.upper_blocked && s.lower_blocked, "{s:?}");
+        let d = arm.cartesian_move(&[0; 6], 230.0, 0.0, None).unwrap();
+        let c = Arm::apply(&[0; 6], &d);
+        assert!(!scene.sense(&arm, &c).upper_blocked);
+        assert_eq!(scene.collision(&arm, &c), None);
+    }
+}
