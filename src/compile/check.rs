@@ -60,6 +60,12 @@ pub fn kin_error(p: &Program, pc: usize, e: &KinError, phase: crate::diag::Phase
     err
 }
 
+/// Steps of a sweep from `from` to `to` (readings = this + 1); the VM and the
+/// checker count them alike.
+pub fn sweep_count(from: f64, to: f64, step: f64) -> usize {
+    ((to - from).abs() / step + 1e-9).floor() as usize
+}
+
 pub(super) fn check(p: &mut Program, arm: &Arm, consts: &HashMap<Slot, f64>) -> Result<(), Error> {
     check_from(p, arm, consts, Some([0; 6]))
 }
@@ -86,7 +92,7 @@ pub fn check_from(
         let out = step(p, arm, consts, pc, instr, state)?;
         let mut succ: [Option<usize>; 2] = [None, None];
         match instr {
-            Instr::Halt => {}
+            Instr::Halt | Instr::Fail => {}
             Instr::Jump(t) => succ[0] = Some(*t),
             Instr::JumpIfFalse(t) | Instr::JumpIfFalseKeep(t) | Instr::JumpIfTrueKeep(t) => {
                 succ = [Some(pc + 1), Some(*t)];
@@ -269,15 +275,17 @@ fn step(
             }
             _ => State::Unknown,
         },
-        Instr::Sweep { from, to, .. } => {
+        Instr::Sweep { from, to, step, .. } => {
             for a in [from, to] {
                 if let Some(v) = val(a, consts) {
                     arm.waist_move(&[0; 6], v).map_err(fail)?;
                 }
             }
-            match (state, val(to, consts)) {
-                (State::Known(c), Some(t)) => {
-                    let d = arm.waist_move(&c, t).map_err(fail)?;
+            match (state, val(from, consts), val(to, consts), val(step, consts)) {
+                (State::Known(c), Some(f), Some(t), Some(s)) if s > 0.0 => {
+                    // The last reading is on the grid from `from`, at or before `to`.
+                    let last = f + (t - f).signum() * s * sweep_count(f, t, s) as f64;
+                    let d = arm.waist_move(&c, last).map_err(fail)?;
                     State::Known(Arm::apply(&c, &d))
                 }
                 _ => State::Unknown,

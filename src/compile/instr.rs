@@ -248,6 +248,8 @@ pub enum Instr {
     Temperature(Arg),
     /// Run an inline Rhai block (index into `Program::rhai`).
     Rhai(usize),
+    /// Pop a message and stop the run with it as a runtime error.
+    Fail,
     /// End of program.
     Halt,
 }
@@ -428,6 +430,7 @@ impl Program {
             Instr::Speed(a) => format!("SPEED {}", self.arg(a)),
             Instr::Temperature(a) => format!("TEMPERATURE {}", self.arg(a)),
             Instr::Rhai(i) => format!("RHAI #{i}"),
+            Instr::Fail => "FAIL".into(),
             Instr::Halt => "HALT".into(),
         }
     }

@@ -817,7 +817,16 @@ impl<'a> Compiler<'a> {
                 let op = match (args.word, &c.until, get("width")) {
                     (Some(_), None, None) if get("max").is_none() => GripOp::Open,
                     (None, Some(u), None) => {
-                        let until = self.cond(u)?;
+                        // A grasp needs both fingers: for `grip`, bare `touch` means both.
+                        let until = match &u.kind {
+                            ExprKind::Var(n) if n == "touch" && !self.names.contains_key(n) => {
+                                Cond::And(
+                                    Box::new(Cond::Touch(Finger::Left)),
+                                    Box::new(Cond::Touch(Finger::Right)),
+                                )
+                            }
+                            _ => self.cond(u)?,
+                        };
                         let max = get("max").map(|e| self.arg(e, span)).transpose()?;
                         GripOp::Close { until, max }
                     }
@@ -880,6 +889,13 @@ impl<'a> Compiler<'a> {
                 }
                 let a = self.arg(e, span)?;
                 self.emit(Instr::Speed(a), span);
+            }
+            "fail" => {
+                let e = args
+                    .value
+                    .ok_or_else(|| self.missing(spec, "<message>", span))?;
+                self.expr(e, span)?;
+                self.emit(Instr::Fail, span);
             }
             "temperature" => {
                 let e = args
@@ -1009,6 +1025,9 @@ impl<'a> Compiler<'a> {
                     }
                     None => {}
                 }
+            }
+            Positional::Message => {
+                v.value = pos.next();
             }
             Positional::Value(unit, range) => {
                 let e = pos.next();

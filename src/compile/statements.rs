@@ -72,6 +72,8 @@ pub enum Positional {
     OptWord(&'static [&'static str]),
     /// A number (expression), required.
     Value(Unit, Option<(f64, f64)>),
+    /// Any expression (a message), required.
+    Message,
 }
 
 /// A command of the language.
@@ -231,7 +233,7 @@ pub static STATEMENTS: &[StatementSpec] = &[
     StatementSpec {
         name: "grip",
         usage: "grip open | grip until touch [max=<steps>] | grip width=<mm>",
-        summary: "open the gripper, close it until the touch switches close, or set its opening",
+        summary: "open the gripper, close it until both touch switches close (`touch` here means both; name one switch, or `touch_left or touch_right`, to stop at the first), or set its opening",
         positional: Positional::OptWord(&["open"]),
         params: &[
             ranged(
@@ -252,7 +254,7 @@ pub static STATEMENTS: &[StatementSpec] = &[
     StatementSpec {
         name: "sweep",
         usage: "sweep [from=<deg>] [to=<deg>] step=<deg> [-> name]",
-        summary: "turn the waist in steps, ranging at each; the result holds the profile, the nearest direction and distance, and the nearest object's edges",
+        summary: "turn the waist in steps, ranging at each; the result holds the profile, the nearest direction and distance, the nearest object's edges and centre, and its fitted direction, distance, width and shape",
         positional: Positional::None,
         params: &[
             p("from", Unit::Deg, "first waist angle (default -40)"),
@@ -288,6 +290,16 @@ pub static STATEMENTS: &[StatementSpec] = &[
         usage: "temperature <deg C>",
         summary: "the air temperature the host assumes for the speed-of-sound correction",
         positional: Positional::Value(Unit::Celsius, Some((-40.0, 60.0))),
+        params: &[],
+        one_of: &[],
+        until: false,
+        bind: false,
+    },
+    StatementSpec {
+        name: "fail",
+        usage: "fail <message>",
+        summary: "stop the run with a runtime error (exit 70) saying the message and where the arm is; join text and numbers with `+`",
+        positional: Positional::Message,
         params: &[],
         one_of: &[],
         until: false,

@@ -293,6 +293,17 @@ impl Host {
         (s.slope_mm * count as f64 + s.offset_mm) * k
     }
 
+    /// The sensor model the sweep analysis fits, at the assumed temperature.
+    pub fn sonar_model(&self) -> crate::vm::sweep::SonarModel {
+        let p = &self.arm.profile;
+        let k = crate::machine::sim::sound_factor(self.temperature_c, p.sonar.calibrated_at_c);
+        crate::vm::sweep::SonarModel {
+            forward_mm: p.geometry.sonar_forward_mm,
+            half_angle_deg: p.geometry.sonar_half_angle_deg,
+            resolution_mm: p.sonar.slope_mm * k,
+        }
+    }
+
     /// One ranging, as a map: `found`, `count`, `sensor_mm` (from the sensor),
     /// `distance` (from the waist axis), `direction` (waist angle).
     pub fn range(&mut self) -> Result<Value, MotionError> {

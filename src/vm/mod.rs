@@ -208,6 +208,17 @@ impl<'p> Vm<'p> {
         }
     }
 
+    /// Run a host operation; its error is located at `pc`. (The host's
+    /// borrow ends before the error is built: the error reads the pose.)
+    fn on_host<T>(
+        &self,
+        pc: usize,
+        f: impl FnOnce(&mut Host) -> Result<T, MotionError>,
+    ) -> Result<T, Error> {
+        let r = f(&mut self.host.borrow_mut());
+        r.map_err(|e| self.motion_err(pc, e))
+    }
+
     fn pop(&mut self) -> Value {
         self.stack.pop().unwrap_or(Value::Nil)
     }
@@ -402,11 +413,7 @@ impl<'p> Vm<'p> {
                     self.stack.push(Value::Bool(d));
                 }
                 Instr::Sense(c) => {
-                    let s = self
-                        .host
-                        .borrow_mut()
-                        .sensors()
-                        .map_err(|e| self.motion_err(pc, e))?;
+                    let s = self.on_host(pc, |h| h.sensors())?;
                     self.stack.push(Value::Bool(c.holds(&s)));
                 }
                 Instr::Pose => {
@@ -447,6 +454,12 @@ impl<'p> Vm<'p> {
                     }
                 }
                 Instr::Halt => return Ok(()),
+                Instr::Fail => {
+                    let v = self.pop();
+                    let span = self.program.spans.get(pc).copied().unwrap_or_default();
+                    return Err(Error::runtime(Code::SearchFailed, v.to_string(), span)
+                        .help(self.where_help()));
+                }
                 _ => {
                     if let Some(t) = self.motion(pc, instr)? {
                         next = t;
@@ -545,11 +558,8 @@ impl<'p> Vm<'p> {
                             format!("max={m} must be a whole number of steps ≥ 0"),
                         ));
                     }
-                    let fired = self
-                        .host
-                        .borrow_mut()
-                        .grip_close(until, max.map(|m| m as u64))
-                        .map_err(|e| self.motion_err(pc, e))?;
+                    let fired =
+                        self.on_host(pc, |h| h.grip_close(until, max.map(|m| m as u64)))?;
                     if !fired {
                         let g = self.host.borrow().pose().grip_mm;
                         return Err(self
@@ -584,11 +594,7 @@ impl<'p> Vm<'p> {
                 Ok(None)
             }
             Instr::Range { bind } => {
-                let v = self
-                    .host
-                    .borrow_mut()
-                    .range()
-                    .map_err(|e| self.motion_err(pc, e))?;
+                let v = self.on_host(pc, |h| h.range())?;
                 if let Some(b) = bind {
                     self.slots[*b as usize] = v;
                 }
@@ -686,11 +692,7 @@ impl<'p> Vm<'p> {
             d,
             extent,
         };
-        let outcome = self
-            .host
-            .borrow_mut()
-            .line(spec, guard)
-            .map_err(|e| self.motion_err(pc, e))?;
+        let outcome = self.on_host(pc, |h| h.line(spec, guard))?;
         if let Some(b) = bind {
             let p = self.host.borrow().pose_value();
             let mut m = match p {
@@ -724,7 +726,7 @@ impl<'p> Vm<'p> {
         if step.is_nan() || step <= 0.0 || !step.is_finite() {
             return Err(self.err(pc, Code::BadParam, format!("step={step} must be positive")));
         }
-        let n = ((to - from).abs() / step + 1e-9).floor() as usize;
+        let n = crate::compile::check::sweep_count(from, to, step);
         if n > 100_000 {
             return Err(self.err(
                 pc,
@@ -736,17 +738,11 @@ impl<'p> Vm<'p> {
         let mut readings = Vec::with_capacity(n + 1);
         for i in 0..=n {
             let a = from + dir * step * i as f64;
-            let mut h = self.host.borrow_mut();
-            h.turn_to(a).map_err(|e| {
-                drop(h);
-                self.motion_err(pc, e)
-            })?;
-            let mut h = self.host.borrow_mut();
-            let r = h.range();
-            drop(h);
-            readings.push(r.map_err(|e| self.motion_err(pc, e))?);
+            self.on_host(pc, |h| h.turn_to(a))?;
+            readings.push(self.on_host(pc, |h| h.range())?);
         }
-        let v = crate::vm::sweep::analyse(readings);
+        let model = self.host.borrow().sonar_model();
+        let v = crate::vm::sweep::analyse(readings, &model);
         if matches!(&v, Value::Map(m) if matches!(m.get("found"), Some(Value::Bool(false)))) {
             return Err(self
                 .err(
