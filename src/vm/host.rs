@@ -332,12 +332,16 @@ impl Host {
         })
     }
 
-    /// The pose as a map for scripts, with the fingertip geometry.
+    /// The pose as a map for scripts, with the fingertip geometry (where the
+    /// simulator puts the beams: the hand's pitch included).
     pub fn pose_value(&self) -> Value {
         let p = self.pose();
         let g = &self.arm.profile.geometry;
-        let open = self.arm.profile.home.grip_open_mm;
-        let forward = g.finger_forward_mm * (1.0 - (p.grip_mm / open).clamp(0.0, 1.0));
+        let hand = crate::world::geometry::Hand::new(&self.arm, &self.counters);
+        let pad = g.finger_reach_mm + hand.shift;
+        let (tip_x, _) = hand.point(pad, 0.0);
+        let (_, beam_z) = hand.point(pad, g.upper_beam_mm);
+        let (_, lower_beam_z) = hand.point(pad, -g.lower_beam_mm);
         Value::map([
             ("waist", Value::Num(p.waist)),
             ("shoulder", Value::Num(p.shoulder)),
@@ -347,17 +351,11 @@ impl Host {
             ("z", Value::Num(p.z)),
             ("grip", Value::Num(p.grip_mm)),
             // Horizontal distance from the waist axis to the beams and switches.
-            ("tip_x", Value::Num(p.x + g.finger_reach_mm + forward)),
+            ("tip_x", Value::Num(tip_x)),
             // Heights above the floor of the wrist axis and the two beams.
-            ("wrist_z", Value::Num(g.shoulder_height_mm + p.z)),
-            (
-                "beam_z",
-                Value::Num(g.shoulder_height_mm + p.z + g.upper_beam_mm),
-            ),
-            (
-                "lower_beam_z",
-                Value::Num(g.shoulder_height_mm + p.z - g.lower_beam_mm),
-            ),
+            ("wrist_z", Value::Num(hand.h)),
+            ("beam_z", Value::Num(beam_z)),
+            ("lower_beam_z", Value::Num(lower_beam_z)),
         ])
     }
 
