@@ -190,20 +190,38 @@ impl Profile {
             ("steps.grip_mm", self.steps.grip_mm),
             ("sonar.slope_mm", self.sonar.slope_mm),
             ("geometry.finger_reach_mm", self.geometry.finger_reach_mm),
-            ("geometry.finger_half_height_mm", self.geometry.finger_half_height_mm),
+            (
+                "geometry.finger_half_height_mm",
+                self.geometry.finger_half_height_mm,
+            ),
             ("geometry.finger_length_mm", self.geometry.finger_length_mm),
-            ("geometry.finger_thickness_mm", self.geometry.finger_thickness_mm),
+            (
+                "geometry.finger_thickness_mm",
+                self.geometry.finger_thickness_mm,
+            ),
             ("geometry.palm_length_mm", self.geometry.palm_length_mm),
-            ("geometry.palm_half_height_mm", self.geometry.palm_half_height_mm),
+            (
+                "geometry.palm_half_height_mm",
+                self.geometry.palm_half_height_mm,
+            ),
             ("geometry.squeeze_mm", self.geometry.squeeze_mm),
-            ("geometry.sonar_half_angle_deg", self.geometry.sonar_half_angle_deg),
+            (
+                "geometry.sonar_half_angle_deg",
+                self.geometry.sonar_half_angle_deg,
+            ),
             ("geometry.sonar_max_mm", self.geometry.sonar_max_mm),
         ];
         let non_negative = [
-            ("geometry.shoulder_height_mm", self.geometry.shoulder_height_mm),
+            (
+                "geometry.shoulder_height_mm",
+                self.geometry.shoulder_height_mm,
+            ),
             ("geometry.upper_beam_mm", self.geometry.upper_beam_mm),
             ("geometry.lower_beam_mm", self.geometry.lower_beam_mm),
-            ("geometry.finger_forward_mm", self.geometry.finger_forward_mm),
+            (
+                "geometry.finger_forward_mm",
+                self.geometry.finger_forward_mm,
+            ),
             ("geometry.max_slide_mm", self.geometry.max_slide_mm),
             ("geometry.sonar_forward_mm", self.geometry.sonar_forward_mm),
             ("geometry.sonar_height_mm", self.geometry.sonar_height_mm),

@@ -122,7 +122,9 @@ fn generated(runner: &mut TestRunner) -> World {
         height_mm: top - platform,
         platform_mm: platform,
     };
-    World::new(draw(5.0, 40.0), vec![object]).validated().unwrap()
+    World::new(draw(5.0, 40.0), vec![object])
+        .validated()
+        .unwrap()
 }
 
 #[test]
@@ -150,7 +152,10 @@ fn two_hundred_generated_worlds_are_grasped_within_the_bounds() {
         }
         stats.push((round, e));
     }
-    assert!(above > 30 && below > 30, "tops above {above}, below {below}");
+    assert!(
+        above > 30 && below > 30,
+        "tops above {above}, below {below}"
+    );
     // The figures docs/paper-reproduction.md records (`cargo test -- --nocapture`).
     for (label, round) in [("boxes", false), ("cylinders", true)] {
         let s: Vec<Errors> = stats
@@ -205,7 +210,9 @@ fn the_fit_finds_a_cans_centre_and_near_face_better_than_the_mean_of_two_edges()
         ours.1 = ours.1.max((fit[1] - o.distance_mm).abs());
         ours.2 = ours.2.max((fit[2] - d).abs());
     }
-    println!("cans, max errors: mean of edges {paper:?}; fit (direction, distance, width) {ours:?}");
+    println!(
+        "cans, max errors: mean of edges {paper:?}; fit (direction, distance, width) {ours:?}"
+    );
     assert!(ours.0 < paper.0, "direction: fit {ours:?} edges {paper:?}");
     assert!(ours.1 < paper.1, "distance: fit {ours:?} edges {paper:?}");
     // Small cans far away span few readings: their width is the loosest figure.
@@ -245,7 +252,10 @@ fn bad_input_ends_with_a_clear_runtime_error() {
     // Out of reach: found, and said where.
     let r = grasp(&p, one(Shape::Box, 5.0, 450.0, 50.0), &[]);
     let m = runtime_error(&r);
-    assert!(m.contains("out of reach") && m.contains("at 5° and 45"), "{m}");
+    assert!(
+        m.contains("out of reach") && m.contains("at 5° and 45"),
+        "{m}"
+    );
     // Too near for the hand to come down in front of it.
     let r = grasp(&p, one(Shape::Box, 5.0, 200.0, 50.0), &[]);
     assert!(runtime_error(&r).contains("out of reach"));

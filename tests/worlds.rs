@@ -44,7 +44,11 @@ fn a_bad_world_names_the_key_and_its_line() {
     let e = World::from_toml(text).unwrap_err();
     assert!(e.message.contains("diameter_mm"), "{}", e.message);
     let span = e.span.unwrap();
-    assert_eq!(armscript::diag::line_col(text, span.start).0, 3, "the table's line");
+    assert_eq!(
+        armscript::diag::line_col(text, span.start).0,
+        3,
+        "the table's line"
+    );
     let text = "temperature_c = 20\n[[object]]\nname = \"a\"\nshape = \"cone\"\n";
     let e = World::from_toml(text).unwrap_err();
     assert!(e.message.contains("cone"), "{}", e.message);
@@ -83,10 +87,15 @@ fn a_guarded_command_stops_at_the_first_motor_step_its_condition_holds() {
     assert!(r.fired);
     let env: &dyn Environment = sim.environment();
     let n = ticks(&end);
-    let t = (1..=n).find(|&t| interpolate(&end, t, n) == r.made).unwrap();
+    let t = (1..=n)
+        .find(|&t| interpolate(&end, t, n) == r.made)
+        .unwrap();
     let at = |t| Arm::apply(&start, &interpolate(&end, t, n));
     assert!(cond.holds(&env.sense(&arm, &at(t))));
-    assert!(!cond.holds(&env.sense(&arm, &at(t - 1))), "not the first step");
+    assert!(
+        !cond.holds(&env.sense(&arm, &at(t - 1))),
+        "not the first step"
+    );
     // The beam is at the near face: 320 mm, within a motor step.
     let tip = arm.pose(&sim.counters()).x + 100.0;
     assert!((tip - 320.0).abs() < 0.5, "{tip}");
@@ -150,7 +159,10 @@ fn a_miss_without_else_is_an_error_and_with_else_runs_the_block() {
     assert_eq!(e.code, Code::SearchFailed);
     assert!(e.message.contains("never held"), "{}", e.message);
     let r = run_in(
-        &format!("let hit = 1\n{} else {{\n  hit = 0\n}}\nreport hit=hit\n", miss.trim_end()),
+        &format!(
+            "let hit = 1\n{} else {{\n  hit = 0\n}}\nreport hit=hit\n",
+            miss.trim_end()
+        ),
         default_world(),
     );
     assert_eq!(num(&r, "hit"), 0.0);
@@ -170,9 +182,15 @@ fn the_host_corrects_the_echo_for_the_temperature_it_assumes() {
 
 #[test]
 fn fail_stops_the_run_with_its_message() {
-    let r = run_in("home\nlet w = 95\nfail \"too wide: \" + w + \" mm\"\nhome\n", default_world());
+    let r = run_in(
+        "home\nlet w = 95\nfail \"too wide: \" + w + \" mm\"\nhome\n",
+        default_world(),
+    );
     let e = r.error.unwrap();
-    assert_eq!((e.phase, e.message.as_str()), (Phase::Runtime, "too wide: 95 mm"));
+    assert_eq!(
+        (e.phase, e.message.as_str()),
+        (Phase::Runtime, "too wide: 95 mm")
+    );
     assert!(e.help.unwrap().contains("the arm stopped at X=291.42"));
 }
 

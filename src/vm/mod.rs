@@ -558,8 +558,7 @@ impl<'p> Vm<'p> {
                             format!("max={m} must be a whole number of steps ≥ 0"),
                         ));
                     }
-                    let fired =
-                        self.on_host(pc, |h| h.grip_close(until, max.map(|m| m as u64)))?;
+                    let fired = self.on_host(pc, |h| h.grip_close(until, max.map(|m| m as u64)))?;
                     if !fired {
                         let g = self.host.borrow().pose().grip_mm;
                         return Err(self

@@ -52,7 +52,13 @@ pub struct Solid {
 type Span = (f64, f64);
 
 impl Solid {
-    pub fn new(name: &str, footprint: Footprint, bearing_deg: f64, platform: f64, top: f64) -> Solid {
+    pub fn new(
+        name: &str,
+        footprint: Footprint,
+        bearing_deg: f64,
+        platform: f64,
+        top: f64,
+    ) -> Solid {
         let (sin, cos) = bearing_deg.to_radians().sin_cos();
         let (mid, br) = match footprint {
             Footprint::Rect {
@@ -339,7 +345,11 @@ fn parts(hand: &Hand, geo: &Geometry, open: f64) -> Parts {
     let half_len = geo.finger_length_mm / 2.0;
     Parts {
         palm: hand.band(0.0, geo.palm_length_mm, geo.palm_half_height_mm),
-        fingers: hand.band(geo.palm_length_mm, pad + half_len, geo.finger_half_height_mm),
+        fingers: hand.band(
+            geo.palm_length_mm,
+            pad + half_len,
+            geo.finger_half_height_mm,
+        ),
         pads: hand.band(pad - half_len, pad + half_len, geo.finger_half_height_mm),
         upper: hand.point(pad, geo.upper_beam_mm),
         lower: hand.point(pad, -geo.lower_beam_mm),
@@ -461,8 +471,7 @@ impl Scene {
         let beam = |(a, z): (f64, f64)| {
             z >= 0.0
                 && z <= s.top
-                && s
-                    .span(ce, se, a, a)
+                && s.span(ce, se, a, a)
                     .is_some_and(|(lo, hi)| overlap((lo + shift, hi + shift), (-half, half)) >= 0.0)
         };
         out.sensors.upper_blocked = beam(p.upper);
@@ -618,7 +627,10 @@ mod tests {
         // Just off the bearing the face is still straight ahead.
         let (s, c) = 11f64.to_radians().sin_cos();
         let d = b.echo(c, s, 120.0, &cone).unwrap();
-        assert!((d - (320.0 - 120.0 * 1f64.to_radians().cos())).abs() < 1e-9, "{d}");
+        assert!(
+            (d - (320.0 - 120.0 * 1f64.to_radians().cos())).abs() < 1e-9,
+            "{d}"
+        );
         // Far off, nothing.
         let (s, c) = 40f64.to_radians().sin_cos();
         assert_eq!(b.echo(c, s, 120.0, &cone), None);

@@ -271,12 +271,7 @@ fn overlaps(a: &Object, b: &Object) -> bool {
                 let t = i as f64 / 8.0;
                 let u = near + t * (far - near);
                 let w = -half_width + t * 2.0 * half_width;
-                v.extend([
-                    (u, -half_width),
-                    (u, half_width),
-                    (near, w),
-                    (far, w),
-                ]);
+                v.extend([(u, -half_width), (u, half_width), (near, w), (far, w)]);
             }
             v
         }
