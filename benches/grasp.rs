@@ -38,5 +38,37 @@ fn grasp(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, grasp);
+/// The sweep analysis alone, on the local sweep's profile in case a.
+fn analysis(c: &mut Criterion) {
+    use armscript::vm::value::Value;
+    let text = "home\nsweep from=-5 to=25 step=0.8 -> local\nreport p=local.profile\n";
+    let profile = Profile::rm101();
+    let program = run::check(&Source::new("s.arm", text), &profile).expect("it compiles");
+    let r = run::run_sim(&program, Box::new(default_world()), opts());
+    let Some((_, Value::List(points))) = r.report.first() else {
+        panic!("no profile: {:?}", r.error)
+    };
+    // Back into the `range` maps the analysis takes.
+    let readings: Vec<Value> = points
+        .iter()
+        .map(|p| match p {
+            Value::Map(m) => Value::map([
+                ("direction", m["angle"].clone()),
+                ("distance", m["distance"].clone()),
+                ("count", m["count"].clone()),
+            ]),
+            _ => Value::Nil,
+        })
+        .collect();
+    let model = armscript::vm::sweep::SonarModel {
+        forward_mm: profile.geometry.sonar_forward_mm,
+        half_angle_deg: profile.geometry.sonar_half_angle_deg,
+        resolution_mm: profile.sonar.slope_mm,
+    };
+    c.bench_function("sweep analysis: 38 readings, case a", |b| {
+        b.iter(|| armscript::vm::sweep::analyse(black_box(readings.clone()), &model))
+    });
+}
+
+criterion_group!(benches, grasp, analysis);
 criterion_main!(benches);

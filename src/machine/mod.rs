@@ -88,11 +88,18 @@ pub fn interpolate(steps: &Steps, tick: u64, ticks: u64) -> Steps {
         return out;
     }
     for i in 0..6 {
-        let s = steps[i] as i128 * tick as i128;
-        let n = ticks as i128;
-        // Round half away from zero, in integers.
-        let q = (2 * s.abs() + n) / (2 * n);
-        out[i] = (if s < 0 { -q } else { q }) as i64;
+        // Round half away from zero, in integers (i64 unless it would overflow).
+        let q = match (
+            steps[i].unsigned_abs().checked_mul(tick),
+            ticks.checked_mul(2),
+        ) {
+            (Some(s), Some(n2)) if s <= u64::MAX / 4 => (2 * s + ticks) / n2,
+            _ => {
+                let s = steps[i].unsigned_abs() as u128 * tick as u128;
+                ((2 * s + ticks as u128) / (2 * ticks as u128)) as u64
+            }
+        } as i64;
+        out[i] = if steps[i] < 0 { -q } else { q };
     }
     out
 }

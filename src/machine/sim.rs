@@ -10,6 +10,13 @@ use crate::kinematics::{Arm, Steps};
 pub trait Environment {
     /// True when nothing in it can be sensed or hit (the sensors never change).
     fn is_empty(&self) -> bool;
+    /// True when a step command from `start` certainly meets nothing: the
+    /// sensors stay as they are and nothing is hit (a fast path; `false` is
+    /// always safe).
+    fn untouched(&self, arm: &Arm, start: &Steps, steps: &Steps) -> bool {
+        let _ = (arm, start, steps);
+        self.is_empty()
+    }
     /// The fingertip sensors at a pose.
     fn sense(&self, arm: &Arm, c: &Steps) -> Sensors;
     /// What the hand would run into at this pose, as a phrase naming the
@@ -146,8 +153,8 @@ impl Machine for Sim {
     fn step(&mut self, cmd: &StepCommand) -> Result<StepResult, MachineError> {
         let n = ticks(&cmd.steps);
         let start = self.counters;
-        let empty = self.env.is_empty();
-        // With nothing to sense, the sensors cannot change during the move.
+        // When nothing can be met, the sensors cannot change during the move.
+        let untouched = self.env.untouched(&self.arm, &start, &cmd.steps);
         if let Some(cond) = &cmd.until
             && cond.holds(&self.env.sense(&self.arm, &start))
         {
@@ -156,7 +163,7 @@ impl Machine for Sim {
                 fired: true,
             });
         }
-        if empty {
+        if untouched {
             self.counters = Arm::apply(&start, &cmd.steps);
             self.ticks += n;
             return Ok(StepResult {

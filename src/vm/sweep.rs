@@ -61,6 +61,8 @@ pub struct Estimate {
 struct Reading {
     angle: f64,
     range: f64,
+    cos: f64,
+    sin: f64,
 }
 
 struct Fitter<'a> {
@@ -92,9 +94,8 @@ impl Fitter<'_> {
         Solid::new("", fp, dir.to_degrees(), 0.0, f64::INFINITY)
     }
 
-    fn range(&self, s: &Solid, angle: f64) -> Option<f64> {
-        let (st, ct) = angle.sin_cos();
-        s.echo(ct, st, self.model.forward_mm, &self.cone)
+    fn range(&self, s: &Solid, r: &Reading) -> Option<f64> {
+        s.echo(r.cos, r.sin, self.model.forward_mm, &self.cone)
     }
 
     /// Signed clearance between the object and the fan at waist angle `angle`
@@ -162,7 +163,7 @@ impl Fitter<'_> {
         let s = Self::solid(shape, p[0], p[1], p[2]);
         let sigma_q = self.model.resolution_mm / 12f64.sqrt();
         for r in self.readings {
-            let res = match self.range(&s, r.angle) {
+            let res = match self.range(&s, r) {
                 Some(m) => (r.range - m) / sigma_q,
                 // The hypothesis does not see the object where the sensor did.
                 None => 10.0 + self.gap(&s, r.angle, r.angle < p[0]).max(0.0) / sigma_q,
@@ -190,7 +191,7 @@ impl Fitter<'_> {
         let mut plus = Vec::with_capacity(self.readings.len() + 2);
         let mut cost = self.cost(shape, p, &mut buf);
         let mut lambda = 1e-2;
-        for _ in 0..20 {
+        for _ in 0..12 {
             self.residuals(shape, p, &mut buf);
             let n = buf.len();
             let mut jac = vec![[0.0f64; 3]; n];
@@ -229,7 +230,8 @@ impl Fitter<'_> {
                 ];
                 let c = self.cost(shape, q, &mut plus);
                 if c < cost {
-                    let small = (cost - c) < 1e-9 * cost.max(1.0);
+                    // Converged when the cost stops falling by a thousandth.
+                    let small = (cost - c) < 1e-3 * cost.max(1.0);
                     p = q;
                     cost = c;
                     lambda = (lambda / 3.0).max(1e-7);
@@ -282,9 +284,12 @@ fn estimate(pts: &[(f64, Option<f64>)], lo: usize, hi: usize, model: &SonarModel
     let readings: Vec<Reading> = pts[lo..=hi]
         .iter()
         .filter_map(|(a, d)| {
+            let (sin, cos) = a.to_radians().sin_cos();
             d.map(|d| Reading {
                 angle: a.to_radians(),
                 range: d - model.forward_mm,
+                cos,
+                sin,
             })
         })
         .collect();

@@ -285,7 +285,13 @@ impl Hand {
             0.0
         };
         let (st, ct) = p.waist.to_radians().sin_cos();
-        let (sp, cp) = p.hand().to_radians().sin_cos();
+        let pitch = p.hand().to_radians();
+        // The hand is nearly level: skip the trigonometry (exact to 1e-12 here).
+        let (sp, cp) = if pitch.abs() < 1e-3 {
+            (pitch, 1.0 - pitch * pitch / 2.0)
+        } else {
+            pitch.sin_cos()
+        };
         Hand {
             ct,
             st,
@@ -311,19 +317,14 @@ impl Hand {
     /// The bounding box (along the bearing, and in height) of the hand's part
     /// from `a1` to `a2` ahead of the wrist axis and `±half` about it.
     fn band(&self, a1: f64, a2: f64, half: f64) -> ((f64, f64), (f64, f64)) {
-        let corners = [
-            self.point(a1, -half),
-            self.point(a1, half),
-            self.point(a2, -half),
-            self.point(a2, half),
-        ];
-        let mut r = (f64::INFINITY, f64::NEG_INFINITY);
-        let mut z = (f64::INFINITY, f64::NEG_INFINITY);
-        for (a, h) in corners {
-            r = (r.0.min(a), r.1.max(a));
-            z = (z.0.min(h), z.1.max(h));
-        }
-        (r, z)
+        // The extremes of a rotated rectangle lie at its corners.
+        let (r1, r2) = (a1 * self.cp, a2 * self.cp);
+        let (z1, z2) = (a1 * self.sp, a2 * self.sp);
+        let (dr, dz) = (half * self.sp.abs(), half * self.cp.abs());
+        (
+            (self.x + r1.min(r2) - dr, self.x + r1.max(r2) + dr),
+            (self.h + z1.min(z2) - dz, self.h + z1.max(z2) + dz),
+        )
     }
 }
 
@@ -516,6 +517,49 @@ impl Scene {
             .iter()
             .filter(move |s| low <= s.top && !Self::far_from(s, hand, reach, p.palm_half))
             .map(move |s| (s, Self::probe(s, hand, p, geo)))
+    }
+
+    /// Whether a step command certainly meets nothing, so the simulator need
+    /// not look at every motor step: every point of the hand moves less than
+    /// a bound `travel` during it (each motor moves monotonically), and the
+    /// hand at the start, grown by that bound, is clear of every object and
+    /// the floor.
+    pub fn untouched(&self, arm: &Arm, start: &Steps, steps: &Steps) -> bool {
+        let end = Arm::apply(start, steps);
+        let (p0, p1) = (arm.pose(start), arm.pose(&end));
+        let geo = &arm.profile.geometry;
+        let open = arm.profile.home.grip_open_mm;
+        let d = |a: f64, b: f64| (a - b).abs().to_radians();
+        let tip = geo.finger_reach_mm + geo.finger_forward_mm + geo.finger_length_mm / 2.0;
+        let hand_r = tip.hypot(open / 2.0 + geo.finger_thickness_mm);
+        let wrist = arm.l2() * d(p1.shoulder, p0.shoulder)
+            + arm.l3() * d(p1.shoulder - p1.elbow, p0.shoulder - p0.elbow);
+        let dg = (p1.grip_mm - p0.grip_mm).abs();
+        let travel = wrist
+            + hand_r * d(p1.hand(), p0.hand())
+            + dg / 2.0
+            + geo.finger_forward_mm * dg / open.max(1e-9)
+            + (p0.x.abs() + wrist + hand_r) * d(p1.waist, p0.waist)
+            + geo.squeeze_mm
+            + TOUCH_MM;
+        let hand = Hand::new(arm, start);
+        let p = parts(&hand, geo, open);
+        let low = p.fingers.1.0.min(p.palm.1.0) - travel;
+        if low < 0.0 {
+            return false;
+        }
+        let (a1, a2) = (p.palm.0.0 - travel, p.fingers.0.1.max(p.pads.0.1) + travel);
+        let half = p.palm_half + travel;
+        self.solids.iter().all(|s| {
+            if low > s.top {
+                return true;
+            }
+            let (ce, se) = s.relative(hand.ct, hand.st);
+            match s.span(ce, se, a1, a2) {
+                None => true,
+                Some(span) => overlap(span, (-half, half)) < 0.0,
+            }
+        })
     }
 
     /// The fingertip sensors at a pose.

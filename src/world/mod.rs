@@ -302,6 +302,9 @@ impl crate::machine::sim::Environment for World {
     fn is_empty(&self) -> bool {
         self.objects.is_empty()
     }
+    fn untouched(&self, arm: &Arm, start: &Steps, steps: &Steps) -> bool {
+        self.objects.is_empty() || self.scene().untouched(arm, start, steps)
+    }
     fn sense(&self, arm: &Arm, c: &Steps) -> crate::machine::Sensors {
         self.scene().sense(arm, c)
     }
