@@ -105,7 +105,7 @@ fn a_guarded_command_stops_at_the_first_motor_step_its_condition_holds() {
 fn touch_switches_close_on_the_object_between_the_fingers() {
     // The pads across the box's middle, 20 mm under its top.
     let mut sim = sim_at(245.0, 184.5 - 20.0 - 200.0, 10.0);
-    assert_eq!(sim.sensors().unwrap().touch_left, false);
+    assert!(!sim.sensors().unwrap().touch_left);
     let either = Cond::Or(
         Box::new(Cond::Touch(Finger::Left)),
         Box::new(Cond::Touch(Finger::Right)),
