@@ -248,6 +248,15 @@ fn cmd_run(
             ));
         }
     }
+    for p in &program.params {
+        if !p.has_default && !parsed_sets.iter().any(|(k, _)| *k == p.name) {
+            let (line, _) = diag::line_col(&src.text, p.span.start);
+            return usage(&format!(
+                "{}:{line}: `param {}` has no default: give it with --set {}=VALUE",
+                src.name, p.name, p.name
+            ));
+        }
+    }
     let cancel = Arc::new(AtomicBool::new(false));
     {
         let c = cancel.clone();

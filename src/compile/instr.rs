@@ -72,6 +72,17 @@ impl Cond {
 
 impl fmt::Display for Cond {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        use Finger::*;
+        let both = |a: &Cond, b: &Cond| *a == Cond::Touch(Left) && *b == Cond::Touch(Right);
+        // The names a script writes, where one stands for the condition.
+        match self {
+            Cond::Blocked(Beam::Upper) => return f.write_str("light"),
+            Cond::Not(c) if **c == Cond::Blocked(Beam::Upper) => return f.write_str("clear"),
+            Cond::Not(c) if **c == Cond::Blocked(Beam::Lower) => return f.write_str("clear_lower"),
+            Cond::Or(a, b) if both(a, b) => return f.write_str("touch"),
+            Cond::And(a, b) if both(a, b) => return f.write_str("touch_both"),
+            _ => {}
+        }
         match self {
             Cond::Blocked(Beam::Upper) => f.write_str("light_upper"),
             Cond::Blocked(Beam::Lower) => f.write_str("light_lower"),
@@ -252,6 +263,25 @@ pub enum Instr {
     Halt,
 }
 
+impl Instr {
+    /// Instructions that act on the machine (their errors quote the statement).
+    pub fn is_motion(&self) -> bool {
+        matches!(
+            self,
+            Instr::Home
+                | Instr::Joints { .. }
+                | Instr::Move { .. }
+                | Instr::Line { .. }
+                | Instr::Turn { .. }
+                | Instr::Grip(_)
+                | Instr::Sweep { .. }
+                | Instr::Range { .. }
+                | Instr::Speed(_)
+                | Instr::Temperature(_)
+        )
+    }
+}
+
 /// An inline Rhai block or a `use`d file, kept for the script engine.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RhaiChunk {
@@ -271,6 +301,8 @@ pub struct ParamInfo {
     pub name: String,
     pub slot: Slot,
     pub span: Span,
+    /// Written with `= default`; otherwise `--set` must give it.
+    pub has_default: bool,
 }
 
 /// A compiled, checked program.

@@ -172,7 +172,7 @@ impl<'a> Compiler<'a> {
             )
             .help("choose another name"));
         }
-        if let Some(s) = self.names.get(&id.name) {
+        if self.names.contains_key(&id.name) {
             return Err(Error::script(
                 Code::BadParam,
                 format!("`{}` is already declared", id.name),
@@ -181,8 +181,7 @@ impl<'a> Compiler<'a> {
             .help(format!(
                 "to change it, write `{} = …` without `let`",
                 id.name
-            ))
-            .label(format!("slot {s}")));
+            )));
         }
         self.check_size(id.span)?;
         Ok(self.declare_raw(&id.name))
@@ -243,6 +242,7 @@ impl<'a> Compiler<'a> {
                     name: name.name.clone(),
                     slot,
                     span: name.span,
+                    has_default: default.is_some(),
                 });
                 self.note_assign(slot);
                 if let Some(d) = default {
@@ -1123,8 +1123,16 @@ impl<'a> Compiler<'a> {
                 };
                 let example = if spec.name == "turn" {
                     "e.g. `turn 10` or `turn by=-5`".to_string()
+                } else if n > 1 {
+                    "keep one: `count=` increments, `max=` mm of travel, or `to=` an end coordinate"
+                        .to_string()
                 } else {
-                    format!("e.g. `{} count=10`", quote)
+                    // The bound goes before `until`: `hmove dx=5 max=40 until light`.
+                    let (head, tail) = match quote.find(" until ") {
+                        Some(i) => (&quote[..i], &quote[i..]),
+                        None => (quote, ""),
+                    };
+                    format!("e.g. `{head} max=40{tail}`")
                 };
                 return Err(Error::script(code, msg, span).help(example));
             }

@@ -197,14 +197,14 @@ impl LinePlanner<'_> {
         s[WRIST_B] = -w;
         let counters = Arm::apply(&self.c, &s);
         let p = arm.pose(&counters);
-        arm.check_limits(p.waist, p.shoulder, p.elbow)?;
-        arm.check_wrist(&self.c, &s)?;
         if p.elbow < self.min_elbow {
             return Err(KinError::ArmStraight {
                 elbow: p.elbow,
                 min: self.min_elbow,
             });
         }
+        arm.check_limits(p.waist, p.shoulder, p.elbow)?;
+        arm.check_wrist(&self.c, &s)?;
         Ok(Increment { steps: s, counters })
     }
 

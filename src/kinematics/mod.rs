@@ -86,7 +86,7 @@ pub enum KinError {
         max: f64,
     },
     #[error(
-        "the arm is nearly straight (elbow {elbow:.2}°, limit {min}°): the straight-line method is inaccurate there"
+        "the arm would be nearly straight (elbow {elbow:.2}°, below {min}°): the straight-line method is inaccurate there"
     )]
     ArmStraight { elbow: f64, min: f64 },
     #[error(

@@ -329,6 +329,15 @@ fn stmt(p: Pair<Rule>) -> Result<Stmt, Error> {
             for q in it {
                 match q.as_rule() {
                     Rule::named => c.named.push(named(q)?),
+                    Rule::empty_named => {
+                        let key = q.as_str().trim_end_matches('=');
+                        return Err(Error::script(
+                            Code::MissingParam,
+                            format!("`{key}=` has no value"),
+                            q.as_span().into(),
+                        )
+                        .help(format!("write a value right after `=`, e.g. `{key}=10`")));
+                    }
                     Rule::expr => c.positional.push(expr(q)?),
                     Rule::until_clause => {
                         let mut inner = q.into_inner();
@@ -367,7 +376,7 @@ fn next<'a>(it: &mut Pairs<'a, Rule>) -> Result<Pair<'a, Rule>, Error> {
 
 fn named(p: Pair<Rule>) -> Result<Named, Error> {
     let mut it = p.into_inner();
-    let key = ident(next(&mut it)?);
+    let key = ident(next(&mut next(&mut it)?.into_inner())?);
     let value = expr(next(&mut it)?)?;
     Ok(Named { key, value })
 }
@@ -462,6 +471,17 @@ fn primary(p: Pair<Rule>) -> Result<Expr, Error> {
                 ));
             }
             ExprKind::Num(v)
+        }
+        Rule::bad_number => {
+            let t = p.as_str();
+            let help = if t.chars().filter(|c| *c == '.').count() > 1 {
+                "a number has at most one decimal point"
+            } else {
+                "numbers carry no units: lengths are mm and angles degrees"
+            };
+            return Err(
+                Error::script(Code::BadParam, format!("`{t}` is not a number"), span).help(help),
+            );
         }
         Rule::string => ExprKind::Str(unescape(p)),
         Rule::boolean => ExprKind::Bool(p.as_str().starts_with('t')),

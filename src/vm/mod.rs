@@ -168,9 +168,16 @@ impl<'p> Vm<'p> {
     }
 
     fn err(&self, pc: usize, code: Code, msg: impl std::fmt::Display) -> Error {
+        // Motion statements are quoted; an expression's caret already shows it.
+        let quote = self.program.code.get(pc).is_some_and(Instr::is_motion);
+        let msg = if quote {
+            format!("`{}`: {msg}", self.program.statement_text(pc))
+        } else {
+            msg.to_string()
+        };
         Error::runtime(
             code,
-            format!("`{}`: {msg}", self.program.statement_text(pc)),
+            msg,
             self.program.spans.get(pc).copied().unwrap_or_default(),
         )
     }

@@ -1,0 +1,101 @@
+//! Golden tests, driven by test-data folders: for every runnable script in
+//! `scripts/` and `tests/data/ok/`, the instruction stream (`arm compile`)
+//! and the step trace on the simulator; for every script in
+//! `tests/data/errors/`, the rendered error. Snapshots are committed and were
+//! read before they were accepted.
+
+use armscript::compile::Source;
+use armscript::diag;
+use armscript::profile::Profile;
+use armscript::run::{self, RunOptions};
+use armscript::vm::Limits;
+use std::path::Path;
+
+fn source(path: &Path) -> Source {
+    let text = std::fs::read_to_string(path).expect("test script is readable");
+    let name = path
+        .strip_prefix(env!("CARGO_MANIFEST_DIR"))
+        .unwrap_or(path)
+        .display()
+        .to_string();
+    Source::new(name, text).with_dir(path.parent().expect("has a folder"))
+}
+
+fn opts() -> RunOptions {
+    RunOptions {
+        limits: Limits {
+            max_instructions: 1_000_000,
+            ..Limits::default()
+        },
+        ..RunOptions::default()
+    }
+}
+
+/// Compile and run a script that must succeed; returns (disassembly, trace CSV + report).
+fn compile_and_run(path: &Path) -> (String, String) {
+    let src = source(path);
+    let program = run::check(&src, &Profile::rm101())
+        .unwrap_or_else(|e| panic!("{}", diag::render(&e, &src.name, &src.text)));
+    let r = run::run_sim(
+        &program,
+        Box::new(armscript::world::default_world()),
+        opts(),
+    );
+    if let Some(e) = &r.error {
+        panic!("{}", diag::render(e, &src.name, &src.text));
+    }
+    let mut out = run::trace_csv(&r.trace);
+    for (k, v) in &r.report {
+        out.push_str(&format!("report {k} = {v}\n"));
+    }
+    (program.disassemble(), out)
+}
+
+#[test]
+fn scripts() {
+    insta::glob!("../scripts", "*.arm", |path| {
+        let (code, trace) = compile_and_run(path);
+        insta::assert_snapshot!("compile", code);
+        insta::assert_snapshot!("trace", trace);
+    });
+}
+
+#[test]
+fn ok() {
+    insta::glob!("data/ok/*.arm", |path| {
+        let (code, trace) = compile_and_run(path);
+        insta::assert_snapshot!("compile", code);
+        insta::assert_snapshot!("trace", trace);
+    });
+}
+
+#[test]
+fn errors() {
+    insta::glob!("data/errors/*.arm", |path| {
+        let src = source(path);
+        let rendered = match run::check(&src, &Profile::rm101()) {
+            Err(e) => format!(
+                "exit {}\n{}",
+                e.phase.exit_code(),
+                diag::render(&e, &src.name, &src.text)
+            ),
+            Ok(program) => {
+                let r = run::run_sim(
+                    &program,
+                    Box::new(armscript::world::default_world()),
+                    opts(),
+                );
+                let e = r
+                    .error
+                    .unwrap_or_else(|| panic!("{} ran without an error", src.name));
+                format!(
+                    "exit {} after {} step commands\n{}",
+                    e.phase.exit_code(),
+                    r.trace.len(),
+                    diag::render(&e, &src.name, &src.text)
+                )
+            }
+        };
+        insta::assert_snapshot!(rendered);
+    });
+}
