@@ -1,0 +1,232 @@
+//! The `arm` command line, run as a process: exit codes (0, 64, 65, 70, 74),
+//! the trace CSV, `--json`, `--set`, `--world` and `--profile`.
+
+use assert_cmd::Command;
+use std::path::PathBuf;
+
+fn arm() -> Command {
+    Command::cargo_bin("arm").expect("the arm binary is built")
+}
+
+fn repo(p: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(p)
+}
+
+fn temp(name: &str, text: &[u8]) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("armscript-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let p = dir.join(name);
+    std::fs::write(&p, text).expect("write temp file");
+    p
+}
+
+fn code(cmd: &mut Command) -> i32 {
+    cmd.output()
+        .expect("runs")
+        .status
+        .code()
+        .expect("exit code")
+}
+
+#[test]
+fn ok_runs_exit_0() {
+    arm()
+        .args(["run"])
+        .arg(repo("scripts/figure7.arm"))
+        .assert()
+        .code(0);
+    arm()
+        .args(["check"])
+        .arg(repo("scripts/figure7.arm"))
+        .assert()
+        .code(0)
+        .stdout(predicates::str::contains("ok"));
+}
+
+#[test]
+fn usage_errors_exit_64() {
+    assert_eq!(code(arm().args(["frobnicate"])), 64);
+    assert_eq!(code(&mut arm()), 64);
+    assert_eq!(code(arm().args(["run"])), 64);
+    let f = repo("scripts/figure7.arm");
+    assert_eq!(
+        code(arm().arg("run").arg(&f).args(["--set", "nonsense"])),
+        64
+    );
+    assert_eq!(code(arm().arg("run").arg(&f).args(["--set", "x=1"])), 64);
+    assert_eq!(code(arm().arg("run").arg(&f).args(["--timeout", "-1"])), 64);
+    let p = temp("need_param.arm", b"param height\nhome\n");
+    let out = arm().arg("run").arg(&p).output().expect("runs");
+    assert_eq!(out.status.code(), Some(64));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--set height="));
+    // --help is not an error.
+    assert_eq!(code(arm().arg("--help")), 0);
+}
+
+#[test]
+fn script_errors_exit_65_with_location() {
+    let p = temp("bad.arm", b"home\nhmov z=-10 dx=5 count=3\n");
+    let out = arm().arg("check").arg(&p).output().expect("runs");
+    assert_eq!(out.status.code(), Some(65));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("bad.arm:2:1: error[A003]: unknown statement `hmov`"),
+        "{err}"
+    );
+    assert!(err.contains("did you mean `hmove`?"), "{err}");
+    assert_eq!(code(arm().arg("compile").arg(&p)), 65);
+    assert_eq!(code(arm().arg("run").arg(&p)), 65);
+    // Not UTF-8.
+    let p = temp("bytes.arm", b"home\n\xff\xfe\n");
+    let out = arm().arg("check").arg(&p).output().expect("runs");
+    assert_eq!(out.status.code(), Some(65));
+    assert!(String::from_utf8_lossy(&out.stderr).contains(":2:1:"));
+}
+
+#[test]
+fn runtime_errors_exit_70() {
+    let p = temp(
+        "miss.arm",
+        b"home\nmove x=250 z=-10\nhmove dx=5 count=4 until light\n",
+    );
+    let out = arm().arg("run").arg(&p).output().expect("runs");
+    assert_eq!(out.status.code(), Some(70));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("miss.arm:3:1"), "{err}");
+    assert!(err.contains("the arm stopped at X="), "{err}");
+}
+
+#[test]
+fn io_errors_exit_74() {
+    assert_eq!(code(arm().args(["run", "/nonexistent/x.arm"])), 74);
+    let f = repo("scripts/figure7.arm");
+    assert_eq!(
+        code(
+            arm()
+                .arg("run")
+                .arg(&f)
+                .args(["--world", "/nonexistent/w.toml"])
+        ),
+        74
+    );
+    assert_eq!(
+        code(
+            arm()
+                .arg("run")
+                .arg(&f)
+                .args(["--trace", "/nonexistent/dir/t.csv"])
+        ),
+        74
+    );
+}
+
+#[test]
+fn timeout_stops_an_endless_loop() {
+    let p = temp("loop.arm", b"let i = 0\nwhile true {\n  i = i + 1\n}\n");
+    let out = arm()
+        .arg("run")
+        .arg(&p)
+        .args(["--timeout", "0.3", "--max-instructions", "100000000000"])
+        .output()
+        .expect("runs");
+    assert_eq!(out.status.code(), Some(70));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cancelled"));
+}
+
+#[test]
+fn trace_csv_is_the_papers_figure7() {
+    let out = arm()
+        .arg("run")
+        .arg(repo("scripts/figure7.arm"))
+        .args(["--trace", "-"])
+        .output()
+        .expect("runs");
+    assert_eq!(out.status.code(), Some(0));
+    let text = String::from_utf8_lossy(&out.stdout);
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next(),
+        Some("line,speed,m1,m2,m3,m4,m5,m6,waist,shoulder,elbow,x,z")
+    );
+    let first: Vec<&str> = lines.next().expect("a row").split(',').collect();
+    assert_eq!(
+        &first[..8],
+        ["3", "10", "0", "-100", "-829", "-1406", "1406", "0"]
+    );
+    assert_eq!(lines.count(), 10);
+}
+
+#[test]
+fn json_report_pose_and_error() {
+    let p = temp(
+        "report.arm",
+        b"param offset = 1\nhome\nmove x=250 z=-10\nreport x=pose.x + offset\n",
+    );
+    let out = arm()
+        .arg("run")
+        .arg(&p)
+        .args(["--json", "--set", "offset=2"])
+        .output()
+        .expect("runs");
+    assert_eq!(out.status.code(), Some(0));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    assert_eq!(v["status"], "ok");
+    let x = v["report"]["x"].as_f64().expect("x reported");
+    assert!((x - 252.0).abs() < 0.3, "{x}");
+    assert!((v["pose"]["z"].as_f64().expect("pose z") + 10.0).abs() < 0.3);
+    assert!(v["held"].is_null());
+
+    let p = temp(
+        "err.arm",
+        b"home\nmove x=250 z=-10\nhmove dx=5 count=2 until touch\n",
+    );
+    let out = arm()
+        .arg("run")
+        .arg(&p)
+        .arg("--json")
+        .output()
+        .expect("runs");
+    assert_eq!(out.status.code(), Some(70));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    assert_eq!(v["status"], "error");
+    assert_eq!(v["error"]["line"], 3);
+    assert_eq!(v["error"]["column"], 1);
+    assert!(
+        v["error"]["message"]
+            .as_str()
+            .expect("message")
+            .contains("touch")
+    );
+}
+
+#[test]
+fn worlds_and_profiles_are_checked() {
+    let f = repo("scripts/figure7.arm");
+    let w = temp("empty.toml", b"temperature_c = 31.0\n");
+    assert_eq!(code(arm().arg("run").arg(&f).arg("--world").arg(&w)), 0);
+    let w = temp("bad.toml", b"temperature_c = 31.0\ncolour = 3\n");
+    let out = arm()
+        .arg("run")
+        .arg(&f)
+        .arg("--world")
+        .arg(&w)
+        .output()
+        .expect("runs");
+    assert_eq!(out.status.code(), Some(64));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.toml:2:1"), "{err}");
+    assert!(err.contains("colour"), "{err}");
+
+    let text = armscript::profile::RM101_TOML.replace("[1.0, 20.0]", "[1.0, 5.0]");
+    let prof = temp("slow.toml", text.as_bytes());
+    // The profile's speed limits apply: the default speed 10 is now out of range.
+    let out = arm()
+        .arg("check")
+        .arg(&f)
+        .arg("--profile")
+        .arg(&prof)
+        .output()
+        .expect("runs");
+    assert_eq!(out.status.code(), Some(64));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("default_speed"));
+}
