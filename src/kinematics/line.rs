@@ -48,12 +48,50 @@ pub struct LinePlanner<'a> {
     arm: &'a Arm,
     spec: LineSpec,
     c: Steps,
+    /// Trigonometry of the current (quantised) pose, carried from one
+    /// increment to the next so each costs four trig calls.
+    at: Trig,
     done: u64,
     /// Upper bound on increments for `To`, so a line can never run forever.
     budget: u64,
     finished: bool,
     min_elbow: f64,
     min_forearm_sin: f64,
+}
+
+/// A pose's angles and the values the planner needs of them.
+#[derive(Debug, Clone, Copy)]
+struct Trig {
+    t2: f64,
+    t3: f64,
+    /// sin and cos of the forearm angle theta2 - theta3.
+    sf: f64,
+    cf: f64,
+    s3: f64,
+    x: f64,
+    z: f64,
+}
+
+impl Trig {
+    fn new(arm: &Arm, t2: f64, t3: f64, s2: f64, c2: f64) -> Trig {
+        let (sf, cf) = (t2 - t3).to_radians().sin_cos();
+        Trig {
+            t2,
+            t3,
+            sf,
+            cf,
+            // sin(theta3) = sin(theta2 - forearm): one trig call fewer per increment.
+            s3: s2 * cf - c2 * sf,
+            x: arm.l2() * c2 + arm.l3() * cf,
+            z: arm.l2() * s2 + arm.l3() * sf,
+        }
+    }
+
+    fn of(arm: &Arm, c: &Steps) -> Trig {
+        let t2 = arm.shoulder_deg(c[SHOULDER]);
+        let (s2, c2) = t2.to_radians().sin_cos();
+        Trig::new(arm, t2, arm.elbow_deg(c[ELBOW]), s2, c2)
+    }
 }
 
 impl Arm {
@@ -66,10 +104,10 @@ impl Arm {
                 spec.d
             )));
         }
-        let pose = self.pose(from);
+        let at = Trig::of(self, from);
         let (held, name) = match spec.axis {
-            Axis::Horizontal => (pose.z, "Z"),
-            Axis::Vertical => (pose.x, "X"),
+            Axis::Horizontal => (at.z, "Z"),
+            Axis::Vertical => (at.x, "X"),
         };
         let tol = self.profile.straight.line_tolerance_mm;
         if (held - spec.at).abs() > tol {
@@ -87,8 +125,8 @@ impl Arm {
                     return Err(KinError::Invalid(format!("line end {t} is not finite")));
                 }
                 let cur = match spec.axis {
-                    Axis::Horizontal => pose.x,
-                    Axis::Vertical => pose.z,
+                    Axis::Horizontal => at.x,
+                    Axis::Vertical => at.z,
                 };
                 // Twice the nominal count plus slack: increments may come out short.
                 (((t - cur).abs() / spec.d.abs()).ceil() as u64)
@@ -100,6 +138,7 @@ impl Arm {
             arm: self,
             spec,
             c: *from,
+            at,
             done: 0,
             budget,
             finished: false,
@@ -120,21 +159,19 @@ impl LinePlanner<'_> {
 
     /// Plan one increment of nominal size `d` from the current counters.
     #[inline]
-    fn increment(&self, d: f64) -> Result<Increment, KinError> {
+    fn increment(&self, d: f64) -> Result<(Increment, Trig), KinError> {
         let arm = self.arm;
         let steps = &arm.profile.steps;
         let (n2, n3) = (self.c[SHOULDER], self.c[ELBOW]);
-        let t2 = arm.shoulder_deg(n2);
-        let t3 = arm.elbow_deg(n3);
+        let Trig {
+            t2, t3, sf, cf, s3, ..
+        } = self.at;
         if t3 < self.min_elbow {
             return Err(KinError::ArmStraight {
                 elbow: t3,
                 min: self.min_elbow,
             });
         }
-        let fa = (t2 - t3).to_radians();
-        let (sf, cf) = fa.sin_cos();
-        let s3 = t3.to_radians().sin();
         // (3.8) / (3.13): the differential change of theta2, in radians.
         let dt2 = match self.spec.axis {
             Axis::Horizontal => {
@@ -142,7 +179,7 @@ impl LinePlanner<'_> {
                     return Err(KinError::Forearm {
                         what: "nearly vertical",
                         dir: "horizontally",
-                        forearm: fa.to_degrees(),
+                        forearm: t2 - t3,
                     });
                 }
                 -cf * d / (arm.l2() * s3)
@@ -152,7 +189,7 @@ impl LinePlanner<'_> {
                     return Err(KinError::Forearm {
                         what: "level",
                         dir: "vertically",
-                        forearm: fa.to_degrees(),
+                        forearm: t2 - t3,
                     });
                 }
                 -sf * d / (arm.l2() * s3)
@@ -167,7 +204,7 @@ impl LinePlanner<'_> {
             Axis::Horizontal => {
                 let st = (self.spec.at - arm.l2() * s2) / arm.l3();
                 if !(-1.0..=1.0).contains(&st) {
-                    return Err(self.out_of_reach(t2n));
+                    return Err(self.out_of_reach(self.at.x, self.spec.at));
                 }
                 let a = st.asin();
                 if cf >= 0.0 {
@@ -179,7 +216,7 @@ impl LinePlanner<'_> {
             Axis::Vertical => {
                 let ct = (self.spec.at - arm.l2() * c2) / arm.l3();
                 if !(-1.0..=1.0).contains(&ct) {
-                    return Err(self.out_of_reach(t2n));
+                    return Err(self.out_of_reach(self.spec.at, self.at.z));
                 }
                 let a = ct.acos();
                 if sf <= 0.0 { -a } else { a }
@@ -196,34 +233,28 @@ impl LinePlanner<'_> {
         s[WRIST_A] = w;
         s[WRIST_B] = -w;
         let counters = Arm::apply(&self.c, &s);
-        let p = arm.pose(&counters);
-        if p.elbow < self.min_elbow {
+        let t3n = arm.elbow_deg(counters[ELBOW]);
+        if t3n < self.min_elbow {
             return Err(KinError::ArmStraight {
-                elbow: p.elbow,
+                elbow: t3n,
                 min: self.min_elbow,
             });
         }
-        arm.check_limits(p.waist, p.shoulder, p.elbow)?;
+        let waist = arm.profile.home.waist_deg + counters[0] as f64 * steps.waist_deg;
+        arm.check_limits(waist, t2n, t3n)?;
         arm.check_wrist(&self.c, &s)?;
-        Ok(Increment { steps: s, counters })
+        Ok((
+            Increment { steps: s, counters },
+            Trig::new(arm, t2n, t3n, s2, c2),
+        ))
     }
 
-    fn out_of_reach(&self, t2: f64) -> KinError {
-        let (x, z) = match self.spec.axis {
-            Axis::Horizontal => (f64::NAN, self.spec.at),
-            Axis::Vertical => (self.spec.at, f64::NAN),
-        };
-        let _ = t2;
+    fn out_of_reach(&self, x: f64, z: f64) -> KinError {
         let a = self.arm;
-        let cur = a.pose(&self.c);
-        let (x, z) = (
-            if x.is_nan() { cur.x } else { x },
-            if z.is_nan() { cur.z } else { z },
-        );
         KinError::OutOfReach {
             x,
             z,
-            dist: (x * x + z * z).sqrt(),
+            dist: x.hypot(z),
             min: (a.l2() - a.l3()).abs(),
             max: a.l2() + a.l3(),
         }
@@ -240,10 +271,9 @@ impl Iterator for LinePlanner<'_> {
         let d = match self.spec.extent {
             Extent::Count(_) => self.spec.d,
             Extent::To(t) => {
-                let p = self.arm.pose(&self.c);
                 let cur = match self.spec.axis {
-                    Axis::Horizontal => p.x,
-                    Axis::Vertical => p.z,
+                    Axis::Horizontal => self.at.x,
+                    Axis::Vertical => self.at.z,
                 };
                 let rem = t - cur;
                 if rem.abs() <= END_TOLERANCE_MM || rem.signum() != self.spec.d.signum() {
@@ -254,7 +284,7 @@ impl Iterator for LinePlanner<'_> {
             }
         };
         match self.increment(d) {
-            Ok(inc) => {
+            Ok((inc, at)) => {
                 if inc.steps[SHOULDER] == 0 && inc.steps[ELBOW] == 0 {
                     self.finished = true;
                     // In a `To` line a tiny last remainder just ends the line.
@@ -264,6 +294,7 @@ impl Iterator for LinePlanner<'_> {
                     };
                 }
                 self.c = inc.counters;
+                self.at = at;
                 self.done += 1;
                 Some(Ok(inc))
             }
