@@ -53,6 +53,7 @@ pub struct Home {
 pub struct Range(pub f64, pub f64);
 
 impl Range {
+    #[inline]
     pub fn contains(&self, v: f64) -> bool {
         v >= self.0 - 1e-9 && v <= self.1 + 1e-9
     }

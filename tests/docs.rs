@@ -30,7 +30,10 @@ fn blocks() -> Vec<Block> {
             match &mut cur {
                 None if t.starts_with("```arm") => {
                     cur = Some(Block {
-                        file: path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default(),
+                        file: path
+                            .file_name()
+                            .map(|f| f.to_string_lossy().into_owned())
+                            .unwrap_or_default(),
                         line: i + 1,
                         info: t.trim_start_matches("```").to_string(),
                         code: String::new(),
@@ -61,7 +64,11 @@ fn every_arm_block_in_the_docs() {
             if flags.contains(&"norun") {
                 return Ok(());
             }
-            let r = run::run_sim(&p, Box::new(armscript::world::default_world()), RunOptions::default());
+            let r = run::run_sim(
+                &p,
+                Box::new(armscript::world::default_world()),
+                RunOptions::default(),
+            );
             r.error.map_or(Ok(()), Err)
         });
         match (result, flags.contains(&"fails")) {

@@ -5,7 +5,7 @@
 //! elbow steps (method.md §3). The planner is an iterator: it streams
 //! increments, so memory stays flat however long the move.
 
-use super::{Arm, ELBOW, KinError, SHOULDER, Steps, WRIST_A, WRIST_B};
+use super::{Arm, ELBOW, Joint, KinError, SHOULDER, Steps, WRIST_A, WRIST_B, round_half_up};
 
 /// Which coordinate the line holds constant.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -89,7 +89,7 @@ impl Trig {
 
     fn of(arm: &Arm, c: &Steps) -> Trig {
         let t2 = arm.shoulder_deg(c[SHOULDER]);
-        let (s2, c2) = t2.to_radians().sin_cos();
+        let (s2, c2) = arm.shoulder_sin_cos(c[SHOULDER]);
         Trig::new(arm, t2, arm.elbow_deg(c[ELBOW]), s2, c2)
     }
 }
@@ -196,9 +196,9 @@ impl LinePlanner<'_> {
             }
         };
         // (3.9): quantise the change to whole steps, INT(v + 0.5).
-        let k2 = (dt2.to_degrees() / steps.shoulder_deg + 0.5).floor() as i64;
+        let k2 = round_half_up(dt2.to_degrees() / steps.shoulder_deg);
         let t2n = arm.shoulder_deg(n2 + k2);
-        let (s2, c2) = t2n.to_radians().sin_cos();
+        let (s2, c2) = arm.shoulder_sin_cos(n2 + k2);
         // (3.6)-(3.7) / (3.11)-(3.12): theta3 on the line, on the forearm's current branch.
         let fa_new = match self.spec.axis {
             Axis::Horizontal => {
@@ -223,7 +223,7 @@ impl LinePlanner<'_> {
             }
         };
         let t3_target = t2n - fa_new.to_degrees();
-        let k3 = ((t3_target - t3) / steps.elbow_deg + 0.5).floor() as i64;
+        let k3 = round_half_up((t3_target - t3) / steps.elbow_deg);
         // A positive M3 count lowers theta3.
         let (m2, m3) = (k2, -k3);
         let w = arm.wrist_steps(&self.c, n2 + m2, n3 + m3);
@@ -240,8 +240,21 @@ impl LinePlanner<'_> {
                 min: self.min_elbow,
             });
         }
-        let waist = arm.profile.home.waist_deg + counters[0] as f64 * steps.waist_deg;
-        arm.check_limits(waist, t2n, t3n)?;
+        // A line never turns the waist: only the shoulder and elbow can leave their limits.
+        let lim = &arm.profile.limits;
+        for (joint, v, r) in [
+            (Joint::Shoulder, t2n, lim.shoulder_deg),
+            (Joint::Elbow, t3n, lim.elbow_deg),
+        ] {
+            if !r.contains(v) {
+                return Err(KinError::JointLimit {
+                    joint,
+                    value: v,
+                    min: r.0,
+                    max: r.1,
+                });
+            }
+        }
         arm.check_wrist(&self.c, &s)?;
         Ok((
             Increment { steps: s, counters },

@@ -127,18 +127,60 @@ pub struct Arm {
     pub profile: Profile,
     l2: f64,
     l3: f64,
+    /// sin and cos of every shoulder angle within the limits, by counter:
+    /// the planner's hottest trig call becomes a lookup with the same bits.
+    shoulder_trig: std::sync::Arc<[(f64, f64)]>,
+    shoulder_first: i64,
 }
 
-fn round_half_up(v: f64) -> i64 {
-    // BASIC's INT(v + 0.5): the paper's (3.9) rounding.
-    (v + 0.5).floor() as i64
+/// Largest shoulder table the arm keeps (a profile with tiny steps computes instead).
+const MAX_TRIG_TABLE: i64 = 1 << 20;
+
+/// BASIC's INT(v + 0.5): the paper's (3.9) rounding. Written with a
+/// truncating cast, because without SSE4.1 `f64::floor` is a libm call and
+/// this runs three times per planned increment.
+#[inline]
+pub fn round_half_up(v: f64) -> i64 {
+    let t = v + 0.5;
+    let i = t as i64;
+    if (i as f64) > t { i - 1 } else { i }
 }
 
 impl Arm {
     pub fn new(profile: Profile) -> Arm {
         let l2 = profile.links.upper_arm_mm;
         let l3 = profile.links.forearm_mm;
-        Arm { profile, l2, l3 }
+        let (h, s) = (profile.home.shoulder_deg, profile.steps.shoulder_deg);
+        let r = profile.limits.shoulder_deg;
+        let first = ((r.0 - h) / s).floor() as i64 - 1;
+        let last = ((r.1 - h) / s).ceil() as i64 + 1;
+        let mut arm = Arm {
+            profile,
+            l2,
+            l3,
+            shoulder_trig: std::sync::Arc::from(Vec::new()),
+            shoulder_first: first,
+        };
+        if last - first < MAX_TRIG_TABLE {
+            let table: Vec<(f64, f64)> = (first..=last)
+                .map(|n| arm.shoulder_deg(n).to_radians().sin_cos())
+                .collect();
+            arm.shoulder_trig = table.into();
+        }
+        arm
+    }
+
+    /// sin and cos of the shoulder angle at counter `n`.
+    #[inline]
+    pub fn shoulder_sin_cos(&self, n: i64) -> (f64, f64) {
+        let i = n.wrapping_sub(self.shoulder_first);
+        match usize::try_from(i)
+            .ok()
+            .and_then(|i| self.shoulder_trig.get(i))
+        {
+            Some(sc) => *sc,
+            None => self.shoulder_deg(n).to_radians().sin_cos(),
+        }
     }
 
     pub fn l2(&self) -> f64 {
@@ -288,6 +330,7 @@ impl Arm {
     }
 
     /// Check the wrist pitch after a step command against its limit.
+    #[inline]
     pub fn check_wrist(&self, from: &Steps, d: &Steps) -> Result<(), KinError> {
         let p = &self.profile;
         let pitch = ((from[WRIST_A] + d[WRIST_A]) - (from[WRIST_B] + d[WRIST_B])) as f64 / 2.0
