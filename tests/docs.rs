@@ -2,6 +2,8 @@
 //! simulator unless marked `norun`; a block marked `fails` must fail. The
 //! docs cannot drift from the code.
 
+#![allow(clippy::result_large_err)] // errors are the cold path
+
 use armscript::compile::Source;
 use armscript::profile::Profile;
 use armscript::run::{self, RunOptions};
