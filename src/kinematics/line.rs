@@ -296,7 +296,38 @@ impl Iterator for LinePlanner<'_> {
                 rem.signum() * rem.abs().min(self.spec.d.abs())
             }
         };
-        match self.increment(d) {
+        let mut d = d;
+        // A `To` line never ends past its end: an increment that would overshoot
+        // by more than the tolerance is shortened by the overshoot and planned again.
+        let mut tries = 0;
+        let planned = loop {
+            match self.increment(d) {
+                Ok((inc, at)) => {
+                    let over = match self.spec.extent {
+                        Extent::To(t) => {
+                            let moved = match self.spec.axis {
+                                Axis::Horizontal => at.x,
+                                Axis::Vertical => at.z,
+                            };
+                            (moved - t) * self.spec.d.signum()
+                        }
+                        Extent::Count(_) => 0.0,
+                    };
+                    if over <= END_TOLERANCE_MM {
+                        break Ok((inc, at));
+                    }
+                    tries += 1;
+                    let shorter = d - over * d.signum();
+                    if tries > 4 || shorter * d <= 0.0 {
+                        self.finished = true;
+                        return None;
+                    }
+                    d = shorter;
+                }
+                Err(e) => break Err(e),
+            }
+        };
+        match planned {
             Ok((inc, at)) => {
                 if inc.steps[SHOULDER] == 0 && inc.steps[ELBOW] == 0 {
                     self.finished = true;
