@@ -132,17 +132,10 @@ fn read(path: &Path, what: &str) -> Result<String, ExitCode> {
         eprintln!("arm: cannot read {what} {}: {e}", path.display());
         ExitCode::from(EX_IO)
     })?;
-    String::from_utf8(bytes).map_err(|e| {
-        let off = e.utf8_error().valid_up_to();
-        let text = String::from_utf8_lossy(e.as_bytes()).into_owned();
-        let (l, c) = diag::line_col(&text, off);
-        eprintln!(
-            "{}:{l}:{c}: error[{}]: the {what} is not valid UTF-8 text",
-            path.display(),
-            diag::Code::Syntax.id()
-        );
-        ExitCode::from(65)
-    })
+    let name = path.display().to_string();
+    Source::from_bytes(name.clone(), bytes)
+        .map(|s| s.text)
+        .map_err(|e| fail(&e, &Source::new(name, "")))
 }
 
 fn load(common: &Common) -> Result<(Source, Profile), ExitCode> {

@@ -4,6 +4,8 @@
 //! `tests/data/errors/`, the rendered error. Snapshots are committed and were
 //! read before they were accepted.
 
+#![allow(clippy::result_large_err)] // errors are the cold path
+
 use armscript::compile::Source;
 use armscript::diag;
 use armscript::profile::Profile;
@@ -11,14 +13,14 @@ use armscript::run::{self, RunOptions};
 use armscript::vm::Limits;
 use std::path::Path;
 
-fn source(path: &Path) -> Source {
-    let text = std::fs::read_to_string(path).expect("test script is readable");
+fn source(path: &Path) -> Result<Source, diag::Error> {
+    let bytes = std::fs::read(path).expect("test script is readable");
     let name = path
         .strip_prefix(env!("CARGO_MANIFEST_DIR"))
         .unwrap_or(path)
         .display()
         .to_string();
-    Source::new(name, text).with_dir(path.parent().expect("has a folder"))
+    Ok(Source::from_bytes(name, bytes)?.with_dir(path.parent().expect("has a folder")))
 }
 
 fn opts() -> RunOptions {
@@ -33,7 +35,7 @@ fn opts() -> RunOptions {
 
 /// Compile and run a script that must succeed; returns (disassembly, trace CSV + report).
 fn compile_and_run(path: &Path) -> (String, String) {
-    let src = source(path);
+    let src = source(path).expect("UTF-8");
     let program = run::check(&src, &Profile::rm101())
         .unwrap_or_else(|e| panic!("{}", diag::render(&e, &src.name, &src.text)));
     let r = run::run_sim(
@@ -72,7 +74,17 @@ fn ok() {
 #[test]
 fn errors() {
     insta::glob!("data/errors/*.arm", |path| {
-        let src = source(path);
+        let src = match source(path) {
+            Ok(s) => s,
+            Err(e) => {
+                insta::assert_snapshot!(format!(
+                    "exit {}\n{}",
+                    e.phase.exit_code(),
+                    diag::render(&e, "", "")
+                ));
+                return;
+            }
+        };
         let rendered = match run::check(&src, &Profile::rm101()) {
             Err(e) => format!(
                 "exit {}\n{}",

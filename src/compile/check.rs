@@ -38,7 +38,8 @@ pub fn kin_code(e: &KinError) -> (Code, Option<String>) {
         } => (
             Code::Limit,
             Some(format!(
-                "the {joint} moves within {min}…{max}° (profile limits)"
+                "the {joint} moves within {min}…{max}{} (profile limits)",
+                joint.unit()
             )),
         ),
         KinError::OffLine { .. } => (

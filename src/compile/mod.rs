@@ -41,6 +41,25 @@ impl Source {
         }
     }
 
+    /// A script from raw bytes: text must be UTF-8; the error points at the
+    /// first byte that is not.
+    pub fn from_bytes(name: impl Into<String>, bytes: Vec<u8>) -> Result<Source, Error> {
+        let name = name.into();
+        String::from_utf8(bytes)
+            .map(|text| Source::new(name.clone(), text))
+            .map_err(|e| {
+                let at = e.utf8_error().valid_up_to();
+                let lossy = String::from_utf8_lossy(e.as_bytes()).into_owned();
+                Error::script(
+                    Code::Syntax,
+                    "the script is not valid UTF-8 text",
+                    Span::new(at, at + 1),
+                )
+                .help("save the file as UTF-8")
+                .in_file(name, lossy)
+            })
+    }
+
     pub fn with_dir(mut self, dir: impl AsRef<Path>) -> Source {
         self.dir = Some(dir.as_ref().to_path_buf());
         self
@@ -507,6 +526,7 @@ impl<'a> Compiler<'a> {
                 Expr {
                     kind: ExprKind::Var(v),
                     span,
+                    ..
                 },
             ] = args
             else {

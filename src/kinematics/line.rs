@@ -128,6 +128,17 @@ impl Arm {
                     Axis::Horizontal => at.x,
                     Axis::Vertical => at.z,
                 };
+                if (t - cur) * spec.d.signum() < -END_TOLERANCE_MM {
+                    let (axis, way) = match (spec.axis, spec.d > 0.0) {
+                        (Axis::Horizontal, true) => ("X", "forward"),
+                        (Axis::Horizontal, false) => ("X", "back"),
+                        (Axis::Vertical, true) => ("Z", "up"),
+                        (Axis::Vertical, false) => ("Z", "down"),
+                    };
+                    return Err(KinError::Invalid(format!(
+                        "the end {axis}={t:.2} lies behind the start ({axis}={cur:.2}) for a move {way}"
+                    )));
+                }
                 // Twice the nominal count plus slack: increments may come out short.
                 (((t - cur).abs() / spec.d.abs()).ceil() as u64)
                     .saturating_mul(2)

@@ -53,6 +53,13 @@ pub enum Joint {
     Grip,
 }
 
+impl Joint {
+    /// The unit of the joint's position.
+    pub fn unit(self) -> &'static str {
+        if self == Joint::Grip { " mm" } else { "°" }
+    }
+}
+
 impl fmt::Display for Joint {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(match self {
@@ -78,7 +85,7 @@ pub enum KinError {
         min: f64,
         max: f64,
     },
-    #[error("{joint} would go to {value:.2}°, outside its limits {min}…{max}°")]
+    #[error("{joint} would go to {value:.2}{u}, outside its limits {min}…{max}{u}", u = joint.unit())]
     JointLimit {
         joint: Joint,
         value: f64,

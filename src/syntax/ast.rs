@@ -91,6 +91,8 @@ pub enum ExprKind {
 pub struct Expr {
     pub kind: ExprKind,
     pub span: Span,
+    /// Height of the tree below and including this node (bounded by the parser).
+    pub depth: u32,
 }
 
 /// `key=value`.

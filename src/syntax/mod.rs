@@ -83,12 +83,21 @@ fn check_nesting(src: &str) -> Result<(), Error> {
                 continue;
             }
             b'"' => {
+                let open = i;
                 i += 1;
                 while i < bytes.len() && bytes[i] != b'"' && bytes[i] != b'\n' {
                     if bytes[i] == b'\\' {
                         i += 1;
                     }
                     i += 1;
+                }
+                if in_rhai_depth.is_none() && bytes.get(i) != Some(&b'"') {
+                    return Err(Error::script(
+                        Code::Unterminated,
+                        "this string is never closed",
+                        Span::new(open, open + 1),
+                    )
+                    .help("close it with `\"` on the same line"));
                 }
             }
             b'/' if in_rhai_depth.is_some() && bytes.get(i + 1) == Some(&b'/') => {
@@ -223,6 +232,24 @@ fn parse_error(src: &str, e: pest::error::Error<Rule>) -> Error {
         format!("expected {}, found {found_text}", join_or(&expected))
     };
     let mut err = Error::script(Code::Syntax, msg, Span::new(start, tok_end.max(start)));
+    // pest cannot name a literal it expected; a non-ASCII name is the usual cause.
+    let line_end = src[start.min(src.len())..]
+        .find(['\n', '#', '"'])
+        .map_or(src.len(), |n| start + n);
+
+    if let Some((i, c)) = src[start.min(src.len())..line_end]
+        .char_indices()
+        .find(|(_, c)| !c.is_ascii())
+    {
+        let at = start + i;
+        return Error::script(
+            Code::Syntax,
+            format!("`{c}` cannot be part of a name"),
+            Span::new(at, at + c.len_utf8()),
+        )
+        .help("names use ASCII letters, digits and `_` (strings and comments may hold any text)");
+    }
+
     if found.starts_with('=') || found.starts_with(':') {
         err = err.help("parameters are written `key=value`, with no spaces around `=`");
     }
@@ -400,6 +427,23 @@ fn unescape(p: Pair<Rule>) -> String {
     out
 }
 
+/// Deepest expression tree accepted: compiling and dropping a tree recurse.
+pub const MAX_EXPR_DEPTH: u32 = 200;
+
+/// A node over children of the given depth, refused when the tree gets too deep.
+fn node(kind: ExprKind, span: Span, below: u32) -> Result<Expr, Error> {
+    let depth = below + 1;
+    if depth > MAX_EXPR_DEPTH {
+        return Err(Error::script(
+            Code::Budget,
+            format!("this expression nests deeper than {MAX_EXPR_DEPTH} levels"),
+            span,
+        )
+        .help("split it with `let` into smaller parts"));
+    }
+    Ok(Expr { kind, span, depth })
+}
+
 /// An expression from its `expr` pair.
 pub fn expr(p: Pair<Rule>) -> Result<Expr, Error> {
     pratt()
@@ -412,19 +456,27 @@ pub fn expr(p: Pair<Rule>) -> Result<Expr, Error> {
             } else {
                 UnOp::Not
             };
-            Ok(Expr {
-                kind: ExprKind::Unary(o, Box::new(rhs)),
-                span,
-            })
+            let d = rhs.depth;
+            node(ExprKind::Unary(o, Box::new(rhs)), span, d)
         })
         .map_postfix(|lhs, op| {
             let lhs = lhs?;
             let span = lhs.span.to(op.as_span().into());
-            let kind = match op.as_rule() {
-                Rule::field => ExprKind::Field(Box::new(lhs), ident(next(&mut op.into_inner())?)),
-                _ => ExprKind::Index(Box::new(lhs), Box::new(expr(next(&mut op.into_inner())?)?)),
+            let (kind, d) = match op.as_rule() {
+                Rule::field => {
+                    let d = lhs.depth;
+                    (
+                        ExprKind::Field(Box::new(lhs), ident(next(&mut op.into_inner())?)),
+                        d,
+                    )
+                }
+                _ => {
+                    let i = expr(next(&mut op.into_inner())?)?;
+                    let d = lhs.depth.max(i.depth);
+                    (ExprKind::Index(Box::new(lhs), Box::new(i)), d)
+                }
             };
-            Ok(Expr { kind, span })
+            node(kind, span, d)
         })
         .map_infix(|lhs, op, rhs| {
             let (lhs, rhs) = (lhs?, rhs?);
@@ -444,10 +496,8 @@ pub fn expr(p: Pair<Rule>) -> Result<Expr, Error> {
                 _ => BinOp::Rem,
             };
             let span = lhs.span.to(rhs.span);
-            Ok(Expr {
-                kind: ExprKind::Binary(o, Box::new(lhs), Box::new(rhs)),
-                span,
-            })
+            let d = lhs.depth.max(rhs.depth);
+            node(ExprKind::Binary(o, Box::new(lhs), Box::new(rhs)), span, d)
         })
         .parse(p.into_inner())
 }
@@ -486,16 +536,22 @@ fn primary(p: Pair<Rule>) -> Result<Expr, Error> {
         Rule::string => ExprKind::Str(unescape(p)),
         Rule::boolean => ExprKind::Bool(p.as_str().starts_with('t')),
         Rule::ident => ExprKind::Var(p.as_str().to_string()),
-        Rule::list => ExprKind::List(p.into_inner().map(expr).collect::<Result<_, _>>()?),
+        Rule::list => {
+            let items: Vec<Expr> = p.into_inner().map(expr).collect::<Result<_, _>>()?;
+            let d = items.iter().map(|e| e.depth).max().unwrap_or(0);
+            return node(ExprKind::List(items), span, d);
+        }
         Rule::call => {
             let mut it = p.into_inner();
             let name = ident(next(&mut it)?);
-            ExprKind::Call(name, it.map(expr).collect::<Result<_, _>>()?)
+            let args: Vec<Expr> = it.map(expr).collect::<Result<_, _>>()?;
+            let d = args.iter().map(|e| e.depth).max().unwrap_or(0);
+            return node(ExprKind::Call(name, args), span, d);
         }
         Rule::expr => return expr(p),
         _ => return Err(Error::script(Code::Syntax, "unexpected input", span)),
     };
-    Ok(Expr { kind, span })
+    node(kind, span, 0)
 }
 
 #[cfg(test)]

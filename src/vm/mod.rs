@@ -800,7 +800,12 @@ impl<'p> Vm<'p> {
                     return Err(self.err(
                         pc,
                         Code::Type,
-                        format!("{x} {} {y} overflows", op.symbol()),
+                        format!(
+                            "{} {} {} overflows",
+                            Value::Num(x),
+                            op.symbol(),
+                            Value::Num(y)
+                        ),
                     ));
                 }
                 Value::Num(r)

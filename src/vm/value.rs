@@ -70,6 +70,8 @@ impl fmt::Display for Value {
             Value::Num(n) => {
                 if n.fract() == 0.0 && n.abs() < 1e15 {
                     write!(f, "{}", *n as i64)
+                } else if n.abs() >= 1e15 || !n.is_finite() {
+                    write!(f, "{n:e}")
                 } else {
                     // Enough digits for mm and degrees, without float noise.
                     let s = format!("{n:.4}");
