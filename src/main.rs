@@ -4,11 +4,19 @@
 
 use armscript::compile::Source;
 use armscript::diag::{self, Error, Phase};
+use armscript::journal;
+use armscript::kinematics::{Arm, Steps};
+use armscript::machine::board::{self, Board, BoardOptions, Faults};
+use armscript::machine::serial::{self, Serial, SerialOptions};
+use armscript::machine::sim::Sim;
+use armscript::machine::{Machine, MachineError};
 use armscript::profile::Profile;
 use armscript::run::{self, RunOptions};
 use armscript::vm::Limits;
+use armscript::vm::host::Host;
 use armscript::world::World;
 use clap::{Parser, Subcommand};
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -37,15 +45,39 @@ struct Common {
     profile: Option<PathBuf>,
 }
 
+/// The board's serial line and the step journal.
+#[derive(clap::Args)]
+struct PortArgs {
+    /// The board's serial port (or the link of `arm board`).
+    #[arg(long, value_name = "PATH")]
+    port: String,
+    /// Line speed.
+    #[arg(long, value_name = "N", default_value_t = 115_200)]
+    baud: u32,
+    /// The step journal; default: $XDG_STATE_HOME/armscript/PORT.journal
+    /// (or ~/.local/state/armscript/).
+    #[arg(long, value_name = "FILE")]
+    state: Option<PathBuf>,
+}
+
 #[derive(Subcommand)]
 enum Cmd {
-    /// Run a script on the simulator.
+    /// Run a script on the simulator, or on a board with --port.
     Run {
         #[command(flatten)]
         common: Common,
         /// A world file (TOML); default: the built-in world.
-        #[arg(long, value_name = "W.toml")]
+        #[arg(long, value_name = "W.toml", conflicts_with = "port")]
         world: Option<PathBuf>,
+        /// Drive the board on this serial port instead of the simulator.
+        #[arg(long, value_name = "PATH")]
+        port: Option<String>,
+        /// Line speed of --port.
+        #[arg(long, value_name = "N", default_value_t = 115_200, requires = "port")]
+        baud: u32,
+        /// The step journal of --port; default: $XDG_STATE_HOME/armscript/PORT.journal.
+        #[arg(long, value_name = "FILE", requires = "port")]
+        state: Option<PathBuf>,
         /// Write the step trace as CSV to a file, or `-` for standard output.
         #[arg(long, value_name = "OUT.csv|-")]
         trace: Option<String>,
@@ -71,6 +103,39 @@ enum Cmd {
     Compile {
         #[command(flatten)]
         common: Common,
+    },
+    /// Serve the simulator as a board on a pseudo-terminal at PATH until stopped.
+    Board {
+        /// Where to put the link (a symlink to the pty) for `--port`.
+        #[arg(long, value_name = "PATH")]
+        link: PathBuf,
+        /// A world file (TOML); default: the built-in world.
+        #[arg(long, value_name = "W.toml")]
+        world: Option<PathBuf>,
+        /// A robot profile (TOML); default: the built-in RM-101.
+        #[arg(long, value_name = "FILE")]
+        profile: Option<PathBuf>,
+        /// Multiply motion times (1: real time; 0: as fast as possible).
+        #[arg(long, value_name = "F", default_value_t = 1.0)]
+        time_scale: f64,
+        /// Inject faults, e.g. corrupt-reply=3,drop-reply=5,reset-in=4,hang-in=6.
+        #[arg(long, value_name = "SPEC", hide = true)]
+        fault: Option<String>,
+    },
+    /// List the serial ports of this system.
+    Ports,
+    /// Declare that the arm stands at its home pose (put there by hand).
+    Zero {
+        #[command(flatten)]
+        link: PortArgs,
+    },
+    /// Say where the arm on a board stands, from the step journal.
+    Where {
+        #[command(flatten)]
+        link: PortArgs,
+        /// A robot profile (TOML); default: the built-in RM-101.
+        #[arg(long, value_name = "FILE")]
+        profile: Option<PathBuf>,
     },
 }
 
@@ -107,12 +172,180 @@ fn main() -> ExitCode {
         Cmd::Run {
             common,
             world,
+            port,
+            baud,
+            state,
             trace,
             json,
             sets,
             timeout,
             max_instructions,
-        } => cmd_run(common, world, trace, json, sets, timeout, max_instructions),
+        } => {
+            let target = match port {
+                Some(port) => Target::Board(PortArgs { port, baud, state }),
+                None => Target::Sim(world),
+            };
+            cmd_run(common, target, trace, json, sets, timeout, max_instructions)
+        }
+        Cmd::Board {
+            link,
+            world,
+            profile,
+            time_scale,
+            fault,
+        } => cmd_board(&link, world, profile, time_scale, fault),
+        Cmd::Ports => match serial::list_ports() {
+            Ok(ports) if ports.is_empty() => {
+                println!("no serial ports found");
+                ExitCode::SUCCESS
+            }
+            Ok(ports) => {
+                for p in ports {
+                    println!("{p}");
+                }
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("arm: cannot list the serial ports: {e}");
+                ExitCode::from(EX_IO)
+            }
+        },
+        Cmd::Zero { link } => match open_board(&link, Arc::new(AtomicBool::new(false))) {
+            Ok((mut board, _)) => match board.zero() {
+                Ok(()) => {
+                    println!(
+                        "the arm on {} stands at home: step counters zeroed (board boot {:08X})",
+                        link.port,
+                        board.boot()
+                    );
+                    ExitCode::SUCCESS
+                }
+                Err(e) => io_fail(&e),
+            },
+            Err(code) => code,
+        },
+        Cmd::Where { link, profile } => {
+            let profile = match load_profile(profile.as_deref()) {
+                Ok(p) => p,
+                Err(code) => return code,
+            };
+            match open_board(&link, Arc::new(AtomicBool::new(false))) {
+                Ok((board, Ok(c))) => {
+                    let mut host = Host::new(Arm::new(profile), Box::new(board));
+                    host.counters = c;
+                    println!("counters {}", c.map(|x| x.to_string()).join(" "));
+                    println!("{}", host.where_text());
+                    ExitCode::SUCCESS
+                }
+                Ok((_, Err(why))) => unknown_position(&link.port, &why),
+                Err(code) => code,
+            }
+        }
+    }
+}
+
+/// Where a run goes.
+enum Target {
+    Sim(Option<PathBuf>),
+    Board(PortArgs),
+}
+
+fn io_fail(e: &MachineError) -> ExitCode {
+    eprintln!("arm: {e}");
+    ExitCode::from(EX_IO)
+}
+
+/// Open the port, shake hands, read the journal.
+fn open_board(
+    link: &PortArgs,
+    cancel: Arc<AtomicBool>,
+) -> Result<(Serial, Result<Steps, String>), ExitCode> {
+    let state = match link
+        .state
+        .clone()
+        .or_else(|| journal::default_path(&link.port))
+    {
+        Some(s) => s,
+        None => {
+            return Err(usage(
+                "no state directory ($XDG_STATE_HOME and $HOME are unset): give --state FILE",
+            ));
+        }
+    };
+    let opts = SerialOptions {
+        baud: link.baud,
+        ..SerialOptions::default()
+    };
+    serial::connect(&link.port, opts, &state, cancel).map_err(|e| io_fail(&e))
+}
+
+fn unknown_position(port: &str, why: &str) -> ExitCode {
+    let e = Error::new(
+        Phase::Runtime,
+        diag::Code::Machine,
+        format!("the arm's position is unknown, so it will not move: {why}"),
+    )
+    .help(format!(
+        "put the arm at its home pose (waist 0°, shoulder 45°, elbow 45°, gripper open), \
+         then run `arm zero --port {port}`"
+    ));
+    eprint!("{}", diag::render(&e, "arm", ""));
+    ExitCode::from(e.phase.exit_code() as u8)
+}
+
+fn cmd_board(
+    link: &Path,
+    world: Option<PathBuf>,
+    profile: Option<PathBuf>,
+    time_scale: f64,
+    fault: Option<String>,
+) -> ExitCode {
+    if !(time_scale.is_finite() && time_scale >= 0.0) {
+        return usage(&format!(
+            "--time-scale {time_scale}: expected a number 0 or more"
+        ));
+    }
+    let faults = match fault.as_deref().map(Faults::parse).transpose() {
+        Ok(f) => f.unwrap_or_default(),
+        Err(m) => return usage(&format!("--fault: {m}")),
+    };
+    let world = match load_world(world.as_deref()) {
+        Ok(w) => w,
+        Err(code) => return code,
+    };
+    let profile = match load_profile(profile.as_deref()) {
+        Ok(p) => p,
+        Err(code) => return code,
+    };
+    let sim = Sim::new(Arm::new(profile), Box::new(world));
+    let opts = BoardOptions {
+        time_scale,
+        faults,
+        ..BoardOptions::default()
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let s = stop.clone();
+        let _ = ctrlc::set_handler(move || s.store(true, Ordering::Relaxed));
+    }
+    let board = Board::new(Box::new(sim), opts);
+    let served = board::emulate(link, board, &stop, |l| {
+        println!("link {} -> {}", l.path().display(), l.device());
+        eprintln!(
+            "arm board: serving the simulator on {}; Ctrl-C stops",
+            l.path().display()
+        );
+        let _ = std::io::stdout().flush();
+    });
+    match served {
+        Ok(board) => {
+            print!("{}", board.summary());
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("arm board: {}: {e}", link.display());
+            ExitCode::from(EX_IO)
+        }
     }
 }
 
@@ -156,7 +389,12 @@ fn load(common: &Common) -> Result<(Source, Profile), ExitCode> {
             dir
         });
     }
-    let profile = match &common.profile {
+    let profile = load_profile(common.profile.as_deref())?;
+    Ok((src, profile))
+}
+
+fn load_profile(path: Option<&Path>) -> Result<Profile, ExitCode> {
+    Ok(match path {
         None => Profile::rm101(),
         Some(p) => {
             let text = read(p, "profile")?;
@@ -174,14 +412,33 @@ fn load(common: &Common) -> Result<(Source, Profile), ExitCode> {
                 ExitCode::from(EX_USAGE)
             })?
         }
+    })
+}
+
+fn load_world(path: Option<&Path>) -> Result<World, ExitCode> {
+    let Some(path) = path else {
+        return Ok(armscript::world::default_world());
     };
-    Ok((src, profile))
+    let text = read(path, "world")?;
+    World::from_toml(&text).map_err(|e| {
+        let err = Error::new(
+            Phase::Script,
+            diag::Code::BadParam,
+            format!("bad world: {}", e.message),
+        );
+        let err = match e.span {
+            Some(s) => err.at(armscript::syntax::ast::Span::new(s.start, s.end)),
+            None => err,
+        };
+        eprint!("{}", diag::render(&err, &path.display().to_string(), &text));
+        ExitCode::from(EX_USAGE)
+    })
 }
 
 #[allow(clippy::too_many_arguments)]
 fn cmd_run(
     common: Common,
-    world: Option<PathBuf>,
+    target: Target,
     trace: Option<String>,
     json: bool,
     sets: Vec<String>,
@@ -206,32 +463,20 @@ fn cmd_run(
         Ok(x) => x,
         Err(c) => return c,
     };
-    let world = match &world {
-        None => armscript::world::default_world(),
-        Some(path) => {
-            let text = match read(path, "world") {
-                Ok(t) => t,
-                Err(c) => return c,
-            };
-            match World::from_toml(&text) {
-                Ok(w) => w,
-                Err(e) => {
-                    let err = Error::new(
-                        Phase::Script,
-                        diag::Code::BadParam,
-                        format!("bad world: {}", e.message),
-                    );
-                    let err = match e.span {
-                        Some(s) => err.at(armscript::syntax::ast::Span::new(s.start, s.end)),
-                        None => err,
-                    };
-                    eprint!("{}", diag::render(&err, &path.display().to_string(), &text));
-                    return ExitCode::from(EX_USAGE);
-                }
-            }
-        }
+    let world = match &target {
+        Target::Sim(w) => match load_world(w.as_deref()) {
+            Ok(w) => Some(w),
+            Err(c) => return c,
+        },
+        Target::Board(_) => None,
     };
-    let program = match run::check(&src, &profile) {
+    // From home on the simulator; on a board, first from an unknown pose, so
+    // a broken script never opens the port.
+    let first = match &target {
+        Target::Sim(_) => run::check(&src, &profile),
+        Target::Board(_) => armscript::compile::compile_at(&src, &Arm::new(profile.clone()), None),
+    };
+    let mut program = match first {
         Ok(p) => p,
         Err(e) => return fail(&e, &src),
     };
@@ -262,6 +507,24 @@ fn cmd_run(
         let c = cancel.clone();
         let _ = ctrlc::set_handler(move || c.store(true, Ordering::Relaxed));
     }
+    let (machine, start): (Box<dyn Machine>, Steps) = match (&target, world) {
+        (Target::Board(link), _) => match open_board(link, cancel.clone()) {
+            Ok((board, Ok(start))) => {
+                program = match run::check_at(&src, &profile, start) {
+                    Ok(p) => p,
+                    Err(e) => return fail(&e, &src),
+                };
+                (Box::new(board), start)
+            }
+            Ok((_, Err(why))) => return unknown_position(&link.port, &why),
+            Err(code) => return code,
+        },
+        (_, world) => {
+            let world = world.unwrap_or_default();
+            let sim = Sim::new(Arm::new(profile.clone()), Box::new(world));
+            (Box::new(sim), [0; 6])
+        }
+    };
     if let Some(t) = timeout {
         let c = cancel.clone();
         std::thread::spawn(move || {
@@ -287,7 +550,7 @@ fn cmd_run(
         output,
         trace: trace.is_some(),
     };
-    let result = run::run_sim(&program, Box::new(world), opts);
+    let result = run::run_on_at(&program, machine, opts, start);
     if let Some(t) = &trace {
         let csv = run::trace_csv(&result.trace);
         if t == "-" {

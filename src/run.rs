@@ -4,7 +4,7 @@
 
 use crate::compile::{self, Source, instr::Program};
 use crate::diag::{Error, Phase};
-use crate::kinematics::{Arm, Pose};
+use crate::kinematics::{Arm, Pose, Steps};
 use crate::machine::Machine;
 use crate::machine::sim::{Environment, Sim};
 use crate::profile::Profile;
@@ -70,6 +70,11 @@ pub fn check(src: &Source, profile: &Profile) -> Result<Program, Error> {
     compile::compile(src, &Arm::new(profile.clone()))
 }
 
+/// Compile and check a script from a start pose (a real arm's journaled counters).
+pub fn check_at(src: &Source, profile: &Profile, start: Steps) -> Result<Program, Error> {
+    compile::compile_at(src, &Arm::new(profile.clone()), Some(start))
+}
+
 /// Run a compiled program on the simulator in an environment.
 pub fn run_sim(program: &Program, env: Box<dyn Environment>, opts: RunOptions) -> RunResult {
     let arm = Arm::new(opts.profile.clone());
@@ -87,10 +92,21 @@ impl crate::vm::host::TraceSink for SharedTrace {
     }
 }
 
-/// Run a compiled program on any machine.
+/// Run a compiled program on any machine, starting from home.
 pub fn run_on(program: &Program, machine: Box<dyn Machine>, opts: RunOptions) -> RunResult {
+    run_on_at(program, machine, opts, [0; 6])
+}
+
+/// Run a compiled program on a machine whose arm stands at `start` (step counters).
+pub fn run_on_at(
+    program: &Program,
+    machine: Box<dyn Machine>,
+    opts: RunOptions,
+    start: Steps,
+) -> RunResult {
     let arm = Arm::new(opts.profile.clone());
     let mut host = Host::new(arm, machine);
+    host.counters = start;
     host.cancel = opts.cancel.clone();
     let trace = SharedTrace::default();
     if opts.trace {

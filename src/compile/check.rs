@@ -60,10 +60,6 @@ pub fn kin_error(p: &Program, pc: usize, e: &KinError, phase: crate::diag::Phase
     err
 }
 
-pub(super) fn check(p: &mut Program, arm: &Arm, consts: &HashMap<Slot, f64>) -> Result<(), Error> {
-    check_from(p, arm, consts, Some([0; 6]))
-}
-
 /// Check with a given start pose (`None`: unknown, as on a real arm).
 pub fn check_from(
     p: &Program,

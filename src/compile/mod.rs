@@ -55,6 +55,25 @@ pub fn compile(src: &Source, arm: &Arm) -> Result<Program, Error> {
 /// As [`compile`], with names that exist before the script (REPL sessions,
 /// `--set` values are separate: they must name `param`s).
 pub fn compile_with(src: &Source, arm: &Arm, predeclared: &[String]) -> Result<Program, Error> {
+    compile_from(src, arm, predeclared, Some([0; 6]))
+}
+
+/// As [`compile`], checked from a given start pose (a real arm starts where
+/// the journal says it is; `None`: unknown).
+pub fn compile_at(
+    src: &Source,
+    arm: &Arm,
+    start: Option<crate::kinematics::Steps>,
+) -> Result<Program, Error> {
+    compile_from(src, arm, &[], start)
+}
+
+fn compile_from(
+    src: &Source,
+    arm: &Arm,
+    predeclared: &[String],
+    start: Option<crate::kinematics::Steps>,
+) -> Result<Program, Error> {
     let ast = crate::syntax::parse(&src.text)?;
     let mut c = Compiler::new(src, arm);
     for n in predeclared {
@@ -63,7 +82,7 @@ pub fn compile_with(src: &Source, arm: &Arm, predeclared: &[String]) -> Result<P
     c.block(&ast)?;
     let end = Span::new(src.text.len(), src.text.len());
     c.emit(Instr::Halt, end);
-    let mut program = Program {
+    let program = Program {
         code: c.code,
         spans: c.spans,
         slots: c.slots,
@@ -77,7 +96,7 @@ pub fn compile_with(src: &Source, arm: &Arm, predeclared: &[String]) -> Result<P
         // Rhai may set any variable: nothing but literals is known.
         HashMap::new()
     };
-    check::check(&mut program, arm, &consts)?;
+    check::check_from(&program, arm, &consts, start)?;
     Ok(program)
 }
 

@@ -2,9 +2,13 @@
 //! command (speed and six signed step counts, optionally with a stop condition
 //! the machine evaluates at every motor step), sensor reads, ranging, stop.
 //! Implementations: the in-process simulator ([`sim`]), a scripted test machine
-//! ([`scripted`]), and the serial board driver.
+//! ([`scripted`]), the serial board driver ([`serial`]) with its line
+//! protocol ([`protocol`]), and the board emulator ([`board`]).
 
+pub mod board;
+pub mod protocol;
 pub mod scripted;
+pub mod serial;
 pub mod sim;
 
 use crate::compile::instr::Cond;

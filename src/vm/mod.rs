@@ -409,11 +409,9 @@ impl<'p> Vm<'p> {
                     self.stack.push(Value::Bool(d));
                 }
                 Instr::Sense(c) => {
-                    let s = self
-                        .host
-                        .borrow_mut()
-                        .sensors()
-                        .map_err(|e| self.motion_err(pc, e))?;
+                    // The borrow ends with the statement: before motion_err borrows.
+                    let s = self.host.borrow_mut().sensors();
+                    let s = s.map_err(|e| self.motion_err(pc, e))?;
                     self.stack.push(Value::Bool(c.holds(&s)));
                 }
                 Instr::Pose => {
@@ -555,8 +553,8 @@ impl<'p> Vm<'p> {
                     let fired = self
                         .host
                         .borrow_mut()
-                        .grip_close(until, max.map(|m| m as u64))
-                        .map_err(|e| self.motion_err(pc, e))?;
+                        .grip_close(until, max.map(|m| m as u64));
+                    let fired = fired.map_err(|e| self.motion_err(pc, e))?;
                     if !fired {
                         let g = self.host.borrow().pose().grip_mm;
                         return Err(self
@@ -591,11 +589,8 @@ impl<'p> Vm<'p> {
                 Ok(None)
             }
             Instr::Range { bind } => {
-                let v = self
-                    .host
-                    .borrow_mut()
-                    .range()
-                    .map_err(|e| self.motion_err(pc, e))?;
+                let v = self.host.borrow_mut().range();
+                let v = v.map_err(|e| self.motion_err(pc, e))?;
                 if let Some(b) = bind {
                     self.slots[*b as usize] = v;
                 }
@@ -693,11 +688,8 @@ impl<'p> Vm<'p> {
             d,
             extent,
         };
-        let outcome = self
-            .host
-            .borrow_mut()
-            .line(spec, guard)
-            .map_err(|e| self.motion_err(pc, e))?;
+        let outcome = self.host.borrow_mut().line(spec, guard);
+        let outcome = outcome.map_err(|e| self.motion_err(pc, e))?;
         if let Some(b) = bind {
             let p = self.host.borrow().pose_value();
             let mut m = match p {

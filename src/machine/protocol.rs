@@ -1,0 +1,956 @@
+//! The host–board line protocol (docs/protocol.md), as pure functions shared
+//! by the serial backend and the board emulator: framing with a CRC-16 per
+//! line, sequence numbers, requests and replies, and the stop condition as a
+//! 16-bit truth table over the four sensor bits. Nothing here does I/O, so the
+//! reply parser can be fuzzed on its own.
+
+use super::Sensors;
+use crate::compile::instr::Cond;
+use crate::kinematics::Steps;
+use std::fmt::Write as _;
+
+/// The protocol version both sides must speak.
+pub const VERSION: u32 = 1;
+/// The longest line either side accepts, checksum included (bytes).
+pub const MAX_LINE: usize = 200;
+
+/// A sequence number: 1…65535, wrapping past 0 (0 marks unsolicited lines).
+pub type Seq = u16;
+
+/// The sequence number after `s`.
+pub fn next_seq(s: Seq) -> Seq {
+    if s == Seq::MAX { 1 } else { s + 1 }
+}
+
+/// CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF): avr-libc's
+/// `_crc_xmodem_update` started from 0xFFFF computes the same.
+pub fn crc16(data: &[u8]) -> u16 {
+    let mut crc: u16 = 0xFFFF;
+    for &b in data {
+        crc ^= (b as u16) << 8;
+        for _ in 0..8 {
+            crc = if crc & 0x8000 != 0 {
+                (crc << 1) ^ 0x1021
+            } else {
+                crc << 1
+            };
+        }
+    }
+    crc
+}
+
+/// A line on the wire: `body*CCCC\n`, CCCC the CRC of `body` in hex.
+pub fn frame(body: &str) -> String {
+    format!("{body}*{:04X}\n", crc16(body.as_bytes()))
+}
+
+/// Why a received line was rejected before its meaning was looked at.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum LineError {
+    #[error("a line longer than {MAX_LINE} bytes")]
+    TooLong,
+    #[error("a line that is not ASCII text")]
+    NotText,
+    #[error("a line without a checksum")]
+    NoChecksum,
+    #[error("a bad checksum (sent {sent:04X}, computed {computed:04X})")]
+    BadChecksum { sent: u16, computed: u16 },
+    #[error("a malformed line: {0}")]
+    Syntax(String),
+}
+
+/// Check a line's checksum and return its body. Trailing `\r`/`\n` are ignored.
+pub fn unframe(line: &[u8]) -> Result<&str, LineError> {
+    let mut end = line.len();
+    while end > 0 && matches!(line[end - 1], b'\n' | b'\r') {
+        end -= 1;
+    }
+    let line = &line[..end];
+    if line.len() > MAX_LINE {
+        return Err(LineError::TooLong);
+    }
+    if !line.iter().all(|b| (0x20..0x7F).contains(b)) {
+        return Err(LineError::NotText);
+    }
+    let text = std::str::from_utf8(line).map_err(|_| LineError::NotText)?;
+    let Some(star) = text.rfind('*') else {
+        return Err(LineError::NoChecksum);
+    };
+    let (body, ck) = (&text[..star], &text[star + 1..]);
+    if ck.len() != 4 || !ck.bytes().all(|b| b.is_ascii_hexdigit()) {
+        return Err(LineError::NoChecksum);
+    }
+    let sent = u16::from_str_radix(ck, 16).map_err(|_| LineError::NoChecksum)?;
+    let computed = crc16(body.as_bytes());
+    if sent != computed {
+        return Err(LineError::BadChecksum { sent, computed });
+    }
+    Ok(body)
+}
+
+/// The sensor bits, as the board reads them in one port read.
+pub const UPPER: u8 = 1;
+pub const LOWER: u8 = 2;
+pub const TOUCH_LEFT: u8 = 4;
+pub const TOUCH_RIGHT: u8 = 8;
+
+pub fn sensor_bits(s: &Sensors) -> u8 {
+    [
+        (s.upper_blocked, UPPER),
+        (s.lower_blocked, LOWER),
+        (s.touch_left, TOUCH_LEFT),
+        (s.touch_right, TOUCH_RIGHT),
+    ]
+    .iter()
+    .filter(|(on, _)| *on)
+    .fold(0, |b, (_, bit)| b | bit)
+}
+
+pub fn sensors_from_bits(b: u8) -> Sensors {
+    Sensors {
+        upper_blocked: b & UPPER != 0,
+        lower_blocked: b & LOWER != 0,
+        touch_left: b & TOUCH_LEFT != 0,
+        touch_right: b & TOUCH_RIGHT != 0,
+    }
+}
+
+/// A stop condition as the board holds it: bit `s` is set when the condition
+/// holds for sensor bits `s`. Any `not`/`and`/`or` of the four sensors is
+/// one such table, and the board evaluates it with one shift per motor step.
+pub type CondTable = u16;
+
+pub fn cond_table(c: &Cond) -> CondTable {
+    (0..16u8).fold(0, |t, s| {
+        if c.holds(&sensors_from_bits(s)) {
+            t | 1 << s
+        } else {
+            t
+        }
+    })
+}
+
+pub fn table_holds(t: CondTable, bits: u8) -> bool {
+    t >> (bits & 0x0F) & 1 != 0
+}
+
+/// Host → board.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Command {
+    /// Start a session: stop any motion, forget old sequence numbers.
+    Hello {
+        version: u32,
+    },
+    /// Move all six motors, interpolated one motor step at a time.
+    Step {
+        speed: u32,
+        steps: Steps,
+        until: Option<CondTable>,
+    },
+    /// Move only the gripper (M6).
+    Grip {
+        speed: u32,
+        steps: i64,
+        until: Option<CondTable>,
+    },
+    Sense,
+    Range,
+    /// Emergency stop: at the next motor step.
+    Stop,
+    /// Emulator only: the object between the closed fingers.
+    Held,
+}
+
+impl Command {
+    /// The motion a command asks for, if it moves motors.
+    pub fn motion(&self) -> Option<(Steps, Option<CondTable>, u32)> {
+        match *self {
+            Command::Step {
+                speed,
+                steps,
+                until,
+            } => Some((steps, until, speed)),
+            Command::Grip {
+                speed,
+                steps,
+                until,
+            } => Some(([0, 0, 0, 0, 0, steps], until, speed)),
+            _ => None,
+        }
+    }
+}
+
+/// A numbered command.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Request {
+    pub seq: Seq,
+    pub cmd: Command,
+}
+
+fn push_until(s: &mut String, until: Option<CondTable>) {
+    if let Some(t) = until {
+        let _ = write!(s, " {t:04X}");
+    }
+}
+
+impl Request {
+    /// The framed line.
+    pub fn line(&self) -> String {
+        let mut s = format!("{} ", self.seq);
+        match &self.cmd {
+            Command::Hello { version } => {
+                let _ = write!(s, "HELLO {version}");
+            }
+            Command::Step {
+                speed,
+                steps,
+                until,
+            } => {
+                let _ = write!(s, "STEP {speed}");
+                for v in steps {
+                    let _ = write!(s, " {v}");
+                }
+                push_until(&mut s, *until);
+            }
+            Command::Grip {
+                speed,
+                steps,
+                until,
+            } => {
+                let _ = write!(s, "GRIP {speed} {steps}");
+                push_until(&mut s, *until);
+            }
+            Command::Sense => s.push_str("SENSE"),
+            Command::Range => s.push_str("RANGE"),
+            Command::Stop => s.push_str("STOP"),
+            Command::Held => s.push_str("HELD"),
+        }
+        frame(&s)
+    }
+}
+
+/// Error replies.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum ErrCode {
+    /// The board received a line with a bad checksum (reply seq 0).
+    Crc,
+    /// A well-framed line the board could not read.
+    Syntax,
+    /// An argument out of range (too many steps, speed 0).
+    Range,
+    /// No HELLO since the board started: it was reset.
+    NoSession,
+    /// Neither the last sequence number nor the next one.
+    Seq,
+    /// A command other than STOP or HELLO while the motors run.
+    Busy,
+    /// A HELLO with a protocol version the board does not speak.
+    Version,
+    /// A code this host does not know.
+    Other(String),
+}
+
+impl ErrCode {
+    pub fn word(&self) -> &str {
+        match self {
+            ErrCode::Crc => "crc",
+            ErrCode::Syntax => "syntax",
+            ErrCode::Range => "range",
+            ErrCode::NoSession => "nosession",
+            ErrCode::Seq => "seq",
+            ErrCode::Busy => "busy",
+            ErrCode::Version => "version",
+            ErrCode::Other(s) => s,
+        }
+    }
+
+    fn from_word(w: &str) -> ErrCode {
+        match w {
+            "crc" => ErrCode::Crc,
+            "syntax" => ErrCode::Syntax,
+            "range" => ErrCode::Range,
+            "nosession" => ErrCode::NoSession,
+            "seq" => ErrCode::Seq,
+            "busy" => ErrCode::Busy,
+            "version" => ErrCode::Version,
+            other => ErrCode::Other(other.to_string()),
+        }
+    }
+}
+
+/// Why a motion ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Why {
+    /// Every step made.
+    End,
+    /// The stop condition held (before the first step or after one).
+    Cond,
+    /// Stopped by STOP, a new HELLO or the board's emergency-stop input.
+    Stop,
+    /// Emulator only: the hand ran into something.
+    Hit,
+}
+
+impl Why {
+    pub fn word(self) -> &'static str {
+        match self {
+            Why::End => "end",
+            Why::Cond => "cond",
+            Why::Stop => "stop",
+            Why::Hit => "hit",
+        }
+    }
+}
+
+/// What a board can do, from its HELLO reply.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Caps {
+    pub motors: u32,
+    pub sensors: u32,
+    /// Largest |steps| of one motor in one command.
+    pub max_steps: i64,
+    /// Motor steps per second per unit of speed.
+    pub rate: u32,
+    /// Resolution of the echo count, µs.
+    pub sonar_us: u32,
+    /// Interval of BUSY lines during a motion, ms.
+    pub heartbeat_ms: u32,
+    /// The board answers HELD (the emulator).
+    pub held: bool,
+}
+
+impl Default for Caps {
+    fn default() -> Self {
+        Caps {
+            motors: 6,
+            sensors: 4,
+            max_steps: 32767,
+            rate: 100,
+            sonar_us: 10,
+            heartbeat_ms: 100,
+            held: false,
+        }
+    }
+}
+
+/// Board → host.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Reply {
+    Hello {
+        version: u32,
+        /// Changes at every board start.
+        boot: u32,
+        caps: Caps,
+        /// The board's step counters since it started.
+        pos: Steps,
+    },
+    /// Sent every heartbeat while a motion runs: motor steps done of total.
+    Busy {
+        done: u64,
+        total: u64,
+    },
+    /// A motion ended.
+    Done {
+        why: Why,
+        /// Sensor bits when it stopped.
+        sensors: u8,
+        made: Steps,
+        /// With `hit`: what was hit.
+        note: String,
+    },
+    Sense {
+        sensors: u8,
+    },
+    /// Echo count in `sonar_us` units, or no echo.
+    Range {
+        count: Option<u32>,
+    },
+    /// STOP done; the board's counters after it.
+    Stopped {
+        pos: Steps,
+    },
+    Held {
+        name: Option<String>,
+    },
+    Err {
+        code: ErrCode,
+        text: String,
+    },
+    /// Unsolicited (seq 0), at every board start.
+    Boot {
+        boot: u32,
+        version: u32,
+    },
+}
+
+/// A reply to command `seq` (0: unsolicited or not attributable).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Response {
+    pub seq: Seq,
+    pub reply: Reply,
+}
+
+fn push_steps(s: &mut String, v: &Steps, sep: char) {
+    for (i, x) in v.iter().enumerate() {
+        if i > 0 {
+            s.push(sep);
+        }
+        let _ = write!(s, "{x}");
+    }
+}
+
+impl Response {
+    /// The framed line.
+    pub fn line(&self) -> String {
+        let mut s = format!("{} ", self.seq);
+        match &self.reply {
+            Reply::Hello {
+                version,
+                boot,
+                caps,
+                pos,
+            } => {
+                let _ = write!(
+                    s,
+                    "HELLO {version} boot={boot:08X} motors={} sensors={} max_steps={} rate={} \
+                     sonar_us={} heartbeat_ms={} held={} pos=",
+                    caps.motors,
+                    caps.sensors,
+                    caps.max_steps,
+                    caps.rate,
+                    caps.sonar_us,
+                    caps.heartbeat_ms,
+                    caps.held as u8
+                );
+                push_steps(&mut s, pos, ',');
+            }
+            Reply::Busy { done, total } => {
+                let _ = write!(s, "BUSY {done} {total}");
+            }
+            Reply::Done {
+                why,
+                sensors,
+                made,
+                note,
+            } => {
+                let _ = write!(s, "DONE {} {sensors:X} ", why.word());
+                push_steps(&mut s, made, ' ');
+                if !note.is_empty() {
+                    let _ = write!(s, " {note}");
+                }
+            }
+            Reply::Sense { sensors } => {
+                let _ = write!(s, "SENSE {sensors:X}");
+            }
+            Reply::Range { count } => match count {
+                Some(c) => {
+                    let _ = write!(s, "RANGE {c}");
+                }
+                None => s.push_str("RANGE -"),
+            },
+            Reply::Stopped { pos } => {
+                s.push_str("STOPPED ");
+                push_steps(&mut s, pos, ' ');
+            }
+            Reply::Held { name } => {
+                let _ = write!(s, "HELD {}", name.as_deref().unwrap_or("-"));
+            }
+            Reply::Err { code, text } => {
+                let _ = write!(s, "ERR {}", code.word());
+                if !text.is_empty() {
+                    let _ = write!(s, " {text}");
+                }
+            }
+            Reply::Boot { boot, version } => {
+                let _ = write!(s, "BOOT {boot:08X} {version}");
+            }
+        }
+        frame(&s)
+    }
+}
+
+/// Words of a body, with the position of the rest of the line.
+struct Words<'a> {
+    text: &'a str,
+    at: usize,
+}
+
+impl<'a> Words<'a> {
+    fn new(text: &'a str) -> Self {
+        Words { text, at: 0 }
+    }
+
+    fn next(&mut self) -> Option<&'a str> {
+        let rest = &self.text[self.at..];
+        let skip = rest.len() - rest.trim_start_matches(' ').len();
+        let rest = &rest[skip..];
+        if rest.is_empty() {
+            self.at = self.text.len();
+            return None;
+        }
+        let len = rest.find(' ').unwrap_or(rest.len());
+        self.at += skip + len;
+        Some(&rest[..len])
+    }
+
+    fn word(&mut self, what: &str) -> Result<&'a str, LineError> {
+        self.next()
+            .ok_or_else(|| LineError::Syntax(format!("missing {what}")))
+    }
+
+    fn num<T: std::str::FromStr>(&mut self, what: &str) -> Result<T, LineError> {
+        let w = self.word(what)?;
+        w.parse()
+            .map_err(|_| LineError::Syntax(format!("{what} `{w}` is not a number")))
+    }
+
+    fn steps(&mut self) -> Result<Steps, LineError> {
+        let mut v = [0i64; 6];
+        for (i, x) in v.iter_mut().enumerate() {
+            *x = self.num(&format!("M{}", i + 1))?;
+        }
+        Ok(v)
+    }
+
+    /// The rest of the line, trimmed.
+    fn rest(&mut self) -> &'a str {
+        let r = self.text[self.at..].trim();
+        self.at = self.text.len();
+        r
+    }
+
+    fn end(&mut self) -> Result<(), LineError> {
+        match self.next() {
+            None => Ok(()),
+            Some(w) => Err(LineError::Syntax(format!("unexpected `{w}`"))),
+        }
+    }
+}
+
+fn hex<T: TryFrom<u32>>(w: &str, digits: usize, what: &str) -> Result<T, LineError> {
+    let bad = || LineError::Syntax(format!("{what} `{w}` is not {digits} hex digits"));
+    if w.is_empty() || w.len() > digits || !w.bytes().all(|b| b.is_ascii_hexdigit()) {
+        return Err(bad());
+    }
+    let v = u32::from_str_radix(w, 16).map_err(|_| bad())?;
+    T::try_from(v).map_err(|_| bad())
+}
+
+fn steps_csv(w: &str) -> Result<Steps, LineError> {
+    let mut v = [0i64; 6];
+    let mut parts = w.split(',');
+    for (i, x) in v.iter_mut().enumerate() {
+        let p = parts
+            .next()
+            .ok_or_else(|| LineError::Syntax(format!("pos has no M{}", i + 1)))?;
+        *x = p
+            .parse()
+            .map_err(|_| LineError::Syntax(format!("pos M{} `{p}` is not a number", i + 1)))?;
+    }
+    if parts.next().is_some() {
+        return Err(LineError::Syntax("pos has more than six counters".into()));
+    }
+    Ok(v)
+}
+
+fn seq_of(w: &mut Words<'_>) -> Result<Seq, LineError> {
+    w.num("sequence number")
+}
+
+fn hello(w: &mut Words<'_>) -> Result<Reply, LineError> {
+    let version = w.num("version")?;
+    let mut caps = Caps::default();
+    let (mut boot, mut pos) = (None, None);
+    while let Some(kv) = w.next() {
+        let Some((k, v)) = kv.split_once('=') else {
+            return Err(LineError::Syntax(format!("`{kv}` is not key=value")));
+        };
+        let n = || {
+            v.parse::<u32>()
+                .map_err(|_| LineError::Syntax(format!("{k}=`{v}` is not a number")))
+        };
+        match k {
+            "boot" => boot = Some(hex::<u32>(v, 8, "boot")?),
+            "pos" => pos = Some(steps_csv(v)?),
+            "motors" => caps.motors = n()?,
+            "sensors" => caps.sensors = n()?,
+            "max_steps" => caps.max_steps = n()? as i64,
+            "rate" => caps.rate = n()?,
+            "sonar_us" => caps.sonar_us = n()?,
+            "heartbeat_ms" => caps.heartbeat_ms = n()?,
+            "held" => caps.held = n()? != 0,
+            // Later versions may add capabilities: ignore what we do not know.
+            _ => {}
+        }
+    }
+    Ok(Reply::Hello {
+        version,
+        boot: boot.ok_or_else(|| LineError::Syntax("HELLO without boot=".into()))?,
+        caps,
+        pos: pos.ok_or_else(|| LineError::Syntax("HELLO without pos=".into()))?,
+    })
+}
+
+/// Parse a reply line (host side). Pure; any bytes give `Ok` or `Err`.
+pub fn parse_reply(line: &[u8]) -> Result<Response, LineError> {
+    let body = unframe(line)?;
+    let mut w = Words::new(body);
+    let seq = seq_of(&mut w)?;
+    let verb = w.word("reply word")?;
+    let reply = match verb {
+        "HELLO" => hello(&mut w)?,
+        "BUSY" => {
+            let done = w.num("done")?;
+            let total = w.num("total")?;
+            if done > total {
+                return Err(LineError::Syntax(format!("BUSY {done} of {total}")));
+            }
+            Reply::Busy { done, total }
+        }
+        "DONE" => {
+            let why = match w.word("why")? {
+                "end" => Why::End,
+                "cond" => Why::Cond,
+                "stop" => Why::Stop,
+                "hit" => Why::Hit,
+                other => return Err(LineError::Syntax(format!("unknown DONE reason `{other}`"))),
+            };
+            let sensors = hex::<u8>(w.word("sensor bits")?, 1, "sensor bits")?;
+            let made = w.steps()?;
+            let note = w.rest().to_string();
+            Reply::Done {
+                why,
+                sensors,
+                made,
+                note,
+            }
+        }
+        "SENSE" => Reply::Sense {
+            sensors: hex::<u8>(w.word("sensor bits")?, 1, "sensor bits")?,
+        },
+        "RANGE" => {
+            let c = w.word("count")?;
+            let count = if c == "-" {
+                None
+            } else {
+                Some(
+                    c.parse()
+                        .map_err(|_| LineError::Syntax(format!("count `{c}` is not a number")))?,
+                )
+            };
+            Reply::Range { count }
+        }
+        "STOPPED" => Reply::Stopped { pos: w.steps()? },
+        "HELD" => {
+            let n = w.rest();
+            if n.is_empty() {
+                return Err(LineError::Syntax("HELD without a name or `-`".into()));
+            }
+            Reply::Held {
+                name: (n != "-").then(|| n.to_string()),
+            }
+        }
+        "ERR" => Reply::Err {
+            code: ErrCode::from_word(w.word("error code")?),
+            text: w.rest().to_string(),
+        },
+        "BOOT" => Reply::Boot {
+            boot: hex::<u32>(w.word("boot")?, 8, "boot")?,
+            version: w.num("version")?,
+        },
+        other => return Err(LineError::Syntax(format!("unknown reply `{other}`"))),
+    };
+    w.end()?;
+    Ok(Response { seq, reply })
+}
+
+/// A request line that could not be used (board side): the sequence number
+/// if one could be read, and the error to reply with.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BadRequest {
+    pub seq: Option<Seq>,
+    pub code: ErrCode,
+    pub text: String,
+}
+
+/// Parse a request line (board side).
+pub fn parse_request(line: &[u8]) -> Result<Request, BadRequest> {
+    let body = unframe(line).map_err(|e| BadRequest {
+        seq: None,
+        code: match e {
+            LineError::BadChecksum { .. } | LineError::NoChecksum => ErrCode::Crc,
+            _ => ErrCode::Syntax,
+        },
+        text: e.to_string(),
+    })?;
+    let mut w = Words::new(body);
+    let seq = seq_of(&mut w).map_err(|e| BadRequest {
+        seq: None,
+        code: ErrCode::Syntax,
+        text: e.to_string(),
+    })?;
+    let bad = |e: LineError| BadRequest {
+        seq: Some(seq),
+        code: ErrCode::Syntax,
+        text: e.to_string(),
+    };
+    if seq == 0 {
+        return Err(bad(LineError::Syntax("sequence number 0".into())));
+    }
+    let until = |w: &mut Words<'_>| -> Result<Option<CondTable>, LineError> {
+        w.next().map(|t| hex::<u16>(t, 4, "condition")).transpose()
+    };
+    let cmd = (|| -> Result<Command, LineError> {
+        Ok(match w.word("command")? {
+            "HELLO" => Command::Hello {
+                version: w.num("version")?,
+            },
+            "STEP" => Command::Step {
+                speed: w.num("speed")?,
+                steps: w.steps()?,
+                until: until(&mut w)?,
+            },
+            "GRIP" => Command::Grip {
+                speed: w.num("speed")?,
+                steps: w.num("steps")?,
+                until: until(&mut w)?,
+            },
+            "SENSE" => Command::Sense,
+            "RANGE" => Command::Range,
+            "STOP" => Command::Stop,
+            "HELD" => Command::Held,
+            other => return Err(LineError::Syntax(format!("unknown command `{other}`"))),
+        })
+    })()
+    .map_err(bad)?;
+    w.end().map_err(bad)?;
+    Ok(Request { seq, cmd })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::compile::instr::{Beam, Finger};
+    use proptest::prelude::*;
+
+    #[test]
+    fn crc_is_ccitt_false() {
+        assert_eq!(crc16(b"123456789"), 0x29B1);
+    }
+
+    #[test]
+    fn frame_and_unframe() {
+        let l = frame("7 SENSE");
+        assert!(l.ends_with('\n'));
+        assert_eq!(unframe(l.as_bytes()), Ok("7 SENSE"));
+        assert_eq!(unframe(b"7 SENSE"), Err(LineError::NoChecksum));
+        assert_eq!(unframe(b"7 SENSE*12"), Err(LineError::NoChecksum));
+        assert!(matches!(
+            unframe(b"7 SENSE*0000"),
+            Err(LineError::BadChecksum { .. })
+        ));
+        assert_eq!(unframe(b"\xff*0000"), Err(LineError::NotText));
+        assert_eq!(unframe(&[b'a'; MAX_LINE + 1]), Err(LineError::TooLong));
+    }
+
+    #[test]
+    fn every_single_byte_change_is_caught() {
+        let line = Response {
+            seq: 42,
+            reply: Reply::Done {
+                why: Why::Cond,
+                sensors: 5,
+                made: [0, -13, 26, 31, -31, 0],
+                note: String::new(),
+            },
+        }
+        .line();
+        let body_len = line.len() - 6; // keep the checksum field: case changes there are equal
+        for i in 0..body_len {
+            for flip in [0x01u8, 0x02, 0x10, 0x20] {
+                let mut b = line.clone().into_bytes();
+                b[i] ^= flip;
+                assert!(parse_reply(&b).is_err(), "undetected change at {i}: {b:?}");
+            }
+        }
+    }
+
+    fn conds() -> impl Strategy<Value = Cond> {
+        let leaf = prop_oneof![
+            Just(Cond::Blocked(Beam::Upper)),
+            Just(Cond::Blocked(Beam::Lower)),
+            Just(Cond::Touch(Finger::Left)),
+            Just(Cond::Touch(Finger::Right)),
+        ];
+        leaf.prop_recursive(4, 24, 2, |inner| {
+            prop_oneof![
+                inner.clone().prop_map(|c| Cond::Not(Box::new(c))),
+                (inner.clone(), inner.clone())
+                    .prop_map(|(a, b)| Cond::And(Box::new(a), Box::new(b))),
+                (inner.clone(), inner).prop_map(|(a, b)| Cond::Or(Box::new(a), Box::new(b))),
+            ]
+        })
+    }
+
+    proptest! {
+        #[test]
+        fn the_table_agrees_with_the_condition(c in conds()) {
+            let t = cond_table(&c);
+            for s in 0..16u8 {
+                prop_assert_eq!(table_holds(t, s), c.holds(&sensors_from_bits(s)));
+            }
+        }
+
+        #[test]
+        fn reply_parser_takes_any_bytes(b in proptest::collection::vec(any::<u8>(), 0..300)) {
+            let _ = parse_reply(&b);
+            let _ = parse_request(&b);
+        }
+
+        #[test]
+        fn reply_parser_takes_any_framed_text(s in "[ -~]{0,120}") {
+            let _ = parse_reply(frame(&s).as_bytes());
+            let _ = parse_request(frame(&s).as_bytes());
+        }
+    }
+
+    #[test]
+    fn sensor_bits_round_trip() {
+        for b in 0..16 {
+            assert_eq!(sensor_bits(&sensors_from_bits(b)), b);
+        }
+    }
+
+    #[test]
+    fn known_tables() {
+        let touch_both = Cond::And(
+            Box::new(Cond::Touch(Finger::Left)),
+            Box::new(Cond::Touch(Finger::Right)),
+        );
+        // Holds exactly when bits 2 and 3 are both set: s = 12..15.
+        assert_eq!(cond_table(&touch_both), 0xF000);
+        let clear = Cond::Not(Box::new(Cond::Blocked(Beam::Upper)));
+        assert_eq!(cond_table(&clear), 0x5555);
+    }
+
+    #[test]
+    fn every_reply_round_trips() {
+        let replies = vec![
+            Reply::Hello {
+                version: 1,
+                boot: 0x3F2A_91C0,
+                caps: Caps {
+                    held: true,
+                    ..Caps::default()
+                },
+                pos: [1, -2, 3, -4, 5, -2000],
+            },
+            Reply::Busy {
+                done: 120,
+                total: 1406,
+            },
+            Reply::Done {
+                why: Why::End,
+                sensors: 0,
+                made: [0, -100, -829, -1406, 1406, 0],
+                note: String::new(),
+            },
+            Reply::Done {
+                why: Why::Hit,
+                sensors: 15,
+                made: [0, 0, 0, 0, 0, -7],
+                note: "the hand would run into `box a`".into(),
+            },
+            Reply::Sense { sensors: 0xA },
+            Reply::Range { count: Some(117) },
+            Reply::Range { count: None },
+            Reply::Stopped {
+                pos: [0, 1, 2, 3, 4, 5],
+            },
+            Reply::Held {
+                name: Some("can b".into()),
+            },
+            Reply::Held { name: None },
+            Reply::Err {
+                code: ErrCode::Seq,
+                text: "expected 8".into(),
+            },
+            Reply::Err {
+                code: ErrCode::Other("wobble".into()),
+                text: String::new(),
+            },
+            Reply::Boot {
+                boot: 7,
+                version: 1,
+            },
+        ];
+        for (i, reply) in replies.into_iter().enumerate() {
+            let r = Response {
+                seq: i as Seq,
+                reply,
+            };
+            assert_eq!(
+                parse_reply(r.line().as_bytes()),
+                Ok(r.clone()),
+                "{}",
+                r.line()
+            );
+        }
+    }
+
+    #[test]
+    fn every_request_round_trips() {
+        let cmds = vec![
+            Command::Hello { version: 1 },
+            Command::Step {
+                speed: 10,
+                steps: [0, -13, 26, 31, -31, 0],
+                until: None,
+            },
+            Command::Step {
+                speed: 3,
+                steps: [1, 2, 3, 4, 5, 6],
+                until: Some(0xAAAA),
+            },
+            Command::Grip {
+                speed: 10,
+                steps: -2000,
+                until: Some(0xF000),
+            },
+            Command::Sense,
+            Command::Range,
+            Command::Stop,
+            Command::Held,
+        ];
+        for (i, cmd) in cmds.into_iter().enumerate() {
+            let r = Request {
+                seq: i as Seq + 1,
+                cmd,
+            };
+            assert_eq!(
+                parse_request(r.line().as_bytes()),
+                Ok(r.clone()),
+                "{}",
+                r.line()
+            );
+        }
+    }
+
+    #[test]
+    fn bad_requests_say_why() {
+        let e = parse_request(b"5 STEP 10 1 2*0000\n").unwrap_err();
+        assert_eq!((e.seq, e.code), (None, ErrCode::Crc));
+        let e = parse_request(frame("5 STEP 10 1 2").as_bytes()).unwrap_err();
+        assert_eq!((e.seq, e.code), (Some(5), ErrCode::Syntax));
+        let e = parse_request(frame("5 DANCE").as_bytes()).unwrap_err();
+        assert!(e.text.contains("DANCE"), "{e:?}");
+        let e = parse_request(frame("0 SENSE").as_bytes()).unwrap_err();
+        assert_eq!(e.code, ErrCode::Syntax);
+    }
+
+    #[test]
+    fn seq_wraps_past_zero() {
+        assert_eq!(next_seq(1), 2);
+        assert_eq!(next_seq(Seq::MAX), 1);
+    }
+}

@@ -1,0 +1,675 @@
+//! The serial backend: a [`Machine`] that drives a board over a serial line
+//! with the protocol of [`super::protocol`]. Handshake (version, capabilities,
+//! boot id, the board's counters), one numbered command at a time, retries
+//! with the same number (the board answers a repeat without executing it),
+//! heartbeats while the motors run, STOP on cancel, reset and disconnect
+//! detection, and the step journal ([`crate::journal`]) written for every
+//! acknowledged step command. docs/protocol.md is the contract.
+
+use super::protocol::{
+    self, Caps, Command, ErrCode, Reply, Request, Response, Seq, Why, cond_table, next_seq,
+    sensors_from_bits,
+};
+use super::{Echo, Machine, MachineError, Sensors, StepCommand, StepResult};
+use crate::journal::{self, Journal, Record};
+use crate::kinematics::Steps;
+use serialport::{ClearBuffer, SerialPort};
+use std::io::{self, Read, Write};
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// Link settings (docs/protocol.md gives the reasons for the defaults).
+#[derive(Debug, Clone, Copy)]
+pub struct SerialOptions {
+    pub baud: u32,
+    /// Silence after which a command is sent again (the board sends BUSY
+    /// every 100 ms while it moves).
+    pub silence: Duration,
+    /// Sends of one command (and unusable lines in a row) before giving up.
+    pub attempts: u32,
+    /// How long to wait for the board's HELLO (an Arduino resets when the
+    /// port opens and takes up to 2 s to boot).
+    pub handshake: Duration,
+}
+
+impl Default for SerialOptions {
+    fn default() -> Self {
+        SerialOptions {
+            baud: 115_200,
+            silence: Duration::from_millis(250),
+            attempts: 3,
+            handshake: Duration::from_secs(3),
+        }
+    }
+}
+
+/// Link counters, for tests and messages.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct LinkStats {
+    /// Lines sent again (after silence, garbage or a garbled command).
+    pub resends: u64,
+    /// Lines received that could not be used.
+    pub bad_lines: u64,
+    pub commands: u64,
+}
+
+/// How a command ended, seen from the host.
+enum Answer {
+    Reply(Reply),
+    /// Cancelled: STOP was sent. The motion's own reply, if it came, and the
+    /// board's counters after the stop.
+    Stopped {
+        done: Option<Reply>,
+        pos: Steps,
+    },
+}
+
+/// The board on a serial port.
+pub struct Serial {
+    port: Box<dyn SerialPort>,
+    name: String,
+    rx: Vec<u8>,
+    seq: Seq,
+    boot: u32,
+    caps: Caps,
+    /// The board's counters, as it reported them and as its replies moved them.
+    board_pos: Steps,
+    /// host - board, when the pose is known.
+    offset: Option<Steps>,
+    journal: Option<Journal>,
+    cancel: Arc<AtomicBool>,
+    /// Why the link is unusable, once it is.
+    dead: Option<String>,
+    opts: SerialOptions,
+    pub stats: LinkStats,
+}
+
+/// A sequence number to start from that a previous host is unlikely to have used.
+fn first_seq() -> Seq {
+    let n = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.subsec_nanos());
+    (n % 60_000 + 1) as Seq
+}
+
+impl Serial {
+    /// Open the port and shake hands; `cancel` set means STOP the motion now.
+    pub fn open(
+        path: &str,
+        opts: SerialOptions,
+        cancel: Arc<AtomicBool>,
+    ) -> Result<Serial, MachineError> {
+        let port = serialport::new(path, opts.baud)
+            .timeout(Duration::from_millis(20))
+            .open()
+            .map_err(|e| MachineError::Io(format!("cannot open the port {path}: {e}")))?;
+        let mut s = Serial {
+            port,
+            name: path.to_string(),
+            rx: Vec::new(),
+            seq: first_seq(),
+            boot: 0,
+            caps: Caps::default(),
+            board_pos: [0; 6],
+            offset: None,
+            journal: None,
+            cancel,
+            dead: None,
+            opts,
+            stats: LinkStats::default(),
+        };
+        let _ = s.port.clear(ClearBuffer::All);
+        s.handshake()?;
+        Ok(s)
+    }
+
+    fn handshake(&mut self) -> Result<(), MachineError> {
+        let seq = self.seq;
+        let hello = Request {
+            seq,
+            cmd: Command::Hello {
+                version: protocol::VERSION,
+            },
+        }
+        .line();
+        let start = Instant::now();
+        self.write(&hello)?;
+        let mut sent = Instant::now();
+        loop {
+            if start.elapsed() >= self.opts.handshake {
+                return Err(self.fail(format!(
+                    "no board answered on {} within {:.1} s (is it running the armscript \
+                     firmware at {} baud?)",
+                    self.name,
+                    self.opts.handshake.as_secs_f64(),
+                    self.opts.baud
+                )));
+            }
+            let Some(raw) = self.poll_line(Duration::from_millis(20))? else {
+                if sent.elapsed() >= self.opts.silence {
+                    self.write(&hello)?;
+                    sent = Instant::now();
+                }
+                continue;
+            };
+            match protocol::parse_reply(&raw) {
+                Ok(Response {
+                    seq: s,
+                    reply:
+                        Reply::Hello {
+                            version,
+                            boot,
+                            caps,
+                            pos,
+                        },
+                }) if s == seq => {
+                    if version != protocol::VERSION {
+                        return Err(self.fail(format!(
+                            "the board on {} speaks protocol {version}; this host speaks {}",
+                            self.name,
+                            protocol::VERSION
+                        )));
+                    }
+                    if caps.motors != 6 || caps.sensors != 4 {
+                        return Err(self.fail(format!(
+                            "the board on {} drives {} motors and {} sensors; armscript needs 6 and 4",
+                            self.name, caps.motors, caps.sensors
+                        )));
+                    }
+                    self.boot = boot;
+                    self.caps = caps;
+                    self.board_pos = pos;
+                    return Ok(());
+                }
+                Ok(Response {
+                    seq: s,
+                    reply: Reply::Err { code, text },
+                }) if s == seq => {
+                    return Err(self.fail(format!(
+                        "the board on {} refused the handshake ({}): {text}",
+                        self.name,
+                        code.word()
+                    )));
+                }
+                // It has just started (the port opening reset it): ask again now.
+                Ok(Response {
+                    reply: Reply::Boot { .. },
+                    ..
+                }) => {
+                    self.write(&hello)?;
+                    sent = Instant::now();
+                }
+                // Stale lines from before, or noise while it boots.
+                _ => {}
+            }
+        }
+    }
+
+    /// Read the step journal and learn where the arm is: the host's counters,
+    /// or why they cannot be known (then the machine refuses to move).
+    pub fn attach_journal(&mut self, path: &Path) -> Result<Result<Steps, String>, MachineError> {
+        let io =
+            |e: io::Error| MachineError::Io(format!("the step journal {}: {e}", path.display()));
+        let (mut j, known) = Journal::open(path).map_err(io)?;
+        let pos = journal::position(&known, self.boot, self.board_pos);
+        if let Ok(host) = pos {
+            self.offset = Some(sub(&host, &self.board_pos));
+            j.restart(&Record::At {
+                seq: 0,
+                boot: self.boot,
+                made: [0; 6],
+                board: self.board_pos,
+                host,
+            })
+            .map_err(io)?;
+        }
+        self.journal = Some(j);
+        Ok(pos)
+    }
+
+    /// Declare that the arm stands at home now (put there by hand).
+    pub fn zero(&mut self) -> Result<(), MachineError> {
+        self.offset = Some(sub(&[0; 6], &self.board_pos));
+        let r = Record::Zero {
+            boot: self.boot,
+            board: self.board_pos,
+        };
+        if let Some(j) = &mut self.journal {
+            j.restart(&r).map_err(|e| {
+                MachineError::Io(format!("the step journal {}: {e}", j.path().display()))
+            })?;
+        }
+        Ok(())
+    }
+
+    /// The host's step counters, when known.
+    pub fn counters(&self) -> Option<Steps> {
+        self.offset.map(|o| add(&self.board_pos, &o))
+    }
+
+    pub fn boot(&self) -> u32 {
+        self.boot
+    }
+
+    pub fn caps(&self) -> Caps {
+        self.caps
+    }
+
+    /// The board's own counters since it started.
+    pub fn board_counters(&self) -> Steps {
+        self.board_pos
+    }
+
+    fn fail(&mut self, why: String) -> MachineError {
+        self.dead = Some(why.clone());
+        MachineError::Io(why)
+    }
+
+    fn lost(&mut self, e: io::Error) -> MachineError {
+        self.fail(format!(
+            "lost the link to the board on {} ({e}): it was unplugged, switched off or killed",
+            self.name
+        ))
+    }
+
+    fn write(&mut self, line: &str) -> Result<(), MachineError> {
+        let r = self
+            .port
+            .write_all(line.as_bytes())
+            .and_then(|_| self.port.flush());
+        r.map_err(|e| self.lost(e))
+    }
+
+    /// One line if it arrives within `wait`.
+    fn poll_line(&mut self, wait: Duration) -> Result<Option<Vec<u8>>, MachineError> {
+        let deadline = Instant::now() + wait;
+        let mut buf = [0u8; 256];
+        loop {
+            if let Some(i) = self.rx.iter().position(|&b| b == b'\n') {
+                return Ok(Some(self.rx.drain(..=i).collect()));
+            }
+            if self.rx.len() > 2 * protocol::MAX_LINE {
+                // Noise without newlines: hand it up as one bad line.
+                return Ok(Some(std::mem::take(&mut self.rx)));
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Ok(None);
+            }
+            let _ = self.port.set_timeout(left);
+            match self.port.read(&mut buf) {
+                Ok(0) => {
+                    return Err(
+                        self.lost(io::Error::new(io::ErrorKind::UnexpectedEof, "end of file"))
+                    );
+                }
+                Ok(n) => self.rx.extend_from_slice(&buf[..n]),
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        io::ErrorKind::TimedOut | io::ErrorKind::Interrupted
+                    ) => {}
+                Err(e) => return Err(self.lost(e)),
+            }
+        }
+    }
+
+    fn reset_detected(&mut self, now: Option<u32>) -> MachineError {
+        let seen = match now {
+            Some(b) => format!(" (boot {:08X}, now {b:08X})", self.boot),
+            None => String::new(),
+        };
+        let why = format!(
+            "the board on {} reset during the run{seen}: the steps it counted are lost, \
+             so the arm's position is unknown",
+            self.name
+        );
+        if let Some(j) = &mut self.journal {
+            // Best effort: a new boot id alone makes the next run refuse too.
+            let _ = j.append(&Record::Lost {
+                boot: now.unwrap_or(self.boot),
+                why: why.clone(),
+            });
+        }
+        self.offset = None;
+        self.fail(why)
+    }
+
+    /// Send one command and wait for its answer: resend on silence or a
+    /// garbled line, follow heartbeats, STOP on cancel.
+    fn transact(&mut self, cmd: Command) -> Result<Answer, MachineError> {
+        if let Some(why) = &self.dead {
+            return Err(MachineError::Io(why.clone()));
+        }
+        let moving = cmd.motion().is_some();
+        let seq = next_seq(self.seq);
+        self.seq = seq;
+        self.stats.commands += 1;
+        let mut line = Request { seq, cmd }.line();
+        self.write(&line)?;
+        let (silence, attempts) = (self.opts.silence, self.opts.attempts);
+        let mut heard = Instant::now();
+        let mut sent = 1;
+        let mut bad = 0;
+        let mut stop: Option<Seq> = None;
+        let mut done = None;
+        loop {
+            if moving && stop.is_none() && self.cancel.load(Ordering::Relaxed) {
+                let s = next_seq(seq);
+                self.seq = s;
+                line = Request {
+                    seq: s,
+                    cmd: Command::Stop,
+                }
+                .line();
+                self.write(&line)?;
+                stop = Some(s);
+                (sent, heard) = (1, Instant::now());
+            }
+            let Some(raw) = self.poll_line(Duration::from_millis(20))? else {
+                if heard.elapsed() >= silence {
+                    if sent >= attempts {
+                        let t = silence.as_secs_f64() * sent as f64;
+                        return Err(self.fail(format!(
+                            "the board on {} stopped answering: no reply to `{}` in {t:.2} s",
+                            self.name,
+                            shown(&line)
+                        )));
+                    }
+                    sent += 1;
+                    self.stats.resends += 1;
+                    self.write(&line)?;
+                    heard = Instant::now();
+                }
+                continue;
+            };
+            let garbled = match protocol::parse_reply(&raw) {
+                Err(e) => Some(format!("a reply with {e}")),
+                Ok(Response {
+                    reply: Reply::Boot { boot, .. },
+                    ..
+                }) => return Err(self.reset_detected(Some(boot))),
+                Ok(Response {
+                    reply:
+                        Reply::Err {
+                            code: ErrCode::NoSession,
+                            ..
+                        },
+                    ..
+                }) => return Err(self.reset_detected(None)),
+                Ok(Response {
+                    seq: 0,
+                    reply:
+                        Reply::Err {
+                            code: code @ (ErrCode::Crc | ErrCode::Syntax),
+                            text,
+                        },
+                }) => Some(format!(
+                    "the board receiving a garbled command ({}: {text})",
+                    code.word()
+                )),
+                Ok(Response { seq: s, reply }) => {
+                    let ours = s == seq || Some(s) == stop;
+                    if ours {
+                        (bad, heard) = (0, Instant::now());
+                    }
+                    match reply {
+                        _ if !ours => {} // stale: an answer to an earlier send
+                        Reply::Busy { .. } => {}
+                        Reply::Stopped { pos } if Some(s) == stop => {
+                            return Ok(Answer::Stopped { done, pos });
+                        }
+                        r if stop.is_some() && s == seq => done = Some(r),
+                        r => return Ok(Answer::Reply(r)),
+                    }
+                    None
+                }
+            };
+            if let Some(what) = garbled {
+                bad += 1;
+                self.stats.bad_lines += 1;
+                if bad > attempts {
+                    return Err(self.fail(format!(
+                        "the link to the board on {} is garbled: {bad} unusable lines in a row, \
+                         the last {what}",
+                        self.name
+                    )));
+                }
+                // The lost line may have been the answer: ask again (same number).
+                self.stats.resends += 1;
+                self.write(&line)?;
+                heard = Instant::now();
+            }
+        }
+    }
+
+    fn unexpected(&mut self, what: &str, r: &Reply) -> MachineError {
+        let line = Response {
+            seq: self.seq,
+            reply: r.clone(),
+        }
+        .line();
+        MachineError::Board(format!("the board answered {what} with `{}`", shown(&line)))
+    }
+
+    /// Count steps the board made and journal them durably.
+    fn made(&mut self, seq: Seq, made: &Steps) -> Result<(), MachineError> {
+        self.board_pos = add(&self.board_pos, made);
+        let (Some(o), Some(j)) = (self.offset, &mut self.journal) else {
+            return Ok(());
+        };
+        let r = Record::At {
+            seq,
+            boot: self.boot,
+            made: *made,
+            board: self.board_pos,
+            host: add(&self.board_pos, &o),
+        };
+        j.append(&r).map_err(|e| {
+            MachineError::Io(format!(
+                "cannot write the step journal {}: {e}",
+                j.path().display()
+            ))
+        })
+    }
+}
+
+/// A line as shown in a message: without its checksum and newline.
+fn shown(line: &str) -> &str {
+    line.trim_end()
+        .rsplit_once('*')
+        .map_or(line.trim_end(), |p| p.0)
+}
+
+fn add(a: &Steps, b: &Steps) -> Steps {
+    std::array::from_fn(|i| a[i] + b[i])
+}
+
+fn sub(a: &Steps, b: &Steps) -> Steps {
+    std::array::from_fn(|i| a[i] - b[i])
+}
+
+/// Each motor made between 0 and its count, in its direction.
+fn within(made: &Steps, asked: &Steps) -> bool {
+    made.iter()
+        .zip(asked)
+        .all(|(m, a)| m.signum() * a.signum() >= 0 && m.abs() <= a.abs())
+}
+
+impl Machine for Serial {
+    fn name(&self) -> String {
+        format!("board on {}", self.name)
+    }
+
+    fn step(&mut self, cmd: &StepCommand) -> Result<StepResult, MachineError> {
+        if self.offset.is_none() {
+            return Err(MachineError::Board(
+                "the arm's position is unknown: it must be put at home and zeroed first".into(),
+            ));
+        }
+        let max = self.caps.max_steps;
+        if cmd.steps.iter().any(|s| s.abs() > max) {
+            return Err(MachineError::Board(format!(
+                "a step command of {:?} exceeds the board's limit of ±{max} steps a motor",
+                cmd.steps
+            )));
+        }
+        let until = cmd.until.as_ref().map(cond_table);
+        let s = &cmd.steps;
+        let c = if s[..5].iter().all(|&v| v == 0) && s[5] != 0 {
+            Command::Grip {
+                speed: cmd.speed,
+                steps: s[5],
+                until,
+            }
+        } else {
+            Command::Step {
+                speed: cmd.speed,
+                steps: cmd.steps,
+                until,
+            }
+        };
+        let before = self.board_pos;
+        let answer = self.transact(c)?;
+        let seq = self.seq;
+        let reply = match answer {
+            Answer::Stopped { done, pos } => {
+                let made = match done {
+                    Some(Reply::Done { made, .. }) if within(&made, s) => made,
+                    _ => sub(&pos, &before),
+                };
+                self.made(seq, &made)?;
+                self.board_pos = pos;
+                return Err(MachineError::Cancelled { made });
+            }
+            Answer::Reply(r) => r,
+        };
+        match reply {
+            Reply::Done {
+                why,
+                sensors: _,
+                made,
+                note,
+            } if within(&made, s) && (why != Why::End || made == *s) => {
+                self.made(seq, &made)?;
+                match why {
+                    Why::End => Ok(StepResult { made, fired: false }),
+                    Why::Cond => Ok(StepResult { made, fired: true }),
+                    // The board's own emergency-stop input.
+                    Why::Stop => Err(MachineError::Cancelled { made }),
+                    Why::Hit => Err(MachineError::Collision {
+                        message: note,
+                        made,
+                    }),
+                }
+            }
+            Reply::Err { code, text } => Err(MachineError::Board(format!(
+                "the board refused a step command ({}): {text}",
+                code.word()
+            ))),
+            r => {
+                // Made steps the host cannot account for: stop trusting the pose.
+                self.offset = None;
+                Err(self.unexpected("a step command", &r))
+            }
+        }
+    }
+
+    fn sensors(&mut self) -> Result<Sensors, MachineError> {
+        match self.transact(Command::Sense)? {
+            Answer::Reply(Reply::Sense { sensors }) => Ok(sensors_from_bits(sensors)),
+            Answer::Reply(Reply::Err { code, text }) => Err(MachineError::Sensor(format!(
+                "the board could not read the sensors ({}): {text}",
+                code.word()
+            ))),
+            Answer::Reply(r) => Err(self.unexpected("SENSE", &r)),
+            Answer::Stopped { .. } => Err(MachineError::Cancelled { made: [0; 6] }),
+        }
+    }
+
+    fn range(&mut self) -> Result<Echo, MachineError> {
+        match self.transact(Command::Range)? {
+            Answer::Reply(Reply::Range { count }) => Ok(count),
+            Answer::Reply(Reply::Err { code, text }) => Err(MachineError::Sensor(format!(
+                "the board could not range ({}): {text}",
+                code.word()
+            ))),
+            Answer::Reply(r) => Err(self.unexpected("RANGE", &r)),
+            Answer::Stopped { .. } => Err(MachineError::Cancelled { made: [0; 6] }),
+        }
+    }
+
+    fn stop(&mut self) -> Result<(), MachineError> {
+        if self.dead.is_some() {
+            return Ok(());
+        }
+        match self.transact(Command::Stop)? {
+            Answer::Reply(Reply::Stopped { pos }) => {
+                if pos != self.board_pos {
+                    // Only a motion the host did not count could explain it.
+                    self.offset = None;
+                    return Err(MachineError::Board(format!(
+                        "the board stands at {pos:?}, the host counted {:?}",
+                        self.board_pos
+                    )));
+                }
+                Ok(())
+            }
+            Answer::Reply(r) => Err(self.unexpected("STOP", &r)),
+            Answer::Stopped { .. } => Ok(()),
+        }
+    }
+
+    fn held(&mut self) -> Option<String> {
+        if !self.caps.held || self.dead.is_some() {
+            return None;
+        }
+        match self.transact(Command::Held) {
+            Ok(Answer::Reply(Reply::Held { name })) => name,
+            _ => None,
+        }
+    }
+}
+
+/// Open a port, shake hands and read the journal: the machine and the host's
+/// counters (or why they are unknown).
+pub fn connect(
+    port: &str,
+    opts: SerialOptions,
+    state: &Path,
+    cancel: Arc<AtomicBool>,
+) -> Result<(Serial, Result<Steps, String>), MachineError> {
+    let mut s = Serial::open(port, opts, cancel)?;
+    let pos = s.attach_journal(state)?;
+    Ok((s, pos))
+}
+
+/// The serial ports this system has, as `name  description` lines.
+pub fn list_ports() -> Result<Vec<String>, String> {
+    // Without libudev serialport scans /sys/class/tty and panics when it is missing.
+    #[cfg(target_os = "linux")]
+    if !Path::new("/sys/class/tty").is_dir() {
+        return Ok(vec![]);
+    }
+    let ports = serialport::available_ports().map_err(|e| e.to_string())?;
+    Ok(ports
+        .into_iter()
+        .map(|p| {
+            let kind = match p.port_type {
+                serialport::SerialPortType::UsbPort(u) => format!(
+                    "usb {:04x}:{:04x}{}{}",
+                    u.vid,
+                    u.pid,
+                    u.manufacturer.map(|m| format!(" {m}")).unwrap_or_default(),
+                    u.product.map(|m| format!(" {m}")).unwrap_or_default()
+                ),
+                serialport::SerialPortType::PciPort => "pci".into(),
+                serialport::SerialPortType::BluetoothPort => "bluetooth".into(),
+                serialport::SerialPortType::Unknown => "unknown".into(),
+            };
+            format!("{}  {kind}", p.port_name)
+        })
+        .collect())
+}

@@ -1,0 +1,498 @@
+//! The serial path end to end in one process, through a real pseudo-terminal:
+//! the board emulator serves a simulator on a pty (in a thread), the host's
+//! serial backend drives it, and the trace, report, held object and error of
+//! every script equal the in-process simulator's run. Then the faults: garbled
+//! and lost lines, a reset, a board that falls silent, a cancel mid-move,
+//! and the journal's record of every acknowledged step.
+
+use armscript::compile::Source;
+use armscript::kinematics::{Arm, Steps};
+use armscript::machine::board::{self, Board, BoardOptions, Faults, Stats};
+use armscript::machine::serial::{Serial, SerialOptions};
+use armscript::machine::sim::{Environment, Sim};
+use armscript::machine::{Machine, Sensors, StepCommand};
+use armscript::profile::Profile;
+use armscript::run::{self, RunOptions, RunResult};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, mpsc};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("armscript-serial-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    let p = d.join(name);
+    let _ = std::fs::remove_file(&p);
+    p
+}
+
+/// A test rig: a block whose face the upper beam meets at tip x ≥ 250 mm
+/// while the wrist is below z = 15 mm, a wall beyond x = 320 mm below z = 50 mm
+/// (home is x = 291, z = 141); touch switches that close once the
+/// gripper has closed by 1200 steps; an echo that is nearest straight ahead.
+struct Rig;
+
+impl Environment for Rig {
+    fn is_empty(&self) -> bool {
+        false
+    }
+    fn sense(&self, arm: &Arm, c: &Steps) -> Sensors {
+        let p = arm.pose(c);
+        let blocked = p.x >= 250.0 && p.z < 15.0;
+        let touch = c[5] <= -1200;
+        Sensors {
+            upper_blocked: blocked,
+            lower_blocked: blocked && p.z < 0.0,
+            touch_left: touch,
+            touch_right: touch && c[5] <= -1210,
+        }
+    }
+    fn collision(&self, arm: &Arm, c: &Steps) -> Option<String> {
+        let p = arm.pose(c);
+        (p.x > 320.0 && p.z < 50.0).then(|| "rig wall".to_string())
+    }
+    fn echo_mm(&self, arm: &Arm, c: &Steps) -> Option<f64> {
+        let w = arm.pose(c).waist;
+        (w.abs() < 4.0).then(|| 200.0 + 3.0 * w.abs())
+    }
+    fn temperature_c(&self) -> f64 {
+        25.0
+    }
+    fn held(&self, _: &Arm, c: &Steps) -> Option<String> {
+        (c[5] <= -1210).then(|| "rig block".to_string())
+    }
+}
+
+/// Builds the environment inside the emulator's thread.
+type EnvFn = fn() -> Box<dyn Environment>;
+
+fn rig() -> Box<dyn Environment> {
+    Box::new(Rig)
+}
+
+fn world() -> Box<dyn Environment> {
+    Box::new(armscript::world::default_world())
+}
+
+/// Scripts with guarded moves, sensor reads, ranging and a grasp, for the rig.
+const GUARDED: &[(&str, &str)] = &[
+    (
+        "guarded-line",
+        "home\nmove x=220 z=-10\nhmove dx=5 max=80 until light -> h else { print \"missed\" }\n\
+         report found=h.found x=pose.x\nhmove dx=2 count=2\nvmove up dz=5 count=8 until clear -> v\n\
+         report top=pose.z lit=light\nhome\n",
+    ),
+    (
+        "grasp",
+        "home\ngrip max=1800 until touch_both\nreport held=touch_both\nrange -> r\n\
+         report d=r.distance\nsweep from=-6 to=6 step=2 -> s\nturn 0\ngrip open\nhome\n",
+    ),
+    (
+        "hold",
+        "home\nspeed 4\ngrip max=1800 until touch_both\nreport g=pose.grip lit=touch_left\n",
+    ),
+    (
+        "collide",
+        "home\nmove x=300 z=-10\nhmove dx=5 count=6\nhome\n",
+    ),
+];
+
+struct Emu {
+    path: PathBuf,
+    stop: Arc<AtomicBool>,
+    handle: Option<JoinHandle<std::io::Result<(Stats, Steps)>>>,
+}
+
+impl Emu {
+    fn start(name: &str, env: EnvFn, opts: BoardOptions) -> Emu {
+        let path = scratch(name);
+        let stop = Arc::new(AtomicBool::new(false));
+        let (tx, rx) = mpsc::channel();
+        let (p, s) = (path.clone(), stop.clone());
+        let handle = std::thread::spawn(move || {
+            let sim = Sim::new(Arm::new(Profile::rm101()), env());
+            let board = Board::new(Box::new(sim), opts);
+            let b = board::emulate(&p, board, &s, |_| {
+                let _ = tx.send(());
+            })?;
+            Ok((b.stats.clone(), b.physical()))
+        });
+        rx.recv_timeout(Duration::from_secs(5))
+            .expect("the emulator did not come up");
+        Emu {
+            path,
+            stop,
+            handle: Some(handle),
+        }
+    }
+
+    fn port(&self) -> &str {
+        self.path.to_str().unwrap()
+    }
+
+    /// Stop it: what it did and where the arm really stands.
+    fn finish(mut self) -> (Stats, Steps) {
+        self.stop.store(true, Ordering::Relaxed);
+        let h = self.handle.take().unwrap();
+        h.join().expect("the emulator panicked").unwrap()
+    }
+}
+
+impl Drop for Emu {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
+
+fn opts(time_scale: f64, faults: Faults) -> BoardOptions {
+    BoardOptions {
+        time_scale,
+        faults,
+        ..BoardOptions::default()
+    }
+}
+
+/// A connected host whose arm was just zeroed, with its journal.
+fn host(emu: &Emu, cancel: Arc<AtomicBool>) -> (Serial, PathBuf) {
+    let mut s = Serial::open(emu.port(), SerialOptions::default(), cancel).unwrap();
+    let state = scratch(&format!(
+        "{}.journal",
+        emu.path.file_name().unwrap().to_string_lossy()
+    ));
+    let pos = s.attach_journal(&state).unwrap();
+    assert!(pos.is_err(), "a new journal cannot know the pose");
+    s.zero().unwrap();
+    (s, state)
+}
+
+fn compile(text: &str) -> armscript::compile::instr::Program {
+    run::check(&Source::new("t.arm", text.to_string()), &Profile::rm101()).unwrap()
+}
+
+fn on_sim(text: &str, env: EnvFn) -> RunResult {
+    run::run_sim(&compile(text), env(), RunOptions::default())
+}
+
+fn on_board(serial: Serial, text: &str, cancel: Arc<AtomicBool>) -> RunResult {
+    let opts = RunOptions {
+        cancel,
+        ..RunOptions::default()
+    };
+    run::run_on_at(&compile(text), Box::new(serial), opts, [0; 6])
+}
+
+fn assert_same(name: &str, a: &RunResult, b: &RunResult) {
+    assert_eq!(a.trace, b.trace, "{name}: traces differ");
+    assert_eq!(a.report, b.report, "{name}: reports differ");
+    assert_eq!(a.held, b.held, "{name}: held differs");
+    assert_eq!(a.error, b.error, "{name}: errors differ");
+    assert_eq!(a.pose, b.pose, "{name}: poses differ");
+}
+
+fn sum(r: &RunResult) -> Steps {
+    r.trace
+        .iter()
+        .fold([0; 6], |a, row| Arm::apply(&a, &row.steps))
+}
+
+/// Every script the project ships (scripts/*.arm; search_and_grasp.arm too
+/// once it is there), in the default world.
+fn shipped() -> Vec<(String, String)> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts");
+    let mut v: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "arm"))
+        .map(|p| {
+            let name = p.file_name().unwrap().to_string_lossy().into_owned();
+            (name, std::fs::read_to_string(&p).unwrap())
+        })
+        .collect();
+    v.sort();
+    assert!(v.len() >= 3, "{v:?}");
+    v
+}
+
+#[test]
+fn every_script_runs_through_the_pty_as_on_the_simulator() {
+    let mut cases: Vec<(String, String, EnvFn)> = shipped()
+        .into_iter()
+        .map(|(n, t)| (n, t, world as EnvFn))
+        .collect();
+    for (n, t) in GUARDED {
+        cases.push((n.to_string(), t.to_string(), rig));
+    }
+    for (name, text, env) in cases {
+        let expected = on_sim(&text, env);
+        let emu = Emu::start(&format!("eq-{name}"), env, opts(0.0, Faults::default()));
+        let cancel = Arc::new(AtomicBool::new(false));
+        let (serial, _) = host(&emu, cancel.clone());
+        let got = on_board(serial, &text, cancel);
+        assert_same(&name, &expected, &got);
+        let (stats, physical) = emu.finish();
+        assert_eq!(physical, sum(&expected), "{name}: the arm is elsewhere");
+        assert_eq!(stats.replays, 0, "{name}");
+        assert!(!expected.trace.is_empty(), "{name}: nothing moved");
+    }
+}
+
+#[test]
+fn the_guarded_scripts_really_trip_the_sensors() {
+    let r = on_sim(GUARDED[0].1, rig);
+    let found = r.report.iter().find(|(k, _)| k == "found").unwrap();
+    assert_eq!(found.1, armscript::vm::value::Value::Bool(true));
+    let r = on_sim(GUARDED[1].1, rig);
+    assert!(r.error.is_none(), "{:?}", r.error);
+    assert_eq!(r.held.as_deref(), None, "it opened again");
+    let r = on_sim(GUARDED[2].1, rig);
+    assert_eq!(r.held.as_deref(), Some("rig block"));
+    let r = on_sim(GUARDED[3].1, rig);
+    assert!(r.error.unwrap().message.contains("rig wall"));
+}
+
+fn unique(stats: &Stats) -> bool {
+    let mut e = stats.executed.clone();
+    e.sort();
+    e.dedup();
+    e.len() == stats.executed.len()
+}
+
+#[test]
+fn garbled_and_lost_lines_are_recovered_and_nothing_runs_twice() {
+    let text = GUARDED[0].1;
+    let expected = on_sim(text, rig);
+    for spec in [
+        "corrupt-reply=3,corrupt-reply=6,corrupt-reply=7",
+        "drop-reply=4,drop-reply=9",
+        "corrupt-command=3,corrupt-command=8",
+    ] {
+        let emu = Emu::start("faulty", rig, opts(0.0, Faults::parse(spec).unwrap()));
+        let cancel = Arc::new(AtomicBool::new(false));
+        let (serial, _) = host(&emu, cancel.clone());
+        let got = on_board(serial, text, cancel);
+        assert_same(spec, &expected, &got);
+        let (stats, physical) = emu.finish();
+        assert_eq!(
+            physical,
+            sum(&expected),
+            "{spec}: a command ran twice or not at all"
+        );
+        assert!(unique(&stats), "{spec}: {:?}", stats.executed);
+        if spec.starts_with("corrupt-command") {
+            assert!(stats.bad_lines >= 2, "{spec}: {stats:?}");
+        } else {
+            assert!(
+                stats.replays >= 2,
+                "{spec}: the host did not ask again: {stats:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_lost_step_reply_is_answered_from_the_board_memory() {
+    // Commands 1–3 are the moves (`home` at home sends nothing), 4 the HELD
+    // at the end. Each lost reply is asked for again.
+    let text = "home\njoints waist=10\njoints waist=-10\nhome\n";
+    let expected = on_sim(text, world);
+    for k in 1..=4 {
+        let faults = Faults {
+            drop_reply: vec![k],
+            ..Faults::default()
+        };
+        let emu = Emu::start("lost-step", world, opts(0.0, faults));
+        let cancel = Arc::new(AtomicBool::new(false));
+        let (serial, _) = host(&emu, cancel.clone());
+        let got = on_board(serial, text, cancel);
+        assert_same("lost step", &expected, &got);
+        let (stats, physical) = emu.finish();
+        assert_eq!(physical, [0; 6], "drop-reply={k}: moved twice");
+        assert_eq!(
+            stats.executed.len(),
+            expected.trace.len() + 1,
+            "drop-reply={k}"
+        );
+        assert!(unique(&stats));
+        assert_eq!(stats.replays, 1, "drop-reply={k}: {stats:?}");
+    }
+}
+
+#[test]
+fn a_garbled_link_fails_clearly_and_soon() {
+    let faults = Faults {
+        garble_from: Some(2),
+        ..Faults::default()
+    };
+    let emu = Emu::start("garbled", world, opts(0.0, faults));
+    let cancel = Arc::new(AtomicBool::new(false));
+    let (serial, _) = host(&emu, cancel.clone());
+    let t = Instant::now();
+    let got = on_board(serial, "home\njoints waist=10\njoints waist=20\n", cancel);
+    let e = got.error.expect("a garbled link must fail");
+    assert_eq!(e.phase.exit_code(), 74, "{e:?}");
+    assert!(e.message.contains("garbled"), "{}", e.message);
+    assert!(e.message.contains("checksum"), "{}", e.message);
+    assert!(t.elapsed() < Duration::from_secs(2), "{:?}", t.elapsed());
+}
+
+#[test]
+fn a_reset_mid_move_stops_the_run_and_the_pose_is_then_unknown() {
+    let faults = Faults {
+        reset_in: Some(2),
+        ..Faults::default()
+    };
+    let emu = Emu::start("reset", world, opts(0.0, faults));
+    let cancel = Arc::new(AtomicBool::new(false));
+    let (serial, state) = host(&emu, cancel.clone());
+    let got = on_board(
+        serial,
+        "home\njoints waist=10\njoints waist=20\njoints waist=30\n",
+        cancel.clone(),
+    );
+    let e = got.error.expect("a reset must stop the run");
+    assert_eq!(e.phase.exit_code(), 74);
+    assert!(e.message.contains("reset"), "{}", e.message);
+    // The interrupted command's row says nothing made: the host cannot know.
+    assert_eq!(got.trace.len(), 2, "nothing runs after the reset");
+    assert_eq!(got.trace[1].steps, [0; 6]);
+    // The next host cannot know where the arm is, and will not move it.
+    let mut s = Serial::open(emu.port(), SerialOptions::default(), cancel).unwrap();
+    let why = s.attach_journal(&state).unwrap().unwrap_err();
+    assert!(why.contains("reset") || why.contains("restarted"), "{why}");
+    let refused = s.step(&StepCommand {
+        speed: 10,
+        steps: [1, 0, 0, 0, 0, 0],
+        until: None,
+    });
+    assert!(refused.is_err());
+    drop(s);
+    let (stats, physical) = emu.finish();
+    assert_eq!(stats.resets, 1);
+    // Half of the second command was made before the reset.
+    assert_eq!(physical[0], 250 + 125);
+}
+
+#[test]
+fn a_board_that_falls_silent_is_noticed_within_a_second() {
+    let faults = Faults {
+        hang_in: Some(2),
+        ..Faults::default()
+    };
+    // Second command: 1000 waist steps at speed 10 = 1 s; it hangs half-way.
+    let emu = Emu::start("silent", world, opts(1.0, faults));
+    let cancel = Arc::new(AtomicBool::new(false));
+    let (serial, _) = host(&emu, cancel.clone());
+    let got = on_board(serial, "joints waist=2\njoints waist=42\n", cancel);
+    let failed = Instant::now();
+    let e = got.error.expect("a silent board must fail the run");
+    assert_eq!(e.phase.exit_code(), 74);
+    assert!(e.message.contains("stopped answering"), "{}", e.message);
+    let (stats, _) = emu.finish();
+    let detect = failed - stats.hung_at.expect("it hung");
+    eprintln!("a silent board was noticed {detect:?} after it fell silent");
+    // At most 3 × 0.25 s of silence after the last heartbeat.
+    assert!(detect < Duration::from_secs(1), "{detect:?}");
+}
+
+#[test]
+fn cancel_stops_the_arm_at_the_next_motor_step() {
+    let emu = Emu::start("cancel", world, opts(1.0, Faults::default()));
+    let cancel = Arc::new(AtomicBool::new(false));
+    let (serial, state) = host(&emu, cancel.clone());
+    let c = cancel.clone();
+    let timer = std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_millis(400));
+        c.store(true, Ordering::Relaxed);
+        Instant::now()
+    });
+    // 1000 waist steps at speed 10: one second.
+    let got = on_board(serial, "joints waist=40\njoints waist=0\n", cancel);
+    let ended = Instant::now();
+    let set = timer.join().unwrap();
+    let e = got.error.expect("cancelled");
+    assert!(e.message.contains("cancelled"), "{}", e.message);
+    assert!(
+        ended - set < Duration::from_millis(200),
+        "{:?}",
+        ended - set
+    );
+    let (_, physical) = emu.finish();
+    assert_eq!(got.trace.len(), 1);
+    assert_eq!(physical, got.trace[0].steps, "host and arm disagree");
+    assert!(
+        (300..600).contains(&physical[0]),
+        "stopped at {physical:?}, not mid-move"
+    );
+    // The journal ends on the steps made.
+    let j = std::fs::read_to_string(&state).unwrap();
+    let last = j.lines().last().unwrap();
+    let host = format!("host={}", physical.map(|x| x.to_string()).join(","));
+    assert!(last.contains(&host), "{last}");
+}
+
+#[test]
+fn every_acknowledged_step_is_journaled() {
+    let text =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/figure7.arm"))
+            .unwrap();
+    let emu = Emu::start("journal", world, opts(0.0, Faults::default()));
+    let cancel = Arc::new(AtomicBool::new(false));
+    let (serial, state) = host(&emu, cancel.clone());
+    let got = on_board(serial, &text, cancel);
+    assert!(got.error.is_none());
+    let j = std::fs::read_to_string(&state).unwrap();
+    let steps: Vec<&str> = j
+        .lines()
+        .filter(|l| l.starts_with("at ") && !l.starts_with("at seq=0 "))
+        .collect();
+    assert_eq!(steps.len(), got.trace.len(), "{j}");
+    let mut c = [0i64; 6];
+    for (row, line) in got.trace.iter().zip(&steps) {
+        c = Arm::apply(&c, &row.steps);
+        let host = format!("host={}", c.map(|x| x.to_string()).join(","));
+        assert!(line.contains(&host), "{line} vs {host}");
+    }
+}
+
+#[test]
+fn a_second_host_on_the_same_board_knows_the_pose() {
+    let emu = Emu::start("second", world, opts(0.0, Faults::default()));
+    let cancel = Arc::new(AtomicBool::new(false));
+    let (serial, state) = host(&emu, cancel.clone());
+    let first = on_board(serial, "joints waist=12 shoulder=50\n", cancel.clone());
+    let c = sum(&first);
+    let mut s = Serial::open(emu.port(), SerialOptions::default(), cancel).unwrap();
+    assert_eq!(s.attach_journal(&state).unwrap(), Ok(c));
+    assert_eq!(s.counters(), Some(c));
+    drop(s);
+    assert_eq!(emu.finish().1, c);
+}
+
+#[test]
+fn a_port_with_no_board_fails_within_the_handshake_time() {
+    let (_master, slave) = serialport::TTYPort::pair().unwrap();
+    let name = serialport::SerialPort::name(&slave).unwrap();
+    drop(slave);
+    let t = Instant::now();
+    let opts = SerialOptions {
+        handshake: Duration::from_millis(600),
+        ..SerialOptions::default()
+    };
+    let err = Serial::open(&name, opts, Arc::new(AtomicBool::new(false)))
+        .err()
+        .expect("nobody answers");
+    assert!(err.to_string().contains("no board answered"), "{err}");
+    assert!(t.elapsed() < Duration::from_secs(2));
+    let err = Serial::open(
+        "/nonexistent/tty",
+        SerialOptions::default(),
+        Arc::new(AtomicBool::new(false)),
+    )
+    .err()
+    .unwrap();
+    assert!(err.to_string().contains("cannot open"), "{err}");
+}
