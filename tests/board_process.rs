@@ -1,0 +1,368 @@
+//! The serial path as a user runs it: `arm board` in one process, `arm run
+//! --port` in another, through the pty. Runs equal the simulator's; the
+//! faults are real ones: the board killed or frozen mid-move, Ctrl-C on the
+//! host, the host killed with -9 and restarted, a board reset. Every child is
+//! bounded in time and killed on the way out.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+const ARM: &str = env!("CARGO_BIN_EXE_arm");
+
+/// A scratch directory per test.
+fn dir(test: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("armscript-proc-{}-{test}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn signal(pid: u32, sig: i32) {
+    // SAFETY: sending a signal to a child this test started.
+    unsafe {
+        libc::kill(pid as i32, sig);
+    }
+}
+
+/// A child that is killed and reaped when dropped.
+struct Proc {
+    child: Option<Child>,
+}
+
+impl Proc {
+    fn pid(&self) -> u32 {
+        self.child.as_ref().unwrap().id()
+    }
+
+    /// Wait for the exit, at most `limit`: the code (or -signal) and when.
+    fn wait(&mut self, limit: Duration) -> (i32, Instant) {
+        let c = self.child.as_mut().unwrap();
+        let end = Instant::now() + limit;
+        loop {
+            if let Some(s) = c.try_wait().unwrap() {
+                let code = s.code().unwrap_or_else(|| {
+                    use std::os::unix::process::ExitStatusExt;
+                    -s.signal().unwrap_or(0)
+                });
+                return (code, Instant::now());
+            }
+            assert!(Instant::now() < end, "a child ran longer than {limit:?}");
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+
+    fn stderr(&mut self) -> String {
+        let mut s = String::new();
+        if let Some(mut e) = self.child.as_mut().unwrap().stderr.take() {
+            let _ = std::io::Read::read_to_string(&mut e, &mut s);
+        }
+        s
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            signal(c.id(), libc::SIGCONT);
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// `arm board` on a link in `d`.
+struct BoardProc {
+    proc: Proc,
+    lines: mpsc::Receiver<String>,
+    link: PathBuf,
+}
+
+impl BoardProc {
+    fn start(d: &Path, extra: &[&str]) -> BoardProc {
+        let link = d.join("link");
+        let mut child = Command::new(ARM)
+            .arg("board")
+            .arg("--link")
+            .arg(&link)
+            .args(extra)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let out = child.stdout.take().unwrap();
+        let (tx, lines) = mpsc::channel();
+        std::thread::spawn(move || {
+            for l in BufReader::new(out).lines().map_while(Result::ok) {
+                if tx.send(l).is_err() {
+                    break;
+                }
+            }
+        });
+        let first = lines
+            .recv_timeout(Duration::from_secs(10))
+            .expect("the board did not come up");
+        assert!(first.starts_with("link "), "{first}");
+        BoardProc {
+            proc: Proc { child: Some(child) },
+            lines,
+            link,
+        }
+    }
+
+    fn port(&self) -> &str {
+        self.link.to_str().unwrap()
+    }
+
+    /// Stop it with Ctrl-C: the arm's true counters since it started.
+    fn stop(mut self) -> [i64; 6] {
+        signal(self.proc.pid(), libc::SIGINT);
+        let (code, _) = self.proc.wait(Duration::from_secs(5));
+        assert_eq!(code, 0);
+        let line = (0..10)
+            .filter_map(|_| self.lines.recv_timeout(Duration::from_secs(2)).ok())
+            .find(|l| l.starts_with("counters "))
+            .expect("the board printed its counters");
+        counters(&line)
+    }
+}
+
+fn counters(line: &str) -> [i64; 6] {
+    let v: Vec<i64> = line
+        .trim()
+        .strip_prefix("counters ")
+        .unwrap()
+        .split(' ')
+        .map(|x| x.parse().unwrap())
+        .collect();
+    v.try_into().unwrap()
+}
+
+/// Run `arm` to the end (at most 20 s): code, stdout, stderr.
+fn arm(d: &Path, args: &[&str]) -> (i32, String, String) {
+    let mut p = spawn(d, args);
+    let (code, _) = p.wait(Duration::from_secs(20));
+    let mut out = String::new();
+    if let Some(mut o) = p.child.as_mut().unwrap().stdout.take() {
+        let _ = std::io::Read::read_to_string(&mut o, &mut out);
+    }
+    let err = p.stderr();
+    (code, out, err)
+}
+
+fn spawn(d: &Path, args: &[&str]) -> Proc {
+    let child = Command::new(ARM)
+        .args(args)
+        .current_dir(d)
+        .env("XDG_STATE_HOME", d.join("state"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    Proc { child: Some(child) }
+}
+
+fn zero(d: &Path, b: &BoardProc) {
+    let (code, out, err) = arm(d, &["zero", "--port", b.port()]);
+    assert_eq!(code, 0, "{out}{err}");
+}
+
+fn script(d: &Path, name: &str, text: &str) -> String {
+    let p = d.join(name);
+    std::fs::write(&p, text).unwrap();
+    p.to_str().unwrap().to_string()
+}
+
+fn shipped() -> Vec<PathBuf> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts");
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "arm"))
+        .collect();
+    v.sort();
+    v
+}
+
+/// Three seconds of waist motion: 1500 steps at speed 5 (500 steps/s).
+const SLOW: &str = "speed 5\njoints waist=60\n";
+
+#[test]
+fn runs_through_the_emulator_equal_runs_on_the_simulator() {
+    let d = dir("equal");
+    let b = BoardProc::start(&d, &["--time-scale", "0"]);
+    for s in shipped() {
+        let s = s.to_str().unwrap();
+        zero(&d, &b);
+        let (c1, sim_json, e1) = arm(&d, &["run", s, "--json", "--trace", "sim.csv"]);
+        let (c2, board_json, e2) = arm(
+            &d,
+            &["run", s, "--json", "--trace", "board.csv", "--port", b.port()],
+        );
+        assert_eq!((c1, &e1), (c2, &e2), "{s}");
+        assert_eq!(sim_json, board_json, "{s}");
+        let (t1, t2) = (
+            std::fs::read_to_string(d.join("sim.csv")).unwrap(),
+            std::fs::read_to_string(d.join("board.csv")).unwrap(),
+        );
+        assert!(t1.lines().count() > 1, "{s}: no motion");
+        assert_eq!(t1, t2, "{s}: traces differ");
+    }
+    // Faults on the wire change nothing either.
+    drop(b);
+    let b = BoardProc::start(
+        &d,
+        &[
+            "--time-scale",
+            "0",
+            "--fault",
+            "corrupt-reply=2,drop-reply=4,corrupt-command=5,corrupt-reply=9",
+        ],
+    );
+    zero(&d, &b);
+    let f7 = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/figure7.arm");
+    let f7 = f7.to_str().unwrap();
+    let (_, _, _) = arm(&d, &["run", f7, "--trace", "sim.csv"]);
+    let (code, _, err) = arm(&d, &["run", f7, "--trace", "board.csv", "--port", b.port()]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(
+        std::fs::read_to_string(d.join("sim.csv")).unwrap(),
+        std::fs::read_to_string(d.join("board.csv")).unwrap()
+    );
+}
+
+#[test]
+fn killing_the_board_mid_move_is_reported_within_a_second() {
+    let d = dir("kill-board");
+    let b = BoardProc::start(&d, &[]);
+    zero(&d, &b);
+    let slow = script(&d, "slow.arm", SLOW);
+    let mut host = spawn(&d, &["run", &slow, "--port", b.port()]);
+    std::thread::sleep(Duration::from_millis(800));
+    let BoardProc { mut proc, .. } = b;
+    signal(proc.pid(), libc::SIGKILL);
+    let killed = Instant::now();
+    let (code, exited) = host.wait(Duration::from_secs(5));
+    let took = exited - killed;
+    eprintln!("board killed mid-move: the host exited {took:?} later");
+    let err = host.stderr();
+    assert_eq!(code, 74, "{err}");
+    assert!(err.contains("lost the link"), "{err}");
+    assert!(took < Duration::from_secs(1), "{took:?}");
+    proc.wait(Duration::from_secs(2));
+    // A new board is a new boot: the next run will not move the arm.
+    let b = BoardProc::start(&d, &[]);
+    let (code, _, err) = arm(&d, &["run", &slow, "--port", b.port()]);
+    assert_eq!(code, 70, "{err}");
+    assert!(err.contains("unknown") && err.contains("arm zero"), "{err}");
+}
+
+#[test]
+fn a_frozen_board_is_reported_within_a_second() {
+    let d = dir("freeze-board");
+    let b = BoardProc::start(&d, &[]);
+    zero(&d, &b);
+    let slow = script(&d, "slow.arm", SLOW);
+    let mut host = spawn(&d, &["run", &slow, "--port", b.port()]);
+    std::thread::sleep(Duration::from_millis(800));
+    signal(b.proc.pid(), libc::SIGSTOP);
+    let frozen = Instant::now();
+    let (code, exited) = host.wait(Duration::from_secs(5));
+    let took = exited - frozen;
+    eprintln!("board frozen mid-move: the host exited {took:?} later");
+    let err = host.stderr();
+    signal(b.proc.pid(), libc::SIGCONT);
+    assert_eq!(code, 74, "{err}");
+    assert!(err.contains("stopped answering"), "{err}");
+    assert!(took < Duration::from_secs(1), "{took:?}");
+}
+
+#[test]
+fn ctrl_c_on_the_host_stops_the_arm_at_once() {
+    let d = dir("ctrl-c");
+    let b = BoardProc::start(&d, &[]);
+    zero(&d, &b);
+    let slow = script(&d, "slow.arm", SLOW);
+    let mut host = spawn(&d, &["run", &slow, "--port", b.port()]);
+    std::thread::sleep(Duration::from_millis(800));
+    signal(host.pid(), libc::SIGINT);
+    let sent = Instant::now();
+    let (code, exited) = host.wait(Duration::from_secs(5));
+    let took = exited - sent;
+    eprintln!("Ctrl-C mid-move: the host exited {took:?} later");
+    let err = host.stderr();
+    assert_eq!(code, 70, "{err}");
+    assert!(err.contains("cancelled"), "{err}");
+    assert!(took < Duration::from_secs(1), "{took:?}");
+    let (code, out, err) = arm(&d, &["where", "--port", b.port()]);
+    assert_eq!(code, 0, "{err}");
+    let host_says = counters(out.lines().next().unwrap());
+    let physical = b.stop();
+    assert_eq!(host_says, physical, "the host lost count");
+    assert!(
+        physical[0] > 0 && physical[0] < 1500,
+        "the arm did not stop mid-move: {physical:?}"
+    );
+}
+
+#[test]
+fn the_step_count_survives_kill_9_of_the_host() {
+    let d = dir("kill-host");
+    let b = BoardProc::start(&d, &[]);
+    zero(&d, &b);
+    let long = script(
+        &d,
+        "long.arm",
+        "speed 10\njoints waist=20\njoints waist=-20 shoulder=60\njoints waist=30 elbow=70\nhome\n",
+    );
+    let mut host = spawn(&d, &["run", &long, "--port", b.port()]);
+    std::thread::sleep(Duration::from_millis(1300));
+    signal(host.pid(), libc::SIGKILL);
+    let (code, _) = host.wait(Duration::from_secs(2));
+    assert_eq!(code, -libc::SIGKILL);
+    // The restarted host knows where the arm is.
+    let (code, out, err) = arm(&d, &["where", "--port", b.port()]);
+    assert_eq!(code, 0, "{err}");
+    let known = counters(out.lines().next().unwrap());
+    assert_ne!(known, [0; 6], "killed before anything moved?");
+    // …exactly: sending it home lands on the emulator's zero.
+    let home = script(&d, "home.arm", "home\n");
+    let (code, out, err) = arm(&d, &["run", &home, "--port", b.port(), "--trace", "-"]);
+    assert_eq!(code, 0, "{err}");
+    let row: Vec<i64> = out.lines().nth(1).unwrap().split(',').collect::<Vec<_>>()[2..8]
+        .iter()
+        .map(|x| x.parse().unwrap())
+        .collect();
+    assert_eq!(row, known.map(|x| -x).to_vec());
+    assert_eq!(b.stop(), [0; 6], "home is not where the emulator's arm started");
+}
+
+#[test]
+fn a_board_reset_stops_the_run_and_the_next_run_refuses() {
+    let d = dir("reset");
+    let b = BoardProc::start(&d, &["--time-scale", "0.01", "--fault", "reset-in=3"]);
+    zero(&d, &b);
+    let f7 = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/figure7.arm");
+    let f7 = f7.to_str().unwrap();
+    let (code, _, err) = arm(&d, &["run", f7, "--port", b.port()]);
+    assert_eq!(code, 74, "{err}");
+    assert!(err.contains("reset"), "{err}");
+    let (code, _, err) = arm(&d, &["run", f7, "--port", b.port()]);
+    assert_eq!(code, 70, "{err}");
+    assert!(err.contains("unknown"), "{err}");
+    zero(&d, &b);
+    let (code, _, err) = arm(&d, &["run", f7, "--port", b.port()]);
+    assert_eq!(code, 0, "{err}");
+}
+
+#[test]
+fn ports_lists_or_says_none() {
+    let d = dir("ports");
+    let (code, out, err) = arm(&d, &["ports"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(!out.trim().is_empty());
+    let (code, _, err) = arm(&d, &["run", "x.arm", "--baud", "9600"]);
+    assert_eq!(code, 64, "--baud without --port: {err}");
+}
