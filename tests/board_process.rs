@@ -199,7 +199,15 @@ fn runs_through_the_emulator_equal_runs_on_the_simulator() {
         let (c1, sim_json, e1) = arm(&d, &["run", s, "--json", "--trace", "sim.csv"]);
         let (c2, board_json, e2) = arm(
             &d,
-            &["run", s, "--json", "--trace", "board.csv", "--port", b.port()],
+            &[
+                "run",
+                s,
+                "--json",
+                "--trace",
+                "board.csv",
+                "--port",
+                b.port(),
+            ],
         );
         assert_eq!((c1, &e1), (c2, &e2), "{s}");
         assert_eq!(sim_json, board_json, "{s}");
@@ -336,7 +344,11 @@ fn the_step_count_survives_kill_9_of_the_host() {
         .map(|x| x.parse().unwrap())
         .collect();
     assert_eq!(row, known.map(|x| -x).to_vec());
-    assert_eq!(b.stop(), [0; 6], "home is not where the emulator's arm started");
+    assert_eq!(
+        b.stop(),
+        [0; 6],
+        "home is not where the emulator's arm started"
+    );
 }
 
 #[test]

@@ -436,7 +436,7 @@ impl Response {
                 let _ = write!(s, "DONE {} {sensors:X} ", why.word());
                 push_steps(&mut s, made, ' ');
                 if !note.is_empty() {
-                    let _ = write!(s, " {note}");
+                    let _ = write!(s, " {}", escape(note, MAX_TEXT));
                 }
             }
             Reply::Sense { sensors } => {
@@ -452,13 +452,16 @@ impl Response {
                 s.push_str("STOPPED ");
                 push_steps(&mut s, pos, ' ');
             }
-            Reply::Held { name } => {
-                let _ = write!(s, "HELD {}", name.as_deref().unwrap_or("-"));
-            }
+            Reply::Held { name } => match name {
+                Some(n) if !n.is_empty() && n != "-" => {
+                    let _ = write!(s, "HELD {}", escape(n, MAX_TEXT));
+                }
+                _ => s.push_str("HELD -"),
+            },
             Reply::Err { code, text } => {
                 let _ = write!(s, "ERR {}", code.word());
                 if !text.is_empty() {
-                    let _ = write!(s, " {text}");
+                    let _ = write!(s, " {}", escape(text, MAX_TEXT));
                 }
             }
             Reply::Boot { boot, version } => {
@@ -468,6 +471,52 @@ impl Response {
         frame(&s)
     }
 }
+
+/// Free text at the end of a reply (an error's text, a name): bytes outside
+/// printable ASCII, and `%`, as `%XX`; cut to `max` bytes so the line fits.
+pub fn escape(text: &str, max: usize) -> String {
+    let mut out = String::new();
+    for b in text.bytes() {
+        let piece = if (0x20..0x7F).contains(&b) && b != b'%' {
+            (b as char).to_string()
+        } else {
+            format!("%{b:02X}")
+        };
+        if out.len() + piece.len() > max {
+            break;
+        }
+        out.push_str(&piece);
+    }
+    out
+}
+
+/// The inverse of [`escape`]; a `%` not followed by two hex digits stays.
+pub fn unescape(text: &str) -> String {
+    let b = text.as_bytes();
+    let mut out = Vec::with_capacity(b.len());
+    let mut i = 0;
+    while i < b.len() {
+        let hex = b
+            .get(i + 1..i + 3)
+            .and_then(|h| std::str::from_utf8(h).ok())
+            .filter(|h| h.bytes().all(|c| c.is_ascii_hexdigit()))
+            .and_then(|h| u8::from_str_radix(h, 16).ok());
+        match (b[i], hex) {
+            (b'%', Some(v)) => {
+                out.push(v);
+                i += 3;
+            }
+            (c, _) => {
+                out.push(c);
+                i += 1;
+            }
+        }
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+/// Longest free text in a reply, escaped.
+const MAX_TEXT: usize = 100;
 
 /// Words of a body, with the position of the rest of the line.
 struct Words<'a> {
@@ -617,7 +666,7 @@ pub fn parse_reply(line: &[u8]) -> Result<Response, LineError> {
             };
             let sensors = hex::<u8>(w.word("sensor bits")?, 1, "sensor bits")?;
             let made = w.steps()?;
-            let note = w.rest().to_string();
+            let note = unescape(w.rest());
             Reply::Done {
                 why,
                 sensors,
@@ -647,12 +696,12 @@ pub fn parse_reply(line: &[u8]) -> Result<Response, LineError> {
                 return Err(LineError::Syntax("HELD without a name or `-`".into()));
             }
             Reply::Held {
-                name: (n != "-").then(|| n.to_string()),
+                name: (n != "-").then(|| unescape(n)),
             }
         }
         "ERR" => Reply::Err {
             code: ErrCode::from_word(w.word("error code")?),
-            text: w.rest().to_string(),
+            text: unescape(w.rest()),
         },
         "BOOT" => Reply::Boot {
             boot: hex::<u32>(w.word("boot")?, 8, "boot")?,
@@ -946,6 +995,88 @@ mod tests {
         assert!(e.text.contains("DANCE"), "{e:?}");
         let e = parse_request(frame("0 SENSE").as_bytes()).unwrap_err();
         assert_eq!(e.code, ErrCode::Syntax);
+    }
+
+    /// docs/protocol.md's session and condition examples are real.
+    #[test]
+    fn the_documented_session_parses() {
+        let doc = include_str!("../../docs/protocol.md");
+        let block = doc
+            .split("```text\n")
+            .nth(1)
+            .and_then(|b| b.split("```").next())
+            .unwrap();
+        let mut n = 0;
+        for line in block.lines() {
+            let (dir, l) = line.split_at(2);
+            let ok = if dir == "> " {
+                parse_request(l.as_bytes()).is_ok()
+            } else {
+                parse_reply(l.as_bytes()).is_ok()
+            };
+            // The one deliberately garbled command.
+            assert_eq!(ok, !l.ends_with("*0000"), "{line}");
+            n += 1;
+        }
+        assert!(n > 20);
+        let table = |c: &str| {
+            let row = doc
+                .lines()
+                .find(|l| l.starts_with(&format!("| `{c}`")))
+                .unwrap();
+            let hex = row.rsplit('`').nth(1).unwrap();
+            u16::from_str_radix(hex, 16).unwrap()
+        };
+        let (u, tl, tr) = (
+            Cond::Blocked(Beam::Upper),
+            Cond::Touch(Finger::Left),
+            Cond::Touch(Finger::Right),
+        );
+        let not = |c: Cond| Cond::Not(Box::new(c));
+        let or = |a: Cond, b: Cond| Cond::Or(Box::new(a), Box::new(b));
+        let and = |a: Cond, b: Cond| Cond::And(Box::new(a), Box::new(b));
+        assert_eq!(table("light"), cond_table(&u));
+        assert_eq!(table("clear"), cond_table(&not(u.clone())));
+        assert_eq!(
+            table("light_lower"),
+            cond_table(&Cond::Blocked(Beam::Lower))
+        );
+        assert_eq!(table("touch_left"), cond_table(&tl));
+        assert_eq!(table("touch_right"), cond_table(&tr));
+        assert_eq!(table("touch"), cond_table(&or(tl.clone(), tr.clone())));
+        assert_eq!(
+            table("touch_both"),
+            cond_table(&and(tl.clone(), tr.clone()))
+        );
+        assert_eq!(
+            table("light and not touch"),
+            cond_table(&and(u, not(or(tl, tr))))
+        );
+    }
+
+    #[test]
+    fn free_text_survives_the_wire() {
+        for name in ["can b", "Dose 50%", "Würfel ⚙", "a*b"] {
+            let r = Response {
+                seq: 3,
+                reply: Reply::Held {
+                    name: Some(name.into()),
+                },
+            };
+            assert_eq!(parse_reply(r.line().as_bytes()), Ok(r));
+        }
+        let long = "x".repeat(500);
+        let r = Response {
+            seq: 3,
+            reply: Reply::Err {
+                code: ErrCode::Syntax,
+                text: long,
+            },
+        };
+        assert!(r.line().len() <= MAX_LINE);
+        assert!(parse_reply(r.line().as_bytes()).is_ok());
+        assert_eq!(unescape("50%"), "50%");
+        assert_eq!(unescape("%zz%4"), "%zz%4");
     }
 
     #[test]
