@@ -378,3 +378,29 @@ fn ports_lists_or_says_none() {
     let (code, _, err) = arm(&d, &["run", "x.arm", "--baud", "9600"]);
     assert_eq!(code, 64, "--baud without --port: {err}");
 }
+
+#[test]
+fn a_run_is_checked_from_where_the_journal_says_the_arm_is() {
+    let d = dir("check-from");
+    let b = BoardProc::start(&d, &["--time-scale", "0"]);
+    zero(&d, &b);
+    let start = script(&d, "start.arm", "joints shoulder=41 elbow=111.32\n");
+    let line = script(&d, "line.arm", "hmove z=-10 dx=5 count=3\n");
+    // From home the wrist is not on the line z = -10: the check refuses it.
+    let (code, _, err) = arm(&d, &["check", &line]);
+    assert_eq!(code, 65, "{err}");
+    let (code, _, err) = arm(&d, &["run", &start, "--port", b.port()]);
+    assert_eq!(code, 0, "{err}");
+    // From the journaled pose (Figure 7's start) it is fine, and runs.
+    let (code, out, err) = arm(&d, &["run", &line, "--port", b.port(), "--trace", "-"]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(out.lines().count(), 4, "{out}");
+    assert!(out.contains(",0,-13,26,31,-31,0,"), "Figure 7's first increment: {out}");
+    // A broken script fails before the port is opened.
+    let bad = script(&d, "bad.arm", "hmove dx=\n");
+    let (code, _, err) = arm(&d, &["run", &bad, "--port", "/nonexistent/port"]);
+    assert_eq!(code, 65, "{err}");
+    let (code, _, err) = arm(&d, &["run", &line, "--port", "/nonexistent/port"]);
+    assert_eq!(code, 74, "{err}");
+    assert!(err.contains("cannot open"), "{err}");
+}
