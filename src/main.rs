@@ -398,19 +398,8 @@ fn load_profile(path: Option<&Path>) -> Result<Profile, ExitCode> {
         None => Profile::rm101(),
         Some(p) => {
             let text = read(p, "profile")?;
-            Profile::from_toml(&text).map_err(|e| {
-                let err = Error::new(
-                    Phase::Script,
-                    diag::Code::BadParam,
-                    format!("bad profile: {}", e.message),
-                );
-                let err = match e.span {
-                    Some(s) => err.at(armscript::syntax::ast::Span::new(s.start, s.end)),
-                    None => err,
-                };
-                eprint!("{}", diag::render(&err, &p.display().to_string(), &text));
-                ExitCode::from(EX_USAGE)
-            })?
+            Profile::from_toml(&text)
+                .map_err(|e| bad_file("profile", &e.message, e.span, p, &text))?
         }
     })
 }
@@ -420,19 +409,28 @@ fn load_world(path: Option<&Path>) -> Result<World, ExitCode> {
         return Ok(armscript::world::default_world());
     };
     let text = read(path, "world")?;
-    World::from_toml(&text).map_err(|e| {
-        let err = Error::new(
-            Phase::Script,
-            diag::Code::BadParam,
-            format!("bad world: {}", e.message),
-        );
-        let err = match e.span {
-            Some(s) => err.at(armscript::syntax::ast::Span::new(s.start, s.end)),
-            None => err,
-        };
-        eprint!("{}", diag::render(&err, &path.display().to_string(), &text));
-        ExitCode::from(EX_USAGE)
-    })
+    World::from_toml(&text).map_err(|e| bad_file("world", &e.message, e.span, path, &text))
+}
+
+/// A profile or world file that could not be used, pointing at its key.
+fn bad_file(
+    what: &str,
+    message: &str,
+    span: Option<std::ops::Range<usize>>,
+    path: &Path,
+    text: &str,
+) -> ExitCode {
+    let err = Error::new(
+        Phase::Script,
+        diag::Code::BadParam,
+        format!("bad {what}: {message}"),
+    );
+    let err = match span {
+        Some(s) => err.at(armscript::syntax::ast::Span::new(s.start, s.end)),
+        None => err,
+    };
+    eprint!("{}", diag::render(&err, &path.display().to_string(), text));
+    ExitCode::from(EX_USAGE)
 }
 
 #[allow(clippy::too_many_arguments)]

@@ -189,6 +189,17 @@ fn shipped() -> Vec<PathBuf> {
 /// Three seconds of waist motion: 1500 steps at speed 5 (500 steps/s).
 const SLOW: &str = "speed 5\njoints waist=60\n";
 
+/// A real-time board, zeroed, and a host 0.8 s into SLOW on it.
+fn mid_move(test: &str) -> (PathBuf, BoardProc, Proc, String) {
+    let d = dir(test);
+    let b = BoardProc::start(&d, &[]);
+    zero(&d, &b);
+    let slow = script(&d, "slow.arm", SLOW);
+    let host = spawn(&d, &["run", &slow, "--port", b.port()]);
+    std::thread::sleep(Duration::from_millis(800));
+    (d, b, host, slow)
+}
+
 #[test]
 fn runs_through_the_emulator_equal_runs_on_the_simulator() {
     let d = dir("equal");
@@ -241,21 +252,21 @@ fn runs_through_the_emulator_equal_runs_on_the_simulator() {
     );
 }
 
+/// Send `sig` to `pid` and time the host's exit: its code, how long, its stderr.
+fn host_exit_after(host: &mut Proc, pid: u32, sig: i32, what: &str) -> (i32, Duration, String) {
+    signal(pid, sig);
+    let sent = Instant::now();
+    let (code, exited) = host.wait(Duration::from_secs(5));
+    let took = exited - sent;
+    eprintln!("{what} mid-move: the host exited {took:?} later");
+    (code, took, host.stderr())
+}
+
 #[test]
 fn killing_the_board_mid_move_is_reported_within_a_second() {
-    let d = dir("kill-board");
-    let b = BoardProc::start(&d, &[]);
-    zero(&d, &b);
-    let slow = script(&d, "slow.arm", SLOW);
-    let mut host = spawn(&d, &["run", &slow, "--port", b.port()]);
-    std::thread::sleep(Duration::from_millis(800));
+    let (d, b, mut host, slow) = mid_move("kill-board");
     let BoardProc { mut proc, .. } = b;
-    signal(proc.pid(), libc::SIGKILL);
-    let killed = Instant::now();
-    let (code, exited) = host.wait(Duration::from_secs(5));
-    let took = exited - killed;
-    eprintln!("board killed mid-move: the host exited {took:?} later");
-    let err = host.stderr();
+    let (code, took, err) = host_exit_after(&mut host, proc.pid(), libc::SIGKILL, "board killed");
     assert_eq!(code, 74, "{err}");
     assert!(err.contains("lost the link"), "{err}");
     assert!(took < Duration::from_secs(1), "{took:?}");
@@ -269,18 +280,8 @@ fn killing_the_board_mid_move_is_reported_within_a_second() {
 
 #[test]
 fn a_frozen_board_is_reported_within_a_second() {
-    let d = dir("freeze-board");
-    let b = BoardProc::start(&d, &[]);
-    zero(&d, &b);
-    let slow = script(&d, "slow.arm", SLOW);
-    let mut host = spawn(&d, &["run", &slow, "--port", b.port()]);
-    std::thread::sleep(Duration::from_millis(800));
-    signal(b.proc.pid(), libc::SIGSTOP);
-    let frozen = Instant::now();
-    let (code, exited) = host.wait(Duration::from_secs(5));
-    let took = exited - frozen;
-    eprintln!("board frozen mid-move: the host exited {took:?} later");
-    let err = host.stderr();
+    let (_, b, mut host, _) = mid_move("freeze-board");
+    let (code, took, err) = host_exit_after(&mut host, b.proc.pid(), libc::SIGSTOP, "board frozen");
     signal(b.proc.pid(), libc::SIGCONT);
     assert_eq!(code, 74, "{err}");
     assert!(err.contains("stopped answering"), "{err}");
@@ -289,18 +290,9 @@ fn a_frozen_board_is_reported_within_a_second() {
 
 #[test]
 fn ctrl_c_on_the_host_stops_the_arm_at_once() {
-    let d = dir("ctrl-c");
-    let b = BoardProc::start(&d, &[]);
-    zero(&d, &b);
-    let slow = script(&d, "slow.arm", SLOW);
-    let mut host = spawn(&d, &["run", &slow, "--port", b.port()]);
-    std::thread::sleep(Duration::from_millis(800));
-    signal(host.pid(), libc::SIGINT);
-    let sent = Instant::now();
-    let (code, exited) = host.wait(Duration::from_secs(5));
-    let took = exited - sent;
-    eprintln!("Ctrl-C mid-move: the host exited {took:?} later");
-    let err = host.stderr();
+    let (d, b, mut host, _) = mid_move("ctrl-c");
+    let pid = host.pid();
+    let (code, took, err) = host_exit_after(&mut host, pid, libc::SIGINT, "Ctrl-C");
     assert_eq!(code, 70, "{err}");
     assert!(err.contains("cancelled"), "{err}");
     assert!(took < Duration::from_secs(1), "{took:?}");
@@ -395,7 +387,10 @@ fn a_run_is_checked_from_where_the_journal_says_the_arm_is() {
     let (code, out, err) = arm(&d, &["run", &line, "--port", b.port(), "--trace", "-"]);
     assert_eq!(code, 0, "{err}");
     assert_eq!(out.lines().count(), 4, "{out}");
-    assert!(out.contains(",0,-13,26,31,-31,0,"), "Figure 7's first increment: {out}");
+    assert!(
+        out.contains(",0,-13,26,31,-31,0,"),
+        "Figure 7's first increment: {out}"
+    );
     // A broken script fails before the port is opened.
     let bad = script(&d, "bad.arm", "hmove dx=\n");
     let (code, _, err) = arm(&d, &["run", &bad, "--port", "/nonexistent/port"]);

@@ -169,6 +169,19 @@ fn host(emu: &Emu, cancel: Arc<AtomicBool>) -> (Serial, PathBuf) {
     (s, state)
 }
 
+/// An emulator with faults and a zeroed host on it.
+fn faulty(
+    name: &str,
+    env: EnvFn,
+    time_scale: f64,
+    faults: Faults,
+) -> (Emu, Serial, PathBuf, Arc<AtomicBool>) {
+    let emu = Emu::start(name, env, opts(time_scale, faults));
+    let cancel = Arc::new(AtomicBool::new(false));
+    let (serial, state) = host(&emu, cancel.clone());
+    (emu, serial, state, cancel)
+}
+
 fn compile(text: &str) -> armscript::compile::instr::Program {
     run::check(&Source::new("t.arm", text.to_string()), &Profile::rm101()).unwrap()
 }
@@ -228,9 +241,7 @@ fn every_script_runs_through_the_pty_as_on_the_simulator() {
     }
     for (name, text, env) in cases {
         let expected = on_sim(&text, env);
-        let emu = Emu::start(&format!("eq-{name}"), env, opts(0.0, Faults::default()));
-        let cancel = Arc::new(AtomicBool::new(false));
-        let (serial, _) = host(&emu, cancel.clone());
+        let (emu, serial, _, cancel) = faulty(&format!("eq-{name}"), env, 0.0, Faults::default());
         let got = on_board(serial, &text, cancel);
         assert_same(&name, &expected, &got);
         let (stats, physical) = emu.finish();
@@ -270,9 +281,7 @@ fn garbled_and_lost_lines_are_recovered_and_nothing_runs_twice() {
         "drop-reply=4,drop-reply=9",
         "corrupt-command=3,corrupt-command=8",
     ] {
-        let emu = Emu::start("faulty", rig, opts(0.0, Faults::parse(spec).unwrap()));
-        let cancel = Arc::new(AtomicBool::new(false));
-        let (serial, _) = host(&emu, cancel.clone());
+        let (emu, serial, _, cancel) = faulty("faulty", rig, 0.0, Faults::parse(spec).unwrap());
         let got = on_board(serial, text, cancel);
         assert_same(spec, &expected, &got);
         let (stats, physical) = emu.finish();
@@ -304,9 +313,7 @@ fn a_lost_step_reply_is_answered_from_the_board_memory() {
             drop_reply: vec![k],
             ..Faults::default()
         };
-        let emu = Emu::start("lost-step", world, opts(0.0, faults));
-        let cancel = Arc::new(AtomicBool::new(false));
-        let (serial, _) = host(&emu, cancel.clone());
+        let (emu, serial, _, cancel) = faulty("lost-step", world, 0.0, faults);
         let got = on_board(serial, text, cancel);
         assert_same("lost step", &expected, &got);
         let (stats, physical) = emu.finish();
@@ -327,9 +334,7 @@ fn a_garbled_link_fails_clearly_and_soon() {
         garble_from: Some(2),
         ..Faults::default()
     };
-    let emu = Emu::start("garbled", world, opts(0.0, faults));
-    let cancel = Arc::new(AtomicBool::new(false));
-    let (serial, _) = host(&emu, cancel.clone());
+    let (_emu, serial, _, cancel) = faulty("garbled", world, 0.0, faults);
     let t = Instant::now();
     let got = on_board(serial, "home\njoints waist=10\njoints waist=20\n", cancel);
     let e = got.error.expect("a garbled link must fail");
@@ -345,9 +350,7 @@ fn a_reset_mid_move_stops_the_run_and_the_pose_is_then_unknown() {
         reset_in: Some(2),
         ..Faults::default()
     };
-    let emu = Emu::start("reset", world, opts(0.0, faults));
-    let cancel = Arc::new(AtomicBool::new(false));
-    let (serial, state) = host(&emu, cancel.clone());
+    let (emu, serial, state, cancel) = faulty("reset", world, 0.0, faults);
     let got = on_board(
         serial,
         "home\njoints waist=10\njoints waist=20\njoints waist=30\n",
@@ -383,9 +386,7 @@ fn a_board_that_falls_silent_is_noticed_within_a_second() {
         ..Faults::default()
     };
     // Second command: 1000 waist steps at speed 10 = 1 s; it hangs half-way.
-    let emu = Emu::start("silent", world, opts(1.0, faults));
-    let cancel = Arc::new(AtomicBool::new(false));
-    let (serial, _) = host(&emu, cancel.clone());
+    let (emu, serial, _, cancel) = faulty("silent", world, 1.0, faults);
     let got = on_board(serial, "joints waist=2\njoints waist=42\n", cancel);
     let failed = Instant::now();
     let e = got.error.expect("a silent board must fail the run");
@@ -400,9 +401,7 @@ fn a_board_that_falls_silent_is_noticed_within_a_second() {
 
 #[test]
 fn cancel_stops_the_arm_at_the_next_motor_step() {
-    let emu = Emu::start("cancel", world, opts(1.0, Faults::default()));
-    let cancel = Arc::new(AtomicBool::new(false));
-    let (serial, state) = host(&emu, cancel.clone());
+    let (emu, serial, state, cancel) = faulty("cancel", world, 1.0, Faults::default());
     let c = cancel.clone();
     let timer = std::thread::spawn(move || {
         std::thread::sleep(Duration::from_millis(400));
@@ -439,9 +438,7 @@ fn every_acknowledged_step_is_journaled() {
     let text =
         std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/figure7.arm"))
             .unwrap();
-    let emu = Emu::start("journal", world, opts(0.0, Faults::default()));
-    let cancel = Arc::new(AtomicBool::new(false));
-    let (serial, state) = host(&emu, cancel.clone());
+    let (_emu, serial, state, cancel) = faulty("journal", world, 0.0, Faults::default());
     let got = on_board(serial, &text, cancel);
     assert!(got.error.is_none());
     let j = std::fs::read_to_string(&state).unwrap();
@@ -460,9 +457,7 @@ fn every_acknowledged_step_is_journaled() {
 
 #[test]
 fn a_second_host_on_the_same_board_knows_the_pose() {
-    let emu = Emu::start("second", world, opts(0.0, Faults::default()));
-    let cancel = Arc::new(AtomicBool::new(false));
-    let (serial, state) = host(&emu, cancel.clone());
+    let (emu, serial, state, cancel) = faulty("second", world, 0.0, Faults::default());
     let first = on_board(serial, "joints waist=12 shoulder=50\n", cancel.clone());
     let c = sum(&first);
     let mut s = Serial::open(emu.port(), SerialOptions::default(), cancel).unwrap();
