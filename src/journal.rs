@@ -56,7 +56,7 @@ fn parse_csv(s: &str) -> Option<Steps> {
     let mut v = [0i64; 6];
     let mut it = s.split(',');
     for x in v.iter_mut() {
-        *x = it.next()?.parse().ok()?;
+        *x = crate::machine::protocol::counter(it.next()?)?;
     }
     it.next().is_none().then_some(v)
 }

@@ -243,8 +243,9 @@ impl Board {
         let idle = Duration::from_millis(20);
         match &self.motion {
             Some(m) if !self.hung => {
-                let next = m.start + m.period.mul_f64((m.t + 1) as f64);
-                next.saturating_duration_since(now).min(idle)
+                let next = m.period.as_secs_f64() * (m.t + 1) as f64;
+                let left = next - now.saturating_duration_since(m.start).as_secs_f64();
+                Duration::from_secs_f64(left.clamp(0.0, idle.as_secs_f64()))
             }
             _ => idle,
         }
@@ -452,7 +453,7 @@ impl Board {
         now: Instant,
     ) {
         let max = self.opts.caps.max_steps;
-        if speed == 0 || steps.iter().any(|s| s.abs() > max) {
+        if speed == 0 || steps.iter().any(|s| s.unsigned_abs() > max.unsigned_abs()) {
             let text = format!("speed must be 1 or more and each count within ±{max}");
             return self.finish(
                 seq,
@@ -464,7 +465,10 @@ impl Board {
             );
         }
         let rate = speed as f64 * self.opts.caps.rate as f64;
-        let period = Duration::from_secs_f64(self.opts.time_scale.max(0.0) / rate);
+        // An hour a step is as slow as anyone will want to watch.
+        let slowest = Duration::from_secs(3600);
+        let period = Duration::try_from_secs_f64(self.opts.time_scale.max(0.0) / rate)
+            .map_or(slowest, |p| p.min(slowest));
         self.motion = Some(Motion {
             seq,
             nth: self.commands,

@@ -17,6 +17,17 @@ pub const MAX_LINE: usize = 200;
 /// A sequence number: 1…65535, wrapping past 0 (0 marks unsolicited lines).
 pub type Seq = u16;
 
+/// Largest |step counter| either side accepts on the wire: far beyond any
+/// arm, small enough that sums of a few never overflow.
+pub const MAX_COUNTER: i64 = 1 << 40;
+
+/// A step counter from text, within ±[`MAX_COUNTER`].
+pub fn counter(w: &str) -> Option<i64> {
+    w.parse::<i64>()
+        .ok()
+        .filter(|v| v.unsigned_abs() <= MAX_COUNTER as u64)
+}
+
 /// The sequence number after `s`.
 pub fn next_seq(s: Seq) -> Seq {
     if s == Seq::MAX { 1 } else { s + 1 }
@@ -553,10 +564,15 @@ impl<'a> Words<'a> {
             .map_err(|_| LineError::Syntax(format!("{what} `{w}` is not a number")))
     }
 
+    fn counter(&mut self, what: &str) -> Result<i64, LineError> {
+        let w = self.word(what)?;
+        counter(w).ok_or_else(|| LineError::Syntax(format!("{what} `{w}` is not a step count")))
+    }
+
     fn steps(&mut self) -> Result<Steps, LineError> {
         let mut v = [0i64; 6];
         for (i, x) in v.iter_mut().enumerate() {
-            *x = self.num(&format!("M{}", i + 1))?;
+            *x = self.counter(&format!("M{}", i + 1))?;
         }
         Ok(v)
     }
@@ -592,9 +608,9 @@ fn steps_csv(w: &str) -> Result<Steps, LineError> {
         let p = parts
             .next()
             .ok_or_else(|| LineError::Syntax(format!("pos has no M{}", i + 1)))?;
-        *x = p
-            .parse()
-            .map_err(|_| LineError::Syntax(format!("pos M{} `{p}` is not a number", i + 1)))?;
+        *x = counter(p).ok_or_else(|| {
+            LineError::Syntax(format!("pos M{} `{p}` is not a step count", i + 1))
+        })?;
     }
     if parts.next().is_some() {
         return Err(LineError::Syntax("pos has more than six counters".into()));
@@ -761,7 +777,7 @@ pub fn parse_request(line: &[u8]) -> Result<Request, BadRequest> {
             },
             "GRIP" => Command::Grip {
                 speed: w.num("speed")?,
-                steps: w.num("steps")?,
+                steps: w.counter("steps")?,
                 until: until(&mut w)?,
             },
             "SENSE" => Command::Sense,
@@ -1077,6 +1093,16 @@ mod tests {
         assert!(parse_reply(r.line().as_bytes()).is_ok());
         assert_eq!(unescape("50%"), "50%");
         assert_eq!(unescape("%zz%4"), "%zz%4");
+    }
+
+    #[test]
+    fn absurd_counts_are_refused() {
+        let big = format!("1 DONE end 0 {} 0 0 0 0 0", i64::MIN);
+        assert!(parse_reply(frame(&big).as_bytes()).is_err());
+        let big = format!("1 STEP 10 0 0 0 0 0 {}", MAX_COUNTER + 1);
+        assert!(parse_request(frame(&big).as_bytes()).is_err());
+        let ok = format!("1 STEP 10 0 0 0 0 0 {}", -MAX_COUNTER);
+        assert!(parse_request(frame(&ok).as_bytes()).is_ok());
     }
 
     #[test]

@@ -495,7 +495,7 @@ fn sub(a: &Steps, b: &Steps) -> Steps {
 fn within(made: &Steps, asked: &Steps) -> bool {
     made.iter()
         .zip(asked)
-        .all(|(m, a)| m.signum() * a.signum() >= 0 && m.abs() <= a.abs())
+        .all(|(m, a)| m.signum() * a.signum() >= 0 && m.unsigned_abs() <= a.unsigned_abs())
 }
 
 impl Machine for Serial {
@@ -510,7 +510,11 @@ impl Machine for Serial {
             ));
         }
         let max = self.caps.max_steps;
-        if cmd.steps.iter().any(|s| s.abs() > max) {
+        if cmd
+            .steps
+            .iter()
+            .any(|s| s.unsigned_abs() > max.unsigned_abs())
+        {
             return Err(MachineError::Board(format!(
                 "a step command of {:?} exceeds the board's limit of ±{max} steps a motor",
                 cmd.steps
