@@ -12,12 +12,27 @@ use std::time::{Duration, Instant};
 
 const ARM: &str = env!("CARGO_BIN_EXE_arm");
 
-/// A scratch directory per test.
-fn dir(test: &str) -> PathBuf {
+/// A scratch directory per test, removed at its end.
+struct Scratch(PathBuf);
+
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn dir(test: &str) -> Scratch {
     let d = std::env::temp_dir().join(format!("armscript-proc-{}-{test}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
-    d
+    Scratch(d)
 }
 
 fn signal(pid: u32, sig: i32) {
@@ -190,7 +205,7 @@ fn shipped() -> Vec<PathBuf> {
 const SLOW: &str = "speed 5\njoints waist=60\n";
 
 /// A real-time board, zeroed, and a host 0.8 s into SLOW on it.
-fn mid_move(test: &str) -> (PathBuf, BoardProc, Proc, String) {
+fn mid_move(test: &str) -> (Scratch, BoardProc, Proc, String) {
     let d = dir(test);
     let b = BoardProc::start(&d, &[]);
     zero(&d, &b);

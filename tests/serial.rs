@@ -145,7 +145,12 @@ impl Drop for Emu {
         if let Some(h) = self.handle.take() {
             let _ = h.join();
         }
+        let _ = std::fs::remove_file(journal_of(&self.path));
     }
+}
+
+fn journal_of(link: &Path) -> PathBuf {
+    link.with_extension("journal")
 }
 
 fn opts(time_scale: f64, faults: Faults) -> BoardOptions {
@@ -159,10 +164,8 @@ fn opts(time_scale: f64, faults: Faults) -> BoardOptions {
 /// A connected host whose arm was just zeroed, with its journal.
 fn host(emu: &Emu, cancel: Arc<AtomicBool>) -> (Serial, PathBuf) {
     let mut s = Serial::open(emu.port(), SerialOptions::default(), cancel).unwrap();
-    let state = scratch(&format!(
-        "{}.journal",
-        emu.path.file_name().unwrap().to_string_lossy()
-    ));
+    let state = journal_of(&emu.path);
+    let _ = std::fs::remove_file(&state);
     let pos = s.attach_journal(&state).unwrap();
     assert!(pos.is_err(), "a new journal cannot know the pose");
     s.zero().unwrap();
@@ -395,7 +398,7 @@ fn a_board_that_falls_silent_is_noticed_within_a_second() {
     let (stats, _) = emu.finish();
     let detect = failed - stats.hung_at.expect("it hung");
     eprintln!("a silent board was noticed {detect:?} after it fell silent");
-    // At most 3 × 0.25 s of silence after the last heartbeat.
+    // At most 3 × 0.2 s of silence after the last heartbeat.
     assert!(detect < Duration::from_secs(1), "{detect:?}");
 }
 
@@ -419,6 +422,7 @@ fn cancel_stops_the_arm_at_the_next_motor_step() {
         "{:?}",
         ended - set
     );
+    let j = std::fs::read_to_string(&state).unwrap();
     let (_, physical) = emu.finish();
     assert_eq!(got.trace.len(), 1);
     assert_eq!(physical, got.trace[0].steps, "host and arm disagree");
@@ -427,7 +431,6 @@ fn cancel_stops_the_arm_at_the_next_motor_step() {
         "stopped at {physical:?}, not mid-move"
     );
     // The journal ends on the steps made.
-    let j = std::fs::read_to_string(&state).unwrap();
     let last = j.lines().last().unwrap();
     let host = format!("host={}", physical.map(|x| x.to_string()).join(","));
     assert!(last.contains(&host), "{last}");

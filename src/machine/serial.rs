@@ -38,7 +38,7 @@ impl Default for SerialOptions {
     fn default() -> Self {
         SerialOptions {
             baud: 115_200,
-            silence: Duration::from_millis(250),
+            silence: Duration::from_millis(200),
             attempts: 3,
             handshake: Duration::from_secs(3),
         }
