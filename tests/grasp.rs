@@ -271,3 +271,34 @@ fn bad_input_ends_with_a_clear_runtime_error() {
     let r = grasp(&p, one(Shape::Cylinder, 150.0, 300.0, 50.0), &[]);
     assert!(runtime_error(&r).contains("no echo"));
 }
+
+/// The README's main job as a process: `arm run scripts/search_and_grasp.arm`
+/// on the built-in world, `--json` with `held`, and `height` only when the
+/// optional `param platform` is given (the script asks `defined(platform)`).
+#[test]
+fn the_main_job_runs_as_a_process() {
+    let run = |args: &[&str]| {
+        let out = assert_cmd::Command::cargo_bin("arm")
+            .expect("the arm binary is built")
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args(["run", SCRIPT, "--json"])
+            .args(args)
+            .output()
+            .expect("runs");
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).expect("one JSON object")
+    };
+    let v = run(&[]);
+    assert_eq!(v["held"], "box");
+    assert!(v["report"]["height"].is_null());
+    assert!((v["report"]["top"].as_f64().unwrap() - 184.5).abs() <= 2.0);
+    let v = run(&["--set", "platform=47.5"]);
+    assert!((v["report"]["height"].as_f64().unwrap() - 137.0).abs() <= 2.0);
+    let v = run(&["--world", "scripts/worlds/can-74.toml"]);
+    assert_eq!(v["held"], "can");
+}

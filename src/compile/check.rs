@@ -38,7 +38,8 @@ pub fn kin_code(e: &KinError) -> (Code, Option<String>) {
         } => (
             Code::Limit,
             Some(format!(
-                "the {joint} moves within {min}…{max}° (profile limits)"
+                "the {joint} moves within {min}…{max}{} (profile limits)",
+                joint.unit()
             )),
         ),
         KinError::OffLine { .. } => (
@@ -64,10 +65,6 @@ pub fn kin_error(p: &Program, pc: usize, e: &KinError, phase: crate::diag::Phase
 /// checker count them alike.
 pub fn sweep_count(from: f64, to: f64, step: f64) -> usize {
     ((to - from).abs() / step + 1e-9).floor() as usize
-}
-
-pub(super) fn check(p: &mut Program, arm: &Arm, consts: &HashMap<Slot, f64>) -> Result<(), Error> {
-    check_from(p, arm, consts, Some([0; 6]))
 }
 
 /// Check with a given start pose (`None`: unknown, as on a real arm).

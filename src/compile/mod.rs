@@ -41,6 +41,25 @@ impl Source {
         }
     }
 
+    /// A script from raw bytes: text must be UTF-8; the error points at the
+    /// first byte that is not.
+    pub fn from_bytes(name: impl Into<String>, bytes: Vec<u8>) -> Result<Source, Error> {
+        let name = name.into();
+        String::from_utf8(bytes)
+            .map(|text| Source::new(name.clone(), text))
+            .map_err(|e| {
+                let at = e.utf8_error().valid_up_to();
+                let lossy = String::from_utf8_lossy(e.as_bytes()).into_owned();
+                Error::script(
+                    Code::Syntax,
+                    "the script is not valid UTF-8 text",
+                    Span::new(at, at + 1),
+                )
+                .help("save the file as UTF-8")
+                .in_file(name, lossy)
+            })
+    }
+
     pub fn with_dir(mut self, dir: impl AsRef<Path>) -> Source {
         self.dir = Some(dir.as_ref().to_path_buf());
         self
@@ -55,6 +74,25 @@ pub fn compile(src: &Source, arm: &Arm) -> Result<Program, Error> {
 /// As [`compile`], with names that exist before the script (REPL sessions,
 /// `--set` values are separate: they must name `param`s).
 pub fn compile_with(src: &Source, arm: &Arm, predeclared: &[String]) -> Result<Program, Error> {
+    compile_from(src, arm, predeclared, Some([0; 6]))
+}
+
+/// As [`compile`], checked from a given start pose (a real arm starts where
+/// the journal says it is; `None`: unknown).
+pub fn compile_at(
+    src: &Source,
+    arm: &Arm,
+    start: Option<crate::kinematics::Steps>,
+) -> Result<Program, Error> {
+    compile_from(src, arm, &[], start)
+}
+
+fn compile_from(
+    src: &Source,
+    arm: &Arm,
+    predeclared: &[String],
+    start: Option<crate::kinematics::Steps>,
+) -> Result<Program, Error> {
     let ast = crate::syntax::parse(&src.text)?;
     let mut c = Compiler::new(src, arm);
     for n in predeclared {
@@ -63,7 +101,7 @@ pub fn compile_with(src: &Source, arm: &Arm, predeclared: &[String]) -> Result<P
     c.block(&ast)?;
     let end = Span::new(src.text.len(), src.text.len());
     c.emit(Instr::Halt, end);
-    let mut program = Program {
+    let program = Program {
         code: c.code,
         spans: c.spans,
         slots: c.slots,
@@ -77,7 +115,7 @@ pub fn compile_with(src: &Source, arm: &Arm, predeclared: &[String]) -> Result<P
         // Rhai may set any variable: nothing but literals is known.
         HashMap::new()
     };
-    check::check(&mut program, arm, &consts)?;
+    check::check_from(&program, arm, &consts, start)?;
     Ok(program)
 }
 
@@ -172,7 +210,7 @@ impl<'a> Compiler<'a> {
             )
             .help("choose another name"));
         }
-        if let Some(s) = self.names.get(&id.name) {
+        if self.names.contains_key(&id.name) {
             return Err(Error::script(
                 Code::BadParam,
                 format!("`{}` is already declared", id.name),
@@ -181,8 +219,7 @@ impl<'a> Compiler<'a> {
             .help(format!(
                 "to change it, write `{} = …` without `let`",
                 id.name
-            ))
-            .label(format!("slot {s}")));
+            )));
         }
         self.check_size(id.span)?;
         Ok(self.declare_raw(&id.name))
@@ -243,6 +280,7 @@ impl<'a> Compiler<'a> {
                     name: name.name.clone(),
                     slot,
                     span: name.span,
+                    has_default: default.is_some(),
                 });
                 self.note_assign(slot);
                 if let Some(d) = default {
@@ -507,6 +545,7 @@ impl<'a> Compiler<'a> {
                 Expr {
                     kind: ExprKind::Var(v),
                     span,
+                    ..
                 },
             ] = args
             else {
@@ -1142,8 +1181,16 @@ impl<'a> Compiler<'a> {
                 };
                 let example = if spec.name == "turn" {
                     "e.g. `turn 10` or `turn by=-5`".to_string()
+                } else if n > 1 {
+                    "keep one: `count=` increments, `max=` mm of travel, or `to=` an end coordinate"
+                        .to_string()
                 } else {
-                    format!("e.g. `{} count=10`", quote)
+                    // The bound goes before `until`: `hmove dx=5 max=40 until light`.
+                    let (head, tail) = match quote.find(" until ") {
+                        Some(i) => (&quote[..i], &quote[i..]),
+                        None => (quote, ""),
+                    };
+                    format!("e.g. `{head} max=40{tail}`")
                 };
                 return Err(Error::script(code, msg, span).help(example));
             }

@@ -5,7 +5,7 @@
 //! elbow steps (method.md §3). The planner is an iterator: it streams
 //! increments, so memory stays flat however long the move.
 
-use super::{Arm, ELBOW, KinError, SHOULDER, Steps, WRIST_A, WRIST_B};
+use super::{Arm, ELBOW, Joint, KinError, SHOULDER, Steps, WRIST_A, WRIST_B, round_half_up};
 
 /// Which coordinate the line holds constant.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -48,12 +48,50 @@ pub struct LinePlanner<'a> {
     arm: &'a Arm,
     spec: LineSpec,
     c: Steps,
+    /// Trigonometry of the current (quantised) pose, carried from one
+    /// increment to the next so each costs four trig calls.
+    at: Trig,
     done: u64,
     /// Upper bound on increments for `To`, so a line can never run forever.
     budget: u64,
     finished: bool,
     min_elbow: f64,
     min_forearm_sin: f64,
+}
+
+/// A pose's angles and the values the planner needs of them.
+#[derive(Debug, Clone, Copy)]
+struct Trig {
+    t2: f64,
+    t3: f64,
+    /// sin and cos of the forearm angle theta2 - theta3.
+    sf: f64,
+    cf: f64,
+    s3: f64,
+    x: f64,
+    z: f64,
+}
+
+impl Trig {
+    fn new(arm: &Arm, t2: f64, t3: f64, s2: f64, c2: f64) -> Trig {
+        let (sf, cf) = (t2 - t3).to_radians().sin_cos();
+        Trig {
+            t2,
+            t3,
+            sf,
+            cf,
+            // sin(theta3) = sin(theta2 - forearm): one trig call fewer per increment.
+            s3: s2 * cf - c2 * sf,
+            x: arm.l2() * c2 + arm.l3() * cf,
+            z: arm.l2() * s2 + arm.l3() * sf,
+        }
+    }
+
+    fn of(arm: &Arm, c: &Steps) -> Trig {
+        let t2 = arm.shoulder_deg(c[SHOULDER]);
+        let (s2, c2) = arm.shoulder_sin_cos(c[SHOULDER]);
+        Trig::new(arm, t2, arm.elbow_deg(c[ELBOW]), s2, c2)
+    }
 }
 
 impl Arm {
@@ -66,10 +104,10 @@ impl Arm {
                 spec.d
             )));
         }
-        let pose = self.pose(from);
+        let at = Trig::of(self, from);
         let (held, name) = match spec.axis {
-            Axis::Horizontal => (pose.z, "Z"),
-            Axis::Vertical => (pose.x, "X"),
+            Axis::Horizontal => (at.z, "Z"),
+            Axis::Vertical => (at.x, "X"),
         };
         let tol = self.profile.straight.line_tolerance_mm;
         if (held - spec.at).abs() > tol {
@@ -87,9 +125,20 @@ impl Arm {
                     return Err(KinError::Invalid(format!("line end {t} is not finite")));
                 }
                 let cur = match spec.axis {
-                    Axis::Horizontal => pose.x,
-                    Axis::Vertical => pose.z,
+                    Axis::Horizontal => at.x,
+                    Axis::Vertical => at.z,
                 };
+                if (t - cur) * spec.d.signum() < -END_TOLERANCE_MM {
+                    let (axis, way) = match (spec.axis, spec.d > 0.0) {
+                        (Axis::Horizontal, true) => ("X", "forward"),
+                        (Axis::Horizontal, false) => ("X", "back"),
+                        (Axis::Vertical, true) => ("Z", "up"),
+                        (Axis::Vertical, false) => ("Z", "down"),
+                    };
+                    return Err(KinError::Invalid(format!(
+                        "the end {axis}={t:.2} lies behind the start ({axis}={cur:.2}) for a move {way}"
+                    )));
+                }
                 // Twice the nominal count plus slack: increments may come out short.
                 (((t - cur).abs() / spec.d.abs()).ceil() as u64)
                     .saturating_mul(2)
@@ -100,6 +149,7 @@ impl Arm {
             arm: self,
             spec,
             c: *from,
+            at,
             done: 0,
             budget,
             finished: false,
@@ -120,21 +170,19 @@ impl LinePlanner<'_> {
 
     /// Plan one increment of nominal size `d` from the current counters.
     #[inline]
-    fn increment(&self, d: f64) -> Result<Increment, KinError> {
+    fn increment(&self, d: f64) -> Result<(Increment, Trig), KinError> {
         let arm = self.arm;
         let steps = &arm.profile.steps;
         let (n2, n3) = (self.c[SHOULDER], self.c[ELBOW]);
-        let t2 = arm.shoulder_deg(n2);
-        let t3 = arm.elbow_deg(n3);
+        let Trig {
+            t2, t3, sf, cf, s3, ..
+        } = self.at;
         if t3 < self.min_elbow {
             return Err(KinError::ArmStraight {
                 elbow: t3,
                 min: self.min_elbow,
             });
         }
-        let fa = (t2 - t3).to_radians();
-        let (sf, cf) = fa.sin_cos();
-        let s3 = t3.to_radians().sin();
         // (3.8) / (3.13): the differential change of theta2, in radians.
         let dt2 = match self.spec.axis {
             Axis::Horizontal => {
@@ -142,7 +190,7 @@ impl LinePlanner<'_> {
                     return Err(KinError::Forearm {
                         what: "nearly vertical",
                         dir: "horizontally",
-                        forearm: fa.to_degrees(),
+                        forearm: t2 - t3,
                     });
                 }
                 -cf * d / (arm.l2() * s3)
@@ -152,22 +200,22 @@ impl LinePlanner<'_> {
                     return Err(KinError::Forearm {
                         what: "level",
                         dir: "vertically",
-                        forearm: fa.to_degrees(),
+                        forearm: t2 - t3,
                     });
                 }
                 -sf * d / (arm.l2() * s3)
             }
         };
         // (3.9): quantise the change to whole steps, INT(v + 0.5).
-        let k2 = (dt2.to_degrees() / steps.shoulder_deg + 0.5).floor() as i64;
+        let k2 = round_half_up(dt2.to_degrees() / steps.shoulder_deg);
         let t2n = arm.shoulder_deg(n2 + k2);
-        let (s2, c2) = t2n.to_radians().sin_cos();
+        let (s2, c2) = arm.shoulder_sin_cos(n2 + k2);
         // (3.6)-(3.7) / (3.11)-(3.12): theta3 on the line, on the forearm's current branch.
         let fa_new = match self.spec.axis {
             Axis::Horizontal => {
                 let st = (self.spec.at - arm.l2() * s2) / arm.l3();
                 if !(-1.0..=1.0).contains(&st) {
-                    return Err(self.out_of_reach(t2n));
+                    return Err(self.out_of_reach(self.at.x, self.spec.at));
                 }
                 let a = st.asin();
                 if cf >= 0.0 {
@@ -179,14 +227,14 @@ impl LinePlanner<'_> {
             Axis::Vertical => {
                 let ct = (self.spec.at - arm.l2() * c2) / arm.l3();
                 if !(-1.0..=1.0).contains(&ct) {
-                    return Err(self.out_of_reach(t2n));
+                    return Err(self.out_of_reach(self.spec.at, self.at.z));
                 }
                 let a = ct.acos();
                 if sf <= 0.0 { -a } else { a }
             }
         };
         let t3_target = t2n - fa_new.to_degrees();
-        let k3 = ((t3_target - t3) / steps.elbow_deg + 0.5).floor() as i64;
+        let k3 = round_half_up((t3_target - t3) / steps.elbow_deg);
         // A positive M3 count lowers theta3.
         let (m2, m3) = (k2, -k3);
         let w = arm.wrist_steps(&self.c, n2 + m2, n3 + m3);
@@ -196,34 +244,41 @@ impl LinePlanner<'_> {
         s[WRIST_A] = w;
         s[WRIST_B] = -w;
         let counters = Arm::apply(&self.c, &s);
-        let p = arm.pose(&counters);
-        arm.check_limits(p.waist, p.shoulder, p.elbow)?;
-        arm.check_wrist(&self.c, &s)?;
-        if p.elbow < self.min_elbow {
+        let t3n = arm.elbow_deg(counters[ELBOW]);
+        if t3n < self.min_elbow {
             return Err(KinError::ArmStraight {
-                elbow: p.elbow,
+                elbow: t3n,
                 min: self.min_elbow,
             });
         }
-        Ok(Increment { steps: s, counters })
+        // A line never turns the waist: only the shoulder and elbow can leave their limits.
+        let lim = &arm.profile.limits;
+        for (joint, v, r) in [
+            (Joint::Shoulder, t2n, lim.shoulder_deg),
+            (Joint::Elbow, t3n, lim.elbow_deg),
+        ] {
+            if !r.contains(v) {
+                return Err(KinError::JointLimit {
+                    joint,
+                    value: v,
+                    min: r.0,
+                    max: r.1,
+                });
+            }
+        }
+        arm.check_wrist(&self.c, &s)?;
+        Ok((
+            Increment { steps: s, counters },
+            Trig::new(arm, t2n, t3n, s2, c2),
+        ))
     }
 
-    fn out_of_reach(&self, t2: f64) -> KinError {
-        let (x, z) = match self.spec.axis {
-            Axis::Horizontal => (f64::NAN, self.spec.at),
-            Axis::Vertical => (self.spec.at, f64::NAN),
-        };
-        let _ = t2;
+    fn out_of_reach(&self, x: f64, z: f64) -> KinError {
         let a = self.arm;
-        let cur = a.pose(&self.c);
-        let (x, z) = (
-            if x.is_nan() { cur.x } else { x },
-            if z.is_nan() { cur.z } else { z },
-        );
         KinError::OutOfReach {
             x,
             z,
-            dist: (x * x + z * z).sqrt(),
+            dist: x.hypot(z),
             min: (a.l2() - a.l3()).abs(),
             max: a.l2() + a.l3(),
         }
@@ -240,10 +295,9 @@ impl Iterator for LinePlanner<'_> {
         let d = match self.spec.extent {
             Extent::Count(_) => self.spec.d,
             Extent::To(t) => {
-                let p = self.arm.pose(&self.c);
                 let cur = match self.spec.axis {
-                    Axis::Horizontal => p.x,
-                    Axis::Vertical => p.z,
+                    Axis::Horizontal => self.at.x,
+                    Axis::Vertical => self.at.z,
                 };
                 let rem = t - cur;
                 if rem.abs() <= END_TOLERANCE_MM || rem.signum() != self.spec.d.signum() {
@@ -253,8 +307,39 @@ impl Iterator for LinePlanner<'_> {
                 rem.signum() * rem.abs().min(self.spec.d.abs())
             }
         };
-        match self.increment(d) {
-            Ok(inc) => {
+        let mut d = d;
+        // A `To` line never ends past its end: an increment that would overshoot
+        // by more than the tolerance is shortened by the overshoot and planned again.
+        let mut tries = 0;
+        let planned = loop {
+            match self.increment(d) {
+                Ok((inc, at)) => {
+                    let over = match self.spec.extent {
+                        Extent::To(t) => {
+                            let moved = match self.spec.axis {
+                                Axis::Horizontal => at.x,
+                                Axis::Vertical => at.z,
+                            };
+                            (moved - t) * self.spec.d.signum()
+                        }
+                        Extent::Count(_) => 0.0,
+                    };
+                    if over <= END_TOLERANCE_MM {
+                        break Ok((inc, at));
+                    }
+                    tries += 1;
+                    let shorter = d - over * d.signum();
+                    if tries > 4 || shorter * d <= 0.0 {
+                        self.finished = true;
+                        return None;
+                    }
+                    d = shorter;
+                }
+                Err(e) => break Err(e),
+            }
+        };
+        match planned {
+            Ok((inc, at)) => {
                 if inc.steps[SHOULDER] == 0 && inc.steps[ELBOW] == 0 {
                     self.finished = true;
                     // In a `To` line a tiny last remainder just ends the line.
@@ -264,6 +349,7 @@ impl Iterator for LinePlanner<'_> {
                     };
                 }
                 self.c = inc.counters;
+                self.at = at;
                 self.done += 1;
                 Some(Ok(inc))
             }

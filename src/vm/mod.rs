@@ -168,9 +168,16 @@ impl<'p> Vm<'p> {
     }
 
     fn err(&self, pc: usize, code: Code, msg: impl std::fmt::Display) -> Error {
+        // Motion statements are quoted; an expression's caret already shows it.
+        let quote = self.program.code.get(pc).is_some_and(Instr::is_motion);
+        let msg = if quote {
+            format!("`{}`: {msg}", self.program.statement_text(pc))
+        } else {
+            msg.to_string()
+        };
         Error::runtime(
             code,
-            format!("`{}`: {msg}", self.program.statement_text(pc)),
+            msg,
             self.program.spans.get(pc).copied().unwrap_or_default(),
         )
     }
@@ -413,7 +420,9 @@ impl<'p> Vm<'p> {
                     self.stack.push(Value::Bool(d));
                 }
                 Instr::Sense(c) => {
-                    let s = self.on_host(pc, |h| h.sensors())?;
+                    // The borrow ends with the statement: before motion_err borrows.
+                    let s = self.host.borrow_mut().sensors();
+                    let s = s.map_err(|e| self.motion_err(pc, e))?;
                     self.stack.push(Value::Bool(c.holds(&s)));
                 }
                 Instr::Pose => {
@@ -558,7 +567,11 @@ impl<'p> Vm<'p> {
                             format!("max={m} must be a whole number of steps ≥ 0"),
                         ));
                     }
-                    let fired = self.on_host(pc, |h| h.grip_close(until, max.map(|m| m as u64)))?;
+                    let fired = self
+                        .host
+                        .borrow_mut()
+                        .grip_close(until, max.map(|m| m as u64));
+                    let fired = fired.map_err(|e| self.motion_err(pc, e))?;
                     if !fired {
                         let g = self.host.borrow().pose().grip_mm;
                         return Err(self
@@ -593,7 +606,8 @@ impl<'p> Vm<'p> {
                 Ok(None)
             }
             Instr::Range { bind } => {
-                let v = self.on_host(pc, |h| h.range())?;
+                let v = self.host.borrow_mut().range();
+                let v = v.map_err(|e| self.motion_err(pc, e))?;
                 if let Some(b) = bind {
                     self.slots[*b as usize] = v;
                 }
@@ -691,7 +705,8 @@ impl<'p> Vm<'p> {
             d,
             extent,
         };
-        let outcome = self.on_host(pc, |h| h.line(spec, guard))?;
+        let outcome = self.host.borrow_mut().line(spec, guard);
+        let outcome = outcome.map_err(|e| self.motion_err(pc, e))?;
         if let Some(b) = bind {
             let p = self.host.borrow().pose_value();
             let mut m = match p {
@@ -788,7 +803,12 @@ impl<'p> Vm<'p> {
                     return Err(self.err(
                         pc,
                         Code::Type,
-                        format!("{x} {} {y} overflows", op.symbol()),
+                        format!(
+                            "{} {} {} overflows",
+                            Value::Num(x),
+                            op.symbol(),
+                            Value::Num(y)
+                        ),
                     ));
                 }
                 Value::Num(r)
