@@ -11,6 +11,7 @@ pub mod diag;
 pub mod journal;
 pub mod kinematics;
 pub mod machine;
+pub mod plot;
 pub mod profile;
 pub mod run;
 pub mod script;

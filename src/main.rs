@@ -10,6 +10,7 @@ use armscript::machine::board::{self, Board, BoardOptions, Faults};
 use armscript::machine::serial::{self, Serial, SerialOptions};
 use armscript::machine::sim::Sim;
 use armscript::machine::{Machine, MachineError};
+use armscript::plot;
 use armscript::profile::Profile;
 use armscript::run::{self, RunOptions};
 use armscript::vm::Limits;
@@ -60,6 +61,13 @@ struct PortArgs {
     state: Option<PathBuf>,
 }
 
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum ViewArg {
+    Side,
+    Top,
+    Both,
+}
+
 #[derive(Subcommand)]
 enum Cmd {
     /// Run a script on the simulator, or on a board with --port.
@@ -93,6 +101,24 @@ enum Cmd {
         /// Instruction budget of the run.
         #[arg(long, value_name = "N")]
         max_instructions: Option<u64>,
+    },
+    /// Run a script on the simulator and draw it as SVG: side view (wrist
+    /// path, arm, objects in section) and top view (sweeps, edges, centre, outlines).
+    Plot {
+        #[command(flatten)]
+        common: Common,
+        /// A world file (TOML); default: the built-in world.
+        #[arg(long, value_name = "W.toml")]
+        world: Option<PathBuf>,
+        /// Give a script `param` a value: --set name=value (repeatable).
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        sets: Vec<String>,
+        /// Where to write the SVG.
+        #[arg(short, long, value_name = "OUT.svg")]
+        output: PathBuf,
+        /// Which view to draw.
+        #[arg(long, value_enum, default_value_t = ViewArg::Both)]
+        view: ViewArg,
     },
     /// Parse, compile and check a script; moves nothing.
     Check {
@@ -187,6 +213,13 @@ fn main() -> ExitCode {
             };
             cmd_run(common, target, trace, json, sets, timeout, max_instructions)
         }
+        Cmd::Plot {
+            common,
+            world,
+            sets,
+            output,
+            view,
+        } => cmd_plot(common, world, sets, &output, view),
         Cmd::Board {
             link,
             world,
@@ -426,6 +459,67 @@ fn bad_file(
     ExitCode::from(EX_USAGE)
 }
 
+/// `--set NAME=VALUE` arguments as parameter values.
+fn parse_sets(sets: &[String]) -> Result<Vec<(String, armscript::vm::value::Value)>, ExitCode> {
+    let mut parsed = vec![];
+    for s in sets {
+        let Some((k, v)) = s.split_once('=') else {
+            return Err(usage(&format!("--set {s}: expected NAME=VALUE")));
+        };
+        parsed.push((k.trim().to_string(), run::parse_set_value(v.trim())));
+    }
+    Ok(parsed)
+}
+
+/// `arm plot`: run on the simulator, draw the run (even a failed one, up to
+/// its error), then report the error if there was one.
+fn cmd_plot(
+    common: Common,
+    world: Option<PathBuf>,
+    sets: Vec<String>,
+    output: &Path,
+    view: ViewArg,
+) -> ExitCode {
+    let sets = match parse_sets(&sets) {
+        Ok(s) => s,
+        Err(c) => return c,
+    };
+    let (src, profile) = match load(&common) {
+        Ok(x) => x,
+        Err(c) => return c,
+    };
+    let world = match load_world(world.as_deref()) {
+        Ok(w) => w,
+        Err(c) => return c,
+    };
+    let program = match run::check(&src, &profile) {
+        Ok(p) => p,
+        Err(e) => return fail(&e, &src),
+    };
+    let arm = Arm::new(profile.clone());
+    let opts = RunOptions {
+        profile,
+        sets,
+        ..RunOptions::default()
+    };
+    let result = run::run_sim(&program, Box::new(world.clone()), opts);
+    let view = match view {
+        ViewArg::Side => plot::View::Side,
+        ViewArg::Top => plot::View::Top,
+        ViewArg::Both => plot::View::Both,
+    };
+    let svg = plot::svg(&arm, &world, &result, view);
+    if let Err(e) = std::fs::write(output, svg) {
+        eprintln!("arm: cannot write the plot to {}: {e}", output.display());
+        return ExitCode::from(EX_IO);
+    }
+    match &result.error {
+        None => ExitCode::SUCCESS,
+        Some(e) if e.phase == Phase::Script && e.span.is_none() => usage(&e.message),
+        Some(e) => fail(e, &src),
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 fn cmd_run(
     common: Common,
@@ -436,13 +530,10 @@ fn cmd_run(
     timeout: Option<f64>,
     max_instructions: Option<u64>,
 ) -> ExitCode {
-    let mut parsed_sets = vec![];
-    for s in &sets {
-        let Some((k, v)) = s.split_once('=') else {
-            return usage(&format!("--set {s}: expected NAME=VALUE"));
-        };
-        parsed_sets.push((k.trim().to_string(), run::parse_set_value(v.trim())));
-    }
+    let parsed_sets = match parse_sets(&sets) {
+        Ok(s) => s,
+        Err(c) => return c,
+    };
     if let Some(t) = timeout
         && !(t.is_finite() && t > 0.0)
     {

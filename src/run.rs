@@ -50,6 +50,8 @@ pub struct RunResult {
     pub trace: Vec<TraceRow>,
     pub pose: Pose,
     pub held: Option<String>,
+    /// Each sweep's result map (profile, edges, centre, fit), in order.
+    pub sweeps: Vec<Value>,
     pub error: Option<Error>,
 }
 
@@ -122,6 +124,7 @@ pub fn run_on_at(
                 trace: vec![],
                 pose: vm.host.borrow().pose(),
                 held: None,
+                sweeps: vec![],
                 error: Some(Error::new(Phase::Script, crate::diag::Code::UnknownName, m)),
             };
         }
@@ -135,6 +138,7 @@ pub fn run_on_at(
                     trace: vec![],
                     pose: vm.host.borrow().pose(),
                     held: None,
+                    sweeps: vec![],
                     error: Some(e),
                 };
             }
@@ -144,12 +148,14 @@ pub fn run_on_at(
     let pose = vm.host.borrow().pose();
     let held = vm.host.borrow_mut().machine.held();
     let rows = std::mem::take(&mut *trace.0.borrow_mut());
+    let sweeps = std::mem::take(&mut vm.host.borrow_mut().sweeps);
     match result {
         Ok(o) => RunResult {
             report: o.report,
             trace: rows,
             pose,
             held,
+            sweeps,
             error: None,
         },
         Err(e) => RunResult {
@@ -157,6 +163,7 @@ pub fn run_on_at(
             trace: rows,
             pose,
             held,
+            sweeps,
             error: Some(e),
         },
     }

@@ -109,6 +109,9 @@ pub struct Host {
     pub commands: u64,
     /// The last sensor reading taken.
     pub last_sensors: Option<Sensors>,
+    /// Every sweep's analysed result, in order (for `arm plot`; small: one
+    /// map per sweep statement run).
+    pub sweeps: Vec<Value>,
 }
 
 impl Host {
@@ -126,6 +129,7 @@ impl Host {
             line: 0,
             commands: 0,
             last_sensors: None,
+            sweeps: Vec::new(),
         }
     }
 

@@ -757,6 +757,7 @@ impl<'p> Vm<'p> {
         }
         let model = self.host.borrow().sonar_model();
         let v = crate::vm::sweep::analyse(readings, &model);
+        self.host.borrow_mut().sweeps.push(v.clone());
         if matches!(&v, Value::Map(m) if matches!(m.get("found"), Some(Value::Bool(false)))) {
             return Err(self
                 .err(
