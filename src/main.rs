@@ -598,6 +598,7 @@ fn json_result(r: &run::RunResult, src: &Source) -> serde_json::Value {
         out["error"] = json!({
             "message": e.message,
             "code": e.code.id(),
+            "file": e.file.as_ref().map_or(src.name.as_str(), |f| f.0.as_str()),
             "line": line,
             "column": column,
             "help": e.help,

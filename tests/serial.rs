@@ -186,7 +186,10 @@ fn faulty(
 }
 
 fn compile(text: &str) -> armscript::compile::instr::Program {
-    run::check(&Source::new("t.arm", text.to_string()), &Profile::rm101()).unwrap()
+    // Shipped scripts `use` Rhai files beside them.
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts");
+    let src = Source::new("t.arm", text.to_string()).with_dir(dir);
+    run::check(&src, &Profile::rm101()).unwrap()
 }
 
 fn on_sim(text: &str, env: EnvFn) -> RunResult {

@@ -293,6 +293,8 @@ pub struct RhaiChunk {
     pub file: Option<(String, String)>,
     /// A library (`use`) defines functions only; a block runs.
     pub library: bool,
+    /// The `.arm` variables a block sees and may set (those it names).
+    pub vars: Vec<Slot>,
 }
 
 /// A script parameter that `--set` may give.

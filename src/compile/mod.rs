@@ -5,7 +5,10 @@
 
 pub mod check;
 pub mod instr;
+mod rhai_code;
 pub mod statements;
+
+pub use rhai_code::{RESULT, compile_snippet};
 
 use crate::diag::{Code, Error};
 use crate::kinematics::Arm;
@@ -98,23 +101,12 @@ fn compile_from(
     for n in predeclared {
         c.declare_raw(n);
     }
+    c.rhai_state.present = rhai_code::has_rhai(&ast);
     c.block(&ast)?;
-    let end = Span::new(src.text.len(), src.text.len());
-    c.emit(Instr::Halt, end);
-    let program = Program {
-        code: c.code,
-        spans: c.spans,
-        slots: c.slots,
-        params: c.params,
-        rhai: c.rhai,
-        source: src.text.clone(),
-    };
-    let consts = if program.rhai.is_empty() {
-        c.consts
-    } else {
-        // Rhai may set any variable: nothing but literals is known.
-        HashMap::new()
-    };
+    c.finish_rhai()?;
+    let (program, consts) = c.finish();
+    // A Rhai block changes only the variables it names (they are no longer
+    // constants), so what is left in `consts` still holds.
     check::check_from(&program, arm, &consts, start)?;
     Ok(program)
 }
@@ -132,11 +124,32 @@ struct Compiler<'a> {
     consts: HashMap<Slot, f64>,
     assigned: HashMap<Slot, usize>,
     temps: usize,
-    rhai_functions: Vec<String>,
+    /// What the Rhai chunks define and what the script calls of them.
+    rhai_state: rhai_code::RhaiState,
 }
 
 fn is_sensor(name: &str) -> bool {
     statements::SENSORS.iter().any(|s| s.0 == name)
+}
+
+/// The condition a sensor name stands for (`statements::SENSORS`).
+pub fn sensor_cond(name: &str) -> Option<Cond> {
+    let both = |l: Cond, r: Cond, and: bool| {
+        let (l, r) = (Box::new(l), Box::new(r));
+        if and { Cond::And(l, r) } else { Cond::Or(l, r) }
+    };
+    let not = |c: Cond| Cond::Not(Box::new(c));
+    Some(match name {
+        "light" | "light_upper" => Cond::Blocked(Beam::Upper),
+        "clear" | "clear_upper" => not(Cond::Blocked(Beam::Upper)),
+        "light_lower" => Cond::Blocked(Beam::Lower),
+        "clear_lower" => not(Cond::Blocked(Beam::Lower)),
+        "touch" => both(Cond::Touch(Finger::Left), Cond::Touch(Finger::Right), false),
+        "touch_left" => Cond::Touch(Finger::Left),
+        "touch_right" => Cond::Touch(Finger::Right),
+        "touch_both" => both(Cond::Touch(Finger::Left), Cond::Touch(Finger::Right), true),
+        _ => return None,
+    })
 }
 
 impl<'a> Compiler<'a> {
@@ -153,8 +166,23 @@ impl<'a> Compiler<'a> {
             consts: HashMap::new(),
             assigned: HashMap::new(),
             temps: 0,
-            rhai_functions: vec![],
+            rhai_state: rhai_code::RhaiState::default(),
         }
+    }
+
+    /// The program and the constants the checker may use.
+    fn finish(mut self) -> (Program, HashMap<Slot, f64>) {
+        let end = Span::new(self.src.text.len(), self.src.text.len());
+        self.emit(Instr::Halt, end);
+        let program = Program {
+            code: self.code,
+            spans: self.spans,
+            slots: self.slots,
+            params: self.params,
+            rhai: self.rhai,
+            source: self.src.text.clone(),
+        };
+        (program, self.consts)
     }
 
     fn emit(&mut self, i: Instr, span: Span) -> usize {
@@ -387,56 +415,10 @@ impl<'a> Compiler<'a> {
                     self.emit(Instr::Report(n.key.name.clone()), s.span);
                 }
             }
-            StmtKind::Rhai(code) => {
-                let idx = self.rhai.len();
-                self.rhai.push(RhaiChunk {
-                    code: code.clone(),
-                    offset: s.span.start,
-                    file: None,
-                    library: false,
-                });
-                self.emit(Instr::Rhai(idx), s.span);
-            }
+            StmtKind::Rhai(code) => self.rhai_block(code, s.span)?,
             StmtKind::Use(path) => self.use_file(path, s.span)?,
             StmtKind::Command(cmd) => self.command(cmd, s.span)?,
         }
-        Ok(())
-    }
-
-    fn use_file(&mut self, path: &str, span: Span) -> Result<(), Error> {
-        let io = |msg: String| Error::script(Code::Io, msg, span);
-        let dir = self.src.dir.clone().unwrap_or_else(|| PathBuf::from("."));
-        let rel = Path::new(path);
-        if rel.is_absolute()
-            || rel
-                .components()
-                .any(|c| matches!(c, std::path::Component::ParentDir))
-        {
-            return Err(io(format!(
-                "`use \"{path}\"`: the file must be inside the script's folder"
-            ))
-            .help("give a path relative to the script, without `..`"));
-        }
-        let full = dir.join(rel);
-        let canon_dir = dir
-            .canonicalize()
-            .map_err(|e| io(format!("{}: {e}", dir.display())))?;
-        let canon = full
-            .canonicalize()
-            .map_err(|e| io(format!("cannot read `{path}`: {e}")))?;
-        if !canon.starts_with(&canon_dir) {
-            return Err(io(format!(
-                "`use \"{path}\"` leads outside the script's folder"
-            )));
-        }
-        let text = std::fs::read_to_string(&canon)
-            .map_err(|e| io(format!("cannot read `{path}`: {e}")))?;
-        self.rhai.push(RhaiChunk {
-            code: text.clone(),
-            offset: 0,
-            file: Some((path.to_string(), text)),
-            library: true,
-        });
         Ok(())
     }
 
@@ -583,25 +565,18 @@ impl<'a> Compiler<'a> {
             self.emit(Instr::Call(b, args.len() as u8), sp);
             return Ok(());
         }
-        if !self.rhai.is_empty() || self.rhai_functions.contains(&name.name) {
-            // Resolved against the Rhai code when the engine loads it.
+        if self.rhai_state.present {
+            // Checked against the Rhai functions once every chunk is known.
             for a in args {
                 self.expr(a, stmt)?;
             }
+            self.rhai_state
+                .calls
+                .push((name.name.clone(), args.len(), name.span));
             self.emit(Instr::CallRhai(name.name.clone(), args.len() as u8), sp);
             return Ok(());
         }
-        let mut e = Error::script(
-            Code::UnknownName,
-            format!("unknown function `{}`", name.name),
-            name.span,
-        );
-        if let Some(m) = did_you_mean(&name.name, Builtin::ALL.iter().map(|b| b.1)) {
-            e = e.help(format!("did you mean `{m}`?"));
-        } else {
-            e = e.help("define it in a `rhai { … }` block or a `use`d file");
-        }
-        Err(e)
+        Err(rhai_code::unknown_function(&name.name, name.span, &[]))
     }
 
     /// A sensor condition (`until light or touch`).
@@ -622,22 +597,10 @@ impl<'a> Compiler<'a> {
             ))
         };
         Ok(match &e.kind {
-            ExprKind::Var(n) => match n.as_str() {
-                "light" | "light_upper" => Cond::Blocked(Beam::Upper),
-                "clear" | "clear_upper" => Cond::Not(Box::new(Cond::Blocked(Beam::Upper))),
-                "light_lower" => Cond::Blocked(Beam::Lower),
-                "clear_lower" => Cond::Not(Box::new(Cond::Blocked(Beam::Lower))),
-                "touch" => Cond::Or(
-                    Box::new(Cond::Touch(Finger::Left)),
-                    Box::new(Cond::Touch(Finger::Right)),
-                ),
-                "touch_left" => Cond::Touch(Finger::Left),
-                "touch_right" => Cond::Touch(Finger::Right),
-                "touch_both" => Cond::And(
-                    Box::new(Cond::Touch(Finger::Left)),
-                    Box::new(Cond::Touch(Finger::Right)),
-                ),
-                other => {
+            ExprKind::Var(n) => match sensor_cond(n) {
+                Some(c) => c,
+                None => {
+                    let other = n.as_str();
                     let mut err = Error::script(
                         Code::UnknownSensor,
                         format!("unknown sensor `{other}`"),

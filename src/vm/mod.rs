@@ -52,12 +52,16 @@ pub trait ScriptHost {
     ) -> Result<Value, Error>;
 }
 
+/// Where `print` writes; shared with Rhai and the statements it issues.
+pub type Output = Rc<RefCell<Box<dyn Write>>>;
+
 /// What a script host may touch while Rhai runs.
 pub struct VmState<'a> {
     pub program: &'a Program,
     pub slots: &'a mut Vec<Value>,
     pub host: &'a Rc<RefCell<Host>>,
-    pub out: &'a mut dyn Write,
+    pub out: &'a Output,
+    pub limits: Limits,
 }
 
 /// The result of a finished run.
@@ -73,30 +77,45 @@ pub struct Vm<'p> {
     slots: Vec<Value>,
     stack: Vec<Value>,
     report: Vec<(String, Value)>,
-    out: Box<dyn Write>,
+    out: Output,
     pub limits: Limits,
     script: Option<Box<dyn ScriptHost>>,
     executed: u64,
+    /// The source line the trace shows for this VM's motion, when it is not
+    /// the program's own (statements issued from Rhai show the `.arm` line).
+    pub trace_line: Option<usize>,
 }
 
 impl<'p> Vm<'p> {
     pub fn new(program: &'p Program, host: Host) -> Vm<'p> {
+        let out: Box<dyn Write> = Box::new(std::io::stdout());
+        Vm::with_shared(
+            program,
+            Rc::new(RefCell::new(host)),
+            Rc::new(RefCell::new(out)),
+        )
+    }
+
+    /// A VM over a host and an output that another VM also uses (statements
+    /// issued from Rhai run on the script's own host).
+    pub fn with_shared(program: &'p Program, host: Rc<RefCell<Host>>, out: Output) -> Vm<'p> {
         Vm {
             program,
-            host: Rc::new(RefCell::new(host)),
+            host,
             slots: vec![Value::Nil; program.slots.len()],
             stack: Vec::with_capacity(64),
             report: vec![],
-            out: Box::new(std::io::stdout()),
+            out,
             limits: Limits::default(),
             script: None,
             executed: 0,
+            trace_line: None,
         }
     }
 
     /// Where `print` writes.
     pub fn set_output(&mut self, out: Box<dyn Write>) {
-        self.out = out;
+        self.out = Rc::new(RefCell::new(out));
     }
 
     pub fn set_script_host(&mut self, s: Box<dyn ScriptHost>) {
@@ -135,6 +154,17 @@ impl<'p> Vm<'p> {
         self.slots.get(i)
     }
 
+    /// Give a variable a value; false if the program has no such variable.
+    pub fn set_var(&mut self, name: &str, v: Value) -> bool {
+        match self.program.slots.iter().position(|s| s == name) {
+            Some(i) => {
+                self.slots[i] = v;
+                true
+            }
+            None => false,
+        }
+    }
+
     /// Seed variables (REPL sessions carry values across statements).
     pub fn set_slots(&mut self, values: Vec<Value>) {
         for (i, v) in values.into_iter().enumerate() {
@@ -161,7 +191,7 @@ impl<'p> Vm<'p> {
             let _ = self.host.borrow_mut().machine.stop();
         }
         r?;
-        let _ = self.out.flush();
+        let _ = self.out.borrow_mut().flush();
         Ok(Outcome {
             report: std::mem::take(&mut self.report),
         })
@@ -438,7 +468,8 @@ impl<'p> Vm<'p> {
                     let at = self.stack.len().saturating_sub(*n as usize);
                     let items = self.stack.split_off(at);
                     let line: Vec<String> = items.iter().map(|v| v.to_string()).collect();
-                    writeln!(self.out, "{}", line.join(" ")).map_err(|e| {
+                    let written = writeln!(self.out.borrow_mut(), "{}", line.join(" "));
+                    written.map_err(|e| {
                         let mut er = self.err(pc, Code::Io, format!("cannot print: {e}"));
                         er.phase = Phase::Io;
                         er
@@ -474,7 +505,8 @@ impl<'p> Vm<'p> {
             program: self.program,
             slots: &mut self.slots,
             host: &self.host,
-            out: &mut *self.out,
+            out: &self.out,
+            limits: self.limits,
         };
         let r = f(script.as_mut(), &mut st);
         self.script = Some(script);
@@ -483,7 +515,7 @@ impl<'p> Vm<'p> {
 
     /// Motion instructions; returns a jump target when one is taken.
     fn motion(&mut self, pc: usize, instr: &Instr) -> Result<Option<usize>, Error> {
-        let line = self.program.line_of(pc);
+        let line = self.trace_line.unwrap_or_else(|| self.program.line_of(pc));
         {
             let mut h = self.host.borrow_mut();
             h.line = line;

@@ -1,0 +1,273 @@
+//! What Rhai can call of armscript. Motion has one door: `arm("…")` compiles
+//! `.arm` statements with the language's compiler (every check, from the arm's
+//! actual pose) and runs them on the script's own host through a VM, so the
+//! trace shows them like any other. `range()` and `sweep()` go through the
+//! same door; `pose()` and `sensors()` only read.
+
+use super::convert::{from_dynamic, to_dynamic};
+use crate::compile::{self, RESULT};
+use crate::diag::{Code, Error, Phase};
+use crate::vm::host::{Host, MotionError};
+use crate::vm::value::Value;
+use crate::vm::{Limits, Output, Vm};
+use rhai::{Dynamic, EvalAltResult, NativeCallContext, Position};
+use std::cell::RefCell;
+use std::rc::Rc;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// What the API functions share with the engine while Rhai runs.
+#[derive(Default)]
+pub(super) struct Ctx {
+    pub host: Option<Rc<RefCell<Host>>>,
+    pub out: Option<Output>,
+    pub limits: Limits,
+    /// The `.arm` line that entered Rhai.
+    pub line: usize,
+    /// The inline block running (for the lines of its top-level calls).
+    pub block: Option<usize>,
+    /// The armscript error behind the last failed API call.
+    pub failed: Option<Error>,
+    pub chunks: Rc<Vec<crate::compile::instr::RhaiChunk>>,
+    pub source: Rc<str>,
+    /// When this entry's compute time runs out.
+    pub deadline: Option<Instant>,
+}
+
+/// The token of an entry that ran out of time.
+pub(super) const OUT_OF_TIME: &str = "out of time";
+/// The token of a cancelled run.
+pub(super) const CANCELLED: &str = "cancelled";
+
+type Shared = Rc<RefCell<Ctx>>;
+type RhaiResult<T> = Result<T, Box<EvalAltResult>>;
+
+impl Ctx {
+    /// The line the trace shows for a call: where it is in the `.arm` file
+    /// when a block calls it directly, else the line that entered Rhai.
+    fn trace_line(&self, ncc: &NativeCallContext) -> usize {
+        match self.block {
+            // Native calls run one level below their caller: 1 is top level.
+            Some(b) if ncc.call_level() <= 1 => self
+                .chunks
+                .get(b)
+                .and_then(|c| super::locate::file_line(c, ncc.call_position(), &self.source))
+                .unwrap_or(self.line),
+            _ => self.line,
+        }
+    }
+}
+
+/// Record a failed call and raise it in Rhai. Cancellation and budgets end
+/// the run (`try` cannot catch them); other errors can be caught.
+fn fail(ctx: &Shared, mut e: Error, pos: Position) -> Box<EvalAltResult> {
+    if e.phase == Phase::Script {
+        // The run is under way: a statement refused now is a runtime error.
+        e.phase = Phase::Runtime;
+    }
+    let token = Dynamic::from(e.message.clone());
+    let fatal = matches!(e.code, Code::Cancelled | Code::Budget);
+    ctx.borrow_mut().failed = Some(e);
+    Box::new(if fatal {
+        EvalAltResult::ErrorTerminated(token, pos)
+    } else {
+        EvalAltResult::ErrorRuntime(token, pos)
+    })
+}
+
+fn host_of(ctx: &Shared, pos: Position) -> RhaiResult<Rc<RefCell<Host>>> {
+    let host = ctx.borrow().host.clone();
+    host.ok_or_else(|| {
+        let e = Error::new(Phase::Runtime, Code::Rhai, "no arm is attached");
+        fail(ctx, e, pos)
+    })
+}
+
+/// Compile and run `.arm` statements on the shared host; the value bound by
+/// the last command with a result, or else the pose.
+fn issue(
+    ctx: &Shared,
+    ncc: &NativeCallContext,
+    text: &str,
+    vars: &[(String, Value)],
+) -> RhaiResult<Dynamic> {
+    let pos = ncc.call_position();
+    let host = host_of(ctx, pos)?;
+    let (out, limits, line) = {
+        let c = ctx.borrow();
+        let out = c.out.clone().unwrap_or_else(|| {
+            let sink: Box<dyn std::io::Write> = Box::new(std::io::sink());
+            Rc::new(RefCell::new(sink))
+        });
+        (out, c.limits, c.trace_line(ncc))
+    };
+    let (arm, start) = {
+        let h = host.borrow();
+        (h.arm.clone(), h.counters)
+    };
+    let run = || -> Result<Value, Error> {
+        let program = compile::compile_snippet(text, &arm, vars, Some(start))?;
+        let mut vm = Vm::with_shared(&program, host.clone(), out);
+        vm.limits = limits;
+        vm.trace_line = Some(line);
+        for (k, v) in vars {
+            vm.set_var(k, v.clone());
+        }
+        vm.run()?;
+        Ok(match vm.var(RESULT) {
+            Some(v) if *v != Value::Nil => v.clone(),
+            _ => host.borrow().pose_value(),
+        })
+    };
+    let began = Instant::now();
+    let r = run();
+    // Time spent moving is not Rhai's compute time.
+    if let Some(d) = &mut ctx.borrow_mut().deadline {
+        *d += began.elapsed();
+    }
+    r.map(|v| to_dynamic(&v)).map_err(|e| fail(ctx, e, pos))
+}
+
+fn vars_of(ctx: &Shared, map: &rhai::Map, pos: Position) -> RhaiResult<Vec<(String, Value)>> {
+    let mut out = Vec::with_capacity(map.len());
+    for (k, v) in map {
+        let v = from_dynamic(v).map_err(|why| {
+            let e = Error::new(
+                Phase::Runtime,
+                Code::Type,
+                format!("arm(): the value of `{k}` cannot be an `.arm` value: {why}"),
+            );
+            fail(ctx, e, pos)
+        })?;
+        out.push((k.to_string(), v));
+    }
+    Ok(out)
+}
+
+fn number(ctx: &Shared, d: &Dynamic, what: &str, pos: Position) -> RhaiResult<f64> {
+    match from_dynamic(d) {
+        Ok(Value::Num(n)) => Ok(n),
+        _ => {
+            let e = Error::new(
+                Phase::Runtime,
+                Code::Type,
+                format!("{what} must be a number, not {}", d.type_name()),
+            );
+            Err(fail(ctx, e, pos))
+        }
+    }
+}
+
+fn motion_error(e: MotionError, what: &str) -> Error {
+    let (code, msg) = match e {
+        MotionError::Cancelled => (Code::Cancelled, "the run was cancelled".to_string()),
+        MotionError::Kin(k) => (Code::Motion, k.to_string()),
+        MotionError::Machine(m) => (Code::Sensor, m.to_string()),
+    };
+    Error::new(Phase::Runtime, code, format!("{what}: {msg}"))
+}
+
+/// Stop Rhai code when the run is cancelled or the entry is out of time.
+pub(super) fn watch(engine: &mut rhai::Engine, ctx: &Shared, cancel: &Arc<AtomicBool>) {
+    let (c, cancel) = (ctx.clone(), cancel.clone());
+    engine.on_progress(move |ops| {
+        if cancel.load(Ordering::Relaxed) {
+            return Some(Dynamic::from(CANCELLED));
+        }
+        if ops % 256 == 0
+            && let Ok(c) = c.try_borrow()
+            && c.deadline.is_some_and(|d| Instant::now() > d)
+        {
+            return Some(Dynamic::from(OUT_OF_TIME));
+        }
+        None
+    });
+}
+
+/// The deadline of an entry that starts now.
+pub(super) fn deadline() -> Instant {
+    Instant::now() + Duration::from_secs_f64(super::sandbox::MAX_SECONDS)
+}
+
+/// Register the API, `print` and `debug` on an engine.
+pub(super) fn register(engine: &mut rhai::Engine, ctx: &Shared) {
+    let c = ctx.clone();
+    engine.register_fn("arm", move |ncc: NativeCallContext, text: &str| {
+        issue(&c, &ncc, text, &[])
+    });
+    let c = ctx.clone();
+    engine.register_fn(
+        "arm",
+        move |ncc: NativeCallContext, text: &str, vars: rhai::Map| {
+            let vars = vars_of(&c, &vars, ncc.call_position())?;
+            issue(&c, &ncc, text, &vars)
+        },
+    );
+    let c = ctx.clone();
+    engine.register_fn("range", move |ncc: NativeCallContext| {
+        issue(&c, &ncc, "range", &[])
+    });
+    let c = ctx.clone();
+    engine.register_fn(
+        "sweep",
+        move |ncc: NativeCallContext, from: Dynamic, to: Dynamic, step: Dynamic| {
+            let pos = ncc.call_position();
+            let vars = vec![
+                (
+                    "from".to_string(),
+                    Value::Num(number(&c, &from, "from", pos)?),
+                ),
+                ("to".to_string(), Value::Num(number(&c, &to, "to", pos)?)),
+                (
+                    "step".to_string(),
+                    Value::Num(number(&c, &step, "step", pos)?),
+                ),
+            ];
+            issue(&c, &ncc, "sweep from=from to=to step=step", &vars)
+        },
+    );
+    let c = ctx.clone();
+    engine.register_fn(
+        "pose",
+        move |ncc: NativeCallContext| -> RhaiResult<Dynamic> {
+            let host = host_of(&c, ncc.call_position())?;
+            let v = host.borrow().pose_value();
+            Ok(to_dynamic(&v))
+        },
+    );
+    let c = ctx.clone();
+    engine.register_fn(
+        "sensors",
+        move |ncc: NativeCallContext| -> RhaiResult<Dynamic> {
+            let pos = ncc.call_position();
+            let host = host_of(&c, pos)?;
+            let read = host.borrow_mut().sensors();
+            let s = read.map_err(|e| fail(&c, motion_error(e, "sensors()"), pos))?;
+            let mut m = rhai::Map::new();
+            for (name, _) in crate::compile::statements::SENSORS {
+                let on = compile::sensor_cond(name).is_some_and(|cond| cond.holds(&s));
+                m.insert((*name).into(), Dynamic::from_bool(on));
+            }
+            Ok(Dynamic::from_map(m))
+        },
+    );
+    let c = ctx.clone();
+    engine.on_print(move |s| {
+        let out = c.borrow().out.clone();
+        if let Some(out) = out {
+            let _ = writeln!(out.borrow_mut(), "{s}");
+        }
+    });
+    let c = ctx.clone();
+    // Rhai's debug positions are relative to the chunk that was entered,
+    // not to the function running, so they are left out.
+    engine.on_debug(move |s, _, _| {
+        let out = c.borrow().out.clone();
+        if let Some(out) = out {
+            let _ = writeln!(out.borrow_mut(), "[debug] {s}");
+        }
+    });
+}
+
+use std::io::Write as _;
