@@ -12,6 +12,7 @@ use crate::vm::value::Value;
 use crate::vm::{Limits, Output, Vm};
 use rhai::{Dynamic, EvalAltResult, NativeCallContext, Position};
 use std::cell::RefCell;
+use std::io::Write as _;
 use std::rc::Rc;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -269,5 +270,3 @@ pub(super) fn register(engine: &mut rhai::Engine, ctx: &Shared) {
         }
     });
 }
-
-use std::io::Write as _;

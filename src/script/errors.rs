@@ -132,8 +132,8 @@ pub(super) fn convert(e: &E, entry: Entry<'_>, cx: Context<'_>) -> Error {
         .failed
         .filter(|f| token(inner).as_deref() == Some(f.message.as_str()));
     let mut err = match failed {
-        Some(f) => {
-            let mut f = f;
+        Some(mut f) => {
+            // Its span points into the statement text, not into a file.
             f.span = None;
             f.file = None;
             f
@@ -182,7 +182,7 @@ pub(super) fn convert(e: &E, entry: Entry<'_>, cx: Context<'_>) -> Error {
     err.help(notes.join("; "))
 }
 
-/// " (defined at FILE:LINE)" for a function, when it can be found.
+/// ", defined at FILE:LINE:COL" for a function, when it can be found.
 fn definition(p: &Program, fn_chunk: &HashMap<String, usize>, f: &str) -> String {
     let Some(c) = fn_chunk.get(f).and_then(|i| p.rhai.get(*i)) else {
         return String::new();
