@@ -60,13 +60,9 @@ fn analysis(c: &mut Criterion) {
             _ => Value::Nil,
         })
         .collect();
-    let model = armscript::vm::sweep::SonarModel {
-        forward_mm: profile.geometry.sonar_forward_mm,
-        half_angle_deg: profile.geometry.sonar_half_angle_deg,
-        resolution_mm: profile.sonar.slope_mm,
-    };
+    let model = armscript::vm::sweep::SonarModel::new(&profile, 31.0);
     c.bench_function("sweep analysis: 38 readings, case a", |b| {
-        b.iter(|| armscript::vm::sweep::analyse(black_box(readings.clone()), &model))
+        b.iter(|| armscript::vm::sweep::analyse_with(black_box(readings.clone()), &model))
     });
 }
 

@@ -218,9 +218,12 @@ fn mid_move(test: &str) -> (Scratch, BoardProc, Proc, String) {
 #[test]
 fn runs_through_the_emulator_equal_runs_on_the_simulator() {
     let d = dir("equal");
-    let b = BoardProc::start(&d, &["--time-scale", "0"]);
     for s in shipped() {
         let s = s.to_str().unwrap();
+        // A fresh board for each: a script may end away from home (the grasp
+        // ends holding the box), and `zero` only tells the host it is home;
+        // in the built-in world the emulated arm must really be there.
+        let b = BoardProc::start(&d, &["--time-scale", "0"]);
         zero(&d, &b);
         let (c1, sim_json, e1) = arm(&d, &["run", s, "--json", "--trace", "sim.csv"]);
         let (c2, board_json, e2) = arm(
@@ -245,7 +248,6 @@ fn runs_through_the_emulator_equal_runs_on_the_simulator() {
         assert_eq!(t1, t2, "{s}: traces differ");
     }
     // Faults on the wire change nothing either.
-    drop(b);
     let b = BoardProc::start(
         &d,
         &[
