@@ -12,6 +12,7 @@ pub mod journal;
 pub mod kinematics;
 pub mod machine;
 pub mod profile;
+pub mod repl;
 pub mod run;
 pub mod script;
 pub mod syntax;

@@ -11,6 +11,7 @@ use armscript::machine::serial::{self, Serial, SerialOptions};
 use armscript::machine::sim::Sim;
 use armscript::machine::{Machine, MachineError};
 use armscript::profile::Profile;
+use armscript::repl;
 use armscript::run::{self, RunOptions};
 use armscript::vm::Limits;
 use armscript::vm::host::Host;
@@ -60,24 +61,44 @@ struct PortArgs {
     state: Option<PathBuf>,
 }
 
+/// The simulator (in a world) or a board on a serial port.
+#[derive(clap::Args)]
+struct TargetArgs {
+    /// A world file (TOML); default: the built-in world.
+    #[arg(long, value_name = "W.toml", conflicts_with = "port")]
+    world: Option<PathBuf>,
+    /// Drive the board on this serial port instead of the simulator.
+    #[arg(long, value_name = "PATH")]
+    port: Option<String>,
+    /// Line speed of --port.
+    #[arg(long, value_name = "N", default_value_t = 115_200, requires = "port")]
+    baud: u32,
+    /// The step journal of --port; default: $XDG_STATE_HOME/armscript/PORT.journal.
+    #[arg(long, value_name = "FILE", requires = "port")]
+    state: Option<PathBuf>,
+}
+
+impl TargetArgs {
+    fn target(self) -> Target {
+        match self.port {
+            Some(port) => Target::Board(PortArgs {
+                port,
+                baud: self.baud,
+                state: self.state,
+            }),
+            None => Target::Sim(self.world),
+        }
+    }
+}
+
 #[derive(Subcommand)]
 enum Cmd {
     /// Run a script on the simulator, or on a board with --port.
     Run {
         #[command(flatten)]
         common: Common,
-        /// A world file (TOML); default: the built-in world.
-        #[arg(long, value_name = "W.toml", conflicts_with = "port")]
-        world: Option<PathBuf>,
-        /// Drive the board on this serial port instead of the simulator.
-        #[arg(long, value_name = "PATH")]
-        port: Option<String>,
-        /// Line speed of --port.
-        #[arg(long, value_name = "N", default_value_t = 115_200, requires = "port")]
-        baud: u32,
-        /// The step journal of --port; default: $XDG_STATE_HOME/armscript/PORT.journal.
-        #[arg(long, value_name = "FILE", requires = "port")]
-        state: Option<PathBuf>,
+        #[command(flatten)]
+        target: TargetArgs,
         /// Write the step trace as CSV to a file, or `-` for standard output.
         #[arg(long, value_name = "OUT.csv|-")]
         trace: Option<String>,
@@ -121,6 +142,17 @@ enum Cmd {
         /// Inject faults, e.g. corrupt-reply=3,drop-reply=5,reset-in=4,hang-in=6.
         #[arg(long, value_name = "SPEC", hide = true)]
         fault: Option<String>,
+    },
+    /// Type statements and watch the arm move: the simulator, or a board with --port.
+    Repl {
+        #[command(flatten)]
+        target: TargetArgs,
+        /// A robot profile (TOML); default: the built-in RM-101.
+        #[arg(long, value_name = "FILE")]
+        profile: Option<PathBuf>,
+        /// With piped input, show each line after the prompt, as a terminal would.
+        #[arg(long)]
+        echo: bool,
     },
     /// List the serial ports of this system.
     Ports,
@@ -171,22 +203,21 @@ fn main() -> ExitCode {
         },
         Cmd::Run {
             common,
-            world,
-            port,
-            baud,
-            state,
+            target,
             trace,
             json,
             sets,
             timeout,
             max_instructions,
-        } => {
-            let target = match port {
-                Some(port) => Target::Board(PortArgs { port, baud, state }),
-                None => Target::Sim(world),
-            };
-            cmd_run(common, target, trace, json, sets, timeout, max_instructions)
-        }
+        } => cmd_run(
+            common,
+            target.target(),
+            trace,
+            json,
+            sets,
+            timeout,
+            max_instructions,
+        ),
         Cmd::Board {
             link,
             world,
@@ -194,6 +225,11 @@ fn main() -> ExitCode {
             time_scale,
             fault,
         } => cmd_board(&link, world, profile, time_scale, fault),
+        Cmd::Repl {
+            target,
+            profile,
+            echo,
+        } => cmd_repl(target.target(), profile, echo),
         Cmd::Ports => match serial::list_ports() {
             Ok(ports) if ports.is_empty() => {
                 println!("no serial ports found");
@@ -291,6 +327,44 @@ fn unknown_position(port: &str, why: &str) -> ExitCode {
     ));
     eprint!("{}", diag::render(&e, "arm", ""));
     ExitCode::from(e.phase.exit_code() as u8)
+}
+
+fn cmd_repl(target: Target, profile: Option<PathBuf>, echo: bool) -> ExitCode {
+    let arm = match load_profile(profile.as_deref()) {
+        Ok(p) => Arm::new(p),
+        Err(code) => return code,
+    };
+    let mut run_args = profile.map_or(String::new(), |p| format!(" --profile {}", p.display()));
+    let cancel = Arc::new(AtomicBool::new(false));
+    let (machine, start): (Box<dyn Machine>, Steps) = match &target {
+        Target::Sim(w) => match load_world(w.as_deref()) {
+            Ok(world) => {
+                if let Some(w) = w {
+                    run_args.push_str(&format!(" --world {}", w.display()));
+                }
+                (Box::new(Sim::new(arm.clone(), Box::new(world))), [0; 6])
+            }
+            Err(code) => return code,
+        },
+        Target::Board(link) => match open_board(link, cancel.clone()) {
+            Ok((board, Ok(start))) => {
+                run_args.push_str(&format!(" --port {}", link.port));
+                (Box::new(board), start)
+            }
+            Ok((_, Err(why))) => return unknown_position(&link.port, &why),
+            Err(code) => return code,
+        },
+    };
+    let setup = repl::Setup {
+        arm,
+        machine,
+        start,
+        run_args,
+        out: repl::Out::new(Box::new(std::io::stdout())),
+        cancel,
+        running: Arc::new(AtomicBool::new(false)),
+    };
+    ExitCode::from(repl::run(setup, echo).clamp(0, 255) as u8)
 }
 
 fn cmd_board(

@@ -4,7 +4,6 @@
 //! host, the host killed with -9 and restarted, a board reset. Every child is
 //! bounded in time and killed on the way out.
 
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
@@ -12,27 +11,11 @@ use std::time::{Duration, Instant};
 
 const ARM: &str = env!("CARGO_BIN_EXE_arm");
 
-/// A scratch directory per test, removed at its end.
-struct Scratch(PathBuf);
-
-impl std::ops::Deref for Scratch {
-    type Target = Path;
-    fn deref(&self) -> &Path {
-        &self.0
-    }
-}
-
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
+mod common;
+use common::Scratch;
 
 fn dir(test: &str) -> Scratch {
-    let d = std::env::temp_dir().join(format!("armscript-proc-{}-{test}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    Scratch(d)
+    common::scratch("proc", test)
 }
 
 fn signal(pid: u32, sig: i32) {
@@ -98,28 +81,7 @@ struct BoardProc {
 impl BoardProc {
     fn start(d: &Path, extra: &[&str]) -> BoardProc {
         let link = d.join("link");
-        let mut child = Command::new(ARM)
-            .arg("board")
-            .arg("--link")
-            .arg(&link)
-            .args(extra)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap();
-        let out = child.stdout.take().unwrap();
-        let (tx, lines) = mpsc::channel();
-        std::thread::spawn(move || {
-            for l in BufReader::new(out).lines().map_while(Result::ok) {
-                if tx.send(l).is_err() {
-                    break;
-                }
-            }
-        });
-        let first = lines
-            .recv_timeout(Duration::from_secs(10))
-            .expect("the board did not come up");
-        assert!(first.starts_with("link "), "{first}");
+        let (child, lines) = common::start_board(&link, extra);
         BoardProc {
             proc: Proc { child: Some(child) },
             lines,

@@ -11,8 +11,8 @@ pub mod statements;
 pub use rhai_code::{RESULT, compile_snippet};
 
 use crate::diag::{Code, Error};
-use crate::kinematics::Arm;
 use crate::kinematics::line::Axis;
+use crate::kinematics::{Arm, Steps};
 use crate::syntax::ast::*;
 use crate::vm::value::Value;
 use instr::*;
@@ -82,11 +82,7 @@ pub fn compile_with(src: &Source, arm: &Arm, predeclared: &[String]) -> Result<P
 
 /// As [`compile`], checked from a given start pose (a real arm starts where
 /// the journal says it is; `None`: unknown).
-pub fn compile_at(
-    src: &Source,
-    arm: &Arm,
-    start: Option<crate::kinematics::Steps>,
-) -> Result<Program, Error> {
+pub fn compile_at(src: &Source, arm: &Arm, start: Option<Steps>) -> Result<Program, Error> {
     compile_from(src, arm, &[], start)
 }
 
@@ -94,12 +90,52 @@ fn compile_from(
     src: &Source,
     arm: &Arm,
     predeclared: &[String],
-    start: Option<crate::kinematics::Steps>,
+    start: Option<Steps>,
 ) -> Result<Program, Error> {
+    let names = predeclared
+        .iter()
+        .map(|n| Predeclared {
+            name: n.clone(),
+            value: None,
+        })
+        .collect();
+    compile_in(src, arm, &Context { names, start })
+}
+
+/// A name that exists before the source (a REPL session's variable), with its
+/// value when that is a number, so the checker can use it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Predeclared {
+    pub name: String,
+    pub value: Option<f64>,
+}
+
+/// What a compilation starts from.
+#[derive(Debug, Clone, Default)]
+pub struct Context {
+    /// Names declared before the source, in slot order (slots 0, 1, …).
+    pub names: Vec<Predeclared>,
+    /// The pose the static check starts from (`None`: unknown).
+    pub start: Option<Steps>,
+}
+
+/// As [`compile`], in a context: a REPL statement compiles with the session's
+/// variables declared and is checked from the arm's current pose.
+pub fn compile_in(src: &Source, arm: &Arm, ctx: &Context) -> Result<Program, Error> {
     let ast = crate::syntax::parse(&src.text)?;
+    // A session value is a constant of this source only if nothing in it can
+    // change the variable (an assignment, a `-> name`, or any Rhai).
+    let mut changed = std::collections::HashSet::new();
+    let any_rhai = assigned_names(&ast, &mut changed);
     let mut c = Compiler::new(src, arm);
-    for n in predeclared {
-        c.declare_raw(n);
+    for n in &ctx.names {
+        let slot = c.declare_raw(&n.name);
+        if let Some(v) = n.value
+            && !any_rhai
+            && !changed.contains(n.name.as_str())
+        {
+            c.consts.insert(slot, v);
+        }
     }
     c.rhai_state.present = rhai_code::has_rhai(&ast);
     c.block(&ast)?;
@@ -107,8 +143,38 @@ fn compile_from(
     let (program, consts) = c.finish();
     // A Rhai block changes only the variables it names (they are no longer
     // constants), so what is left in `consts` still holds.
-    check::check_from(&program, arm, &consts, start)?;
+    check::check_from(&program, arm, &consts, ctx.start)?;
     Ok(program)
+}
+
+/// Collect the names a block assigns (`x = …`, `-> x`); true if it has Rhai.
+fn assigned_names<'s>(stmts: &'s [Stmt], out: &mut std::collections::HashSet<&'s str>) -> bool {
+    let mut rhai = false;
+    for s in stmts {
+        match &s.kind {
+            StmtKind::Assign(n, _) => {
+                out.insert(&n.name);
+            }
+            StmtKind::If(_, a, b) => {
+                rhai |= assigned_names(a, out);
+                if let Some(b) = b {
+                    rhai |= assigned_names(b, out);
+                }
+            }
+            StmtKind::Repeat(_, b) | StmtKind::While(_, b) => rhai |= assigned_names(b, out),
+            StmtKind::Command(c) => {
+                if let Some(b) = &c.bind {
+                    out.insert(&b.name);
+                }
+                if let Some(b) = &c.else_block {
+                    rhai |= assigned_names(b, out);
+                }
+            }
+            StmtKind::Rhai(_) | StmtKind::Use(_) => rhai = true,
+            StmtKind::Let(..) | StmtKind::Param(..) | StmtKind::Print(_) | StmtKind::Report(_) => {}
+        }
+    }
+    rhai
 }
 
 struct Compiler<'a> {

@@ -279,7 +279,7 @@ impl Arm {
     }
 
     /// Counter value nearest to an angle of a joint.
-    fn counter_for(&self, joint: usize, deg: f64) -> i64 {
+    pub fn counter_for(&self, joint: usize, deg: f64) -> i64 {
         let p = &self.profile;
         match joint {
             WAIST => ((deg - p.home.waist_deg) / p.steps.waist_deg).round() as i64,

@@ -1,0 +1,143 @@
+//! `arm repl`: type a statement, watch the arm move — the interactive side of
+//! the paper's BASIC workflow. Each input (a statement, a block, a REPL word
+//! or a `:command`) compiles and passes the same checks as a script, from the
+//! arm's current pose, and runs at once; the pose follows. With a terminal it
+//! is a rustyline prompt ([`edit`]); with piped input the lines run as a
+//! scripted session with plain output ([`scripted`]). docs/repl.md has a
+//! sample session.
+
+mod edit;
+mod help;
+mod input;
+mod session;
+mod show;
+mod words;
+
+pub use edit::{CONTINUATION, PROMPT, candidates, history_path};
+pub use input::is_complete;
+pub use session::{Flow, HEADER_LINES, Out, Session, Setup};
+
+use std::io::{BufRead, IsTerminal};
+
+/// Run a session on stdin: the prompt on a terminal, else the piped lines.
+/// Returns the exit code: 0, or with piped input the code of the first error.
+pub fn run(setup: Setup, echo: bool) -> i32 {
+    let interactive = std::io::stdin().is_terminal();
+    interrupt::install(setup.cancel.clone(), setup.running.clone(), !interactive);
+    let mut session = Session::new(setup);
+    if interactive {
+        edit::interactive(&mut session)
+    } else {
+        scripted(&mut session, std::io::stdin().lock(), echo)
+    }
+}
+
+/// Ctrl-C (SIGINT only: SIGTERM and SIGHUP still end the process). While a
+/// statement runs, the first stops it at its next increment and a second
+/// ends the REPL (exit 130); with nothing running it ends a piped session,
+/// and at a prompt the terminal is in raw mode, so Ctrl-C is a key there.
+#[cfg(unix)]
+mod interrupt {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::{Arc, OnceLock};
+
+    static CANCEL: OnceLock<Arc<AtomicBool>> = OnceLock::new();
+    static RUNNING: OnceLock<Arc<AtomicBool>> = OnceLock::new();
+    static EXIT_WHEN_IDLE: AtomicBool = AtomicBool::new(false);
+
+    extern "C" fn on_sigint(_: libc::c_int) {
+        // Only atomic loads and stores, and _exit: all async-signal-safe.
+        let running = RUNNING.get().is_some_and(|r| r.load(Ordering::Relaxed));
+        let stop = CANCEL.get();
+        if running && let Some(c) = stop {
+            if !c.swap(true, Ordering::Relaxed) {
+                return;
+            }
+        } else if !EXIT_WHEN_IDLE.load(Ordering::Relaxed) {
+            return;
+        }
+        // SAFETY: _exit ends the process without running anything else.
+        unsafe { libc::_exit(130) }
+    }
+
+    pub fn install(cancel: Arc<AtomicBool>, running: Arc<AtomicBool>, exit_when_idle: bool) {
+        let _ = CANCEL.set(cancel);
+        let _ = RUNNING.set(running);
+        EXIT_WHEN_IDLE.store(exit_when_idle, Ordering::Relaxed);
+        // SAFETY: a zeroed sigaction is valid; the handler is async-signal-safe.
+        unsafe {
+            let mut sa: libc::sigaction = std::mem::zeroed();
+            sa.sa_sigaction = on_sigint as *const () as libc::sighandler_t;
+            sa.sa_flags = libc::SA_RESTART;
+            libc::sigemptyset(&mut sa.sa_mask);
+            libc::sigaction(libc::SIGINT, &sa, std::ptr::null_mut());
+        }
+    }
+}
+
+#[cfg(not(unix))]
+mod interrupt {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+
+    pub fn install(cancel: Arc<AtomicBool>, running: Arc<AtomicBool>, exit_when_idle: bool) {
+        let _ = ctrlc::set_handler(move || {
+            if running.load(Ordering::Relaxed) && !cancel.swap(true, Ordering::Relaxed) {
+                return;
+            }
+            if running.load(Ordering::Relaxed) || exit_when_idle {
+                std::process::exit(130);
+            }
+        });
+    }
+}
+
+/// Run lines as a session: each complete input is handled as if typed. With
+/// `echo`, each line is shown after the prompt first, as on a terminal.
+/// Returns 0, or the exit code of the first error.
+pub fn scripted(session: &mut Session, mut input: impl BufRead, echo: bool) -> i32 {
+    let mut buf = String::new();
+    let mut line = Vec::new();
+    let mut number = 0;
+    loop {
+        line.clear();
+        match input.read_until(b'\n', &mut line) {
+            Ok(0) => break,
+            Ok(_) => {}
+            Err(e) => {
+                session.write(&format!("arm repl: cannot read the input: {e}\n"));
+                return 74;
+            }
+        }
+        number += 1;
+        while matches!(line.last(), Some(b'\n' | b'\r')) {
+            line.pop();
+        }
+        let text = match String::from_utf8(std::mem::take(&mut line)) {
+            Ok(t) => t,
+            Err(_) => {
+                session.reject(&format!("input line {number} is not valid UTF-8 text"));
+                continue;
+            }
+        };
+        if echo {
+            let p = if buf.is_empty() { PROMPT } else { CONTINUATION };
+            session.write(&format!("{p}{text}\n"));
+        }
+        if !buf.is_empty() {
+            buf.push('\n');
+        }
+        buf.push_str(&text);
+        if is_complete(&buf) {
+            let chunk = std::mem::take(&mut buf);
+            if session.handle(&chunk) == Flow::Quit {
+                return session.status();
+            }
+        }
+    }
+    // An open block at the end: the parser says what is missing.
+    if !buf.trim().is_empty() {
+        session.handle(&buf);
+    }
+    session.status()
+}

@@ -1,0 +1,759 @@
+//! A REPL session: the host (machine, step counters, speed, trace) that
+//! outlives each statement, the session's variables and named points, and
+//! the transcript of what ran, which `:save` writes as a script.
+//!
+//! Every input is compiled and checked as a script is, from the arm's
+//! current pose, with the session's variables declared; only then does it
+//! run. Its trace rows carry the line it will have in the saved script, so
+//! `arm run --trace` of that script gives the same rows.
+
+use super::help;
+use super::input::comment_start;
+use super::show;
+use super::words;
+use crate::compile::instr::{Instr, Program, fmt_num};
+use crate::compile::statements::did_you_mean;
+use crate::compile::{Context, Predeclared, Source, compile_in};
+use crate::diag::{self, Code, Error, Phase};
+use crate::kinematics::{Arm, GRIP, Steps};
+use crate::machine::{Machine, Sensors};
+use crate::syntax::ast::Span;
+use crate::vm::Vm;
+use crate::vm::host::{Host, TraceRow, TraceSink};
+use crate::vm::value::Value;
+use std::cell::{Cell, RefCell};
+use std::collections::VecDeque;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::rc::Rc;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Lines of the header `:save` writes before the transcript.
+pub const HEADER_LINES: usize = 2;
+/// Trace rows a session keeps for `:trace` (the oldest go first).
+pub const MAX_TRACE_ROWS: usize = 100_000;
+/// Rows `:trace` shows without a count.
+const TRACE_DEFAULT: usize = 10;
+
+/// Where the session writes: one stream for output, results and errors, so
+/// a transcript reads in order; `print` (from `.arm` or Rhai) writes here too.
+#[derive(Clone)]
+pub struct Out(crate::vm::Output);
+
+impl Out {
+    pub fn new(w: Box<dyn Write>) -> Out {
+        Out(Rc::new(RefCell::new(w)))
+    }
+}
+
+impl Write for Out {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.borrow_mut().write(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.0.borrow_mut().flush()
+    }
+}
+
+/// Trace rows, renumbered to the lines they will have in the saved script.
+struct SessionTrace {
+    rows: Rc<RefCell<VecDeque<TraceRow>>>,
+    offset: Rc<Cell<usize>>,
+}
+
+impl TraceSink for SessionTrace {
+    fn row(&mut self, row: &TraceRow) {
+        let mut r = *row;
+        r.line += self.offset.get();
+        let mut rows = self.rows.borrow_mut();
+        if rows.len() == MAX_TRACE_ROWS {
+            rows.pop_front();
+        }
+        rows.push_back(r);
+    }
+}
+
+/// What the session does after an input.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Flow {
+    Continue,
+    Quit,
+}
+
+/// What a session is built from.
+pub struct Setup {
+    pub arm: Arm,
+    pub machine: Box<dyn Machine>,
+    /// Where the arm stands (step counters; home on the simulator).
+    pub start: Steps,
+    /// Added to `arm run FILE` in the saved header (e.g. ` --world w.toml`).
+    pub run_args: String,
+    pub out: Out,
+    /// Set (by Ctrl-C) to stop a move at its next increment.
+    pub cancel: Arc<AtomicBool>,
+    /// True while a statement runs (so Ctrl-C knows what to stop).
+    pub running: Arc<AtomicBool>,
+}
+
+/// The host state a statement can change besides variables.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct HostState {
+    counters: Steps,
+    speed: u32,
+    temperature_c: f64,
+    commands: u64,
+}
+
+pub struct Session {
+    arm: Arm,
+    host: Rc<RefCell<Host>>,
+    vars: Vec<(String, Value)>,
+    points: Vec<(String, Steps)>,
+    transcript: Vec<String>,
+    trace: Rc<RefCell<VecDeque<TraceRow>>>,
+    offset: Rc<Cell<usize>>,
+    cancel: Arc<AtomicBool>,
+    running: Arc<AtomicBool>,
+    out: Out,
+    run_args: String,
+    sensors: Option<Sensors>,
+    status: i32,
+}
+
+fn split_word(t: &str) -> (&str, &str) {
+    let t = t.trim_start();
+    match t.find(char::is_whitespace) {
+        Some(i) => (&t[..i], t[i..].trim()),
+        None => (t, ""),
+    }
+}
+
+/// What a REPL word became, shown before it runs.
+fn expansion_note(ex: &words::Expansion) -> String {
+    let mut s = format!("  = {}\n", ex.text);
+    if let Some(n) = &ex.note {
+        s.push_str(&format!("  ({n})\n"));
+    }
+    s
+}
+
+fn usage(msg: impl Into<String>) -> Error {
+    Error::new(Phase::Script, Code::BadParam, msg)
+}
+
+impl Session {
+    pub fn new(s: Setup) -> Session {
+        let mut host = Host::new(s.arm.clone(), s.machine);
+        host.counters = s.start;
+        host.cancel = s.cancel.clone();
+        let trace = Rc::new(RefCell::new(VecDeque::new()));
+        let offset = Rc::new(Cell::new(0));
+        host.trace = Box::new(SessionTrace {
+            rows: trace.clone(),
+            offset: offset.clone(),
+        });
+        let sensors = host.sensors().ok();
+        // A saved session replays from where this one started.
+        let mut transcript = vec![];
+        if s.start != [0; 6] {
+            transcript.push(format!(
+                "{}; {}  # where the session started",
+                words::goto(&s.arm, &s.start),
+                words::grip_text(&s.arm, s.start[GRIP])
+            ));
+        }
+        Session {
+            arm: s.arm,
+            host: Rc::new(RefCell::new(host)),
+            vars: vec![],
+            points: vec![],
+            transcript,
+            trace,
+            offset,
+            cancel: s.cancel,
+            running: s.running,
+            out: s.out,
+            run_args: s.run_args,
+            sensors,
+            status: 0,
+        }
+    }
+
+    /// An input the REPL cannot take at all: an error, and nothing runs.
+    pub fn reject(&mut self, msg: &str) {
+        let e = Error::new(Phase::Script, Code::Syntax, msg);
+        self.fail(&e, "input", "");
+    }
+
+    /// What the session drives (`simulator`, or the board's port).
+    pub fn machine_name(&self) -> String {
+        self.host.borrow().machine.name()
+    }
+
+    /// 0 while nothing failed, else the exit code of the first error.
+    pub fn status(&self) -> i32 {
+        self.status
+    }
+
+    pub fn variable_names(&self) -> Vec<String> {
+        self.vars.iter().map(|v| v.0.clone()).collect()
+    }
+
+    pub fn point_names(&self) -> Vec<String> {
+        self.points.iter().map(|p| p.0.clone()).collect()
+    }
+
+    /// The script `:save` would write now.
+    pub fn script(&self, file: &str) -> String {
+        let mut s = format!(
+            "# armscript session saved by `arm repl`: run it with `arm run {file}{}`.\n\
+             # The `# here NAME: counters …` lines are its named points; `:load` restores them.\n",
+            self.run_args
+        );
+        for l in &self.transcript {
+            s.push_str(l);
+            s.push('\n');
+        }
+        s
+    }
+
+    pub fn write(&mut self, text: &str) {
+        let _ = self.out.write_all(text.as_bytes());
+        let _ = self.out.flush();
+    }
+
+    fn fail(&mut self, e: &Error, name: &str, text: &str) {
+        let r = diag::render(e, name, text);
+        self.write(&r);
+        if self.status == 0 {
+            self.status = e.phase.exit_code();
+        }
+    }
+
+    /// An error about a whole input (no caret: it would underline all of it).
+    fn fail_line(&mut self, e: Error) {
+        self.fail(&e, "input", "");
+    }
+
+    /// Handle one complete input: a statement or block, a REPL word, or a `:command`.
+    pub fn handle(&mut self, input: &str) -> Flow {
+        let text = input.trim_end();
+        let t = text.trim_start();
+        if t.is_empty() {
+            return Flow::Continue;
+        }
+        if t.starts_with(':') {
+            return self.command(t);
+        }
+        let (first, _) = split_word(t);
+        match first {
+            "jog" | "here" => {
+                let line = match comment_start(t) {
+                    Some(i) => t[..i].trim_end(),
+                    None => t,
+                };
+                let (_, args) = split_word(line);
+                if line.contains(['\n', ';', '{']) {
+                    let e = usage(format!("`{first}` works only on a line of its own"));
+                    self.fail_line(e);
+                } else if first == "jog" {
+                    self.jog(line, args);
+                } else {
+                    self.here(args);
+                }
+            }
+            _ => self.statements(text),
+        }
+        Flow::Continue
+    }
+
+    fn statements(&mut self, text: &str) {
+        let expanded = match words::expand_gotos(text, &self.arm, &self.points) {
+            Ok(t) => t,
+            Err(e) => return self.fail(&e, "input", text),
+        };
+        let (first, _) = split_word(text);
+        if first == "else" || first.starts_with("else{") {
+            let at = text.len() - text.trim_start().len();
+            let e = Error::script(Code::Syntax, "`else` without an `if`", Span::new(at, at + 4)).help(
+                "an input ends where its braces balance: write `} else {` on the line that closes the `if`",
+            );
+            return self.fail(&e, "input", text);
+        }
+        // A `goto` stays readable in the saved script as a comment after its
+        // statement (replacements never cross a line, so the lines pair up).
+        let lines = text
+            .lines()
+            .zip(expanded.lines())
+            .map(|(typed, ran)| {
+                if typed != ran && comment_start(typed).is_none() {
+                    format!("{ran}  # {}", typed.trim())
+                } else {
+                    ran.to_string()
+                }
+            })
+            .collect();
+        self.run_chunk(&Source::new("input", expanded), lines, 0);
+    }
+
+    fn context(&self) -> Context {
+        Context {
+            names: self
+                .vars
+                .iter()
+                .map(|(n, v)| Predeclared {
+                    name: n.clone(),
+                    value: match v {
+                        Value::Num(x) => Some(*x),
+                        _ => None,
+                    },
+                })
+                .collect(),
+            start: Some(self.host.borrow().counters),
+        }
+    }
+
+    fn host_state(&self) -> HostState {
+        let h = self.host.borrow();
+        HostState {
+            counters: h.counters,
+            speed: h.speed,
+            temperature_c: h.temperature_c,
+            commands: h.commands,
+        }
+    }
+
+    /// Compile, check and run one input. On success its `recorded` lines join
+    /// the transcript; they stand at line `lead + 1` onward for the trace.
+    fn run_chunk(&mut self, src: &Source, recorded: Vec<String>, lead: usize) -> bool {
+        let program = match compile_in(src, &self.arm, &self.context()) {
+            Ok(p) => p,
+            Err(e) => {
+                self.fail(&e, &src.name, &src.text);
+                return false;
+            }
+        };
+        let before = self.host_state();
+        self.offset.set(HEADER_LINES + self.transcript.len() + lead);
+        let mut vm = Vm::with_shared(&program, self.host.clone(), self.out.0.clone());
+        vm.set_slots(self.vars.iter().map(|v| v.1.clone()).collect());
+        if !program.rhai.is_empty() {
+            match crate::script::Engine::load(&program, &self.cancel) {
+                Ok(engine) => vm.set_script_host(Box::new(engine)),
+                Err(e) => {
+                    self.fail(&e, &src.name, &src.text);
+                    return false;
+                }
+            }
+        }
+        self.cancel.store(false, Ordering::Relaxed);
+        self.running.store(true, Ordering::Relaxed);
+        let result = vm.run();
+        self.running.store(false, Ordering::Relaxed);
+        let slots = vm.slots().to_vec();
+        drop(vm);
+        let ok = match result {
+            Ok(outcome) => {
+                self.vars = program
+                    .slots
+                    .iter()
+                    .zip(slots)
+                    .filter(|(n, _)| !n.starts_with('$'))
+                    .map(|(n, v)| (n.clone(), v))
+                    .collect();
+                let mut report = String::new();
+                for (k, v) in &outcome.report {
+                    report.push_str(&format!("{k} = {v}\n"));
+                }
+                self.write(&report);
+                self.transcript.extend(recorded);
+                true
+            }
+            Err(e) => {
+                self.fail(&e, &src.name, &src.text);
+                self.record_stop(&before, &src.text, &e);
+                false
+            }
+        };
+        self.after(&program, &before);
+        ok
+    }
+
+    /// A statement that failed after it changed the arm or the host: the
+    /// transcript notes it and takes the saved script to the same state, so
+    /// what follows replays from where the arm really is.
+    fn record_stop(&mut self, before: &HostState, text: &str, e: &Error) {
+        let now = self.host_state();
+        let mut restore = vec![];
+        if now.speed != before.speed {
+            restore.push(format!("speed {}", now.speed));
+        }
+        if now.temperature_c != before.temperature_c {
+            restore.push(format!("temperature {}", fmt_num(now.temperature_c)));
+        }
+        if now.counters != before.counters {
+            restore.push(words::goto(&self.arm, &now.counters));
+            if now.counters[GRIP] != before.counters[GRIP] {
+                restore.push(words::grip_text(&self.arm, now.counters[GRIP]));
+            }
+        }
+        if restore.is_empty() {
+            return;
+        }
+        let message = e.message.lines().next().unwrap_or("");
+        let what = if message.starts_with('`') {
+            message.to_string()
+        } else {
+            let first = text.lines().next().unwrap_or("").trim();
+            format!("`{first}`: {message}")
+        };
+        self.transcript
+            .push(format!("# stopped: {what} [{}]", e.code.id()));
+        self.transcript
+            .push(format!("{}  # where it stopped", restore.join("; ")));
+    }
+
+    /// After an input that moved (or could have moved) the arm: the pose, and
+    /// any sensor that changed.
+    fn after(&mut self, program: &Program, before: &HostState) {
+        let moving = program
+            .code
+            .iter()
+            .any(|i| i.is_motion() && !matches!(i, Instr::Speed(_) | Instr::Temperature(_)));
+        let now = self.host_state();
+        if !moving && now.counters == before.counters && now.commands == before.commands {
+            return;
+        }
+        let mut text = show::after_motion(&self.host.borrow());
+        let reading = self.host.borrow_mut().sensors().ok();
+        if let (Some(old), Some(new)) = (self.sensors, reading)
+            && let Some(c) = show::sensor_changes(&old, &new)
+        {
+            text.push_str(&c);
+        }
+        if reading.is_some() {
+            self.sensors = reading;
+        }
+        self.write(&text);
+    }
+
+    fn jog(&mut self, line: &str, args: &str) {
+        let counters = self.host.borrow().counters;
+        let ex =
+            match words::parse_jog(args).and_then(|j| words::jog(&self.arm, &counters, &j, line)) {
+                Ok(ex) => ex,
+                Err(e) => return self.fail_line(e),
+            };
+        self.write(&expansion_note(&ex));
+        let recorded = vec![format!("{}  # {line}", ex.text)];
+        self.run_chunk(&Source::new("jog", ex.text), recorded, 0);
+    }
+
+    fn here(&mut self, name: &str) {
+        if !words::valid_name(name) {
+            let e = usage(if name.is_empty() {
+                "`here` needs a name for the point: here NAME".to_string()
+            } else {
+                format!("`{name}` cannot name a point: use letters, digits and `_`, not a keyword")
+            })
+            .help("e.g. `here above_cup`, then `goto above_cup`");
+            return self.fail_line(e);
+        }
+        let c = self.host.borrow().counters;
+        match self.points.iter_mut().find(|p| p.0 == name) {
+            Some(p) => p.1 = c,
+            None => self.points.push((name.to_string(), c)),
+        }
+        self.transcript
+            .push(words::here_marker(&self.arm, name, &c));
+        let text = format!(
+            "  point {name} = {}\n",
+            show::pose_line(&self.host.borrow().pose())
+        );
+        self.write(&text);
+    }
+
+    fn command(&mut self, t: &str) -> Flow {
+        let (cmd, arg) = split_word(t);
+        match cmd {
+            ":help" | ":h" | ":?" => {
+                let text = if arg.is_empty() {
+                    Some(help::overview())
+                } else {
+                    help::topic(arg)
+                };
+                match text {
+                    Some(s) => self.write(&s),
+                    None => {
+                        let mut e = usage(format!("no help on `{arg}`"));
+                        e = match did_you_mean(arg, help::topics()) {
+                            Some(m) => e.help(format!("did you mean `{m}`?")),
+                            None => e.help("`:help` lists the statements, words and commands"),
+                        };
+                        self.fail_line(e);
+                    }
+                }
+            }
+            ":pose" => {
+                let s = show::full_pose(&self.host.borrow());
+                self.write(&s);
+            }
+            ":sensors" => {
+                let r = self.host.borrow_mut().sensors();
+                match r {
+                    Ok(s) => {
+                        let held = self.host.borrow_mut().machine.held();
+                        self.sensors = Some(s);
+                        self.write(&show::sensors(&s, held.as_deref()));
+                    }
+                    Err(e) => {
+                        let why = match e {
+                            crate::vm::host::MotionError::Machine(m) => m.to_string(),
+                            other => format!("{other:?}"),
+                        };
+                        let e = Error::new(
+                            Phase::Io,
+                            Code::Sensor,
+                            format!("cannot read the sensors: {why}"),
+                        );
+                        self.fail_line(e);
+                    }
+                }
+            }
+            ":trace" => self.show_trace(arg),
+            ":compile" => self.compile_only(arg),
+            ":points" => {
+                let mut s = String::new();
+                let w = self.points.iter().map(|p| p.0.len()).max().unwrap_or(0);
+                for (n, c) in &self.points {
+                    let pose = show::pose_line(&self.arm.pose(c));
+                    s.push_str(&format!("  {n:<w$} = {pose}\n"));
+                }
+                if s.is_empty() {
+                    s = "  no points yet: `here NAME` teaches one\n".into();
+                }
+                self.write(&s);
+            }
+            ":save" => self.save(arg),
+            ":load" => self.load(arg),
+            ":quit" | ":q" | ":exit" => return Flow::Quit,
+            _ => {
+                let e = Error::new(
+                    Phase::Script,
+                    Code::UnknownStatement,
+                    format!("unknown command `{cmd}`"),
+                );
+                let e = match did_you_mean(cmd, help::COMMANDS.iter().map(|c| c.name)) {
+                    Some(m) => e.help(format!("did you mean `{m}`?")),
+                    None => e.help("`:help` lists the commands"),
+                };
+                self.fail_line(e);
+            }
+        }
+        Flow::Continue
+    }
+
+    fn show_trace(&mut self, arg: &str) {
+        let rows = self.trace.borrow();
+        let n = match arg {
+            "" => TRACE_DEFAULT,
+            "all" => rows.len(),
+            _ => match arg.parse::<usize>() {
+                Ok(n) => n,
+                Err(_) => {
+                    drop(rows);
+                    let e = usage(format!("`{arg}` is not a number of rows"))
+                        .help("`:trace`, `:trace 50` or `:trace all`");
+                    return self.fail_line(e);
+                }
+            },
+        };
+        let from = rows.len().saturating_sub(n);
+        let last: Vec<TraceRow> = rows.iter().skip(from).copied().collect();
+        drop(rows);
+        self.write(&crate::run::trace_csv(&last));
+    }
+
+    /// `:compile`: what an input would run, compiled and checked from here.
+    fn compile_only(&mut self, arg: &str) {
+        if arg.is_empty() {
+            return self.fail_line(usage("`:compile` needs a statement: :compile <statement>"));
+        }
+        let (first, rest) = split_word(arg);
+        let text = if first == "jog" {
+            let c = self.host.borrow().counters;
+            match words::parse_jog(rest).and_then(|j| words::jog(&self.arm, &c, &j, arg)) {
+                Ok(ex) => {
+                    self.write(&expansion_note(&ex));
+                    ex.text
+                }
+                Err(e) => return self.fail_line(e),
+            }
+        } else {
+            match words::expand_gotos(arg, &self.arm, &self.points) {
+                Ok(x) => x,
+                Err(e) => return self.fail(&e, "input", arg),
+            }
+        };
+        let src = Source::new("input", text);
+        match compile_in(&src, &self.arm, &self.context()) {
+            Ok(p) => self.write(&p.disassemble()),
+            Err(e) => self.fail(&e, &src.name, &src.text),
+        }
+    }
+
+    fn save(&mut self, file: &str) {
+        if file.is_empty() {
+            return self.fail_line(usage("`:save` needs a file name: :save FILE"));
+        }
+        let text = self.script(file);
+        match std::fs::write(file, &text) {
+            Ok(()) => {
+                let n = self.transcript.len();
+                self.write(&format!(
+                    "  saved {n} line{} and {} point{} to {file}\n",
+                    if n == 1 { "" } else { "s" },
+                    self.points.len(),
+                    if self.points.len() == 1 { "" } else { "s" }
+                ));
+            }
+            Err(e) => {
+                let e = Error::new(Phase::Io, Code::Io, format!("cannot write {file}: {e}"));
+                self.fail_line(e);
+            }
+        }
+    }
+
+    fn load(&mut self, file: &str) {
+        if file.is_empty() {
+            return self.fail_line(usage("`:load` needs a file name: :load FILE"));
+        }
+        let io =
+            |why: String| Error::new(Phase::Io, Code::Io, format!("cannot read {file}: {why}"));
+        // Not a device or a pipe: reading one could wait for ever.
+        let bytes = match std::fs::metadata(file) {
+            Ok(m) if !m.is_file() => Err(io("not a regular file".into())),
+            Ok(_) => std::fs::read(file).map_err(|e| io(e.to_string())),
+            Err(e) => Err(io(e.to_string())),
+        };
+        let text = match bytes.and_then(|b| Source::from_bytes(file, b)) {
+            Ok(src) => src.text,
+            Err(e) => return self.fail(&e, file, ""),
+        };
+        let text = match words::expand_gotos(&text, &self.arm, &self.points) {
+            Ok(x) => x,
+            Err(e) => return self.fail(&e, file, &text),
+        };
+        let dir = match Path::new(file).parent() {
+            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        let mut recorded = vec![format!("# :load {file}")];
+        recorded.extend(text.lines().map(str::to_string));
+        let src = Source::new(file, text.clone()).with_dir(dir);
+        if self.run_chunk(&src, recorded, 1) {
+            let mut taught = 0;
+            for (name, c) in text.lines().filter_map(words::parse_marker) {
+                taught += 1;
+                match self.points.iter_mut().find(|p| p.0 == name) {
+                    Some(p) => p.1 = c,
+                    None => self.points.push((name, c)),
+                }
+            }
+            let lines = text.lines().count();
+            let mut msg = format!("  loaded {file} ({lines} lines");
+            if taught > 0 {
+                msg.push_str(&format!(
+                    ", {taught} point{}",
+                    if taught == 1 { "" } else { "s" }
+                ));
+            }
+            msg.push_str(")\n");
+            self.write(&msg);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::machine::scripted::Scripted;
+    use crate::profile::Profile;
+
+    /// Output the test can read back.
+    #[derive(Clone, Default)]
+    struct Buf(Rc<RefCell<Vec<u8>>>);
+
+    impl Write for Buf {
+        fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+            self.0.borrow_mut().extend_from_slice(b);
+            Ok(b.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    fn session(machine: Box<dyn Machine>, start: Steps) -> (Session, Buf) {
+        let buf = Buf::default();
+        let s = Session::new(Setup {
+            arm: Arm::new(Profile::rm101()),
+            machine,
+            start,
+            run_args: String::new(),
+            out: Out::new(Box::new(buf.clone())),
+            cancel: Arc::new(AtomicBool::new(false)),
+            running: Arc::new(AtomicBool::new(false)),
+        });
+        (s, buf)
+    }
+
+    fn text(b: &Buf) -> String {
+        String::from_utf8_lossy(&b.0.borrow()).into_owned()
+    }
+
+    #[test]
+    fn sensors_that_change_are_shown() {
+        let (mut s, out) = session(Box::new(Scripted::trip_at(0, 3)), [0; 6]);
+        s.handle("joints shoulder=41 elbow=111.32");
+        assert!(!text(&out).contains("sensors:"), "{}", text(&out));
+        s.handle("hmove z=-10 dx=5 count=10 until light");
+        assert!(
+            text(&out).contains(
+                "  sensors: light_upper blocked (was clear), light_lower blocked (was clear), \
+                 touch_left closed (was open), touch_right closed (was open)\n"
+            ),
+            "{}",
+            text(&out)
+        );
+        assert_eq!(s.status(), 0);
+    }
+
+    #[test]
+    fn a_session_away_from_home_saves_where_it_started() {
+        let start = [25, -100, -829, -1406, 1406, -50];
+        let (mut s, out) = session(Box::new(Scripted::new()), start);
+        s.handle("hmove z=-10 dx=5 count=1");
+        assert_eq!(s.status(), 0, "checked from the start pose: {}", text(&out));
+        let script = s.script("f.arm");
+        let lines: Vec<&str> = script.lines().collect();
+        assert_eq!(
+            lines[HEADER_LINES],
+            "joints waist=1 shoulder=41 elbow=111.32; grip width=78  # where the session started"
+        );
+        assert_eq!(lines[HEADER_LINES + 1], "hmove z=-10 dx=5 count=1");
+    }
+
+    #[test]
+    fn variables_carry_over_and_failed_inputs_leave_none() {
+        let (mut s, out) = session(Box::new(Scripted::new()), [0; 6]);
+        s.handle("let a = 2");
+        s.handle("a = a + 1; let b = 1 / 0");
+        assert!(text(&out).contains("division by zero"), "{}", text(&out));
+        s.handle("print a");
+        assert!(text(&out).ends_with("\n2\n"), "{}", text(&out));
+        assert_eq!(s.variable_names(), ["a"]);
+        assert_eq!(s.status(), 70);
+    }
+}

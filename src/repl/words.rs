@@ -1,0 +1,727 @@
+//! The REPL's own words: `jog`, `here` and `goto`. Each becomes ordinary
+//! statements computed from the current pose (`turn`, `joints`, `grip`,
+//! `hmove`/`vmove`, `move`), so what runs is exactly what `:save` writes and
+//! `arm run` replays. A jog is planned here first, with the planner the VM
+//! uses, so one that would leave the limits is refused before anything moves.
+
+use crate::compile::check::kin_code;
+use crate::compile::statements::{KEYWORDS, did_you_mean};
+use crate::diag::{Code, Error, Phase};
+use crate::kinematics::line::{Axis as LineAxis, Extent, LineSpec};
+use crate::kinematics::{Arm, ELBOW, GRIP, JointTarget, KinError, SHOULDER, Steps, WAIST};
+use crate::syntax::ast::{ExprKind, Span, Stmt, StmtKind};
+
+/// What a jog moves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Axis {
+    Waist,
+    Shoulder,
+    Elbow,
+    Grip,
+    X,
+    Z,
+}
+
+/// The unit of a jog's amount.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Unit {
+    Steps,
+    Deg,
+    Mm,
+}
+
+impl Unit {
+    pub fn name(self) -> &'static str {
+        match self {
+            Unit::Steps => "steps",
+            Unit::Deg => "deg",
+            Unit::Mm => "mm",
+        }
+    }
+}
+
+/// One jog axis: its names, its default unit and the units it takes.
+pub struct AxisSpec {
+    pub name: &'static str,
+    pub alias: Option<&'static str>,
+    pub axis: Axis,
+    pub units: &'static [Unit],
+    pub doc: &'static str,
+}
+
+/// The jog axes; the first unit is the default.
+pub static AXES: &[AxisSpec] = &[
+    AxisSpec {
+        name: "waist",
+        alias: None,
+        axis: Axis::Waist,
+        units: &[Unit::Steps, Unit::Deg],
+        doc: "M1; positive turns to the right",
+    },
+    AxisSpec {
+        name: "shoulder",
+        alias: None,
+        axis: Axis::Shoulder,
+        units: &[Unit::Steps, Unit::Deg],
+        doc: "M2; positive raises the upper arm (the wrist keeps the hand level)",
+    },
+    AxisSpec {
+        name: "elbow",
+        alias: None,
+        axis: Axis::Elbow,
+        units: &[Unit::Steps, Unit::Deg],
+        doc: "M3; positive steps lower theta3 (method.md §3), positive degrees raise it",
+    },
+    AxisSpec {
+        name: "grip",
+        alias: Some("gripper"),
+        axis: Axis::Grip,
+        units: &[Unit::Steps, Unit::Mm],
+        doc: "M6; negative closes",
+    },
+    AxisSpec {
+        name: "x",
+        alias: None,
+        axis: Axis::X,
+        units: &[Unit::Mm],
+        doc: "wrist X, a straight horizontal line where the method allows",
+    },
+    AxisSpec {
+        name: "z",
+        alias: None,
+        axis: Axis::Z,
+        units: &[Unit::Mm],
+        doc: "wrist Z, a straight vertical line where the method allows",
+    },
+];
+
+/// Largest increment of a Cartesian jog: the paper's dX (method.md §4).
+pub const JOG_INCREMENT_MM: f64 = 5.0;
+
+/// A parsed `jog`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Jog {
+    pub axis: Axis,
+    pub amount: f64,
+    pub unit: Unit,
+}
+
+/// The statement a word became, and how, when that needs saying.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Expansion {
+    pub text: String,
+    pub note: Option<String>,
+}
+
+pub const JOG_USAGE: &str = "jog <axis> <±amount>[unit]";
+
+fn usage_error(msg: impl Into<String>) -> Error {
+    Error::new(Phase::Script, Code::BadParam, msg)
+}
+
+fn axis_names() -> impl Iterator<Item = &'static str> {
+    AXES.iter()
+        .flat_map(|a| std::iter::once(a.name).chain(a.alias))
+}
+
+fn parse_unit(s: &str) -> Option<Unit> {
+    match s {
+        "step" | "steps" => Some(Unit::Steps),
+        "deg" | "degrees" | "°" => Some(Unit::Deg),
+        "mm" => Some(Unit::Mm),
+        _ => None,
+    }
+}
+
+/// Parse the words after `jog`: an axis, a signed amount, an optional unit
+/// (attached, `+2deg`, or apart, `+2 deg`).
+pub fn parse_jog(args: &str) -> Result<Jog, Error> {
+    let example = "e.g. `jog shoulder +10`, `jog elbow -2deg`, `jog x +5`, `jog grip -100`";
+    let words: Vec<&str> = args.split_whitespace().collect();
+    let (Some(axis_word), Some(amount_word)) = (words.first(), words.get(1)) else {
+        return Err(
+            usage_error(format!("`jog` needs an axis and an amount: {JOG_USAGE}")).help(example),
+        );
+    };
+    let spec = AXES
+        .iter()
+        .find(|a| a.name == *axis_word || a.alias == Some(axis_word))
+        .ok_or_else(|| {
+            let e = usage_error(format!("`jog` has no axis `{axis_word}`"));
+            match did_you_mean(axis_word, axis_names()) {
+                Some(m) => e.help(format!("did you mean `{m}`?")),
+                None => e.help(format!(
+                    "the axes are: {}",
+                    AXES.iter().map(|a| a.name).collect::<Vec<_>>().join(", ")
+                )),
+            }
+        })?;
+    // The longest leading number (`1e3mm` is 1000 mm), then the unit.
+    let split = amount_word
+        .char_indices()
+        .map(|(i, _)| i)
+        .chain([amount_word.len()])
+        .rev()
+        .find(|i| amount_word[..*i].parse::<f64>().is_ok())
+        .unwrap_or(0);
+    let (num, attached) = amount_word.split_at(split);
+    let unit_word = match (attached, words.get(2)) {
+        ("", None) => None,
+        ("", Some(u)) => Some(*u),
+        (u, None) => Some(u),
+        (_, Some(extra)) => {
+            return Err(usage_error(format!("unexpected `{extra}` after the jog")).help(example));
+        }
+    };
+    if words.len() > 3 {
+        return Err(usage_error(format!("unexpected `{}` after the jog", words[3])).help(example));
+    }
+    let amount: f64 = num
+        .parse()
+        .ok()
+        .filter(|v: &f64| v.is_finite())
+        .ok_or_else(|| {
+            usage_error(format!("`{amount_word}` is not an amount: {JOG_USAGE}")).help(example)
+        })?;
+    let unit = match unit_word {
+        // ok: every axis in AXES has a unit.
+        None => spec.units[0],
+        Some(w) => parse_unit(w).ok_or_else(|| {
+            usage_error(format!("`{w}` is not a unit")).help("units: steps, deg, mm")
+        })?,
+    };
+    if !spec.units.contains(&unit) {
+        let allowed: Vec<&str> = spec.units.iter().map(|u| u.name()).collect();
+        return Err(usage_error(format!(
+            "`jog {}` moves in {}, not {}",
+            spec.name,
+            allowed.join(" or "),
+            unit.name()
+        )));
+    }
+    if unit == Unit::Steps && amount.fract() != 0.0 {
+        return Err(usage_error(format!(
+            "`{amount_word}` is not a whole number of motor steps"
+        )));
+    }
+    if amount == 0.0 {
+        return Err(usage_error("a jog of 0 would not move"));
+    }
+    Ok(Jog {
+        axis: spec.axis,
+        amount,
+        unit,
+    })
+}
+
+/// The shortest decimal text for `v`, to the two decimals the pose is shown
+/// with, that still means the same motor counter (`ok` says whether a value
+/// does): statements read `45.4`, not `45.400000000000006`.
+fn short(v: f64, ok: impl Fn(f64) -> bool) -> String {
+    for d in 0..=6 {
+        let s = trim(format!("{v:.d$}"));
+        if s.parse::<f64>()
+            .is_ok_and(|x| (x - v).abs() <= 0.005 && ok(x))
+        {
+            return s;
+        }
+    }
+    crate::compile::instr::fmt_num(v)
+}
+
+/// `12.3400` → `12.34`, `5.000` → `5`, `-0` → `0`.
+fn trim(s: String) -> String {
+    let t = if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.')
+    } else {
+        &s
+    };
+    if t == "-0" { "0".into() } else { t.into() }
+}
+
+/// A number to 3 decimals at most (mm in Cartesian jogs).
+fn mm(v: f64) -> String {
+    trim(format!("{v:.3}"))
+}
+
+/// The joint angle of a counter.
+fn angle(arm: &Arm, joint: usize, n: i64) -> f64 {
+    match joint {
+        WAIST => {
+            let p = &arm.profile;
+            p.home.waist_deg + n as f64 * p.steps.waist_deg
+        }
+        SHOULDER => arm.shoulder_deg(n),
+        _ => arm.elbow_deg(n),
+    }
+}
+
+/// A joint angle written so that it means counter `n` exactly.
+fn angle_text(arm: &Arm, joint: usize, n: i64) -> String {
+    short(angle(arm, joint, n), |v| arm.counter_for(joint, v) == n)
+}
+
+fn refused(input: &str, e: &KinError) -> Error {
+    let (code, help) = kin_code(e);
+    let err = Error::new(Phase::Script, code, format!("`{input}` refused: {e}"));
+    match help {
+        Some(h) => err.help(h),
+        None => err,
+    }
+}
+
+/// The statement a jog becomes from counters `c`, planned before it is
+/// given: a jog that would leave the limits is an error. `input` is quoted.
+pub fn jog(arm: &Arm, c: &Steps, j: &Jog, input: &str) -> Result<Expansion, Error> {
+    let p = &arm.profile;
+    let nothing = || {
+        usage_error(format!(
+            "`{input}` is less than one motor step: nothing would move"
+        ))
+    };
+    let joint = match j.axis {
+        Axis::Waist => Some((WAIST, p.steps.waist_deg)),
+        Axis::Shoulder => Some((SHOULDER, p.steps.shoulder_deg)),
+        Axis::Elbow => Some((ELBOW, p.steps.elbow_deg)),
+        _ => None,
+    };
+    if let Some((idx, per_step)) = joint {
+        let k = match j.unit {
+            Unit::Steps => j.amount as i64,
+            // A positive M3 count lowers theta3: degrees are the joint's.
+            _ if idx == ELBOW => -(j.amount / per_step).round() as i64,
+            _ => (j.amount / per_step).round() as i64,
+        };
+        if k == 0 {
+            return Err(nothing());
+        }
+        let n = c[idx].saturating_add(k);
+        let a = angle(arm, idx, n);
+        let text = angle_text(arm, idx, n);
+        if idx == WAIST {
+            arm.waist_move(c, a).map_err(|e| refused(input, &e))?;
+            return Ok(Expansion {
+                text: format!("turn {text}"),
+                note: None,
+            });
+        }
+        let mut t = JointTarget::default();
+        let key = if idx == SHOULDER {
+            t.shoulder = Some(a);
+            "shoulder"
+        } else {
+            t.elbow = Some(a);
+            "elbow"
+        };
+        arm.joint_move(c, &t).map_err(|e| refused(input, &e))?;
+        return Ok(Expansion {
+            text: format!("joints {key}={text}"),
+            note: None,
+        });
+    }
+    match j.axis {
+        Axis::Grip => {
+            let k = match j.unit {
+                Unit::Steps => j.amount as i64,
+                _ => (j.amount / p.steps.grip_mm).round() as i64,
+            };
+            if k == 0 {
+                return Err(nothing());
+            }
+            let n = c[GRIP].saturating_add(k);
+            let open = p.home.grip_open_mm;
+            let width = open + n as f64 * p.steps.grip_mm;
+            if n > 0 || n < p.grip_closed_steps() {
+                return Err(Error::new(
+                    Phase::Script,
+                    Code::Limit,
+                    format!(
+                        "`{input}` refused: the gripper would be {width:.2} mm open, outside 0…{} mm",
+                        crate::compile::instr::fmt_num(open)
+                    ),
+                )
+                .help(format!(
+                    "M6 moves within {}…0 steps (closed…open); it is at {} now",
+                    p.grip_closed_steps(),
+                    c[GRIP]
+                )));
+            }
+            Ok(Expansion {
+                text: grip_text(arm, n),
+                note: None,
+            })
+        }
+        _ => cartesian(arm, c, j, input),
+    }
+}
+
+/// The statement that sets the gripper to counter `n` (0 is open).
+pub fn grip_text(arm: &Arm, n: i64) -> String {
+    if n == 0 {
+        return "grip open".into();
+    }
+    let p = &arm.profile;
+    let open = p.home.grip_open_mm;
+    let w = short(open + n as f64 * p.steps.grip_mm, |v| {
+        ((v - open) / p.steps.grip_mm).round() as i64 == n
+    });
+    format!("grip width={w}")
+}
+
+/// `jog x` / `jog z`: a straight line in increments of at most
+/// [`JOG_INCREMENT_MM`]; point to point where the straight-line method
+/// cannot work (the arm nearly straight, the forearm level for a vertical
+/// line or vertical for a horizontal one).
+fn cartesian(arm: &Arm, c: &Steps, j: &Jog, input: &str) -> Result<Expansion, Error> {
+    let pose = arm.pose(c);
+    let horizontal = j.axis == Axis::X;
+    let d = j.amount.signum() * j.amount.abs().min(JOG_INCREMENT_MM);
+    let spec = LineSpec {
+        axis: if horizontal {
+            LineAxis::Horizontal
+        } else {
+            LineAxis::Vertical
+        },
+        at: if horizontal { pose.z } else { pose.x },
+        d,
+        extent: Extent::To(if horizontal { pose.x } else { pose.z } + j.amount),
+    };
+    let planned = arm.line(c, spec).and_then(|planner| {
+        let mut end = *c;
+        for inc in planner {
+            end = inc?.counters;
+        }
+        Ok(end)
+    });
+    let text = if horizontal {
+        format!("hmove dx={} max={}", mm(d), mm(j.amount.abs()))
+    } else {
+        format!(
+            "vmove {} dz={} max={}",
+            if d > 0.0 { "up" } else { "down" },
+            mm(d.abs()),
+            mm(j.amount.abs())
+        )
+    };
+    match planned {
+        Ok(end) if end == *c => Err(usage_error(format!(
+            "`{input}` is less than one motor step: nothing would move"
+        ))),
+        Ok(_) => Ok(Expansion { text, note: None }),
+        Err(e @ (KinError::ArmStraight { .. } | KinError::Forearm { .. })) => {
+            let (tx, tz) = if horizontal {
+                (mm(pose.x + j.amount), mm(pose.z))
+            } else {
+                (mm(pose.x), mm(pose.z + j.amount))
+            };
+            let (x, z) = (
+                tx.parse().unwrap_or(f64::NAN),
+                tz.parse().unwrap_or(f64::NAN),
+            );
+            let steps = arm
+                .cartesian_move(c, x, z, None)
+                .map_err(|e| refused(input, &e))?;
+            if steps == [0; 6] {
+                return Err(usage_error(format!(
+                    "`{input}` is less than one motor step: nothing would move"
+                )));
+            }
+            Ok(Expansion {
+                text: format!("move x={tx} z={tz}"),
+                note: Some(format!("point to point, not a straight line: {e}")),
+            })
+        }
+        Err(e) => Err(refused(input, &e)),
+    }
+}
+
+/// The statement that goes to a named point: its joint angles, hand level.
+/// The gripper is not part of going somewhere (a held object stays held).
+pub fn goto(arm: &Arm, point: &Steps) -> String {
+    format!(
+        "joints waist={} shoulder={} elbow={}",
+        angle_text(arm, WAIST, point[WAIST]),
+        angle_text(arm, SHOULDER, point[SHOULDER]),
+        angle_text(arm, ELBOW, point[ELBOW])
+    )
+}
+
+/// A name a point may have: an identifier that is not a keyword.
+pub fn valid_name(s: &str) -> bool {
+    let mut chars = s.chars();
+    chars
+        .next()
+        .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+        && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
+        && !KEYWORDS.contains(&s)
+}
+
+/// The comment line that records a taught point in a saved session; `:load`
+/// reads it back with [`parse_marker`].
+pub fn here_marker(arm: &Arm, name: &str, c: &Steps) -> String {
+    let counters: Vec<String> = c.iter().map(|n| n.to_string()).collect();
+    format!(
+        "# here {name}: counters {} ({})",
+        counters.join(" "),
+        super::show::pose_line(&arm.pose(c))
+    )
+}
+
+/// A point recorded by [`here_marker`].
+pub fn parse_marker(line: &str) -> Option<(String, Steps)> {
+    let rest = line.trim_start().strip_prefix("# here ")?;
+    let (name, rest) = rest.split_once(':')?;
+    let nums = rest.trim_start().strip_prefix("counters ")?;
+    let mut c = [0i64; 6];
+    let mut it = nums.split_whitespace();
+    for v in c.iter_mut() {
+        *v = it.next()?.parse().ok()?;
+    }
+    valid_name(name).then(|| (name.to_string(), c))
+}
+
+/// Replace every `goto NAME` statement of an input with the statement that
+/// goes there (points are fixed poses, so this works inside blocks too).
+/// `jog` and `here` depend on the pose when typed: inside a block they are
+/// an error. Input that does not parse comes back unchanged for the
+/// compiler to report.
+pub fn expand_gotos(text: &str, arm: &Arm, points: &[(String, Steps)]) -> Result<String, Error> {
+    let Ok(ast) = crate::syntax::parse(text) else {
+        return Ok(text.to_string());
+    };
+    let mut edits: Vec<(Span, String)> = vec![];
+    collect_gotos(&ast, text, arm, points, &mut edits)?;
+    let mut out = text.to_string();
+    edits.sort_by_key(|(s, _)| std::cmp::Reverse(s.start));
+    for (span, with) in edits {
+        out.replace_range(span.start..span.end, &with);
+    }
+    Ok(out)
+}
+
+fn collect_gotos(
+    stmts: &[Stmt],
+    text: &str,
+    arm: &Arm,
+    points: &[(String, Steps)],
+    edits: &mut Vec<(Span, String)>,
+) -> Result<(), Error> {
+    let text_of = |sp: Span| text.get(sp.start..sp.end).unwrap_or("");
+    for s in stmts {
+        match &s.kind {
+            StmtKind::If(_, a, b) => {
+                collect_gotos(a, text, arm, points, edits)?;
+                if let Some(b) = b {
+                    collect_gotos(b, text, arm, points, edits)?;
+                }
+            }
+            StmtKind::Repeat(_, b) | StmtKind::While(_, b) => {
+                collect_gotos(b, text, arm, points, edits)?
+            }
+            StmtKind::Command(c) if c.name.name == "goto" => {
+                let name = match c.positional.as_slice() {
+                    [e] if c.named.is_empty()
+                        && c.until.is_none()
+                        && c.bind.is_none()
+                        && c.else_block.is_none() =>
+                    {
+                        match &e.kind {
+                            ExprKind::Var(n) => Some((n, e.span)),
+                            _ => None,
+                        }
+                    }
+                    _ => None,
+                };
+                let Some((name, span)) = name else {
+                    return Err(Error::script(
+                        Code::BadParam,
+                        "`goto` takes one point name: goto NAME",
+                        s.span,
+                    )
+                    .help("teach a point with `here NAME` first"));
+                };
+                let Some((_, at)) = points.iter().find(|(n, _)| n == name) else {
+                    let e = Error::script(
+                        Code::UnknownName,
+                        format!("there is no point `{name}`"),
+                        span,
+                    );
+                    return Err(
+                        match did_you_mean(name, points.iter().map(|p| p.0.as_str())) {
+                            Some(m) => e.help(format!("did you mean `{m}`?")),
+                            None if points.is_empty() => {
+                                e.help("teach one first: `here NAME` stores the current pose")
+                            }
+                            None => e.help(format!(
+                                "the points are: {}",
+                                points
+                                    .iter()
+                                    .map(|p| p.0.as_str())
+                                    .collect::<Vec<_>>()
+                                    .join(", ")
+                            )),
+                        },
+                    );
+                };
+                if text_of(s.span).contains('\n') {
+                    return Err(Error::script(
+                        Code::BadParam,
+                        "write `goto NAME` on one line",
+                        s.span,
+                    ));
+                }
+                edits.push((s.span, goto(arm, at)));
+            }
+            StmtKind::Command(c) if c.name.name == "jog" || c.name.name == "here" => {
+                return Err(Error::script(
+                    Code::UnknownStatement,
+                    format!("`{}` works only on a line of its own", c.name.name),
+                    c.name.span,
+                )
+                .help("it is computed from the pose when you type it; `goto NAME` works inside blocks"));
+            }
+            StmtKind::Command(c) => {
+                if let Some(b) = &c.else_block {
+                    collect_gotos(b, text, arm, points, edits)?;
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::profile::Profile;
+
+    fn arm() -> Arm {
+        Arm::new(Profile::rm101())
+    }
+
+    fn parsed(s: &str) -> Jog {
+        parse_jog(s).unwrap_or_else(|e| panic!("{s}: {}", e.message))
+    }
+
+    #[test]
+    fn jog_words() {
+        assert_eq!(
+            parsed("shoulder +10"),
+            Jog {
+                axis: Axis::Shoulder,
+                amount: 10.0,
+                unit: Unit::Steps
+            }
+        );
+        assert_eq!(parsed("elbow -2deg").unit, Unit::Deg);
+        assert_eq!(parsed("elbow -2 deg").amount, -2.0);
+        assert_eq!(parsed("x +5").unit, Unit::Mm);
+        assert_eq!(parsed("gripper -100").axis, Axis::Grip);
+        assert_eq!(parsed("grip 2mm").unit, Unit::Mm);
+        assert_eq!(parsed("x 1e1mm").amount, 10.0);
+        for bad in [
+            "",
+            "x",
+            "sholder 10",
+            "x 5 steps",
+            "shoulder 2.5",
+            "z 0",
+            "x five",
+            "x 1 mm 2",
+        ] {
+            assert!(parse_jog(bad).is_err(), "{bad:?} should not parse");
+        }
+        assert_eq!(
+            parse_jog("sholder 10")
+                .err()
+                .and_then(|e| e.help)
+                .as_deref(),
+            Some("did you mean `shoulder`?")
+        );
+    }
+
+    #[test]
+    fn joint_jogs_become_exact_statements() {
+        let a = arm();
+        let j = jog(&a, &[0; 6], &parsed("shoulder +10"), "jog shoulder +10").unwrap();
+        assert_eq!(j.text, "joints shoulder=45.4");
+        let j = jog(&a, &[0; 6], &parsed("elbow +10"), "jog elbow +10").unwrap();
+        assert_eq!(j.text, "joints elbow=44.2");
+        let j = jog(&a, &[0; 6], &parsed("elbow +2deg"), "").unwrap();
+        assert_eq!(j.text, "joints elbow=47");
+        let j = jog(&a, &[0; 6], &parsed("waist -25"), "").unwrap();
+        assert_eq!(j.text, "turn -1");
+        let j = jog(&a, &[0; 6], &parsed("grip -100"), "").unwrap();
+        assert_eq!(j.text, "grip width=76");
+        let j = jog(&a, &[0, 0, 0, 0, 0, -100], &parsed("grip +100"), "").unwrap();
+        assert_eq!(j.text, "grip open");
+    }
+
+    #[test]
+    fn jogs_past_the_limits_are_refused() {
+        let a = arm();
+        let e = jog(&a, &[0; 6], &parsed("grip +1"), "jog grip +1").unwrap_err();
+        assert_eq!(e.code, Code::Limit);
+        assert!(e.message.contains("refused"), "{}", e.message);
+        // 130° is the shoulder's limit: 45° + 2200 × 0.04° = 133°.
+        let e = jog(&a, &[0; 6], &parsed("shoulder +2200"), "jog shoulder +2200").unwrap_err();
+        assert!(
+            e.message.contains("shoulder would go to 133.00°"),
+            "{}",
+            e.message
+        );
+        let e = jog(&a, &[0; 6], &parsed("x +100"), "jog x +100").unwrap_err();
+        assert_eq!(e.code, Code::Unreachable, "{}", e.message);
+        assert!(jog(&a, &[0; 6], &parsed("shoulder +0.01deg"), "").is_err());
+        // Amounts past any counter saturate and are refused, not overflowed.
+        let huge = [0, 5, 0, 0, 0, 0];
+        for j in [
+            "shoulder 100000000000000000000",
+            "grip -100000000000000000000",
+            "x 100000000000000000000",
+            "waist 9223372036854775807",
+        ] {
+            assert!(jog(&a, &huge, &parsed(j), j).is_err(), "{j}");
+        }
+    }
+
+    #[test]
+    fn cartesian_jogs_are_lines_or_point_to_point() {
+        let a = arm();
+        let j = jog(&a, &[0; 6], &parsed("x -12"), "").unwrap();
+        assert_eq!(j.text, "hmove dx=-5 max=12");
+        assert_eq!(j.note, None);
+        // At home the forearm is level: no vertical line there.
+        let j = jog(&a, &[0; 6], &parsed("z -2"), "").unwrap();
+        assert!(j.text.starts_with("move x=291.421 z=139.421"), "{}", j.text);
+        assert!(j.note.is_some());
+        let c = [0, -100, -829, -1406, 1406, 0];
+        let j = jog(&a, &c, &parsed("z -2"), "").unwrap();
+        assert_eq!(j.text, "vmove down dz=2 max=2");
+    }
+
+    #[test]
+    fn points_go_by_joints_and_round_trip_as_markers() {
+        let a = arm();
+        let c = [25, -100, -829, -1406, 1406, -50];
+        assert_eq!(goto(&a, &c), "joints waist=1 shoulder=41 elbow=111.32");
+        let m = here_marker(&a, "p1", &c);
+        assert_eq!(parse_marker(&m), Some(("p1".to_string(), c)));
+        assert!(valid_name("p_1") && !valid_name("1p") && !valid_name("repeat"));
+    }
+
+    #[test]
+    fn gotos_expand_inside_blocks() {
+        let a = arm();
+        let pts = vec![("p".to_string(), [0, -100, -829, -1406, 1406, 0])];
+        let t = expand_gotos("repeat 2 { goto p; home }", &a, &pts).unwrap();
+        assert_eq!(
+            t,
+            "repeat 2 { joints waist=0 shoulder=41 elbow=111.32; home }"
+        );
+        assert!(expand_gotos("goto q", &a, &pts).is_err());
+        assert!(expand_gotos("if true { jog x 5 }", &a, &pts).is_err());
+        assert_eq!(expand_gotos("hmove (", &a, &pts).unwrap(), "hmove (");
+    }
+}

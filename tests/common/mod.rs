@@ -1,0 +1,61 @@
+//! Set-up shared by the process tests: a scratch directory per test,
+//! removed when the test ends, and `arm board` on a link.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
+use std::time::Duration;
+
+pub struct Scratch(PathBuf);
+
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// A fresh `armscript-KIND-PID-TEST` directory under the system's temp dir.
+pub fn scratch(kind: &str, test: &str) -> Scratch {
+    let d = std::env::temp_dir().join(format!("armscript-{kind}-{}-{test}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("a scratch directory");
+    Scratch(d)
+}
+
+/// Start `arm board --link LINK EXTRA…` and wait (at most 10 s) for it to
+/// serve: the child, and its stdout lines after the first (`link …`).
+pub fn start_board(link: &Path, extra: &[&str]) -> (Child, mpsc::Receiver<String>) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_arm"))
+        .arg("board")
+        .arg("--link")
+        .arg(link)
+        .args(extra)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("arm board starts");
+    let out = child.stdout.take().expect("stdout is piped");
+    let (tx, lines) = mpsc::channel();
+    std::thread::spawn(move || {
+        for l in BufReader::new(out).lines().map_while(Result::ok) {
+            if tx.send(l).is_err() {
+                break;
+            }
+        }
+    });
+    let first = lines.recv_timeout(Duration::from_secs(10));
+    if !first.as_ref().is_ok_and(|l| l.starts_with("link ")) {
+        let _ = child.kill();
+        let _ = child.wait();
+        panic!("the board did not come up: {first:?}");
+    }
+    (child, lines)
+}
