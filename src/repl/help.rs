@@ -130,6 +130,7 @@ fn statement(st: &StatementSpec) -> String {
         Positional::None => {}
         Positional::Word(ws) => s.push_str(&format!("  word: {} (required)\n", ws.join(" | "))),
         Positional::OptWord(ws) => s.push_str(&format!("  word: {} (optional)\n", ws.join(" | "))),
+        Positional::Message => s.push_str("  value: any expression (the message)\n"),
         Positional::Value(u, r) => s.push_str(&format!(
             "  value: a number{}{}\n",
             u.suffix(),
