@@ -5,11 +5,14 @@
 
 pub mod check;
 pub mod instr;
+mod rhai_code;
 pub mod statements;
 
+pub use rhai_code::{RESULT, compile_snippet};
+
 use crate::diag::{Code, Error};
-use crate::kinematics::Arm;
 use crate::kinematics::line::Axis;
+use crate::kinematics::{Arm, Steps};
 use crate::syntax::ast::*;
 use crate::vm::value::Value;
 use instr::*;
@@ -79,11 +82,7 @@ pub fn compile_with(src: &Source, arm: &Arm, predeclared: &[String]) -> Result<P
 
 /// As [`compile`], checked from a given start pose (a real arm starts where
 /// the journal says it is; `None`: unknown).
-pub fn compile_at(
-    src: &Source,
-    arm: &Arm,
-    start: Option<crate::kinematics::Steps>,
-) -> Result<Program, Error> {
+pub fn compile_at(src: &Source, arm: &Arm, start: Option<Steps>) -> Result<Program, Error> {
     compile_from(src, arm, &[], start)
 }
 
@@ -91,32 +90,91 @@ fn compile_from(
     src: &Source,
     arm: &Arm,
     predeclared: &[String],
-    start: Option<crate::kinematics::Steps>,
+    start: Option<Steps>,
 ) -> Result<Program, Error> {
+    let names = predeclared
+        .iter()
+        .map(|n| Predeclared {
+            name: n.clone(),
+            value: None,
+        })
+        .collect();
+    compile_in(src, arm, &Context { names, start })
+}
+
+/// A name that exists before the source (a REPL session's variable), with its
+/// value when that is a number, so the checker can use it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Predeclared {
+    pub name: String,
+    pub value: Option<f64>,
+}
+
+/// What a compilation starts from.
+#[derive(Debug, Clone, Default)]
+pub struct Context {
+    /// Names declared before the source, in slot order (slots 0, 1, …).
+    pub names: Vec<Predeclared>,
+    /// The pose the static check starts from (`None`: unknown).
+    pub start: Option<Steps>,
+}
+
+/// As [`compile`], in a context: a REPL statement compiles with the session's
+/// variables declared and is checked from the arm's current pose.
+pub fn compile_in(src: &Source, arm: &Arm, ctx: &Context) -> Result<Program, Error> {
     let ast = crate::syntax::parse(&src.text)?;
+    // A session value is a constant of this source only if nothing in it can
+    // change the variable (an assignment, a `-> name`, or any Rhai).
+    let mut changed = std::collections::HashSet::new();
+    let any_rhai = assigned_names(&ast, &mut changed);
     let mut c = Compiler::new(src, arm);
-    for n in predeclared {
-        c.declare_raw(n);
+    for n in &ctx.names {
+        let slot = c.declare_raw(&n.name);
+        if let Some(v) = n.value
+            && !any_rhai
+            && !changed.contains(n.name.as_str())
+        {
+            c.consts.insert(slot, v);
+        }
     }
+    c.rhai_state.present = rhai_code::has_rhai(&ast);
     c.block(&ast)?;
-    let end = Span::new(src.text.len(), src.text.len());
-    c.emit(Instr::Halt, end);
-    let program = Program {
-        code: c.code,
-        spans: c.spans,
-        slots: c.slots,
-        params: c.params,
-        rhai: c.rhai,
-        source: src.text.clone(),
-    };
-    let consts = if program.rhai.is_empty() {
-        c.consts
-    } else {
-        // Rhai may set any variable: nothing but literals is known.
-        HashMap::new()
-    };
-    check::check_from(&program, arm, &consts, start)?;
+    c.finish_rhai()?;
+    let (program, consts) = c.finish();
+    // A Rhai block changes only the variables it names (they are no longer
+    // constants), so what is left in `consts` still holds.
+    check::check_from(&program, arm, &consts, ctx.start)?;
     Ok(program)
+}
+
+/// Collect the names a block assigns (`x = …`, `-> x`); true if it has Rhai.
+fn assigned_names<'s>(stmts: &'s [Stmt], out: &mut std::collections::HashSet<&'s str>) -> bool {
+    let mut rhai = false;
+    for s in stmts {
+        match &s.kind {
+            StmtKind::Assign(n, _) => {
+                out.insert(&n.name);
+            }
+            StmtKind::If(_, a, b) => {
+                rhai |= assigned_names(a, out);
+                if let Some(b) = b {
+                    rhai |= assigned_names(b, out);
+                }
+            }
+            StmtKind::Repeat(_, b) | StmtKind::While(_, b) => rhai |= assigned_names(b, out),
+            StmtKind::Command(c) => {
+                if let Some(b) = &c.bind {
+                    out.insert(&b.name);
+                }
+                if let Some(b) = &c.else_block {
+                    rhai |= assigned_names(b, out);
+                }
+            }
+            StmtKind::Rhai(_) | StmtKind::Use(_) => rhai = true,
+            StmtKind::Let(..) | StmtKind::Param(..) | StmtKind::Print(_) | StmtKind::Report(_) => {}
+        }
+    }
+    rhai
 }
 
 struct Compiler<'a> {
@@ -132,11 +190,32 @@ struct Compiler<'a> {
     consts: HashMap<Slot, f64>,
     assigned: HashMap<Slot, usize>,
     temps: usize,
-    rhai_functions: Vec<String>,
+    /// What the Rhai chunks define and what the script calls of them.
+    rhai_state: rhai_code::RhaiState,
 }
 
 fn is_sensor(name: &str) -> bool {
     statements::SENSORS.iter().any(|s| s.0 == name)
+}
+
+/// The condition a sensor name stands for (`statements::SENSORS`).
+pub fn sensor_cond(name: &str) -> Option<Cond> {
+    let both = |l: Cond, r: Cond, and: bool| {
+        let (l, r) = (Box::new(l), Box::new(r));
+        if and { Cond::And(l, r) } else { Cond::Or(l, r) }
+    };
+    let not = |c: Cond| Cond::Not(Box::new(c));
+    Some(match name {
+        "light" | "light_upper" => Cond::Blocked(Beam::Upper),
+        "clear" | "clear_upper" => not(Cond::Blocked(Beam::Upper)),
+        "light_lower" => Cond::Blocked(Beam::Lower),
+        "clear_lower" => not(Cond::Blocked(Beam::Lower)),
+        "touch" => both(Cond::Touch(Finger::Left), Cond::Touch(Finger::Right), false),
+        "touch_left" => Cond::Touch(Finger::Left),
+        "touch_right" => Cond::Touch(Finger::Right),
+        "touch_both" => both(Cond::Touch(Finger::Left), Cond::Touch(Finger::Right), true),
+        _ => return None,
+    })
 }
 
 impl<'a> Compiler<'a> {
@@ -153,8 +232,23 @@ impl<'a> Compiler<'a> {
             consts: HashMap::new(),
             assigned: HashMap::new(),
             temps: 0,
-            rhai_functions: vec![],
+            rhai_state: rhai_code::RhaiState::default(),
         }
+    }
+
+    /// The program and the constants the checker may use.
+    fn finish(mut self) -> (Program, HashMap<Slot, f64>) {
+        let end = Span::new(self.src.text.len(), self.src.text.len());
+        self.emit(Instr::Halt, end);
+        let program = Program {
+            code: self.code,
+            spans: self.spans,
+            slots: self.slots,
+            params: self.params,
+            rhai: self.rhai,
+            source: self.src.text.clone(),
+        };
+        (program, self.consts)
     }
 
     fn emit(&mut self, i: Instr, span: Span) -> usize {
@@ -387,56 +481,10 @@ impl<'a> Compiler<'a> {
                     self.emit(Instr::Report(n.key.name.clone()), s.span);
                 }
             }
-            StmtKind::Rhai(code) => {
-                let idx = self.rhai.len();
-                self.rhai.push(RhaiChunk {
-                    code: code.clone(),
-                    offset: s.span.start,
-                    file: None,
-                    library: false,
-                });
-                self.emit(Instr::Rhai(idx), s.span);
-            }
+            StmtKind::Rhai(code) => self.rhai_block(code, s.span)?,
             StmtKind::Use(path) => self.use_file(path, s.span)?,
             StmtKind::Command(cmd) => self.command(cmd, s.span)?,
         }
-        Ok(())
-    }
-
-    fn use_file(&mut self, path: &str, span: Span) -> Result<(), Error> {
-        let io = |msg: String| Error::script(Code::Io, msg, span);
-        let dir = self.src.dir.clone().unwrap_or_else(|| PathBuf::from("."));
-        let rel = Path::new(path);
-        if rel.is_absolute()
-            || rel
-                .components()
-                .any(|c| matches!(c, std::path::Component::ParentDir))
-        {
-            return Err(io(format!(
-                "`use \"{path}\"`: the file must be inside the script's folder"
-            ))
-            .help("give a path relative to the script, without `..`"));
-        }
-        let full = dir.join(rel);
-        let canon_dir = dir
-            .canonicalize()
-            .map_err(|e| io(format!("{}: {e}", dir.display())))?;
-        let canon = full
-            .canonicalize()
-            .map_err(|e| io(format!("cannot read `{path}`: {e}")))?;
-        if !canon.starts_with(&canon_dir) {
-            return Err(io(format!(
-                "`use \"{path}\"` leads outside the script's folder"
-            )));
-        }
-        let text = std::fs::read_to_string(&canon)
-            .map_err(|e| io(format!("cannot read `{path}`: {e}")))?;
-        self.rhai.push(RhaiChunk {
-            code: text.clone(),
-            offset: 0,
-            file: Some((path.to_string(), text)),
-            library: true,
-        });
         Ok(())
     }
 
@@ -583,25 +631,18 @@ impl<'a> Compiler<'a> {
             self.emit(Instr::Call(b, args.len() as u8), sp);
             return Ok(());
         }
-        if !self.rhai.is_empty() || self.rhai_functions.contains(&name.name) {
-            // Resolved against the Rhai code when the engine loads it.
+        if self.rhai_state.present {
+            // Checked against the Rhai functions once every chunk is known.
             for a in args {
                 self.expr(a, stmt)?;
             }
+            self.rhai_state
+                .calls
+                .push((name.name.clone(), args.len(), name.span));
             self.emit(Instr::CallRhai(name.name.clone(), args.len() as u8), sp);
             return Ok(());
         }
-        let mut e = Error::script(
-            Code::UnknownName,
-            format!("unknown function `{}`", name.name),
-            name.span,
-        );
-        if let Some(m) = did_you_mean(&name.name, Builtin::ALL.iter().map(|b| b.1)) {
-            e = e.help(format!("did you mean `{m}`?"));
-        } else {
-            e = e.help("define it in a `rhai { … }` block or a `use`d file");
-        }
-        Err(e)
+        Err(rhai_code::unknown_function(&name.name, name.span, &[]))
     }
 
     /// A sensor condition (`until light or touch`).
@@ -622,22 +663,10 @@ impl<'a> Compiler<'a> {
             ))
         };
         Ok(match &e.kind {
-            ExprKind::Var(n) => match n.as_str() {
-                "light" | "light_upper" => Cond::Blocked(Beam::Upper),
-                "clear" | "clear_upper" => Cond::Not(Box::new(Cond::Blocked(Beam::Upper))),
-                "light_lower" => Cond::Blocked(Beam::Lower),
-                "clear_lower" => Cond::Not(Box::new(Cond::Blocked(Beam::Lower))),
-                "touch" => Cond::Or(
-                    Box::new(Cond::Touch(Finger::Left)),
-                    Box::new(Cond::Touch(Finger::Right)),
-                ),
-                "touch_left" => Cond::Touch(Finger::Left),
-                "touch_right" => Cond::Touch(Finger::Right),
-                "touch_both" => Cond::And(
-                    Box::new(Cond::Touch(Finger::Left)),
-                    Box::new(Cond::Touch(Finger::Right)),
-                ),
-                other => {
+            ExprKind::Var(n) => match sensor_cond(n) {
+                Some(c) => c,
+                None => {
+                    let other = n.as_str();
                     let mut err = Error::script(
                         Code::UnknownSensor,
                         format!("unknown sensor `{other}`"),

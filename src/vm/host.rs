@@ -299,13 +299,7 @@ impl Host {
 
     /// The sensor model the sweep analysis fits, at the assumed temperature.
     pub fn sonar_model(&self) -> crate::vm::sweep::SonarModel {
-        let p = &self.arm.profile;
-        let k = crate::machine::sim::sound_factor(self.temperature_c, p.sonar.calibrated_at_c);
-        crate::vm::sweep::SonarModel {
-            forward_mm: p.geometry.sonar_forward_mm,
-            half_angle_deg: p.geometry.sonar_half_angle_deg,
-            resolution_mm: p.sonar.slope_mm * k,
-        }
+        crate::vm::sweep::SonarModel::new(&self.arm.profile, self.temperature_c)
     }
 
     /// One ranging, as a map: `found`, `count`, `sensor_mm` (from the sensor),

@@ -313,8 +313,28 @@ fn estimate(pts: &[(f64, Option<f64>)], lo: usize, hi: usize, model: &SonarModel
     f.fit(centre)
 }
 
+impl SonarModel {
+    /// The model of a profile's sensor, at an assumed air temperature.
+    pub fn new(profile: &crate::profile::Profile, temperature_c: f64) -> SonarModel {
+        let k = crate::machine::sim::sound_factor(temperature_c, profile.sonar.calibrated_at_c);
+        SonarModel {
+            forward_mm: profile.geometry.sonar_forward_mm,
+            half_angle_deg: profile.geometry.sonar_half_angle_deg,
+            resolution_mm: profile.sonar.slope_mm * k,
+        }
+    }
+}
+
+/// Build the sweep result from the `range` maps taken at each angle, for the
+/// built-in RM-101's sensor at its calibration temperature.
+pub fn analyse(readings: Vec<Value>) -> Value {
+    let p = crate::profile::Profile::rm101();
+    let t = p.sonar.calibrated_at_c;
+    analyse_with(readings, &SonarModel::new(&p, t))
+}
+
 /// Build the sweep result from the `range` maps taken at each angle.
-pub fn analyse(readings: Vec<Value>, model: &SonarModel) -> Value {
+pub fn analyse_with(readings: Vec<Value>, model: &SonarModel) -> Value {
     let mut pts: Vec<(f64, Option<f64>)> = readings
         .iter()
         .map(|r| (num(r, "direction").unwrap_or(0.0), num(r, "distance")))
