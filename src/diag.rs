@@ -36,6 +36,8 @@ pub struct Error {
     pub span: Option<Span>,
     pub label: Option<String>,
     pub help: Option<String>,
+    /// Runtime errors: where the arm stands and what it last sensed.
+    pub note: Option<String>,
     pub file: Option<(String, String)>,
 }
 
@@ -48,6 +50,7 @@ impl Error {
             span: None,
             label: None,
             help: None,
+            note: None,
             file: None,
         }
     }
@@ -63,6 +66,10 @@ impl Error {
     }
     pub fn help(mut self, help: impl Into<String>) -> Error {
         self.help = Some(help.into());
+        self
+    }
+    pub fn note(mut self, note: impl Into<String>) -> Error {
+        self.note = Some(note.into());
         self
     }
     pub fn label(mut self, label: impl Into<String>) -> Error {
@@ -110,6 +117,44 @@ pub enum Code {
 }
 
 impl Code {
+    /// Every code, in the order of their ids.
+    pub const ALL: [Code; 20] = [
+        Code::Syntax,
+        Code::Unterminated,
+        Code::UnknownStatement,
+        Code::UnknownParam,
+        Code::MissingParam,
+        Code::BadParam,
+        Code::UnknownSensor,
+        Code::UnknownName,
+        Code::Type,
+        Code::Unreachable,
+        Code::Limit,
+        Code::Motion,
+        Code::SearchFailed,
+        Code::Sensor,
+        Code::Collision,
+        Code::Machine,
+        Code::Rhai,
+        Code::Cancelled,
+        Code::Budget,
+        Code::Io,
+    ];
+
+    /// The code of an id as a person may type it: `A013`, `a13` or `13`.
+    pub fn from_id(id: &str) -> Option<Code> {
+        let t = id.trim();
+        let digits = t
+            .strip_prefix('A')
+            .or_else(|| t.strip_prefix('a'))
+            .unwrap_or(t);
+        if digits.is_empty() || digits.len() > 3 || !digits.bytes().all(|b| b.is_ascii_digit()) {
+            return None;
+        }
+        let n: usize = digits.parse().ok()?;
+        Code::ALL.get(n.checked_sub(1)?).copied()
+    }
+
     /// The code as shown: `A` + number.
     pub fn id(self) -> &'static str {
         match self {
@@ -208,8 +253,9 @@ pub fn render(err: &Error, file: &str, src: &str) -> String {
     ));
     let Some(span) = err.span else {
         if let Some(h) = &err.help {
-            out.push_str(&format!("  help: {h}\n"));
+            out.push_str(&wrap("  help: ", h));
         }
+        push_tail(&mut out, err);
         return out;
     };
     let start = floor_char_boundary(src, span.start.min(src.len()));
@@ -232,6 +278,40 @@ pub fn render(err: &Error, file: &str, src: &str) -> String {
             .map_or(snippet.as_str(), |i| &snippet[i..]);
         out.push_str(body);
     }
+    push_tail(&mut out, err);
+    out
+}
+
+/// The note (where the arm is) and the pointer to the long explanation.
+fn push_tail(out: &mut String, err: &Error) {
+    if let Some(n) = &err.note {
+        out.push_str(&wrap("  note: ", n));
+    }
+    out.push_str(&format!("  more: `arm explain {}`\n", err.code.id()));
+}
+
+/// Words wrapped to miette's width of 100, continuation lines under the text.
+fn wrap(head: &str, text: &str) -> String {
+    const WIDTH: usize = 100;
+    let indent = " ".repeat(head.chars().count());
+    let mut out = String::new();
+    let mut line = head.to_string();
+    let mut empty = true;
+    for word in text.split_whitespace() {
+        if !empty && line.chars().count() + 1 + word.chars().count() > WIDTH {
+            out.push_str(&line);
+            out.push('\n');
+            line = indent.clone();
+            empty = true;
+        }
+        if !empty {
+            line.push(' ');
+        }
+        line.push_str(word);
+        empty = false;
+    }
+    out.push_str(&line);
+    out.push('\n');
     out
 }
 
@@ -246,5 +326,29 @@ mod tests {
         assert_eq!(line_col(src, 5), (2, 1));
         assert_eq!(line_col(src, 12), (2, 7));
         assert_eq!(line_col(src, 999), (3, 1));
+    }
+
+    #[test]
+    fn ids_round_trip_and_forgive_the_case_and_zeros() {
+        for c in Code::ALL {
+            assert_eq!(Code::from_id(c.id()), Some(c));
+        }
+        assert_eq!(Code::from_id("a13"), Some(Code::SearchFailed));
+        assert_eq!(Code::from_id("13"), Some(Code::SearchFailed));
+        for bad in ["", "A", "A000", "A021", "B013", "A0013", "A1x"] {
+            assert_eq!(Code::from_id(bad), None, "{bad}");
+        }
+    }
+
+    #[test]
+    fn a_note_wraps_under_its_text() {
+        let e = Error::new(Phase::Runtime, Code::Motion, "stopped")
+            .note("word ".repeat(30).trim().to_string());
+        let r = render(&e, "f.arm", "");
+        let lines: Vec<&str> = r.lines().collect();
+        assert!(lines[1].starts_with("  note: word"), "{r}");
+        assert!(lines[2].starts_with("        word"), "{r}");
+        assert!(lines.iter().all(|l| l.chars().count() <= 100), "{r}");
+        assert_eq!(lines.last(), Some(&"  more: `arm explain A012`"));
     }
 }

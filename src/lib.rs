@@ -8,6 +8,7 @@
 
 pub mod compile;
 pub mod diag;
+pub mod explain;
 pub mod journal;
 pub mod kinematics;
 pub mod machine;

@@ -4,6 +4,7 @@
 
 use armscript::compile::Source;
 use armscript::diag::{self, Error, Phase};
+use armscript::explain;
 use armscript::journal;
 use armscript::kinematics::{Arm, Steps};
 use armscript::machine::board::{self, Board, BoardOptions, Faults};
@@ -122,6 +123,11 @@ enum Cmd {
         #[arg(long, value_name = "SPEC", hide = true)]
         fault: Option<String>,
     },
+    /// Explain an error code at length (e.g. `arm explain A013`); without one, list them.
+    Explain {
+        /// The code, as errors show it: A001…A020.
+        code: Option<String>,
+    },
     /// List the serial ports of this system.
     Ports,
     /// Declare that the arm stands at its home pose (put there by hand).
@@ -194,6 +200,17 @@ fn main() -> ExitCode {
             time_scale,
             fault,
         } => cmd_board(&link, world, profile, time_scale, fault),
+        Cmd::Explain { code: None } => {
+            print!("{}", explain::index());
+            ExitCode::SUCCESS
+        }
+        Cmd::Explain { code: Some(c) } => match explain::lookup(&c) {
+            Ok(code) => {
+                print!("{}", explain::text(code));
+                ExitCode::SUCCESS
+            }
+            Err(msg) => usage(&msg),
+        },
         Cmd::Ports => match serial::list_ports() {
             Ok(ports) if ports.is_empty() => {
                 println!("no serial ports found");
@@ -421,7 +438,15 @@ fn bad_file(
     let err = match span {
         Some(s) => err.at(armscript::syntax::ast::Span::new(s.start, s.end)),
         None => err,
-    };
+    }
+    .help(format!(
+        "fix the {what} file; docs/{} lists its keys and units",
+        if what == "world" {
+            "worlds.md"
+        } else {
+            "profile.md"
+        }
+    ));
     eprint!("{}", diag::render(&err, &path.display().to_string(), text));
     ExitCode::from(EX_USAGE)
 }
@@ -553,10 +578,8 @@ fn cmd_run(
     }
     if json {
         println!("{}", json_result(&result, &src));
-    } else if result.error.is_none() && !result.report.is_empty() {
-        for (k, v) in &result.report {
-            println!("{k} = {v}");
-        }
+    } else {
+        print!("{}", result.report_text());
     }
     match &result.error {
         None => ExitCode::SUCCESS,
@@ -601,6 +624,7 @@ fn json_result(r: &run::RunResult, src: &Source) -> serde_json::Value {
             "line": line,
             "column": column,
             "help": e.help,
+            "note": e.note,
         });
     }
     out

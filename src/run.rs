@@ -53,6 +53,20 @@ pub struct RunResult {
     pub error: Option<Error>,
 }
 
+impl RunResult {
+    /// The report as `arm run` prints it after a run that finished: one
+    /// `name = value` line each (nothing after an error).
+    pub fn report_text(&self) -> String {
+        if self.error.is_some() {
+            return String::new();
+        }
+        self.report
+            .iter()
+            .map(|(k, v)| format!("{k} = {v}\n"))
+            .collect()
+    }
+}
+
 /// A `--set` value: a number, `true`/`false`, or else a string.
 pub fn parse_set_value(s: &str) -> Value {
     match s {
@@ -122,7 +136,10 @@ pub fn run_on_at(
                 trace: vec![],
                 pose: vm.host.borrow().pose(),
                 held: None,
-                error: Some(Error::new(Phase::Script, crate::diag::Code::UnknownName, m)),
+                error: Some(
+                    Error::new(Phase::Script, crate::diag::Code::UnknownName, m)
+                        .help("`--set` gives values to the script's `param`s only"),
+                ),
             };
         }
     }

@@ -1,83 +1,292 @@
-//! Every ```arm block in docs/ is compiled and checked, and run on the
-//! simulator unless marked `norun`; a block marked `fails` must fail. The
-//! docs cannot drift from the code.
+//! The docs cannot drift from the code: every fenced block in `docs/` that
+//! armscript can run is run, and where the page shows what it prints, the
+//! printout is compared (the conventions are in docs/testing.md):
+//!
+//! - ```` ```arm ```` blocks are compiled and checked, and run on the
+//!   simulator unless marked `norun`; one marked `fails` must fail.
+//!   `file=NAME` names the script in messages (default `example.arm`),
+//!   `world=PATH` runs it in a world file.
+//! - ```` ```output ```` right after an `arm` or `sh` block (only blank lines
+//!   between) is what `arm run` prints for it, or what the `sh` block's `arm`
+//!   commands print, run from the repository root. A line `...` stands for
+//!   any number of lines.
+//!
+//! `UPDATE_DOCS=1 cargo test --test docs` rewrites the output blocks that
+//! differ (and have no `...`); read `git diff docs` before keeping it.
 
 #![allow(clippy::result_large_err)] // errors are the cold path
 
 use armscript::compile::Source;
 use armscript::profile::Profile;
 use armscript::run::{self, RunOptions};
+use std::cell::RefCell;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::rc::Rc;
 
-struct Block {
-    file: String,
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+/// A fenced block of a page.
+#[derive(Debug, Clone)]
+struct Fence {
+    path: PathBuf,
+    /// Line of the opening fence (1-based).
     line: usize,
-    info: String,
+    /// Line of the closing fence.
+    end: usize,
+    lang: String,
+    flags: Vec<String>,
     code: String,
 }
 
-fn blocks() -> Vec<Block> {
-    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/docs");
-    let mut out = vec![];
-    let mut files: Vec<_> = std::fs::read_dir(dir)
+impl Fence {
+    fn at(&self) -> String {
+        let name = self.path.strip_prefix(ROOT).unwrap_or(&self.path);
+        format!("{}:{}", name.display(), self.line)
+    }
+    fn flag(&self, f: &str) -> bool {
+        self.flags.iter().any(|x| x == f)
+    }
+    fn value(&self, key: &str) -> Option<&str> {
+        self.flags
+            .iter()
+            .find_map(|x| x.strip_prefix(key)?.strip_prefix('='))
+    }
+}
+
+fn pages() -> Vec<PathBuf> {
+    let mut files: Vec<_> = std::fs::read_dir(Path::new(ROOT).join("docs"))
         .expect("docs/ exists")
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|x| x == "md"))
         .collect();
     files.sort();
-    for path in files {
-        let text = std::fs::read_to_string(&path).expect("readable");
-        let mut cur: Option<Block> = None;
-        for (i, line) in text.lines().enumerate() {
-            let t = line.trim_start();
-            match &mut cur {
-                None if t.starts_with("```arm") => {
-                    cur = Some(Block {
-                        file: path
-                            .file_name()
-                            .map(|f| f.to_string_lossy().into_owned())
-                            .unwrap_or_default(),
-                        line: i + 1,
-                        info: t.trim_start_matches("```").to_string(),
-                        code: String::new(),
-                    })
-                }
-                Some(_) if t.starts_with("```") => out.extend(cur.take()),
-                Some(b) => {
-                    b.code.push_str(line);
-                    b.code.push('\n');
-                }
-                None => {}
+    files
+}
+
+fn fences(path: &Path, text: &str) -> Vec<Fence> {
+    let mut out = vec![];
+    let mut cur: Option<Fence> = None;
+    for (i, line) in text.lines().enumerate() {
+        let t = line.trim_start();
+        match &mut cur {
+            None if t.starts_with("```") => {
+                let info = t.trim_start_matches('`');
+                let mut parts = info.split(',').map(|s| s.trim().to_string());
+                cur = Some(Fence {
+                    path: path.to_path_buf(),
+                    line: i + 1,
+                    end: i + 1,
+                    lang: parts.next().unwrap_or_default(),
+                    flags: parts.collect(),
+                    code: String::new(),
+                });
             }
+            Some(f) if t.starts_with("```") => {
+                f.end = i + 1;
+                out.extend(cur.take());
+            }
+            Some(f) => {
+                f.code.push_str(line);
+                f.code.push('\n');
+            }
+            None => {}
         }
     }
     out
 }
 
-#[test]
-fn every_arm_block_in_the_docs() {
-    let all = blocks();
-    assert!(all.len() >= 20, "found only {} blocks", all.len());
-    let mut failures = vec![];
-    for b in &all {
-        let flags: Vec<&str> = b.info.split(',').map(str::trim).collect();
-        let src = Source::new(format!("{}:{}", b.file, b.line), b.code.clone())
-            .with_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/docs"));
-        let result = run::check(&src, &Profile::rm101()).and_then(|p| {
-            if flags.contains(&"norun") {
-                return Ok(());
-            }
-            let r = run::run_sim(
-                &p,
-                Box::new(armscript::world::default_world()),
-                RunOptions::default(),
-            );
-            r.error.map_or(Ok(()), Err)
-        });
-        match (result, flags.contains(&"fails")) {
-            (Ok(()), false) | (Err(_), true) => {}
-            (Ok(()), true) => failures.push(format!("{}:{} should fail but ran", b.file, b.line)),
-            (Err(e), false) => failures.push(armscript::diag::render(&e, &src.name, &src.text)),
+/// `print` output, kept for comparing.
+#[derive(Clone, Default)]
+struct Captured(Rc<RefCell<Vec<u8>>>);
+
+impl Write for Captured {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.borrow_mut().extend_from_slice(buf);
+        Ok(buf.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+/// Run an `arm` block as `arm run` (or `arm check` with `norun`) would:
+/// whether it failed, and what it printed.
+fn run_arm(b: &Fence) -> Result<(bool, String), String> {
+    let name = b.value("file").unwrap_or("example.arm");
+    let src = Source::new(name, b.code.clone()).with_dir(Path::new(ROOT).join("docs"));
+    let render = |e: &armscript::diag::Error| armscript::diag::render(e, &src.name, &src.text);
+    let program = match run::check(&src, &Profile::rm101()) {
+        Ok(p) => p,
+        Err(e) => return Ok((true, render(&e))),
+    };
+    if b.flag("norun") {
+        return Ok((false, format!("{name}: ok\n")));
+    }
+    let world: Box<dyn armscript::machine::sim::Environment> = match b.value("world") {
+        None => Box::new(armscript::world::default_world()),
+        Some(w) => {
+            let text = std::fs::read_to_string(Path::new(ROOT).join(w))
+                .map_err(|e| format!("world {w}: {e}"))?;
+            Box::new(
+                armscript::world::World::from_toml(&text)
+                    .map_err(|e| format!("world {w}: {}", e.message))?,
+            )
+        }
+    };
+    let printed = Captured::default();
+    let opts = RunOptions {
+        output: Box::new(printed.clone()),
+        ..RunOptions::default()
+    };
+    let r = run::run_sim(&program, world, opts);
+    let mut out = String::from_utf8_lossy(&printed.0.borrow()).into_owned();
+    out.push_str(&r.report_text());
+    if let Some(e) = &r.error {
+        out.push_str(&render(e));
+    }
+    Ok((r.error.is_some(), out))
+}
+
+/// Run a `sh` block's `arm` commands from the repository root: their
+/// standard output, then their standard error.
+fn run_sh(b: &Fence) -> Result<String, String> {
+    let mut out = String::new();
+    for line in b.code.lines().map(str::trim) {
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let words: Vec<&str> = line.split_whitespace().collect();
+        if words[0] != "arm" || line.contains(['"', '\'', '|', '>', '<', '&', ';']) {
+            return Err(format!(
+                "`{line}`: a block with output may hold only plain `arm` commands"
+            ));
+        }
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_arm"))
+            .args(&words[1..])
+            .current_dir(ROOT)
+            .output()
+            .map_err(|e| format!("`{line}`: {e}"))?;
+        out.push_str(&String::from_utf8_lossy(&o.stdout));
+        out.push_str(&String::from_utf8_lossy(&o.stderr));
+    }
+    Ok(out)
+}
+
+/// Lines without trailing blanks, and no blank lines at the end.
+fn lines(s: &str) -> Vec<&str> {
+    let mut v: Vec<&str> = s.lines().map(str::trim_end).collect();
+    while v.last() == Some(&"") {
+        v.pop();
+    }
+    v
+}
+
+/// The shown lines match the actual ones; `...` matches any number of lines.
+fn matches(shown: &[&str], actual: &[&str]) -> bool {
+    match shown.split_first() {
+        None => actual.is_empty(),
+        Some((&"...", rest)) => (0..=actual.len()).any(|k| matches(rest, &actual[k..])),
+        Some((first, rest)) => {
+            actual.first() == Some(first) && matches(rest, &actual[1..])
         }
     }
+}
+
+/// An output block to rewrite: its page, its content lines (exclusive of
+/// the fences) and the new text.
+struct Rewrite {
+    path: PathBuf,
+    from: usize,
+    to: usize,
+    text: String,
+}
+
+#[test]
+fn every_block_in_the_docs() {
+    let update = std::env::var_os("UPDATE_DOCS").is_some();
+    let mut failures = vec![];
+    let mut rewrites = vec![];
+    let (mut arm, mut shown) = (0, 0);
+    for page in pages() {
+        let text = std::fs::read_to_string(&page).expect("readable");
+        let all = fences(&page, &text);
+        let page_lines: Vec<&str> = text.lines().collect();
+        for (i, b) in all.iter().enumerate() {
+            let output = all.get(i + 1).filter(|o| {
+                o.lang == "output"
+                    && page_lines[b.end..o.line - 1]
+                        .iter()
+                        .all(|l| l.trim().is_empty())
+            });
+            let result = match b.lang.as_str() {
+                "arm" => {
+                    arm += 1;
+                    run_arm(b).and_then(|(failed, out)| match (failed, b.flag("fails")) {
+                        (true, false) => Err(format!("failed:\n{out}")),
+                        (false, true) => Err(format!("should fail but ran:\n{out}")),
+                        _ => Ok(out),
+                    })
+                }
+                "sh" if output.is_some() => run_sh(b),
+                "output" if i == 0 || !matches!(all[i - 1].lang.as_str(), "arm" | "sh") => {
+                    Err("an output block must follow an `arm` or `sh` block".into())
+                }
+                _ => continue,
+            };
+            let actual = match result {
+                Ok(a) => a,
+                Err(e) => {
+                    failures.push(format!("{}: {e}", b.at()));
+                    continue;
+                }
+            };
+            let Some(o) = output else { continue };
+            shown += 1;
+            if matches(&lines(&o.code), &lines(&actual)) {
+                continue;
+            }
+            if update && !o.code.lines().any(|l| l.trim_end() == "...") {
+                rewrites.push(Rewrite {
+                    path: page.clone(),
+                    from: o.line,
+                    to: o.end - 1,
+                    text: actual,
+                });
+            } else {
+                failures.push(format!(
+                    "{}: the output shown differs.\n--- shown\n{}--- actual\n{actual}",
+                    o.at(),
+                    o.code
+                ));
+            }
+        }
+    }
+    apply(rewrites);
+    assert!(arm >= 20, "found only {arm} arm blocks");
+    assert!(shown >= 10, "found only {shown} output blocks");
     assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// Rewrite output blocks, last first so the line numbers stay right.
+fn apply(mut rewrites: Vec<Rewrite>) {
+    rewrites.sort_by(|a, b| (&a.path, b.from).cmp(&(&b.path, a.from)));
+    for r in rewrites {
+        let text = std::fs::read_to_string(&r.path).expect("readable");
+        let mut v: Vec<String> = text.lines().map(String::from).collect();
+        let new: Vec<String> = lines(&r.text).iter().map(|l| l.to_string()).collect();
+        v.splice(r.from..r.to, new);
+        let mut s = v.join("\n");
+        s.push('\n');
+        std::fs::write(&r.path, s).expect("writable");
+        eprintln!("rewrote the output block at {}:{}", r.path.display(), r.from);
+    }
+}
+
+#[test]
+fn ellipsis_matches_any_lines() {
+    assert!(matches(&["a", "...", "d"], &["a", "b", "c", "d"]));
+    assert!(matches(&["a", "...", "b"], &["a", "b"]));
+    assert!(!matches(&["a", "...", "d"], &["a", "b", "c"]));
+    assert!(!matches(&["a"], &["a", "b"]));
 }

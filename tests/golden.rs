@@ -1,7 +1,8 @@
 //! Golden tests, driven by test-data folders: for every runnable script in
 //! `scripts/` and `tests/data/ok/`, the instruction stream (`arm compile`)
 //! and the step trace on the simulator; for every script in
-//! `tests/data/errors/`, the rendered error. Snapshots are committed and were
+//! `tests/data/errors/`, the rendered error, which must carry a help line
+//! (and, when running, a note of where the arm stopped). Snapshots are committed and were
 //! read before they were accepted.
 
 #![allow(clippy::result_large_err)] // errors are the cold path
@@ -71,6 +72,19 @@ fn ok() {
     });
 }
 
+/// Every error says what to do; a runtime error also says where the arm
+/// stopped and what it sensed.
+fn teaches(name: &str, e: &diag::Error) {
+    assert!(e.help.is_some(), "{name}: no help line: {}", e.message);
+    if e.phase == diag::Phase::Runtime {
+        let note = e.note.as_deref().unwrap_or("");
+        assert!(
+            note.starts_with("the arm stopped at X=") && note.contains("sens"),
+            "{name}: the note does not say where the arm is and what it sensed: {note}"
+        );
+    }
+}
+
 #[test]
 fn errors() {
     insta::glob!("data/errors/*.arm", |path| {
@@ -86,11 +100,14 @@ fn errors() {
             }
         };
         let rendered = match run::check(&src, &Profile::rm101()) {
-            Err(e) => format!(
-                "exit {}\n{}",
-                e.phase.exit_code(),
-                diag::render(&e, &src.name, &src.text)
-            ),
+            Err(e) => {
+                teaches(&src.name, &e);
+                format!(
+                    "exit {}\n{}",
+                    e.phase.exit_code(),
+                    diag::render(&e, &src.name, &src.text)
+                )
+            }
             Ok(program) => {
                 let r = run::run_sim(
                     &program,
@@ -100,6 +117,7 @@ fn errors() {
                 let e = r
                     .error
                     .unwrap_or_else(|| panic!("{} ran without an error", src.name));
+                teaches(&src.name, &e);
                 format!(
                     "exit {} after {} step commands\n{}",
                     e.phase.exit_code(),

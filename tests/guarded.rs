@@ -76,11 +76,12 @@ fn a_bound_without_the_condition_is_an_error() {
     assert_eq!(e.phase.exit_code(), 70);
     assert!(e.message.contains("never held"), "{}", e.message);
     assert!(
-        e.help
+        e.note
             .as_deref()
             .unwrap_or("")
             .contains("the arm stopped at X=")
     );
+    assert!(e.help.as_deref().unwrap_or("").contains("else"));
     // The move ran its whole bound and nothing after it ran.
     assert_eq!(r.trace.iter().filter(|t| t.line == 3).count(), 3);
     assert_eq!(r.trace.iter().filter(|t| t.line == 4).count(), 0);

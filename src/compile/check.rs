@@ -24,13 +24,13 @@ fn merge(a: Option<State>, b: State) -> State {
     }
 }
 
-/// The error code and help for a kinematic error.
+/// The error code and help for a kinematic error: what to do about it.
 pub fn kin_code(e: &KinError) -> (Code, Option<String>) {
     match e {
         KinError::OutOfReach { min, max, .. } => (
             Code::Unreachable,
             Some(format!(
-                "the wrist can reach {min:.0}…{max:.0} mm from the shoulder axis"
+                "choose a target the wrist can reach: sqrt(X² + Z²) must be {min:.0}…{max:.0} mm (X and Z from the shoulder axis)"
             )),
         ),
         KinError::JointLimit {
@@ -38,15 +38,49 @@ pub fn kin_code(e: &KinError) -> (Code, Option<String>) {
         } => (
             Code::Limit,
             Some(format!(
-                "the {joint} moves within {min}…{max}{} (profile limits)",
+                "keep the {joint} within {min}…{max}{} (the profile's limits): choose a target inside them",
                 joint.unit()
             )),
         ),
-        KinError::OffLine { .. } => (
+        KinError::OffLine { axis, line, .. } => (
             Code::Motion,
-            Some("a straight move starts on its line: `move` there first".into()),
+            Some(match *axis {
+                "Z" => format!(
+                    "a straight move starts on its line: `move` to Z={line:.0} first, or leave out `z=` to keep the wrist's height"
+                ),
+                _ => format!(
+                    "a straight move starts on its line: `move` to X={line:.0} first, or leave out `x=` to keep the wrist's distance"
+                ),
+            }),
         ),
-        _ => (Code::Motion, None),
+        KinError::ArmStraight { min, .. } => (
+            Code::Motion,
+            Some(format!(
+                "keep the elbow bent by {min}° or more: end the line nearer the shoulder, or lower it"
+            )),
+        ),
+        KinError::Forearm { what, .. } => (
+            Code::Motion,
+            Some(if *what == "level" {
+                "a vertical line needs the forearm tilted: start it from a pose like the paper's Figure 9 (`joints shoulder=41.92 elbow=89.48`), or end it sooner".into()
+            } else {
+                "a horizontal line needs the forearm away from vertical: end it sooner (a smaller `count=` or `max=`), or run it at another height".into()
+            }),
+        ),
+        KinError::Behind { axis, way, .. } => (
+            Code::Motion,
+            Some(format!(
+                "give a `to=` {axis} the move reaches going {way}, or turn the move around"
+            )),
+        ),
+        KinError::NoProgress { .. } => (
+            Code::Motion,
+            Some("take a larger increment: one motor step moves the wrist a few tenths of a mm".into()),
+        ),
+        KinError::Invalid(_) => (
+            Code::Motion,
+            Some("check the values that computed this move's numbers".into()),
+        ),
     }
 }
 

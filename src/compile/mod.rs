@@ -23,6 +23,36 @@ pub const MAX_SLOTS: usize = 4096;
 /// Most instructions a script may compile to.
 pub const MAX_CODE: usize = 1 << 20;
 
+/// The help of a speed outside the profile's range.
+pub fn speed_help(r: crate::profile::Range) -> String {
+    format!(
+        "give a whole number {}…{} (the profile's `limits.speed`; the paper's runs use 10)",
+        r.0, r.1
+    )
+}
+
+/// The help of a temperature outside the range a host may assume.
+pub const TEMPERATURE_HELP: &str =
+    "give the air temperature in °C, within -40…60 (the paper calibrated at 31 °C)";
+
+/// The help of a constant outside a parameter's range: the range, the value
+/// and how far past the limit it is.
+fn range_help(name: &str, doc: &str, unit: &str, x: f64, lo: f64, hi: f64) -> String {
+    let (past, side, limit) = if x > hi {
+        (x - hi, "upper", hi)
+    } else {
+        (lo - x, "lower", lo)
+    };
+    format!(
+        "`{name}` ({doc}) takes {}…{}{unit}; {}{unit} is {}{unit} past the {side} limit {}{unit}",
+        fmt_num(lo),
+        fmt_num(hi),
+        fmt_num(x),
+        fmt_num(past),
+        fmt_num(limit)
+    )
+}
+
 /// Where the script lives, for `use` and messages.
 #[derive(Debug, Clone, Default)]
 pub struct Source {
@@ -186,7 +216,8 @@ impl<'a> Compiler<'a> {
                     "the script is too large: more than {MAX_CODE} instructions or {MAX_SLOTS} variables"
                 ),
                 span,
-            ));
+            )
+            .help("split it into smaller scripts, or loop over a list instead of repeating statements"));
         }
         Ok(())
     }
@@ -331,7 +362,8 @@ impl<'a> Compiler<'a> {
                             fmt_num(v)
                         ),
                         n.span,
-                    ));
+                    )
+                    .help("write a whole number, e.g. `repeat 3 { … }`; round a computed one with `round(n)`"));
                 }
                 let counter = self.temp();
                 self.expr(n, s.span)?;
@@ -365,7 +397,8 @@ impl<'a> Compiler<'a> {
                         Code::BadParam,
                         "`print` takes at most 255 values",
                         s.span,
-                    ));
+                    )
+                    .help("split it into several `print`s"));
                 }
                 for e in es {
                     self.expr(e, s.span)?;
@@ -380,7 +413,8 @@ impl<'a> Compiler<'a> {
                             Code::BadParam,
                             format!("`{}` is reported twice in one statement", n.key.name),
                             n.key.span,
-                        ));
+                        )
+                        .help("report each name once; a later `report` replaces the value"));
                     }
                     seen.push(&n.key.name);
                     self.expr(&n.value, s.span)?;
@@ -421,16 +455,20 @@ impl<'a> Compiler<'a> {
         let canon_dir = dir
             .canonicalize()
             .map_err(|e| io(format!("{}: {e}", dir.display())))?;
-        let canon = full
-            .canonicalize()
-            .map_err(|e| io(format!("cannot read `{path}`: {e}")))?;
+        let canon = full.canonicalize().map_err(|e| {
+            io(format!("cannot read `{path}`: {e}"))
+                .help("the path is relative to the script's folder: check its spelling there")
+        })?;
         if !canon.starts_with(&canon_dir) {
             return Err(io(format!(
                 "`use \"{path}\"` leads outside the script's folder"
-            )));
+            ))
+            .help("put the file in the script's folder; a link out of it is refused"));
         }
-        let text = std::fs::read_to_string(&canon)
-            .map_err(|e| io(format!("cannot read `{path}`: {e}")))?;
+        let text = std::fs::read_to_string(&canon).map_err(|e| {
+            io(format!("cannot read `{path}`: {e}"))
+                .help("`use` reads a UTF-8 text file of Rhai functions")
+        })?;
         self.rhai.push(RhaiChunk {
             code: text.clone(),
             offset: 0,
@@ -487,7 +525,8 @@ impl<'a> Compiler<'a> {
             }
             ExprKind::List(items) => {
                 if items.len() > u16::MAX as usize {
-                    return Err(Error::script(Code::Budget, "the list is too long", sp));
+                    return Err(Error::script(Code::Budget, "the list is too long", sp)
+                        .help("a list written out holds at most 65535 items"));
                 }
                 for i in items {
                     self.expr(i, stmt)?;
@@ -553,14 +592,16 @@ impl<'a> Compiler<'a> {
                     Code::BadParam,
                     "`defined` takes one variable name",
                     sp,
-                ));
+                )
+                .help("e.g. `if defined(height) { … }`"));
             };
             let s = self.resolve(v, *span)?;
             self.emit(Instr::Defined(s), sp);
             return Ok(());
         }
         if args.len() > 255 {
-            return Err(Error::script(Code::BadParam, "too many arguments", sp));
+            return Err(Error::script(Code::BadParam, "too many arguments", sp)
+                .help("a call takes at most 255 arguments: pass a list instead"));
         }
         if let Some((b, arity)) = Builtin::lookup(&name.name) {
             let ok = match arity {
@@ -571,11 +612,21 @@ impl<'a> Compiler<'a> {
                 let want = arity.map_or("at least one argument".to_string(), |n| {
                     format!("{n} argument{}", if n == 1 { "" } else { "s" })
                 });
+                let example = match arity {
+                    Some(1) => "2",
+                    Some(2) => "1, 2",
+                    _ => "1, 2, 3",
+                };
+                let doc = Builtin::ALL.iter().find(|x| x.0 == b).map_or("", |x| x.3);
                 return Err(Error::script(
                     Code::BadParam,
                     format!("`{}` takes {want}, got {}", name.name, args.len()),
                     sp,
-                ));
+                )
+                .help(format!(
+                    "call it with {want}, e.g. `{}({example})` ({doc})",
+                    name.name
+                )));
             }
             for a in args {
                 self.expr(a, stmt)?;
@@ -791,7 +842,11 @@ impl<'a> Compiler<'a> {
                             Code::BadParam,
                             format!("`{quote}`: count={} is not a whole number", fmt_num(v)),
                             e.span,
-                        ));
+                        )
+                        .help(format!(
+                            "`count=` is a number of increments, e.g. count={}; to stop after a distance, use `max=`",
+                            v.round().max(1.0)
+                        )));
                     }
                     Bound::Count(self.arg(e, span)?)
                 } else if let Some(e) = get("max") {
@@ -915,7 +970,7 @@ impl<'a> Compiler<'a> {
                         ),
                         e.span,
                     )
-                    .help(format!("the profile allows speeds {}…{}", r.0, r.1)));
+                    .help(speed_help(r)));
                 }
                 let a = self.arg(e, span)?;
                 self.emit(Instr::Speed(a), span);
@@ -932,7 +987,8 @@ impl<'a> Compiler<'a> {
                     Code::UnknownStatement,
                     format!("`{}` is not implemented", spec.name),
                     span,
-                ));
+                )
+                .help("the statement table lists it but the compiler has no code for it: please report this"));
             }
         }
         Ok(())
@@ -1055,6 +1111,11 @@ impl<'a> Compiler<'a> {
                     && let Some(x) = self.fold(e)
                     && !(lo..=hi).contains(&x)
                 {
+                    let help = if spec.name == "temperature" {
+                        TEMPERATURE_HELP.to_string()
+                    } else {
+                        range_help(spec.name, spec.summary, unit.suffix(), x, lo, hi)
+                    };
                     return Err(Error::script(
                         Code::BadParam,
                         format!(
@@ -1064,7 +1125,8 @@ impl<'a> Compiler<'a> {
                             unit.suffix()
                         ),
                         e.span,
-                    ));
+                    )
+                    .help(help));
                 }
                 v.value = e;
             }
@@ -1110,7 +1172,8 @@ impl<'a> Compiler<'a> {
                     Code::BadParam,
                     format!("`{}` is given twice", ps.name),
                     n.key.span,
-                ));
+                )
+                .help(format!("give `{}=` once", ps.name)));
             }
             if let Some((lo, hi)) = ps.range
                 && let Some(x) = self.fold(&n.value)
@@ -1129,7 +1192,14 @@ impl<'a> Compiler<'a> {
                     ),
                     n.value.span,
                 )
-                .help(format!("{}: {}", ps.name, ps.doc)));
+                .help(range_help(
+                    ps.name,
+                    ps.doc,
+                    ps.unit.suffix(),
+                    x,
+                    lo,
+                    hi,
+                )));
             }
             v.named.push((ps.name, &n.value));
         }
@@ -1149,7 +1219,13 @@ impl<'a> Compiler<'a> {
                     .map(|k| format!("`{k}=`"))
                     .collect::<Vec<_>>()
                     .join(", ");
-                let (code, msg) = if n == 0 {
+                let turn = spec.name == "turn";
+                let (code, msg) = if n == 0 && turn {
+                    (
+                        Code::MissingParam,
+                        format!("`turn` needs an angle: `turn <deg>` or one of {list}"),
+                    )
+                } else if n == 0 {
                     (
                         Code::MissingParam,
                         format!("`{}` needs a travel bound: one of {list}", spec.name),
@@ -1160,18 +1236,22 @@ impl<'a> Compiler<'a> {
                         format!("`{}` takes only one of {list}", spec.name),
                     )
                 };
-                let example = if spec.name == "turn" {
+                let end = if spec.name == "vmove" { "Z" } else { "X" };
+                let example = if turn {
                     "e.g. `turn 10` or `turn by=-5`".to_string()
                 } else if n > 1 {
-                    "keep one: `count=` increments, `max=` mm of travel, or `to=` an end coordinate"
-                        .to_string()
+                    format!(
+                        "keep one: `count=` increments, `max=` mm of travel, or `to=` an end {end}"
+                    )
                 } else {
                     // The bound goes before `until`: `hmove dx=5 max=40 until light`.
                     let (head, tail) = match quote.find(" until ") {
                         Some(i) => (&quote[..i], &quote[i..]),
                         None => (quote, ""),
                     };
-                    format!("e.g. `{head} max=40{tail}`")
+                    format!(
+                        "give one, e.g. `{head} max=40{tail}` (`count=` increments, `max=` mm of travel, `to=` an end {end})"
+                    )
                 };
                 return Err(Error::script(code, msg, span).help(example));
             }
@@ -1181,7 +1261,8 @@ impl<'a> Compiler<'a> {
                 Code::BadParam,
                 format!("`{}` cannot be guarded with `until`", spec.name),
                 c.until.as_ref().map_or(span, |u| u.span),
-            ));
+            )
+            .help("only `hmove`, `vmove` and `grip` stop on a condition; test a sensor with `if` instead"));
         }
         if c.else_block.is_some() && (c.until.is_none() || spec.name == "grip") {
             return Err(Error::script(
@@ -1198,7 +1279,11 @@ impl<'a> Compiler<'a> {
                 Code::BadParam,
                 format!("`{}` has no result to bind", spec.name),
                 b.span,
-            ));
+            )
+            .help(format!(
+                "remove `-> {}`; `hmove`, `vmove`, `sweep` and `range` have results, and `pose` is always there",
+                b.name
+            )));
         }
         Ok(v)
     }

@@ -317,6 +317,30 @@ pub static SENSORS: &[(&str, &str)] = &[
     ("touch_both", "both touch switches are closed"),
 ];
 
+/// The forms of the keyword statements, for help lines.
+pub static KEYWORD_USAGE: &[(&str, &str)] = &[
+    ("let", "let name = <expr>"),
+    ("param", "param name [= <expr>]"),
+    ("if", "if <condition> { … } [else { … }]"),
+    ("else", "if <condition> { … } else { … }"),
+    ("while", "while <condition> { … }"),
+    ("repeat", "repeat <n> { … }"),
+    ("print", "print <expr>, …"),
+    ("report", "report name=<expr> …"),
+    ("use", "use \"file.rhai\""),
+    ("rhai", "rhai { … }"),
+];
+
+/// The form of a statement or keyword statement, by its first word.
+pub fn usage_of(word: &str) -> Option<&'static str> {
+    find(word).map(|s| s.usage).or_else(|| {
+        KEYWORD_USAGE
+            .iter()
+            .find(|(k, _)| *k == word)
+            .map(|(_, u)| *u)
+    })
+}
+
 /// Keywords, for completion and "did you mean".
 pub static KEYWORDS: &[&str] = &[
     "let", "param", "if", "else", "repeat", "while", "until", "and", "or", "not", "true", "false",

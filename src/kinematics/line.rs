@@ -135,9 +135,12 @@ impl Arm {
                         (Axis::Vertical, true) => ("Z", "up"),
                         (Axis::Vertical, false) => ("Z", "down"),
                     };
-                    return Err(KinError::Invalid(format!(
-                        "the end {axis}={t:.2} lies behind the start ({axis}={cur:.2}) for a move {way}"
-                    )));
+                    return Err(KinError::Behind {
+                        axis,
+                        end: t,
+                        start: cur,
+                        way,
+                    });
                 }
                 // Twice the nominal count plus slack: increments may come out short.
                 (((t - cur).abs() / spec.d.abs()).ceil() as u64)

@@ -113,6 +113,13 @@ pub enum KinError {
         off: f64,
         tol: f64,
     },
+    #[error("the end {axis}={end:.2} lies behind the start ({axis}={start:.2}) for a move {way}")]
+    Behind {
+        axis: &'static str,
+        end: f64,
+        start: f64,
+        way: &'static str,
+    },
     #[error("an increment of {d} mm is smaller than one motor step here: the wrist would not move")]
     NoProgress { d: f64 },
     #[error("{0}")]

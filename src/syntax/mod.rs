@@ -51,7 +51,8 @@ pub fn parse(src: &str) -> Result<Vec<Stmt>, Error> {
                 src.len()
             ),
             Span::new(0, 0),
-        ));
+        )
+        .help("split it into smaller scripts; Rhai libraries (`use`) can hold shared code"));
     }
     check_nesting(src)?;
     let mut pairs = ArmParser::parse(Rule::program, src).map_err(|e| parse_error(src, e))?;
@@ -129,23 +130,28 @@ fn check_nesting(src: &str) -> Result<(), Error> {
                 match stack.pop() {
                     Some((open, _)) if open == want => {}
                     Some((open, at)) => {
+                        let (l, col) = crate::diag::line_col(src, at);
                         return Err(Error::script(
                             Code::Unterminated,
                             format!("`{}` closes `{open}` opened earlier", c as char),
                             Span::new(i, i + 1),
                         )
-                        .label(format!(
-                            "expected the `{}` of line's `{open}` first",
+                        .label(format!("expected `{}` first", closer(open)))
+                        .help(format!(
+                            "close the `{open}` of line {l}, column {col} with `{}` before this",
                             closer(open)
-                        ))
-                        .help(format!("the `{open}` was opened at byte {at}")));
+                        )));
                     }
                     None => {
                         return Err(Error::script(
                             Code::Unterminated,
                             format!("`{}` has nothing to close", c as char),
                             Span::new(i, i + 1),
-                        ));
+                        )
+                        .help(format!(
+                            "remove it, or open it earlier with `{}`",
+                            opener(c as char)
+                        )));
                     }
                 }
                 if in_rhai_depth == Some(stack.len()) {
@@ -167,6 +173,14 @@ fn check_nesting(src: &str) -> Result<(), Error> {
         .help(format!("add a matching `{}`", closer(open))));
     }
     Ok(())
+}
+
+fn opener(close: char) -> char {
+    match close {
+        '}' => '{',
+        ')' => '(',
+        _ => '[',
+    }
 }
 
 fn closer(open: char) -> char {
@@ -231,7 +245,7 @@ fn parse_error(src: &str, e: pest::error::Error<Rule>) -> Error {
     } else {
         format!("expected {}, found {found_text}", join_or(&expected))
     };
-    let mut err = Error::script(Code::Syntax, msg, Span::new(start, tok_end.max(start)));
+    let err = Error::script(Code::Syntax, msg, Span::new(start, tok_end.max(start)));
     // pest cannot name a literal it expected; a non-ASCII name is the usual cause.
     let line_end = src[start.min(src.len())..]
         .find(['\n', '#', '"'])
@@ -250,10 +264,26 @@ fn parse_error(src: &str, e: pest::error::Error<Rule>) -> Error {
         .help("names use ASCII letters, digits and `_` (strings and comments may hold any text)");
     }
 
-    if found.starts_with('=') || found.starts_with(':') {
-        err = err.help("parameters are written `key=value`, with no spaces around `=`");
-    }
-    err
+    let line_start = src[..start.min(src.len())].rfind('\n').map_or(0, |i| i + 1);
+    let first_word: String = src[line_start..]
+        .trim_start()
+        .chars()
+        .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+        .collect();
+    let help = if found.starts_with('=') || found.starts_with(':') {
+        "parameters are written `key=value`, with no spaces around `=`".to_string()
+    } else if expected.contains(&"a name")
+        && crate::compile::statements::KEYWORDS.contains(&found.trim_matches('`'))
+    {
+        format!("`{found}` is a word of the language: choose another name")
+    } else if let Some(u) = crate::compile::statements::usage_of(&first_word) {
+        format!("usage: {u}")
+    } else if expected.contains(&"the end of the script") || expected.contains(&"a new line") {
+        "one statement per line: start a new line (or write `;`) before it".to_string()
+    } else {
+        "docs/language.md shows the form of every statement".to_string()
+    };
+    err.help(help)
 }
 
 fn join_or(items: &[&str]) -> String {
@@ -385,7 +415,8 @@ fn stmt(p: Pair<Rule>) -> Result<Stmt, Error> {
             StmtKind::Command(c)
         }
         _ => {
-            return Err(Error::script(Code::Syntax, "unexpected input", span));
+            return Err(Error::script(Code::Syntax, "unexpected input", span)
+                .help("docs/language.md shows the form of every statement"));
         }
     };
     Ok(Stmt { kind, span })
@@ -398,6 +429,7 @@ fn next<'a>(it: &mut Pairs<'a, Rule>) -> Result<Pair<'a, Rule>, Error> {
             Code::Syntax,
             "internal: the parse tree is missing a part",
         )
+        .help("the grammar and the parser disagree: please report this with the script")
     })
 }
 
@@ -512,13 +544,15 @@ fn primary(p: Pair<Rule>) -> Result<Expr, Error> {
                     format!("`{}` is not a number", p.as_str()),
                     span,
                 )
+                .help("write digits with at most one `.` and an optional exponent: `2.5`, `1e3`")
             })?;
             if !v.is_finite() {
                 return Err(Error::script(
                     Code::BadParam,
                     format!("the number `{}` is too large", p.as_str()),
                     span,
-                ));
+                )
+                .help("numbers go up to about 1.8e308; lengths are mm, angles degrees"));
             }
             ExprKind::Num(v)
         }
@@ -549,7 +583,10 @@ fn primary(p: Pair<Rule>) -> Result<Expr, Error> {
             return node(ExprKind::Call(name, args), span, d);
         }
         Rule::expr => return expr(p),
-        _ => return Err(Error::script(Code::Syntax, "unexpected input", span)),
+        _ => {
+            return Err(Error::script(Code::Syntax, "unexpected input", span)
+                .help("docs/language.md lists the values and operators"));
+        }
     };
     node(kind, span, 0)
 }

@@ -109,6 +109,8 @@ pub struct Host {
     pub commands: u64,
     /// The last sensor reading taken.
     pub last_sensors: Option<Sensors>,
+    /// The last ranging: waist angle and distance from the waist axis (none: no echo).
+    pub last_range: Option<(f64, Option<f64>)>,
 }
 
 impl Host {
@@ -126,6 +128,7 @@ impl Host {
             line: 0,
             commands: 0,
             last_sensors: None,
+            last_range: None,
         }
     }
 
@@ -300,6 +303,7 @@ impl Host {
         let echo = self.machine.range()?;
         let dir = self.pose().waist;
         let fwd = self.arm.profile.geometry.sonar_forward_mm;
+        self.last_range = Some((dir, echo.map(|c| self.echo_distance(c) + fwd)));
         Ok(match echo {
             Some(c) => {
                 let d = self.echo_distance(c);
@@ -358,4 +362,40 @@ impl Host {
             p.x, p.z, p.waist, p.shoulder, p.elbow
         )
     }
+
+    /// A runtime error's note: where the arm stopped and what it sensed. With
+    /// `read_now` the sensors are read where it stands (the machine still
+    /// answers); otherwise the last reading is quoted.
+    pub fn state_note(&mut self, read_now: bool) -> String {
+        let mut note = format!("the arm stopped at {}", self.where_text());
+        let now = if read_now { self.sensors().ok() } else { None };
+        match (now, self.last_sensors) {
+            (Some(s), _) => note.push_str(&format!("; it senses: {}", sensed_text(&s))),
+            (None, Some(s)) => note.push_str(&format!("; it last sensed: {}", sensed_text(&s))),
+            (None, None) => note.push_str("; its sensors were not read"),
+        }
+        if let Some((dir, dist)) = self.last_range {
+            note.push_str(&match dist {
+                Some(d) => format!("; the last ranging, at waist {dir:.2}°, saw {d:.1} mm"),
+                None => format!("; the last ranging, at waist {dir:.2}°, had no echo"),
+            });
+        }
+        note
+    }
+}
+
+/// The fingertip sensors in words.
+pub fn sensed_text(s: &Sensors) -> String {
+    let beam = |b: bool| if b { "blocked" } else { "clear" };
+    let touch = match (s.touch_left, s.touch_right) {
+        (false, false) => "touch switches open",
+        (true, false) => "left touch switch closed",
+        (false, true) => "right touch switch closed",
+        (true, true) => "both touch switches closed",
+    };
+    format!(
+        "upper beam {}, lower beam {}, {touch}",
+        beam(s.upper_blocked),
+        beam(s.lower_blocked)
+    )
 }

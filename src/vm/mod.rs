@@ -155,12 +155,18 @@ impl<'p> Vm<'p> {
 
     /// Run to the end.
     pub fn run(&mut self) -> Result<Outcome, Error> {
-        let r = self.run_from(0);
-        if r.is_err() {
+        if let Err(mut e) = self.run_from(0) {
             // The arm stays where it stopped; tell the machine to halt.
-            let _ = self.host.borrow_mut().machine.stop();
+            let mut host = self.host.borrow_mut();
+            let _ = host.machine.stop();
+            if e.note.is_none() && e.phase != Phase::Script {
+                // Read the sensors again only while the machine still answers.
+                let answers = e.phase == Phase::Runtime
+                    && !matches!(e.code, Code::Io | Code::Machine | Code::Cancelled);
+                e.note = Some(host.state_note(answers));
+            }
+            return Err(e);
         }
-        r?;
         let _ = self.out.flush();
         Ok(Outcome {
             report: std::mem::take(&mut self.report),
@@ -182,37 +188,46 @@ impl<'p> Vm<'p> {
         )
     }
 
-    fn where_help(&self) -> String {
-        format!("the arm stopped at {}", self.host.borrow().where_text())
-    }
-
     fn motion_err(&self, pc: usize, e: MotionError) -> Error {
         match e {
             MotionError::Kin(k) => {
-                let mut err =
-                    crate::compile::check::kin_error(self.program, pc, &k, Phase::Runtime);
-                err.help = Some(match err.help {
-                    Some(h) => format!("{h}; {}", self.where_help()),
-                    None => self.where_help(),
-                });
-                err
+                crate::compile::check::kin_error(self.program, pc, &k, Phase::Runtime)
             }
             MotionError::Machine(m) => {
                 use crate::machine::MachineError as M;
-                let (code, phase) = match &m {
-                    M::Collision { .. } => (Code::Collision, Phase::Runtime),
-                    M::Sensor(_) => (Code::Sensor, Phase::Runtime),
-                    M::Io(_) => (Code::Io, Phase::Io),
-                    _ => (Code::Machine, Phase::Runtime),
+                let (code, phase, help) = match &m {
+                    M::Collision { .. } => (
+                        Code::Collision,
+                        Phase::Runtime,
+                        "plan a path that keeps clear of it: lift the hand first (`vmove up`), or approach from another side",
+                    ),
+                    M::Sensor(_) => (
+                        Code::Sensor,
+                        Phase::Runtime,
+                        "check the sensor and its cable; `arm run --port` reads the sensors before it moves",
+                    ),
+                    M::Io(_) => (
+                        Code::Io,
+                        Phase::Io,
+                        "check the cable and the board; the step journal keeps the arm's position (`arm where`)",
+                    ),
+                    _ => (
+                        Code::Machine,
+                        Phase::Runtime,
+                        "the board refused or failed the command: docs/protocol.md lists its errors",
+                    ),
                 };
-                let mut e = self.err(pc, code, m).help(self.where_help());
+                let mut e = self.err(pc, code, m).help(help);
                 e.phase = phase;
                 e
             }
-            MotionError::Cancelled => self
-                .err(pc, Code::Cancelled, "the run was cancelled")
-                .help(self.where_help()),
+            MotionError::Cancelled => self.cancelled(pc),
         }
+    }
+
+    fn cancelled(&self, pc: usize) -> Error {
+        self.err(pc, Code::Cancelled, "the run was cancelled")
+            .help("it was stopped by Ctrl-C or `--timeout`: give a longer `--timeout SECS` if it needs more time")
     }
 
     fn pop(&mut self) -> Value {
@@ -222,22 +237,32 @@ impl<'p> Vm<'p> {
     fn num(&self, pc: usize, v: &Value, what: &str) -> Result<f64, Error> {
         match v {
             Value::Num(n) if n.is_finite() => Ok(*n),
-            Value::Num(n) => Err(self.err(
-                pc,
-                Code::Type,
-                format!("{what} is {n}, not a finite number"),
-            )),
+            Value::Num(n) => Err(self
+                .err(pc, Code::Type, format!("{what} is {n}, not a finite number"))
+                .help("check the arithmetic that computed it")),
             Value::Nil => Err(self
                 .err(pc, Code::Type, format!("{what} has no value"))
-                .help("a `param` without a default needs `--set name=value`")),
-            other => Err(self.err(
-                pc,
-                Code::Type,
-                format!(
-                    "{what} must be a number, not {} ({other})",
-                    other.type_name()
-                ),
-            )),
+                .help(
+                    "give a `param` without a default a value with `--set name=value`; \
+                     a `range` with no echo has no `distance`: test `r.found` first",
+                )),
+            Value::Str(_) => Err(self
+                .err(
+                    pc,
+                    Code::Type,
+                    format!("{what} must be a number, not a string ({v})"),
+                )
+                .help("write numbers without quotes: `5`, not `\"5\"`")),
+            other => Err(self
+                .err(
+                    pc,
+                    Code::Type,
+                    format!(
+                        "{what} must be a number, not {} ({other})",
+                        other.type_name()
+                    ),
+                )
+                .help("use a number here (a map's number is a field, e.g. `r.distance`)")),
         }
     }
 
@@ -263,14 +288,16 @@ impl<'p> Vm<'p> {
     fn truthy(&self, pc: usize, v: &Value) -> Result<bool, Error> {
         match v {
             Value::Bool(b) => Ok(*b),
-            other => Err(self.err(
-                pc,
-                Code::Type,
-                format!(
-                    "a condition must be true or false, not {} ({other})",
-                    other.type_name()
-                ),
-            )),
+            other => Err(self
+                .err(
+                    pc,
+                    Code::Type,
+                    format!(
+                        "a condition must be true or false, not {} ({other})",
+                        other.type_name()
+                    ),
+                )
+                .help("compare the value to make a condition, e.g. `if n > 0 { … }`")),
         }
     }
 
@@ -283,9 +310,7 @@ impl<'p> Vm<'p> {
             self.executed += 1;
             if self.executed & 1023 == 0 {
                 if self.host.borrow().cancel.load(Ordering::Relaxed) {
-                    return Err(self
-                        .err(pc, Code::Cancelled, "the run was cancelled")
-                        .help(self.where_help()));
+                    return Err(self.cancelled(pc));
                 }
                 if self.executed > self.limits.max_instructions {
                     return Err(self
@@ -301,7 +326,9 @@ impl<'p> Vm<'p> {
                 }
             }
             if self.stack.len() > MAX_STACK {
-                return Err(self.err(pc, Code::Budget, "the expression stack overflowed"));
+                return Err(self
+                    .err(pc, Code::Budget, "the expression stack overflowed")
+                    .help("split the expression with `let` into smaller parts"));
             }
             let mut next = pc + 1;
             match instr {
@@ -363,11 +390,13 @@ impl<'p> Vm<'p> {
                             e
                         })?,
                         other => {
-                            return Err(self.err(
-                                pc,
-                                Code::Type,
-                                format!("`.{f}` needs a map, not {}", other.type_name()),
-                            ));
+                            return Err(self
+                                .err(
+                                    pc,
+                                    Code::Type,
+                                    format!("`.{f}` needs a map, not {}", other.type_name()),
+                                )
+                                .help("fields belong to maps: `pose`, and results bound with `-> name`"));
                         }
                     };
                     self.stack.push(r);
@@ -378,11 +407,20 @@ impl<'p> Vm<'p> {
                     let r = match (&v, &i) {
                         (Value::List(l), Value::Num(n)) => {
                             if n.fract() != 0.0 || *n < 0.0 || *n as usize >= l.len() {
-                                return Err(self.err(
-                                    pc,
-                                    Code::Type,
-                                    format!("index {i} is outside the list (length {})", l.len()),
-                                ));
+                                let help = match l.len() {
+                                    0 => "the list is empty: test `len(xs) > 0` first".to_string(),
+                                    n => format!(
+                                        "a list of {n} is indexed 0…{}: the first is `[0]`, the last `[len(xs) - 1]`",
+                                        n - 1
+                                    ),
+                                };
+                                return Err(self
+                                    .err(
+                                        pc,
+                                        Code::Type,
+                                        format!("index {i} is outside the list (length {})", l.len()),
+                                    )
+                                    .help(help));
                             }
                             l[*n as usize].clone()
                         }
@@ -390,11 +428,17 @@ impl<'p> Vm<'p> {
                             m.get(&**k).cloned().unwrap_or(Value::Nil)
                         }
                         _ => {
-                            return Err(self.err(
-                                pc,
-                                Code::Type,
-                                format!("cannot index {} with {}", v.type_name(), i.type_name()),
-                            ));
+                            return Err(self
+                                .err(
+                                    pc,
+                                    Code::Type,
+                                    format!(
+                                        "cannot index {} with {}",
+                                        v.type_name(),
+                                        i.type_name()
+                                    ),
+                                )
+                                .help("index a list with a whole number (`xs[0]`), a map with a string (`m[\"x\"]`)"));
                         }
                     };
                     self.stack.push(r);
@@ -439,7 +483,9 @@ impl<'p> Vm<'p> {
                     let items = self.stack.split_off(at);
                     let line: Vec<String> = items.iter().map(|v| v.to_string()).collect();
                     writeln!(self.out, "{}", line.join(" ")).map_err(|e| {
-                        let mut er = self.err(pc, Code::Io, format!("cannot print: {e}"));
+                        let mut er = self
+                            .err(pc, Code::Io, format!("cannot print: {e}"))
+                            .help("standard output is closed: run without closing it (`arm run … | head` closes it early)");
                         er.phase = Phase::Io;
                         er
                     })?;
@@ -468,7 +514,9 @@ impl<'p> Vm<'p> {
         f: impl FnOnce(&mut dyn ScriptHost, &mut VmState<'_>) -> Result<T, Error>,
     ) -> Result<T, Error> {
         let Some(mut script) = self.script.take() else {
-            return Err(self.err(pc, Code::Rhai, "this run has no Rhai engine"));
+            return Err(self
+                .err(pc, Code::Rhai, "this run has no Rhai engine")
+                .help("run the script with `arm run`, which loads its Rhai code"));
         };
         let mut st = VmState {
             program: self.program,
@@ -489,14 +537,16 @@ impl<'p> Vm<'p> {
             h.line = line;
             if h.commands >= self.limits.max_commands {
                 drop(h);
-                return Err(self.err(
-                    pc,
-                    Code::Budget,
-                    format!(
-                        "the run sent {} step commands without finishing",
-                        self.limits.max_commands
-                    ),
-                ));
+                return Err(self
+                    .err(
+                        pc,
+                        Code::Budget,
+                        format!(
+                            "the run sent {} step commands without finishing",
+                            self.limits.max_commands
+                        ),
+                    )
+                    .help("an endless loop of motions? each loop should end, e.g. with a `repeat` count"));
             }
         }
         let r: Result<Option<usize>, MotionError> = match instr {
@@ -544,11 +594,13 @@ impl<'p> Vm<'p> {
                     if let Some(m) = max
                         && (m < 0.0 || m.fract() != 0.0)
                     {
-                        return Err(self.err(
-                            pc,
-                            Code::BadParam,
-                            format!("max={m} must be a whole number of steps ≥ 0"),
-                        ));
+                        return Err(self
+                            .err(
+                                pc,
+                                Code::BadParam,
+                                format!("max={m} must be a whole number of steps ≥ 0"),
+                            )
+                            .help("round it: `max=round(n)`"));
                     }
                     let fired = self
                         .host
@@ -563,10 +615,9 @@ impl<'p> Vm<'p> {
                                 Code::SearchFailed,
                                 format!("the gripper closed to {g:.1} mm and `{until}` never held"),
                             )
-                            .help(format!(
-                                "nothing was between the fingers; {}",
-                                self.where_help()
-                            )));
+                            .help(
+                                "nothing closed the switches: check that the beam is blocked (`if light { … }`) before closing",
+                            ));
                     }
                     Ok(None)
                 }
@@ -600,11 +651,13 @@ impl<'p> Vm<'p> {
                 let v = self.arg(pc, a, "speed")?;
                 let r = self.host.borrow().arm.profile.limits.speed;
                 if !r.contains(v) || v.fract() != 0.0 {
-                    return Err(self.err(
-                        pc,
-                        Code::Limit,
-                        format!("speed {v} is outside {}…{} (whole numbers)", r.0, r.1),
-                    ));
+                    return Err(self
+                        .err(
+                            pc,
+                            Code::Limit,
+                            format!("speed {v} is outside {}…{} (whole numbers)", r.0, r.1),
+                        )
+                        .help(crate::compile::speed_help(r)));
                 }
                 self.host.borrow_mut().speed = v as u32;
                 Ok(None)
@@ -612,11 +665,9 @@ impl<'p> Vm<'p> {
             Instr::Temperature(a) => {
                 let v = self.arg(pc, a, "temperature")?;
                 if !(-40.0..=60.0).contains(&v) {
-                    return Err(self.err(
-                        pc,
-                        Code::BadParam,
-                        format!("{v} °C is outside -40…60 °C"),
-                    ));
+                    return Err(self
+                        .err(pc, Code::BadParam, format!("{v} °C is outside -40…60 °C"))
+                        .help(crate::compile::TEMPERATURE_HELP));
                 }
                 self.host.borrow_mut().temperature_c = v;
                 Ok(None)
@@ -643,14 +694,18 @@ impl<'p> Vm<'p> {
         let at = self.opt_arg(pc, at, at_key)?;
         let d = self.arg(pc, d, d_key)?;
         if d == 0.0 || d.abs() > crate::compile::statements::MAX_INCREMENT_MM {
-            return Err(self.err(
-                pc,
-                Code::BadParam,
-                format!(
-                    "{d_key}={d} must be non-zero and at most {} mm",
-                    crate::compile::statements::MAX_INCREMENT_MM
-                ),
-            ));
+            return Err(self
+                .err(
+                    pc,
+                    Code::BadParam,
+                    format!(
+                        "{d_key}={d} must be non-zero and at most {} mm",
+                        crate::compile::statements::MAX_INCREMENT_MM
+                    ),
+                )
+                .help(format!(
+                    "take increments of a few mm (the paper's are {d_key}=5) and more of them"
+                )));
         }
         let pose = self.host.borrow().pose();
         let at = at.unwrap_or(if horizontal { pose.z } else { pose.x });
@@ -658,25 +713,25 @@ impl<'p> Vm<'p> {
             Bound::Count(a) => {
                 let n = self.arg(pc, a, "count")?;
                 if n < 0.0 || n.fract() != 0.0 || n > crate::compile::statements::MAX_COUNT {
-                    return Err(self.err(
-                        pc,
-                        Code::BadParam,
-                        format!(
-                            "count={n} must be a whole number 0…{}",
-                            crate::compile::statements::MAX_COUNT
-                        ),
-                    ));
+                    return Err(self
+                        .err(
+                            pc,
+                            Code::BadParam,
+                            format!(
+                                "count={n} must be a whole number 0…{}",
+                                crate::compile::statements::MAX_COUNT
+                            ),
+                        )
+                        .help("round a computed count (`count=round(n)`), or bound the move by travel with `max=`"));
                 }
                 Extent::Count(n as u64)
             }
             Bound::Max(a) => {
                 let m = self.arg(pc, a, "max")?;
                 if m < 0.0 {
-                    return Err(self.err(
-                        pc,
-                        Code::BadParam,
-                        format!("max={m} must not be negative"),
-                    ));
+                    return Err(self
+                        .err(pc, Code::BadParam, format!("max={m} must not be negative"))
+                        .help("`max=` is a distance to travel; the sign of the increment gives the direction"));
                 }
                 self.host.borrow().max_extent(horizontal, d, m)
             }
@@ -709,10 +764,7 @@ impl<'p> Vm<'p> {
                         Code::SearchFailed,
                         format!("`{g}` never held within the move's bound"),
                     )
-                    .help(format!(
-                        "{}; add `else {{ … }}` to handle a miss",
-                        self.where_help()
-                    ))),
+                    .help("add `else { … }` to handle a miss, or search further with a larger bound")),
             },
             _ => Ok(None),
         }
@@ -721,15 +773,19 @@ impl<'p> Vm<'p> {
     /// Sweep the waist, ranging at each angle, and analyse the profile.
     fn sweep(&mut self, pc: usize, from: f64, to: f64, step: f64) -> Result<Value, Error> {
         if step.is_nan() || step <= 0.0 || !step.is_finite() {
-            return Err(self.err(pc, Code::BadParam, format!("step={step} must be positive")));
+            return Err(self
+                .err(pc, Code::BadParam, format!("step={step} must be positive"))
+                .help("give the angle between readings, e.g. `step=5`"));
         }
         let n = ((to - from).abs() / step + 1e-9).floor() as usize;
         if n > 100_000 {
-            return Err(self.err(
-                pc,
-                Code::BadParam,
-                "the sweep would take more than 100000 readings",
-            ));
+            return Err(self
+                .err(
+                    pc,
+                    Code::BadParam,
+                    "the sweep would take more than 100000 readings",
+                )
+                .help("take a larger `step=` or a narrower arc"));
         }
         let dir = if to >= from { 1.0 } else { -1.0 };
         let mut readings = Vec::with_capacity(n + 1);
@@ -753,12 +809,17 @@ impl<'p> Vm<'p> {
                     Code::SearchFailed,
                     format!("no echo between {from}° and {to}°"),
                 )
-                .help(format!(
-                    "nothing within the sensor's range in that arc; {}",
-                    self.where_help()
-                )));
+                .help(self.no_echo_help()));
         }
         Ok(v)
+    }
+
+    fn no_echo_help(&self) -> String {
+        let g = &self.host.borrow().arm.profile.geometry;
+        format!(
+            "nothing stood {:.0}…{:.0} mm from the sensor in that arc: sweep a wider one (`from=`, `to=`)",
+            g.sonar_min_mm, g.sonar_max_mm
+        )
     }
 
     fn binary(&self, pc: usize, op: BinOp, a: Value, b: Value) -> Result<Value, Error> {
@@ -778,7 +839,9 @@ impl<'p> Vm<'p> {
                     Sub => x - y,
                     Mul => x * y,
                     Div | Rem if y == 0.0 => {
-                        return Err(self.err(pc, Code::Type, "division by zero"));
+                        return Err(self
+                            .err(pc, Code::Type, "division by zero")
+                            .help("test the divisor first, e.g. `if a != 0 { … }`"));
                     }
                     Div => x / y,
                     Rem => x % y,
@@ -789,16 +852,18 @@ impl<'p> Vm<'p> {
                     _ => unreachable!("handled above"), // ok: Eq/Ne/And/Or never reach here
                 };
                 if !r.is_finite() {
-                    return Err(self.err(
-                        pc,
-                        Code::Type,
-                        format!(
-                            "{} {} {} overflows",
-                            Value::Num(x),
-                            op.symbol(),
-                            Value::Num(y)
-                        ),
-                    ));
+                    return Err(self
+                        .err(
+                            pc,
+                            Code::Type,
+                            format!(
+                                "{} {} {} overflows",
+                                Value::Num(x),
+                                op.symbol(),
+                                Value::Num(y)
+                            ),
+                        )
+                        .help("numbers stop at about ±1.8e308: look for a value that grows without end"));
                 }
                 Value::Num(r)
             }
@@ -813,14 +878,16 @@ impl<'p> Vm<'p> {
                 Value::Map(m) => m.len() as f64,
                 Value::Str(s) => s.chars().count() as f64,
                 other => {
-                    return Err(self.err(
-                        pc,
-                        Code::Type,
-                        format!(
-                            "len() needs a list, map or string, not {}",
-                            other.type_name()
-                        ),
-                    ));
+                    return Err(self
+                        .err(
+                            pc,
+                            Code::Type,
+                            format!(
+                                "len() needs a list, map or string, not {}",
+                                other.type_name()
+                            ),
+                        )
+                        .help("`len` counts the items of a list or map, or the characters of a string"));
                 }
             }));
         }
@@ -833,7 +900,12 @@ impl<'p> Vm<'p> {
             if ok {
                 Ok(())
             } else {
-                Err(self.err(pc, Code::Type, format!("{name}({x}) is undefined")))
+                Err(self
+                    .err(pc, Code::Type, format!("{name}({x}) is undefined"))
+                    .help(match name {
+                        "sqrt" => "`sqrt` needs a number ≥ 0",
+                        _ => "`asin` and `acos` need a number within -1…1",
+                    }))
             }
         };
         let r = match f {
@@ -864,7 +936,9 @@ impl<'p> Vm<'p> {
             Builtin::Len => 0.0,
         };
         if !r.is_finite() {
-            return Err(self.err(pc, Code::Type, format!("{name}() gave {r}")));
+            return Err(self
+                .err(pc, Code::Type, format!("{name}() gave {r}"))
+                .help("the result is too large for a number: check the argument"));
         }
         Ok(Value::Num(r))
     }
