@@ -187,9 +187,7 @@ fn matches(shown: &[&str], actual: &[&str]) -> bool {
     match shown.split_first() {
         None => actual.is_empty(),
         Some((&"...", rest)) => (0..=actual.len()).any(|k| matches(rest, &actual[k..])),
-        Some((first, rest)) => {
-            actual.first() == Some(first) && matches(rest, &actual[1..])
-        }
+        Some((first, rest)) => actual.first() == Some(first) && matches(rest, &actual[1..]),
     }
 }
 
@@ -279,7 +277,11 @@ fn apply(mut rewrites: Vec<Rewrite>) {
         let mut s = v.join("\n");
         s.push('\n');
         std::fs::write(&r.path, s).expect("writable");
-        eprintln!("rewrote the output block at {}:{}", r.path.display(), r.from);
+        eprintln!(
+            "rewrote the output block at {}:{}",
+            r.path.display(),
+            r.from
+        );
     }
 }
 

@@ -75,7 +75,10 @@ pub fn kin_code(e: &KinError) -> (Code, Option<String>) {
         ),
         KinError::NoProgress { .. } => (
             Code::Motion,
-            Some("take a larger increment: one motor step moves the wrist a few tenths of a mm".into()),
+            Some(
+                "take a larger increment: one motor step moves the wrist a few tenths of a mm"
+                    .into(),
+            ),
         ),
         KinError::Invalid(_) => (
             Code::Motion,

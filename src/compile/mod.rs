@@ -588,12 +588,10 @@ impl<'a> Compiler<'a> {
                 },
             ] = args
             else {
-                return Err(Error::script(
-                    Code::BadParam,
-                    "`defined` takes one variable name",
-                    sp,
-                )
-                .help("e.g. `if defined(height) { … }`"));
+                return Err(
+                    Error::script(Code::BadParam, "`defined` takes one variable name", sp)
+                        .help("e.g. `if defined(height) { … }`"),
+                );
             };
             let s = self.resolve(v, *span)?;
             self.emit(Instr::Defined(s), sp);
@@ -1192,14 +1190,7 @@ impl<'a> Compiler<'a> {
                     ),
                     n.value.span,
                 )
-                .help(range_help(
-                    ps.name,
-                    ps.doc,
-                    ps.unit.suffix(),
-                    x,
-                    lo,
-                    hi,
-                )));
+                .help(range_help(ps.name, ps.doc, ps.unit.suffix(), x, lo, hi)));
             }
             v.named.push((ps.name, &n.value));
         }

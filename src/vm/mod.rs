@@ -162,7 +162,10 @@ impl<'p> Vm<'p> {
             if e.note.is_none() && e.phase != Phase::Script {
                 // Read the sensors again only while the machine still answers.
                 let answers = e.phase == Phase::Runtime
-                    && !matches!(e.code, Code::Io | Code::Machine | Code::Cancelled);
+                    && !matches!(
+                        e.code,
+                        Code::Io | Code::Machine | Code::Sensor | Code::Cancelled
+                    );
                 e.note = Some(host.state_note(answers));
             }
             return Err(e);
@@ -204,7 +207,7 @@ impl<'p> Vm<'p> {
                     M::Sensor(_) => (
                         Code::Sensor,
                         Phase::Runtime,
-                        "check the sensor and its cable; `arm run --port` reads the sensors before it moves",
+                        "check the sensors, their cables and the board's inputs (docs/firmware.md)",
                     ),
                     M::Io(_) => (
                         Code::Io,
@@ -238,7 +241,11 @@ impl<'p> Vm<'p> {
         match v {
             Value::Num(n) if n.is_finite() => Ok(*n),
             Value::Num(n) => Err(self
-                .err(pc, Code::Type, format!("{what} is {n}, not a finite number"))
+                .err(
+                    pc,
+                    Code::Type,
+                    format!("{what} is {n}, not a finite number"),
+                )
                 .help("check the arithmetic that computed it")),
             Value::Nil => Err(self
                 .err(pc, Code::Type, format!("{what} has no value"))
@@ -418,7 +425,10 @@ impl<'p> Vm<'p> {
                                     .err(
                                         pc,
                                         Code::Type,
-                                        format!("index {i} is outside the list (length {})", l.len()),
+                                        format!(
+                                            "index {i} is outside the list (length {})",
+                                            l.len()
+                                        ),
                                     )
                                     .help(help));
                             }
@@ -764,7 +774,9 @@ impl<'p> Vm<'p> {
                         Code::SearchFailed,
                         format!("`{g}` never held within the move's bound"),
                     )
-                    .help("add `else { … }` to handle a miss, or search further with a larger bound")),
+                    .help(
+                        "add `else { … }` to handle a miss, or search further with a larger bound",
+                    )),
             },
             _ => Ok(None),
         }
