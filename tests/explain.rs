@@ -47,7 +47,10 @@ fn explain_prints_the_section_of_a_code() {
         text.contains("A guarded move ran its whole bound without its condition ever holding"),
         "{text}"
     );
-    assert!(text.contains("\n    hmove dx=5 count=4 until light\n"), "{text}");
+    assert!(
+        text.contains("\n    hmove dx=5 count=4 until light\n"),
+        "{text}"
+    );
 }
 
 #[test]
