@@ -5,7 +5,8 @@
 //! - ```` ```arm ```` blocks are compiled and checked, and run on the
 //!   simulator unless marked `norun`; one marked `fails` must fail.
 //!   `file=NAME` names the script in messages (default `example.arm`),
-//!   `world=PATH` runs it in a world file.
+//!   `world=PATH` runs it in a world file, `trace` shows what
+//!   `arm run NAME --trace -` prints instead.
 //! - ```` ```output ```` right after an `arm` or `sh` block (only blank lines
 //!   between) is what `arm run` prints for it, or what the `sh` block's `arm`
 //!   commands print, run from the repository root. A line `...` stands for
@@ -110,8 +111,9 @@ impl Write for Captured {
     }
 }
 
-/// Run an `arm` block as `arm run` (or `arm check` with `norun`) would:
-/// whether it failed, and what it printed.
+/// Run an `arm` block as `arm run` (or `arm check` with `norun`, or
+/// `arm run --trace -` with `trace`) would: whether it failed, and what it
+/// printed (standard output, then standard error).
 fn run_arm(b: &Fence) -> Result<(bool, String), String> {
     let name = b.value("file").unwrap_or("example.arm");
     let src = Source::new(name, b.code.clone()).with_dir(Path::new(ROOT).join("docs"));
@@ -140,8 +142,16 @@ fn run_arm(b: &Fence) -> Result<(bool, String), String> {
         ..RunOptions::default()
     };
     let r = run::run_sim(&program, world, opts);
-    let mut out = String::from_utf8_lossy(&printed.0.borrow()).into_owned();
-    out.push_str(&r.report_text());
+    let printed = String::from_utf8_lossy(&printed.0.borrow()).into_owned();
+    // With `--trace -` the trace and the report go to stdout, `print` to stderr.
+    let mut out = if b.flag("trace") {
+        let mut o = run::trace_csv(&r.trace);
+        o.push_str(&r.report_text());
+        o.push_str(&printed);
+        o
+    } else {
+        printed + &r.report_text()
+    };
     if let Some(e) = &r.error {
         out.push_str(&render(e));
     }
