@@ -4,7 +4,6 @@
 //! host, the host killed with -9 and restarted, a board reset. Every child is
 //! bounded in time and killed on the way out.
 
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
@@ -12,27 +11,11 @@ use std::time::{Duration, Instant};
 
 const ARM: &str = env!("CARGO_BIN_EXE_arm");
 
-/// A scratch directory per test, removed at its end.
-struct Scratch(PathBuf);
-
-impl std::ops::Deref for Scratch {
-    type Target = Path;
-    fn deref(&self) -> &Path {
-        &self.0
-    }
-}
-
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
+mod common;
+use common::Scratch;
 
 fn dir(test: &str) -> Scratch {
-    let d = std::env::temp_dir().join(format!("armscript-proc-{}-{test}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    Scratch(d)
+    common::scratch("proc", test)
 }
 
 fn signal(pid: u32, sig: i32) {
@@ -98,28 +81,7 @@ struct BoardProc {
 impl BoardProc {
     fn start(d: &Path, extra: &[&str]) -> BoardProc {
         let link = d.join("link");
-        let mut child = Command::new(ARM)
-            .arg("board")
-            .arg("--link")
-            .arg(&link)
-            .args(extra)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap();
-        let out = child.stdout.take().unwrap();
-        let (tx, lines) = mpsc::channel();
-        std::thread::spawn(move || {
-            for l in BufReader::new(out).lines().map_while(Result::ok) {
-                if tx.send(l).is_err() {
-                    break;
-                }
-            }
-        });
-        let first = lines
-            .recv_timeout(Duration::from_secs(10))
-            .expect("the board did not come up");
-        assert!(first.starts_with("link "), "{first}");
+        let (child, lines) = common::start_board(&link, extra);
         BoardProc {
             proc: Proc { child: Some(child) },
             lines,
@@ -218,9 +180,12 @@ fn mid_move(test: &str) -> (Scratch, BoardProc, Proc, String) {
 #[test]
 fn runs_through_the_emulator_equal_runs_on_the_simulator() {
     let d = dir("equal");
-    let b = BoardProc::start(&d, &["--time-scale", "0"]);
     for s in shipped() {
         let s = s.to_str().unwrap();
+        // A fresh board for each: a script may end away from home (the grasp
+        // ends holding the box), and `zero` only tells the host it is home;
+        // in the built-in world the emulated arm must really be there.
+        let b = BoardProc::start(&d, &["--time-scale", "0"]);
         zero(&d, &b);
         let (c1, sim_json, e1) = arm(&d, &["run", s, "--json", "--trace", "sim.csv"]);
         let (c2, board_json, e2) = arm(
@@ -245,7 +210,6 @@ fn runs_through_the_emulator_equal_runs_on_the_simulator() {
         assert_eq!(t1, t2, "{s}: traces differ");
     }
     // Faults on the wire change nothing either.
-    drop(b);
     let b = BoardProc::start(
         &d,
         &[
@@ -391,7 +355,12 @@ fn a_run_is_checked_from_where_the_journal_says_the_arm_is() {
     let d = dir("check-from");
     let b = BoardProc::start(&d, &["--time-scale", "0"]);
     zero(&d, &b);
-    let start = script(&d, "start.arm", "joints shoulder=41 elbow=111.32\n");
+    // Facing away from the built-in world's box (the paper's case a, 10° right).
+    let start = script(
+        &d,
+        "start.arm",
+        "turn -30\njoints shoulder=41 elbow=111.32\n",
+    );
     let line = script(&d, "line.arm", "hmove z=-10 dx=5 count=3\n");
     // From home the wrist is not on the line z = -10: the check refuses it.
     let (code, _, err) = arm(&d, &["check", &line]);

@@ -87,7 +87,7 @@ fn script_errors_exit_65_with_location() {
 fn runtime_errors_exit_70() {
     let p = temp(
         "miss.arm",
-        b"home\nmove x=250 z=-10\nhmove dx=5 count=4 until light\n",
+        b"home; turn -30\nmove x=250 z=-10\nhmove dx=5 count=4 until light\n",
     );
     let out = arm().arg("run").arg(&p).output().expect("runs");
     assert_eq!(out.status.code(), Some(70));
@@ -148,10 +148,13 @@ fn trace_csv_is_the_papers_figure7() {
         lines.next(),
         Some("line,speed,m1,m2,m3,m4,m5,m6,waist,shoulder,elbow,x,z")
     );
+    // It first turns away from the built-in world's box (the paper's case a).
+    let turn: Vec<&str> = lines.next().expect("a row").split(',').collect();
+    assert_eq!(&turn[..8], ["3", "10", "-750", "0", "0", "0", "0", "0"]);
     let first: Vec<&str> = lines.next().expect("a row").split(',').collect();
     assert_eq!(
         &first[..8],
-        ["3", "10", "0", "-100", "-829", "-1406", "1406", "0"]
+        ["4", "10", "0", "-100", "-829", "-1406", "1406", "0"]
     );
     assert_eq!(lines.count(), 10);
 }
@@ -160,7 +163,7 @@ fn trace_csv_is_the_papers_figure7() {
 fn json_report_pose_and_error() {
     let p = temp(
         "report.arm",
-        b"param offset = 1\nhome\nmove x=250 z=-10\nreport x=pose.x + offset\n",
+        b"param offset = 1\nhome; turn -30\nmove x=250 z=-10\nreport x=pose.x + offset\n",
     );
     let out = arm()
         .arg("run")
@@ -178,7 +181,7 @@ fn json_report_pose_and_error() {
 
     let p = temp(
         "err.arm",
-        b"home\nmove x=250 z=-10\nhmove dx=5 count=2 until touch\n",
+        b"home; turn -30\nmove x=250 z=-10\nhmove dx=5 count=2 until touch\n",
     );
     let out = arm()
         .arg("run")

@@ -3,9 +3,10 @@
 //! printout is compared (the conventions are in docs/testing.md):
 //!
 //! - ```` ```arm ```` blocks are compiled and checked, and run on the
-//!   simulator unless marked `norun`; one marked `fails` must fail.
-//!   `file=NAME` names the script in messages (default `example.arm`),
-//!   `world=PATH` runs it in a world file, `trace` shows what
+//!   simulator unless marked `norun`; one marked `fails` must fail. They run
+//!   in free space, in the built-in world (the paper's case a) when marked
+//!   `world`, or in a world file with `world=PATH`. `file=NAME` names the
+//!   script in messages (default `example.arm`); `trace` shows what
 //!   `arm run NAME --trace -` prints instead.
 //! - ```` ```output ```` right after an `arm` or `sh` block (only blank lines
 //!   between) is what `arm run` prints for it, or what the `sh` block's `arm`
@@ -126,7 +127,8 @@ fn run_arm(b: &Fence) -> Result<(bool, String), String> {
         return Ok((false, format!("{name}: ok\n")));
     }
     let world: Box<dyn armscript::machine::sim::Environment> = match b.value("world") {
-        None => Box::new(armscript::world::default_world()),
+        None if b.flag("world") => Box::new(armscript::world::default_world()),
+        None => Box::new(armscript::world::World::default()),
         Some(w) => {
             let text = std::fs::read_to_string(Path::new(ROOT).join(w))
                 .map_err(|e| format!("world {w}: {e}"))?;
@@ -150,7 +152,7 @@ fn run_arm(b: &Fence) -> Result<(bool, String), String> {
         o.push_str(&printed);
         o
     } else {
-        printed + &r.report_text()
+        printed + r.report_text().as_str()
     };
     if let Some(e) = &r.error {
         out.push_str(&render(e));

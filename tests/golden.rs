@@ -12,6 +12,7 @@ use armscript::diag;
 use armscript::profile::Profile;
 use armscript::run::{self, RunOptions};
 use armscript::vm::Limits;
+use armscript::world::World;
 use std::path::Path;
 
 fn source(path: &Path) -> Result<Source, diag::Error> {
@@ -34,16 +35,22 @@ fn opts() -> RunOptions {
     }
 }
 
+/// The world a golden script runs in: `scripts/` in the built-in world (the
+/// paper's case a, as `arm run` uses), the test data in free space.
+fn world_for(path: &Path) -> World {
+    if path.components().any(|c| c.as_os_str() == "data") {
+        World::default()
+    } else {
+        armscript::world::default_world()
+    }
+}
+
 /// Compile and run a script that must succeed; returns (disassembly, trace CSV + report).
 fn compile_and_run(path: &Path) -> (String, String) {
     let src = source(path).expect("UTF-8");
     let program = run::check(&src, &Profile::rm101())
         .unwrap_or_else(|e| panic!("{}", diag::render(&e, &src.name, &src.text)));
-    let r = run::run_sim(
-        &program,
-        Box::new(armscript::world::default_world()),
-        opts(),
-    );
+    let r = run::run_sim(&program, Box::new(world_for(path)), opts());
     if let Some(e) = &r.error {
         panic!("{}", diag::render(e, &src.name, &src.text));
     }
@@ -109,11 +116,7 @@ fn errors() {
                 )
             }
             Ok(program) => {
-                let r = run::run_sim(
-                    &program,
-                    Box::new(armscript::world::default_world()),
-                    opts(),
-                );
+                let r = run::run_sim(&program, Box::new(world_for(path)), opts());
                 let e = r
                     .error
                     .unwrap_or_else(|| panic!("{} ran without an error", src.name));

@@ -20,7 +20,12 @@ fn trace(script: &str, profile: Profile) -> Vec<TraceRow> {
         },
     );
     assert!(r.error.is_none(), "{:?}", r.error);
+    // The scripts first turn away from the built-in world's box (the paper's
+    // case a, 10° right); the figures start after that turn.
     r.trace
+        .into_iter()
+        .skip_while(|row| row.steps[1..] == [0; 5])
+        .collect()
 }
 
 /// Figure 7 as printed: steps (M2..M6), theta2, theta3, X, Z.

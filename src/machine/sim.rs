@@ -10,9 +10,17 @@ use crate::kinematics::{Arm, Steps};
 pub trait Environment {
     /// True when nothing in it can be sensed or hit (the sensors never change).
     fn is_empty(&self) -> bool;
+    /// True when a step command from `start` certainly meets nothing: the
+    /// sensors stay as they are and nothing is hit (a fast path; `false` is
+    /// always safe).
+    fn untouched(&self, arm: &Arm, start: &Steps, steps: &Steps) -> bool {
+        let _ = (arm, start, steps);
+        self.is_empty()
+    }
     /// The fingertip sensors at a pose.
     fn sense(&self, arm: &Arm, c: &Steps) -> Sensors;
-    /// The object the arm would be inside at this pose, if any.
+    /// What the hand would run into at this pose, as a phrase naming the
+    /// part and the object ("the left finger would run into `box`").
     fn collision(&self, arm: &Arm, c: &Steps) -> Option<String>;
     /// Distance from the ultrasonic sensor to the nearest echoing surface, mm.
     fn echo_mm(&self, arm: &Arm, c: &Steps) -> Option<f64>;
@@ -145,8 +153,8 @@ impl Machine for Sim {
     fn step(&mut self, cmd: &StepCommand) -> Result<StepResult, MachineError> {
         let n = ticks(&cmd.steps);
         let start = self.counters;
-        let empty = self.env.is_empty();
-        // With nothing to sense, the sensors cannot change during the move.
+        // When nothing can be met, the sensors cannot change during the move.
+        let untouched = self.env.untouched(&self.arm, &start, &cmd.steps);
         if let Some(cond) = &cmd.until
             && cond.holds(&self.env.sense(&self.arm, &start))
         {
@@ -155,7 +163,7 @@ impl Machine for Sim {
                 fired: true,
             });
         }
-        if empty {
+        if untouched {
             self.counters = Arm::apply(&start, &cmd.steps);
             self.ticks += n;
             return Ok(StepResult {
@@ -167,12 +175,9 @@ impl Machine for Sim {
         for t in 1..=n {
             let m = interpolate(&cmd.steps, t, n);
             let c = Arm::apply(&start, &m);
-            if let Some(obj) = self.env.collision(&self.arm, &c) {
+            if let Some(message) = self.env.collision(&self.arm, &c) {
                 self.counters = Arm::apply(&start, &made);
-                return Err(MachineError::Collision {
-                    message: format!("the hand would run into `{obj}`"),
-                    made,
-                });
+                return Err(MachineError::Collision { message, made });
             }
             made = m;
             self.counters = c;

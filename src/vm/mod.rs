@@ -263,6 +263,17 @@ impl<'p> Vm<'p> {
             .help("it was stopped by Ctrl-C or `--timeout`: give a longer `--timeout SECS` if it needs more time")
     }
 
+    /// Run a host operation; its error is located at `pc`. (The host's
+    /// borrow ends before the error is built: the error reads the pose.)
+    fn on_host<T>(
+        &self,
+        pc: usize,
+        f: impl FnOnce(&mut Host) -> Result<T, MotionError>,
+    ) -> Result<T, Error> {
+        let r = f(&mut self.host.borrow_mut());
+        r.map_err(|e| self.motion_err(pc, e))
+    }
+
     fn pop(&mut self) -> Value {
         self.stack.pop().unwrap_or(Value::Nil)
     }
@@ -539,6 +550,12 @@ impl<'p> Vm<'p> {
                     }
                 }
                 Instr::Halt => return Ok(()),
+                Instr::Fail => {
+                    let v = self.pop();
+                    let span = self.program.spans.get(pc).copied().unwrap_or_default();
+                    return Err(Error::runtime(Code::SearchFailed, v.to_string(), span)
+                        .help("the script stopped itself here with `fail`: its message says why"));
+                }
                 _ => {
                     if let Some(t) = self.motion(pc, instr)? {
                         next = t;
@@ -821,7 +838,7 @@ impl<'p> Vm<'p> {
                 .err(pc, Code::BadParam, format!("step={step} must be positive"))
                 .help("give the angle between readings, e.g. `step=5`"));
         }
-        let n = ((to - from).abs() / step + 1e-9).floor() as usize;
+        let n = crate::compile::check::sweep_count(from, to, step);
         if n > 100_000 {
             return Err(self
                 .err(
@@ -835,17 +852,11 @@ impl<'p> Vm<'p> {
         let mut readings = Vec::with_capacity(n + 1);
         for i in 0..=n {
             let a = from + dir * step * i as f64;
-            let mut h = self.host.borrow_mut();
-            h.turn_to(a).map_err(|e| {
-                drop(h);
-                self.motion_err(pc, e)
-            })?;
-            let mut h = self.host.borrow_mut();
-            let r = h.range();
-            drop(h);
-            readings.push(r.map_err(|e| self.motion_err(pc, e))?);
+            self.on_host(pc, |h| h.turn_to(a))?;
+            readings.push(self.on_host(pc, |h| h.range())?);
         }
-        let v = crate::vm::sweep::analyse(readings);
+        let model = self.host.borrow().sonar_model();
+        let v = crate::vm::sweep::analyse_with(readings, &model);
         if matches!(&v, Value::Map(m) if matches!(m.get("found"), Some(Value::Bool(false)))) {
             return Err(self
                 .err(
