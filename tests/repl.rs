@@ -70,7 +70,9 @@ fn trace_block(output: &str) -> String {
     s
 }
 
+/// Facing away from the built-in world's box (the paper's case a, 10° right).
 const TEACHING: &str = "\
+turn -30
 joints shoulder=41 elbow=111.32
 hmove z=-10 dx=5 count=10
 let step = 5
@@ -164,7 +166,7 @@ fn statements_are_checked_from_the_current_pose() {
     let (code, out) = session(
         &d,
         &[],
-        "hmove z=-10 dx=5 count=1\njoints shoulder=41 elbow=111.32\nhmove z=-10 dx=5 count=1\n",
+        "turn -30\nhmove z=-10 dx=5 count=1\njoints shoulder=41 elbow=111.32\nhmove z=-10 dx=5 count=1\n",
     );
     assert_eq!(code, 65);
     assert_eq!(out.matches("error[").count(), 1, "{out}");
@@ -176,6 +178,7 @@ fn statements_are_checked_from_the_current_pose() {
 fn a_move_that_stops_early_is_saved_as_where_it_stopped() {
     let d = scratch("stopped");
     let input = "\
+turn -30
 joints shoulder=41 elbow=111.32
 speed 7; hmove dx=5 count=4 until light
 hmove dx=5 count=1
@@ -189,7 +192,7 @@ hmove dx=5 count=1
         saved.contains("# stopped: `hmove dx=5 count=4 until light`"),
         "{saved}"
     );
-    assert!(saved.contains("speed 7; joints waist=0"), "{saved}");
+    assert!(saved.contains("speed 7; joints waist=-30 "), "{saved}");
     // The replay reaches the same last pose at the same speed.
     let replay = run_trace(&d, "s.arm", &[]);
     let last = |csv: &str| {
@@ -211,9 +214,12 @@ fn load_runs_a_script_into_the_session_and_restores_its_points() {
     );
     assert_eq!(code, 0, "{out}");
     assert!(out.contains("loaded taught.arm"), "{out}");
-    assert!(out.contains("  pick = X 259.61  Z 0.00 mm"), "{out}");
     assert!(
-        out.ends_with("  saved 26 lines and 1 point to again.arm\n"),
+        out.contains("  pick = X 259.61  Z 0.00 mm   waist -28.00°"),
+        "{out}"
+    );
+    assert!(
+        out.ends_with("  saved 27 lines and 1 point to again.arm\n"),
         "{out}"
     );
     let again = std::fs::read_to_string(d.join("again.arm")).expect("saved");
@@ -224,7 +230,7 @@ fn load_runs_a_script_into_the_session_and_restores_its_points() {
     assert!(again.contains("\n# :load taught.arm\n"));
     assert!(
         again.ends_with(
-            "home\njoints waist=2 shoulder=35.16 elbow=85.32  # goto pick\nprint step\n"
+            "home\njoints waist=-28 shoulder=35.16 elbow=85.32  # goto pick\nprint step\n"
         ),
         "{again}"
     );
@@ -384,7 +390,8 @@ fn the_sample_session_in_the_docs_is_what_the_tool_prints() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/repl.md");
     let doc = std::fs::read_to_string(&path).expect("docs/repl.md");
     let (session_at, shown) = fenced(&doc, 0, "text", "arm> ");
-    let (saved_at, saved_shown) = fenced(&doc, session_at.end, "arm", "");
+    // Marked `world`: tests/docs.rs runs it in the built-in world, as the session ran.
+    let (saved_at, saved_shown) = fenced(&doc, session_at.end, "arm,world", "");
     let input: String = shown
         .lines()
         .filter_map(|l| l.strip_prefix("arm> ").or_else(|| l.strip_prefix("...> ")))
