@@ -12,6 +12,9 @@
 //!   between) is what `arm run` prints for it, or what the `sh` block's `arm`
 //!   commands print, run from the repository root. A line `...` stands for
 //!   any number of lines.
+//! - ```` ```repl ```` is a REPL transcript: the lines after its `arm> ` and
+//!   `...> ` prompts are piped into `arm repl --echo` (in a scratch folder)
+//!   and what it prints must be the whole block.
 //!
 //! `UPDATE_DOCS=1 cargo test --test docs` rewrites the output blocks that
 //! differ (and have no `...`); read `git diff docs` before keeping it.
@@ -185,6 +188,40 @@ fn run_sh(b: &Fence) -> Result<String, String> {
     Ok(out)
 }
 
+/// A REPL transcript's input lines through `arm repl --echo`, in a scratch
+/// folder of its own: what it printed.
+fn run_repl(b: &Fence) -> Result<String, String> {
+    let input: String = b
+        .code
+        .lines()
+        .filter_map(|l| l.strip_prefix("arm> ").or_else(|| l.strip_prefix("...> ")))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let dir = std::env::temp_dir().join(format!(
+        "armscript-docs-{}-{}",
+        std::process::id(),
+        b.line
+    ));
+    std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_arm"))
+        .args(["repl", "--echo"])
+        .current_dir(&dir)
+        .env("XDG_DATA_HOME", &dir)
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .map_err(|e| e.to_string())?;
+    if let Some(mut stdin) = child.stdin.take() {
+        stdin.write_all(input.as_bytes()).map_err(|e| e.to_string())?;
+    }
+    let o = child.wait_with_output().map_err(|e| e.to_string())?;
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut out = String::from_utf8_lossy(&o.stdout).into_owned();
+    out.push_str(&String::from_utf8_lossy(&o.stderr));
+    Ok(out)
+}
+
 /// Lines without trailing blanks, and no blank lines at the end.
 fn lines(s: &str) -> Vec<&str> {
     let mut v: Vec<&str> = s.lines().map(str::trim_end).collect();
@@ -239,6 +276,26 @@ fn every_block_in_the_docs() {
                     })
                 }
                 "sh" if output.is_some() => run_sh(b),
+                "repl" => {
+                    shown += 1;
+                    match run_repl(b) {
+                        Ok(actual) if matches(&lines(&b.code), &lines(&actual)) => continue,
+                        Ok(actual) if update => {
+                            rewrites.push(Rewrite {
+                                path: page.clone(),
+                                from: b.line,
+                                to: b.end - 1,
+                                text: actual,
+                            });
+                            continue;
+                        }
+                        Ok(actual) => Err(format!(
+                            "the transcript differs.\n--- shown\n{}--- actual\n{actual}",
+                            b.code
+                        )),
+                        Err(e) => Err(e),
+                    }
+                }
                 "output" if i == 0 || !matches!(all[i - 1].lang.as_str(), "arm" | "sh") => {
                     Err("an output block must follow an `arm` or `sh` block".into())
                 }
