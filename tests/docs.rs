@@ -197,11 +197,8 @@ fn run_repl(b: &Fence) -> Result<String, String> {
         .filter_map(|l| l.strip_prefix("arm> ").or_else(|| l.strip_prefix("...> ")))
         .map(|l| format!("{l}\n"))
         .collect();
-    let dir = std::env::temp_dir().join(format!(
-        "armscript-docs-{}-{}",
-        std::process::id(),
-        b.line
-    ));
+    let dir =
+        std::env::temp_dir().join(format!("armscript-docs-{}-{}", std::process::id(), b.line));
     std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_arm"))
         .args(["repl", "--echo"])
@@ -213,7 +210,9 @@ fn run_repl(b: &Fence) -> Result<String, String> {
         .spawn()
         .map_err(|e| e.to_string())?;
     if let Some(mut stdin) = child.stdin.take() {
-        stdin.write_all(input.as_bytes()).map_err(|e| e.to_string())?;
+        stdin
+            .write_all(input.as_bytes())
+            .map_err(|e| e.to_string())?;
     }
     let o = child.wait_with_output().map_err(|e| e.to_string())?;
     let _ = std::fs::remove_dir_all(&dir);
