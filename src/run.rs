@@ -96,6 +96,27 @@ pub fn run_sim(program: &Program, env: Box<dyn Environment>, opts: RunOptions) -
     run_on(program, Box::new(sim), opts)
 }
 
+/// Output shared with the caller, who reads it back (`print` output in
+/// tests and in the docs' examples).
+#[derive(Clone, Default)]
+pub struct Captured(pub Rc<RefCell<Vec<u8>>>);
+
+impl Captured {
+    pub fn text(&self) -> String {
+        String::from_utf8_lossy(&self.0.borrow()).into_owned()
+    }
+}
+
+impl Write for Captured {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.borrow_mut().extend_from_slice(buf);
+        Ok(buf.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
 /// A `Vec<TraceRow>` shared with the caller.
 #[derive(Clone, Default)]
 pub struct SharedTrace(pub Rc<RefCell<Vec<TraceRow>>>);

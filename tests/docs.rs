@@ -24,10 +24,8 @@
 use armscript::compile::Source;
 use armscript::profile::Profile;
 use armscript::run::{self, RunOptions};
-use std::cell::RefCell;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::rc::Rc;
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
@@ -101,20 +99,6 @@ fn fences(path: &Path, text: &str) -> Vec<Fence> {
     out
 }
 
-/// `print` output, kept for comparing.
-#[derive(Clone, Default)]
-struct Captured(Rc<RefCell<Vec<u8>>>);
-
-impl Write for Captured {
-    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        self.0.borrow_mut().extend_from_slice(buf);
-        Ok(buf.len())
-    }
-    fn flush(&mut self) -> std::io::Result<()> {
-        Ok(())
-    }
-}
-
 /// Run an `arm` block as `arm run` (or `arm check` with `norun`, or
 /// `arm run --trace -` with `trace`) would: whether it failed, and what it
 /// printed (standard output, then standard error).
@@ -141,13 +125,13 @@ fn run_arm(b: &Fence) -> Result<(bool, String), String> {
             )
         }
     };
-    let printed = Captured::default();
+    let printed = run::Captured::default();
     let opts = RunOptions {
         output: Box::new(printed.clone()),
         ..RunOptions::default()
     };
     let r = run::run_sim(&program, world, opts);
-    let printed = String::from_utf8_lossy(&printed.0.borrow()).into_owned();
+    let printed = printed.text();
     // With `--trace -` the trace and the report go to stdout, `print` to stderr.
     let mut out = if b.flag("trace") {
         let mut o = run::trace_csv(&r.trace);

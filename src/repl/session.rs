@@ -695,18 +695,7 @@ mod tests {
     use crate::profile::Profile;
 
     /// Output the test can read back.
-    #[derive(Clone, Default)]
-    struct Buf(Rc<RefCell<Vec<u8>>>);
-
-    impl Write for Buf {
-        fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
-            self.0.borrow_mut().extend_from_slice(b);
-            Ok(b.len())
-        }
-        fn flush(&mut self) -> std::io::Result<()> {
-            Ok(())
-        }
-    }
+    type Buf = crate::run::Captured;
 
     fn session(machine: Box<dyn Machine>, start: Steps) -> (Session, Buf) {
         let buf = Buf::default();
@@ -723,7 +712,7 @@ mod tests {
     }
 
     fn text(b: &Buf) -> String {
-        String::from_utf8_lossy(&b.0.borrow()).into_owned()
+        b.text()
     }
 
     #[test]
