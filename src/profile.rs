@@ -163,8 +163,7 @@ pub const RM101_TOML: &str = include_str!("rm101.toml");
 impl Profile {
     /// The built-in Mitsubishi Movemaster RM-101 profile.
     pub fn rm101() -> Profile {
-        // ok: the built-in file is tested to parse (profile::tests::builtin_parses).
-        toml::from_str(RM101_TOML).expect("built-in RM-101 profile parses")
+        toml::from_str(RM101_TOML).expect("built-in RM-101 profile parses") // ok: tested by profile::tests::builtin_parses
     }
 
     /// Parse a profile from TOML, checking that its values make sense.

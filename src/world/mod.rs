@@ -327,8 +327,7 @@ pub const PAPER_A_TOML: &str = include_str!("../../scripts/worlds/paper-a.toml")
 
 /// The world `arm run` uses when none is given: the paper's case a.
 pub fn default_world() -> World {
-    // ok: the built-in file is tested to parse (world::tests::default_world_is_paper_a).
-    World::from_toml(PAPER_A_TOML).expect("built-in world parses")
+    World::from_toml(PAPER_A_TOML).expect("built-in world parses") // ok: tested by world::tests::default_world_is_paper_a
 }
 
 #[cfg(test)]
