@@ -302,3 +302,33 @@ fn the_main_job_runs_as_a_process() {
     let v = run(&["--world", "scripts/worlds/can-74.toml"]);
     assert_eq!(v["held"], "can");
 }
+
+/// The simulator's fast path (stretches of motor steps that cannot meet
+/// anything are made in one go) changes nothing: over generated worlds the
+/// whole grasp's trace, report and `held` equal those of a simulator that
+/// looks at every motor step.
+#[test]
+fn the_simulators_fast_path_changes_nothing() {
+    use armscript::kinematics::Arm;
+    use armscript::machine::sim::Sim;
+    let p = program();
+    let rng = TestRng::from_seed(RngAlgorithm::ChaCha, &[9; 32]);
+    let mut runner = TestRunner::new_with_rng(Config::default(), rng);
+    for _ in 0..40 {
+        let w = generated(&mut runner);
+        let t = w.temperature_c;
+        let on = |chunk: u64| {
+            let mut sim = Sim::new(Arm::new(Profile::rm101()), Box::new(w.clone()));
+            sim.chunk = chunk;
+            let opts = RunOptions {
+                sets: vec![("air".into(), Value::Num(t))],
+                ..RunOptions::default()
+            };
+            run::run_on(&p, Box::new(sim), opts)
+        };
+        let (fast, slow) = (on(armscript::machine::sim::CHUNK), on(1));
+        assert_eq!(fast.trace, slow.trace, "{w:?}");
+        assert_eq!(fast.report, slow.report);
+        assert_eq!(fast.held, slow.held);
+    }
+}

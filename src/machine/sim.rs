@@ -65,6 +65,9 @@ impl Environment for EmptyWorld {
     }
 }
 
+/// Motor steps the simulator tries to clear in one go before it looks at each.
+pub const CHUNK: u64 = 16;
+
 /// Speed-of-sound factor relative to the calibration temperature (paper §2).
 pub fn sound_factor(t_c: f64, calibrated_at_c: f64) -> f64 {
     ((273.2 + t_c) / (273.2 + calibrated_at_c)).sqrt()
@@ -77,6 +80,8 @@ pub struct Sim {
     env: Box<dyn Environment>,
     /// Motor steps simulated so far (for statistics).
     pub ticks: u64,
+    /// Motor steps cleared in one go when nothing can be met (1: look at every one).
+    pub chunk: u64,
     noise: Noise,
 }
 
@@ -106,6 +111,7 @@ impl Sim {
             counters: [0; 6],
             env,
             ticks: 0,
+            chunk: CHUNK,
             noise: Noise(seed),
         }
     }
@@ -172,21 +178,38 @@ impl Machine for Sim {
             });
         }
         let mut made = [0; 6];
-        for t in 1..=n {
-            let m = interpolate(&cmd.steps, t, n);
-            let c = Arm::apply(&start, &m);
-            if let Some(message) = self.env.collision(&self.arm, &c) {
+        let mut t = 0;
+        while t < n {
+            // A stretch of motor steps that certainly meets nothing is made in
+            // one go: the sensors cannot change in it (every motor moves
+            // monotonically within it).
+            let end = (t + self.chunk.max(1)).min(n);
+            let m_end = interpolate(&cmd.steps, end, n);
+            let delta: Steps = std::array::from_fn(|i| m_end[i] - made[i]);
+            if end - t > 1 && self.env.untouched(&self.arm, &self.counters, &delta) {
+                made = m_end;
                 self.counters = Arm::apply(&start, &made);
-                return Err(MachineError::Collision { message, made });
+                self.ticks += end - t;
+                t = end;
+                continue;
             }
-            made = m;
-            self.counters = c;
-            self.ticks += 1;
-            if let Some(cond) = &cmd.until
-                && cond.holds(&self.env.sense(&self.arm, &c))
-            {
-                return Ok(StepResult { made, fired: true });
+            for tick in t + 1..=end {
+                let m = interpolate(&cmd.steps, tick, n);
+                let c = Arm::apply(&start, &m);
+                if let Some(message) = self.env.collision(&self.arm, &c) {
+                    self.counters = Arm::apply(&start, &made);
+                    return Err(MachineError::Collision { message, made });
+                }
+                made = m;
+                self.counters = c;
+                self.ticks += 1;
+                if let Some(cond) = &cmd.until
+                    && cond.holds(&self.env.sense(&self.arm, &c))
+                {
+                    return Ok(StepResult { made, fired: true });
+                }
             }
+            t = end;
         }
         Ok(StepResult { made, fired: false })
     }
