@@ -55,6 +55,20 @@ pub struct RunResult {
     pub error: Option<Error>,
 }
 
+impl RunResult {
+    /// The report as `arm run` prints it after a run that finished: one
+    /// `name = value` line each (nothing after an error).
+    pub fn report_text(&self) -> String {
+        if self.error.is_some() {
+            return String::new();
+        }
+        self.report
+            .iter()
+            .map(|(k, v)| format!("{k} = {v}\n"))
+            .collect()
+    }
+}
+
 /// A `--set` value: a number, `true`/`false`, or else a string.
 pub fn parse_set_value(s: &str) -> Value {
     match s {
@@ -82,6 +96,27 @@ pub fn run_sim(program: &Program, env: Box<dyn Environment>, opts: RunOptions) -
     let arm = Arm::new(opts.profile.clone());
     let sim = Sim::new(arm, env);
     run_on(program, Box::new(sim), opts)
+}
+
+/// Output shared with the caller, who reads it back (`print` output in
+/// tests and in the docs' examples).
+#[derive(Clone, Default)]
+pub struct Captured(pub Rc<RefCell<Vec<u8>>>);
+
+impl Captured {
+    pub fn text(&self) -> String {
+        String::from_utf8_lossy(&self.0.borrow()).into_owned()
+    }
+}
+
+impl Write for Captured {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.borrow_mut().extend_from_slice(buf);
+        Ok(buf.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
 }
 
 /// A `Vec<TraceRow>` shared with the caller.
@@ -124,8 +159,15 @@ pub fn run_on_at(
                 trace: vec![],
                 pose: vm.host.borrow().pose(),
                 held: None,
+<<<<<<< HEAD
                 sweeps: vec![],
                 error: Some(Error::new(Phase::Script, crate::diag::Code::UnknownName, m)),
+=======
+                error: Some(
+                    Error::new(Phase::Script, crate::diag::Code::UnknownName, m)
+                        .help("`--set` gives values to the script's `param`s only"),
+                ),
+>>>>>>> main
             };
         }
     }

@@ -145,7 +145,7 @@ fn a_collision_names_the_object_and_the_statement_and_stops_short() {
     assert_eq!((e.phase, e.code), (Phase::Runtime, Code::Collision));
     assert!(e.message.contains("`hmove dx=5 max=80`"), "{}", e.message);
     assert!(e.message.contains("would run into `box`"), "{}", e.message);
-    assert!(e.help.unwrap().contains("the arm stopped at"));
+    assert!(e.note.unwrap().contains("the arm stopped at"));
     // The palm stops at the near face (320 mm), pressed into it at most the
     // profile's `squeeze_mm` (0.5): nothing passes through.
     let palm_front = r.pose.x + 50.0;
@@ -191,7 +191,7 @@ fn fail_stops_the_run_with_its_message() {
         (e.phase, e.message.as_str()),
         (Phase::Runtime, "too wide: 95 mm")
     );
-    assert!(e.help.unwrap().contains("the arm stopped at X=291.42"));
+    assert!(e.note.unwrap().contains("the arm stopped at X=291.42"));
 }
 
 #[test]

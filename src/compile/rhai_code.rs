@@ -142,26 +142,31 @@ impl Compiler<'_> {
             .help("give a path relative to the script, without `..`"));
         }
         let full = dir.join(rel);
-        let canon_dir = dir
-            .canonicalize()
-            .map_err(|e| io(format!("{}: {e}", dir.display())))?;
-        let canon = full
-            .canonicalize()
-            .map_err(|e| io(format!("cannot read `{path}`: {e}")))?;
+        let canon_dir = dir.canonicalize().map_err(|e| {
+            io(format!("{}: {e}", dir.display())).help("the script's folder must be readable")
+        })?;
+        let canon = full.canonicalize().map_err(|e| {
+            io(format!("cannot read `{path}`: {e}"))
+                .help("the path is relative to the script's folder: check its spelling there")
+        })?;
         if !canon.starts_with(&canon_dir) {
             return Err(io(format!(
                 "`use \"{path}\"` leads outside the script's folder"
-            )));
+            ))
+            .help("put the file in the script's folder; a link out of it is refused"));
         }
         let size = std::fs::metadata(&canon).map_or(0, |m| m.len());
         if size > sandbox::MAX_SOURCE_BYTES as u64 {
             return Err(io(format!(
                 "`{path}` is {size} bytes; a `use`d file may have at most {}",
                 sandbox::MAX_SOURCE_BYTES
-            )));
+            ))
+            .help("split it into smaller files, each with its own `use`"));
         }
-        let text = std::fs::read_to_string(&canon)
-            .map_err(|e| io(format!("cannot read `{path}`: {e}")))?;
+        let text = std::fs::read_to_string(&canon).map_err(|e| {
+            io(format!("cannot read `{path}`: {e}"))
+                .help("`use` reads a UTF-8 text file of Rhai functions")
+        })?;
         // Name it as the user would open it: beside the script.
         let name = Path::new(&self.src.name)
             .parent()
@@ -197,15 +202,17 @@ impl Compiler<'_> {
     pub(super) fn finish_rhai(&self) -> Result<(), Error> {
         let st = &self.rhai_state;
         if let Some((f, ci)) = st.fns.get(sandbox::MAX_FUNCTIONS) {
-            return Err(self.fn_error(
-                format!(
-                    "the script defines more than {} Rhai functions",
-                    sandbox::MAX_FUNCTIONS
-                ),
-                f,
-                *ci,
-                Code::Budget,
-            ));
+            return Err(self
+                .fn_error(
+                    format!(
+                        "the script defines more than {} Rhai functions",
+                        sandbox::MAX_FUNCTIONS
+                    ),
+                    f,
+                    *ci,
+                    Code::Budget,
+                )
+                .help("join functions that do alike with a parameter"));
         }
         for (i, (f, ci)) in st.fns.iter().enumerate() {
             if let Some((_, prev)) = st.fns[..i]
@@ -252,7 +259,12 @@ impl Compiler<'_> {
                     if arities == [1] { "" } else { "s" }
                 ),
                 *span,
-            ));
+            )
+            .help(format!(
+                "call it with {} argument{}, as its `fn {name}(…)` declares",
+                list.join(" or "),
+                if arities == [1] { "" } else { "s" }
+            )));
         }
         for (lit, ci) in &st.literals {
             let Some(names) = &lit.vars else { continue };

@@ -182,7 +182,8 @@ impl Session {
 
     /// An input the REPL cannot take at all: an error, and nothing runs.
     pub fn reject(&mut self, msg: &str) {
-        let e = Error::new(Phase::Script, Code::Syntax, msg);
+        let e = Error::new(Phase::Script, Code::Syntax, msg)
+            .help("type or pipe UTF-8 text; the input line was skipped");
         self.fail(&e, "input", "");
     }
 
@@ -255,7 +256,8 @@ impl Session {
                 };
                 let (_, args) = split_word(line);
                 if line.contains(['\n', ';', '{']) {
-                    let e = usage(format!("`{first}` works only on a line of its own"));
+                    let e = usage(format!("`{first}` works only on a line of its own"))
+                        .help("type it alone on its line; `goto NAME` works inside blocks");
                     self.fail_line(e);
                 } else if first == "jog" {
                     self.jog(line, args);
@@ -516,7 +518,8 @@ impl Session {
                             Phase::Io,
                             Code::Sensor,
                             format!("cannot read the sensors: {why}"),
-                        );
+                        )
+                        .help("check the board's link and its sensor inputs (docs/firmware.md)");
                         self.fail_line(e);
                     }
                 }
@@ -578,7 +581,10 @@ impl Session {
     /// `:compile`: what an input would run, compiled and checked from here.
     fn compile_only(&mut self, arg: &str) {
         if arg.is_empty() {
-            return self.fail_line(usage("`:compile` needs a statement: :compile <statement>"));
+            return self.fail_line(
+                usage("`:compile` needs a statement: :compile <statement>")
+                    .help("e.g. `:compile hmove dx=5 count=3`"),
+            );
         }
         let (first, rest) = split_word(arg);
         let text = if first == "jog" {
@@ -605,7 +611,9 @@ impl Session {
 
     fn save(&mut self, file: &str) {
         if file.is_empty() {
-            return self.fail_line(usage("`:save` needs a file name: :save FILE"));
+            return self.fail_line(
+                usage("`:save` needs a file name: :save FILE").help("e.g. `:save pick.arm`"),
+            );
         }
         let text = self.script(file);
         match std::fs::write(file, &text) {
@@ -619,7 +627,8 @@ impl Session {
                 ));
             }
             Err(e) => {
-                let e = Error::new(Phase::Io, Code::Io, format!("cannot write {file}: {e}"));
+                let e = Error::new(Phase::Io, Code::Io, format!("cannot write {file}: {e}"))
+                    .help("check that the folder exists and is writable");
                 self.fail_line(e);
             }
         }
@@ -627,10 +636,14 @@ impl Session {
 
     fn load(&mut self, file: &str) {
         if file.is_empty() {
-            return self.fail_line(usage("`:load` needs a file name: :load FILE"));
+            return self.fail_line(
+                usage("`:load` needs a file name: :load FILE").help("e.g. `:load pick.arm`"),
+            );
         }
-        let io =
-            |why: String| Error::new(Phase::Io, Code::Io, format!("cannot read {file}: {why}"));
+        let io = |why: String| {
+            Error::new(Phase::Io, Code::Io, format!("cannot read {file}: {why}"))
+                .help("give the path of a .arm script, relative to where `arm repl` started")
+        };
         // Not a device or a pipe: reading one could wait for ever.
         let bytes = match std::fs::metadata(file) {
             Ok(m) if !m.is_file() => Err(io("not a regular file".into())),
@@ -682,18 +695,7 @@ mod tests {
     use crate::profile::Profile;
 
     /// Output the test can read back.
-    #[derive(Clone, Default)]
-    struct Buf(Rc<RefCell<Vec<u8>>>);
-
-    impl Write for Buf {
-        fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
-            self.0.borrow_mut().extend_from_slice(b);
-            Ok(b.len())
-        }
-        fn flush(&mut self) -> std::io::Result<()> {
-            Ok(())
-        }
-    }
+    type Buf = crate::run::Captured;
 
     fn session(machine: Box<dyn Machine>, start: Steps) -> (Session, Buf) {
         let buf = Buf::default();
@@ -710,7 +712,7 @@ mod tests {
     }
 
     fn text(b: &Buf) -> String {
-        String::from_utf8_lossy(&b.0.borrow()).into_owned()
+        b.text()
     }
 
     #[test]

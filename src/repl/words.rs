@@ -115,6 +115,10 @@ pub struct Expansion {
 
 pub const JOG_USAGE: &str = "jog <axis> <±amount>[unit]";
 
+/// The help of a jog too small to move.
+const SMALLEST_JOG: &str =
+    "jog by a motor step or more: `+1` step, 0.04° at the waist and shoulder, 0.08° at the elbow";
+
 fn usage_error(msg: impl Into<String>) -> Error {
     Error::new(Phase::Script, Code::BadParam, msg)
 }
@@ -197,15 +201,21 @@ pub fn parse_jog(args: &str) -> Result<Jog, Error> {
             spec.name,
             allowed.join(" or "),
             unit.name()
+        ))
+        .help(format!(
+            "e.g. `jog {} +2{}`",
+            spec.name,
+            spec.units[0].name()
         )));
     }
     if unit == Unit::Steps && amount.fract() != 0.0 {
         return Err(usage_error(format!(
             "`{amount_word}` is not a whole number of motor steps"
-        )));
+        ))
+        .help("give whole steps (`+3`), or degrees or mm with a unit (`+0.1deg`)"));
     }
     if amount == 0.0 {
-        return Err(usage_error("a jog of 0 would not move"));
+        return Err(usage_error("a jog of 0 would not move").help(example));
     }
     Ok(Jog {
         axis: spec.axis,
@@ -278,6 +288,7 @@ pub fn jog(arm: &Arm, c: &Steps, j: &Jog, input: &str) -> Result<Expansion, Erro
         usage_error(format!(
             "`{input}` is less than one motor step: nothing would move"
         ))
+        .help(SMALLEST_JOG)
     };
     let joint = match j.axis {
         Axis::Waist => Some((WAIST, p.steps.waist_deg)),
@@ -406,7 +417,8 @@ fn cartesian(arm: &Arm, c: &Steps, j: &Jog, input: &str) -> Result<Expansion, Er
     match planned {
         Ok(end) if end == *c => Err(usage_error(format!(
             "`{input}` is less than one motor step: nothing would move"
-        ))),
+        ))
+        .help(SMALLEST_JOG)),
         Ok(_) => Ok(Expansion { text, note: None }),
         Err(e @ (KinError::ArmStraight { .. } | KinError::Forearm { .. })) => {
             let (tx, tz) = if horizontal {
@@ -424,7 +436,8 @@ fn cartesian(arm: &Arm, c: &Steps, j: &Jog, input: &str) -> Result<Expansion, Er
             if steps == [0; 6] {
                 return Err(usage_error(format!(
                     "`{input}` is less than one motor step: nothing would move"
-                )));
+                ))
+                .help(SMALLEST_JOG));
             }
             Ok(Expansion {
                 text: format!("move x={tx} z={tz}"),
@@ -568,7 +581,8 @@ fn collect_gotos(
                         Code::BadParam,
                         "write `goto NAME` on one line",
                         s.span,
-                    ));
+                    )
+                    .help("put the point's name right after `goto`"));
                 }
                 edits.push((s.span, goto(arm, at)));
             }

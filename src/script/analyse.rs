@@ -166,16 +166,15 @@ fn syntax_error(c: &RhaiChunk, e: &rhai::ParseError, script: &str) -> Error {
             }
         }
     };
-    let mut err = locate::at(
+    let err = locate::at(
         Error::new(crate::diag::Phase::Script, Code::Rhai, msg),
         c,
         e.position(),
         script,
     );
-    if let Some(h) = help {
-        err = err.help(h);
-    }
-    err
+    err.help(help.unwrap_or_else(|| {
+        "fix the Rhai code at the caret; Rhai ends each statement with `;` (docs/rhai.md)".into()
+    }))
 }
 
 fn disabled(w: &str) -> (String, Option<String>) {

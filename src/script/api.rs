@@ -80,7 +80,9 @@ fn fail(ctx: &Shared, mut e: Error, pos: Position) -> Box<EvalAltResult> {
 fn host_of(ctx: &Shared, pos: Position) -> RhaiResult<Rc<RefCell<Host>>> {
     let host = ctx.borrow().host.clone();
     host.ok_or_else(|| {
-        let e = Error::new(Phase::Runtime, Code::Rhai, "no arm is attached");
+        let e = Error::new(Phase::Runtime, Code::Rhai, "no arm is attached").help(
+            "call `arm(…)` and `sensors()` while a run is under way, not when a file is loaded",
+        );
         fail(ctx, e, pos)
     })
 }
@@ -138,7 +140,8 @@ fn vars_of(ctx: &Shared, map: &rhai::Map, pos: Position) -> RhaiResult<Vec<(Stri
                 Phase::Runtime,
                 Code::Type,
                 format!("arm(): the value of `{k}` cannot be an `.arm` value: {why}"),
-            );
+            )
+            .help("pass numbers, strings, booleans, arrays and maps of them");
             fail(ctx, e, pos)
         })?;
         out.push((k.to_string(), v));
@@ -154,19 +157,28 @@ fn number(ctx: &Shared, d: &Dynamic, what: &str, pos: Position) -> RhaiResult<f6
                 Phase::Runtime,
                 Code::Type,
                 format!("{what} must be a number, not {}", d.type_name()),
-            );
+            )
+            .help("pass a number (an integer or a float)");
             Err(fail(ctx, e, pos))
         }
     }
 }
 
 fn motion_error(e: MotionError, what: &str) -> Error {
-    let (code, msg) = match e {
-        MotionError::Cancelled => (Code::Cancelled, "the run was cancelled".to_string()),
-        MotionError::Kin(k) => (Code::Motion, k.to_string()),
-        MotionError::Machine(m) => (Code::Sensor, m.to_string()),
+    let (code, msg, help) = match e {
+        MotionError::Cancelled => (
+            Code::Cancelled,
+            "the run was cancelled".to_string(),
+            "it was stopped by Ctrl-C or `--timeout`",
+        ),
+        MotionError::Kin(k) => (Code::Motion, k.to_string(), "check the values given"),
+        MotionError::Machine(m) => (
+            Code::Sensor,
+            m.to_string(),
+            "check the sensors, their cables and the board's inputs (docs/firmware.md)",
+        ),
     };
-    Error::new(Phase::Runtime, code, format!("{what}: {msg}"))
+    Error::new(Phase::Runtime, code, format!("{what}: {msg}")).help(help)
 }
 
 /// Stop Rhai code when the run is cancelled or the entry is out of time.

@@ -1,8 +1,8 @@
 //! Rhai runtime errors as armscript errors: the innermost error of a call
 //! chain, located in the chunk whose code raised it (the `.arm` file or the
 //! `use`d file), worded like the language's own, with the `.arm` line that
-//! entered Rhai and where the arm stopped. Limit trips and cancellation are
-//! named as such.
+//! entered Rhai (the VM adds where the arm stopped). Limit trips and
+//! cancellation are named as such.
 
 use super::locate;
 use super::sandbox::*;
@@ -101,8 +101,6 @@ pub(super) struct Context<'a> {
     pub fn_chunk: &'a HashMap<String, usize>,
     /// The error behind a failed API call, if one failed.
     pub failed: Option<Error>,
-    /// "the arm stopped at …".
-    pub where_: String,
 }
 
 /// The armscript error for a Rhai error.
@@ -176,8 +174,11 @@ pub(super) fn convert(e: &E, entry: Entry<'_>, cx: Context<'_>) -> Error {
             }
         }
     }
-    if !notes.iter().any(|n| n.contains("the arm stopped")) {
-        notes.push(cx.where_);
+    if notes.is_empty() {
+        notes.push(
+            "fix the Rhai code at the caret; `try { … } catch (e) { … }` handles an error you expect"
+                .into(),
+        );
     }
     err.help(notes.join("; "))
 }

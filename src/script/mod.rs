@@ -60,7 +60,8 @@ impl Engine {
                 .compile_with_scope(&scope, &chunk.code)
                 .map_err(|e| {
                     let err =
-                        Error::new(Phase::Script, Code::Rhai, format!("Rhai syntax error: {e}"));
+                        Error::new(Phase::Script, Code::Rhai, format!("Rhai syntax error: {e}"))
+                            .help("fix the Rhai code at the caret (docs/rhai.md)");
                     locate::at(err, chunk, e.position(), &program.source)
                 })?;
             ast.set_source(format!("#{i}"));
@@ -116,7 +117,6 @@ impl Engine {
                 pc,
                 fn_chunk: &self.fn_chunk,
                 failed,
-                where_: format!("the arm stopped at {}", st.host.borrow().where_text()),
             },
         )
     }
@@ -151,7 +151,8 @@ impl ScriptHost for Engine {
                 Code::Rhai,
                 format!("Rhai block #{idx} is not loaded"),
                 st.program.spans.get(pc).copied().unwrap_or_default(),
-            ));
+            )
+            .help("the engine and the program disagree: please report this with the script"));
         };
         let chunk = &st.program.rhai[idx];
         let mut scope = Scope::new();
@@ -175,6 +176,7 @@ impl ScriptHost for Engine {
                     format!("the Rhai block set `{name}` to a value `.arm` cannot hold: {why}"),
                     st.program.spans.get(pc).copied().unwrap_or_default(),
                 )
+                .help("give `.arm` variables numbers, strings, booleans, arrays or maps")
             })?;
             st.slots[*s as usize] = v;
         }
@@ -214,6 +216,7 @@ impl ScriptHost for Engine {
                 format!("Rhai function `{name}` returned a value `.arm` cannot hold: {why}"),
                 st.program.spans.get(pc).copied().unwrap_or_default(),
             )
+            .help("return a number, string, boolean, array or map")
         })
     }
 }
