@@ -159,15 +159,11 @@ pub fn run_on_at(
                 trace: vec![],
                 pose: vm.host.borrow().pose(),
                 held: None,
-<<<<<<< HEAD
                 sweeps: vec![],
-                error: Some(Error::new(Phase::Script, crate::diag::Code::UnknownName, m)),
-=======
                 error: Some(
                     Error::new(Phase::Script, crate::diag::Code::UnknownName, m)
                         .help("`--set` gives values to the script's `param`s only"),
                 ),
->>>>>>> main
             };
         }
     }
