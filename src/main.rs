@@ -100,6 +100,29 @@ impl TargetArgs {
     }
 }
 
+/// What `arm run` writes besides the report, and its limits.
+#[derive(clap::Args)]
+struct RunFlags {
+    /// Write the step trace as CSV to a file, or `-` for standard output.
+    #[arg(long, value_name = "OUT.csv|-")]
+    trace: Option<String>,
+    /// Write a page that replays the run (self-contained HTML: views, slider, trace, report).
+    #[arg(long, value_name = "OUT.html")]
+    html: Option<PathBuf>,
+    /// Print one JSON object at the end (status, report, pose, held).
+    #[arg(long)]
+    json: bool,
+    /// Give a script `param` a value: --set name=value (repeatable).
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    sets: Vec<String>,
+    /// Stop the run after this many seconds.
+    #[arg(long, value_name = "SECS")]
+    timeout: Option<f64>,
+    /// Instruction budget of the run.
+    #[arg(long, value_name = "N")]
+    max_instructions: Option<u64>,
+}
+
 #[derive(Subcommand)]
 enum Cmd {
     /// Run a script on the simulator, or on a board with --port.
@@ -108,21 +131,8 @@ enum Cmd {
         common: Common,
         #[command(flatten)]
         target: TargetArgs,
-        /// Write the step trace as CSV to a file, or `-` for standard output.
-        #[arg(long, value_name = "OUT.csv|-")]
-        trace: Option<String>,
-        /// Print one JSON object at the end (status, report, pose, held).
-        #[arg(long)]
-        json: bool,
-        /// Give a script `param` a value: --set name=value (repeatable).
-        #[arg(long = "set", value_name = "NAME=VALUE")]
-        sets: Vec<String>,
-        /// Stop the run after this many seconds.
-        #[arg(long, value_name = "SECS")]
-        timeout: Option<f64>,
-        /// Instruction budget of the run.
-        #[arg(long, value_name = "N")]
-        max_instructions: Option<u64>,
+        #[command(flatten)]
+        flags: RunFlags,
     },
     /// Run a script on the simulator and draw it as SVG: side view (wrist
     /// path, arm, objects in section) and top view (sweeps, edges, centre, outlines).
@@ -236,20 +246,8 @@ fn main() -> ExitCode {
         Cmd::Run {
             common,
             target,
-            trace,
-            json,
-            sets,
-            timeout,
-            max_instructions,
-        } => cmd_run(
-            common,
-            target.target(),
-            trace,
-            json,
-            sets,
-            timeout,
-            max_instructions,
-        ),
+            flags,
+        } => cmd_run(common, target.target(), flags),
         Cmd::Plot {
             common,
             world,
@@ -619,16 +617,15 @@ fn cmd_plot(
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-fn cmd_run(
-    common: Common,
-    target: Target,
-    trace: Option<String>,
-    json: bool,
-    sets: Vec<String>,
-    timeout: Option<f64>,
-    max_instructions: Option<u64>,
-) -> ExitCode {
+fn cmd_run(common: Common, target: Target, flags: RunFlags) -> ExitCode {
+    let RunFlags {
+        trace,
+        html,
+        json,
+        sets,
+        timeout,
+        max_instructions,
+    } = flags;
     let parsed_sets = match parse_sets(&sets) {
         Ok(s) => s,
         Err(c) => return c,
@@ -643,6 +640,10 @@ fn cmd_run(
     let (src, profile) = match load(&common) {
         Ok(x) => x,
         Err(c) => return c,
+    };
+    let world_path = match &target {
+        Target::Sim(w) => w.clone(),
+        Target::Board(_) => None,
     };
     let world = match &target {
         Target::Sim(w) => match load_world(w.as_deref()) {
@@ -695,6 +696,8 @@ fn cmd_run(
         let c = cancel.clone();
         let _ = ctrlc::set_handler(move || c.store(true, Ordering::Relaxed));
     }
+    // What the replay page draws: the simulator's world; nothing for a board.
+    let mut drawn = World::default();
     let (machine, start): (Box<dyn Machine>, Steps) = match (&target, world) {
         (Target::Board(link), _) => match open_board(link, cancel.clone()) {
             Ok((board, Ok(start))) => {
@@ -709,7 +712,8 @@ fn cmd_run(
         },
         (_, world) => {
             let world = world.unwrap_or_default();
-            let sim = Sim::new(Arm::new(profile.clone()), Box::new(world));
+            let sim = Sim::new(Arm::new(profile.clone()), Box::new(world.clone()));
+            drawn = world;
             (Box::new(sim), [0; 6])
         }
     };
@@ -730,15 +734,31 @@ fn cmd_run(
     } else {
         Box::new(std::io::stdout())
     };
+    let arm = Arm::new(profile.clone());
     let opts = RunOptions {
         profile,
         sets: parsed_sets,
         limits,
         cancel,
         output,
-        trace: trace.is_some(),
+        trace: trace.is_some() || html.is_some(),
     };
     let result = run::run_on_at(&program, machine, opts, start);
+    if let Some(out) = &html {
+        let on = match (&target, &world_path) {
+            (Target::Board(link), _) => format!("the board on {}", link.port),
+            (_, Some(w)) => w.display().to_string(),
+            (_, None) => "the built-in world".into(),
+        };
+        let title = format!("{} on {on}", src.name);
+        let error = result.error.as_ref().map(|e| diag::render(e, &src.name, &src.text));
+        let scene = plot::Scene::new(&arm, &drawn, &result);
+        let page = plot::replay::html(&scene, &src.text, &title, error);
+        if let Err(e) = std::fs::write(out, page) {
+            eprintln!("arm: cannot write the replay page to {}: {e}", out.display());
+            return ExitCode::from(EX_IO);
+        }
+    }
     if let Some(t) = &trace {
         let csv = run::trace_csv(&result.trace);
         if t == "-" {

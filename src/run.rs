@@ -8,7 +8,7 @@ use crate::kinematics::{Arm, Pose, Steps};
 use crate::machine::Machine;
 use crate::machine::sim::{Environment, Sim};
 use crate::profile::Profile;
-use crate::vm::host::{Host, TraceRow};
+use crate::vm::host::{Host, SensorEvent, TraceRow};
 use crate::vm::value::Value;
 use crate::vm::{Limits, Vm};
 use std::cell::RefCell;
@@ -52,10 +52,28 @@ pub struct RunResult {
     pub held: Option<String>,
     /// Each sweep's result map (profile, edges, centre, fit), in order.
     pub sweeps: Vec<Value>,
+    /// The step counters the run started from (the trace's rows are relative).
+    pub start: Steps,
+    /// Sensor events (conditions met, rangings), when the trace is kept.
+    pub events: Vec<SensorEvent>,
     pub error: Option<Error>,
 }
 
 impl RunResult {
+    /// A run that stopped before anything moved.
+    fn before_start(start: Steps, pose: Pose, error: Error) -> RunResult {
+        RunResult {
+            report: vec![],
+            trace: vec![],
+            pose,
+            held: None,
+            sweeps: vec![],
+            start,
+            events: vec![],
+            error: Some(error),
+        }
+    }
+
     /// The report as `arm run` prints it after a run that finished: one
     /// `name = value` line each (nothing after an error).
     pub fn report_text(&self) -> String {
@@ -119,13 +137,19 @@ impl Write for Captured {
     }
 }
 
-/// A `Vec<TraceRow>` shared with the caller.
+/// The trace's rows and sensor events, shared with the caller.
 #[derive(Clone, Default)]
-pub struct SharedTrace(pub Rc<RefCell<Vec<TraceRow>>>);
+pub struct SharedTrace(
+    pub Rc<RefCell<Vec<TraceRow>>>,
+    pub Rc<RefCell<Vec<SensorEvent>>>,
+);
 
 impl crate::vm::host::TraceSink for SharedTrace {
     fn row(&mut self, row: &TraceRow) {
         self.0.borrow_mut().push(*row);
+    }
+    fn event(&mut self, event: &SensorEvent) {
+        self.1.borrow_mut().push(event.clone());
     }
 }
 
@@ -154,31 +178,16 @@ pub fn run_on_at(
     vm.set_output(opts.output);
     for (k, v) in opts.sets {
         if let Err(m) = vm.set_param(&k, v) {
-            return RunResult {
-                report: vec![],
-                trace: vec![],
-                pose: vm.host.borrow().pose(),
-                held: None,
-                sweeps: vec![],
-                error: Some(
-                    Error::new(Phase::Script, crate::diag::Code::UnknownName, m)
-                        .help("`--set` gives values to the script's `param`s only"),
-                ),
-            };
+            let e = Error::new(Phase::Script, crate::diag::Code::UnknownName, m)
+                .help("`--set` gives values to the script's `param`s only");
+            return RunResult::before_start(start, vm.host.borrow().pose(), e);
         }
     }
     if !program.rhai.is_empty() {
         match crate::script::Engine::load(program, &opts.cancel) {
             Ok(engine) => vm.set_script_host(Box::new(engine)),
             Err(e) => {
-                return RunResult {
-                    report: vec![],
-                    trace: vec![],
-                    pose: vm.host.borrow().pose(),
-                    held: None,
-                    sweeps: vec![],
-                    error: Some(e),
-                };
+                return RunResult::before_start(start, vm.host.borrow().pose(), e);
             }
         }
     }
@@ -187,23 +196,20 @@ pub fn run_on_at(
     let held = vm.host.borrow_mut().machine.held();
     let rows = std::mem::take(&mut *trace.0.borrow_mut());
     let sweeps = std::mem::take(&mut vm.host.borrow_mut().sweeps);
-    match result {
-        Ok(o) => RunResult {
-            report: o.report,
-            trace: rows,
-            pose,
-            held,
-            sweeps,
-            error: None,
-        },
-        Err(e) => RunResult {
-            report: vm.take_report(),
-            trace: rows,
-            pose,
-            held,
-            sweeps,
-            error: Some(e),
-        },
+    let events = std::mem::take(&mut *trace.1.borrow_mut());
+    let (report, error) = match result {
+        Ok(o) => (o.report, None),
+        Err(e) => (vm.take_report(), Some(e)),
+    };
+    RunResult {
+        report,
+        trace: rows,
+        pose,
+        held,
+        sweeps,
+        start,
+        events,
+        error,
     }
 }
 

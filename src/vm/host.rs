@@ -49,6 +49,31 @@ impl TraceRow {
 /// Where trace rows go.
 pub trait TraceSink {
     fn row(&mut self, row: &TraceRow);
+    /// A sensor event (kept for the replay page; most sinks drop them).
+    fn event(&mut self, _event: &SensorEvent) {}
+}
+
+/// Something the sensors told during a run, and where in the trace.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SensorEvent {
+    /// Trace rows before it: 0 is the start pose, k the pose after row k − 1.
+    pub frame: usize,
+    /// Source line of the statement that caused it.
+    pub line: usize,
+    pub kind: EventKind,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum EventKind {
+    /// A step command stopped at the first motor step at which its condition
+    /// (shown as written, e.g. `light`) held.
+    Fired(String),
+    /// A ranging at this waist angle: the distance from the waist axis, or
+    /// none (no echo).
+    Range {
+        direction: f64,
+        distance: Option<f64>,
+    },
 }
 
 impl TraceSink for Vec<TraceRow> {
@@ -172,6 +197,14 @@ impl Host {
             pose: self.pose(),
         };
         self.trace.row(&row);
+        if let (Ok(StepResult { fired: true, .. }), Some(c)) = (&result, until) {
+            let event = SensorEvent {
+                frame: self.commands as usize,
+                line: self.line,
+                kind: EventKind::Fired(c.to_string()),
+            };
+            self.trace.event(&event);
+        }
         Ok(result?)
     }
 
@@ -312,7 +345,17 @@ impl Host {
         let echo = self.machine.range()?;
         let dir = self.pose().waist;
         let fwd = self.arm.profile.geometry.sonar_forward_mm;
-        self.last_range = Some((dir, echo.map(|c| self.echo_distance(c) + fwd)));
+        let distance = echo.map(|c| self.echo_distance(c) + fwd);
+        self.last_range = Some((dir, distance));
+        let event = SensorEvent {
+            frame: self.commands as usize,
+            line: self.line,
+            kind: EventKind::Range {
+                direction: dir,
+                distance,
+            },
+        };
+        self.trace.event(&event);
         Ok(match echo {
             Some(c) => {
                 let d = self.echo_distance(c);

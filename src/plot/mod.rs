@@ -1,0 +1,720 @@
+//! Pictures of a run as hand-written SVG (`arm plot`): the side view (the
+//! wrist path in the arm's plane, the arm drawn at intervals, the objects in
+//! section along their bearings) and the top view (each ultrasonic sweep in
+//! polar form, its edges, centre and fitted direction, the objects' true
+//! outlines). Text only, fixed decimals, no fonts embedded: the same run gives
+//! the same bytes, so snapshots can pin it. The replay page (`replay.rs`)
+//! draws the same views and moves the arm over them.
+//!
+//! Hand-written rather than plotters: the views are a few dozen lines and
+//! circles in our own coordinates, and plotters' SVG text needs font metrics
+//! for layout, which we would rather not embed or depend on.
+
+pub mod replay;
+
+use crate::kinematics::{Arm, Steps};
+use crate::run::RunResult;
+use crate::vm::host::EventKind;
+use crate::vm::value::Value;
+use crate::world::geometry::Hand;
+use crate::world::{Object, Shape, World};
+use std::fmt::Write;
+
+/// Which views to draw.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum View {
+    Side,
+    Top,
+    Both,
+}
+
+/// Pixel size of one view.
+const W: f64 = 560.0;
+const H: f64 = 440.0;
+/// Margin for axes and labels.
+const M: f64 = 50.0;
+/// How many arm poses the side view draws (besides the start and the end).
+const ARM_POSES: usize = 6;
+
+const PATH_COLOUR: &str = "#1f77b4";
+const ARM_COLOUR: &str = "#888888";
+const OBJECT_COLOUR: &str = "#d62728";
+const PEDESTAL_COLOUR: &str = "#8c564b";
+const SWEEP_COLOUR: &str = "#2ca02c";
+const EDGE_COLOUR: &str = "#ff7f0e";
+const CENTRE_COLOUR: &str = "#9467bd";
+const EVENT_COLOUR: &str = "#e377c2";
+
+/// A number for SVG: one decimal, never `-0.0`.
+fn f(v: f64) -> String {
+    let r = (v * 10.0).round() / 10.0;
+    format!("{:.1}", r + 0.0)
+}
+
+/// Text for inside SVG or HTML elements (object names come from world files).
+fn escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+}
+
+/// Data (mm) → pixels, the same scale on both axes.
+#[derive(Debug, Clone, Copy)]
+struct Canvas {
+    /// Pixel origin of the view.
+    ox: f64,
+    x0: f64,
+    y1: f64,
+    scale: f64,
+}
+
+impl Canvas {
+    /// Fit `[x0, x1] × [y0, y1]` into a view at pixel offset `ox`.
+    fn fit(ox: f64, (x0, x1): (f64, f64), (y0, y1): (f64, f64)) -> Canvas {
+        let scale = ((W - 2.0 * M) / (x1 - x0).max(1.0)).min((H - 2.0 * M) / (y1 - y0).max(1.0));
+        // Centre the data in the plotting area.
+        let cx = (x0 + x1) / 2.0 - (W - 2.0 * M) / scale / 2.0;
+        let cy = (y0 + y1) / 2.0 + (H - 2.0 * M) / scale / 2.0;
+        Canvas {
+            ox,
+            x0: cx,
+            y1: cy,
+            scale,
+        }
+    }
+    fn px(&self, x: f64) -> f64 {
+        self.ox + M + (x - self.x0) * self.scale
+    }
+    fn py(&self, y: f64) -> f64 {
+        M + (self.y1 - y) * self.scale
+    }
+    fn pt(&self, x: f64, y: f64) -> String {
+        format!("{},{}", f(self.px(x)), f(self.py(y)))
+    }
+    /// The data range visible along x and y.
+    fn x_range(&self) -> (f64, f64) {
+        (self.x0, self.x0 + (W - 2.0 * M) / self.scale)
+    }
+    fn y_range(&self) -> (f64, f64) {
+        (self.y1 - (H - 2.0 * M) / self.scale, self.y1)
+    }
+}
+
+/// A tick spacing of 1, 2 or 5 × 10ⁿ giving about six ticks.
+fn tick_step(span: f64) -> f64 {
+    let raw = span / 6.0;
+    let p = 10f64.powf(raw.max(1e-9).log10().floor());
+    [1.0, 2.0, 5.0, 10.0]
+        .iter()
+        .map(|m| m * p)
+        .find(|s| *s >= raw)
+        .unwrap_or(10.0 * p)
+}
+
+fn num(v: &Value, k: &str) -> Option<f64> {
+    match v {
+        Value::Map(m) => match m.get(k) {
+            Some(Value::Num(n)) => Some(*n),
+            _ => None,
+        },
+        _ => None,
+    }
+}
+
+/// A sweep's readings: (angle °, distance from the waist axis mm or none).
+fn profile(sweep: &Value) -> Vec<(f64, Option<f64>)> {
+    let Value::Map(m) = sweep else {
+        return vec![];
+    };
+    match m.get("profile") {
+        Some(Value::List(items)) => items
+            .iter()
+            .map(|r| (num(r, "angle").unwrap_or(0.0), num(r, "distance")))
+            .collect(),
+        _ => vec![],
+    }
+}
+
+/// An object's extent along its bearing: nearest and farthest point, mm.
+fn radial_extent(o: &Object) -> (f64, f64) {
+    let depth = match o.shape {
+        Shape::Box => o.depth_mm.unwrap_or(0.0),
+        Shape::Cylinder => o.diameter_mm.unwrap_or(0.0),
+    };
+    (o.distance_mm, o.distance_mm + depth)
+}
+
+/// Top view: a point at bearing `deg` (positive to the right) and `r` mm,
+/// as (right, forward).
+fn polar(deg: f64, r: f64) -> (f64, f64) {
+    let (s, c) = deg.to_radians().sin_cos();
+    (r * s, r * c)
+}
+
+/// A run laid out for drawing: the step counters at every frame (frame 0 is
+/// the start, frame k the pose after trace row k − 1), the hand at each, and
+/// the two views' canvases.
+pub struct Scene<'a> {
+    arm: &'a Arm,
+    world: &'a World,
+    result: &'a RunResult,
+    frames: Vec<Steps>,
+    hands: Vec<Hand>,
+    side: Canvas,
+    top: Canvas,
+}
+
+impl<'a> Scene<'a> {
+    pub fn new(arm: &'a Arm, world: &'a World, result: &'a RunResult) -> Scene<'a> {
+        let mut frames = Vec::with_capacity(result.trace.len() + 1);
+        let mut c = result.start;
+        frames.push(c);
+        for row in &result.trace {
+            c = Arm::apply(&c, &row.steps);
+            frames.push(c);
+        }
+        let hands: Vec<Hand> = frames.iter().map(|c| Hand::new(arm, c)).collect();
+        let mut scene = Scene {
+            arm,
+            world,
+            result,
+            frames,
+            hands,
+            side: Canvas::fit(0.0, (0.0, 1.0), (0.0, 1.0)),
+            top: Canvas::fit(0.0, (0.0, 1.0), (0.0, 1.0)),
+        };
+        scene.side = scene.side_canvas();
+        scene.top = scene.top_canvas();
+        scene
+    }
+
+    /// How many frames: the trace's rows and the start.
+    pub fn len(&self) -> usize {
+        self.frames.len()
+    }
+
+    /// Never true: there is always the start.
+    pub fn is_empty(&self) -> bool {
+        self.frames.is_empty()
+    }
+
+    /// The arm in the side view at frame `i`: shoulder, elbow, wrist and
+    /// fingertip, as (distance from the waist axis along the bearing, height
+    /// above the floor), mm.
+    pub fn side_arm(&self, i: usize) -> [(f64, f64); 4] {
+        let g = &self.arm.profile.geometry;
+        let p = self.arm.pose(&self.frames[i]);
+        let h = &self.hands[i];
+        let (s2, c2) = p.shoulder.to_radians().sin_cos();
+        let l2 = self.arm.profile.links.upper_arm_mm;
+        [
+            (0.0, g.shoulder_height_mm),
+            (l2 * c2, g.shoulder_height_mm + l2 * s2),
+            (h.x, h.h),
+            h.point(g.finger_reach_mm, 0.0),
+        ]
+    }
+
+    /// The waist angle at frame `i`, degrees.
+    fn waist(&self, i: usize) -> f64 {
+        self.arm.pose(&self.frames[i]).waist
+    }
+
+    /// The arm seen from above at frame `i`: waist axis, elbow, wrist and
+    /// fingertip, as (to the robot's right, forward), mm.
+    pub fn top_arm(&self, i: usize) -> [(f64, f64); 4] {
+        let waist = self.waist(i);
+        self.side_arm(i).map(|(r, _)| polar(waist, r))
+    }
+
+    /// The side and top arms at frame `i` in pixels of the views drawn by
+    /// [`Scene::svg`] with both views.
+    pub fn arm_pixels(&self, i: usize) -> ([(f64, f64); 4], [(f64, f64); 4]) {
+        let top = Canvas { ox: W, ..self.top };
+        (
+            self.side_arm(i).map(|(x, y)| (self.side.px(x), self.side.py(y))),
+            self.top_arm(i).map(|(x, y)| (top.px(x), top.py(y))),
+        )
+    }
+
+    /// Draw the chosen views; `arms` draws the arm at intervals in the side
+    /// view (the replay page draws a moving one instead).
+    pub fn svg(&self, view: View, arms: bool) -> String {
+        let views: &[View] = match view {
+            View::Side => &[View::Side],
+            View::Top => &[View::Top],
+            View::Both => &[View::Side, View::Top],
+        };
+        let width = W * views.len() as f64;
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="11">"#,
+            w = f(width),
+            h = f(H)
+        );
+        let _ = writeln!(
+            s,
+            r#"<rect x="0" y="0" width="{}" height="{}" fill="white"/>"#,
+            f(width),
+            f(H)
+        );
+        for (i, v) in views.iter().enumerate() {
+            let ox = W * i as f64;
+            match v {
+                View::Side => self.draw_side(&mut s, Canvas { ox, ..self.side }, arms),
+                _ => self.draw_top(&mut s, Canvas { ox, ..self.top }),
+            }
+        }
+        s.push_str("</svg>\n");
+        s
+    }
+}
+
+/// Draw the chosen views of a run in a world (`arm plot`).
+pub fn svg(arm: &Arm, world: &World, result: &RunResult, view: View) -> String {
+    Scene::new(arm, world, result).svg(view, true)
+}
+
+/// A view's group: its axes, then a group clipped to the plotting area for
+/// what is drawn in it (closed by `</g></g>`).
+fn open_view(s: &mut String, fr: &Canvas, class: &str, xlabel: &str, ylabel: &str) {
+    let _ = writeln!(s, r#"<g class="{class}">"#);
+    axes(s, fr, xlabel, ylabel);
+    let (x0, _) = fr.x_range();
+    let (_, y1) = fr.y_range();
+    let _ = writeln!(
+        s,
+        r#"<clipPath id="clip-{class}"><rect x="{}" y="{}" width="{}" height="{}"/></clipPath><g clip-path="url(#clip-{class})">"#,
+        f(fr.px(x0)),
+        f(fr.py(y1)),
+        f(W - 2.0 * M),
+        f(H - 2.0 * M)
+    );
+}
+
+/// Axes with ticks and labels around a frame.
+fn axes(s: &mut String, fr: &Canvas, xlabel: &str, ylabel: &str) {
+    let (x0, x1) = fr.x_range();
+    let (y0, y1) = fr.y_range();
+    let _ = writeln!(
+        s,
+        r##"<rect x="{}" y="{}" width="{}" height="{}" fill="none" stroke="#444"/>"##,
+        f(fr.px(x0)),
+        f(fr.py(y1)),
+        f(W - 2.0 * M),
+        f(H - 2.0 * M)
+    );
+    let step = tick_step((x1 - x0).max(y1 - y0));
+    let mut t = (x0 / step).ceil() * step;
+    while t <= x1 {
+        let x = fr.px(t);
+        let y = fr.py(y0);
+        let _ = writeln!(
+            s,
+            r##"<line x1="{x}" y1="{y}" x2="{x}" y2="{y2}" stroke="#444"/><text x="{x}" y="{ty}" text-anchor="middle">{l}</text>"##,
+            x = f(x),
+            y = f(y),
+            y2 = f(y + 4.0),
+            ty = f(y + 15.0),
+            l = t.round() + 0.0
+        );
+        t += step;
+    }
+    let mut t = (y0 / step).ceil() * step;
+    while t <= y1 {
+        let x = fr.px(x0);
+        let y = fr.py(t);
+        let _ = writeln!(
+            s,
+            r##"<line x1="{x}" y1="{y}" x2="{x2}" y2="{y}" stroke="#444"/><text x="{tx}" y="{ty}" text-anchor="end">{l}</text>"##,
+            x = f(x),
+            y = f(y),
+            x2 = f(x - 4.0),
+            tx = f(x - 6.0),
+            ty = f(y + 4.0),
+            l = t.round() + 0.0
+        );
+        t += step;
+    }
+    let _ = writeln!(
+        s,
+        r#"<text x="{}" y="{}" text-anchor="middle">{xlabel}</text>"#,
+        f(fr.ox + W / 2.0),
+        f(H - 10.0)
+    );
+    let _ = writeln!(
+        s,
+        r#"<text x="{x}" y="{y}" text-anchor="middle" transform="rotate(-90 {x} {y})">{ylabel}</text>"#,
+        x = f(fr.ox + 12.0),
+        y = f(H / 2.0)
+    );
+}
+
+/// A legend in the top-left corner of a view: (colour, dashed, label).
+fn legend(s: &mut String, ox: f64, title: &str, items: &[(&str, bool, &str)]) {
+    let _ = writeln!(
+        s,
+        r#"<text x="{}" y="{}" font-size="13" font-weight="bold">{title}</text>"#,
+        f(ox + M),
+        f(M - 30.0)
+    );
+    let _ = writeln!(s, r#"<g class="legend">"#);
+    // A white card, so the legend stays readable over whatever it covers.
+    let _ = writeln!(
+        s,
+        r##"<rect x="{}" y="{}" width="156" height="{}" fill="white" fill-opacity="0.85" stroke="#ccc"/>"##,
+        f(ox + W - M - 156.0),
+        f(M + 4.0),
+        f(14.0 * items.len() as f64 + 6.0)
+    );
+    for (i, (colour, dashed, label)) in items.iter().enumerate() {
+        let y = M + 14.0 + 14.0 * i as f64;
+        let x = ox + W - M - 150.0;
+        let dash = if *dashed {
+            r#" stroke-dasharray="4 3""#
+        } else {
+            ""
+        };
+        let _ = writeln!(
+            s,
+            r#"<line x1="{}" y1="{y}" x2="{}" y2="{y}" stroke="{colour}" stroke-width="2"{dash}/><text x="{}" y="{}">{label}</text>"#,
+            f(x),
+            f(x + 20.0),
+            f(x + 26.0),
+            f(y + 4.0),
+            y = f(y)
+        );
+    }
+    let _ = writeln!(s, "</g>");
+}
+
+impl Scene<'_> {
+    /// Side view's canvas: distance from the waist axis (along the arm's
+    /// bearing, or each object's own) against height above the floor, fitted
+    /// to the arm's reach over the run and the objects.
+    fn side_canvas(&self) -> Canvas {
+        let g = &self.arm.profile.geometry;
+        let (mut x0, mut x1) = (-50.0f64, 100.0f64);
+        let mut y1 = g.shoulder_height_mm + self.arm.profile.links.upper_arm_mm;
+        for h in &self.hands {
+            let (tx, ty) = h.point(g.finger_reach_mm, 0.0);
+            x0 = x0.min(h.x.min(tx));
+            x1 = x1.max(h.x.max(tx));
+            y1 = y1.max(h.h.max(ty));
+        }
+        for o in &self.world.objects {
+            let (_, far) = radial_extent(o);
+            x1 = x1.max(far);
+            y1 = y1.max(o.top_mm());
+        }
+        Canvas::fit(0.0, (x0 - 20.0, x1 + 20.0), (0.0, y1 + 20.0))
+    }
+
+    fn draw_side(&self, s: &mut String, fr: Canvas, arms: bool) {
+        let fr = &fr;
+        let g = &self.arm.profile.geometry;
+        open_view(
+            s,
+            fr,
+            "side",
+            "distance from the waist axis along the bearing (mm)",
+            "height above the floor (mm)",
+        );
+        // The floor.
+        let (vx0, vx1) = fr.x_range();
+        let _ = writeln!(
+            s,
+            r##"<line x1="{}" y1="{y}" x2="{}" y2="{y}" stroke="#000"/>"##,
+            f(fr.px(vx0)),
+            f(fr.px(vx1)),
+            y = f(fr.py(0.0))
+        );
+        for o in &self.world.objects {
+            let (near, far) = radial_extent(o);
+            let rect = |lo: f64, hi: f64, colour: &str, class: &str| {
+                format!(
+                    r#"<rect class="{class}" x="{}" y="{}" width="{}" height="{}" fill="{colour}" fill-opacity="0.35" stroke="{colour}"/>"#,
+                    f(fr.px(near)),
+                    f(fr.py(hi)),
+                    f((far - near) * fr.scale),
+                    f((hi - lo) * fr.scale)
+                )
+            };
+            if o.platform_mm > 0.0 {
+                let _ = writeln!(
+                    s,
+                    "{}",
+                    rect(0.0, o.platform_mm, PEDESTAL_COLOUR, "pedestal")
+                );
+            }
+            let _ = writeln!(
+                s,
+                r#"{}<title>{} at {}°</title>"#,
+                rect(o.platform_mm, o.top_mm(), OBJECT_COLOUR, "object"),
+                escape(&o.name),
+                o.direction_deg
+            );
+        }
+        if arms {
+            // The arm at intervals: shoulder, elbow, wrist, fingertip; later
+            // poses darker.
+            let n = self.len();
+            let mut picks: Vec<usize> = (0..=ARM_POSES).map(|k| k * (n - 1) / ARM_POSES).collect();
+            picks.dedup();
+            for (k, &i) in picks.iter().enumerate() {
+                let pts: Vec<String> = self
+                    .side_arm(i)
+                    .iter()
+                    .map(|(x, y)| fr.pt(*x, *y))
+                    .collect();
+                let opacity = 0.3 + 0.7 * (k as f64 + 1.0) / picks.len() as f64;
+                let _ = writeln!(
+                    s,
+                    r#"<polyline class="arm" points="{}" fill="none" stroke="{ARM_COLOUR}" stroke-width="3" stroke-opacity="{:.2}" stroke-linejoin="round"/>"#,
+                    pts.join(" "),
+                    opacity
+                );
+            }
+        }
+        let _ = writeln!(
+            s,
+            r#"<circle cx="{}" cy="{}" r="4" fill="{ARM_COLOUR}"><title>shoulder axis</title></circle>"#,
+            f(fr.px(0.0)),
+            f(fr.py(g.shoulder_height_mm))
+        );
+        // The wrist path, thinned to points at least half a pixel apart.
+        let wrist: Vec<(f64, f64)> = self.hands.iter().map(|h| (h.x, h.h)).collect();
+        path_line(s, fr, &wrist);
+        // Where a stop condition was met: the fingertips (beams and switches).
+        for e in &self.result.events {
+            if let EventKind::Fired(cond) = &e.kind
+                && e.frame < self.len()
+            {
+                let (x, y) = self.side_arm(e.frame)[3];
+                let _ = writeln!(
+                    s,
+                    r#"<circle class="event" cx="{}" cy="{}" r="5" fill="none" stroke="{EVENT_COLOUR}" stroke-width="2"><title>line {}: until {}</title></circle>"#,
+                    f(fr.px(x)),
+                    f(fr.py(y)),
+                    e.line,
+                    escape(cond)
+                );
+            }
+        }
+        let _ = writeln!(s, "</g></g>");
+        legend(
+            s,
+            fr.ox,
+            "Side view (X–Z)",
+            &[
+                (PATH_COLOUR, false, "wrist path"),
+                (
+                    ARM_COLOUR,
+                    false,
+                    if arms { "arm at intervals" } else { "arm" },
+                ),
+                (OBJECT_COLOUR, false, "object (section)"),
+                (PEDESTAL_COLOUR, false, "pedestal"),
+                (EVENT_COLOUR, false, "until … met (fingertips)"),
+            ],
+        );
+    }
+
+    /// Top view's canvas: right of the robot against forward, mm, out to the
+    /// farthest object or echo.
+    fn top_canvas(&self) -> Canvas {
+        let mut r_max: f64 = 200.0;
+        for o in &self.world.objects {
+            r_max = r_max.max(radial_extent(o).1 + o.width() / 2.0);
+        }
+        for sw in &self.result.sweeps {
+            for (_, d) in profile(sw) {
+                r_max = r_max.max(d.unwrap_or(0.0));
+            }
+        }
+        let r_max = (r_max / 100.0).ceil() * 100.0;
+        Canvas::fit(0.0, (-r_max, r_max), (-40.0, r_max))
+    }
+
+    fn draw_top(&self, s: &mut String, fr: Canvas) {
+        let fr = &fr;
+        let r_max = fr.y_range().1.floor();
+        open_view(s, fr, "top", "to the robot's right (mm)", "forward (mm)");
+        // Polar grid: range rings every 100 mm, bearings every 30°.
+        let mut r = 100.0;
+        while r <= r_max {
+            let _ = writeln!(
+                s,
+                r##"<circle cx="{}" cy="{}" r="{}" fill="none" stroke="#ddd"/>"##,
+                f(fr.px(0.0)),
+                f(fr.py(0.0)),
+                f(r * fr.scale)
+            );
+            r += 100.0;
+        }
+        for k in -3i32..=3 {
+            let deg = 30.0 * k as f64;
+            let (x, y) = polar(deg, r_max);
+            let (lx, ly) = polar(deg, r_max * 0.86);
+            let _ = write!(
+                s,
+                r##"<line x1="{}" y1="{}" x2="{}" y2="{}" stroke="#ddd"/>"##,
+                f(fr.px(0.0)),
+                f(fr.py(0.0)),
+                f(fr.px(x)),
+                f(fr.py(y)),
+            );
+            // ±90° lie on the horizontal axis, whose ticks say enough.
+            if k.abs() < 3 {
+                let _ = write!(
+                    s,
+                    r##"<text x="{}" y="{}" text-anchor="middle" fill="#666">{deg}°</text>"##,
+                    f(fr.px(lx)),
+                    f(fr.py(ly))
+                );
+            }
+            s.push('\n');
+        }
+        for o in &self.world.objects {
+            outline(s, fr, o);
+        }
+        for sw in &self.result.sweeps {
+            let data: Vec<(f64, f64)> = profile(sw)
+                .iter()
+                .filter_map(|(a, d)| d.map(|d| polar(*a, d)))
+                .collect();
+            for (x, y) in &data {
+                let _ = writeln!(
+                    s,
+                    r#"<circle class="reading" cx="{}" cy="{}" r="1.8" fill="{SWEEP_COLOUR}"/>"#,
+                    f(fr.px(*x)),
+                    f(fr.py(*y))
+                );
+            }
+            let pts: Vec<String> = data.iter().map(|(x, y)| fr.pt(*x, *y)).collect();
+            let _ = writeln!(
+                s,
+                r#"<polyline class="sweep" points="{}" fill="none" stroke="{SWEEP_COLOUR}" stroke-width="1"/>"#,
+                pts.join(" ")
+            );
+            let reach = num(sw, "nearest_distance").unwrap_or(r_max) + 60.0;
+            for k in ["left_edge", "right_edge"] {
+                if let Some(a) = num(sw, k) {
+                    ray(s, fr, a, reach, EDGE_COLOUR, "edge", true);
+                }
+            }
+            if let Some(a) = num(sw, "centre") {
+                ray(s, fr, a, reach, CENTRE_COLOUR, "centre", false);
+            }
+        }
+        // The wrist's path seen from above; a turn of the waist is drawn as
+        // the arc it makes, not its chord (points every 2° or less).
+        let mut wrist: Vec<(f64, f64)> = vec![self.top_arm(0)[2]];
+        for i in 1..self.len() {
+            let (a, b) = (self.waist(i - 1), self.waist(i));
+            let (ra, rb) = (self.side_arm(i - 1)[2].0, self.side_arm(i)[2].0);
+            let n = ((b - a).abs() / 2.0).ceil().max(1.0) as usize;
+            for k in 1..=n {
+                let t = k as f64 / n as f64;
+                wrist.push(polar(a + (b - a) * t, ra + (rb - ra) * t));
+            }
+        }
+        path_line(s, fr, &wrist);
+        let _ = writeln!(
+            s,
+            r##"<circle cx="{}" cy="{}" r="4" fill="#000"><title>waist axis</title></circle>"##,
+            f(fr.px(0.0)),
+            f(fr.py(0.0))
+        );
+        let _ = writeln!(s, "</g></g>");
+        legend(
+            s,
+            fr.ox,
+            "Top view: ultrasonic sweeps (polar)",
+            &[
+                (SWEEP_COLOUR, false, "echo distance by angle"),
+                (EDGE_COLOUR, true, "detected edges"),
+                (CENTRE_COLOUR, false, "centre (mean of edges)"),
+                (OBJECT_COLOUR, false, "true outline"),
+                (PATH_COLOUR, false, "wrist path"),
+            ],
+        );
+    }
+}
+
+/// A path through points (mm), thinned to points at least half a pixel apart.
+fn path_line(s: &mut String, fr: &Canvas, points: &[(f64, f64)]) {
+    let mut pts: Vec<(f64, f64)> = vec![];
+    for (x, y) in points {
+        let p = (fr.px(*x), fr.py(*y));
+        if pts
+            .last()
+            .is_none_or(|q| (q.0 - p.0).abs() + (q.1 - p.1).abs() >= 0.5)
+        {
+            pts.push(p);
+        }
+    }
+    let pts: Vec<String> = pts
+        .iter()
+        .map(|(x, y)| format!("{},{}", f(*x), f(*y)))
+        .collect();
+    let _ = writeln!(
+        s,
+        r#"<polyline class="path" points="{}" fill="none" stroke="{PATH_COLOUR}" stroke-width="1.5"/>"#,
+        pts.join(" ")
+    );
+}
+
+/// An object's true outline seen from above.
+fn outline(s: &mut String, fr: &Canvas, o: &Object) {
+    let (near, far) = radial_extent(o);
+    match o.shape {
+        Shape::Box => {
+            let hw = o.width() / 2.0;
+            let (sn, cs) = o.direction_deg.to_radians().sin_cos();
+            // (along, across) → (right, forward); across is to the right.
+            let at = |u: f64, w: f64| fr.pt(u * sn + w * cs, u * cs - w * sn);
+            let _ = writeln!(
+                s,
+                r#"<polygon class="object" points="{} {} {} {}" fill="{OBJECT_COLOUR}" fill-opacity="0.35" stroke="{OBJECT_COLOUR}"><title>{}</title></polygon>"#,
+                at(near, -hw),
+                at(far, -hw),
+                at(far, hw),
+                at(near, hw),
+                escape(&o.name)
+            );
+        }
+        Shape::Cylinder => {
+            let (cx, cy) = polar(o.direction_deg, (near + far) / 2.0);
+            let _ = writeln!(
+                s,
+                r#"<circle class="object" cx="{}" cy="{}" r="{}" fill="{OBJECT_COLOUR}" fill-opacity="0.35" stroke="{OBJECT_COLOUR}"><title>{}</title></circle>"#,
+                f(fr.px(cx)),
+                f(fr.py(cy)),
+                f((far - near) / 2.0 * fr.scale),
+                escape(&o.name)
+            );
+        }
+    }
+}
+
+/// A ray from the waist axis at `deg` out to `r`.
+fn ray(s: &mut String, fr: &Canvas, deg: f64, r: f64, colour: &str, class: &str, dashed: bool) {
+    let (x, y) = polar(deg, r);
+    let dash = if dashed {
+        r#" stroke-dasharray="4 3""#
+    } else {
+        ""
+    };
+    let _ = writeln!(
+        s,
+        r#"<line class="{class}" x1="{}" y1="{}" x2="{}" y2="{}" stroke="{colour}" stroke-width="1.5"{dash}><title>{class} {:.1}°</title></line>"#,
+        f(fr.px(0.0)),
+        f(fr.py(0.0)),
+        f(fr.px(x)),
+        f(fr.py(y)),
+        deg + 0.0
+    );
+}
+

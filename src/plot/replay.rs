@@ -1,0 +1,135 @@
+//! `arm run --html OUT.html`: one self-contained page that replays a run.
+//! The views are [`Scene::svg`]'s, drawn once; the page carries every
+//! frame's arm in pixels (computed here, so the page and `arm plot` can never
+//! disagree about where the arm was) and moves a drawn arm over the views
+//! with a slider and play/pause. Beside them: the sensor events, the trace
+//! table and the report. No network, no external files: the styles, the
+//! script and the data are all inside the page.
+
+use super::{Scene, View, escape, polar};
+use crate::run::RunResult;
+use crate::vm::host::EventKind;
+use serde_json::{Value as Json, json};
+
+/// The page's template: styles, controls and the script; `{{…}}` marks
+/// where the title, the views and the data go.
+const TEMPLATE: &str = include_str!("replay.html");
+
+/// A pixel coordinate for the page: one decimal.
+fn px(v: f64) -> Json {
+    json!((v * 10.0).round() / 10.0 + 0.0)
+}
+
+fn flat(points: &[(f64, f64); 4]) -> Json {
+    Json::Array(points.iter().flat_map(|(x, y)| [px(*x), px(*y)]).collect())
+}
+
+/// Four decimals, as in the trace CSV.
+fn dec4(v: f64) -> Json {
+    json!((v * 1e4).round() / 1e4 + 0.0)
+}
+
+/// What the page needs, as JSON: per frame the arm in both views (pixels),
+/// the trace rows, the events, the source lines, the report and the error.
+pub fn data(scene: &Scene, source: &str, title: &str, error: Option<String>) -> Json {
+    let r: &RunResult = scene.result;
+    let (side, top): (Vec<Json>, Vec<Json>) = (0..scene.len())
+        .map(|i| {
+            let (s, t) = scene.arm_pixels(i);
+            (flat(&s), flat(&t))
+        })
+        .unzip();
+    let rows: Vec<Json> = r
+        .trace
+        .iter()
+        .map(|row| {
+            let p = &row.pose;
+            let mut v: Vec<Json> = vec![json!(row.line), json!(row.speed)];
+            v.extend(row.steps.iter().map(|s| json!(s)));
+            v.extend([p.waist, p.shoulder, p.elbow, p.x, p.z, p.grip_mm].map(dec4));
+            Json::Array(v)
+        })
+        .collect();
+    let top_canvas = super::Canvas {
+        ox: super::W,
+        ..scene.top
+    };
+    let events: Vec<Json> = r
+        .events
+        .iter()
+        .filter(|e| e.frame < scene.len())
+        .map(|e| match &e.kind {
+            EventKind::Fired(cond) => json!({
+                "frame": e.frame, "line": e.line, "kind": "fired",
+                "text": format!("until {cond}: met"),
+            }),
+            EventKind::Range {
+                direction,
+                distance,
+            } => {
+                let (reach, text) = match distance {
+                    Some(d) => (*d, format!("ranging at {direction:.2}°: {d:.1} mm")),
+                    None => (
+                        top_canvas.y_range().1,
+                        format!("ranging at {direction:.2}°: no echo"),
+                    ),
+                };
+                let (x, y) = polar(*direction, reach);
+                json!({
+                    "frame": e.frame, "line": e.line, "kind": "range", "text": text,
+                    "echo": distance.is_some(),
+                    "ray": [px(top_canvas.px(0.0)), px(top_canvas.py(0.0)),
+                            px(top_canvas.px(x)), px(top_canvas.py(y))],
+                })
+            }
+        })
+        .collect();
+    let report: Vec<Json> = r
+        .report
+        .iter()
+        .map(|(k, v)| json!([k, v.to_string()]))
+        .collect();
+    json!({
+        "title": title,
+        "frames": scene.len(),
+        "side": side,
+        "top": top,
+        "rows": rows,
+        "events": events,
+        "source": source.lines().collect::<Vec<_>>(),
+        "report": report,
+        "held": r.held,
+        "status": if r.error.is_none() { "ok" } else { "error" },
+        "error": error,
+    })
+}
+
+/// The whole page. `error` is the run's error as `arm run` prints it.
+pub fn html(scene: &Scene, source: &str, title: &str, error: Option<String>) -> String {
+    let data = data(scene, source, title, error);
+    // Inside <script>, `</script>` or `<!--` in a string would end or confuse
+    // the element: JSON allows `<` escaped.
+    let data = data.to_string().replace('<', "\\u003c");
+    let views = scene.svg(View::Both, false);
+    let title = escape(title);
+    let subs = [
+        ("{{title}}", title.as_str()),
+        ("{{views}}", views.as_str()),
+        ("{{data}}", data.as_str()),
+    ];
+    // One pass over the template, so nothing substituted is read again.
+    let mut out = String::with_capacity(TEMPLATE.len() + views.len() + data.len());
+    let mut rest = TEMPLATE;
+    while let Some(at) = rest.find("{{") {
+        out.push_str(&rest[..at]);
+        let after = &rest[at..];
+        let (key, value) = subs
+            .into_iter()
+            .find(|(k, _)| after.starts_with(k))
+            .unwrap_or(("{{", "{{"));
+        out.push_str(value);
+        rest = &after[key.len()..];
+    }
+    out.push_str(rest);
+    out
+}
