@@ -1,24 +1,36 @@
-//! `arm plot`'s SVG: a byte-stable snapshot for the paper's case a, and
-//! structural checks (well-formed tags, the object outlines, the sweeps).
+//! `arm plot`'s SVG and the replay page's data, without a browser: a
+//! byte-stable snapshot for the paper's case a, the drawing's structure, the
+//! frames against the run, and names from a world file kept as text.
 
 use armscript::compile::Source;
 use armscript::kinematics::Arm;
-use armscript::plot::{self, View};
+use armscript::plot::{self, Scene, View};
 use armscript::profile::Profile;
-use armscript::run::{self, RunOptions};
+use armscript::run::{self, RunOptions, RunResult};
+use armscript::vm::host::EventKind;
 use armscript::world::World;
 
-fn plot_of(world: &str, view: View) -> String {
+fn world(path: &str) -> World {
+    World::from_toml(&std::fs::read_to_string(path).expect("world")).expect("valid world")
+}
+
+fn grasp(w: &World) -> RunResult {
     let text = std::fs::read_to_string("scripts/search_and_grasp.arm").expect("script");
     let src = Source::new("search_and_grasp.arm", text);
-    let w = World::from_toml(&std::fs::read_to_string(world).expect("world")).expect("valid world");
     let program = run::check(&src, &Profile::rm101()).expect("checks");
     let r = run::run_sim(&program, Box::new(w.clone()), RunOptions::default());
     assert!(r.error.is_none(), "{:?}", r.error);
     assert_eq!(r.sweeps.len(), 2, "wide and local sweeps kept");
-    plot::svg(&Arm::new(Profile::rm101()), &w, &r, view)
+    r
 }
 
+fn plot_of(path: &str, view: View) -> String {
+    let w = world(path);
+    plot::svg(&Arm::new(Profile::rm101()), &w, &grasp(&w), view)
+}
+
+/// The picture in docs/plots.md (read before accepted: the arm goes back
+/// over the top, down, forward until the beam is blocked, and grasps).
 #[test]
 fn case_a_snapshot() {
     let svg = plot_of("scripts/worlds/paper-a.toml", View::Both);
@@ -30,34 +42,154 @@ fn case_a_snapshot() {
     insta::assert_snapshot!(svg);
 }
 
+/// Every tag opened is closed (or self-closing), in the order opened.
+fn assert_well_formed(svg: &str) {
+    let mut open: Vec<&str> = vec![];
+    let mut rest = svg;
+    while let Some(at) = rest.find('<') {
+        let end = rest[at..].find('>').expect("a tag ends") + at;
+        let tag = &rest[at + 1..end];
+        if let Some(name) = tag.strip_prefix('/') {
+            assert_eq!(open.pop(), Some(name), "</{name}> closes what was opened");
+        } else if !tag.ends_with('/') {
+            open.push(tag.split(' ').next().expect("a name"));
+        }
+        rest = &rest[end + 1..];
+    }
+    assert!(open.is_empty(), "left open: {open:?}");
+}
+
 #[test]
 fn structure() {
     let svg = plot_of("scripts/worlds/can-53.toml", View::Both);
     assert!(svg.starts_with("<svg xmlns=\"http://www.w3.org/2000/svg\""));
-    assert!(svg.trim_end().ends_with("</svg>"));
-    // Every tag opened is closed or self-closing.
-    let opens = svg.matches('<').count();
-    assert_eq!(opens, svg.matches('>').count());
-    for tag in ["g", "title", "svg", "line", "circle", "polygon"] {
-        let open =
-            svg.matches(&format!("<{tag}>")).count() + svg.matches(&format!("<{tag} ")).count();
-        let self_closed = svg
-            .split(&format!("<{tag} "))
-            .skip(1)
-            .filter(|rest| rest.split('>').next().is_some_and(|t| t.ends_with('/')))
-            .count();
-        assert_eq!(
-            open - self_closed,
-            svg.matches(&format!("</{tag}>")).count(),
-            "<{tag}>"
-        );
-    }
+    assert_well_formed(&svg);
     // The can's outline in both views (a section and a circle), sweep readings, edges.
     assert!(svg.contains(r#"<rect class="object""#));
     assert!(svg.contains(r#"<circle class="object""#));
     assert!(svg.contains(r#"class="reading""#));
-    assert_eq!(svg.matches(r#"class="edge""#).count(), 4);
+    assert_eq!(svg.matches(r#"class="edge""#).count(), 4, "two edges per sweep");
+    assert_eq!(svg.matches(r#"class="arm""#).count(), 7, "the arm at seven poses");
     assert!(!svg.contains("NaN") && !svg.contains("inf"));
     let side = plot_of("scripts/worlds/paper-a.toml", View::Side);
+    assert_well_formed(&side);
     assert!(side.contains(r#"class="pedestal""#) && !side.contains(r#"class="top""#));
+    let top = plot_of("scripts/worlds/paper-a.toml", View::Top);
+    assert!(top.contains(r#"class="top""#) && !top.contains(r#"class="side""#));
+}
+
+/// The frames are the run's poses: frame 0 the start, the last the final
+/// pose, each the one after its trace row (the rows are relative steps).
+#[test]
+fn frames_follow_the_run() {
+    let w = world("scripts/worlds/paper-a.toml");
+    let r = grasp(&w);
+    let arm = Arm::new(Profile::rm101());
+    let scene = Scene::new(&arm, &w, &r);
+    assert_eq!(scene.len(), r.trace.len() + 1);
+    let shoulder = arm.profile.geometry.shoulder_height_mm;
+    for (k, row) in r.trace.iter().enumerate() {
+        let (x, h) = scene.side_arm(k + 1)[2];
+        assert!(
+            (x - row.pose.x).abs() < 1e-9 && (h - shoulder - row.pose.z).abs() < 1e-9,
+            "frame {}: wrist ({x}, {h}) vs the trace's pose {:?}",
+            k + 1,
+            row.pose
+        );
+    }
+    let (x, h) = scene.side_arm(scene.len() - 1)[2];
+    assert!((x - r.pose.x).abs() < 1e-9 && (h - shoulder - r.pose.z).abs() < 1e-9);
+    // From above, the wrist lies on its bearing at its distance.
+    let last = scene.len() - 1;
+    let (right, fwd) = scene.top_arm(last)[2];
+    let bearing = right.atan2(fwd).to_degrees();
+    assert!((bearing - r.pose.waist).abs() < 1e-9 && (right.hypot(fwd) - r.pose.x).abs() < 1e-9);
+    // The upper arm keeps its length in every frame.
+    for k in 0..scene.len() {
+        let [s, e, ..] = scene.side_arm(k);
+        let l2 = (e.0 - s.0).hypot(e.1 - s.1);
+        assert!((l2 - arm.profile.links.upper_arm_mm).abs() < 1e-9, "frame {k}");
+    }
+}
+
+#[test]
+fn events_mark_the_sensors() {
+    let w = world("scripts/worlds/paper-a.toml");
+    let r = grasp(&w);
+    let fired: Vec<&str> = r
+        .events
+        .iter()
+        .filter_map(|e| match &e.kind {
+            EventKind::Fired(c) => Some(c.as_str()),
+            _ => None,
+        })
+        .collect();
+    // Case a's top is below the beam at shoulder height: down until the
+    // beam is blocked, up until it clears, then the grip until both touch.
+    assert_eq!(fired, ["light", "clear", "touch_both"]);
+    let readings: usize = r
+        .sweeps
+        .iter()
+        .map(|s| match s {
+            armscript::vm::value::Value::Map(m) => match m.get("profile") {
+                Some(armscript::vm::value::Value::List(l)) => l.len(),
+                _ => 0,
+            },
+            _ => 0,
+        })
+        .sum();
+    let rangings = r
+        .events
+        .iter()
+        .filter(|e| matches!(e.kind, EventKind::Range { .. }))
+        .count();
+    assert_eq!(rangings, readings, "one ranging event per sweep reading");
+    // Each fired event sits at the frame of its row: the row's line.
+    for e in &r.events {
+        if matches!(e.kind, EventKind::Fired(_)) {
+            assert_eq!(r.trace[e.frame - 1].line, e.line);
+        }
+    }
+}
+
+/// The replay page holds everything itself, and what a world file or a
+/// script says stays text: no markup, no template markers substituted.
+#[test]
+fn the_replay_page_is_self_contained_and_escapes_names() {
+    let mut w = world("scripts/worlds/paper-a.toml");
+    w.objects[0].name = "</script><script>alert(1)</script> & {{views}}".into();
+    let r = grasp(&w);
+    let arm = Arm::new(Profile::rm101());
+    let scene = Scene::new(&arm, &w, &r);
+    let source = "# {{data}} </script>\nhome\n";
+    let page = plot::replay::html(&scene, source, "t <b>", None);
+    assert!(!page.contains("alert(1)</script>"), "the name is not markup");
+    assert_eq!(page.matches("<script").count(), 3, "the page's own scripts only");
+    assert!(page.contains("&lt;/script&gt;&lt;script&gt;alert(1)"));
+    assert!(page.contains("t &lt;b&gt;"));
+    // Template markers in a name or the source stay text: the views and
+    // the data are put in once each.
+    assert_eq!(page.matches("<svg").count(), 1);
+    assert_eq!(page.matches("{{data}}").count(), 1, "the source line, as text");
+    assert_eq!(page.matches(r#"id="data""#).count(), 1);
+    for external in ["src=", "href=", "@import", "url(http", "<link"] {
+        assert!(!page.contains(external), "{external}");
+    }
+    // The only URL is the SVG namespace.
+    assert_eq!(
+        page.matches("http").count(),
+        page.matches("http://www.w3.org/2000/svg").count()
+    );
+    // The data the page carries: one frame per trace row and the start.
+    let marker = r#"<script type="application/json" id="data">"#;
+    let start = page.find(marker).expect("data") + marker.len();
+    let end = start + page[start..].find("</script>").expect("its end");
+    let data: serde_json::Value = serde_json::from_str(&page[start..end]).expect("JSON");
+    assert_eq!(data["frames"], scene.len());
+    assert_eq!(data["side"].as_array().map(Vec::len), Some(scene.len()));
+    assert_eq!(data["rows"].as_array().map(Vec::len), Some(r.trace.len()));
+    assert_eq!(data["events"].as_array().map(Vec::len), Some(r.events.len()));
+    assert_eq!(data["source"][0], "# {{data}} </script>");
+    let (side, _) = scene.arm_pixels(7);
+    assert_eq!(data["side"][7][4], (side[2].0 * 10.0).round() / 10.0);
 }

@@ -351,8 +351,15 @@ fn axes(s: &mut String, fr: &Canvas, xlabel: &str, ylabel: &str) {
     );
 }
 
-/// A legend in the top-left corner of a view: (colour, dashed, label).
-fn legend(s: &mut String, ox: f64, title: &str, items: &[(&str, bool, &str)]) {
+/// Where a view's legend goes: where its data seldom is.
+#[derive(Clone, Copy)]
+enum Corner {
+    TopRight,
+    BottomLeft,
+}
+
+/// A view's title, and a legend in a corner: (colour, dashed, label).
+fn legend(s: &mut String, ox: f64, corner: Corner, title: &str, items: &[(&str, bool, &str)]) {
     let _ = writeln!(
         s,
         r#"<text x="{}" y="{}" font-size="13" font-weight="bold">{title}</text>"#,
@@ -360,17 +367,23 @@ fn legend(s: &mut String, ox: f64, title: &str, items: &[(&str, bool, &str)]) {
         f(M - 30.0)
     );
     let _ = writeln!(s, r#"<g class="legend">"#);
+    let (w, h) = (156.0, 14.0 * items.len() as f64 + 6.0);
+    let (x0, y0) = match corner {
+        Corner::TopRight => (ox + W - M - w, M + 4.0),
+        Corner::BottomLeft => (ox + M + 4.0, H - M - h - 4.0),
+    };
     // A white card, so the legend stays readable over whatever it covers.
     let _ = writeln!(
         s,
-        r##"<rect x="{}" y="{}" width="156" height="{}" fill="white" fill-opacity="0.85" stroke="#ccc"/>"##,
-        f(ox + W - M - 156.0),
-        f(M + 4.0),
-        f(14.0 * items.len() as f64 + 6.0)
+        r##"<rect x="{}" y="{}" width="{}" height="{}" fill="white" fill-opacity="0.85" stroke="#ccc"/>"##,
+        f(x0),
+        f(y0),
+        f(w),
+        f(h)
     );
     for (i, (colour, dashed, label)) in items.iter().enumerate() {
-        let y = M + 14.0 + 14.0 * i as f64;
-        let x = ox + W - M - 150.0;
+        let y = y0 + 10.0 + 14.0 * i as f64;
+        let x = x0 + 6.0;
         let dash = if *dashed {
             r#" stroke-dasharray="4 3""#
         } else {
@@ -390,6 +403,26 @@ fn legend(s: &mut String, ox: f64, title: &str, items: &[(&str, bool, &str)]) {
 }
 
 impl Scene<'_> {
+    /// Frames at equal steps of the wrist's travel in the side view, the
+    /// start and the end among them: waist turns, which do not move the arm
+    /// in its plane, take no share.
+    fn poses_along_path(&self) -> Vec<usize> {
+        let mut travelled = vec![0.0];
+        for w in self.hands.windows(2) {
+            let d = (w[1].x - w[0].x).hypot(w[1].h - w[0].h);
+            travelled.push(travelled.last().copied().unwrap_or(0.0) + d);
+        }
+        let total = travelled.last().copied().unwrap_or(0.0);
+        let mut picks: Vec<usize> = (0..=ARM_POSES)
+            .map(|k| {
+                let at = total * k as f64 / ARM_POSES as f64;
+                travelled.partition_point(|t| *t < at - 1e-9)
+            })
+            .collect();
+        picks.dedup();
+        picks
+    }
+
     /// Side view's canvas: distance from the waist axis (along the arm's
     /// bearing, or each object's own) against height above the floor, fitted
     /// to the arm's reach over the run and the objects.
@@ -432,9 +465,9 @@ impl Scene<'_> {
         );
         for o in &self.world.objects {
             let (near, far) = radial_extent(o);
-            let rect = |lo: f64, hi: f64, colour: &str, class: &str| {
+            let rect = |lo: f64, hi: f64, colour: &str, class: &str, title: &str| {
                 format!(
-                    r#"<rect class="{class}" x="{}" y="{}" width="{}" height="{}" fill="{colour}" fill-opacity="0.35" stroke="{colour}"/>"#,
+                    r#"<rect class="{class}" x="{}" y="{}" width="{}" height="{}" fill="{colour}" fill-opacity="0.35" stroke="{colour}"><title>{title}</title></rect>"#,
                     f(fr.px(near)),
                     f(fr.py(hi)),
                     f((far - near) * fr.scale),
@@ -445,23 +478,26 @@ impl Scene<'_> {
                 let _ = writeln!(
                     s,
                     "{}",
-                    rect(0.0, o.platform_mm, PEDESTAL_COLOUR, "pedestal")
+                    rect(
+                        0.0,
+                        o.platform_mm,
+                        PEDESTAL_COLOUR,
+                        "pedestal",
+                        &format!("pedestal, {} mm", o.platform_mm)
+                    )
                 );
             }
+            let title = format!("{} at {}°", escape(&o.name), o.direction_deg);
             let _ = writeln!(
                 s,
-                r#"{}<title>{} at {}°</title>"#,
-                rect(o.platform_mm, o.top_mm(), OBJECT_COLOUR, "object"),
-                escape(&o.name),
-                o.direction_deg
+                "{}",
+                rect(o.platform_mm, o.top_mm(), OBJECT_COLOUR, "object", &title)
             );
         }
         if arms {
-            // The arm at intervals: shoulder, elbow, wrist, fingertip; later
-            // poses darker.
-            let n = self.len();
-            let mut picks: Vec<usize> = (0..=ARM_POSES).map(|k| k * (n - 1) / ARM_POSES).collect();
-            picks.dedup();
+            // The arm at intervals along the wrist's path in this view
+            // (shoulder, elbow, wrist, fingertip); later poses darker.
+            let picks = self.poses_along_path();
             for (k, &i) in picks.iter().enumerate() {
                 let pts: Vec<String> = self
                     .side_arm(i)
@@ -506,6 +542,7 @@ impl Scene<'_> {
         legend(
             s,
             fr.ox,
+            Corner::BottomLeft,
             "Side view (X–Z)",
             &[
                 (PATH_COLOUR, false, "wrist path"),
@@ -631,6 +668,7 @@ impl Scene<'_> {
         legend(
             s,
             fr.ox,
+            Corner::TopRight,
             "Top view: ultrasonic sweeps (polar)",
             &[
                 (SWEEP_COLOUR, false, "echo distance by angle"),

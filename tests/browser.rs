@@ -1,0 +1,341 @@
+//! The replay page (`arm run --html`) in headless Chromium, driven through
+//! ChromeDriver as a user would: it loads without errors and without fetching
+//! anything, the arrow keys and a click on the slider move the drawn arm to
+//! the frames the run computed, play advances it, and a screenshot is taken.
+//!
+//! Needs Debian's `chromium` and `chromium-driver`. Without them the test
+//! says so and passes, unless `ARMSCRIPT_BROWSER_TESTS=1` (set by `.ci/run`,
+//! which installs both): then their absence fails it.
+//!
+//! The WebDriver calls are a few lines over ureq: the WebDriver crates
+//! (fantoccini, thirtyfour) are async and would bring tokio and hyper into
+//! the tests for eight requests.
+
+use armscript::compile::Source;
+use armscript::kinematics::Arm;
+use armscript::plot::Scene;
+use armscript::profile::Profile;
+use armscript::run::{self, RunOptions};
+use armscript::world::World;
+use base64::Engine as _;
+use serde_json::{Value, json};
+use std::net::TcpListener;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+const CHROMIUM: &str = "/usr/bin/chromium";
+const CHROMEDRIVER: &str = "/usr/bin/chromedriver";
+/// The W3C name of an element reference in WebDriver answers.
+const ELEMENT: &str = "element-6066-11e4-a52e-4f735466cecf";
+
+/// A ChromeDriver process and one browser session; both end on drop.
+struct Browser {
+    driver: Child,
+    agent: ureq::Agent,
+    base: String,
+    session: String,
+}
+
+impl Browser {
+    fn start() -> Browser {
+        let port = TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .expect("a free port")
+            .port();
+        let driver = Command::new(CHROMEDRIVER)
+            .arg(format!("--port={port}"))
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("chromedriver starts");
+        let agent: ureq::Agent = ureq::Agent::config_builder()
+            .http_status_as_error(false)
+            .timeout_global(Some(Duration::from_secs(60)))
+            .build()
+            .into();
+        let base = format!("http://127.0.0.1:{port}");
+        let mut b = Browser {
+            driver,
+            agent,
+            base,
+            session: String::new(),
+        };
+        let t0 = Instant::now();
+        while b.call("GET", "/status", None).is_err() {
+            assert!(t0.elapsed() < Duration::from_secs(20), "chromedriver never answered");
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        // A new, empty browser profile each run.
+        let profile_dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+            .join(format!("chromium-profile-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&profile_dir);
+        // The flags the machine's notes give for a closed network.
+        let caps = json!({"capabilities": {"alwaysMatch": {
+            "goog:chromeOptions": {
+                "binary": CHROMIUM,
+                "args": ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+                         "--no-first-run", "--disable-background-networking",
+                         "--disable-component-update", "--disable-sync",
+                         "--window-size=1280,1100", "--hide-scrollbars",
+                         format!("--user-data-dir={}", profile_dir.display())],
+            },
+            "goog:loggingPrefs": {"browser": "ALL"},
+        }}});
+        let v = b.call("POST", "/session", Some(caps)).expect("a session");
+        b.session = v["sessionId"].as_str().expect("session id").to_string();
+        b
+    }
+
+    /// One WebDriver command; its `value`, or the error it answered.
+    fn call(&self, method: &str, path: &str, body: Option<Value>) -> Result<Value, String> {
+        let url = format!("{}{path}", self.base);
+        let resp = match (method, body) {
+            ("GET", _) => self.agent.get(&url).call(),
+            ("DELETE", _) => self.agent.delete(&url).call(),
+            (_, b) => self.agent.post(&url).send_json(b.unwrap_or(json!({}))),
+        };
+        let mut resp = resp.map_err(|e| e.to_string())?;
+        let ok = resp.status().is_success();
+        let v: Value = resp.body_mut().read_json().map_err(|e| e.to_string())?;
+        if ok {
+            Ok(v["value"].clone())
+        } else {
+            Err(v["value"].to_string())
+        }
+    }
+
+    fn session(&self, method: &str, path: &str, body: Option<Value>) -> Value {
+        let p = format!("/session/{}{path}", self.session);
+        self.call(method, &p, body)
+            .unwrap_or_else(|e| panic!("{method} {path}: {e}"))
+    }
+
+    fn goto(&self, url: &str) {
+        self.session("POST", "/url", Some(json!({ "url": url })));
+    }
+
+    fn js(&self, script: &str) -> Value {
+        self.session(
+            "POST",
+            "/execute/sync",
+            Some(json!({"script": script, "args": []})),
+        )
+    }
+
+    fn element(&self, css: &str) -> String {
+        let v = self.session(
+            "POST",
+            "/element",
+            Some(json!({"using": "css selector", "value": css})),
+        );
+        v[ELEMENT].as_str().expect("an element").to_string()
+    }
+
+    fn keys(&self, element: &str, text: &str) {
+        self.session(
+            "POST",
+            &format!("/element/{element}/value"),
+            Some(json!({ "text": text })),
+        );
+    }
+
+    fn click(&self, element: &str) {
+        self.session("POST", &format!("/element/{element}/click"), None);
+    }
+
+    /// A pointer click `dx` pixels right of an element's centre.
+    fn click_at(&self, element: &str, dx: i64) {
+        let origin = json!({ ELEMENT: element });
+        let actions = json!({"actions": [{
+            "type": "pointer", "id": "mouse", "parameters": {"pointerType": "mouse"},
+            "actions": [
+                {"type": "pointerMove", "duration": 0, "origin": origin, "x": dx, "y": 0},
+                {"type": "pointerDown", "button": 0},
+                {"type": "pointerUp", "button": 0},
+            ],
+        }]});
+        self.session("POST", "/actions", Some(actions));
+    }
+
+    fn screenshot(&self) -> Vec<u8> {
+        let v = self.session("GET", "/screenshot", None);
+        base64::engine::general_purpose::STANDARD
+            .decode(v.as_str().expect("base64 text"))
+            .expect("a PNG in base64")
+    }
+
+    /// The browser's console: entries at level SEVERE (errors).
+    fn console_errors(&self) -> Vec<String> {
+        let v = self.session("POST", "/se/log", Some(json!({"type": "browser"})));
+        v.as_array()
+            .map(|a| {
+                a.iter()
+                    .filter(|e| e["level"] == "SEVERE")
+                    .map(|e| e["message"].to_string())
+                    .collect()
+            })
+            .unwrap_or_default()
+    }
+}
+
+impl Drop for Browser {
+    fn drop(&mut self) {
+        if !self.session.is_empty() {
+            let _ = self.call("DELETE", &format!("/session/{}", self.session), None);
+        }
+        let _ = self.driver.kill();
+        let _ = self.driver.wait();
+    }
+}
+
+/// Whether the browser is here; if not, whether that fails the test.
+fn browser_available() -> bool {
+    let here = Path::new(CHROMIUM).exists() && Path::new(CHROMEDRIVER).exists();
+    if !here {
+        let required = std::env::var("ARMSCRIPT_BROWSER_TESTS").is_ok_and(|v| v == "1");
+        assert!(
+            !required,
+            "ARMSCRIPT_BROWSER_TESTS=1 but {CHROMIUM} or {CHROMEDRIVER} is missing \
+             (apt-get install chromium chromium-driver)"
+        );
+        eprintln!("skipped: no {CHROMIUM} and {CHROMEDRIVER} (apt-get install chromium chromium-driver)");
+    }
+    here
+}
+
+/// The arm polyline's points, as numbers.
+fn numbers(points: &Value) -> Vec<f64> {
+    points
+        .as_str()
+        .expect("a points attribute")
+        .split([' ', ','])
+        .map(|n| n.parse().expect("a number"))
+        .collect()
+}
+
+/// The pixels the page must draw the side view's arm at, for frame `k`.
+fn expected_side(scene: &Scene, k: usize) -> Vec<f64> {
+    scene
+        .arm_pixels(k)
+        .0
+        .iter()
+        .flat_map(|(x, y)| [*x, *y])
+        .collect()
+}
+
+fn assert_close(got: &[f64], want: &[f64], what: &str) {
+    assert_eq!(got.len(), want.len(), "{what}");
+    for (g, w) in got.iter().zip(want) {
+        assert!((g - w).abs() <= 0.051, "{what}: {got:?} vs {want:?}");
+    }
+}
+
+#[test]
+fn the_replay_page_plays_the_run_in_chromium() {
+    if !browser_available() {
+        return;
+    }
+    // The page, made by the command a user runs.
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("replay");
+    std::fs::create_dir_all(&dir).expect("a folder for the page");
+    let page = dir.join("can-53.html");
+    let status = Command::new(env!("CARGO_BIN_EXE_arm"))
+        .args(["run", "scripts/search_and_grasp.arm"])
+        .args(["--world", "scripts/worlds/can-53.toml", "--html"])
+        .arg(&page)
+        .stdout(Stdio::null())
+        .status()
+        .expect("arm runs");
+    assert!(status.success());
+    // The same run in-process, for the frames the page must show.
+    let text = std::fs::read_to_string("scripts/search_and_grasp.arm").expect("script");
+    let src = Source::new("search_and_grasp.arm", text);
+    let world =
+        World::from_toml(&std::fs::read_to_string("scripts/worlds/can-53.toml").expect("world"))
+            .expect("a world");
+    let program = run::check(&src, &Profile::rm101()).expect("checks");
+    let result = run::run_sim(&program, Box::new(world.clone()), RunOptions::default());
+    let arm = Arm::new(Profile::rm101());
+    let scene = Scene::new(&arm, &world, &result);
+    let last = scene.len() - 1;
+    assert!(last > 50, "a run with some frames: {last}");
+
+    let b = Browser::start();
+    b.goto(&format!("file://{}", page.canonicalize().expect("path").display()));
+    let state = b.js(
+        "return {ready: document.body.dataset.ready, errors: window.replayErrors, \
+         fetched: performance.getEntriesByType('resource').map(r => r.name), \
+         frame: document.body.dataset.frame, max: document.getElementById('frame').max, \
+         events: document.querySelectorAll('#events li').length, \
+         rows: document.querySelectorAll('#trace tbody tr').length, \
+         status: document.getElementById('status').textContent, \
+         held: document.getElementById('held').textContent}",
+    );
+    assert_eq!(state["ready"], "1", "the page's script ran to the end: {state}");
+    assert_eq!(state["errors"], json!([]), "no script errors");
+    assert_eq!(state["fetched"], json!([]), "nothing fetched: self-contained");
+    assert_eq!(state["frame"], "0");
+    assert_eq!(state["max"], last.to_string());
+    assert_eq!(state["events"], result.events.len());
+    assert!(state["rows"].as_u64().unwrap_or(0) > 5, "the trace table: {state}");
+    assert_eq!(state["status"], "finished");
+    assert_eq!(state["held"], "holding: can");
+
+    let side = |b: &Browser| numbers(&b.js("return document.getElementById('arm-side').getAttribute('points')"));
+    assert_close(&side(&b), &expected_side(&scene, 0), "frame 0");
+
+    // Keys on the focused slider, as a user would press them.
+    let slider = b.element("#frame");
+    b.click(&slider);
+    b.keys(&slider, "\u{E011}"); // Home
+    assert_eq!(b.js("return document.body.dataset.frame"), "0");
+    b.keys(&slider, "\u{E014}\u{E014}\u{E014}"); // three times ArrowRight
+    assert_eq!(b.js("return document.body.dataset.frame"), "3");
+    assert_close(&side(&b), &expected_side(&scene, 3), "frame 3");
+    b.keys(&slider, "\u{E010}"); // End
+    assert_eq!(b.js("return document.body.dataset.frame"), last.to_string());
+    assert_close(&side(&b), &expected_side(&scene, last), "the last frame");
+    assert_ne!(expected_side(&scene, 3), expected_side(&scene, last), "the arm moved");
+    let current = b.js("return document.querySelector('#trace tr.current td:nth-child(1)').textContent");
+    assert_eq!(current, last.to_string(), "the table marks the row that made the frame");
+
+    // A mouse click left of the slider's middle lands on a frame before the middle.
+    b.click_at(&slider, -100);
+    let k: usize = b.js("return document.body.dataset.frame").as_str().and_then(|s| s.parse().ok()).expect("a frame");
+    assert!(k > 0 && k < last / 2, "clicked to frame {k} of {last}");
+    assert_close(&side(&b), &expected_side(&scene, k), "the clicked frame");
+
+    // Play from the start: the frame advances by itself, and pause holds it.
+    b.keys(&slider, "\u{E011}");
+    b.click(&b.element("#play"));
+    std::thread::sleep(Duration::from_millis(1200));
+    b.click(&b.element("#play"));
+    let played: usize = b.js("return document.body.dataset.frame").as_str().and_then(|s| s.parse().ok()).expect("a frame");
+    assert!(played > 0, "play advanced the arm");
+    std::thread::sleep(Duration::from_millis(300));
+    assert_eq!(b.js("return document.body.dataset.frame"), played.to_string(), "paused");
+
+    // A frame with a sensor event says so.
+    let fired = result
+        .events
+        .iter()
+        .find(|e| matches!(e.kind, armscript::vm::host::EventKind::Fired(_)))
+        .expect("the grasp met a condition");
+    b.js(&format!(
+        "document.querySelectorAll('#events li')[{}].click(); return 0",
+        result.events.iter().position(|e| e == fired).expect("listed")
+    ));
+    let now = b.js("return document.getElementById('now').textContent");
+    assert!(now.as_str().is_some_and(|t| t.contains("met")), "{now}");
+
+    b.keys(&slider, "\u{E010}");
+    let png = b.screenshot();
+    assert!(png.starts_with(b"\x89PNG\r\n\x1a\n") && png.len() > 20_000, "a screenshot");
+    std::fs::write(dir.join("screenshot.png"), &png).expect("screenshot saved");
+    if std::env::var("UPDATE_DOCS").is_ok_and(|v| v == "1") {
+        std::fs::write("docs/img/replay.png", &png).expect("docs/img/replay.png");
+    }
+    assert_eq!(b.js("return window.replayErrors"), json!([]), "no script errors");
+    assert_eq!(b.console_errors(), Vec::<String>::new(), "no console errors");
+}
