@@ -193,3 +193,23 @@ fn the_replay_page_is_self_contained_and_escapes_names() {
     let (side, _) = scene.arm_pixels(7);
     assert_eq!(data["side"][7][4], (side[2].0 * 10.0).round() / 10.0);
 }
+
+/// docs/plots.md shows what `arm plot` draws: the pictures there are this
+/// command's output, byte for byte (`UPDATE_DOCS=1` rewrites them).
+#[test]
+fn the_docs_pictures_are_the_commands_output() {
+    for (world, picture) in [
+        ("scripts/worlds/paper-a.toml", "docs/img/paper-a.svg"),
+        ("scripts/worlds/can-53.toml", "docs/img/can-53.svg"),
+    ] {
+        let svg = plot_of(world, View::Both);
+        if std::env::var("UPDATE_DOCS").is_ok_and(|v| v == "1") {
+            std::fs::write(picture, &svg).expect("write the picture");
+        }
+        let shown = std::fs::read_to_string(picture).expect("the picture");
+        assert!(
+            shown == svg,
+            "{picture} is not what `arm plot` draws now: UPDATE_DOCS=1 cargo test --test plot, then look at it"
+        );
+    }
+}
