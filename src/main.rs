@@ -751,11 +751,17 @@ fn cmd_run(common: Common, target: Target, flags: RunFlags) -> ExitCode {
             (_, None) => "the built-in world".into(),
         };
         let title = format!("{} on {on}", src.name);
-        let error = result.error.as_ref().map(|e| diag::render(e, &src.name, &src.text));
+        let error = result
+            .error
+            .as_ref()
+            .map(|e| diag::render(e, &src.name, &src.text));
         let scene = plot::Scene::new(&arm, &drawn, &result);
         let page = plot::replay::html(&scene, &src.text, &title, error);
         if let Err(e) = std::fs::write(out, page) {
-            eprintln!("arm: cannot write the replay page to {}: {e}", out.display());
+            eprintln!(
+                "arm: cannot write the replay page to {}: {e}",
+                out.display()
+            );
             return ExitCode::from(EX_IO);
         }
     }

@@ -63,7 +63,10 @@ impl Browser {
         };
         let t0 = Instant::now();
         while b.call("GET", "/status", None).is_err() {
-            assert!(t0.elapsed() < Duration::from_secs(20), "chromedriver never answered");
+            assert!(
+                t0.elapsed() < Duration::from_secs(20),
+                "chromedriver never answered"
+            );
             std::thread::sleep(Duration::from_millis(50));
         }
         // A new, empty browser profile each run.
@@ -199,7 +202,9 @@ fn browser_available() -> bool {
             "ARMSCRIPT_BROWSER_TESTS=1 but {CHROMIUM} or {CHROMEDRIVER} is missing \
              (apt-get install chromium chromium-driver)"
         );
-        eprintln!("skipped: no {CHROMIUM} and {CHROMEDRIVER} (apt-get install chromium chromium-driver)");
+        eprintln!(
+            "skipped: no {CHROMIUM} and {CHROMEDRIVER} (apt-get install chromium chromium-driver)"
+        );
     }
     here
 }
@@ -262,7 +267,10 @@ fn the_replay_page_plays_the_run_in_chromium() {
     assert!(last > 50, "a run with some frames: {last}");
 
     let b = Browser::start();
-    b.goto(&format!("file://{}", page.canonicalize().expect("path").display()));
+    b.goto(&format!(
+        "file://{}",
+        page.canonicalize().expect("path").display()
+    ));
     let state = b.js(
         "return {ready: document.body.dataset.ready, errors: window.replayErrors, \
          fetched: performance.getEntriesByType('resource').map(r => r.name), \
@@ -272,17 +280,29 @@ fn the_replay_page_plays_the_run_in_chromium() {
          status: document.getElementById('status').textContent, \
          held: document.getElementById('held').textContent}",
     );
-    assert_eq!(state["ready"], "1", "the page's script ran to the end: {state}");
+    assert_eq!(
+        state["ready"], "1",
+        "the page's script ran to the end: {state}"
+    );
     assert_eq!(state["errors"], json!([]), "no script errors");
-    assert_eq!(state["fetched"], json!([]), "nothing fetched: self-contained");
+    assert_eq!(
+        state["fetched"],
+        json!([]),
+        "nothing fetched: self-contained"
+    );
     assert_eq!(state["frame"], "0");
     assert_eq!(state["max"], last.to_string());
     assert_eq!(state["events"], result.events.len());
-    assert!(state["rows"].as_u64().unwrap_or(0) > 5, "the trace table: {state}");
+    assert!(
+        state["rows"].as_u64().unwrap_or(0) > 5,
+        "the trace table: {state}"
+    );
     assert_eq!(state["status"], "finished");
     assert_eq!(state["held"], "holding: can");
 
-    let side = |b: &Browser| numbers(&b.js("return document.getElementById('arm-side').getAttribute('points')"));
+    let side = |b: &Browser| {
+        numbers(&b.js("return document.getElementById('arm-side').getAttribute('points')"))
+    };
     assert_close(&side(&b), &expected_side(&scene, 0), "frame 0");
 
     // Keys on the focused slider, as a user would press them.
@@ -296,13 +316,26 @@ fn the_replay_page_plays_the_run_in_chromium() {
     b.keys(&slider, "\u{E010}"); // End
     assert_eq!(b.js("return document.body.dataset.frame"), last.to_string());
     assert_close(&side(&b), &expected_side(&scene, last), "the last frame");
-    assert_ne!(expected_side(&scene, 3), expected_side(&scene, last), "the arm moved");
-    let current = b.js("return document.querySelector('#trace tr.current td:nth-child(1)').textContent");
-    assert_eq!(current, last.to_string(), "the table marks the row that made the frame");
+    assert_ne!(
+        expected_side(&scene, 3),
+        expected_side(&scene, last),
+        "the arm moved"
+    );
+    let current =
+        b.js("return document.querySelector('#trace tr.current td:nth-child(1)').textContent");
+    assert_eq!(
+        current,
+        last.to_string(),
+        "the table marks the row that made the frame"
+    );
 
     // A mouse click left of the slider's middle lands on a frame before the middle.
     b.click_at(&slider, -100);
-    let k: usize = b.js("return document.body.dataset.frame").as_str().and_then(|s| s.parse().ok()).expect("a frame");
+    let k: usize = b
+        .js("return document.body.dataset.frame")
+        .as_str()
+        .and_then(|s| s.parse().ok())
+        .expect("a frame");
     assert!(k > 0 && k < last / 2, "clicked to frame {k} of {last}");
     assert_close(&side(&b), &expected_side(&scene, k), "the clicked frame");
 
@@ -311,10 +344,18 @@ fn the_replay_page_plays_the_run_in_chromium() {
     b.click(&b.element("#play"));
     std::thread::sleep(Duration::from_millis(1200));
     b.click(&b.element("#play"));
-    let played: usize = b.js("return document.body.dataset.frame").as_str().and_then(|s| s.parse().ok()).expect("a frame");
+    let played: usize = b
+        .js("return document.body.dataset.frame")
+        .as_str()
+        .and_then(|s| s.parse().ok())
+        .expect("a frame");
     assert!(played > 0, "play advanced the arm");
     std::thread::sleep(Duration::from_millis(300));
-    assert_eq!(b.js("return document.body.dataset.frame"), played.to_string(), "paused");
+    assert_eq!(
+        b.js("return document.body.dataset.frame"),
+        played.to_string(),
+        "paused"
+    );
 
     // A frame with a sensor event says so.
     let fired = result
@@ -324,18 +365,33 @@ fn the_replay_page_plays_the_run_in_chromium() {
         .expect("the grasp met a condition");
     b.js(&format!(
         "document.querySelectorAll('#events li')[{}].click(); return 0",
-        result.events.iter().position(|e| e == fired).expect("listed")
+        result
+            .events
+            .iter()
+            .position(|e| e == fired)
+            .expect("listed")
     ));
     let now = b.js("return document.getElementById('now').textContent");
     assert!(now.as_str().is_some_and(|t| t.contains("met")), "{now}");
 
     b.keys(&slider, "\u{E010}");
     let png = b.screenshot();
-    assert!(png.starts_with(b"\x89PNG\r\n\x1a\n") && png.len() > 20_000, "a screenshot");
+    assert!(
+        png.starts_with(b"\x89PNG\r\n\x1a\n") && png.len() > 20_000,
+        "a screenshot"
+    );
     std::fs::write(dir.join("screenshot.png"), &png).expect("screenshot saved");
     if std::env::var("UPDATE_DOCS").is_ok_and(|v| v == "1") {
         std::fs::write("docs/img/replay.png", &png).expect("docs/img/replay.png");
     }
-    assert_eq!(b.js("return window.replayErrors"), json!([]), "no script errors");
-    assert_eq!(b.console_errors(), Vec::<String>::new(), "no console errors");
+    assert_eq!(
+        b.js("return window.replayErrors"),
+        json!([]),
+        "no script errors"
+    );
+    assert_eq!(
+        b.console_errors(),
+        Vec::<String>::new(),
+        "no console errors"
+    );
 }

@@ -240,18 +240,43 @@ fn plot_and_html_exit_codes() {
     let f = repo("scripts/search_and_grasp.arm");
     let svg = temp("out.svg", b"");
     let html = temp("out.html", b"");
-    arm().arg("plot").arg(&f).arg("-o").arg(&svg).assert().code(0);
+    arm()
+        .arg("plot")
+        .arg(&f)
+        .arg("-o")
+        .arg(&svg)
+        .assert()
+        .code(0);
     let text = std::fs::read_to_string(&svg).expect("the SVG");
     assert!(text.starts_with("<svg") && text.contains("class=\"sweep\""));
     // No output file named: usage.
     assert_eq!(code(arm().arg("plot").arg(&f)), 64);
-    assert_eq!(code(arm().arg("plot").arg(&f).args(["-o", "/nonexistent/d/p.svg"])), 74);
-    assert_eq!(code(arm().arg("run").arg(&f).args(["--html", "/nonexistent/d/r.html"])), 74);
+    assert_eq!(
+        code(
+            arm()
+                .arg("plot")
+                .arg(&f)
+                .args(["-o", "/nonexistent/d/p.svg"])
+        ),
+        74
+    );
+    assert_eq!(
+        code(
+            arm()
+                .arg("run")
+                .arg(&f)
+                .args(["--html", "/nonexistent/d/r.html"])
+        ),
+        74
+    );
     // A script that does not compile moves nothing and writes nothing.
     let bad = temp("bad_plot.arm", b"home\nhmov dx=5\n");
     let none = temp("none.html", b"");
     std::fs::remove_file(&none).expect("start without the page");
-    assert_eq!(code(arm().arg("run").arg(&bad).arg("--html").arg(&none)), 65);
+    assert_eq!(
+        code(arm().arg("run").arg(&bad).arg("--html").arg(&none)),
+        65
+    );
     assert!(!none.exists(), "no page for a script that never ran");
     assert_eq!(code(arm().arg("plot").arg(&bad).arg("-o").arg(&none)), 65);
     assert!(!none.exists());
@@ -260,8 +285,17 @@ fn plot_and_html_exit_codes() {
         "miss_html.arm",
         b"home; turn -30\nmove x=250 z=-10\nhmove dx=5 count=4 until light\n",
     );
-    assert_eq!(code(arm().arg("run").arg(&miss).arg("--html").arg(&html)), 70);
+    assert_eq!(
+        code(arm().arg("run").arg(&miss).arg("--html").arg(&html)),
+        70
+    );
     let page = std::fs::read_to_string(&html).expect("the page");
-    assert!(page.contains("\"status\":\"error\""), "the page knows the run failed");
-    assert!(page.contains("never held within the move"), "the page shows the error");
+    assert!(
+        page.contains("\"status\":\"error\""),
+        "the page knows the run failed"
+    );
+    assert!(
+        page.contains("never held within the move"),
+        "the page shows the error"
+    );
 }

@@ -68,8 +68,16 @@ fn structure() {
     assert!(svg.contains(r#"<rect class="object""#));
     assert!(svg.contains(r#"<circle class="object""#));
     assert!(svg.contains(r#"class="reading""#));
-    assert_eq!(svg.matches(r#"class="edge""#).count(), 4, "two edges per sweep");
-    assert_eq!(svg.matches(r#"class="arm""#).count(), 7, "the arm at seven poses");
+    assert_eq!(
+        svg.matches(r#"class="edge""#).count(),
+        4,
+        "two edges per sweep"
+    );
+    assert_eq!(
+        svg.matches(r#"class="arm""#).count(),
+        7,
+        "the arm at seven poses"
+    );
     assert!(!svg.contains("NaN") && !svg.contains("inf"));
     let side = plot_of("scripts/worlds/paper-a.toml", View::Side);
     assert_well_formed(&side);
@@ -108,7 +116,10 @@ fn frames_follow_the_run() {
     for k in 0..scene.len() {
         let [s, e, ..] = scene.side_arm(k);
         let l2 = (e.0 - s.0).hypot(e.1 - s.1);
-        assert!((l2 - arm.profile.links.upper_arm_mm).abs() < 1e-9, "frame {k}");
+        assert!(
+            (l2 - arm.profile.links.upper_arm_mm).abs() < 1e-9,
+            "frame {k}"
+        );
     }
 }
 
@@ -163,14 +174,25 @@ fn the_replay_page_is_self_contained_and_escapes_names() {
     let scene = Scene::new(&arm, &w, &r);
     let source = "# {{data}} </script>\nhome\n";
     let page = plot::replay::html(&scene, source, "t <b>", None);
-    assert!(!page.contains("alert(1)</script>"), "the name is not markup");
-    assert_eq!(page.matches("<script").count(), 3, "the page's own scripts only");
+    assert!(
+        !page.contains("alert(1)</script>"),
+        "the name is not markup"
+    );
+    assert_eq!(
+        page.matches("<script").count(),
+        3,
+        "the page's own scripts only"
+    );
     assert!(page.contains("&lt;/script&gt;&lt;script&gt;alert(1)"));
     assert!(page.contains("t &lt;b&gt;"));
     // Template markers in a name or the source stay text: the views and
     // the data are put in once each.
     assert_eq!(page.matches("<svg").count(), 1);
-    assert_eq!(page.matches("{{data}}").count(), 1, "the source line, as text");
+    assert_eq!(
+        page.matches("{{data}}").count(),
+        1,
+        "the source line, as text"
+    );
     assert_eq!(page.matches(r#"id="data""#).count(), 1);
     for external in ["src=", "href=", "@import", "url(http", "<link"] {
         assert!(!page.contains(external), "{external}");
@@ -188,7 +210,10 @@ fn the_replay_page_is_self_contained_and_escapes_names() {
     assert_eq!(data["frames"], scene.len());
     assert_eq!(data["side"].as_array().map(Vec::len), Some(scene.len()));
     assert_eq!(data["rows"].as_array().map(Vec::len), Some(r.trace.len()));
-    assert_eq!(data["events"].as_array().map(Vec::len), Some(r.events.len()));
+    assert_eq!(
+        data["events"].as_array().map(Vec::len),
+        Some(r.events.len())
+    );
     assert_eq!(data["source"][0], "# {{data}} </script>");
     let (side, _) = scene.arm_pixels(7);
     assert_eq!(data["side"][7][4], (side[2].0 * 10.0).round() / 10.0);

@@ -20,6 +20,9 @@ use crate::world::geometry::Hand;
 use crate::world::{Object, Shape, World};
 use std::fmt::Write;
 
+/// The arm in one view: shoulder (or waist axis), elbow, wrist, fingertip.
+pub type ArmPoints = [(f64, f64); 4];
+
 /// Which views to draw.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum View {
@@ -201,7 +204,7 @@ impl<'a> Scene<'a> {
     /// The arm in the side view at frame `i`: shoulder, elbow, wrist and
     /// fingertip, as (distance from the waist axis along the bearing, height
     /// above the floor), mm.
-    pub fn side_arm(&self, i: usize) -> [(f64, f64); 4] {
+    pub fn side_arm(&self, i: usize) -> ArmPoints {
         let g = &self.arm.profile.geometry;
         let p = self.arm.pose(&self.frames[i]);
         let h = &self.hands[i];
@@ -222,17 +225,18 @@ impl<'a> Scene<'a> {
 
     /// The arm seen from above at frame `i`: waist axis, elbow, wrist and
     /// fingertip, as (to the robot's right, forward), mm.
-    pub fn top_arm(&self, i: usize) -> [(f64, f64); 4] {
+    pub fn top_arm(&self, i: usize) -> ArmPoints {
         let waist = self.waist(i);
         self.side_arm(i).map(|(r, _)| polar(waist, r))
     }
 
     /// The side and top arms at frame `i` in pixels of the views drawn by
     /// [`Scene::svg`] with both views.
-    pub fn arm_pixels(&self, i: usize) -> ([(f64, f64); 4], [(f64, f64); 4]) {
+    pub fn arm_pixels(&self, i: usize) -> (ArmPoints, ArmPoints) {
         let top = Canvas { ox: W, ..self.top };
         (
-            self.side_arm(i).map(|(x, y)| (self.side.px(x), self.side.py(y))),
+            self.side_arm(i)
+                .map(|(x, y)| (self.side.px(x), self.side.py(y))),
             self.top_arm(i).map(|(x, y)| (top.px(x), top.py(y))),
         )
     }
@@ -755,4 +759,3 @@ fn ray(s: &mut String, fr: &Canvas, deg: f64, r: f64, colour: &str, class: &str,
         deg + 0.0
     );
 }
-

@@ -20,7 +20,7 @@ fn px(v: f64) -> Json {
     json!((v * 10.0).round() / 10.0 + 0.0)
 }
 
-fn flat(points: &[(f64, f64); 4]) -> Json {
+fn flat(points: &super::ArmPoints) -> Json {
     Json::Array(points.iter().flat_map(|(x, y)| [px(*x), px(*y)]).collect())
 }
 
