@@ -784,16 +784,7 @@ impl<'a> Compiler<'a> {
         };
         let args = self.validate(spec, c, span)?;
         let get = |k: &str| args.named.iter().find(|(n, _)| *n == k).map(|(_, e)| *e);
-        let quote = self
-            .src
-            .text
-            .get(span.start..span.end)
-            .unwrap_or("")
-            .lines()
-            .next()
-            .unwrap_or("")
-            .trim()
-            .to_string();
+        let quote = self.quote(span).to_string();
         match spec.name {
             "home" => {
                 self.emit(Instr::Home, span);
@@ -1069,21 +1060,25 @@ impl<'a> Compiler<'a> {
     }
 
     /// Check a command's shape against its spec and constant values against ranges.
-    fn validate<'c>(
-        &self,
-        spec: &'static StatementSpec,
-        c: &'c Command,
-        span: Span,
-    ) -> Result<Validated<'c>, Error> {
-        let quote = self
-            .src
+    /// A statement as messages quote it: its first line, trimmed.
+    fn quote(&self, span: Span) -> &str {
+        self.src
             .text
             .get(span.start..span.end)
             .unwrap_or("")
             .lines()
             .next()
             .unwrap_or("")
-            .trim();
+            .trim()
+    }
+
+    fn validate<'c>(
+        &self,
+        spec: &'static StatementSpec,
+        c: &'c Command,
+        span: Span,
+    ) -> Result<Validated<'c>, Error> {
+        let quote = self.quote(span);
         let mut v = Validated {
             spec,
             word: None,

@@ -355,6 +355,15 @@ fn axes(s: &mut String, fr: &Canvas, xlabel: &str, ylabel: &str) {
     );
 }
 
+/// The legend entries whose thing the view draws.
+fn shown<'a>(items: &[(&'a str, bool, &'a str, bool)]) -> Vec<(&'a str, bool, &'a str)> {
+    items
+        .iter()
+        .filter(|i| i.3)
+        .map(|&(colour, dashed, label, _)| (colour, dashed, label))
+        .collect()
+}
+
 /// Where a view's legend goes: where its data seldom is.
 #[derive(Clone, Copy)]
 enum Corner {
@@ -527,10 +536,12 @@ impl Scene<'_> {
         let wrist: Vec<(f64, f64)> = self.hands.iter().map(|h| (h.x, h.h)).collect();
         path_line(s, fr, &wrist);
         // Where a stop condition was met: the fingertips (beams and switches).
+        let mut fired = false;
         for e in &self.result.events {
             if let EventKind::Fired(cond) = &e.kind
                 && e.frame < self.len()
             {
+                fired = true;
                 let (x, y) = self.side_arm(e.frame)[3];
                 let _ = writeln!(
                     s,
@@ -543,22 +554,34 @@ impl Scene<'_> {
             }
         }
         let _ = writeln!(s, "</g></g>");
+        let objects = &self.world.objects;
         legend(
             s,
             fr.ox,
             Corner::BottomLeft,
             "Side view (X–Z)",
-            &[
-                (PATH_COLOUR, false, "wrist path"),
+            &shown(&[
+                (PATH_COLOUR, false, "wrist path", true),
                 (
                     ARM_COLOUR,
                     false,
                     if arms { "arm at intervals" } else { "arm" },
+                    true,
                 ),
-                (OBJECT_COLOUR, false, "object (section)"),
-                (PEDESTAL_COLOUR, false, "pedestal"),
-                (EVENT_COLOUR, false, "until … met (fingertips)"),
-            ],
+                (
+                    OBJECT_COLOUR,
+                    false,
+                    "object (section)",
+                    !objects.is_empty(),
+                ),
+                (
+                    PEDESTAL_COLOUR,
+                    false,
+                    "pedestal",
+                    objects.iter().any(|o| o.platform_mm > 0.0),
+                ),
+                (EVENT_COLOUR, false, "until … met (fingertips)", fired),
+            ]),
         );
     }
 
@@ -669,18 +692,26 @@ impl Scene<'_> {
             f(fr.py(0.0))
         );
         let _ = writeln!(s, "</g></g>");
+        let swept = !self.result.sweeps.is_empty();
+        let has = |k: &str| self.result.sweeps.iter().any(|sw| num(sw, k).is_some());
+        let (edges, centre) = (has("left_edge") || has("right_edge"), has("centre"));
         legend(
             s,
             fr.ox,
             Corner::TopRight,
             "Top view: ultrasonic sweeps (polar)",
-            &[
-                (SWEEP_COLOUR, false, "echo distance by angle"),
-                (EDGE_COLOUR, true, "detected edges"),
-                (CENTRE_COLOUR, false, "centre (mean of edges)"),
-                (OBJECT_COLOUR, false, "true outline"),
-                (PATH_COLOUR, false, "wrist path"),
-            ],
+            &shown(&[
+                (SWEEP_COLOUR, false, "echo distance by angle", swept),
+                (EDGE_COLOUR, true, "detected edges", edges),
+                (CENTRE_COLOUR, false, "centre (mean of edges)", centre),
+                (
+                    OBJECT_COLOUR,
+                    false,
+                    "true outline",
+                    !self.world.objects.is_empty(),
+                ),
+                (PATH_COLOUR, false, "wrist path", true),
+            ]),
         );
     }
 }
