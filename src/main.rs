@@ -384,12 +384,15 @@ fn cmd_repl(target: Target, profile: Option<PathBuf>, echo: bool) -> ExitCode {
     };
     let mut run_args = profile.map_or(String::new(), |p| format!(" --profile {}", p.display()));
     let cancel = Arc::new(AtomicBool::new(false));
+    // What `:plot` and `:html` draw: the simulator's world; nothing for a board.
+    let mut drawn = World::default();
     let (machine, start): (Box<dyn Machine>, Steps) = match &target {
         Target::Sim(w) => match load_world(w.as_deref()) {
             Ok(world) => {
                 if let Some(w) = w {
                     run_args.push_str(&format!(" --world {}", w.display()));
                 }
+                drawn = world.clone();
                 (Box::new(Sim::new(arm.clone(), Box::new(world))), [0; 6])
             }
             Err(code) => return code,
@@ -411,6 +414,7 @@ fn cmd_repl(target: Target, profile: Option<PathBuf>, echo: bool) -> ExitCode {
         out: repl::Out::new(Box::new(std::io::stdout())),
         cancel,
         running: Arc::new(AtomicBool::new(false)),
+        world: drawn,
     };
     ExitCode::from(repl::run(setup, echo).clamp(0, 255) as u8)
 }

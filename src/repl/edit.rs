@@ -47,7 +47,7 @@ fn with_prefix<'a>(
 
 /// Completion for `line` with the cursor at `pos`: where the completed word
 /// starts, and its candidates. `vars` and `points` are the session's names.
-/// `:load` and `:save` complete file names elsewhere (rustyline's completer).
+/// `:load`, `:save`, `:plot` and `:html` complete file names elsewhere (rustyline's completer).
 pub fn candidates(
     line: &str,
     pos: usize,
@@ -258,7 +258,10 @@ impl Completer for ReplHelper {
         ctx: &Context<'_>,
     ) -> rustyline::Result<(usize, Vec<Pair>)> {
         let t = line.trim_start();
-        if t.starts_with(":load ") || t.starts_with(":save ") {
+        if [":load ", ":save ", ":plot ", ":html "]
+            .iter()
+            .any(|c| t.starts_with(c))
+        {
             return self.files.complete(line, pos, ctx);
         }
         let (start, list) = candidates(line, pos, &self.vars, &self.points);

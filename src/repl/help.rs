@@ -49,6 +49,16 @@ pub static COMMANDS: &[CommandSpec] = &[
         doc: "write the session's statements and points as a runnable .arm script",
     },
     CommandSpec {
+        name: ":plot",
+        args: "FILE [side|top|both]",
+        doc: "draw the session so far as SVG, as `arm plot` draws a run",
+    },
+    CommandSpec {
+        name: ":html",
+        args: "FILE",
+        doc: "write a page that replays the session so far, as `arm run --html`",
+    },
+    CommandSpec {
         name: ":load",
         args: "FILE",
         doc: "run a script into the session (checked whole first, like `arm run`)",

@@ -17,10 +17,13 @@ use crate::compile::{Context, Predeclared, Source, compile_in};
 use crate::diag::{self, Code, Error, Phase};
 use crate::kinematics::{Arm, GRIP, Steps};
 use crate::machine::{Machine, Sensors};
+use crate::plot;
+use crate::run::RunResult;
 use crate::syntax::ast::Span;
 use crate::vm::Vm;
-use crate::vm::host::{Host, TraceRow, TraceSink};
+use crate::vm::host::{Host, SensorEvent, TraceRow, TraceSink};
 use crate::vm::value::Value;
+use crate::world::World;
 use std::cell::{Cell, RefCell};
 use std::collections::VecDeque;
 use std::io::Write;
@@ -56,9 +59,38 @@ impl Write for Out {
     }
 }
 
-/// Trace rows, renumbered to the lines they will have in the saved script.
+/// The session's trace: the last rows, renumbered to the lines they will
+/// have in the saved script, and the sensor events among them.
+struct Recorded {
+    /// Rows kept at most (the oldest go first).
+    cap: usize,
+    rows: VecDeque<TraceRow>,
+    /// Sensor events, each at its frame counted over the whole session.
+    events: VecDeque<SensorEvent>,
+    /// Rows recorded over the whole session (the oldest may be gone).
+    pushed: usize,
+}
+
+impl Default for Recorded {
+    fn default() -> Self {
+        Recorded {
+            cap: MAX_TRACE_ROWS,
+            rows: VecDeque::new(),
+            events: VecDeque::new(),
+            pushed: 0,
+        }
+    }
+}
+
+impl Recorded {
+    /// Frame 0 of what is kept: how many rows went before the first kept one.
+    fn first_frame(&self) -> usize {
+        self.pushed - self.rows.len()
+    }
+}
+
 struct SessionTrace {
-    rows: Rc<RefCell<VecDeque<TraceRow>>>,
+    rec: Rc<RefCell<Recorded>>,
     offset: Rc<Cell<usize>>,
 }
 
@@ -66,12 +98,31 @@ impl TraceSink for SessionTrace {
     fn row(&mut self, row: &TraceRow) {
         let mut r = *row;
         r.line += self.offset.get();
-        let mut rows = self.rows.borrow_mut();
-        if rows.len() == MAX_TRACE_ROWS {
-            rows.pop_front();
+        let mut rec = self.rec.borrow_mut();
+        if rec.rows.len() == rec.cap {
+            rec.rows.pop_front();
         }
-        rows.push_back(r);
+        rec.rows.push_back(r);
+        rec.pushed += 1;
+        let first = rec.first_frame();
+        while rec.events.front().is_some_and(|e| e.frame < first) {
+            rec.events.pop_front();
+        }
     }
+    fn event(&mut self, event: &SensorEvent) {
+        let mut rec = self.rec.borrow_mut();
+        let mut e = event.clone();
+        e.frame = rec.pushed;
+        e.line += self.offset.get();
+        rec.events.push_back(e);
+    }
+}
+
+/// What `:plot` and `:html` write.
+#[derive(Clone, Copy)]
+enum Picture {
+    Svg,
+    Html,
 }
 
 /// What the session does after an input.
@@ -94,6 +145,8 @@ pub struct Setup {
     pub cancel: Arc<AtomicBool>,
     /// True while a statement runs (so Ctrl-C knows what to stop).
     pub running: Arc<AtomicBool>,
+    /// What `:plot` and `:html` draw: the simulator's world (empty for a board).
+    pub world: World,
 }
 
 /// The host state a statement can change besides variables.
@@ -111,8 +164,10 @@ pub struct Session {
     vars: Vec<(String, Value)>,
     points: Vec<(String, Steps)>,
     transcript: Vec<String>,
-    trace: Rc<RefCell<VecDeque<TraceRow>>>,
+    trace: Rc<RefCell<Recorded>>,
     offset: Rc<Cell<usize>>,
+    /// What `:plot` and `:html` draw the arm among (nothing for a board).
+    world: World,
     cancel: Arc<AtomicBool>,
     running: Arc<AtomicBool>,
     out: Out,
@@ -147,10 +202,10 @@ impl Session {
         let mut host = Host::new(s.arm.clone(), s.machine);
         host.counters = s.start;
         host.cancel = s.cancel.clone();
-        let trace = Rc::new(RefCell::new(VecDeque::new()));
+        let trace = Rc::new(RefCell::new(Recorded::default()));
         let offset = Rc::new(Cell::new(0));
         host.trace = Box::new(SessionTrace {
-            rows: trace.clone(),
+            rec: trace.clone(),
             offset: offset.clone(),
         });
         let sensors = host.sensors().ok();
@@ -171,6 +226,7 @@ impl Session {
             transcript,
             trace,
             offset,
+            world: s.world,
             cancel: s.cancel,
             running: s.running,
             out: s.out,
@@ -539,6 +595,8 @@ impl Session {
                 self.write(&s);
             }
             ":save" => self.save(arg),
+            ":plot" => self.picture(arg, Picture::Svg),
+            ":html" => self.picture(arg, Picture::Html),
             ":load" => self.load(arg),
             ":quit" | ":q" | ":exit" => return Flow::Quit,
             _ => {
@@ -558,14 +616,15 @@ impl Session {
     }
 
     fn show_trace(&mut self, arg: &str) {
-        let rows = self.trace.borrow();
+        let rec = self.trace.borrow();
+        let rows = &rec.rows;
         let n = match arg {
             "" => TRACE_DEFAULT,
             "all" => rows.len(),
             _ => match arg.parse::<usize>() {
                 Ok(n) => n,
                 Err(_) => {
-                    drop(rows);
+                    drop(rec);
                     let e = usage(format!("`{arg}` is not a number of rows"))
                         .help("`:trace`, `:trace 50` or `:trace all`");
                     return self.fail_line(e);
@@ -574,7 +633,7 @@ impl Session {
         };
         let from = rows.len().saturating_sub(n);
         let last: Vec<TraceRow> = rows.iter().skip(from).copied().collect();
-        drop(rows);
+        drop(rec);
         self.write(&crate::run::trace_csv(&last));
     }
 
@@ -606,6 +665,96 @@ impl Session {
         match compile_in(&src, &self.arm, &self.context()) {
             Ok(p) => self.write(&p.disassemble()),
             Err(e) => self.fail(&e, &src.name, &src.text),
+        }
+    }
+
+    /// The session so far as a run: the kept trace from where it starts,
+    /// the sensor events and the sweeps, ending at the current pose.
+    fn as_run(&self) -> RunResult {
+        let rec = self.trace.borrow();
+        let host = self.host.borrow();
+        // Counters only change through trace rows, so the first kept row's
+        // start is the current counters less every kept row's steps.
+        let mut start = host.counters;
+        for r in &rec.rows {
+            for (c, d) in start.iter_mut().zip(r.steps) {
+                *c -= d;
+            }
+        }
+        let sweeps = host.sweeps.clone();
+        let first = rec.first_frame();
+        let events = rec
+            .events
+            .iter()
+            .map(|e| SensorEvent {
+                frame: e.frame - first,
+                ..e.clone()
+            })
+            .collect();
+        drop(host);
+        let held = self.host.borrow_mut().machine.held();
+        let pose = self.host.borrow().pose();
+        RunResult {
+            report: vec![],
+            trace: rec.rows.iter().copied().collect(),
+            pose,
+            held,
+            sweeps,
+            start,
+            events,
+            error: None,
+        }
+    }
+
+    /// `:plot FILE.svg [side|top|both]` and `:html FILE.html`: the session so
+    /// far as `arm plot` and `arm run --html` draw a run.
+    fn picture(&mut self, arg: &str, kind: Picture) {
+        let (file, view) = split_word(arg);
+        let (cmd, example) = match kind {
+            Picture::Svg => (":plot", ":plot session.svg"),
+            Picture::Html => (":html", ":html session.html"),
+        };
+        if file.is_empty() {
+            return self.fail_line(
+                usage(format!("`{cmd}` needs a file name: {cmd} FILE"))
+                    .help(format!("e.g. `{example}`")),
+            );
+        }
+        let view = match (kind, view) {
+            (_, "") | (Picture::Svg, "both") => plot::View::Both,
+            (Picture::Svg, "side") => plot::View::Side,
+            (Picture::Svg, "top") => plot::View::Top,
+            (_, other) => {
+                return self.fail_line(usage(format!("`{other}` is not a view")).help(
+                    match kind {
+                        Picture::Svg => "`:plot FILE`, or with a view: `side`, `top` or `both`",
+                        Picture::Html => "`:html FILE` takes only the file",
+                    },
+                ));
+            }
+        };
+        let run = self.as_run();
+        let scene = plot::Scene::new(&self.arm, &self.world, &run);
+        let text = match kind {
+            Picture::Svg => scene.svg(view, true),
+            Picture::Html => {
+                let source = self.script("session.arm");
+                plot::replay::html(&scene, &source, "arm repl session", None)
+            }
+        };
+        match std::fs::write(file, text) {
+            Ok(()) => {
+                let n = run.trace.len();
+                self.write(&format!(
+                    "  drew {n} step command{} to {file}\n",
+                    if n == 1 { "" } else { "s" }
+                ));
+            }
+            Err(e) => {
+                let e = Error::new(Phase::Io, Code::Io, format!("cannot write {file}: {e}"))
+                    .help("check that the folder exists and is writable");
+                self.fail_line(e);
+            }
         }
     }
 
@@ -707,6 +856,7 @@ mod tests {
             out: Out::new(Box::new(buf.clone())),
             cancel: Arc::new(AtomicBool::new(false)),
             running: Arc::new(AtomicBool::new(false)),
+            world: World::default(),
         });
         (s, buf)
     }
@@ -745,6 +895,82 @@ mod tests {
             "joints waist=1 shoulder=41 elbow=111.32; grip width=78  # where the session started"
         );
         assert_eq!(lines[HEADER_LINES + 1], "hmove z=-10 dx=5 count=1");
+    }
+
+    /// `:plot` and `:html` draw the session as a run: from where it
+    /// started, every step command, its events on the saved script's lines.
+    #[test]
+    fn the_session_is_drawn_as_a_run() {
+        let start = [25, -100, -829, -1406, 1406, -50];
+        let (mut s, out) = session(Box::new(Scripted::trip_at(0, 3)), start);
+        s.handle("hmove z=-10 dx=5 count=1");
+        s.handle("hmove z=-10 dx=5 count=10 until light");
+        assert_eq!(s.status(), 0, "{}", text(&out));
+        let run = s.as_run();
+        assert_eq!(run.start, start, "frame 0 is where the session started");
+        // One row, then the first increment of the guarded move, stopped
+        // where the beam was blocked (3 motor steps in).
+        assert_eq!(run.trace.len(), 2);
+        let script = s.script("session.arm");
+        let lines: Vec<&str> = script.lines().collect();
+        let [fired] = run.events.as_slice() else {
+            panic!("one event: {:?}", run.events)
+        };
+        assert_eq!(fired.frame, 2, "after the second row");
+        assert_eq!(
+            lines[fired.line - 1],
+            "hmove z=-10 dx=5 count=10 until light"
+        );
+        let dir = std::env::temp_dir().join(format!("armscript-repl-plot-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("a folder");
+        let (svg, html) = (dir.join("s.svg"), dir.join("s.html"));
+        s.handle(&format!(":plot {}", svg.display()));
+        s.handle(&format!(":html {}", html.display()));
+        assert!(
+            text(&out).contains("drew 2 step commands to"),
+            "{}",
+            text(&out)
+        );
+        let svg = std::fs::read_to_string(svg).expect("the SVG");
+        assert!(svg.starts_with("<svg") && svg.contains(r#"class="event""#));
+        let html = std::fs::read_to_string(html).expect("the page");
+        assert!(html.contains(r#""frames":3"#) && html.contains("until light: met"));
+        s.handle(&format!(":plot {} sideways", dir.join("x.svg").display()));
+        assert!(text(&out).contains("`sideways` is not a view"));
+        s.handle(":html");
+        assert!(text(&out).contains("`:html` needs a file name"));
+        s.handle(":plot /nonexistent/dir/x.svg");
+        assert!(text(&out).contains("cannot write /nonexistent/dir/x.svg"));
+    }
+
+    /// When the oldest rows go, so do their events, and the drawing starts
+    /// at the first row kept, from the counters before it.
+    #[test]
+    fn a_long_session_is_drawn_from_its_oldest_kept_row() {
+        let (mut s, out) = session(Box::new(Scripted::trip_at(0, 3)), [0; 6]);
+        s.trace.borrow_mut().cap = 3;
+        s.handle("hmove dx=5 count=1 until light"); // row 1; the beam blocked after it
+        assert_eq!(s.as_run().events.len(), 1, "{}", text(&out));
+        s.handle("turn by=1; turn by=1; turn by=1");
+        assert_eq!(s.status(), 0, "{}", text(&out));
+        let run = s.as_run();
+        assert_eq!(run.trace.len(), 3);
+        // The beam was blocked at the pose the drawing now starts from.
+        assert_eq!(run.events.len(), 1);
+        assert_eq!(run.events[0].frame, 0);
+        let arm = Arm::new(Profile::rm101());
+        let after_first = arm.pose(&run.start);
+        assert!(
+            (after_first.waist - 0.0).abs() < 1e-9,
+            "frame 0: before the first turn"
+        );
+        assert!((run.pose.waist - 3.0).abs() < 1e-9);
+        s.handle("turn by=1");
+        let run = s.as_run();
+        assert!(run.events.is_empty(), "the event went with its pose");
+        assert!((arm.pose(&run.start).waist - 1.0).abs() < 1e-9);
+        let scene = plot::Scene::new(&arm, &s.world, &run);
+        assert_eq!(scene.len(), 4);
     }
 
     #[test]
