@@ -28,37 +28,17 @@ fn trace(script: &str, profile: Profile) -> Vec<TraceRow> {
         .collect()
 }
 
-/// Figure 7 as printed: steps (M2..M6), theta2, theta3, X, Z.
-const FIGURE7: [([i64; 5], f64, f64, f64, f64); 11] = [
-    ([-100, -829, -1406, 1406, 0], 41.00, 111.32, 201.46, -10.03),
-    ([-13, 26, 31, -31, 0], 40.48, 109.24, 206.47, -9.97),
-    ([-14, 26, 30, -30, 0], 39.92, 107.16, 211.42, -9.98),
-    ([-14, 25, 29, -29, 0], 39.36, 105.16, 216.12, -9.98),
-    ([-15, 26, 30, -30, 0], 38.76, 103.08, 220.96, -9.97),
-    ([-16, 26, 29, -29, 0], 38.12, 101.00, 225.72, -10.05),
-    ([-17, 28, 31, -31, 0], 37.44, 98.76, 230.79, -10.01),
-    ([-17, 27, 30, -30, 0], 36.76, 96.60, 235.59, -10.00),
-    ([-18, 28, 30, -30, 0], 36.04, 94.36, 240.50, -9.98),
-    ([-19, 29, 31, -31, 0], 35.28, 92.04, 245.49, -9.94),
-    ([-20, 29, 30, -30, 0], 34.48, 89.72, 250.39, -10.01),
-];
-
-/// Figure 9's reference columns: theta2, theta3, Z, X (its step column is not
-/// self-consistent; method.md says to trust the angles).
-const FIGURE9: [(f64, f64, f64, f64); 12] = [
-    (41.92, 89.48, 22.92, 250.04),
-    (39.80, 89.80, 13.12, 250.08),
-    (37.60, 89.96, 3.25, 250.06),
-    (35.32, 89.96, -6.70, 249.99),
-    (33.00, 89.72, -16.47, 250.04),
-    (30.60, 89.32, -26.39, 250.03),
-    (28.16, 88.76, -36.30, 249.96),
-    (25.68, 87.96, -46.12, 250.02),
-    (23.16, 87.00, -55.97, 250.01),
-    (20.60, 85.88, -65.89, 249.94),
-    (18.00, 84.52, -75.78, 249.98),
-    (15.36, 83.00, -85.75, 249.92),
-];
+/// A table of the paper's (tests/data/paper/): its rows of numbers, after
+/// the comments and the header.
+fn table(name: &str) -> Vec<Vec<f64>> {
+    let path = format!("{}/tests/data/paper/{name}", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).expect("the paper's table");
+    text.lines()
+        .filter(|l| !l.starts_with('#'))
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().expect("a number")).collect())
+        .collect()
+}
 
 fn close(a: f64, b: f64, tol: f64) -> bool {
     (a - b).abs() <= tol + 1e-9
@@ -67,8 +47,11 @@ fn close(a: f64, b: f64, tol: f64) -> bool {
 #[test]
 fn figure7_row_for_row() {
     let rows = trace("figure7.arm", Profile::rm101());
-    assert_eq!(rows.len(), FIGURE7.len());
-    for (i, (r, (steps, t2, t3, x, z))) in rows.iter().zip(FIGURE7).enumerate() {
+    let figure = table("figure7.csv");
+    assert_eq!(rows.len(), figure.len());
+    for (i, (r, f)) in rows.iter().zip(&figure).enumerate() {
+        let steps: Vec<i64> = f[..5].iter().map(|v| *v as i64).collect();
+        let (t2, t3, x, z) = (f[5], f[6], f[7], f[8]);
         assert_eq!(r.speed, 10, "row {i}: the paper's first field");
         assert_eq!(r.steps[0], 0, "row {i}: no waist motion");
         assert_eq!(&r.steps[1..], &steps[..], "row {i}: step counts");
@@ -90,10 +73,12 @@ fn figure7_row_for_row() {
 #[test]
 fn figure9_angles_x_and_z() {
     let rows = trace("figure9.arm", Profile::rm101());
-    assert_eq!(rows.len(), FIGURE9.len());
+    let figure = table("figure9.csv");
+    assert_eq!(rows.len(), figure.len());
     // The first row, the point-to-point move from home, is self-consistent in the paper.
     assert_eq!(rows[0].steps, [0, -77, -556, -951, 951, 0]);
-    for (i, (r, (t2, t3, z, x))) in rows.iter().zip(FIGURE9).enumerate() {
+    for (i, (r, f)) in rows.iter().zip(&figure).enumerate() {
+        let (t2, t3, z, x) = (f[0], f[1], f[2], f[3]);
         assert!(
             close(r.pose.shoulder, t2, 0.005),
             "row {i}: theta2 {}",

@@ -379,6 +379,16 @@ mod tests {
         arm.joint_move(&[0; 6], &t).unwrap()
     }
 
+    /// One of the paper's tables (tests/data/paper/, shared with
+    /// tests/paper.rs): its rows of numbers.
+    fn paper_table(text: &str) -> Vec<Vec<f64>> {
+        text.lines()
+            .filter(|l| !l.starts_with('#'))
+            .skip(1)
+            .map(|l| l.split(',').map(|v| v.parse().expect("a number")).collect())
+            .collect()
+    }
+
     /// Figure 7 of the paper: every step field and every printed value.
     #[test]
     fn figure7() {
@@ -391,20 +401,12 @@ mod tests {
             extent: Extent::Count(10),
         };
         let rows: Vec<_> = arm.line(&c, spec).unwrap().map(|r| r.unwrap()).collect();
-        let expect: [([i64; 4], f64, f64, f64, f64); 10] = [
-            ([-13, 26, 31, -31], 40.48, 109.24, 206.47, -9.97),
-            ([-14, 26, 30, -30], 39.92, 107.16, 211.42, -9.98),
-            ([-14, 25, 29, -29], 39.36, 105.16, 216.12, -9.98),
-            ([-15, 26, 30, -30], 38.76, 103.08, 220.96, -9.97),
-            ([-16, 26, 29, -29], 38.12, 101.00, 225.72, -10.05),
-            ([-17, 28, 31, -31], 37.44, 98.76, 230.79, -10.01),
-            ([-17, 27, 30, -30], 36.76, 96.60, 235.59, -10.00),
-            ([-18, 28, 30, -30], 36.04, 94.36, 240.50, -9.98),
-            ([-19, 29, 31, -31], 35.28, 92.04, 245.49, -9.94),
-            ([-20, 29, 30, -30], 34.48, 89.72, 250.39, -10.01),
-        ];
+        // The printed rows after the first (the point-to-point move to the start).
+        let expect = &paper_table(include_str!("../../tests/data/paper/figure7.csv"))[1..];
         assert_eq!(rows.len(), 10);
-        for (r, (s, t2, t3, x, z)) in rows.iter().zip(expect) {
+        for (r, f) in rows.iter().zip(expect) {
+            let s: Vec<i64> = f[..4].iter().map(|v| *v as i64).collect();
+            let (t2, t3, x, z) = (f[5], f[6], f[7], f[8]);
             assert_eq!(&r.steps[1..5], &s[..]);
             let p = arm.pose(&r.counters);
             assert!((p.shoulder - t2).abs() < 0.005, "{p:?}");
@@ -427,22 +429,12 @@ mod tests {
             d: -10.0,
             extent: Extent::Count(11),
         };
-        let expect: [(f64, f64, f64, f64); 11] = [
-            (39.80, 89.80, 13.12, 250.08),
-            (37.60, 89.96, 3.25, 250.06),
-            (35.32, 89.96, -6.70, 249.99),
-            (33.00, 89.72, -16.47, 250.04),
-            (30.60, 89.32, -26.39, 250.03),
-            (28.16, 88.76, -36.30, 249.96),
-            (25.68, 87.96, -46.12, 250.02),
-            (23.16, 87.00, -55.97, 250.01),
-            (20.60, 85.88, -65.89, 249.94),
-            (18.00, 84.52, -75.78, 249.98),
-            (15.36, 83.00, -85.75, 249.92),
-        ];
+        // The rows after the start.
+        let expect = &paper_table(include_str!("../../tests/data/paper/figure9.csv"))[1..];
         let rows: Vec<_> = arm.line(&c, spec).unwrap().map(|r| r.unwrap()).collect();
         assert_eq!(rows.len(), 11);
-        for (r, (t2, t3, z, x)) in rows.iter().zip(expect) {
+        for (r, f) in rows.iter().zip(expect) {
+            let (t2, t3, z, x) = (f[0], f[1], f[2], f[3]);
             let p = arm.pose(&r.counters);
             // 0.01 mm: the paper printed 250.08 where double precision gives 250.0748.
             assert!((p.shoulder - t2).abs() < 0.005, "{p:?}");
