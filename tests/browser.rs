@@ -357,6 +357,21 @@ fn the_replay_page_plays_the_run_in_chromium() {
         "paused"
     );
 
+    // Space on the slider plays too.
+    b.keys(&slider, "\u{E011} ");
+    std::thread::sleep(Duration::from_millis(600));
+    assert_eq!(
+        b.js("return document.body.dataset.playing"),
+        "1",
+        "space plays"
+    );
+    b.keys(&slider, " ");
+    assert_eq!(
+        b.js("return document.body.dataset.playing"),
+        "0",
+        "space pauses"
+    );
+
     // A frame with a sensor event says so.
     let fired = result
         .events
