@@ -145,8 +145,8 @@ enum Cmd {
         /// Give a script `param` a value: --set name=value (repeatable).
         #[arg(long = "set", value_name = "NAME=VALUE")]
         sets: Vec<String>,
-        /// Where to write the SVG.
-        #[arg(short, long, value_name = "OUT.svg")]
+        /// Where to write the SVG (`-`: standard output).
+        #[arg(short, long, value_name = "OUT.svg|-")]
         output: PathBuf,
         /// Which view to draw.
         #[arg(long, value_enum, default_value_t = ViewArg::Both)]
@@ -610,7 +610,12 @@ fn cmd_plot(
         ViewArg::Both => plot::View::Both,
     };
     let svg = plot::svg(&arm, &world, &result, view);
-    if let Err(e) = std::fs::write(output, svg) {
+    let written = if output == Path::new("-") {
+        std::io::stdout().write_all(svg.as_bytes())
+    } else {
+        std::fs::write(output, svg)
+    };
+    if let Err(e) = written {
         eprintln!("arm: cannot write the plot to {}: {e}", output.display());
         return ExitCode::from(EX_IO);
     }

@@ -249,6 +249,15 @@ fn plot_and_html_exit_codes() {
         .code(0);
     let text = std::fs::read_to_string(&svg).expect("the SVG");
     assert!(text.starts_with("<svg") && text.contains("class=\"sweep\""));
+    // `-o -`: the same picture on standard output.
+    let out = arm()
+        .arg("plot")
+        .arg(&f)
+        .args(["-o", "-"])
+        .output()
+        .expect("runs");
+    assert_eq!(out.status.code(), Some(0));
+    assert_eq!(String::from_utf8_lossy(&out.stdout), text);
     // No output file named: usage.
     assert_eq!(code(arm().arg("plot").arg(&f)), 64);
     assert_eq!(
