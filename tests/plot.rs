@@ -238,3 +238,42 @@ fn the_docs_pictures_are_the_commands_output() {
         );
     }
 }
+
+/// Every shipped script on the built-in world, and the grasp on every
+/// shipped world: a well-formed picture with finite numbers, and a page
+/// whose data has a frame per trace row and the start.
+#[test]
+fn every_shipped_script_and_world_draws() {
+    let arm = Arm::new(Profile::rm101());
+    let mut cases: Vec<(String, World)> = vec![];
+    for entry in std::fs::read_dir("scripts").expect("scripts/") {
+        let p = entry.expect("an entry").path();
+        if p.extension().is_some_and(|e| e == "arm") {
+            cases.push((p.display().to_string(), armscript::world::default_world()));
+        }
+    }
+    for entry in std::fs::read_dir("scripts/worlds").expect("scripts/worlds/") {
+        let p = entry.expect("an entry").path();
+        if p.extension().is_some_and(|e| e == "toml") {
+            let w = world(&p.display().to_string());
+            cases.push(("scripts/search_and_grasp.arm".into(), w));
+        }
+    }
+    assert!(cases.len() > 8, "{} cases", cases.len());
+    for (script, w) in cases {
+        let text = std::fs::read_to_string(&script).expect("script");
+        let src = Source::new(&script, text.clone()).with_dir("scripts");
+        let program = run::check(&src, &Profile::rm101()).expect("checks");
+        let r = run::run_sim(&program, Box::new(w.clone()), RunOptions::default());
+        let scene = Scene::new(&arm, &w, &r);
+        let svg = scene.svg(View::Both, true);
+        assert_well_formed(&svg);
+        assert!(!svg.contains("NaN") && !svg.contains("inf"), "{script}");
+        let page = plot::replay::html(&scene, &text, &script, None);
+        let marker = r#"<script type="application/json" id="data">"#;
+        let start = page.find(marker).expect("data") + marker.len();
+        let end = start + page[start..].find("</script>").expect("its end");
+        let data: serde_json::Value = serde_json::from_str(&page[start..end]).expect("JSON");
+        assert_eq!(data["frames"], r.trace.len() + 1, "{script}");
+    }
+}
