@@ -383,3 +383,52 @@ fn a_run_is_checked_from_where_the_journal_says_the_arm_is() {
     assert_eq!(code, 74, "{err}");
     assert!(err.contains("cannot open"), "{err}");
 }
+
+/// `--html` on a board: the page holds the same step commands and sensor
+/// events as the simulator's (only the world's outlines, which a board
+/// cannot know, are missing).
+#[test]
+fn a_board_run_replays_like_a_simulated_one() {
+    let d = dir("html");
+    let b = BoardProc::start(&d, &["--time-scale", "0"]);
+    zero(&d, &b);
+    let grasp = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/search_and_grasp.arm");
+    let grasp = grasp.to_str().unwrap();
+    let (c1, _, e1) = arm(&d, &["run", grasp, "--html", "sim.html"]);
+    let (c2, _, e2) = arm(
+        &d,
+        &["run", grasp, "--html", "board.html", "--port", b.port()],
+    );
+    assert_eq!((c1, c2), (0, 0), "{e1}{e2}");
+    let data = |name: &str| -> serde_json::Value {
+        let page = std::fs::read_to_string(d.join(name)).unwrap();
+        let marker = r#"<script type="application/json" id="data">"#;
+        let start = page.find(marker).unwrap() + marker.len();
+        let end = start + page[start..].find("</script>").unwrap();
+        serde_json::from_str(&page[start..end]).unwrap()
+    };
+    let (sim, board) = (data("sim.html"), data("board.html"));
+    assert!(sim["rows"].as_array().is_some_and(|r| r.len() > 50));
+    assert_eq!(sim["rows"], board["rows"], "the same step commands");
+    assert_eq!(
+        sim["events"].as_array().map(Vec::len),
+        board["events"].as_array().map(Vec::len)
+    );
+    for (s, b) in sim["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(board["events"].as_array().unwrap())
+    {
+        assert_eq!(
+            (&s["frame"], &s["text"]),
+            (&b["frame"], &b["text"]),
+            "the same events"
+        );
+    }
+    assert!(
+        board["title"]
+            .as_str()
+            .is_some_and(|t| t.contains("the board on"))
+    );
+}
