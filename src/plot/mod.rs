@@ -1,7 +1,7 @@
 //! Pictures of a run as hand-written SVG (`arm plot`): the side view (the
 //! wrist path in the arm's plane, the arm drawn at intervals, the objects in
 //! section along their bearings) and the top view (each ultrasonic sweep in
-//! polar form, its edges, centre and fitted direction, the objects' true
+//! polar form, its edges and the paper's centre, the objects' true
 //! outlines). Text only, fixed decimals, no fonts embedded: the same run gives
 //! the same bytes, so snapshots can pin it. The replay page (`replay.rs`)
 //! draws the same views and moves the arm over them.
@@ -36,7 +36,8 @@ const W: f64 = 560.0;
 const H: f64 = 440.0;
 /// Margin for axes and labels.
 const M: f64 = 50.0;
-/// How many arm poses the side view draws (besides the start and the end).
+/// Equal parts of the wrist's travel the side view draws the arm between
+/// (6: seven poses, the start and the end among them).
 const ARM_POSES: usize = 6;
 
 const PATH_COLOUR: &str = "#1f77b4";
@@ -196,7 +197,7 @@ impl<'a> Scene<'a> {
         self.frames.len()
     }
 
-    /// Never true: there is always the start.
+    /// Never true: a scene always has its start.
     pub fn is_empty(&self) -> bool {
         self.frames.is_empty()
     }
