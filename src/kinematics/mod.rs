@@ -143,12 +143,54 @@ pub struct Arm {
     l3: f64,
     /// sin and cos of every shoulder angle within the limits, by counter:
     /// the planner's hottest trig call becomes a lookup with the same bits.
-    shoulder_trig: std::sync::Arc<[(f64, f64)]>,
+    shoulder_trig: TrigTable,
     shoulder_first: i64,
 }
 
 /// Largest shoulder table the arm keeps (a profile with tiny steps computes instead).
 const MAX_TRIG_TABLE: i64 = 1 << 20;
+
+/// Shoulder tables already made, most recent last: a run makes an `Arm` for
+/// the compiler, the simulator and the host, all of one profile, and the
+/// table is most of what making one costs (3 500 sin_cos for the RM-101).
+static SHOULDER_TABLES: std::sync::Mutex<Vec<(ShoulderKey, TrigTable)>> =
+    std::sync::Mutex::new(Vec::new());
+/// Tables kept (profiles a process uses at once).
+const SHOULDER_TABLES_KEPT: usize = 4;
+
+/// sin and cos by counter, shared.
+type TrigTable = std::sync::Arc<[(f64, f64)]>;
+
+/// What a shoulder table depends on: the home angle and the step (as bits),
+/// and the counter range.
+type ShoulderKey = (u64, u64, i64, i64);
+
+/// sin and cos of the shoulder angle at every counter in `first..=last`,
+/// shared with every arm of the same profile.
+fn shoulder_table(arm: &Arm, first: i64, last: i64) -> TrigTable {
+    let key = (
+        arm.profile.home.shoulder_deg.to_bits(),
+        arm.profile.steps.shoulder_deg.to_bits(),
+        first,
+        last,
+    );
+    // A poisoned lock only means another thread panicked mid-insert: the
+    // entries are whole either way.
+    let mut kept = SHOULDER_TABLES
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner());
+    if let Some((_, t)) = kept.iter().find(|(k, _)| *k == key) {
+        return t.clone();
+    }
+    let table: TrigTable = (first..=last)
+        .map(|n| arm.shoulder_deg(n).to_radians().sin_cos())
+        .collect();
+    if kept.len() == SHOULDER_TABLES_KEPT {
+        kept.remove(0);
+    }
+    kept.push((key, table.clone()));
+    table
+}
 
 /// BASIC's INT(v + 0.5): the paper's (3.9) rounding. Written with a
 /// truncating cast, because without SSE4.1 `f64::floor` is a libm call and
@@ -176,10 +218,7 @@ impl Arm {
             shoulder_first: first,
         };
         if last - first < MAX_TRIG_TABLE {
-            let table: Vec<(f64, f64)> = (first..=last)
-                .map(|n| arm.shoulder_deg(n).to_radians().sin_cos())
-                .collect();
-            arm.shoulder_trig = table.into();
+            arm.shoulder_trig = shoulder_table(&arm, first, last);
         }
         arm
     }
