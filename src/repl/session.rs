@@ -193,6 +193,11 @@ fn expansion_note(ex: &words::Expansion) -> String {
     s
 }
 
+/// The plural ending for a count.
+fn plural(n: usize) -> &'static str {
+    if n == 1 { "" } else { "s" }
+}
+
 fn usage(msg: impl Into<String>) -> Error {
     Error::new(Phase::Script, Code::BadParam, msg)
 }
@@ -742,14 +747,18 @@ impl Session {
                 plot::replay::html(&scene, &source, "arm repl session", None)
             }
         };
+        let n = run.trace.len();
+        self.write_file(
+            file,
+            &text,
+            &format!("  drew {n} step command{} to {file}\n", plural(n)),
+        );
+    }
+
+    /// Write a file the user named, and say so; or say why not.
+    fn write_file(&mut self, file: &str, text: &str, done: &str) {
         match std::fs::write(file, text) {
-            Ok(()) => {
-                let n = run.trace.len();
-                self.write(&format!(
-                    "  drew {n} step command{} to {file}\n",
-                    if n == 1 { "" } else { "s" }
-                ));
-            }
+            Ok(()) => self.write(done),
             Err(e) => {
                 let e = Error::new(Phase::Io, Code::Io, format!("cannot write {file}: {e}"))
                     .help("check that the folder exists and is writable");
@@ -765,22 +774,13 @@ impl Session {
             );
         }
         let text = self.script(file);
-        match std::fs::write(file, &text) {
-            Ok(()) => {
-                let n = self.transcript.len();
-                self.write(&format!(
-                    "  saved {n} line{} and {} point{} to {file}\n",
-                    if n == 1 { "" } else { "s" },
-                    self.points.len(),
-                    if self.points.len() == 1 { "" } else { "s" }
-                ));
-            }
-            Err(e) => {
-                let e = Error::new(Phase::Io, Code::Io, format!("cannot write {file}: {e}"))
-                    .help("check that the folder exists and is writable");
-                self.fail_line(e);
-            }
-        }
+        let (n, p) = (self.transcript.len(), self.points.len());
+        let done = format!(
+            "  saved {n} line{} and {p} point{} to {file}\n",
+            plural(n),
+            plural(p)
+        );
+        self.write_file(file, &text, &done);
     }
 
     fn load(&mut self, file: &str) {
