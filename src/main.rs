@@ -572,6 +572,44 @@ fn parse_sets(sets: &[String]) -> Result<Vec<(String, armscript::vm::value::Valu
     Ok(parsed)
 }
 
+/// `--set` names only the script's `param`s, and gives every required one.
+fn check_sets(
+    program: &armscript::compile::instr::Program,
+    parsed_sets: &[(String, armscript::vm::value::Value)],
+    src: &Source,
+) -> Result<(), ExitCode> {
+    for (k, _) in parsed_sets {
+        if !program.params.iter().any(|p| &p.name == k) {
+            let known: Vec<&str> = program.params.iter().map(|p| p.name.as_str()).collect();
+            return Err(usage(&format!(
+                "--set {k}: the script has no `param {k}`{}",
+                if known.is_empty() {
+                    String::new()
+                } else {
+                    format!(" (it has: {})", known.join(", "))
+                }
+            )));
+        }
+    }
+    for p in &program.params {
+        // A `param` without a default is required, unless the script asks
+        // `defined(name)`: then it handles its absence itself.
+        let optional = p.has_default
+            || program
+                .code
+                .iter()
+                .any(|i| matches!(i, armscript::compile::instr::Instr::Defined(s) if *s == p.slot));
+        if !optional && !parsed_sets.iter().any(|(k, _)| *k == p.name) {
+            let (line, _) = diag::line_col(&src.text, p.span.start);
+            return Err(usage(&format!(
+                "{}:{line}: `param {}` has no default: give it with --set {}=VALUE",
+                src.name, p.name, p.name
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// `arm plot`: run on the simulator, draw the run (even a failed one, up to
 /// its error), then report the error if there was one.
 fn cmd_plot(
@@ -597,6 +635,9 @@ fn cmd_plot(
         Ok(p) => p,
         Err(e) => return fail(&e, &src),
     };
+    if let Err(code) = check_sets(&program, &sets, &src) {
+        return code;
+    }
     let arm = Arm::new(profile.clone());
     let opts = RunOptions {
         profile,
@@ -671,34 +712,8 @@ fn cmd_run(common: Common, target: Target, flags: RunFlags) -> ExitCode {
         Ok(p) => p,
         Err(e) => return fail(&e, &src),
     };
-    for (k, _) in &parsed_sets {
-        if !program.params.iter().any(|p| &p.name == k) {
-            let known: Vec<&str> = program.params.iter().map(|p| p.name.as_str()).collect();
-            return usage(&format!(
-                "--set {k}: the script has no `param {k}`{}",
-                if known.is_empty() {
-                    String::new()
-                } else {
-                    format!(" (it has: {})", known.join(", "))
-                }
-            ));
-        }
-    }
-    for p in &program.params {
-        // A `param` without a default is required, unless the script asks
-        // `defined(name)`: then it handles its absence itself.
-        let optional = p.has_default
-            || program
-                .code
-                .iter()
-                .any(|i| matches!(i, armscript::compile::instr::Instr::Defined(s) if *s == p.slot));
-        if !optional && !parsed_sets.iter().any(|(k, _)| *k == p.name) {
-            let (line, _) = diag::line_col(&src.text, p.span.start);
-            return usage(&format!(
-                "{}:{line}: `param {}` has no default: give it with --set {}=VALUE",
-                src.name, p.name, p.name
-            ));
-        }
+    if let Err(code) = check_sets(&program, &parsed_sets, &src) {
+        return code;
     }
     let cancel = Arc::new(AtomicBool::new(false));
     {

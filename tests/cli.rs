@@ -258,6 +258,20 @@ fn plot_and_html_exit_codes() {
         .expect("runs");
     assert_eq!(out.status.code(), Some(0));
     assert_eq!(String::from_utf8_lossy(&out.stdout), text);
+    // `--set` is checked as for `arm run`: a required `param`, an unknown name.
+    let need = temp("need_plot.arm", b"param h\nhome\n");
+    assert_eq!(code(arm().arg("plot").arg(&need).arg("-o").arg(&svg)), 64);
+    assert_eq!(
+        code(
+            arm()
+                .arg("plot")
+                .arg(&f)
+                .arg("-o")
+                .arg(&svg)
+                .args(["--set", "x=1"])
+        ),
+        64
+    );
     // No output file named: usage.
     assert_eq!(code(arm().arg("plot").arg(&f)), 64);
     assert_eq!(
