@@ -50,7 +50,8 @@ pub struct RunResult {
     pub trace: Vec<TraceRow>,
     pub pose: Pose,
     pub held: Option<String>,
-    /// Each sweep's result map (profile, edges, centre, fit), in order.
+    /// Each sweep's result map (profile, edges, centre, fit), in order,
+    /// when the trace is kept.
     pub sweeps: Vec<Value>,
     /// The step counters the run started from (the trace's rows are relative).
     pub start: Steps,
@@ -137,11 +138,12 @@ impl Write for Captured {
     }
 }
 
-/// The trace's rows and sensor events, shared with the caller.
+/// The trace's rows, sensor events and sweep results, shared with the caller.
 #[derive(Clone, Default)]
 pub struct SharedTrace(
     pub Rc<RefCell<Vec<TraceRow>>>,
     pub Rc<RefCell<Vec<SensorEvent>>>,
+    pub Rc<RefCell<Vec<Value>>>,
 );
 
 impl crate::vm::host::TraceSink for SharedTrace {
@@ -150,6 +152,9 @@ impl crate::vm::host::TraceSink for SharedTrace {
     }
     fn event(&mut self, event: &SensorEvent) {
         self.1.borrow_mut().push(event.clone());
+    }
+    fn sweep(&mut self, result: &Value) {
+        self.2.borrow_mut().push(result.clone());
     }
 }
 
@@ -195,7 +200,7 @@ pub fn run_on_at(
     let pose = vm.host.borrow().pose();
     let held = vm.host.borrow_mut().machine.held();
     let rows = std::mem::take(&mut *trace.0.borrow_mut());
-    let sweeps = std::mem::take(&mut vm.host.borrow_mut().sweeps);
+    let sweeps = std::mem::take(&mut *trace.2.borrow_mut());
     let events = std::mem::take(&mut *trace.1.borrow_mut());
     let (report, error) = match result {
         Ok(o) => (o.report, None),

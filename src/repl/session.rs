@@ -36,6 +36,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 pub const HEADER_LINES: usize = 2;
 /// Trace rows a session keeps for `:trace` (the oldest go first).
 pub const MAX_TRACE_ROWS: usize = 100_000;
+/// Sweep results a session keeps for `:plot` and `:html` (the oldest go first).
+const MAX_SWEEPS: usize = 1000;
 /// Rows `:trace` shows without a count.
 const TRACE_DEFAULT: usize = 10;
 
@@ -67,6 +69,8 @@ struct Recorded {
     rows: VecDeque<TraceRow>,
     /// Sensor events, each at its frame counted over the whole session.
     events: VecDeque<SensorEvent>,
+    /// Sweep results, each with the frame it ended at (counted likewise).
+    sweeps: VecDeque<(usize, Value)>,
     /// Rows recorded over the whole session (the oldest may be gone).
     pushed: usize,
 }
@@ -77,6 +81,7 @@ impl Default for Recorded {
             cap: MAX_TRACE_ROWS,
             rows: VecDeque::new(),
             events: VecDeque::new(),
+            sweeps: VecDeque::new(),
             pushed: 0,
         }
     }
@@ -108,6 +113,9 @@ impl TraceSink for SessionTrace {
         while rec.events.front().is_some_and(|e| e.frame < first) {
             rec.events.pop_front();
         }
+        while rec.sweeps.front().is_some_and(|(f, _)| *f < first) {
+            rec.sweeps.pop_front();
+        }
     }
     fn event(&mut self, event: &SensorEvent) {
         let mut rec = self.rec.borrow_mut();
@@ -115,6 +123,14 @@ impl TraceSink for SessionTrace {
         e.frame = rec.pushed;
         e.line += self.offset.get();
         rec.events.push_back(e);
+    }
+    fn sweep(&mut self, result: &Value) {
+        let mut rec = self.rec.borrow_mut();
+        if rec.sweeps.len() == MAX_SWEEPS {
+            rec.sweeps.pop_front();
+        }
+        let at = rec.pushed;
+        rec.sweeps.push_back((at, result.clone()));
     }
 }
 
@@ -686,7 +702,7 @@ impl Session {
                 *c -= d;
             }
         }
-        let sweeps = host.sweeps.clone();
+        let sweeps = rec.sweeps.iter().map(|(_, v)| v.clone()).collect();
         let first = rec.first_frame();
         let events = rec
             .events
@@ -941,6 +957,10 @@ mod tests {
         assert!(text(&out).contains("`:html` needs a file name"));
         s.handle(":plot /nonexistent/dir/x.svg");
         assert!(text(&out).contains("cannot write /nonexistent/dir/x.svg"));
+        // A sweep is kept for the pictures, even one that found nothing.
+        assert!(s.as_run().sweeps.is_empty());
+        s.handle("sweep from=0 to=2 step=1");
+        assert_eq!(s.as_run().sweeps.len(), 1, "{}", text(&out));
     }
 
     /// When the oldest rows go, so do their events, and the drawing starts

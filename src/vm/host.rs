@@ -49,8 +49,10 @@ impl TraceRow {
 /// Where trace rows go.
 pub trait TraceSink {
     fn row(&mut self, row: &TraceRow);
-    /// A sensor event (kept for the replay page; most sinks drop them).
+    /// A sensor event (kept for the pictures; most sinks drop them).
     fn event(&mut self, _event: &SensorEvent) {}
+    /// A sweep's analysed result (kept for the pictures; most sinks drop them).
+    fn sweep(&mut self, _result: &Value) {}
 }
 
 /// Something the sensors told during a run, and where in the trace.
@@ -134,9 +136,6 @@ pub struct Host {
     pub commands: u64,
     /// The last sensor reading taken.
     pub last_sensors: Option<Sensors>,
-    /// Every sweep's analysed result, in order (for `arm plot`; small: one
-    /// map per sweep statement run).
-    pub sweeps: Vec<Value>,
     /// The last ranging: waist angle and distance from the waist axis (none: no echo).
     pub last_range: Option<(f64, Option<f64>)>,
 }
@@ -156,7 +155,6 @@ impl Host {
             line: 0,
             commands: 0,
             last_sensors: None,
-            sweeps: Vec::new(),
             last_range: None,
         }
     }

@@ -857,7 +857,7 @@ impl<'p> Vm<'p> {
         }
         let model = self.host.borrow().sonar_model();
         let v = crate::vm::sweep::analyse_with(readings, &model);
-        self.host.borrow_mut().sweeps.push(v.clone());
+        self.host.borrow_mut().trace.sweep(&v);
         if matches!(&v, Value::Map(m) if matches!(m.get("found"), Some(Value::Bool(false)))) {
             return Err(self
                 .err(
