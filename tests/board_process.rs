@@ -400,12 +400,9 @@ fn a_board_run_replays_like_a_simulated_one() {
         &["run", grasp, "--html", "board.html", "--port", b.port()],
     );
     assert_eq!((c1, c2), (0, 0), "{e1}{e2}");
-    let data = |name: &str| -> serde_json::Value {
+    let data = |name: &str| {
         let page = std::fs::read_to_string(d.join(name)).unwrap();
-        let marker = r#"<script type="application/json" id="data">"#;
-        let start = page.find(marker).unwrap() + marker.len();
-        let end = start + page[start..].find("</script>").unwrap();
-        serde_json::from_str(&page[start..end]).unwrap()
+        armscript::plot::replay::page_data(&page).expect("the page's data")
     };
     let (sim, board) = (data("sim.html"), data("board.html"));
     assert!(sim["rows"].as_array().is_some_and(|r| r.len() > 50));

@@ -203,10 +203,7 @@ fn the_replay_page_is_self_contained_and_escapes_names() {
         page.matches("http://www.w3.org/2000/svg").count()
     );
     // The data the page carries: one frame per trace row and the start.
-    let marker = r#"<script type="application/json" id="data">"#;
-    let start = page.find(marker).expect("data") + marker.len();
-    let end = start + page[start..].find("</script>").expect("its end");
-    let data: serde_json::Value = serde_json::from_str(&page[start..end]).expect("JSON");
+    let data = plot::replay::page_data(&page).expect("the page's data");
     assert_eq!(data["frames"], scene.len());
     assert_eq!(data["side"].as_array().map(Vec::len), Some(scene.len()));
     assert_eq!(data["rows"].as_array().map(Vec::len), Some(r.trace.len()));
@@ -270,10 +267,7 @@ fn every_shipped_script_and_world_draws() {
         assert_well_formed(&svg);
         assert!(!svg.contains("NaN") && !svg.contains("inf"), "{script}");
         let page = plot::replay::html(&scene, &text, &script, None);
-        let marker = r#"<script type="application/json" id="data">"#;
-        let start = page.find(marker).expect("data") + marker.len();
-        let end = start + page[start..].find("</script>").expect("its end");
-        let data: serde_json::Value = serde_json::from_str(&page[start..end]).expect("JSON");
+        let data = plot::replay::page_data(&page).expect("the page's data");
         assert_eq!(data["frames"], r.trace.len() + 1, "{script}");
     }
 }

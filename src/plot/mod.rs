@@ -298,6 +298,12 @@ fn open_view(s: &mut String, fr: &Canvas, class: &str, xlabel: &str, ylabel: &st
     );
 }
 
+/// Tick positions from the first multiple of `step` at or above `lo` up to `hi`.
+fn ticks(lo: f64, hi: f64, step: f64) -> impl Iterator<Item = f64> {
+    std::iter::successors(Some((lo / step).ceil() * step), move |t| Some(t + step))
+        .take_while(move |t| *t <= hi)
+}
+
 /// Axes with ticks and labels around a frame.
 fn axes(s: &mut String, fr: &Canvas, xlabel: &str, ylabel: &str) {
     let (x0, x1) = fr.x_range();
@@ -311,8 +317,7 @@ fn axes(s: &mut String, fr: &Canvas, xlabel: &str, ylabel: &str) {
         f(H - 2.0 * M)
     );
     let step = tick_step((x1 - x0).max(y1 - y0));
-    let mut t = (x0 / step).ceil() * step;
-    while t <= x1 {
+    for t in ticks(x0, x1, step) {
         let x = fr.px(t);
         let y = fr.py(y0);
         let _ = writeln!(
@@ -324,10 +329,8 @@ fn axes(s: &mut String, fr: &Canvas, xlabel: &str, ylabel: &str) {
             ty = f(y + 15.0),
             l = t.round() + 0.0
         );
-        t += step;
     }
-    let mut t = (y0 / step).ceil() * step;
-    while t <= y1 {
+    for t in ticks(y0, y1, step) {
         let x = fr.px(x0);
         let y = fr.py(t);
         let _ = writeln!(
@@ -340,7 +343,6 @@ fn axes(s: &mut String, fr: &Canvas, xlabel: &str, ylabel: &str) {
             ty = f(y + 4.0),
             l = t.round() + 0.0
         );
-        t += step;
     }
     let _ = writeln!(
         s,

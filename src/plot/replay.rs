@@ -15,6 +15,17 @@ use serde_json::{Value as Json, json};
 /// where the title, the views and the data go.
 const TEMPLATE: &str = include_str!("replay.html");
 
+/// The element that holds the page's data (as in the template).
+const DATA_OPEN: &str = r#"<script type="application/json" id="data">"#;
+
+/// The data a page carries, read back out of it (for tools and tests); none
+/// if the text is not such a page.
+pub fn page_data(page: &str) -> Option<Json> {
+    let start = page.find(DATA_OPEN)? + DATA_OPEN.len();
+    let end = start + page[start..].find("</script>")?;
+    serde_json::from_str(&page[start..end]).ok()
+}
+
 /// A pixel coordinate for the page: one decimal.
 fn px(v: f64) -> Json {
     json!((v * 10.0).round() / 10.0 + 0.0)
