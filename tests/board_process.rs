@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 const ARM: &str = env!("CARGO_BIN_EXE_arm");
 
-mod common;
+use crate::common;
 use common::Scratch;
 
 fn dir(test: &str) -> Scratch {

@@ -9,7 +9,7 @@ use std::time::Duration;
 
 const ARM: &str = env!("CARGO_BIN_EXE_arm");
 
-mod common;
+use crate::common;
 
 fn scratch(test: &str) -> common::Scratch {
     common::scratch("repl", test)

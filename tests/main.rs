@@ -1,0 +1,22 @@
+//! The integration tests, as one test binary: each file of `tests/` is a
+//! module of it (one link instead of nineteen; see docs/testing.md).
+
+#![allow(clippy::result_large_err)] // errors are the cold path
+
+mod board_process;
+mod browser;
+mod cli;
+mod common;
+mod docs;
+mod explain;
+mod golden;
+mod grasp;
+mod grasp_rhai;
+mod guarded;
+mod paper;
+mod plot;
+mod properties;
+mod repl;
+mod rhai;
+mod serial;
+mod worlds;
