@@ -40,7 +40,7 @@ fn grasp(c: &mut Criterion) {
 
 /// The sweep analysis alone, on the local sweep's profile in case a.
 fn analysis(c: &mut Criterion) {
-    use armscript::vm::value::Value;
+    use armscript::value::Value;
     let text = "home\nsweep from=-5 to=25 step=0.8 -> local\nreport p=local.profile\n";
     let profile = Profile::rm101();
     let program = run::check(&Source::new("s.arm", text), &profile).expect("it compiles");

@@ -2,7 +2,7 @@
 //! (`file:line:col`, source line, caret) is separate, through miette, so the
 //! stages never format text for a terminal.
 
-use crate::syntax::ast::Span;
+use crate::source::{Span, floor_char_boundary, line_col};
 use std::fmt;
 
 /// Which stage found the error; it fixes the exit code.
@@ -182,22 +182,6 @@ impl Code {
     }
 }
 
-/// Line (1-based) and column (1-based, in characters) of a byte offset.
-pub fn line_col(src: &str, offset: usize) -> (usize, usize) {
-    let offset = offset.min(src.len());
-    let before = &src[..floor_char_boundary(src, offset)];
-    let line = before.matches('\n').count() + 1;
-    let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
-    (line, col)
-}
-
-fn floor_char_boundary(s: &str, mut i: usize) -> usize {
-    while i > 0 && !s.is_char_boundary(i) {
-        i -= 1;
-    }
-    i
-}
-
 #[derive(Debug)]
 struct Rendered<'a> {
     err: &'a Error,
@@ -318,15 +302,6 @@ fn wrap(head: &str, text: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn line_col_counts_characters() {
-        let src = "home\nmöve x=1\n";
-        assert_eq!(line_col(src, 0), (1, 1));
-        assert_eq!(line_col(src, 5), (2, 1));
-        assert_eq!(line_col(src, 12), (2, 7));
-        assert_eq!(line_col(src, 999), (3, 1));
-    }
 
     #[test]
     fn ids_round_trip_and_forgive_the_case_and_zeros() {

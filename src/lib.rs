@@ -17,6 +17,8 @@ pub mod profile;
 pub mod repl;
 pub mod run;
 pub mod script;
+pub mod source;
 pub mod syntax;
+pub mod value;
 pub mod vm;
 pub mod world;

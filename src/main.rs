@@ -545,7 +545,7 @@ fn bad_file(
         format!("bad {what}: {message}"),
     );
     let err = match span {
-        Some(s) => err.at(armscript::syntax::ast::Span::new(s.start, s.end)),
+        Some(s) => err.at(armscript::source::Span::new(s.start, s.end)),
         None => err,
     }
     .help(format!(
@@ -561,7 +561,7 @@ fn bad_file(
 }
 
 /// `--set NAME=VALUE` arguments as parameter values.
-fn parse_sets(sets: &[String]) -> Result<Vec<(String, armscript::vm::value::Value)>, ExitCode> {
+fn parse_sets(sets: &[String]) -> Result<Vec<(String, armscript::value::Value)>, ExitCode> {
     let mut parsed = vec![];
     for s in sets {
         let Some((k, v)) = s.split_once('=') else {
@@ -575,7 +575,7 @@ fn parse_sets(sets: &[String]) -> Result<Vec<(String, armscript::vm::value::Valu
 /// `--set` names only the script's `param`s, and gives every required one.
 fn check_sets(
     program: &armscript::compile::instr::Program,
-    parsed_sets: &[(String, armscript::vm::value::Value)],
+    parsed_sets: &[(String, armscript::value::Value)],
     src: &Source,
 ) -> Result<(), ExitCode> {
     for (k, _) in parsed_sets {
@@ -600,7 +600,7 @@ fn check_sets(
                 .iter()
                 .any(|i| matches!(i, armscript::compile::instr::Instr::Defined(s) if *s == p.slot));
         if !optional && !parsed_sets.iter().any(|(k, _)| *k == p.name) {
-            let (line, _) = diag::line_col(&src.text, p.span.start);
+            let (line, _) = armscript::source::line_col(&src.text, p.span.start);
             return Err(usage(&format!(
                 "{}:{line}: `param {}` has no default: give it with --set {}=VALUE",
                 src.name, p.name, p.name
@@ -835,7 +835,7 @@ fn json_result(r: &run::RunResult, src: &Source) -> serde_json::Value {
         let (line, column) = match e.span {
             Some(s) => {
                 let text = e.file.as_ref().map_or(src.text.as_str(), |f| f.1.as_str());
-                let (l, c) = diag::line_col(text, s.start);
+                let (l, c) = armscript::source::line_col(text, s.start);
                 (json!(l), json!(c))
             }
             None => (json!(null), json!(null)),

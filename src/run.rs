@@ -9,7 +9,7 @@ use crate::machine::Machine;
 use crate::machine::sim::{Environment, Sim};
 use crate::profile::Profile;
 use crate::vm::host::{Host, SensorEvent, TraceRow};
-use crate::vm::value::Value;
+use crate::value::Value;
 use crate::vm::{Limits, Vm};
 use std::cell::RefCell;
 use std::io::Write;

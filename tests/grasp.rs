@@ -7,7 +7,7 @@ use armscript::compile::Source;
 use armscript::diag::Phase;
 use armscript::profile::Profile;
 use armscript::run::{self, RunOptions, RunResult};
-use armscript::vm::value::Value;
+use armscript::value::Value;
 use armscript::world::{Object, Shape, World};
 use proptest::strategy::{Strategy, ValueTree};
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};

@@ -25,7 +25,7 @@ fn run(script: &str, world: &str) -> (RunResult, World) {
 
 fn report(r: &RunResult, key: &str) -> f64 {
     match r.report.iter().find(|(k, _)| k == key) {
-        Some((_, armscript::vm::value::Value::Num(n))) => *n,
+        Some((_, armscript::value::Value::Num(n))) => *n,
         other => panic!("no number `{key}`: {other:?} (error {:?})", r.error),
     }
 }

@@ -142,8 +142,8 @@ fn events_mark_the_sensors() {
         .sweeps
         .iter()
         .map(|s| match s {
-            armscript::vm::value::Value::Map(m) => match m.get("profile") {
-                Some(armscript::vm::value::Value::List(l)) => l.len(),
+            armscript::value::Value::Map(m) => match m.get("profile") {
+                Some(armscript::value::Value::List(l)) => l.len(),
                 _ => 0,
             },
             _ => 0,

@@ -15,7 +15,7 @@ use armscript::machine::sim::{EmptyWorld, Environment};
 use armscript::profile::Profile;
 use armscript::run::{self, RunOptions, RunResult};
 use armscript::script::sandbox;
-use armscript::vm::value::Value;
+use armscript::value::Value;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};

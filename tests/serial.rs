@@ -261,7 +261,7 @@ fn every_script_runs_through_the_pty_as_on_the_simulator() {
 fn the_guarded_scripts_really_trip_the_sensors() {
     let r = on_sim(GUARDED[0].1, rig);
     let found = r.report.iter().find(|(k, _)| k == "found").unwrap();
-    assert_eq!(found.1, armscript::vm::value::Value::Bool(true));
+    assert_eq!(found.1, armscript::value::Value::Bool(true));
     let r = on_sim(GUARDED[1].1, rig);
     assert!(r.error.is_none(), "{:?}", r.error);
     assert_eq!(r.held.as_deref(), None, "it opened again");

@@ -20,7 +20,7 @@ fn run_in(text: &str, w: World) -> RunResult {
 
 fn num(r: &RunResult, key: &str) -> f64 {
     match r.report.iter().find(|(k, _)| k == key) {
-        Some((_, armscript::vm::value::Value::Num(v))) => *v,
+        Some((_, armscript::value::Value::Num(v))) => *v,
         other => panic!("`{key}`: {other:?} ({:?})", r.error),
     }
 }
@@ -45,18 +45,18 @@ fn a_bad_world_names_the_key_and_its_line() {
     assert!(e.message.contains("diameter_mm"), "{}", e.message);
     let span = e.span.unwrap();
     assert_eq!(
-        armscript::diag::line_col(text, span.start).0,
+        armscript::source::line_col(text, span.start).0,
         3,
         "the table's line"
     );
     let text = "temperature_c = 20\n[[object]]\nname = \"a\"\nshape = \"cone\"\n";
     let e = World::from_toml(text).unwrap_err();
     assert!(e.message.contains("cone"), "{}", e.message);
-    assert_eq!(armscript::diag::line_col(text, e.span.unwrap().start).0, 4);
+    assert_eq!(armscript::source::line_col(text, e.span.unwrap().start).0, 4);
     let text = "temperature_c = 20\n[[object]]\nname = \"a\"\nshape = \"box\"\ndirection_deg = 0\ndistance_mm = 90\nwidth_mm = 40\ndepth_mm = 40\nheight_mm = 100\n";
     let e = World::from_toml(text).unwrap_err();
     assert!(e.message.contains("distance_mm"), "{}", e.message);
-    assert_eq!(armscript::diag::line_col(text, e.span.unwrap().start).0, 6);
+    assert_eq!(armscript::source::line_col(text, e.span.unwrap().start).0, 6);
 }
 
 /// The simulator at a wrist pose in the default world (case a: the box 10°

@@ -4,8 +4,9 @@
 //! Source spans sit beside the code in `Program::spans`, not in the hot path.
 
 use crate::kinematics::line::Axis;
-use crate::syntax::ast::{BinOp, Span};
-use crate::vm::value::Value;
+use crate::source::Span;
+use crate::value::{BinOp, Builtin, fmt_num};
+use crate::value::Value;
 use std::fmt;
 
 /// A variable slot.
@@ -92,62 +93,6 @@ impl fmt::Display for Cond {
             Cond::And(a, b) => write!(f, "({a} and {b})"),
             Cond::Or(a, b) => write!(f, "({a} or {b})"),
         }
-    }
-}
-
-/// Built-in functions of the expression language (angles in degrees).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Builtin {
-    Abs,
-    Sqrt,
-    Sin,
-    Cos,
-    Tan,
-    Asin,
-    Acos,
-    Atan,
-    Atan2,
-    Hypot,
-    Min,
-    Max,
-    Round,
-    Floor,
-    Ceil,
-    Len,
-}
-
-impl Builtin {
-    /// (name, arity, what it does); arity `None` means one or more.
-    pub const ALL: &'static [(Builtin, &'static str, Option<usize>, &'static str)] = &[
-        (Builtin::Abs, "abs", Some(1), "absolute value"),
-        (Builtin::Sqrt, "sqrt", Some(1), "square root"),
-        (Builtin::Sin, "sin", Some(1), "sine of degrees"),
-        (Builtin::Cos, "cos", Some(1), "cosine of degrees"),
-        (Builtin::Tan, "tan", Some(1), "tangent of degrees"),
-        (Builtin::Asin, "asin", Some(1), "arc sine, in degrees"),
-        (Builtin::Acos, "acos", Some(1), "arc cosine, in degrees"),
-        (Builtin::Atan, "atan", Some(1), "arc tangent, in degrees"),
-        (Builtin::Atan2, "atan2", Some(2), "atan2(y, x), in degrees"),
-        (Builtin::Hypot, "hypot", Some(2), "sqrt(a² + b²)"),
-        (Builtin::Min, "min", None, "smallest argument"),
-        (Builtin::Max, "max", None, "largest argument"),
-        (Builtin::Round, "round", Some(1), "nearest whole number"),
-        (Builtin::Floor, "floor", Some(1), "round down"),
-        (Builtin::Ceil, "ceil", Some(1), "round up"),
-        (
-            Builtin::Len,
-            "len",
-            Some(1),
-            "length of a list, map or string",
-        ),
-    ];
-
-    pub fn lookup(name: &str) -> Option<(Builtin, Option<usize>)> {
-        Self::ALL.iter().find(|b| b.1 == name).map(|b| (b.0, b.2))
-    }
-
-    pub fn name(self) -> &'static str {
-        Self::ALL.iter().find(|b| b.0 == self).map_or("?", |b| b.1)
     }
 }
 
@@ -328,7 +273,7 @@ impl Program {
     pub fn line_of(&self, pc: usize) -> usize {
         self.spans
             .get(pc)
-            .map_or(0, |s| crate::diag::line_col(&self.source, s.start).0)
+            .map_or(0, |s| crate::source::line_col(&self.source, s.start).0)
     }
 
     /// The source text of the statement an instruction came from (first line).
@@ -483,11 +428,3 @@ impl Program {
     }
 }
 
-/// A number as the shortest text that reads back the same.
-pub fn fmt_num(v: f64) -> String {
-    if v == v.trunc() && v.abs() < 1e15 {
-        format!("{}", v as i64)
-    } else {
-        format!("{v}")
-    }
-}

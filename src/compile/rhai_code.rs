@@ -223,7 +223,7 @@ impl Compiler<'_> {
                     Some((n, _)) => format!("`{n}`"),
                     None => format!(
                         "the `rhai` block on line {}",
-                        crate::diag::line_col(&self.src.text, self.rhai[*prev].offset).0
+                        crate::source::line_col(&self.src.text, self.rhai[*prev].offset).0
                     ),
                 };
                 return Err(self

@@ -15,7 +15,7 @@ pub mod replay;
 use crate::kinematics::{Arm, Steps};
 use crate::run::RunResult;
 use crate::vm::host::EventKind;
-use crate::vm::value::Value;
+use crate::value::Value;
 use crate::world::geometry::Hand;
 use crate::world::{Object, Shape, World};
 use std::fmt::Write;

@@ -7,7 +7,7 @@ use super::help::{COMMANDS, WORDS, topics};
 use super::input::is_complete;
 use super::session::{Flow, Session};
 use super::words::AXES;
-use crate::compile::instr::Builtin;
+use crate::value::Builtin;
 use crate::compile::statements::{KEYWORDS, Positional, SENSORS, STATEMENTS, find};
 use rustyline::completion::{Completer, FilenameCompleter, Pair};
 use rustyline::error::ReadlineError;

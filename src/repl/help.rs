@@ -2,7 +2,7 @@
 //! table the compiler checks commands against) and the REPL's own tables of
 //! words and commands, which completion reads too.
 
-use crate::compile::instr::{Builtin, fmt_num};
+use crate::value::{Builtin, fmt_num};
 use crate::compile::statements::{KEYWORDS, Positional, SENSORS, STATEMENTS, StatementSpec};
 
 /// A REPL command: name, arguments, what it does.

@@ -47,8 +47,8 @@ pub fn full_pose(host: &Host) -> String {
     let p = host.pose();
     let v = host.pose_value();
     let field = |k: &str| match &v {
-        crate::vm::value::Value::Map(m) => match m.get(k) {
-            Some(crate::vm::value::Value::Num(n)) => *n,
+        crate::value::Value::Map(m) => match m.get(k) {
+            Some(crate::value::Value::Num(n)) => *n,
             _ => f64::NAN,
         },
         _ => f64::NAN,
@@ -68,7 +68,7 @@ pub fn full_pose(host: &Host) -> String {
         field("beam_z"),
         field("lower_beam_z"),
         host.speed,
-        crate::compile::instr::fmt_num(host.temperature_c),
+        crate::value::fmt_num(host.temperature_c),
         host.commands
     )
 }

@@ -9,7 +9,8 @@ use crate::compile::statements::{KEYWORDS, did_you_mean};
 use crate::diag::{Code, Error, Phase};
 use crate::kinematics::line::{Axis as LineAxis, Extent, LineSpec};
 use crate::kinematics::{Arm, ELBOW, GRIP, JointTarget, KinError, SHOULDER, Steps, WAIST};
-use crate::syntax::ast::{ExprKind, Span, Stmt, StmtKind};
+use crate::source::Span;
+use crate::syntax::ast::{ExprKind, Stmt, StmtKind};
 
 /// What a jog moves.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -236,7 +237,7 @@ fn short(v: f64, ok: impl Fn(f64) -> bool) -> String {
             return s;
         }
     }
-    crate::compile::instr::fmt_num(v)
+    crate::value::fmt_num(v)
 }
 
 /// `12.3400` → `12.34`, `5.000` → `5`, `-0` → `0`.
@@ -348,7 +349,7 @@ pub fn jog(arm: &Arm, c: &Steps, j: &Jog, input: &str) -> Result<Expansion, Erro
                     Code::Limit,
                     format!(
                         "`{input}` refused: the gripper would be {width:.2} mm open, outside 0…{} mm",
-                        crate::compile::instr::fmt_num(open)
+                        crate::value::fmt_num(open)
                     ),
                 )
                 .help(format!(

@@ -8,7 +8,7 @@ use super::locate;
 use super::sandbox::{self, API};
 use crate::compile::instr::RhaiChunk;
 use crate::diag::{Code, Error};
-use crate::syntax::ast::Span;
+use crate::source::Span;
 use rhai::{ASTNode, Expr, Stmt};
 
 /// A function a chunk defines.

@@ -8,7 +8,7 @@ use super::convert::{from_dynamic, to_dynamic};
 use crate::compile::{self, RESULT};
 use crate::diag::{Code, Error, Phase};
 use crate::vm::host::{Host, MotionError};
-use crate::vm::value::Value;
+use crate::value::Value;
 use crate::vm::{Limits, Output, Vm};
 use rhai::{Dynamic, EvalAltResult, NativeCallContext, Position};
 use std::cell::RefCell;

@@ -5,7 +5,7 @@
 //! ranges, …) cannot cross, and non-finite numbers are refused.
 
 use super::sandbox::{MAX_ARRAY_SIZE, MAX_MAP_SIZE, MAX_STRING_SIZE, MAX_VALUE_DEPTH};
-use crate::vm::value::Value;
+use crate::value::Value;
 use rhai::Dynamic;
 use std::collections::BTreeMap;
 use std::rc::Rc;

@@ -193,11 +193,11 @@ fn definition(p: &Program, fn_chunk: &HashMap<String, usize>, f: &str) -> String
     };
     match &c.file {
         Some((n, t)) => {
-            let (l, col) = crate::diag::line_col(t, at);
+            let (l, col) = crate::source::line_col(t, at);
             format!(", defined at {n}:{l}:{col}")
         }
         None => {
-            let (l, col) = crate::diag::line_col(&p.source, c.offset + at);
+            let (l, col) = crate::source::line_col(&p.source, c.offset + at);
             format!(", defined on line {l}:{col}")
         }
     }

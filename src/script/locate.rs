@@ -4,7 +4,7 @@
 
 use crate::compile::instr::RhaiChunk;
 use crate::diag::Error;
-use crate::syntax::ast::Span;
+use crate::source::Span;
 use rhai::Position;
 
 /// Byte offset in `code` of a Rhai position (1-based line and column).
@@ -68,7 +68,7 @@ pub fn in_chunk(err: Error, chunk: &RhaiChunk) -> Error {
 /// The 1-based line in the chunk's own file of a Rhai position.
 pub fn file_line(chunk: &RhaiChunk, pos: Position, script: &str) -> Option<usize> {
     let within = offset_in(&chunk.code, pos)?;
-    Some(crate::diag::line_col(file_text(chunk, script), chunk.offset + within).0)
+    Some(crate::source::line_col(file_text(chunk, script), chunk.offset + within).0)
 }
 
 /// Where `fn name` is defined in a chunk's code (byte offset of `name`).

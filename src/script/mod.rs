@@ -14,7 +14,7 @@ pub mod sandbox;
 
 use crate::compile::instr::Program;
 use crate::diag::{Code, Error, Phase};
-use crate::vm::value::Value;
+use crate::value::Value;
 use crate::vm::{ScriptHost, VmState};
 use convert::{from_dynamic, to_dynamic};
 use errors::Entry;

@@ -5,6 +5,7 @@
 pub mod ast;
 
 use crate::diag::{Code, Error};
+use crate::source::Span;
 use ast::*;
 use pest::Parser;
 use pest::iterators::{Pair, Pairs};
@@ -130,7 +131,7 @@ fn check_nesting(src: &str) -> Result<(), Error> {
                 match stack.pop() {
                     Some((open, _)) if open == want => {}
                     Some((open, at)) => {
-                        let (l, col) = crate::diag::line_col(src, at);
+                        let (l, col) = crate::source::line_col(src, at);
                         return Err(Error::script(
                             Code::Unterminated,
                             format!("`{}` closes `{open}` opened earlier", c as char),

@@ -6,7 +6,7 @@ use crate::compile::instr::Cond;
 use crate::kinematics::line::{Extent, Increment, LineSpec};
 use crate::kinematics::{Arm, GRIP, KinError, Pose, Steps};
 use crate::machine::{Machine, MachineError, Sensors, StepCommand, StepResult};
-use crate::vm::value::Value;
+use crate::value::Value;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 

@@ -3,19 +3,18 @@
 //! errors carry the statement's span and say where the arm stopped.
 
 pub mod host;
-pub mod value;
 
-use crate::compile::instr::{Arg, Bound, Builtin, GripOp, Instr, Program};
+use crate::compile::instr::{Arg, Bound, GripOp, Instr, Program};
 use crate::diag::{Code, Error, Phase};
 use crate::kinematics::JointTarget;
 use crate::kinematics::line::{Axis, Extent, LineSpec};
-use crate::syntax::ast::BinOp;
+use crate::value::BinOp;
 use host::{Host, MotionError};
 use std::cell::RefCell;
 use std::io::Write;
 use std::rc::Rc;
 use std::sync::atomic::Ordering;
-use value::Value;
+use crate::value::{Builtin, Value};
 
 /// Most values on the stack at once (expressions are shallow; this is a guard).
 const MAX_STACK: usize = 4096;

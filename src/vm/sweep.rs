@@ -7,7 +7,7 @@
 //! simulator uses, `world::geometry`). Both shapes are upright and symmetric
 //! about their bearing: a flat face toward the waist axis, or a cylinder.
 
-use super::value::Value;
+use crate::value::Value;
 use crate::world::geometry::{Cone, Footprint, Solid};
 use std::rc::Rc;
 

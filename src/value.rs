@@ -1,5 +1,7 @@
-//! Runtime values of the expression language: numbers, booleans, strings,
-//! lists and maps (sweep results, poses), and nil for an unset parameter.
+//! Values of the expression language — numbers, booleans, strings, lists
+//! and maps (sweep results, poses), and nil for an unset parameter — with
+//! the operators and built-in functions that act on them. The compiler
+//! (constants), the check (known values) and the VM share these.
 
 use std::collections::BTreeMap;
 use std::fmt;
@@ -111,5 +113,115 @@ impl fmt::Display for ReprValue<'_> {
             Value::Str(s) => write!(f, "{s:?}"),
             v => write!(f, "{v}"),
         }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// A prefix operator.
+pub enum UnOp {
+    Neg,
+    Not,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// An infix operator.
+pub enum BinOp {
+    Or,
+    And,
+    Eq,
+    Ne,
+    Lt,
+    Le,
+    Gt,
+    Ge,
+    Add,
+    Sub,
+    Mul,
+    Div,
+    Rem,
+}
+
+impl BinOp {
+    pub fn symbol(self) -> &'static str {
+        match self {
+            BinOp::Or => "or",
+            BinOp::And => "and",
+            BinOp::Eq => "==",
+            BinOp::Ne => "!=",
+            BinOp::Lt => "<",
+            BinOp::Le => "<=",
+            BinOp::Gt => ">",
+            BinOp::Ge => ">=",
+            BinOp::Add => "+",
+            BinOp::Sub => "-",
+            BinOp::Mul => "*",
+            BinOp::Div => "/",
+            BinOp::Rem => "%",
+        }
+    }
+}
+
+/// Built-in functions of the expression language (angles in degrees).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Builtin {
+    Abs,
+    Sqrt,
+    Sin,
+    Cos,
+    Tan,
+    Asin,
+    Acos,
+    Atan,
+    Atan2,
+    Hypot,
+    Min,
+    Max,
+    Round,
+    Floor,
+    Ceil,
+    Len,
+}
+
+impl Builtin {
+    /// (name, arity, what it does); arity `None` means one or more.
+    pub const ALL: &'static [(Builtin, &'static str, Option<usize>, &'static str)] = &[
+        (Builtin::Abs, "abs", Some(1), "absolute value"),
+        (Builtin::Sqrt, "sqrt", Some(1), "square root"),
+        (Builtin::Sin, "sin", Some(1), "sine of degrees"),
+        (Builtin::Cos, "cos", Some(1), "cosine of degrees"),
+        (Builtin::Tan, "tan", Some(1), "tangent of degrees"),
+        (Builtin::Asin, "asin", Some(1), "arc sine, in degrees"),
+        (Builtin::Acos, "acos", Some(1), "arc cosine, in degrees"),
+        (Builtin::Atan, "atan", Some(1), "arc tangent, in degrees"),
+        (Builtin::Atan2, "atan2", Some(2), "atan2(y, x), in degrees"),
+        (Builtin::Hypot, "hypot", Some(2), "sqrt(a² + b²)"),
+        (Builtin::Min, "min", None, "smallest argument"),
+        (Builtin::Max, "max", None, "largest argument"),
+        (Builtin::Round, "round", Some(1), "nearest whole number"),
+        (Builtin::Floor, "floor", Some(1), "round down"),
+        (Builtin::Ceil, "ceil", Some(1), "round up"),
+        (
+            Builtin::Len,
+            "len",
+            Some(1),
+            "length of a list, map or string",
+        ),
+    ];
+
+    pub fn lookup(name: &str) -> Option<(Builtin, Option<usize>)> {
+        Self::ALL.iter().find(|b| b.1 == name).map(|b| (b.0, b.2))
+    }
+
+    pub fn name(self) -> &'static str {
+        Self::ALL.iter().find(|b| b.0 == self).map_or("?", |b| b.1)
+    }
+}
+
+/// A number as the shortest text that reads back the same.
+pub fn fmt_num(v: f64) -> String {
+    if v == v.trunc() && v.abs() < 1e15 {
+        format!("{}", v as i64)
+    } else {
+        format!("{v}")
     }
 }

@@ -1,0 +1,151 @@
+//! Source text and positions: byte [`Span`]s, a [`LineIndex`] that turns an
+//! offset into a line and column by binary search, the [`Source`] of a
+//! script (its name, text and the folder `use` resolves in), and the quote
+//! of a statement that messages show. Every layer above shares these.
+
+use std::path::{Path, PathBuf};
+
+/// A byte range in the source.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash)]
+pub struct Span {
+    pub start: usize,
+    pub end: usize,
+}
+
+impl Span {
+    pub fn new(start: usize, end: usize) -> Span {
+        Span { start, end }
+    }
+    pub fn to(self, other: Span) -> Span {
+        Span::new(self.start.min(other.start), self.end.max(other.end))
+    }
+}
+
+impl From<pest::Span<'_>> for Span {
+    fn from(s: pest::Span<'_>) -> Span {
+        Span::new(s.start(), s.end())
+    }
+}
+
+/// Where each line of a text starts: line numbers by binary search instead
+/// of a scan from the start for every lookup.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct LineIndex {
+    /// Byte offset of the start of every line after the first.
+    starts: Vec<usize>,
+}
+
+impl LineIndex {
+    pub fn new(text: &str) -> LineIndex {
+        LineIndex {
+            starts: text
+                .bytes()
+                .enumerate()
+                .filter(|(_, b)| *b == b'\n')
+                .map(|(i, _)| i + 1)
+                .collect(),
+        }
+    }
+
+    /// 1-based line of a byte offset.
+    pub fn line(&self, offset: usize) -> usize {
+        self.starts.partition_point(|&s| s <= offset) + 1
+    }
+
+    /// Byte offset where a 1-based line starts.
+    pub fn line_start(&self, line: usize) -> usize {
+        match line {
+            0 | 1 => 0,
+            n => self.starts.get(n - 2).copied().unwrap_or(usize::MAX),
+        }
+    }
+
+    /// Line (1-based) and column (1-based, in characters) of a byte offset.
+    pub fn line_col(&self, text: &str, offset: usize) -> (usize, usize) {
+        let offset = floor_char_boundary(text, offset.min(text.len()));
+        let line = self.line(offset);
+        let start = self.line_start(line).min(offset);
+        (line, text[start..offset].chars().count() + 1)
+    }
+}
+
+/// Line (1-based) and column (1-based, in characters) of a byte offset, for
+/// a text looked up once (a [`LineIndex`] answers many lookups faster).
+pub fn line_col(text: &str, offset: usize) -> (usize, usize) {
+    let offset = floor_char_boundary(text, offset.min(text.len()));
+    let before = &text[..offset];
+    let line = before.matches('\n').count() + 1;
+    let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, col)
+}
+
+/// The largest char boundary at or before `i`.
+pub fn floor_char_boundary(s: &str, mut i: usize) -> usize {
+    i = i.min(s.len());
+    while i > 0 && !s.is_char_boundary(i) {
+        i -= 1;
+    }
+    i
+}
+
+/// A statement as messages quote it: the first line of its span, trimmed.
+pub fn quote(text: &str, span: Span) -> &str {
+    text.get(span.start..span.end)
+        .unwrap_or("")
+        .lines()
+        .next()
+        .unwrap_or("")
+        .trim()
+}
+
+/// Where a script lives, for `use` and messages.
+#[derive(Debug, Clone, Default)]
+pub struct Source {
+    pub name: String,
+    pub text: String,
+    /// Folder that `use` paths are resolved inside.
+    pub dir: Option<PathBuf>,
+}
+
+impl Source {
+    pub fn new(name: impl Into<String>, text: impl Into<String>) -> Source {
+        Source {
+            name: name.into(),
+            text: text.into(),
+            dir: None,
+        }
+    }
+
+    pub fn with_dir(mut self, dir: impl AsRef<Path>) -> Source {
+        self.dir = Some(dir.as_ref().to_path_buf());
+        self
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_index_agrees_with_a_scan() {
+        let text = "home\nmöve x=1\n\n  turn 10\nlast";
+        let idx = LineIndex::new(text);
+        for off in 0..=text.len() + 3 {
+            assert_eq!(idx.line_col(text, off), line_col(text, off), "offset {off}");
+        }
+        assert_eq!(line_col(text, 0), (1, 1));
+        assert_eq!(line_col(text, 5), (2, 1));
+        assert_eq!(line_col(text, 12), (2, 7));
+        assert_eq!(idx.line_start(4), 16);
+    }
+
+    #[test]
+    fn a_quote_is_the_first_line_trimmed() {
+        let t = "  hmove dx=5 count=2 until light else {\n fail \"x\"\n}";
+        assert_eq!(
+            quote(t, Span::new(2, t.len())),
+            "hmove dx=5 count=2 until light else {"
+        );
+        assert_eq!(quote(t, Span::new(500, 600)), "");
+    }
+}
