@@ -4,7 +4,7 @@
 //! tests check that it has exactly one section per [`Code`], in order, and
 //! `tests/docs.rs` runs its examples.
 
-use crate::compile::statements::did_you_mean;
+use crate::diag::did_you_mean;
 use crate::diag::Code;
 
 /// The page, as the binary carries it.

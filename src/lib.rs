@@ -9,8 +9,8 @@
 pub mod compile;
 pub mod diag;
 pub mod explain;
-pub mod journal;
 pub mod kinematics;
+pub mod lang;
 pub mod machine;
 pub mod plot;
 pub mod profile;

@@ -5,7 +5,7 @@
 use armscript::compile::Source;
 use armscript::diag::{self, Error, Phase};
 use armscript::explain;
-use armscript::journal;
+use armscript::machine::journal;
 use armscript::kinematics::{Arm, Steps};
 use armscript::machine::board::{self, Board, BoardOptions, Faults};
 use armscript::machine::serial::{self, Serial, SerialOptions};
@@ -492,7 +492,7 @@ fn read(path: &Path, what: &str) -> Result<String, ExitCode> {
         ExitCode::from(EX_IO)
     })?;
     let name = path.display().to_string();
-    Source::from_bytes(name.clone(), bytes)
+    armscript::compile::source_from_bytes(name.clone(), bytes)
         .map(|s| s.text)
         .map_err(|e| fail(&e, &Source::new(name, "")))
 }

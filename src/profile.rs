@@ -141,6 +141,19 @@ pub struct Sonar {
     pub end_residuals: bool,
 }
 
+impl Sonar {
+    /// Speed-of-sound factor at `t_c` relative to the calibration
+    /// temperature (docs/method.md §5.1): sound is faster in warmer air.
+    pub fn sound_factor(&self, t_c: f64) -> f64 {
+        ((273.2 + t_c) / (273.2 + self.calibrated_at_c)).sqrt()
+    }
+
+    /// Sensor distance, mm, of an echo count heard in air at `t_c`.
+    pub fn distance_mm(&self, count: u32, t_c: f64) -> f64 {
+        (self.slope_mm * count as f64 + self.offset_mm) * self.sound_factor(t_c)
+    }
+}
+
 /// A robot profile.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]

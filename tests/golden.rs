@@ -22,7 +22,7 @@ fn source(path: &Path) -> Result<Source, diag::Error> {
         .unwrap_or(path)
         .display()
         .to_string();
-    Ok(Source::from_bytes(name, bytes)?.with_dir(path.parent().expect("has a folder")))
+    Ok(armscript::compile::source_from_bytes(name, bytes)?.with_dir(path.parent().expect("has a folder")))
 }
 
 fn opts() -> RunOptions {

@@ -3,7 +3,7 @@
 //! counters that never drift from the commands sent, and guarded moves that
 //! never run past their bound.
 
-use armscript::compile::instr::{Beam, Cond};
+use armscript::machine::{Beam, Cond};
 use armscript::kinematics::line::{Axis, Extent, LineSpec};
 use armscript::kinematics::{Arm, JointTarget, Steps};
 use armscript::machine::scripted::Scripted;

@@ -254,20 +254,20 @@ fn compile_shows_instructions_and_moves_nothing() {
 fn help_comes_from_the_statement_table() {
     let d = scratch("help");
     let mut input = String::from(":help\n");
-    for s in armscript::compile::statements::STATEMENTS {
+    for s in armscript::lang::STATEMENTS {
         input.push_str(&format!(":help {}\n", s.name));
     }
     input.push_str(":help jog\n:help sensors\n:help hmov\n");
     let (code, out) = session(&d, &[], &input);
     assert_eq!(code, 65, "`:help hmov` is an error");
-    for s in armscript::compile::statements::STATEMENTS {
+    for s in armscript::lang::STATEMENTS {
         assert!(out.contains(s.summary), "{}", s.name);
         assert!(out.contains(s.usage), "{}", s.name);
         for p in s.params {
             assert!(out.contains(p.doc), "{} {}", s.name, p.name);
         }
     }
-    for (name, doc) in armscript::compile::statements::SENSORS {
+    for armscript::machine::Sensor { name, doc, .. } in armscript::machine::SENSORS {
         assert!(out.contains(&format!("  {name:<12} {doc}")), "{name}");
     }
     assert!(out.contains("did you mean `hmove`?"), "{out}");

@@ -401,7 +401,7 @@ report light=s.light touch=s.touch keys=keys x=p.x found=r.found\n";
     assert_eq!(r.report("touch"), Value::Bool(false));
     assert_eq!(
         r.num("keys"),
-        armscript::compile::statements::SENSORS.len() as f64
+        armscript::machine::SENSORS.len() as f64
     );
     assert_eq!(r.report("found"), Value::Bool(false));
     assert!((r.num("x") - r.result.pose.x).abs() < 1e-9);

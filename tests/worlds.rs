@@ -4,7 +4,7 @@
 //! temperature correction, `else` blocks and `fail`.
 
 use armscript::compile::Source;
-use armscript::compile::instr::{Beam, Cond, Finger};
+use armscript::machine::{Beam, Cond, Finger};
 use armscript::diag::{Code, Phase};
 use armscript::kinematics::Arm;
 use armscript::machine::sim::{Environment, Sim};

@@ -13,7 +13,7 @@ fn arm() -> &'static Arm {
 }
 
 fuzz_target!(|data: &[u8]| {
-    let Ok(src) = Source::from_bytes("fuzz.arm", data.to_vec()) else {
+    let Ok(src) = armscript::compile::source_from_bytes("fuzz.arm", data.to_vec()) else {
         return;
     };
     if let Err(e) = armscript::compile::compile(&src, arm()) {

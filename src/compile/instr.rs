@@ -5,9 +5,10 @@
 
 use crate::kinematics::line::Axis;
 use crate::source::Span;
+use crate::machine::Cond;
 use crate::value::{BinOp, Builtin, fmt_num};
 use crate::value::Value;
-use std::fmt;
+
 
 /// A variable slot.
 pub type Slot = u16;
@@ -28,72 +29,6 @@ pub enum Bound {
     Max(Arg),
     /// Until the moving coordinate reaches this value.
     To(Arg),
-}
-
-/// A light beam.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Beam {
-    Upper,
-    Lower,
-}
-
-/// A touch switch.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Finger {
-    Left,
-    Right,
-}
-
-/// A stop condition on the sensors, evaluated by the machine at every motor step.
-#[derive(Debug, Clone, PartialEq, Eq, Hash)]
-pub enum Cond {
-    /// The beam is blocked.
-    Blocked(Beam),
-    /// The switch is closed.
-    Touch(Finger),
-    Not(Box<Cond>),
-    And(Box<Cond>, Box<Cond>),
-    Or(Box<Cond>, Box<Cond>),
-}
-
-impl Cond {
-    /// Evaluate on a sensor reading.
-    pub fn holds(&self, s: &crate::machine::Sensors) -> bool {
-        match self {
-            Cond::Blocked(Beam::Upper) => s.upper_blocked,
-            Cond::Blocked(Beam::Lower) => s.lower_blocked,
-            Cond::Touch(Finger::Left) => s.touch_left,
-            Cond::Touch(Finger::Right) => s.touch_right,
-            Cond::Not(c) => !c.holds(s),
-            Cond::And(a, b) => a.holds(s) && b.holds(s),
-            Cond::Or(a, b) => a.holds(s) || b.holds(s),
-        }
-    }
-}
-
-impl fmt::Display for Cond {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        use Finger::*;
-        let both = |a: &Cond, b: &Cond| *a == Cond::Touch(Left) && *b == Cond::Touch(Right);
-        // The names a script writes, where one stands for the condition.
-        match self {
-            Cond::Blocked(Beam::Upper) => return f.write_str("light"),
-            Cond::Not(c) if **c == Cond::Blocked(Beam::Upper) => return f.write_str("clear"),
-            Cond::Not(c) if **c == Cond::Blocked(Beam::Lower) => return f.write_str("clear_lower"),
-            Cond::Or(a, b) if both(a, b) => return f.write_str("touch"),
-            Cond::And(a, b) if both(a, b) => return f.write_str("touch_both"),
-            _ => {}
-        }
-        match self {
-            Cond::Blocked(Beam::Upper) => f.write_str("light_upper"),
-            Cond::Blocked(Beam::Lower) => f.write_str("light_lower"),
-            Cond::Touch(Finger::Left) => f.write_str("touch_left"),
-            Cond::Touch(Finger::Right) => f.write_str("touch_right"),
-            Cond::Not(c) => write!(f, "not {c}"),
-            Cond::And(a, b) => write!(f, "({a} and {b})"),
-            Cond::Or(a, b) => write!(f, "({a} or {b})"),
-        }
-    }
 }
 
 /// What `grip` does.

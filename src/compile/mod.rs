@@ -6,19 +6,21 @@
 pub mod check;
 pub mod instr;
 mod rhai_code;
-pub mod statements;
 
 pub use rhai_code::{RESULT, compile_snippet};
 
 use crate::diag::{Code, Error};
 use crate::kinematics::line::Axis;
 use crate::kinematics::{Arm, Steps};
+pub use crate::source::Source;
+use crate::machine::{Cond, Finger, is_sensor, sensor_cond};
 use crate::source::Span;
 use crate::syntax::ast::*;
 use crate::value::{Builtin, fmt_num};
 use crate::value::Value;
 use instr::*;
-use statements::{Positional, STATEMENTS, StatementSpec, did_you_mean};
+use crate::diag::did_you_mean;
+use crate::lang::{Positional, STATEMENTS, StatementSpec};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::rc::Rc;
@@ -58,47 +60,23 @@ fn range_help(name: &str, doc: &str, unit: &str, x: f64, lo: f64, hi: f64) -> St
     )
 }
 
-/// Where the script lives, for `use` and messages.
-#[derive(Debug, Clone, Default)]
-pub struct Source {
-    pub name: String,
-    pub text: String,
-    /// Folder that `use` paths are resolved inside.
-    pub dir: Option<PathBuf>,
-}
-
-impl Source {
-    pub fn new(name: impl Into<String>, text: impl Into<String>) -> Source {
-        Source {
-            name: name.into(),
-            text: text.into(),
-            dir: None,
-        }
-    }
-
-    /// A script from raw bytes: text must be UTF-8; the error points at the
-    /// first byte that is not.
-    pub fn from_bytes(name: impl Into<String>, bytes: Vec<u8>) -> Result<Source, Error> {
-        let name = name.into();
-        String::from_utf8(bytes)
-            .map(|text| Source::new(name.clone(), text))
-            .map_err(|e| {
-                let at = e.utf8_error().valid_up_to();
-                let lossy = String::from_utf8_lossy(e.as_bytes()).into_owned();
-                Error::script(
-                    Code::Syntax,
-                    "the script is not valid UTF-8 text",
-                    Span::new(at, at + 1),
-                )
-                .help("save the file as UTF-8")
-                .in_file(name, lossy)
-            })
-    }
-
-    pub fn with_dir(mut self, dir: impl AsRef<Path>) -> Source {
-        self.dir = Some(dir.as_ref().to_path_buf());
-        self
-    }
+/// A script from raw bytes: text must be UTF-8; the error points at the
+/// first byte that is not.
+pub fn source_from_bytes(name: impl Into<String>, bytes: Vec<u8>) -> Result<Source, Error> {
+    let name = name.into();
+    String::from_utf8(bytes)
+        .map(|text| Source::new(name.clone(), text))
+        .map_err(|e| {
+            let at = e.utf8_error().valid_up_to();
+            let lossy = String::from_utf8_lossy(e.as_bytes()).into_owned();
+            Error::script(
+                Code::Syntax,
+                "the script is not valid UTF-8 text",
+                Span::new(at, at + 1),
+            )
+            .help("save the file as UTF-8")
+            .in_file(name, lossy)
+        })
 }
 
 /// Parse, compile and statically check a script.
@@ -226,30 +204,6 @@ struct Compiler<'a> {
     rhai_state: rhai_code::RhaiState,
 }
 
-fn is_sensor(name: &str) -> bool {
-    statements::SENSORS.iter().any(|s| s.0 == name)
-}
-
-/// The condition a sensor name stands for (`statements::SENSORS`).
-pub fn sensor_cond(name: &str) -> Option<Cond> {
-    let both = |l: Cond, r: Cond, and: bool| {
-        let (l, r) = (Box::new(l), Box::new(r));
-        if and { Cond::And(l, r) } else { Cond::Or(l, r) }
-    };
-    let not = |c: Cond| Cond::Not(Box::new(c));
-    Some(match name {
-        "light" | "light_upper" => Cond::Blocked(Beam::Upper),
-        "clear" | "clear_upper" => not(Cond::Blocked(Beam::Upper)),
-        "light_lower" => Cond::Blocked(Beam::Lower),
-        "clear_lower" => not(Cond::Blocked(Beam::Lower)),
-        "touch" => both(Cond::Touch(Finger::Left), Cond::Touch(Finger::Right), false),
-        "touch_left" => Cond::Touch(Finger::Left),
-        "touch_right" => Cond::Touch(Finger::Right),
-        "touch_both" => both(Cond::Touch(Finger::Left), Cond::Touch(Finger::Right), true),
-        _ => return None,
-    })
-}
-
 impl<'a> Compiler<'a> {
     fn new(src: &'a Source, arm: &'a Arm) -> Compiler<'a> {
         Compiler {
@@ -366,7 +320,7 @@ impl<'a> Compiler<'a> {
                 .keys()
                 .filter(|k| !k.starts_with('$'))
                 .map(String::as_str)
-                .chain(statements::SENSORS.iter().map(|s| s.0));
+                .chain(crate::machine::SENSORS.iter().map(|s| s.name));
             if let Some(m) = did_you_mean(id, cands) {
                 e = e.help(format!("did you mean `{m}`?"));
             } else {
@@ -702,9 +656,9 @@ impl<'a> Compiler<'a> {
             )
             .help(format!(
                 "a condition combines sensor names with `and`, `or`, `not`: {}",
-                statements::SENSORS
+                crate::machine::SENSORS
                     .iter()
-                    .map(|s| s.0)
+                    .map(|s| s.name)
                     .collect::<Vec<_>>()
                     .join(", ")
             ))
@@ -719,7 +673,7 @@ impl<'a> Compiler<'a> {
                         format!("unknown sensor `{other}`"),
                         e.span,
                     );
-                    if let Some(m) = did_you_mean(other, statements::SENSORS.iter().map(|s| s.0)) {
+                    if let Some(m) = did_you_mean(other, crate::machine::SENSORS.iter().map(|s| s.name)) {
                         err = err.help(format!("did you mean `{m}`?"));
                     } else {
                         err = bad(e.span, &format!("`{other}`"));
@@ -761,7 +715,7 @@ impl<'a> Compiler<'a> {
     }
 
     fn command(&mut self, c: &Command, span: Span) -> Result<(), Error> {
-        let Some(spec) = statements::find(&c.name.name) else {
+        let Some(spec) = crate::lang::find(&c.name.name) else {
             let mut e = Error::script(
                 Code::UnknownStatement,
                 format!("unknown statement `{}`", c.name.name),
@@ -770,7 +724,7 @@ impl<'a> Compiler<'a> {
             let cands = STATEMENTS
                 .iter()
                 .map(|s| s.name)
-                .chain(statements::KEYWORDS.iter().copied());
+                .chain(crate::lang::KEYWORDS.iter().copied());
             e = match did_you_mean(&c.name.name, cands) {
                 Some(m) => e.help(format!("did you mean `{m}`?")),
                 None => e.help(format!(

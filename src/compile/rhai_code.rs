@@ -59,7 +59,7 @@ fn words(code: &str) -> impl Iterator<Item = &str> {
 /// Can a Rhai `let` name be an `.arm` variable?
 fn exportable(name: &str) -> bool {
     name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
-        && !statements::KEYWORDS.contains(&name)
+        && !crate::lang::KEYWORDS.contains(&name)
         && !is_sensor(name)
         && name != "pose"
 }
@@ -336,7 +336,7 @@ fn bind_results(stmts: &mut [Stmt]) {
     for s in stmts {
         match &mut s.kind {
             StmtKind::Command(c) => {
-                if c.bind.is_none() && statements::find(&c.name.name).is_some_and(|sp| sp.bind) {
+                if c.bind.is_none() && crate::lang::find(&c.name.name).is_some_and(|sp| sp.bind) {
                     c.bind = Some(Ident {
                         name: RESULT.into(),
                         span: c.name.span,

@@ -3,7 +3,10 @@
 //! position to joint angles, joint targets to step counts, and straight-line
 //! planning ([`line`]). Formulas and sign conventions are method.md §1 and §3.
 
+mod hand;
 pub mod line;
+
+pub use hand::{Fingertips, Hand};
 
 use crate::profile::{Profile, WristTracking};
 use std::fmt;

@@ -784,7 +784,7 @@ mod pty {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::compile::instr::{Beam, Cond};
+    use crate::machine::{Beam, Cond};
     use crate::machine::Sensors;
     use crate::machine::protocol::{cond_table, parse_reply};
     use crate::machine::sim::{EmptyWorld, Environment, Sim};

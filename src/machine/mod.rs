@@ -6,12 +6,14 @@
 //! protocol ([`protocol`]), and the board emulator ([`board`]).
 
 pub mod board;
+pub mod journal;
+mod cond;
 pub mod protocol;
 pub mod scripted;
 pub mod serial;
 pub mod sim;
 
-use crate::compile::instr::Cond;
+pub use cond::{Beam, Cond, Finger, SENSORS, Sensor, is_sensor, sensor_cond};
 use crate::kinematics::Steps;
 
 /// The binary sensors at the fingertips.

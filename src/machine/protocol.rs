@@ -5,7 +5,7 @@
 //! reply parser can be fuzzed on its own.
 
 use super::Sensors;
-use crate::compile::instr::Cond;
+use crate::machine::Cond;
 use crate::kinematics::Steps;
 use std::fmt::Write as _;
 
@@ -795,7 +795,7 @@ pub fn parse_request(line: &[u8]) -> Result<Request, BadRequest> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::compile::instr::{Beam, Finger};
+    use crate::machine::{Beam, Finger};
     use proptest::prelude::*;
 
     #[test]

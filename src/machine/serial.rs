@@ -3,7 +3,7 @@
 //! boot id, the board's counters), one numbered command at a time, retries
 //! with the same number (the board answers a repeat without executing it),
 //! heartbeats while the motors run, STOP on cancel, reset and disconnect
-//! detection, and the step journal ([`crate::journal`]) written for every
+//! detection, and the step journal ([`crate::machine::journal`]) written for every
 //! acknowledged step command. docs/protocol.md is the contract.
 
 use super::protocol::{
@@ -11,7 +11,7 @@ use super::protocol::{
     sensors_from_bits,
 };
 use super::{Echo, Machine, MachineError, Sensors, StepCommand, StepResult};
-use crate::journal::{self, Journal, Record};
+use crate::machine::journal::{self, Journal, Record};
 use crate::kinematics::Steps;
 use serialport::{ClearBuffer, SerialPort};
 use std::io::{self, Read, Write};

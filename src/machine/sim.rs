@@ -68,11 +68,6 @@ impl Environment for EmptyWorld {
 /// Motor steps the simulator tries to clear in one go before it looks at each.
 pub const CHUNK: u64 = 16;
 
-/// Speed-of-sound factor relative to the calibration temperature (paper §2).
-pub fn sound_factor(t_c: f64, calibrated_at_c: f64) -> f64 {
-    ((273.2 + t_c) / (273.2 + calibrated_at_c)).sqrt()
-}
-
 /// The simulator.
 pub struct Sim {
     pub arm: Arm,
@@ -133,7 +128,7 @@ impl Sim {
     /// The echo count the sensor would return for a true distance.
     pub fn count_for(&mut self, d_mm: f64) -> u32 {
         let s = &self.arm.profile.sonar;
-        let k = sound_factor(self.env.temperature_c(), s.calibrated_at_c);
+        let k = s.sound_factor(self.env.temperature_c());
         let mut d = d_mm;
         if s.noise_mm > 0.0 {
             d += s.noise_mm * self.noise.normal();

@@ -16,7 +16,7 @@ use crate::kinematics::{Arm, Steps};
 use crate::run::RunResult;
 use crate::vm::host::EventKind;
 use crate::value::Value;
-use crate::world::geometry::Hand;
+use crate::kinematics::Hand;
 use crate::world::{Object, Shape, World};
 use std::fmt::Write;
 

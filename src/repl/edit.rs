@@ -8,7 +8,8 @@ use super::input::is_complete;
 use super::session::{Flow, Session};
 use super::words::AXES;
 use crate::value::Builtin;
-use crate::compile::statements::{KEYWORDS, Positional, SENSORS, STATEMENTS, find};
+use crate::lang::{KEYWORDS, Positional, STATEMENTS, find};
+use crate::machine::SENSORS;
 use rustyline::completion::{Completer, FilenameCompleter, Pair};
 use rustyline::error::ReadlineError;
 use rustyline::highlight::{CmdKind, Highlighter};
@@ -92,7 +93,7 @@ pub fn candidates(
     let expression = || {
         vars.iter()
             .cloned()
-            .chain(SENSORS.iter().map(|s| s.0.to_string()))
+            .chain(SENSORS.iter().map(|s| s.name.to_string()))
             .chain(["pose".into(), "true".into(), "false".into()])
             .chain(Builtin::ALL.iter().map(|b| format!("{}(", b.1)))
             .chain(["and ", "or ", "not "].map(String::from))
@@ -123,7 +124,7 @@ pub fn candidates(
         h => match find(h) {
             Some(_) if tokens.contains(&"until") => SENSORS
                 .iter()
-                .map(|s| s.0.to_string())
+                .map(|s| s.name.to_string())
                 .chain(["and ", "or ", "not "].map(String::from))
                 .collect(),
             Some(spec) => {

@@ -3,7 +3,8 @@
 //! words and commands, which completion reads too.
 
 use crate::value::{Builtin, fmt_num};
-use crate::compile::statements::{KEYWORDS, Positional, SENSORS, STATEMENTS, StatementSpec};
+use crate::lang::{KEYWORDS, Positional, STATEMENTS, StatementSpec};
+use crate::machine::SENSORS;
 
 /// A REPL command: name, arguments, what it does.
 pub struct CommandSpec {
@@ -122,7 +123,7 @@ pub fn overview() -> String {
     }
     s.push_str(&format!(
         "Sensors: {}\n",
-        SENSORS.iter().map(|s| s.0).collect::<Vec<_>>().join(", ")
+        SENSORS.iter().map(|s| s.name).collect::<Vec<_>>().join(", ")
     ));
     s.push_str("A block (`{ … }`) continues over lines until its braces balance; write `} else {` on one line.\n");
     s
@@ -212,7 +213,7 @@ pub fn topic(t: &str) -> Option<String> {
             let mut s = String::from(
                 "Sensor names (conditions after `until`, and values in expressions):\n",
             );
-            for (n, d) in SENSORS {
+            for crate::machine::Sensor { name: n, doc: d, .. } in SENSORS {
                 s.push_str(&format!("  {n:<12} {d}\n"));
             }
             Some(s)

@@ -13,7 +13,7 @@ use super::show;
 use super::words;
 use crate::compile::instr::{Instr, Program};
 use crate::value::fmt_num;
-use crate::compile::statements::did_you_mean;
+use crate::diag::did_you_mean;
 use crate::compile::{Context, Predeclared, Source, compile_in};
 use crate::diag::{self, Code, Error, Phase};
 use crate::kinematics::{Arm, GRIP, Steps};
@@ -816,7 +816,7 @@ impl Session {
             Ok(_) => std::fs::read(file).map_err(|e| io(e.to_string())),
             Err(e) => Err(io(e.to_string())),
         };
-        let text = match bytes.and_then(|b| Source::from_bytes(file, b)) {
+        let text = match bytes.and_then(|b| crate::compile::source_from_bytes(file, b)) {
             Ok(src) => src.text,
             Err(e) => return self.fail(&e, file, ""),
         };

@@ -5,7 +5,8 @@
 //! uses, so one that would leave the limits is refused before anything moves.
 
 use crate::compile::check::kin_code;
-use crate::compile::statements::{KEYWORDS, did_you_mean};
+use crate::diag::did_you_mean;
+use crate::lang::KEYWORDS;
 use crate::diag::{Code, Error, Phase};
 use crate::kinematics::line::{Axis as LineAxis, Extent, LineSpec};
 use crate::kinematics::{Arm, ELBOW, GRIP, JointTarget, KinError, SHOULDER, Steps, WAIST};

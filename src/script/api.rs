@@ -258,9 +258,9 @@ pub(super) fn register(engine: &mut rhai::Engine, ctx: &Shared) {
             let read = host.borrow_mut().sensors();
             let s = read.map_err(|e| fail(&c, motion_error(e, "sensors()"), pos))?;
             let mut m = rhai::Map::new();
-            for (name, _) in crate::compile::statements::SENSORS {
-                let on = compile::sensor_cond(name).is_some_and(|cond| cond.holds(&s));
-                m.insert((*name).into(), Dynamic::from_bool(on));
+            for sensor in crate::machine::SENSORS {
+                let on = (sensor.cond)().holds(&s);
+                m.insert(sensor.name.into(), Dynamic::from_bool(on));
             }
             Ok(Dynamic::from_map(m))
         },

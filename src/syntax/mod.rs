@@ -274,10 +274,10 @@ fn parse_error(src: &str, e: pest::error::Error<Rule>) -> Error {
     let help = if found.starts_with('=') || found.starts_with(':') {
         "parameters are written `key=value`, with no spaces around `=`".to_string()
     } else if expected.contains(&"a name")
-        && crate::compile::statements::KEYWORDS.contains(&found.trim_matches('`'))
+        && crate::lang::KEYWORDS.contains(&found.trim_matches('`'))
     {
         format!("`{found}` is a word of the language: choose another name")
-    } else if let Some(u) = crate::compile::statements::usage_of(&first_word) {
+    } else if let Some(u) = crate::lang::usage_of(&first_word) {
         format!("usage: {u}")
     } else if expected.contains(&"the end of the script") || expected.contains(&"a new line") {
         "one statement per line: start a new line (or write `;`) before it".to_string()

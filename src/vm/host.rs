@@ -2,7 +2,7 @@
 //! an open-loop arm knows of its pose), the speed, the assumed temperature and
 //! the trace. Every motion, from the VM or from Rhai, goes through here.
 
-use crate::compile::instr::Cond;
+use crate::machine::Cond;
 use crate::kinematics::line::{Extent, Increment, LineSpec};
 use crate::kinematics::{Arm, GRIP, KinError, Pose, Steps};
 use crate::machine::{Machine, MachineError, Sensors, StepCommand, StepResult};
@@ -326,9 +326,7 @@ impl Host {
 
     /// Sensor distance for an echo count, corrected for the assumed temperature.
     pub fn echo_distance(&self, count: u32) -> f64 {
-        let s = &self.arm.profile.sonar;
-        let k = crate::machine::sim::sound_factor(self.temperature_c, s.calibrated_at_c);
-        (s.slope_mm * count as f64 + s.offset_mm) * k
+        self.arm.profile.sonar.distance_mm(count, self.temperature_c)
     }
 
     /// The sensor model the sweep analysis fits, at the assumed temperature.
@@ -380,7 +378,7 @@ impl Host {
     pub fn pose_value(&self) -> Value {
         let p = self.pose();
         let g = &self.arm.profile.geometry;
-        let hand = crate::world::geometry::Hand::new(&self.arm, &self.counters);
+        let hand = crate::kinematics::Hand::new(&self.arm, &self.counters);
         let pad = g.finger_reach_mm + hand.shift;
         let (tip_x, _) = hand.point(pad, 0.0);
         let (_, beam_z) = hand.point(pad, g.upper_beam_mm);

@@ -427,7 +427,7 @@ impl<'p> Vm<'p> {
                             let keys: Vec<&str> = m.keys().map(String::as_str).collect();
                             let mut e =
                                 self.err(pc, Code::Type, format!("the map has no field `{f}`"));
-                            e = match crate::compile::statements::did_you_mean(
+                            e = match crate::diag::did_you_mean(
                                 f,
                                 keys.iter().copied(),
                             ) {
@@ -743,7 +743,7 @@ impl<'p> Vm<'p> {
         at: &Option<Arg>,
         d: &Arg,
         bound: &Bound,
-        guard: Option<&crate::compile::instr::Cond>,
+        guard: Option<&crate::machine::Cond>,
         on_miss: Option<usize>,
         bind: Option<u16>,
     ) -> Result<Option<usize>, Error> {
@@ -751,14 +751,14 @@ impl<'p> Vm<'p> {
         let (at_key, d_key) = if horizontal { ("z", "dx") } else { ("x", "dz") };
         let at = self.opt_arg(pc, at, at_key)?;
         let d = self.arg(pc, d, d_key)?;
-        if d == 0.0 || d.abs() > crate::compile::statements::MAX_INCREMENT_MM {
+        if d == 0.0 || d.abs() > crate::lang::MAX_INCREMENT_MM {
             return Err(self
                 .err(
                     pc,
                     Code::BadParam,
                     format!(
                         "{d_key}={d} must be non-zero and at most {} mm",
-                        crate::compile::statements::MAX_INCREMENT_MM
+                        crate::lang::MAX_INCREMENT_MM
                     ),
                 )
                 .help(format!(
@@ -770,14 +770,14 @@ impl<'p> Vm<'p> {
         let extent = match bound {
             Bound::Count(a) => {
                 let n = self.arg(pc, a, "count")?;
-                if n < 0.0 || n.fract() != 0.0 || n > crate::compile::statements::MAX_COUNT {
+                if n < 0.0 || n.fract() != 0.0 || n > crate::lang::MAX_COUNT {
                     return Err(self
                         .err(
                             pc,
                             Code::BadParam,
                             format!(
                                 "count={n} must be a whole number 0…{}",
-                                crate::compile::statements::MAX_COUNT
+                                crate::lang::MAX_COUNT
                             ),
                         )
                         .help("round a computed count (`count=round(n)`), or bound the move by travel with `max=`"));

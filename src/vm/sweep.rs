@@ -316,7 +316,7 @@ fn estimate(pts: &[(f64, Option<f64>)], lo: usize, hi: usize, model: &SonarModel
 impl SonarModel {
     /// The model of a profile's sensor, at an assumed air temperature.
     pub fn new(profile: &crate::profile::Profile, temperature_c: f64) -> SonarModel {
-        let k = crate::machine::sim::sound_factor(temperature_c, profile.sonar.calibrated_at_c);
+        let k = profile.sonar.sound_factor(temperature_c);
         SonarModel {
             forward_mm: profile.geometry.sonar_forward_mm,
             half_angle_deg: profile.geometry.sonar_half_angle_deg,

@@ -11,7 +11,7 @@
 //! states the sensor and collision model; the profile's `[geometry]` gives
 //! its sizes.
 
-use crate::kinematics::{Arm, Steps};
+use crate::kinematics::{Arm, Hand, Steps};
 use crate::machine::Sensors;
 use crate::profile::Geometry;
 
@@ -257,76 +257,6 @@ impl Cone {
     }
 }
 
-/// The hand at a pose: the waist bearing, the wrist axis (its distance from
-/// the waist axis and its height), the hand's pitch, the gripper opening and
-/// the fingers' forward shift.
-#[derive(Debug, Clone, Copy)]
-pub struct Hand {
-    pub ct: f64,
-    pub st: f64,
-    pub x: f64,
-    pub h: f64,
-    /// sin and cos of the hand's pitch above level.
-    pub sp: f64,
-    pub cp: f64,
-    pub g: f64,
-    pub shift: f64,
-}
-
-impl Hand {
-    pub fn new(arm: &Arm, c: &Steps) -> Hand {
-        let p = arm.pose(c);
-        let geo = &arm.profile.geometry;
-        let open = arm.profile.home.grip_open_mm;
-        let g = p.grip_mm.max(0.0);
-        let closed = if open > 0.0 {
-            (1.0 - g / open).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        let (st, ct) = p.waist.to_radians().sin_cos();
-        let pitch = p.hand().to_radians();
-        // The hand is nearly level: skip the trigonometry (exact to 1e-12 here).
-        let (sp, cp) = if pitch.abs() < 1e-3 {
-            (pitch, 1.0 - pitch * pitch / 2.0)
-        } else {
-            pitch.sin_cos()
-        };
-        Hand {
-            ct,
-            st,
-            x: p.x,
-            h: geo.shoulder_height_mm + p.z,
-            sp,
-            cp,
-            g,
-            shift: geo.finger_forward_mm * closed,
-        }
-    }
-
-    /// A point of the hand `a` ahead of the wrist axis and `b` above it:
-    /// its distance from the waist axis (along the bearing) and its height.
-    #[inline]
-    pub fn point(&self, a: f64, b: f64) -> (f64, f64) {
-        (
-            self.x + a * self.cp - b * self.sp,
-            self.h + a * self.sp + b * self.cp,
-        )
-    }
-
-    /// The bounding box (along the bearing, and in height) of the hand's part
-    /// from `a1` to `a2` ahead of the wrist axis and `±half` about it.
-    fn band(&self, a1: f64, a2: f64, half: f64) -> ((f64, f64), (f64, f64)) {
-        // The extremes of a rotated rectangle lie at its corners.
-        let (r1, r2) = (a1 * self.cp, a2 * self.cp);
-        let (z1, z2) = (a1 * self.sp, a2 * self.sp);
-        let (dr, dz) = (half * self.sp.abs(), half * self.cp.abs());
-        (
-            (self.x + r1.min(r2) - dr, self.x + r1.max(r2) + dr),
-            (self.h + z1.min(z2) - dz, self.h + z1.max(z2) + dz),
-        )
-    }
-}
 
 /// Where the parts of the hand are at a pose, in the hand frame.
 struct Parts {

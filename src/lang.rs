@@ -1,6 +1,7 @@
-//! The statement table: every command, its words, parameters, units and
-//! ranges. The compiler checks commands against it; `:help`, completion and
-//! the "did you mean" hints read the same table.
+//! The language's words: the statement table (every command, its words,
+//! parameters, units and ranges) and the keywords. The parser's messages,
+//! the compiler's validation, `:help`, completion and the "did you mean"
+//! hints all read this one table.
 
 /// What a parameter's value means.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -312,23 +313,6 @@ pub fn find(name: &str) -> Option<&'static StatementSpec> {
     STATEMENTS.iter().find(|s| s.name == name)
 }
 
-/// Sensor names usable in conditions and expressions.
-pub static SENSORS: &[(&str, &str)] = &[
-    (
-        "light",
-        "the upper light beam between the fingers is blocked",
-    ),
-    ("clear", "the upper light beam is clear"),
-    ("light_upper", "the upper beam is blocked"),
-    ("light_lower", "the lower beam is blocked"),
-    ("clear_upper", "the upper beam is clear"),
-    ("clear_lower", "the lower beam is clear"),
-    ("touch", "either touch switch is closed"),
-    ("touch_left", "the left finger's switch is closed"),
-    ("touch_right", "the right finger's switch is closed"),
-    ("touch_both", "both touch switches are closed"),
-];
-
 /// The forms of the keyword statements, for help lines.
 pub static KEYWORD_USAGE: &[(&str, &str)] = &[
     ("let", "let name = <expr>"),
@@ -359,26 +343,6 @@ pub static KEYWORDS: &[&str] = &[
     "print", "report", "rhai", "use",
 ];
 
-/// The closest candidate within a small edit distance, for "did you mean".
-pub fn did_you_mean<'a>(
-    word: &str,
-    candidates: impl IntoIterator<Item = &'a str>,
-) -> Option<&'a str> {
-    let mut best: Option<(usize, &str)> = None;
-    for c in candidates {
-        let d = edit_distance(word, c);
-        let limit = (word.chars().count().max(c.chars().count()) / 3).max(1);
-        if d <= limit && best.is_none_or(|(bd, _)| d < bd) {
-            best = Some((d, c));
-        }
-    }
-    best.map(|(_, c)| c)
-}
-
-fn edit_distance(a: &str, b: &str) -> usize {
-    // Transpositions count as one edit: "lihgt" is one slip from "light".
-    strsim::osa_distance(a, b)
-}
 
 #[cfg(test)]
 mod tests {
@@ -387,15 +351,15 @@ mod tests {
     #[test]
     fn suggestions() {
         assert_eq!(
-            did_you_mean("hmov", STATEMENTS.iter().map(|s| s.name)),
+            crate::diag::did_you_mean("hmov", STATEMENTS.iter().map(|s| s.name)),
             Some("hmove")
         );
         assert_eq!(
-            did_you_mean("lihgt", SENSORS.iter().map(|s| s.0)),
+            crate::diag::did_you_mean("lihgt", crate::machine::SENSORS.iter().map(|s| s.name)),
             Some("light")
         );
         assert_eq!(
-            did_you_mean("zzzzzz", STATEMENTS.iter().map(|s| s.name)),
+            crate::diag::did_you_mean("zzzzzz", STATEMENTS.iter().map(|s| s.name)),
             None
         );
     }
