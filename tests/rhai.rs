@@ -14,7 +14,7 @@ use armscript::machine::Sensors;
 use armscript::machine::sim::{EmptyWorld, Environment};
 use armscript::profile::Profile;
 use armscript::run::{self, RunOptions, RunResult};
-use armscript::script::sandbox;
+use armscript::compile::rhai::sandbox;
 use armscript::value::Value;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};

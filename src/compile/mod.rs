@@ -5,9 +5,9 @@
 
 pub mod check;
 pub mod instr;
-mod rhai_code;
+pub mod rhai;
 
-pub use rhai_code::{RESULT, compile_snippet};
+pub use rhai::{RESULT, compile_snippet};
 
 use crate::diag::{Code, Error};
 use crate::kinematics::line::Axis;
@@ -147,7 +147,7 @@ pub fn compile_in(src: &Source, arm: &Arm, ctx: &Context) -> Result<Program, Err
             c.consts.insert(slot, v);
         }
     }
-    c.rhai_state.present = rhai_code::has_rhai(&ast);
+    c.rhai_state.present = rhai::has_rhai(&ast);
     c.block(&ast)?;
     c.finish_rhai()?;
     let (program, consts) = c.finish();
@@ -201,7 +201,7 @@ struct Compiler<'a> {
     assigned: HashMap<Slot, usize>,
     temps: usize,
     /// What the Rhai chunks define and what the script calls of them.
-    rhai_state: rhai_code::RhaiState,
+    rhai_state: rhai::RhaiState,
 }
 
 impl<'a> Compiler<'a> {
@@ -218,7 +218,7 @@ impl<'a> Compiler<'a> {
             consts: HashMap::new(),
             assigned: HashMap::new(),
             temps: 0,
-            rhai_state: rhai_code::RhaiState::default(),
+            rhai_state: rhai::RhaiState::default(),
         }
     }
 
@@ -643,7 +643,7 @@ impl<'a> Compiler<'a> {
             self.emit(Instr::CallRhai(name.name.clone(), args.len() as u8), sp);
             return Ok(());
         }
-        Err(rhai_code::unknown_function(&name.name, name.span, &[]))
+        Err(rhai::unknown_function(&name.name, name.span, &[]))
     }
 
     /// A sensor condition (`until light or touch`).

@@ -53,7 +53,7 @@ impl Ctx {
             Some(b) if ncc.call_level() <= 1 => self
                 .chunks
                 .get(b)
-                .and_then(|c| super::locate::file_line(c, ncc.call_position(), &self.source))
+                .and_then(|c| crate::compile::rhai::locate::file_line(c, ncc.call_position(), &self.source))
                 .unwrap_or(self.line),
             _ => self.line,
         }
@@ -200,7 +200,7 @@ pub(super) fn watch(engine: &mut rhai::Engine, ctx: &Shared, cancel: &Arc<Atomic
 
 /// The deadline of an entry that starts now.
 pub(super) fn deadline() -> Instant {
-    Instant::now() + Duration::from_secs_f64(super::sandbox::MAX_SECONDS)
+    Instant::now() + Duration::from_secs_f64(crate::compile::rhai::sandbox::MAX_SECONDS)
 }
 
 /// Register the API, `print` and `debug` on an engine.

@@ -4,8 +4,8 @@
 //! entered Rhai (the VM adds where the arm stopped). Limit trips and
 //! cancellation are named as such.
 
-use super::locate;
-use super::sandbox::*;
+use crate::compile::rhai::locate;
+use crate::compile::rhai::sandbox::*;
 use crate::compile::instr::Program;
 use crate::diag::{Code, Error, Phase};
 use rhai::EvalAltResult as E;

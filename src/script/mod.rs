@@ -5,12 +5,11 @@
 //! expressions. Rhai reaches the arm only through [`api`]: the statements it
 //! issues are compiled, checked and run like the script's own.
 
-pub mod analyse;
 mod api;
 pub mod convert;
 mod errors;
-pub mod locate;
-pub mod sandbox;
+
+use crate::compile::rhai::{locate, sandbox};
 
 use crate::compile::instr::Program;
 use crate::diag::{Code, Error, Phase};

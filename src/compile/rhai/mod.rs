@@ -7,8 +7,11 @@
 
 use super::*;
 use crate::kinematics::Steps;
-use crate::script::analyse::{self, ArmLiteral, FnInfo};
-use crate::script::{locate, sandbox};
+pub mod analyse;
+pub mod locate;
+pub mod sandbox;
+
+use analyse::{ArmLiteral, FnInfo};
 
 /// The slot a Rhai-issued command's result is bound to.
 pub const RESULT: &str = "$result";
