@@ -7,7 +7,7 @@ use armscript::compile::Source;
 use armscript::kinematics::Arm;
 use armscript::plot::{self, Scene, View};
 use armscript::profile::Profile;
-use armscript::run::{self, RunOptions};
+use armscript::runtime::{self, RunOptions};
 use armscript::world::default_world;
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
@@ -17,14 +17,14 @@ const SCRIPT: &str = "scripts/search_and_grasp.arm";
 fn pictures(c: &mut Criterion) {
     let text = std::fs::read_to_string(SCRIPT).expect("the script");
     let src = Source::new(SCRIPT, text.clone());
-    let program = run::check(&src, &Profile::rm101()).expect("it compiles");
+    let program = runtime::check(&src, &Profile::rm101()).expect("it compiles");
     let world = default_world();
     let arm = Arm::new(Profile::rm101());
-    let r = run::run_sim(&program, Box::new(world.clone()), RunOptions::default());
+    let r = runtime::run_sim(&program, Box::new(world.clone()), RunOptions::default());
     assert_eq!(r.held.as_deref(), Some("box"), "{:?}", r.error);
     c.bench_function("grasp case a: run, trace kept", |b| {
         b.iter(|| {
-            run::run_sim(
+            runtime::run_sim(
                 black_box(&program),
                 Box::new(world.clone()),
                 RunOptions::default(),

@@ -4,23 +4,23 @@
 use armscript::compile::Source;
 use armscript::machine::sim::EmptyWorld;
 use armscript::profile::Profile;
-use armscript::run::{self, RunOptions};
+use armscript::runtime::{self, RunOptions};
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 
 fn program(text: &str) -> armscript::compile::instr::Program {
-    match run::check(&Source::new("bench.arm", text), &Profile::rm101()) {
+    match runtime::check(&Source::new("bench.arm", text), &Profile::rm101()) {
         Ok(p) => p,
         Err(e) => panic!("{}", e.message),
     }
 }
 
-fn go(p: &armscript::compile::instr::Program) -> run::RunResult {
+fn go(p: &armscript::compile::instr::Program) -> runtime::RunResult {
     let opts = RunOptions {
         trace: false,
         ..RunOptions::default()
     };
-    run::run_sim(p, Box::new(EmptyWorld::default()), opts)
+    runtime::run_sim(p, Box::new(EmptyWorld::default()), opts)
 }
 
 fn benches(c: &mut Criterion) {

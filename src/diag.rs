@@ -8,6 +8,8 @@ use std::fmt;
 /// Which stage found the error; it fixes the exit code.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Phase {
+    /// A command line, or a file it names, that cannot be used: exit 64.
+    Usage,
     /// Parse, compile and static check: exit 65.
     Script,
     /// While running: exit 70.
@@ -19,6 +21,7 @@ pub enum Phase {
 impl Phase {
     pub fn exit_code(self) -> i32 {
         match self {
+            Phase::Usage => 64,
             Phase::Script => 65,
             Phase::Runtime => 70,
             Phase::Io => 74,
@@ -81,6 +84,48 @@ impl Error {
         self.file = Some((name, text));
         self
     }
+}
+
+/// An error before it has a place: what went wrong and what to do, as an
+/// operation, a parameter check or a motion reports it. The stage that knows
+/// where it happened makes it an [`Error`] with [`Problem::at`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Problem {
+    pub code: Code,
+    pub message: String,
+    pub help: String,
+}
+
+impl Problem {
+    pub fn new(code: Code, message: impl Into<String>, help: impl Into<String>) -> Problem {
+        Problem {
+            code,
+            message: message.into(),
+            help: help.into(),
+        }
+    }
+
+    /// The error in a phase, at a span, its message after `prefix`
+    /// (a statement's quote, or nothing).
+    pub fn at(self, phase: Phase, span: Span, prefix: &str) -> Error {
+        let message = if prefix.is_empty() {
+            self.message
+        } else {
+            format!("`{prefix}`: {}", self.message)
+        };
+        Error::new(phase, self.code, message)
+            .at(span)
+            .help(self.help)
+    }
+}
+
+/// A data file (a world, a profile) that cannot be used: what is wrong, and
+/// the byte range of the key or table it is about.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{message}")]
+pub struct FileError {
+    pub message: String,
+    pub span: Option<std::ops::Range<usize>>,
 }
 
 impl fmt::Display for Error {

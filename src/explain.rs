@@ -4,8 +4,8 @@
 //! tests check that it has exactly one section per [`Code`], in order, and
 //! `tests/docs.rs` runs its examples.
 
-use crate::diag::did_you_mean;
 use crate::diag::Code;
+use crate::diag::did_you_mean;
 
 /// The page, as the binary carries it.
 pub const ERRORS_MD: &str = include_str!("../docs/errors.md");

@@ -3,6 +3,10 @@
 //! the compiler's validation, `:help`, completion and the "did you mean"
 //! hints all read this one table.
 
+use crate::diag::{Code, Problem};
+use crate::profile::{Profile, Range};
+use crate::value::fmt_num;
+
 /// What a parameter's value means.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Unit {
@@ -26,15 +30,22 @@ impl Unit {
     }
 }
 
-/// One `key=value` parameter.
+/// One parameter: a `key=value`, or a statement's positional value.
 #[derive(Debug, Clone, Copy)]
 pub struct ParamSpec {
     pub name: &'static str,
     pub unit: Unit,
     pub required: bool,
-    /// Inclusive range checked where the value enters (at compile time when it
-    /// is constant, otherwise when the statement runs).
+    /// Inclusive range, checked where the value enters.
     pub range: Option<(f64, f64)>,
+    /// The range is the profile's (a limit of the drive, error A011).
+    pub profile_range: Option<fn(&Profile) -> Range>,
+    pub whole: bool,
+    pub nonzero: bool,
+    /// Help for a value outside the range (`{lo}`, `{hi}` filled in).
+    pub help: Option<&'static str>,
+    /// Help for a fraction (`{round}`: the value rounded).
+    pub whole_help: Option<&'static str>,
     pub doc: &'static str,
 }
 
@@ -44,18 +55,19 @@ const fn p(name: &'static str, unit: Unit, doc: &'static str) -> ParamSpec {
         unit,
         required: false,
         range: None,
+        profile_range: None,
+        whole: false,
+        nonzero: false,
+        help: None,
+        whole_help: None,
         doc,
     }
 }
 
 const fn req(name: &'static str, unit: Unit, doc: &'static str) -> ParamSpec {
-    ParamSpec {
-        name,
-        unit,
-        required: true,
-        range: None,
-        doc,
-    }
+    let mut s = p(name, unit, doc);
+    s.required = true;
+    s
 }
 
 const fn ranged(mut s: ParamSpec, lo: f64, hi: f64) -> ParamSpec {
@@ -63,23 +75,166 @@ const fn ranged(mut s: ParamSpec, lo: f64, hi: f64) -> ParamSpec {
     s
 }
 
+const fn whole(mut s: ParamSpec, help: &'static str) -> ParamSpec {
+    s.whole = true;
+    s.whole_help = Some(help);
+    s
+}
+
+const fn nonzero(mut s: ParamSpec) -> ParamSpec {
+    s.nonzero = true;
+    s
+}
+
+const fn helped(mut s: ParamSpec, help: &'static str) -> ParamSpec {
+    s.help = Some(help);
+    s
+}
+
+fn speed_range(p: &Profile) -> Range {
+    p.limits.speed
+}
+
+impl ParamSpec {
+    /// Check a value where it enters — the compiler on a constant, the
+    /// check on a value it knows, the VM on a run-time one: one function,
+    /// so all three say the same. `positional`: written `speed 10`, not
+    /// `key=10`.
+    pub fn check(&self, v: f64, profile: &Profile, positional: bool) -> Result<(), Problem> {
+        let u = self.unit.suffix();
+        let shown = if positional {
+            format!("{} {}{u}", self.name, fmt_num(v))
+        } else {
+            format!("{}={}{u}", self.name, fmt_num(v))
+        };
+        if self.nonzero && v == 0.0 {
+            return Err(Problem::new(
+                Code::BadParam,
+                format!("{}=0 would never move", self.name),
+                format!("give a non-zero increment, e.g. {}=5", self.name),
+            ));
+        }
+        let (range, code) = match (self.profile_range, self.range) {
+            (Some(f), _) => {
+                let r = f(profile);
+                (Some((r.0, r.1)), Code::Limit)
+            }
+            (None, r) => (r, Code::BadParam),
+        };
+        if let Some((lo, hi)) = range
+            && !(lo..=hi).contains(&v)
+        {
+            let help = match self.help {
+                Some(h) => h
+                    .replace("{lo}", &fmt_num(lo))
+                    .replace("{hi}", &fmt_num(hi)),
+                None => range_help(self.name, self.doc, u, v, lo, hi),
+            };
+            return Err(Problem::new(
+                code,
+                format!("{shown} is outside {}…{}{u}", fmt_num(lo), fmt_num(hi)),
+                help,
+            ));
+        }
+        if self.whole && v.fract() != 0.0 {
+            let help = self
+                .whole_help
+                .unwrap_or("round it, e.g. `{name}=round(n)`")
+                .replace("{round}", &fmt_num(v.round().max(1.0)))
+                .replace("{name}", self.name);
+            return Err(Problem::new(
+                Code::BadParam,
+                format!("{shown} is not a whole number"),
+                help,
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The help of a value outside a parameter's range: the range, the value
+/// and how far past the limit it is.
+fn range_help(name: &str, doc: &str, unit: &str, x: f64, lo: f64, hi: f64) -> String {
+    let (past, side, limit) = if x > hi {
+        (x - hi, "upper", hi)
+    } else {
+        (lo - x, "lower", lo)
+    };
+    format!(
+        "`{name}` ({doc}) takes {}…{}{unit}; {}{unit} is {}{unit} past the {side} limit {}{unit}",
+        fmt_num(lo),
+        fmt_num(hi),
+        fmt_num(x),
+        fmt_num(past),
+        fmt_num(limit)
+    )
+}
+
 /// The positional part of a command.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy)]
 pub enum Positional {
     None,
     /// One of these words, required.
     Word(&'static [&'static str]),
     /// One of these words, optional.
     OptWord(&'static [&'static str]),
-    /// A number (expression), required.
-    Value(Unit, Option<(f64, f64)>),
+    /// A number (expression), required unless the statement says otherwise.
+    Value(ParamSpec),
     /// Any expression (a message), required.
     Message,
 }
 
+/// Declares the statement kinds, in the order of [`STATEMENTS`]: adding one
+/// here without its table entry, its lowering, its planning and its running
+/// fails to compile (see docs/architecture.md, "Adding a statement").
+macro_rules! kinds {
+    ($($kind:ident),* $(,)?) => {
+        /// The kind of a statement of the table.
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+        pub enum Kind { $($kind),* }
+        impl Kind {
+            /// Every kind, in table order.
+            pub const ALL: &'static [Kind] = &[$(Kind::$kind),*];
+        }
+    };
+}
+
+kinds!(
+    Home,
+    Joints,
+    Move,
+    HMove,
+    VMove,
+    Turn,
+    Grip,
+    Sweep,
+    Range,
+    Speed,
+    Temperature,
+    Fail
+);
+
+impl Kind {
+    /// Its table entry.
+    pub fn spec(self) -> &'static StatementSpec {
+        &STATEMENTS[self as usize]
+    }
+}
+
+// Every kind has its entry, at its own index.
+const _: () = {
+    assert!(STATEMENTS.len() == Kind::ALL.len());
+    let mut i = 0;
+    while i < STATEMENTS.len() {
+        assert!(STATEMENTS[i].kind as usize == i);
+        i += 1;
+    }
+};
+
 /// A command of the language.
 #[derive(Debug, Clone, Copy)]
 pub struct StatementSpec {
+    pub kind: Kind,
     pub name: &'static str,
     pub usage: &'static str,
     pub summary: &'static str,
@@ -91,16 +246,34 @@ pub struct StatementSpec {
     pub bind: bool,
 }
 
+impl StatementSpec {
+    /// A parameter by name, the positional value's included.
+    pub fn param(&'static self, name: &str) -> Option<&'static ParamSpec> {
+        match &self.positional {
+            Positional::Value(p) if p.name == name => Some(p),
+            _ => self.params.iter().find(|p| p.name == name),
+        }
+    }
+}
+
+/// The help of a temperature outside the range a host may assume.
+pub const TEMPERATURE_HELP: &str =
+    "give the air temperature in °C, within {lo}…{hi} (the paper calibrated at 31 °C)";
+
 /// Largest number of increments one straight move may have.
-pub const MAX_COUNT: f64 = 100_000.0;
+pub const MAX_COUNT: f64 = crate::motion::MAX_INCREMENTS as f64;
 /// Largest straight increment, mm.
 pub const MAX_INCREMENT_MM: f64 = 50.0;
 const LEN: f64 = 10_000.0;
 
 pub const BOUNDS_H: &[&str] = &["count", "max", "to"];
 
+const COUNT_HELP: &str =
+    "`count=` is a number of increments, e.g. count={round}; to stop after a distance, use `max=`";
+
 pub static STATEMENTS: &[StatementSpec] = &[
     StatementSpec {
+        kind: Kind::Home,
         name: "home",
         usage: "home",
         summary: "point-to-point to the profile's home pose (RM-101: waist 0°, shoulder 45°, elbow 45°, hand level, gripper open)",
@@ -111,6 +284,7 @@ pub static STATEMENTS: &[StatementSpec] = &[
         bind: false,
     },
     StatementSpec {
+        kind: Kind::Joints,
         name: "joints",
         usage: "joints [waist=<deg>] [shoulder=<deg>] [elbow=<deg>]",
         summary: "point-to-point to absolute joint angles (theta1, theta2, theta3); the wrist keeps the hand level",
@@ -129,6 +303,7 @@ pub static STATEMENTS: &[StatementSpec] = &[
         bind: false,
     },
     StatementSpec {
+        kind: Kind::Move,
         name: "move",
         usage: "move x=<mm> z=<mm> [waist=<deg>]",
         summary: "point-to-point to a wrist position relative to the shoulder axis (inverse kinematics), hand level",
@@ -147,6 +322,7 @@ pub static STATEMENTS: &[StatementSpec] = &[
         bind: false,
     },
     StatementSpec {
+        kind: Kind::HMove,
         name: "hmove",
         usage: "hmove [z=<mm>] dx=<mm> (count=<n> | max=<mm> | to=<mm>) [until <condition>] [else { … }]",
         summary: "straight horizontal wrist move at height z by the paper's method (3.5)-(3.9)",
@@ -161,15 +337,18 @@ pub static STATEMENTS: &[StatementSpec] = &[
                 -LEN,
                 LEN,
             ),
-            ranged(
+            nonzero(ranged(
                 req("dx", Unit::Mm, "increment along X; negative moves back"),
                 -MAX_INCREMENT_MM,
                 MAX_INCREMENT_MM,
-            ),
-            ranged(
-                p("count", Unit::Count, "number of increments"),
-                0.0,
-                MAX_COUNT,
+            )),
+            whole(
+                ranged(
+                    p("count", Unit::Count, "number of increments"),
+                    0.0,
+                    MAX_COUNT,
+                ),
+                COUNT_HELP,
             ),
             ranged(p("max", Unit::Mm, "travel bound"), 0.0, LEN),
             ranged(p("to", Unit::Mm, "end X"), -LEN, LEN),
@@ -179,12 +358,13 @@ pub static STATEMENTS: &[StatementSpec] = &[
         bind: true,
     },
     StatementSpec {
+        kind: Kind::VMove,
         name: "vmove",
         usage: "vmove up|down dz=<mm> [x=<mm>] (count=<n> | max=<mm> | to=<mm>) [until <condition>] [else { … }]",
         summary: "straight vertical wrist move at distance x by the paper's method (3.10)-(3.13)",
         positional: Positional::Word(&["up", "down"]),
         params: &[
-            ranged(
+            nonzero(ranged(
                 req(
                     "dz",
                     Unit::Mm,
@@ -192,7 +372,7 @@ pub static STATEMENTS: &[StatementSpec] = &[
                 ),
                 0.0,
                 MAX_INCREMENT_MM,
-            ),
+            )),
             ranged(
                 p(
                     "x",
@@ -202,10 +382,13 @@ pub static STATEMENTS: &[StatementSpec] = &[
                 -LEN,
                 LEN,
             ),
-            ranged(
-                p("count", Unit::Count, "number of increments"),
-                0.0,
-                MAX_COUNT,
+            whole(
+                ranged(
+                    p("count", Unit::Count, "number of increments"),
+                    0.0,
+                    MAX_COUNT,
+                ),
+                COUNT_HELP,
             ),
             ranged(p("max", Unit::Mm, "travel bound"), 0.0, LEN),
             ranged(p("to", Unit::Mm, "end Z"), -LEN, LEN),
@@ -215,6 +398,7 @@ pub static STATEMENTS: &[StatementSpec] = &[
         bind: true,
     },
     StatementSpec {
+        kind: Kind::Turn,
         name: "turn",
         usage: "turn <deg> | turn by=<deg>",
         summary: "turn the waist to an absolute angle, or by an amount",
@@ -232,19 +416,23 @@ pub static STATEMENTS: &[StatementSpec] = &[
         bind: false,
     },
     StatementSpec {
+        kind: Kind::Grip,
         name: "grip",
         usage: "grip open | grip until touch [max=<steps>] | grip width=<mm>",
         summary: "open the gripper, close it until both touch switches close (`touch` here means both; name one switch, or `touch_left or touch_right`, to stop at the first), or set its opening",
         positional: Positional::OptWord(&["open"]),
         params: &[
-            ranged(
-                p(
-                    "max",
-                    Unit::Steps,
-                    "most closing steps (default: fully closed)",
+            whole(
+                ranged(
+                    p(
+                        "max",
+                        Unit::Steps,
+                        "most closing steps (default: fully closed)",
+                    ),
+                    0.0,
+                    100_000.0,
                 ),
-                0.0,
-                100_000.0,
+                "`max=` is a number of motor steps: round it, e.g. max={round}",
             ),
             ranged(p("width", Unit::Mm, "gripper opening"), 0.0, LEN),
         ],
@@ -253,6 +441,7 @@ pub static STATEMENTS: &[StatementSpec] = &[
         bind: false,
     },
     StatementSpec {
+        kind: Kind::Sweep,
         name: "sweep",
         usage: "sweep [from=<deg>] [to=<deg>] step=<deg> [-> name]",
         summary: "turn the waist in steps, ranging at each; the result holds the profile, the nearest direction and distance, the nearest object's edges and centre, and its fitted direction, distance, width and shape",
@@ -267,6 +456,7 @@ pub static STATEMENTS: &[StatementSpec] = &[
         bind: true,
     },
     StatementSpec {
+        kind: Kind::Range,
         name: "range",
         usage: "range [-> name]",
         summary: "one ultrasonic reading in the waist's direction",
@@ -277,26 +467,45 @@ pub static STATEMENTS: &[StatementSpec] = &[
         bind: true,
     },
     StatementSpec {
+        kind: Kind::Speed,
         name: "speed",
         usage: "speed <n>",
         summary: "the speed setting sent with every step command (the paper's first field, 10)",
-        positional: Positional::Value(Unit::Plain, None),
+        positional: Positional::Value(whole(
+            helped(
+                ParamSpec {
+                    profile_range: Some(speed_range),
+                    ..p("speed", Unit::Plain, "the speed setting")
+                },
+                "give a whole number {lo}…{hi} (the profile's `limits.speed`; the paper's runs use 10)",
+            ),
+            "give a whole number {round} (the profile's `limits.speed`; the paper's runs use 10)",
+        )),
         params: &[],
         one_of: &[],
         until: false,
         bind: false,
     },
     StatementSpec {
+        kind: Kind::Temperature,
         name: "temperature",
         usage: "temperature <deg C>",
         summary: "the air temperature the host assumes for the speed-of-sound correction",
-        positional: Positional::Value(Unit::Celsius, Some((-40.0, 60.0))),
+        positional: Positional::Value(helped(
+            ranged(
+                p("temperature", Unit::Celsius, "the assumed air temperature"),
+                -40.0,
+                60.0,
+            ),
+            TEMPERATURE_HELP,
+        )),
         params: &[],
         one_of: &[],
         until: false,
         bind: false,
     },
     StatementSpec {
+        kind: Kind::Fail,
         name: "fail",
         usage: "fail <message>",
         summary: "stop the run with a runtime error (exit 70) saying the message and where the arm is; join text and numbers with `+`",
@@ -342,7 +551,6 @@ pub static KEYWORDS: &[&str] = &[
     "let", "param", "if", "else", "repeat", "while", "until", "and", "or", "not", "true", "false",
     "print", "report", "rhai", "use",
 ];
-
 
 #[cfg(test)]
 mod tests {

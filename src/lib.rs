@@ -6,16 +6,18 @@
 // size does not matter.
 #![allow(clippy::result_large_err)]
 
+pub mod cli;
 pub mod compile;
 pub mod diag;
 pub mod explain;
 pub mod kinematics;
 pub mod lang;
 pub mod machine;
+pub mod motion;
 pub mod plot;
 pub mod profile;
 pub mod repl;
-pub mod run;
+pub mod runtime;
 pub mod script;
 pub mod source;
 pub mod syntax;

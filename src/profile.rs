@@ -287,12 +287,7 @@ impl Profile {
 }
 
 /// A profile file that could not be read.
-#[derive(Debug, Clone, thiserror::Error)]
-#[error("{message}")]
-pub struct ProfileError {
-    pub message: String,
-    pub span: Option<std::ops::Range<usize>>,
-}
+pub type ProfileError = crate::diag::FileError;
 
 #[cfg(test)]
 mod tests {

@@ -50,17 +50,19 @@ impl Value {
             v => v.to_string(),
         }
     }
+}
 
-    /// As JSON, for `--json` and the report.
-    pub fn to_json(&self) -> serde_json::Value {
-        use serde_json::Value as J;
+/// Values as JSON (`--json`): nil and non-finite numbers are null.
+impl serde::Serialize for Value {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         match self {
-            Value::Nil => J::Null,
-            Value::Num(n) => serde_json::Number::from_f64(*n).map_or(J::Null, J::Number),
-            Value::Bool(b) => J::Bool(*b),
-            Value::Str(s) => J::String(s.to_string()),
-            Value::List(l) => J::Array(l.iter().map(Value::to_json).collect()),
-            Value::Map(m) => J::Object(m.iter().map(|(k, v)| (k.clone(), v.to_json())).collect()),
+            Value::Nil => s.serialize_none(),
+            Value::Num(n) if n.is_finite() => s.serialize_f64(*n),
+            Value::Num(_) => s.serialize_none(),
+            Value::Bool(b) => s.serialize_bool(*b),
+            Value::Str(t) => s.serialize_str(t),
+            Value::List(l) => s.collect_seq(l.iter()),
+            Value::Map(m) => s.collect_map(m.iter()),
         }
     }
 }
@@ -223,5 +225,247 @@ pub fn fmt_num(v: f64) -> String {
         format!("{}", v as i64)
     } else {
         format!("{v}")
+    }
+}
+
+/// The operations of the expression language on values, pure: the VM runs
+/// them, and the check runs them on the values it knows. A failure is a
+/// [`Problem`]; the caller says where it happened.
+pub mod ops {
+    use super::{BinOp, Builtin, Value};
+    use crate::diag::{Code, Problem, did_you_mean};
+    use std::rc::Rc;
+
+    fn type_error(message: String, help: &str) -> Problem {
+        Problem::new(Code::Type, message, help)
+    }
+
+    /// A value that must be a finite number; `what` names it for the message
+    /// (made only on failure: this runs for every operand).
+    pub fn number(v: &Value, what: impl FnOnce() -> String) -> Result<f64, Problem> {
+        match v {
+            Value::Num(n) if n.is_finite() => Ok(*n),
+            Value::Num(n) => Err(type_error(
+                format!("{} is {n}, not a finite number", what()),
+                "check the arithmetic that computed it",
+            )),
+            Value::Nil => Err(type_error(
+                format!("{} has no value", what()),
+                "give a `param` without a default a value with `--set name=value`; \
+                 a `range` with no echo has no `distance`: test `r.found` first",
+            )),
+            Value::Str(_) => Err(type_error(
+                format!("{} must be a number, not a string ({v})", what()),
+                "write numbers without quotes: `5`, not `\"5\"`",
+            )),
+            other => Err(type_error(
+                format!(
+                    "{} must be a number, not {} ({other})",
+                    what(),
+                    other.type_name()
+                ),
+                "use a number here (a map's number is a field, e.g. `r.distance`)",
+            )),
+        }
+    }
+
+    /// A condition's value.
+    pub fn truthy(v: &Value) -> Result<bool, Problem> {
+        match v {
+            Value::Bool(b) => Ok(*b),
+            other => Err(type_error(
+                format!(
+                    "a condition must be true or false, not {} ({other})",
+                    other.type_name()
+                ),
+                "compare the value to make a condition, e.g. `if n > 0 { … }`",
+            )),
+        }
+    }
+
+    pub fn neg(v: &Value) -> Result<Value, Problem> {
+        Ok(Value::Num(-number(v, || "the operand of `-`".into())?))
+    }
+
+    pub fn not(v: &Value) -> Result<Value, Problem> {
+        Ok(Value::Bool(!truthy(v)?))
+    }
+
+    /// `a op b` (`and` and `or` are jumps, never here).
+    pub fn binary(op: BinOp, a: &Value, b: &Value) -> Result<Value, Problem> {
+        use BinOp::*;
+        Ok(match op {
+            Eq => Value::Bool(a == b),
+            Ne => Value::Bool(a != b),
+            Add if matches!((a, b), (Value::Str(_), _) | (_, Value::Str(_))) => {
+                Value::Str(Rc::from(format!("{a}{b}").as_str()))
+            }
+            _ => {
+                let what = || format!("the operands of `{}`", op.symbol());
+                let x = number(a, what)?;
+                let y = number(b, what)?;
+                let r = match op {
+                    Add => x + y,
+                    Sub => x - y,
+                    Mul => x * y,
+                    Div | Rem if y == 0.0 => {
+                        return Err(type_error(
+                            "division by zero".into(),
+                            "test the divisor first, e.g. `if a != 0 { … }`",
+                        ));
+                    }
+                    Div => x / y,
+                    Rem => x % y,
+                    Lt => return Ok(Value::Bool(x < y)),
+                    Le => return Ok(Value::Bool(x <= y)),
+                    Gt => return Ok(Value::Bool(x > y)),
+                    Ge => return Ok(Value::Bool(x >= y)),
+                    Eq | Ne | And | Or => {
+                        return Err(type_error(
+                            format!("`{}` is not an arithmetic operator", op.symbol()),
+                            "please report this with the script",
+                        ));
+                    }
+                };
+                if !r.is_finite() {
+                    return Err(type_error(
+                        format!(
+                            "{} {} {} overflows",
+                            Value::Num(x),
+                            op.symbol(),
+                            Value::Num(y)
+                        ),
+                        "numbers stop at about ±1.8e308: look for a value that grows without end",
+                    ));
+                }
+                Value::Num(r)
+            }
+        })
+    }
+
+    /// `base.f`.
+    pub fn field(base: &Value, f: &str) -> Result<Value, Problem> {
+        match base {
+            Value::Map(m) => m.get(f).cloned().ok_or_else(|| {
+                let keys: Vec<&str> = m.keys().map(String::as_str).collect();
+                let help = match did_you_mean(f, keys.iter().copied()) {
+                    Some(k) => format!("did you mean `{k}`?"),
+                    None => format!("its fields are: {}", keys.join(", ")),
+                };
+                Problem::new(Code::Type, format!("the map has no field `{f}`"), help)
+            }),
+            other => Err(type_error(
+                format!("`.{f}` needs a map, not {}", other.type_name()),
+                "fields belong to maps: `pose`, and results bound with `-> name`",
+            )),
+        }
+    }
+
+    /// `base[i]`.
+    pub fn index(base: &Value, i: &Value) -> Result<Value, Problem> {
+        match (base, i) {
+            (Value::List(l), Value::Num(n)) => {
+                if n.fract() != 0.0 || *n < 0.0 || *n as usize >= l.len() {
+                    let help = match l.len() {
+                        0 => "the list is empty: test `len(xs) > 0` first".to_string(),
+                        n => format!(
+                            "a list of {n} is indexed 0…{}: the first is `[0]`, the last `[len(xs) - 1]`",
+                            n - 1
+                        ),
+                    };
+                    return Err(Problem::new(
+                        Code::Type,
+                        format!("index {i} is outside the list (length {})", l.len()),
+                        help,
+                    ));
+                }
+                Ok(l[*n as usize].clone())
+            }
+            (Value::Map(m), Value::Str(k)) => Ok(m.get(&**k).cloned().unwrap_or(Value::Nil)),
+            _ => Err(type_error(
+                format!("cannot index {} with {}", base.type_name(), i.type_name()),
+                "index a list with a whole number (`xs[0]`), a map with a string (`m[\"x\"]`)",
+            )),
+        }
+    }
+
+    /// A built-in function's result (the compiler checked the arity).
+    pub fn builtin(f: Builtin, args: &[Value]) -> Result<Value, Problem> {
+        let name = f.name();
+        let Some(first) = args.first() else {
+            return Err(type_error(
+                format!("{name}() needs an argument"),
+                "please report this with the script",
+            ));
+        };
+        if f == Builtin::Len {
+            return Ok(Value::Num(match first {
+                Value::List(l) => l.len() as f64,
+                Value::Map(m) => m.len() as f64,
+                Value::Str(s) => s.chars().count() as f64,
+                other => {
+                    return Err(type_error(
+                        format!(
+                            "len() needs a list, map or string, not {}",
+                            other.type_name()
+                        ),
+                        "`len` counts the items of a list or map, or the characters of a string",
+                    ));
+                }
+            }));
+        }
+        let mut xs = Vec::with_capacity(args.len());
+        for (i, a) in args.iter().enumerate() {
+            xs.push(number(a, || format!("argument {} of {name}()", i + 1))?);
+        }
+        let x = xs[0];
+        let y = xs.get(1).copied().unwrap_or(0.0);
+        let domain = |ok: bool| -> Result<(), Problem> {
+            if ok {
+                Ok(())
+            } else {
+                Err(type_error(
+                    format!("{name}({x}) is undefined"),
+                    match name {
+                        "sqrt" => "`sqrt` needs a number ≥ 0",
+                        _ => "`asin` and `acos` need a number within -1…1",
+                    },
+                ))
+            }
+        };
+        let r = match f {
+            Builtin::Abs => x.abs(),
+            Builtin::Sqrt => {
+                domain(x >= 0.0)?;
+                x.sqrt()
+            }
+            Builtin::Sin => x.to_radians().sin(),
+            Builtin::Cos => x.to_radians().cos(),
+            Builtin::Tan => x.to_radians().tan(),
+            Builtin::Asin => {
+                domain((-1.0..=1.0).contains(&x))?;
+                x.asin().to_degrees()
+            }
+            Builtin::Acos => {
+                domain((-1.0..=1.0).contains(&x))?;
+                x.acos().to_degrees()
+            }
+            Builtin::Atan => x.atan().to_degrees(),
+            Builtin::Atan2 => x.atan2(y).to_degrees(),
+            Builtin::Hypot => x.hypot(y),
+            Builtin::Min => xs.iter().copied().fold(f64::INFINITY, f64::min),
+            Builtin::Max => xs.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+            Builtin::Round => x.round(),
+            Builtin::Floor => x.floor(),
+            Builtin::Ceil => x.ceil(),
+            Builtin::Len => 0.0,
+        };
+        if !r.is_finite() {
+            return Err(type_error(
+                format!("{name}() gave {r}"),
+                "the result is too large for a number: check the argument",
+            ));
+        }
+        Ok(Value::Num(r))
     }
 }

@@ -15,7 +15,7 @@ use armscript::compile::Source;
 use armscript::kinematics::Arm;
 use armscript::plot::Scene;
 use armscript::profile::Profile;
-use armscript::run::{self, RunOptions};
+use armscript::runtime::{self, RunOptions};
 use armscript::world::World;
 use base64::Engine as _;
 use serde_json::{Value, json};
@@ -259,8 +259,8 @@ fn the_replay_page_plays_the_run_in_chromium() {
     let world =
         World::from_toml(&std::fs::read_to_string("scripts/worlds/can-53.toml").expect("world"))
             .expect("a world");
-    let program = run::check(&src, &Profile::rm101()).expect("checks");
-    let result = run::run_sim(&program, Box::new(world.clone()), RunOptions::default());
+    let program = runtime::check(&src, &Profile::rm101()).expect("checks");
+    let result = runtime::run_sim(&program, Box::new(world.clone()), RunOptions::default());
     let arm = Arm::new(Profile::rm101());
     let scene = Scene::new(&arm, &world, &result);
     let last = scene.len() - 1;
@@ -376,7 +376,7 @@ fn the_replay_page_plays_the_run_in_chromium() {
     let fired = result
         .events
         .iter()
-        .find(|e| matches!(e.kind, armscript::vm::host::EventKind::Fired(_)))
+        .find(|e| matches!(e.kind, armscript::motion::record::EventKind::Fired(_)))
         .expect("the grasp met a condition");
     b.js(&format!(
         "document.querySelectorAll('#events li')[{}].click(); return 0",

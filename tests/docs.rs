@@ -23,7 +23,7 @@
 
 use armscript::compile::Source;
 use armscript::profile::Profile;
-use armscript::run::{self, RunOptions};
+use armscript::runtime::{self, RunOptions};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -106,7 +106,7 @@ fn run_arm(b: &Fence) -> Result<(bool, String), String> {
     let name = b.value("file").unwrap_or("example.arm");
     let src = Source::new(name, b.code.clone()).with_dir(Path::new(ROOT).join("docs"));
     let render = |e: &armscript::diag::Error| armscript::diag::render(e, &src.name, &src.text);
-    let program = match run::check(&src, &Profile::rm101()) {
+    let program = match runtime::check(&src, &Profile::rm101()) {
         Ok(p) => p,
         Err(e) => return Ok((true, render(&e))),
     };
@@ -125,16 +125,16 @@ fn run_arm(b: &Fence) -> Result<(bool, String), String> {
             )
         }
     };
-    let printed = run::Captured::default();
+    let printed = runtime::Captured::default();
     let opts = RunOptions {
         output: Box::new(printed.clone()),
         ..RunOptions::default()
     };
-    let r = run::run_sim(&program, world, opts);
+    let r = runtime::run_sim(&program, world, opts);
     let printed = printed.text();
     // With `--trace -` the trace and the report go to stdout, `print` to stderr.
     let mut out = if b.flag("trace") {
-        let mut o = run::trace_csv(&r.trace);
+        let mut o = runtime::trace_csv(&r.trace);
         o.push_str(&r.report_text());
         o.push_str(&printed);
         o

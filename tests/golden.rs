@@ -10,8 +10,8 @@
 use armscript::compile::Source;
 use armscript::diag;
 use armscript::profile::Profile;
-use armscript::run::{self, RunOptions};
-use armscript::vm::Limits;
+use armscript::runtime::{self, RunOptions};
+use armscript::vm::Budgets;
 use armscript::world::World;
 use std::path::Path;
 
@@ -22,14 +22,15 @@ fn source(path: &Path) -> Result<Source, diag::Error> {
         .unwrap_or(path)
         .display()
         .to_string();
-    Ok(armscript::compile::source_from_bytes(name, bytes)?.with_dir(path.parent().expect("has a folder")))
+    Ok(armscript::compile::source_from_bytes(name, bytes)?
+        .with_dir(path.parent().expect("has a folder")))
 }
 
 fn opts() -> RunOptions {
     RunOptions {
-        limits: Limits {
+        budgets: Budgets {
             max_instructions: 1_000_000,
-            ..Limits::default()
+            ..Budgets::default()
         },
         ..RunOptions::default()
     }
@@ -48,13 +49,13 @@ fn world_for(path: &Path) -> World {
 /// Compile and run a script that must succeed; returns (disassembly, trace CSV + report).
 fn compile_and_run(path: &Path) -> (String, String) {
     let src = source(path).expect("UTF-8");
-    let program = run::check(&src, &Profile::rm101())
+    let program = runtime::check(&src, &Profile::rm101())
         .unwrap_or_else(|e| panic!("{}", diag::render(&e, &src.name, &src.text)));
-    let r = run::run_sim(&program, Box::new(world_for(path)), opts());
+    let r = runtime::run_sim(&program, Box::new(world_for(path)), opts());
     if let Some(e) = &r.error {
         panic!("{}", diag::render(e, &src.name, &src.text));
     }
-    let mut out = run::trace_csv(&r.trace);
+    let mut out = runtime::trace_csv(&r.trace);
     for (k, v) in &r.report {
         out.push_str(&format!("report {k} = {v}\n"));
     }
@@ -106,7 +107,7 @@ fn errors() {
                 return;
             }
         };
-        let rendered = match run::check(&src, &Profile::rm101()) {
+        let rendered = match runtime::check(&src, &Profile::rm101()) {
             Err(e) => {
                 teaches(&src.name, &e);
                 format!(
@@ -116,7 +117,7 @@ fn errors() {
                 )
             }
             Ok(program) => {
-                let r = run::run_sim(&program, Box::new(world_for(path)), opts());
+                let r = runtime::run_sim(&program, Box::new(world_for(path)), opts());
                 let e = r
                     .error
                     .unwrap_or_else(|| panic!("{} ran without an error", src.name));

@@ -6,7 +6,7 @@
 use armscript::compile::Source;
 use armscript::diag::Phase;
 use armscript::profile::Profile;
-use armscript::run::{self, RunOptions, RunResult};
+use armscript::runtime::{self, RunOptions, RunResult};
 use armscript::value::Value;
 use armscript::world::{Object, Shape, World};
 use proptest::strategy::{Strategy, ValueTree};
@@ -16,7 +16,7 @@ const SCRIPT: &str = "scripts/search_and_grasp.arm";
 
 fn program() -> armscript::compile::instr::Program {
     let text = std::fs::read_to_string(SCRIPT).unwrap();
-    run::check(&Source::new(SCRIPT, text), &Profile::rm101()).unwrap()
+    runtime::check(&Source::new(SCRIPT, text), &Profile::rm101()).unwrap()
 }
 
 fn grasp(p: &armscript::compile::instr::Program, w: World, sets: &[(&str, f64)]) -> RunResult {
@@ -28,7 +28,7 @@ fn grasp(p: &armscript::compile::instr::Program, w: World, sets: &[(&str, f64)])
         trace: false,
         ..RunOptions::default()
     };
-    run::run_sim(p, Box::new(w), opts)
+    runtime::run_sim(p, Box::new(w), opts)
 }
 
 fn report(r: &RunResult, key: &str) -> f64 {
@@ -186,7 +186,7 @@ fn the_fit_finds_a_cans_centre_and_near_face_better_than_the_mean_of_two_edges()
         sweep from=wide.left_edge - 5 to=wide.right_edge + 5 step=0.8 -> local\n\
         report centre=local.centre nearest=local.nearest_distance \
         direction=local.direction distance=local.distance width=local.width\n";
-    let p = run::check(&Source::new("sweep.arm", text), &Profile::rm101()).unwrap();
+    let p = runtime::check(&Source::new("sweep.arm", text), &Profile::rm101()).unwrap();
     let rng = TestRng::from_seed(RngAlgorithm::ChaCha, &[5; 32]);
     let mut runner = TestRunner::new_with_rng(Config::default(), rng);
     let (mut paper, mut ours) = ((0.0f64, 0.0f64), (0.0f64, 0.0f64, 0.0f64));
@@ -324,7 +324,7 @@ fn the_simulators_fast_path_changes_nothing() {
                 sets: vec![("air".into(), Value::Num(t))],
                 ..RunOptions::default()
             };
-            run::run_on(&p, Box::new(sim), opts)
+            runtime::run_on(&p, Box::new(sim), opts)
         };
         let (fast, slow) = (on(armscript::machine::sim::CHUNK), on(1));
         assert_eq!(fast.trace, slow.trace, "{w:?}");

@@ -4,7 +4,7 @@
 
 use armscript::compile::Source;
 use armscript::profile::Profile;
-use armscript::run::{self, RunOptions, RunResult};
+use armscript::runtime::{self, RunOptions, RunResult};
 use armscript::world::World;
 
 fn run(script: &str, world: &str) -> (RunResult, World) {
@@ -12,13 +12,13 @@ fn run(script: &str, world: &str) -> (RunResult, World) {
     let path = format!("{root}/scripts/{script}");
     let text = std::fs::read_to_string(&path).expect("script exists");
     let src = Source::new(path, text).with_dir(format!("{root}/scripts"));
-    let program = run::check(&src, &Profile::rm101()).expect("compiles");
+    let program = runtime::check(&src, &Profile::rm101()).expect("compiles");
     let w = World::from_toml(
         &std::fs::read_to_string(format!("{root}/scripts/worlds/{world}.toml")).expect("world"),
     )
     .expect("valid world");
     (
-        run::run_sim(&program, Box::new(w.clone()), RunOptions::default()),
+        runtime::run_sim(&program, Box::new(w.clone()), RunOptions::default()),
         w,
     )
 }

@@ -7,11 +7,11 @@ use armscript::compile::Source;
 use armscript::machine::scripted::Scripted;
 use armscript::machine::{interpolate, ticks};
 use armscript::profile::Profile;
-use armscript::run::{self, RunOptions, RunResult};
+use armscript::runtime::{self, RunOptions, RunResult};
 
 fn run_with(src: &str, machine: Scripted) -> RunResult {
-    let program = run::check(&Source::new("t.arm", src), &Profile::rm101()).expect("compiles");
-    run::run_on(&program, Box::new(machine), RunOptions::default())
+    let program = runtime::check(&Source::new("t.arm", src), &Profile::rm101()).expect("compiles");
+    runtime::run_on(&program, Box::new(machine), RunOptions::default())
 }
 
 fn report(r: &RunResult, key: &str) -> String {

@@ -3,15 +3,15 @@
 //! field, and the angle, X and Z columns of Figure 9 (method.md §3).
 
 use armscript::compile::Source;
+use armscript::motion::record::TraceRow;
 use armscript::profile::{Profile, WristTracking};
-use armscript::run::{self, RunOptions};
-use armscript::vm::host::TraceRow;
+use armscript::runtime::{self, RunOptions};
 
 fn trace(script: &str, profile: Profile) -> Vec<TraceRow> {
     let path = format!("{}/scripts/{script}", env!("CARGO_MANIFEST_DIR"));
     let text = std::fs::read_to_string(&path).expect("script exists");
-    let program = run::check(&Source::new(path, text), &profile).expect("compiles");
-    let r = run::run_sim(
+    let program = runtime::check(&Source::new(path, text), &profile).expect("compiles");
+    let r = runtime::run_sim(
         &program,
         Box::new(armscript::world::World::default()),
         RunOptions {

@@ -4,10 +4,10 @@
 
 use armscript::compile::Source;
 use armscript::kinematics::Arm;
+use armscript::motion::record::EventKind;
 use armscript::plot::{self, Scene, View};
 use armscript::profile::Profile;
-use armscript::run::{self, RunOptions, RunResult};
-use armscript::vm::host::EventKind;
+use armscript::runtime::{self, RunOptions, RunResult};
 use armscript::world::World;
 
 fn world(path: &str) -> World {
@@ -17,8 +17,8 @@ fn world(path: &str) -> World {
 fn grasp(w: &World) -> RunResult {
     let text = std::fs::read_to_string("scripts/search_and_grasp.arm").expect("script");
     let src = Source::new("search_and_grasp.arm", text);
-    let program = run::check(&src, &Profile::rm101()).expect("checks");
-    let r = run::run_sim(&program, Box::new(w.clone()), RunOptions::default());
+    let program = runtime::check(&src, &Profile::rm101()).expect("checks");
+    let r = runtime::run_sim(&program, Box::new(w.clone()), RunOptions::default());
     assert!(r.error.is_none(), "{:?}", r.error);
     assert_eq!(r.sweeps.len(), 2, "wide and local sweeps kept");
     r
@@ -138,17 +138,7 @@ fn events_mark_the_sensors() {
     // Case a's top is below the beam at shoulder height: down until the
     // beam is blocked, up until it clears, then the grip until both touch.
     assert_eq!(fired, ["light", "clear", "touch_both"]);
-    let readings: usize = r
-        .sweeps
-        .iter()
-        .map(|s| match s {
-            armscript::value::Value::Map(m) => match m.get("profile") {
-                Some(armscript::value::Value::List(l)) => l.len(),
-                _ => 0,
-            },
-            _ => 0,
-        })
-        .sum();
+    let readings: usize = r.sweeps.iter().map(|s| s.profile.len()).sum();
     let rangings = r
         .events
         .iter()
@@ -260,8 +250,8 @@ fn every_shipped_script_and_world_draws() {
     for (script, w) in cases {
         let text = std::fs::read_to_string(&script).expect("script");
         let src = Source::new(&script, text.clone()).with_dir("scripts");
-        let program = run::check(&src, &Profile::rm101()).expect("checks");
-        let r = run::run_sim(&program, Box::new(w.clone()), RunOptions::default());
+        let program = runtime::check(&src, &Profile::rm101()).expect("checks");
+        let r = runtime::run_sim(&program, Box::new(w.clone()), RunOptions::default());
         let scene = Scene::new(&arm, &w, &r);
         let svg = scene.svg(View::Both, true);
         assert_well_formed(&svg);

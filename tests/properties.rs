@@ -3,13 +3,14 @@
 //! counters that never drift from the commands sent, and guarded moves that
 //! never run past their bound.
 
-use armscript::machine::{Beam, Cond};
 use armscript::kinematics::line::{Axis, Extent, LineSpec};
 use armscript::kinematics::{Arm, JointTarget, Steps};
 use armscript::machine::scripted::Scripted;
 use armscript::machine::sim::{EmptyWorld, Sim};
+use armscript::machine::{Beam, Cond};
+use armscript::motion::host::Host;
+use armscript::motion::{LineBound, Op};
 use armscript::profile::Profile;
-use armscript::vm::host::Host;
 use proptest::prelude::*;
 
 fn arm() -> Arm {
@@ -86,17 +87,15 @@ proptest! {
         (150.0f64..300.0, -100.0f64..100.0, -60.0f64..60.0, 0usize..3), 1..12)) {
         let a = arm();
         let mut host = Host::new(a.clone(), Box::new(Sim::new(a.clone(), Box::new(EmptyWorld::default()))));
-        let trace = armscript::run::SharedTrace::default();
+        let trace = armscript::runtime::SharedTrace::default();
         host.trace = Box::new(trace.clone());
         for (x, z, w, kind) in moves {
             let _ = match kind {
-                0 => host.move_to(x, z, Some(w)).map(|_| ()),
-                1 => host.turn_to(w).map(|_| ()),
-                _ => {
-                    let zc = host.pose().z;
-                    let spec = LineSpec { axis: Axis::Horizontal, at: zc, d: 5.0, extent: Extent::Count(3) };
-                    host.line(spec, None).map(|_| ())
-                }
+                0 => host.execute(&Op::Move { x, z, waist: Some(w) }).map(|_| ()),
+                1 => host.execute(&Op::Turn { angle: w, relative: false }).map(|_| ()),
+                _ => host
+                    .execute(&Op::Line { axis: Axis::Horizontal, at: None, d: 5.0, bound: LineBound::Count(3), guard: None })
+                    .map(|_| ()),
             };
         }
         let mut sum = [0i64; 6];
@@ -120,9 +119,9 @@ proptest! {
         let mut host = Host::new(a.clone(), Box::new(m));
         host.counters = c;
         let start = host.pose();
-        let spec = LineSpec { axis: Axis::Horizontal, at: start.z, d: dx, extent: host.max_extent(true, dx, max) };
         let guard = Cond::Blocked(Beam::Upper);
-        if host.line(spec, Some(&guard)).is_err() {
+        let op = Op::Line { axis: Axis::Horizontal, at: Some(start.z), d: dx, bound: LineBound::Max(max), guard: Some(guard) };
+        if host.execute(&op).is_err() {
             return Ok(()); // the path leaves the workspace: refused before it starts
         }
         let travel = (host.pose().x - start.x) * dx.signum();

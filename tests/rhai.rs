@@ -8,13 +8,13 @@
 #![allow(clippy::result_large_err)]
 
 use armscript::compile::Source;
+use armscript::compile::rhai::sandbox;
 use armscript::diag::{self, Code, Error, Phase};
 use armscript::kinematics::{Arm, Steps};
 use armscript::machine::Sensors;
 use armscript::machine::sim::{EmptyWorld, Environment};
 use armscript::profile::Profile;
-use armscript::run::{self, RunOptions, RunResult};
-use armscript::compile::rhai::sandbox;
+use armscript::runtime::{self, RunOptions, RunResult};
 use armscript::value::Value;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -67,7 +67,7 @@ fn source(text: &str, dir: Option<&Path>) -> Source {
 }
 
 fn check_in(text: &str, dir: Option<&Path>) -> Result<armscript::compile::instr::Program, Error> {
-    run::check(&source(text, dir), &Profile::rm101())
+    runtime::check(&source(text, dir), &Profile::rm101())
 }
 
 fn check(text: &str) -> Result<armscript::compile::instr::Program, Error> {
@@ -131,7 +131,7 @@ fn run_with(text: &str, dir: Option<&Path>, env: Box<dyn Environment>, opts: Run
         output: Box::new(out.clone()),
         ..opts
     };
-    let result = run::run_sim(&program, env, opts);
+    let result = runtime::run_sim(&program, env, opts);
     Ran {
         result,
         out: out.text(),
@@ -399,10 +399,7 @@ report light=s.light touch=s.touch keys=keys x=p.x found=r.found\n";
     let r = run(text).ok();
     assert_eq!(r.report("light"), Value::Bool(false));
     assert_eq!(r.report("touch"), Value::Bool(false));
-    assert_eq!(
-        r.num("keys"),
-        armscript::machine::SENSORS.len() as f64
-    );
+    assert_eq!(r.num("keys"), armscript::machine::SENSORS.len() as f64);
     assert_eq!(r.report("found"), Value::Bool(false));
     assert!((r.num("x") - r.result.pose.x).abs() < 1e-9);
 }
@@ -816,20 +813,28 @@ fn the_edge_finder_agrees_with_the_built_in_analysis() {
     let dir = scripts();
     for (left, right) in [(4.0, 16.0), (-20.5, -11.0), (25.0, 40.0)] {
         let prof = profile(-40.0, 0.8, 101, left, right, 320.0);
-        let builtin = armscript::vm::sweep::analyse(
+        let builtin = armscript::motion::sweep::analyse(
             prof.iter()
-                .map(|r| {
-                    Value::map([
-                        ("direction", field(r, "angle")),
-                        ("distance", field(r, "distance")),
-                        ("count", Value::Nil),
-                    ])
+                .map(|r| armscript::motion::results::Ranging {
+                    direction: match field(r, "angle") {
+                        Value::Num(a) => a,
+                        _ => 0.0,
+                    },
+                    echo: match field(r, "distance") {
+                        Value::Num(d) => Some(armscript::motion::results::Echo {
+                            count: 0,
+                            sensor_mm: d,
+                            distance: d,
+                        }),
+                        _ => None,
+                    },
                 })
                 .collect(),
         );
+        let builtin = Value::from(&builtin);
         let text = "use \"lib/edges.rhai\"\nparam p\nlet e = find_edges(p, 25)\nreport e=e\n";
         let program = check_in(text, Some(&dir)).unwrap();
-        let r = run::run_sim(
+        let r = runtime::run_sim(
             &program,
             Box::new(EmptyWorld::default()),
             RunOptions {
@@ -863,7 +868,7 @@ fn every_script_and_library_checks() {
         if p.extension().is_some_and(|e| e == "arm") {
             let text = std::fs::read_to_string(&p).unwrap();
             let src = Source::new(p.display().to_string(), text).with_dir(scripts());
-            if let Err(e) = run::check(&src, &Profile::rm101()) {
+            if let Err(e) = runtime::check(&src, &Profile::rm101()) {
                 panic!("{}", diag::render(&e, &src.name, &src.text));
             }
         }

@@ -12,7 +12,7 @@ use armscript::machine::serial::{Serial, SerialOptions};
 use armscript::machine::sim::{Environment, Sim};
 use armscript::machine::{Machine, Sensors, StepCommand};
 use armscript::profile::Profile;
-use armscript::run::{self, RunOptions, RunResult};
+use armscript::runtime::{self, RunOptions, RunResult};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, mpsc};
@@ -189,11 +189,11 @@ fn compile(text: &str) -> armscript::compile::instr::Program {
     // Shipped scripts `use` Rhai files beside them.
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts");
     let src = Source::new("t.arm", text.to_string()).with_dir(dir);
-    run::check(&src, &Profile::rm101()).unwrap()
+    runtime::check(&src, &Profile::rm101()).unwrap()
 }
 
 fn on_sim(text: &str, env: EnvFn) -> RunResult {
-    run::run_sim(&compile(text), env(), RunOptions::default())
+    runtime::run_sim(&compile(text), env(), RunOptions::default())
 }
 
 fn on_board(serial: Serial, text: &str, cancel: Arc<AtomicBool>) -> RunResult {
@@ -201,7 +201,7 @@ fn on_board(serial: Serial, text: &str, cancel: Arc<AtomicBool>) -> RunResult {
         cancel,
         ..RunOptions::default()
     };
-    run::run_on_at(&compile(text), Box::new(serial), opts, [0; 6])
+    runtime::run_on_at(&compile(text), Box::new(serial), opts, [0; 6])
 }
 
 fn assert_same(name: &str, a: &RunResult, b: &RunResult) {

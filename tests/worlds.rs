@@ -4,18 +4,18 @@
 //! temperature correction, `else` blocks and `fail`.
 
 use armscript::compile::Source;
-use armscript::machine::{Beam, Cond, Finger};
 use armscript::diag::{Code, Phase};
 use armscript::kinematics::Arm;
 use armscript::machine::sim::{Environment, Sim};
+use armscript::machine::{Beam, Cond, Finger};
 use armscript::machine::{Machine, StepCommand, interpolate, ticks};
 use armscript::profile::Profile;
-use armscript::run::{self, RunOptions, RunResult};
+use armscript::runtime::{self, RunOptions, RunResult};
 use armscript::world::{World, default_world};
 
 fn run_in(text: &str, w: World) -> RunResult {
-    let p = run::check(&Source::new("t.arm", text), &Profile::rm101()).unwrap();
-    run::run_sim(&p, Box::new(w), RunOptions::default())
+    let p = runtime::check(&Source::new("t.arm", text), &Profile::rm101()).unwrap();
+    runtime::run_sim(&p, Box::new(w), RunOptions::default())
 }
 
 fn num(r: &RunResult, key: &str) -> f64 {
@@ -52,11 +52,17 @@ fn a_bad_world_names_the_key_and_its_line() {
     let text = "temperature_c = 20\n[[object]]\nname = \"a\"\nshape = \"cone\"\n";
     let e = World::from_toml(text).unwrap_err();
     assert!(e.message.contains("cone"), "{}", e.message);
-    assert_eq!(armscript::source::line_col(text, e.span.unwrap().start).0, 4);
+    assert_eq!(
+        armscript::source::line_col(text, e.span.unwrap().start).0,
+        4
+    );
     let text = "temperature_c = 20\n[[object]]\nname = \"a\"\nshape = \"box\"\ndirection_deg = 0\ndistance_mm = 90\nwidth_mm = 40\ndepth_mm = 40\nheight_mm = 100\n";
     let e = World::from_toml(text).unwrap_err();
     assert!(e.message.contains("distance_mm"), "{}", e.message);
-    assert_eq!(armscript::source::line_col(text, e.span.unwrap().start).0, 6);
+    assert_eq!(
+        armscript::source::line_col(text, e.span.unwrap().start).0,
+        6
+    );
 }
 
 /// The simulator at a wrist pose in the default world (case a: the box 10°

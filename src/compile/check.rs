@@ -1,331 +1,506 @@
-//! The static check: before anything moves, follow the program's pose
-//! through every path (a small dataflow over the instructions) and try each
-//! motion whose start and targets are known, with the same planner the VM
-//! uses. An unreachable `move` on line 40 fails here, before line 1 runs.
+//! The whole-program check, before anything moves: an abstract run of the
+//! program over the pose. Values are known (exactly what the run will have)
+//! or unknown (a sensor, Rhai, a `param` not yet given); each motor's counter
+//! likewise. Where a branch is decided by known values only that branch is
+//! followed — `if pose.z < 0` at home, a `let` that is false, a `while` false
+//! on entry — and a `repeat` with a known count is followed to its end. Where
+//! it depends on a sensor or Rhai, both ways are followed. Every statement of
+//! the table whose operands are known is checked against the table and
+//! planned with [`crate::motion::plan`], the planner the run uses, from the
+//! pose the check knows; so a script whose motion the check could know
+//! never fails a limit, reach or straight-line error while it runs
+//! (docs/language.md, "What the check promises").
+//!
+//! Paths through a branch the check cannot decide are followed exactly a
+//! few times; after that their states are joined (what differs becomes
+//! unknown), which ends every loop. The check follows at most
+//! [`MAX_PLANNED`] planned increments and [`MAX_STEPS`] instructions; past
+//! that it says where it stopped ([`Coverage`]) and the rest is checked as
+//! it runs.
 
-use super::instr::{Arg, Bound, Instr, Program, Slot};
-use crate::diag::{Code, Error};
-use crate::kinematics::line::{Axis, Extent, LineSpec};
-use crate::kinematics::{Arm, JointTarget, KinError, Steps};
+use super::instr::{Action, Coverage, Grip, Instr, Program};
+use crate::diag::{Error, Phase, Problem};
+use crate::kinematics::{Arm, Steps};
+use crate::motion::errors::{MotionError, describe};
+use crate::motion::results::{LineOutcome, PoseInfo};
+use crate::motion::{self, Motors, Plan};
+use crate::value::{Value, ops};
 use std::collections::HashMap;
 
-/// What the checker knows of the pose before an instruction.
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum State {
-    Known(Steps),
+/// Planned increments the check follows before it stops.
+pub const MAX_PLANNED: usize = 1_000_000;
+/// Instructions the check follows before it stops (about a tenth of a
+/// second of checking).
+pub const MAX_STEPS: u64 = 2_000_000;
+/// States remembered at each loop's head: a path that comes back to one
+/// unchanged loops forever, and is followed no further.
+const LOOP_MEMORY: usize = 4;
+/// Exact passes through one undecided branch before its states are joined.
+const EXACT_FORKS: u32 = 8;
+
+/// A value as the check knows it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Known {
+    Is(Value),
     Unknown,
 }
 
-fn merge(a: Option<State>, b: State) -> State {
-    match a {
-        None => b,
-        Some(s) if s == b => s,
-        Some(_) => State::Unknown,
-    }
-}
-
-/// The error code and help for a kinematic error: what to do about it.
-pub fn kin_code(e: &KinError) -> (Code, Option<String>) {
-    match e {
-        KinError::OutOfReach { min, max, .. } => (
-            Code::Unreachable,
-            Some(format!(
-                "choose a target the wrist can reach: sqrt(X² + Z²) must be {min:.0}…{max:.0} mm (X and Z from the shoulder axis)"
-            )),
-        ),
-        KinError::JointLimit {
-            joint, min, max, ..
-        } => (
-            Code::Limit,
-            Some(format!(
-                "keep the {joint} within {min}…{max}{} (the profile's limits): choose a target inside them",
-                joint.unit()
-            )),
-        ),
-        KinError::OffLine { axis, line, .. } => (
-            Code::Motion,
-            Some(match *axis {
-                "Z" => format!(
-                    "a straight move starts on its line: `move` to Z={line:.0} first, or leave out `z=` to keep the wrist's height"
-                ),
-                _ => format!(
-                    "a straight move starts on its line: `move` to X={line:.0} first, or leave out `x=` to keep the wrist's distance"
-                ),
-            }),
-        ),
-        KinError::ArmStraight { min, .. } => (
-            Code::Motion,
-            Some(format!(
-                "keep the elbow bent by {min}° or more: end the line nearer the shoulder, or lower it"
-            )),
-        ),
-        KinError::Forearm { what, .. } => (
-            Code::Motion,
-            Some(if *what == "level" {
-                "a vertical line needs the forearm tilted: start it from a pose like the paper's Figure 9 (`joints shoulder=41.92 elbow=89.48`), or end it sooner".into()
-            } else {
-                "a horizontal line needs the forearm away from vertical: end it sooner (a smaller `count=` or `max=`), or run it at another height".into()
-            }),
-        ),
-        KinError::Behind { axis, way, .. } => (
-            Code::Motion,
-            Some(format!(
-                "give a `to=` {axis} the move reaches going {way}, or turn the move around"
-            )),
-        ),
-        KinError::NoProgress { .. } => (
-            Code::Motion,
-            Some(
-                "take a larger increment: one motor step moves the wrist a few tenths of a mm"
-                    .into(),
-            ),
-        ),
-        KinError::Invalid(_) => (
-            Code::Motion,
-            Some("check the values that computed this move's numbers".into()),
-        ),
-    }
-}
-
-/// A kinematic error as a located script error quoting the statement.
-pub fn kin_error(p: &Program, pc: usize, e: &KinError, phase: crate::diag::Phase) -> Error {
-    let (code, help) = kin_code(e);
-    let mut err =
-        Error::new(phase, code, format!("`{}`: {e}", p.statement_text(pc))).at(p.spans[pc]);
-    if let Some(h) = help {
-        err = err.help(h);
-    }
-    err
-}
-
-/// Steps of a sweep from `from` to `to` (readings = this + 1); the VM and the
-/// checker count them alike.
-pub fn sweep_count(from: f64, to: f64, step: f64) -> usize {
-    ((to - from).abs() / step + 1e-9).floor() as usize
-}
-
-/// Check with a given start pose (`None`: unknown, as on a real arm).
-pub fn check_from(
-    p: &Program,
-    arm: &Arm,
-    consts: &HashMap<Slot, f64>,
-    start: Option<Steps>,
-) -> Result<(), Error> {
-    let n = p.code.len();
-    let mut states: Vec<Option<State>> = vec![None; n + 1];
-    if n == 0 {
-        return Ok(());
-    }
-    states[0] = Some(start.map_or(State::Unknown, State::Known));
-    let mut work = vec![0usize];
-    // Each pc is revisited only when its state falls from Known to Unknown,
-    // so this ends after at most 2·n visits.
-    while let Some(pc) = work.pop() {
-        let Some(state) = states[pc] else { continue };
-        let instr = &p.code[pc];
-        let out = step(p, arm, consts, pc, instr, state)?;
-        let mut succ: [Option<usize>; 2] = [None, None];
-        match instr {
-            Instr::Halt | Instr::Fail => {}
-            Instr::Jump(t) => succ[0] = Some(*t),
-            Instr::JumpIfFalse(t) | Instr::JumpIfFalseKeep(t) | Instr::JumpIfTrueKeep(t) => {
-                succ = [Some(pc + 1), Some(*t)];
-            }
-            Instr::Line {
-                on_miss: Some(t), ..
-            } => succ = [Some(pc + 1), Some(*t)],
-            _ => succ[0] = Some(pc + 1),
-        }
-        for s in succ.into_iter().flatten() {
-            if s >= n {
-                continue;
-            }
-            let m = merge(states[s], out);
-            if states[s] != Some(m) {
-                states[s] = Some(m);
-                work.push(s);
-            }
-        }
-    }
-    Ok(())
-}
-
-fn val(a: &Arg, consts: &HashMap<Slot, f64>) -> Option<f64> {
-    match a {
-        Arg::Const(v) => Some(*v),
-        Arg::Var(s) => consts.get(s).copied(),
-    }
-}
-
-fn opt_val(a: &Option<Arg>, consts: &HashMap<Slot, f64>) -> Option<Option<f64>> {
-    match a {
-        None => Some(None),
-        Some(a) => val(a, consts).map(Some),
-    }
-}
-
-fn step(
-    p: &Program,
-    arm: &Arm,
-    consts: &HashMap<Slot, f64>,
+/// Where the program is and what the check knows there.
+#[derive(Debug, Clone, PartialEq)]
+struct State {
     pc: usize,
-    instr: &Instr,
-    state: State,
-) -> Result<State, Error> {
-    let fail = |e: KinError| kin_error(p, pc, &e, crate::diag::Phase::Script);
-    let lim = &arm.profile.limits;
-    Ok(match instr {
-        Instr::Home => State::Known([0; 6]),
-        Instr::Joints {
-            waist,
-            shoulder,
-            elbow,
-        } => {
-            // Limits of the joints that are known, whatever the pose.
-            for (a, r, j) in [
-                (waist, lim.waist_deg, crate::kinematics::Joint::Waist),
-                (
-                    shoulder,
-                    lim.shoulder_deg,
-                    crate::kinematics::Joint::Shoulder,
-                ),
-                (elbow, lim.elbow_deg, crate::kinematics::Joint::Elbow),
-            ] {
-                if let Some(Some(v)) = opt_val(a, consts)
-                    && !r.contains(v)
-                {
-                    return Err(fail(KinError::JointLimit {
-                        joint: j,
-                        value: v,
-                        min: r.0,
-                        max: r.1,
-                    }));
-                }
-            }
-            match (
-                state,
-                opt_val(waist, consts),
-                opt_val(shoulder, consts),
-                opt_val(elbow, consts),
-            ) {
-                (State::Known(c), Some(w), Some(s), Some(e)) => {
-                    let t = JointTarget {
-                        waist: w,
-                        shoulder: s,
-                        elbow: e,
-                    };
-                    let d = arm.joint_move(&c, &t).map_err(fail)?;
-                    State::Known(Arm::apply(&c, &d))
-                }
-                _ => State::Unknown,
+    slots: Vec<Known>,
+    stack: Vec<Known>,
+    /// Each motor's counter, when known.
+    pose: [Option<i64>; 6],
+}
+
+impl State {
+    fn pop(&mut self) -> Known {
+        self.stack.pop().unwrap_or(Known::Is(Value::Nil))
+    }
+
+    fn counters(&self) -> Option<Steps> {
+        let mut c = [0; 6];
+        for (v, k) in c.iter_mut().zip(&self.pose) {
+            *v = (*k)?;
+        }
+        Some(c)
+    }
+
+    fn forget(&mut self, motors: Motors) {
+        for (m, k) in self.pose.iter_mut().enumerate() {
+            if motors.contains(m) {
+                *k = None;
             }
         }
-        Instr::Move { x, z, waist } => match (val(x, consts), val(z, consts)) {
-            (Some(x), Some(z)) => {
-                let (s, e) = arm.inverse(x, z).map_err(fail)?;
-                let w = opt_val(waist, consts);
-                if let Some(Some(w)) = w {
-                    arm.check_limits(w, s, e).map_err(fail)?;
+    }
+
+    /// The state that covers both: what differs becomes unknown. `None` if
+    /// they cannot be joined (stacks of different depth).
+    fn join(&self, other: &State) -> Option<State> {
+        if self.stack.len() != other.stack.len() || self.slots.len() != other.slots.len() {
+            return None;
+        }
+        let j = |a: &Known, b: &Known| if a == b { a.clone() } else { Known::Unknown };
+        let mut pose = self.pose;
+        for (a, b) in pose.iter_mut().zip(&other.pose) {
+            if *a != *b {
+                *a = None;
+            }
+        }
+        Some(State {
+            pc: self.pc,
+            slots: self
+                .slots
+                .iter()
+                .zip(&other.slots)
+                .map(|(a, b)| j(a, b))
+                .collect(),
+            stack: self
+                .stack
+                .iter()
+                .zip(&other.stack)
+                .map(|(a, b)| j(a, b))
+                .collect(),
+            pose,
+        })
+    }
+}
+
+/// What one instruction leads to.
+enum Next {
+    Go(State),
+    Fork(State, State),
+    End,
+}
+
+/// One undecided branch: how often paths reached it, the states followed
+/// exactly, and the join of those that came after (each way).
+#[derive(Default)]
+struct ForkPoint {
+    passes: u32,
+    exact: Vec<State>,
+    taken: Option<State>,
+    fall: Option<State>,
+}
+
+struct Checker<'a> {
+    program: &'a Program,
+    arm: &'a Arm,
+    steps: u64,
+    planned: usize,
+    forks: HashMap<usize, ForkPoint>,
+    /// The last states seen at each loop's head (a backward jump's target).
+    loops: HashMap<usize, Vec<State>>,
+    stopped: Option<(usize, String)>,
+}
+
+/// Check a program from a start pose (`None`: unknown, as on a real arm
+/// before its journal is read), with what is known of each slot at the start.
+pub fn check(
+    program: &Program,
+    arm: &Arm,
+    start: Option<Steps>,
+    slots: Vec<Known>,
+) -> Result<Coverage, Error> {
+    let mut c = Checker {
+        program,
+        arm,
+        steps: 0,
+        planned: 0,
+        forks: HashMap::new(),
+        loops: HashMap::new(),
+        stopped: None,
+    };
+    let first = State {
+        pc: 0,
+        slots,
+        stack: vec![],
+        pose: start.map_or([None; 6], |s| s.map(Some)),
+    };
+    let mut work = vec![first];
+    while let Some(mut st) = work.pop() {
+        loop {
+            if c.steps >= MAX_STEPS || c.planned >= MAX_PLANNED {
+                let what = if c.planned >= MAX_PLANNED {
+                    format!("{MAX_PLANNED} planned increments")
                 } else {
-                    arm.check_limits(0.0, s, e)
-                        .or_else(|err| match err {
-                            KinError::JointLimit {
-                                joint: crate::kinematics::Joint::Waist,
-                                ..
-                            } => Ok(()),
-                            other => Err(other),
-                        })
-                        .map_err(fail)?;
-                }
-                match (state, w) {
-                    (State::Known(c), Some(w)) => {
-                        let d = arm.cartesian_move(&c, x, z, w).map_err(fail)?;
-                        State::Known(Arm::apply(&c, &d))
-                    }
-                    _ => State::Unknown,
-                }
+                    format!("{MAX_STEPS} instructions")
+                };
+                c.stopped = Some((program.line_of(st.pc), what));
+                return Ok(Coverage { stopped: c.stopped });
             }
-            _ => State::Unknown,
-        },
-        Instr::Line {
-            axis,
-            at,
-            d,
-            bound,
-            guard,
-            ..
-        } => {
-            let State::Known(c) = state else {
-                return Ok(State::Unknown);
-            };
-            let pose = arm.pose(&c);
-            let (Some(at), Some(d)) = (opt_val(at, consts), val(d, consts)) else {
-                return Ok(State::Unknown);
-            };
-            let at = at.unwrap_or(match axis {
-                Axis::Horizontal => pose.z,
-                Axis::Vertical => pose.x,
-            });
-            let extent = match bound {
-                Bound::Count(a) => val(a, consts).map(|v| Extent::Count(v as u64)),
-                Bound::Max(a) => val(a, consts).map(|v| {
-                    let cur = if *axis == Axis::Horizontal {
-                        pose.x
-                    } else {
-                        pose.z
+            c.steps += 1;
+            match c.step(st)? {
+                Next::Go(s) => st = s,
+                Next::End => break,
+                Next::Fork(taken, fall) => {
+                    // The branch point is the instruction both came from.
+                    let at = fall.pc - 1;
+                    let (a, b) = match c.fork(at, taken, fall) {
+                        Some(pair) => pair,
+                        None => break,
                     };
-                    Extent::To(cur + v * d.signum())
-                }),
-                Bound::To(a) => val(a, consts).map(Extent::To),
-            };
-            let Some(extent) = extent else {
-                return Ok(State::Unknown);
-            };
-            let spec = LineSpec {
-                axis: *axis,
-                at,
-                d,
-                extent,
-            };
-            let mut end = c;
-            for inc in arm.line(&c, spec).map_err(fail)? {
-                end = inc.map_err(fail)?.counters;
-            }
-            if guard.is_some() {
-                State::Unknown
-            } else {
-                State::Known(end)
-            }
-        }
-        Instr::Turn { angle, relative } => match (val(angle, consts), state) {
-            (Some(a), State::Known(c)) => {
-                let target = if *relative { arm.pose(&c).waist + a } else { a };
-                let d = arm.waist_move(&c, target).map_err(fail)?;
-                State::Known(Arm::apply(&c, &d))
-            }
-            (Some(a), State::Unknown) if !relative => {
-                arm.waist_move(&[0; 6], a).map_err(fail)?;
-                State::Unknown
-            }
-            _ => State::Unknown,
-        },
-        Instr::Sweep { from, to, step, .. } => {
-            for a in [from, to] {
-                if let Some(v) = val(a, consts) {
-                    arm.waist_move(&[0; 6], v).map_err(fail)?;
+                    work.push(a);
+                    st = b;
                 }
             }
-            match (state, val(from, consts), val(to, consts), val(step, consts)) {
-                (State::Known(c), Some(f), Some(t), Some(s)) if s > 0.0 => {
-                    // The last reading is on the grid from `from`, at or before `to`.
-                    let last = f + (t - f).signum() * s * sweep_count(f, t, s) as f64;
-                    let d = arm.waist_move(&c, last).map_err(fail)?;
-                    State::Known(Arm::apply(&c, &d))
-                }
-                _ => State::Unknown,
-            }
         }
-        Instr::Rhai(_) | Instr::CallRhai(..) => State::Unknown,
-        _ => state,
-    })
+    }
+    Ok(Coverage { stopped: c.stopped })
+}
+
+impl Checker<'_> {
+    /// Both ways from an undecided branch, or `None` if this state adds
+    /// nothing to what was followed from there already.
+    fn fork(&mut self, at: usize, taken: State, fall: State) -> Option<(State, State)> {
+        let point = self.forks.entry(at).or_default();
+        point.passes += 1;
+        if point.passes <= EXACT_FORKS {
+            if point.exact.contains(&fall) && point.exact.contains(&taken) {
+                return None;
+            }
+            point.exact.push(fall.clone());
+            point.exact.push(taken.clone());
+            return Some((taken, fall));
+        }
+        let joined = |old: &Option<State>, new: &State| match old {
+            None => Some(new.clone()),
+            Some(old) => old.join(new),
+        };
+        let (Some(t), Some(f)) = (joined(&point.taken, &taken), joined(&point.fall, &fall)) else {
+            return None;
+        };
+        if point.taken.as_ref() == Some(&t) && point.fall.as_ref() == Some(&f) {
+            return None;
+        }
+        point.taken = Some(t.clone());
+        point.fall = Some(f.clone());
+        Some((t, f))
+    }
+
+    fn error(&self, pc: usize, p: Problem) -> Error {
+        self.program.error_at(pc, p, Phase::Script)
+    }
+
+    fn step(&mut self, mut st: State) -> Result<Next, Error> {
+        let pc = st.pc;
+        let Some(instr) = self.program.code.get(pc) else {
+            return Ok(Next::End);
+        };
+        st.pc += 1;
+        // Apply an operation to known values; an error with known operands
+        // is one the run would meet here.
+        let apply = |this: &Self, r: Result<Value, Problem>| -> Result<Known, Error> {
+            r.map(Known::Is).map_err(|p| this.error(pc, p))
+        };
+        match instr {
+            Instr::Push(v) => st.stack.push(Known::Is(v.clone())),
+            Instr::Load(s) => st.stack.push(st.slots[*s as usize].clone()),
+            Instr::Store(s) => {
+                let v = st.pop();
+                st.slots[*s as usize] = v;
+            }
+            Instr::Pop => {
+                st.pop();
+            }
+            Instr::Neg | Instr::Not => {
+                let v = match st.pop() {
+                    Known::Is(v) if matches!(instr, Instr::Neg) => apply(self, ops::neg(&v))?,
+                    Known::Is(v) => apply(self, ops::not(&v))?,
+                    Known::Unknown => Known::Unknown,
+                };
+                st.stack.push(v);
+            }
+            Instr::Binary(op) => {
+                let b = st.pop();
+                let a = st.pop();
+                let v = match (a, b) {
+                    (Known::Is(a), Known::Is(b)) => apply(self, ops::binary(*op, &a, &b))?,
+                    _ => Known::Unknown,
+                };
+                st.stack.push(v);
+            }
+            Instr::Call(f, n) => {
+                let args = split(&mut st, *n as usize);
+                let v = match known_all(args) {
+                    Some(args) => apply(self, ops::builtin(*f, &args))?,
+                    None => Known::Unknown,
+                };
+                st.stack.push(v);
+            }
+            Instr::CallRhai(_, n) => {
+                split(&mut st, *n as usize);
+                st.stack.push(Known::Unknown);
+                // Rhai may move the arm (`arm("…")`).
+                st.forget(Motors::ALL);
+            }
+            Instr::Rhai(idx) => {
+                if let Some(chunk) = self.program.rhai.get(*idx) {
+                    for s in &chunk.vars {
+                        st.slots[*s as usize] = Known::Unknown;
+                    }
+                }
+                st.forget(Motors::ALL);
+            }
+            Instr::Field(f) => {
+                let v = match st.pop() {
+                    Known::Is(v) => apply(self, ops::field(&v, f))?,
+                    Known::Unknown => Known::Unknown,
+                };
+                st.stack.push(v);
+            }
+            Instr::Index => {
+                let i = st.pop();
+                let v = st.pop();
+                let r = match (v, i) {
+                    (Known::Is(v), Known::Is(i)) => apply(self, ops::index(&v, &i))?,
+                    _ => Known::Unknown,
+                };
+                st.stack.push(r);
+            }
+            Instr::MakeList(n) => {
+                let items = split(&mut st, *n as usize);
+                st.stack.push(match known_all(items) {
+                    Some(items) => Known::Is(Value::list(items)),
+                    None => Known::Unknown,
+                });
+            }
+            Instr::Defined(s) => {
+                let d = match &st.slots[*s as usize] {
+                    Known::Is(v) => Known::Is(Value::Bool(*v != Value::Nil)),
+                    Known::Unknown => Known::Unknown,
+                };
+                st.stack.push(d);
+            }
+            Instr::Sense(_) => st.stack.push(Known::Unknown),
+            Instr::Pose => {
+                let v = match st.counters() {
+                    Some(c) => Known::Is(Value::from(&PoseInfo::at(self.arm, &c))),
+                    None => Known::Unknown,
+                };
+                st.stack.push(v);
+            }
+            Instr::Jump(t) => {
+                st.pc = *t;
+                if *t <= pc {
+                    let seen = self.loops.entry(*t).or_default();
+                    if seen.contains(&st) {
+                        // Round the loop to where it was: nothing new from here.
+                        return Ok(Next::End);
+                    }
+                    if seen.len() == LOOP_MEMORY {
+                        seen.remove(0);
+                    }
+                    seen.push(st.clone());
+                }
+            }
+            Instr::JumpIfFalse(t) => match st.pop() {
+                Known::Is(v) => {
+                    if !ops::truthy(&v).map_err(|p| self.error(pc, p))? {
+                        st.pc = *t;
+                    }
+                }
+                Known::Unknown => {
+                    let mut taken = st.clone();
+                    taken.pc = *t;
+                    return Ok(Next::Fork(taken, st));
+                }
+            },
+            Instr::JumpIfFalseKeep(t) | Instr::JumpIfTrueKeep(t) => {
+                let want = matches!(instr, Instr::JumpIfTrueKeep(_));
+                match st.stack.last().cloned().unwrap_or(Known::Is(Value::Nil)) {
+                    Known::Is(v) => {
+                        if ops::truthy(&v).map_err(|p| self.error(pc, p))? == want {
+                            st.pc = *t;
+                        } else {
+                            st.pop();
+                        }
+                    }
+                    Known::Unknown => {
+                        let mut taken = st.clone();
+                        taken.pc = *t;
+                        st.pop();
+                        return Ok(Next::Fork(taken, st));
+                    }
+                }
+            }
+            Instr::Print(n) => {
+                split(&mut st, *n as usize);
+            }
+            Instr::Report(_) => {
+                st.pop();
+            }
+            Instr::Act(a) => return self.act(pc, a, st),
+            Instr::Fail | Instr::Halt => return Ok(Next::End),
+        }
+        Ok(Next::Go(st))
+    }
+
+    /// A statement of the table, from what the check knows.
+    fn act(&mut self, pc: usize, a: &Action, st: State) -> Result<Next, Error> {
+        let mut vals = Vec::with_capacity(4);
+        for o in a.operands() {
+            let v = match o.arg {
+                super::instr::Arg::Const(v) => Some(v),
+                super::instr::Arg::Var(s) => match &st.slots[s as usize] {
+                    Known::Is(v) => {
+                        let name = &self.program.slots[s as usize];
+                        let n = ops::number(v, || {
+                            if name.starts_with('$') {
+                                o.param.to_string()
+                            } else {
+                                format!("{} (`{name}`)", o.param)
+                            }
+                        });
+                        Some(n.map_err(|p| self.error(pc, p))?)
+                    }
+                    Known::Unknown => None,
+                },
+            };
+            vals.push(v);
+        }
+        let vals: Option<Vec<f64>> = vals.into_iter().collect();
+        let kin = |this: &Self, e| {
+            let (_, p) = describe(&MotionError::Kin(e));
+            this.error(pc, p)
+        };
+        // What the statement does to the pose, on each way it can end.
+        let mut end = st.clone();
+        let mut planned: Option<Plan> = None;
+        match &vals {
+            Some(vals) => {
+                let op = a
+                    .op(vals, &self.arm.profile)
+                    .map_err(|p| self.error(pc, p))?;
+                let known = Motors::known(&st.pose);
+                if op.reads().is_subset(known) {
+                    let from = st.pose.map(|k| k.unwrap_or(0));
+                    let plan = motion::plan(self.arm, &from, &op).map_err(|e| kin(self, e))?;
+                    self.planned += plan.size();
+                    let to = plan.end(&from);
+                    let sets = op.sets();
+                    for (m, k) in end.pose.iter_mut().enumerate() {
+                        if k.is_some() || sets.contains(m) {
+                            *k = Some(to[m]);
+                        }
+                    }
+                    planned = Some(plan);
+                } else {
+                    op.check_targets(self.arm).map_err(|e| kin(self, e))?;
+                    end.forget(a.may_move());
+                }
+            }
+            None => end.forget(a.may_move()),
+        }
+        // A condition met stops the move anywhere along it.
+        let mut found = end.clone();
+        match &planned {
+            Some(p) if p.guarded() => found.forget(p.moves()),
+            Some(_) => {}
+            None => found.forget(a.may_move()),
+        }
+        let bind = |s: &mut State, v: Known| {
+            if let Some(b) = a.bind() {
+                s.slots[b as usize] = v;
+            }
+        };
+        Ok(match a {
+            Action::Line { guard, on_miss, .. } => {
+                let outcome = match (&planned, found.counters()) {
+                    (Some(p), Some(c)) if guard.is_none() => Known::Is(Value::from(&LineOutcome {
+                        found: false,
+                        increments: p.size() as u64,
+                        pose: PoseInfo::at(self.arm, &c),
+                    })),
+                    _ => Known::Unknown,
+                };
+                bind(&mut found, outcome);
+                if guard.is_none() {
+                    return Ok(Next::Go(found));
+                }
+                bind(&mut end, Known::Unknown);
+                match on_miss {
+                    // Not found: the whole line was travelled.
+                    Some(t) => {
+                        end.pc = *t;
+                        Next::Fork(end, found)
+                    }
+                    // Not found without `else`: the run stops there.
+                    None => Next::Go(found),
+                }
+            }
+            // Closed without the switches: the run stops there.
+            Action::Grip(Grip::Close { .. }) => Next::Go(found),
+            Action::Sweep { .. } | Action::Range { .. } => {
+                bind(&mut found, Known::Unknown);
+                Next::Go(found)
+            }
+            Action::Home
+            | Action::Joints { .. }
+            | Action::Move { .. }
+            | Action::Turn { .. }
+            | Action::Grip(Grip::Open | Grip::Width(_))
+            | Action::Speed(_)
+            | Action::Temperature(_) => Next::Go(found),
+        })
+    }
+}
+
+/// Pop `n` values, in order.
+fn split(st: &mut State, n: usize) -> Vec<Known> {
+    let at = st.stack.len().saturating_sub(n);
+    st.stack.split_off(at)
+}
+
+/// The values, if every one is known.
+fn known_all(items: Vec<Known>) -> Option<Vec<Value>> {
+    items
+        .into_iter()
+        .map(|k| match k {
+            Known::Is(v) => Some(v),
+            Known::Unknown => None,
+        })
+        .collect()
 }

@@ -1,19 +1,25 @@
 //! The instruction set and the compiled [`Program`]. Expressions run on a
-//! value stack; motion instructions carry their operands as [`Arg`]s (a
-//! constant or a variable slot) so the disassembly reads like the source.
-//! Source spans sit beside the code in `Program::spans`, not in the hot path.
+//! value stack; a statement of the table is one [`Action`] whose operands
+//! are [`Arg`]s (a constant or a variable slot), so the disassembly reads
+//! like the source. [`Action::op`] turns operand values into a motion
+//! [`Op`], checked against the table's parameter ranges: the compiler, the
+//! check and the VM all go through it. Source spans sit beside the code in
+//! `Program::spans`, not in the hot path.
 
+use crate::diag::{Code, Problem};
+use crate::kinematics::JointTarget;
 use crate::kinematics::line::Axis;
-use crate::source::Span;
+use crate::lang::Kind;
 use crate::machine::Cond;
-use crate::value::{BinOp, Builtin, fmt_num};
-use crate::value::Value;
-
+use crate::motion::{self, GripOp, LineBound, Motors, Op};
+use crate::profile::Profile;
+use crate::source::{LineIndex, Span};
+use crate::value::{BinOp, Builtin, Value, fmt_num};
 
 /// A variable slot.
 pub type Slot = u16;
 
-/// An operand of a motion instruction.
+/// An operand of a statement.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Arg {
     Const(f64),
@@ -33,13 +39,285 @@ pub enum Bound {
 
 /// What `grip` does.
 #[derive(Debug, Clone, PartialEq)]
-pub enum GripOp {
+pub enum Grip {
     /// Open fully.
     Open,
     /// Close until the condition holds, at most `max` steps.
     Close { until: Cond, max: Option<Arg> },
     /// Set the opening, mm.
     Width(Arg),
+}
+
+/// A statement of the table that acts on the arm or the host, lowered.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Action {
+    /// Point-to-point to the home pose.
+    Home,
+    /// Point-to-point to joint angles; `None` keeps the joint.
+    Joints {
+        waist: Option<Arg>,
+        shoulder: Option<Arg>,
+        elbow: Option<Arg>,
+    },
+    /// Point-to-point to a wrist position.
+    Move {
+        x: Arg,
+        z: Arg,
+        waist: Option<Arg>,
+    },
+    /// A straight-line move. `at` is the held coordinate (`None`: the
+    /// current one); `d` the increment as written (`down`: a vertical move's
+    /// way). With a guard, a bound that runs out jumps to `on_miss` (the
+    /// `else` block), or is a runtime error if there is none.
+    Line {
+        axis: Axis,
+        at: Option<Arg>,
+        d: Arg,
+        down: bool,
+        bound: Bound,
+        guard: Option<Cond>,
+        on_miss: Option<usize>,
+        bind: Option<Slot>,
+    },
+    /// Turn the waist to an angle (`relative`: by an amount).
+    Turn {
+        angle: Arg,
+        relative: bool,
+    },
+    Grip(Grip),
+    /// Sweep the waist, ranging at each step; bind the result.
+    Sweep {
+        from: Arg,
+        to: Arg,
+        step: Arg,
+        bind: Option<Slot>,
+    },
+    /// One ultrasonic reading; bind the result.
+    Range {
+        bind: Option<Slot>,
+    },
+    /// Set the speed setting.
+    Speed(Arg),
+    /// Set the assumed air temperature.
+    Temperature(Arg),
+}
+
+/// An operand and the parameter of the table it gives.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Operand {
+    pub param: &'static str,
+    pub arg: Arg,
+}
+
+impl Action {
+    /// Which statement of the table it is.
+    pub fn kind(&self) -> Kind {
+        match self {
+            Action::Home => Kind::Home,
+            Action::Joints { .. } => Kind::Joints,
+            Action::Move { .. } => Kind::Move,
+            Action::Line {
+                axis: Axis::Horizontal,
+                ..
+            } => Kind::HMove,
+            Action::Line {
+                axis: Axis::Vertical,
+                ..
+            } => Kind::VMove,
+            Action::Turn { .. } => Kind::Turn,
+            Action::Grip(_) => Kind::Grip,
+            Action::Sweep { .. } => Kind::Sweep,
+            Action::Range { .. } => Kind::Range,
+            Action::Speed(_) => Kind::Speed,
+            Action::Temperature(_) => Kind::Temperature,
+        }
+    }
+
+    /// Its operands in order, each with its parameter's name.
+    pub fn operands(&self) -> Vec<Operand> {
+        let o = |param, arg: &Arg| Operand { param, arg: *arg };
+        let opt = |param, arg: &Option<Arg>| arg.map(|arg| Operand { param, arg });
+        match self {
+            Action::Home | Action::Range { .. } | Action::Grip(Grip::Open) => vec![],
+            Action::Joints {
+                waist,
+                shoulder,
+                elbow,
+            } => [
+                opt("waist", waist),
+                opt("shoulder", shoulder),
+                opt("elbow", elbow),
+            ]
+            .into_iter()
+            .flatten()
+            .collect(),
+            Action::Move { x, z, waist } => {
+                let mut v = vec![o("x", x), o("z", z)];
+                v.extend(opt("waist", waist));
+                v
+            }
+            Action::Line {
+                axis, at, d, bound, ..
+            } => {
+                let (at_key, d_key) = line_keys(*axis);
+                let mut v: Vec<Operand> = opt(at_key, at).into_iter().collect();
+                v.push(o(d_key, d));
+                v.push(match bound {
+                    Bound::Count(a) => o("count", a),
+                    Bound::Max(a) => o("max", a),
+                    Bound::To(a) => o("to", a),
+                });
+                v
+            }
+            Action::Turn { angle, relative } => {
+                vec![o(if *relative { "by" } else { "to" }, angle)]
+            }
+            Action::Grip(Grip::Width(a)) => vec![o("width", a)],
+            Action::Grip(Grip::Close { max, .. }) => opt("max", max).into_iter().collect(),
+            Action::Sweep { from, to, step, .. } => {
+                vec![o("from", from), o("to", to), o("step", step)]
+            }
+            Action::Speed(a) => vec![o("speed", a)],
+            Action::Temperature(a) => vec![o("temperature", a)],
+        }
+    }
+
+    /// The motion these operand values (in [`Action::operands`] order) ask
+    /// for, each value checked against its parameter in the table.
+    pub fn op(&self, vals: &[f64], profile: &Profile) -> Result<Op, Problem> {
+        let spec = self.kind().spec();
+        let ops = self.operands();
+        for (o, v) in ops.iter().zip(vals) {
+            if let Some(p) = spec.param(o.param) {
+                let positional = matches!(self, Action::Speed(_) | Action::Temperature(_));
+                p.check(*v, profile, positional)?;
+            }
+        }
+        let mut v = Take(vals.iter());
+        Ok(match self {
+            Action::Home => Op::Home,
+            Action::Joints {
+                waist,
+                shoulder,
+                elbow,
+            } => {
+                let waist = v.opt(waist);
+                let shoulder = v.opt(shoulder);
+                let elbow = v.opt(elbow);
+                Op::Joints(JointTarget {
+                    waist,
+                    shoulder,
+                    elbow,
+                })
+            }
+            Action::Move { waist, .. } => {
+                let (x, z) = (v.next(), v.next());
+                Op::Move {
+                    x,
+                    z,
+                    waist: v.opt(waist),
+                }
+            }
+            Action::Line {
+                axis,
+                at,
+                down,
+                bound,
+                guard,
+                ..
+            } => {
+                let at = v.opt(at);
+                let d = v.next();
+                let b = v.next();
+                Op::Line {
+                    axis: *axis,
+                    at,
+                    d: if *down { -d } else { d },
+                    bound: match bound {
+                        Bound::Count(_) => LineBound::Count(b as u64),
+                        Bound::Max(_) => LineBound::Max(b),
+                        Bound::To(_) => LineBound::To(b),
+                    },
+                    guard: guard.clone(),
+                }
+            }
+            Action::Turn { relative, .. } => Op::Turn {
+                angle: v.next(),
+                relative: *relative,
+            },
+            Action::Grip(Grip::Open) => Op::Grip(GripOp::Open),
+            Action::Grip(Grip::Width(_)) => Op::Grip(GripOp::Width(v.next())),
+            Action::Grip(Grip::Close { until, max }) => Op::Grip(GripOp::Close {
+                until: until.clone(),
+                max: v.opt(max).map(|m| m as u64),
+            }),
+            Action::Sweep { .. } => {
+                let (from, to, step) = (v.next(), v.next(), v.next());
+                if motion::sweep_steps(from, to, step) >= motion::MAX_READINGS {
+                    return Err(Problem::new(
+                        Code::BadParam,
+                        format!(
+                            "the sweep would take more than {} readings",
+                            motion::MAX_READINGS
+                        ),
+                        "take a larger `step=` or a narrower arc",
+                    ));
+                }
+                Op::Sweep { from, to, step }
+            }
+            Action::Range { .. } => Op::Range,
+            Action::Speed(_) => Op::Speed(v.next() as u32),
+            Action::Temperature(_) => Op::Temperature(v.next()),
+        })
+    }
+
+    /// The motors it may move, whatever its operands.
+    pub fn may_move(&self) -> Motors {
+        match self {
+            Action::Home => Motors::ALL,
+            Action::Joints { .. } | Action::Move { .. } => Motors::ARM.with(Motors::WAIST),
+            Action::Line { .. } => Motors::ARM,
+            Action::Turn { .. } | Action::Sweep { .. } => Motors::WAIST,
+            Action::Grip(_) => Motors::GRIP,
+            Action::Range { .. } | Action::Speed(_) | Action::Temperature(_) => Motors::NONE,
+        }
+    }
+
+    /// The variable its result is bound to (`-> name`).
+    pub fn bind(&self) -> Option<Slot> {
+        match self {
+            Action::Line { bind, .. } | Action::Sweep { bind, .. } | Action::Range { bind } => {
+                *bind
+            }
+            Action::Home
+            | Action::Joints { .. }
+            | Action::Move { .. }
+            | Action::Turn { .. }
+            | Action::Grip(_)
+            | Action::Speed(_)
+            | Action::Temperature(_) => None,
+        }
+    }
+}
+
+/// Operand values, taken in order.
+struct Take<'a>(std::slice::Iter<'a, f64>);
+
+impl Take<'_> {
+    fn next(&mut self) -> f64 {
+        self.0.next().copied().unwrap_or(f64::NAN)
+    }
+    fn opt(&mut self, a: &Option<Arg>) -> Option<f64> {
+        a.map(|_| self.next())
+    }
+}
+
+/// The parameter names of a line's held coordinate and increment.
+pub fn line_keys(axis: Axis) -> (&'static str, &'static str) {
+    match axis {
+        Axis::Horizontal => ("z", "dx"),
+        Axis::Vertical => ("x", "dz"),
+    }
 }
 
 /// One instruction. Jump targets are instruction indices.
@@ -88,80 +366,15 @@ pub enum Instr {
     Print(u8),
     /// Pop a value and record it in the report under this key.
     Report(String),
-    // --- motion and machine ---
-    /// Point-to-point to the home pose.
-    Home,
-    /// Point-to-point to joint angles; `None` keeps the joint.
-    Joints {
-        waist: Option<Arg>,
-        shoulder: Option<Arg>,
-        elbow: Option<Arg>,
-    },
-    /// Point-to-point to a wrist position.
-    Move {
-        x: Arg,
-        z: Arg,
-        waist: Option<Arg>,
-    },
-    /// A straight-line move. `at` is the held coordinate (`None`: the current
-    /// one); `d` the signed increment. With a guard, a bound that runs out jumps
-    /// to `on_miss` (the `else` block), or is a runtime error if there is none.
-    Line {
-        axis: Axis,
-        at: Option<Arg>,
-        d: Arg,
-        bound: Bound,
-        guard: Option<Cond>,
-        on_miss: Option<usize>,
-        bind: Option<Slot>,
-    },
-    /// Turn the waist to an angle (`relative`: by an amount).
-    Turn {
-        angle: Arg,
-        relative: bool,
-    },
-    /// The gripper.
-    Grip(GripOp),
-    /// Sweep the waist, ranging at each step; bind the result.
-    Sweep {
-        from: Arg,
-        to: Arg,
-        step: Arg,
-        bind: Option<Slot>,
-    },
-    /// One ultrasonic reading; bind the result.
-    Range {
-        bind: Option<Slot>,
-    },
-    /// Set the speed setting.
-    Speed(Arg),
-    /// Set the assumed air temperature.
-    Temperature(Arg),
+    // --- the arm ---
+    /// A statement of the table: motion, sensing or a setting.
+    Act(Action),
     /// Run an inline Rhai block (index into `Program::rhai`).
     Rhai(usize),
     /// Pop a message and stop the run with it as a runtime error.
     Fail,
     /// End of program.
     Halt,
-}
-
-impl Instr {
-    /// Instructions that act on the machine (their errors quote the statement).
-    pub fn is_motion(&self) -> bool {
-        matches!(
-            self,
-            Instr::Home
-                | Instr::Joints { .. }
-                | Instr::Move { .. }
-                | Instr::Line { .. }
-                | Instr::Turn { .. }
-                | Instr::Grip(_)
-                | Instr::Sweep { .. }
-                | Instr::Range { .. }
-                | Instr::Speed(_)
-                | Instr::Temperature(_)
-        )
-    }
 }
 
 /// An inline Rhai block or a `use`d file, kept for the script engine.
@@ -189,6 +402,13 @@ pub struct ParamInfo {
     pub has_default: bool,
 }
 
+/// How far the whole-program check followed the program.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Coverage {
+    /// Where it stopped following, and why (`None`: it followed every path).
+    pub stopped: Option<(usize, String)>,
+}
+
 /// A compiled, checked program.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Program {
@@ -201,23 +421,38 @@ pub struct Program {
     pub rhai: Vec<RhaiChunk>,
     /// The script's source, for line numbers and messages.
     pub source: String,
+    pub lines: LineIndex,
+    /// What the check could not follow.
+    pub coverage: Coverage,
 }
 
 impl Program {
     /// 1-based source line of an instruction.
     pub fn line_of(&self, pc: usize) -> usize {
-        self.spans
-            .get(pc)
-            .map_or(0, |s| crate::source::line_col(&self.source, s.start).0)
+        self.spans.get(pc).map_or(0, |s| self.lines.line(s.start))
     }
 
     /// The source text of the statement an instruction came from (first line).
     pub fn statement_text(&self, pc: usize) -> &str {
-        let Some(s) = self.spans.get(pc) else {
-            return "";
+        match self.spans.get(pc) {
+            Some(s) => crate::source::quote(&self.source, *s),
+            None => "",
+        }
+    }
+
+    /// An error at an instruction, in a phase; statements of the table are
+    /// quoted (an expression's caret already shows it).
+    pub fn error_at(&self, pc: usize, p: Problem, phase: crate::diag::Phase) -> crate::diag::Error {
+        let quote = match self.code.get(pc) {
+            Some(Instr::Act(_)) => self.statement_text(pc),
+            _ => "",
         };
-        let t = self.source.get(s.start..s.end).unwrap_or("");
-        t.lines().next().unwrap_or("").trim()
+        p.at(phase, self.span(pc), quote)
+    }
+
+    /// The span of an instruction's statement.
+    pub fn span(&self, pc: usize) -> Span {
+        self.spans.get(pc).copied().unwrap_or_default()
     }
 
     fn arg(&self, a: &Arg) -> String {
@@ -227,7 +462,7 @@ impl Program {
         }
     }
 
-    fn slot_name(&self, s: Slot) -> String {
+    pub fn slot_name(&self, s: Slot) -> String {
         self.slots
             .get(s as usize)
             .cloned()
@@ -237,6 +472,11 @@ impl Program {
     fn opt(&self, key: &str, a: &Option<Arg>) -> String {
         a.as_ref()
             .map(|a| format!(" {key}={}", self.arg(a)))
+            .unwrap_or_default()
+    }
+
+    fn bound(&self, b: &Option<Slot>) -> String {
+        b.map(|b| format!(" -> {}", self.slot_name(b)))
             .unwrap_or_default()
     }
 
@@ -264,8 +504,17 @@ impl Program {
             Instr::JumpIfTrueKeep(t) => format!("JUMP_IF_TRUE_KEEP {t:04}"),
             Instr::Print(n) => format!("PRINT {n}"),
             Instr::Report(k) => format!("REPORT {k}"),
-            Instr::Home => "HOME".into(),
-            Instr::Joints {
+            Instr::Act(a) => self.show_action(a),
+            Instr::Rhai(i) => format!("RHAI #{i}"),
+            Instr::Fail => "FAIL".into(),
+            Instr::Halt => "HALT".into(),
+        }
+    }
+
+    fn show_action(&self, a: &Action) -> String {
+        match a {
+            Action::Home => "HOME".into(),
+            Action::Joints {
                 waist,
                 shoulder,
                 elbow,
@@ -275,24 +524,27 @@ impl Program {
                 self.opt("shoulder", shoulder),
                 self.opt("elbow", elbow)
             ),
-            Instr::Move { x, z, waist } => format!(
+            Action::Move { x, z, waist } => format!(
                 "MOVE x={} z={}{}",
                 self.arg(x),
                 self.arg(z),
                 self.opt("waist", waist)
             ),
-            Instr::Line {
+            Action::Line {
                 axis,
                 at,
                 d,
+                down,
                 bound,
                 guard,
                 on_miss,
                 bind,
             } => {
-                let (name, at_key, d_key) = match axis {
-                    Axis::Horizontal => ("HLINE", "z", "dx"),
-                    Axis::Vertical => ("VLINE", "x", "dz"),
+                let (at_key, d_key) = line_keys(*axis);
+                let name = match (axis, down) {
+                    (Axis::Horizontal, _) => "HLINE",
+                    (Axis::Vertical, false) => "VLINE up",
+                    (Axis::Vertical, true) => "VLINE down",
                 };
                 let b = match bound {
                     Bound::Count(a) => format!("count={}", self.arg(a)),
@@ -306,24 +558,20 @@ impl Program {
                 if let Some(t) = on_miss {
                     s.push_str(&format!(" else {t:04}"));
                 }
-                if let Some(b) = bind {
-                    s.push_str(&format!(" -> {}", self.slot_name(*b)));
-                }
+                s.push_str(&self.bound(bind));
                 s
             }
-            Instr::Turn { angle, relative } => {
-                format!(
-                    "TURN {}={}",
-                    if *relative { "by" } else { "to" },
-                    self.arg(angle)
-                )
-            }
-            Instr::Grip(GripOp::Open) => "GRIP open".into(),
-            Instr::Grip(GripOp::Close { until, max }) => {
+            Action::Turn { angle, relative } => format!(
+                "TURN {}={}",
+                if *relative { "by" } else { "to" },
+                self.arg(angle)
+            ),
+            Action::Grip(Grip::Open) => "GRIP open".into(),
+            Action::Grip(Grip::Close { until, max }) => {
                 format!("GRIP until {until}{}", self.opt("max", max))
             }
-            Instr::Grip(GripOp::Width(a)) => format!("GRIP width={}", self.arg(a)),
-            Instr::Sweep {
+            Action::Grip(Grip::Width(a)) => format!("GRIP width={}", self.arg(a)),
+            Action::Sweep {
                 from,
                 to,
                 step,
@@ -333,19 +581,11 @@ impl Program {
                 self.arg(from),
                 self.arg(to),
                 self.arg(step),
-                bind.map(|b| format!(" -> {}", self.slot_name(b)))
-                    .unwrap_or_default()
+                self.bound(bind)
             ),
-            Instr::Range { bind } => format!(
-                "RANGE{}",
-                bind.map(|b| format!(" -> {}", self.slot_name(b)))
-                    .unwrap_or_default()
-            ),
-            Instr::Speed(a) => format!("SPEED {}", self.arg(a)),
-            Instr::Temperature(a) => format!("TEMPERATURE {}", self.arg(a)),
-            Instr::Rhai(i) => format!("RHAI #{i}"),
-            Instr::Fail => "FAIL".into(),
-            Instr::Halt => "HALT".into(),
+            Action::Range { bind } => format!("RANGE{}", self.bound(bind)),
+            Action::Speed(a) => format!("SPEED {}", self.arg(a)),
+            Action::Temperature(a) => format!("TEMPERATURE {}", self.arg(a)),
         }
     }
 
@@ -362,4 +602,3 @@ impl Program {
         out
     }
 }
-

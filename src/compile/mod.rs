@@ -9,18 +9,18 @@ pub mod rhai;
 
 pub use rhai::{RESULT, compile_snippet};
 
-use crate::diag::{Code, Error};
+use crate::diag::did_you_mean;
+use crate::diag::{Code, Error, Phase};
 use crate::kinematics::line::Axis;
 use crate::kinematics::{Arm, Steps};
-pub use crate::source::Source;
+use crate::lang::{Kind, Positional, STATEMENTS, StatementSpec};
 use crate::machine::{Cond, Finger, is_sensor, sensor_cond};
+pub use crate::source::Source;
 use crate::source::Span;
 use crate::syntax::ast::*;
-use crate::value::{Builtin, fmt_num};
 use crate::value::Value;
+use crate::value::{Builtin, fmt_num};
 use instr::*;
-use crate::diag::did_you_mean;
-use crate::lang::{Positional, STATEMENTS, StatementSpec};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::rc::Rc;
@@ -29,36 +29,6 @@ use std::rc::Rc;
 pub const MAX_SLOTS: usize = 4096;
 /// Most instructions a script may compile to.
 pub const MAX_CODE: usize = 1 << 20;
-
-/// The help of a speed outside the profile's range.
-pub fn speed_help(r: crate::profile::Range) -> String {
-    format!(
-        "give a whole number {}…{} (the profile's `limits.speed`; the paper's runs use 10)",
-        r.0, r.1
-    )
-}
-
-/// The help of a temperature outside the range a host may assume.
-pub const TEMPERATURE_HELP: &str =
-    "give the air temperature in °C, within -40…60 (the paper calibrated at 31 °C)";
-
-/// The help of a constant outside a parameter's range: the range, the value
-/// and how far past the limit it is.
-fn range_help(name: &str, doc: &str, unit: &str, x: f64, lo: f64, hi: f64) -> String {
-    let (past, side, limit) = if x > hi {
-        (x - hi, "upper", hi)
-    } else {
-        (lo - x, "lower", lo)
-    };
-    format!(
-        "`{name}` ({doc}) takes {}…{}{unit}; {}{unit} is {}{unit} past the {side} limit {}{unit}",
-        fmt_num(lo),
-        fmt_num(hi),
-        fmt_num(x),
-        fmt_num(past),
-        fmt_num(limit)
-    )
-}
 
 /// A script from raw bytes: text must be UTF-8; the error points at the
 /// first byte that is not.
@@ -79,45 +49,38 @@ pub fn source_from_bytes(name: impl Into<String>, bytes: Vec<u8>) -> Result<Sour
         })
 }
 
-/// Parse, compile and statically check a script.
+/// Parse, compile and statically check a script, from home; its `param`s
+/// may be anything (`--set` is not known yet).
 pub fn compile(src: &Source, arm: &Arm) -> Result<Program, Error> {
-    compile_with(src, arm, &[])
-}
-
-/// As [`compile`], with names that exist before the script (REPL sessions,
-/// `--set` values are separate: they must name `param`s).
-pub fn compile_with(src: &Source, arm: &Arm, predeclared: &[String]) -> Result<Program, Error> {
-    compile_from(src, arm, predeclared, Some([0; 6]))
+    compile_in(
+        src,
+        arm,
+        &Context {
+            start: Some([0; 6]),
+            ..Context::default()
+        },
+    )
 }
 
 /// As [`compile`], checked from a given start pose (a real arm starts where
 /// the journal says it is; `None`: unknown).
 pub fn compile_at(src: &Source, arm: &Arm, start: Option<Steps>) -> Result<Program, Error> {
-    compile_from(src, arm, &[], start)
-}
-
-fn compile_from(
-    src: &Source,
-    arm: &Arm,
-    predeclared: &[String],
-    start: Option<Steps>,
-) -> Result<Program, Error> {
-    let names = predeclared
-        .iter()
-        .map(|n| Predeclared {
-            name: n.clone(),
-            value: None,
-        })
-        .collect();
-    compile_in(src, arm, &Context { names, start })
+    compile_in(
+        src,
+        arm,
+        &Context {
+            start,
+            ..Context::default()
+        },
+    )
 }
 
 /// A name that exists before the source (a REPL session's variable), with its
-/// value when that is a number, so the checker can use it.
+/// value when the check may know it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Predeclared {
     pub name: String,
-    pub value: Option<f64>,
+    pub value: Option<Value>,
 }
 
 /// What a compilation starts from.
@@ -125,13 +88,30 @@ pub struct Predeclared {
 pub struct Context {
     /// Names declared before the source, in slot order (slots 0, 1, …).
     pub names: Vec<Predeclared>,
-    /// The pose the static check starts from (`None`: unknown).
+    /// The pose the check starts from (`None`: unknown).
     pub start: Option<Steps>,
+    /// The `param` values given (`--set`); the others have none. `None`:
+    /// not known yet, so the check takes every `param` as unknown.
+    pub params: Option<Vec<(String, Value)>>,
 }
 
 /// As [`compile`], in a context: a REPL statement compiles with the session's
-/// variables declared and is checked from the arm's current pose.
+/// variables declared and is checked from the arm's current pose; `arm run`
+/// checks with the `--set` values.
 pub fn compile_in(src: &Source, arm: &Arm, ctx: &Context) -> Result<Program, Error> {
+    let mut program = lower(src, arm, ctx)?;
+    program.coverage = check_program(&program, arm, ctx)?;
+    Ok(program)
+}
+
+/// The whole-program check of a compiled program, in its context.
+pub fn check_program(program: &Program, arm: &Arm, ctx: &Context) -> Result<Coverage, Error> {
+    check::check(program, arm, ctx.start, known_slots(program, ctx))
+}
+
+/// Parse and compile without the whole-program check (tests compare the
+/// check's verdict with a run's).
+pub fn lower(src: &Source, arm: &Arm, ctx: &Context) -> Result<Program, Error> {
     let ast = crate::syntax::parse(&src.text)?;
     // A session value is a constant of this source only if nothing in it can
     // change the variable (an assignment, a `-> name`, or any Rhai).
@@ -140,7 +120,7 @@ pub fn compile_in(src: &Source, arm: &Arm, ctx: &Context) -> Result<Program, Err
     let mut c = Compiler::new(src, arm);
     for n in &ctx.names {
         let slot = c.declare_raw(&n.name);
-        if let Some(v) = n.value
+        if let Some(Value::Num(v)) = n.value
             && !any_rhai
             && !changed.contains(n.name.as_str())
         {
@@ -150,11 +130,32 @@ pub fn compile_in(src: &Source, arm: &Arm, ctx: &Context) -> Result<Program, Err
     c.rhai_state.present = rhai::has_rhai(&ast);
     c.block(&ast)?;
     c.finish_rhai()?;
-    let (program, consts) = c.finish();
-    // A Rhai block changes only the variables it names (they are no longer
-    // constants), so what is left in `consts` still holds.
-    check::check_from(&program, arm, &consts, ctx.start)?;
-    Ok(program)
+    Ok(c.finish())
+}
+
+/// What the check knows of each slot where the program starts: nothing of
+/// `param`s not given yet, the session's values, and nil elsewhere (the VM
+/// starts every variable as nil).
+fn known_slots(program: &Program, ctx: &Context) -> Vec<check::Known> {
+    use check::Known;
+    let mut slots = vec![Known::Is(Value::Nil); program.slots.len()];
+    for (i, n) in ctx.names.iter().enumerate() {
+        if let Some(s) = slots.get_mut(i) {
+            *s = n.value.clone().map_or(Known::Unknown, Known::Is);
+        }
+    }
+    for p in &program.params {
+        slots[p.slot as usize] = match &ctx.params {
+            None => Known::Unknown,
+            Some(given) => Known::Is(
+                given
+                    .iter()
+                    .find(|(k, _)| *k == p.name)
+                    .map_or(Value::Nil, |(_, v)| v.clone()),
+            ),
+        };
+    }
+    slots
 }
 
 /// Collect the names a block assigns (`x = …`, `-> x`); true if it has Rhai.
@@ -222,8 +223,8 @@ impl<'a> Compiler<'a> {
         }
     }
 
-    /// The program and the constants the checker may use.
-    fn finish(mut self) -> (Program, HashMap<Slot, f64>) {
+    /// The program, unchecked.
+    fn finish(mut self) -> Program {
         let end = Span::new(self.src.text.len(), self.src.text.len());
         self.emit(Instr::Halt, end);
         let program = Program {
@@ -233,8 +234,10 @@ impl<'a> Compiler<'a> {
             params: self.params,
             rhai: self.rhai,
             source: self.src.text.clone(),
+            lines: crate::source::LineIndex::new(&self.src.text),
+            coverage: Coverage::default(),
         };
-        (program, self.consts)
+        program
     }
 
     fn emit(&mut self, i: Instr, span: Span) -> usize {
@@ -253,7 +256,7 @@ impl<'a> Compiler<'a> {
             | Instr::JumpIfFalse(t)
             | Instr::JumpIfFalseKeep(t)
             | Instr::JumpIfTrueKeep(t) => *t = target,
-            Instr::Line { on_miss, .. } => *on_miss = Some(target),
+            Instr::Act(Action::Line { on_miss, .. }) => *on_miss = Some(target),
             _ => {}
         }
     }
@@ -673,7 +676,9 @@ impl<'a> Compiler<'a> {
                         format!("unknown sensor `{other}`"),
                         e.span,
                     );
-                    if let Some(m) = did_you_mean(other, crate::machine::SENSORS.iter().map(|s| s.name)) {
+                    if let Some(m) =
+                        did_you_mean(other, crate::machine::SENSORS.iter().map(|s| s.name))
+                    {
                         err = err.help(format!("did you mean `{m}`?"));
                     } else {
                         err = bad(e.span, &format!("`{other}`"));
@@ -740,15 +745,13 @@ impl<'a> Compiler<'a> {
         };
         let args = self.validate(spec, c, span)?;
         let get = |k: &str| args.named.iter().find(|(n, _)| *n == k).map(|(_, e)| *e);
-        let quote = self.quote(span).to_string();
-        match spec.name {
-            "home" => {
-                self.emit(Instr::Home, span);
-            }
-            "joints" => {
-                let waist = get("waist").map(|e| self.arg(e, span)).transpose()?;
-                let shoulder = get("shoulder").map(|e| self.arg(e, span)).transpose()?;
-                let elbow = get("elbow").map(|e| self.arg(e, span)).transpose()?;
+        let opt = |me: &mut Self, k: &str| get(k).map(|e| me.arg(e, span)).transpose();
+        let action = match spec.kind {
+            Kind::Home => Action::Home,
+            Kind::Joints => {
+                let waist = opt(self, "waist")?;
+                let shoulder = opt(self, "shoulder")?;
+                let elbow = opt(self, "elbow")?;
                 if waist.is_none() && shoulder.is_none() && elbow.is_none() {
                     return Err(Error::script(
                         Code::MissingParam,
@@ -757,67 +760,27 @@ impl<'a> Compiler<'a> {
                     )
                     .help("e.g. `joints shoulder=41 elbow=111.32`"));
                 }
-                self.emit(
-                    Instr::Joints {
-                        waist,
-                        shoulder,
-                        elbow,
-                    },
-                    span,
-                );
-            }
-            "move" => {
-                let x = self.req_arg(&args, "x", span)?;
-                let z = self.req_arg(&args, "z", span)?;
-                let waist = get("waist").map(|e| self.arg(e, span)).transpose()?;
-                self.emit(Instr::Move { x, z, waist }, span);
-            }
-            "hmove" | "vmove" => {
-                let horizontal = spec.name == "hmove";
-                let (axis, at_key, d_key) = if horizontal {
-                    (Axis::Horizontal, "z", "dx")
-                } else {
-                    (Axis::Vertical, "x", "dz")
-                };
-                let at = get(at_key).map(|e| self.arg(e, span)).transpose()?;
-                let d_expr = get(d_key).ok_or_else(|| self.missing(spec, d_key, span))?;
-                if self.fold(d_expr) == Some(0.0) {
-                    return Err(Error::script(
-                        Code::BadParam,
-                        format!("`{quote}`: {d_key}=0 would never move"),
-                        d_expr.span,
-                    )
-                    .help(format!("give a non-zero increment, e.g. {d_key}=5")));
+                Action::Joints {
+                    waist,
+                    shoulder,
+                    elbow,
                 }
-                let down = args.word == Some("down");
-                let d = if down {
-                    match self.fold(d_expr) {
-                        Some(v) => Arg::Const(-v),
-                        None => {
-                            self.expr(d_expr, span)?;
-                            self.emit(Instr::Neg, d_expr.span);
-                            let t = self.temp();
-                            self.emit(Instr::Store(t), d_expr.span);
-                            Arg::Var(t)
-                        }
-                    }
+            }
+            Kind::Move => Action::Move {
+                x: self.req_arg(&args, "x", span)?,
+                z: self.req_arg(&args, "z", span)?,
+                waist: opt(self, "waist")?,
+            },
+            Kind::HMove | Kind::VMove => {
+                let axis = if spec.kind == Kind::HMove {
+                    Axis::Horizontal
                 } else {
-                    self.arg(d_expr, span)?
+                    Axis::Vertical
                 };
+                let (at_key, d_key) = instr::line_keys(axis);
+                let at = opt(self, at_key)?;
+                let d = self.req_arg(&args, d_key, span)?;
                 let bound = if let Some(e) = get("count") {
-                    if let Some(v) = self.fold(e)
-                        && v.fract() != 0.0
-                    {
-                        return Err(Error::script(
-                            Code::BadParam,
-                            format!("`{quote}`: count={} is not a whole number", fmt_num(v)),
-                            e.span,
-                        )
-                        .help(format!(
-                            "`count=` is a number of increments, e.g. count={}; to stop after a distance, use `max=`",
-                            v.round().max(1.0)
-                        )));
-                    }
                     Bound::Count(self.arg(e, span)?)
                 } else if let Some(e) = get("max") {
                     Bound::Max(self.arg(e, span)?)
@@ -826,60 +789,33 @@ impl<'a> Compiler<'a> {
                 };
                 let guard = c.until.as_ref().map(|u| self.cond(u)).transpose()?;
                 let bind = c.bind.as_ref().map(|b| self.bind_slot(b)).transpose()?;
-                let at_line = self.emit(
-                    Instr::Line {
-                        axis,
-                        at,
-                        d,
-                        bound,
-                        guard,
-                        on_miss: None,
-                        bind,
-                    },
-                    span,
-                );
-                if let Some(b) = &c.else_block {
-                    let skip = self.emit(Instr::Jump(0), span);
-                    let h = self.here();
-                    self.patch(at_line, h);
-                    self.block(b)?;
-                    let h = self.here();
-                    self.patch(skip, h);
+                Action::Line {
+                    axis,
+                    at,
+                    d,
+                    down: args.word == Some("down"),
+                    bound,
+                    guard,
+                    on_miss: None,
+                    bind,
                 }
             }
-            "turn" => {
-                if let Some(e) = args.value {
-                    let a = self.arg(e, span)?;
-                    self.emit(
-                        Instr::Turn {
-                            angle: a,
-                            relative: false,
-                        },
-                        span,
-                    );
-                } else if let Some(e) = get("to") {
-                    let a = self.arg(e, span)?;
-                    self.emit(
-                        Instr::Turn {
-                            angle: a,
-                            relative: false,
-                        },
-                        span,
-                    );
+            Kind::Turn => {
+                if let Some(e) = args.value.or(get("to")) {
+                    Action::Turn {
+                        angle: self.arg(e, span)?,
+                        relative: false,
+                    }
                 } else {
-                    let a = self.req_arg(&args, "by", span)?;
-                    self.emit(
-                        Instr::Turn {
-                            angle: a,
-                            relative: true,
-                        },
-                        span,
-                    );
+                    Action::Turn {
+                        angle: self.req_arg(&args, "by", span)?,
+                        relative: true,
+                    }
                 }
             }
-            "grip" => {
-                let op = match (args.word, &c.until, get("width")) {
-                    (Some(_), None, None) if get("max").is_none() => GripOp::Open,
+            Kind::Grip => {
+                let grip = match (args.word, &c.until, get("width")) {
+                    (Some(_), None, None) if get("max").is_none() => Grip::Open,
                     (None, Some(u), None) => {
                         // A grasp needs both fingers: for `grip`, bare `touch` means both.
                         let until = match &u.kind {
@@ -891,24 +827,26 @@ impl<'a> Compiler<'a> {
                             }
                             _ => self.cond(u)?,
                         };
-                        let max = get("max").map(|e| self.arg(e, span)).transpose()?;
-                        GripOp::Close { until, max }
+                        Grip::Close {
+                            until,
+                            max: opt(self, "max")?,
+                        }
                     }
                     (None, None, Some(w)) if get("max").is_none() => {
-                        GripOp::Width(self.arg(w, span)?)
+                        Grip::Width(self.arg(w, span)?)
                     }
                     _ => {
                         return Err(Error::script(
                             Code::BadParam,
-                            format!("`{quote}`: grip takes one form"),
+                            format!("`{}`: grip takes one form", self.quote(span)),
                             span,
                         )
                         .help(format!("write one of: {}", spec.usage)));
                     }
                 };
-                self.emit(Instr::Grip(op), span);
+                Action::Grip(grip)
             }
-            "sweep" => {
+            Kind::Sweep => {
                 let from = match get("from") {
                     Some(e) => self.arg(e, span)?,
                     None => Arg::Const(-40.0),
@@ -919,63 +857,61 @@ impl<'a> Compiler<'a> {
                 };
                 let step = self.req_arg(&args, "step", span)?;
                 let bind = c.bind.as_ref().map(|b| self.bind_slot(b)).transpose()?;
-                self.emit(
-                    Instr::Sweep {
-                        from,
-                        to,
-                        step,
-                        bind,
-                    },
-                    span,
-                );
-            }
-            "range" => {
-                let bind = c.bind.as_ref().map(|b| self.bind_slot(b)).transpose()?;
-                self.emit(Instr::Range { bind }, span);
-            }
-            "speed" => {
-                let e = args.value.ok_or_else(|| self.missing(spec, "<n>", span))?;
-                let r = self.arm.profile.limits.speed;
-                if let Some(v) = self.fold(e)
-                    && (!r.contains(v) || v.fract() != 0.0)
-                {
-                    return Err(Error::script(
-                        Code::Limit,
-                        format!(
-                            "`{quote}`: speed {} is outside {}…{} (whole numbers)",
-                            fmt_num(v),
-                            r.0,
-                            r.1
-                        ),
-                        e.span,
-                    )
-                    .help(speed_help(r)));
+                Action::Sweep {
+                    from,
+                    to,
+                    step,
+                    bind,
                 }
-                let a = self.arg(e, span)?;
-                self.emit(Instr::Speed(a), span);
             }
-            "fail" => {
+            Kind::Range => Action::Range {
+                bind: c.bind.as_ref().map(|b| self.bind_slot(b)).transpose()?,
+            },
+            Kind::Speed => {
+                let e = args.value.ok_or_else(|| self.missing(spec, "<n>", span))?;
+                Action::Speed(self.arg(e, span)?)
+            }
+            Kind::Temperature => {
+                let e = args
+                    .value
+                    .ok_or_else(|| self.missing(spec, "<deg C>", span))?;
+                Action::Temperature(self.arg(e, span)?)
+            }
+            Kind::Fail => {
                 let e = args
                     .value
                     .ok_or_else(|| self.missing(spec, "<message>", span))?;
                 self.expr(e, span)?;
                 self.emit(Instr::Fail, span);
+                return Ok(());
             }
-            "temperature" => {
-                let e = args
-                    .value
-                    .ok_or_else(|| self.missing(spec, "<deg C>", span))?;
-                let a = self.arg(e, span)?;
-                self.emit(Instr::Temperature(a), span);
-            }
-            _ => {
-                return Err(Error::script(
-                    Code::UnknownStatement,
-                    format!("`{}` is not implemented", spec.name),
-                    span,
-                )
-                .help("the statement table lists it but the compiler has no code for it: please report this"));
-            }
+        };
+        // Operands the compiler knows are checked here, as the VM would.
+        let known: Option<Vec<f64>> = action
+            .operands()
+            .iter()
+            .map(|o| match o.arg {
+                Arg::Const(v) => Some(v),
+                Arg::Var(s) => self.consts.get(&s).copied(),
+            })
+            .collect();
+        if let Some(vals) = known {
+            action
+                .op(&vals, &self.arm.profile)
+                .map_err(|p| p.at(Phase::Script, span, self.quote(span)))?;
+        }
+        let else_block = match &action {
+            Action::Line { .. } => c.else_block.as_ref(),
+            _ => None,
+        };
+        let at_line = self.emit(Instr::Act(action), span);
+        if let Some(b) = else_block {
+            let skip = self.emit(Instr::Jump(0), span);
+            let h = self.here();
+            self.patch(at_line, h);
+            self.block(b)?;
+            let h = self.here();
+            self.patch(skip, h);
         }
         Ok(())
     }
@@ -1098,28 +1034,13 @@ impl<'a> Compiler<'a> {
             Positional::Message => {
                 v.value = pos.next();
             }
-            Positional::Value(unit, range) => {
+            Positional::Value(ps) => {
                 let e = pos.next();
-                if let (Some(e), Some((lo, hi))) = (e, range)
+                if let Some(e) = e
                     && let Some(x) = self.fold(e)
-                    && !(lo..=hi).contains(&x)
                 {
-                    let help = if spec.name == "temperature" {
-                        TEMPERATURE_HELP.to_string()
-                    } else {
-                        range_help(spec.name, spec.summary, unit.suffix(), x, lo, hi)
-                    };
-                    return Err(Error::script(
-                        Code::BadParam,
-                        format!(
-                            "`{quote}`: {}{} is outside {lo}…{hi}{}",
-                            fmt_num(x),
-                            unit.suffix(),
-                            unit.suffix()
-                        ),
-                        e.span,
-                    )
-                    .help(help));
+                    ps.check(x, &self.arm.profile, true)
+                        .map_err(|p| p.at(Phase::Script, e.span, quote))?;
                 }
                 v.value = e;
             }
@@ -1168,24 +1089,9 @@ impl<'a> Compiler<'a> {
                 )
                 .help(format!("give `{}=` once", ps.name)));
             }
-            if let Some((lo, hi)) = ps.range
-                && let Some(x) = self.fold(&n.value)
-                && !(lo..=hi).contains(&x)
-            {
-                return Err(Error::script(
-                    Code::BadParam,
-                    format!(
-                        "`{quote}`: {}={}{} is outside {}…{}{}",
-                        ps.name,
-                        fmt_num(x),
-                        ps.unit.suffix(),
-                        fmt_num(lo),
-                        fmt_num(hi),
-                        ps.unit.suffix()
-                    ),
-                    n.value.span,
-                )
-                .help(range_help(ps.name, ps.doc, ps.unit.suffix(), x, lo, hi)));
+            if let Some(x) = self.fold(&n.value) {
+                ps.check(x, &self.arm.profile, false)
+                    .map_err(|p| p.at(Phase::Script, n.value.span, quote))?;
             }
             v.named.push((ps.name, &n.value));
         }

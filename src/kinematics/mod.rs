@@ -439,6 +439,25 @@ impl Arm {
         Ok(d)
     }
 
+    /// Steps that set the gripper's opening, mm: 0 (closed) to the
+    /// profile's full opening.
+    pub fn grip_move(&self, from: &Steps, mm: f64) -> Result<Steps, KinError> {
+        let p = &self.profile;
+        let open = p.home.grip_open_mm;
+        if !mm.is_finite() || !(0.0..=open).contains(&mm) {
+            return Err(KinError::JointLimit {
+                joint: Joint::Grip,
+                value: mm,
+                min: 0.0,
+                max: open,
+            });
+        }
+        let target = ((mm - open) / p.steps.grip_mm).round() as i64;
+        let mut d = [0; 6];
+        d[GRIP] = target - from[GRIP];
+        Ok(d)
+    }
+
     /// Counters after a step command.
     #[inline]
     pub fn apply(c: &Steps, d: &Steps) -> Steps {

@@ -784,10 +784,10 @@ mod pty {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::machine::{Beam, Cond};
     use crate::machine::Sensors;
     use crate::machine::protocol::{cond_table, parse_reply};
     use crate::machine::sim::{EmptyWorld, Environment, Sim};
+    use crate::machine::{Beam, Cond};
     use crate::profile::Profile;
 
     /// The upper beam is blocked once the waist has turned 40 steps or more.

@@ -168,7 +168,10 @@ mod tests {
     fn every_condition_shows_as_its_first_name() {
         for s in SENSORS {
             let shown = (s.cond)().to_string();
-            let first = SENSORS.iter().find(|t| (t.cond)() == (s.cond)()).map(|t| t.name);
+            let first = SENSORS
+                .iter()
+                .find(|t| (t.cond)() == (s.cond)())
+                .map(|t| t.name);
             assert_eq!(Some(shown.as_str()), first, "{}", s.name);
         }
         let c = Cond::Not(Box::new(both()));

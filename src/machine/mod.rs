@@ -6,15 +6,15 @@
 //! protocol ([`protocol`]), and the board emulator ([`board`]).
 
 pub mod board;
-pub mod journal;
 mod cond;
+pub mod journal;
 pub mod protocol;
 pub mod scripted;
 pub mod serial;
 pub mod sim;
 
-pub use cond::{Beam, Cond, Finger, SENSORS, Sensor, is_sensor, sensor_cond};
 use crate::kinematics::Steps;
+pub use cond::{Beam, Cond, Finger, SENSORS, Sensor, is_sensor, sensor_cond};
 
 /// The binary sensors at the fingertips.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]

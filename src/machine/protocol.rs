@@ -5,8 +5,8 @@
 //! reply parser can be fuzzed on its own.
 
 use super::Sensors;
-use crate::machine::Cond;
 use crate::kinematics::Steps;
+use crate::machine::Cond;
 use std::fmt::Write as _;
 
 /// The protocol version both sides must speak.

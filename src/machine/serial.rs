@@ -11,8 +11,8 @@ use super::protocol::{
     sensors_from_bits,
 };
 use super::{Echo, Machine, MachineError, Sensors, StepCommand, StepResult};
-use crate::machine::journal::{self, Journal, Record};
 use crate::kinematics::Steps;
+use crate::machine::journal::{self, Journal, Record};
 use serialport::{ClearBuffer, SerialPort};
 use std::io::{self, Read, Write};
 use std::path::Path;

@@ -12,11 +12,11 @@
 
 pub mod replay;
 
-use crate::kinematics::{Arm, Steps};
-use crate::run::RunResult;
-use crate::vm::host::EventKind;
-use crate::value::Value;
 use crate::kinematics::Hand;
+use crate::kinematics::{Arm, Steps};
+use crate::motion::record::EventKind;
+use crate::motion::results::SweepResult;
+use crate::runtime::RunResult;
 use crate::world::{Object, Shape, World};
 use std::fmt::Write;
 
@@ -115,28 +115,13 @@ fn tick_step(span: f64) -> f64 {
         .unwrap_or(10.0 * p)
 }
 
-fn num(v: &Value, k: &str) -> Option<f64> {
-    match v {
-        Value::Map(m) => match m.get(k) {
-            Some(Value::Num(n)) => Some(*n),
-            _ => None,
-        },
-        _ => None,
-    }
-}
-
 /// A sweep's readings: (angle °, distance from the waist axis mm or none).
-fn profile(sweep: &Value) -> Vec<(f64, Option<f64>)> {
-    let Value::Map(m) = sweep else {
-        return vec![];
-    };
-    match m.get("profile") {
-        Some(Value::List(items)) => items
-            .iter()
-            .map(|r| (num(r, "angle").unwrap_or(0.0), num(r, "distance")))
-            .collect(),
-        _ => vec![],
-    }
+fn profile(sweep: &SweepResult) -> Vec<(f64, Option<f64>)> {
+    sweep
+        .profile
+        .iter()
+        .map(|r| (r.direction, r.distance()))
+        .collect()
 }
 
 /// An object's extent along its bearing: nearest and farthest point, mm.
@@ -665,14 +650,12 @@ impl Scene<'_> {
                 r#"<polyline class="sweep" points="{}" fill="none" stroke="{SWEEP_COLOUR}" stroke-width="1"/>"#,
                 pts.join(" ")
             );
-            let reach = num(sw, "nearest_distance").unwrap_or(r_max) + 60.0;
-            for k in ["left_edge", "right_edge"] {
-                if let Some(a) = num(sw, k) {
+            if let Some(fit) = &sw.fit {
+                let reach = fit.nearest_distance + 60.0;
+                for a in [fit.left_edge, fit.right_edge] {
                     ray(s, fr, a, reach, EDGE_COLOUR, "edge", true);
                 }
-            }
-            if let Some(a) = num(sw, "centre") {
-                ray(s, fr, a, reach, CENTRE_COLOUR, "centre", false);
+                ray(s, fr, fit.centre, reach, CENTRE_COLOUR, "centre", false);
             }
         }
         // The wrist's path seen from above; a turn of the waist is drawn as
@@ -696,8 +679,8 @@ impl Scene<'_> {
         );
         let _ = writeln!(s, "</g></g>");
         let swept = !self.result.sweeps.is_empty();
-        let has = |k: &str| self.result.sweeps.iter().any(|sw| num(sw, k).is_some());
-        let (edges, centre) = (has("left_edge") || has("right_edge"), has("centre"));
+        let found = self.result.sweeps.iter().any(|sw| sw.fit.is_some());
+        let (edges, centre) = (found, found);
         legend(
             s,
             fr.ox,

@@ -7,8 +7,8 @@
 //! script and the data are all inside the page.
 
 use super::{Scene, View, escape, polar};
-use crate::run::RunResult;
-use crate::vm::host::EventKind;
+use crate::motion::record::EventKind;
+use crate::runtime::RunResult;
 use serde_json::{Value as Json, json};
 
 /// The page's template: styles, controls and the script; `{{…}}` marks

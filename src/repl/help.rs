@@ -2,9 +2,9 @@
 //! table the compiler checks commands against) and the REPL's own tables of
 //! words and commands, which completion reads too.
 
-use crate::value::{Builtin, fmt_num};
 use crate::lang::{KEYWORDS, Positional, STATEMENTS, StatementSpec};
 use crate::machine::SENSORS;
+use crate::value::{Builtin, fmt_num};
 
 /// A REPL command: name, arguments, what it does.
 pub struct CommandSpec {
@@ -123,7 +123,11 @@ pub fn overview() -> String {
     }
     s.push_str(&format!(
         "Sensors: {}\n",
-        SENSORS.iter().map(|s| s.name).collect::<Vec<_>>().join(", ")
+        SENSORS
+            .iter()
+            .map(|s| s.name)
+            .collect::<Vec<_>>()
+            .join(", ")
     ));
     s.push_str("A block (`{ … }`) continues over lines until its braces balance; write `} else {` on one line.\n");
     s
@@ -142,10 +146,15 @@ fn statement(st: &StatementSpec) -> String {
         Positional::Word(ws) => s.push_str(&format!("  word: {} (required)\n", ws.join(" | "))),
         Positional::OptWord(ws) => s.push_str(&format!("  word: {} (optional)\n", ws.join(" | "))),
         Positional::Message => s.push_str("  value: any expression (the message)\n"),
-        Positional::Value(u, r) => s.push_str(&format!(
-            "  value: a number{}{}\n",
-            u.suffix(),
-            range_text(r)
+        Positional::Value(p) => s.push_str(&format!(
+            "  value: a number{}{}{}\n",
+            p.unit.suffix(),
+            range_text(p.range),
+            if p.profile_range.is_some() {
+                ", within the profile's limits"
+            } else {
+                ""
+            }
         )),
     }
     let w = st
@@ -213,7 +222,10 @@ pub fn topic(t: &str) -> Option<String> {
             let mut s = String::from(
                 "Sensor names (conditions after `until`, and values in expressions):\n",
             );
-            for crate::machine::Sensor { name: n, doc: d, .. } in SENSORS {
+            for crate::machine::Sensor {
+                name: n, doc: d, ..
+            } in SENSORS
+            {
                 s.push_str(&format!("  {n:<12} {d}\n"));
             }
             Some(s)

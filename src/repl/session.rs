@@ -12,18 +12,21 @@ use super::input::comment_start;
 use super::show;
 use super::words;
 use crate::compile::instr::{Instr, Program};
-use crate::value::fmt_num;
-use crate::diag::did_you_mean;
 use crate::compile::{Context, Predeclared, Source, compile_in};
+use crate::diag::did_you_mean;
 use crate::diag::{self, Code, Error, Phase};
 use crate::kinematics::{Arm, GRIP, Steps};
 use crate::machine::{Machine, Sensors};
+use crate::motion::Motors;
+use crate::motion::host::Host;
+use crate::motion::record::{SensorEvent, TraceRow, TraceSink};
+use crate::motion::results::SweepResult;
 use crate::plot;
-use crate::run::RunResult;
+use crate::runtime::RunResult;
 use crate::source::Span;
-use crate::vm::Vm;
-use crate::vm::host::{Host, SensorEvent, TraceRow, TraceSink};
 use crate::value::Value;
+use crate::value::fmt_num;
+use crate::vm::{Budgets, Exec};
 use crate::world::World;
 use std::cell::{Cell, RefCell};
 use std::collections::VecDeque;
@@ -45,7 +48,7 @@ const TRACE_DEFAULT: usize = 10;
 /// Where the session writes: one stream for output, results and errors, so
 /// a transcript reads in order; `print` (from `.arm` or Rhai) writes here too.
 #[derive(Clone)]
-pub struct Out(crate::vm::Output);
+pub struct Out(pub crate::vm::Output);
 
 impl Out {
     pub fn new(w: Box<dyn Write>) -> Out {
@@ -71,7 +74,7 @@ struct Recorded {
     /// Sensor events, each at its frame counted over the whole session.
     events: VecDeque<SensorEvent>,
     /// Sweep results, each with the frame it ended at (counted likewise).
-    sweeps: VecDeque<(usize, Value)>,
+    sweeps: VecDeque<(usize, SweepResult)>,
     /// Rows recorded over the whole session (the oldest may be gone).
     pushed: usize,
 }
@@ -125,7 +128,7 @@ impl TraceSink for SessionTrace {
         e.line += self.offset.get();
         rec.events.push_back(e);
     }
-    fn sweep(&mut self, result: &Value) {
+    fn sweep(&mut self, result: &SweepResult) {
         let mut rec = self.rec.borrow_mut();
         if rec.sweeps.len() == MAX_SWEEPS {
             rec.sweeps.pop_front();
@@ -177,6 +180,9 @@ struct HostState {
 
 pub struct Session {
     arm: Arm,
+    /// The host, output and budgets every input runs on.
+    exec: Exec,
+    /// The same host as `exec`'s.
     host: Rc<RefCell<Host>>,
     vars: Vec<(String, Value)>,
     points: Vec<(String, Steps)>,
@@ -240,9 +246,16 @@ impl Session {
                 words::grip_text(&s.arm, s.start[GRIP])
             ));
         }
+        let exec = Exec {
+            host: Rc::new(RefCell::new(host)),
+            out: s.out.0.clone(),
+            budgets: Budgets::default(),
+            executed: Rc::new(Cell::new(0)),
+        };
         Session {
             arm: s.arm,
-            host: Rc::new(RefCell::new(host)),
+            host: exec.host.clone(),
+            exec,
             vars: vec![],
             points: vec![],
             transcript,
@@ -384,13 +397,11 @@ impl Session {
                 .iter()
                 .map(|(n, v)| Predeclared {
                     name: n.clone(),
-                    value: match v {
-                        Value::Num(x) => Some(*x),
-                        _ => None,
-                    },
+                    value: Some(v.clone()),
                 })
                 .collect(),
             start: Some(self.host.borrow().counters),
+            params: None,
         }
     }
 
@@ -416,25 +427,19 @@ impl Session {
         };
         let before = self.host_state();
         self.offset.set(HEADER_LINES + self.transcript.len() + lead);
-        let mut vm = Vm::with_shared(&program, self.host.clone(), self.out.0.clone());
-        vm.set_slots(self.vars.iter().map(|v| v.1.clone()).collect());
-        if !program.rhai.is_empty() {
-            match crate::script::Engine::load(&program, &self.cancel) {
-                Ok(engine) => vm.set_script_host(Box::new(engine)),
-                Err(e) => {
-                    self.fail(&e, &src.name, &src.text);
-                    return false;
-                }
-            }
-        }
         self.cancel.store(false, Ordering::Relaxed);
         self.running.store(true, Ordering::Relaxed);
-        let result = vm.run();
+        // Each input is a run of its own: its budget starts afresh.
+        self.exec.executed.set(0);
+        let ran = crate::script::run_program(&program, &self.exec, &self.vars, None);
         self.running.store(false, Ordering::Relaxed);
-        let slots = vm.slots().to_vec();
-        drop(vm);
+        let slots = ran.slots;
+        let result = match ran.error {
+            None => Ok(ran.report),
+            Some(e) => Err(e),
+        };
         let ok = match result {
-            Ok(outcome) => {
+            Ok(report_values) => {
                 self.vars = program
                     .slots
                     .iter()
@@ -443,7 +448,7 @@ impl Session {
                     .map(|(n, v)| (n.clone(), v))
                     .collect();
                 let mut report = String::new();
-                for (k, v) in &outcome.report {
+                for (k, v) in &report_values {
                     report.push_str(&format!("{k} = {v}\n"));
                 }
                 self.write(&report);
@@ -500,7 +505,7 @@ impl Session {
         let moving = program
             .code
             .iter()
-            .any(|i| i.is_motion() && !matches!(i, Instr::Speed(_) | Instr::Temperature(_)));
+            .any(|i| matches!(i, Instr::Act(a) if a.may_move() != Motors::NONE));
         let now = self.host_state();
         if !moving && now.counters == before.counters && now.commands == before.commands {
             return;
@@ -589,7 +594,7 @@ impl Session {
                     }
                     Err(e) => {
                         let why = match e {
-                            crate::vm::host::MotionError::Machine(m) => m.to_string(),
+                            crate::motion::errors::MotionError::Machine(m) => m.to_string(),
                             other => format!("{other:?}"),
                         };
                         let e = Error::new(
@@ -656,7 +661,7 @@ impl Session {
         let from = rows.len().saturating_sub(n);
         let last: Vec<TraceRow> = rows.iter().skip(from).copied().collect();
         drop(rec);
-        self.write(&crate::run::trace_csv(&last));
+        self.write(&crate::runtime::trace_csv(&last));
     }
 
     /// `:compile`: what an input would run, compiled and checked from here.
@@ -861,7 +866,7 @@ mod tests {
     use crate::profile::Profile;
 
     /// Output the test can read back.
-    type Buf = crate::run::Captured;
+    type Buf = crate::runtime::Captured;
 
     fn session(machine: Box<dyn Machine>, start: Steps) -> (Session, Buf) {
         let buf = Buf::default();
@@ -1003,6 +1008,7 @@ mod tests {
         s.handle("print a");
         assert!(text(&out).ends_with("\n2\n"), "{}", text(&out));
         assert_eq!(s.variable_names(), ["a"]);
-        assert_eq!(s.status(), 70);
+        // The check knows `1 / 0` before the input runs.
+        assert_eq!(s.status(), 65);
     }
 }

@@ -3,7 +3,7 @@
 
 use crate::kinematics::{Pose, Steps};
 use crate::machine::Sensors;
-use crate::vm::host::Host;
+use crate::motion::host::Host;
 
 /// A value rounded to two decimals without a `-0.00`, which reads as a sign error.
 pub fn z(v: f64) -> f64 {
@@ -45,14 +45,7 @@ pub fn after_motion(host: &Host) -> String {
 /// `:pose`: everything the host knows of where the arm is.
 pub fn full_pose(host: &Host) -> String {
     let p = host.pose();
-    let v = host.pose_value();
-    let field = |k: &str| match &v {
-        crate::value::Value::Map(m) => match m.get(k) {
-            Some(crate::value::Value::Num(n)) => *n,
-            _ => f64::NAN,
-        },
-        _ => f64::NAN,
-    };
+    let info = host.pose_info();
     format!(
         "  wrist    X {:.2}  Z {:.2} mm from the shoulder axis\n  joints   waist {:.2}°  shoulder {:.2}°  elbow {:.2}°  wrist pitch {:.2}°  hand {:.2}° from level\n  gripper  {:.1} mm open\n  steps    {}\n  fingers  tips {:.1} mm from the waist axis; upper beam {:.1} mm, lower beam {:.1} mm above the floor\n  host     speed {}, assumed air temperature {} °C, {} step commands sent\n",
         z(p.x),
@@ -64,9 +57,9 @@ pub fn full_pose(host: &Host) -> String {
         z(p.hand()),
         z(p.grip_mm),
         steps_line(&host.counters),
-        field("tip_x"),
-        field("beam_z"),
-        field("lower_beam_z"),
+        info.tip_x,
+        info.beam_z,
+        info.lower_beam_z,
         host.speed,
         crate::value::fmt_num(host.temperature_c),
         host.commands

@@ -4,12 +4,12 @@
 //! `arm run` replays. A jog is planned here first, with the planner the VM
 //! uses, so one that would leave the limits is refused before anything moves.
 
-use crate::compile::check::kin_code;
 use crate::diag::did_you_mean;
-use crate::lang::KEYWORDS;
 use crate::diag::{Code, Error, Phase};
 use crate::kinematics::line::{Axis as LineAxis, Extent, LineSpec};
 use crate::kinematics::{Arm, ELBOW, GRIP, JointTarget, KinError, SHOULDER, Steps, WAIST};
+use crate::lang::KEYWORDS;
+use crate::motion::errors::kin_code;
 use crate::source::Span;
 use crate::syntax::ast::{ExprKind, Stmt, StmtKind};
 
@@ -275,11 +275,7 @@ fn angle_text(arm: &Arm, joint: usize, n: i64) -> String {
 
 fn refused(input: &str, e: &KinError) -> Error {
     let (code, help) = kin_code(e);
-    let err = Error::new(Phase::Script, code, format!("`{input}` refused: {e}"));
-    match help {
-        Some(h) => err.help(h),
-        None => err,
-    }
+    Error::new(Phase::Script, code, format!("`{input}` refused: {e}")).help(help)
 }
 
 /// The statement a jog becomes from counters `c`, planned before it is

@@ -7,9 +7,9 @@
 use super::convert::{from_dynamic, to_dynamic};
 use crate::compile::{self, RESULT};
 use crate::diag::{Code, Error, Phase};
-use crate::vm::host::{Host, MotionError};
+use crate::motion::errors::{MotionError, describe};
 use crate::value::Value;
-use crate::vm::{Limits, Output, Vm};
+use crate::vm::Exec;
 use rhai::{Dynamic, EvalAltResult, NativeCallContext, Position};
 use std::cell::RefCell;
 use std::io::Write as _;
@@ -21,9 +21,8 @@ use std::time::{Duration, Instant};
 /// What the API functions share with the engine while Rhai runs.
 #[derive(Default)]
 pub(super) struct Ctx {
-    pub host: Option<Rc<RefCell<Host>>>,
-    pub out: Option<Output>,
-    pub limits: Limits,
+    /// The run's host, output and budgets, while Rhai runs.
+    pub exec: Option<Exec>,
     /// The `.arm` line that entered Rhai.
     pub line: usize,
     /// The inline block running (for the lines of its top-level calls).
@@ -53,7 +52,9 @@ impl Ctx {
             Some(b) if ncc.call_level() <= 1 => self
                 .chunks
                 .get(b)
-                .and_then(|c| crate::compile::rhai::locate::file_line(c, ncc.call_position(), &self.source))
+                .and_then(|c| {
+                    crate::compile::rhai::locate::file_line(c, ncc.call_position(), &self.source)
+                })
                 .unwrap_or(self.line),
             _ => self.line,
         }
@@ -77,9 +78,9 @@ fn fail(ctx: &Shared, mut e: Error, pos: Position) -> Box<EvalAltResult> {
     })
 }
 
-fn host_of(ctx: &Shared, pos: Position) -> RhaiResult<Rc<RefCell<Host>>> {
-    let host = ctx.borrow().host.clone();
-    host.ok_or_else(|| {
+fn exec_of(ctx: &Shared, pos: Position) -> RhaiResult<Exec> {
+    let exec = ctx.borrow().exec.clone();
+    exec.ok_or_else(|| {
         let e = Error::new(Phase::Runtime, Code::Rhai, "no arm is attached").help(
             "call `arm(…)` and `sensors()` while a run is under way, not when a file is loaded",
         );
@@ -96,31 +97,21 @@ fn issue(
     vars: &[(String, Value)],
 ) -> RhaiResult<Dynamic> {
     let pos = ncc.call_position();
-    let host = host_of(ctx, pos)?;
-    let (out, limits, line) = {
-        let c = ctx.borrow();
-        let out = c.out.clone().unwrap_or_else(|| {
-            let sink: Box<dyn std::io::Write> = Box::new(std::io::sink());
-            Rc::new(RefCell::new(sink))
-        });
-        (out, c.limits, c.trace_line(ncc))
-    };
+    let exec = exec_of(ctx, pos)?;
+    let line = ctx.borrow().trace_line(ncc);
     let (arm, start) = {
-        let h = host.borrow();
+        let h = exec.host.borrow();
         (h.arm.clone(), h.counters)
     };
     let run = || -> Result<Value, Error> {
         let program = compile::compile_snippet(text, &arm, vars, Some(start))?;
-        let mut vm = Vm::with_shared(&program, host.clone(), out);
-        vm.limits = limits;
-        vm.trace_line = Some(line);
-        for (k, v) in vars {
-            vm.set_var(k, v.clone());
+        let ran = super::run_program(&program, &exec, vars, Some(line));
+        if let Some(e) = ran.error {
+            return Err(e);
         }
-        vm.run()?;
-        Ok(match vm.var(RESULT) {
+        Ok(match ran.var(&program, RESULT) {
             Some(v) if *v != Value::Nil => v.clone(),
-            _ => host.borrow().pose_value(),
+            _ => Value::from(&exec.host.borrow().pose_info()),
         })
     };
     let began = Instant::now();
@@ -165,20 +156,8 @@ fn number(ctx: &Shared, d: &Dynamic, what: &str, pos: Position) -> RhaiResult<f6
 }
 
 fn motion_error(e: MotionError, what: &str) -> Error {
-    let (code, msg, help) = match e {
-        MotionError::Cancelled => (
-            Code::Cancelled,
-            "the run was cancelled".to_string(),
-            "it was stopped by Ctrl-C or `--timeout`",
-        ),
-        MotionError::Kin(k) => (Code::Motion, k.to_string(), "check the values given"),
-        MotionError::Machine(m) => (
-            Code::Sensor,
-            m.to_string(),
-            "check the sensors, their cables and the board's inputs (docs/firmware.md)",
-        ),
-    };
-    Error::new(Phase::Runtime, code, format!("{what}: {msg}")).help(help)
+    let (phase, p) = describe(&e);
+    Error::new(phase, p.code, format!("{what}: {}", p.message)).help(p.help)
 }
 
 /// Stop Rhai code when the run is cancelled or the entry is out of time.
@@ -244,8 +223,8 @@ pub(super) fn register(engine: &mut rhai::Engine, ctx: &Shared) {
     engine.register_fn(
         "pose",
         move |ncc: NativeCallContext| -> RhaiResult<Dynamic> {
-            let host = host_of(&c, ncc.call_position())?;
-            let v = host.borrow().pose_value();
+            let exec = exec_of(&c, ncc.call_position())?;
+            let v = Value::from(&exec.host.borrow().pose_info());
             Ok(to_dynamic(&v))
         },
     );
@@ -254,8 +233,8 @@ pub(super) fn register(engine: &mut rhai::Engine, ctx: &Shared) {
         "sensors",
         move |ncc: NativeCallContext| -> RhaiResult<Dynamic> {
             let pos = ncc.call_position();
-            let host = host_of(&c, pos)?;
-            let read = host.borrow_mut().sensors();
+            let exec = exec_of(&c, pos)?;
+            let read = exec.host.borrow_mut().sensors();
             let s = read.map_err(|e| fail(&c, motion_error(e, "sensors()"), pos))?;
             let mut m = rhai::Map::new();
             for sensor in crate::machine::SENSORS {
@@ -267,18 +246,18 @@ pub(super) fn register(engine: &mut rhai::Engine, ctx: &Shared) {
     );
     let c = ctx.clone();
     engine.on_print(move |s| {
-        let out = c.borrow().out.clone();
-        if let Some(out) = out {
-            let _ = writeln!(out.borrow_mut(), "{s}");
+        let exec = c.borrow().exec.clone();
+        if let Some(e) = exec {
+            let _ = writeln!(e.out.borrow_mut(), "{s}");
         }
     });
     let c = ctx.clone();
     // Rhai's debug positions are relative to the chunk that was entered,
     // not to the function running, so they are left out.
     engine.on_debug(move |s, _, _| {
-        let out = c.borrow().out.clone();
-        if let Some(out) = out {
-            let _ = writeln!(out.borrow_mut(), "[debug] {s}");
+        let exec = c.borrow().exec.clone();
+        if let Some(e) = exec {
+            let _ = writeln!(e.out.borrow_mut(), "[debug] {s}");
         }
     });
 }

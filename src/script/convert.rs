@@ -4,7 +4,9 @@
 //! object maps, nil is `()`. Anything else Rhai can hold (function pointers,
 //! ranges, …) cannot cross, and non-finite numbers are refused.
 
-use crate::compile::rhai::sandbox::{MAX_ARRAY_SIZE, MAX_MAP_SIZE, MAX_STRING_SIZE, MAX_VALUE_DEPTH};
+use crate::compile::rhai::sandbox::{
+    MAX_ARRAY_SIZE, MAX_MAP_SIZE, MAX_STRING_SIZE, MAX_VALUE_DEPTH,
+};
 use crate::value::Value;
 use rhai::Dynamic;
 use std::collections::BTreeMap;

@@ -4,9 +4,9 @@
 //! entered Rhai (the VM adds where the arm stopped). Limit trips and
 //! cancellation are named as such.
 
+use crate::compile::instr::Program;
 use crate::compile::rhai::locate;
 use crate::compile::rhai::sandbox::*;
-use crate::compile::instr::Program;
 use crate::diag::{Code, Error, Phase};
 use rhai::EvalAltResult as E;
 use std::collections::HashMap;

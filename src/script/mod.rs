@@ -14,7 +14,7 @@ use crate::compile::rhai::{locate, sandbox};
 use crate::compile::instr::Program;
 use crate::diag::{Code, Error, Phase};
 use crate::value::Value;
-use crate::vm::{ScriptHost, VmState};
+use crate::vm::{Exec, ScriptHost, Vm, VmState};
 use convert::{from_dynamic, to_dynamic};
 use errors::Entry;
 use rhai::{Dynamic, Scope};
@@ -23,6 +23,65 @@ use std::collections::HashMap;
 use std::rc::Rc;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
+
+/// What a program's run left behind.
+#[derive(Debug)]
+pub struct Ran {
+    /// `None`: it finished.
+    pub error: Option<Error>,
+    /// `report` values in the order first reported (after an error: those before it).
+    pub report: Vec<(String, Value)>,
+    /// Every variable's value at the end.
+    pub slots: Vec<Value>,
+}
+
+impl Ran {
+    /// A variable's value at the end.
+    pub fn var<'a>(&'a self, program: &Program, name: &str) -> Option<&'a Value> {
+        let i = program.slots.iter().position(|s| s == name)?;
+        self.slots.get(i)
+    }
+}
+
+/// Run a checked program on a run's [`Exec`], its named variables given:
+/// the one place where a VM, the Rhai engine its program needs and its
+/// start values meet. `arm run`, every REPL input and the statements Rhai
+/// issues (`arm("…")`) all run here. `trace_line`: the line the trace shows
+/// for its motion, when not its own.
+pub fn run_program(
+    program: &Program,
+    exec: &Exec,
+    vars: &[(String, Value)],
+    trace_line: Option<usize>,
+) -> Ran {
+    let mut vm = Vm::new(program, exec.clone());
+    vm.trace_line = trace_line;
+    for (k, v) in vars {
+        vm.set_var(k, v.clone());
+    }
+    if !program.rhai.is_empty() {
+        let cancel = exec.host.borrow().cancel.clone();
+        match Engine::load(program, &cancel) {
+            Ok(engine) => vm.set_script_host(Box::new(engine)),
+            Err(e) => {
+                return Ran {
+                    error: Some(e),
+                    report: vec![],
+                    slots: vm.slots().to_vec(),
+                };
+            }
+        }
+    }
+    let (error, report) = match vm.run() {
+        Ok(o) => (None, o.report),
+        Err(e) => (Some(e), vm.take_report()),
+    };
+    Ran {
+        error,
+        report,
+        slots: vm.slots().to_vec(),
+    }
+}
 
 /// The run's Rhai: the sandboxed engine and the script's compiled chunks.
 pub struct Engine {
@@ -83,9 +142,7 @@ impl Engine {
     /// Share the run's host and output with the API for one entry into Rhai.
     fn enter(&self, st: &VmState<'_>, pc: usize, block: Option<usize>) {
         let mut c = self.ctx.borrow_mut();
-        c.host = Some(st.host.clone());
-        c.out = Some(st.out.clone());
-        c.limits = st.limits;
+        c.exec = Some(st.exec.clone());
         c.line = st.program.line_of(pc);
         c.block = block;
         c.failed = None;
@@ -94,8 +151,7 @@ impl Engine {
 
     fn leave(&self) -> Option<Error> {
         let mut c = self.ctx.borrow_mut();
-        c.host = None;
-        c.out = None;
+        c.exec = None;
         c.deadline = None;
         c.failed.take()
     }

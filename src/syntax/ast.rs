@@ -12,7 +12,6 @@ pub struct Ident {
     pub span: Span,
 }
 
-
 #[derive(Debug, Clone, PartialEq)]
 pub enum ExprKind {
     Num(f64),

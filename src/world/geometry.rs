@@ -257,7 +257,6 @@ impl Cone {
     }
 }
 
-
 /// Where the parts of the hand are at a pose, in the hand frame.
 struct Parts {
     /// Along the bearing and in height: the palm, the fingers, the touch pads.

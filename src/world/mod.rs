@@ -98,13 +98,8 @@ impl Default for World {
     }
 }
 
-/// A world file that could not be used: message, and the byte span of the key.
-#[derive(Debug, Clone, thiserror::Error)]
-#[error("{message}")]
-pub struct WorldError {
-    pub message: String,
-    pub span: Option<std::ops::Range<usize>>,
-}
+/// A world file that could not be used.
+pub type WorldError = crate::diag::FileError;
 
 impl World {
     pub fn new(temperature_c: f64, objects: Vec<Object>) -> World {

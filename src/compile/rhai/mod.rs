@@ -271,9 +271,10 @@ impl Compiler<'_> {
         }
         for (lit, ci) in &st.literals {
             let Some(names) = &lit.vars else { continue };
-            let vars: Vec<(String, Value)> =
-                names.iter().map(|n| (n.clone(), Value::Nil)).collect();
-            if let Err(e) = compile_snippet(&lit.text, self.arm, &vars, None) {
+            // Their values are known only when Rhai runs.
+            let vars: Vec<(String, Option<Value>)> =
+                names.iter().map(|n| (n.clone(), None)).collect();
+            if let Err(e) = snippet(&lit.text, self.arm, &vars, None) {
                 let span = match (lit.exact, e.span) {
                     (Some(o), Some(s)) => Span::new(o + s.start, o + s.end),
                     _ => lit.span,
@@ -295,6 +296,20 @@ pub fn compile_snippet(
     text: &str,
     arm: &Arm,
     vars: &[(String, Value)],
+    start: Option<Steps>,
+) -> Result<Program, Error> {
+    let vars: Vec<(String, Option<Value>)> = vars
+        .iter()
+        .map(|(n, v)| (n.clone(), Some(v.clone())))
+        .collect();
+    snippet(text, arm, &vars, start)
+}
+
+/// As [`compile_snippet`], with the values the check may know.
+fn snippet(
+    text: &str,
+    arm: &Arm,
+    vars: &[(String, Option<Value>)],
     start: Option<Steps>,
 ) -> Result<Program, Error> {
     let mut ast = crate::syntax::parse(text)?;
@@ -325,13 +340,19 @@ pub fn compile_snippet(
     for (n, v) in vars {
         let s = c.declare_raw(n);
         c.assigned.insert(s, 1);
-        if let Value::Num(x) = v {
+        if let Some(Value::Num(x)) = v {
             c.consts.insert(s, *x);
         }
     }
     c.block(&ast)?;
-    let (program, consts) = c.finish();
-    check::check_from(&program, arm, &consts, start)?;
+    let mut program = c.finish();
+    let mut slots = vec![check::Known::Is(Value::Nil); program.slots.len()];
+    for (n, v) in vars {
+        if let Some(i) = program.slots.iter().position(|s| s == n) {
+            slots[i] = v.clone().map_or(check::Known::Unknown, check::Known::Is);
+        }
+    }
+    program.coverage = check::check(&program, arm, start, slots)?;
     Ok(program)
 }
 

@@ -1,4 +1,4 @@
-//! Analysis of a sweep's angle→distance profile (method.md §4 steps 1–3):
+//! Analysis of a sweep's angle→distance profile (docs/method.md §6):
 //! the nearest reading, the edges of the object it belongs to (where the
 //! profile jumps away or loses its echo), the paper's centre (the mean of the
 //! two edges), and our estimate of the object's direction, near face, width
@@ -7,9 +7,8 @@
 //! simulator uses, `world::geometry`). Both shapes are upright and symmetric
 //! about their bearing: a flat face toward the waist axis, or a cylinder.
 
-use crate::value::Value;
+use super::results::{Ranging, SweepFit, SweepResult};
 use crate::world::geometry::{Cone, Footprint, Solid};
-use std::rc::Rc;
 
 /// A reading farther than this beyond its neighbour ends the object, mm.
 pub const EDGE_JUMP_MM: f64 = 25.0;
@@ -23,16 +22,6 @@ pub struct SonarModel {
     pub half_angle_deg: f64,
     /// One echo count in mm: the readings' quantisation.
     pub resolution_mm: f64,
-}
-
-fn num(m: &Value, k: &str) -> Option<f64> {
-    match m {
-        Value::Map(m) => match m.get(k) {
-            Some(Value::Num(n)) => Some(*n),
-            _ => None,
-        },
-        _ => None,
-    }
 }
 
 /// Object shapes the fit tells apart.
@@ -325,35 +314,20 @@ impl SonarModel {
     }
 }
 
-/// Build the sweep result from the `range` maps taken at each angle, for the
-/// built-in RM-101's sensor at its calibration temperature.
-pub fn analyse(readings: Vec<Value>) -> Value {
+/// Analyse the readings of a sweep, for the built-in RM-101's sensor at its
+/// calibration temperature.
+pub fn analyse(readings: Vec<Ranging>) -> SweepResult {
     let p = crate::profile::Profile::rm101();
     let t = p.sonar.calibrated_at_c;
     analyse_with(readings, &SonarModel::new(&p, t))
 }
 
-/// Build the sweep result from the `range` maps taken at each angle.
-pub fn analyse_with(readings: Vec<Value>, model: &SonarModel) -> Value {
+/// Analyse the readings of a sweep (in the order they were taken).
+pub fn analyse_with(readings: Vec<Ranging>, model: &SonarModel) -> SweepResult {
     let mut pts: Vec<(f64, Option<f64>)> = readings
         .iter()
-        .map(|r| (num(r, "direction").unwrap_or(0.0), num(r, "distance")))
+        .map(|r| (r.direction, r.distance()))
         .collect();
-    let profile = Value::list(
-        readings
-            .iter()
-            .map(|r| {
-                Value::map([
-                    ("angle", Value::Num(num(r, "direction").unwrap_or(0.0))),
-                    (
-                        "distance",
-                        num(r, "distance").map_or(Value::Nil, Value::Num),
-                    ),
-                    ("count", num(r, "count").map_or(Value::Nil, Value::Num)),
-                ])
-            })
-            .collect(),
-    );
     pts.sort_by(|a, b| a.0.total_cmp(&b.0));
     let nearest = pts
         .iter()
@@ -361,7 +335,10 @@ pub fn analyse_with(readings: Vec<Value>, model: &SonarModel) -> Value {
         .filter_map(|(i, (_, d))| d.map(|d| (i, d)))
         .min_by(|a, b| a.1.total_cmp(&b.1));
     let Some((ni, nd)) = nearest else {
-        return Value::map([("found", Value::Bool(false)), ("profile", profile)]);
+        return SweepResult {
+            profile: readings,
+            fit: None,
+        };
     };
     // Grow the run of readings around the nearest while the profile stays continuous.
     let cont = |a: Option<f64>, b: Option<f64>| match (a, b) {
@@ -376,24 +353,17 @@ pub fn analyse_with(readings: Vec<Value>, model: &SonarModel) -> Value {
         hi += 1;
     }
     let (left, right) = (pts[lo].0, pts[hi].0);
-    let est = estimate(&pts, lo, hi, model);
-    let shape = match est.shape {
-        Shape::Flat => "flat",
-        Shape::Round => "round",
-    };
-    Value::map([
-        ("found", Value::Bool(true)),
-        ("profile", profile),
-        ("nearest_direction", Value::Num(pts[ni].0)),
-        ("nearest_distance", Value::Num(nd)),
-        ("left_edge", Value::Num(left)),
-        ("right_edge", Value::Num(right)),
-        ("centre", Value::Num((left + right) / 2.0)),
-        ("readings", Value::Num((hi - lo + 1) as f64)),
-        ("direction", Value::Num(est.direction)),
-        ("distance", Value::Num(est.distance)),
-        ("width", Value::Num(est.width)),
-        ("shape", Value::Str(Rc::from(shape))),
-        ("complete", Value::Bool(est.complete)),
-    ])
+    let estimate = estimate(&pts, lo, hi, model);
+    SweepResult {
+        profile: readings,
+        fit: Some(SweepFit {
+            nearest_direction: pts[ni].0,
+            nearest_distance: nd,
+            left_edge: left,
+            right_edge: right,
+            centre: (left + right) / 2.0,
+            readings: hi - lo + 1,
+            estimate,
+        }),
+    }
 }

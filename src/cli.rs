@@ -1,0 +1,475 @@
+//! The `arm` commands as library calls: reading the files a command names,
+//! choosing the simulator (in a world) or a board (on a port, with its step
+//! journal), running, and writing what was asked for. Each returns an
+//! [`Error`] whose phase fixes the exit code; `main.rs` is only the command
+//! line and the dispatch.
+
+use crate::compile::{self, Source};
+use crate::diag::{self, Code, Error, FileError, Phase};
+use crate::kinematics::{Arm, Steps};
+use crate::machine::board::{self, Board, BoardOptions, Faults};
+use crate::machine::serial::{self, Serial, SerialOptions};
+use crate::machine::sim::Sim;
+use crate::machine::{Machine, journal};
+use crate::motion::host::Host;
+use crate::plot;
+use crate::profile::Profile;
+use crate::repl;
+use crate::runtime::{self, RunOptions};
+use crate::value::Value;
+use crate::vm::Budgets;
+use crate::world::World;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+/// The script a command reads, and the robot profile.
+pub struct Script {
+    pub file: PathBuf,
+    pub profile: Option<PathBuf>,
+}
+
+/// A board's serial line and its step journal.
+pub struct Port {
+    pub port: String,
+    pub baud: u32,
+    /// Default: $XDG_STATE_HOME/armscript/PORT.journal.
+    pub state: Option<PathBuf>,
+}
+
+/// What a run drives.
+pub enum Target {
+    /// The simulator in a world (`None`: the built-in one).
+    Sim(Option<PathBuf>),
+    Board(Port),
+}
+
+/// What `arm run` writes besides the report, and its limits.
+#[derive(Default)]
+pub struct RunFlags {
+    /// A file, or `-` for standard output.
+    pub trace: Option<String>,
+    pub html: Option<PathBuf>,
+    pub json: bool,
+    pub sets: Vec<(String, Value)>,
+    pub timeout: Option<Duration>,
+    pub max_instructions: Option<u64>,
+}
+
+/// A usage error: exit 64.
+pub fn usage(msg: impl Into<String>) -> Error {
+    Error::new(Phase::Usage, Code::BadParam, msg)
+}
+
+fn io(msg: impl Into<String>) -> Error {
+    Error::new(Phase::Io, Code::Io, msg)
+}
+
+/// An error in the script, pointing into it (unless it names a file of its own).
+fn in_script(e: Error, src: &Source) -> Error {
+    if e.file.is_some() || e.span.is_none() {
+        e
+    } else {
+        e.in_file(src.name.clone(), src.text.clone())
+    }
+}
+
+/// An error as the terminal shows it, and its exit code.
+pub fn render(e: &Error) -> String {
+    if e.span.is_none() && e.help.is_none() {
+        return format!("arm: {}\n", e.message);
+    }
+    diag::render(e, "arm", "")
+}
+
+fn read_text(path: &Path, what: &str) -> Result<(String, Vec<u8>), Error> {
+    let bytes = std::fs::read(path)
+        .map_err(|e| io(format!("cannot read {what} {}: {e}", path.display())))?;
+    Ok((path.display().to_string(), bytes))
+}
+
+/// Read a script; `use` resolves in its folder.
+pub fn read_script(path: &Path) -> Result<Source, Error> {
+    let (name, bytes) = read_text(path, "script")?;
+    let src = compile::source_from_bytes(name, bytes)?;
+    Ok(match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => src.with_dir(d),
+        _ => src.with_dir("."),
+    })
+}
+
+fn read_data(path: &Path, what: &str) -> Result<String, Error> {
+    let (name, bytes) = read_text(path, what)?;
+    compile::source_from_bytes(name, bytes).map(|s| s.text)
+}
+
+/// A profile file that could not be used, pointing at its key.
+fn bad_file(what: &str, e: FileError, path: &Path, text: &str) -> Error {
+    let err = Error::new(
+        Phase::Usage,
+        Code::BadParam,
+        format!("bad {what}: {}", e.message),
+    );
+    let err = match e.span {
+        Some(s) => err.at(crate::source::Span::new(s.start, s.end)),
+        None => err,
+    };
+    err.help(format!(
+        "fix the {what} file; docs/{} lists its keys and units",
+        if what == "world" {
+            "worlds.md"
+        } else {
+            "profile.md"
+        }
+    ))
+    .in_file(path.display().to_string(), text.to_string())
+}
+
+pub fn load_profile(path: Option<&Path>) -> Result<Profile, Error> {
+    let Some(p) = path else {
+        return Ok(Profile::rm101());
+    };
+    let text = read_data(p, "profile")?;
+    Profile::from_toml(&text).map_err(|e| bad_file("profile", e, p, &text))
+}
+
+pub fn load_world(path: Option<&Path>) -> Result<World, Error> {
+    let Some(p) = path else {
+        return Ok(crate::world::default_world());
+    };
+    let text = read_data(p, "world")?;
+    World::from_toml(&text).map_err(|e| bad_file("world", e, p, &text))
+}
+
+fn load(s: &Script) -> Result<(Source, Profile), Error> {
+    Ok((read_script(&s.file)?, load_profile(s.profile.as_deref())?))
+}
+
+/// `arm check`: parse, compile and check; says how far the check followed.
+pub fn check(s: &Script) -> Result<String, Error> {
+    let (src, profile) = load(s)?;
+    let p = runtime::check(&src, &profile).map_err(|e| in_script(e, &src))?;
+    let mut out = format!("{}: ok\n", src.name);
+    if let Some((line, what)) = &p.coverage.stopped {
+        out.push_str(&format!(
+            "note: the check followed {what} and stopped at line {line}; what follows is checked as it runs\n"
+        ));
+    }
+    Ok(out)
+}
+
+/// `arm compile`: the instruction stream.
+pub fn compile(s: &Script) -> Result<String, Error> {
+    let (src, profile) = load(s)?;
+    let p = runtime::check(&src, &profile).map_err(|e| in_script(e, &src))?;
+    Ok(p.disassemble())
+}
+
+/// Open a board: the port, the handshake, the journal's count.
+fn open_board(
+    link: &Port,
+    cancel: Arc<AtomicBool>,
+) -> Result<(Serial, Result<Steps, String>), Error> {
+    let state = link
+        .state
+        .clone()
+        .or_else(|| journal::default_path(&link.port))
+        .ok_or_else(|| {
+            usage("no state directory ($XDG_STATE_HOME and $HOME are unset): give --state FILE")
+        })?;
+    let opts = SerialOptions {
+        baud: link.baud,
+        ..SerialOptions::default()
+    };
+    serial::connect(&link.port, opts, &state, cancel).map_err(|e| io(e.to_string()))
+}
+
+/// The refusal to move an arm whose position is unknown.
+fn unknown_position(port: &str, why: &str) -> Error {
+    Error::new(
+        Phase::Runtime,
+        Code::Machine,
+        format!("the arm's position is unknown, so it will not move: {why}"),
+    )
+    .help(format!(
+        "put the arm at its home pose (waist 0°, shoulder 45°, elbow 45°, gripper open), \
+         then run `arm zero --port {port}`"
+    ))
+}
+
+/// A board whose position is known.
+fn known_board(link: &Port, cancel: Arc<AtomicBool>) -> Result<(Serial, Steps), Error> {
+    match open_board(link, cancel)? {
+        (board, Ok(start)) => Ok((board, start)),
+        (_, Err(why)) => Err(unknown_position(&link.port, &why)),
+    }
+}
+
+/// What a target opened into.
+struct Opened {
+    machine: Box<dyn Machine>,
+    start: Steps,
+    /// What pictures draw the arm among (nothing for a board).
+    world: World,
+    /// Where it runs, in words and as `arm run` arguments.
+    on: String,
+    args: String,
+}
+
+/// Open a target; a board only after `ready` (the script's check) passes.
+fn open(target: &Target, arm: &Arm, cancel: &Arc<AtomicBool>) -> Result<Opened, Error> {
+    Ok(match target {
+        Target::Sim(w) => {
+            let world = load_world(w.as_deref())?;
+            Opened {
+                machine: Box::new(Sim::new(arm.clone(), Box::new(world.clone()))),
+                start: [0; 6],
+                world,
+                on: w
+                    .as_ref()
+                    .map_or("the built-in world".into(), |w| w.display().to_string()),
+                args: w
+                    .as_ref()
+                    .map_or(String::new(), |w| format!(" --world {}", w.display())),
+            }
+        }
+        Target::Board(link) => {
+            let (board, start) = known_board(link, cancel.clone())?;
+            Opened {
+                machine: Box::new(board),
+                start,
+                world: World::default(),
+                on: format!("the board on {}", link.port),
+                args: format!(" --port {}", link.port),
+            }
+        }
+    })
+}
+
+/// Stop on Ctrl-C (and after `timeout`). Once per process: a second
+/// handler could not be installed.
+fn cancel_on_signal(timeout: Option<Duration>) -> Arc<AtomicBool> {
+    let cancel = Arc::new(AtomicBool::new(false));
+    let c = cancel.clone();
+    let _ = ctrlc::set_handler(move || c.store(true, Ordering::Relaxed));
+    if let Some(t) = timeout {
+        let c = cancel.clone();
+        std::thread::spawn(move || {
+            std::thread::sleep(t);
+            c.store(true, Ordering::Relaxed);
+        });
+    }
+    cancel
+}
+
+fn write_file(path: &Path, what: &str, data: &[u8]) -> Result<(), Error> {
+    std::fs::write(path, data)
+        .map_err(|e| io(format!("cannot write {what} to {}: {e}", path.display())))
+}
+
+/// `arm run`.
+pub fn run(s: &Script, target: &Target, flags: RunFlags) -> Result<(), Error> {
+    // Ctrl-C ends the check as well as the run.
+    let cancel = cancel_on_signal(flags.timeout);
+    let (src, profile) = load(s)?;
+    let arm = Arm::new(profile.clone());
+    // First from an unknown pose on a board, so a broken script never opens the port.
+    let first = match target {
+        Target::Sim(_) => Some([0; 6]),
+        Target::Board(_) => None,
+    };
+    let program =
+        runtime::check_run(&src, &profile, first, &flags.sets).map_err(|e| in_script(e, &src))?;
+    let opened = open(target, &arm, &cancel)?;
+    let program = match target {
+        // From where the journal says the arm stands.
+        Target::Board(_) => runtime::check_run(&src, &profile, Some(opened.start), &flags.sets)
+            .map_err(|e| in_script(e, &src))?,
+        Target::Sim(_) => program,
+    };
+    let mut budgets = Budgets::default();
+    if let Some(n) = flags.max_instructions {
+        budgets.max_instructions = n;
+    }
+    let trace_to_stdout = flags.trace.as_deref() == Some("-");
+    let output: Box<dyn std::io::Write> = if flags.json || trace_to_stdout {
+        Box::new(std::io::stderr())
+    } else {
+        Box::new(std::io::stdout())
+    };
+    let opts = RunOptions {
+        profile,
+        sets: flags.sets,
+        budgets,
+        cancel,
+        output,
+        trace: flags.trace.is_some() || flags.html.is_some(),
+    };
+    let result = runtime::run_on_at(&program, opened.machine, opts, opened.start);
+    if let Some(out) = &flags.html {
+        let title = format!("{} on {}", src.name, opened.on);
+        let error = result
+            .error
+            .as_ref()
+            .map(|e| diag::render(&in_script(e.clone(), &src), "", ""));
+        let scene = plot::Scene::new(&arm, &opened.world, &result);
+        let page = plot::replay::html(&scene, &src.text, &title, error);
+        write_file(out, "the replay page", page.as_bytes())?;
+    }
+    let mut stdout = std::io::stdout().lock();
+    if let Some(t) = &flags.trace {
+        let csv = runtime::trace_csv(&result.trace);
+        if t == "-" {
+            let _ = stdout.write_all(csv.as_bytes());
+        } else {
+            write_file(Path::new(t), "the trace", csv.as_bytes())?;
+        }
+    }
+    if flags.json {
+        let json = serde_json::to_string(&result.json(&src)).unwrap_or_default();
+        let _ = writeln!(stdout, "{json}");
+    } else {
+        let _ = stdout.write_all(result.report_text().as_bytes());
+    }
+    match result.error {
+        None => Ok(()),
+        Some(e) => Err(in_script(e, &src)),
+    }
+}
+
+/// Which views `arm plot` draws.
+pub use crate::plot::View;
+
+/// `arm plot`: run on the simulator, draw the run (even a failed one, up to
+/// its error), then report the error if there was one.
+pub fn plot(
+    s: &Script,
+    world: Option<&Path>,
+    sets: Vec<(String, Value)>,
+    output: &Path,
+    view: View,
+) -> Result<(), Error> {
+    let (src, profile) = load(s)?;
+    let world = load_world(world)?;
+    let program =
+        runtime::check_run(&src, &profile, Some([0; 6]), &sets).map_err(|e| in_script(e, &src))?;
+    let arm = Arm::new(profile.clone());
+    let opts = RunOptions {
+        profile,
+        sets,
+        ..RunOptions::default()
+    };
+    let result = runtime::run_sim(&program, Box::new(world.clone()), opts);
+    let svg = plot::svg(&arm, &world, &result, view);
+    if output == Path::new("-") {
+        std::io::stdout()
+            .write_all(svg.as_bytes())
+            .map_err(|e| io(format!("cannot write the plot: {e}")))?;
+    } else {
+        write_file(output, "the plot", svg.as_bytes())?;
+    }
+    match result.error {
+        None => Ok(()),
+        Some(e) => Err(in_script(e, &src)),
+    }
+}
+
+/// `arm repl`: the session's exit code.
+pub fn repl(target: &Target, profile: Option<&Path>, echo: bool) -> Result<i32, Error> {
+    let arm = Arm::new(load_profile(profile)?);
+    let cancel = Arc::new(AtomicBool::new(false));
+    let opened = open(target, &arm, &cancel)?;
+    let mut run_args = profile.map_or(String::new(), |p| format!(" --profile {}", p.display()));
+    run_args.push_str(&opened.args);
+    let setup = repl::Setup {
+        arm,
+        machine: opened.machine,
+        start: opened.start,
+        run_args,
+        out: repl::Out::new(Box::new(std::io::stdout())),
+        cancel,
+        running: Arc::new(AtomicBool::new(false)),
+        world: opened.world,
+    };
+    Ok(repl::run(setup, echo))
+}
+
+/// `arm board`: serve the simulator as a board until stopped.
+pub fn board(
+    link: &Path,
+    world: Option<&Path>,
+    profile: Option<&Path>,
+    time_scale: f64,
+    fault: Option<&str>,
+) -> Result<(), Error> {
+    if !(time_scale.is_finite() && time_scale >= 0.0) {
+        return Err(usage(format!(
+            "--time-scale {time_scale}: expected a number 0 or more"
+        )));
+    }
+    let faults = match fault.map(Faults::parse).transpose() {
+        Ok(f) => f.unwrap_or_default(),
+        Err(m) => return Err(usage(format!("--fault: {m}"))),
+    };
+    let world = load_world(world)?;
+    let sim = Sim::new(Arm::new(load_profile(profile)?), Box::new(world));
+    let opts = BoardOptions {
+        time_scale,
+        faults,
+        ..BoardOptions::default()
+    };
+    let stop = cancel_on_signal(None);
+    let board = Board::new(Box::new(sim), opts);
+    let served = board::emulate(link, board, &stop, |l| {
+        println!("link {} -> {}", l.path().display(), l.device());
+        eprintln!(
+            "arm board: serving the simulator on {}; Ctrl-C stops",
+            l.path().display()
+        );
+        let _ = std::io::stdout().flush();
+    });
+    match served {
+        Ok(board) => {
+            print!("{}", board.summary());
+            Ok(())
+        }
+        Err(e) => Err(io(format!("arm board: {}: {e}", link.display()))),
+    }
+}
+
+/// `arm ports`.
+pub fn ports() -> Result<String, Error> {
+    let ports =
+        serial::list_ports().map_err(|e| io(format!("cannot list the serial ports: {e}")))?;
+    Ok(if ports.is_empty() {
+        "no serial ports found\n".into()
+    } else {
+        ports.iter().map(|p| format!("{p}\n")).collect()
+    })
+}
+
+/// `arm zero`: the arm stands at home.
+pub fn zero(link: &Port) -> Result<String, Error> {
+    let (mut board, _) = open_board(link, Arc::new(AtomicBool::new(false)))?;
+    board.zero().map_err(|e| io(e.to_string()))?;
+    Ok(format!(
+        "the arm on {} stands at home: step counters zeroed (board boot {:08X})\n",
+        link.port,
+        board.boot()
+    ))
+}
+
+/// `arm where`: the journal's count and the pose it stands for.
+pub fn where_is(link: &Port, profile: Option<&Path>) -> Result<String, Error> {
+    let profile = load_profile(profile)?;
+    let (board, c) = known_board(link, Arc::new(AtomicBool::new(false)))?;
+    let mut host = Host::new(Arm::new(profile), Box::new(board));
+    host.counters = c;
+    Ok(format!(
+        "counters {}\n{}\n",
+        c.map(|x| x.to_string()).join(" "),
+        host.where_text()
+    ))
+}

@@ -1,0 +1,279 @@
+//! The host side of motion: owns the machine, the host's step counters (all
+//! an open-loop arm knows of its pose), the speed, the assumed temperature
+//! and the trace sink. [`Host::execute`] plans an [`Op`] with the one
+//! planner and sends its commands; nothing else moves the arm.
+
+use super::errors::MotionError;
+use super::record::{EventKind, NoTrace, SensorEvent, TraceRow, TraceSink};
+use super::results::{Echo, LineOutcome, PoseInfo, Ranging, SweepResult};
+use super::sweep::SonarModel;
+use super::{Op, Plan, plan};
+use crate::kinematics::{Arm, Pose, Steps};
+use crate::machine::{Cond, Machine, MachineError, Sensors, StepCommand, StepResult};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// What an executed [`Op`] gave back.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Done {
+    /// It moved (or set a setting) and has nothing to tell.
+    Moved,
+    Line(LineOutcome),
+    /// The gripper closed; whether its condition held.
+    Grip {
+        fired: bool,
+    },
+    Range(Ranging),
+    Sweep(SweepResult),
+}
+
+pub struct Host {
+    pub arm: Arm,
+    pub machine: Box<dyn Machine>,
+    pub counters: Steps,
+    pub speed: u32,
+    /// The air temperature the host assumes for ranging, °C.
+    pub temperature_c: f64,
+    pub trace: Box<dyn TraceSink>,
+    pub cancel: Arc<AtomicBool>,
+    /// Source line of the statement now running (for the trace).
+    pub line: usize,
+    /// Step commands sent.
+    pub commands: u64,
+    /// The last sensor reading taken.
+    pub last_sensors: Option<Sensors>,
+    /// The last ranging.
+    pub last_range: Option<Ranging>,
+}
+
+impl Host {
+    pub fn new(arm: Arm, machine: Box<dyn Machine>) -> Host {
+        let speed = arm.profile.default_speed;
+        let t = arm.profile.sonar.calibrated_at_c;
+        Host {
+            arm,
+            machine,
+            counters: [0; 6],
+            speed,
+            temperature_c: t,
+            trace: Box::new(NoTrace),
+            cancel: Arc::new(AtomicBool::new(false)),
+            line: 0,
+            commands: 0,
+            last_sensors: None,
+            last_range: None,
+        }
+    }
+
+    pub fn pose(&self) -> Pose {
+        self.arm.pose(&self.counters)
+    }
+
+    /// The pose as a script reads it.
+    pub fn pose_info(&self) -> PoseInfo {
+        PoseInfo::at(&self.arm, &self.counters)
+    }
+
+    fn check_cancel(&self) -> Result<(), MotionError> {
+        if self.cancel.load(Ordering::Relaxed) {
+            return Err(MotionError::Cancelled);
+        }
+        Ok(())
+    }
+
+    /// Plan an operation from where the arm stands and carry it out.
+    pub fn execute(&mut self, op: &Op) -> Result<Done, MotionError> {
+        match plan(&self.arm, &self.counters, op)? {
+            Plan::Ptp(d) => {
+                self.send_ptp(d)?;
+                Ok(Done::Moved)
+            }
+            Plan::Line { increments, guard } => self.line(&increments, guard.as_ref()),
+            Plan::GripClose { steps, until } => {
+                let fired = if steps == [0; 6] {
+                    until.holds(&self.sensors()?)
+                } else {
+                    self.send(steps, Some(&until))?.fired
+                };
+                Ok(Done::Grip { fired })
+            }
+            Plan::Sweep(turns) => {
+                let mut readings = Vec::with_capacity(turns.len());
+                for (_, d) in turns {
+                    self.send_ptp(d)?;
+                    readings.push(self.range()?);
+                }
+                let result = super::sweep::analyse_with(readings, &self.sonar_model());
+                self.trace.sweep(&result);
+                Ok(Done::Sweep(result))
+            }
+            Plan::Range => Ok(Done::Range(self.range()?)),
+            Plan::Speed(s) => {
+                self.speed = s;
+                Ok(Done::Moved)
+            }
+            Plan::Temperature(t) => {
+                self.temperature_c = t;
+                Ok(Done::Moved)
+            }
+        }
+    }
+
+    /// Send one step command; the counters follow what the machine made.
+    pub fn send(&mut self, steps: Steps, until: Option<&Cond>) -> Result<StepResult, MotionError> {
+        self.check_cancel()?;
+        let cmd = StepCommand {
+            speed: self.speed,
+            steps,
+            until: until.cloned(),
+        };
+        let result = self.machine.step(&cmd);
+        let made = match &result {
+            Ok(r) => r.made,
+            Err(MachineError::Collision { made, .. }) | Err(MachineError::Cancelled { made }) => {
+                *made
+            }
+            Err(_) => [0; 6],
+        };
+        self.counters = Arm::apply(&self.counters, &made);
+        self.commands += 1;
+        if self.trace.keeps_rows() {
+            let row = TraceRow {
+                line: self.line,
+                speed: self.speed,
+                steps: made,
+                pose: self.pose(),
+            };
+            self.trace.row(&row);
+        }
+        if let (Ok(StepResult { fired: true, .. }), Some(c)) = (&result, until) {
+            let event = SensorEvent {
+                frame: self.commands as usize,
+                line: self.line,
+                kind: EventKind::Fired(c.to_string()),
+            };
+            self.trace.event(&event);
+        }
+        Ok(result?)
+    }
+
+    /// Send a point-to-point command, unless it is empty.
+    fn send_ptp(&mut self, d: Steps) -> Result<(), MotionError> {
+        if d != [0; 6] {
+            self.send(d, None)?;
+        }
+        Ok(())
+    }
+
+    /// Stream a line's increments; a guarded one stops where its condition holds.
+    fn line(&mut self, increments: &[Steps], guard: Option<&Cond>) -> Result<Done, MotionError> {
+        let mut n = 0;
+        let mut found = false;
+        // A machine makes every step of an increment unless its condition fires.
+        for steps in increments {
+            let r = self.send(*steps, guard)?;
+            n += 1;
+            if r.fired {
+                found = true;
+                break;
+            }
+            if r.made != *steps {
+                return Err(MotionError::Machine(MachineError::Board(format!(
+                    "the machine made {:?} of {:?} steps without its condition firing",
+                    r.made, steps
+                ))));
+            }
+        }
+        Ok(Done::Line(LineOutcome {
+            found,
+            increments: n,
+            pose: self.pose_info(),
+        }))
+    }
+
+    pub fn sensors(&mut self) -> Result<Sensors, MotionError> {
+        let s = self.machine.sensors()?;
+        self.last_sensors = Some(s);
+        Ok(s)
+    }
+
+    /// The sensor model the sweep analysis fits, at the assumed temperature.
+    pub fn sonar_model(&self) -> SonarModel {
+        SonarModel::new(&self.arm.profile, self.temperature_c)
+    }
+
+    /// One ranging in the waist's direction.
+    fn range(&mut self) -> Result<Ranging, MotionError> {
+        self.check_cancel()?;
+        let echo = self.machine.range()?;
+        let direction = self.pose().waist;
+        let sonar = &self.arm.profile.sonar;
+        let fwd = self.arm.profile.geometry.sonar_forward_mm;
+        let echo = echo.map(|count| {
+            let sensor_mm = sonar.distance_mm(count, self.temperature_c);
+            Echo {
+                count,
+                sensor_mm,
+                distance: sensor_mm + fwd,
+            }
+        });
+        let r = Ranging { direction, echo };
+        self.last_range = Some(r);
+        let event = SensorEvent {
+            frame: self.commands as usize,
+            line: self.line,
+            kind: EventKind::Range {
+                direction,
+                distance: r.distance(),
+            },
+        };
+        self.trace.event(&event);
+        Ok(r)
+    }
+
+    /// "X=… Z=… (waist …°, shoulder …°, elbow …°)".
+    pub fn where_text(&self) -> String {
+        let p = self.pose();
+        format!(
+            "X={:.2} Z={:.2} mm (waist {:.2}°, shoulder {:.2}°, elbow {:.2}°)",
+            p.x, p.z, p.waist, p.shoulder, p.elbow
+        )
+    }
+
+    /// A runtime error's note: where the arm stopped and what it sensed. With
+    /// `read_now` the sensors are read where it stands (the machine still
+    /// answers); otherwise the last reading is quoted.
+    pub fn state_note(&mut self, read_now: bool) -> String {
+        let mut note = format!("the arm stopped at {}", self.where_text());
+        let now = if read_now { self.sensors().ok() } else { None };
+        match (now, self.last_sensors) {
+            (Some(s), _) => note.push_str(&format!("; it senses: {}", sensed_text(&s))),
+            (None, Some(s)) => note.push_str(&format!("; it last sensed: {}", sensed_text(&s))),
+            (None, None) => note.push_str("; its sensors were not read"),
+        }
+        if let Some(r) = self.last_range {
+            let dir = r.direction;
+            note.push_str(&match r.distance() {
+                Some(d) => format!("; the last ranging, at waist {dir:.2}°, saw {d:.1} mm"),
+                None => format!("; the last ranging, at waist {dir:.2}°, had no echo"),
+            });
+        }
+        note
+    }
+}
+
+/// The fingertip sensors in words.
+pub fn sensed_text(s: &Sensors) -> String {
+    let beam = |b: bool| if b { "blocked" } else { "clear" };
+    let touch = match (s.touch_left, s.touch_right) {
+        (false, false) => "touch switches open",
+        (true, false) => "left touch switch closed",
+        (false, true) => "right touch switch closed",
+        (true, true) => "both touch switches closed",
+    };
+    format!(
+        "upper beam {}, lower beam {}, {touch}",
+        beam(s.upper_blocked),
+        beam(s.lower_blocked)
+    )
+}

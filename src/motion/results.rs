@@ -1,0 +1,192 @@
+//! What motions and sensings give back, as types: the pose a script reads,
+//! a ranging, a guarded move's outcome, a sweep and its analysis. The plot,
+//! the REPL and the VM read these structs; [`From`] turns each into an
+//! `.arm` value here, and only here, so a field's name is written once.
+
+use super::sweep::{Estimate, Shape};
+use crate::kinematics::{Arm, Hand, Steps};
+use crate::value::Value;
+use std::rc::Rc;
+
+/// The pose as a script sees it (`pose`, and what `-> r` binds after a move).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PoseInfo {
+    pub waist: f64,
+    pub shoulder: f64,
+    pub elbow: f64,
+    pub wrist: f64,
+    /// Wrist X, Z from the shoulder axis, mm.
+    pub x: f64,
+    pub z: f64,
+    pub grip: f64,
+    /// Horizontal distance from the waist axis to the beams and switches.
+    pub tip_x: f64,
+    /// Heights above the floor of the wrist axis and of the two beams.
+    pub wrist_z: f64,
+    pub beam_z: f64,
+    pub lower_beam_z: f64,
+}
+
+impl PoseInfo {
+    /// The pose at step counters, with the fingertips where the simulator
+    /// puts the beams (the hand's pitch included).
+    pub fn at(arm: &Arm, c: &Steps) -> PoseInfo {
+        let p = arm.pose(c);
+        let tips = Hand::new(arm, c).fingertips(arm);
+        PoseInfo {
+            waist: p.waist,
+            shoulder: p.shoulder,
+            elbow: p.elbow,
+            wrist: p.wrist,
+            x: p.x,
+            z: p.z,
+            grip: p.grip_mm,
+            tip_x: tips.tip_x,
+            wrist_z: tips.wrist_z,
+            beam_z: tips.beam_z,
+            lower_beam_z: tips.lower_beam_z,
+        }
+    }
+
+    fn entries(&self) -> [(&'static str, Value); 11] {
+        [
+            ("waist", Value::Num(self.waist)),
+            ("shoulder", Value::Num(self.shoulder)),
+            ("elbow", Value::Num(self.elbow)),
+            ("wrist", Value::Num(self.wrist)),
+            ("x", Value::Num(self.x)),
+            ("z", Value::Num(self.z)),
+            ("grip", Value::Num(self.grip)),
+            ("tip_x", Value::Num(self.tip_x)),
+            ("wrist_z", Value::Num(self.wrist_z)),
+            ("beam_z", Value::Num(self.beam_z)),
+            ("lower_beam_z", Value::Num(self.lower_beam_z)),
+        ]
+    }
+}
+
+impl From<&PoseInfo> for Value {
+    fn from(p: &PoseInfo) -> Value {
+        Value::map(p.entries())
+    }
+}
+
+/// An echo the ultrasonic sensor heard.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Echo {
+    pub count: u32,
+    /// From the sensor, corrected for the assumed temperature, mm.
+    pub sensor_mm: f64,
+    /// From the waist axis, mm.
+    pub distance: f64,
+}
+
+/// One ranging: the waist angle it looked along, and the echo if any.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Ranging {
+    pub direction: f64,
+    pub echo: Option<Echo>,
+}
+
+impl Ranging {
+    pub fn distance(&self) -> Option<f64> {
+        self.echo.map(|e| e.distance)
+    }
+}
+
+impl From<&Ranging> for Value {
+    fn from(r: &Ranging) -> Value {
+        let num = |v: Option<f64>| v.map_or(Value::Nil, Value::Num);
+        Value::map([
+            ("found", Value::Bool(r.echo.is_some())),
+            ("count", num(r.echo.map(|e| e.count as f64))),
+            ("sensor_mm", num(r.echo.map(|e| e.sensor_mm))),
+            ("distance", num(r.distance())),
+            ("direction", Value::Num(r.direction)),
+        ])
+    }
+}
+
+/// The outcome of a straight move.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LineOutcome {
+    /// The condition held (always false without one).
+    pub found: bool,
+    /// Increments sent.
+    pub increments: u64,
+    /// Where the arm stopped.
+    pub pose: PoseInfo,
+}
+
+impl From<&LineOutcome> for Value {
+    fn from(o: &LineOutcome) -> Value {
+        let mut entries = o.pose.entries().to_vec();
+        entries.push(("found", Value::Bool(o.found)));
+        entries.push(("increments", Value::Num(o.increments as f64)));
+        Value::map(entries)
+    }
+}
+
+/// What a sweep found of the nearest object (docs/method.md §6).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SweepFit {
+    pub nearest_direction: f64,
+    pub nearest_distance: f64,
+    /// The first and last angle of the readings that belong to it.
+    pub left_edge: f64,
+    pub right_edge: f64,
+    /// The paper's centre: the mean of the edges.
+    pub centre: f64,
+    /// Readings that belong to it.
+    pub readings: usize,
+    /// Our fit of the sensor's model to the whole profile.
+    pub estimate: Estimate,
+}
+
+/// A sweep: every reading in angle order, and the nearest object's analysis
+/// (none: no echo anywhere).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepResult {
+    pub profile: Vec<Ranging>,
+    pub fit: Option<SweepFit>,
+}
+
+impl From<&SweepResult> for Value {
+    fn from(s: &SweepResult) -> Value {
+        let num = |v: Option<f64>| v.map_or(Value::Nil, Value::Num);
+        let profile = Value::list(
+            s.profile
+                .iter()
+                .map(|r| {
+                    Value::map([
+                        ("angle", Value::Num(r.direction)),
+                        ("distance", num(r.distance())),
+                        ("count", num(r.echo.map(|e| e.count as f64))),
+                    ])
+                })
+                .collect(),
+        );
+        let Some(f) = &s.fit else {
+            return Value::map([("found", Value::Bool(false)), ("profile", profile)]);
+        };
+        let shape = match f.estimate.shape {
+            Shape::Flat => "flat",
+            Shape::Round => "round",
+        };
+        Value::map([
+            ("found", Value::Bool(true)),
+            ("profile", profile),
+            ("nearest_direction", Value::Num(f.nearest_direction)),
+            ("nearest_distance", Value::Num(f.nearest_distance)),
+            ("left_edge", Value::Num(f.left_edge)),
+            ("right_edge", Value::Num(f.right_edge)),
+            ("centre", Value::Num(f.centre)),
+            ("readings", Value::Num(f.readings as f64)),
+            ("direction", Value::Num(f.estimate.direction)),
+            ("distance", Value::Num(f.estimate.distance)),
+            ("width", Value::Num(f.estimate.width)),
+            ("shape", Value::Str(Rc::from(shape))),
+            ("complete", Value::Bool(f.estimate.complete)),
+        ])
+    }
+}

@@ -1,0 +1,399 @@
+//! The runtime: one run of a script end to end, as a library call — check
+//! it (with the `--set` values), build the host over a machine, run it,
+//! collect the report, the trace, the sensor events, the sweeps and the
+//! final pose. The CLI, the REPL, the tests and the benchmarks use this.
+
+use crate::compile::{self, Context, Source, instr::Program};
+use crate::diag::Error;
+use crate::kinematics::{Arm, Pose, Steps};
+use crate::machine::Machine;
+use crate::machine::sim::{Environment, Sim};
+use crate::motion::host::Host;
+use crate::motion::record::{SensorEvent, TraceRow, TraceSink};
+use crate::motion::results::SweepResult;
+use crate::profile::Profile;
+use crate::value::Value;
+use crate::vm::{Budgets, Exec};
+use std::cell::RefCell;
+use std::io::Write;
+use std::rc::Rc;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+/// How to run.
+pub struct RunOptions {
+    pub profile: Profile,
+    /// `--set name=value`.
+    pub sets: Vec<(String, Value)>,
+    pub budgets: Budgets,
+    pub cancel: Arc<AtomicBool>,
+    /// Where `print` goes.
+    pub output: Box<dyn Write>,
+    /// Keep the trace rows.
+    pub trace: bool,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        RunOptions {
+            profile: Profile::rm101(),
+            sets: vec![],
+            budgets: Budgets::default(),
+            cancel: Arc::new(AtomicBool::new(false)),
+            output: Box::new(std::io::sink()),
+            trace: true,
+        }
+    }
+}
+
+/// What a run produced; on error, everything up to the error.
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    pub report: Vec<(String, Value)>,
+    pub trace: Vec<TraceRow>,
+    pub pose: Pose,
+    pub held: Option<String>,
+    /// Each sweep's result (profile, edges, centre, fit), in order, when
+    /// the trace is kept.
+    pub sweeps: Vec<SweepResult>,
+    /// The step counters the run started from (the trace's rows are relative).
+    pub start: Steps,
+    /// Sensor events (conditions met, rangings), when the trace is kept.
+    pub events: Vec<SensorEvent>,
+    pub error: Option<Error>,
+}
+
+impl RunResult {
+    /// A run that stopped before anything moved.
+    fn before_start(start: Steps, pose: Pose, error: Error) -> RunResult {
+        RunResult {
+            report: vec![],
+            trace: vec![],
+            pose,
+            held: None,
+            sweeps: vec![],
+            start,
+            events: vec![],
+            error: Some(error),
+        }
+    }
+
+    /// The report as `arm run` prints it after a run that finished: one
+    /// `name = value` line each (nothing after an error).
+    pub fn report_text(&self) -> String {
+        if self.error.is_some() {
+            return String::new();
+        }
+        self.report
+            .iter()
+            .map(|(k, v)| format!("{k} = {v}\n"))
+            .collect()
+    }
+}
+
+/// A `--set` value: a number, `true`/`false`, or else a string.
+pub fn parse_set_value(s: &str) -> Value {
+    match parse_set(&format!("v={s}")) {
+        Ok((_, v)) => Value::from(&v),
+        Err(_) => Value::Str(Rc::from(s)),
+    }
+}
+
+/// Compile and check a script for a profile, from home, whatever its
+/// `param`s will be.
+pub fn check(src: &Source, profile: &Profile) -> Result<Program, Error> {
+    compile::compile(src, &Arm::new(profile.clone()))
+}
+
+/// Compile a script, check `--set` against its `param`s, and check the
+/// whole program from a start pose (a real arm's journaled counters;
+/// `None`: unknown) with the values `--set` gives.
+pub fn check_run(
+    src: &Source,
+    profile: &Profile,
+    start: Option<Steps>,
+    sets: &[(String, Value)],
+) -> Result<Program, Error> {
+    let ctx = Context {
+        start,
+        params: Some(sets.to_vec()),
+        ..Context::default()
+    };
+    let arm = Arm::new(profile.clone());
+    let mut program = compile::lower(src, &arm, &ctx)?;
+    check_sets(&program, sets, src)?;
+    program.coverage = compile::check_program(&program, &arm, &ctx)?;
+    Ok(program)
+}
+
+/// Run a compiled program on the simulator in an environment.
+pub fn run_sim(program: &Program, env: Box<dyn Environment>, opts: RunOptions) -> RunResult {
+    let arm = Arm::new(opts.profile.clone());
+    let sim = Sim::new(arm, env);
+    run_on(program, Box::new(sim), opts)
+}
+
+/// Output shared with the caller, who reads it back (`print` output in
+/// tests and in the docs' examples).
+#[derive(Clone, Default)]
+pub struct Captured(pub Rc<RefCell<Vec<u8>>>);
+
+impl Captured {
+    pub fn text(&self) -> String {
+        String::from_utf8_lossy(&self.0.borrow()).into_owned()
+    }
+}
+
+impl Write for Captured {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.borrow_mut().extend_from_slice(buf);
+        Ok(buf.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+/// The trace's rows, sensor events and sweep results, shared with the caller.
+#[derive(Clone, Default)]
+pub struct SharedTrace(
+    pub Rc<RefCell<Vec<TraceRow>>>,
+    pub Rc<RefCell<Vec<SensorEvent>>>,
+    pub Rc<RefCell<Vec<SweepResult>>>,
+);
+
+impl TraceSink for SharedTrace {
+    fn row(&mut self, row: &TraceRow) {
+        self.0.borrow_mut().push(*row);
+    }
+    fn event(&mut self, event: &SensorEvent) {
+        self.1.borrow_mut().push(event.clone());
+    }
+    fn sweep(&mut self, result: &SweepResult) {
+        self.2.borrow_mut().push(result.clone());
+    }
+}
+
+/// Run a compiled program on any machine, starting from home.
+pub fn run_on(program: &Program, machine: Box<dyn Machine>, opts: RunOptions) -> RunResult {
+    run_on_at(program, machine, opts, [0; 6])
+}
+
+/// Run a compiled program on a machine whose arm stands at `start` (step counters).
+pub fn run_on_at(
+    program: &Program,
+    machine: Box<dyn Machine>,
+    opts: RunOptions,
+    start: Steps,
+) -> RunResult {
+    let arm = Arm::new(opts.profile.clone());
+    let mut host = Host::new(arm, machine);
+    host.counters = start;
+    host.cancel = opts.cancel.clone();
+    let trace = SharedTrace::default();
+    if opts.trace {
+        host.trace = Box::new(trace.clone());
+    }
+    let exec = Exec::new(host, opts.output, opts.budgets);
+    for (k, _) in &opts.sets {
+        if !program.params.iter().any(|p| p.name == *k) {
+            let e = Error::new(
+                crate::diag::Phase::Usage,
+                crate::diag::Code::UnknownName,
+                unknown_param(program, k),
+            )
+            .help("`--set` gives values to the script's `param`s only");
+            return RunResult::before_start(start, exec.host.borrow().pose(), e);
+        }
+    }
+    let ran = crate::script::run_program(program, &exec, &opts.sets, None);
+    let (pose, held) = {
+        let mut h = exec.host.borrow_mut();
+        (h.pose(), h.machine.held())
+    };
+    let rows = std::mem::take(&mut *trace.0.borrow_mut());
+    let sweeps = std::mem::take(&mut *trace.2.borrow_mut());
+    let events = std::mem::take(&mut *trace.1.borrow_mut());
+    RunResult {
+        report: ran.report,
+        trace: rows,
+        pose,
+        held,
+        sweeps,
+        start,
+        events,
+        error: ran.error,
+    }
+}
+
+/// The message for a `--set` of a name that is no `param`.
+pub fn unknown_param(program: &Program, name: &str) -> String {
+    let known: Vec<&str> = program.params.iter().map(|p| p.name.as_str()).collect();
+    if known.is_empty() {
+        format!("--set {name}: the script declares no `param`s")
+    } else {
+        format!(
+            "--set {name}: the script has no `param {name}` (it has: {})",
+            known.join(", ")
+        )
+    }
+}
+
+pub use crate::motion::record::trace_csv;
+
+/// `--set` names only the script's `param`s, and gives every one without a
+/// default — unless the script asks `defined(name)`, and so handles its
+/// absence itself. A usage error (exit 64) before anything moves.
+pub fn check_sets(program: &Program, sets: &[(String, Value)], src: &Source) -> Result<(), Error> {
+    use crate::diag::{Code, Phase};
+    for (k, _) in sets {
+        if !program.params.iter().any(|p| p.name == *k) {
+            return Err(Error::new(
+                Phase::Usage,
+                Code::UnknownName,
+                unknown_param(program, k),
+            ));
+        }
+    }
+    for p in &program.params {
+        let optional = p.has_default
+            || program
+                .code
+                .iter()
+                .any(|i| matches!(i, crate::compile::instr::Instr::Defined(s) if *s == p.slot));
+        if !optional && !sets.iter().any(|(k, _)| *k == p.name) {
+            let line = program.lines.line(p.span.start);
+            return Err(Error::new(
+                Phase::Usage,
+                Code::MissingParam,
+                format!(
+                    "{}:{line}: `param {}` has no default: give it with --set {}=VALUE",
+                    src.name, p.name, p.name
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// A `--set` value as the command line gives it: a number, `true`/`false`,
+/// or else a string.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SetValue {
+    Num(f64),
+    Bool(bool),
+    Str(String),
+}
+
+impl From<&SetValue> for Value {
+    fn from(v: &SetValue) -> Value {
+        match v {
+            SetValue::Num(n) => Value::Num(*n),
+            SetValue::Bool(b) => Value::Bool(*b),
+            SetValue::Str(s) => Value::Str(Rc::from(s.as_str())),
+        }
+    }
+}
+
+/// `--set NAME=VALUE` as a parameter and its value (a clap value parser).
+pub fn parse_set(s: &str) -> Result<(String, SetValue), String> {
+    let Some((k, v)) = s.split_once('=') else {
+        return Err(format!("{s}: expected NAME=VALUE"));
+    };
+    let v = v.trim();
+    let value = match v {
+        "true" => SetValue::Bool(true),
+        "false" => SetValue::Bool(false),
+        _ => match v.parse::<f64>() {
+            Ok(n) if n.is_finite() => SetValue::Num(n),
+            _ => SetValue::Str(v.to_string()),
+        },
+    };
+    Ok((k.trim().to_string(), value))
+}
+
+/// `--set` values as the run gives them to its `param`s.
+pub fn set_values(sets: &[(String, SetValue)]) -> Vec<(String, Value)> {
+    sets.iter()
+        .map(|(k, v)| (k.clone(), Value::from(v)))
+        .collect()
+}
+
+/// What `arm run --json` prints: the status, the report, the pose, what is
+/// held, and the error if the run did not finish.
+#[derive(Debug, serde::Serialize)]
+pub struct JsonRun<'a> {
+    pub status: &'static str,
+    #[serde(serialize_with = "report_map")]
+    pub report: &'a [(String, Value)],
+    pub pose: JsonPose,
+    pub held: &'a Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error: Option<JsonError<'a>>,
+}
+
+/// The final pose in `--json`.
+#[derive(Debug, serde::Serialize)]
+pub struct JsonPose {
+    pub waist: f64,
+    pub shoulder: f64,
+    pub elbow: f64,
+    pub wrist: f64,
+    pub x: f64,
+    pub z: f64,
+    pub grip: f64,
+}
+
+/// A run's error in `--json`: where it is, as the rendered error says.
+#[derive(Debug, serde::Serialize)]
+pub struct JsonError<'a> {
+    pub message: &'a str,
+    pub code: &'static str,
+    pub file: &'a str,
+    pub line: Option<usize>,
+    pub column: Option<usize>,
+    pub help: &'a Option<String>,
+    pub note: &'a Option<String>,
+}
+
+fn report_map<S: serde::Serializer>(r: &&[(String, Value)], s: S) -> Result<S::Ok, S::Error> {
+    s.collect_map(r.iter().map(|(k, v)| (k, v)))
+}
+
+impl RunResult {
+    /// The result as `--json` prints it; `src` is the script an error
+    /// without a file of its own points into.
+    pub fn json<'a>(&'a self, src: &'a Source) -> JsonRun<'a> {
+        let p = &self.pose;
+        JsonRun {
+            status: if self.error.is_none() { "ok" } else { "error" },
+            report: &self.report,
+            pose: JsonPose {
+                waist: p.waist,
+                shoulder: p.shoulder,
+                elbow: p.elbow,
+                wrist: p.wrist,
+                x: p.x,
+                z: p.z,
+                grip: p.grip_mm,
+            },
+            held: &self.held,
+            error: self.error.as_ref().map(|e| {
+                let (file, text) = match &e.file {
+                    Some((f, t)) => (f.as_str(), t.as_str()),
+                    None => (src.name.as_str(), src.text.as_str()),
+                };
+                let at = e.span.map(|s| crate::source::line_col(text, s.start));
+                JsonError {
+                    message: &e.message,
+                    code: e.code.id(),
+                    file,
+                    line: at.map(|a| a.0),
+                    column: at.map(|a| a.1),
+                    help: &e.help,
+                    note: &e.note,
+                }
+            }),
+        }
+    }
+}
