@@ -389,9 +389,9 @@ impl Checker<'_> {
                         let name = &self.program.slots[s as usize];
                         let n = ops::number(v, || {
                             if name.starts_with('$') {
-                                o.param.to_string()
+                                o.what.to_string()
                             } else {
-                                format!("{} (`{name}`)", o.param)
+                                format!("{} (`{name}`)", o.what)
                             }
                         });
                         Some(n.map_err(|p| self.error(pc, p))?)

@@ -106,6 +106,8 @@ pub enum Action {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Operand {
     pub param: &'static str,
+    /// What messages call it (the parameter's name, or what it stands for).
+    pub what: &'static str,
     pub arg: Arg,
 }
 
@@ -135,8 +137,18 @@ impl Action {
 
     /// Its operands in order, each with its parameter's name.
     pub fn operands(&self) -> Vec<Operand> {
-        let o = |param, arg: &Arg| Operand { param, arg: *arg };
-        let opt = |param, arg: &Option<Arg>| arg.map(|arg| Operand { param, arg });
+        let o = |param, arg: &Arg| Operand {
+            param,
+            what: param,
+            arg: *arg,
+        };
+        let opt = |param, arg: &Option<Arg>| {
+            arg.map(|arg| Operand {
+                param,
+                what: param,
+                arg,
+            })
+        };
         match self {
             Action::Home | Action::Range { .. } | Action::Grip(Grip::Open) => vec![],
             Action::Joints {
@@ -169,9 +181,11 @@ impl Action {
                 });
                 v
             }
-            Action::Turn { angle, relative } => {
-                vec![o(if *relative { "by" } else { "to" }, angle)]
-            }
+            Action::Turn { angle, relative } => vec![Operand {
+                param: if *relative { "by" } else { "to" },
+                what: "the angle",
+                arg: *angle,
+            }],
             Action::Grip(Grip::Width(a)) => vec![o("width", a)],
             Action::Grip(Grip::Close { max, .. }) => opt("max", max).into_iter().collect(),
             Action::Sweep { from, to, step, .. } => {

@@ -432,7 +432,7 @@ impl<'p> Vm<'p> {
         }
         let mut vals = Vec::with_capacity(4);
         for o in a.operands() {
-            vals.push(self.arg(pc, &o.arg, o.param)?);
+            vals.push(self.arg(pc, &o.arg, o.what)?);
         }
         let op = {
             let h = self.exec.host.borrow();
