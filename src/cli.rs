@@ -15,7 +15,7 @@ use crate::motion::host::Host;
 use crate::plot;
 use crate::profile::Profile;
 use crate::repl;
-use crate::runtime::{self, RunOptions};
+use crate::runtime::{self, RunOptions, SetValue};
 use crate::value::Value;
 use crate::vm::Budgets;
 use crate::world::World;
@@ -47,15 +47,35 @@ pub enum Target {
 }
 
 /// What `arm run` writes besides the report, and its limits.
-#[derive(Default)]
+#[derive(Default, clap::Args)]
 pub struct RunFlags {
-    /// A file, or `-` for standard output.
+    /// Write the step trace as CSV to a file, or `-` for standard output.
+    #[arg(long, value_name = "OUT.csv|-")]
     pub trace: Option<String>,
+    /// Write a page that replays the run (self-contained HTML: views, slider, trace, report).
+    #[arg(long, value_name = "OUT.html")]
     pub html: Option<PathBuf>,
+    /// Print one JSON object at the end (status, report, pose, held).
+    #[arg(long)]
     pub json: bool,
-    pub sets: Vec<(String, Value)>,
+    /// Give a script `param` a value: --set name=value (repeatable).
+    #[arg(long = "set", value_name = "NAME=VALUE", value_parser = runtime::parse_set)]
+    pub sets: Vec<(String, SetValue)>,
+    /// Stop the run after this many seconds.
+    #[arg(long, value_name = "SECS", value_parser = parse_timeout)]
     pub timeout: Option<Duration>,
+    /// Instruction budget of the run.
+    #[arg(long, value_name = "N")]
     pub max_instructions: Option<u64>,
+}
+
+/// `--timeout SECS`: positive, and short of forever.
+pub fn parse_timeout(s: &str) -> Result<Duration, String> {
+    let t: f64 = s.parse().map_err(|_| format!("{s}: expected seconds"))?;
+    if !(t.is_finite() && t > 0.0) {
+        return Err(format!("{s}: expected a positive number of seconds"));
+    }
+    Duration::try_from_secs_f64(t).map_err(|_| format!("{s}: too long a timeout"))
 }
 
 /// A usage error: exit 64.
@@ -280,12 +300,13 @@ pub fn run(s: &Script, target: &Target, flags: RunFlags) -> Result<(), Error> {
         Target::Sim(_) => Some([0; 6]),
         Target::Board(_) => None,
     };
+    let sets = runtime::set_values(&flags.sets);
     let program =
-        runtime::check_run(&src, &profile, first, &flags.sets).map_err(|e| in_script(e, &src))?;
+        runtime::check_run(&src, &profile, first, &sets).map_err(|e| in_script(e, &src))?;
     let opened = open(target, &arm, &cancel)?;
     let program = match target {
         // From where the journal says the arm stands.
-        Target::Board(_) => runtime::check_run(&src, &profile, Some(opened.start), &flags.sets)
+        Target::Board(_) => runtime::check_run(&src, &profile, Some(opened.start), &sets)
             .map_err(|e| in_script(e, &src))?,
         Target::Sim(_) => program,
     };
@@ -301,7 +322,7 @@ pub fn run(s: &Script, target: &Target, flags: RunFlags) -> Result<(), Error> {
     };
     let opts = RunOptions {
         profile,
-        sets: flags.sets,
+        sets,
         budgets,
         cancel,
         output,

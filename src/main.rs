@@ -11,7 +11,6 @@ use clap::{Parser, Subcommand};
 use std::io::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::Duration;
 
 #[derive(Parser)]
 #[command(
@@ -46,13 +45,6 @@ struct PortArgs {
     /// (or ~/.local/state/armscript/).
     #[arg(long, value_name = "FILE")]
     state: Option<PathBuf>,
-}
-
-#[derive(Clone, Copy, clap::ValueEnum)]
-enum ViewArg {
-    Side,
-    Top,
-    Both,
 }
 
 /// The simulator (in a world) or a board on a serial port.
@@ -104,38 +96,6 @@ impl Common {
     }
 }
 
-/// `--timeout SECS`: positive, and short of forever.
-fn parse_timeout(s: &str) -> Result<Duration, String> {
-    let t: f64 = s.parse().map_err(|_| format!("{s}: expected seconds"))?;
-    if !(t.is_finite() && t > 0.0) {
-        return Err(format!("{s}: expected a positive number of seconds"));
-    }
-    Duration::try_from_secs_f64(t).map_err(|_| format!("{s}: too long a timeout"))
-}
-
-/// What `arm run` writes besides the report, and its limits.
-#[derive(clap::Args)]
-struct RunArgs {
-    /// Write the step trace as CSV to a file, or `-` for standard output.
-    #[arg(long, value_name = "OUT.csv|-")]
-    trace: Option<String>,
-    /// Write a page that replays the run (self-contained HTML: views, slider, trace, report).
-    #[arg(long, value_name = "OUT.html")]
-    html: Option<PathBuf>,
-    /// Print one JSON object at the end (status, report, pose, held).
-    #[arg(long)]
-    json: bool,
-    /// Give a script `param` a value: --set name=value (repeatable).
-    #[arg(long = "set", value_name = "NAME=VALUE", value_parser = runtime::parse_set)]
-    sets: Vec<(String, SetValue)>,
-    /// Stop the run after this many seconds.
-    #[arg(long, value_name = "SECS", value_parser = parse_timeout)]
-    timeout: Option<Duration>,
-    /// Instruction budget of the run.
-    #[arg(long, value_name = "N")]
-    max_instructions: Option<u64>,
-}
-
 #[derive(Subcommand)]
 enum Cmd {
     /// Run a script on the simulator, or on a board with --port.
@@ -145,7 +105,7 @@ enum Cmd {
         #[command(flatten)]
         target: TargetArgs,
         #[command(flatten)]
-        flags: RunArgs,
+        flags: RunFlags,
     },
     /// Run a script on the simulator and draw it as SVG: side view (wrist
     /// path, arm, objects in section) and top view (sweeps, edges, centre, outlines).
@@ -162,8 +122,8 @@ enum Cmd {
         #[arg(short, long, value_name = "OUT.svg|-")]
         output: PathBuf,
         /// Which view to draw.
-        #[arg(long, value_enum, default_value_t = ViewArg::Both)]
-        view: ViewArg,
+        #[arg(long, value_enum, default_value_t = View::Both)]
+        view: View,
     },
     /// Parse, compile and check a script; moves nothing.
     Check {
@@ -235,24 +195,15 @@ fn main() -> ExitCode {
             return ExitCode::from(code);
         }
     };
-    let done = match cli.command {
-        Cmd::Check { common } => cli::check(&common.script()).map(print),
-        Cmd::Compile { common } => cli::compile(&common.script()).map(print),
+    // Each command returns what it prints last, or the error that ends it.
+    let done: Result<String, Error> = match cli.command {
+        Cmd::Check { common } => cli::check(&common.script()),
+        Cmd::Compile { common } => cli::compile(&common.script()),
         Cmd::Run {
             common,
             target,
             flags,
-        } => {
-            let flags = RunFlags {
-                trace: flags.trace,
-                html: flags.html,
-                json: flags.json,
-                sets: runtime::set_values(&flags.sets),
-                timeout: flags.timeout,
-                max_instructions: flags.max_instructions,
-            };
-            cli::run(&common.script(), &target.target(), flags)
-        }
+        } => cli::run(&common.script(), &target.target(), flags).map(|_| String::new()),
         Cmd::Plot {
             common,
             world,
@@ -260,13 +211,9 @@ fn main() -> ExitCode {
             output,
             view,
         } => {
-            let view = match view {
-                ViewArg::Side => View::Side,
-                ViewArg::Top => View::Top,
-                ViewArg::Both => View::Both,
-            };
             let sets = runtime::set_values(&sets);
             cli::plot(&common.script(), world.as_deref(), sets, &output, view)
+                .map(|_| String::new())
         }
         Cmd::Board {
             link,
@@ -280,11 +227,12 @@ fn main() -> ExitCode {
             profile.as_deref(),
             time_scale,
             fault.as_deref(),
-        ),
-        Cmd::Explain { code: None } => Ok(print(explain::index())),
-        Cmd::Explain { code: Some(c) } => explain::lookup(&c)
-            .map(|code| print(explain::text(code)))
-            .map_err(cli::usage),
+        )
+        .map(|_| String::new()),
+        Cmd::Explain { code: None } => Ok(explain::index()),
+        Cmd::Explain { code: Some(c) } => {
+            explain::lookup(&c).map(explain::text).map_err(cli::usage)
+        }
         Cmd::Repl {
             target,
             profile,
@@ -293,22 +241,18 @@ fn main() -> ExitCode {
             Ok(code) => return ExitCode::from(code.clamp(0, 255) as u8),
             Err(e) => Err(e),
         },
-        Cmd::Ports => cli::ports().map(print),
-        Cmd::Zero { link } => cli::zero(&link.port()).map(print),
-        Cmd::Where { link, profile } => cli::where_is(&link.port(), profile.as_deref()).map(print),
+        Cmd::Ports => cli::ports(),
+        Cmd::Zero { link } => cli::zero(&link.port()),
+        Cmd::Where { link, profile } => cli::where_is(&link.port(), profile.as_deref()),
     };
     match done {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => fail(&e),
+        Ok(text) => {
+            let _ = std::io::stdout().write_all(text.as_bytes());
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprint!("{}", cli::render(&e));
+            ExitCode::from(e.phase.exit_code() as u8)
+        }
     }
-}
-
-fn print(text: impl AsRef<str>) {
-    let _ = std::io::stdout().write_all(text.as_ref().as_bytes());
-}
-
-/// Print an error and return its exit code.
-fn fail(e: &Error) -> ExitCode {
-    eprint!("{}", cli::render(e));
-    ExitCode::from(e.phase.exit_code() as u8)
 }

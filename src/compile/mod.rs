@@ -227,7 +227,7 @@ impl<'a> Compiler<'a> {
     fn finish(mut self) -> Program {
         let end = Span::new(self.src.text.len(), self.src.text.len());
         self.emit(Instr::Halt, end);
-        let program = Program {
+        Program {
             code: self.code,
             spans: self.spans,
             slots: self.slots,
@@ -236,8 +236,7 @@ impl<'a> Compiler<'a> {
             source: self.src.text.clone(),
             lines: crate::source::LineIndex::new(&self.src.text),
             coverage: Coverage::default(),
-        };
-        program
+        }
     }
 
     fn emit(&mut self, i: Instr, span: Span) -> usize {

@@ -23,8 +23,8 @@ use std::fmt::Write;
 /// The arm in one view: shoulder (or waist axis), elbow, wrist, fingertip.
 pub type ArmPoints = [(f64, f64); 4];
 
-/// Which views to draw.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// Which views to draw (`arm plot --view`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum View {
     Side,
     Top,
