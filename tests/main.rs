@@ -5,6 +5,7 @@
 
 mod board_process;
 mod browser;
+mod check_vs_run;
 mod cli;
 mod common;
 mod docs;

@@ -1,0 +1,236 @@
+//! The check's promise, tried on generated programs: for a program of
+//! motions whose operands are constants (joints, move, hmove/vmove with
+//! count/max/to, turn, grip, speed, repeat blocks), the whole-program check
+//! refuses it exactly when running it — compiled without the check, on the
+//! simulator in free space — fails, and with the same error at the same
+//! line. Also the cases from the issue that first showed the check lying.
+
+use armscript::compile::{self, Context, Source};
+use armscript::diag::{Code, Phase};
+use armscript::kinematics::Arm;
+use armscript::machine::sim::EmptyWorld;
+use armscript::profile::Profile;
+use armscript::runtime::{self, RunOptions};
+use proptest::prelude::*;
+use proptest::strategy::ValueTree;
+
+/// A number with at most two decimals, as a script would write it.
+fn num(lo: f64, hi: f64) -> impl Strategy<Value = String> {
+    (lo..hi).prop_map(|v| format!("{}", (v * 100.0).round() / 100.0))
+}
+
+fn bound() -> impl Strategy<Value = String> {
+    prop_oneof![
+        (0u32..40).prop_map(|n| format!("count={n}")),
+        num(0.0, 150.0).prop_map(|m| format!("max={m}")),
+    ]
+}
+
+fn motion() -> impl Strategy<Value = String> {
+    prop_oneof![
+        (
+            prop::option::of(num(-160.0, 160.0)),
+            prop::option::of(num(-15.0, 105.0)),
+            prop::option::of(num(-5.0, 165.0))
+        )
+            .prop_filter("one joint at least", |(w, s, e)| {
+                w.is_some() || s.is_some() || e.is_some()
+            })
+            .prop_map(|(w, s, e)| {
+                let mut t = "joints".to_string();
+                for (k, v) in [("waist", w), ("shoulder", s), ("elbow", e)] {
+                    if let Some(v) = v {
+                        t.push_str(&format!(" {k}={v}"));
+                    }
+                }
+                t
+            }),
+        (
+            num(-40.0, 380.0),
+            num(-220.0, 320.0),
+            prop::option::of(num(-160.0, 160.0))
+        )
+            .prop_map(|(x, z, w)| match w {
+                Some(w) => format!("move x={x} z={z} waist={w}"),
+                None => format!("move x={x} z={z}"),
+            }),
+        (
+            prop::option::of(num(-150.0, 200.0)),
+            prop_oneof![num(-15.0, -0.5), num(0.5, 15.0)],
+            prop_oneof![bound(), num(60.0, 380.0).prop_map(|t| format!("to={t}"))]
+        )
+            .prop_map(|(z, d, b)| match z {
+                Some(z) => format!("hmove z={z} dx={d} {b}"),
+                None => format!("hmove dx={d} {b}"),
+            }),
+        (
+            prop::bool::ANY,
+            num(0.5, 15.0),
+            prop_oneof![bound(), num(-220.0, 320.0).prop_map(|t| format!("to={t}"))]
+        )
+            .prop_map(|(up, d, b)| format!("vmove {} dz={d} {b}", if up { "up" } else { "down" })),
+        num(-170.0, 170.0).prop_map(|a| format!("turn {a}")),
+        num(-70.0, 70.0).prop_map(|a| format!("turn by={a}")),
+        num(-5.0, 90.0).prop_map(|g| format!("grip width={g}")),
+        Just("grip open".to_string()),
+        Just("home".to_string()),
+        (1u32..21).prop_map(|s| format!("speed {s}")),
+    ]
+}
+
+/// A program: motions and `repeat` blocks of them, from home.
+fn program() -> impl Strategy<Value = String> {
+    let stmt = prop_oneof![
+        4 => motion(),
+        1 => (0u32..6, prop::collection::vec(motion(), 1..4))
+            .prop_map(|(n, body)| format!("repeat {n} {{\n  {}\n}}", body.join("\n  "))),
+    ];
+    prop::collection::vec(stmt, 1..8).prop_map(|s| format!("home\n{}\n", s.join("\n")))
+}
+
+/// The check's verdict and the run's: `None` for ok, else the error's code,
+/// line and message.
+fn verdicts(text: &str) -> (Option<(Code, usize, String)>, Option<(Code, usize, String)>) {
+    let src = Source::new("gen.arm", text);
+    let arm = Arm::new(Profile::rm101());
+    let ctx = Context {
+        start: Some([0; 6]),
+        params: Some(vec![]),
+        ..Context::default()
+    };
+    let line = |e: &armscript::diag::Error| {
+        e.span
+            .map_or(0, |s| armscript::source::line_col(text, s.start).0)
+    };
+    let check = compile::compile_in(&src, &arm, &ctx)
+        .err()
+        .map(|e| (e.code, line(&e), e.message.clone()));
+    let program = match compile::lower(&src, &arm, &ctx) {
+        Ok(p) => p,
+        // Refused while compiling: neither checks nor runs.
+        Err(e) => return (check, Some((e.code, line(&e), e.message))),
+    };
+    let r = runtime::run_sim(
+        &program,
+        Box::new(EmptyWorld::default()),
+        RunOptions {
+            trace: false,
+            ..RunOptions::default()
+        },
+    );
+    let run = r.error.map(|e| {
+        assert_eq!(e.phase, Phase::Runtime, "{text}\n{}", e.message);
+        (e.code, line(&e), e.message)
+    });
+    (check, run)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 2000, ..ProptestConfig::default() })]
+
+    #[test]
+    fn the_check_refuses_exactly_what_would_fail(text in program()) {
+        let (check, run) = verdicts(&text);
+        prop_assert_eq!(&check, &run, "\n{}", text);
+    }
+}
+
+/// The generated programs are not all refused, nor all accepted: the test
+/// sees both verdicts.
+#[test]
+fn the_generated_programs_cover_both_verdicts() {
+    let mut runner = proptest::test_runner::TestRunner::deterministic();
+    let (mut ok, mut refused) = (0, 0);
+    for _ in 0..300 {
+        let text = program().new_tree(&mut runner).unwrap().current();
+        match verdicts(&text).1 {
+            None => ok += 1,
+            Some(_) => refused += 1,
+        }
+    }
+    assert!(ok > 30 && refused > 30, "ok {ok}, refused {refused}");
+}
+
+fn checked(text: &str) -> Result<(), String> {
+    let src = Source::new("t.arm", text);
+    compile::compile(&src, &Arm::new(Profile::rm101()))
+        .map(|_| ())
+        .map_err(|e| e.message)
+}
+
+#[test]
+fn branches_the_check_can_decide_are_followed_only_the_way_they_go() {
+    for text in [
+        "home\nif pose.z < 0 { vmove up dz=10 to=0 }\n",
+        "home\nlet lift = false\nif lift { vmove up dz=10 to=0 }\n",
+        "home\nwhile pose.z < 0 { vmove up dz=10 to=0 }\n",
+        "home\nif pose.z > 0 { print 1 } else { vmove up dz=10 to=0 }\n",
+    ] {
+        assert_eq!(checked(text), Ok(()), "{text}");
+    }
+    // The way they do go is checked.
+    let e = checked("home\nif pose.z > 0 { vmove up dz=10 to=0 }\n").unwrap_err();
+    assert!(e.contains("behind the start"), "{e}");
+}
+
+#[test]
+fn a_branch_on_a_sensor_is_checked_both_ways() {
+    let e = checked("home\nif light { print 1 } else { vmove up dz=10 to=0 }\n").unwrap_err();
+    assert!(e.contains("behind the start"), "{e}");
+    let e = checked("home\nif light { vmove up dz=10 to=0 }\n").unwrap_err();
+    assert!(e.contains("behind the start"), "{e}");
+}
+
+#[test]
+fn a_known_loop_is_followed_to_its_end() {
+    // From X=250 the line leaves the straight-line method's range after
+    // about 19 increments of 5 mm.
+    let e = checked("home\nmove x=250 z=-10\nrepeat 30 { hmove dx=5 count=1 }\n").unwrap_err();
+    assert!(e.contains("nearly straight"), "{e}");
+    assert_eq!(
+        checked("home\nmove x=250 z=-10\nrepeat 10 { hmove dx=5 count=1 }\n"),
+        Ok(())
+    );
+    // A counted `while` is a known loop too.
+    let e = checked(
+        "home\nmove x=250 z=-10\nlet n = 0\nwhile n < 30 {\n  hmove dx=5 count=1\n  n = n + 1\n}\n",
+    )
+    .unwrap_err();
+    assert!(e.contains("nearly straight"), "{e}");
+}
+
+#[test]
+fn a_loop_on_a_sensor_ends_the_check() {
+    // The loop's exit depends on the beam: the check joins its passes.
+    let text = "home\nmove x=250 z=-10\nlet n = 0\nwhile not light {\n  hmove dx=1 count=1\n  n = n + 1\n}\nprint n\n";
+    assert_eq!(checked(text), Ok(()));
+}
+
+#[test]
+fn the_check_says_where_it_stopped_following() {
+    let src = Source::new("t.arm", "let n = 0\nwhile n < 10000000 {\n  n = n + 1\n}\n");
+    let p = compile::compile(&src, &Arm::new(Profile::rm101())).unwrap();
+    let (line, what) = p.coverage.stopped.expect("the check stopped");
+    assert!((2..=3).contains(&line), "{line}");
+    assert!(what.contains("instructions"), "{what}");
+    let src = Source::new("t.arm", "let n = 0\nwhile n < 10 {\n  n = n + 1\n}\n");
+    let p = compile::compile(&src, &Arm::new(Profile::rm101())).unwrap();
+    assert_eq!(p.coverage.stopped, None);
+}
+
+#[test]
+fn a_gripper_past_its_opening_is_refused_before_the_turn() {
+    let e = checked("turn -30\ngrip width=81\n").unwrap_err();
+    assert!(e.contains("outside its limits 0…80"), "{e}");
+}
+
+#[test]
+fn a_computed_value_meets_the_range_a_written_one_does() {
+    let written = checked("sweep step=0.01\n").unwrap_err();
+    let computed = checked("sweep step=sqrt(0.0001)\n").unwrap_err();
+    assert_eq!(
+        written.split(": ").last(),
+        computed.split(": ").last(),
+        "{written} / {computed}"
+    );
+}
