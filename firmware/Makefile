@@ -1,0 +1,45 @@
+# The armscript board firmware for the ATmega328P at 16 MHz (Debian: gcc-avr,
+# avr-libc). `make` builds build/armscript.elf and .hex; `make size` prints
+# the flash and RAM use; `make flash` writes it with avrdude (PORT=...).
+MCU = atmega328p
+F_CPU = 16000000UL
+CC = avr-gcc
+OBJCOPY = avr-objcopy
+SIZE = avr-size
+PORT ?= /dev/ttyUSB0
+
+CFLAGS = -mmcu=$(MCU) -DF_CPU=$(F_CPU) -Os -std=gnu11 -Wall -Wextra -Werror \
+	-ffunction-sections -fdata-sections -g
+LDFLAGS = -mmcu=$(MCU) -Wl,--gc-sections
+
+SRC = main.c proto.c motion.c serial.c
+OBJ = $(SRC:%.c=build/%.o)
+
+all: build/armscript.elf build/armscript.hex
+
+build/%.o: %.c board.h motion.h proto.h serial.h | build
+	$(CC) $(CFLAGS) -c $< -o $@
+
+build/armscript.elf: $(OBJ)
+	$(CC) $(LDFLAGS) $^ -o $@
+
+build/armscript.hex: build/armscript.elf
+	$(OBJCOPY) -O ihex -R .eeprom $< $@
+
+# The disassembly, for counting an interrupt's cycles by hand.
+build/armscript.lst: build/armscript.elf
+	avr-objdump -d -S $< > $@
+
+build:
+	mkdir -p build
+
+size: build/armscript.elf
+	$(SIZE) --format=avr --mcu=$(MCU) $< 2>/dev/null || $(SIZE) $<
+
+flash: build/armscript.hex
+	avrdude -p m328p -c arduino -P $(PORT) -b 115200 -U flash:w:$<
+
+clean:
+	rm -rf build
+
+.PHONY: all size flash clean

@@ -1,0 +1,233 @@
+/* motion.c: the step interrupt and everything that shares Timer1 with it.
+ *
+ * One Timer1 compare-A interrupt is one interpolation tick (GRBL's way: the
+ * interrupt, not the main loop, owns the step pulses, so the line never
+ * disturbs their timing). Each tick first samples the sensors, so the stop
+ * condition is tested on the pose after the previous tick, before the next
+ * edge: a guarded motion ends at the exact motor step the host's simulator
+ * stops at. The interpolation is the protocol's round(m·t/n) done with one
+ * 16-bit compare per motor (docs/firmware.md, "Motion"). */
+#include "motion.h"
+#include "board.h"
+#include <avr/interrupt.h>
+#include <avr/wdt.h>
+#include <util/atomic.h>
+#include <util/delay.h>
+
+/* Shortest step period (OCR1A + 1 counts of 0.5 µs): the step interrupt
+ * takes at most 161 cycles (docs/firmware.md), so 20 µs leaves the UART and
+ * the main loop more than half of the CPU even at the top rate. */
+#define MIN_OCR1A 39
+
+static volatile uint8_t m_stop;    /* STOP or the emergency-stop input: end at the next tick */
+static volatile uint8_t m_why;     /* set once, by whoever ends the motion */
+static uint8_t m_running;          /* started and not yet collected (main loop only) */
+static volatile uint8_t m_end_s;
+static volatile uint16_t m_t;
+static uint16_t m_n;
+static uint16_t m_r[6], m_thr[6], m_a[6];
+static volatile uint16_t m_cnt[6]; /* steps made, unsigned; m_neg gives the sign */
+static uint8_t m_neg;
+static uint8_t m_holds[16];        /* the truth table, one byte per sensor value */
+static volatile uint16_t ms;
+static uint16_t last_burst;
+
+ISR(TIMER1_COMPA_vect) {
+    uint8_t s = sensors(); /* the pose after tick m_t */
+    uint8_t why;
+    if (m_stop)
+        why = WHY_STOP;
+    else if (m_holds[s])
+        why = WHY_COND;
+    else if (m_t == m_n)
+        why = WHY_END;
+    else {
+        uint8_t pulse = 0, bit = 1;
+        for (uint8_t i = 0; i < 6; i++, bit <<= 1) {
+            if (m_r[i] >= m_thr[i]) {
+                m_r[i] -= m_thr[i];
+                pulse |= bit;
+                m_cnt[i]++;
+            } else {
+                m_r[i] += m_a[i];
+            }
+        }
+        PORTC = pulse; /* every motor that steps in this tick, in one write */
+        _delay_us(2);  /* A4988 wants >= 1 µs high, DRV8825 >= 1.9 µs */
+        PORTC = 0;
+        m_t++;
+        return;
+    }
+    TIMSK1 = 0;
+    TCCR1B = 0;
+    m_end_s = s;
+    m_why = why;
+}
+
+/* The emergency stop: normally closed to GND, so open (high) means stop. */
+ISR(INT0_vect) {
+    if (estop_open())
+        m_stop = 1;
+}
+
+ISR(TIMER0_COMPA_vect) {
+    ms++;
+}
+
+uint16_t millis(void) {
+    uint16_t v;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { v = ms; }
+    return v;
+}
+
+void motion_init(void) {
+    /* Timer0: a 1 ms clock (CTC, /64, 250 counts). */
+    TCCR0A = _BV(WGM01);
+    OCR0A = 249;
+    TIMSK0 = _BV(OCIE0A);
+    TCCR0B = _BV(CS01) | _BV(CS00);
+    /* INT0 on any change of the emergency-stop input; pull-up on. */
+    PORTD |= _BV(ESTOP_BIT);
+    EICRA = _BV(ISC00);
+    EIFR = _BV(INTF0);
+    EIMSK = _BV(INT0);
+    last_burst = (uint16_t)-30;
+}
+
+/* The six DIR bits (1: count up) into the 74HC595, Q0 = M1 … Q5 = M6: the
+ * highest of eight bits goes first, so bit 0 ends in Q0. */
+static void set_dirs(uint8_t up) {
+    for (int8_t b = 7; b >= 0; b--) {
+        if (up & (1 << b))
+            PORTD |= _BV(SR_DATA_BIT);
+        else
+            PORTD &= ~_BV(SR_DATA_BIT);
+        PORTD |= _BV(SR_CLOCK_BIT);
+        PORTD &= ~_BV(SR_CLOCK_BIT);
+    }
+    PORTD |= _BV(SR_LATCH_BIT);
+    PORTD &= ~_BV(SR_LATCH_BIT);
+}
+
+void motion_start(const int16_t counts[6], uint32_t speed, uint16_t table) {
+    uint16_t n = 0;
+    uint8_t up = 0;
+    m_neg = 0;
+    for (uint8_t i = 0; i < 6; i++) {
+        int16_t c = counts[i];
+        uint16_t m = c < 0 ? (uint16_t)-c : (uint16_t)c;
+        if (c < 0)
+            m_neg |= 1 << i;
+        else
+            up |= 1 << i;
+        m_a[i] = m; /* |m| for now; doubled below once n is known */
+        if (m > n)
+            n = m;
+    }
+    for (uint8_t i = 0; i < 6; i++) {
+        m_a[i] = 2 * m_a[i];
+        m_thr[i] = 2 * n - m_a[i];
+        m_r[i] = n;
+        m_cnt[i] = 0;
+    }
+    for (uint8_t s = 0; s < 16; s++)
+        m_holds[s] = (table >> s) & 1;
+    m_n = n;
+    m_t = 0;
+    m_why = WHY_NONE;
+    m_running = 1;
+    set_dirs(up);
+    /* Drivers on (and left on: holding torque keeps the pose). */
+    PORTD &= ~_BV(ENABLE_BIT);
+    DDRD |= _BV(ENABLE_BIT);
+    uint32_t period = 20000UL / speed; /* 2 MHz counts / (speed × 100 steps/s) */
+    uint16_t ocr = period > MIN_OCR1A + 1 ? (uint16_t)(period - 1) : MIN_OCR1A;
+    TCCR1B = 0;
+    TCCR1A = 0;
+    TCNT1 = 0;
+    OCR1A = ocr;
+    TIFR1 = _BV(OCF1A) | _BV(ICF1) | _BV(TOV1);
+    TIMSK1 = _BV(OCIE1A);
+    TCCR1B = _BV(WGM12) | _BV(CS11); /* CTC, /8: 0.5 µs a count */
+}
+
+void motion_clear_stop(void) {
+    m_stop = 0;
+}
+
+uint8_t motion_running(void) {
+    return m_running;
+}
+
+void motion_stop(void) {
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        if (m_running && m_why == WHY_NONE) {
+            TIMSK1 = 0;
+            TCCR1B = 0;
+            m_end_s = sensors();
+            m_why = WHY_STOP;
+        }
+    }
+}
+
+uint8_t motion_ended(uint8_t *s, int16_t made[6]) {
+    uint8_t why = m_why;
+    if (!m_running || why == WHY_NONE)
+        return WHY_NONE;
+    *s = m_end_s;
+    for (uint8_t i = 0; i < 6; i++) {
+        int16_t c = (int16_t)m_cnt[i];
+        made[i] = (m_neg & (1 << i)) ? -c : c;
+    }
+    m_running = 0;
+    return why;
+}
+
+void motion_progress(uint16_t *done, uint16_t *total) {
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { *done = m_t; }
+    *total = m_n;
+}
+
+/* Ultrasonic ranging (docs/firmware.md, "Ultrasonic ranging"): Timer1 runs
+ * free at 0.5 µs a count from the burst's start, and its input capture
+ * stamps the echo's first rising edge in hardware. Called only while no
+ * motion runs (Timer1 is shared). */
+int16_t range(void) {
+    /* The previous burst's echoes die out within 30 ms. */
+    while ((uint16_t)(millis() - last_burst) < 30)
+        wdt_reset();
+    TIMSK1 = 0;
+    TCCR1B = 0;
+    TCCR1A = 0;
+    TCNT1 = 0;
+    TIFR1 = _BV(ICF1) | _BV(OCF1A) | _BV(TOV1);
+    TCCR1B = _BV(ICNC1) | _BV(ICES1) | _BV(CS11);
+    /* 40 kHz on OC2B: CTC with TOP 199, toggle at the compare (OCR2B = TOP). */
+    TCNT2 = 0;
+    OCR2A = 199;
+    OCR2B = 199;
+    TCCR2A = _BV(COM2B0) | _BV(WGM21);
+    TCCR2B = _BV(CS20);
+    while (TCNT1 < 400) /* 200 µs: eight cycles of the burst */
+        ;
+    TCCR2B = 0;
+    TCCR2A = 0;
+    PORTD &= ~_BV(BURST_BIT);
+    while (TCNT1 < 600) /* blanking: the transmitter rings, the horn couples */
+        ;
+    TIFR1 = _BV(ICF1);
+    uint8_t got = 0;
+    for (;;) {
+        if (TIFR1 & _BV(ICF1)) {
+            got = 1;
+            break;
+        }
+        if (TCNT1 >= 60000) /* 30 ms: far beyond the 600 mm range */
+            break;
+        wdt_reset();
+    }
+    uint16_t icr = ICR1;
+    TCCR1B = 0;
+    last_burst = millis();
+    return got ? (int16_t)(icr / 20) : -1;
+}

@@ -1,0 +1,35 @@
+/* motion.h: step generation (one interpolation tick per Timer1 compare
+ * interrupt), the stop condition sampled in that interrupt, the emergency
+ * stop, the millisecond clock and ultrasonic ranging. */
+#ifndef MOTION_H
+#define MOTION_H
+
+#include <stdint.h>
+
+enum why { WHY_NONE = 0, WHY_END, WHY_COND, WHY_STOP };
+
+void motion_init(void);
+/* Start a motion of counts[6] at speed (>= 1; checked by the caller) with
+ * truth table `table` (0: no condition). Sets the DIR lines and enables
+ * the drivers. */
+void motion_start(const int16_t counts[6], uint32_t speed, uint16_t table);
+/* Forget an earlier STOP or emergency stop: call before checking the
+ * emergency-stop input and starting, so a press in between is not lost. */
+void motion_clear_stop(void);
+/* 1 while the step interrupt runs a motion (its end not yet collected). */
+uint8_t motion_running(void);
+/* How the motion ended, or WHY_NONE while it runs; *sensors gets the bits
+ * at the end and made[] the signed steps each motor made. */
+uint8_t motion_ended(uint8_t *sensors, int16_t made[6]);
+/* End a running motion now (STOP, HELLO): the next collect says WHY_STOP. */
+void motion_stop(void);
+/* Ticks done and total of the running motion. */
+void motion_progress(uint16_t *done, uint16_t *total);
+
+/* Milliseconds since start (wraps). */
+uint16_t millis(void);
+
+/* One ultrasonic ranging: the echo time in 10 µs units, or -1 for none. */
+int16_t range(void);
+
+#endif

@@ -1,0 +1,16 @@
+/* serial.h: USART0 at 115200 baud (8N1), received and sent by interrupt
+ * through 256-byte rings, so the step interrupt never waits for the line. */
+#ifndef SERIAL_H
+#define SERIAL_H
+
+#include <stdint.h>
+
+void serial_init(void);
+/* The next received byte, or -1 when none has arrived. */
+int16_t serial_get(void);
+/* Nothing received and not yet read. */
+uint8_t serial_idle(void);
+/* Queue bytes for sending; waits (resetting the watchdog) while the ring is full. */
+void serial_write(const char *s, uint8_t n);
+
+#endif
