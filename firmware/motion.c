@@ -12,11 +12,10 @@
 #include <avr/interrupt.h>
 #include <avr/wdt.h>
 #include <util/atomic.h>
-#include <util/delay.h>
 
 /* Shortest step period (OCR1A + 1 counts of 0.5 µs): the step interrupt
  * takes at most 161 cycles (docs/firmware.md), so 20 µs leaves the UART and
- * the main loop more than half of the CPU even at the top rate. */
+ * the main loop most of the CPU even at the top rate. */
 #define MIN_OCR1A 39
 
 static volatile uint8_t m_stop;    /* STOP or the emergency-stop input: end at the next tick */
@@ -26,13 +25,30 @@ static volatile uint8_t m_end_s;
 static volatile uint16_t m_t;
 static uint16_t m_n;
 static uint16_t m_r[6], m_thr[6], m_a[6];
-static volatile uint16_t m_cnt[6]; /* steps made, unsigned; m_neg gives the sign */
-static uint8_t m_neg;
+static uint16_t m_abs[6];          /* |count| of each motor */
+static uint8_t m_neg;              /* bit i: motor i counts down */
 static uint8_t m_holds[16];        /* the truth table, one byte per sensor value */
 static volatile uint16_t ms;
 static uint16_t last_burst;
 
+/* One motor's share of a tick, with constant indices so every access is a
+ * direct load or store (a loop over i costs three times as much). */
+#define MOTOR(i)                                                                                   \
+    do {                                                                                           \
+        uint16_t r = m_r[i];                                                                       \
+        if (r >= m_thr[i]) {                                                                       \
+            m_r[i] = r - m_thr[i];                                                                 \
+            pulse |= 1 << (i);                                                                     \
+        } else {                                                                                   \
+            m_r[i] = r + m_a[i];                                                                   \
+        }                                                                                          \
+    } while (0)
+
 ISR(TIMER1_COMPA_vect) {
+    /* End the previous tick's pulses: they have been high a whole period,
+     * and the computation below keeps them low for >= 2 µs before the next
+     * edge (A4988: >= 1 µs each way, DRV8825: >= 1.9 µs). */
+    PORTC = 0;
     uint8_t s = sensors(); /* the pose after tick m_t */
     uint8_t why;
     if (m_stop)
@@ -42,19 +58,14 @@ ISR(TIMER1_COMPA_vect) {
     else if (m_t == m_n)
         why = WHY_END;
     else {
-        uint8_t pulse = 0, bit = 1;
-        for (uint8_t i = 0; i < 6; i++, bit <<= 1) {
-            if (m_r[i] >= m_thr[i]) {
-                m_r[i] -= m_thr[i];
-                pulse |= bit;
-                m_cnt[i]++;
-            } else {
-                m_r[i] += m_a[i];
-            }
-        }
+        uint8_t pulse = 0;
+        MOTOR(0);
+        MOTOR(1);
+        MOTOR(2);
+        MOTOR(3);
+        MOTOR(4);
+        MOTOR(5);
         PORTC = pulse; /* every motor that steps in this tick, in one write */
-        _delay_us(2);  /* A4988 wants >= 1 µs high, DRV8825 >= 1.9 µs */
-        PORTC = 0;
         m_t++;
         return;
     }
@@ -120,15 +131,14 @@ void motion_start(const int16_t counts[6], uint32_t speed, uint16_t table) {
             m_neg |= 1 << i;
         else
             up |= 1 << i;
-        m_a[i] = m; /* |m| for now; doubled below once n is known */
+        m_abs[i] = m;
         if (m > n)
             n = m;
     }
     for (uint8_t i = 0; i < 6; i++) {
-        m_a[i] = 2 * m_a[i];
+        m_a[i] = 2 * m_abs[i];
         m_thr[i] = 2 * n - m_a[i];
         m_r[i] = n;
-        m_cnt[i] = 0;
     }
     for (uint8_t s = 0; s < 16; s++)
         m_holds[s] = (table >> s) & 1;
@@ -164,6 +174,7 @@ void motion_stop(void) {
         if (m_running && m_why == WHY_NONE) {
             TIMSK1 = 0;
             TCCR1B = 0;
+            PORTC = 0;
             m_end_s = sensors();
             m_why = WHY_STOP;
         }
@@ -175,8 +186,12 @@ uint8_t motion_ended(uint8_t *s, int16_t made[6]) {
     if (!m_running || why == WHY_NONE)
         return WHY_NONE;
     *s = m_end_s;
+    PORTC = 0;
+    /* The steps made after tick t are the interpolation's round(m·t/n),
+     * so the interrupt need not count them. */
+    uint16_t t = m_t;
     for (uint8_t i = 0; i < 6; i++) {
-        int16_t c = (int16_t)m_cnt[i];
+        int16_t c = m_n ? (int16_t)((2UL * m_abs[i] * t + m_n) / (2UL * m_n)) : 0;
         made[i] = (m_neg & (1 << i)) ? -c : c;
     }
     m_running = 0;

@@ -1,0 +1,292 @@
+//! arm-hil: the unmodified armscript firmware image running on simavr, with
+//! its UART on a pty for `arm run --port` and its pins wired to armscript's
+//! world model: every STEP edge (with the DIR lines through the 74HC595)
+//! moves the simulated arm, the beam and switch pins follow the world at
+//! the new counters, the echo reaches the capture pin after the time of
+//! flight in simulated cycles, and the emergency-stop input can be opened.
+//!
+//! Simulated time stops while the firmware sleeps with nothing to do but
+//! wait for the host, so a host's lines always arrive at the same simulated
+//! moment: the same script and world give the same lines every time.
+//!
+//! Signals: SIGUSR1 opens (then closes again) the emergency-stop input,
+//! SIGUSR2 presses the reset button, SIGINT/SIGTERM stop and print the
+//! summary (`counters …`, `held …`, interrupt timings).
+
+mod link;
+mod model;
+mod sim;
+
+use link::Link;
+use model::Model;
+use sim::{Avr, Events, HZ};
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
+use std::time::{Duration, Instant};
+
+const USAGE: &str = "usage: arm-hil --firmware ELF --link PATH [--world W.toml] [--profile P.toml] \
+                     [--transcript FILE]";
+
+struct Args {
+    firmware: PathBuf,
+    link: PathBuf,
+    world: Option<PathBuf>,
+    profile: Option<PathBuf>,
+    transcript: Option<PathBuf>,
+}
+
+fn parse_args() -> Result<Args, String> {
+    let mut it = std::env::args_os().skip(1);
+    let (mut firmware, mut link, mut world, mut profile, mut transcript) =
+        (None, None, None, None, None);
+    while let Some(a) = it.next() {
+        let a = a.to_string_lossy().into_owned();
+        if a == "-h" || a == "--help" {
+            println!("{USAGE}");
+            std::process::exit(0);
+        }
+        let slot = match a.as_str() {
+            "--firmware" => &mut firmware,
+            "--link" => &mut link,
+            "--world" => &mut world,
+            "--profile" => &mut profile,
+            "--transcript" => &mut transcript,
+            _ => return Err(format!("unknown argument `{a}`")),
+        };
+        let v = it.next().ok_or_else(|| format!("{a} needs a value"))?;
+        *slot = Some(PathBuf::from(v));
+    }
+    Ok(Args {
+        firmware: firmware.ok_or("--firmware ELF is required")?,
+        link: link.ok_or("--link PATH is required")?,
+        world,
+        profile,
+        transcript,
+    })
+}
+
+static STOP: AtomicBool = AtomicBool::new(false);
+static ESTOP_TOGGLES: AtomicU32 = AtomicU32::new(0);
+static RESET_PRESSES: AtomicU32 = AtomicU32::new(0);
+
+extern "C" fn on_signal(sig: libc::c_int) {
+    match sig {
+        libc::SIGUSR1 => {
+            ESTOP_TOGGLES.fetch_add(1, Ordering::Relaxed);
+        }
+        libc::SIGUSR2 => {
+            RESET_PRESSES.fetch_add(1, Ordering::Relaxed);
+        }
+        _ => STOP.store(true, Ordering::Relaxed),
+    }
+}
+
+fn install_signals() {
+    for sig in [libc::SIGINT, libc::SIGTERM, libc::SIGUSR1, libc::SIGUSR2] {
+        // SAFETY: the handler only touches atomics, which is signal-safe.
+        unsafe {
+            let mut sa: libc::sigaction = std::mem::zeroed();
+            sa.sa_sigaction = on_signal as *const () as usize;
+            sa.sa_flags = libc::SA_RESTART;
+            libc::sigemptyset(&mut sa.sa_mask);
+            libc::sigaction(sig, &sa, std::ptr::null_mut());
+        }
+    }
+}
+
+/// Lines as they pass, for `--transcript`: `cycle > line` from the host,
+/// `cycle < line` from the board.
+struct Transcript {
+    out: Option<std::io::BufWriter<std::fs::File>>,
+    partial: [Vec<u8>; 2],
+}
+
+impl Transcript {
+    fn add(&mut self, dir: usize, bytes: &[u8], cycle: u64) {
+        let Some(out) = &mut self.out else { return };
+        for &b in bytes {
+            if b == b'\n' {
+                let line = std::mem::take(&mut self.partial[dir]);
+                let arrow = if dir == 0 { '>' } else { '<' };
+                let _ = writeln!(out, "{cycle} {arrow} {}", String::from_utf8_lossy(&line).trim_end());
+            } else if self.partial[dir].len() < 1024 {
+                self.partial[dir].push(b);
+            }
+        }
+        let _ = out.flush();
+    }
+}
+
+/// The firmware times its count from the burst's start, one half-period of
+/// the 40 kHz (200 cycles) before the first OC2B toggle the harness sees;
+/// the echo comes in the middle of its 10 µs count (160 cycles).
+fn echo_cycle(first_toggle: u64, count: u32) -> u64 {
+    (first_toggle + count as u64 * 160 + 80).saturating_sub(200)
+}
+
+fn main() -> ExitCode {
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("arm-hil: {e}");
+            ExitCode::from(70)
+        }
+    }
+}
+
+fn run() -> Result<(), String> {
+    let args = parse_args().map_err(|e| format!("{e}\n{USAGE}"))?;
+    let mut model = Model::load(args.world.as_deref(), args.profile.as_deref())?;
+    // The internal sensor reads about 1 mV/°C (314 mV at 25 °C).
+    let temp_mv = (289.0 + model.temperature_c()).round().max(0.0) as u32;
+    let mut avr = Avr::load(&args.firmware, temp_mv)?;
+    let mut transcript = Transcript {
+        out: match &args.transcript {
+            Some(p) => Some(std::io::BufWriter::new(
+                std::fs::File::create(p).map_err(|e| format!("cannot write {}: {e}", p.display()))?,
+            )),
+            None => None,
+        },
+        partial: [Vec::new(), Vec::new()],
+    };
+    install_signals();
+    let mut estop = false;
+    model.set_counters([0; 6]);
+    avr.set_inputs(model.sensor_bits(), estop);
+
+    // Boot before the link exists: the BOOT line waits in the pty for the
+    // first host, which discards it when it opens the port.
+    let mut boot_out = Vec::new();
+    let boot_limit = avr.cycle() + 2 * HZ;
+    loop {
+        let ev = avr.run(HZ / 100);
+        boot_out.extend(avr.take_tx());
+        if ev.has(Events::CRASH) {
+            return Err("the firmware crashed while starting".into());
+        }
+        if ev.has(Events::IDLE) {
+            break;
+        }
+        if avr.cycle() > boot_limit {
+            return Err("the firmware did not settle within 2 simulated seconds of starting".into());
+        }
+    }
+    let mut link = Link::create(&args.link).map_err(|e| format!("{}: {e}", args.link.display()))?;
+    transcript.add(1, &boot_out, avr.cycle());
+    link.write(&boot_out);
+    println!("link {} -> {}", args.link.display(), link.device());
+    eprintln!(
+        "arm-hil: {} on simavr, its UART on {}; SIGUSR1 toggles the emergency stop, SIGUSR2 resets, Ctrl-C stops",
+        args.firmware.display(),
+        args.link.display()
+    );
+    let _ = std::io::stdout().flush();
+
+    let mut idle = true;
+    let mut pending: Vec<u8> = Vec::new();
+    let mut last_read = 0u64;
+    let mut last_clear = Instant::now();
+    let mut collisions = 0u64;
+    let mut first_collision: Option<String> = None;
+    let mut last_counters = avr.counters();
+    let started = Instant::now();
+    while !STOP.load(Ordering::Relaxed) {
+        if ESTOP_TOGGLES.swap(0, Ordering::Relaxed) % 2 == 1 {
+            estop = !estop;
+            eprintln!(
+                "arm-hil: emergency stop {}",
+                if estop { "OPEN (pressed)" } else { "closed (released)" }
+            );
+            avr.set_inputs(model.sensor_bits(), estop);
+            idle = false;
+        }
+        if RESET_PRESSES.swap(0, Ordering::Relaxed) > 0 {
+            eprintln!("arm-hil: reset button pressed");
+            avr.reset_pin();
+            avr.set_inputs(model.sensor_bits(), estop);
+            idle = false;
+        }
+        if last_clear.elapsed() >= Duration::from_millis(100) {
+            link.clear_exclusive();
+            last_clear = Instant::now();
+        }
+        if idle || avr.cycle() - last_read >= HZ / 1000 {
+            last_read = avr.cycle();
+            let got = link.read().map_err(|e| format!("the pty: {e}"))?;
+            if !got.is_empty() {
+                transcript.add(0, &got, avr.cycle());
+                pending.extend(got);
+            }
+        }
+        if !pending.is_empty() {
+            let n = avr.push_rx(&pending);
+            pending.drain(..n);
+            idle = false;
+        }
+        if idle {
+            link.wait(20);
+            continue;
+        }
+        let ev = avr.run(HZ / 1000);
+        if ev.has(Events::STEP) {
+            let c = avr.counters();
+            if c != last_counters {
+                last_counters = c;
+                model.set_counters(c);
+                avr.set_inputs(model.sensor_bits(), estop);
+                if let Some(what) = model.collision() {
+                    collisions += 1;
+                    if first_collision.is_none() {
+                        eprintln!("arm-hil: at counters {c:?} {what}");
+                        first_collision = Some(what);
+                    }
+                }
+            }
+        }
+        if ev.has(Events::TX) {
+            let out = avr.take_tx();
+            transcript.add(1, &out, avr.cycle());
+            link.write(&out);
+        }
+        if ev.has(Events::BURST) {
+            if let Some(count) = model.echo_count() {
+                avr.echo_at(echo_cycle(avr.burst_cycle(), count));
+            }
+        }
+        if ev.has(Events::RESET) {
+            eprintln!("arm-hil: the board restarted (cycle {})", avr.cycle());
+            avr.set_inputs(model.sensor_bits(), estop);
+        }
+        if ev.has(Events::CRASH) {
+            return Err(format!("the firmware crashed at cycle {}", avr.cycle()));
+        }
+        idle = ev.has(Events::IDLE);
+    }
+
+    let c = avr.counters();
+    model.set_counters(c);
+    let mut out = String::new();
+    let w = |v: &[i64; 6]| v.map(|x| x.to_string()).join(" ");
+    out.push_str(&format!("counters {}\n", w(&c)));
+    out.push_str(&format!("held {}\n", model.held().unwrap_or_else(|| "-".into())));
+    let secs = avr.cycle() as f64 / HZ as f64;
+    out.push_str(&format!(
+        "cycles {} ({secs:.3} simulated s in {:.3} s)\n",
+        avr.cycle(),
+        started.elapsed().as_secs_f64()
+    ));
+    out.push_str(&format!("resets {} collisions {collisions}\n", avr.resets()));
+    let (runs, sleeps) = avr.runs();
+    out.push_str(&format!("instructions {} sleeps {sleeps}\n", runs - sleeps));
+    for (vec, name) in sim::VECTORS {
+        let (max, n) = avr.isr_max(vec);
+        out.push_str(&format!("isr {name}: max {max} cycles over {n} runs\n"));
+    }
+    let (lo, hi) = avr.step_intervals();
+    out.push_str(&format!("step-interval M1 min {lo} max {hi} cycles\n"));
+    print!("{out}");
+    let _ = std::io::stdout().flush();
+    Ok(())
+}

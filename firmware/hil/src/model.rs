@@ -1,0 +1,76 @@
+//! The world outside the chip, from armscript's own model: the arm's pose at
+//! the motor counters, the sensors, collisions, what the hand holds, and
+//! the echo count the profile's calibration gives for the nearest surface.
+//! This is the harness's only use of the armscript library: its module
+//! paths are being reorganised, and this file is the one to update.
+
+use armscript::kinematics::{Arm, Steps};
+use armscript::machine::Machine;
+use armscript::machine::protocol::sensor_bits;
+use armscript::machine::sim::Sim;
+use armscript::profile::Profile;
+use armscript::world::{self, World};
+use std::path::Path;
+
+/// The simulated arm in its world, moved only by the firmware's step pulses.
+pub struct Model {
+    sim: Sim,
+}
+
+fn read(path: &Path, what: &str) -> Result<String, String> {
+    std::fs::read_to_string(path).map_err(|e| format!("cannot read the {what} {}: {e}", path.display()))
+}
+
+impl Model {
+    /// The world file (default: the built-in world) and profile (default:
+    /// the RM-101), as `arm run` loads them.
+    pub fn load(world: Option<&Path>, profile: Option<&Path>) -> Result<Model, String> {
+        let world = match world {
+            None => world::default_world(),
+            Some(p) => World::from_toml(&read(p, "world")?)
+                .map_err(|e| format!("bad world {}: {}", p.display(), e.message))?,
+        };
+        let profile = match profile {
+            None => Profile::rm101(),
+            Some(p) => Profile::from_toml(&read(p, "profile")?)
+                .map_err(|e| format!("bad profile {}: {}", p.display(), e.message))?,
+        };
+        Ok(Model {
+            sim: Sim::new(Arm::new(profile), Box::new(world)),
+        })
+    }
+
+    /// The air temperature of the world, °C.
+    pub fn temperature_c(&self) -> f64 {
+        self.sim.environment().temperature_c()
+    }
+
+    /// Put the arm where the motor counters say it is.
+    pub fn set_counters(&mut self, c: [i64; 6]) {
+        let s: Steps = c;
+        self.sim.set_counters(s);
+    }
+
+    /// The protocol's sensor bits at the current pose.
+    pub fn sensor_bits(&mut self) -> u8 {
+        self.sim.sensors().map_or(0, |s| sensor_bits(&s))
+    }
+
+    /// What the hand would run into at the current pose.
+    pub fn collision(&self) -> Option<String> {
+        let c = self.sim.counters();
+        self.sim.environment().collision(&self.sim.arm, &c)
+    }
+
+    /// The echo count the simulator would report here (the profile's
+    /// calibration line inverted, with its seeded noise, so the host's
+    /// conversion gives back the simulator's distance), or none.
+    pub fn echo_count(&mut self) -> Option<u32> {
+        self.sim.range().ok().flatten()
+    }
+
+    /// The object between the closed fingers.
+    pub fn held(&mut self) -> Option<String> {
+        self.sim.held()
+    }
+}
