@@ -62,7 +62,7 @@ typedef struct hil {
     uint32_t rx_head, rx_len;
     int feeding;
     uint8_t xoff;
-    uint64_t rx_quiet_at; /* the last fed byte has surely been read by then */
+    uint8_t fifo_busy; /* a fed byte not yet read by the firmware (cleared by XON) */
     uint64_t last_toggle, burst_cycle;
     int echo_pending;
     uint8_t in_b, in_d; /* levels the harness drives on PB0..PB4 and PD2 */
@@ -156,10 +156,13 @@ static void on_xoff(struct avr_irq_t *irq, uint32_t value, void *param) {
     ((hil_t *)param)->xoff = value != 0;
 }
 
+/* simavr raises XON whenever the firmware's read empties the receive FIFO. */
 static void on_xon(struct avr_irq_t *irq, uint32_t value, void *param) {
     (void)irq;
-    if (value)
+    if (value) {
         ((hil_t *)param)->xoff = 0;
+        ((hil_t *)param)->fifo_busy = 0;
+    }
 }
 
 /* OC2B toggles at 40 kHz during a burst: the first toggle after a quiet
@@ -189,12 +192,14 @@ static avr_cycle_count_t feed(avr_t *avr, avr_cycle_count_t when, void *param) {
         h->feeding = 0;
         return 0;
     }
-    if (!h->xoff) {
+    /* One byte at a time, each after the previous one was read: simavr's
+     * UART otherwise may hold the last byte of a line until the next one. */
+    if (!h->xoff && !h->fifo_busy) {
         uint8_t b = h->rx[h->rx_head];
         h->rx_head = (h->rx_head + 1) % sizeof h->rx;
         h->rx_len--;
+        h->fifo_busy = 1;
         avr_raise_irq(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT), b);
-        h->rx_quiet_at = when + 2 * cpb;
     }
     return when + cpb;
 }
@@ -237,6 +242,7 @@ static void connect(hil_t *h) {
 static void after_reset(hil_t *h) {
     h->resets++;
     h->feeding = 0;
+    h->fifo_busy = 0;
     h->echo_pending = 0;
     h->isr_vec = -1;
     /* simavr polls a low-level INT0/INT1 every cycle while the pin is low
@@ -334,7 +340,7 @@ uint32_t hil_run(hil_t *h, uint64_t budget) {
             h->events |= EV_RESET;
         }
         if (state == cpu_Sleeping && !(avr->data[R_TIMSK1] & (1 << OCIE1A)) &&
-            !(avr->data[R_UCSR0B] & (1 << UDRIE0)) && !h->rx_len && avr->cycle >= h->rx_quiet_at &&
+            !(avr->data[R_UCSR0B] & (1 << UDRIE0)) && !h->rx_len && !h->fifo_busy &&
             !h->echo_pending)
             h->events |= EV_IDLE;
         if (avr->cycle >= end)

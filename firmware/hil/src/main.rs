@@ -192,6 +192,7 @@ fn run() -> Result<(), String> {
     let mut first_collision: Option<String> = None;
     let mut last_counters = avr.counters();
     let started = Instant::now();
+    let mut waited = Duration::ZERO;
     while !STOP.load(Ordering::Relaxed) {
         if ESTOP_TOGGLES.swap(0, Ordering::Relaxed) % 2 == 1 {
             estop = !estop;
@@ -226,7 +227,9 @@ fn run() -> Result<(), String> {
             idle = false;
         }
         if idle {
+            let t = Instant::now();
             link.wait(20);
+            waited += t.elapsed();
             continue;
         }
         let ev = avr.run(HZ / 1000);
@@ -273,9 +276,10 @@ fn run() -> Result<(), String> {
     out.push_str(&format!("held {}\n", model.held().unwrap_or_else(|| "-".into())));
     let secs = avr.cycle() as f64 / HZ as f64;
     out.push_str(&format!(
-        "cycles {} ({secs:.3} simulated s in {:.3} s)\n",
+        "cycles {} ({secs:.3} simulated s in {:.3} s, {:.3} s of them waiting for the host)\n",
         avr.cycle(),
-        started.elapsed().as_secs_f64()
+        started.elapsed().as_secs_f64(),
+        waited.as_secs_f64()
     ));
     out.push_str(&format!("resets {} collisions {collisions}\n", avr.resets()));
     let (runs, sleeps) = avr.runs();
