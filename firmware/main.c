@@ -31,7 +31,6 @@ static uint16_t last;        /* L: the last number accepted */
 static char stored[OUT_MAX]; /* the final reply to L, for repeats */
 static uint8_t stored_len;   /* 0: none yet (L's motion still runs) */
 static uint16_t motion_seq;
-static uint16_t last_beat;
 
 static char line[MAX_LINE + 3]; /* the emulator keeps up to MAX_LINE + 3 bytes */
 static uint8_t line_len, overflow;
@@ -142,7 +141,6 @@ static void execute(uint16_t seq, const struct request *r) {
             return;
         }
         motion_seq = seq;
-        last_beat = millis();
         motion_start(r->counts, r->num, r->table);
         return;
     case CMD_STOP:
@@ -419,9 +417,7 @@ int main(void) {
         receive();
         collect();
         if (motion_running()) {
-            uint16_t now = millis();
-            if ((uint16_t)(now - last_beat) >= HEARTBEAT_MS) {
-                last_beat = now;
+            if (motion_heartbeat_due()) {
                 uint16_t done, total;
                 motion_progress(&done, &total);
                 out_begin(motion_seq);

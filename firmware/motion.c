@@ -29,6 +29,7 @@ static uint16_t m_abs[6];          /* |count| of each motor */
 static uint8_t m_neg;              /* bit i: motor i counts down */
 static uint8_t m_holds[16];        /* the truth table, one byte per sensor value */
 static volatile uint16_t ms;
+static volatile uint8_t beat_ms; /* since the motion's start or its last heartbeat */
 static uint16_t last_burst;
 
 /* One motor's share of a tick, with constant indices so every access is a
@@ -83,6 +84,18 @@ ISR(INT0_vect) {
 
 ISR(TIMER0_COMPA_vect) {
     ms++;
+    beat_ms++;
+}
+
+uint8_t motion_heartbeat_due(void) {
+    uint8_t due = 0;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        if (beat_ms >= HEARTBEAT_MS) {
+            beat_ms -= HEARTBEAT_MS;
+            due = 1;
+        }
+    }
+    return due;
 }
 
 uint16_t millis(void) {
@@ -158,6 +171,13 @@ void motion_start(const int16_t counts[6], uint32_t speed, uint16_t table) {
     OCR1A = ocr;
     TIFR1 = _BV(OCF1A) | _BV(ICF1) | _BV(TOV1);
     TIMSK1 = _BV(OCIE1A);
+    /* Heartbeats count from the start, whatever the 1 ms clock's phase
+     * was: the BUSY lines of a motion are the same every time. */
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        TCNT0 = 0;
+        TIFR0 = _BV(OCF0A);
+        beat_ms = 0;
+    }
     TCCR1B = _BV(WGM12) | _BV(CS11); /* CTC, /8: 0.5 µs a count */
 }
 

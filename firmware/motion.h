@@ -26,6 +26,8 @@ void motion_stop(void);
 /* Ticks done and total of the running motion. */
 void motion_progress(uint16_t *done, uint16_t *total);
 
+/* 1 once every HEARTBEAT_MS of a motion, counted from its start. */
+uint8_t motion_heartbeat_due(void);
 /* Milliseconds since start (wraps). */
 uint16_t millis(void);
 

@@ -117,6 +117,13 @@ impl Transcript {
         }
         let _ = out.flush();
     }
+
+    /// A reset cuts the board's line short: what came before is one line.
+    fn cut(&mut self, cycle: u64) {
+        if !self.partial[1].is_empty() {
+            self.add(1, b"\n", cycle);
+        }
+    }
 }
 
 /// The firmware times its count from the burst's start, one half-period of
@@ -206,6 +213,7 @@ fn run() -> Result<(), String> {
         if RESET_PRESSES.swap(0, Ordering::Relaxed) > 0 {
             eprintln!("arm-hil: reset button pressed");
             avr.reset_pin();
+            transcript.cut(avr.cycle());
             avr.set_inputs(model.sensor_bits(), estop);
             idle = false;
         }
@@ -247,6 +255,9 @@ fn run() -> Result<(), String> {
                     }
                 }
             }
+        }
+        if ev.has(Events::RESET) {
+            transcript.cut(avr.cycle());
         }
         if ev.has(Events::TX) {
             let out = avr.take_tx();

@@ -1,0 +1,404 @@
+#!/usr/bin/env bash
+# firmware/test.sh: builds the firmware, the harness (arm-hil) and `arm`, then
+# checks the firmware on simavr against the in-process simulator and the
+# emulator: the search-and-grasp on the paper's worlds, both cans, the
+# built-in world and 20 generated worlds (same report, pose, held, final
+# counters and step trace), the documented replies to corrupted, repeated
+# and out-of-order lines (line for line against `arm board`), a reset
+# mid-run (the host stops, then refuses to move until `arm zero`), the
+# emergency stop and STOP mid-motion, and determinism.
+#
+# Environment: ARM=path uses that `arm` instead of building a release one;
+# HIL_PROFILE=debug builds the harness without optimisation (quicker to
+# build, slower to run). Needs gcc-avr avr-libc simavr libsimavr-dev libelf-dev.
+set -euo pipefail
+cd "$(dirname "$0")"
+FW=$PWD
+TOP=$(cd .. && pwd)
+export CARGO_BUILD_JOBS=${CARGO_BUILD_JOBS:-1}
+export CARGO_TERM_COLOR=never
+
+started=$(date +%s)
+make -s -j1
+profile=${HIL_PROFILE:-release}
+if [ "$profile" = release ]; then
+  (cd hil && cargo build --release --locked -q)
+else
+  (cd hil && cargo build --locked -q)
+fi
+HIL=$FW/hil/target/$profile/arm-hil
+PROBE=$FW/hil/target/$profile/hil-probe
+if [ -z "${ARM:-}" ]; then
+  (cd "$TOP" && cargo build --release --locked -q --bin arm)
+  ARM=$TOP/target/release/arm
+fi
+built=$(date +%s)
+echo "built in $((built - started)) s: $(avr-size build/armscript.elf | tail -1 | awk '{print "text " $1 " data " $2 " bss " $3}')"
+
+WORK=$(mktemp -d)
+export XDG_STATE_HOME=$WORK/state
+GRASP=$TOP/scripts/search_and_grasp.arm
+passed=0
+failed=0
+HIL_PID=
+
+cleanup() {
+  if [ -n "$HIL_PID" ]; then
+    kill -INT "$HIL_PID" 2>/dev/null || true
+    wait "$HIL_PID" 2>/dev/null || true
+  fi
+  if [ -n "${EMU_PID:-}" ]; then
+    kill -INT "$EMU_PID" 2>/dev/null || true
+    wait "$EMU_PID" 2>/dev/null || true
+  fi
+  [ -n "${KEEP:-}" ] && echo "kept $WORK" || rm -rf "$WORK"
+}
+trap cleanup EXIT
+
+pass() {
+  passed=$((passed + 1))
+  echo "ok     $1"
+}
+fail() {
+  failed=$((failed + 1))
+  echo "FAILED $1"
+  shift
+  for f in "$@"; do
+    [ -f "$f" ] && sed 's/^/       | /' "$f" | head -20
+  done
+  return 0
+}
+
+# start_hil NAME [arm-hil args…]: the harness on $WORK/NAME.link, its
+# summary in $WORK/NAME.out once stopped.
+start_hil() {
+  local name=$1
+  shift
+  LINK=$WORK/$name.link
+  "$HIL" --firmware "$FW/build/armscript.elf" --link "$LINK" --transcript "$WORK/$name.tr" "$@" \
+    >"$WORK/$name.out" 2>"$WORK/$name.err" &
+  HIL_PID=$!
+  for _ in $(seq 100); do
+    grep -q '^link ' "$WORK/$name.out" 2>/dev/null && return 0
+    sleep 0.05
+  done
+  echo "arm-hil did not start:" >&2
+  cat "$WORK/$name.err" >&2
+  return 1
+}
+
+stop_hil() {
+  kill -INT "$HIL_PID"
+  wait "$HIL_PID" || true
+  HIL_PID=
+}
+
+# wait_for FILE PATTERN: until the pattern appears (at most 20 s).
+wait_for() {
+  for _ in $(seq 400); do
+    grep -q "$2" "$1" 2>/dev/null && return 0
+    sleep 0.05
+  done
+  return 1
+}
+
+# The sum of a trace's step columns: where the arm ends from home.
+trace_counters() {
+  awk -F, 'NR > 1 { for (i = 3; i <= 8; i++) s[i] += $i }
+    END { printf "%d %d %d %d %d %d\n", s[3], s[4], s[5], s[6], s[7], s[8] }' "$1"
+}
+
+# grasp NAME [WORLD]: the search and grasp on the firmware and on the
+# simulator, compared; with the profile $PROFILE when it is set.
+grasp() {
+  local name=$1 world=${2:-}
+  local wargs=() pargs=()
+  [ -n "$world" ] && wargs=(--world "$world")
+  [ -n "${PROFILE:-}" ] && pargs=(--profile "$PROFILE")
+  start_hil "$name" "${wargs[@]}" "${pargs[@]}"
+  "$ARM" zero --port "$LINK" >/dev/null
+  local cb=0 cs=0
+  "$ARM" run "$GRASP" "${pargs[@]}" --port "$LINK" --json --trace "$WORK/$name.board.csv" \
+    >"$WORK/$name.board.json" 2>"$WORK/$name.board.err" || cb=$?
+  stop_hil
+  "$ARM" run "$GRASP" "${pargs[@]}" "${wargs[@]}" --json --trace "$WORK/$name.sim.csv" \
+    >"$WORK/$name.sim.json" 2>"$WORK/$name.sim.err" || cs=$?
+  local why=
+  # A board cannot know what it holds (HELLO says held=0): the host's
+  # `held` is null there, and the harness's world model says instead.
+  local sim_held board_held
+  sim_held=$(sed -n 's/.*"held":\("[^"]*"\|null\).*/\1/p' "$WORK/$name.sim.json" | tr -d '"')
+  [ "$sim_held" = null ] && sim_held=-
+  board_held=$(sed -n 's/^held //p' "$WORK/$name.out")
+  strip() { sed 's/"held":\("[^"]*"\|null\),\?//' "$1"; }
+  [ "$cb" = "$cs" ] || why="exit $cb on the firmware, $cs on the simulator"
+  [ -z "$why" ] && ! diff <(strip "$WORK/$name.board.json") <(strip "$WORK/$name.sim.json") >/dev/null &&
+    why="the JSON results differ"
+  [ -z "$why" ] && ! cmp -s "$WORK/$name.board.csv" "$WORK/$name.sim.csv" && why="the step traces differ"
+  [ -z "$why" ] && [ "$board_held" != "$sim_held" ] && why="held: $board_held on the firmware, $sim_held on the simulator"
+  local c_hil c_sim
+  c_hil=$(sed -n 's/^counters //p' "$WORK/$name.out")
+  c_sim=$(trace_counters "$WORK/$name.sim.csv")
+  [ -z "$why" ] && [ "$c_hil" != "$c_sim" ] && why="final counters: $c_hil on the firmware, $c_sim on the simulator"
+  local rows
+  rows=$(($(wc -l <"$WORK/$name.sim.csv") - 1))
+  if [ -z "$why" ]; then
+    pass "grasp $name: same result ($(tr -d '\n' <"$WORK/$name.sim.json" | sed 's/.*"report":\({[^}]*}\).*/\1/'), held $sim_held, counters $c_hil, $rows step commands equal"
+  else
+    fail "grasp $name: $why" "$WORK/$name.board.err" "$WORK/$name.sim.err" "$WORK/$name.board.json" "$WORK/$name.sim.json"
+  fi
+}
+
+# The named worlds with the built-in RM-101 profile (the paper's sonar line)
+# and with firmware/board.toml (the same arm, the sonar line of a board that
+# counts exact 10 µs units: the echo then arrives at the physical time of
+# flight, 2d/c).
+for PROFILE in "" "$FW/board.toml"; do
+  tag=${PROFILE:+-board}
+  grasp "builtin$tag"
+  for w in paper-a paper-b paper-c can-53 can-74; do
+    grasp "$w$tag" "$TOP/scripts/worlds/$w.toml"
+  done
+done
+
+# 20 generated worlds, with the board's profile: with the paper's line a near
+# face closer than 154 mm to the sensor gives counts under 30, inside the
+# firmware's 300 µs blanking (docs/firmware.md), where a real board hears
+# nothing either.
+PROFILE=$FW/board.toml
+# 20 generated worlds: boxes and cylinders at varied bearings, distances and
+# sizes (deterministic, so a failure reproduces).
+for i in $(seq 0 19); do
+  dir=$(((i * 37) % 81 - 40))
+  dist=$((262 + (i * 23) % 110))
+  height=$((90 + (i * 13) % 90))
+  platform=$(((i * 11) % 50))
+  {
+    echo "temperature_c = $((20 + i % 15)).0"
+    echo "[[object]]"
+    echo "name = \"thing $i\""
+    if [ $((i % 2)) = 0 ]; then
+      echo 'shape = "box"'
+      echo "width_mm = $((40 + (i * 7) % 25))"
+      echo "depth_mm = $((40 + (i * 5) % 30))"
+    else
+      echo 'shape = "cylinder"'
+      echo "diameter_mm = $((40 + (i * 7) % 25))"
+    fi
+    echo "direction_deg = $dir"
+    echo "distance_mm = $dist"
+    echo "height_mm = $height"
+    echo "platform_mm = $platform"
+  } >"$WORK/gen-$i.toml"
+  grasp "gen-$i" "$WORK/gen-$i.toml"
+done
+
+# Determinism: the same grasp twice gives the same lines both ways (apart
+# from the host's random first sequence number, and the CRCs that cover it).
+normalise_seq() {
+  # Sequence numbers relative to the run's HELLO; checksums and cycles dropped.
+  awk '{ sub(/\*[0-9A-F][0-9A-F][0-9A-F][0-9A-F]$/, "") }
+    / HELLO 1$/ && $2 == ">" { base = $3 }
+    { seq = $3; if (base != "" && seq != 0) seq = seq - base; $1 = ""; $3 = seq; print }' "$1" |
+    sed 's/boot=[0-9A-F]*//'
+}
+PROFILE=
+grasp det-1 "$TOP/scripts/worlds/paper-b.toml" >/dev/null
+grasp det-2 "$TOP/scripts/worlds/paper-b.toml" >/dev/null
+if diff <(normalise_seq "$WORK/det-1.tr") <(normalise_seq "$WORK/det-2.tr") >"$WORK/det.diff"; then
+  pass "deterministic: two grasps on paper-b exchange the same $(wc -l <"$WORK/det-1.tr") lines"
+else
+  fail "the same grasp twice gave different lines" "$WORK/det.diff"
+fi
+
+# The protocol, line for line against the emulator (docs/protocol.md): no
+# session, versions, repeats, gaps, bad checksums, malformed lines, limits.
+cat >"$WORK/corpus" <<'EOF'
+WAIT 100
+LINE 5 SENSE
+LINE 5 HELLO 2
+LINE 100 HELLO 1
+LINE 100 SENSE
+LINE 102 SENSE
+LINE 101 SENSE
+LINE 101 SENSE
+RAW 102 SENSE*0000
+RAW 102 SENSE
+RAW 102 SENSE*12G4
+RAW 102 SENSÉ*0000
+LINE 102 DANCE
+LINE 102 SENSE
+LINE 103 STEP 10 1 2
+LINE 104 STEP 10 1 2 3 4 5 x
+LINE 105 STEP 0 1 2 3 4 5 6
+LINE 106 STEP 10 40000 0 0 0 0 0
+LINE 107 STEP 10 1099511627777 0 0 0 0 0
+LINE 108 STEP 10 -1099511627776 0 0 0 0 0
+LINE 109 STEP 99999999999 0 0 0 0 0 0
+LINE 110 STEP 10 0 0 0 0 0 0 AAAAA
+LINE 111 STEP 10 0 0 0 0 0 0 AAAA extra
+LINE 112 GRIP 10
+LINE 113 GRIP 10 +5 f
+LINE 114 GRIP 10 -5
+LINE 115 STEP 20 3 -2 1 0 0 5
+LINE 115 STEP 20 3 -2 1 0 0 5
+LINE 116 STEP 20 00003 -0 +2 0 0 -0005 5555
+LINE 117 STOP
+LINE 118 RANGE
+LINE 119 DANCE%
+LINE 120   SENSE
+LINE 0 SENSE
+LINE 65536 SENSE
+LINE x SENSE
+LINE
+BYTES 250 a
+BYTES 202 a
+LINE 121 HELLO 1
+LINE 121 HELLO 1
+LINE 65535 HELLO 1
+LINE 1 SENSE
+LINE 2 STEP 20 -3 2 -1 0 0 0
+LINE 3 STOP
+EOF
+# A WAIT after every line: the firmware answers within simulated
+# milliseconds, the emulator at once; order, not timing, is compared.
+awk '{ print } !/^WAIT/ { print "WAIT 40" }' "$WORK/corpus" >"$WORK/corpus.timed"
+echo "WAIT 300" >>"$WORK/corpus.timed"
+normalise() { grep -v ' BOOT ' "$1" | sed -e 's/\*[0-9A-F]\{4\}$//' -e 's/boot=[0-9A-F]*/boot=B/' -e 's/BOOT [0-9A-F]*/BOOT B/' -e 's/held=[01]/held=H/'; }
+start_hil proto
+"$PROBE" "$LINK" <"$WORK/corpus.timed" >"$WORK/proto.fw" 2>&1 || true
+stop_hil
+"$ARM" board --link "$WORK/emu.link" --time-scale 0 >"$WORK/emu.out" 2>"$WORK/emu.err" &
+EMU_PID=$!
+wait_for "$WORK/emu.out" '^link ' || true
+"$PROBE" "$WORK/emu.link" <"$WORK/corpus.timed" >"$WORK/proto.emu" 2>&1 || true
+kill -INT "$EMU_PID"
+wait "$EMU_PID" || true
+EMU_PID=
+if diff <(normalise "$WORK/proto.fw") <(normalise "$WORK/proto.emu") >"$WORK/proto.diff" &&
+  [ "$(wc -l <"$WORK/proto.fw")" -ge 45 ]; then
+  pass "protocol: the firmware's $(wc -l <"$WORK/proto.fw") replies to $(grep -vc '^WAIT' "$WORK/corpus") lines equal the emulator's"
+else
+  fail "protocol: the firmware and the emulator answer differently (< firmware, > emulator)" "$WORK/proto.diff"
+fi
+# Every reply's checksum is right, and the documented ones are there.
+bad_crc=$(python3 - "$WORK/proto.fw" <<'EOF' 2>/dev/null || echo "?"
+import sys
+def crc(b):
+    c = 0xFFFF
+    for x in b:
+        c ^= x << 8
+        for _ in range(8):
+            c = ((c << 1) ^ 0x1021) & 0xFFFF if c & 0x8000 else (c << 1) & 0xFFFF
+    return c
+bad = 0
+for l in open(sys.argv[1], 'rb').read().splitlines():
+    body, _, ck = l.rpartition(b'*')
+    bad += int(ck, 16) != crc(body)
+print(bad)
+EOF
+)
+if [ "$bad_crc" = 0 ] && grep -q '^0 ERR crc a bad checksum (sent 0000, computed' "$WORK/proto.fw" &&
+  grep -q '^101 SENSE 0\*' "$WORK/proto.fw" && [ "$(grep -c '^101 SENSE 0\*' "$WORK/proto.fw")" = 2 ] &&
+  grep -q '^102 ERR seq expected 101 (or 100 again)' "$WORK/proto.fw" &&
+  grep -q '^5 ERR nosession' "$WORK/proto.fw"; then
+  pass "protocol: good checksums; bad CRC -> 0 ERR crc, repeat -> the stored reply, gap -> ERR seq, no HELLO -> ERR nosession"
+else
+  fail "protocol: a documented reply is missing or a checksum is wrong ($bad_crc bad)" "$WORK/proto.fw"
+fi
+
+# STOP and the emergency stop end a motion at the next motor step.
+slow_probe() {
+  {
+    echo "LINE 40 HELLO 1"
+    echo "WAIT 100"
+    echo "LINE 41 STEP 1 3000 -3000 1500 0 0 0"
+    echo "WAIT $1"
+    [ -n "${2:-}" ] && echo "$2"
+    echo "WAIT 1500"
+    echo "LINE 42 STEP 1 10 0 0 0 0 0"
+    echo "WAIT 400"
+  }
+}
+start_hil stop
+slow_probe 300 "LINE 42 STOP" >"$WORK/stop.in"
+sed -i 's/^LINE 42 STEP/LINE 43 STEP/' "$WORK/stop.in"
+"$PROBE" "$LINK" <"$WORK/stop.in" >"$WORK/stop.probe" 2>&1 || true
+stop_hil
+made=$(sed -n 's/^41 DONE stop [0-9A-F] \(-\?[0-9]*\) .*/\1/p' "$WORK/stop.probe")
+stopped=$(sed -n 's/^42 STOPPED \([-0-9]*\) .*/\1/p' "$WORK/stop.probe")
+if [ -n "$made" ] && [ "$made" -gt 0 ] && [ "$made" -lt 3000 ] && [ "$stopped" = "$made" ] &&
+  grep -q '^43 DONE end 0 10 ' "$WORK/stop.probe" &&
+  [ "$(sed -n 's/^counters //p' "$WORK/stop.out" | cut -d' ' -f1)" = $((made + 10)) ]; then
+  pass "STOP mid-motion: DONE stop after $made of 3000 steps, STOPPED at the same count, the arm moved exactly that"
+else
+  fail "STOP mid-motion" "$WORK/stop.probe" "$WORK/stop.out"
+fi
+
+start_hil estop
+slow_probe 300 >"$WORK/estop.in"
+"$PROBE" "$LINK" <"$WORK/estop.in" >"$WORK/estop.probe" 2>&1 &
+probe=$!
+wait_for "$WORK/estop.tr" ' < 41 BUSY' || true
+kill -USR1 "$HIL_PID" # open the emergency-stop input
+wait "$probe" || true
+kill -USR1 "$HIL_PID" # close it again
+sleep 0.2
+printf 'LINE 43 STEP 1 10 0 0 0 0 0\nWAIT 400\n' | "$PROBE" "$LINK" >>"$WORK/estop.probe" 2>&1 || true
+stop_hil
+made=$(sed -n 's/^41 DONE stop [0-9A-F] \(-\?[0-9]*\) .*/\1/p' "$WORK/estop.probe")
+if [ -n "$made" ] && [ "$made" -gt 0 ] && [ "$made" -lt 3000 ] &&
+  grep -q '^42 ERR estop the emergency-stop input is open' "$WORK/estop.probe" &&
+  grep -q '^43 DONE end 0 10 ' "$WORK/estop.probe"; then
+  pass "emergency stop: DONE stop after $made of 3000 steps, STEP refused (ERR estop) while open, accepted once closed"
+else
+  fail "emergency stop" "$WORK/estop.probe" "$WORK/estop.err"
+fi
+
+# The emergency stop through the host: the run ends, cancelled.
+printf 'speed 1\njoints waist=60\n' >"$WORK/slow.arm"
+start_hil estop-host
+"$ARM" zero --port "$LINK" >/dev/null
+code=0
+"$ARM" run "$WORK/slow.arm" --port "$LINK" >"$WORK/estop-host.run" 2>&1 &
+host=$!
+wait_for "$WORK/estop-host.tr" ' BUSY' || true
+kill -USR1 "$HIL_PID"
+wait "$host" || code=$?
+kill -USR1 "$HIL_PID"
+stop_hil
+if [ "$code" = 70 ] && grep -q 'cancelled' "$WORK/estop-host.run" && grep -q ' < [0-9]* DONE stop' "$WORK/estop-host.tr"; then
+  pass "emergency stop under arm run: DONE stop, the run ends cancelled (exit 70)"
+else
+  fail "emergency stop under arm run (exit $code)" "$WORK/estop-host.run"
+fi
+
+# A reset mid-run: the host notices (exit 74), later runs refuse to move
+# (A016) until `arm zero`.
+start_hil reset
+"$ARM" zero --port "$LINK" >/dev/null
+code1=0
+"$ARM" run "$WORK/slow.arm" --port "$LINK" >"$WORK/reset.run1" 2>&1 &
+host=$!
+wait_for "$WORK/reset.tr" ' BUSY' || true
+kill -USR2 "$HIL_PID" # the reset button
+wait "$host" || code1=$?
+code2=0
+"$ARM" run "$WORK/slow.arm" --port "$LINK" >"$WORK/reset.run2" 2>&1 || code2=$?
+"$ARM" zero --port "$LINK" >"$WORK/reset.zero" 2>&1
+printf 'joints waist=1\n' >"$WORK/short.arm"
+code3=0
+"$ARM" run "$WORK/short.arm" --port "$LINK" >"$WORK/reset.run3" 2>&1 || code3=$?
+stop_hil
+boots=$(grep -c ' < 0 BOOT ' "$WORK/reset.tr" || true)
+if [ "$code1" = 74 ] && grep -q 'reset' "$WORK/reset.run1" && [ "$code2" = 70 ] &&
+  grep -q 'A016' "$WORK/reset.run2" && grep -q 'arm zero' "$WORK/reset.run2" && [ "$code3" = 0 ] &&
+  [ "$boots" = 2 ]; then
+  pass "reset mid-run: the host stops (exit 74, reset), the next run refuses (A016) until arm zero, then moves"
+else
+  fail "reset mid-run (exits $code1 $code2 $code3, $boots BOOT lines)" "$WORK/reset.run1" "$WORK/reset.run2" "$WORK/reset.run3"
+fi
+
+echo "firmware tests took $(($(date +%s) - built)) s after $((built - started)) s of building"
+echo "$passed passed, $failed failed"
+[ "$failed" = 0 ]
