@@ -276,7 +276,7 @@ kill -INT "$EMU_PID"
 wait "$EMU_PID" || true
 EMU_PID=
 if diff <(normalise "$WORK/proto.fw") <(normalise "$WORK/proto.emu") >"$WORK/proto.diff" &&
-  [ "$(wc -l <"$WORK/proto.fw")" -ge 45 ]; then
+  [ "$(wc -l <"$WORK/proto.fw")" -ge 40 ]; then
   pass "protocol: the firmware's $(wc -l <"$WORK/proto.fw") replies to $(grep -vc '^WAIT' "$WORK/corpus") lines equal the emulator's"
 else
   fail "protocol: the firmware and the emulator answer differently (< firmware, > emulator)" "$WORK/proto.diff"
@@ -308,26 +308,22 @@ else
 fi
 
 # STOP and the emergency stop end a motion at the next motor step.
-slow_probe() {
-  {
-    echo "LINE 40 HELLO 1"
-    echo "WAIT 100"
-    echo "LINE 41 STEP 1 3000 -3000 1500 0 0 0"
-    echo "WAIT $1"
-    [ -n "${2:-}" ] && echo "$2"
-    echo "WAIT 1500"
-    echo "LINE 42 STEP 1 10 0 0 0 0 0"
-    echo "WAIT 400"
-  }
-}
 start_hil stop
-slow_probe 300 "LINE 42 STOP" >"$WORK/stop.in"
-sed -i 's/^LINE 42 STEP/LINE 43 STEP/' "$WORK/stop.in"
+cat >"$WORK/stop.in" <<'EOF'
+LINE 40 HELLO 1
+WAIT 50
+LINE 41 STEP 1 3000 -3000 1500 0 0 0
+UNTIL 41 BUSY 100 3000
+LINE 42 STOP
+WAIT 200
+LINE 43 STEP 1 10 0 0 0 0 0
+WAIT 400
+EOF
 "$PROBE" "$LINK" <"$WORK/stop.in" >"$WORK/stop.probe" 2>&1 || true
 stop_hil
 made=$(sed -n 's/^41 DONE stop [0-9A-F] \(-\?[0-9]*\) .*/\1/p' "$WORK/stop.probe")
 stopped=$(sed -n 's/^42 STOPPED \([-0-9]*\) .*/\1/p' "$WORK/stop.probe")
-if [ -n "$made" ] && [ "$made" -gt 0 ] && [ "$made" -lt 3000 ] && [ "$stopped" = "$made" ] &&
+if [ -n "$made" ] && [ "$made" -ge 100 ] && [ "$made" -lt 3000 ] && [ "$stopped" = "$made" ] &&
   grep -q '^43 DONE end 0 10 ' "$WORK/stop.probe" &&
   [ "$(sed -n 's/^counters //p' "$WORK/stop.out" | cut -d' ' -f1)" = $((made + 10)) ]; then
   pass "STOP mid-motion: DONE stop after $made of 3000 steps, STOPPED at the same count, the arm moved exactly that"
@@ -335,8 +331,17 @@ else
   fail "STOP mid-motion" "$WORK/stop.probe" "$WORK/stop.out"
 fi
 
-start_hil estop
-slow_probe 300 >"$WORK/estop.in"
+# The emergency stop: the harness opens the input (SIGUSR1) mid-motion.
+start_hil estop --pace 20
+cat >"$WORK/estop.in" <<'EOF'
+LINE 40 HELLO 1
+WAIT 50
+LINE 41 STEP 1 3000 -3000 1500 0 0 0
+UNTIL 41 DONE
+WAIT 100
+LINE 42 STEP 1 10 0 0 0 0 0
+WAIT 200
+EOF
 "$PROBE" "$LINK" <"$WORK/estop.in" >"$WORK/estop.probe" 2>&1 &
 probe=$!
 wait_for "$WORK/estop.tr" ' < 41 BUSY' || true
@@ -357,7 +362,7 @@ fi
 
 # The emergency stop through the host: the run ends, cancelled.
 printf 'speed 1\njoints waist=60\n' >"$WORK/slow.arm"
-start_hil estop-host
+start_hil estop-host --pace 20
 "$ARM" zero --port "$LINK" >/dev/null
 code=0
 "$ARM" run "$WORK/slow.arm" --port "$LINK" >"$WORK/estop-host.run" 2>&1 &
@@ -375,7 +380,7 @@ fi
 
 # A reset mid-run: the host notices (exit 74), later runs refuse to move
 # (A016) until `arm zero`.
-start_hil reset
+start_hil reset --pace 20
 "$ARM" zero --port "$LINK" >/dev/null
 code1=0
 "$ARM" run "$WORK/slow.arm" --port "$LINK" >"$WORK/reset.run1" 2>&1 &

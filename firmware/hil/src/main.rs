@@ -27,7 +27,8 @@ use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::time::{Duration, Instant};
 
 const USAGE: &str = "usage: arm-hil --firmware ELF --link PATH [--world W.toml] [--profile P.toml] \
-                     [--transcript FILE]";
+                     [--transcript FILE] [--pace F]\n\
+                     --pace F: at most F simulated seconds per second (default: as fast as it goes)";
 
 struct Args {
     firmware: PathBuf,
@@ -35,12 +36,13 @@ struct Args {
     world: Option<PathBuf>,
     profile: Option<PathBuf>,
     transcript: Option<PathBuf>,
+    pace: Option<f64>,
 }
 
 fn parse_args() -> Result<Args, String> {
     let mut it = std::env::args_os().skip(1);
-    let (mut firmware, mut link, mut world, mut profile, mut transcript) =
-        (None, None, None, None, None);
+    let (mut firmware, mut link, mut world, mut profile, mut transcript, mut pace) =
+        (None, None, None, None, None, None);
     while let Some(a) = it.next() {
         let a = a.to_string_lossy().into_owned();
         if a == "-h" || a == "--help" {
@@ -53,12 +55,23 @@ fn parse_args() -> Result<Args, String> {
             "--world" => &mut world,
             "--profile" => &mut profile,
             "--transcript" => &mut transcript,
+            "--pace" => &mut pace,
             _ => return Err(format!("unknown argument `{a}`")),
         };
         let v = it.next().ok_or_else(|| format!("{a} needs a value"))?;
         *slot = Some(PathBuf::from(v));
     }
+    let pace = match pace {
+        None => None,
+        Some(p) => Some(
+            p.to_str()
+                .and_then(|v| v.parse::<f64>().ok())
+                .filter(|v| v.is_finite() && *v > 0.0)
+                .ok_or_else(|| format!("--pace {}: expected a positive number", p.display()))?,
+        ),
+    };
     Ok(Args {
+        pace,
         firmware: firmware.ok_or("--firmware ELF is required")?,
         link: link.ok_or("--link PATH is required")?,
         world,
@@ -200,6 +213,9 @@ fn run() -> Result<(), String> {
     let mut last_counters = avr.counters();
     let started = Instant::now();
     let mut waited = Duration::ZERO;
+    // --pace: simulated time is held to F × the wall time since the board
+    // last left idle (tests that act mid-motion need the motion to last).
+    let mut paced_from: Option<(Instant, u64)> = None;
     while !STOP.load(Ordering::Relaxed) {
         if ESTOP_TOGGLES.swap(0, Ordering::Relaxed) % 2 == 1 {
             estop = !estop;
@@ -233,6 +249,17 @@ fn run() -> Result<(), String> {
             let n = avr.push_rx(&pending);
             pending.drain(..n);
             idle = false;
+        }
+        if let Some(f) = args.pace {
+            if idle {
+                paced_from = None;
+            } else {
+                let (t0, c0) = *paced_from.get_or_insert((Instant::now(), avr.cycle()));
+                let ahead = (avr.cycle() - c0) as f64 / HZ as f64 - f * t0.elapsed().as_secs_f64();
+                if ahead > 0.0 {
+                    std::thread::sleep(Duration::from_secs_f64((ahead / f).min(0.01)));
+                }
+            }
         }
         if idle {
             let t = Instant::now();

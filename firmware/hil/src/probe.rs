@@ -8,6 +8,7 @@
 //! RAW 7 SENSE*0000    sent as written (a newline is added)
 //! BYTES 300 x         300 bytes of `x`, then a newline
 //! WAIT 50             print what arrives within 50 ms
+//! UNTIL 41 BUSY 100   print what arrives until a line containing `41 BUSY 100` (10 s at most)
 //! ```
 
 use std::ffi::CString;
@@ -50,8 +51,8 @@ fn send(fd: i32, bytes: &[u8]) {
     }
 }
 
-/// Print the lines that arrive within `ms`.
-fn wait(fd: i32, ms: u64, rx: &mut Vec<u8>, out: &mut impl Write) {
+/// Print the lines that arrive within `ms`, or until one contains `until`.
+fn wait(fd: i32, ms: u64, until: Option<&str>, rx: &mut Vec<u8>, out: &mut impl Write) {
     let end = Instant::now() + Duration::from_millis(ms);
     let mut buf = [0u8; 512];
     while Instant::now() < end {
@@ -61,7 +62,11 @@ fn wait(fd: i32, ms: u64, rx: &mut Vec<u8>, out: &mut impl Write) {
             rx.extend_from_slice(&buf[..n as usize]);
             while let Some(i) = rx.iter().position(|&b| b == b'\n') {
                 let line: Vec<u8> = rx.drain(..=i).collect();
-                let _ = writeln!(out, "{}", String::from_utf8_lossy(&line).trim_end());
+                let text = String::from_utf8_lossy(&line);
+                let _ = writeln!(out, "{}", text.trim_end());
+                if until.is_some_and(|u| text.contains(u)) {
+                    return;
+                }
             }
         } else {
             std::thread::sleep(Duration::from_millis(1));
@@ -97,7 +102,8 @@ fn main() -> std::process::ExitCode {
                 v.push(b'\n');
                 send(fd, &v);
             }
-            "WAIT" => wait(fd, rest.parse().unwrap_or(50), &mut rx, &mut out),
+            "WAIT" => wait(fd, rest.parse().unwrap_or(50), None, &mut rx, &mut out),
+            "UNTIL" => wait(fd, 10_000, Some(rest), &mut rx, &mut out),
             "" => {}
             c if c.starts_with('#') => {}
             other => {
