@@ -8,7 +8,7 @@ OBJCOPY = avr-objcopy
 SIZE = avr-size
 PORT ?= /dev/ttyUSB0
 
-CFLAGS = -mmcu=$(MCU) -DF_CPU=$(F_CPU) -Os -std=gnu11 -Wall -Wextra -Werror \
+CFLAGS = -mmcu=$(MCU) -DF_CPU=$(F_CPU) $(EXTRA_CFLAGS) -Os -std=gnu11 -Wall -Wextra -Werror \
 	-ffunction-sections -fdata-sections -g
 LDFLAGS = -mmcu=$(MCU) -Wl,--gc-sections
 

@@ -14,9 +14,12 @@
 #include <util/atomic.h>
 
 /* Shortest step period (OCR1A + 1 counts of 0.5 µs): the step interrupt
- * takes at most 161 cycles (docs/firmware.md), so 20 µs leaves the UART and
+ * takes at most 228 cycles (measured on simavr, docs/firmware.md), so 20 µs
+ * (320 cycles) leaves the UART and
  * the main loop most of the CPU even at the top rate. */
+#ifndef MIN_OCR1A
 #define MIN_OCR1A 39
+#endif
 
 static volatile uint8_t m_stop;    /* STOP or the emergency-stop input: end at the next tick */
 static volatile uint8_t m_why;     /* set once, by whoever ends the motion */

@@ -74,6 +74,7 @@ typedef struct hil {
     /* M1's step intervals within motions (cycles), for the rate measurement. */
     uint64_t last_edge;
     uint32_t edge_min, edge_max;
+    uint64_t edge_first, edge_count; /* for the mean interval */
     uint64_t resets;
     uint64_t runs, sleeping_runs; /* avr_run calls, for the speed report */
 } hil_t;
@@ -109,6 +110,8 @@ static void on_step(struct avr_irq_t *irq, uint32_t value, void *param) {
     int m = irq->irq;
     h->counters[m] += (h->dirs >> m) & 1 ? 1 : -1;
     if (m == 0) {
+        if (!h->edge_count++)
+            h->edge_first = avr->cycle;
         uint64_t d = avr->cycle - h->last_edge;
         /* Gaps over 0.1 s are between motions, not within one. */
         if (h->last_edge && d < 1600000) {
@@ -413,9 +416,11 @@ uint32_t hil_isr_max(const hil_t *h, uint32_t vec, uint64_t *count) {
     return h->isr_max[vec];
 }
 
-void hil_step_intervals(const hil_t *h, uint32_t *min, uint32_t *max) {
+void hil_step_intervals(const hil_t *h, uint32_t *min, uint32_t *max, uint64_t *span, uint64_t *edges) {
     *min = h->edge_min == UINT32_MAX ? 0 : h->edge_min;
     *max = h->edge_max;
+    *span = h->edge_count ? h->last_edge - h->edge_first : 0;
+    *edges = h->edge_count;
 }
 
 uint64_t hil_resets(const hil_t *h) {

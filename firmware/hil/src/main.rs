@@ -326,8 +326,10 @@ fn run() -> Result<(), String> {
         let (max, n) = avr.isr_max(vec);
         out.push_str(&format!("isr {name}: max {max} cycles over {n} runs\n"));
     }
-    let (lo, hi) = avr.step_intervals();
+    let (lo, hi, span, edges) = avr.step_intervals();
     out.push_str(&format!("step-interval M1 min {lo} max {hi} cycles\n"));
+    let mean = if edges > 1 { span as f64 / (edges - 1) as f64 } else { 0.0 };
+    out.push_str(&format!("step-edges M1 {edges} first-to-last {span} cycles (mean {mean:.2})\n"));
     print!("{out}");
     let _ = std::io::stdout().flush();
     Ok(())

@@ -24,7 +24,7 @@ unsafe extern "C" {
     fn hil_echo_at(h: *mut Hil, cycle: u64);
     fn hil_reset_pin(h: *mut Hil);
     fn hil_isr_max(h: *const Hil, vec: u32, count: *mut u64) -> u32;
-    fn hil_step_intervals(h: *const Hil, min: *mut u32, max: *mut u32);
+    fn hil_step_intervals(h: *const Hil, min: *mut u32, max: *mut u32, span: *mut u64, edges: *mut u64);
     fn hil_resets(h: *const Hil) -> u64;
     fn hil_runs(h: *const Hil, runs: *mut u64, sleeping: *mut u64);
 }
@@ -136,11 +136,12 @@ impl Avr {
         (c, n)
     }
 
-    /// Shortest and longest interval between M1's step edges within motions.
-    pub fn step_intervals(&self) -> (u32, u32) {
-        let (mut a, mut b) = (0, 0);
-        unsafe { hil_step_intervals(self.h, &mut a, &mut b) };
-        (a, b)
+    /// Shortest and longest interval between M1's step edges within
+    /// motions, the cycles from its first edge to its last, and its edges.
+    pub fn step_intervals(&self) -> (u32, u32, u64, u64) {
+        let (mut a, mut b, mut span, mut n) = (0, 0, 0, 0);
+        unsafe { hil_step_intervals(self.h, &mut a, &mut b, &mut span, &mut n) };
+        (a, b, span, n)
     }
 
     /// Instructions (and sleeps) simulated, and how many of them were sleeps.
