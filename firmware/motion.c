@@ -15,8 +15,8 @@
 
 /* Shortest step period (OCR1A + 1 counts of 0.5 µs): the step interrupt
  * takes at most 228 cycles (measured on simavr, docs/firmware.md), so 20 µs
- * (320 cycles) leaves the UART and
- * the main loop most of the CPU even at the top rate. */
+ * (320 cycles) still leaves the UART and the main loop a third of the CPU.
+ * `make EXTRA_CFLAGS=-DMIN_OCR1A=N` changes it (firmware/measure.sh does). */
 #ifndef MIN_OCR1A
 #define MIN_OCR1A 39
 #endif
