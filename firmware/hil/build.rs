@@ -23,7 +23,10 @@ fn pkg_config(args: &[&str]) -> Vec<String> {
 fn main() {
     println!("cargo:rerun-if-changed=shim.c");
     let mut build = cc::Build::new();
-    build.file("shim.c").warnings(true).flag_if_supported("-Wno-unused-parameter");
+    build
+        .file("shim.c")
+        .warnings(true)
+        .flag_if_supported("-Wno-unused-parameter");
     for f in pkg_config(&["--cflags"]) {
         if let Some(dir) = f.strip_prefix("-I") {
             build.include(dir);

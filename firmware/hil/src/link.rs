@@ -95,9 +95,8 @@ impl Link {
         let mut at = 0;
         while at < bytes.len() {
             // SAFETY: writing from a live slice.
-            let n = unsafe {
-                libc::write(self.master, bytes[at..].as_ptr().cast(), bytes.len() - at)
-            };
+            let n =
+                unsafe { libc::write(self.master, bytes[at..].as_ptr().cast(), bytes.len() - at) };
             if n <= 0 {
                 return;
             }

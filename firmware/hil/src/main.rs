@@ -123,7 +123,11 @@ impl Transcript {
             if b == b'\n' {
                 let line = std::mem::take(&mut self.partial[dir]);
                 let arrow = if dir == 0 { '>' } else { '<' };
-                let _ = writeln!(out, "{cycle} {arrow} {}", String::from_utf8_lossy(&line).trim_end());
+                let _ = writeln!(
+                    out,
+                    "{cycle} {arrow} {}",
+                    String::from_utf8_lossy(&line).trim_end()
+                );
             } else if self.partial[dir].len() < 1024 {
                 self.partial[dir].push(b);
             }
@@ -165,7 +169,8 @@ fn run() -> Result<(), String> {
     let mut transcript = Transcript {
         out: match &args.transcript {
             Some(p) => Some(std::io::BufWriter::new(
-                std::fs::File::create(p).map_err(|e| format!("cannot write {}: {e}", p.display()))?,
+                std::fs::File::create(p)
+                    .map_err(|e| format!("cannot write {}: {e}", p.display()))?,
             )),
             None => None,
         },
@@ -190,7 +195,9 @@ fn run() -> Result<(), String> {
             break;
         }
         if avr.cycle() > boot_limit {
-            return Err("the firmware did not settle within 2 simulated seconds of starting".into());
+            return Err(
+                "the firmware did not settle within 2 simulated seconds of starting".into(),
+            );
         }
     }
     let mut link = Link::create(&args.link).map_err(|e| format!("{}: {e}", args.link.display()))?;
@@ -221,7 +228,11 @@ fn run() -> Result<(), String> {
             estop = !estop;
             eprintln!(
                 "arm-hil: emergency stop {}",
-                if estop { "OPEN (pressed)" } else { "closed (released)" }
+                if estop {
+                    "OPEN (pressed)"
+                } else {
+                    "closed (released)"
+                }
             );
             avr.set_inputs(model.sensor_bits(), estop);
             idle = false;
@@ -291,10 +302,10 @@ fn run() -> Result<(), String> {
             transcript.add(1, &out, avr.cycle());
             link.write(&out);
         }
-        if ev.has(Events::BURST) {
-            if let Some(count) = model.echo_count() {
-                avr.echo_at(echo_cycle(avr.burst_cycle(), count));
-            }
+        if ev.has(Events::BURST)
+            && let Some(count) = model.echo_count()
+        {
+            avr.echo_at(echo_cycle(avr.burst_cycle(), count));
         }
         if ev.has(Events::RESET) {
             eprintln!("arm-hil: the board restarted (cycle {})", avr.cycle());
@@ -311,7 +322,10 @@ fn run() -> Result<(), String> {
     let mut out = String::new();
     let w = |v: &[i64; 6]| v.map(|x| x.to_string()).join(" ");
     out.push_str(&format!("counters {}\n", w(&c)));
-    out.push_str(&format!("held {}\n", model.held().unwrap_or_else(|| "-".into())));
+    out.push_str(&format!(
+        "held {}\n",
+        model.held().unwrap_or_else(|| "-".into())
+    ));
     let secs = avr.cycle() as f64 / HZ as f64;
     out.push_str(&format!(
         "cycles {} ({secs:.3} simulated s in {:.3} s, {:.3} s of them waiting for the host)\n",
@@ -319,7 +333,10 @@ fn run() -> Result<(), String> {
         started.elapsed().as_secs_f64(),
         waited.as_secs_f64()
     ));
-    out.push_str(&format!("resets {} collisions {collisions}\n", avr.resets()));
+    out.push_str(&format!(
+        "resets {} collisions {collisions}\n",
+        avr.resets()
+    ));
     let (runs, sleeps) = avr.runs();
     out.push_str(&format!("instructions {} sleeps {sleeps}\n", runs - sleeps));
     for (vec, name) in sim::VECTORS {
@@ -328,8 +345,14 @@ fn run() -> Result<(), String> {
     }
     let (lo, hi, span, edges) = avr.step_intervals();
     out.push_str(&format!("step-interval M1 min {lo} max {hi} cycles\n"));
-    let mean = if edges > 1 { span as f64 / (edges - 1) as f64 } else { 0.0 };
-    out.push_str(&format!("step-edges M1 {edges} first-to-last {span} cycles (mean {mean:.2})\n"));
+    let mean = if edges > 1 {
+        span as f64 / (edges - 1) as f64
+    } else {
+        0.0
+    };
+    out.push_str(&format!(
+        "step-edges M1 {edges} first-to-last {span} cycles (mean {mean:.2})\n"
+    ));
     print!("{out}");
     let _ = std::io::stdout().flush();
     Ok(())

@@ -20,7 +20,11 @@ fn crc16(data: &[u8]) -> u16 {
     for &b in data {
         crc ^= (b as u16) << 8;
         for _ in 0..8 {
-            crc = if crc & 0x8000 != 0 { (crc << 1) ^ 0x1021 } else { crc << 1 };
+            crc = if crc & 0x8000 != 0 {
+                (crc << 1) ^ 0x1021
+            } else {
+                crc << 1
+            };
         }
     }
     crc
@@ -32,7 +36,10 @@ fn open(path: &str) -> Result<i32, String> {
     unsafe {
         let fd = libc::open(c.as_ptr(), libc::O_RDWR | libc::O_NOCTTY | libc::O_NONBLOCK);
         if fd < 0 {
-            return Err(format!("cannot open {path}: {}", std::io::Error::last_os_error()));
+            return Err(format!(
+                "cannot open {path}: {}",
+                std::io::Error::last_os_error()
+            ));
         }
         let mut t: libc::termios = std::mem::zeroed();
         if libc::tcgetattr(fd, &mut t) == 0 {
@@ -93,12 +100,21 @@ fn main() -> std::process::ExitCode {
         let Ok(line) = line else { break };
         let (cmd, rest) = line.split_once(' ').unwrap_or((line.as_str(), ""));
         match cmd {
-            "LINE" => send(fd, format!("{rest}*{:04X}\n", crc16(rest.as_bytes())).as_bytes()),
+            "LINE" => send(
+                fd,
+                format!("{rest}*{:04X}\n", crc16(rest.as_bytes())).as_bytes(),
+            ),
             "RAW" => send(fd, format!("{rest}\n").as_bytes()),
             "BYTES" => {
                 let (n, b) = rest.split_once(' ').unwrap_or((rest, "x"));
                 let n: usize = n.parse().unwrap_or(0);
-                let mut v = b.as_bytes().iter().copied().cycle().take(n).collect::<Vec<u8>>();
+                let mut v = b
+                    .as_bytes()
+                    .iter()
+                    .copied()
+                    .cycle()
+                    .take(n)
+                    .collect::<Vec<u8>>();
                 v.push(b'\n');
                 send(fd, &v);
             }

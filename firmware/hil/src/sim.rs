@@ -24,7 +24,13 @@ unsafe extern "C" {
     fn hil_echo_at(h: *mut Hil, cycle: u64);
     fn hil_reset_pin(h: *mut Hil);
     fn hil_isr_max(h: *const Hil, vec: u32, count: *mut u64) -> u32;
-    fn hil_step_intervals(h: *const Hil, min: *mut u32, max: *mut u32, span: *mut u64, edges: *mut u64);
+    fn hil_step_intervals(
+        h: *const Hil,
+        min: *mut u32,
+        max: *mut u32,
+        span: *mut u64,
+        edges: *mut u64,
+    );
     fn hil_resets(h: *const Hil) -> u64;
     fn hil_runs(h: *const Hil, runs: *mut u64, sleeping: *mut u64);
 }
