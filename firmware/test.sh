@@ -140,10 +140,15 @@ grasp() {
   c_hil=$(sed -n 's/^counters //p' "$WORK/$name.out")
   c_sim=$(trace_counters "$WORK/$name.sim.csv")
   [ -z "$why" ] && [ "$c_hil" != "$c_sim" ] && why="final counters: $c_hil on the firmware, $c_sim on the simulator"
+  # Every tick of every motion where machine::interpolate puts it.
+  local ticks
+  ticks=$(sed -n 's/^ticks \([0-9]*\) checked against the interpolation, 0 off, 0 unasked$/\1/p' "$WORK/$name.out")
+  [ -z "$why" ] && { [ -z "$ticks" ] || [ "$ticks" = 0 ]; } &&
+    why="ticks off the interpolation: $(grep '^ticks' "$WORK/$name.out"; grep 'interpolation says' "$WORK/$name.err")"
   local rows
   rows=$(($(wc -l <"$WORK/$name.sim.csv") - 1))
   if [ -z "$why" ]; then
-    pass "grasp $name: same result ($(tr -d '\n' <"$WORK/$name.sim.json" | sed 's/.*"report":\({[^}]*}\).*/\1/'), held $sim_held, counters $c_hil, $rows step commands equal"
+    pass "grasp $name: same result ($(tr -d '\n' <"$WORK/$name.sim.json" | sed 's/.*"report":\({[^}]*}\).*/\1/'), held $sim_held, counters $c_hil, $rows step commands equal, $ticks ticks on the interpolation"
   else
     fail "grasp $name: $why" "$WORK/$name.board.err" "$WORK/$name.sim.err" "$WORK/$name.board.json" "$WORK/$name.sim.json"
   fi

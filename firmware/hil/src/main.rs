@@ -114,25 +114,30 @@ fn install_signals() {
 struct Transcript {
     out: Option<std::io::BufWriter<std::fs::File>>,
     partial: [Vec<u8>; 2],
+    /// Whole lines from the host since they were last taken.
+    host_lines: Vec<String>,
 }
 
 impl Transcript {
     fn add(&mut self, dir: usize, bytes: &[u8], cycle: u64) {
-        let Some(out) = &mut self.out else { return };
         for &b in bytes {
             if b == b'\n' {
                 let line = std::mem::take(&mut self.partial[dir]);
-                let arrow = if dir == 0 { '>' } else { '<' };
-                let _ = writeln!(
-                    out,
-                    "{cycle} {arrow} {}",
-                    String::from_utf8_lossy(&line).trim_end()
-                );
+                let text = String::from_utf8_lossy(&line).trim_end().to_string();
+                if let Some(out) = &mut self.out {
+                    let arrow = if dir == 0 { '>' } else { '<' };
+                    let _ = writeln!(out, "{cycle} {arrow} {text}");
+                }
+                if dir == 0 {
+                    self.host_lines.push(text);
+                }
             } else if self.partial[dir].len() < 1024 {
                 self.partial[dir].push(b);
             }
         }
-        let _ = out.flush();
+        if let Some(out) = &mut self.out {
+            let _ = out.flush();
+        }
     }
 
     /// A reset cuts the board's line short: what came before is one line.
@@ -175,6 +180,7 @@ fn run() -> Result<(), String> {
             None => None,
         },
         partial: [Vec::new(), Vec::new()],
+        host_lines: Vec::new(),
     };
     install_signals();
     let mut estop = false;
@@ -218,6 +224,11 @@ fn run() -> Result<(), String> {
     let mut collisions = 0u64;
     let mut first_collision: Option<String> = None;
     let mut last_counters = avr.counters();
+    // Every tick is checked against the host's interpolation: the motion
+    // the last new STEP/GRIP line asked for, from where it started.
+    let mut motion: Option<([i64; 6], [i64; 6], u64)> = None;
+    let mut last_motion_seq = None;
+    let (mut ticks_checked, mut ticks_off, mut ticks_unasked) = (0u64, 0u64, 0u64);
     let started = Instant::now();
     let mut waited = Duration::ZERO;
     // --pace: simulated time is held to F × the wall time since the board
@@ -241,6 +252,8 @@ fn run() -> Result<(), String> {
             eprintln!("arm-hil: reset button pressed");
             avr.reset_pin();
             transcript.cut(avr.cycle());
+            motion = None;
+            last_motion_seq = None;
             avr.set_inputs(model.sensor_bits(), estop);
             idle = false;
         }
@@ -254,6 +267,14 @@ fn run() -> Result<(), String> {
             if !got.is_empty() {
                 transcript.add(0, &got, avr.cycle());
                 pending.extend(got);
+                for line in std::mem::take(&mut transcript.host_lines) {
+                    if let Some((seq, steps)) = model::motion_of(&line)
+                        && last_motion_seq != Some(seq)
+                    {
+                        last_motion_seq = Some(seq);
+                        motion = Some((avr.counters(), steps, 0));
+                    }
+                }
             }
         }
         if !pending.is_empty() {
@@ -283,6 +304,23 @@ fn run() -> Result<(), String> {
             let c = avr.counters();
             if c != last_counters {
                 last_counters = c;
+                match &mut motion {
+                    Some((start, steps, t)) => {
+                        *t += 1;
+                        ticks_checked += 1;
+                        let want = model::expected(start, steps, *t);
+                        if want != c {
+                            if ticks_off == 0 {
+                                eprintln!(
+                                    "arm-hil: tick {t} of {steps:?}: the motors are at {c:?}, \
+                                     the interpolation says {want:?}"
+                                );
+                            }
+                            ticks_off += 1;
+                        }
+                    }
+                    None => ticks_unasked += 1,
+                }
                 model.set_counters(c);
                 avr.set_inputs(model.sensor_bits(), estop);
                 if let Some(what) = model.collision() {
@@ -296,6 +334,8 @@ fn run() -> Result<(), String> {
         }
         if ev.has(Events::RESET) {
             transcript.cut(avr.cycle());
+            motion = None;
+            last_motion_seq = None;
         }
         if ev.has(Events::TX) {
             let out = avr.take_tx();
@@ -336,6 +376,10 @@ fn run() -> Result<(), String> {
     out.push_str(&format!(
         "resets {} collisions {collisions}\n",
         avr.resets()
+    ));
+    out.push_str(&format!(
+        "ticks {ticks_checked} checked against the interpolation, {ticks_off} off, \
+         {ticks_unasked} unasked\n"
     ));
     let (runs, sleeps) = avr.runs();
     out.push_str(&format!("instructions {} sleeps {sleeps}\n", runs - sleeps));

@@ -5,9 +5,9 @@
 //! paths are being reorganised, and this file is the one to update.
 
 use armscript::kinematics::{Arm, Steps};
-use armscript::machine::Machine;
 use armscript::machine::protocol::sensor_bits;
 use armscript::machine::sim::Sim;
+use armscript::machine::{Machine, interpolate, ticks};
 use armscript::profile::Profile;
 use armscript::world::{self, World};
 use std::path::Path;
@@ -73,5 +73,27 @@ impl Model {
     /// The object between the closed fingers.
     pub fn held(&mut self) -> Option<String> {
         self.sim.held()
+    }
+}
+
+/// Where the motors must be after tick `t` of a step command from `start`:
+/// the host's own interpolation (`round(m·t/n)`), which the firmware must
+/// reproduce bit for bit.
+pub fn expected(start: &[i64; 6], steps: &[i64; 6], t: u64) -> [i64; 6] {
+    let m = interpolate(steps, t, ticks(steps));
+    std::array::from_fn(|i| start[i] + m[i])
+}
+
+/// The motor counts of a STEP or GRIP line from the host (`SEQ STEP v m1 …
+/// m6 [cond]`, checksum included): its sequence number and counts.
+pub fn motion_of(line: &str) -> Option<(u16, [i64; 6])> {
+    let body = line.trim_end().rsplit_once('*')?.0;
+    let w: Vec<&str> = body.split(' ').filter(|w| !w.is_empty()).collect();
+    let seq = w.first()?.parse().ok()?;
+    let num = |i: usize| w.get(i).and_then(|x| x.parse::<i64>().ok());
+    match *w.get(1)? {
+        "STEP" => Some((seq, [num(3)?, num(4)?, num(5)?, num(6)?, num(7)?, num(8)?])),
+        "GRIP" => Some((seq, [0, 0, 0, 0, 0, num(3)?])),
+        _ => None,
     }
 }
