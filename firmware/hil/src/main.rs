@@ -156,7 +156,14 @@ fn echo_cycle(first_toggle: u64, count: u32) -> u64 {
 }
 
 fn main() -> ExitCode {
-    match run() {
+    let args = match parse_args() {
+        Ok(a) => a,
+        Err(e) => {
+            eprintln!("arm-hil: {e}\n{USAGE}");
+            return ExitCode::from(64);
+        }
+    };
+    match run(args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("arm-hil: {e}");
@@ -165,8 +172,7 @@ fn main() -> ExitCode {
     }
 }
 
-fn run() -> Result<(), String> {
-    let args = parse_args().map_err(|e| format!("{e}\n{USAGE}"))?;
+fn run(args: Args) -> Result<(), String> {
     let mut model = Model::load(args.world.as_deref(), args.profile.as_deref())?;
     // The internal sensor reads about 1 mV/°C (314 mV at 25 °C).
     let temp_mv = (289.0 + model.temperature_c()).round().max(0.0) as u32;
