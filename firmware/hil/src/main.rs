@@ -1,0 +1,409 @@
+//! arm-hil: the unmodified armscript firmware image running on simavr, with
+//! its UART on a pty for `arm run --port` and its pins wired to armscript's
+//! world model: every STEP edge (with the DIR lines through the 74HC595)
+//! moves the simulated arm, the beam and switch pins follow the world at
+//! the new counters, the echo reaches the capture pin after the time of
+//! flight in simulated cycles, and the emergency-stop input can be opened.
+//!
+//! Simulated time stops while the firmware sleeps with nothing to do but
+//! wait for the host, so a host's lines always arrive at the same simulated
+//! moment: the same script and world give the same lines every time.
+//!
+//! Signals: SIGUSR1 opens (then closes again) the emergency-stop input,
+//! SIGUSR2 presses the reset button, SIGINT/SIGTERM stop and print the
+//! summary (`counters …`, `held …`, interrupt timings).
+
+mod link;
+mod model;
+mod sim;
+
+use link::Link;
+use model::Model;
+use sim::{Avr, Events, HZ};
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
+use std::time::{Duration, Instant};
+
+const USAGE: &str = "usage: arm-hil --firmware ELF --link PATH [--world W.toml] [--profile P.toml] \
+                     [--transcript FILE] [--pace F]\n\
+                     --pace F: at most F simulated seconds per second (default: as fast as it goes)";
+
+struct Args {
+    firmware: PathBuf,
+    link: PathBuf,
+    world: Option<PathBuf>,
+    profile: Option<PathBuf>,
+    transcript: Option<PathBuf>,
+    pace: Option<f64>,
+}
+
+fn parse_args() -> Result<Args, String> {
+    let mut it = std::env::args_os().skip(1);
+    let (mut firmware, mut link, mut world, mut profile, mut transcript, mut pace) =
+        (None, None, None, None, None, None);
+    while let Some(a) = it.next() {
+        let a = a.to_string_lossy().into_owned();
+        if a == "-h" || a == "--help" {
+            println!("{USAGE}");
+            std::process::exit(0);
+        }
+        let slot = match a.as_str() {
+            "--firmware" => &mut firmware,
+            "--link" => &mut link,
+            "--world" => &mut world,
+            "--profile" => &mut profile,
+            "--transcript" => &mut transcript,
+            "--pace" => &mut pace,
+            _ => return Err(format!("unknown argument `{a}`")),
+        };
+        let v = it.next().ok_or_else(|| format!("{a} needs a value"))?;
+        *slot = Some(PathBuf::from(v));
+    }
+    let pace = match pace {
+        None => None,
+        Some(p) => Some(
+            p.to_str()
+                .and_then(|v| v.parse::<f64>().ok())
+                .filter(|v| v.is_finite() && *v > 0.0)
+                .ok_or_else(|| format!("--pace {}: expected a positive number", p.display()))?,
+        ),
+    };
+    Ok(Args {
+        pace,
+        firmware: firmware.ok_or("--firmware ELF is required")?,
+        link: link.ok_or("--link PATH is required")?,
+        world,
+        profile,
+        transcript,
+    })
+}
+
+static STOP: AtomicBool = AtomicBool::new(false);
+static ESTOP_TOGGLES: AtomicU32 = AtomicU32::new(0);
+static RESET_PRESSES: AtomicU32 = AtomicU32::new(0);
+
+extern "C" fn on_signal(sig: libc::c_int) {
+    match sig {
+        libc::SIGUSR1 => {
+            ESTOP_TOGGLES.fetch_add(1, Ordering::Relaxed);
+        }
+        libc::SIGUSR2 => {
+            RESET_PRESSES.fetch_add(1, Ordering::Relaxed);
+        }
+        _ => STOP.store(true, Ordering::Relaxed),
+    }
+}
+
+fn install_signals() {
+    for sig in [libc::SIGINT, libc::SIGTERM, libc::SIGUSR1, libc::SIGUSR2] {
+        // SAFETY: the handler only touches atomics, which is signal-safe.
+        unsafe {
+            let mut sa: libc::sigaction = std::mem::zeroed();
+            sa.sa_sigaction = on_signal as *const () as usize;
+            sa.sa_flags = libc::SA_RESTART;
+            libc::sigemptyset(&mut sa.sa_mask);
+            libc::sigaction(sig, &sa, std::ptr::null_mut());
+        }
+    }
+}
+
+/// Lines as they pass, for `--transcript`: `cycle > line` from the host,
+/// `cycle < line` from the board.
+struct Transcript {
+    out: Option<std::io::BufWriter<std::fs::File>>,
+    partial: [Vec<u8>; 2],
+    /// Whole lines from the host since they were last taken.
+    host_lines: Vec<String>,
+}
+
+impl Transcript {
+    fn add(&mut self, dir: usize, bytes: &[u8], cycle: u64) {
+        for &b in bytes {
+            if b == b'\n' {
+                let line = std::mem::take(&mut self.partial[dir]);
+                let text = String::from_utf8_lossy(&line).trim_end().to_string();
+                if let Some(out) = &mut self.out {
+                    let arrow = if dir == 0 { '>' } else { '<' };
+                    let _ = writeln!(out, "{cycle} {arrow} {text}");
+                }
+                if dir == 0 {
+                    self.host_lines.push(text);
+                }
+            } else if self.partial[dir].len() < 1024 {
+                self.partial[dir].push(b);
+            }
+        }
+        if let Some(out) = &mut self.out {
+            let _ = out.flush();
+        }
+    }
+
+    /// A reset cuts the board's line short: what came before is one line.
+    fn cut(&mut self, cycle: u64) {
+        if !self.partial[1].is_empty() {
+            self.add(1, b"\n", cycle);
+        }
+    }
+}
+
+/// The firmware times its count from the burst's start, one half-period of
+/// the 40 kHz (200 cycles) before the first OC2B toggle the harness sees;
+/// the echo comes in the middle of its 10 µs count (160 cycles).
+fn echo_cycle(first_toggle: u64, count: u32) -> u64 {
+    (first_toggle + count as u64 * 160 + 80).saturating_sub(200)
+}
+
+fn main() -> ExitCode {
+    let args = match parse_args() {
+        Ok(a) => a,
+        Err(e) => {
+            eprintln!("arm-hil: {e}\n{USAGE}");
+            return ExitCode::from(64);
+        }
+    };
+    match run(args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("arm-hil: {e}");
+            ExitCode::from(70)
+        }
+    }
+}
+
+fn run(args: Args) -> Result<(), String> {
+    let mut model = Model::load(args.world.as_deref(), args.profile.as_deref())?;
+    // The internal sensor reads about 1 mV/°C (314 mV at 25 °C).
+    let temp_mv = (289.0 + model.temperature_c()).round().max(0.0) as u32;
+    let mut avr = Avr::load(&args.firmware, temp_mv)?;
+    let mut transcript = Transcript {
+        out: match &args.transcript {
+            Some(p) => Some(std::io::BufWriter::new(
+                std::fs::File::create(p)
+                    .map_err(|e| format!("cannot write {}: {e}", p.display()))?,
+            )),
+            None => None,
+        },
+        partial: [Vec::new(), Vec::new()],
+        host_lines: Vec::new(),
+    };
+    install_signals();
+    let mut estop = false;
+    model.set_counters([0; 6]);
+    avr.set_inputs(model.sensor_bits(), estop);
+
+    // Boot before the link exists: the BOOT line waits in the pty for the
+    // first host, which discards it when it opens the port.
+    let mut boot_out = Vec::new();
+    let boot_limit = avr.cycle() + 2 * HZ;
+    loop {
+        let ev = avr.run(HZ / 100);
+        boot_out.extend(avr.take_tx());
+        if ev.has(Events::CRASH) {
+            return Err("the firmware crashed while starting".into());
+        }
+        if ev.has(Events::IDLE) {
+            break;
+        }
+        if avr.cycle() > boot_limit {
+            return Err(
+                "the firmware did not settle within 2 simulated seconds of starting".into(),
+            );
+        }
+    }
+    let mut link = Link::create(&args.link).map_err(|e| format!("{}: {e}", args.link.display()))?;
+    transcript.add(1, &boot_out, avr.cycle());
+    link.write(&boot_out);
+    println!("link {} -> {}", args.link.display(), link.device());
+    eprintln!(
+        "arm-hil: {} on simavr, its UART on {}; SIGUSR1 toggles the emergency stop, SIGUSR2 resets, Ctrl-C stops",
+        args.firmware.display(),
+        args.link.display()
+    );
+    let _ = std::io::stdout().flush();
+
+    let mut idle = true;
+    let mut pending: Vec<u8> = Vec::new();
+    let mut last_read = 0u64;
+    let mut last_clear = Instant::now();
+    let mut collisions = 0u64;
+    let mut first_collision: Option<String> = None;
+    let mut last_counters = avr.counters();
+    // Every tick is checked against the host's interpolation: the motion
+    // the last new STEP/GRIP line asked for, from where it started.
+    let mut motion: Option<([i64; 6], [i64; 6], u64)> = None;
+    let mut last_motion_seq = None;
+    let (mut ticks_checked, mut ticks_off, mut ticks_unasked) = (0u64, 0u64, 0u64);
+    let started = Instant::now();
+    let mut waited = Duration::ZERO;
+    // --pace: simulated time is held to F × the wall time since the board
+    // last left idle (tests that act mid-motion need the motion to last).
+    let mut paced_from: Option<(Instant, u64)> = None;
+    while !STOP.load(Ordering::Relaxed) {
+        if ESTOP_TOGGLES.swap(0, Ordering::Relaxed) % 2 == 1 {
+            estop = !estop;
+            eprintln!(
+                "arm-hil: emergency stop {}",
+                if estop {
+                    "OPEN (pressed)"
+                } else {
+                    "closed (released)"
+                }
+            );
+            avr.set_inputs(model.sensor_bits(), estop);
+            idle = false;
+        }
+        if RESET_PRESSES.swap(0, Ordering::Relaxed) > 0 {
+            eprintln!("arm-hil: reset button pressed");
+            avr.reset_pin();
+            transcript.cut(avr.cycle());
+            motion = None;
+            last_motion_seq = None;
+            avr.set_inputs(model.sensor_bits(), estop);
+            idle = false;
+        }
+        if last_clear.elapsed() >= Duration::from_millis(100) {
+            link.clear_exclusive();
+            last_clear = Instant::now();
+        }
+        if idle || avr.cycle() - last_read >= HZ / 1000 {
+            last_read = avr.cycle();
+            let got = link.read().map_err(|e| format!("the pty: {e}"))?;
+            if !got.is_empty() {
+                transcript.add(0, &got, avr.cycle());
+                pending.extend(got);
+                for line in std::mem::take(&mut transcript.host_lines) {
+                    if let Some((seq, steps)) = model::motion_of(&line)
+                        && last_motion_seq != Some(seq)
+                    {
+                        last_motion_seq = Some(seq);
+                        motion = Some((avr.counters(), steps, 0));
+                    }
+                }
+            }
+        }
+        if !pending.is_empty() {
+            let n = avr.push_rx(&pending);
+            pending.drain(..n);
+            idle = false;
+        }
+        if let Some(f) = args.pace {
+            if idle {
+                paced_from = None;
+            } else {
+                let (t0, c0) = *paced_from.get_or_insert((Instant::now(), avr.cycle()));
+                let ahead = (avr.cycle() - c0) as f64 / HZ as f64 - f * t0.elapsed().as_secs_f64();
+                if ahead > 0.0 {
+                    std::thread::sleep(Duration::from_secs_f64((ahead / f).min(0.01)));
+                }
+            }
+        }
+        if idle {
+            let t = Instant::now();
+            link.wait(20);
+            waited += t.elapsed();
+            continue;
+        }
+        let ev = avr.run(HZ / 1000);
+        if ev.has(Events::STEP) {
+            let c = avr.counters();
+            if c != last_counters {
+                last_counters = c;
+                match &mut motion {
+                    Some((start, steps, t)) => {
+                        *t += 1;
+                        ticks_checked += 1;
+                        let want = model::expected(start, steps, *t);
+                        if want != c {
+                            if ticks_off == 0 {
+                                eprintln!(
+                                    "arm-hil: tick {t} of {steps:?}: the motors are at {c:?}, \
+                                     the interpolation says {want:?}"
+                                );
+                            }
+                            ticks_off += 1;
+                        }
+                    }
+                    None => ticks_unasked += 1,
+                }
+                model.set_counters(c);
+                avr.set_inputs(model.sensor_bits(), estop);
+                if let Some(what) = model.collision() {
+                    collisions += 1;
+                    if first_collision.is_none() {
+                        eprintln!("arm-hil: at counters {c:?} {what}");
+                        first_collision = Some(what);
+                    }
+                }
+            }
+        }
+        if ev.has(Events::RESET) {
+            transcript.cut(avr.cycle());
+            motion = None;
+            last_motion_seq = None;
+        }
+        if ev.has(Events::TX) {
+            let out = avr.take_tx();
+            transcript.add(1, &out, avr.cycle());
+            link.write(&out);
+        }
+        if ev.has(Events::BURST)
+            && let Some(count) = model.echo_count()
+        {
+            avr.echo_at(echo_cycle(avr.burst_cycle(), count));
+        }
+        if ev.has(Events::RESET) {
+            eprintln!("arm-hil: the board restarted (cycle {})", avr.cycle());
+            avr.set_inputs(model.sensor_bits(), estop);
+        }
+        if ev.has(Events::CRASH) {
+            return Err(format!("the firmware crashed at cycle {}", avr.cycle()));
+        }
+        idle = ev.has(Events::IDLE);
+    }
+
+    let c = avr.counters();
+    model.set_counters(c);
+    let mut out = String::new();
+    let w = |v: &[i64; 6]| v.map(|x| x.to_string()).join(" ");
+    out.push_str(&format!("counters {}\n", w(&c)));
+    out.push_str(&format!(
+        "held {}\n",
+        model.held().unwrap_or_else(|| "-".into())
+    ));
+    let secs = avr.cycle() as f64 / HZ as f64;
+    out.push_str(&format!(
+        "cycles {} ({secs:.3} simulated s in {:.3} s, {:.3} s of them waiting for the host)\n",
+        avr.cycle(),
+        started.elapsed().as_secs_f64(),
+        waited.as_secs_f64()
+    ));
+    out.push_str(&format!(
+        "resets {} collisions {collisions}\n",
+        avr.resets()
+    ));
+    out.push_str(&format!(
+        "ticks {ticks_checked} checked against the interpolation, {ticks_off} off, \
+         {ticks_unasked} unasked\n"
+    ));
+    let (runs, sleeps) = avr.runs();
+    out.push_str(&format!("instructions {} sleeps {sleeps}\n", runs - sleeps));
+    for (vec, name) in sim::VECTORS {
+        let (max, n) = avr.isr_max(vec);
+        out.push_str(&format!("isr {name}: max {max} cycles over {n} runs\n"));
+    }
+    let (lo, hi, span, edges) = avr.step_intervals();
+    out.push_str(&format!("step-interval M1 min {lo} max {hi} cycles\n"));
+    let mean = if edges > 1 {
+        span as f64 / (edges - 1) as f64
+    } else {
+        0.0
+    };
+    out.push_str(&format!(
+        "step-edges M1 {edges} first-to-last {span} cycles (mean {mean:.2})\n"
+    ));
+    print!("{out}");
+    let _ = std::io::stdout().flush();
+    Ok(())
+}
