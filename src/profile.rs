@@ -28,7 +28,7 @@ pub struct Links {
 /// Degrees (or mm for the gripper) per motor step.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
-pub struct Steps {
+pub struct StepSizes {
     pub waist_deg: f64,
     pub shoulder_deg: f64,
     pub elbow_deg: f64,
@@ -160,7 +160,7 @@ impl Sonar {
 pub struct Profile {
     pub name: String,
     pub links: Links,
-    pub steps: Steps,
+    pub steps: StepSizes,
     pub home: Home,
     pub limits: Limits,
     pub straight: Straight,

@@ -3,6 +3,7 @@
 
 #![allow(clippy::result_large_err)] // errors are the cold path
 
+mod architecture;
 mod board_process;
 mod browser;
 mod check_vs_run;

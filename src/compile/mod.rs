@@ -953,14 +953,7 @@ impl<'a> Compiler<'a> {
     /// Check a command's shape against its spec and constant values against ranges.
     /// A statement as messages quote it: its first line, trimmed.
     fn quote(&self, span: Span) -> &str {
-        self.src
-            .text
-            .get(span.start..span.end)
-            .unwrap_or("")
-            .lines()
-            .next()
-            .unwrap_or("")
-            .trim()
+        crate::source::quote(&self.src.text, span)
     }
 
     fn validate<'c>(

@@ -45,20 +45,15 @@ pub enum Known {
     },
 }
 
+/// Six counters as the protocol writes them (`1,-2,0,0,0,5`).
 fn csv(v: &Steps) -> String {
-    v.iter()
-        .map(|x| x.to_string())
-        .collect::<Vec<_>>()
-        .join(",")
+    let mut s = String::new();
+    crate::machine::protocol::push_steps(&mut s, v, ',');
+    s
 }
 
 fn parse_csv(s: &str) -> Option<Steps> {
-    let mut v = [0i64; 6];
-    let mut it = s.split(',');
-    for x in v.iter_mut() {
-        *x = crate::machine::protocol::counter(it.next()?)?;
-    }
-    it.next().is_none().then_some(v)
+    crate::machine::protocol::steps_csv(s).ok()
 }
 
 impl Record {

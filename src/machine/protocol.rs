@@ -401,7 +401,8 @@ pub struct Response {
     pub reply: Reply,
 }
 
-fn push_steps(s: &mut String, v: &Steps, sep: char) {
+/// Six counters, joined by `sep` (the journal writes them the same way).
+pub fn push_steps(s: &mut String, v: &Steps, sep: char) {
     for (i, x) in v.iter().enumerate() {
         if i > 0 {
             s.push(sep);
@@ -601,7 +602,8 @@ fn hex<T: TryFrom<u32>>(w: &str, digits: usize, what: &str) -> Result<T, LineErr
     T::try_from(v).map_err(|_| bad())
 }
 
-fn steps_csv(w: &str) -> Result<Steps, LineError> {
+/// Six counters written `1,-2,0,0,0,5`.
+pub fn steps_csv(w: &str) -> Result<Steps, LineError> {
     let mut v = [0i64; 6];
     let mut parts = w.split(',');
     for (i, x) in v.iter_mut().enumerate() {

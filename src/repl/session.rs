@@ -447,11 +447,7 @@ impl Session {
                     .filter(|(n, _)| !n.starts_with('$'))
                     .map(|(n, v)| (n.clone(), v))
                     .collect();
-                let mut report = String::new();
-                for (k, v) in &report_values {
-                    report.push_str(&format!("{k} = {v}\n"));
-                }
-                self.write(&report);
+                self.write(&crate::runtime::report_text(&report_values));
                 self.transcript.extend(recorded);
                 true
             }

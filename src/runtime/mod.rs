@@ -84,11 +84,13 @@ impl RunResult {
         if self.error.is_some() {
             return String::new();
         }
-        self.report
-            .iter()
-            .map(|(k, v)| format!("{k} = {v}\n"))
-            .collect()
+        report_text(&self.report)
     }
+}
+
+/// A report as `arm run` and the REPL print it: one `name = value` line each.
+pub fn report_text(report: &[(String, Value)]) -> String {
+    report.iter().map(|(k, v)| format!("{k} = {v}\n")).collect()
 }
 
 /// A `--set` value: a number, `true`/`false`, or else a string.

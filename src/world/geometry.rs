@@ -49,7 +49,8 @@ pub struct Solid {
 }
 
 /// A lateral interval `[lo, hi]` in the hand frame.
-type Span = (f64, f64);
+/// A range of values along one coordinate (not a source span).
+type Interval = (f64, f64);
 
 impl Solid {
     pub fn new(
@@ -89,7 +90,7 @@ impl Solid {
 
     /// The lateral extent, in the hand frame, of the footprint's part whose
     /// `a` lies in `[a1, a2]`; `None` if no part does.
-    pub fn span(&self, ce: f64, se: f64, a1: f64, a2: f64) -> Option<Span> {
+    pub fn span(&self, ce: f64, se: f64, a1: f64, a2: f64) -> Option<Interval> {
         match self.footprint {
             Footprint::Circle { centre, radius } => {
                 let (ca, cv) = (centre * ce, -centre * se);
@@ -312,16 +313,16 @@ pub struct Probe {
 
 /// A world's solids, ready for the simulator's queries.
 #[derive(Debug, Clone, PartialEq, Default)]
-pub struct Scene {
+pub struct Solids {
     pub solids: Vec<Solid>,
 }
 
-impl Scene {
+impl Solids {
     /// The fingers' fit around a solid, if it lies between them; `Err` names
     /// the finger that would run into it instead.
     fn fit(
         s: &Solid,
-        span: Option<Span>,
+        span: Option<Interval>,
         hand: &Hand,
         geo: &Geometry,
     ) -> Result<Option<Fit>, &'static str> {
@@ -652,7 +653,7 @@ mod tests {
     #[test]
     fn the_beam_blocks_in_front_of_a_box_and_clears_above_it() {
         let arm = Arm::new(Profile::rm101());
-        let scene = Scene {
+        let scene = Solids {
             solids: vec![boxed(0.0)],
         };
         // Wrist at X=230, Z=-60: the beams 330 mm out, 143 and 137 mm up.

@@ -6,7 +6,7 @@
 pub mod geometry;
 
 use crate::kinematics::{Arm, Steps};
-use geometry::{Footprint, Scene, Solid};
+use geometry::{Footprint, Solid, Solids};
 use serde::Deserialize;
 use std::cell::OnceCell;
 
@@ -89,7 +89,7 @@ pub struct World {
     pub objects: Vec<Object>,
     /// The objects as solids, built on first use.
     #[serde(skip)]
-    scene: OnceCell<Scene>,
+    solids: OnceCell<Solids>,
 }
 
 impl Default for World {
@@ -106,13 +106,13 @@ impl World {
         World {
             temperature_c,
             objects,
-            scene: OnceCell::new(),
+            solids: OnceCell::new(),
         }
     }
 
     /// The solids the simulator queries.
-    pub fn scene(&self) -> &Scene {
-        self.scene.get_or_init(|| Scene {
+    pub fn solids(&self) -> &Solids {
+        self.solids.get_or_init(|| Solids {
             solids: self.objects.iter().map(Object::solid).collect(),
         })
     }
@@ -298,22 +298,22 @@ impl crate::machine::sim::Environment for World {
         self.objects.is_empty()
     }
     fn untouched(&self, arm: &Arm, start: &Steps, steps: &Steps) -> bool {
-        self.objects.is_empty() || self.scene().untouched(arm, start, steps)
+        self.objects.is_empty() || self.solids().untouched(arm, start, steps)
     }
     fn sense(&self, arm: &Arm, c: &Steps) -> crate::machine::Sensors {
-        self.scene().sense(arm, c)
+        self.solids().sense(arm, c)
     }
     fn collision(&self, arm: &Arm, c: &Steps) -> Option<String> {
-        self.scene().collision(arm, c)
+        self.solids().collision(arm, c)
     }
     fn echo_mm(&self, arm: &Arm, c: &Steps) -> Option<f64> {
-        self.scene().echo_mm(arm, c)
+        self.solids().echo_mm(arm, c)
     }
     fn temperature_c(&self) -> f64 {
         self.temperature_c
     }
     fn held(&self, arm: &Arm, c: &Steps) -> Option<String> {
-        self.scene().held(arm, c)
+        self.solids().held(arm, c)
     }
 }
 
