@@ -88,9 +88,11 @@ fn program() -> impl Strategy<Value = String> {
     prop::collection::vec(stmt, 1..8).prop_map(|s| format!("home\n{}\n", s.join("\n")))
 }
 
-/// The check's verdict and the run's: `None` for ok, else the error's code,
-/// line and message.
-fn verdicts(text: &str) -> (Option<(Code, usize, String)>, Option<(Code, usize, String)>) {
+/// A verdict: `None` for ok, else the error's code, line and message.
+type Verdict = Option<(Code, usize, String)>;
+
+/// The check's verdict and the run's.
+fn verdicts(text: &str) -> (Verdict, Verdict) {
     let src = Source::new("gen.arm", text);
     let arm = Arm::new(Profile::rm101());
     let ctx = Context {
