@@ -23,11 +23,15 @@ make -s -j1
 profile=${HIL_PROFILE:-release}
 if [ "$profile" = release ]; then
   (cd hil && cargo build --release --locked -q)
+  HIL_TARGET=$FW/hil/target
 else
-  (cd hil && cargo build --locked -q)
+  # In the main crate's target folder, with its debug profile: the
+  # dependencies `cargo test` built there are used again (CI).
+  HIL_TARGET=$TOP/target
+  (cd hil && CARGO_TARGET_DIR=$HIL_TARGET cargo build --locked -q)
 fi
-HIL=$FW/hil/target/$profile/arm-hil
-PROBE=$FW/hil/target/$profile/hil-probe
+HIL=$HIL_TARGET/$profile/arm-hil
+PROBE=$HIL_TARGET/$profile/hil-probe
 if [ -z "${ARM:-}" ]; then
   (cd "$TOP" && cargo build --release --locked -q --bin arm)
   ARM=$TOP/target/release/arm

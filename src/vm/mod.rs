@@ -445,11 +445,20 @@ impl<'p> Vm<'p> {
             h.execute(&op)
         };
         let done = done.map_err(|e| self.motion_err(pc, e))?;
-        let found = match (a, &done) {
-            (Action::Line { guard, .. }, Done::Line(o)) => guard.is_none() || o.found,
-            (Action::Grip(Grip::Close { .. }), Done::Grip { fired }) => *fired,
-            (Action::Sweep { .. }, Done::Sweep(r)) => r.fit.is_some(),
-            _ => true,
+        let found = match a {
+            Action::Line { guard, .. } => {
+                guard.is_none() || matches!(&done, Done::Line(o) if o.found)
+            }
+            Action::Grip(Grip::Close { .. }) => matches!(done, Done::Grip { fired: true }),
+            Action::Sweep { .. } => matches!(&done, Done::Sweep(r) if r.fit.is_some()),
+            Action::Home
+            | Action::Joints { .. }
+            | Action::Move { .. }
+            | Action::Turn { .. }
+            | Action::Grip(Grip::Open | Grip::Width(_))
+            | Action::Range { .. }
+            | Action::Speed(_)
+            | Action::Temperature(_) => true,
         };
         if let Some(b) = a.bind() {
             self.slots[b as usize] = match &done {
