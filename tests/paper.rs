@@ -1,6 +1,6 @@
 //! The paper's tables, reproduced through the whole pipeline (script →
 //! compiler → VM → simulator → trace): Figure 7 row for row with every step
-//! field, and the angle, X and Z columns of Figure 9 (method.md §3).
+//! field, and the angle, X and Z columns of Figure 9 (docs/method.md §4).
 
 use armscript::compile::Source;
 use armscript::motion::record::TraceRow;

@@ -1,4 +1,4 @@
-// Edge finding over a sweep profile (method.md §4, steps 2 and 3), in Rhai.
+// Edge finding over a sweep profile (docs/method.md §6.2, steps 2 and 3), in Rhai.
 //
 // A profile is what `sweep … -> s` gives in `s.profile`: an array of maps
 // #{ angle, distance, count }, one per waist angle, where `distance` (mm from

@@ -1,4 +1,4 @@
-// Least squares for the ultrasonic sensor's calibration (method.md §2): the
+// Least squares for the ultrasonic sensor's calibration (docs/method.md §5.1): the
 // paper fitted distance = 1.985 × count + 94.5 mm (at 31 °C) to echo counts
 // taken at known distances.
 

@@ -2,7 +2,7 @@
 //! (3.5)-(3.9) and vertical (3.10)-(3.13). Each increment changes theta2 by
 //! the differential estimate, quantised to whole shoulder steps, then solves
 //! theta3 on the line for the new theta2 and quantises its change to whole
-//! elbow steps (method.md §3). The planner is an iterator: it streams
+//! elbow steps (docs/docs/method.md §4.4). The planner is an iterator: it streams
 //! increments, so memory stays flat however long the move.
 
 use super::{Arm, ELBOW, Joint, KinError, SHOULDER, Steps, WRIST_A, WRIST_B, round_half_up};
@@ -417,7 +417,7 @@ mod tests {
     }
 
     /// Figure 9 of the paper: the angle, Z and X columns (its step column is
-    /// not self-consistent, method.md §3).
+    /// not self-consistent, docs/method.md §4.4).
     #[test]
     fn figure9() {
         let arm = Arm::new(Profile::rm101());

@@ -1,7 +1,7 @@
 //! Kinematics of a waist + two-link planar arm with a level-keeping wrist,
 //! behind one small fixed interface ([`Arm`]): step counters to pose, wrist
 //! position to joint angles, joint targets to step counts, and straight-line
-//! planning ([`line`]). Formulas and sign conventions are method.md §1 and §3.
+//! planning ([`line`]). Formulas and sign conventions are docs/method.md §1–§3.
 
 mod hand;
 pub mod line;
@@ -253,7 +253,7 @@ impl Arm {
     }
     #[inline]
     pub fn elbow_deg(&self, n: i64) -> f64 {
-        // A positive M3 count lowers theta3 (method.md §3).
+        // A positive M3 count lowers theta3 (docs/method.md §1.3).
         self.profile.home.elbow_deg - n as f64 * self.profile.steps.elbow_deg
     }
 

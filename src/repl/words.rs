@@ -72,7 +72,7 @@ pub static AXES: &[AxisSpec] = &[
         alias: None,
         axis: Axis::Elbow,
         units: &[Unit::Steps, Unit::Deg],
-        doc: "M3; positive steps lower theta3 (method.md §3), positive degrees raise it",
+        doc: "M3; positive steps lower theta3 (docs/method.md §1.3), positive degrees raise it",
     },
     AxisSpec {
         name: "grip",
@@ -97,7 +97,7 @@ pub static AXES: &[AxisSpec] = &[
     },
 ];
 
-/// Largest increment of a Cartesian jog: the paper's dX (method.md §4).
+/// Largest increment of a Cartesian jog: the paper's dX (docs/method.md §6).
 pub const JOG_INCREMENT_MM: f64 = 5.0;
 
 /// A parsed `jog`.

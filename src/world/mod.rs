@@ -317,7 +317,7 @@ impl crate::machine::sim::Environment for World {
     }
 }
 
-/// The paper's case a (method.md §4), the world `arm run` uses when none is given.
+/// The paper's case a (docs/method.md §6.4), the world `arm run` uses when none is given.
 pub const PAPER_A_TOML: &str = include_str!("../../scripts/worlds/paper-a.toml");
 
 /// The world `arm run` uses when none is given: the paper's case a.
