@@ -236,3 +236,24 @@ fn a_computed_value_meets_the_range_a_written_one_does() {
         "{written} / {computed}"
     );
 }
+
+#[test]
+fn the_check_tells_the_pose_before_each_statement() {
+    use armscript::compile::instr::PoseSeen;
+    let text = "home\nturn 10\nmove x=250 z=-10\nhmove dx=5 max=30 until light\nturn 20\nif false {\n  home\n}\n";
+    let src = Source::new("t.arm", text);
+    let arm = Arm::new(Profile::rm101());
+    let p = compile::compile(&src, &arm).unwrap();
+    let at_line = |line: usize| {
+        let pc = (0..p.code.len()).find(|&pc| p.line_of(pc) == line).unwrap();
+        p.coverage.poses[pc]
+    };
+    assert_eq!(at_line(2), PoseSeen::At([0; 6]), "home, before the turn");
+    let PoseSeen::At(c) = at_line(4) else {
+        panic!("known before the search: {:?}", at_line(4));
+    };
+    assert!((arm.pose(&c).x - 250.0).abs() < 0.2 && (arm.pose(&c).waist - 10.0).abs() < 0.1);
+    // The search stops where the beam says: after it the arm is not known.
+    assert_eq!(at_line(5), PoseSeen::Varies);
+    assert_eq!(at_line(7), PoseSeen::Unreached, "a branch that never runs");
+}

@@ -18,7 +18,7 @@
 //! that it says where it stopped ([`Coverage`]) and the rest is checked as
 //! it runs.
 
-use super::instr::{Action, Coverage, Grip, Instr, Program};
+use super::instr::{Action, Coverage, Grip, Instr, PoseSeen, Program};
 use crate::diag::{Error, Phase, Problem};
 use crate::kinematics::{Arm, Steps};
 use crate::motion::errors::{MotionError, describe};
@@ -133,6 +133,7 @@ struct Checker<'a> {
     forks: HashMap<usize, ForkPoint>,
     /// The last states seen at each loop's head (a backward jump's target).
     loops: HashMap<usize, Vec<State>>,
+    poses: Vec<PoseSeen>,
     stopped: Option<(usize, String)>,
 }
 
@@ -151,6 +152,7 @@ pub fn check(
         planned: 0,
         forks: HashMap::new(),
         loops: HashMap::new(),
+        poses: vec![PoseSeen::Unreached; program.code.len()],
         stopped: None,
     };
     let first = State {
@@ -169,7 +171,10 @@ pub fn check(
                     format!("{MAX_STEPS} instructions")
                 };
                 c.stopped = Some((program.line_of(st.pc), what));
-                return Ok(Coverage { stopped: c.stopped });
+                return Ok(Coverage {
+                    stopped: c.stopped,
+                    poses: c.poses,
+                });
             }
             c.steps += 1;
             match c.step(st)? {
@@ -188,7 +193,10 @@ pub fn check(
             }
         }
     }
-    Ok(Coverage { stopped: c.stopped })
+    Ok(Coverage {
+        stopped: c.stopped,
+        poses: c.poses,
+    })
 }
 
 impl Checker<'_> {
@@ -229,6 +237,7 @@ impl Checker<'_> {
         let Some(instr) = self.program.code.get(pc) else {
             return Ok(Next::End);
         };
+        self.poses[pc].join(&st.pose);
         st.pc += 1;
         // Apply an operation to known values; an error with known operands
         // is one the run would meet here.

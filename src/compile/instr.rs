@@ -416,11 +416,51 @@ pub struct ParamInfo {
     pub has_default: bool,
 }
 
+/// What the whole-program check saw of the pose before an instruction.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PoseSeen {
+    /// No path the check followed reached it.
+    #[default]
+    Unreached,
+    /// Every path reached it with the arm at these counters.
+    At(crate::kinematics::Steps),
+    /// Paths reached it with the arm at different or unknown counters.
+    Varies,
+}
+
+impl PoseSeen {
+    fn with(self, pose: &[Option<i64>; 6]) -> PoseSeen {
+        let mut c = [0; 6];
+        let known = pose.iter().zip(&mut c).all(|(k, v)| {
+            *v = k.unwrap_or(0);
+            k.is_some()
+        });
+        let now = if known {
+            PoseSeen::At(c)
+        } else {
+            PoseSeen::Varies
+        };
+        match self {
+            PoseSeen::Unreached => now,
+            same if same == now => same,
+            _ => PoseSeen::Varies,
+        }
+    }
+
+    /// Join what a path brings to an instruction.
+    pub fn join(&mut self, pose: &[Option<i64>; 6]) {
+        *self = self.with(pose);
+    }
+}
+
 /// How far the whole-program check followed the program.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Coverage {
     /// Where it stopped following, and why (`None`: it followed every path).
     pub stopped: Option<(usize, String)>,
+    /// The pose before each instruction, as far as the check followed (the
+    /// language server shows it where the cursor is).
+    pub poses: Vec<PoseSeen>,
 }
 
 /// A compiled, checked program.
