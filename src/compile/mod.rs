@@ -104,6 +104,17 @@ pub fn compile_in(src: &Source, arm: &Arm, ctx: &Context) -> Result<Program, Err
     Ok(program)
 }
 
+/// Every error of a script that the compiler and the check report, in
+/// order (`arm check` and the language server show them all; empty: it
+/// checks). Today the first error ends the search; the list is the
+/// interface for more.
+pub fn diagnostics(src: &Source, arm: &Arm, ctx: &Context) -> Vec<Error> {
+    match compile_in(src, arm, ctx) {
+        Ok(_) => vec![],
+        Err(e) => vec![e],
+    }
+}
+
 /// The whole-program check of a compiled program, in its context.
 pub fn check_program(program: &Program, arm: &Arm, ctx: &Context) -> Result<Coverage, Error> {
     check::check(program, arm, ctx.start, known_slots(program, ctx))
