@@ -12,6 +12,7 @@ pub mod diag;
 pub mod explain;
 pub mod kinematics;
 pub mod lang;
+pub mod lsp;
 pub mod machine;
 pub mod motion;
 pub mod plot;

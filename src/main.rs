@@ -169,6 +169,12 @@ enum Cmd {
         #[arg(long)]
         echo: bool,
     },
+    /// Serve the Language Server Protocol on standard input and output (for editors).
+    Lsp {
+        /// A robot profile (TOML); default: the built-in RM-101.
+        #[arg(long, value_name = "FILE")]
+        profile: Option<PathBuf>,
+    },
     /// List the serial ports of this system.
     Ports,
     /// Declare that the arm stands at its home pose (put there by hand).
@@ -239,6 +245,10 @@ fn main() -> ExitCode {
             echo,
         } => match cli::repl(&target.target(), profile.as_deref(), echo) {
             Ok(code) => return ExitCode::from(code.clamp(0, 255) as u8),
+            Err(e) => Err(e),
+        },
+        Cmd::Lsp { profile } => match cli::load_profile(profile.as_deref()) {
+            Ok(p) => return ExitCode::from(armscript::lsp::run(p) as u8),
             Err(e) => Err(e),
         },
         Cmd::Ports => cli::ports(),

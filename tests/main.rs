@@ -15,6 +15,7 @@ mod golden;
 mod grasp;
 mod grasp_rhai;
 mod guarded;
+mod lsp;
 mod paper;
 mod plot;
 mod properties;

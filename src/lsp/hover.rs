@@ -1,0 +1,334 @@
+//! Hover: what the thing under the cursor is, in Markdown. A statement's
+//! usage, summary and parameters (units, ranges, which are required) come
+//! from the statement table; on a statement that moves the arm, the pose
+//! the whole-program check computed there (X, Z and the joints, before and
+//! after it). A sensor's meaning from `machine::SENSORS`, a variable's
+//! declaration, a function's documentation.
+
+use super::document::Analysis;
+use super::fields;
+use super::symbols::{Decl, Role, Var};
+use super::target::{self, Target};
+use crate::compile::instr::PoseSeen;
+use crate::kinematics::Arm;
+use crate::lang::{self, ParamSpec, Positional, StatementSpec, Unit};
+use crate::profile::Profile;
+use crate::source::Span;
+use crate::value::fmt_num;
+
+/// The hover text at a byte offset, and the span it is about.
+pub fn hover(a: &Analysis, offset: usize, arm: &Arm) -> Option<(String, Option<Span>)> {
+    let span = target::word_at(&a.text.text, offset).map(|(s, _)| s);
+    let text = match target::at(a, offset)? {
+        Target::Statement { spec, stmt } => {
+            let mut s = statement(spec, &arm.profile);
+            let line = a.text.position(stmt.start).line as usize;
+            if let Some(p) = pose_here(a, line, offset, arm) {
+                s.push_str("\n\n---\n\n");
+                s.push_str(&p);
+            }
+            s
+        }
+        Target::Param { spec, param, .. } => {
+            format!(
+                "`{}` — {} parameter of `{}`\n\n{}",
+                key(spec, param),
+                if param.required {
+                    "required"
+                } else {
+                    "optional"
+                },
+                spec.name,
+                param_line(spec, param, &arm.profile)
+            )
+        }
+        Target::Word { spec, word } => format!(
+            "`{word}` — a word of `{}`\n\n```arm\n{}\n```\n\n{}",
+            spec.name, spec.usage, spec.summary
+        ),
+        Target::Sensor(s) => format!(
+            "`{}` — sensor\n\n{}.\n\nTrue or false in an expression; after `until` (in `hmove`, `vmove`, `grip`) the motion stops at the first motor step it holds. Combine with `and`, `or`, `not`.",
+            s.name, s.doc
+        ),
+        Target::Pose => format!(
+            "`pose` — where the arm is now, a map: {}.\n\nAngles in degrees; `x`, `z` the wrist from the shoulder axis, `grip` the opening, `tip_x` the fingertips from the waist axis, `wrist_z`, `beam_z`, `lower_beam_z` heights above the floor, all in mm.",
+            fields::pose(arm)
+                .iter()
+                .map(|f| format!("`{f}`"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+        Target::Var(v) => var(a, v, arm),
+        Target::Builtin(b) => {
+            let args = match b.2 {
+                Some(1) => "x".to_string(),
+                Some(2) => "a, b".to_string(),
+                Some(n) => (1..=n).map(|i| format!("x{i}")).collect::<Vec<_>>().join(", "),
+                None => "x, …".to_string(),
+            };
+            format!("```arm\n{}({args})\n```\n\nBuilt-in function: {}.", b.1, b.3)
+        }
+        Target::Function(f) => {
+            let mut s = format!("```rhai\nfn {}({})\n```\n\n", f.name, f.params.join(", "));
+            if !f.doc.is_empty() {
+                s.push_str(&f.doc);
+                s.push_str("\n\n");
+            }
+            match &f.file {
+                Some(p) => {
+                    let dir = super::document::folder(a.path.as_deref());
+                    let shown = p.strip_prefix(&dir).unwrap_or(p);
+                    s.push_str(&format!("Rhai function of `{}`.", shown.display()));
+                }
+                None => s.push_str(&format!(
+                    "Rhai function of the `rhai` block on line {}.",
+                    a.text.position(f.span.start).line + 1
+                )),
+            }
+            s
+        }
+        Target::Keyword(k) => match lang::KEYWORD_USAGE.iter().find(|(w, _)| *w == k) {
+            Some((_, usage)) => format!("```arm\n{usage}\n```"),
+            None => keyword(k).to_string(),
+        },
+        Target::Use(u) => {
+            let fns: Vec<String> = a
+                .symbols
+                .functions
+                .iter()
+                .filter(|f| f.file.is_some() && f.file == u.file)
+                .map(|f| format!("`{}({})`", f.name, f.params.join(", ")))
+                .collect();
+            let mut s = format!(
+                "`use \"{}\"` — the Rhai functions of a file beside the script",
+                u.path
+            );
+            if fns.is_empty() {
+                s.push_str(" (none found)");
+            } else {
+                s.push_str(&format!(": {}", fns.join(", ")));
+            }
+            s
+        }
+    };
+    Some((text, span))
+}
+
+fn keyword(k: &str) -> &'static str {
+    match k {
+        "until" => "`until <condition>` — stop the motion at the first motor step the sensor condition holds",
+        "and" | "or" | "not" => "a logical operator (conditions and expressions)",
+        "true" | "false" => "a truth value",
+        _ => "a word of the language",
+    }
+}
+
+/// `dx=`, or the positional value's name.
+fn key(spec: &StatementSpec, p: &ParamSpec) -> String {
+    match spec.positional {
+        Positional::Value(v) if v.name == p.name => format!("{} <value>", spec.name),
+        _ => format!("{}=", p.name),
+    }
+}
+
+fn unit_name(u: Unit) -> &'static str {
+    match u {
+        Unit::Mm => "mm",
+        Unit::Deg => "degrees",
+        Unit::Count => "a count",
+        Unit::Steps => "motor steps",
+        Unit::Plain => "a number",
+        Unit::Celsius => "°C",
+    }
+}
+
+/// One parameter: what it is, its unit and its range.
+fn param_line(spec: &StatementSpec, p: &ParamSpec, profile: &Profile) -> String {
+    let mut parts = vec![unit_name(p.unit).to_string()];
+    let u = p.unit.suffix();
+    if let Some(f) = p.profile_range {
+        let r = f(profile);
+        parts.push(format!(
+            "{}…{}{u} (the profile's limit)",
+            fmt_num(r.0),
+            fmt_num(r.1)
+        ));
+    } else if let Some((lo, hi)) = p.range {
+        parts.push(format!("{}…{}{u}", fmt_num(lo), fmt_num(hi)));
+    }
+    if p.whole {
+        parts.push("whole".into());
+    }
+    if p.nonzero {
+        parts.push("not 0".into());
+    }
+    if spec.one_of.contains(&p.name) {
+        parts.push(format!(
+            "one of {}",
+            spec.one_of
+                .iter()
+                .map(|k| format!("`{k}=`"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
+    format!("{} ({})", p.doc, parts.join(", "))
+}
+
+/// A statement of the table: usage, summary, parameters.
+pub fn statement(spec: &StatementSpec, profile: &Profile) -> String {
+    let mut s = format!(
+        "```arm\n{}\n```\n\n**{}** — {}",
+        spec.usage, spec.name, spec.summary
+    );
+    let mut lines = vec![];
+    match spec.positional {
+        Positional::Word(ws) => lines.push(format!("- {} (required)", words(ws))),
+        Positional::OptWord(ws) => lines.push(format!("- {} (optional)", words(ws))),
+        Positional::Message => lines.push("- the message: any expression".to_string()),
+        Positional::Value(p) => lines.push(format!(
+            "- `<value>`: {}",
+            param_line(spec, &p, profile)
+        )),
+        Positional::None => {}
+    }
+    for p in spec.params {
+        lines.push(format!(
+            "- `{}=`{}: {}",
+            p.name,
+            if p.required { " (required)" } else { "" },
+            param_line(spec, p, profile)
+        ));
+    }
+    if spec.until {
+        lines.push(
+            "- `until <condition>`: stop at the first motor step the sensors say so".into(),
+        );
+    }
+    if spec.bind {
+        lines.push("- `-> name`: keep the result in a variable".into());
+    }
+    if !lines.is_empty() {
+        s.push_str("\n\n");
+        s.push_str(&lines.join("\n"));
+    }
+    s
+}
+
+fn words(ws: &[&str]) -> String {
+    ws.iter()
+        .map(|w| format!("`{w}`"))
+        .collect::<Vec<_>>()
+        .join(" or ")
+}
+
+/// The pose the check computed at a motion on a 0-based line.
+fn pose_here(a: &Analysis, line: usize, offset: usize, arm: &Arm) -> Option<String> {
+    let Some(p) = &a.program else {
+        return Some(
+            "*The arm here*: the check has not run — the script has errors.".to_string(),
+        );
+    };
+    let pc = *a.actions_on_line(line, offset).first()?;
+    let (before, after) = a.pose_at(pc)?;
+    let kind = match &p.code[pc] {
+        crate::compile::instr::Instr::Act(act) => act.kind(),
+        _ => return None,
+    };
+    let moves = !act_is_still(kind);
+    let mut s = String::from("**The arm here** (the check, from home):\n\n");
+    match before {
+        PoseSeen::At(c) => {
+            s.push_str(&format!("- before: {}\n", pose_text(arm, &c)));
+            match after {
+                PoseSeen::At(d) if moves => {
+                    s.push_str(&format!("- after: {}\n", pose_text(arm, &d)));
+                }
+                PoseSeen::Varies if moves => s.push_str(
+                    "- after: depends on the sensors (where the motion stops)\n",
+                ),
+                _ => {}
+            }
+        }
+        PoseSeen::Varies => s.push_str(
+            "- depends on the sensors, or on values known only when the script runs: the check cannot say where the arm is\n",
+        ),
+        PoseSeen::Unreached => {
+            s.push_str("- the check never reaches this statement");
+            match &p.coverage.stopped {
+                Some((l, what)) if *l <= line + 1 => s.push_str(&format!(
+                    ": it followed {what} and stopped at line {l}\n"
+                )),
+                _ => s.push_str(" (no run takes this way)\n"),
+            }
+        }
+    }
+    Some(s.trim_end().to_string())
+}
+
+fn act_is_still(k: lang::Kind) -> bool {
+    matches!(
+        k,
+        lang::Kind::Range | lang::Kind::Speed | lang::Kind::Temperature
+    )
+}
+
+/// X, Z, waist, shoulder, elbow (and the gripper) at step counters.
+pub fn pose_text(arm: &Arm, c: &crate::kinematics::Steps) -> String {
+    let p = arm.pose(c);
+    format!(
+        "X {:.2} mm, Z {:.2} mm; waist {:.2}°, shoulder {:.2}°, elbow {:.2}°; gripper {:.2} mm",
+        p.x, p.z, p.waist, p.shoulder, p.elbow, p.grip_mm
+    )
+}
+
+/// A variable: how it is declared (its line), and where it is set.
+fn var(a: &Analysis, v: &Var, arm: &Arm) -> String {
+    let line_of = |sp: Span| a.text.position(sp.start).line as usize;
+    let mut s = format!("`{}` — ", v.name);
+    let decl = v.declaration();
+    match (&v.decl, decl) {
+        (Some(Decl::Param { default }), _) => {
+            s.push_str(match default {
+                Some(_) => "script parameter, with a default: `--set` may give another value",
+                None => "script parameter without a default: `--set` gives its value (else it is not defined)",
+            });
+        }
+        (Some(Decl::Let), _) => s.push_str("variable"),
+        (Some(Decl::Bind(stmt)), _) => {
+            s.push_str(&format!("the result of `{stmt}`"));
+            if let Some(k) = lang::find(stmt).map(|s| s.kind) {
+                let f = fields::result(k, arm);
+                if !f.is_empty() {
+                    s.push_str(&format!(
+                        ", a map: {}",
+                        f.iter()
+                            .map(|x| format!("`{x}`"))
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ));
+                }
+            }
+        }
+        (Some(Decl::Rhai), _) => s.push_str("variable, set in a `rhai` block"),
+        (None, _) => s.push_str("never declared (`let` it first)"),
+    }
+    if let Some(d) = decl {
+        let l = line_of(d.stmt);
+        s.push_str(&format!(
+            "\n\n```arm\n{}\n```\n\nline {}",
+            a.text.line_text(l).trim(),
+            l + 1
+        ));
+    }
+    let sets: Vec<String> = v
+        .sites
+        .iter()
+        .filter(|x| x.role == Role::Set)
+        .map(|x| (line_of(x.span) + 1).to_string())
+        .collect();
+    if !sets.is_empty() {
+        s.push_str(&format!("; set again on line {}", sets.join(", ")));
+    }
+    s
+}

@@ -1,0 +1,617 @@
+//! The server: the documents the client has open, the lifecycle
+//! (initialize, shutdown, exit), and the dispatch of each request to its
+//! feature. [`Server::handle`] takes one message and queues what to send;
+//! [`serve`] runs it over a byte stream, reading on a thread of its own so
+//! that a burst of edits is analysed once: changes only mark a document,
+//! and it is analysed (and its diagnostics published) when a request needs
+//! it or when no message is waiting.
+//!
+//! Nothing a client sends ends the server but `exit` or the end of the
+//! input: bad frames are answered by the transport, unknown methods with
+//! `MethodNotFound`, bad parameters with `InvalidParams`, requests before
+//! `initialize` with `ServerNotInitialized`, and a handler that panics (a
+//! bug) with `InternalError`.
+
+use super::convert::Text;
+use super::diagnostics;
+use super::document::{self, Analysis};
+use super::format::{self, FORMATTER};
+use super::target::{self, Target};
+use super::transport::{self, Frame};
+use super::{complete, hover, outline, signature, uri};
+use crate::kinematics::Arm;
+use crate::profile::Profile;
+use lsp_server::{ErrorCode, Message, Notification, Request, RequestId, Response, ResponseError};
+use lsp_types::notification::{self as note, Notification as _};
+use lsp_types::request::{self as req, Request as _};
+use lsp_types::*;
+use serde_json::Value;
+use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::io::{BufRead, Write};
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::sync::mpsc;
+
+/// Where the conversation is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum State {
+    /// Before `initialize`.
+    Starting,
+    Running,
+    /// After `shutdown`: only `exit` is left.
+    ShutDown,
+}
+
+/// An open document.
+#[derive(Debug)]
+struct Doc {
+    version: i32,
+    text: String,
+    /// An `.arm` script (a `.rhai` file is kept, not analysed).
+    script: bool,
+    /// `None`: changed since it was last analysed.
+    analysis: Option<Analysis>,
+    /// The diagnostics of `analysis` were sent.
+    published: bool,
+}
+
+/// The language server's state.
+pub struct Server {
+    arm: Arm,
+    docs: HashMap<Uri, Doc>,
+    state: State,
+    exit: Option<i32>,
+    /// Diagnostics on files the scripts `use`: file → script → its list.
+    foreign: HashMap<Uri, BTreeMap<String, Vec<Diagnostic>>>,
+    outbox: Vec<Message>,
+}
+
+type Answer = Result<Value, ResponseError>;
+
+fn error(code: ErrorCode, message: impl Into<String>) -> ResponseError {
+    ResponseError {
+        code: code as i32,
+        message: message.into(),
+        data: None,
+    }
+}
+
+/// The capabilities `initialize` answers with.
+pub fn capabilities() -> ServerCapabilities {
+    ServerCapabilities {
+        position_encoding: Some(PositionEncodingKind::UTF16),
+        text_document_sync: Some(TextDocumentSyncCapability::Options(
+            TextDocumentSyncOptions {
+                open_close: Some(true),
+                change: Some(TextDocumentSyncKind::INCREMENTAL),
+                save: Some(TextDocumentSyncSaveOptions::Supported(true)),
+                ..TextDocumentSyncOptions::default()
+            },
+        )),
+        hover_provider: Some(HoverProviderCapability::Simple(true)),
+        completion_provider: Some(CompletionOptions {
+            trigger_characters: Some(vec![" ".into(), "=".into(), ".".into(), "\"".into()]),
+            ..CompletionOptions::default()
+        }),
+        signature_help_provider: Some(SignatureHelpOptions {
+            trigger_characters: Some(vec![" ".into(), "=".into()]),
+            ..SignatureHelpOptions::default()
+        }),
+        definition_provider: Some(OneOf::Left(true)),
+        references_provider: Some(OneOf::Left(true)),
+        document_symbol_provider: Some(OneOf::Left(true)),
+        document_formatting_provider: FORMATTER.map(|_| OneOf::Left(true)),
+        ..ServerCapabilities::default()
+    }
+}
+
+/// Parameters of a request or notification, or `InvalidParams`.
+fn params<P: serde::de::DeserializeOwned>(v: Value) -> Result<P, ResponseError> {
+    serde_json::from_value(v).map_err(|e| error(ErrorCode::InvalidParams, e.to_string()))
+}
+
+fn json<T: serde::Serialize>(v: T) -> Answer {
+    serde_json::to_value(v).map_err(|e| error(ErrorCode::InternalError, e.to_string()))
+}
+
+impl Server {
+    pub fn new(profile: Profile) -> Server {
+        Server {
+            arm: Arm::new(profile),
+            docs: HashMap::new(),
+            state: State::Starting,
+            exit: None,
+            foreign: HashMap::new(),
+            outbox: vec![],
+        }
+    }
+
+    /// The exit code, once `exit` has come: 0 after `shutdown`, else 1.
+    pub fn exit_code(&self) -> Option<i32> {
+        self.exit
+    }
+
+    /// The messages to send, in order.
+    pub fn take_outbox(&mut self) -> Vec<Message> {
+        std::mem::take(&mut self.outbox)
+    }
+
+    /// Handle one message from the client.
+    pub fn handle(&mut self, msg: Message) {
+        match msg {
+            Message::Request(r) => {
+                let id = r.id.clone();
+                let method = r.method.clone();
+                let answer = catch_unwind(AssertUnwindSafe(|| self.request(r))).unwrap_or_else(
+                    |_| {
+                        Err(error(
+                            ErrorCode::InternalError,
+                            format!("the server failed on `{method}` (a bug: please report it)"),
+                        ))
+                    },
+                );
+                self.answer(id, answer);
+            }
+            Message::Notification(n) => {
+                let method = n.method.clone();
+                if catch_unwind(AssertUnwindSafe(|| self.notification(n))).is_err() {
+                    log(&format!("the server failed on `{method}` (a bug)"));
+                }
+            }
+            // The server sends no requests, so a response answers nothing.
+            Message::Response(_) => {}
+        }
+    }
+
+    /// Analyse every changed script and send its diagnostics.
+    pub fn flush(&mut self) {
+        let uris: Vec<Uri> = self
+            .docs
+            .iter()
+            .filter(|(_, d)| d.script && !(d.published && d.analysis.is_some()))
+            .map(|(u, _)| u.clone())
+            .collect();
+        for u in uris {
+            if catch_unwind(AssertUnwindSafe(|| self.publish(&u))).is_err() {
+                log("the server failed analysing a document (a bug)");
+            }
+        }
+    }
+
+    fn answer(&mut self, id: RequestId, answer: Answer) {
+        self.outbox.push(Message::Response(Response {
+            id,
+            response_result: answer,
+        }));
+    }
+
+    fn notify<N: lsp_types::notification::Notification>(&mut self, params: N::Params) {
+        if let Ok(v) = serde_json::to_value(params) {
+            self.outbox.push(Message::Notification(Notification {
+                method: N::METHOD.to_string(),
+                params: v,
+            }));
+        }
+    }
+
+    fn request(&mut self, r: Request) -> Answer {
+        match (self.state, r.method.as_str()) {
+            (State::Starting, req::Initialize::METHOD) => {
+                let _: InitializeParams = params(r.params)?;
+                self.state = State::Running;
+                json(InitializeResult {
+                    capabilities: capabilities(),
+                    server_info: Some(ServerInfo {
+                        name: "arm".into(),
+                        version: Some(env!("CARGO_PKG_VERSION").into()),
+                    }),
+                })
+            }
+            (State::Starting, _) => Err(error(
+                ErrorCode::ServerNotInitialized,
+                "the server is not initialized: send `initialize` first",
+            )),
+            (State::ShutDown, _) => Err(error(
+                ErrorCode::InvalidRequest,
+                "the server is shut down: only `exit` is left",
+            )),
+            (State::Running, req::Initialize::METHOD) => Err(error(
+                ErrorCode::InvalidRequest,
+                "the server is initialized already",
+            )),
+            (State::Running, req::Shutdown::METHOD) => {
+                self.state = State::ShutDown;
+                Ok(Value::Null)
+            }
+            (State::Running, req::HoverRequest::METHOD) => {
+                let p: HoverParams = params(r.params)?;
+                json(self.hover(p.text_document_position_params))
+            }
+            (State::Running, req::Completion::METHOD) => {
+                let p: CompletionParams = params(r.params)?;
+                json(self.completion(p.text_document_position))
+            }
+            (State::Running, req::SignatureHelpRequest::METHOD) => {
+                let p: SignatureHelpParams = params(r.params)?;
+                json(self.signature(p.text_document_position_params))
+            }
+            (State::Running, req::GotoDefinition::METHOD) => {
+                let p: GotoDefinitionParams = params(r.params)?;
+                json(self.definition(p.text_document_position_params))
+            }
+            (State::Running, req::References::METHOD) => {
+                let p: ReferenceParams = params(r.params)?;
+                json(self.references(p))
+            }
+            (State::Running, req::DocumentSymbolRequest::METHOD) => {
+                let p: DocumentSymbolParams = params(r.params)?;
+                json(
+                    self.with(&p.text_document.uri, |_, a| {
+                        DocumentSymbolResponse::Nested(outline::outline(a))
+                    }),
+                )
+            }
+            (State::Running, req::Formatting::METHOD) => {
+                let p: DocumentFormattingParams = params(r.params)?;
+                self.formatting(&p.text_document.uri)
+            }
+            (State::Running, m) => Err(error(
+                ErrorCode::MethodNotFound,
+                format!("`arm lsp` does not answer `{m}`"),
+            )),
+        }
+    }
+
+    fn notification(&mut self, n: Notification) {
+        if n.method == note::Exit::METHOD {
+            self.exit = Some(if self.state == State::ShutDown { 0 } else { 1 });
+            return;
+        }
+        if self.state != State::Running {
+            return;
+        }
+        let bad = |e: ResponseError| log(&format!("`{}`: {}", n.method, e.message));
+        match n.method.as_str() {
+            note::DidOpenTextDocument::METHOD => {
+                match params::<DidOpenTextDocumentParams>(n.params.clone()) {
+                    Ok(p) => self.open(p.text_document),
+                    Err(e) => bad(e),
+                }
+            }
+            note::DidChangeTextDocument::METHOD => {
+                match params::<DidChangeTextDocumentParams>(n.params.clone()) {
+                    Ok(p) => self.change(p),
+                    Err(e) => bad(e),
+                }
+            }
+            note::DidCloseTextDocument::METHOD => {
+                match params::<DidCloseTextDocumentParams>(n.params.clone()) {
+                    Ok(p) => self.close(&p.text_document.uri),
+                    Err(e) => bad(e),
+                }
+            }
+            note::DidSaveTextDocument::METHOD => {
+                // A saved `.rhai` file may be one a script uses: check again.
+                for d in self.docs.values_mut() {
+                    d.analysis = None;
+                }
+            }
+            _ => {} // `initialized`, `$/cancelRequest`, `$/setTrace`, …
+        }
+    }
+
+    fn open(&mut self, d: TextDocumentItem) {
+        let script = d.language_id != "rhai" && !d.uri.as_str().ends_with(".rhai");
+        self.docs.insert(
+            d.uri,
+            Doc {
+                version: d.version,
+                text: d.text,
+                script,
+                analysis: None,
+                published: false,
+            },
+        );
+    }
+
+    fn change(&mut self, p: DidChangeTextDocumentParams) {
+        let Some(doc) = self.docs.get_mut(&p.text_document.uri) else {
+            log("a change to a document that is not open");
+            return;
+        };
+        for c in p.content_changes {
+            match c.range {
+                None => doc.text = c.text,
+                Some(r) => {
+                    let t = Text::new(std::mem::take(&mut doc.text));
+                    let span = t.span(r);
+                    let mut text = t.text;
+                    text.replace_range(span.start..span.end, &c.text);
+                    doc.text = text;
+                }
+            }
+        }
+        doc.version = p.text_document.version;
+        doc.analysis = None;
+        doc.published = false;
+    }
+
+    fn close(&mut self, u: &Uri) {
+        if self.docs.remove(u).is_some() {
+            self.notify::<note::PublishDiagnostics>(PublishDiagnosticsParams::new(
+                u.clone(),
+                vec![],
+                None,
+            ));
+            self.set_foreign(u, vec![]);
+        }
+    }
+
+    /// Analyse a document if it changed.
+    fn ensure(&mut self, u: &Uri) {
+        let arm = &self.arm;
+        if let Some(d) = self.docs.get_mut(u)
+            && d.script
+            && d.analysis.is_none()
+        {
+            let path = uri::to_path(u);
+            let name = path
+                .as_ref()
+                .map_or_else(|| u.as_str().to_string(), |p| p.display().to_string());
+            d.analysis = Some(document::analyse(&d.text, &name, path.as_deref(), arm));
+            d.published = false;
+        }
+    }
+
+    /// Analyse a document and send its diagnostics.
+    fn publish(&mut self, u: &Uri) {
+        self.ensure(u);
+        let Some(d) = self.docs.get_mut(u) else { return };
+        let Some(a) = &d.analysis else { return };
+        d.published = true;
+        let version = d.version;
+        let p = diagnostics::publish(a);
+        self.notify::<note::PublishDiagnostics>(PublishDiagnosticsParams::new(
+            u.clone(),
+            p.local,
+            Some(version),
+        ));
+        self.set_foreign(u, p.foreign);
+    }
+
+    /// Replace what a script reports on other files, and send each file's
+    /// diagnostics again (those of every open script that uses it).
+    fn set_foreign(&mut self, script: &Uri, items: Vec<(Uri, Diagnostic)>) {
+        let key = script.as_str().to_string();
+        let mut touched: BTreeSet<Uri> = BTreeSet::new();
+        for (u, m) in self.foreign.iter_mut() {
+            if m.remove(&key).is_some() {
+                touched.insert(u.clone());
+            }
+        }
+        for (u, d) in items {
+            touched.insert(u.clone());
+            self.foreign
+                .entry(u)
+                .or_default()
+                .entry(key.clone())
+                .or_default()
+                .push(d);
+        }
+        for u in touched {
+            let all: Vec<Diagnostic> = self
+                .foreign
+                .get(&u)
+                .map(|m| m.values().flatten().cloned().collect())
+                .unwrap_or_default();
+            if all.is_empty() {
+                self.foreign.remove(&u);
+            }
+            self.notify::<note::PublishDiagnostics>(PublishDiagnosticsParams::new(u, all, None));
+        }
+    }
+
+    /// Run a feature on a script's analysis (`None`: not an open script).
+    fn with<T>(&mut self, u: &Uri, f: impl FnOnce(&Arm, &Analysis) -> T) -> Option<T> {
+        self.ensure(u);
+        let a = self.docs.get(u)?.analysis.as_ref()?;
+        Some(f(&self.arm, a))
+    }
+
+    fn hover(&mut self, p: TextDocumentPositionParams) -> Option<Hover> {
+        self.with(&p.text_document.uri, |arm, a| {
+            let offset = a.text.offset(p.position);
+            let (text, span) = hover::hover(a, offset, arm)?;
+            Some(Hover {
+                contents: HoverContents::Markup(MarkupContent {
+                    kind: MarkupKind::Markdown,
+                    value: text,
+                }),
+                range: span.map(|s| a.text.range(s)),
+            })
+        })
+        .flatten()
+    }
+
+    fn completion(&mut self, p: TextDocumentPositionParams) -> Option<CompletionResponse> {
+        self.with(&p.text_document.uri, |arm, a| {
+            let offset = a.text.offset(p.position);
+            CompletionResponse::Array(complete::complete(a, offset, arm))
+        })
+    }
+
+    fn signature(&mut self, p: TextDocumentPositionParams) -> Option<SignatureHelp> {
+        self.with(&p.text_document.uri, |_, a| {
+            let offset = a.text.offset(p.position);
+            let (start, _) = a.text.line_range(a.text.position(offset).line as usize);
+            signature::help(&a.text.text[start..offset.max(start)])
+        })
+        .flatten()
+    }
+
+    fn definition(&mut self, p: TextDocumentPositionParams) -> Option<GotoDefinitionResponse> {
+        let u = p.text_document.uri.clone();
+        self.with(&p.text_document.uri, |_, a| {
+            let offset = a.text.offset(p.position);
+            let locations: Vec<Location> = match target::at(a, offset)? {
+                Target::Var(v) => v
+                    .definitions()
+                    .map(|s| Location::new(u.clone(), a.text.range(s.span)))
+                    .collect(),
+                Target::Function(f) => vec![function_location(a, &u, f)?],
+                Target::Use(us) => {
+                    let file = uri::from_path(us.file.as_deref()?)?;
+                    vec![Location::new(file, Range::default())]
+                }
+                _ => return None,
+            };
+            Some(GotoDefinitionResponse::Array(locations))
+        })
+        .flatten()
+    }
+
+    fn references(&mut self, p: ReferenceParams) -> Option<Vec<Location>> {
+        let pos = p.text_document_position;
+        let u = pos.text_document.uri.clone();
+        let with_decl = p.context.include_declaration;
+        self.with(&pos.text_document.uri, |_, a| {
+            let offset = a.text.offset(pos.position);
+            let here = |s: crate::source::Span| Location::new(u.clone(), a.text.range(s));
+            match target::at(a, offset)? {
+                Target::Var(v) => Some(
+                    v.sites
+                        .iter()
+                        .filter(|s| with_decl || s.role != super::symbols::Role::Declare)
+                        .map(|s| here(s.span))
+                        .collect(),
+                ),
+                Target::Function(f) => {
+                    let mut out: Vec<Location> = vec![];
+                    if with_decl && let Some(l) = function_location(a, &u, f) {
+                        out.push(l);
+                    }
+                    out.extend(
+                        a.symbols
+                            .calls
+                            .iter()
+                            .filter(|c| c.name == f.name)
+                            .map(|c| here(c.span)),
+                    );
+                    Some(out)
+                }
+                _ => None,
+            }
+        })
+        .flatten()
+    }
+
+    fn formatting(&mut self, u: &Uri) -> Answer {
+        let Some(f) = FORMATTER else {
+            return Err(error(
+                ErrorCode::RequestFailed,
+                "formatting is not available in this `arm` yet (`arm fmt` is coming)",
+            ));
+        };
+        let Some(d) = self.docs.get(u) else {
+            return Ok(Value::Null);
+        };
+        let text = Text::new(d.text.as_str());
+        match format::edits(&text, f) {
+            Ok(e) => json(e),
+            Err(e) => Err(error(
+                ErrorCode::RequestFailed,
+                format!("cannot format: {}", diagnostics::message(&e)),
+            )),
+        }
+    }
+}
+
+/// Where a Rhai function is defined: in the script, or in a used file.
+fn function_location(a: &Analysis, doc: &Uri, f: &super::symbols::RhaiFn) -> Option<Location> {
+    match &f.file {
+        None => Some(Location::new(doc.clone(), a.text.range(f.span))),
+        Some(p) => {
+            let text = std::fs::read_to_string(p).ok()?;
+            let t = Text::new(text);
+            Some(Location::new(uri::from_path(p)?, t.range(f.span)))
+        }
+    }
+}
+
+/// A line for the client's log (the server's standard error).
+fn log(msg: &str) {
+    eprintln!("arm lsp: {msg}");
+}
+
+/// Serve a client over a byte stream until `exit` or the end of the input;
+/// the exit code: 0 after `shutdown` and `exit`, 1 otherwise.
+pub fn serve<R, W>(input: R, mut output: W, profile: Profile) -> i32
+where
+    R: BufRead + Send + 'static,
+    W: Write,
+{
+    let (tx, rx) = mpsc::channel::<Frame>();
+    let reader = std::thread::spawn(move || {
+        let mut input = input;
+        loop {
+            match transport::read(&mut input) {
+                Ok(Some(f)) => {
+                    if tx.send(f).is_err() {
+                        return;
+                    }
+                }
+                Ok(None) => return,
+                Err(e) => {
+                    log(&format!("reading the input: {e}"));
+                    return;
+                }
+            }
+        }
+    });
+    let mut server = Server::new(profile);
+    let code = 'run: loop {
+        let Ok(first) = rx.recv() else {
+            // The input ended without `exit`.
+            break 'run if server.state == State::ShutDown { 0 } else { 1 };
+        };
+        let mut batch = vec![first];
+        batch.extend(rx.try_iter());
+        for f in batch {
+            match f {
+                Frame::Message(m) => server.handle(m),
+                Frame::Bad { id, code, message } => {
+                    log(&message);
+                    if transport::write_error(&mut output, &id, code, &message).is_err() {
+                        break 'run 1;
+                    }
+                }
+            }
+            if !send(&mut output, server.take_outbox()) {
+                break 'run 1;
+            }
+            if let Some(c) = server.exit_code() {
+                break 'run c;
+            }
+        }
+        server.flush();
+        if !send(&mut output, server.take_outbox()) {
+            break 'run 1;
+        }
+    };
+    drop(rx);
+    // The reader may be blocked on input that never comes: leave it.
+    if reader.is_finished() {
+        let _ = reader.join();
+    }
+    code
+}
+
+fn send(out: &mut impl Write, messages: Vec<Message>) -> bool {
+    messages.iter().all(|m| transport::write(out, m).is_ok())
+}
+
+/// `arm lsp`: serve on standard input and output.
+pub fn run(profile: Profile) -> i32 {
+    let stdin = std::io::BufReader::new(std::io::stdin());
+    let stdout = std::io::stdout().lock();
+    serve(stdin, stdout, profile)
+}

@@ -1,0 +1,747 @@
+//! `arm lsp` as an editor meets it: a real JSON-RPC conversation over the
+//! server's standard input and output, each message framed with
+//! `Content-Length`. The session of docs/editors.md ("A recorded session")
+//! is the one [`a_recorded_session`] has, message for message: the test
+//! fails when the page and the server differ (`UPDATE_DOCS=1` rewrites the
+//! page's block; read `git diff docs` before keeping it).
+
+use armscript::compile::instr::{Instr, PoseSeen};
+use armscript::compile::{self, Source};
+use armscript::kinematics::Arm;
+use armscript::profile::Profile;
+use serde_json::{Value, json};
+use std::io::{BufRead, BufReader, Write};
+use std::path::Path;
+use std::process::{Child, ChildStdin, Command, Stdio};
+use std::sync::mpsc;
+use std::time::Duration;
+
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+/// How long a test waits for one message.
+const WAIT: Duration = Duration::from_secs(20);
+
+/// A client: the server's process, its input, and its messages.
+struct Client {
+    child: Child,
+    stdin: Option<ChildStdin>,
+    rx: mpsc::Receiver<Value>,
+    next_id: i64,
+    /// Notifications read while waiting for something else.
+    pending: Vec<Value>,
+    /// What went over the wire, for the recorded session.
+    transcript: Vec<String>,
+    recording: bool,
+}
+
+/// Read one `Content-Length` frame; `None` at the end.
+fn read_frame(r: &mut impl BufRead) -> Option<Value> {
+    let mut length = None;
+    loop {
+        let mut line = String::new();
+        if r.read_line(&mut line).ok()? == 0 {
+            return None;
+        }
+        let line = line.trim_end();
+        if line.is_empty() {
+            break;
+        }
+        if let Some(v) = line.strip_prefix("Content-Length: ") {
+            length = v.parse::<usize>().ok();
+        }
+    }
+    let mut body = vec![0; length?];
+    r.read_exact(&mut body).ok()?;
+    serde_json::from_slice(&body).ok()
+}
+
+fn frame(body: &[u8]) -> Vec<u8> {
+    let mut v = format!("Content-Length: {}\r\n\r\n", body.len()).into_bytes();
+    v.extend_from_slice(body);
+    v
+}
+
+/// JSON as the recorded session shows it: a value on one line when it
+/// fits in 96 columns, else one member a line.
+fn show(v: &Value, indent: usize, out: &mut String) {
+    let flat = v.to_string();
+    let pad = "  ".repeat(indent + 1);
+    if indent * 2 + flat.chars().count() <= 96 {
+        out.push_str(&flat);
+        return;
+    }
+    match v {
+        Value::Object(m) => {
+            out.push_str("{\n");
+            for (i, (k, x)) in m.iter().enumerate() {
+                out.push_str(&format!("{pad}{}: ", Value::String(k.clone())));
+                show(x, indent + 1, out);
+                out.push_str(if i + 1 < m.len() { ",\n" } else { "\n" });
+            }
+            out.push_str(&format!("{}}}", "  ".repeat(indent)));
+        }
+        Value::Array(a) => {
+            out.push_str("[\n");
+            for (i, x) in a.iter().enumerate() {
+                out.push_str(&pad);
+                show(x, indent + 1, out);
+                out.push_str(if i + 1 < a.len() { ",\n" } else { "\n" });
+            }
+            out.push_str(&format!("{}]", "  ".repeat(indent)));
+        }
+        _ => out.push_str(&flat),
+    }
+}
+
+/// A script's URI, under the repository.
+fn uri(rel: &str) -> String {
+    format!("file://{ROOT}/{rel}")
+}
+
+impl Client {
+    fn start() -> Client {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_arm"))
+            .arg("lsp")
+            .current_dir(ROOT)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("arm lsp starts");
+        let stdin = child.stdin.take();
+        let stdout = child.stdout.take().unwrap();
+        let (tx, rx) = mpsc::channel();
+        std::thread::spawn(move || {
+            let mut r = BufReader::new(stdout);
+            while let Some(v) = read_frame(&mut r) {
+                if tx.send(v).is_err() {
+                    return;
+                }
+            }
+        });
+        Client {
+            child,
+            stdin,
+            rx,
+            next_id: 0,
+            pending: vec![],
+            transcript: vec![],
+            recording: false,
+        }
+    }
+
+    fn record(&mut self, arrow: &str, what: String, body: &Value) {
+        if self.recording {
+            let mut pretty = String::new();
+            show(body, 0, &mut pretty);
+            let shown = pretty.replace(&format!("file://{ROOT}"), "file:///home/you/armscript");
+            self.transcript.push(format!("{arrow} {what}\n{shown}"));
+        }
+    }
+
+    fn write(&mut self, bytes: &[u8]) {
+        let stdin = self.stdin.as_mut().expect("the input is open");
+        stdin.write_all(bytes).unwrap();
+        stdin.flush().unwrap();
+    }
+
+    fn send(&mut self, v: &Value) {
+        self.write(&frame(v.to_string().as_bytes()));
+    }
+
+    fn notify(&mut self, method: &str, params: Value) {
+        self.record("→", format!("notification {method}"), &params);
+        self.send(&json!({"jsonrpc": "2.0", "method": method, "params": params}));
+    }
+
+    /// The next message from the server.
+    fn next(&mut self) -> Value {
+        self.rx
+            .recv_timeout(WAIT)
+            .expect("the server answers within the wait")
+    }
+
+    /// Send a request and wait for its response (`result`, or `error`).
+    fn request(&mut self, method: &str, params: Value) -> Value {
+        self.next_id += 1;
+        let id = self.next_id;
+        self.record("→", format!("request {id} {method}"), &params);
+        self.send(&json!({"jsonrpc": "2.0", "id": id, "method": method, "params": params}));
+        loop {
+            let m = self.next();
+            if m.get("id") == Some(&json!(id)) {
+                let shown = m.get("result").or(m.get("error")).cloned().unwrap_or_default();
+                self.record("←", format!("response {id}"), &shown);
+                return m;
+            }
+            self.pending.push(m);
+        }
+    }
+
+    fn result(&mut self, method: &str, params: Value) -> Value {
+        let r = self.request(method, params);
+        assert!(r.get("error").is_none(), "{method}: {r}");
+        r["result"].clone()
+    }
+
+    /// Wait for the diagnostics of a document.
+    fn diagnostics(&mut self, uri: &str) -> Vec<Value> {
+        let is_it = |m: &Value| {
+            m["method"] == "textDocument/publishDiagnostics" && m["params"]["uri"] == uri
+        };
+        let m = match self.pending.iter().position(is_it) {
+            Some(i) => self.pending.remove(i),
+            None => loop {
+                let m = self.next();
+                if is_it(&m) {
+                    break m;
+                }
+                self.pending.push(m);
+            },
+        };
+        let params = m["params"].clone();
+        self.record(
+            "←",
+            "notification textDocument/publishDiagnostics".into(),
+            &params,
+        );
+        params["diagnostics"].as_array().cloned().unwrap_or_default()
+    }
+
+    fn initialize(&mut self) -> Value {
+        let r = self.result(
+            "initialize",
+            json!({"processId": null, "rootUri": null, "capabilities": {}}),
+        );
+        self.notify("initialized", json!({}));
+        r
+    }
+
+    fn open(&mut self, uri: &str, text: &str) {
+        self.notify(
+            "textDocument/didOpen",
+            json!({"textDocument": {"uri": uri, "languageId": "armscript", "version": 1, "text": text}}),
+        );
+    }
+
+    fn at(&mut self, method: &str, uri: &str, line: u32, character: u32) -> Value {
+        self.result(
+            method,
+            json!({"textDocument": {"uri": uri}, "position": {"line": line, "character": character}}),
+        )
+    }
+
+    /// `shutdown`, `exit`, and the exit code.
+    fn finish(mut self) -> i32 {
+        assert_eq!(self.result("shutdown", Value::Null), Value::Null);
+        self.notify("exit", Value::Null);
+        self.wait()
+    }
+
+    fn wait(mut self) -> i32 {
+        drop(self.stdin.take());
+        for _ in 0..200 {
+            if let Some(s) = self.child.try_wait().unwrap() {
+                return s.code().unwrap_or(-1);
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        let _ = self.child.kill();
+        panic!("arm lsp did not exit");
+    }
+}
+
+impl Drop for Client {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn hover_text(h: &Value) -> String {
+    h["contents"]["value"].as_str().unwrap_or("").to_string()
+}
+
+fn labels(items: &Value) -> Vec<String> {
+    items
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|i| i["label"].as_str().unwrap().to_string())
+        .collect()
+}
+
+/// The pose text the hover shows at step counters.
+fn pose_line(c: &[i64; 6]) -> String {
+    let arm = Arm::new(Profile::rm101());
+    let p = arm.pose(c);
+    format!(
+        "X {:.2} mm, Z {:.2} mm; waist {:.2}°, shoulder {:.2}°, elbow {:.2}°",
+        p.x, p.z, p.waist, p.shoulder, p.elbow
+    )
+}
+
+/// What the check knows of the pose before and after the motion on a line.
+fn poses_on_line(text: &str, line: usize) -> (PoseSeen, PoseSeen) {
+    let arm = Arm::new(Profile::rm101());
+    let p = compile::compile(&Source::new("x.arm", text), &arm).expect("it checks");
+    let pc = (0..p.code.len())
+        .find(|&pc| matches!(p.code[pc], Instr::Act(_)) && p.line_of(pc) == line)
+        .expect("a motion on the line");
+    (p.coverage.poses[pc], p.coverage.poses[pc + 1])
+}
+
+/// The script of the recorded session: an error, then fixed.
+const SESSION: &str = "# Find the object's top with the light beam.\nhome\nhmove dx=-10 count=4\nvmove down dz=10 until light\n";
+const FIXED: &str = "# Find the object's top with the light beam.\nhome\nhmove dx=-10 count=4\nvmove down dz=10 max=60 until light\n";
+
+#[test]
+fn a_recorded_session() {
+    let doc = uri("scripts/top.arm");
+    let mut c = Client::start();
+    c.recording = true;
+    let init = c.initialize();
+    let caps = &init["capabilities"];
+    for k in [
+        "hoverProvider",
+        "completionProvider",
+        "definitionProvider",
+        "referencesProvider",
+        "documentSymbolProvider",
+        "signatureHelpProvider",
+    ] {
+        assert!(caps.get(k).is_some(), "{k}: {caps}");
+    }
+    // An error: the vertical move has no travel bound.
+    c.open(&doc, SESSION);
+    let d = c.diagnostics(&doc);
+    assert_eq!(d.len(), 1, "{d:?}");
+    assert_eq!(d[0]["code"], "A005");
+    assert_eq!(
+        d[0]["range"],
+        json!({"start": {"line": 3, "character": 0}, "end": {"line": 3, "character": 28}})
+    );
+    let msg = d[0]["message"].as_str().unwrap();
+    assert!(msg.contains("needs a travel bound"), "{msg}");
+    assert!(msg.contains("\nhelp: "), "{msg}");
+    assert!(msg.ends_with("more: `arm explain A005`"), "{msg}");
+    // Fixed: no diagnostics.
+    c.notify(
+        "textDocument/didChange",
+        json!({
+            "textDocument": {"uri": doc, "version": 2},
+            "contentChanges": [{
+                "range": {"start": {"line": 3, "character": 16}, "end": {"line": 3, "character": 16}},
+                "text": " max=60"
+            }]
+        }),
+    );
+    assert!(c.diagnostics(&doc).is_empty());
+    // Hover on the horizontal move: where the arm is, before and after.
+    let h = c.at("textDocument/hover", &doc, 2, 2);
+    let text = hover_text(&h);
+    let (PoseSeen::At(before), PoseSeen::At(after)) = poses_on_line(FIXED, 3) else {
+        panic!("the check knows the pose on line 3")
+    };
+    assert_eq!(before, [0; 6], "home is the start");
+    assert!(text.contains(&format!("before: {}", pose_line(&before))), "{text}");
+    assert!(text.contains(&format!("after: {}", pose_line(&after))), "{text}");
+    // The guarded move: where it stops depends on the sensor.
+    let h = c.at("textDocument/hover", &doc, 3, 2);
+    assert!(hover_text(&h).contains("depends on the sensors"), "{h}");
+    // After `until `: the sensors.
+    let items = c.at("textDocument/completion", &doc, 3, 30);
+    let l = labels(&items);
+    for want in ["light", "clear", "touch", "touch_left", "not"] {
+        assert!(l.contains(&want.to_string()), "{want}: {l:?}");
+    }
+    // A new line, `hmove `: an error again, and what the statement lacks.
+    c.notify(
+        "textDocument/didChange",
+        json!({
+            "textDocument": {"uri": doc, "version": 3},
+            "contentChanges": [{
+                "range": {"start": {"line": 4, "character": 0}, "end": {"line": 4, "character": 0}},
+                "text": "hmove "
+            }]
+        }),
+    );
+    let d = c.diagnostics(&doc);
+    assert_eq!(d.len(), 1, "{d:?}");
+    assert_eq!(d[0]["range"]["start"]["line"], 4);
+    let items = c.at("textDocument/completion", &doc, 4, 6);
+    let l = labels(&items);
+    assert_eq!(l, ["dx=", "count=", "max=", "to=", "z=", "until"], "{items}");
+    assert_eq!(c.finish_recorded(), 0);
+}
+
+impl Client {
+    /// Finish, and compare the transcript with docs/editors.md.
+    fn finish_recorded(mut self) -> i32 {
+        assert_eq!(self.result("shutdown", Value::Null), Value::Null);
+        self.notify("exit", Value::Null);
+        let transcript = self.transcript.join("\n\n");
+        check_session_in_docs(&transcript);
+        self.wait()
+    }
+}
+
+const BEGIN: &str = "<!-- session: written by tests/lsp.rs -->\n```text\n";
+const END: &str = "```\n<!-- /session -->";
+
+fn check_session_in_docs(transcript: &str) {
+    let path = Path::new(ROOT).join("docs/editors.md");
+    let page = std::fs::read_to_string(&path).expect("docs/editors.md");
+    let (head, rest) = page
+        .split_once(BEGIN)
+        .expect("docs/editors.md has the session block");
+    let (shown, tail) = rest.split_once(END).expect("the session block ends");
+    let want = format!("{transcript}\n");
+    if shown != want {
+        if std::env::var_os("UPDATE_DOCS").is_some() {
+            std::fs::write(&path, format!("{head}{BEGIN}{want}{END}{tail}")).unwrap();
+            return;
+        }
+        panic!(
+            "docs/editors.md's recorded session is not what the server says now: UPDATE_DOCS=1 cargo test lsp, then read `git diff docs`"
+        );
+    }
+}
+
+#[test]
+fn hover_on_statements_sensors_variables_and_functions() {
+    let doc = uri("scripts/search_and_grasp_rhai.arm");
+    let text = std::fs::read_to_string(Path::new(ROOT).join("scripts/search_and_grasp_rhai.arm"))
+        .unwrap();
+    let find = |needle: &str| -> (u32, u32) {
+        let at = text.find(needle).unwrap_or_else(|| panic!("{needle}"));
+        let line = text[..at].matches('\n').count() as u32;
+        let col = (at - text[..at].rfind('\n').map_or(0, |i| i + 1)) as u32;
+        (line, col)
+    };
+    let mut c = Client::start();
+    c.initialize();
+    c.open(&doc, &text);
+    assert!(c.diagnostics(&doc).is_empty(), "the script checks");
+    // A statement: its usage, parameters, units and ranges.
+    let (l, ch) = find("sweep from=-60");
+    let h = hover_text(&c.at("textDocument/hover", &doc, l, ch + 1));
+    assert!(h.contains("sweep [from=<deg>] [to=<deg>] step=<deg> [-> name]"), "{h}");
+    assert!(h.contains("`step=` (required)"), "{h}");
+    assert!(h.contains("0.04…90°"), "{h}");
+    // A parameter.
+    let h = hover_text(&c.at("textDocument/hover", &doc, l, ch + 7));
+    assert!(h.contains("`from=`"), "{h}");
+    assert!(h.contains("first waist angle"), "{h}");
+    // A sensor.
+    let (l, ch) = find("until light -> pass");
+    let h = hover_text(&c.at("textDocument/hover", &doc, l, ch + 7));
+    assert!(h.contains("`light` — sensor"), "{h}");
+    assert!(h.contains("the upper light beam between the fingers is blocked"), "{h}");
+    // A variable: its declaration.
+    let (l, ch) = find("to=start");
+    let h = hover_text(&c.at("textDocument/hover", &doc, l, ch + 4));
+    assert!(h.contains("`start` — variable"), "{h}");
+    assert!(h.contains("let start = distance - margin - reach"), "{h}");
+    // A param.
+    let (l, ch) = find("temperature air");
+    let h = hover_text(&c.at("textDocument/hover", &doc, l, ch + 13));
+    assert!(h.contains("script parameter, with a default"), "{h}");
+    // A result: its fields.
+    let (l, ch) = find("wide.profile");
+    let h = hover_text(&c.at("textDocument/hover", &doc, l, ch + 1));
+    assert!(h.contains("the result of `sweep`"), "{h}");
+    assert!(h.contains("`centre`"), "{h}");
+    // A Rhai function of the `use`d file, with its doc comment.
+    let (l, ch) = find("find_edges(wide");
+    let h = hover_text(&c.at("textDocument/hover", &doc, l, ch + 2));
+    assert!(h.contains("fn find_edges(profile, jump_mm)"), "{h}");
+    assert!(h.contains("The object nearest the sensor"), "{h}");
+    assert!(h.contains("`lib/edges.rhai`"), "{h}");
+    // A built-in function.
+    let (l, ch) = find("round(width)");
+    let h = hover_text(&c.at("textDocument/hover", &doc, l, ch + 1));
+    assert!(h.contains("nearest whole number"), "{h}");
+    // A motion after the sweeps: the check cannot say where the arm is.
+    let (l, ch) = find("hmove dx=-10");
+    let h = hover_text(&c.at("textDocument/hover", &doc, l, ch + 1));
+    assert!(h.contains("The arm here"), "{h}");
+    assert!(h.contains("depends on the sensors"), "{h}");
+    // `home` at the start: the check knows it.
+    let (l, _) = find("\nhome\n");
+    let h = hover_text(&c.at("textDocument/hover", &doc, l + 1, 1));
+    assert!(h.contains(&format!("after: {}", pose_line(&[0; 6]))), "{h}");
+    assert_eq!(c.finish(), 0);
+}
+
+#[test]
+fn definition_references_and_symbols() {
+    let doc = uri("scripts/search_and_grasp_rhai.arm");
+    let text = std::fs::read_to_string(Path::new(ROOT).join("scripts/search_and_grasp_rhai.arm"))
+        .unwrap();
+    let pos = |at: usize| -> (u32, u32) {
+        let line = text[..at].matches('\n').count() as u32;
+        let col = (at - text[..at].rfind('\n').map_or(0, |i| i + 1)) as u32;
+        (line, col)
+    };
+    let mut c = Client::start();
+    c.initialize();
+    c.open(&doc, &text);
+    c.diagnostics(&doc);
+    // `reach`: declared once, read once (and named in a string, which is
+    // no use of it).
+    let decl = text.find("let reach").unwrap() + 4;
+    let uses = [text.find("margin - reach").unwrap() + 9];
+    let (l, ch) = pos(uses[0]);
+    let d = c.at("textDocument/definition", &doc, l, ch + 1);
+    let (dl, dch) = pos(decl);
+    assert_eq!(d.as_array().unwrap().len(), 1, "{d}");
+    assert_eq!(d[0]["uri"], doc.as_str());
+    assert_eq!(
+        d[0]["range"],
+        json!({"start": {"line": dl, "character": dch}, "end": {"line": dl, "character": dch + 5}})
+    );
+    let refs = c.result(
+        "textDocument/references",
+        json!({"textDocument": {"uri": doc}, "position": {"line": l, "character": ch},
+               "context": {"includeDeclaration": true}}),
+    );
+    let lines: Vec<u64> = refs
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["range"]["start"]["line"].as_u64().unwrap())
+        .collect();
+    assert_eq!(lines.len(), uses.len() + 1, "{refs}");
+    assert_eq!(lines[0], dl as u64);
+    // `depth`: declared, then set in a branch: both are where it gets a value.
+    let at = text.find("depth = width / 2").unwrap();
+    let (l, ch) = pos(at);
+    let d = c.at("textDocument/definition", &doc, l, ch);
+    assert_eq!(d.as_array().unwrap().len(), 2, "{d}");
+    // A function of the `use`d file: its definition there.
+    let (l, ch) = pos(text.find("find_edges(wide").unwrap());
+    let d = c.at("textDocument/definition", &doc, l, ch);
+    assert_eq!(d[0]["uri"], uri("scripts/lib/edges.rhai").as_str(), "{d}");
+    let lib = std::fs::read_to_string(Path::new(ROOT).join("scripts/lib/edges.rhai")).unwrap();
+    let def_line = lib[..lib.find("fn find_edges").unwrap()].matches('\n').count();
+    assert_eq!(d[0]["range"]["start"]["line"], def_line, "{d}");
+    assert_eq!(d[0]["range"]["start"]["character"], 3, "{d}");
+    let refs = c.result(
+        "textDocument/references",
+        json!({"textDocument": {"uri": doc}, "position": {"line": l, "character": ch},
+               "context": {"includeDeclaration": false}}),
+    );
+    assert_eq!(refs.as_array().unwrap().len(), 2, "two calls: {refs}");
+    // The outline: params, variables, the `use`.
+    let syms = c.result(
+        "textDocument/documentSymbol",
+        json!({"textDocument": {"uri": doc}}),
+    );
+    let names: Vec<&str> = syms
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names[0], "use \"lib/edges.rhai\"", "{names:?}");
+    for want in ["platform", "air", "open", "wide", "local", "top", "pass"] {
+        assert!(names.contains(&want), "{want}: {names:?}");
+    }
+    let platform = syms
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["name"] == "platform")
+        .unwrap();
+    assert_eq!(platform["detail"], "param");
+    assert_eq!(c.finish(), 0);
+}
+
+#[test]
+fn completion_signature_help_and_a_script_being_typed() {
+    let doc = uri("scripts/typing.arm");
+    let mut c = Client::start();
+    c.initialize();
+    // The last line does not parse yet: names before it are still offered.
+    let text = "param h = 40\nlet reach = 12\nsweep step=5 -> s\nvmove up dz=2 max=h + \n";
+    c.open(&doc, text);
+    assert_eq!(c.diagnostics(&doc).len(), 1);
+    let l = labels(&c.at("textDocument/completion", &doc, 3, 22));
+    for want in ["h", "reach", "s", "pose", "round", "light"] {
+        assert!(l.contains(&want.to_string()), "{want}: {l:?}");
+    }
+    // At a statement's start: statements and keywords.
+    let l = labels(&c.at("textDocument/completion", &doc, 4, 0));
+    for want in ["hmove", "vmove", "sweep", "let", "repeat", "reach"] {
+        assert!(l.contains(&want.to_string()), "{want}: {l:?}");
+    }
+    // `vmove `: its words first.
+    c.notify(
+        "textDocument/didChange",
+        json!({"textDocument": {"uri": doc, "version": 2},
+               "contentChanges": [{"text": "sweep step=5 -> s\nvmove \nprint s.\n"}]}),
+    );
+    let l = labels(&c.at("textDocument/completion", &doc, 1, 6));
+    for want in ["up", "down", "dz=", "x=", "until"] {
+        assert!(l.contains(&want.to_string()), "{want}: {l:?}");
+    }
+    // A result's fields.
+    let l = labels(&c.at("textDocument/completion", &doc, 2, 8));
+    for want in ["centre", "profile", "width"] {
+        assert!(l.contains(&want.to_string()), "{want}: {l:?}");
+    }
+    // Signature help: the usage line and the parameter at the cursor.
+    let s = c.at("textDocument/signatureHelp", &doc, 1, 6);
+    let sig = &s["signatures"][0];
+    assert!(sig["label"].as_str().unwrap().starts_with("vmove up|down dz=<mm>"), "{s}");
+    let active = sig["activeParameter"].as_u64().unwrap() as usize;
+    let range = &sig["parameters"][active]["label"];
+    let label = sig["label"].as_str().unwrap();
+    let part = &label[range[0].as_u64().unwrap() as usize..range[1].as_u64().unwrap() as usize];
+    assert_eq!(part, "dz=<mm>", "the required parameter not given yet");
+    assert_eq!(c.finish(), 0);
+}
+
+#[test]
+fn ranges_on_lines_with_non_ascii_text() {
+    let doc = uri("scripts/unicode.arm");
+    let mut c = Client::start();
+    c.initialize();
+    // `é` is one UTF-16 unit and two bytes; `𝑥` two units and four bytes.
+    let text = "print \"é𝑥\"; turn bye=3\n";
+    c.open(&doc, text);
+    let d = c.diagnostics(&doc);
+    assert_eq!(d[0]["code"], "A004", "{d:?}");
+    // `bye` starts after `print "é𝑥"; turn ` = 18 units (20 bytes).
+    assert_eq!(
+        d[0]["range"],
+        json!({"start": {"line": 0, "character": 18}, "end": {"line": 0, "character": 21}})
+    );
+    // The same error as `arm check`: code, message, line and column (in
+    // characters there: 17 before `bye`).
+    let dir = Path::new(ROOT).join("target/lsp-test");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("unicode.arm");
+    std::fs::write(&file, text).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_arm"))
+        .arg("check")
+        .arg(&file)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    let first = err.lines().next().unwrap();
+    let msg = d[0]["message"].as_str().unwrap().lines().next().unwrap();
+    assert_eq!(
+        first,
+        format!("{}:1:18: error[A004]: {msg}", file.display()),
+        "{err}"
+    );
+    // Positions past the end of a line and of the text are clamped.
+    let h = c.at("textDocument/hover", &doc, 0, 400);
+    assert!(h.is_null() || h.is_object(), "{h}");
+    let h = c.at("textDocument/hover", &doc, 90, 0);
+    assert!(h.is_null(), "{h}");
+    assert_eq!(c.finish(), 0);
+}
+
+#[test]
+fn bad_input_is_answered_not_fatal() {
+    let mut c = Client::start();
+    // Before `initialize`: refused.
+    let r = c.request("textDocument/hover", json!({}));
+    assert_eq!(r["error"]["code"], -32002, "{r}");
+    c.initialize();
+    // Not JSON, not UTF-8, not a message: parse errors with id null.
+    c.write(&frame(b"{oops"));
+    let m = c.next();
+    assert_eq!(m["error"]["code"], -32700, "{m}");
+    assert_eq!(m["id"], Value::Null);
+    c.write(&frame(&[0xc3, 0x28, 0xff]));
+    assert_eq!(c.next()["error"]["code"], -32700);
+    c.write(&frame(b"[1, 2, 3]"));
+    assert_eq!(c.next()["error"]["code"], -32600);
+    // An unknown method, bad parameters.
+    let r = c.request("textDocument/teleport", json!({}));
+    assert_eq!(r["error"]["code"], -32601, "{r}");
+    let r = c.request("textDocument/hover", json!({"textDocument": 5}));
+    assert_eq!(r["error"]["code"], -32602, "{r}");
+    // A document that is not open: nothing to say.
+    let r = c.at("textDocument/hover", &uri("nowhere.arm"), 0, 0);
+    assert!(r.is_null(), "{r}");
+    // A change to a document that was never opened, a bad notification.
+    c.notify(
+        "textDocument/didChange",
+        json!({"textDocument": {"uri": uri("nowhere.arm"), "version": 2}, "contentChanges": [{"text": "x"}]}),
+    );
+    c.notify("textDocument/didOpen", json!({"textDocument": 1}));
+    // Still serving.
+    let doc = uri("scripts/ok.arm");
+    c.open(&doc, "home\n");
+    assert!(c.diagnostics(&doc).is_empty());
+    // A range past the end of the text in an edit is clamped.
+    c.notify(
+        "textDocument/didChange",
+        json!({"textDocument": {"uri": doc, "version": 2},
+               "contentChanges": [{"range": {"start": {"line": 40, "character": 3}, "end": {"line": 99, "character": 0}}, "text": "turn 5\n"}]}),
+    );
+    assert!(c.diagnostics(&doc).is_empty());
+    // Formatting is not advertised yet, and says so.
+    let r = c.request(
+        "textDocument/formatting",
+        json!({"textDocument": {"uri": doc}, "options": {"tabSize": 2, "insertSpaces": true}}),
+    );
+    assert!(r.get("error").is_some() || r["result"].is_array(), "{r}");
+    assert_eq!(c.finish(), 0);
+}
+
+#[test]
+fn exit_without_shutdown_is_code_1() {
+    let mut c = Client::start();
+    c.initialize();
+    c.notify("exit", Value::Null);
+    assert_eq!(c.wait(), 1);
+    // The end of the input after `shutdown` is a clean end.
+    let mut c = Client::start();
+    c.initialize();
+    assert_eq!(c.result("shutdown", Value::Null), Value::Null);
+    let r = c.request("textDocument/hover", json!({}));
+    assert_eq!(r["error"]["code"], -32600, "after shutdown: {r}");
+    assert_eq!(c.wait(), 0);
+}
+
+#[test]
+fn errors_in_a_used_file_are_shown_on_it_and_at_the_use() {
+    let dir = Path::new(ROOT).join("target/lsp-test/use");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("bad.rhai"), "fn f(a) {\n  a +\n}\n").unwrap();
+    let script = format!("file://{}/main.arm", dir.display());
+    let lib = format!("file://{}/bad.rhai", dir.display());
+    let mut c = Client::start();
+    c.initialize();
+    c.open(&script, "home\nuse \"bad.rhai\"\nprint f(1)\n");
+    let on_script = c.diagnostics(&script);
+    assert_eq!(on_script.len(), 1, "{on_script:?}");
+    assert_eq!(on_script[0]["code"], "A017");
+    assert_eq!(on_script[0]["range"]["start"]["line"], 1, "at the `use`");
+    assert!(
+        on_script[0]["message"]
+            .as_str()
+            .unwrap()
+            .starts_with(&format!("in {}/bad.rhai:", dir.display())),
+        "{on_script:?}"
+    );
+    assert_eq!(
+        on_script[0]["relatedInformation"][0]["location"]["uri"],
+        lib.as_str()
+    );
+    let on_lib = c.diagnostics(&lib);
+    assert_eq!(on_lib.len(), 1, "{on_lib:?}");
+    // Fixed: both are cleared.
+    c.notify(
+        "textDocument/didChange",
+        json!({"textDocument": {"uri": script, "version": 2}, "contentChanges": [{"text": "home\n"}]}),
+    );
+    assert!(c.diagnostics(&script).is_empty());
+    assert!(c.diagnostics(&lib).is_empty());
+    assert_eq!(c.finish(), 0);
+}
