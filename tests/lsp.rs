@@ -427,7 +427,7 @@ fn hover_on_statements_sensors_variables_and_functions() {
     let h = hover_text(&c.at("textDocument/hover", &doc, l, ch + 1));
     assert!(h.contains("sweep [from=<deg>] [to=<deg>] step=<deg> [-> name]"), "{h}");
     assert!(h.contains("`step=` (required)"), "{h}");
-    assert!(h.contains("0.04…90°"), "{h}");
+    assert!(h.contains("(degrees, 0.04…90)"), "{h}");
     // A parameter.
     let h = hover_text(&c.at("textDocument/hover", &doc, l, ch + 7));
     assert!(h.contains("`from=`"), "{h}");

@@ -144,17 +144,17 @@ fn unit_name(u: Unit) -> &'static str {
 
 /// One parameter: what it is, its unit and its range.
 fn param_line(spec: &StatementSpec, p: &ParamSpec, profile: &Profile) -> String {
+    // The unit named first, the range in it.
     let mut parts = vec![unit_name(p.unit).to_string()];
-    let u = p.unit.suffix();
     if let Some(f) = p.profile_range {
         let r = f(profile);
         parts.push(format!(
-            "{}…{}{u} (the profile's limit)",
+            "{}…{} (the profile's limit)",
             fmt_num(r.0),
             fmt_num(r.1)
         ));
     } else if let Some((lo, hi)) = p.range {
-        parts.push(format!("{}…{}{u}", fmt_num(lo), fmt_num(hi)));
+        parts.push(format!("{}…{}", fmt_num(lo), fmt_num(hi)));
     }
     if p.whole {
         parts.push("whole".into());
