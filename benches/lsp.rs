@@ -112,9 +112,18 @@ fn grasp_script(c: &mut Criterion) {
     change(&mut s, &u, 2, &typed);
     let items = request(&mut s, "textDocument/completion", at(&u, last, 6));
     assert!(items.to_string().contains("\"dx=\""), "{items}");
-    c.bench_function("lsp: completion after `hmove ` (117-line Rhai script)", |b| {
-        b.iter(|| request(&mut s, "textDocument/completion", black_box(at(&u, last, 6))))
-    });
+    c.bench_function(
+        "lsp: completion after `hmove ` (117-line Rhai script)",
+        |b| {
+            b.iter(|| {
+                request(
+                    &mut s,
+                    "textDocument/completion",
+                    black_box(at(&u, last, 6)),
+                )
+            })
+        },
+    );
     // The first answer after an edit: the check runs again first.
     let mut version = 3;
     c.bench_function("lsp: change, then hover (117-line Rhai script)", |b| {
@@ -147,20 +156,26 @@ fn big_script(c: &mut Criterion) {
     });
     // With an error on its last line: the check runs to it, and the list
     // of errors is asked for too (`compile::diagnostics`).
-    let broken = format!("{}hmove dx=5\n", text.strip_suffix("# padding\n").expect("padding"));
+    let broken = format!(
+        "{}hmove dx=5\n",
+        text.strip_suffix("# padding\n").expect("padding")
+    );
     assert_eq!(broken.lines().count(), 1000);
-    c.bench_function("lsp: re-check a 1000-line script with an error on change", |b| {
-        b.iter(|| {
-            version += 1;
-            change(&mut s, &u, version, black_box(&broken));
-            s.flush();
-            let out = s.take_outbox();
-            let Some(Message::Notification(n)) = out.last() else {
-                panic!("diagnostics")
-            };
-            assert_eq!(n.params["diagnostics"].as_array().map(Vec::len), Some(1));
-        })
-    });
+    c.bench_function(
+        "lsp: re-check a 1000-line script with an error on change",
+        |b| {
+            b.iter(|| {
+                version += 1;
+                change(&mut s, &u, version, black_box(&broken));
+                s.flush();
+                let out = s.take_outbox();
+                let Some(Message::Notification(n)) = out.last() else {
+                    panic!("diagnostics")
+                };
+                assert_eq!(n.params["diagnostics"].as_array().map(Vec::len), Some(1));
+            })
+        },
+    );
 }
 
 criterion_group! {

@@ -169,7 +169,11 @@ impl Client {
         loop {
             let m = self.next();
             if m.get("id") == Some(&json!(id)) {
-                let shown = m.get("result").or(m.get("error")).cloned().unwrap_or_default();
+                let shown = m
+                    .get("result")
+                    .or(m.get("error"))
+                    .cloned()
+                    .unwrap_or_default();
                 self.record("←", format!("response {id}"), &shown);
                 return m;
             }
@@ -204,7 +208,10 @@ impl Client {
             "notification textDocument/publishDiagnostics".into(),
             &params,
         );
-        params["diagnostics"].as_array().cloned().unwrap_or_default()
+        params["diagnostics"]
+            .as_array()
+            .cloned()
+            .unwrap_or_default()
     }
 
     fn initialize(&mut self) -> Value {
@@ -343,8 +350,14 @@ fn a_recorded_session() {
         panic!("the check knows the pose on line 3")
     };
     assert_eq!(before, [0; 6], "home is the start");
-    assert!(text.contains(&format!("before: {}", pose_line(&before))), "{text}");
-    assert!(text.contains(&format!("after: {}", pose_line(&after))), "{text}");
+    assert!(
+        text.contains(&format!("before: {}", pose_line(&before))),
+        "{text}"
+    );
+    assert!(
+        text.contains(&format!("after: {}", pose_line(&after))),
+        "{text}"
+    );
     // The guarded move: where it stops depends on the sensor.
     let h = c.at("textDocument/hover", &doc, 3, 2);
     assert!(hover_text(&h).contains("depends on the sensors"), "{h}");
@@ -370,7 +383,11 @@ fn a_recorded_session() {
     assert_eq!(d[0]["range"]["start"]["line"], 4);
     let items = c.at("textDocument/completion", &doc, 4, 6);
     let l = labels(&items);
-    assert_eq!(l, ["dx=", "count=", "max=", "to=", "z=", "until"], "{items}");
+    assert_eq!(
+        l,
+        ["dx=", "count=", "max=", "to=", "z=", "until"],
+        "{items}"
+    );
     assert_eq!(c.finish_recorded(), 0);
 }
 
@@ -410,8 +427,8 @@ fn check_session_in_docs(transcript: &str) {
 #[test]
 fn hover_on_statements_sensors_variables_and_functions() {
     let doc = uri("scripts/search_and_grasp_rhai.arm");
-    let text = std::fs::read_to_string(Path::new(ROOT).join("scripts/search_and_grasp_rhai.arm"))
-        .unwrap();
+    let text =
+        std::fs::read_to_string(Path::new(ROOT).join("scripts/search_and_grasp_rhai.arm")).unwrap();
     let find = |needle: &str| -> (u32, u32) {
         let at = text.find(needle).unwrap_or_else(|| panic!("{needle}"));
         let line = text[..at].matches('\n').count() as u32;
@@ -425,7 +442,10 @@ fn hover_on_statements_sensors_variables_and_functions() {
     // A statement: its usage, parameters, units and ranges.
     let (l, ch) = find("sweep from=-60");
     let h = hover_text(&c.at("textDocument/hover", &doc, l, ch + 1));
-    assert!(h.contains("sweep [from=<deg>] [to=<deg>] step=<deg> [-> name]"), "{h}");
+    assert!(
+        h.contains("sweep [from=<deg>] [to=<deg>] step=<deg> [-> name]"),
+        "{h}"
+    );
     assert!(h.contains("`step=` (required)"), "{h}");
     assert!(h.contains("(degrees, 0.04…90)"), "{h}");
     // A parameter.
@@ -436,7 +456,10 @@ fn hover_on_statements_sensors_variables_and_functions() {
     let (l, ch) = find("until light -> pass");
     let h = hover_text(&c.at("textDocument/hover", &doc, l, ch + 7));
     assert!(h.contains("`light` — sensor"), "{h}");
-    assert!(h.contains("the upper light beam between the fingers is blocked"), "{h}");
+    assert!(
+        h.contains("the upper light beam between the fingers is blocked"),
+        "{h}"
+    );
     // A variable: its declaration.
     let (l, ch) = find("to=start");
     let h = hover_text(&c.at("textDocument/hover", &doc, l, ch + 4));
@@ -476,8 +499,8 @@ fn hover_on_statements_sensors_variables_and_functions() {
 #[test]
 fn definition_references_and_symbols() {
     let doc = uri("scripts/search_and_grasp_rhai.arm");
-    let text = std::fs::read_to_string(Path::new(ROOT).join("scripts/search_and_grasp_rhai.arm"))
-        .unwrap();
+    let text =
+        std::fs::read_to_string(Path::new(ROOT).join("scripts/search_and_grasp_rhai.arm")).unwrap();
     let pos = |at: usize| -> (u32, u32) {
         let line = text[..at].matches('\n').count() as u32;
         let col = (at - text[..at].rfind('\n').map_or(0, |i| i + 1)) as u32;
@@ -523,7 +546,9 @@ fn definition_references_and_symbols() {
     let d = c.at("textDocument/definition", &doc, l, ch);
     assert_eq!(d[0]["uri"], uri("scripts/lib/edges.rhai").as_str(), "{d}");
     let lib = std::fs::read_to_string(Path::new(ROOT).join("scripts/lib/edges.rhai")).unwrap();
-    let def_line = lib[..lib.find("fn find_edges").unwrap()].matches('\n').count();
+    let def_line = lib[..lib.find("fn find_edges").unwrap()]
+        .matches('\n')
+        .count();
     assert_eq!(d[0]["range"]["start"]["line"], def_line, "{d}");
     assert_eq!(d[0]["range"]["start"]["character"], 3, "{d}");
     let refs = c.result(
@@ -593,7 +618,13 @@ fn completion_signature_help_and_a_script_being_typed() {
     // Signature help: the usage line and the parameter at the cursor.
     let s = c.at("textDocument/signatureHelp", &doc, 1, 6);
     let sig = &s["signatures"][0];
-    assert!(sig["label"].as_str().unwrap().starts_with("vmove up|down dz=<mm>"), "{s}");
+    assert!(
+        sig["label"]
+            .as_str()
+            .unwrap()
+            .starts_with("vmove up|down dz=<mm>"),
+        "{s}"
+    );
     let active = sig["activeParameter"].as_u64().unwrap() as usize;
     let range = &sig["parameters"][active]["label"];
     let label = sig["label"].as_str().unwrap();

@@ -91,7 +91,12 @@ fn statement_start(a: &Analysis, offset: usize) -> Vec<CompletionItem> {
     }
     // `name = …` sets a variable declared before.
     for v in a.symbols.declared_before(offset) {
-        let mut i = item(&v.name, CompletionItemKind::VARIABLE, "set it: name = …", "");
+        let mut i = item(
+            &v.name,
+            CompletionItemKind::VARIABLE,
+            "set it: name = …",
+            "",
+        );
         i.insert_text = Some(format!("{} = ", v.name));
         out.push(i);
     }

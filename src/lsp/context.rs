@@ -40,7 +40,9 @@ impl Typing {
             }
             i += 1;
         }
-        let fragment = line_before[start.min(line_before.len())..].trim_start().to_string();
+        let fragment = line_before[start.min(line_before.len())..]
+            .trim_start()
+            .to_string();
         let mut words: Vec<String> = fragment.split_whitespace().map(str::to_string).collect();
         let partial = if fragment.is_empty() || fragment.ends_with(char::is_whitespace) {
             words.push(String::new());
@@ -62,10 +64,7 @@ impl Typing {
     /// given too.
     pub fn read_line(before: &str, after: &str) -> Typing {
         let mut t = Typing::read(before);
-        let rest = after
-            .split([';', '{', '#', '"'])
-            .next()
-            .unwrap_or("");
+        let rest = after.split([';', '{', '#', '"']).next().unwrap_or("");
         // The rest of the word being typed is not a word of its own.
         let rest = if t.partial.is_empty() {
             rest
@@ -104,13 +103,15 @@ impl Typing {
 
     /// Whether the statement has `until` (before or after the cursor).
     pub fn has_until(&self) -> bool {
-        self.before().iter().chain(&self.after).any(|w| w == "until")
+        self.before()
+            .iter()
+            .chain(&self.after)
+            .any(|w| w == "until")
     }
 
     /// After `until`: the cursor is in the condition.
     pub fn in_condition(&self) -> bool {
-        self.before().iter().any(|w| w == "until")
-            && !self.before().iter().any(|w| w == "->")
+        self.before().iter().any(|w| w == "until") && !self.before().iter().any(|w| w == "->")
     }
 
     /// The key of a `key=value` being typed, and what follows `=`.

@@ -15,8 +15,8 @@ use super::uri;
 use crate::diag::Error;
 use crate::source::Span;
 use lsp_types::{
-    Diagnostic, DiagnosticRelatedInformation, DiagnosticSeverity, Location, NumberOrString,
-    Range, Uri,
+    Diagnostic, DiagnosticRelatedInformation, DiagnosticSeverity, Location, NumberOrString, Range,
+    Uri,
 };
 use std::path::Path;
 
@@ -73,7 +73,11 @@ pub fn publish(a: &Analysis) -> Published {
             .symbols
             .uses
             .iter()
-            .find(|u| u.file.as_deref().is_some_and(|f| same_file(f, Path::new(name))))
+            .find(|u| {
+                u.file
+                    .as_deref()
+                    .is_some_and(|f| same_file(f, Path::new(name)))
+            })
             .map_or(Span::default(), |u| u.stmt);
         let mut d = diagnostic(
             a.text.range(at),
@@ -106,8 +110,7 @@ fn is_this(a: &Analysis, name: &str) -> bool {
 }
 
 fn same_file(a: &Path, b: &Path) -> bool {
-    a == b
-        || matches!((a.canonicalize(), b.canonicalize()), (Ok(x), Ok(y)) if x == y)
+    a == b || matches!((a.canonicalize(), b.canonicalize()), (Ok(x), Ok(y)) if x == y)
 }
 
 #[cfg(test)]

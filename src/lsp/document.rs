@@ -144,9 +144,10 @@ impl Analysis {
             for s in level {
                 if contains(s.span, offset) {
                     out.push(s);
-                    if let Some(inner) = children(s).into_iter().find(|b| {
-                        b.iter().any(|x| contains(x.span, offset))
-                    }) {
+                    if let Some(inner) = children(s)
+                        .into_iter()
+                        .find(|b| b.iter().any(|x| contains(x.span, offset)))
+                    {
                         level = inner;
                         continue 'down;
                     }

@@ -63,10 +63,16 @@ pub fn hover(a: &Analysis, offset: usize, arm: &Arm) -> Option<(String, Option<S
             let args = match b.2 {
                 Some(1) => "x".to_string(),
                 Some(2) => "a, b".to_string(),
-                Some(n) => (1..=n).map(|i| format!("x{i}")).collect::<Vec<_>>().join(", "),
+                Some(n) => (1..=n)
+                    .map(|i| format!("x{i}"))
+                    .collect::<Vec<_>>()
+                    .join(", "),
                 None => "x, …".to_string(),
             };
-            format!("```arm\n{}({args})\n```\n\nBuilt-in function: {}.", b.1, b.3)
+            format!(
+                "```arm\n{}({args})\n```\n\nBuilt-in function: {}.",
+                b.1, b.3
+            )
         }
         Target::Function(f) => {
             let mut s = format!("```rhai\nfn {}({})\n```\n\n", f.name, f.params.join(", "));
@@ -116,7 +122,9 @@ pub fn hover(a: &Analysis, offset: usize, arm: &Arm) -> Option<(String, Option<S
 
 fn keyword(k: &str) -> &'static str {
     match k {
-        "until" => "`until <condition>` — stop the motion at the first motor step the sensor condition holds",
+        "until" => {
+            "`until <condition>` — stop the motion at the first motor step the sensor condition holds"
+        }
         "and" | "or" | "not" => "a logical operator (conditions and expressions)",
         "true" | "false" => "a truth value",
         _ => "a word of the language",
@@ -186,10 +194,9 @@ pub fn statement(spec: &StatementSpec, profile: &Profile) -> String {
         Positional::Word(ws) => lines.push(format!("- {} (required)", words(ws))),
         Positional::OptWord(ws) => lines.push(format!("- {} (optional)", words(ws))),
         Positional::Message => lines.push("- the message: any expression".to_string()),
-        Positional::Value(p) => lines.push(format!(
-            "- `<value>`: {}",
-            param_line(spec, &p, profile)
-        )),
+        Positional::Value(p) => {
+            lines.push(format!("- `<value>`: {}", param_line(spec, &p, profile)))
+        }
         Positional::None => {}
     }
     for p in spec.params {
@@ -201,9 +208,7 @@ pub fn statement(spec: &StatementSpec, profile: &Profile) -> String {
         ));
     }
     if spec.until {
-        lines.push(
-            "- `until <condition>`: stop at the first motor step the sensors say so".into(),
-        );
+        lines.push("- `until <condition>`: stop at the first motor step the sensors say so".into());
     }
     if spec.bind {
         lines.push("- `-> name`: keep the result in a variable".into());
@@ -225,9 +230,7 @@ fn words(ws: &[&str]) -> String {
 /// The pose the check computed at a motion on a 0-based line.
 fn pose_here(a: &Analysis, line: usize, offset: usize, arm: &Arm) -> Option<String> {
     let Some(p) = &a.program else {
-        return Some(
-            "*The arm here*: the check has not run — the script has errors.".to_string(),
-        );
+        return Some("*The arm here*: the check has not run — the script has errors.".to_string());
     };
     let pc = *a.actions_on_line(line, offset).first()?;
     let (before, after) = a.pose_at(pc)?;

@@ -61,13 +61,29 @@ pub fn outline(a: &Analysis) -> Vec<DocumentSymbol> {
             .filter(|f| f.file.is_none() && inside(f.span))
             .map(|f| {
                 let detail = format!("fn {}({})", f.name, f.params.join(", "));
-                let sym = symbol(a, &f.name, detail, SymbolKind::FUNCTION, f.span, f.span, vec![]);
+                let sym = symbol(
+                    a,
+                    &f.name,
+                    detail,
+                    SymbolKind::FUNCTION,
+                    f.span,
+                    f.span,
+                    vec![],
+                );
                 (f.span.start, sym)
             })
             .collect();
         for v in s.vars.iter().filter(|v| v.decl == Some(Decl::Rhai)) {
             if let Some(d) = v.declaration().filter(|d| inside(d.span)) {
-                let sym = symbol(a, &v.name, "let".into(), SymbolKind::VARIABLE, d.span, d.span, vec![]);
+                let sym = symbol(
+                    a,
+                    &v.name,
+                    "let".into(),
+                    SymbolKind::VARIABLE,
+                    d.span,
+                    d.span,
+                    vec![],
+                );
                 fns.push((d.span.start, sym));
             }
         }

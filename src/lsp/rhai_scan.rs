@@ -156,16 +156,17 @@ mod tests {
     fn words_skip_strings_and_comments() {
         let code = "let a = \"b c\"; // d\n/* e */ f(g) { h }";
         let w: Vec<(&str, usize)> = words(code).iter().map(|w| (w.text, w.depth)).collect();
+        assert_eq!(w, [("let", 0), ("a", 0), ("f", 0), ("g", 0), ("h", 1)]);
         assert_eq!(
-            w,
-            [("let", 0), ("a", 0), ("f", 0), ("g", 0), ("h", 1)]
+            top_lets("let x = 1; fn f() { let y = 2; }"),
+            [("x".into(), 4)]
         );
-        assert_eq!(top_lets("let x = 1; fn f() { let y = 2; }"), [("x".into(), 4)]);
     }
 
     #[test]
     fn functions_with_params_and_docs() {
-        let code = "// not this\n\n/// Twice a.\n/// Really.\nfn twice(a) { a * 2 }\nfn pair( a , b ) { }";
+        let code =
+            "// not this\n\n/// Twice a.\n/// Really.\nfn twice(a) { a * 2 }\nfn pair( a , b ) { }";
         let f = functions(code);
         assert_eq!(f.len(), 2);
         assert_eq!(f[0].name, "twice");

@@ -26,7 +26,7 @@ use lsp_types::notification::{self as note, Notification as _};
 use lsp_types::request::{self as req, Request as _};
 use lsp_types::*;
 use serde_json::Value;
-use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::collections::{BTreeMap, HashMap};
 use std::io::{BufRead, Write};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::mpsc;
@@ -44,6 +44,7 @@ enum State {
 /// An open document.
 #[derive(Debug)]
 struct Doc {
+    uri: Uri,
     version: i32,
     text: String,
     /// An `.arm` script (a `.rhai` file is kept, not analysed).
@@ -57,11 +58,12 @@ struct Doc {
 /// The language server's state.
 pub struct Server {
     arm: Arm,
-    docs: HashMap<Uri, Doc>,
+    /// By URI (as text: `Uri` caches inside, so it is no key).
+    docs: HashMap<String, Doc>,
     state: State,
     exit: Option<i32>,
     /// Diagnostics on files the scripts `use`: file → script → its list.
-    foreign: HashMap<Uri, BTreeMap<String, Vec<Diagnostic>>>,
+    foreign: HashMap<String, (Uri, BTreeMap<String, Vec<Diagnostic>>)>,
     outbox: Vec<Message>,
 }
 
@@ -141,14 +143,13 @@ impl Server {
             Message::Request(r) => {
                 let id = r.id.clone();
                 let method = r.method.clone();
-                let answer = catch_unwind(AssertUnwindSafe(|| self.request(r))).unwrap_or_else(
-                    |_| {
+                let answer =
+                    catch_unwind(AssertUnwindSafe(|| self.request(r))).unwrap_or_else(|_| {
                         Err(error(
                             ErrorCode::InternalError,
                             format!("the server failed on `{method}` (a bug: please report it)"),
                         ))
-                    },
-                );
+                    });
                 self.answer(id, answer);
             }
             Message::Notification(n) => {
@@ -166,9 +167,9 @@ impl Server {
     pub fn flush(&mut self) {
         let uris: Vec<Uri> = self
             .docs
-            .iter()
-            .filter(|(_, d)| d.script && !(d.published && d.analysis.is_some()))
-            .map(|(u, _)| u.clone())
+            .values()
+            .filter(|d| d.script && !(d.published && d.analysis.is_some()))
+            .map(|d| d.uri.clone())
             .collect();
         for u in uris {
             if catch_unwind(AssertUnwindSafe(|| self.publish(&u))).is_err() {
@@ -244,11 +245,9 @@ impl Server {
             }
             (State::Running, req::DocumentSymbolRequest::METHOD) => {
                 let p: DocumentSymbolParams = params(r.params)?;
-                json(
-                    self.with(&p.text_document.uri, |_, a| {
-                        DocumentSymbolResponse::Nested(outline::outline(a))
-                    }),
-                )
+                json(self.with(&p.text_document.uri, |_, a| {
+                    DocumentSymbolResponse::Nested(outline::outline(a))
+                }))
             }
             (State::Running, req::Formatting::METHOD) => {
                 let p: DocumentFormattingParams = params(r.params)?;
@@ -302,8 +301,9 @@ impl Server {
     fn open(&mut self, d: TextDocumentItem) {
         let script = d.language_id != "rhai" && !d.uri.as_str().ends_with(".rhai");
         self.docs.insert(
-            d.uri,
+            d.uri.as_str().to_string(),
             Doc {
+                uri: d.uri,
                 version: d.version,
                 text: d.text,
                 script,
@@ -314,7 +314,7 @@ impl Server {
     }
 
     fn change(&mut self, p: DidChangeTextDocumentParams) {
-        let Some(doc) = self.docs.get_mut(&p.text_document.uri) else {
+        let Some(doc) = self.docs.get_mut(p.text_document.uri.as_str()) else {
             log("a change to a document that is not open");
             return;
         };
@@ -336,7 +336,7 @@ impl Server {
     }
 
     fn close(&mut self, u: &Uri) {
-        if self.docs.remove(u).is_some() {
+        if self.docs.remove(u.as_str()).is_some() {
             self.notify::<note::PublishDiagnostics>(PublishDiagnosticsParams::new(
                 u.clone(),
                 vec![],
@@ -349,7 +349,7 @@ impl Server {
     /// Analyse a document if it changed.
     fn ensure(&mut self, u: &Uri) {
         let arm = &self.arm;
-        if let Some(d) = self.docs.get_mut(u)
+        if let Some(d) = self.docs.get_mut(u.as_str())
             && d.script
             && d.analysis.is_none()
         {
@@ -365,7 +365,9 @@ impl Server {
     /// Analyse a document and send its diagnostics.
     fn publish(&mut self, u: &Uri) {
         self.ensure(u);
-        let Some(d) = self.docs.get_mut(u) else { return };
+        let Some(d) = self.docs.get_mut(u.as_str()) else {
+            return;
+        };
         let Some(a) = &d.analysis else { return };
         d.published = true;
         let version = d.version;
@@ -382,29 +384,31 @@ impl Server {
     /// diagnostics again (those of every open script that uses it).
     fn set_foreign(&mut self, script: &Uri, items: Vec<(Uri, Diagnostic)>) {
         let key = script.as_str().to_string();
-        let mut touched: BTreeSet<Uri> = BTreeSet::new();
-        for (u, m) in self.foreign.iter_mut() {
+        let mut touched: BTreeMap<String, Uri> = BTreeMap::new();
+        for (k, (u, m)) in self.foreign.iter_mut() {
             if m.remove(&key).is_some() {
-                touched.insert(u.clone());
+                touched.insert(k.clone(), u.clone());
             }
         }
         for (u, d) in items {
-            touched.insert(u.clone());
+            let k = u.as_str().to_string();
+            touched.insert(k.clone(), u.clone());
             self.foreign
-                .entry(u)
-                .or_default()
+                .entry(k)
+                .or_insert_with(|| (u, BTreeMap::new()))
+                .1
                 .entry(key.clone())
                 .or_default()
                 .push(d);
         }
-        for u in touched {
+        for (k, u) in touched {
             let all: Vec<Diagnostic> = self
                 .foreign
-                .get(&u)
-                .map(|m| m.values().flatten().cloned().collect())
+                .get(&k)
+                .map(|(_, m)| m.values().flatten().cloned().collect())
                 .unwrap_or_default();
             if all.is_empty() {
-                self.foreign.remove(&u);
+                self.foreign.remove(&k);
             }
             self.notify::<note::PublishDiagnostics>(PublishDiagnosticsParams::new(u, all, None));
         }
@@ -413,7 +417,7 @@ impl Server {
     /// Run a feature on a script's analysis (`None`: not an open script).
     fn with<T>(&mut self, u: &Uri, f: impl FnOnce(&Arm, &Analysis) -> T) -> Option<T> {
         self.ensure(u);
-        let a = self.docs.get(u)?.analysis.as_ref()?;
+        let a = self.docs.get(u.as_str())?.analysis.as_ref()?;
         Some(f(&self.arm, a))
     }
 
@@ -511,7 +515,7 @@ impl Server {
                 "formatting is not available in this `arm` yet (`arm fmt` is coming)",
             ));
         };
-        let Some(d) = self.docs.get(u) else {
+        let Some(d) = self.docs.get(u.as_str()) else {
             return Ok(Value::Null);
         };
         let text = Text::new(d.text.as_str());
@@ -571,7 +575,11 @@ where
     let code = 'run: loop {
         let Ok(first) = rx.recv() else {
             // The input ended without `exit`.
-            break 'run if server.state == State::ShutDown { 0 } else { 1 };
+            break 'run if server.state == State::ShutDown {
+                0
+            } else {
+                1
+            };
         };
         let mut batch = vec![first];
         batch.extend(rx.try_iter());

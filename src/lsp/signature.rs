@@ -75,14 +75,11 @@ pub fn help(line_before: &str) -> Option<SignatureHelp> {
         Some("until".into())
     } else if let Some((k, _)) = t.value_of() {
         Some(k.to_string())
-    } else if let Some(p) = spec
-        .params
-        .iter()
-        .find(|p| p.required && !given.contains(&p.name))
-    {
-        Some(p.name.to_string())
     } else {
-        None
+        spec.params
+            .iter()
+            .find(|p| p.required && !given.contains(&p.name))
+            .map(|p| p.name.to_string())
     };
     let active = active_name.and_then(|n| parts.iter().position(|(name, _)| *name == n));
     let parameters = parts
@@ -121,7 +118,11 @@ mod tests {
         for spec in lang::STATEMENTS {
             let p = parts(spec);
             // `turn`'s usage shows `by=` only (`turn 10` is `to=`).
-            for param in spec.params.iter().filter(|x| spec.usage.contains(&format!("{}=", x.name))) {
+            for param in spec
+                .params
+                .iter()
+                .filter(|x| spec.usage.contains(&format!("{}=", x.name)))
+            {
                 let (_, r) = p
                     .iter()
                     .find(|(n, _)| n == param.name)
@@ -156,7 +157,10 @@ mod tests {
         else {
             panic!()
         };
-        assert_eq!(&sig.label[r[0] as usize..r[1] as usize], "until <condition>");
+        assert_eq!(
+            &sig.label[r[0] as usize..r[1] as usize],
+            "until <condition>"
+        );
         assert!(help("let x = ").is_some());
         assert!(help("").is_none());
     }

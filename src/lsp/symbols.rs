@@ -23,7 +23,9 @@ use std::path::{Path, PathBuf};
 /// How a variable is declared.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Decl {
-    Param { default: Option<Span> },
+    Param {
+        default: Option<Span>,
+    },
     Let,
     /// `-> name` of a statement of the table.
     Bind(&'static str),

@@ -80,19 +80,19 @@ pub fn at(a: &Analysis, offset: usize) -> Option<Target<'_>> {
                         return Some(Target::Statement { spec, stmt: s.span });
                     }
                     for n in &c.named {
-                        if contains(n.key.span, offset) || contains(n.value.span, offset) {
-                            if let Some(param) = spec.param(&n.key.name) {
-                                if contains(n.value.span, offset)
-                                    && let Some(t) = simple(a, w)
-                                {
-                                    return Some(t);
-                                }
-                                return Some(Target::Param {
-                                    spec,
-                                    param,
-                                    stmt: s.span,
-                                });
+                        let on_value = contains(n.value.span, offset);
+                        if (contains(n.key.span, offset) || on_value)
+                            && let Some(param) = spec.param(&n.key.name)
+                        {
+                            // A sensor or function in the value: that.
+                            if on_value && let Some(t) = simple(a, w) {
+                                return Some(t);
                             }
+                            return Some(Target::Param {
+                                spec,
+                                param,
+                                stmt: s.span,
+                            });
                         }
                     }
                     if let (Positional::Word(ws) | Positional::OptWord(ws), Some(first)) =
@@ -123,9 +123,7 @@ pub fn at(a: &Analysis, offset: usize) -> Option<Target<'_>> {
             }
             StmtKind::Rhai(_) => {
                 // A call of a script's function inside a block.
-                return w
-                    .and_then(|w| a.symbols.function(w))
-                    .map(Target::Function);
+                return w.and_then(|w| a.symbols.function(w)).map(Target::Function);
             }
             _ => {}
         }

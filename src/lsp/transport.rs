@@ -121,8 +121,8 @@ pub fn parse(body: &[u8]) -> Frame {
     };
     let id = value.get("id").cloned().unwrap_or(Value::Null);
     // A JSON-RPC id is a number or a string; lsp-server takes 32-bit ones.
-    let id_ok = matches!(&id, Value::String(_))
-        || id.as_i64().is_some_and(|n| i32::try_from(n).is_ok());
+    let id_ok =
+        matches!(&id, Value::String(_)) || id.as_i64().is_some_and(|n| i32::try_from(n).is_ok());
     if !value.is_object() || (value.get("id").is_some() && !id_ok) {
         let id = if id_ok { id } else { Value::Null };
         return bad(id, ErrorCode::InvalidRequest, "not a JSON-RPC message");
@@ -143,7 +143,12 @@ pub fn write(w: &mut impl Write, m: &Message) -> io::Result<()> {
 }
 
 /// Write an error answer with an id that lsp-server cannot hold (`null`).
-pub fn write_error(w: &mut impl Write, id: &Value, code: ErrorCode, message: &str) -> io::Result<()> {
+pub fn write_error(
+    w: &mut impl Write,
+    id: &Value,
+    code: ErrorCode,
+    message: &str,
+) -> io::Result<()> {
     let body = serde_json::json!({
         "jsonrpc": "2.0",
         "id": id,
@@ -186,13 +191,35 @@ mod tests {
         let f = frames(&input);
         assert_eq!(f.len(), 7, "{f:?}");
         assert!(matches!(&f[0], Frame::Message(Message::Request(r)) if r.method == "shutdown"));
-        assert!(matches!(&f[1], Frame::Bad { code: ErrorCode::ParseError, .. }));
-        assert!(matches!(&f[2], Frame::Bad { code: ErrorCode::ParseError, .. }));
-        assert!(matches!(&f[3], Frame::Bad { code: ErrorCode::InvalidRequest, .. }));
-        assert!(
-            matches!(&f[4], Frame::Bad { code: ErrorCode::InvalidRequest, id, .. } if id == 7)
-        );
-        assert!(matches!(&f[5], Frame::Bad { code: ErrorCode::ParseError, .. }));
+        assert!(matches!(
+            &f[1],
+            Frame::Bad {
+                code: ErrorCode::ParseError,
+                ..
+            }
+        ));
+        assert!(matches!(
+            &f[2],
+            Frame::Bad {
+                code: ErrorCode::ParseError,
+                ..
+            }
+        ));
+        assert!(matches!(
+            &f[3],
+            Frame::Bad {
+                code: ErrorCode::InvalidRequest,
+                ..
+            }
+        ));
+        assert!(matches!(&f[4], Frame::Bad { code: ErrorCode::InvalidRequest, id, .. } if id == 7));
+        assert!(matches!(
+            &f[5],
+            Frame::Bad {
+                code: ErrorCode::ParseError,
+                ..
+            }
+        ));
         assert!(matches!(&f[6], Frame::Message(Message::Notification(n)) if n.method == "exit"));
     }
 

@@ -29,7 +29,10 @@ pub fn to_path(uri: &Uri) -> Option<PathBuf> {
     {
         let text = String::from_utf8(bytes).ok()?;
         // `/C:/x` on Windows.
-        let text = text.strip_prefix('/').filter(|t| t.get(1..2) == Some(":")).unwrap_or(&text);
+        let text = text
+            .strip_prefix('/')
+            .filter(|t| t.get(1..2) == Some(":"))
+            .unwrap_or(&text);
         Some(PathBuf::from(text))
     }
 }
