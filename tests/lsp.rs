@@ -298,8 +298,9 @@ fn poses_on_line(text: &str, line: usize) -> (PoseSeen, PoseSeen) {
 }
 
 /// The script of the recorded session: an error, then fixed.
-const SESSION: &str = "# Find the object's top with the light beam.\nhome\nhmove dx=-10 count=4\nvmove down dz=10 until light\n";
-const FIXED: &str = "# Find the object's top with the light beam.\nhome\nhmove dx=-10 count=4\nvmove down dz=10 max=60 until light\n";
+/// (Two spaces in `hmove`'s line, for the formatter to take out.)
+const SESSION: &str = "# Find the object's top with the light beam.\nhome\nhmove dx=-10  count=4\nvmove down dz=10 until light\n";
+const FIXED: &str = "# Find the object's top with the light beam.\nhome\nhmove dx=-10  count=4\nvmove down dz=10 max=60 until light\n";
 
 #[test]
 fn a_recorded_session() {
@@ -361,6 +362,14 @@ fn a_recorded_session() {
     // The guarded move: where it stops depends on the sensor.
     let h = c.at("textDocument/hover", &doc, 3, 2);
     assert!(hover_text(&h).contains("depends on the sensors"), "{h}");
+    // Formatting, once the server has `arm fmt`'s formatter: one edit.
+    if caps.get("documentFormattingProvider").is_some() {
+        let edits = c.result(
+            "textDocument/formatting",
+            json!({"textDocument": {"uri": doc}, "options": {"tabSize": 2, "insertSpaces": true}}),
+        );
+        assert_eq!(edits.as_array().map(Vec::len), Some(1), "{edits}");
+    }
     // After `until `: the sensors.
     let items = c.at("textDocument/completion", &doc, 3, 30);
     let l = labels(&items);

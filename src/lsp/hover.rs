@@ -234,11 +234,15 @@ fn pose_here(a: &Analysis, line: usize, offset: usize, arm: &Arm) -> Option<Stri
     };
     let pc = *a.actions_on_line(line, offset).first()?;
     let (before, after) = a.pose_at(pc)?;
-    let kind = match &p.code[pc] {
-        crate::compile::instr::Instr::Act(act) => act.kind(),
-        _ => return None,
+    use crate::compile::instr::{Action, Grip, Instr};
+    let Instr::Act(act) = &p.code[pc] else {
+        return None;
     };
-    let moves = !act_is_still(kind);
+    let moves = !act_is_still(act.kind());
+    let guarded = matches!(
+        act,
+        Action::Line { guard: Some(_), .. } | Action::Grip(Grip::Close { .. })
+    );
     let mut s = String::from("**The arm here** (the check, from home):\n\n");
     match before {
         PoseSeen::At(c) => {
@@ -247,8 +251,11 @@ fn pose_here(a: &Analysis, line: usize, offset: usize, arm: &Arm) -> Option<Stri
                 PoseSeen::At(d) if moves => {
                     s.push_str(&format!("- after: {}\n", pose_text(arm, &d)));
                 }
-                PoseSeen::Varies if moves => s.push_str(
+                PoseSeen::Varies if moves && guarded => s.push_str(
                     "- after: depends on the sensors (where the motion stops)\n",
+                ),
+                PoseSeen::Varies if moves => s.push_str(
+                    "- after: depends on values known only when the script runs\n",
                 ),
                 _ => {}
             }
@@ -334,4 +341,46 @@ fn var(a: &Analysis, v: &Var, arm: &Arm) -> String {
         s.push_str(&format!("; set again on line {}", sets.join(", ")));
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lsp::document::analyse;
+
+    fn hover_at(text: &str, needle: &str) -> String {
+        let arm = Arm::new(Profile::rm101());
+        let a = analyse(text, "x.arm", None, &arm);
+        let at = text.find(needle).expect(needle);
+        hover(&a, at, &arm).map(|h| h.0).unwrap_or_default()
+    }
+
+    #[test]
+    fn the_pose_known_unknown_unreached_and_not_checked() {
+        let h = hover_at("home\nturn 10\n", "turn");
+        assert!(h.contains("- before: X "), "{h}");
+        assert!(h.contains("- after: X "), "{h}");
+        assert!(h.contains("waist 10.00°"), "{h}");
+        let h = hover_at("if false {\n  turn 10\n}\n", "turn");
+        assert!(h.contains("never reaches this statement"), "{h}");
+        let h = hover_at("param a\nturn a\n", "turn");
+        assert!(h.contains("known only when the script runs"), "{h}");
+        let h = hover_at("turn 10\nhmove dx=5\n", "turn");
+        assert!(h.contains("the check has not run"), "{h}");
+        // A statement that does not move: no "after".
+        let h = hover_at("home\nrange -> r\n", "range");
+        assert!(h.contains("- before: ") && !h.contains("- after: "), "{h}");
+    }
+
+    #[test]
+    fn parameters_words_keywords_and_the_profiles_range() {
+        let h = hover_at("speed 10\n", "10");
+        assert!(h.contains("the profile's limit"), "{h}");
+        let h = hover_at("home\nvmove down dz=5 count=1\n", "down");
+        assert!(h.contains("`down` — a word of `vmove`"), "{h}");
+        let h = hover_at("let a = 1\nrepeat 2 { print a }\n", "repeat");
+        assert!(h.contains("repeat <n> { … }"), "{h}");
+        let h = hover_at("print pose.x\n", "pose");
+        assert!(h.contains("`tip_x`"), "{h}");
+    }
 }

@@ -197,7 +197,10 @@ impl Server {
     fn request(&mut self, r: Request) -> Answer {
         match (self.state, r.method.as_str()) {
             (State::Starting, req::Initialize::METHOD) => {
-                let _: InitializeParams = params(r.params)?;
+                // Nothing in the client's parameters changes the answer, so
+                // none of them is refused: a client with a field of its own
+                // still gets a server.
+                drop(r.params);
                 self.state = State::Running;
                 json(InitializeResult {
                     capabilities: capabilities(),
@@ -541,9 +544,10 @@ fn function_location(a: &Analysis, doc: &Uri, f: &super::symbols::RhaiFn) -> Opt
     }
 }
 
-/// A line for the client's log (the server's standard error).
+/// A line for the client's log (the server's standard error; if that is
+/// closed, the line is lost, and nothing else happens).
 fn log(msg: &str) {
-    eprintln!("arm lsp: {msg}");
+    let _ = writeln!(std::io::stderr(), "arm lsp: {msg}");
 }
 
 /// Serve a client over a byte stream until `exit` or the end of the input;
@@ -622,4 +626,67 @@ pub fn run(profile: Profile) -> i32 {
     let stdin = std::io::BufReader::new(std::io::stdin());
     let stdout = std::io::stdout().lock();
     serve(stdin, stdout, profile)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn formatting_is_advertised_once_there_is_a_formatter() {
+        assert_eq!(
+            capabilities().document_formatting_provider.is_some(),
+            FORMATTER.is_some()
+        );
+    }
+
+    #[test]
+    fn a_panicking_handler_is_an_internal_error_not_the_end() {
+        let mut s = Server::new(Profile::rm101());
+        s.handle(Message::Request(Request {
+            id: 1.into(),
+            method: "initialize".into(),
+            params: Value::Null,
+        }));
+        assert_eq!(s.state, State::Running);
+        // A change whose range is garbage, then a request: answered.
+        s.handle(Message::Notification(Notification {
+            method: "textDocument/didOpen".into(),
+            params: serde_json::json!({"textDocument": {"uri": "file:///x.arm",
+                "languageId": "armscript", "version": 1, "text": "h\u{e9}\nturn 5"}}),
+        }));
+        s.handle(Message::Notification(Notification {
+            method: "textDocument/didChange".into(),
+            params: serde_json::json!({"textDocument": {"uri": "file:///x.arm", "version": 2},
+                "contentChanges": [{"range": {"start": {"line": 0, "character": 2},
+                    "end": {"line": 0, "character": 1}}, "text": "ome"}]}),
+        }));
+        s.take_outbox();
+        for method in [
+            "textDocument/hover",
+            "textDocument/completion",
+            "textDocument/signatureHelp",
+            "textDocument/definition",
+        ] {
+            for (line, character) in [(0, 0), (0, 1), (0, 2), (1, 9), (7, 7), (0, u32::MAX)] {
+                s.handle(Message::Request(Request {
+                    id: 2.into(),
+                    method: method.into(),
+                    params: serde_json::json!({"textDocument": {"uri": "file:///x.arm"},
+                        "position": {"line": line, "character": character}}),
+                }));
+                let out = s.take_outbox();
+                let Some(Message::Response(r)) = out.last() else {
+                    panic!("{method}: no answer")
+                };
+                assert!(
+                    r.response_result.is_ok(),
+                    "{method} {line}:{character}: {r:?}"
+                );
+            }
+        }
+        s.flush();
+        let d = s.docs.get("file:///x.arm").unwrap();
+        assert_eq!(d.text, "home\nturn 5");
+    }
 }
