@@ -167,9 +167,17 @@ fn load(s: &Script) -> Result<(Source, Profile), Error> {
     Ok((read_script(&s.file)?, load_profile(s.profile.as_deref())?))
 }
 
-/// `arm check`: parse, compile and check; says how far the check followed.
+/// `arm check`: parse, compile and check; every independent error at once
+/// (the exit code is the first's), or how far the check followed.
 pub fn check(s: &Script) -> Result<String, Error> {
     let (src, profile) = load(s)?;
+    let mut errors = runtime::check_all(&src, &profile)
+        .into_iter()
+        .map(|e| in_script(e, &src));
+    if let Some(mut first) = errors.next() {
+        first.more = errors.collect();
+        return Err(first);
+    }
     let p = runtime::check(&src, &profile).map_err(|e| in_script(e, &src))?;
     let mut out = format!("{}: ok\n", src.name);
     if let Some((line, what)) = &p.coverage.stopped {

@@ -42,6 +42,9 @@ pub struct Error {
     /// Runtime errors: where the arm stands and what it last sensed.
     pub note: Option<String>,
     pub file: Option<(String, String)>,
+    /// Errors found after this one, shown with it (`arm check` shows every
+    /// independent error of a script at once).
+    pub more: Vec<Error>,
 }
 
 impl Error {
@@ -55,6 +58,7 @@ impl Error {
             help: None,
             note: None,
             file: None,
+            more: vec![],
         }
     }
     pub fn script(code: Code, message: impl Into<String>, span: Span) -> Error {
@@ -261,8 +265,17 @@ impl miette::Diagnostic for Rendered<'_> {
 }
 
 /// Render an error: a `file:line:col: error[code]: message` line for tools,
-/// then the source line with a caret and the help (miette, no colour).
+/// then the source line with a caret and the help (miette, no colour); then
+/// the errors found after it, each the same way.
 pub fn render(err: &Error, file: &str, src: &str) -> String {
+    let mut out = render_one(err, file, src);
+    for e in &err.more {
+        out.push_str(&render(e, file, src));
+    }
+    out
+}
+
+fn render_one(err: &Error, file: &str, src: &str) -> String {
     let (file, src) = match &err.file {
         Some((f, s)) => (f.as_str(), s.as_str()),
         None => (file, src),

@@ -257,3 +257,25 @@ fn the_check_tells_the_pose_before_each_statement() {
     assert_eq!(at_line(5), PoseSeen::Varies);
     assert_eq!(at_line(7), PoseSeen::Unreached, "a branch that never runs");
 }
+
+#[test]
+fn every_error_at_once_up_to_twenty_in_order() {
+    let text: String = (0..30)
+        .map(|i| format!("turn {}\nhmov dx={i}\n", i))
+        .collect();
+    let src = Source::new("t.arm", text.as_str());
+    let ctx = Context {
+        start: Some([0; 6]),
+        ..Context::default()
+    };
+    let errors = compile::diagnostics(&src, &Arm::new(Profile::rm101()), &ctx);
+    assert_eq!(errors.len(), compile::MAX_ERRORS);
+    let lines: Vec<usize> = errors
+        .iter()
+        .map(|e| armscript::source::line_col(&text, e.span.unwrap().start).0)
+        .collect();
+    assert_eq!(lines, (0..20).map(|i| 2 * i + 2).collect::<Vec<_>>());
+    // The first is the one `compile` stops at.
+    let first = compile::compile_in(&src, &Arm::new(Profile::rm101()), &ctx).unwrap_err();
+    assert_eq!(first, errors[0]);
+}

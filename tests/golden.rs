@@ -107,16 +107,20 @@ fn errors() {
                 return;
             }
         };
+        let errors = runtime::check_all(&src, &Profile::rm101());
         let rendered = match runtime::check(&src, &Profile::rm101()) {
             Err(e) => {
-                teaches(&src.name, &e);
-                format!(
-                    "exit {}\n{}",
-                    e.phase.exit_code(),
-                    diag::render(&e, &src.name, &src.text)
-                )
+                // The first of all the errors is the one a run stops at.
+                assert_eq!(errors.first(), Some(&e), "{}", src.name);
+                let mut text = format!("exit {}\n", e.phase.exit_code());
+                for e in &errors {
+                    teaches(&src.name, e);
+                    text.push_str(&diag::render(e, &src.name, &src.text));
+                }
+                text
             }
             Ok(program) => {
+                assert!(errors.is_empty(), "{}: {errors:?}", src.name);
                 let r = runtime::run_sim(&program, Box::new(world_for(path)), opts());
                 let e = r
                     .error

@@ -46,7 +46,7 @@ pub enum Known {
 }
 
 /// Where the program is and what the check knows there.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 struct State {
     pc: usize,
     slots: Vec<Known>,
@@ -108,10 +108,11 @@ impl State {
     }
 }
 
-/// What one instruction leads to.
+/// What one instruction leads to: on, or also a second way (the state of
+/// the taken branch; the state stepped is the other), or the path's end.
 enum Next {
-    Go(State),
-    Fork(State, State),
+    Go,
+    Fork(State),
     End,
 }
 
@@ -135,16 +136,37 @@ struct Checker<'a> {
     loops: HashMap<usize, Vec<State>>,
     poses: Vec<PoseSeen>,
     stopped: Option<(usize, String)>,
+    /// Errors found, and how many to find before stopping.
+    errors: Vec<Error>,
+    cap: usize,
 }
 
 /// Check a program from a start pose (`None`: unknown, as on a real arm
-/// before its journal is read), with what is known of each slot at the start.
+/// before its journal is read), with what is known of each slot at the
+/// start; the first error ends it.
 pub fn check(
     program: &Program,
     arm: &Arm,
     start: Option<Steps>,
     slots: Vec<Known>,
 ) -> Result<Coverage, Error> {
+    let (coverage, mut errors) = check_all(program, arm, start, slots, 1);
+    match errors.is_empty() {
+        true => Ok(coverage),
+        false => Err(errors.remove(0)),
+    }
+}
+
+/// As [`check`], going on past an error (what the statement would have
+/// given becomes unknown, so nothing follows from the error itself) to
+/// find up to `cap` errors, in source order.
+pub fn check_all(
+    program: &Program,
+    arm: &Arm,
+    start: Option<Steps>,
+    slots: Vec<Known>,
+    cap: usize,
+) -> (Coverage, Vec<Error>) {
     let mut c = Checker {
         program,
         arm,
@@ -154,6 +176,8 @@ pub fn check(
         loops: HashMap::new(),
         poses: vec![PoseSeen::Unreached; program.code.len()],
         stopped: None,
+        errors: vec![],
+        cap: cap.max(1),
     };
     let first = State {
         pc: 0,
@@ -161,45 +185,132 @@ pub fn check(
         stack: vec![],
         pose: start.map_or([None; 6], |s| s.map(Some)),
     };
-    let mut work = vec![first];
-    while let Some(mut st) = work.pop() {
-        loop {
-            if c.steps >= MAX_STEPS || c.planned >= MAX_PLANNED {
-                let what = if c.planned >= MAX_PLANNED {
-                    format!("{MAX_PLANNED} planned increments")
-                } else {
-                    format!("{MAX_STEPS} instructions")
-                };
-                c.stopped = Some((program.line_of(st.pc), what));
-                return Ok(Coverage {
-                    stopped: c.stopped,
-                    poses: c.poses,
-                });
-            }
-            c.steps += 1;
-            match c.step(st)? {
-                Next::Go(s) => st = s,
-                Next::End => break,
-                Next::Fork(taken, fall) => {
-                    // The branch point is the instruction both came from.
-                    let at = fall.pc - 1;
-                    let (a, b) = match c.fork(at, taken, fall) {
-                        Some(pair) => pair,
-                        None => break,
+    c.explore(first);
+    let mut errors = std::mem::take(&mut c.errors);
+    errors.sort_by_key(|e| e.span.map(|s| s.start));
+    (
+        Coverage {
+            stopped: c.stopped,
+            poses: c.poses,
+        },
+        errors,
+    )
+}
+
+impl Checker<'_> {
+    /// Follow every path from a state, until the paths end, the budget is
+    /// spent or enough errors are found.
+    fn explore(&mut self, first: State) {
+        let mut work = vec![first];
+        while let Some(mut st) = work.pop() {
+            loop {
+                if self.steps >= MAX_STEPS || self.planned >= MAX_PLANNED {
+                    let what = if self.planned >= MAX_PLANNED {
+                        format!("{MAX_PLANNED} planned increments")
+                    } else {
+                        format!("{MAX_STEPS} instructions")
                     };
-                    work.push(a);
-                    st = b;
+                    self.stopped = Some((self.program.line_of(st.pc), what));
+                    return;
+                }
+                self.steps += 1;
+                let pc = st.pc;
+                let next = match self.step(&mut st) {
+                    Ok(next) => next,
+                    Err(e) => {
+                        if !self.errors.contains(&e) {
+                            self.errors.push(e);
+                        }
+                        if self.errors.len() >= self.cap {
+                            return;
+                        }
+                        self.recover(pc, &mut st)
+                    }
+                };
+                match next {
+                    Next::Go => {}
+                    Next::End => break,
+                    Next::Fork(taken) => {
+                        // The branch point is the instruction both came from.
+                        let fall = std::mem::take(&mut st);
+                        match self.fork(pc, taken, fall) {
+                            Some((a, b)) => {
+                                work.push(a);
+                                st = b;
+                            }
+                            None => break,
+                        }
+                    }
                 }
             }
         }
     }
-    Ok(Coverage {
-        stopped: c.stopped,
-        poses: c.poses,
-    })
-}
 
-impl Checker<'_> {
+    /// After an error at `pc`: go on as if the instruction had given
+    /// something unknown (its operands are off the stack already).
+    fn recover(&self, pc: usize, st: &mut State) -> Next {
+        st.pc = pc + 1;
+        let Some(instr) = self.program.code.get(pc) else {
+            return Next::End;
+        };
+        match instr {
+            Instr::Neg
+            | Instr::Not
+            | Instr::Binary(_)
+            | Instr::Call(..)
+            | Instr::Field(_)
+            | Instr::Index
+            | Instr::MakeList(_) => {
+                st.stack.push(Known::Unknown);
+                Next::Go
+            }
+            // A condition of the wrong kind: either way may follow.
+            Instr::JumpIfFalse(t) => {
+                let mut taken = st.clone();
+                taken.pc = *t;
+                Next::Fork(taken)
+            }
+            Instr::JumpIfFalseKeep(t) | Instr::JumpIfTrueKeep(t) => {
+                let mut taken = st.clone();
+                taken.pc = *t;
+                st.pop();
+                Next::Fork(taken)
+            }
+            Instr::Act(a) => {
+                st.forget(a.may_move());
+                if let Some(b) = a.bind() {
+                    st.slots[b as usize] = Known::Unknown;
+                }
+                match a {
+                    Action::Line {
+                        guard: Some(_),
+                        on_miss: Some(t),
+                        ..
+                    } => {
+                        let mut taken = st.clone();
+                        taken.pc = *t;
+                        Next::Fork(taken)
+                    }
+                    _ => Next::Go,
+                }
+            }
+            Instr::Push(_)
+            | Instr::Load(_)
+            | Instr::Store(_)
+            | Instr::Pop
+            | Instr::CallRhai(..)
+            | Instr::Rhai(_)
+            | Instr::Defined(_)
+            | Instr::Sense(_)
+            | Instr::Pose
+            | Instr::Jump(_)
+            | Instr::Print(_)
+            | Instr::Report(_)
+            | Instr::Fail
+            | Instr::Halt => Next::Go,
+        }
+    }
+
     /// Both ways from an undecided branch, or `None` if this state adds
     /// nothing to what was followed from there already.
     fn fork(&mut self, at: usize, taken: State, fall: State) -> Option<(State, State)> {
@@ -232,7 +343,7 @@ impl Checker<'_> {
         self.program.error_at(pc, p, Phase::Script)
     }
 
-    fn step(&mut self, mut st: State) -> Result<Next, Error> {
+    fn step(&mut self, st: &mut State) -> Result<Next, Error> {
         let pc = st.pc;
         let Some(instr) = self.program.code.get(pc) else {
             return Ok(Next::End);
@@ -272,7 +383,7 @@ impl Checker<'_> {
                 st.stack.push(v);
             }
             Instr::Call(f, n) => {
-                let args = split(&mut st, *n as usize);
+                let args = split(st, *n as usize);
                 let v = match known_all(args) {
                     Some(args) => apply(self, ops::builtin(*f, &args))?,
                     None => Known::Unknown,
@@ -280,7 +391,7 @@ impl Checker<'_> {
                 st.stack.push(v);
             }
             Instr::CallRhai(_, n) => {
-                split(&mut st, *n as usize);
+                split(st, *n as usize);
                 st.stack.push(Known::Unknown);
                 // Rhai may move the arm (`arm("…")`).
                 st.forget(Motors::ALL);
@@ -310,7 +421,7 @@ impl Checker<'_> {
                 st.stack.push(r);
             }
             Instr::MakeList(n) => {
-                let items = split(&mut st, *n as usize);
+                let items = split(st, *n as usize);
                 st.stack.push(match known_all(items) {
                     Some(items) => Known::Is(Value::list(items)),
                     None => Known::Unknown,
@@ -354,7 +465,7 @@ impl Checker<'_> {
                 Known::Unknown => {
                     let mut taken = st.clone();
                     taken.pc = *t;
-                    return Ok(Next::Fork(taken, st));
+                    return Ok(Next::Fork(taken));
                 }
             },
             Instr::JumpIfFalseKeep(t) | Instr::JumpIfTrueKeep(t) => {
@@ -371,12 +482,12 @@ impl Checker<'_> {
                         let mut taken = st.clone();
                         taken.pc = *t;
                         st.pop();
-                        return Ok(Next::Fork(taken, st));
+                        return Ok(Next::Fork(taken));
                     }
                 }
             }
             Instr::Print(n) => {
-                split(&mut st, *n as usize);
+                split(st, *n as usize);
             }
             Instr::Report(_) => {
                 st.pop();
@@ -384,11 +495,11 @@ impl Checker<'_> {
             Instr::Act(a) => return self.act(pc, a, st),
             Instr::Fail | Instr::Halt => return Ok(Next::End),
         }
-        Ok(Next::Go(st))
+        Ok(Next::Go)
     }
 
     /// A statement of the table, from what the check knows.
-    fn act(&mut self, pc: usize, a: &Action, st: State) -> Result<Next, Error> {
+    fn act(&mut self, pc: usize, a: &Action, st: &mut State) -> Result<Next, Error> {
         let mut vals = Vec::with_capacity(4);
         for o in a.operands() {
             let v = match o.arg {
@@ -467,24 +578,30 @@ impl Checker<'_> {
                 };
                 bind(&mut found, outcome);
                 if guard.is_none() {
-                    return Ok(Next::Go(found));
+                    *st = found;
+                    return Ok(Next::Go);
                 }
                 bind(&mut end, Known::Unknown);
+                *st = found;
                 match on_miss {
                     // Not found: the whole line was travelled.
                     Some(t) => {
                         end.pc = *t;
-                        Next::Fork(end, found)
+                        Next::Fork(end)
                     }
                     // Not found without `else`: the run stops there.
-                    None => Next::Go(found),
+                    None => Next::Go,
                 }
             }
             // Closed without the switches: the run stops there.
-            Action::Grip(Grip::Close { .. }) => Next::Go(found),
+            Action::Grip(Grip::Close { .. }) => {
+                *st = found;
+                Next::Go
+            }
             Action::Sweep { .. } | Action::Range { .. } => {
                 bind(&mut found, Known::Unknown);
-                Next::Go(found)
+                *st = found;
+                Next::Go
             }
             Action::Home
             | Action::Joints { .. }
@@ -492,7 +609,10 @@ impl Checker<'_> {
             | Action::Turn { .. }
             | Action::Grip(Grip::Open | Grip::Width(_))
             | Action::Speed(_)
-            | Action::Temperature(_) => Next::Go(found),
+            | Action::Temperature(_) => {
+                *st = found;
+                Next::Go
+            }
         })
     }
 }

@@ -104,14 +104,23 @@ pub fn compile_in(src: &Source, arm: &Arm, ctx: &Context) -> Result<Program, Err
     Ok(program)
 }
 
-/// Every error of a script that the compiler and the check report, in
-/// order (`arm check` and the language server show them all; empty: it
-/// checks). Today the first error ends the search; the list is the
-/// interface for more.
+/// Every independent error of a script, in order, up to [`MAX_ERRORS`]
+/// (`arm check` and the language server show them all; empty: it checks).
+/// Parse errors come alone, then compile errors, then the check's: an
+/// error of one stage would make the next report errors that are not there.
 pub fn diagnostics(src: &Source, arm: &Arm, ctx: &Context) -> Vec<Error> {
-    match compile_in(src, arm, ctx) {
-        Ok(_) => vec![],
-        Err(e) => vec![e],
+    match lower_all(src, arm, ctx, MAX_ERRORS) {
+        Err(errors) => errors,
+        Ok(program) => {
+            check::check_all(
+                &program,
+                arm,
+                ctx.start,
+                known_slots(&program, ctx),
+                MAX_ERRORS,
+            )
+            .1
+        }
     }
 }
 
@@ -123,7 +132,22 @@ pub fn check_program(program: &Program, arm: &Arm, ctx: &Context) -> Result<Cove
 /// Parse and compile without the whole-program check (tests compare the
 /// check's verdict with a run's).
 pub fn lower(src: &Source, arm: &Arm, ctx: &Context) -> Result<Program, Error> {
-    let ast = crate::syntax::parse(&src.text)?;
+    lower_all(src, arm, ctx, 1).map_err(|mut errors| errors.remove(0))
+}
+
+/// Most errors one script reports at once.
+pub const MAX_ERRORS: usize = 20;
+
+/// As [`lower`], going on past a statement it could not use to find up to
+/// `cap` errors, in order. A statement that fails still declares the names
+/// it would have declared, so no error follows from it.
+pub fn lower_all(
+    src: &Source,
+    arm: &Arm,
+    ctx: &Context,
+    cap: usize,
+) -> Result<Program, Vec<Error>> {
+    let ast = crate::syntax::parse_all(&src.text, cap)?;
     // A session value is a constant of this source only if nothing in it can
     // change the variable (an assignment, a `-> name`, or any Rhai).
     let mut changed = std::collections::HashSet::new();
@@ -139,8 +163,17 @@ pub fn lower(src: &Source, arm: &Arm, ctx: &Context) -> Result<Program, Error> {
         }
     }
     c.rhai_state.present = rhai::has_rhai(&ast);
-    c.block(&ast)?;
-    c.finish_rhai()?;
+    c.cap = cap.max(1);
+    // An error here is one of `c.errors`: block() stops when they are many enough.
+    let _ = c.block(&ast);
+    if c.errors.is_empty()
+        && let Err(e) = c.finish_rhai()
+    {
+        c.errors.push(e);
+    }
+    if !c.errors.is_empty() {
+        return Err(c.errors);
+    }
     Ok(c.finish())
 }
 
@@ -212,6 +245,9 @@ struct Compiler<'a> {
     consts: HashMap<Slot, f64>,
     assigned: HashMap<Slot, usize>,
     temps: usize,
+    /// Errors found so far, and how many to find before stopping.
+    errors: Vec<Error>,
+    cap: usize,
     /// What the Rhai chunks define and what the script calls of them.
     rhai_state: rhai::RhaiState,
 }
@@ -230,6 +266,8 @@ impl<'a> Compiler<'a> {
             consts: HashMap::new(),
             assigned: HashMap::new(),
             temps: 0,
+            errors: vec![],
+            cap: 1,
             rhai_state: rhai::RhaiState::default(),
         }
     }
@@ -348,11 +386,36 @@ impl<'a> Compiler<'a> {
         self.consts.remove(&slot);
     }
 
+    /// Statements in order; a statement that fails is recorded and the
+    /// next one compiled. `Err`: enough errors are found, stop.
     fn block(&mut self, stmts: &[Stmt]) -> Result<(), Error> {
         for s in stmts {
-            self.stmt(s)?;
+            let Err(e) = self.stmt(s) else { continue };
+            if self.errors.len() >= self.cap {
+                return Err(e);
+            }
+            self.errors.push(e.clone());
+            if self.errors.len() >= self.cap {
+                return Err(e);
+            }
+            self.declare_failed(s);
         }
         Ok(())
+    }
+
+    /// The names a failed statement would have declared, so later uses of
+    /// them are not reported too.
+    fn declare_failed(&mut self, s: &Stmt) {
+        let name = match &s.kind {
+            StmtKind::Let(n, _) | StmtKind::Param(n, _) => Some(n),
+            StmtKind::Command(c) => c.bind.as_ref(),
+            _ => None,
+        };
+        if let Some(n) = name
+            && !self.names.contains_key(&n.name)
+        {
+            self.declare_raw(&n.name);
+        }
     }
 
     fn stmt(&mut self, s: &Stmt) -> Result<(), Error> {

@@ -107,6 +107,16 @@ pub fn check(src: &Source, profile: &Profile) -> Result<Program, Error> {
     compile::compile(src, &Arm::new(profile.clone()))
 }
 
+/// Every independent error of a script, checked from home whatever its
+/// `param`s will be (`arm check`).
+pub fn check_all(src: &Source, profile: &Profile) -> Vec<Error> {
+    let ctx = Context {
+        start: Some([0; 6]),
+        ..Context::default()
+    };
+    compile::diagnostics(src, &Arm::new(profile.clone()), &ctx)
+}
+
 /// Compile a script, check `--set` against its `param`s, and check the
 /// whole program from a start pose (a real arm's journaled counters;
 /// `None`: unknown) with the values `--set` gives.

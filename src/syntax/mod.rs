@@ -42,8 +42,46 @@ fn pratt() -> &'static PrattParser<Rule> {
     })
 }
 
-/// Parse a whole script.
+/// Parse a whole script; the first error ends it.
 pub fn parse(src: &str) -> Result<Vec<Stmt>, Error> {
+    parse_all(src, 1).map_err(|mut errors| errors.remove(0))
+}
+
+/// Parse a whole script, going on after a bad statement to find the next
+/// one (at most `cap` errors, in order). A line that cannot be parsed is
+/// left out and the parse resumes at the next line; a line with a brace is
+/// where recovery stops, since leaving it out would unbalance the blocks
+/// and report errors that are not there.
+pub fn parse_all(src: &str, cap: usize) -> Result<Vec<Stmt>, Vec<Error>> {
+    let first = match parse_once(src) {
+        Ok(stmts) => return Ok(stmts),
+        Err(e) => e,
+    };
+    let mut errors = vec![first];
+    let mut text = src.to_string();
+    while errors.len() < cap.max(1) {
+        let Some(at) = errors.last().and_then(|e| e.span).map(|s| s.start) else {
+            break;
+        };
+        let start = text[..at.min(text.len())].rfind('\n').map_or(0, |i| i + 1);
+        let end = text[start..].find('\n').map_or(text.len(), |i| start + i);
+        let line = &text[start..end];
+        if line.trim().is_empty() || line.contains(['{', '}']) {
+            break;
+        }
+        // Spaces keep every later offset where it was.
+        let blank = " ".repeat(line.len());
+        text.replace_range(start..end, &blank);
+        match parse_once(&text) {
+            Ok(_) => break,
+            Err(e) if e.span.is_some_and(|s| s.start < end) => break,
+            Err(e) => errors.push(e),
+        }
+    }
+    Err(errors)
+}
+
+fn parse_once(src: &str) -> Result<Vec<Stmt>, Error> {
     if src.len() > MAX_SOURCE_BYTES {
         return Err(Error::script(
             Code::Syntax,
