@@ -446,7 +446,7 @@ impl Checker<'_> {
                 st.pc = *t;
                 if *t <= pc {
                     let seen = self.loops.entry(*t).or_default();
-                    if seen.contains(&st) {
+                    if seen.contains(st) {
                         // Round the loop to where it was: nothing new from here.
                         return Ok(Next::End);
                     }
