@@ -195,21 +195,24 @@ function languageTables() {
   for (const block of table.split(/StatementSpec\s*\{/).slice(1)) {
     const name = /name:\s*"([a-z_]+)"/.exec(block);
     if (!name) continue;
-    const params = [...block.matchAll(/\b(?:p|req)\(\s*"([a-z_]+)"/g)].map((m) => m[1]);
+    // A positional value (`speed 10`) is a ParamSpec too, but not a `key=`.
+    const named = block.split(/params:\s*&\[/)[1] || '';
+    const params = [...named.matchAll(/\b(?:p|req)\(\s*"([a-z_]+)"/g)].map((m) => m[1]);
     const words = [];
     for (const w of block.matchAll(/Positional::(?:Word|OptWord)\(&\[([^\]]*)\]\)/g)) {
       words.push(...[...w[1].matchAll(/"([a-z_]+)"/g)].map((m) => m[1]));
     }
     commands.push({ name: name[1], params, words });
   }
-  const sensors = [...rustSlice(stmtText, /pub static SENSORS\b/).matchAll(/\(\s*"([a-z_]+)",/g)].map((m) => m[1]);
+  const sensorFile = findSource(/pub static SENSORS\b/, 'the sensor table');
+  const sensors = [...rustSlice(read(sensorFile), /pub static SENSORS\b/).matchAll(/name:\s*"([a-z_]+)"/g)].map((m) => m[1]);
 
   const builtinFile = findSource(/\(Builtin::\w+,\s*"[a-z0-9_]+"/, 'the built-in functions');
   const builtins = [...read(builtinFile).matchAll(/\(\s*Builtin::\w+,\s*"([a-z0-9_]+)"/g)].map((m) => m[1]);
   const definedFile = findSource(/== "defined"/, '`defined(name)`');
   builtins.push('defined');
 
-  return { keywords, commands, sensors, builtins, files: [stmtFile, builtinFile, definedFile].map(rel) };
+  return { keywords, commands, sensors, builtins, files: [stmtFile, sensorFile, builtinFile, definedFile].map(rel) };
 }
 
 // The scope each keyword of grammar/arm.pest gets, and a line it is seen in
