@@ -62,19 +62,6 @@ pub fn compile(src: &Source, arm: &Arm) -> Result<Program, Error> {
     )
 }
 
-/// As [`compile`], checked from a given start pose (a real arm starts where
-/// the journal says it is; `None`: unknown).
-pub fn compile_at(src: &Source, arm: &Arm, start: Option<Steps>) -> Result<Program, Error> {
-    compile_in(
-        src,
-        arm,
-        &Context {
-            start,
-            ..Context::default()
-        },
-    )
-}
-
 /// A name that exists before the source (a REPL session's variable), with its
 /// value when the check may know it.
 #[derive(Debug, Clone, PartialEq)]

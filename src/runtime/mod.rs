@@ -93,14 +93,6 @@ pub fn report_text(report: &[(String, Value)]) -> String {
     report.iter().map(|(k, v)| format!("{k} = {v}\n")).collect()
 }
 
-/// A `--set` value: a number, `true`/`false`, or else a string.
-pub fn parse_set_value(s: &str) -> Value {
-    match parse_set(&format!("v={s}")) {
-        Ok((_, v)) => Value::from(&v),
-        Err(_) => Value::Str(Rc::from(s)),
-    }
-}
-
 /// Compile and check a script for a profile, from home, whatever its
 /// `param`s will be.
 pub fn check(src: &Source, profile: &Profile) -> Result<Program, Error> {

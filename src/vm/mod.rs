@@ -115,29 +115,8 @@ impl<'p> Vm<'p> {
         }
     }
 
-    pub fn host(&self) -> &Rc<RefCell<Host>> {
-        &self.exec.host
-    }
-
     pub fn set_script_host(&mut self, s: Box<dyn ScriptHost>) {
         self.script = Some(s);
-    }
-
-    /// Give a `param` its value from outside (`--set`).
-    pub fn set_param(&mut self, name: &str, v: Value) -> bool {
-        match self.program.params.iter().find(|p| p.name == name) {
-            Some(p) => {
-                self.slots[p.slot as usize] = v;
-                true
-            }
-            None => false,
-        }
-    }
-
-    /// Current value of a variable (REPL, tests).
-    pub fn var(&self, name: &str) -> Option<&Value> {
-        let i = self.program.slots.iter().position(|s| s == name)?;
-        self.slots.get(i)
     }
 
     /// Give a variable a value; false if the program has no such variable.
@@ -148,15 +127,6 @@ impl<'p> Vm<'p> {
                 true
             }
             None => false,
-        }
-    }
-
-    /// Seed variables (REPL sessions carry values across statements).
-    pub fn set_slots(&mut self, values: Vec<Value>) {
-        for (i, v) in values.into_iter().enumerate() {
-            if i < self.slots.len() {
-                self.slots[i] = v;
-            }
         }
     }
 
