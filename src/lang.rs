@@ -271,6 +271,17 @@ pub const BOUNDS_H: &[&str] = &["count", "max", "to"];
 const COUNT_HELP: &str =
     "`count=` is a number of increments, e.g. count={round}; to stop after a distance, use `max=`";
 
+/// The bounds both straight moves share (with `to=`, whose meaning differs).
+const COUNT: ParamSpec = whole(
+    ranged(
+        p("count", Unit::Count, "number of increments"),
+        0.0,
+        MAX_COUNT,
+    ),
+    COUNT_HELP,
+);
+const MAX_TRAVEL: ParamSpec = ranged(p("max", Unit::Mm, "travel bound"), 0.0, LEN);
+
 pub static STATEMENTS: &[StatementSpec] = &[
     StatementSpec {
         kind: Kind::Home,
@@ -342,15 +353,8 @@ pub static STATEMENTS: &[StatementSpec] = &[
                 -MAX_INCREMENT_MM,
                 MAX_INCREMENT_MM,
             )),
-            whole(
-                ranged(
-                    p("count", Unit::Count, "number of increments"),
-                    0.0,
-                    MAX_COUNT,
-                ),
-                COUNT_HELP,
-            ),
-            ranged(p("max", Unit::Mm, "travel bound"), 0.0, LEN),
+            COUNT,
+            MAX_TRAVEL,
             ranged(p("to", Unit::Mm, "end X"), -LEN, LEN),
         ],
         one_of: BOUNDS_H,
@@ -382,15 +386,8 @@ pub static STATEMENTS: &[StatementSpec] = &[
                 -LEN,
                 LEN,
             ),
-            whole(
-                ranged(
-                    p("count", Unit::Count, "number of increments"),
-                    0.0,
-                    MAX_COUNT,
-                ),
-                COUNT_HELP,
-            ),
-            ranged(p("max", Unit::Mm, "travel bound"), 0.0, LEN),
+            COUNT,
+            MAX_TRAVEL,
             ranged(p("to", Unit::Mm, "end Z"), -LEN, LEN),
         ],
         one_of: BOUNDS_H,

@@ -506,14 +506,7 @@ impl Checker<'_> {
                 super::instr::Arg::Const(v) => Some(v),
                 super::instr::Arg::Var(s) => match &st.slots[s as usize] {
                     Known::Is(v) => {
-                        let name = &self.program.slots[s as usize];
-                        let n = ops::number(v, || {
-                            if name.starts_with('$') {
-                                o.what.to_string()
-                            } else {
-                                format!("{} (`{name}`)", o.what)
-                            }
-                        });
+                        let n = ops::number(v, || self.program.operand(s, o.what));
                         Some(n.map_err(|p| self.error(pc, p))?)
                     }
                     Known::Unknown => None,

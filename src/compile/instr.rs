@@ -516,6 +516,15 @@ impl Program {
         }
     }
 
+    /// An operand's name in a message: `what (`name`)` for a variable the
+    /// script named, `what` for a value it computed.
+    pub fn operand(&self, s: Slot, what: &str) -> String {
+        match self.slots.get(s as usize) {
+            Some(name) if !name.starts_with('$') => format!("{what} (`{name}`)"),
+            _ => what.to_string(),
+        }
+    }
+
     pub fn slot_name(&self, s: Slot) -> String {
         self.slots
             .get(s as usize)

@@ -22,8 +22,8 @@ pub const GRIP: usize = 5;
 /// Signed step counts of the six motors, M1 (waist) … M6 (gripper).
 pub type Steps = [i64; 6];
 
-/// The pose the step counters stand for.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The pose the step counters stand for (`--json` prints it as it is).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Pose {
     pub waist: f64,
     /// theta2: upper arm above horizontal, degrees.
@@ -36,6 +36,7 @@ pub struct Pose {
     pub x: f64,
     pub z: f64,
     /// Gripper opening, mm.
+    #[serde(rename = "grip")]
     pub grip_mm: f64,
 }
 

@@ -330,22 +330,10 @@ pub struct JsonRun<'a> {
     pub status: &'static str,
     #[serde(serialize_with = "report_map")]
     pub report: &'a [(String, Value)],
-    pub pose: JsonPose,
+    pub pose: &'a Pose,
     pub held: &'a Option<String>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub error: Option<JsonError<'a>>,
-}
-
-/// The final pose in `--json`.
-#[derive(Debug, serde::Serialize)]
-pub struct JsonPose {
-    pub waist: f64,
-    pub shoulder: f64,
-    pub elbow: f64,
-    pub wrist: f64,
-    pub x: f64,
-    pub z: f64,
-    pub grip: f64,
 }
 
 /// A run's error in `--json`: where it is, as the rendered error says.
@@ -368,19 +356,10 @@ impl RunResult {
     /// The result as `--json` prints it; `src` is the script an error
     /// without a file of its own points into.
     pub fn json<'a>(&'a self, src: &'a Source) -> JsonRun<'a> {
-        let p = &self.pose;
         JsonRun {
             status: if self.error.is_none() { "ok" } else { "error" },
             report: &self.report,
-            pose: JsonPose {
-                waist: p.waist,
-                shoulder: p.shoulder,
-                elbow: p.elbow,
-                wrist: p.wrist,
-                x: p.x,
-                z: p.z,
-                grip: p.grip_mm,
-            },
+            pose: &self.pose,
             held: &self.held,
             error: self.error.as_ref().map(|e| {
                 let (file, text) = match &e.file {

@@ -189,17 +189,8 @@ impl<'p> Vm<'p> {
     fn arg(&self, pc: usize, a: &Arg, what: &str) -> Result<f64, Error> {
         match a {
             Arg::Const(v) => Ok(*v),
-            Arg::Var(s) => {
-                let name = &self.program.slots[*s as usize];
-                ops::number(&self.slots[*s as usize], || {
-                    if name.starts_with('$') {
-                        what.to_string()
-                    } else {
-                        format!("{what} (`{name}`)")
-                    }
-                })
-                .map_err(|p| self.located(pc, p))
-            }
+            Arg::Var(s) => ops::number(&self.slots[*s as usize], || self.program.operand(*s, what))
+                .map_err(|p| self.located(pc, p)),
         }
     }
 
