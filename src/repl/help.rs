@@ -1,4 +1,4 @@
-//! `:help`, written from the statement table (`compile/statements.rs`, the
+//! `:help`, written from the statement table (`lang.rs`, the
 //! table the compiler checks commands against) and the REPL's own tables of
 //! words and commands, which completion reads too.
 
