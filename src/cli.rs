@@ -494,3 +494,137 @@ pub fn where_is(link: &Port, profile: Option<&Path>) -> Result<String, Error> {
         host.where_text()
     ))
 }
+
+/// `arm fmt`: lay each script out in the canonical layout (`crate::fmt`),
+/// rewriting it in place, or with `check` change nothing and list those
+/// that are not formatted (then exit 1). Folders stand for the `.arm` files
+/// under them; `-` is standard input, formatted to standard output. Every
+/// error is shown (a file that does not parse is never rewritten); the
+/// exit code is the last one's.
+pub fn fmt(paths: &[PathBuf], check: bool) -> Result<String, Error> {
+    let mut out = String::new();
+    let mut unformatted = 0;
+    let mut errors = vec![];
+    for path in arm_files(paths, &mut errors) {
+        match fmt_file(&path, check, &mut out) {
+            Ok(true) if check => {
+                unformatted += 1;
+                let mut stdout = std::io::stdout().lock();
+                let _ = writeln!(stdout, "{}", shown(&path));
+                let _ = stdout.flush();
+            }
+            Ok(_) => {}
+            Err(e) => errors.push(e),
+        }
+    }
+    if let Some(last) = errors.pop() {
+        for e in &errors {
+            eprint!("{}", render(e));
+        }
+        let _ = std::io::stdout().write_all(out.as_bytes());
+        return Err(last);
+    }
+    if unformatted > 0 {
+        let files = if unformatted == 1 { "file is" } else { "files are" };
+        return Err(Error::new(
+            Phase::Differs,
+            Code::Syntax,
+            format!("{unformatted} {files} not formatted: `arm fmt FILE…` rewrites them"),
+        ));
+    }
+    Ok(out)
+}
+
+fn shown(path: &Path) -> String {
+    if path == Path::new("-") {
+        "<stdin>".into()
+    } else {
+        path.display().to_string()
+    }
+}
+
+/// The files `arm fmt` names: a folder stands for the `.arm` files under it
+/// (sorted; hidden entries and links skipped).
+fn arm_files(paths: &[PathBuf], errors: &mut Vec<Error>) -> Vec<PathBuf> {
+    let mut out = vec![];
+    for p in paths {
+        if p.is_dir() {
+            let mut stack = vec![p.clone()];
+            let mut found = vec![];
+            while let Some(dir) = stack.pop() {
+                let entries = match std::fs::read_dir(&dir) {
+                    Ok(e) => e,
+                    Err(e) => {
+                        errors.push(io(format!("cannot read {}: {e}", dir.display())));
+                        continue;
+                    }
+                };
+                for entry in entries.flatten() {
+                    let path = entry.path();
+                    let hidden = entry.file_name().to_string_lossy().starts_with('.');
+                    match entry.file_type() {
+                        Ok(t) if t.is_dir() && !hidden => stack.push(path),
+                        Ok(t) if t.is_file() && !hidden && path.extension().is_some_and(|x| x == "arm") => {
+                            found.push(path)
+                        }
+                        _ => {}
+                    }
+                }
+            }
+            found.sort();
+            out.extend(found);
+        } else {
+            out.push(p.clone());
+        }
+    }
+    out
+}
+
+/// Format one file (or standard input, into `out`): whether it changed.
+fn fmt_file(path: &Path, check: bool, out: &mut String) -> Result<bool, Error> {
+    let stdin = path == Path::new("-");
+    let (name, bytes) = if stdin {
+        let mut bytes = vec![];
+        std::io::Read::read_to_end(&mut std::io::stdin(), &mut bytes)
+            .map_err(|e| io(format!("cannot read standard input: {e}")))?;
+        ("<stdin>".to_string(), bytes)
+    } else {
+        read_text(path, "script")?
+    };
+    let src = compile::source_from_bytes(name, bytes)?;
+    let formatted = crate::fmt::format_source(&src.text).map_err(|e| match e.span {
+        Some(_) => in_script(e, &src),
+        None => Error {
+            message: format!("{}: {}", src.name, e.message),
+            ..e
+        },
+    })?;
+    let changed = formatted != src.text;
+    if stdin && !check {
+        out.push_str(&formatted);
+    } else if changed && !check {
+        write_atomically(path, &formatted)?;
+    }
+    Ok(changed)
+}
+
+/// Replace a file's text all at once: a temporary file beside it, renamed
+/// over it, so no reader ever sees half a script.
+fn write_atomically(path: &Path, text: &str) -> Result<(), Error> {
+    let failed = |e: std::io::Error| io(format!("cannot write {}: {e}", path.display()));
+    // Through a link to the file it names: a rename would replace the link.
+    let target = std::fs::canonicalize(path).map_err(failed)?;
+    let name = target.file_name().unwrap_or_default().to_string_lossy();
+    let tmp = target.with_file_name(format!(".{name}.fmt-{}", std::process::id()));
+    let written = (|| {
+        let mut f = std::fs::File::create_new(&tmp)?;
+        f.write_all(text.as_bytes())?;
+        f.set_permissions(std::fs::metadata(&target)?.permissions())?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, &target)
+    })();
+    written.map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        failed(e)
+    })
+}

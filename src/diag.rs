@@ -16,6 +16,9 @@ pub enum Phase {
     Runtime,
     /// Files, ports, the board link: exit 74.
     Io,
+    /// Not an error in anything: a check found files to change
+    /// (`arm fmt --check`): exit 1.
+    Differs,
 }
 
 impl Phase {
@@ -25,6 +28,7 @@ impl Phase {
             Phase::Script => 65,
             Phase::Runtime => 70,
             Phase::Io => 74,
+            Phase::Differs => 1,
         }
     }
 }

@@ -10,6 +10,7 @@ pub mod cli;
 pub mod compile;
 pub mod diag;
 pub mod explain;
+pub mod fmt;
 pub mod kinematics;
 pub mod lang;
 pub mod machine;

@@ -1,6 +1,7 @@
 //! The `arm` command line: the arguments (clap) and the dispatch to
 //! [`armscript::cli`], which does the work. Exit codes come from the error's
-//! phase: 0 ok, 64 usage, 65 script error, 70 runtime error, 74 I/O.
+//! phase: 0 ok, 1 `arm fmt --check` found files to change, 64 usage, 65
+//! script error, 70 runtime error, 74 I/O.
 
 use armscript::cli::{self, Port, RunFlags, Script, Target, View};
 use armscript::diag::Error;
@@ -130,6 +131,15 @@ enum Cmd {
         #[command(flatten)]
         common: Common,
     },
+    /// Lay scripts out in the one canonical layout, in place (docs/editors.md).
+    Fmt {
+        /// Scripts (.arm), or folders of them; `-`: standard input to standard output.
+        #[arg(required = true, value_name = "FILE")]
+        files: Vec<PathBuf>,
+        /// Change nothing: list the files that are not formatted (exit 1 if any).
+        #[arg(long)]
+        check: bool,
+    },
     /// Print the instruction stream, one instruction per line with its source line.
     Compile {
         #[command(flatten)]
@@ -199,6 +209,7 @@ fn main() -> ExitCode {
     let done: Result<String, Error> = match cli.command {
         Cmd::Check { common } => cli::check(&common.script()),
         Cmd::Compile { common } => cli::compile(&common.script()),
+        Cmd::Fmt { files, check } => cli::fmt(&files, check),
         Cmd::Run {
             common,
             target,

@@ -11,6 +11,7 @@ mod cli;
 mod common;
 mod docs;
 mod explain;
+mod fmt;
 mod golden;
 mod grasp;
 mod grasp_rhai;

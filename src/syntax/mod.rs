@@ -460,6 +460,13 @@ fn unescape(p: Pair<Rule>) -> String {
     out
 }
 
+/// The pest parse tree of a script, every token with its span, for the
+/// formatter (`crate::fmt`). It reports only pest's own errors: call
+/// [`parse`] first.
+pub fn parse_tree(src: &str) -> Result<Pairs<'_, Rule>, Error> {
+    ArmParser::parse(Rule::program, src).map_err(|e| parse_error(src, e))
+}
+
 /// Deepest expression tree accepted: compiling and dropping a tree recurse.
 pub const MAX_EXPR_DEPTH: u32 = 200;
 
