@@ -525,7 +525,11 @@ pub fn fmt(paths: &[PathBuf], check: bool) -> Result<String, Error> {
         return Err(last);
     }
     if unformatted > 0 {
-        let files = if unformatted == 1 { "file is" } else { "files are" };
+        let files = if unformatted == 1 {
+            "file is"
+        } else {
+            "files are"
+        };
         return Err(Error::new(
             Phase::Differs,
             Code::Syntax,
@@ -564,7 +568,11 @@ fn arm_files(paths: &[PathBuf], errors: &mut Vec<Error>) -> Vec<PathBuf> {
                     let hidden = entry.file_name().to_string_lossy().starts_with('.');
                     match entry.file_type() {
                         Ok(t) if t.is_dir() && !hidden => stack.push(path),
-                        Ok(t) if t.is_file() && !hidden && path.extension().is_some_and(|x| x == "arm") => {
+                        Ok(t)
+                            if t.is_file()
+                                && !hidden
+                                && path.extension().is_some_and(|x| x == "arm") =>
+                        {
                             found.push(path)
                         }
                         _ => {}

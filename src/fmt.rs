@@ -24,7 +24,8 @@ const INDENT: usize = 2;
 pub fn format_source(text: &str) -> Result<String, Error> {
     let before = syntax::parse(text)?;
     let (out, comments) = layout(text)?;
-    let after = syntax::parse(&out).map_err(|_| internal("produce a script that does not parse"))?;
+    let after =
+        syntax::parse(&out).map_err(|_| internal("produce a script that does not parse"))?;
     if erased(before) != erased(after) {
         return Err(internal("change what the script does"));
     }
@@ -670,7 +671,9 @@ mod tests {
     #[test]
     fn comments_stay_where_they_were() {
         assert_eq!(
-            f("# top\nhome   # here\nif a { # open\n    # inside\n b\n      # before the end\n} # end\nelse { }\n"),
+            f(
+                "# top\nhome   # here\nif a { # open\n    # inside\n b\n      # before the end\n} # end\nelse { }\n"
+            ),
             "# top\nhome  # here\nif a {  # open\n  # inside\n  b\n  # before the end\n}  # end\nelse {}\n"
         );
         // `#` in strings and Rhai blocks is not a comment.
@@ -680,7 +683,10 @@ mod tests {
 
     #[test]
     fn line_ends_and_continuations() {
-        assert_eq!(f("home\r\nmove  x=1 \\\r\n z=2\r\n"), "home\r\nmove x=1 z=2\r\n");
+        assert_eq!(
+            f("home\r\nmove  x=1 \\\r\n z=2\r\n"),
+            "home\r\nmove x=1 z=2\r\n"
+        );
         assert_eq!(f(""), "");
         assert_eq!(f("  \n\n"), "");
     }

@@ -125,23 +125,49 @@ fn stream(name: &str, text: &str, dir: &Path) -> Result<Vec<String>, String> {
                 None => l.to_string(),
             })
             .collect()),
-        Err(e) => Err(format!("{} {}", e.code.id(), e.message)),
+        // Messages may name lines, which formatting moves.
+        Err(e) => Err(format!(
+            "{} {}",
+            e.code.id(),
+            without_line_numbers(&e.message)
+        )),
     }
 }
 
-/// Formatting a script keeps its syntax tree and instruction stream, and a
-/// second formatting changes nothing.
-fn same_script(name: &str, text: &str, dir: &Path) -> String {
-    let out = format_source(text).unwrap_or_else(|e| panic!("{name}: {}", e.message));
-    assert_eq!(shape(text), shape(&out), "{name}: the syntax tree changed");
-    assert_eq!(
-        stream(name, text, dir),
-        stream(name, &out, dir),
-        "{name}: the instruction stream changed:\n{out}"
-    );
-    let again = format_source(&out).expect("the layout formats");
-    assert_eq!(out, again, "{name}: a second formatting changed it");
+fn without_line_numbers(message: &str) -> String {
+    let mut out = String::new();
+    let mut rest = message;
+    while let Some(i) = rest.find("line ") {
+        out.push_str(&rest[..i + 5]);
+        rest = rest[i + 5..].trim_start_matches(|c: char| c.is_ascii_digit());
+    }
+    out.push_str(rest);
     out
+}
+
+/// Formatting a script keeps its syntax tree and instruction stream, and a
+/// second formatting changes nothing: the layout, or what went wrong.
+fn check_same(name: &str, text: &str, dir: &Path) -> Result<String, String> {
+    let out = format_source(text).map_err(|e| format!("{name}: {}", e.message))?;
+    if shape(text) != shape(&out) {
+        return Err(format!(
+            "{name}: the syntax tree changed:\n{text}\n---\n{out}"
+        ));
+    }
+    let (before, after) = (stream(name, text, dir), stream(name, &out, dir));
+    if before != after {
+        return Err(format!(
+            "{name}: the instruction stream changed:\n{text}\n---\n{out}\n{before:?}\n{after:?}"
+        ));
+    }
+    match format_source(&out) {
+        Ok(again) if again == out => Ok(out),
+        _ => Err(format!("{name}: a second formatting changed it:\n{out}")),
+    }
+}
+
+fn same_script(name: &str, text: &str, dir: &Path) -> String {
+    check_same(name, text, dir).unwrap_or_else(|e| panic!("{e}"))
 }
 
 #[test]
@@ -258,8 +284,11 @@ fn expr() -> impl Strategy<Value = Ex> {
         prop_oneof![
             inner.clone().prop_map(|e| Ex::Neg(Box::new(e))),
             inner.clone().prop_map(|e| Ex::Not(Box::new(e))),
-            (op, inner.clone(), inner.clone())
-                .prop_map(|(o, a, b)| Ex::Bin(o, Box::new(a), Box::new(b))),
+            (op, inner.clone(), inner.clone()).prop_map(|(o, a, b)| Ex::Bin(
+                o,
+                Box::new(a),
+                Box::new(b)
+            )),
             inner.clone().prop_map(|e| Ex::Paren(Box::new(e))),
             (
                 prop::sample::select(vec!["min", "max", "round", "len"]),
@@ -413,7 +442,11 @@ struct Writer<'a> {
 impl Writer<'_> {
     fn comment(&mut self) {
         self.comments += 1;
-        let c = format!("# c{}: {}", self.comments, self.n.pick(&["", "\"quoted\" { } #", "x=1"]));
+        let c = format!(
+            "# c{}: {}",
+            self.comments,
+            self.n.pick(&["", "\"quoted\" { } #", "x=1"])
+        );
         self.out.push_str(&c);
     }
 
@@ -438,7 +471,7 @@ impl Writer<'_> {
     fn block(&mut self, body: &[St], depth: usize) {
         self.out.push_str(self.n.opt());
         self.out.push('{');
-        if self.n.next() % 4 == 0 {
+        if self.n.next().is_multiple_of(4) {
             self.out.push(' ');
             self.comment();
         }
@@ -554,8 +587,11 @@ impl Writer<'_> {
                 }
             }
             St::Repeat(c, b) | St::While(c, b) => {
-                self.out
-                    .push_str(if matches!(s, St::Repeat(..)) { "repeat" } else { "while" });
+                self.out.push_str(if matches!(s, St::Repeat(..)) {
+                    "repeat"
+                } else {
+                    "while"
+                });
                 self.out.push_str(self.n.req());
                 self.expr(c);
                 self.block(b, depth);
@@ -584,7 +620,10 @@ fn script(body: &[St], noise: &[u8], crlf: bool) -> (String, usize) {
         newline: if crlf { "\r\n" } else { "\n" },
     };
     // Names declared first, so that more of the scripts compile.
-    w.out.push_str(&format!("let a = 1{0}let b = 2{0}let n = 0{0}let c = [1, 2]{0}", w.newline));
+    w.out.push_str(&format!(
+        "let a = 1{0}let b = 2{0}let n = 0{0}let c = [1, 2]{0}",
+        w.newline
+    ));
     for s in body {
         w.stmt(s, 0);
     }
@@ -606,7 +645,9 @@ proptest! {
     ) {
         let (text, comments) = script(&body, &noise, crlf);
         prop_assert!(syntax::parse(&text).is_ok(), "the generator wrote a broken script:\n{text}");
-        let out = same_script("generated.arm", &text, &Path::new(ROOT).join("scripts"));
+        let checked = check_same("generated.arm", &text, &Path::new(ROOT).join("scripts"));
+        prop_assert!(checked.is_ok(), "{}", checked.unwrap_err());
+        let out = checked.unwrap_or_default();
         let mut from = 0;
         for i in 1..=comments {
             let at = out[from..].find(&format!("# c{i}:")).map(|k| from + k);
@@ -693,11 +734,22 @@ fn fmt_rewrites_in_place_and_prints_nothing() {
     let dir = crate::common::scratch("fmt", "rewrite");
     let f = dir.join("messy.arm");
     std::fs::write(&f, MESSY).expect("write");
-    arm().arg("fmt").arg(&f).assert().code(0).stdout("").stderr("");
+    arm()
+        .arg("fmt")
+        .arg(&f)
+        .assert()
+        .code(0)
+        .stdout("")
+        .stderr("");
     assert_eq!(std::fs::read_to_string(&f).expect("read"), TIDY);
     // Nothing else left beside it (the temporary file was renamed).
     assert_eq!(std::fs::read_dir(&*dir).expect("dir").count(), 1);
-    arm().args(["fmt", "--check"]).arg(&f).assert().code(0).stdout("");
+    arm()
+        .args(["fmt", "--check"])
+        .arg(&f)
+        .assert()
+        .code(0)
+        .stdout("");
 }
 
 #[test]
@@ -725,7 +777,12 @@ fn check_lists_what_it_would_change_exits_1_and_writes_nothing() {
     assert_eq!(std::fs::read_to_string(&c).expect("read"), MESSY);
     // A folder: its `.arm` files, all of them formatted.
     arm().arg("fmt").arg(&*dir).assert().code(0);
-    arm().args(["fmt", "--check"]).arg(&*dir).assert().code(0).stdout("");
+    arm()
+        .args(["fmt", "--check"])
+        .arg(&*dir)
+        .assert()
+        .code(0)
+        .stdout("");
     assert_eq!(std::fs::read_to_string(&c).expect("read"), TIDY);
 }
 
@@ -747,7 +804,10 @@ fn a_file_that_does_not_parse_exits_65_and_is_left_alone() {
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(err.contains("bad.arm:2:8: error[A001]"), "{err}");
         assert!(err.contains("no spaces around `=`"), "{err}");
-        assert_eq!(std::fs::read_to_string(&bad).expect("read"), "home\nmove x = 250 z=0\n");
+        assert_eq!(
+            std::fs::read_to_string(&bad).expect("read"),
+            "home\nmove x = 250 z=0\n"
+        );
     }
     // The other file was formatted all the same.
     assert_eq!(std::fs::read_to_string(&good).expect("read"), TIDY);
@@ -763,7 +823,10 @@ fn io_and_usage_errors() {
         .code(74)
         .stderr(predicates::str::contains("cannot read script"));
     arm().arg("fmt").assert().code(64);
-    arm().args(["fmt", "--frobnicate", "x.arm"]).assert().code(64);
+    arm()
+        .args(["fmt", "--frobnicate", "x.arm"])
+        .assert()
+        .code(64);
     let latin1 = dir.join("latin1.arm");
     std::fs::write(&latin1, b"print \"caf\xe9\"\n").expect("write");
     arm().arg("fmt").arg(&latin1).assert().code(65);
@@ -802,7 +865,12 @@ fn a_link_stays_a_link_and_the_mode_stays() {
     std::fs::set_permissions(&real, std::fs::Permissions::from_mode(0o640)).expect("chmod");
     std::os::unix::fs::symlink(&real, &link).expect("symlink");
     arm().arg("fmt").arg(&link).assert().code(0);
-    assert!(std::fs::symlink_metadata(&link).expect("stat").file_type().is_symlink());
+    assert!(
+        std::fs::symlink_metadata(&link)
+            .expect("stat")
+            .file_type()
+            .is_symlink()
+    );
     assert_eq!(std::fs::read_to_string(&real).expect("read"), TIDY);
     let mode = std::fs::metadata(&real).expect("stat").permissions().mode();
     assert_eq!(mode & 0o777, 0o640);
@@ -819,5 +887,8 @@ fn the_docs_example_is_what_fmt_makes() {
         let len = section[start..].find("```").expect("its end");
         section[start..start + len].to_string()
     };
-    assert_eq!(format_source(&block("text")).expect("formats"), block("arm"));
+    assert_eq!(
+        format_source(&block("text")).expect("formats"),
+        block("arm")
+    );
 }
