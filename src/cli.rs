@@ -530,6 +530,7 @@ pub fn fmt(paths: &[PathBuf], check: bool) -> Result<String, Error> {
         } else {
             "files are"
         };
+        // Without a span or help it shows as `arm: MESSAGE`, without a code.
         return Err(Error::new(
             Phase::Differs,
             Code::Syntax,

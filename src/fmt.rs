@@ -40,6 +40,7 @@ pub fn format_source(text: &str) -> Result<String, Error> {
     Ok(out)
 }
 
+/// A bug of the formatter's: exit 70, the exit code of an internal error.
 fn internal(what: &str) -> Error {
     Error::new(
         Phase::Runtime,
