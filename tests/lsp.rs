@@ -785,3 +785,38 @@ fn errors_in_a_used_file_are_shown_on_it_and_at_the_use() {
     assert!(c.diagnostics(&lib).is_empty());
     assert_eq!(c.finish(), 0);
 }
+
+#[test]
+fn every_error_at_once_as_arm_check_lists_them() {
+    let file = Path::new(ROOT).join("tests/data/errors/several_compile.arm");
+    let text = std::fs::read_to_string(&file).unwrap();
+    let doc = format!("file://{}", file.display());
+    let mut c = Client::start();
+    c.initialize();
+    c.open(&doc, &text);
+    let d = c.diagnostics(&doc);
+    assert!(d.len() > 1, "several errors: {d:?}");
+    // `arm check`'s header lines: `file:line:col: error[code]: message`.
+    let out = Command::new(env!("CARGO_BIN_EXE_arm"))
+        .arg("check")
+        .arg(&file)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    let prefix = format!("{}:", file.display());
+    let heads: Vec<&str> = err.lines().filter(|l| l.starts_with(&prefix)).collect();
+    let ours: Vec<String> = d
+        .iter()
+        .map(|x| {
+            format!(
+                "{prefix}{}:{}: error[{}]: {}",
+                x["range"]["start"]["line"].as_u64().unwrap() + 1,
+                x["range"]["start"]["character"].as_u64().unwrap() + 1,
+                x["code"].as_str().unwrap(),
+                x["message"].as_str().unwrap().lines().next().unwrap()
+            )
+        })
+        .collect();
+    assert_eq!(ours, heads, "{err}");
+    assert_eq!(c.finish(), 0);
+}

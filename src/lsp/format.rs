@@ -1,9 +1,7 @@
 //! `textDocument/formatting`, behind one function: the server formats with
-//! [`FORMATTER`] and advertises the capability only when there is one. The
-//! formatter is `arm fmt`'s (`fmt::format_source`, written elsewhere); until
-//! it is in this crate, [`FORMATTER`] is `None` and the server says it
-//! cannot format. Connecting it is one line: `Some(crate::fmt::format_source)`
-//! (and `fmt` placed before `lsp` in docs/architecture.md's layers).
+//! [`FORMATTER`], `arm fmt`'s layout (`fmt::format_source`), and advertises
+//! the capability because there is one (`None` would withdraw both the
+//! capability and the answers).
 
 use super::convert::Text;
 use crate::diag::Error;
@@ -13,8 +11,8 @@ use lsp_types::TextEdit;
 /// error that stops it (a script that does not parse).
 pub type Formatter = fn(&str) -> Result<String, Error>;
 
-/// The formatter the server uses (`None`: it does not format yet).
-pub const FORMATTER: Option<Formatter> = None;
+/// The formatter the server uses (`None`: it does not format).
+pub const FORMATTER: Option<Formatter> = Some(crate::fmt::format_source);
 
 /// The edits that format a document: none when it is formatted already,
 /// else one edit replacing the whole text (editors keep the cursor and

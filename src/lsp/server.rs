@@ -515,7 +515,7 @@ impl Server {
         let Some(f) = FORMATTER else {
             return Err(error(
                 ErrorCode::RequestFailed,
-                "formatting is not available in this `arm` yet (`arm fmt` is coming)",
+                "this `arm` does not format",
             ));
         };
         let Some(d) = self.docs.get(u.as_str()) else {

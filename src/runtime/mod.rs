@@ -93,18 +93,20 @@ pub fn report_text(report: &[(String, Value)]) -> String {
     report.iter().map(|(k, v)| format!("{k} = {v}\n")).collect()
 }
 
-/// A `--set` value: a number, `true`/`false`, or else a string.
-pub fn parse_set_value(s: &str) -> Value {
-    match parse_set(&format!("v={s}")) {
-        Ok((_, v)) => Value::from(&v),
-        Err(_) => Value::Str(Rc::from(s)),
-    }
-}
-
 /// Compile and check a script for a profile, from home, whatever its
 /// `param`s will be.
 pub fn check(src: &Source, profile: &Profile) -> Result<Program, Error> {
     compile::compile(src, &Arm::new(profile.clone()))
+}
+
+/// Every independent error of a script, checked from home whatever its
+/// `param`s will be (`arm check`).
+pub fn check_all(src: &Source, profile: &Profile) -> Vec<Error> {
+    let ctx = Context {
+        start: Some([0; 6]),
+        ..Context::default()
+    };
+    compile::diagnostics(src, &Arm::new(profile.clone()), &ctx)
 }
 
 /// Compile a script, check `--set` against its `param`s, and check the
@@ -328,22 +330,10 @@ pub struct JsonRun<'a> {
     pub status: &'static str,
     #[serde(serialize_with = "report_map")]
     pub report: &'a [(String, Value)],
-    pub pose: JsonPose,
+    pub pose: &'a Pose,
     pub held: &'a Option<String>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub error: Option<JsonError<'a>>,
-}
-
-/// The final pose in `--json`.
-#[derive(Debug, serde::Serialize)]
-pub struct JsonPose {
-    pub waist: f64,
-    pub shoulder: f64,
-    pub elbow: f64,
-    pub wrist: f64,
-    pub x: f64,
-    pub z: f64,
-    pub grip: f64,
 }
 
 /// A run's error in `--json`: where it is, as the rendered error says.
@@ -366,19 +356,10 @@ impl RunResult {
     /// The result as `--json` prints it; `src` is the script an error
     /// without a file of its own points into.
     pub fn json<'a>(&'a self, src: &'a Source) -> JsonRun<'a> {
-        let p = &self.pose;
         JsonRun {
             status: if self.error.is_none() { "ok" } else { "error" },
             report: &self.report,
-            pose: JsonPose {
-                waist: p.waist,
-                shoulder: p.shoulder,
-                elbow: p.elbow,
-                wrist: p.wrist,
-                x: p.x,
-                z: p.z,
-                grip: p.grip_mm,
-            },
+            pose: &self.pose,
             held: &self.held,
             error: self.error.as_ref().map(|e| {
                 let (file, text) = match &e.file {
