@@ -767,7 +767,7 @@ fn errors_in_a_used_file_are_shown_on_it_and_at_the_use() {
         on_script[0]["message"]
             .as_str()
             .unwrap()
-            .starts_with(&format!("in {}/bad.rhai:", dir.display())),
+            .starts_with("in bad.rhai:3:1: Rhai syntax error"),
         "{on_script:?}"
     );
     assert_eq!(

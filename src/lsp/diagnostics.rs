@@ -79,11 +79,17 @@ pub fn publish(a: &Analysis) -> Published {
                     .is_some_and(|f| same_file(f, Path::new(name)))
             })
             .map_or(Span::default(), |u| u.stmt);
+        // Named as the `use` names it: from the script's folder.
+        let dir = super::document::folder(a.path.as_deref());
+        let shown = Path::new(name)
+            .strip_prefix(&dir)
+            .unwrap_or(Path::new(name));
         let mut d = diagnostic(
             a.text.range(at),
             e,
             format!(
-                "in {name}:{}:{}: {}",
+                "in {}:{}:{}: {}",
+                shown.display(),
                 place.line + 1,
                 place.character + 1,
                 message(e)
