@@ -131,9 +131,13 @@ impl Client {
 
     fn record(&mut self, arrow: &str, what: String, body: &Value) {
         if self.recording {
-            let mut pretty = String::new();
-            show(body, 0, &mut pretty);
-            let shown = pretty.replace(&format!("file://{ROOT}"), "file:///home/you/armscript");
+            // The checkout's own path out first: the layout must not depend on it.
+            let text = body
+                .to_string()
+                .replace(&format!("file://{ROOT}"), "file:///home/you/armscript");
+            let body: Value = serde_json::from_str(&text).unwrap_or(Value::Null);
+            let mut shown = String::new();
+            show(&body, 0, &mut shown);
             self.transcript.push(format!("{arrow} {what}\n{shown}"));
         }
     }
