@@ -1,9 +1,10 @@
 //! The serial path end to end in one process, through a real pseudo-terminal:
 //! the board emulator serves a simulator on a pty (in a thread), the host's
 //! serial backend drives it, and the trace, report, held object and error of
-//! every script equal the in-process simulator's run. Then the faults: garbled
-//! and lost lines, a reset, a board that falls silent, a cancel mid-move,
-//! and the journal's record of every acknowledged step.
+//! every script equal the in-process simulator's run, in protocol version 2
+//! (step commands queued on the board) and version 1. Then the faults:
+//! garbled and lost lines, a reset, a board that falls silent, a cancel
+//! mid-move, and the journal: one record a session, the count exact.
 
 use armscript::compile::Source;
 use armscript::kinematics::{Arm, Steps};
@@ -163,7 +164,11 @@ fn opts(time_scale: f64, faults: Faults) -> BoardOptions {
 
 /// A connected host whose arm was just zeroed, with its journal.
 fn host(emu: &Emu, cancel: Arc<AtomicBool>) -> (Serial, PathBuf) {
-    let mut s = Serial::open(emu.port(), SerialOptions::default(), cancel).unwrap();
+    host_v(emu, cancel, SerialOptions::default())
+}
+
+fn host_v(emu: &Emu, cancel: Arc<AtomicBool>, opts: SerialOptions) -> (Serial, PathBuf) {
+    let mut s = Serial::open(emu.port(), opts, cancel).unwrap();
     let state = journal_of(&emu.path);
     let _ = std::fs::remove_file(&state);
     let pos = s.attach_journal(&state).unwrap();
@@ -425,40 +430,103 @@ fn cancel_stops_the_arm_at_the_next_motor_step() {
         "{:?}",
         ended - set
     );
-    let j = std::fs::read_to_string(&state).unwrap();
-    let (_, physical) = emu.finish();
     assert_eq!(got.trace.len(), 1);
-    assert_eq!(physical, got.trace[0].steps, "host and arm disagree");
+    let made = got.trace[0].steps;
+    // The next host knows exactly where the arm stopped.
+    let mut s = Serial::open(emu.port(), SerialOptions::default(), cancel_flag()).unwrap();
+    assert_eq!(s.attach_journal(&state).unwrap(), Ok(made));
+    drop(s);
+    let (_, physical) = emu.finish();
+    assert_eq!(physical, made, "host and arm disagree");
     assert!(
         (300..600).contains(&physical[0]),
         "stopped at {physical:?}, not mid-move"
     );
-    // The journal ends on the steps made.
-    let last = j.lines().last().unwrap();
-    let host = format!("host={}", physical.map(|x| x.to_string()).join(","));
-    assert!(last.contains(&host), "{last}");
 }
 
+fn cancel_flag() -> Arc<AtomicBool> {
+    Arc::new(AtomicBool::new(false))
+}
+
+/// The journal holds one record a session (written and synced when the
+/// host attaches or zeroes), not one a command: host − board is constant
+/// within a boot and the board counts every step, so the record and the
+/// board's counters in the next HELLO give the exact count.
 #[test]
-fn every_acknowledged_step_is_journaled() {
+fn the_journal_is_written_once_a_session_and_gives_the_exact_count() {
     let text =
         std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/figure7.arm"))
             .unwrap();
-    let (_emu, serial, state, cancel) = faulty("journal", world, 0.0, Faults::default());
-    let got = on_board(serial, &text, cancel);
+    let (emu, serial, state, cancel) = faulty("journal", world, 0.0, Faults::default());
+    let zeroed = std::fs::read_to_string(&state).unwrap();
+    let got = on_board(serial, &text, cancel.clone());
     assert!(got.error.is_none());
+    assert!(got.trace.len() > 10);
+    let after = std::fs::read_to_string(&state).unwrap();
+    assert_eq!(after, zeroed, "a run writes nothing per command");
+    assert_eq!(after.lines().filter(|l| !l.starts_with('#')).count(), 1);
+    // A second session starts with one record of where the first ended.
+    let mut s = Serial::open(emu.port(), SerialOptions::default(), cancel).unwrap();
+    assert_eq!(s.attach_journal(&state).unwrap(), Ok(sum(&got)));
     let j = std::fs::read_to_string(&state).unwrap();
-    let steps: Vec<&str> = j
-        .lines()
-        .filter(|l| l.starts_with("at ") && !l.starts_with("at seq=0 "))
-        .collect();
-    assert_eq!(steps.len(), got.trace.len(), "{j}");
-    let mut c = [0i64; 6];
-    for (row, line) in got.trace.iter().zip(&steps) {
-        c = Arm::apply(&c, &row.steps);
-        let host = format!("host={}", c.map(|x| x.to_string()).join(","));
-        assert!(line.contains(&host), "{line} vs {host}");
+    let records: Vec<&str> = j.lines().filter(|l| !l.starts_with('#')).collect();
+    assert_eq!(records.len(), 1, "{j}");
+    let host = format!("host={}", sum(&got).map(|x| x.to_string()).join(","));
+    assert!(records[0].contains(&host), "{j}");
+    drop(s);
+    assert_eq!(emu.finish().1, sum(&got));
+}
+
+/// Version 2 against version 1, and each side with an older other side:
+/// the host speaks version 1 to a board that knows no more, and a version-1
+/// host is served by a version-2 board. Every run equals the simulator's.
+#[test]
+fn both_versions_give_the_simulators_runs() {
+    let text = GUARDED[0].1;
+    let expected = on_sim(text, rig);
+    for (host_version, board_fault, spoken) in [(2, "", 2), (1, "", 1), (2, "protocol=1", 1)] {
+        let emu = Emu::start(
+            &format!("versions-{host_version}-{spoken}"),
+            rig,
+            opts(0.0, Faults::parse(board_fault).unwrap()),
+        );
+        let cancel = cancel_flag();
+        let o = SerialOptions {
+            version: host_version,
+            ..SerialOptions::default()
+        };
+        let (serial, _) = host_v(&emu, cancel.clone(), o);
+        assert_eq!(serial.version(), spoken, "{host_version} {board_fault}");
+        assert_eq!(serial.caps().window, if spoken == 2 { 4 } else { 1 });
+        let got = on_board(serial, text, cancel);
+        assert_same(&format!("v{spoken}"), &expected, &got);
+        let (stats, physical) = emu.finish();
+        assert_eq!(physical, sum(&expected));
+        assert!(unique(&stats));
     }
+}
+
+/// At a twentieth of real time the board is still running one increment
+/// when the next ones arrive: they are queued, and a guarded line's stop
+/// discards the ones queued past it. The host accounts for it exactly: the
+/// same trace, report and pose as the simulator, the arm where it says.
+#[test]
+fn a_guarded_stop_with_commands_queued_equals_the_simulator() {
+    let mut skipped = 0;
+    for (name, text) in GUARDED.iter().take(3) {
+        let expected = on_sim(text, rig);
+        let (emu, serial, _, cancel) = faulty(&format!("queued-{name}"), rig, 0.02, Faults::default());
+        let got = on_board(serial, text, cancel);
+        assert_same(name, &expected, &got);
+        let (stats, physical) = emu.finish();
+        assert_eq!(physical, sum(&expected), "{name}");
+        assert!(unique(&stats), "{name}");
+        if *name == "guarded-line" {
+            assert!(stats.most_held >= 3, "{name}: nothing was queued: {stats:?}");
+        }
+        skipped += stats.skipped;
+    }
+    assert!(skipped > 0, "no queued command was ever discarded");
 }
 
 #[test]

@@ -1,13 +1,15 @@
 //! The board emulator: any [`Machine`] (the simulator) served as a driver
-//! board speaking the protocol of [`super::protocol`], one motor step at a
-//! time in (scaled) real time, over a pseudo-terminal. [`Board`] is the
-//! protocol state machine without I/O (sessions, sequence numbers, replays,
-//! motions, heartbeats, injected faults); [`Link`] and [`serve`] put it on a pty.
+//! board speaking the protocol of [`super::protocol`] (versions 1 and 2),
+//! one motor step at a time in (scaled) real time, over a pseudo-terminal.
+//! [`Board`] is the protocol state machine without I/O (sessions, sequence
+//! numbers, the window of replies, the version-2 queue of motions, motions,
+//! heartbeats, injected faults); [`Link`] and [`serve`] put it on a pty.
 
 use super::protocol::{
-    self, Caps, Command, CondTable, ErrCode, Reply, Request, Response, Seq, Why, next_seq,
-    sensor_bits, table_holds,
+    self, Caps, Command, CondTable, ErrCode, Reply, Request, Response, Seq, V1, V2, WINDOW, Why,
+    next_seq, sensor_bits, table_holds,
 };
+use std::collections::VecDeque;
 use super::{Machine, MachineError, StepCommand, interpolate, ticks};
 use crate::kinematics::{Arm, Steps};
 use std::time::{Duration, Instant};
@@ -32,6 +34,8 @@ pub struct Faults {
     pub hang_in: Option<u64>,
     /// Corrupt every line sent from command `N` on.
     pub garble_from: Option<u64>,
+    /// Speak only protocol versions up to this one (`protocol=1`: an old board).
+    pub protocol: Option<u32>,
 }
 
 impl Faults {
@@ -56,10 +60,11 @@ impl Faults {
                 "reset-in" => f.reset_in = Some(n),
                 "hang-in" => f.hang_in = Some(n),
                 "garble-from" => f.garble_from = Some(n),
+                "protocol" if n <= protocol::VERSION as u64 => f.protocol = Some(n as u32),
                 other => {
                     return Err(format!(
                         "unknown fault `{other}` (known: corrupt-reply, drop-reply, \
-                         corrupt-command, reset-in, hang-in, garble-from)"
+                         corrupt-command, reset-in, hang-in, garble-from, protocol=1)"
                     ));
                 }
             }
@@ -113,20 +118,64 @@ pub struct Stats {
     /// Lines received that could not be used.
     pub bad_lines: u64,
     pub resets: u64,
+    /// Version 2: motions discarded unexecuted (`K`).
+    pub skipped: u64,
+    /// Version 2: the most motions held at once (running and queued).
+    pub most_held: usize,
     /// When the `hang-in` fault struck.
     pub hung_at: Option<Instant>,
 }
 
 struct Session {
+    version: u32,
     last: Seq,
-    /// The reply to `last`, once it is known.
-    reply: Option<String>,
+    /// The last accepted numbers, oldest first (one in version 1, [`WINDOW`]
+    /// in version 2), with what a repeat of each is answered.
+    window: VecDeque<Slot>,
+    /// The last motion that made all its steps: a `Q` numbered one more runs.
+    full: Option<Seq>,
+}
+
+struct Slot {
+    seq: Seq,
+    answer: Answer,
+}
+
+enum Answer {
+    /// Running or queued: a repeat gets BUSY.
+    Pending,
+    /// The final reply (a motion's end or `K`; the latest other reply, `text`).
+    Line { line: String, text: bool },
+    /// A reply other than a motion's end, no longer held (the firmware keeps
+    /// only the latest): a repeat gets `ERR seq`.
+    Gone,
+}
+
+impl Answer {
+    /// `None` while pending, `Some(None)` when gone, else the line.
+    fn clone_line(&self) -> Option<Option<String>> {
+        match self {
+            Answer::Pending => None,
+            Answer::Line { line, .. } => Some(Some(line.clone())),
+            Answer::Gone => Some(None),
+        }
+    }
+}
+
+/// A version-2 motion waiting behind the running one.
+struct Queued {
+    seq: Seq,
+    motion: (Steps, Option<CondTable>, u32),
+    after: bool,
+    compact: bool,
 }
 
 struct Motion {
     seq: Seq,
     /// Which executed command it is.
     nth: u64,
+    /// Asked for in version 2's compact form: the reply is compact too.
+    compact: bool,
     speed: u32,
     steps: Steps,
     n: u64,
@@ -157,6 +206,7 @@ pub struct Board {
     physical: Steps,
     session: Option<Session>,
     motion: Option<Motion>,
+    queue: VecDeque<Queued>,
     rx: Vec<u8>,
     rx_overflow: bool,
     out: Vec<String>,
@@ -178,6 +228,7 @@ impl Board {
             physical: [0; 6],
             session: None,
             motion: None,
+            queue: VecDeque::new(),
             rx: Vec::new(),
             rx_overflow: false,
             out: Vec::new(),
@@ -186,14 +237,14 @@ impl Board {
             hung: false,
             stats: Stats::default(),
         };
-        b.send(
-            0,
-            Reply::Boot {
-                boot,
-                version: protocol::VERSION,
-            },
-        );
+        let version = b.max_version();
+        b.send(0, Reply::Boot { boot, version });
         b
+    }
+
+    /// The highest protocol version this board speaks.
+    fn max_version(&self) -> u32 {
+        self.opts.faults.protocol.unwrap_or(protocol::VERSION)
     }
 
     /// The board's step counters since it started.
@@ -214,14 +265,17 @@ impl Board {
     pub fn summary(&self) -> String {
         let c = |v: &Steps| v.map(|x| x.to_string()).join(" ");
         format!(
-            "counters {}\nboard {} boot {:08X}\nexecuted {} replayed {} bad-lines {} resets {}\n",
+            "counters {}\nboard {} boot {:08X}\nexecuted {} replayed {} bad-lines {} resets {} \
+             skipped {} most-held {}\n",
             c(&self.physical),
             c(&self.pos),
             self.boot,
             self.stats.executed.len(),
             self.stats.replays,
             self.stats.bad_lines,
-            self.stats.resets
+            self.stats.resets,
+            self.stats.skipped,
+            self.stats.most_held
         )
     }
 
@@ -307,32 +361,51 @@ impl Board {
 
     fn request(&mut self, req: Request, now: Instant) {
         if let Command::Hello { version } = req.cmd {
-            if version != protocol::VERSION {
-                let text = format!("this board speaks protocol {}", protocol::VERSION);
-                self.send(
-                    req.seq,
-                    Reply::Err {
-                        code: ErrCode::Version,
-                        text,
-                    },
-                );
+            let max = self.max_version();
+            if version < V1 || version > max {
+                let text = if max == V1 {
+                    "this board speaks protocol 1".to_string()
+                } else {
+                    format!("this board speaks protocols 1 to {max}")
+                };
+                let reply = Reply::Err {
+                    code: ErrCode::Version,
+                    text,
+                };
+                self.send(req.seq, reply);
                 return;
             }
             self.end_motion(Why::Stop);
-            self.session = Some(Session {
-                last: req.seq,
-                reply: None,
+            let mut window = VecDeque::new();
+            window.push_back(Slot {
+                seq: req.seq,
+                answer: Answer::Pending,
             });
+            self.session = Some(Session {
+                version,
+                last: req.seq,
+                window,
+                full: None,
+            });
+            let caps = Caps {
+                window: if version >= V2 { WINDOW as u32 } else { 1 },
+                ..self.opts.caps
+            };
             let hello = Reply::Hello {
-                version: protocol::VERSION,
+                version,
                 boot: self.boot,
-                caps: self.opts.caps,
+                caps,
                 pos: self.pos,
             };
             self.finish(req.seq, hello, 0);
             return;
         }
         self.sequenced(req.seq, now, Ok(req.cmd));
+    }
+
+    /// Motions accepted and not yet ended: the running one and the queue.
+    fn pending(&self) -> usize {
+        self.motion.is_some() as usize + self.queue.len()
     }
 
     /// The sequence-number rules, then the command (or its parse error).
@@ -348,28 +421,26 @@ impl Board {
             );
             return;
         };
-        let last = session.last;
-        if seq == last {
-            match (&self.motion, &session.reply) {
-                (Some(m), _) if m.seq == seq => {
-                    let busy = Reply::Busy {
-                        done: m.t,
-                        total: m.n,
-                    };
-                    self.send(seq, busy);
-                }
-                (_, Some(line)) => {
-                    let line = line.clone();
-                    self.stats.replays += 1;
-                    self.transmit(line);
-                }
-                // ok: a session's last number has a reply unless its motion runs.
-                (_, None) => {}
-            }
-            return;
+        let (last, version) = (session.last, session.version);
+        // A compact command in a version-1 session is a word it does not know.
+        let cmd = match cmd {
+            Ok(Command::Move { .. }) if version < V2 => Err(self.unknown_in_v1(&cmd)),
+            c => c,
+        };
+        let held = session
+            .window
+            .iter()
+            .find(|s| s.seq == seq)
+            .map(|s| s.answer.clone_line());
+        if let Some(answer) = held {
+            return self.repeat(seq, &answer);
         }
         if seq != next_seq(last) {
-            let text = format!("expected {} (or {last} again)", next_seq(last));
+            let text = if version < V2 {
+                format!("expected {} (or {last} again)", next_seq(last))
+            } else {
+                format!("expected {} (or a repeat of the last 4)", next_seq(last))
+            };
             self.send(
                 seq,
                 Reply::Err {
@@ -379,32 +450,52 @@ impl Board {
             );
             return;
         }
-        if self.motion.is_some() && cmd != Ok(Command::Stop) {
-            let text = "the motors are running: only STOP or HELLO now".to_string();
-            self.send(
-                seq,
-                Reply::Err {
+        let is_motion = matches!(&cmd, Ok(c) if c.motion().is_some());
+        let pending = self.pending();
+        if pending > 0 && cmd != Ok(Command::Stop) {
+            let text = if version < V2 || !is_motion {
+                Some("the motors are running: only STOP or HELLO now")
+            } else if pending >= WINDOW {
+                Some("the queue is full: 4 motions")
+            } else {
+                None
+            };
+            if let Some(text) = text {
+                let reply = Reply::Err {
                     code: ErrCode::Busy,
-                    text,
-                },
-            );
-            return;
+                    text: text.to_string(),
+                };
+                self.send(seq, reply);
+                return;
+            }
         }
-        self.session = Some(Session {
-            last: seq,
-            reply: None,
-        });
+        self.accept(seq);
         let cmd = match cmd {
             Ok(c) => c,
             Err(reply) => return self.finish(seq, reply, 0),
         };
+        if let Some(m) = cmd.motion() {
+            let (after, compact) = match cmd {
+                Command::Move { after, .. } => (after, true),
+                _ => (false, false),
+            };
+            let q = Queued {
+                seq,
+                motion: m,
+                after,
+                compact,
+            };
+            self.stats.most_held = self.stats.most_held.max(pending + 1);
+            if pending > 0 {
+                self.queue.push_back(q);
+            } else {
+                self.run_queued(q, now);
+            }
+            return;
+        }
         self.commands += 1;
         self.stats.executed.push((self.boot, seq));
-        let fault = self.fault_now();
-        if let Some(m) = cmd.motion() {
-            return self.start_motion(seq, m, fault, now);
-        }
-        match fault {
+        match self.fault_now() {
             Some(Fault::Reset) => return self.reset(),
             Some(Fault::Hang) => return self.hang(),
             None => {}
@@ -433,6 +524,87 @@ impl Board {
         self.finish(seq, reply, self.commands);
     }
 
+    /// The parse error a version-1 board gives a compact command.
+    fn unknown_in_v1(&self, cmd: &Result<Command, Reply>) -> Reply {
+        let word = match cmd {
+            Ok(c) => {
+                let line = Request { seq: 1, cmd: c.clone() }.line();
+                line.split(' ').nth(1).unwrap_or("").to_string()
+            }
+            Err(_) => String::new(),
+        };
+        let word = word.split('*').next().unwrap_or("").to_string();
+        Reply::Err {
+            code: ErrCode::Syntax,
+            text: protocol::LineError::Syntax(format!("unknown command `{word}`")).to_string(),
+        }
+    }
+
+    /// A repeated number: BUSY while its motion runs or waits, else its reply.
+    fn repeat(&mut self, seq: Seq, answer: &Option<Option<String>>) {
+        if let Some(m) = self.motion.as_ref().filter(|m| m.seq == seq) {
+            let busy = Reply::Busy {
+                done: m.t,
+                total: m.n,
+            };
+            return self.send(seq, busy);
+        }
+        if let Some(q) = self.queue.iter().find(|q| q.seq == seq) {
+            let busy = Reply::Busy {
+                done: 0,
+                total: ticks(&q.motion.0),
+            };
+            return self.send(seq, busy);
+        }
+        match answer {
+            Some(Some(line)) => {
+                self.stats.replays += 1;
+                self.transmit(line.clone());
+            }
+            Some(None) => {
+                let last = self.session.as_ref().map_or(0, |s| s.last);
+                let text = format!("expected {} (or a repeat of the last 4)", next_seq(last));
+                self.send(
+                    seq,
+                    Reply::Err {
+                        code: ErrCode::Seq,
+                        text,
+                    },
+                );
+            }
+            // ok: the reply is not known yet (cannot happen outside a motion).
+            None => {}
+        }
+    }
+
+    /// `seq` is the session's new last number.
+    fn accept(&mut self, seq: Seq) {
+        let Some(s) = &mut self.session else { return };
+        s.last = seq;
+        s.window.push_back(Slot {
+            seq,
+            answer: Answer::Pending,
+        });
+        let cap = if s.version >= V2 { WINDOW } else { 1 };
+        while s.window.len() > cap {
+            s.window.pop_front();
+        }
+    }
+
+    /// Start a motion that was accepted, or discard it (`K`) when it is a
+    /// `Q` whose predecessor did not make all its steps.
+    fn run_queued(&mut self, q: Queued, now: Instant) {
+        let full = self.session.as_ref().and_then(|s| s.full);
+        if q.after && full != Some(protocol::prev_seq(q.seq)) {
+            self.stats.skipped += 1;
+            return self.finish(q.seq, Reply::Skipped, 0);
+        }
+        self.commands += 1;
+        self.stats.executed.push((self.boot, q.seq));
+        let fault = self.fault_now();
+        self.start_motion(q.seq, q.motion, q.compact, fault, now);
+    }
+
     fn fault_now(&mut self) -> Option<Fault> {
         let f = &mut self.opts.faults;
         if f.reset_in == Some(self.commands) {
@@ -449,20 +621,24 @@ impl Board {
         &mut self,
         seq: Seq,
         (steps, until, speed): (Steps, Option<CondTable>, u32),
+        compact: bool,
         fault: Option<Fault>,
         now: Instant,
     ) {
         let max = self.opts.caps.max_steps;
         if speed == 0 || steps.iter().any(|s| s.unsigned_abs() > max.unsigned_abs()) {
             let text = format!("speed must be 1 or more and each count within ±{max}");
-            return self.finish(
+            let nth = self.commands;
+            self.finish(
                 seq,
                 Reply::Err {
                     code: ErrCode::Range,
                     text,
                 },
-                self.commands,
+                nth,
             );
+            // A refused motion made none of its steps: what waits behind it goes.
+            return self.discard_queue();
         }
         let rate = speed as f64 * self.opts.caps.rate as f64;
         // An hour a step is as slow as anyone will want to watch.
@@ -472,6 +648,7 @@ impl Board {
         self.motion = Some(Motion {
             seq,
             nth: self.commands,
+            compact,
             speed,
             steps,
             n: ticks(&steps),
@@ -500,7 +677,7 @@ impl Board {
         }
     }
 
-    /// Advance the running motion to `now`.
+    /// Advance the running motion (and the ones queued behind it) to `now`.
     pub fn poll(&mut self, now: Instant) {
         if self.hung {
             return;
@@ -508,7 +685,8 @@ impl Board {
         loop {
             let Some(m) = &mut self.motion else { return };
             if m.t >= m.n {
-                return self.end_motion(Why::End);
+                self.end_motion(Why::End);
+                continue;
             }
             let due = if m.period.is_zero() {
                 m.n
@@ -542,12 +720,16 @@ impl Board {
                 Ok(r) => self.moved(&r.made),
                 Err(MachineError::Collision { message, made }) => {
                     self.moved(&made);
-                    return self.end_motion_with(Why::Hit, message);
+                    self.end_motion_with(Why::Hit, message);
+                    continue;
                 }
-                Err(e) => return self.end_motion_with(Why::Hit, e.to_string()),
+                Err(e) => {
+                    self.end_motion_with(Why::Hit, e.to_string());
+                    continue;
+                }
             }
             if self.condition_holds() {
-                return self.end_motion(Why::Cond);
+                self.end_motion(Why::Cond);
             }
         }
         if let Some(m) = &mut self.motion {
@@ -572,28 +754,59 @@ impl Board {
         self.end_motion_with(why, String::new());
     }
 
+    /// End the running motion with its reply. One that made all its steps
+    /// starts the next queued one a step period after its last step (no
+    /// gap); any other end discards the queue.
     fn end_motion_with(&mut self, why: Why, note: String) {
         let Some(m) = self.motion.take() else { return };
         let sensors = self.machine.sensors().map_or(0, |s| sensor_bits(&s));
-        let done = Reply::Done {
-            why,
-            sensors,
-            made: m.made,
-            note,
+        let done = if m.compact {
+            Reply::Ended {
+                why,
+                sensors,
+                made: (why != Why::End).then_some(m.made),
+                note,
+            }
+        } else {
+            Reply::Done {
+                why,
+                sensors,
+                made: m.made,
+                note,
+            }
         };
         self.finish(m.seq, done, m.nth);
+        if why != Why::End {
+            return self.discard_queue();
+        }
+        if let Some(s) = &mut self.session {
+            s.full = Some(m.seq);
+        }
+        if let Some(q) = self.queue.pop_front() {
+            let at = m.start + m.period.mul_f64(m.n as f64);
+            self.run_queued(q, at);
+        }
     }
 
-    /// A reset: motion stops where it is, the counters and session are gone,
-    /// and the board announces a new boot.
+    /// Every queued motion is answered `K`, unexecuted.
+    fn discard_queue(&mut self) {
+        while let Some(q) = self.queue.pop_front() {
+            self.stats.skipped += 1;
+            self.finish(q.seq, Reply::Skipped, 0);
+        }
+    }
+
+    /// A reset: motion stops where it is, the counters, queue and session
+    /// are gone, and the board announces a new boot.
     fn reset(&mut self) {
         self.motion = None;
+        self.queue.clear();
         self.session = None;
         self.pos = [0; 6];
         self.boot = self.boot.wrapping_mul(0x0101_0101).wrapping_add(0x9E37) | 1;
         self.stats.resets += 1;
         self.rx.clear();
-        let (boot, version) = (self.boot, protocol::VERSION);
+        let (boot, version) = (self.boot, self.max_version());
         self.send(0, Reply::Boot { boot, version });
     }
 
@@ -603,20 +816,33 @@ impl Board {
         self.out.clear();
     }
 
-    /// The final reply to `seq`: stored for replays, then sent (or not: faults).
+    /// The final reply to `seq`: kept for repeats while `seq` is in the
+    /// window, then sent (or not: faults). Of the replies that are not a
+    /// motion's end only the latest is kept, as on the firmware.
     fn finish(&mut self, seq: Seq, reply: Reply, nth: u64) {
+        let text = !matches!(
+            reply,
+            Reply::Done { .. } | Reply::Ended { .. } | Reply::Skipped
+        );
         let line = Response { seq, reply }.line();
-        if let Some(s) = &mut self.session
-            && s.last == seq
-        {
-            s.reply = Some(line.clone());
+        if let Some(s) = &mut self.session {
+            for slot in s.window.iter_mut() {
+                if slot.seq == seq {
+                    slot.answer = Answer::Line {
+                        line: line.clone(),
+                        text,
+                    };
+                } else if text && matches!(slot.answer, Answer::Line { text: true, .. }) {
+                    slot.answer = Answer::Gone;
+                }
+            }
         }
         let f = &self.opts.faults;
-        if f.drop_reply.contains(&nth) {
+        if nth > 0 && f.drop_reply.contains(&nth) {
             return;
         }
         let mut line = line;
-        if f.corrupt_reply.contains(&nth) {
+        if nth > 0 && f.corrupt_reply.contains(&nth) {
             line = corrupted(&line);
         }
         self.transmit(line);
@@ -853,7 +1079,7 @@ mod tests {
             parse_reply(out[0].as_bytes()).unwrap().reply,
             Reply::Boot {
                 boot: 0xB007,
-                version: 1
+                version: 2
             }
         );
         let r = say(&mut b, 5, Command::Sense);
@@ -864,7 +1090,7 @@ mod tests {
                 ..
             }
         ));
-        let r = say(&mut b, 5, Command::Hello { version: 2 });
+        let r = say(&mut b, 5, Command::Hello { version: 3 });
         assert!(matches!(
             r[0].reply,
             Reply::Err {
@@ -872,6 +1098,147 @@ mod tests {
                 ..
             }
         ));
+        // An old board (`protocol=1`) refuses version 2 and says BOOT … 1.
+        let mut old = board(
+            Box::new(EmptyWorld::default()),
+            Faults::parse("protocol=1").unwrap(),
+        );
+        let boot = parse_reply(old.take_output()[0].as_bytes()).unwrap();
+        assert!(matches!(boot.reply, Reply::Boot { version: 1, .. }));
+        let r = say(&mut old, 5, Command::Hello { version: 2 });
+        assert!(matches!(
+            &r[0].reply,
+            Reply::Err { code: ErrCode::Version, text } if text == "this board speaks protocol 1"
+        ));
+    }
+
+    fn mv(steps: Steps, until: Option<CondTable>, after: bool) -> Command {
+        Command::Move {
+            speed: 10,
+            steps,
+            until,
+            after,
+        }
+    }
+
+    fn ended(r: &Response) -> (Seq, Option<Why>, Option<Steps>) {
+        match &r.reply {
+            Reply::Ended { why, made, .. } => (r.seq, Some(*why), *made),
+            _ => (r.seq, None, None),
+        }
+    }
+
+    /// Version 2: motions queued behind the running one start where it ends,
+    /// a step period after its last step.
+    #[test]
+    fn queued_motions_run_back_to_back() {
+        let sim = Sim::new(Arm::new(Profile::rm101()), Box::new(EmptyWorld::default()));
+        let mut b = Board::new(Box::new(sim), BoardOptions::default());
+        b.take_output();
+        let t0 = Instant::now();
+        let r = say_at(&mut b, 1, Command::Hello { version: 2 }, t0);
+        assert!(matches!(r[0].reply, Reply::Hello { version: 2, caps, .. } if caps.window == 4));
+        // 100 steps at 1000 steps/s: 0.1 s each.
+        for (seq, after) in [(2, false), (3, true), (4, true)] {
+            let r = say_at(&mut b, seq, mv([100, 0, 0, 0, 0, 0], None, after), t0);
+            assert!(r.is_empty(), "{r:?}");
+        }
+        // A repeat of a queued one is BUSY with nothing done.
+        let r = say_at(&mut b, 4, mv([100, 0, 0, 0, 0, 0], None, true), t0);
+        assert_eq!(r[0].reply, Reply::Busy { done: 0, total: 100 });
+        // The window holds four (the running one and three behind it).
+        let r = say_at(&mut b, 5, mv([1, 0, 0, 0, 0, 0], None, true), t0);
+        assert!(r.is_empty(), "{r:?}");
+        let r = say_at(&mut b, 6, mv([1, 0, 0, 0, 0, 0], None, true), t0);
+        assert!(matches!(r[0].reply, Reply::Err { code: ErrCode::Busy, .. }), "{r:?}");
+        b.poll(t0 + Duration::from_millis(150));
+        assert_eq!(b.pos()[0], 150, "the second started where the first ended");
+        b.poll(t0 + Duration::from_millis(310));
+        let out: Vec<_> = b
+            .take_output()
+            .iter()
+            .map(|l| parse_reply(l.as_bytes()).unwrap())
+            .filter(|r| !matches!(r.reply, Reply::Busy { .. }))
+            .map(|r| ended(&r))
+            .collect();
+        assert_eq!(
+            out,
+            vec![
+                (2, Some(Why::End), None),
+                (3, Some(Why::End), None),
+                (4, Some(Why::End), None),
+                (5, Some(Why::End), None)
+            ]
+        );
+        assert_eq!(b.pos(), [301, 0, 0, 0, 0, 0]);
+        // Finished: a repeat gets the stored reply.
+        let r = say(&mut b, 3, mv([100, 0, 0, 0, 0, 0], None, true));
+        assert_eq!(ended(&r[0]), (3, Some(Why::End), None));
+    }
+
+    /// A condition that stops a motion discards what is queued behind it,
+    /// and a `Q` that arrives after such a stop is discarded too.
+    #[test]
+    fn a_stop_discards_the_queue() {
+        let mut b = board(Box::new(Post), Faults::default());
+        b.take_output();
+        say(&mut b, 1, Command::Hello { version: 2 });
+        let blocked = cond_table(&Cond::Blocked(Beam::Upper));
+        // At time scale 0 each runs as it arrives: 2 stops at waist 40.
+        let r = say(&mut b, 2, mv([60, 0, 0, 0, 0, 0], Some(blocked), false));
+        assert_eq!(
+            ended(&r[0]),
+            (2, Some(Why::Cond), Some([40, 0, 0, 0, 0, 0]))
+        );
+        let r = say(&mut b, 3, mv([5, 0, 0, 0, 0, 0], Some(blocked), true));
+        assert_eq!(r[0].reply, Reply::Skipped);
+        let r = say(&mut b, 4, mv([5, 0, 0, 0, 0, 0], None, true));
+        assert_eq!(r[0].reply, Reply::Skipped, "the one before was discarded");
+        assert_eq!(b.pos()[0], 40);
+        // An `S` runs whatever came before.
+        let r = say(&mut b, 5, mv([-5, 0, 0, 0, 0, 0], None, false));
+        assert_eq!(ended(&r[0]), (5, Some(Why::End), None));
+        assert_eq!(b.stats.executed.len(), 2);
+        // A version-1 session does not know the compact form.
+        say(&mut b, 9, Command::Hello { version: 1 });
+        let r = say(&mut b, 10, mv([1, 0, 0, 0, 0, 0], None, false));
+        assert!(
+            matches!(&r[0].reply, Reply::Err { code: ErrCode::Syntax, text } if text.contains("unknown command `S:200000`")),
+            "{r:?}"
+        );
+    }
+
+    #[test]
+    fn stop_ends_the_running_motion_and_discards_the_queue() {
+        let sim = Sim::new(Arm::new(Profile::rm101()), Box::new(EmptyWorld::default()));
+        let mut b = Board::new(Box::new(sim), BoardOptions::default());
+        b.take_output();
+        let t0 = Instant::now();
+        say_at(&mut b, 1, Command::Hello { version: 2 }, t0);
+        say_at(&mut b, 2, mv([100, 0, 0, 0, 0, 0], None, false), t0);
+        say_at(&mut b, 3, mv([100, 0, 0, 0, 0, 0], None, true), t0);
+        say_at(&mut b, 4, mv([100, 0, 0, 0, 0, 0], None, true), t0);
+        let r = say_at(&mut b, 5, Command::Stop, t0 + Duration::from_millis(130));
+        let r: Vec<_> = r
+            .into_iter()
+            .filter(|r| !matches!(r.reply, Reply::Busy { .. }))
+            .collect();
+        assert_eq!(ended(&r[0]), (2, Some(Why::End), None));
+        assert_eq!(
+            ended(&r[1]),
+            (3, Some(Why::Stop), Some([30, 0, 0, 0, 0, 0]))
+        );
+        assert_eq!((r[2].seq, &r[2].reply), (4, &Reply::Skipped));
+        assert_eq!(
+            (r[3].seq, &r[3].reply),
+            (
+                5,
+                &Reply::Stopped {
+                    pos: [130, 0, 0, 0, 0, 0]
+                }
+            )
+        );
+        assert_eq!(r.len(), 4);
     }
 
     #[test]

@@ -73,6 +73,24 @@ pub trait Machine {
     fn name(&self) -> String;
     /// Run one step command; returns the steps made.
     fn step(&mut self, cmd: &StepCommand) -> Result<StepResult, MachineError>;
+    /// Run step commands in order, telling `each` every result in order,
+    /// until one's condition fires, one fails or `each` says no (false). A
+    /// machine with a queue (a version-2 board) sends the next commands while
+    /// one runs, so the motors never wait for the line; commands it had sent
+    /// past a stop are discarded unexecuted and get no result.
+    fn step_all(
+        &mut self,
+        cmds: &[StepCommand],
+        each: &mut dyn FnMut(&StepCommand, Result<StepResult, MachineError>) -> bool,
+    ) {
+        for c in cmds {
+            let r = self.step(c);
+            let go = matches!(r, Ok(StepResult { fired: false, .. }));
+            if !each(c, r) || !go {
+                return;
+            }
+        }
+    }
     /// Read the fingertip sensors.
     fn sensors(&mut self) -> Result<Sensors, MachineError>;
     /// One ultrasonic ranging: the echo count.

@@ -1,16 +1,25 @@
 //! The host–board line protocol (docs/protocol.md), as pure functions shared
 //! by the serial backend and the board emulator: framing with a CRC-16 per
-//! line, sequence numbers, requests and replies, and the stop condition as a
-//! 16-bit truth table over the four sensor bits. Nothing here does I/O, so the
-//! reply parser can be fuzzed on its own.
+//! line, sequence numbers, requests and replies (version 1's words and
+//! version 2's compact step commands and their replies), and the stop
+//! condition as a 16-bit truth table over the four sensor bits. Nothing here
+//! does I/O, so the reply parser can be fuzzed on its own.
 
 use super::Sensors;
 use crate::kinematics::Steps;
 use crate::machine::Cond;
 use std::fmt::Write as _;
 
-/// The protocol version both sides must speak.
-pub const VERSION: u32 = 1;
+/// The first protocol: one command at a time, every line in words.
+pub const V1: u32 = 1;
+/// Version 2: a queue of step commands on the board and their compact form.
+pub const V2: u32 = 2;
+/// The highest version this side speaks (a host offers it; a board accepts
+/// it and every one below).
+pub const VERSION: u32 = V2;
+/// Commands a version-2 board holds at once: the running motion and the
+/// ones queued behind it; also how many of the last numbers it can repeat.
+pub const WINDOW: usize = 4;
 /// The longest line either side accepts, checksum included (bytes).
 pub const MAX_LINE: usize = 200;
 
@@ -31,6 +40,11 @@ pub fn counter(w: &str) -> Option<i64> {
 /// The sequence number after `s`.
 pub fn next_seq(s: Seq) -> Seq {
     if s == Seq::MAX { 1 } else { s + 1 }
+}
+
+/// The sequence number before `s`.
+pub fn prev_seq(s: Seq) -> Seq {
+    if s <= 1 { Seq::MAX } else { s - 1 }
 }
 
 /// CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF): avr-libc's
@@ -164,6 +178,15 @@ pub enum Command {
         steps: i64,
         until: Option<CondTable>,
     },
+    /// Version 2's compact step command (`S…`, or `Q…` with `after`): queued
+    /// behind a running one; with `after` it runs only if the command
+    /// numbered one less was a motion that made all its steps.
+    Move {
+        speed: u32,
+        steps: Steps,
+        until: Option<CondTable>,
+        after: bool,
+    },
     Sense,
     Range,
     /// Emergency stop: at the next motor step.
@@ -186,6 +209,12 @@ impl Command {
                 steps,
                 until,
             } => Some(([0, 0, 0, 0, 0, steps], until, speed)),
+            Command::Move {
+                speed,
+                steps,
+                until,
+                ..
+            } => Some((steps, until, speed)),
             _ => None,
         }
     }
@@ -229,6 +258,19 @@ impl Request {
                 until,
             } => {
                 let _ = write!(s, "GRIP {speed} {steps}");
+                push_until(&mut s, *until);
+            }
+            Command::Move {
+                speed,
+                steps,
+                until,
+                after,
+            } => {
+                s.push(if *after { 'Q' } else { 'S' });
+                push_num(&mut s, *speed as u64);
+                for v in steps {
+                    push_count(&mut s, *v);
+                }
                 push_until(&mut s, *until);
             }
             Command::Sense => s.push_str("SENSE"),
@@ -303,6 +345,26 @@ pub enum Why {
 }
 
 impl Why {
+    /// Version 2's one-letter form (docs/protocol.md, "Version 2").
+    pub fn letter(self) -> char {
+        match self {
+            Why::End => 'F',
+            Why::Cond => 'C',
+            Why::Stop => 'X',
+            Why::Hit => 'W',
+        }
+    }
+
+    fn from_letter(c: u8) -> Option<Why> {
+        Some(match c {
+            b'F' => Why::End,
+            b'C' => Why::Cond,
+            b'X' => Why::Stop,
+            b'W' => Why::Hit,
+            _ => return None,
+        })
+    }
+
     pub fn word(self) -> &'static str {
         match self {
             Why::End => "end",
@@ -328,6 +390,8 @@ pub struct Caps {
     pub heartbeat_ms: u32,
     /// The board answers HELD (the emulator).
     pub held: bool,
+    /// Commands the board holds at once (version 2; 1 means no queue).
+    pub window: u32,
 }
 
 impl Default for Caps {
@@ -340,6 +404,7 @@ impl Default for Caps {
             sonar_us: 10,
             heartbeat_ms: 100,
             held: false,
+            window: 1,
         }
     }
 }
@@ -392,6 +457,18 @@ pub enum Reply {
         boot: u32,
         version: u32,
     },
+    /// Version 2's compact end of a `S`/`Q` motion: `F<s>` when every step
+    /// was made (`made` is then `None`: the counts sent), otherwise `C`, `X`
+    /// or `W` with the sensor bits and the steps made.
+    Ended {
+        why: Why,
+        sensors: u8,
+        made: Option<Steps>,
+        note: String,
+    },
+    /// Version 2: a queued command discarded unexecuted, because the motion
+    /// before it did not make all its steps (`K`).
+    Skipped,
 }
 
 /// A reply to command `seq` (0: unsolicited or not attributable).
@@ -425,7 +502,7 @@ impl Response {
                 let _ = write!(
                     s,
                     "HELLO {version} boot={boot:08X} motors={} sensors={} max_steps={} rate={} \
-                     sonar_us={} heartbeat_ms={} held={} pos=",
+                     sonar_us={} heartbeat_ms={} held={} ",
                     caps.motors,
                     caps.sensors,
                     caps.max_steps,
@@ -434,6 +511,11 @@ impl Response {
                     caps.heartbeat_ms,
                     caps.held as u8
                 );
+                if caps.window > 1 {
+                    let _ = write!(s, "window={} pos=", caps.window);
+                } else {
+                    s.push_str("pos=");
+                }
                 push_steps(&mut s, pos, ',');
             }
             Reply::Busy { done, total } => {
@@ -479,6 +561,23 @@ impl Response {
             Reply::Boot { boot, version } => {
                 let _ = write!(s, "BOOT {boot:08X} {version}");
             }
+            Reply::Ended {
+                why,
+                sensors,
+                made,
+                note,
+            } => {
+                let _ = write!(s, "{}{sensors:X}", why.letter());
+                if let (Some(m), false) = (made, *why == Why::End) {
+                    for v in m {
+                        push_count(&mut s, *v);
+                    }
+                }
+                if !note.is_empty() {
+                    let _ = write!(s, " {}", escape(note, MAX_TEXT));
+                }
+            }
+            Reply::Skipped => s.push('K'),
         }
         frame(&s)
     }
@@ -525,6 +624,92 @@ pub fn unescape(text: &str) -> String {
         }
     }
     String::from_utf8_lossy(&out).into_owned()
+}
+
+/// Version 2's compact numbers: base 32, most significant digit first; the
+/// last digit of a number is one of `0` … `O` (0x30 + d), the others one of
+/// `P` … `o` (0x50 + d), so numbers follow each other without separators.
+/// Signed counts are zigzagged first (0, -1, 1, -2 … → 0, 1, 2, 3 …), so a
+/// count within ±15 is one character and one within ±511 two.
+pub fn push_num(s: &mut String, v: u64) {
+    let mut d = [0u8; 13];
+    let mut n = 0;
+    let mut x = v;
+    loop {
+        d[n] = (x & 31) as u8;
+        n += 1;
+        x >>= 5;
+        if x == 0 {
+            break;
+        }
+    }
+    for k in (0..n).rev() {
+        let base = if k == 0 { b'0' } else { b'P' };
+        s.push((base + d[k]) as char);
+    }
+}
+
+pub fn push_count(s: &mut String, c: i64) {
+    push_num(s, ((c << 1) ^ (c >> 63)) as u64);
+}
+
+/// The next compact number in `b` from `*at`: at most 9 digits (45 bits),
+/// no leading zero digit (`P`), so every number has one spelling.
+fn read_num(b: &[u8], at: &mut usize) -> Option<u64> {
+    let mut v: u64 = 0;
+    for k in 0..9 {
+        let c = *b.get(*at)?;
+        *at += 1;
+        match c {
+            b'0'..=b'O' => return Some(v << 5 | (c - b'0') as u64),
+            b'P'..=b'o' if !(k == 0 && c == b'P') => v = v << 5 | (c - b'P') as u64,
+            _ => return None,
+        }
+    }
+    None
+}
+
+fn read_count(b: &[u8], at: &mut usize) -> Option<i64> {
+    let z = read_num(b, at)?;
+    let c = (z >> 1) as i64 ^ -((z & 1) as i64);
+    (c.unsigned_abs() <= MAX_COUNTER as u64).then_some(c)
+}
+
+/// `S<speed><m1>…<m6>` or `Q…`: whether it waits for the one before, the
+/// speed, the counts.
+fn compact_move(w: &str) -> Option<(bool, u32, Steps)> {
+    let b = w.as_bytes();
+    let after = match b.first()? {
+        b'S' => false,
+        b'Q' => true,
+        _ => return None,
+    };
+    let mut at = 1;
+    let speed = u32::try_from(read_num(b, &mut at)?).ok()?;
+    let mut steps = [0i64; 6];
+    for x in &mut steps {
+        *x = read_count(b, &mut at)?;
+    }
+    (at == b.len()).then_some((after, speed, steps))
+}
+
+/// `F<s>`, or `C`/`X`/`W` with the sensor digit and six counts.
+fn compact_end(w: &str) -> Option<(Why, u8, Option<Steps>)> {
+    let b = w.as_bytes();
+    let why = Why::from_letter(*b.first()?)?;
+    let s = (*b.get(1)? as char).to_digit(16)? as u8;
+    if !b[1].is_ascii_digit() && !b[1].is_ascii_uppercase() {
+        return None;
+    }
+    if why == Why::End {
+        return (b.len() == 2).then_some((why, s, None));
+    }
+    let mut at = 2;
+    let mut made = [0i64; 6];
+    for x in &mut made {
+        *x = read_count(b, &mut at)?;
+    }
+    (at == b.len()).then_some((why, s, Some(made)))
 }
 
 /// Longest free text in a reply, escaped.
@@ -646,6 +831,7 @@ fn hello(w: &mut Words<'_>) -> Result<Reply, LineError> {
             "sonar_us" => caps.sonar_us = n()?,
             "heartbeat_ms" => caps.heartbeat_ms = n()?,
             "held" => caps.held = n()? != 0,
+            "window" => caps.window = n()?.max(1),
             // Later versions may add capabilities: ignore what we do not know.
             _ => {}
         }
@@ -725,7 +911,16 @@ pub fn parse_reply(line: &[u8]) -> Result<Response, LineError> {
             boot: hex::<u32>(w.word("boot")?, 8, "boot")?,
             version: w.num("version")?,
         },
-        other => return Err(LineError::Syntax(format!("unknown reply `{other}`"))),
+        "K" => Reply::Skipped,
+        other => match compact_end(other) {
+            Some((why, sensors, made)) => Reply::Ended {
+                why,
+                sensors,
+                made,
+                note: unescape(w.rest()),
+            },
+            None => return Err(LineError::Syntax(format!("unknown reply `{other}`"))),
+        },
     };
     w.end()?;
     Ok(Response { seq, reply })
@@ -786,7 +981,20 @@ pub fn parse_request(line: &[u8]) -> Result<Request, BadRequest> {
             "RANGE" => Command::Range,
             "STOP" => Command::Stop,
             "HELD" => Command::Held,
-            other => return Err(LineError::Syntax(format!("unknown command `{other}`"))),
+            other => match compact_move(other) {
+                Some((after, speed, steps)) => Command::Move {
+                    speed,
+                    steps,
+                    until: until(&mut w)?,
+                    after,
+                },
+                None if other.starts_with(['S', 'Q']) && other.len() > 1 => {
+                    return Err(LineError::Syntax(format!(
+                        "`{other}` is not a speed and six counts"
+                    )));
+                }
+                None => return Err(LineError::Syntax(format!("unknown command `{other}`"))),
+            },
         })
     })()
     .map_err(bad)?;
@@ -950,6 +1158,31 @@ mod tests {
                 boot: 7,
                 version: 1,
             },
+            Reply::Ended {
+                why: Why::End,
+                sensors: 0,
+                made: None,
+                note: String::new(),
+            },
+            Reply::Ended {
+                why: Why::Cond,
+                sensors: 1,
+                made: Some([0, -9, 18, 21, -21, 0]),
+                note: String::new(),
+            },
+            Reply::Ended {
+                why: Why::Stop,
+                sensors: 0xF,
+                made: Some([-32767, 32767, 0, 1, -1, 1 << 40]),
+                note: String::new(),
+            },
+            Reply::Ended {
+                why: Why::Hit,
+                sensors: 0,
+                made: Some([0, 0, 0, 0, 0, -7]),
+                note: "the hand would run into `box a`".into(),
+            },
+            Reply::Skipped,
         ];
         for (i, reply) in replies.into_iter().enumerate() {
             let r = Response {
@@ -988,6 +1221,18 @@ mod tests {
             Command::Range,
             Command::Stop,
             Command::Held,
+            Command::Move {
+                speed: 10,
+                steps: [0, -13, 26, 31, -31, 0],
+                until: None,
+                after: false,
+            },
+            Command::Move {
+                speed: 20,
+                steps: [-32767, 32767, 0, 1, -1, 16],
+                until: Some(0xAAAA),
+                after: true,
+            },
         ];
         for (i, cmd) in cmds.into_iter().enumerate() {
             let r = Request {
@@ -1107,9 +1352,86 @@ mod tests {
         assert!(parse_request(frame(&ok).as_bytes()).is_ok());
     }
 
+    proptest! {
+        #[test]
+        fn compact_numbers_round_trip(v in -MAX_COUNTER..=MAX_COUNTER, u in any::<u32>()) {
+            let mut s = String::new();
+            push_count(&mut s, v);
+            push_num(&mut s, u as u64);
+            let mut at = 0;
+            prop_assert_eq!(read_count(s.as_bytes(), &mut at), Some(v));
+            prop_assert_eq!(read_num(s.as_bytes(), &mut at), Some(u as u64));
+            prop_assert_eq!(at, s.len());
+        }
+    }
+
+    /// The sizes docs/protocol.md and docs/performance.md give: Figure 7's
+    /// first increment in each version, and its reply.
+    #[test]
+    fn the_compact_form_is_smaller() {
+        let steps = [0, -13, 26, 31, -31, 0];
+        let v1 = Request {
+            seq: 4713,
+            cmd: Command::Step {
+                speed: 10,
+                steps,
+                until: None,
+            },
+        };
+        let v2 = Request {
+            seq: 4713,
+            cmd: Command::Move {
+                speed: 10,
+                steps,
+                until: None,
+                after: true,
+            },
+        };
+        assert_eq!(v2.line(), frame("4713 Q:0IQDQNQM0"));
+        assert_eq!((v1.line().len(), v2.line().len()), (36, 22));
+        let done = |reply| Response { seq: 4713, reply }.line().len();
+        let made = steps;
+        let v1 = done(Reply::Done {
+            why: Why::End,
+            sensors: 0,
+            made,
+            note: String::new(),
+        });
+        let v2 = done(Reply::Ended {
+            why: Why::End,
+            sensors: 0,
+            made: None,
+            note: String::new(),
+        });
+        assert_eq!((v1, v2), (39, 13));
+    }
+
+    #[test]
+    fn compact_numbers_have_one_spelling() {
+        let mut at = 0;
+        assert_eq!(read_num(b"P1", &mut at), None, "a leading zero digit");
+        let mut at = 0;
+        assert_eq!(read_num(b"QQQQQQQQQ1", &mut at), None, "ten digits");
+        // 2^41 + 2 is -(2^40) - 1 after zigzag... beyond the limit.
+        let mut s = String::new();
+        push_num(&mut s, (1 << 41) + 1);
+        let mut at = 0;
+        assert_eq!(read_count(s.as_bytes(), &mut at), None);
+        for bad in ["S:00000", "S:0000000", "S:x00000", "S", "Q:0000P00"] {
+            let e = parse_request(frame(&format!("5 {bad}")).as_bytes()).unwrap_err();
+            assert_eq!((e.seq, &e.code), (Some(5), &ErrCode::Syntax), "{bad}");
+            assert!(e.text.contains("is not a speed and six counts") || bad == "S", "{e:?}");
+        }
+        for bad in ["F", "F0x", "Fa", "C100000", "Xf000000"] {
+            assert!(parse_reply(frame(&format!("5 {bad}")).as_bytes()).is_err(), "{bad}");
+        }
+    }
+
     #[test]
     fn seq_wraps_past_zero() {
         assert_eq!(next_seq(1), 2);
         assert_eq!(next_seq(Seq::MAX), 1);
+        assert_eq!(prev_seq(1), Seq::MAX);
+        assert_eq!(prev_seq(2), 1);
     }
 }

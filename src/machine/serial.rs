@@ -1,15 +1,19 @@
 //! The serial backend: a [`Machine`] that drives a board over a serial line
-//! with the protocol of [`super::protocol`]. Handshake (version, capabilities,
-//! boot id, the board's counters), one numbered command at a time, retries
-//! with the same number (the board answers a repeat without executing it),
+//! with the protocol of [`super::protocol`]. Handshake (the version: 2 when
+//! the board speaks it, else 1; capabilities, boot id, the board's counters),
+//! numbered commands (version 1: one at a time; version 2: step commands in
+//! their compact form, a window of them queued on the board), retries with
+//! the same number (the board answers a repeat without executing it),
 //! heartbeats while the motors run, STOP on cancel, reset and disconnect
-//! detection, and the step journal ([`crate::machine::journal`]) written for every
-//! acknowledged step command. docs/protocol.md is the contract.
+//! detection, and the step journal ([`crate::machine::journal`]): one
+//! record per session, since within a board boot host − board is constant.
+//! docs/protocol.md is the contract.
 
 use super::protocol::{
-    self, Caps, Command, ErrCode, Reply, Request, Response, Seq, Why, cond_table, next_seq,
-    sensors_from_bits,
+    self, Caps, Command, ErrCode, Reply, Request, Response, Seq, V1, V2, WINDOW, Why, cond_table,
+    next_seq, sensors_from_bits,
 };
+use std::collections::VecDeque;
 use super::{Echo, Machine, MachineError, Sensors, StepCommand, StepResult};
 use crate::kinematics::Steps;
 use crate::machine::journal::{self, Journal, Record};
@@ -32,6 +36,9 @@ pub struct SerialOptions {
     /// How long to wait for the board's HELLO (an Arduino resets when the
     /// port opens and takes up to 2 s to boot).
     pub handshake: Duration,
+    /// The highest protocol version to offer (a board that speaks only
+    /// version 1 is then spoken to in version 1).
+    pub version: u32,
 }
 
 impl Default for SerialOptions {
@@ -41,6 +48,7 @@ impl Default for SerialOptions {
             silence: Duration::from_millis(200),
             attempts: 3,
             handshake: Duration::from_secs(3),
+            version: protocol::VERSION,
         }
     }
 }
@@ -74,6 +82,8 @@ pub struct Serial {
     seq: Seq,
     boot: u32,
     caps: Caps,
+    /// The protocol version of the session.
+    version: u32,
     /// The board's counters, as it reported them and as its replies moved them.
     board_pos: Steps,
     /// host - board, when the pose is known.
@@ -112,6 +122,7 @@ impl Serial {
             seq: first_seq(),
             boot: 0,
             caps: Caps::default(),
+            version: V1,
             board_pos: [0; 6],
             offset: None,
             journal: None,
@@ -126,16 +137,18 @@ impl Serial {
     }
 
     fn handshake(&mut self) -> Result<(), MachineError> {
-        let seq = self.seq;
-        let hello = Request {
-            seq,
-            cmd: Command::Hello {
-                version: protocol::VERSION,
-            },
-        }
-        .line();
+        let mut offer = self.opts.version.clamp(V1, protocol::VERSION);
+        let mut seq = self.seq;
+        let hello = |seq: Seq, version: u32| {
+            Request {
+                seq,
+                cmd: Command::Hello { version },
+            }
+            .line()
+        };
+        let mut line = hello(seq, offer);
         let start = Instant::now();
-        self.write(&hello)?;
+        self.write(&line)?;
         let mut sent = Instant::now();
         loop {
             if start.elapsed() >= self.opts.handshake {
@@ -149,7 +162,7 @@ impl Serial {
             }
             let Some(raw) = self.poll_line(Duration::from_millis(20))? else {
                 if sent.elapsed() >= self.opts.silence {
-                    self.write(&hello)?;
+                    self.write(&line)?;
                     sent = Instant::now();
                 }
                 continue;
@@ -165,11 +178,10 @@ impl Serial {
                             pos,
                         },
                 }) if s == seq => {
-                    if version != protocol::VERSION {
+                    if version != offer {
                         return Err(self.fail(format!(
-                            "the board on {} speaks protocol {version}; this host speaks {}",
-                            self.name,
-                            protocol::VERSION
+                            "the board on {} answered HELLO {offer} with protocol {version}",
+                            self.name
                         )));
                     }
                     if caps.motors != 6 || caps.sensors != 4 {
@@ -178,10 +190,27 @@ impl Serial {
                             self.name, caps.motors, caps.sensors
                         )));
                     }
+                    self.seq = seq;
+                    self.version = version;
                     self.boot = boot;
                     self.caps = caps;
                     self.board_pos = pos;
                     return Ok(());
+                }
+                // An older board: speak its version (the next number, a new HELLO).
+                Ok(Response {
+                    seq: s,
+                    reply:
+                        Reply::Err {
+                            code: ErrCode::Version,
+                            ..
+                        },
+                }) if s == seq && offer > V1 => {
+                    offer -= 1;
+                    seq = next_seq(seq);
+                    line = hello(seq, offer);
+                    self.write(&line)?;
+                    sent = Instant::now();
                 }
                 Ok(Response {
                     seq: s,
@@ -198,7 +227,7 @@ impl Serial {
                     reply: Reply::Boot { .. },
                     ..
                 }) => {
-                    self.write(&hello)?;
+                    self.write(&line)?;
                     sent = Instant::now();
                 }
                 // Stale lines from before, or noise while it boots.
@@ -255,6 +284,11 @@ impl Serial {
 
     pub fn caps(&self) -> Caps {
         self.caps
+    }
+
+    /// The protocol version of the session.
+    pub fn version(&self) -> u32 {
+        self.version
     }
 
     /// The board's own counters since it started.
@@ -454,25 +488,306 @@ impl Serial {
         MachineError::Board(format!("the board answered {what} with `{}`", shown(&line)))
     }
 
-    /// Count steps the board made and journal them durably.
-    fn made(&mut self, seq: Seq, made: &Steps) -> Result<(), MachineError> {
+    /// Count steps the board made. Nothing is journaled: the session's one
+    /// record and the board's counters in its next HELLO give the count.
+    fn made(&mut self, made: &Steps) {
         self.board_pos = add(&self.board_pos, made);
-        let (Some(o), Some(j)) = (self.offset, &mut self.journal) else {
-            return Ok(());
+    }
+}
+
+impl Serial {
+    /// Refuse a step command the board would: no known pose, too many steps.
+    fn check_step(&self, cmd: &StepCommand) -> Result<(), MachineError> {
+        if self.offset.is_none() {
+            return Err(MachineError::Board(
+                "the arm's position is unknown: it must be put at home and zeroed first".into(),
+            ));
+        }
+        let max = self.caps.max_steps;
+        if cmd
+            .steps
+            .iter()
+            .any(|s| s.unsigned_abs() > max.unsigned_abs())
+        {
+            return Err(MachineError::Board(format!(
+                "a step command of {:?} exceeds the board's limit of ±{max} steps a motor",
+                cmd.steps
+            )));
+        }
+        Ok(())
+    }
+
+    /// A motion's final reply (either version's form) as its result; the
+    /// steps made are counted.
+    fn motion_result(
+        &mut self,
+        cmd: &StepCommand,
+        reply: Reply,
+    ) -> Result<StepResult, MachineError> {
+        let s = &cmd.steps;
+        let (why, made, note) = match reply {
+            Reply::Done {
+                why, made, note, ..
+            } => (why, made, note),
+            Reply::Ended {
+                why, made, note, ..
+            } => (why, made.unwrap_or(*s), note),
+            Reply::Err { code, text } => {
+                return Err(MachineError::Board(format!(
+                    "the board refused a step command ({}): {text}",
+                    code.word()
+                )));
+            }
+            r => {
+                // Made steps the host cannot account for: stop trusting the pose.
+                self.offset = None;
+                return Err(self.unexpected("a step command", &r));
+            }
         };
-        let r = Record::At {
-            seq,
-            boot: self.boot,
-            made: *made,
-            board: self.board_pos,
-            host: add(&self.board_pos, &o),
+        if !within(&made, s) || (why == Why::End && made != *s) {
+            self.offset = None;
+            return Err(MachineError::Board(format!(
+                "the board reports {made:?} made of a step command of {s:?}"
+            )));
+        }
+        self.made(&made);
+        match why {
+            Why::End => Ok(StepResult { made, fired: false }),
+            Why::Cond => Ok(StepResult { made, fired: true }),
+            // STOP (cancel) or the board's own emergency-stop input.
+            Why::Stop => Err(MachineError::Cancelled { made }),
+            Why::Hit => Err(MachineError::Collision {
+                message: note,
+                made,
+            }),
+        }
+    }
+
+    /// Version 2: send step commands in their compact form, up to the
+    /// board's window ahead of the one running (each after the first a `Q`:
+    /// it runs only if the one before made all its steps), and hand each
+    /// result to `each` in order. After a command that does not make all its
+    /// steps nothing more is sent, and the board discards what was queued
+    /// (`K`): those never ran and get no result. Lost and garbled lines are
+    /// recovered by sending the unanswered lines again (a repeat is answered
+    /// from the board's memory, never executed twice). `Err` is a dead link.
+    fn stream(
+        &mut self,
+        cmds: &[StepCommand],
+        each: &mut dyn FnMut(&StepCommand, Result<StepResult, MachineError>) -> bool,
+    ) -> Result<(), MachineError> {
+        if let Some(why) = &self.dead {
+            return Err(MachineError::Io(why.clone()));
+        }
+        struct Pend {
+            seq: Seq,
+            /// The command's index in `cmds`; `None` for STOP.
+            idx: Option<usize>,
+            line: String,
+            reply: Option<Reply>,
+        }
+        let window = (self.caps.window as usize).clamp(1, WINDOW);
+        let (silence, attempts) = (self.opts.silence, self.opts.attempts);
+        let mut pending: VecDeque<Pend> = VecDeque::new();
+        let mut next = 0;
+        let mut sending = true;
+        let mut stopped: Option<Steps> = None;
+        let mut stop_sent = false;
+        let mut heard = Instant::now();
+        let (mut sent, mut bad) = (1, 0);
+        // Send again the unanswered lines among the first `upto`.
+        let resend = |me: &mut Serial, pending: &VecDeque<Pend>, upto: usize| {
+            for p in pending.iter().take(upto).filter(|p| p.reply.is_none()) {
+                me.stats.resends += 1;
+                me.write(&p.line)?;
+            }
+            Ok::<(), MachineError>(())
         };
-        j.append(&r).map_err(|e| {
-            MachineError::Io(format!(
-                "cannot write the step journal {}: {e}",
-                j.path().display()
-            ))
-        })
+        // A command the board would refuse, found before it was sent: its
+        // error comes after the results of those sent before it.
+        let mut refused: Option<(usize, MachineError)> = None;
+        let mut went_on = true;
+        loop {
+            if sending && self.cancel.load(Ordering::Relaxed) {
+                sending = false;
+            }
+            while sending && pending.len() < window && next < cmds.len() {
+                let c = &cmds[next];
+                if let Err(e) = self.check_step(c) {
+                    sending = false;
+                    refused = Some((next, e));
+                    break;
+                }
+                let seq = next_seq(self.seq);
+                self.seq = seq;
+                self.stats.commands += 1;
+                let cmd = Command::Move {
+                    speed: c.speed,
+                    steps: c.steps,
+                    until: c.until.as_ref().map(cond_table),
+                    after: next > 0,
+                };
+                let line = Request { seq, cmd }.line();
+                self.write(&line)?;
+                pending.push_back(Pend {
+                    seq,
+                    idx: Some(next),
+                    line,
+                    reply: None,
+                });
+                next += 1;
+            }
+            // Results in order, as far as they are known.
+            while pending.front().is_some_and(|p| p.reply.is_some()) {
+                let Some(Pend { idx, reply, .. }) = pending.pop_front() else {
+                    break;
+                };
+                let (Some(i), Some(r)) = (idx, reply) else {
+                    continue;
+                };
+                if r == Reply::Skipped {
+                    continue;
+                }
+                let r = self.motion_result(&cmds[i], r);
+                if !matches!(r, Ok(StepResult { fired: false, .. })) {
+                    (sending, went_on) = (false, false);
+                }
+                if !each(&cmds[i], r) {
+                    (sending, went_on) = (false, false);
+                }
+            }
+            if pending.is_empty() && (!sending || next == cmds.len()) {
+                if let Some((i, e)) = refused.take()
+                    && went_on
+                {
+                    each(&cmds[i], Err(e));
+                }
+                if let Some(pos) = stopped
+                    && pos != self.board_pos
+                {
+                    self.offset = None;
+                    return Err(MachineError::Board(format!(
+                        "the board stands at {pos:?}, the host counted {:?}",
+                        self.board_pos
+                    )));
+                }
+                return Ok(());
+            }
+            // Cancel: STOP ends the running motion and discards the queue.
+            if !stop_sent && self.cancel.load(Ordering::Relaxed) {
+                stop_sent = true;
+                sending = false;
+                let seq = next_seq(self.seq);
+                self.seq = seq;
+                let line = Request {
+                    seq,
+                    cmd: Command::Stop,
+                }
+                .line();
+                self.write(&line)?;
+                pending.push_back(Pend {
+                    seq,
+                    idx: None,
+                    line,
+                    reply: None,
+                });
+                (sent, heard) = (1, Instant::now());
+            }
+            let Some(raw) = self.poll_line(Duration::from_millis(20))? else {
+                if heard.elapsed() >= silence {
+                    if sent >= attempts {
+                        let t = silence.as_secs_f64() * sent as f64;
+                        let line = pending
+                            .iter()
+                            .find(|p| p.reply.is_none())
+                            .map_or(String::new(), |p| p.line.clone());
+                        return Err(self.fail(format!(
+                            "the board on {} stopped answering: no reply to `{}` in {t:.2} s",
+                            self.name,
+                            shown(&line)
+                        )));
+                    }
+                    sent += 1;
+                    resend(self, &pending, pending.len())?;
+                    heard = Instant::now();
+                }
+                continue;
+            };
+            let garbled = match protocol::parse_reply(&raw) {
+                Err(e) => Some((format!("a reply with {e}"), usize::MAX)),
+                Ok(Response {
+                    reply: Reply::Boot { boot, .. },
+                    ..
+                }) => return Err(self.reset_detected(Some(boot))),
+                Ok(Response {
+                    reply:
+                        Reply::Err {
+                            code: ErrCode::NoSession,
+                            ..
+                        },
+                    ..
+                }) => return Err(self.reset_detected(None)),
+                Ok(Response {
+                    seq: 0,
+                    reply:
+                        Reply::Err {
+                            code: code @ (ErrCode::Crc | ErrCode::Syntax),
+                            text,
+                        },
+                }) => Some((
+                    format!(
+                        "the board receiving a garbled command ({}: {text})",
+                        code.word()
+                    ),
+                    usize::MAX,
+                )),
+                Ok(Response { seq: s, reply }) => {
+                    match pending.iter().position(|p| p.seq == s) {
+                        // Stale: an answer to an earlier send.
+                        None => None,
+                        Some(i) => {
+                            heard = Instant::now();
+                            sent = 1;
+                            match reply {
+                                Reply::Busy { .. } => None,
+                                // A line before it was lost: send again up to it.
+                                Reply::Err {
+                                    code: ErrCode::Seq,
+                                    text,
+                                } => Some((format!("the board missing a command ({text})"), i + 1)),
+                                r => {
+                                    bad = 0;
+                                    if let Reply::Stopped { pos } = &r {
+                                        stopped = Some(*pos);
+                                    }
+                                    if pending[i].reply.is_none() {
+                                        pending[i].reply = Some(r);
+                                    }
+                                    // Replies come in order: an earlier one unanswered was lost.
+                                    if pending.iter().take(i).any(|p| p.reply.is_none()) {
+                                        resend(self, &pending, i)?;
+                                    }
+                                    None
+                                }
+                            }
+                        }
+                    }
+                }
+            };
+            if let Some((what, upto)) = garbled {
+                bad += 1;
+                self.stats.bad_lines += 1;
+                if bad > attempts {
+                    return Err(self.fail(format!(
+                        "the link to the board on {} is garbled: {bad} unusable lines in a row, \
+                         the last {what}",
+                        self.name
+                    )));
+                }
+                resend(self, &pending, upto)?;
+                heard = Instant::now();
+            }
+        }
     }
 }
 
@@ -504,22 +819,19 @@ impl Machine for Serial {
     }
 
     fn step(&mut self, cmd: &StepCommand) -> Result<StepResult, MachineError> {
-        if self.offset.is_none() {
-            return Err(MachineError::Board(
-                "the arm's position is unknown: it must be put at home and zeroed first".into(),
-            ));
+        if self.version >= V2 {
+            let mut out = None;
+            self.stream(std::slice::from_ref(cmd), &mut |_, r| {
+                out = Some(r);
+                true
+            })?;
+            // ok: a single S is never discarded, so it always has a result.
+            return out.unwrap_or(Ok(StepResult {
+                made: [0; 6],
+                fired: false,
+            }));
         }
-        let max = self.caps.max_steps;
-        if cmd
-            .steps
-            .iter()
-            .any(|s| s.unsigned_abs() > max.unsigned_abs())
-        {
-            return Err(MachineError::Board(format!(
-                "a step command of {:?} exceeds the board's limit of ±{max} steps a motor",
-                cmd.steps
-            )));
-        }
+        self.check_step(cmd)?;
         let until = cmd.until.as_ref().map(cond_table);
         let s = &cmd.steps;
         let c = if s[..5].iter().all(|&v| v == 0) && s[5] != 0 {
@@ -536,48 +848,41 @@ impl Machine for Serial {
             }
         };
         let before = self.board_pos;
-        let answer = self.transact(c)?;
-        let seq = self.seq;
-        let reply = match answer {
+        let reply = match self.transact(c)? {
             Answer::Stopped { done, pos } => {
                 let made = match done {
                     Some(Reply::Done { made, .. }) if within(&made, s) => made,
                     _ => sub(&pos, &before),
                 };
-                self.made(seq, &made)?;
+                self.made(&made);
                 self.board_pos = pos;
                 return Err(MachineError::Cancelled { made });
             }
             Answer::Reply(r) => r,
         };
-        match reply {
-            Reply::Done {
-                why,
-                sensors: _,
-                made,
-                note,
-            } if within(&made, s) && (why != Why::End || made == *s) => {
-                self.made(seq, &made)?;
-                match why {
-                    Why::End => Ok(StepResult { made, fired: false }),
-                    Why::Cond => Ok(StepResult { made, fired: true }),
-                    // The board's own emergency-stop input.
-                    Why::Stop => Err(MachineError::Cancelled { made }),
-                    Why::Hit => Err(MachineError::Collision {
-                        message: note,
-                        made,
-                    }),
+        self.motion_result(cmd, reply)
+    }
+
+    fn step_all(
+        &mut self,
+        cmds: &[StepCommand],
+        each: &mut dyn FnMut(&StepCommand, Result<StepResult, MachineError>) -> bool,
+    ) {
+        if self.version < V2 {
+            for c in cmds {
+                let r = self.step(c);
+                let go = matches!(r, Ok(StepResult { fired: false, .. }));
+                if !each(c, r) || !go {
+                    return;
                 }
             }
-            Reply::Err { code, text } => Err(MachineError::Board(format!(
-                "the board refused a step command ({}): {text}",
-                code.word()
-            ))),
-            r => {
-                // Made steps the host cannot account for: stop trusting the pose.
-                self.offset = None;
-                Err(self.unexpected("a step command", &r))
-            }
+            return;
+        }
+        if let Err(e) = self.stream(cmds, each)
+            && let Some(c) = cmds.first()
+        {
+            // The link failed: the command it was on reports it.
+            each(c, Err(e));
         }
     }
 

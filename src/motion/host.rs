@@ -122,13 +122,23 @@ impl Host {
     /// Send one step command; the counters follow what the machine made.
     pub fn send(&mut self, steps: Steps, until: Option<&Cond>) -> Result<StepResult, MotionError> {
         self.check_cancel()?;
-        let cmd = StepCommand {
+        let cmd = self.command(steps, until);
+        let result = self.machine.step(&cmd);
+        self.account(&cmd, &result);
+        Ok(result?)
+    }
+
+    fn command(&self, steps: Steps, until: Option<&Cond>) -> StepCommand {
+        StepCommand {
             speed: self.speed,
             steps,
             until: until.cloned(),
-        };
-        let result = self.machine.step(&cmd);
-        let made = match &result {
+        }
+    }
+
+    /// The counters, the trace row and the sensor event of a command's result.
+    fn account(&mut self, cmd: &StepCommand, result: &Result<StepResult, MachineError>) {
+        let made = match result {
             Ok(r) => r.made,
             Err(MachineError::Collision { made, .. }) | Err(MachineError::Cancelled { made }) => {
                 *made
@@ -146,7 +156,7 @@ impl Host {
             };
             self.trace.row(&row);
         }
-        if let (Ok(StepResult { fired: true, .. }), Some(c)) = (&result, until) {
+        if let (Ok(StepResult { fired: true, .. }), Some(c)) = (result, &cmd.until) {
             let event = SensorEvent {
                 frame: self.commands as usize,
                 line: self.line,
@@ -154,7 +164,6 @@ impl Host {
             };
             self.trace.event(&event);
         }
-        Ok(result?)
     }
 
     /// Send a point-to-point command, unless it is empty.
@@ -165,24 +174,45 @@ impl Host {
         Ok(())
     }
 
-    /// Stream a line's increments; a guarded one stops where its condition holds.
+    /// Stream a line's increments; a guarded one stops where its condition
+    /// holds. They go to the machine together ([`Machine::step_all`]), so a
+    /// board with a queue moves from one to the next without a pause.
     fn line(&mut self, increments: &[Steps], guard: Option<&Cond>) -> Result<Done, MotionError> {
-        let mut n = 0;
-        let mut found = false;
-        // A machine makes every step of an increment unless its condition fires.
-        for steps in increments {
-            let r = self.send(*steps, guard)?;
+        self.check_cancel()?;
+        let cmds: Vec<StepCommand> = increments
+            .iter()
+            .map(|s| self.command(*s, guard))
+            .collect();
+        let mut machine = std::mem::replace(&mut self.machine, Box::new(Unplugged));
+        let (mut n, mut found, mut failed) = (0u64, false, None);
+        let cancel = self.cancel.clone();
+        machine.step_all(&cmds, &mut |cmd, r| {
+            self.account(cmd, &r);
             n += 1;
-            if r.fired {
-                found = true;
-                break;
+            match r {
+                Ok(r) if r.fired => found = true,
+                // A machine makes every step of an increment unless its condition fires.
+                Ok(r) if r.made != cmd.steps => {
+                    failed = Some(MotionError::Machine(MachineError::Board(format!(
+                        "the machine made {:?} of {:?} steps without its condition firing",
+                        r.made, cmd.steps
+                    ))));
+                }
+                Ok(_) => {}
+                Err(e) => failed = Some(e.into()),
             }
-            if r.made != *steps {
-                return Err(MotionError::Machine(MachineError::Board(format!(
-                    "the machine made {:?} of {:?} steps without its condition firing",
-                    r.made, steps
-                ))));
-            }
+            failed.is_none() && !found && !cancel.load(Ordering::Relaxed)
+        });
+        self.machine = machine;
+        if let Some(e) = failed {
+            return Err(e);
+        }
+        if !found && (n as usize) < cmds.len() {
+            self.check_cancel()?;
+            return Err(MotionError::Machine(MachineError::Board(format!(
+                "the machine ran {n} of the line's {} increments",
+                cmds.len()
+            ))));
         }
         Ok(Done::Line(LineOutcome {
             found,
@@ -259,6 +289,27 @@ impl Host {
             });
         }
         note
+    }
+}
+
+/// Stands in for the machine while [`Host::line`] lends it out.
+struct Unplugged;
+
+impl Machine for Unplugged {
+    fn name(&self) -> String {
+        "no machine".into()
+    }
+    fn step(&mut self, _: &StepCommand) -> Result<StepResult, MachineError> {
+        Err(MachineError::Io("no machine".into()))
+    }
+    fn sensors(&mut self) -> Result<Sensors, MachineError> {
+        Err(MachineError::Io("no machine".into()))
+    }
+    fn range(&mut self) -> Result<crate::machine::Echo, MachineError> {
+        Err(MachineError::Io("no machine".into()))
+    }
+    fn stop(&mut self) -> Result<(), MachineError> {
+        Ok(())
     }
 }
 
