@@ -1,7 +1,8 @@
 /* main.c: start-up and the protocol's state machine (docs/protocol.md):
- * lines in, sequence numbers and the stored reply, sessions, commands. The
- * behaviour is the emulator's (src/machine/board.rs), which is the
- * reference: where a case is subtle the comment names the emulator's rule. */
+ * lines in, sequence numbers and the window of replies, sessions (version 1
+ * or 2), commands, version 2's queue of motions. The behaviour is the
+ * emulator's (src/machine/board.rs), which is the reference: where a case is
+ * subtle the comment names the emulator's rule. */
 #include "board.h"
 #include "motion.h"
 #include "proto.h"
@@ -17,32 +18,82 @@ enum { CMD_HELLO = 1, CMD_STEP, CMD_SENSE, CMD_RANGE, CMD_STOP };
 
 struct request {
     uint8_t cmd;
-    uint8_t big; /* some count beyond MAX_STEPS (refused as `range`) */
+    uint8_t big;     /* some count beyond MAX_STEPS (refused as `range`) */
+    uint8_t compact; /* version 2's S/Q form */
+    uint8_t after;   /* Q: only if the one before made all its steps */
     uint16_t table;
     uint32_t num; /* HELLO's version, STEP's and GRIP's speed */
     int16_t counts[6];
 };
 
+/* The last accepted numbers (one in version 1, WINDOW in version 2) and
+ * what a repeat of each gets. A motion's end is kept as numbers and
+ * written again; of the other replies only the latest is kept, as text. */
+enum { S_QUEUED = 1, S_RUNNING, S_DONE, S_SKIP, S_TEXT, S_GONE };
+struct slot {
+    uint16_t seq;
+    uint8_t state;
+    uint8_t compact : 1, after : 1, big : 1;
+    uint8_t why : 4, s : 4;
+    uint16_t table;
+    uint16_t speed; /* at most 65535: from 500 on every speed is the fastest */
+    int16_t v[6];   /* the counts asked; the steps made once it has ended */
+};
+static struct slot slots[WINDOW];
+static uint8_t first, used; /* the oldest slot, how many */
+
 static uint8_t reset_cause; /* MCUSR at start: kept for a debugger */
 static uint32_t boot;
 static int32_t pos[6];       /* every step made since start, under any host */
-static uint8_t session;      /* a HELLO since start */
+static uint8_t session;      /* the session's version; 0: no HELLO since start */
 static uint16_t last;        /* L: the last number accepted */
-static char stored[OUT_MAX]; /* the final reply to L, for repeats */
-static uint8_t stored_len;   /* 0: none yet (L's motion still runs) */
-static uint16_t motion_seq;
+static char stored[OUT_MAX]; /* the latest reply that is not a motion's end */
+static uint8_t stored_len;
+static uint16_t motion_seq;  /* the running motion's number */
+static uint16_t full;        /* the last motion that made all its steps */
+static uint8_t full_valid;
 
 static char line[MAX_LINE + 3]; /* the emulator keeps up to MAX_LINE + 3 bytes */
 static uint8_t line_len, overflow;
+
+static uint16_t next_seq(uint16_t s) {
+    return s == 0xFFFF ? 1 : s + 1;
+}
+
+static uint16_t prev_seq(uint16_t s) {
+    return s <= 1 ? 0xFFFF : s - 1;
+}
+
+static uint8_t prev_running(const struct slot *q);
 
 static void send_out(void) {
     serial_write(out, out_len);
 }
 
-/* A final reply: kept for repeats when it answers L, then sent. */
+static struct slot *slot_of(uint16_t seq) {
+    for (uint8_t k = 0; k < used; k++) {
+        struct slot *sl = &slots[(first + k) % WINDOW];
+        if (sl->seq == seq)
+            return sl;
+    }
+    return 0;
+}
+
+/* The k-th oldest slot. */
+static struct slot *slot_at(uint8_t k) {
+    return &slots[(first + k) % WINDOW];
+}
+
+/* A final reply that is not a motion's end: kept (as the only such one)
+ * while its number is in the window, then sent. */
 static void finish(uint16_t seq) {
     out_end();
-    if (session && seq == last) {
+    struct slot *sl = session ? slot_of(seq) : 0;
+    if (sl) {
+        for (uint8_t k = 0; k < used; k++)
+            if (slot_at(k)->state == S_TEXT)
+                slot_at(k)->state = S_GONE;
+        sl->state = S_TEXT;
         memcpy(stored, out, out_len);
         stored_len = out_len;
     }
@@ -81,71 +132,190 @@ static void out_counters(const int32_t *v, char sep) {
     }
 }
 
-/* Send the DONE of a motion that has ended, if one has. */
-static void collect(void) {
-    uint8_t s;
-    int16_t made[6];
-    uint8_t why = motion_ended(&s, made);
-    if (why == WHY_NONE)
-        return;
-    out_begin(motion_seq);
-    out_str_P(why == WHY_END ? PSTR("DONE end") : why == WHY_COND ? PSTR("DONE cond") : PSTR("DONE stop"));
-    out_char(' ');
-    out_hex(s, 1);
-    for (uint8_t i = 0; i < 6; i++) {
-        pos[i] += made[i];
-        out_char(' ');
-        out_i32(made[i]);
-    }
-    finish(motion_seq);
+static void out_count(int16_t c) {
+    /* Version 2's compact number: zigzag, base 32, the last digit 0x30 + d,
+     * the others 0x50 + d (docs/protocol.md, "Version 2"). */
+    uint16_t z = c < 0 ? (uint16_t)(((uint16_t)-c << 1) - 1) : (uint16_t)c << 1;
+    int8_t k = 3;
+    while (k > 0 && !(z >> (5 * k)))
+        k--;
+    for (; k > 0; k--)
+        out_char((char)(0x50 + ((z >> (5 * k)) & 31)));
+    out_char((char)(0x30 + (z & 31)));
 }
 
-static uint16_t next_seq(uint16_t s) {
-    return s == 0xFFFF ? 1 : s + 1;
+/* A motion's end, from its slot: version 2's compact form or the words. */
+static void say_end(const struct slot *sl) {
+    out_begin(sl->seq);
+    if (sl->state == S_SKIP) {
+        out_char('K');
+    } else if (sl->compact) {
+        out_char(sl->why == WHY_END ? 'F' : sl->why == WHY_COND ? 'C' : 'X');
+        out_hex(sl->s, 1);
+        if (sl->why != WHY_END)
+            for (uint8_t i = 0; i < 6; i++)
+                out_count(sl->v[i]);
+    } else {
+        out_str_P(sl->why == WHY_END ? PSTR("DONE end") : sl->why == WHY_COND ? PSTR("DONE cond") : PSTR("DONE stop"));
+        out_char(' ');
+        out_hex(sl->s, 1);
+        for (uint8_t i = 0; i < 6; i++) {
+            out_char(' ');
+            out_i32(sl->v[i]);
+        }
+    }
+    out_end();
+    send_out();
+}
+
+static void ended(struct slot *sl, uint8_t why, uint8_t s, const int16_t *made) {
+    sl->state = S_DONE;
+    sl->why = why;
+    sl->s = s;
+    for (uint8_t i = 0; i < 6; i++) {
+        sl->v[i] = made[i];
+        pos[i] += made[i];
+    }
+    if (why == WHY_END) {
+        full = sl->seq;
+        full_valid = 1;
+    }
+    say_end(sl);
+}
+
+static void start_slot(struct slot *sl);
+
+/* Every queued motion is answered K, unexecuted. */
+static void discard_queue(void) {
+    motion_unprepare();
+    for (uint8_t k = 0; k < used; k++) {
+        struct slot *sl = slot_at(k);
+        if (sl->state == S_QUEUED) {
+            sl->state = S_SKIP;
+            say_end(sl);
+        }
+    }
+}
+
+static struct slot *first_queued(void) {
+    for (uint8_t k = 0; k < used; k++)
+        if (slot_at(k)->state == S_QUEUED)
+            return slot_at(k);
+    return 0;
+}
+
+/* Send the end of a motion that has ended, if one has; start or discard
+ * what is queued behind it; prepare the next one. */
+static void collect(void) {
+    uint8_t s;
+    struct slot *run = slot_of(motion_seq);
+    if (motion_switched(&s) && run && run->state == S_RUNNING) {
+        /* It made all its steps, and the prepared one started at once. */
+        ended(run, WHY_END, s, run->v);
+        run = first_queued();
+        if (run) {
+            run->state = S_RUNNING;
+            motion_seq = run->seq;
+        }
+    }
+    int16_t made[6];
+    uint8_t why = motion_ended(&s, made);
+    if (why != WHY_NONE && run && run->state == S_RUNNING) {
+        ended(run, why, s, made);
+        if (why != WHY_END) {
+            discard_queue();
+        } else {
+            motion_unprepare();
+            struct slot *q = first_queued();
+            if (q)
+                start_slot(q);
+        }
+    }
+    /* The next one, ready before the running one ends (no gap). */
+    struct slot *q = first_queued();
+    if (q && motion_running() && !motion_prepared() && !q->big && q->speed &&
+        (!q->after || prev_running(q)))
+        motion_prepare(q->v, q->speed, q->table);
 }
 
 static void hello(uint16_t seq, uint32_t version) {
-    if (version != PROTOCOL_VERSION) {
-        ERROR(seq, "version", "this board speaks protocol 1");
+    if (version < 1 || version > PROTOCOL_VERSION) {
+        ERROR(seq, "version", "this board speaks protocols 1 to 2");
         return;
     }
-    /* As STOP would: the old session's motion gets its DONE stop. */
+    /* As STOP would: the old session's motion gets its end, its queue K. */
     motion_stop();
     collect();
-    session = 1;
+    discard_queue();
+    session = (uint8_t)version;
     last = seq;
-    stored_len = 0;
+    full_valid = 0;
+    first = 0;
+    used = 1;
+    slots[0].seq = seq;
+    slots[0].state = S_TEXT;
     out_begin(seq);
-    out_str_P(PSTR("HELLO 1 boot="));
+    out_str_P(PSTR("HELLO "));
+    out_u32(version);
+    out_str_P(PSTR(" boot="));
     out_hex(boot, 8);
     out_str_P(PSTR(" motors=6 sensors=4 max_steps=32767 rate=100 sonar_us=10 heartbeat_ms=100 "
-                   "held=0 pos="));
+                   "held=0 "));
+    if (version >= 2)
+        out_str_P(PSTR("window=4 "));
+    out_str_P(PSTR("pos="));
     out_counters(pos, ',');
     finish(seq);
 }
 
-static void execute(uint16_t seq, const struct request *r) {
-    switch (r->cmd) {
-    case CMD_STEP:
-        if (r->num == 0 || r->big) {
-            msg_begin_P(PSTR("speed must be 1 or more and each count within \xC2\xB1" "32767"));
-            error_line(seq, PSTR("range"));
-            finish(seq);
-            return;
-        }
-        motion_clear_stop();
-        if (estop_open()) {
-            msg_begin_P(PSTR("the emergency-stop input is open"));
-            error_line(seq, PSTR("estop"));
-            finish(seq);
-            return;
-        }
-        motion_seq = seq;
-        motion_start(r->counts, r->num, r->table);
+/* Start a motion from its slot: refused (range, the emergency stop), or
+ * discarded (a Q whose predecessor did not make all its steps), or run. */
+static void start_slot(struct slot *sl) {
+    uint16_t seq = sl->seq;
+    if (sl->after && !(full_valid && full == prev_seq(seq))) {
+        sl->state = S_SKIP;
+        say_end(sl);
         return;
+    }
+    if (sl->speed == 0 || sl->big) {
+        msg_begin_P(PSTR("speed must be 1 or more and each count within \xC2\xB1" "32767"));
+        error_line(seq, PSTR("range"));
+        finish(seq);
+        discard_queue();
+        return;
+    }
+    motion_clear_stop();
+    if (estop_open()) {
+        msg_begin_P(PSTR("the emergency-stop input is open"));
+        error_line(seq, PSTR("estop"));
+        finish(seq);
+        discard_queue();
+        return;
+    }
+    sl->state = S_RUNNING;
+    motion_seq = seq;
+    motion_start(sl->v, sl->speed, sl->table);
+}
+
+static void execute(uint16_t seq, const struct request *r, uint8_t pending) {
+    switch (r->cmd) {
+    case CMD_STEP: {
+        struct slot *sl = slot_of(seq);
+        sl->state = S_QUEUED;
+        sl->compact = r->compact;
+        sl->after = r->after;
+        sl->big = r->big;
+        sl->speed = r->num > 0xFFFF ? 0xFFFF : (uint16_t)r->num;
+        sl->table = r->table;
+        memcpy(sl->v, r->counts, sizeof sl->v);
+        if (!pending)
+            start_slot(sl);
+        return;
+    }
     case CMD_STOP:
         motion_stop();
         collect();
+        discard_queue();
         out_begin(seq);
         out_str_P(PSTR("STOPPED "));
         out_counters(pos, ' ');
@@ -171,6 +341,70 @@ static void execute(uint16_t seq, const struct request *r) {
     }
 }
 
+/* Motions accepted and not yet ended. */
+static uint8_t pending_motions(void) {
+    uint8_t n = 0;
+    for (uint8_t k = 0; k < used; k++)
+        n += slot_at(k)->state == S_QUEUED || slot_at(k)->state == S_RUNNING;
+    return n;
+}
+
+static uint8_t prev_running(const struct slot *q) {
+    struct slot *p = slot_of(prev_seq(q->seq));
+    return p && p->state == S_RUNNING;
+}
+
+static void say_seq_error(uint16_t seq) {
+    uint16_t want = next_seq(last);
+    out_begin(seq);
+    out_str_P(PSTR("ERR seq expected "));
+    out_u32(want);
+    if (session >= 2) {
+        out_str_P(PSTR(" (or a repeat of the last 4)"));
+    } else {
+        out_str_P(PSTR(" (or "));
+        out_u32(last);
+        out_str_P(PSTR(" again)"));
+    }
+    out_end();
+    send_out();
+}
+
+/* A repeated number: BUSY while its motion runs or waits, else its reply. */
+static void repeat(struct slot *sl) {
+    uint16_t done = 0, total = 0;
+    switch (sl->state) {
+    case S_RUNNING:
+        motion_progress(&done, &total);
+        /* fall through */
+    case S_QUEUED:
+        if (sl->state == S_QUEUED)
+            for (uint8_t i = 0; i < 6; i++) {
+                uint16_t m = sl->v[i] < 0 ? (uint16_t)-sl->v[i] : (uint16_t)sl->v[i];
+                if (m > total)
+                    total = m;
+            }
+        out_begin(sl->seq);
+        out_str_P(PSTR("BUSY "));
+        out_u32(done);
+        out_char(' ');
+        out_u32(total);
+        out_end();
+        send_out();
+        return;
+    case S_DONE:
+    case S_SKIP:
+        say_end(sl);
+        return;
+    case S_TEXT:
+        serial_write(stored, stored_len);
+        return;
+    case S_GONE:
+        say_seq_error(sl->seq);
+        return;
+    }
+}
+
 /* The sequence-number rules (docs/protocol.md; the emulator's `sequenced`),
  * then the command, or its syntax error (`ok` = 0, text in msg). */
 static void sequenced(uint16_t seq, uint8_t ok, const struct request *r) {
@@ -178,46 +412,113 @@ static void sequenced(uint16_t seq, uint8_t ok, const struct request *r) {
         ERROR(seq, "nosession", "no HELLO since the board started");
         return;
     }
-    if (seq == last) {
-        if (motion_running() && motion_seq == seq) {
-            uint16_t done, total;
-            motion_progress(&done, &total);
-            out_begin(seq);
-            out_str_P(PSTR("BUSY "));
-            out_u32(done);
-            out_char(' ');
-            out_u32(total);
-            out_end();
-            send_out();
-        } else if (stored_len) {
-            serial_write(stored, stored_len);
-        }
+    struct slot *sl = slot_of(seq);
+    if (sl) {
+        repeat(sl);
         return;
     }
     if (seq != next_seq(last)) {
-        uint16_t want = next_seq(last);
-        out_begin(seq);
-        out_str_P(PSTR("ERR seq expected "));
-        out_u32(want);
-        out_str_P(PSTR(" (or "));
-        out_u32(last);
-        out_str_P(PSTR(" again)"));
-        out_end();
-        send_out();
+        say_seq_error(seq);
         return;
     }
-    if (motion_running() && !(ok && r->cmd == CMD_STOP)) {
-        ERROR(seq, "busy", "the motors are running: only STOP or HELLO now");
-        return;
+    uint8_t pending = pending_motions();
+    if (pending && ok && r->cmd == CMD_STOP) {
+        /* End it before its slot can leave the window. */
+        motion_stop();
+        collect();
+        discard_queue();
+        pending = 0;
+    }
+    if (pending) {
+        if (session < 2 || !ok || r->cmd != CMD_STEP) {
+            ERROR(seq, "busy", "the motors are running: only STOP or HELLO now");
+            return;
+        }
+        if (pending >= WINDOW) {
+            ERROR(seq, "busy", "the queue is full: 4 motions");
+            return;
+        }
     }
     last = seq;
-    stored_len = 0;
+    uint8_t cap = session >= 2 ? WINDOW : 1;
+    if (used == cap) {
+        first = (first + 1) % WINDOW;
+        used--;
+    }
+    sl = slot_at(used++);
+    sl->seq = seq;
+    sl->state = S_TEXT; /* until its reply says otherwise */
     if (!ok) {
         error_line(seq, PSTR("syntax"));
         finish(seq);
         return;
     }
-    execute(seq, r);
+    execute(seq, r, pending);
+}
+
+/* Version 2's compact number (docs/protocol.md): its low 32 bits, digits,
+ * first digit, whether the others are all zero, whether it reaches 2^32. */
+struct cnum {
+    uint32_t v;
+    uint8_t n, top, rest_zero, over;
+};
+
+static uint8_t read_cnum(const char **p, const char *end, struct cnum *c) {
+    c->v = 0;
+    c->n = 0;
+    c->top = 0;
+    c->rest_zero = 1;
+    c->over = 0;
+    while (*p < end) {
+        uint8_t ch = (uint8_t)*(*p)++;
+        uint8_t d, last = 0;
+        if (ch >= 0x30 && ch < 0x50) {
+            d = ch - 0x30;
+            last = 1;
+        } else if (ch >= 0x50 && ch < 0x70 && !(c->n == 0 && ch == 0x50)) {
+            d = ch - 0x50;
+        } else {
+            return 0;
+        }
+        if (c->n == 0)
+            c->top = d;
+        else if (d)
+            c->rest_zero = 0;
+        if (c->v >> 27)
+            c->over = 1;
+        c->v = (c->v << 5) | d;
+        c->n++;
+        if (last)
+            return 1;
+        if (c->n == 9)
+            return 0;
+    }
+    return 0;
+}
+
+/* `S<speed><m1>…<m6>` or `Q…` into r: 1 when well formed. */
+static uint8_t parse_compact(const char *w, uint8_t n, struct request *r) {
+    const char *p = w + 1, *end = w + n;
+    struct cnum c;
+    if (!read_cnum(&p, end, &c) || c.over)
+        return 0;
+    r->num = c.v;
+    for (uint8_t i = 0; i < 6; i++) {
+        if (!read_cnum(&p, end, &c))
+            return 0;
+        /* Within ±2^40 (zigzagged: at most 2^41), else malformed. */
+        if (c.n == 9 && !(c.top < 2 || (c.top == 2 && c.rest_zero)))
+            return 0;
+        if (c.over || c.n > 4 || c.v >= 65535) {
+            r->big = 1;
+        } else {
+            uint16_t z = (uint16_t)c.v;
+            r->counts[i] = (z & 1) ? -(int16_t)(z >> 1) - 1 : (int16_t)(z >> 1);
+        }
+    }
+    r->compact = 1;
+    r->after = w[0] == 'Q';
+    return p == end;
 }
 
 /* Parse a body after its sequence number; 0 and the reason in msg when it
@@ -257,10 +558,21 @@ static uint8_t parse(struct request *r) {
         r->cmd = CMD_RANGE;
     } else if (word_is(w, n, PSTR("STOP"))) {
         r->cmd = CMD_STOP;
+    } else if ((w[0] == 'S' || w[0] == 'Q') && n > 1) {
+        if (!parse_compact(w, n, r))
+            FAIL("`", w, n, "` is not a speed and six counts");
+        /* A version-1 session does not know the compact form. */
+        if (session < 2)
+            FAIL("unknown command `", w, n, "`");
+        r->cmd = CMD_STEP;
     } else {
         FAIL("unknown command `", w, n, "`");
     }
-    if (steps) {
+    if (r->cmd == CMD_STEP) {
+        w = word_next(&n);
+        if (w && !parse_hex(w, n, 4, &r->table))
+            FAIL("condition `", w, n, "` is not 4 hex digits");
+    } else if (steps) {
         r->cmd = CMD_STEP;
         NEED("speed");
         if (!parse_u32(w, n, &r->num))
@@ -408,7 +720,7 @@ int main(void) {
     out_begin(0);
     out_str_P(PSTR("BOOT "));
     out_hex(boot, 8);
-    out_str_P(PSTR(" 1"));
+    out_str_P(PSTR(" 2"));
     out_end();
     send_out();
 

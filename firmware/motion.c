@@ -6,7 +6,9 @@
  * condition is tested on the pose after the previous tick, before the next
  * edge: a guarded motion ends at the exact motor step the host's simulator
  * stops at. The interpolation is the protocol's round(m·t/n) done with one
- * 16-bit compare per motor (docs/firmware.md, "Motion"). */
+ * 16-bit compare per motor (docs/firmware.md, "Motion"). Version 2 queues
+ * motions: the next one waits prepared in a second bank and starts in the
+ * interrupt that ends the one before, one step period after its last step. */
 #include "motion.h"
 #include "board.h"
 #include <avr/interrupt.h>
@@ -26,25 +28,38 @@ static volatile uint8_t m_why;     /* set once, by whoever ends the motion */
 static uint8_t m_running;          /* started and not yet collected (main loop only) */
 static volatile uint8_t m_end_s;
 static volatile uint16_t m_t;
-static uint16_t m_n;
-static uint16_t m_r[6], m_thr[6], m_a[6];
-static uint16_t m_abs[6];          /* |count| of each motor */
-static uint8_t m_neg;              /* bit i: motor i counts down */
-static uint8_t m_holds[16];        /* the truth table, one byte per sensor value */
+/* Version 2's queue: the main loop prepares the next motion in the other
+ * bank (its DIR bits shifted into the 74HC595 but not latched) and sets
+ * m_next_ready; the interrupt that finds the running motion done latches
+ * them, swaps the banks and makes the new motion's first tick, one step
+ * period after the last one's last edge. */
+static volatile uint8_t m_next_ready;
+static volatile uint8_t m_switched; /* a motion ended and the next started (main loop clears) */
+static volatile uint8_t m_switch_s;
+static struct bank {
+    uint16_t r[6], thr[6], a[6];
+    uint16_t n, ocr;
+    uint8_t neg;     /* bit i: motor i counts down */
+    uint8_t up;      /* DIR bits */
+    uint8_t holds[16]; /* the truth table, one byte per sensor value */
+} banks[2];
+static struct bank *volatile cur = &banks[0];
+static struct bank *volatile nxt = &banks[1];
 static volatile uint16_t ms;
 static volatile uint8_t beat_ms; /* since the motion's start or its last heartbeat */
 static uint16_t last_burst;
 
 /* One motor's share of a tick, with constant indices so every access is a
- * direct load or store (a loop over i costs three times as much). */
+ * load or store at a fixed offset from the bank (a loop over i costs three
+ * times as much). */
 #define MOTOR(i)                                                                                   \
     do {                                                                                           \
-        uint16_t r = m_r[i];                                                                       \
-        if (r >= m_thr[i]) {                                                                       \
-            m_r[i] = r - m_thr[i];                                                                 \
+        uint16_t r = b->r[i];                                                                      \
+        if (r >= b->thr[i]) {                                                                      \
+            b->r[i] = r - b->thr[i];                                                               \
             pulse |= 1 << (i);                                                                     \
         } else {                                                                                   \
-            m_r[i] = r + m_a[i];                                                                   \
+            b->r[i] = r + b->a[i];                                                                 \
         }                                                                                          \
     } while (0)
 
@@ -54,14 +69,34 @@ ISR(TIMER1_COMPA_vect) {
      * edge (A4988: >= 1 µs each way, DRV8825: >= 1.9 µs). */
     PORTC = 0;
     uint8_t s = sensors(); /* the pose after tick m_t */
-    uint8_t why;
+    struct bank *b = cur;
+    uint8_t why = WHY_NONE;
     if (m_stop)
         why = WHY_STOP;
-    else if (m_holds[s])
+    else if (b->holds[s])
         why = WHY_COND;
-    else if (m_t == m_n)
+    else if (m_t == b->n) {
         why = WHY_END;
-    else {
+        if (m_next_ready) {
+            /* The next motion's DIR bits, waiting in the shift register,
+             * reach the drivers >= 6 µs before its first edge below. */
+            PORTD |= _BV(SR_LATCH_BIT);
+            PORTD &= ~_BV(SR_LATCH_BIT);
+            b = nxt;
+            nxt = cur;
+            cur = b;
+            m_next_ready = 0;
+            m_switch_s = s;
+            m_switched = 1;
+            m_t = 0;
+            OCR1A = b->ocr;
+            if (TCNT1 >= b->ocr) /* a shorter period than the time spent here */
+                TCNT1 = b->ocr - 1;
+            /* Its condition, before its first tick, on the same pose. */
+            why = b->holds[s] ? WHY_COND : b->n ? WHY_NONE : WHY_END;
+        }
+    }
+    if (why == WHY_NONE) {
         uint8_t pulse = 0;
         MOTOR(0);
         MOTOR(1);
@@ -121,57 +156,63 @@ void motion_init(void) {
     last_burst = (uint16_t)-30;
 }
 
-/* The six DIR bits (1: count up) into the 74HC595, Q0 = M1 … Q5 = M6: the
- * highest of eight bits goes first, so bit 0 ends in Q0. */
-static void set_dirs(uint8_t up) {
-    for (int8_t b = 7; b >= 0; b--) {
-        if (up & (1 << b))
+/* A motion's numbers into a bank (docs/firmware.md, "Motion"). */
+static void fill(struct bank *b, const int16_t counts[6], uint32_t speed, uint16_t table) {
+    uint16_t n = 0;
+    b->up = 0;
+    b->neg = 0;
+    for (uint8_t i = 0; i < 6; i++) {
+        int16_t c = counts[i];
+        uint16_t m = c < 0 ? (uint16_t)-c : (uint16_t)c;
+        if (c < 0)
+            b->neg |= 1 << i;
+        else
+            b->up |= 1 << i;
+        b->a[i] = 2 * m;
+        if (m > n)
+            n = m;
+    }
+    for (uint8_t i = 0; i < 6; i++) {
+        b->thr[i] = 2 * n - b->a[i];
+        b->r[i] = n;
+    }
+    for (uint8_t s = 0; s < 16; s++)
+        b->holds[s] = (table >> s) & 1;
+    b->n = n;
+    uint32_t period = 20000UL / speed; /* 2 MHz counts / (speed × 100 steps/s) */
+    b->ocr = period > MIN_OCR1A + 1 ? (uint16_t)(period - 1) : MIN_OCR1A;
+}
+
+/* The DIR bits into the 74HC595's shift register (not yet its outputs). */
+static void shift_dirs(uint8_t up) {
+    for (int8_t k = 7; k >= 0; k--) {
+        if (up & (1 << k))
             PORTD |= _BV(SR_DATA_BIT);
         else
             PORTD &= ~_BV(SR_DATA_BIT);
         PORTD |= _BV(SR_CLOCK_BIT);
         PORTD &= ~_BV(SR_CLOCK_BIT);
     }
-    PORTD |= _BV(SR_LATCH_BIT);
-    PORTD &= ~_BV(SR_LATCH_BIT);
 }
 
 void motion_start(const int16_t counts[6], uint32_t speed, uint16_t table) {
-    uint16_t n = 0;
-    uint8_t up = 0;
-    m_neg = 0;
-    for (uint8_t i = 0; i < 6; i++) {
-        int16_t c = counts[i];
-        uint16_t m = c < 0 ? (uint16_t)-c : (uint16_t)c;
-        if (c < 0)
-            m_neg |= 1 << i;
-        else
-            up |= 1 << i;
-        m_abs[i] = m;
-        if (m > n)
-            n = m;
-    }
-    for (uint8_t i = 0; i < 6; i++) {
-        m_a[i] = 2 * m_abs[i];
-        m_thr[i] = 2 * n - m_a[i];
-        m_r[i] = n;
-    }
-    for (uint8_t s = 0; s < 16; s++)
-        m_holds[s] = (table >> s) & 1;
-    m_n = n;
+    m_next_ready = 0;
+    m_switched = 0;
+    struct bank *b = cur;
+    fill(b, counts, speed, table);
     m_t = 0;
     m_why = WHY_NONE;
     m_running = 1;
-    set_dirs(up);
+    shift_dirs(b->up);
+    PORTD |= _BV(SR_LATCH_BIT);
+    PORTD &= ~_BV(SR_LATCH_BIT);
     /* Drivers on (and left on: holding torque keeps the pose). */
     PORTD &= ~_BV(ENABLE_BIT);
     DDRD |= _BV(ENABLE_BIT);
-    uint32_t period = 20000UL / speed; /* 2 MHz counts / (speed × 100 steps/s) */
-    uint16_t ocr = period > MIN_OCR1A + 1 ? (uint16_t)(period - 1) : MIN_OCR1A;
     TCCR1B = 0;
     TCCR1A = 0;
     TCNT1 = 0;
-    OCR1A = ocr;
+    OCR1A = b->ocr;
     TIFR1 = _BV(OCF1A) | _BV(ICF1) | _BV(TOV1);
     TIMSK1 = _BV(OCIE1A);
     /* Heartbeats count from the start, whatever the 1 ms clock's phase
@@ -182,6 +223,36 @@ void motion_start(const int16_t counts[6], uint32_t speed, uint16_t table) {
         beat_ms = 0;
     }
     TCCR1B = _BV(WGM12) | _BV(CS11); /* CTC, /8: 0.5 µs a count */
+}
+
+uint8_t motion_prepare(const int16_t counts[6], uint32_t speed, uint16_t table) {
+    if (m_next_ready || !m_running || m_why != WHY_NONE)
+        return 0;
+    /* The interrupt touches the other bank only once m_next_ready is set. */
+    fill(nxt, counts, speed, table);
+    shift_dirs(nxt->up);
+    m_next_ready = 1;
+    return 1;
+}
+
+uint8_t motion_prepared(void) {
+    return m_next_ready;
+}
+
+void motion_unprepare(void) {
+    m_next_ready = 0;
+}
+
+uint8_t motion_switched(uint8_t *s) {
+    uint8_t sw = 0;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        if (m_switched) {
+            m_switched = 0;
+            *s = m_switch_s;
+            sw = 1;
+        }
+    }
+    return sw;
 }
 
 void motion_clear_stop(void) {
@@ -201,6 +272,7 @@ void motion_stop(void) {
             m_end_s = sensors();
             m_why = WHY_STOP;
         }
+        m_next_ready = 0;
     }
 }
 
@@ -213,17 +285,21 @@ uint8_t motion_ended(uint8_t *s, int16_t made[6]) {
     /* The steps made after tick t are the interpolation's round(m·t/n),
      * so the interrupt need not count them. */
     uint16_t t = m_t;
+    struct bank *b = cur;
     for (uint8_t i = 0; i < 6; i++) {
-        int16_t c = m_n ? (int16_t)((2UL * m_abs[i] * t + m_n) / (2UL * m_n)) : 0;
-        made[i] = (m_neg & (1 << i)) ? -c : c;
+        /* a = 2|m|: round(|m|·t/n) = (a·t + n) / 2n */
+        int16_t c = b->n ? (int16_t)(((uint32_t)b->a[i] * t + b->n) / (2UL * b->n)) : 0;
+        made[i] = (b->neg & (1 << i)) ? -c : c;
     }
     m_running = 0;
     return why;
 }
 
 void motion_progress(uint16_t *done, uint16_t *total) {
-    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { *done = m_t; }
-    *total = m_n;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        *done = m_t;
+        *total = cur->n;
+    }
 }
 
 /* Ultrasonic ranging (docs/firmware.md, "Ultrasonic ranging"): Timer1 runs

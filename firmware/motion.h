@@ -13,6 +13,17 @@ void motion_init(void);
  * truth table `table` (0: no condition). Sets the DIR lines and enables
  * the drivers. */
 void motion_start(const int16_t counts[6], uint32_t speed, uint16_t table);
+/* Version 2: prepare the motion that follows the running one, so the step
+ * interrupt starts it the moment the running one has made all its steps.
+ * 0 when it cannot now (one is prepared already, or none runs). */
+uint8_t motion_prepare(const int16_t counts[6], uint32_t speed, uint16_t table);
+/* 1 while a prepared motion waits. */
+uint8_t motion_prepared(void);
+/* Forget the prepared motion (the running one was stopped). */
+void motion_unprepare(void);
+/* 1 once after the interrupt ended a motion (all steps made) and started
+ * the prepared one; *s gets the sensor bits at that tick. */
+uint8_t motion_switched(uint8_t *s);
 /* Forget an earlier STOP or emergency stop: call before checking the
  * emergency-stop input and starting, so a press in between is not lost. */
 void motion_clear_stop(void);

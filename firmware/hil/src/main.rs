@@ -116,6 +116,8 @@ struct Transcript {
     partial: [Vec<u8>; 2],
     /// Whole lines from the host since they were last taken.
     host_lines: Vec<String>,
+    /// Whole lines from the board since they were last taken.
+    board_lines: Vec<String>,
 }
 
 impl Transcript {
@@ -130,6 +132,8 @@ impl Transcript {
                 }
                 if dir == 0 {
                     self.host_lines.push(text);
+                } else {
+                    self.board_lines.push(text);
                 }
             } else if self.partial[dir].len() < 1024 {
                 self.partial[dir].push(b);
@@ -153,6 +157,24 @@ impl Transcript {
 /// the echo comes in the middle of its 10 µs count (160 cycles).
 fn echo_cycle(first_toggle: u64, count: u32) -> u64 {
     (first_toggle + count as u64 * 160 + 80).saturating_sub(200)
+}
+
+/// The motion whose ticks are being checked.
+struct Running {
+    seq: u16,
+    start: [i64; 6],
+    steps: [i64; 6],
+    t: u64,
+    n: u64,
+    /// Cycles a step period: the firmware's OCR1A + 1 counts of 8 cycles.
+    period: u64,
+}
+
+/// The step period of a speed setting, in cycles, as the firmware sets it.
+fn period_cycles(speed: u32) -> u64 {
+    let p = 20_000 / speed.max(1) as u64;
+    let ocr = if p > 40 { p - 1 } else { 39 };
+    (ocr + 1) * 8
 }
 
 fn main() -> ExitCode {
@@ -187,6 +209,7 @@ fn run(args: Args) -> Result<(), String> {
         },
         partial: [Vec::new(), Vec::new()],
         host_lines: Vec::new(),
+        board_lines: Vec::new(),
     };
     install_signals();
     let mut estop = false;
@@ -230,10 +253,16 @@ fn run(args: Args) -> Result<(), String> {
     let mut collisions = 0u64;
     let mut first_collision: Option<String> = None;
     let mut last_counters = avr.counters();
-    // Every tick is checked against the host's interpolation: the motion
-    // the last new STEP/GRIP line asked for, from where it started.
-    let mut motion: Option<([i64; 6], [i64; 6], u64)> = None;
+    // Every tick is checked against the host's interpolation: the motions
+    // asked for, in order (version 2 queues them), each from where the one
+    // before ended; a motion ended early drops what was queued behind it.
+    let mut asked: std::collections::VecDeque<model::Asked> = Default::default();
+    let mut motion: Option<Running> = None;
     let mut last_motion_seq = None;
+    // The gaps between a motion's last step and the first of the one queued
+    // behind it (a Q), in cycles and in step periods.
+    let (mut gaps, mut gap_max, mut gap_periods) = (0u64, 0u64, 0f64);
+    let mut last_tick: Option<(u64, u64)> = None; // cycle, period of the motion
     let (mut ticks_checked, mut ticks_off, mut ticks_unasked) = (0u64, 0u64, 0u64);
     let started = Instant::now();
     let mut waited = Duration::ZERO;
@@ -259,6 +288,7 @@ fn run(args: Args) -> Result<(), String> {
             avr.reset_pin();
             transcript.cut(avr.cycle());
             motion = None;
+            asked.clear();
             last_motion_seq = None;
             avr.set_inputs(model.sensor_bits(), estop);
             idle = false;
@@ -274,11 +304,11 @@ fn run(args: Args) -> Result<(), String> {
                 transcript.add(0, &got, avr.cycle());
                 pending.extend(got);
                 for line in std::mem::take(&mut transcript.host_lines) {
-                    if let Some((seq, steps)) = model::motion_of(&line)
-                        && last_motion_seq != Some(seq)
+                    if let Some(m) = model::motion_of(&line)
+                        && last_motion_seq != Some(m.seq)
                     {
-                        last_motion_seq = Some(seq);
-                        motion = Some((avr.counters(), steps, 0));
+                        last_motion_seq = Some(m.seq);
+                        asked.push_back(m);
                     }
                 }
             }
@@ -309,11 +339,46 @@ fn run(args: Args) -> Result<(), String> {
         if ev.has(Events::STEP) {
             let c = avr.counters();
             if c != last_counters {
+                // A tick of the next motion once the current one has made all its ticks.
+                if motion.as_ref().is_none_or(|m| m.t >= m.n) {
+                    let chained = motion.is_some();
+                    motion = None;
+                    while let Some(a) = asked.pop_front() {
+                        let n = armscript::machine::ticks(&a.steps);
+                        if n == 0 {
+                            continue;
+                        }
+                        if chained && a.after
+                            && let Some((at, period)) = last_tick
+                        {
+                            let gap = avr.cycle() - at;
+                            gaps += 1;
+                            gap_max = gap_max.max(gap);
+                            gap_periods = gap_periods.max(gap as f64 / period as f64);
+                        }
+                        motion = Some(Running {
+                            seq: a.seq,
+                            start: last_counters,
+                            steps: a.steps,
+                            t: 0,
+                            n,
+                            period: period_cycles(a.speed),
+                        });
+                        break;
+                    }
+                }
                 last_counters = c;
                 match &mut motion {
-                    Some((start, steps, t)) => {
+                    Some(Running {
+                        start,
+                        steps,
+                        t,
+                        period,
+                        ..
+                    }) => {
                         *t += 1;
                         ticks_checked += 1;
+                        last_tick = Some((avr.cycle(), *period));
                         let want = model::expected(start, steps, *t);
                         if want != c {
                             if ticks_off == 0 {
@@ -341,12 +406,25 @@ fn run(args: Args) -> Result<(), String> {
         if ev.has(Events::RESET) {
             transcript.cut(avr.cycle());
             motion = None;
+            asked.clear();
             last_motion_seq = None;
         }
         if ev.has(Events::TX) {
             let out = avr.take_tx();
             transcript.add(1, &out, avr.cycle());
             link.write(&out);
+            for line in std::mem::take(&mut transcript.board_lines) {
+                // A motion that ended early, or never ran: the queued ones behind it go too.
+                if let Some((seq, false)) = model::end_of(&line) {
+                    if motion.as_ref().is_some_and(|m| m.seq == seq) {
+                        motion = None;
+                        last_tick = None;
+                        asked.clear();
+                    } else if let Some(i) = asked.iter().position(|a| a.seq == seq) {
+                        asked.truncate(i);
+                    }
+                }
+            }
         }
         if ev.has(Events::BURST)
             && let Some(count) = model.echo_count()
@@ -386,6 +464,10 @@ fn run(args: Args) -> Result<(), String> {
     out.push_str(&format!(
         "ticks {ticks_checked} checked against the interpolation, {ticks_off} off, \
          {ticks_unasked} unasked\n"
+    ));
+    out.push_str(&format!(
+        "gaps {gaps} between a motion's last step and the first of the one queued behind it: \
+         max {gap_max} cycles, {gap_periods:.3} step periods\n"
     ));
     let (runs, sleeps) = avr.runs();
     out.push_str(&format!("instructions {} sleeps {sleeps}\n", runs - sleeps));

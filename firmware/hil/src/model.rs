@@ -5,7 +5,7 @@
 //! paths are being reorganised, and this file is the one to update.
 
 use armscript::kinematics::{Arm, Steps};
-use armscript::machine::protocol::sensor_bits;
+use armscript::machine::protocol::{Command, Reply, Why, parse_reply, parse_request, sensor_bits};
 use armscript::machine::sim::Sim;
 use armscript::machine::{Machine, interpolate, ticks};
 use armscript::profile::Profile;
@@ -84,16 +84,37 @@ pub fn expected(start: &[i64; 6], steps: &[i64; 6], t: u64) -> [i64; 6] {
     std::array::from_fn(|i| start[i] + m[i])
 }
 
-/// The motor counts of a STEP or GRIP line from the host (`SEQ STEP v m1 …
-/// m6 [cond]`, checksum included): its sequence number and counts.
-pub fn motion_of(line: &str) -> Option<(u16, [i64; 6])> {
-    let body = line.trim_end().rsplit_once('*')?.0;
-    let w: Vec<&str> = body.split(' ').filter(|w| !w.is_empty()).collect();
-    let seq = w.first()?.parse().ok()?;
-    let num = |i: usize| w.get(i).and_then(|x| x.parse::<i64>().ok());
-    match *w.get(1)? {
-        "STEP" => Some((seq, [num(3)?, num(4)?, num(5)?, num(6)?, num(7)?, num(8)?])),
-        "GRIP" => Some((seq, [0, 0, 0, 0, 0, num(3)?])),
+/// A motion the host asked for: its number, counts, speed, and whether it
+/// waits for the one before (version 2's `Q`).
+pub struct Asked {
+    pub seq: u16,
+    pub steps: [i64; 6],
+    pub speed: u32,
+    pub after: bool,
+}
+
+/// The motion a line from the host asks for (STEP, GRIP, or version 2's
+/// compact S/Q), read with the library's own parser.
+pub fn motion_of(line: &str) -> Option<Asked> {
+    let r = parse_request(line.as_bytes()).ok()?;
+    let after = matches!(r.cmd, Command::Move { after: true, .. });
+    let (steps, _, speed) = r.cmd.motion()?;
+    Some(Asked {
+        seq: r.seq,
+        steps,
+        speed,
+        after,
+    })
+}
+
+/// The number a board's line answers and whether it ends a motion there:
+/// `Some(true)` when every step was made, `Some(false)` when it ended
+/// otherwise or never ran (K).
+pub fn end_of(line: &str) -> Option<(u16, bool)> {
+    let r = parse_reply(line.as_bytes()).ok()?;
+    match r.reply {
+        Reply::Done { why, .. } | Reply::Ended { why, .. } => Some((r.seq, why == Why::End)),
+        Reply::Skipped => Some((r.seq, false)),
         _ => None,
     }
 }
