@@ -41,6 +41,7 @@ static struct bank {
     uint16_t n, ocr;
     uint8_t neg;     /* bit i: motor i counts down */
     uint8_t up;      /* DIR bits */
+    uint8_t first;   /* a prepared motion: its first tick's pulses, made in advance */
     uint8_t holds[16]; /* the truth table, one byte per sensor value */
 } banks[2];
 static struct bank *volatile cur = &banks[0];
@@ -79,7 +80,8 @@ ISR(TIMER1_COMPA_vect) {
         why = WHY_END;
         if (m_next_ready) {
             /* The next motion's DIR bits, waiting in the shift register,
-             * reach the drivers >= 6 µs before its first edge below. */
+             * reach the drivers; the bookkeeping below takes the >= 650 ns
+             * the drivers need before a STEP edge. */
             PORTD |= _BV(SR_LATCH_BIT);
             PORTD &= ~_BV(SR_LATCH_BIT);
             b = nxt;
@@ -89,11 +91,20 @@ ISR(TIMER1_COMPA_vect) {
             m_switch_s = s;
             m_switched = 1;
             m_t = 0;
-            OCR1A = b->ocr;
-            if (TCNT1 >= b->ocr) /* a shorter period than the time spent here */
-                TCNT1 = b->ocr - 1;
             /* Its condition, before its first tick, on the same pose. */
-            why = b->holds[s] ? WHY_COND : b->n ? WHY_NONE : WHY_END;
+            if (b->holds[s] || !b->n) {
+                why = b->n ? WHY_COND : WHY_END;
+            } else {
+                /* Its first tick was computed when it was prepared: the
+                 * edge comes sooner after the interrupt than a normal one,
+                 * so no gap between the two motions exceeds a step period. */
+                PORTC = b->first;
+                m_t = 1;
+                OCR1A = b->ocr;
+                if (TCNT1 >= b->ocr) /* a shorter period than the time spent here */
+                    TCNT1 = b->ocr - 1;
+                return;
+            }
         }
     }
     if (why == WHY_NONE) {
@@ -229,8 +240,17 @@ uint8_t motion_prepare(const int16_t counts[6], uint32_t speed, uint16_t table) 
     if (m_next_ready || !m_running || m_why != WHY_NONE)
         return 0;
     /* The interrupt touches the other bank only once m_next_ready is set. */
-    fill(nxt, counts, speed, table);
-    shift_dirs(nxt->up);
+    struct bank *b = nxt;
+    fill(b, counts, speed, table);
+    uint8_t pulse = 0;
+    MOTOR(0);
+    MOTOR(1);
+    MOTOR(2);
+    MOTOR(3);
+    MOTOR(4);
+    MOTOR(5);
+    b->first = pulse;
+    shift_dirs(b->up);
     m_next_ready = 1;
     return 1;
 }
