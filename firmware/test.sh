@@ -6,7 +6,11 @@
 # counters and step trace), the documented replies to corrupted, repeated
 # and out-of-order lines (line for line against `arm board`), a reset
 # mid-run (the host stops, then refuses to move until `arm zero`), the
-# emergency stop and STOP mid-motion, and determinism.
+# emergency stop and STOP mid-motion, and determinism. Protocol version 2
+# (the host's default, so every grasp above speaks it): a guarded stop with
+# commands queued, STOP and a reset with commands queued, a corpus of v2
+# lines line for line against the emulator, and the gap between queued
+# commands' steps at real-time pace.
 #
 # Environment: ARM=path uses that `arm` instead of building a release one;
 # HIL_PROFILE=debug builds the harness without optimisation (quicker to
@@ -225,7 +229,7 @@ fi
 cat >"$WORK/corpus" <<'EOF'
 WAIT 100
 LINE 5 SENSE
-LINE 5 HELLO 2
+LINE 5 HELLO 3
 LINE 100 HELLO 1
 LINE 100 SENSE
 LINE 102 SENSE
@@ -314,6 +318,84 @@ if [ "$bad_crc" = 0 ] && grep -q '^0 ERR crc a bad checksum (sent 0000, computed
   pass "protocol: good checksums; bad CRC -> 0 ERR crc, repeat -> the stored reply, gap -> ERR seq, no HELLO -> ERR nosession"
 else
   fail "protocol: a documented reply is missing or a checksum is wrong ($bad_crc bad)" "$WORK/proto.fw"
+fi
+
+# Version 2, line for line against the emulator: compact commands and
+# replies, the Q rule, repeats within the window, malformed compact words,
+# limits, a version-1 STEP in a version-2 session, and S/Q in a version-1
+# session. Each motion is a few ticks at speed 20, done before the next line.
+cat >"$WORK/corpus2" <<'EOF2'
+WAIT 100
+LINE 200 HELLO 2
+LINE 201 SK300000
+LINE 202 QK030000
+LINE 202 QK030000
+LINE 201 SK300000
+LINE 203 QK000002 FFFF
+LINE 204 QK100000
+LINE 205 SK500000
+LINE 206 SENSE
+LINE 207 QK100000
+LINE 206 SENSE
+LINE 208 STEP 20 1 0 0 0 0 0
+LINE 209 Q0100000
+LINE 210 SK00000
+LINE 210 SKP100000
+LINE 211 SKoooo00000
+LINE 212 SK300000 AAAAA
+LINE 213 S
+LINE 214 SK400000
+LINE 199 SK100000
+LINE 216 SK100000
+LINE 215 QK400000
+LINE 300 HELLO 1
+LINE 301 SK100000
+EOF2
+awk '{ print } !/^WAIT/ { print "WAIT 40" }' "$WORK/corpus2" >"$WORK/corpus2.timed"
+echo "WAIT 300" >>"$WORK/corpus2.timed"
+start_hil proto2
+"$PROBE" "$LINK" <"$WORK/corpus2.timed" >"$WORK/proto2.fw" 2>&1 || true
+stop_hil
+"$ARM" board --link "$WORK/emu2.link" --time-scale 0 >"$WORK/emu2.out" 2>"$WORK/emu2.err" &
+EMU_PID=$!
+wait_for "$WORK/emu2.out" '^link ' || true
+"$PROBE" "$WORK/emu2.link" <"$WORK/corpus2.timed" >"$WORK/proto2.emu" 2>&1 || true
+kill -INT "$EMU_PID"
+wait "$EMU_PID" || true
+EMU_PID=
+if diff <(normalise "$WORK/proto2.fw") <(normalise "$WORK/proto2.emu") >"$WORK/proto2.diff" &&
+  [ "$(wc -l <"$WORK/proto2.fw")" -ge 24 ] && grep -q '^203 C' "$WORK/proto2.fw" &&
+  grep -q '^204 K\*' "$WORK/proto2.fw" && grep -q '^202 F0\*' "$WORK/proto2.fw"; then
+  pass "protocol v2: the firmware's $(wc -l <"$WORK/proto2.fw") replies to $(grep -vc '^WAIT' "$WORK/corpus2") lines equal the emulator's (F, C, K, the Q rule, repeats, malformed compact lines)"
+else
+  fail "protocol v2: the firmware and the emulator answer differently (< firmware, > emulator)" "$WORK/proto2.diff" "$WORK/proto2.fw"
+fi
+
+# Version 2, STOP with commands queued: the running one ends (X, with the
+# steps made), the three behind it are discarded (K), STOPPED gives the
+# counters, and the arm moved exactly what X says.
+start_hil stop2
+cat >"$WORK/stop2.in" <<'EOF2'
+LINE 40 HELLO 2
+WAIT 50
+LINE 41 S1Uk@00000
+LINE 42 Q1Uk@00000
+LINE 43 Q1Uk@00000
+LINE 44 Q1Uk@00000
+UNTIL 41 BUSY 100 3000
+LINE 45 STOP
+WAIT 300
+EOF2
+"$PROBE" "$LINK" <"$WORK/stop2.in" >"$WORK/stop2.probe" 2>&1 || true
+stop_hil
+made=$(sed -n 's/^41 X[0-9A-F]\([^*]*\)\*.*/\1/p' "$WORK/stop2.probe")
+stopped=$(sed -n 's/^45 STOPPED \([-0-9]*\) .*/\1/p' "$WORK/stop2.probe")
+moved=$(sed -n 's/^counters //p' "$WORK/stop2.out" | cut -d' ' -f1)
+if [ -n "$made" ] && [ -n "$stopped" ] && [ "$stopped" -ge 100 ] && [ "$stopped" -lt 3000 ] &&
+  [ "$moved" = "$stopped" ] && [ "$(grep -c '^4[234] K\*' "$WORK/stop2.probe")" = 3 ]; then
+  pass "STOP with 3 commands queued: X after $stopped of 3000 steps, K for the 3 queued, STOPPED at the count, the arm moved exactly that"
+else
+  fail "STOP with commands queued" "$WORK/stop2.probe" "$WORK/stop2.out"
 fi
 
 # STOP and the emergency stop end a motion at the next motor step.
@@ -411,6 +493,52 @@ if [ "$code1" = 74 ] && grep -q 'reset' "$WORK/reset.run1" && [ "$code2" = 70 ] 
   pass "reset mid-run: the host stops (exit 74, reset), the next run refuses (A016) until arm zero, then moves"
 else
   fail "reset mid-run (exits $code1 $code2 $code3, $boots BOOT lines)" "$WORK/reset.run1" "$WORK/reset.run2" "$WORK/reset.run3"
+fi
+
+# A reset with commands queued: a slow line (speed 1) streams its
+# increments, the reset button is pressed while some wait on the board; the
+# host stops (exit 74), the next run refuses (A016) until `arm zero`.
+printf 'speed 1\nhmove dx=-5 count=20\n' >"$WORK/line.arm"
+start_hil reset2 --pace 5
+"$ARM" zero --port "$LINK" >/dev/null
+code1=0
+"$ARM" run "$WORK/line.arm" --port "$LINK" >"$WORK/reset2.run1" 2>&1 &
+host=$!
+wait_for "$WORK/reset2.tr" ' > [0-9]* Q' || true
+sleep 0.2
+queued=$(awk '/ > [0-9]+ Q/ { q++ } / < [0-9]+ [FCXK]/ { q-- } END { print q + 0 }' "$WORK/reset2.tr")
+kill -USR2 "$HIL_PID"
+wait "$host" || code1=$?
+code2=0
+"$ARM" run "$WORK/short.arm" --port "$LINK" >"$WORK/reset2.run2" 2>&1 || code2=$?
+stop_hil
+if [ "$code1" = 74 ] && grep -q 'reset' "$WORK/reset2.run1" && [ "$code2" = 70 ] &&
+  grep -q 'A016' "$WORK/reset2.run2" && [ "$queued" -ge 1 ]; then
+  pass "reset with $queued commands queued: the host stops (exit 74), the next run refuses (A016) until arm zero"
+else
+  fail "reset with commands queued (exits $code1 $code2, $queued queued)" "$WORK/reset2.run1" "$WORK/reset2.run2"
+fi
+
+# A guarded stop with commands queued, and the gap between queued motions,
+# at real-time pace (the host's latency is then what a real board sees):
+# the grasp over v2 equals the simulator command for command (as above),
+# the guarded lines' stops discard queued commands (K), and no queued
+# command's first step comes more than one step period after the last step
+# of the one before.
+start_hil pace --pace 1
+"$ARM" zero --port "$LINK" >/dev/null
+code=0
+"$ARM" run "$GRASP" --port "$LINK" --trace "$WORK/pace.board.csv" >/dev/null 2>"$WORK/pace.err" || code=$?
+stop_hil
+"$ARM" run "$GRASP" --trace "$WORK/pace.sim.csv" >/dev/null 2>&1 || true
+gapline=$(grep '^gaps ' "$WORK/pace.out" || true)
+periods=$(echo "$gapline" | sed -n 's/.* \([0-9.]*\) step periods$/\1/p')
+skips=$(grep -c ' < [0-9]* K\*' "$WORK/pace.tr" || true)
+if [ "$code" = 0 ] && cmp -s "$WORK/pace.board.csv" "$WORK/pace.sim.csv" && [ "$skips" -ge 1 ] &&
+  [ -n "$periods" ] && awk -v p="$periods" 'BEGIN { exit !(p <= 1.0) }'; then
+  pass "v2 at real-time pace: the grasp's trace equals the simulator's, $skips queued commands discarded at guarded stops, $gapline"
+else
+  fail "v2 at real-time pace (exit $code, $skips K, $gapline)" "$WORK/pace.err" "$WORK/pace.out"
 fi
 
 echo "firmware tests took $(($(date +%s) - built)) s after $((built - started)) s of building"

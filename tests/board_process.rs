@@ -1,7 +1,8 @@
 //! The serial path as a user runs it: `arm board` in one process, `arm run
 //! --port` in another, through the pty. Runs equal the simulator's; the
 //! faults are real ones: the board killed or frozen mid-move, Ctrl-C on the
-//! host, the host killed with -9 and restarted, a board reset. Every child is
+//! host, the host killed with -9 and restarted (also while version-2 step
+//! commands wait queued on the board), a board reset. Every child is
 //! bounded in time and killed on the way out.
 
 use std::path::{Path, PathBuf};
@@ -94,15 +95,23 @@ impl BoardProc {
     }
 
     /// Stop it with Ctrl-C: the arm's true counters since it started.
-    fn stop(mut self) -> [i64; 6] {
+    fn stop(self) -> [i64; 6] {
+        self.stop_with_summary().0
+    }
+
+    /// Stop it: its counters and the rest of its summary.
+    fn stop_with_summary(mut self) -> ([i64; 6], String) {
         signal(self.proc.pid(), libc::SIGINT);
         let (code, _) = self.proc.wait(Duration::from_secs(5));
         assert_eq!(code, 0);
-        let line = (0..10)
-            .filter_map(|_| self.lines.recv_timeout(Duration::from_secs(2)).ok())
+        let lines: Vec<String> = (0..10)
+            .map_while(|_| self.lines.recv_timeout(Duration::from_secs(2)).ok())
+            .collect();
+        let line = lines
+            .iter()
             .find(|l| l.starts_with("counters "))
             .expect("the board printed its counters");
-        counters(&line)
+        (counters(line), lines.join("\n"))
     }
 }
 
@@ -320,6 +329,42 @@ fn the_step_count_survives_kill_9_of_the_host() {
         [0; 6],
         "home is not where the emulator's arm started"
     );
+}
+
+/// Killed while version 2's step commands wait on the board: the board goes
+/// on with them (it counts every step), the next host's HELLO stops it and
+/// reads its counters, and the session's one journal record gives the
+/// exact count: home lands on the emulator's zero.
+#[test]
+fn the_step_count_survives_kill_9_with_commands_queued() {
+    let d = dir("kill-host-queued");
+    let b = BoardProc::start(&d, &[]);
+    zero(&d, &b);
+    // A straight line at speed 2 (200 steps/s): its increments stream, up
+    // to four held by the board; then it ends away from home.
+    let line = script(&d, "line.arm", "speed 2\nhmove dx=-5 count=30\n");
+    let mut host = spawn(&d, &["run", &line, "--port", b.port()]);
+    std::thread::sleep(Duration::from_millis(1500));
+    signal(host.pid(), libc::SIGKILL);
+    let (code, _) = host.wait(Duration::from_secs(2));
+    assert_eq!(code, -libc::SIGKILL);
+    let (code, out, err) = arm(&d, &["where", "--port", b.port()]);
+    assert_eq!(code, 0, "{err}");
+    let known = counters(out.lines().next().unwrap());
+    assert_ne!(known, [0; 6], "killed before anything moved?");
+    let home = script(&d, "home.arm", "home\n");
+    let (code, _, err) = arm(&d, &["run", &home, "--port", b.port()]);
+    assert_eq!(code, 0, "{err}");
+    let (physical, summary) = b.stop_with_summary();
+    assert_eq!(physical, [0; 6], "the count was lost: {summary}");
+    // Commands were queued when the host died (the board held several).
+    let held: usize = summary
+        .split_whitespace()
+        .skip_while(|w| *w != "most-held")
+        .nth(1)
+        .and_then(|n| n.parse().ok())
+        .unwrap_or(0);
+    assert!(held >= 3, "nothing was queued: {summary}");
 }
 
 #[test]
