@@ -237,7 +237,9 @@ void motion_start(const int16_t counts[6], uint32_t speed, uint16_t table) {
 }
 
 uint8_t motion_prepare(const int16_t counts[6], uint32_t speed, uint16_t table) {
-    if (m_next_ready || !m_running || m_why != WHY_NONE)
+    /* Not while a switch is uncollected: the main loop would prepare the
+     * motion that has just started a second time. */
+    if (m_next_ready || m_switched || !m_running || m_why != WHY_NONE)
         return 0;
     /* The interrupt touches the other bank only once m_next_ready is set. */
     struct bank *b = nxt;

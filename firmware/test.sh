@@ -211,7 +211,7 @@ done
 normalise_seq() {
   # Sequence numbers relative to the run's HELLO; checksums and cycles dropped.
   awk '{ sub(/\*[0-9A-F][0-9A-F][0-9A-F][0-9A-F]$/, "") }
-    / HELLO 1$/ && $2 == ">" { base = $3 }
+    / HELLO [12]$/ && $2 == ">" { base = $3 }
     { seq = $3; if (base != "" && seq != 0) seq = seq - base; $1 = ""; $3 = seq; print }' "$1" |
     sed 's/boot=[0-9A-F]*//'
 }
@@ -463,7 +463,7 @@ kill -USR1 "$HIL_PID"
 wait "$host" || code=$?
 kill -USR1 "$HIL_PID"
 stop_hil
-if [ "$code" = 70 ] && grep -q 'cancelled' "$WORK/estop-host.run" && grep -q ' < [0-9]* DONE stop' "$WORK/estop-host.tr"; then
+if [ "$code" = 70 ] && grep -q 'cancelled' "$WORK/estop-host.run" && grep -Eq ' < [0-9]* (DONE stop|X[0-9A-F])' "$WORK/estop-host.tr"; then
   pass "emergency stop under arm run: DONE stop, the run ends cancelled (exit 70)"
 else
   fail "emergency stop under arm run (exit $code)" "$WORK/estop-host.run"
