@@ -206,20 +206,29 @@ for i in $(seq 0 19); do
   grasp "gen-$i" "$WORK/gen-$i.toml"
 done
 
-# Determinism: the same grasp twice gives the same lines both ways (apart
-# from the host's random first sequence number, and the CRCs that cover it).
-normalise_seq() {
-  # Sequence numbers relative to the run's HELLO; checksums and cycles dropped.
-  awk '{ sub(/\*[0-9A-F][0-9A-F][0-9A-F][0-9A-F]$/, "") }
-    / HELLO [12]$/ && $2 == ">" { base = $3 }
-    { seq = $3; if (base != "" && seq != 0) seq = seq - base; $1 = ""; $3 = seq; print }' "$1" |
-    sed 's/boot=[0-9A-F]*//'
+# Determinism: the same grasp twice makes the same motions with the same
+# ends, each direction of the line in the same order. With version 2 how far
+# the host runs ahead of the board (where the heartbeats fall among the
+# lines, and how many queued commands a stop discards: K, with the numbers
+# after them) depends on the host's own timing; what moves does not. So
+# sequence numbers, heartbeats and the discarded commands are left out.
+det_view() {
+  awk '{ sub(/\*[0-9A-F][0-9A-F][0-9A-F][0-9A-F]$/, ""); sub(/boot=[0-9A-F]*/, "") }
+    $2 == "<" && $4 == "K" { k[$3] = 1 }
+    { n++; d[n] = $2; q[n] = $3; w[n] = $4; $1 = ""; $2 = ""; $3 = ""; b[n] = $0 }
+    END {
+      for (pass = 1; pass <= 2; pass++)
+        for (i = 1; i <= n; i++) {
+          if ((pass == 1) != (d[i] == ">") || (q[i] in k) || w[i] == "BUSY") continue
+          print d[i] b[i]
+        }
+    }' "$1"
 }
 PROFILE=
 grasp det-1 "$TOP/scripts/worlds/paper-b.toml" >/dev/null
 grasp det-2 "$TOP/scripts/worlds/paper-b.toml" >/dev/null
-if diff <(normalise_seq "$WORK/det-1.tr") <(normalise_seq "$WORK/det-2.tr") >"$WORK/det.diff"; then
-  pass "deterministic: two grasps on paper-b exchange the same $(wc -l <"$WORK/det-1.tr") lines"
+if diff <(det_view "$WORK/det-1.tr") <(det_view "$WORK/det-2.tr") >"$WORK/det.diff"; then
+  pass "deterministic: two grasps on paper-b make the same $(det_view "$WORK/det-1.tr" | grep -c '^>') commands with the same ends"
 else
   fail "the same grasp twice gave different lines" "$WORK/det.diff"
 fi

@@ -565,3 +565,75 @@ fn a_port_with_no_board_fails_within_the_handshake_time() {
     .unwrap();
     assert!(err.to_string().contains("cannot open"), "{err}");
 }
+
+/// Not a check: the numbers docs/performance.md gives ("The serial link"),
+/// measured in one run so their ratios can be compared on a noisy machine.
+/// `cargo test --release --test suite measure_the_link -- --ignored --nocapture`
+#[test]
+#[ignore]
+fn measure_the_link_and_the_journal() {
+    use armscript::machine::journal::{Journal, Record};
+    let n = 400;
+    // Figure 7's increments, back and forth, so the arm stays in range.
+    let cmds: Vec<StepCommand> = (0..n)
+        .map(|i| {
+            let s = if i % 2 == 0 { 1 } else { -1 };
+            StepCommand {
+                speed: 10,
+                steps: [0, -13 * s, 26 * s, 31 * s, -31 * s, 0],
+                until: None,
+            }
+        })
+        .collect();
+    let disk = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/measure-journal");
+    let tmpfs = PathBuf::from("/dev/shm/armscript-measure-journal");
+    // The old scheme: a record appended and fsynced after every command.
+    let run = |version: u32, journal: Option<&Path>| {
+        let emu = Emu::start(&format!("measure-{version}"), world, opts(0.0, Faults::default()));
+        let o = SerialOptions {
+            version,
+            ..SerialOptions::default()
+        };
+        let (mut s, _) = host_v(&emu, cancel_flag(), o);
+        let mut j = journal.map(|p| {
+            let _ = std::fs::remove_file(p);
+            Journal::open(p).unwrap().0
+        });
+        let t = Instant::now();
+        let mut made = 0;
+        let mut seq = 0;
+        s.step_all(&cmds, &mut |_, r| {
+            made += r.is_ok() as usize;
+            seq += 1;
+            if let Some(j) = &mut j {
+                let rec = Record::At {
+                    seq,
+                    boot: 1,
+                    made: [0, -13, 26, 31, -31, 0],
+                    board: [0, -13, 26, 31, -31, 0],
+                    host: [0, -13, 26, 31, -31, 0],
+                };
+                j.append(&rec).unwrap();
+            }
+            true
+        });
+        let per = t.elapsed() / n as u32;
+        assert_eq!(made, n);
+        drop(s);
+        per
+    };
+    let rows = [
+        ("v1, no journal", run(1, None)),
+        ("v2, no journal", run(2, None)),
+        ("v1, fsync per command, disk", run(1, Some(&disk))),
+        ("v1, fsync per command, tmpfs", run(1, Some(&tmpfs))),
+        ("v2, fsync per command, disk", run(2, Some(&disk))),
+        ("v1, no journal (again)", run(1, None)),
+        ("v2, no journal (again)", run(2, None)),
+    ];
+    for (what, per) in rows {
+        eprintln!("{what}: {per:?} a command");
+    }
+    let _ = std::fs::remove_file(&disk);
+    let _ = std::fs::remove_file(&tmpfs);
+}
