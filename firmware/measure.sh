@@ -3,17 +3,88 @@
 # simavr with arm-hil: the interval between M1's step edges at each speed
 # setting with all six motors stepping, then the shortest step period the
 # interrupt sustains (firmware rebuilt with a lower MIN_OCR1A into a scratch
-# directory). Run firmware/test.sh first (it builds the harness).
+# directory). `measure.sh link` measures only the line: a straight line's
+# increments with protocol 1 and 2 at speeds 10 and 20, at real-time pace
+# (bytes per increment each way, the gap between increments, how long the
+# line took against the motors' own time). Run firmware/test.sh first (it
+# builds the harness); HIL_TARGET=DIR if it was built elsewhere (e.g. the
+# main target/ with HIL_PROFILE=debug); ARM=path for `arm`.
 set -euo pipefail
 cd "$(dirname "$0")"
-HIL=hil/target/release/arm-hil
-PROBE=hil/target/release/hil-probe
+HIL_TARGET=${HIL_TARGET:-hil/target/release}
+HIL=$HIL_TARGET/arm-hil
+PROBE=$HIL_TARGET/hil-probe
+ARM=${ARM:-../target/release/arm}
 W=$(mktemp -d)
 trap 'rm -rf "$W"' EXIT
+
+# link PROTOCOL SPEED: Figure 7's line there and back (20 increments of
+# about 30 ticks) on the firmware at real-time pace.
+link() {
+  export XDG_STATE_HOME=$W/state
+  rm -f "$W/out" "$W/link" # the child truncates it only once it has started
+  "$HIL" --firmware build/armscript.elf --link "$W/link" --transcript "$W/tr" --pace 1 >"$W/out" 2>"$W/err" &
+  local pid=$!
+  for _ in $(seq 100); do grep -q '^link' "$W/out" && break; sleep 0.05; done
+  printf 'turn -30\njoints shoulder=41 elbow=111.32\nspeed %s\nhmove z=-10 dx=5 count=10\nhmove dx=-5 count=10\n' "$2" >"$W/line.arm"
+  "$ARM" zero --port "$W/link" >/dev/null
+  "$ARM" run "$W/line.arm" --port "$W/link" --protocol "$1" --trace "$W/line.csv" >/dev/null
+  kill -INT $pid
+  wait $pid || true
+  # The 20 increments: the lines after the first two motions (the turn, the joints).
+  python3 - "$W/tr" "$W/line.csv" "$1" "$2" "$W/err" <<'PY'
+import re, sys
+tr, csv, proto, speed, err = sys.argv[1:6]
+gaps = {int(m.group(1)): (int(m.group(2)), float(m.group(3)))
+        for m in re.finditer(r'gap before (\d+): (\d+) cycles \(([0-9.]+) step periods\)', open(err).read())}
+rows = [l.split(',') for l in open(csv).read().split('\n')[1:] if l]
+ticks = [max(abs(int(x)) for x in r[2:8]) for r in rows][2:]
+lines = [l.rstrip('\n').split(' ', 3) for l in open(tr)]
+motions = 0
+out = inn = 0
+t0 = t1 = None
+seqs = []
+for cyc, d, seq, body in lines:
+    word = body.split(' ')[0].split('*')[0]
+    is_motion = d == '>' and (word in ('STEP', 'GRIP') or (word[:1] in 'SQ' and len(word) > 1 and word not in ('SENSE', 'STOP')))
+    if is_motion and int(seq) not in seqs:
+        motions += 1
+        seqs.append(int(seq))
+    if motions <= 2:
+        continue
+    if t0 is None:
+        t0 = int(cyc)
+    n = len(seq) + len(body) + 3
+    if d == '>':
+        out += n
+    elif not body.startswith('BUSY'):
+        inn += n
+        t1 = int(cyc)
+incs = len(ticks)
+rate = 100 * int(speed)
+motor_s = sum(ticks) / rate
+took = (t1 - t0) / 16e6
+# Within each line: the gaps before its 2nd … 10th increment.
+within = [gaps[s] for k, s in enumerate(seqs[2:22]) if k % 10 and s in gaps]
+cyc, per = max(within) if within else (0, 0.0)
+bound = [gaps[s] for k, s in enumerate(seqs[2:22]) if k % 10 == 0 and s in gaps]
+print(f"v{proto} speed {speed}: {incs} increments of {min(ticks)}..{max(ticks)} ticks; "
+      f"{out / incs:.1f} bytes/increment to the board, {inn / incs:.1f} back; "
+      f"line {took * 1000:.0f} ms for {motor_s * 1000:.0f} ms of motor time ({took / motor_s:.2f}x); "
+      f"longest gap between a line's increments {cyc / 16:.0f} us = {per:.3f} step periods "
+      f"(at the statements' starts: {', '.join(f'{p:.1f}' for _, p in bound)} periods)")
+PY
+}
+
+if [ "${1:-}" = link ]; then
+  for p in 1 2; do for v in 10 20; do link $p $v; done; done
+  exit 0
+fi
 
 # interval ELF SPEED STEPS: "min max" cycles between M1's edges, and the
 # step ISR's worst case.
 interval() {
+  rm -f "$W/out"
   "$HIL" --firmware "$1" --link "$W/link" >"$W/out" 2>"$W/err" &
   local pid=$!
   for _ in $(seq 100); do grep -q '^link' "$W/out" && break; sleep 0.05; done

@@ -35,6 +35,8 @@ pub struct Script {
 pub struct Port {
     pub port: String,
     pub baud: u32,
+    /// The highest protocol version to offer.
+    pub protocol: u32,
     /// Default: $XDG_STATE_HOME/armscript/PORT.journal.
     pub state: Option<PathBuf>,
 }
@@ -201,6 +203,7 @@ fn open_board(
         })?;
     let opts = SerialOptions {
         baud: link.baud,
+        version: link.protocol,
         ..SerialOptions::default()
     };
     serial::connect(&link.port, opts, &state, cancel).map_err(|e| io(e.to_string()))

@@ -41,6 +41,9 @@ struct PortArgs {
     /// Line speed.
     #[arg(long, value_name = "N", default_value_t = 115_200)]
     baud: u32,
+    /// The highest protocol version to speak (docs/protocol.md).
+    #[arg(long, value_name = "N", default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=2))]
+    protocol: u32,
     /// The step journal; default: $XDG_STATE_HOME/armscript/PORT.journal
     /// (or ~/.local/state/armscript/).
     #[arg(long, value_name = "FILE")]
@@ -59,6 +62,10 @@ struct TargetArgs {
     /// Line speed of --port.
     #[arg(long, value_name = "N", default_value_t = 115_200, requires = "port")]
     baud: u32,
+    /// The highest protocol version to speak on --port (docs/protocol.md).
+    #[arg(long, value_name = "N", default_value_t = 2, requires = "port",
+          value_parser = clap::value_parser!(u32).range(1..=2))]
+    protocol: u32,
     /// The step journal of --port; default: $XDG_STATE_HOME/armscript/PORT.journal.
     #[arg(long, value_name = "FILE", requires = "port")]
     state: Option<PathBuf>,
@@ -70,6 +77,7 @@ impl TargetArgs {
             Some(port) => Target::Board(Port {
                 port,
                 baud: self.baud,
+                protocol: self.protocol,
                 state: self.state,
             }),
             None => Target::Sim(self.world),
@@ -82,6 +90,7 @@ impl PortArgs {
         Port {
             port: self.port,
             baud: self.baud,
+            protocol: self.protocol,
             state: self.state,
         }
     }

@@ -515,14 +515,18 @@ fn a_guarded_stop_with_commands_queued_equals_the_simulator() {
     let mut skipped = 0;
     for (name, text) in GUARDED.iter().take(3) {
         let expected = on_sim(text, rig);
-        let (emu, serial, _, cancel) = faulty(&format!("queued-{name}"), rig, 0.02, Faults::default());
+        let (emu, serial, _, cancel) =
+            faulty(&format!("queued-{name}"), rig, 0.02, Faults::default());
         let got = on_board(serial, text, cancel);
         assert_same(name, &expected, &got);
         let (stats, physical) = emu.finish();
         assert_eq!(physical, sum(&expected), "{name}");
         assert!(unique(&stats), "{name}");
         if *name == "guarded-line" {
-            assert!(stats.most_held >= 3, "{name}: nothing was queued: {stats:?}");
+            assert!(
+                stats.most_held >= 3,
+                "{name}: nothing was queued: {stats:?}"
+            );
         }
         skipped += stats.skipped;
     }
@@ -589,7 +593,11 @@ fn measure_the_link_and_the_journal() {
     let tmpfs = PathBuf::from("/dev/shm/armscript-measure-journal");
     // The old scheme: a record appended and fsynced after every command.
     let run = |version: u32, journal: Option<&Path>| {
-        let emu = Emu::start(&format!("measure-{version}"), world, opts(0.0, Faults::default()));
+        let emu = Emu::start(
+            &format!("measure-{version}"),
+            world,
+            opts(0.0, Faults::default()),
+        );
         let o = SerialOptions {
             version,
             ..SerialOptions::default()

@@ -9,9 +9,9 @@ use super::protocol::{
     self, Caps, Command, CondTable, ErrCode, Reply, Request, Response, Seq, V1, V2, WINDOW, Why,
     next_seq, sensor_bits, table_holds,
 };
-use std::collections::VecDeque;
 use super::{Machine, MachineError, StepCommand, interpolate, ticks};
 use crate::kinematics::{Arm, Steps};
+use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
 /// Faults to inject, for tests and for trying the host's recovery by hand.
@@ -528,7 +528,11 @@ impl Board {
     fn unknown_in_v1(&self, cmd: &Result<Command, Reply>) -> Reply {
         let word = match cmd {
             Ok(c) => {
-                let line = Request { seq: 1, cmd: c.clone() }.line();
+                let line = Request {
+                    seq: 1,
+                    cmd: c.clone(),
+                }
+                .line();
                 line.split(' ').nth(1).unwrap_or("").to_string()
             }
             Err(_) => String::new(),
@@ -1145,12 +1149,27 @@ mod tests {
         }
         // A repeat of a queued one is BUSY with nothing done.
         let r = say_at(&mut b, 4, mv([100, 0, 0, 0, 0, 0], None, true), t0);
-        assert_eq!(r[0].reply, Reply::Busy { done: 0, total: 100 });
+        assert_eq!(
+            r[0].reply,
+            Reply::Busy {
+                done: 0,
+                total: 100
+            }
+        );
         // The window holds four (the running one and three behind it).
         let r = say_at(&mut b, 5, mv([1, 0, 0, 0, 0, 0], None, true), t0);
         assert!(r.is_empty(), "{r:?}");
         let r = say_at(&mut b, 6, mv([1, 0, 0, 0, 0, 0], None, true), t0);
-        assert!(matches!(r[0].reply, Reply::Err { code: ErrCode::Busy, .. }), "{r:?}");
+        assert!(
+            matches!(
+                r[0].reply,
+                Reply::Err {
+                    code: ErrCode::Busy,
+                    ..
+                }
+            ),
+            "{r:?}"
+        );
         b.poll(t0 + Duration::from_millis(150));
         assert_eq!(b.pos()[0], 150, "the second started where the first ended");
         b.poll(t0 + Duration::from_millis(310));

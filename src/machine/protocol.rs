@@ -1420,10 +1420,16 @@ mod tests {
         for bad in ["S:00000", "S:0000000", "S:x00000", "S", "Q:0000P00"] {
             let e = parse_request(frame(&format!("5 {bad}")).as_bytes()).unwrap_err();
             assert_eq!((e.seq, &e.code), (Some(5), &ErrCode::Syntax), "{bad}");
-            assert!(e.text.contains("is not a speed and six counts") || bad == "S", "{e:?}");
+            assert!(
+                e.text.contains("is not a speed and six counts") || bad == "S",
+                "{e:?}"
+            );
         }
         for bad in ["F", "F0x", "Fa", "C100000", "Xf000000"] {
-            assert!(parse_reply(frame(&format!("5 {bad}")).as_bytes()).is_err(), "{bad}");
+            assert!(
+                parse_reply(frame(&format!("5 {bad}")).as_bytes()).is_err(),
+                "{bad}"
+            );
         }
     }
 

@@ -13,11 +13,11 @@ use super::protocol::{
     self, Caps, Command, ErrCode, Reply, Request, Response, Seq, V1, V2, WINDOW, Why, cond_table,
     next_seq, sensors_from_bits,
 };
-use std::collections::VecDeque;
 use super::{Echo, Machine, MachineError, Sensors, StepCommand, StepResult};
 use crate::kinematics::Steps;
 use crate::machine::journal::{self, Journal, Record};
 use serialport::{ClearBuffer, SerialPort};
+use std::collections::VecDeque;
 use std::io::{self, Read, Write};
 use std::path::Path;
 use std::sync::Arc;

@@ -179,10 +179,7 @@ impl Host {
     /// board with a queue moves from one to the next without a pause.
     fn line(&mut self, increments: &[Steps], guard: Option<&Cond>) -> Result<Done, MotionError> {
         self.check_cancel()?;
-        let cmds: Vec<StepCommand> = increments
-            .iter()
-            .map(|s| self.command(*s, guard))
-            .collect();
+        let cmds: Vec<StepCommand> = increments.iter().map(|s| self.command(*s, guard)).collect();
         let mut machine = std::mem::replace(&mut self.machine, Box::new(Unplugged));
         let (mut n, mut found, mut failed) = (0u64, false, None);
         let cancel = self.cancel.clone();

@@ -263,6 +263,10 @@ fn run(args: Args) -> Result<(), String> {
     // behind it (a Q), in cycles and in step periods.
     let (mut gaps, mut gap_max, mut gap_periods) = (0u64, 0u64, 0f64);
     let mut last_tick: Option<(u64, u64)> = None; // cycle, period of the motion
+    // The same for any motion the host sent right after one that made all
+    // its steps (no other command between): version 1's round trips too.
+    let (mut next_gaps, mut next_max, mut next_periods) = (0u64, 0u64, 0f64);
+    let mut other_since = false;
     let (mut ticks_checked, mut ticks_off, mut ticks_unasked) = (0u64, 0u64, 0u64);
     let started = Instant::now();
     let mut waited = Duration::ZERO;
@@ -304,11 +308,13 @@ fn run(args: Args) -> Result<(), String> {
                 transcript.add(0, &got, avr.cycle());
                 pending.extend(got);
                 for line in std::mem::take(&mut transcript.host_lines) {
-                    if let Some(m) = model::motion_of(&line)
-                        && last_motion_seq != Some(m.seq)
-                    {
-                        last_motion_seq = Some(m.seq);
-                        asked.push_back(m);
+                    match model::motion_of(&line) {
+                        Some(m) if last_motion_seq != Some(m.seq) => {
+                            last_motion_seq = Some(m.seq);
+                            asked.push_back(m);
+                        }
+                        Some(_) => {}
+                        None => other_since = true,
                     }
                 }
             }
@@ -348,14 +354,25 @@ fn run(args: Args) -> Result<(), String> {
                         if n == 0 {
                             continue;
                         }
-                        if chained && a.after
-                            && let Some((at, period)) = last_tick
-                        {
+                        if chained && let Some((at, period)) = last_tick {
                             let gap = avr.cycle() - at;
-                            gaps += 1;
-                            gap_max = gap_max.max(gap);
-                            gap_periods = gap_periods.max(gap as f64 / period as f64);
+                            if a.after {
+                                gaps += 1;
+                                gap_max = gap_max.max(gap);
+                                gap_periods = gap_periods.max(gap as f64 / period as f64);
+                            }
+                            if !other_since {
+                                eprintln!(
+                                    "arm-hil: gap before {}: {gap} cycles ({:.3} step periods)",
+                                    a.seq,
+                                    gap as f64 / period as f64
+                                );
+                                next_gaps += 1;
+                                next_max = next_max.max(gap);
+                                next_periods = next_periods.max(gap as f64 / period as f64);
+                            }
                         }
+                        other_since = false;
                         motion = Some(Running {
                             seq: a.seq,
                             start: last_counters,
@@ -468,6 +485,10 @@ fn run(args: Args) -> Result<(), String> {
     out.push_str(&format!(
         "gaps {gaps} between a motion's last step and the first of the one queued behind it: \
          max {gap_max} cycles, {gap_periods:.3} step periods\n"
+    ));
+    out.push_str(&format!(
+        "gaps-next {next_gaps} between a motion's last step and the first of the next one sent \
+         with no other command between: max {next_max} cycles, {next_periods:.3} step periods\n"
     ));
     let (runs, sleeps) = avr.runs();
     out.push_str(&format!("instructions {} sleeps {sleeps}\n", runs - sleeps));
