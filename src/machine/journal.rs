@@ -1,10 +1,12 @@
 //! The step journal: the host's durable record of where an open-loop arm
-//! stands. Every step command the board acknowledged is appended and fsynced
-//! with the board's boot id, the board's step counters and the host's, so
-//! that after the host dies (kill -9 mid-run) the next run knows the pose:
-//! within one board boot `host - board` is constant, and the board still
-//! counts. When the board has restarted since, or the journal says the
-//! position was lost, nobody knows: the arm must be put at home and zeroed.
+//! stands. Within one board boot `host - board` is constant and the board
+//! counts every step, whatever happens to the host, so one record per boot,
+//! zero and session (the board's boot id, its counters and the host's,
+//! written atomically and fsynced) is all a restarted host needs after a
+//! kill -9 at any moment: its counters are the record's plus what the board
+//! counted since (the board's HELLO says). Nothing is written per command.
+//! When the board has restarted since, or the journal says the position was
+//! lost, nobody knows: the arm must be put at home and zeroed.
 
 use crate::kinematics::Steps;
 use crate::machine::protocol::{Seq, crc16};
