@@ -348,15 +348,17 @@ LINE 207 QK100000
 LINE 206 SENSE
 LINE 208 STEP 20 1 0 0 0 0 0
 LINE 209 Q0100000
+LINE 206 SENSE
 LINE 210 SK00000
-LINE 210 SKP100000
-LINE 211 SKoooo00000
-LINE 212 SK300000 AAAAA
-LINE 213 S
-LINE 214 SK400000
+LINE 211 SKP100000
+LINE 212 SKoooo000000
+LINE 213 SK300000 AAAAA
+LINE 214 S
+LINE 215 SK400000
 LINE 199 SK100000
-LINE 216 SK100000
-LINE 215 QK400000
+LINE 217 SK100000
+LINE 216 QK400000
+LINE 217 QK100000
 LINE 300 HELLO 1
 LINE 301 SK100000
 EOF2
@@ -373,8 +375,9 @@ kill -INT "$EMU_PID"
 wait "$EMU_PID" || true
 EMU_PID=
 if diff <(normalise "$WORK/proto2.fw") <(normalise "$WORK/proto2.emu") >"$WORK/proto2.diff" &&
-  [ "$(wc -l <"$WORK/proto2.fw")" -ge 24 ] && grep -q '^203 C' "$WORK/proto2.fw" &&
-  grep -q '^204 K\*' "$WORK/proto2.fw" && grep -q '^202 F0\*' "$WORK/proto2.fw"; then
+  [ "$(wc -l <"$WORK/proto2.fw")" -ge 26 ] && grep -q '^203 C' "$WORK/proto2.fw" &&
+  grep -q '^204 K\*' "$WORK/proto2.fw" && grep -q '^202 F0\*' "$WORK/proto2.fw" &&
+  grep -q '^212 ERR range' "$WORK/proto2.fw" && grep -q '^206 ERR seq' "$WORK/proto2.fw"; then
   pass "protocol v2: the firmware's $(wc -l <"$WORK/proto2.fw") replies to $(grep -vc '^WAIT' "$WORK/corpus2") lines equal the emulator's (F, C, K, the Q rule, repeats, malformed compact lines)"
 else
   fail "protocol v2: the firmware and the emulator answer differently (< firmware, > emulator)" "$WORK/proto2.diff" "$WORK/proto2.fw"

@@ -825,11 +825,9 @@ impl Machine for Serial {
                 out = Some(r);
                 true
             })?;
-            // ok: a single S is never discarded, so it always has a result.
-            return out.unwrap_or(Ok(StepResult {
-                made: [0; 6],
-                fired: false,
-            }));
+            // A single S is never discarded: no result means it was never
+            // sent, because the run was cancelled first.
+            return out.unwrap_or(Err(MachineError::Cancelled { made: [0; 6] }));
         }
         self.check_step(cmd)?;
         let until = cmd.until.as_ref().map(cond_table);
