@@ -110,7 +110,7 @@ read -r lo hi rest <<<"$(interval build/armscript.elf 60000 20000)"
 echo "fastest (speed >= 500, OCR1A 39): $lo..$hi cycles $rest"
 
 echo "OCR1A  period(cycles)  M1 interval min..max, mean (the ISR keeps up while the mean is the period)"
-for ocr in 29 24 20 17 15 13; do
+for ocr in 31 30 29 24 20; do
   mkdir -p "$W/fw$ocr"
   make -s -B EXTRA_CFLAGS="-DMIN_OCR1A=$ocr" build/armscript.elf >/dev/null
   cp build/armscript.elf "$W/fw$ocr/armscript.elf"
