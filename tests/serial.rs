@@ -645,3 +645,42 @@ fn measure_the_link_and_the_journal() {
     let _ = std::fs::remove_file(&disk);
     let _ = std::fs::remove_file(&tmpfs);
 }
+
+/// The faults again, with version 2's commands really queued (a twentieth
+/// of real time): a lost or garbled reply to a queued command, a command
+/// garbled on its way while others wait, are recovered by sending the
+/// unanswered lines again; nothing runs twice, nothing is missed.
+#[test]
+fn lost_and_garbled_lines_with_commands_queued_are_recovered() {
+    let text = GUARDED[0].1;
+    let expected = on_sim(text, rig);
+    for spec in [
+        "corrupt-reply=4,corrupt-reply=5,corrupt-reply=9",
+        "drop-reply=4,drop-reply=6,drop-reply=10",
+        "corrupt-command=5,corrupt-command=9,corrupt-command=12",
+    ] {
+        let (emu, serial, _, cancel) =
+            faulty("queued-faults", rig, 0.02, Faults::parse(spec).unwrap());
+        let got = on_board(serial, text, cancel);
+        assert_same(spec, &expected, &got);
+        let (stats, physical) = emu.finish();
+        assert_eq!(
+            physical,
+            sum(&expected),
+            "{spec}: a command ran twice or not at all"
+        );
+        assert!(unique(&stats), "{spec}: {:?}", stats.executed);
+        assert!(
+            stats.most_held >= 3,
+            "{spec}: nothing was queued: {stats:?}"
+        );
+        if spec.starts_with("corrupt-command") {
+            assert!(stats.bad_lines >= 3, "{spec}: {stats:?}");
+        } else {
+            assert!(
+                stats.replays >= 1,
+                "{spec}: the host did not ask again: {stats:?}"
+            );
+        }
+    }
+}

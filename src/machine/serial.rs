@@ -594,7 +594,7 @@ impl Serial {
         let mut stopped: Option<Steps> = None;
         let mut stop_sent = false;
         let mut heard = Instant::now();
-        let (mut sent, mut bad) = (1, 0);
+        let (mut sent, mut bad, mut seq_errs) = (1, 0, 0);
         // Send again the unanswered lines among the first `upto`.
         let resend = |me: &mut Serial, pending: &VecDeque<Pend>, upto: usize| {
             for p in pending.iter().take(upto).filter(|p| p.reply.is_none()) {
@@ -749,14 +749,31 @@ impl Serial {
                             heard = Instant::now();
                             sent = 1;
                             match reply {
-                                Reply::Busy { .. } => None,
-                                // A line before it was lost: send again up to it.
+                                Reply::Busy { .. } => {
+                                    bad = 0;
+                                    None
+                                }
+                                // A line before it was lost: send again up to
+                                // it. Not garbage (the board is fine), but
+                                // bounded: no progress after many means the
+                                // board counts numbers of its own.
                                 Reply::Err {
                                     code: ErrCode::Seq,
                                     text,
-                                } => Some((format!("the board missing a command ({text})"), i + 1)),
+                                } => {
+                                    seq_errs += 1;
+                                    if seq_errs > attempts as usize * WINDOW {
+                                        return Err(self.fail(format!(
+                                            "the board on {} keeps refusing the numbers sent \
+                                             ({seq_errs} times `ERR seq {text}`)",
+                                            self.name
+                                        )));
+                                    }
+                                    resend(self, &pending, i + 1)?;
+                                    None
+                                }
                                 r => {
-                                    bad = 0;
+                                    (bad, seq_errs) = (0, 0);
                                     if let Reply::Stopped { pos } = &r {
                                         stopped = Some(*pos);
                                     }
