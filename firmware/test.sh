@@ -126,7 +126,9 @@ grasp() {
   start_hil "$name" "${wargs[@]}" "${pargs[@]}"
   "$ARM" zero --port "$LINK" >/dev/null
   local cb=0 cs=0
-  "$ARM" run "$GRASP" "${pargs[@]}" --port "$LINK" --json --trace "$WORK/$name.board.csv" \
+  # HOSTARGS: e.g. `--protocol 1`.
+  # shellcheck disable=SC2086
+  "$ARM" run "$GRASP" "${pargs[@]}" --port "$LINK" ${HOSTARGS:-} --json --trace "$WORK/$name.board.csv" \
     >"$WORK/$name.board.json" 2>"$WORK/$name.board.err" || cb=$?
   stop_hil
   "$ARM" run "$GRASP" "${pargs[@]}" "${wargs[@]}" --json --trace "$WORK/$name.sim.csv" \
@@ -173,6 +175,15 @@ for PROFILE in "" "$FW/board.toml"; do
     grasp "$w$tag" "$TOP/scripts/worlds/$w.toml"
   done
 done
+
+# Version 1 still works: a host that speaks only version 1 to the firmware.
+HOSTARGS="--protocol 1" grasp paper-b-v1 "$TOP/scripts/worlds/paper-b.toml"
+if grep -q ' > [0-9]* HELLO 1\*' "$WORK/paper-b-v1.tr" &&
+  ! grep -E ' > [0-9]+ [SQ]' "$WORK/paper-b-v1.tr" | grep -qvE ' (STEP|SENSE|STOP)( |\*)'; then
+  pass "the paper-b-v1 grasp spoke version 1 throughout (HELLO 1, STEP/DONE)"
+else
+  fail "the version-1 grasp did not speak version 1" "$WORK/paper-b-v1.tr"
+fi
 
 # 20 generated worlds, with the board's profile: with the paper's line a near
 # face closer than 154 mm to the sensor gives counts under 30, inside the
