@@ -1264,24 +1264,31 @@ mod tests {
     #[test]
     fn the_documented_session_parses() {
         let doc = include_str!("../../docs/protocol.md");
-        let block = doc
-            .split("```text\n")
-            .nth(1)
-            .and_then(|b| b.split("```").next())
-            .unwrap();
-        let mut n = 0;
-        for line in block.lines() {
-            let (dir, l) = line.split_at(2);
-            let ok = if dir == "> " {
-                parse_request(l.as_bytes()).is_ok()
-            } else {
-                parse_reply(l.as_bytes()).is_ok()
-            };
-            // The one deliberately garbled command.
-            assert_eq!(ok, !l.ends_with("*0000"), "{line}");
-            n += 1;
+        // Version 2's session, then version 1's.
+        let mut blocks = 0;
+        for block in doc.split("```text\n").skip(1) {
+            let block = block.split("```").next().unwrap();
+            let mut n = 0;
+            for line in block.lines() {
+                let (dir, l) = line.split_at(2);
+                // Each line is what our own encoder writes for what it says.
+                let again = if dir == "> " {
+                    parse_request(l.as_bytes()).ok().map(|r| r.line())
+                } else {
+                    parse_reply(l.as_bytes()).ok().map(|r| r.line())
+                };
+                // The one deliberately garbled command.
+                if l.ends_with("*0000") {
+                    assert_eq!(again, None, "{line}");
+                } else {
+                    assert_eq!(again, Some(format!("{l}\n")), "{line}");
+                }
+                n += 1;
+            }
+            assert!(n > 20, "{block}");
+            blocks += 1;
         }
-        assert!(n > 20);
+        assert_eq!(blocks, 2);
         let table = |c: &str| {
             let row = doc
                 .lines()
