@@ -6,12 +6,19 @@
 //! flight in simulated cycles, and the emergency-stop input can be opened.
 //!
 //! Simulated time stops while the firmware sleeps with nothing to do but
-//! wait for the host, so a host's lines always arrive at the same simulated
-//! moment: the same script and world give the same lines every time.
+//! wait for the host, so in protocol version 1 a host's lines always arrive
+//! at the same simulated moment: the same script and world give the same
+//! lines every time. In version 2 the board runs while the host prepares the
+//! next commands, so where the host's lines fall depends on its speed; the
+//! motions and how each ends do not.
+//!
+//! Every tick is checked against the host's interpolation, following the
+//! motions queued on the board, and the gap between a motion's last step and
+//! the next one's first is measured in cycles (`gaps …`, `gaps-next …`).
 //!
 //! Signals: SIGUSR1 opens (then closes again) the emergency-stop input,
 //! SIGUSR2 presses the reset button, SIGINT/SIGTERM stop and print the
-//! summary (`counters …`, `held …`, interrupt timings).
+//! summary (`counters …`, `held …`, interrupt timings, the gaps).
 
 mod link;
 mod model;
