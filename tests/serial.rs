@@ -642,6 +642,22 @@ fn measure_the_link_and_the_journal() {
     for (what, per) in rows {
         eprintln!("{what}: {per:?} a command");
     }
+    // What a session costs now instead: one atomic rewrite (two fsyncs).
+    for (what, p) in [("disk", &disk), ("tmpfs", &tmpfs)] {
+        let (mut j, _) = Journal::open(p).unwrap();
+        let t = Instant::now();
+        for _ in 0..20 {
+            j.restart(&Record::Zero {
+                boot: 1,
+                board: [0; 6],
+            })
+            .unwrap();
+        }
+        eprintln!(
+            "the session's record, {what}: {:?} once a run",
+            t.elapsed() / 20
+        );
+    }
     let _ = std::fs::remove_file(&disk);
     let _ = std::fs::remove_file(&tmpfs);
 }
