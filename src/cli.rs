@@ -173,14 +173,12 @@ fn load(s: &Script) -> Result<(Source, Profile), Error> {
 /// (the exit code is the first's), or how far the check followed.
 pub fn check(s: &Script) -> Result<String, Error> {
     let (src, profile) = load(s)?;
-    let mut errors = runtime::check_all(&src, &profile)
-        .into_iter()
-        .map(|e| in_script(e, &src));
-    if let Some(mut first) = errors.next() {
+    let p = runtime::check_all(&src, &profile).map_err(|errors| {
+        let mut errors = errors.into_iter().map(|e| in_script(e, &src));
+        let mut first = errors.next().unwrap_or_else(|| usage("no error and no program"));
         first.more = errors.collect();
-        return Err(first);
-    }
-    let p = runtime::check(&src, &profile).map_err(|e| in_script(e, &src))?;
+        first
+    })?;
     let mut out = format!("{}: ok\n", src.name);
     if let Some((line, what)) = &p.coverage.stopped {
         out.push_str(&format!(

@@ -96,19 +96,23 @@ pub fn compile_in(src: &Source, arm: &Arm, ctx: &Context) -> Result<Program, Err
 /// Parse errors come alone, then compile errors, then the check's: an
 /// error of one stage would make the next report errors that are not there.
 pub fn diagnostics(src: &Source, arm: &Arm, ctx: &Context) -> Vec<Error> {
-    match lower_all(src, arm, ctx, MAX_ERRORS) {
-        Err(errors) => errors,
-        Ok(program) => {
-            check::check_all(
-                &program,
-                arm,
-                ctx.start,
-                known_slots(&program, ctx),
-                MAX_ERRORS,
-            )
-            .1
-        }
+    analyse(src, arm, ctx).1
+}
+
+/// Compile and check once for both: the checked program (with its
+/// coverage) when there is no error, and every error, as [`diagnostics`].
+pub fn analyse(src: &Source, arm: &Arm, ctx: &Context) -> (Option<Program>, Vec<Error>) {
+    let mut program = match lower_all(src, arm, ctx, MAX_ERRORS) {
+        Err(errors) => return (None, errors),
+        Ok(p) => p,
+    };
+    let slots = known_slots(&program, ctx);
+    let (coverage, errors) = check::check_all(&program, arm, ctx.start, slots, MAX_ERRORS);
+    if !errors.is_empty() {
+        return (None, errors);
     }
+    program.coverage = coverage;
+    (Some(program), vec![])
 }
 
 /// The whole-program check of a compiled program, in its context.

@@ -59,14 +59,7 @@ pub fn analyse(text: &str, name: &str, path: Option<&Path>, arm: &Arm) -> Analys
     let dir = folder(path);
     let src = Source::new(name, text).with_dir(&dir);
     let ctx = check_context();
-    let (program, errors) = match compile::compile_in(&src, arm, &ctx) {
-        Ok(p) => (Some(p), vec![]),
-        Err(first) => {
-            // The whole list; the first error stands if the list is empty.
-            let all = compile::diagnostics(&src, arm, &ctx);
-            (None, if all.is_empty() { vec![first] } else { all })
-        }
-    };
+    let (program, errors) = compile::analyse(&src, arm, &ctx);
     let (ast, blanked) = lenient_parse(text);
     let symbols = Symbols::of(&ast, Some(&dir));
     Analysis {

@@ -99,14 +99,17 @@ pub fn check(src: &Source, profile: &Profile) -> Result<Program, Error> {
     compile::compile(src, &Arm::new(profile.clone()))
 }
 
-/// Every independent error of a script, checked from home whatever its
-/// `param`s will be (`arm check`).
-pub fn check_all(src: &Source, profile: &Profile) -> Vec<Error> {
+/// Compile and check a script from home, whatever its `param`s will be
+/// (`arm check`): the checked program, or every independent error.
+pub fn check_all(src: &Source, profile: &Profile) -> Result<Program, Vec<Error>> {
     let ctx = Context {
         start: Some([0; 6]),
         ..Context::default()
     };
-    compile::diagnostics(src, &Arm::new(profile.clone()), &ctx)
+    match compile::analyse(src, &Arm::new(profile.clone()), &ctx) {
+        (Some(p), _) => Ok(p),
+        (None, errors) => Err(errors),
+    }
 }
 
 /// Compile a script, check `--set` against its `param`s, and check the
