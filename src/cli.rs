@@ -175,7 +175,9 @@ pub fn check(s: &Script) -> Result<String, Error> {
     let (src, profile) = load(s)?;
     let p = runtime::check_all(&src, &profile).map_err(|errors| {
         let mut errors = errors.into_iter().map(|e| in_script(e, &src));
-        let mut first = errors.next().unwrap_or_else(|| usage("no error and no program"));
+        let mut first = errors
+            .next()
+            .unwrap_or_else(|| usage("no error and no program"));
         first.more = errors.collect();
         first
     })?;

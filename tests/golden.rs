@@ -107,7 +107,9 @@ fn errors() {
                 return;
             }
         };
-        let errors = runtime::check_all(&src, &Profile::rm101()).err().unwrap_or_default();
+        let errors = runtime::check_all(&src, &Profile::rm101())
+            .err()
+            .unwrap_or_default();
         let rendered = match runtime::check(&src, &Profile::rm101()) {
             Err(e) => {
                 // The first of all the errors is the one a run stops at.

@@ -104,6 +104,12 @@ fn first_seq() -> Seq {
     (n % 60_000 + 1) as Seq
 }
 
+/// A line heard from the board.
+enum Heard {
+    Reply(Response),
+    Garbled(String),
+}
+
 impl Serial {
     /// Open the port and shake hands; `cancel` set means STOP the motion now.
     pub fn open(
@@ -350,6 +356,38 @@ impl Serial {
         }
     }
 
+    /// What a line from the board is: a reply to look at, or garbage and
+    /// why. A reset it reports ends the exchange.
+    fn hear(&mut self, raw: &[u8]) -> Result<Heard, MachineError> {
+        match protocol::parse_reply(raw) {
+            Err(e) => Ok(Heard::Garbled(format!("a reply with {e}"))),
+            Ok(Response {
+                reply: Reply::Boot { boot, .. },
+                ..
+            }) => Err(self.reset_detected(Some(boot))),
+            Ok(Response {
+                reply:
+                    Reply::Err {
+                        code: ErrCode::NoSession,
+                        ..
+                    },
+                ..
+            }) => Err(self.reset_detected(None)),
+            Ok(Response {
+                seq: 0,
+                reply:
+                    Reply::Err {
+                        code: code @ (ErrCode::Crc | ErrCode::Syntax),
+                        text,
+                    },
+            }) => Ok(Heard::Garbled(format!(
+                "the board receiving a garbled command ({}: {text})",
+                code.word()
+            ))),
+            Ok(r) => Ok(Heard::Reply(r)),
+        }
+    }
+
     fn reset_detected(&mut self, now: Option<u32>) -> MachineError {
         let seen = match now {
             Some(b) => format!(" (boot {:08X}, now {b:08X})", self.boot),
@@ -419,32 +457,9 @@ impl Serial {
                 }
                 continue;
             };
-            let garbled = match protocol::parse_reply(&raw) {
-                Err(e) => Some(format!("a reply with {e}")),
-                Ok(Response {
-                    reply: Reply::Boot { boot, .. },
-                    ..
-                }) => return Err(self.reset_detected(Some(boot))),
-                Ok(Response {
-                    reply:
-                        Reply::Err {
-                            code: ErrCode::NoSession,
-                            ..
-                        },
-                    ..
-                }) => return Err(self.reset_detected(None)),
-                Ok(Response {
-                    seq: 0,
-                    reply:
-                        Reply::Err {
-                            code: code @ (ErrCode::Crc | ErrCode::Syntax),
-                            text,
-                        },
-                }) => Some(format!(
-                    "the board receiving a garbled command ({}: {text})",
-                    code.word()
-                )),
-                Ok(Response { seq: s, reply }) => {
+            let garbled = match self.hear(&raw)? {
+                Heard::Garbled(what) => Some(what),
+                Heard::Reply(Response { seq: s, reply }) => {
                     let ours = s == seq || Some(s) == stop;
                     if ours {
                         (bad, heard) = (0, Instant::now());
@@ -713,35 +728,9 @@ impl Serial {
                 }
                 continue;
             };
-            let garbled = match protocol::parse_reply(&raw) {
-                Err(e) => Some((format!("a reply with {e}"), usize::MAX)),
-                Ok(Response {
-                    reply: Reply::Boot { boot, .. },
-                    ..
-                }) => return Err(self.reset_detected(Some(boot))),
-                Ok(Response {
-                    reply:
-                        Reply::Err {
-                            code: ErrCode::NoSession,
-                            ..
-                        },
-                    ..
-                }) => return Err(self.reset_detected(None)),
-                Ok(Response {
-                    seq: 0,
-                    reply:
-                        Reply::Err {
-                            code: code @ (ErrCode::Crc | ErrCode::Syntax),
-                            text,
-                        },
-                }) => Some((
-                    format!(
-                        "the board receiving a garbled command ({}: {text})",
-                        code.word()
-                    ),
-                    usize::MAX,
-                )),
-                Ok(Response { seq: s, reply }) => {
+            let garbled = match self.hear(&raw)? {
+                Heard::Garbled(what) => Some((what, usize::MAX)),
+                Heard::Reply(Response { seq: s, reply }) => {
                     match pending.iter().position(|p| p.seq == s) {
                         // Stale: an answer to an earlier send.
                         None => None,
