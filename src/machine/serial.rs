@@ -356,6 +356,20 @@ impl Serial {
         }
     }
 
+    /// One more unusable line in a row: too many end the exchange.
+    fn garbled(&mut self, bad: &mut u32, attempts: u32, what: &str) -> Result<(), MachineError> {
+        *bad += 1;
+        self.stats.bad_lines += 1;
+        if *bad > attempts {
+            return Err(self.fail(format!(
+                "the link to the board on {} is garbled: {bad} unusable lines in a row, \
+                 the last {what}",
+                self.name
+            )));
+        }
+        Ok(())
+    }
+
     /// What a line from the board is: a reply to look at, or garbage and
     /// why. A reset it reports ends the exchange.
     fn hear(&mut self, raw: &[u8]) -> Result<Heard, MachineError> {
@@ -477,15 +491,7 @@ impl Serial {
                 }
             };
             if let Some(what) = garbled {
-                bad += 1;
-                self.stats.bad_lines += 1;
-                if bad > attempts {
-                    return Err(self.fail(format!(
-                        "the link to the board on {} is garbled: {bad} unusable lines in a row, \
-                         the last {what}",
-                        self.name
-                    )));
-                }
+                self.garbled(&mut bad, attempts, &what)?;
                 // The lost line may have been the answer: ask again (same number).
                 self.stats.resends += 1;
                 self.write(&line)?;
@@ -781,15 +787,7 @@ impl Serial {
                 }
             };
             if let Some((what, upto)) = garbled {
-                bad += 1;
-                self.stats.bad_lines += 1;
-                if bad > attempts {
-                    return Err(self.fail(format!(
-                        "the link to the board on {} is garbled: {bad} unusable lines in a row, \
-                         the last {what}",
-                        self.name
-                    )));
-                }
+                self.garbled(&mut bad, attempts, &what)?;
                 resend(self, &pending, upto)?;
                 heard = Instant::now();
             }

@@ -11,24 +11,10 @@
 //! UNTIL 41 BUSY 100   print what arrives until a line containing `41 BUSY 100` (10 s at most)
 //! ```
 
+use armscript::machine::protocol::crc16;
 use std::ffi::CString;
 use std::io::{BufRead, Write};
 use std::time::{Duration, Instant};
-
-fn crc16(data: &[u8]) -> u16 {
-    let mut crc: u16 = 0xFFFF;
-    for &b in data {
-        crc ^= (b as u16) << 8;
-        for _ in 0..8 {
-            crc = if crc & 0x8000 != 0 {
-                (crc << 1) ^ 0x1021
-            } else {
-                crc << 1
-            };
-        }
-    }
-    crc
-}
 
 fn open(path: &str) -> Result<i32, String> {
     let c = CString::new(path).map_err(|_| "a port path with a NUL byte".to_string())?;
