@@ -193,7 +193,12 @@ pub fn check(s: &Script) -> Result<String, Error> {
 /// `arm compile`: the instruction stream.
 pub fn compile(s: &Script) -> Result<String, Error> {
     let (src, profile) = load(s)?;
-    let p = runtime::check(&src, &profile).map_err(|e| in_script(e, &src))?;
+    instructions(&src, &profile)
+}
+
+/// The instruction stream as `arm compile` prints it (`arm test` compares it).
+pub fn instructions(src: &Source, profile: &Profile) -> Result<String, Error> {
+    let p = runtime::check(src, profile).map_err(|e| in_script(e, src))?;
     Ok(p.disassemble())
 }
 
@@ -231,7 +236,7 @@ fn unknown_position(port: &str, why: &str) -> Error {
 }
 
 /// A board whose position is known.
-fn known_board(link: &Port, cancel: Arc<AtomicBool>) -> Result<(Serial, Steps), Error> {
+pub fn known_board(link: &Port, cancel: Arc<AtomicBool>) -> Result<(Serial, Steps), Error> {
     match open_board(link, cancel)? {
         (board, Ok(start)) => Ok((board, start)),
         (_, Err(why)) => Err(unknown_position(&link.port, &why)),
@@ -281,7 +286,7 @@ fn open(target: &Target, arm: &Arm, cancel: &Arc<AtomicBool>) -> Result<Opened, 
 
 /// Stop on Ctrl-C (and after `timeout`). Once per process: a second
 /// handler could not be installed.
-fn cancel_on_signal(timeout: Option<Duration>) -> Arc<AtomicBool> {
+pub fn cancel_on_signal(timeout: Option<Duration>) -> Arc<AtomicBool> {
     let cancel = Arc::new(AtomicBool::new(false));
     let c = cancel.clone();
     let _ = ctrlc::set_handler(move || c.store(true, Ordering::Relaxed));
@@ -561,7 +566,7 @@ fn shown(path: &Path) -> String {
 
 /// The files `arm fmt` names: a folder stands for the `.arm` files under it
 /// (sorted; hidden entries and links skipped).
-fn arm_files(paths: &[PathBuf], errors: &mut Vec<Error>) -> Vec<PathBuf> {
+pub fn arm_files(paths: &[PathBuf], errors: &mut Vec<Error>) -> Vec<PathBuf> {
     let mut out = vec![];
     for p in paths {
         if p.is_dir() {

@@ -11,6 +11,7 @@ pub mod compile;
 pub mod diag;
 pub mod explain;
 pub mod fmt;
+pub mod golden;
 pub mod kinematics;
 pub mod lang;
 pub mod lsp;

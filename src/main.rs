@@ -1,11 +1,13 @@
 //! The `arm` command line: the arguments (clap) and the dispatch to
 //! [`armscript::cli`], which does the work. Exit codes come from the error's
-//! phase: 0 ok, 1 `arm fmt --check` found files to change, 64 usage, 65
-//! script error, 70 runtime error, 74 I/O.
+//! phase: 0 ok, 1 `arm fmt --check` found files to change (or `arm test` a
+//! run that differs from its golden), 64 usage, 65 script error, 70 runtime
+//! error, 74 I/O.
 
 use armscript::cli::{self, Port, RunFlags, Script, Target, View};
 use armscript::diag::Error;
 use armscript::explain;
+use armscript::golden;
 use armscript::runtime;
 use armscript::runtime::SetValue;
 use clap::{Parser, Subcommand};
@@ -149,6 +151,38 @@ enum Cmd {
         #[arg(long)]
         check: bool,
     },
+    /// Golden tests: run every NAME.arm that has a NAME.golden beside it and
+    /// compare (status, instructions, trace, report); exit 1 if any differs.
+    Test {
+        /// Scripts (.arm), or folders of them; default: the current folder.
+        #[arg(value_name = "PATH")]
+        paths: Vec<PathBuf>,
+        /// Write NAME.golden.new for each script without a golden or whose run differs.
+        #[arg(long, conflicts_with_all = ["accept", "port"])]
+        record: bool,
+        /// Make each (read) NAME.golden.new the golden, then test.
+        #[arg(long)]
+        accept: bool,
+        /// Show every difference, not the first few of each part.
+        #[arg(long)]
+        verbose: bool,
+        /// How many scripts run at once (default: one per core).
+        #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
+        jobs: Option<u32>,
+        /// Run on the board on this port, one script after another, and compare its step counts.
+        #[arg(long, value_name = "PATH")]
+        port: Option<String>,
+        /// Line speed of --port.
+        #[arg(long, value_name = "N", default_value_t = 115_200, requires = "port")]
+        baud: u32,
+        /// The highest protocol version to speak on --port (docs/protocol.md).
+        #[arg(long, value_name = "N", default_value_t = 2, requires = "port",
+              value_parser = clap::value_parser!(u32).range(1..=2))]
+        protocol: u32,
+        /// The step journal of --port; default: $XDG_STATE_HOME/armscript/PORT.journal.
+        #[arg(long, value_name = "FILE", requires = "port")]
+        state: Option<PathBuf>,
+    },
     /// Print the instruction stream, one instruction per line with its source line.
     Compile {
         #[command(flatten)]
@@ -225,6 +259,38 @@ fn main() -> ExitCode {
         Cmd::Check { common } => cli::check(&common.script()),
         Cmd::Compile { common } => cli::compile(&common.script()),
         Cmd::Fmt { files, check } => cli::fmt(&files, check),
+        Cmd::Test {
+            paths,
+            record,
+            accept,
+            verbose,
+            jobs,
+            port,
+            baud,
+            protocol,
+            state,
+        } => {
+            let opts = golden::Options {
+                paths,
+                record,
+                accept,
+                verbose,
+                jobs: jobs.map(|n| n as usize),
+                port: port.map(|port| Port {
+                    port,
+                    baud,
+                    protocol,
+                    state,
+                }),
+            };
+            match golden::test(&opts) {
+                Ok(s) => {
+                    let _ = std::io::stdout().write_all(s.text.as_bytes());
+                    return ExitCode::from(s.exit as u8);
+                }
+                Err(e) => Err(e),
+            }
+        }
         Cmd::Run {
             common,
             target,
