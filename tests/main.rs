@@ -23,4 +23,5 @@ mod properties;
 mod repl;
 mod rhai;
 mod serial;
+mod test_command;
 mod worlds;

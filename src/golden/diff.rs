@@ -77,14 +77,24 @@ fn lines(
     }
     let diff = TextDiff::from_lines(golden, run);
     let groups = diff.grouped_ops(0);
-    let changed = diff
-        .iter_all_changes()
-        .filter(|c| c.tag() != ChangeTag::Equal)
-        .count();
+    // A line changed in place counts once: per change, the longer side.
+    let changed: usize = groups
+        .iter()
+        .map(|ops| {
+            let side = |tag| {
+                ops.iter()
+                    .flat_map(|op| diff.iter_changes(op))
+                    .filter(|c| c.tag() == tag)
+                    .count()
+            };
+            side(ChangeTag::Delete).max(side(ChangeTag::Insert))
+        })
+        .sum();
     let total = golden.lines().count().max(run.lines().count());
     out.push(format!(
-        "  {part}: {changed} {} of {total} differ{}",
-        if changed == 1 { "line" } else { "lines" },
+        "  {part}: {changed} of {total} {} {}{}",
+        if total == 1 { "line" } else { "lines" },
+        if changed == 1 { "differs" } else { "differ" },
         shown_of(groups.len(), how, "change")
     ));
     let limit = if how.verbose { usize::MAX } else { SHOWN };
@@ -168,9 +178,10 @@ fn trace(
         format!(" (the golden has {} rows, the run {})", g.len(), r.len())
     };
     out.push(format!(
-        "  trace: {} of {} rows differ{lengths}{}",
+        "  trace: {} of {} rows {}{lengths}{}",
         differing.len(),
         g.len().max(r.len()),
+        if differing.len() == 1 { "differs" } else { "differ" },
         shown_of(differing.len(), how, "row")
     ));
     let limit = if how.verbose { usize::MAX } else { SHOWN };
@@ -230,7 +241,7 @@ mod tests {
         assert_eq!(
             d,
             [
-                "  trace: 1 of 2 rows differ",
+                "  trace: 1 of 2 rows differs",
                 "    line 12 hmove dx=5: row 2 m3 26 → 27"
             ]
         );
