@@ -47,7 +47,8 @@ fn record_and_accept(d: &Path) {
     assert_eq!(code, 0, "{out}");
 }
 
-const LINE: &str = "home\nturn -30\njoints shoulder=41 elbow=111.32\nhmove z=-10 dx=5 count=4\nreport x=pose.x\n";
+const LINE: &str =
+    "home\nturn -30\njoints shoulder=41 elbow=111.32\nhmove z=-10 dx=5 count=4\nreport x=pose.x\n";
 
 #[test]
 fn the_projects_scripts_pass_their_goldens() {
@@ -67,7 +68,10 @@ fn the_projects_scripts_pass_their_goldens() {
         .count();
     assert!(shipped >= 6);
     assert_eq!(lines.len(), shipped + 1, "{out}");
-    assert!(lines[..shipped].iter().all(|l| l.starts_with("ok ")), "{out}");
+    assert!(
+        lines[..shipped].iter().all(|l| l.starts_with("ok ")),
+        "{out}"
+    );
     assert_eq!(lines[shipped], format!("{shipped} passed, 0 failed"));
 }
 
@@ -99,7 +103,10 @@ fn a_changed_script_fails_naming_the_statement_and_the_row() {
     assert!(out.contains("ok      ./other.arm\n"), "{out}");
     assert!(out.ends_with("\n1 passed, 1 failed\n"), "{out}");
     // The parts that differ, how much, and where: the statement quoted.
-    assert!(out.contains("  instructions: 1 of 8 lines differs"), "{out}");
+    assert!(
+        out.contains("  instructions: 1 of 8 lines differs"),
+        "{out}"
+    );
     assert!(
         out.contains("      + 0003  line 4    HLINE z=-10 dx=6 count=4"),
         "{out}"
@@ -113,7 +120,11 @@ fn a_changed_script_fails_naming_the_statement_and_the_row() {
     assert!(row.contains(" m3 26 → "), "{row}");
     assert!(out.contains("  report: 1 of 1 line differs"), "{out}");
     // Cut to the first few, unless --verbose.
-    write(&d, "line.arm", &LINE.replace("count=4", "count=3").replace("dx=5", "dx=6"));
+    write(
+        &d,
+        "line.arm",
+        &LINE.replace("count=4", "count=3").replace("dx=5", "dx=6"),
+    );
     let (_, short) = arm(&d, &["test", "line.arm"]);
     let (_, all) = arm(&d, &["test", "--verbose", "line.arm"]);
     let rows = |s: &str| s.lines().filter(|l| l.contains(": row ")).count();
@@ -138,7 +149,10 @@ fn record_writes_new_files_and_accept_makes_them_goldens() {
     assert_eq!(code, 1, "{out}");
     assert!(out.contains("wrote ./line.golden.new"), "{out}");
     assert!(out.ends_with("0 passed, 1 failed\n"), "{out}");
-    assert!(!d.join("line.golden").exists(), "nothing is the reference unread");
+    assert!(
+        !d.join("line.golden").exists(),
+        "nothing is the reference unread"
+    );
     let recorded = read(&d, "line.golden.new");
     let (code, out) = arm(&d, &["test", "--accept"]);
     assert_eq!(code, 0, "{out}");
@@ -171,18 +185,32 @@ fn the_world_directive_is_resolved_beside_the_script() {
          width_mm = 60.0\ndepth_mm = 60.0\nheight_mm = 189\n",
     );
     let body = "turn 10\nrange -> r\nreport d=r.distance\n";
-    write(&d, "sub/near.arm", &format!("# world: worlds/near.toml\n{body}"));
+    write(
+        &d,
+        "sub/near.arm",
+        &format!("# world: worlds/near.toml\n{body}"),
+    );
     write(&d, "sub/far.arm", body);
     record_and_accept(&d);
     let near = read(&d, "sub/near.golden");
     let far = read(&d, "sub/far.golden");
     // What `arm run --world` reports, and not the built-in world's.
-    let (_, run) = arm(&d, &["run", "sub/near.arm", "--world", "sub/worlds/near.toml"]);
-    assert!(near.ends_with(&format!("-- report\n{run}")), "{near}\n{run}");
+    let (_, run) = arm(
+        &d,
+        &["run", "sub/near.arm", "--world", "sub/worlds/near.toml"],
+    );
+    assert!(
+        near.ends_with(&format!("-- report\n{run}")),
+        "{near}\n{run}"
+    );
     let report = |g: &str| g.split("-- report\n").nth(1).unwrap().to_string();
     assert_ne!(report(&near), report(&far));
     // A world that is not there: the test cannot be set up (exit 74).
-    write(&d, "sub/near.arm", &format!("# world: worlds/gone.toml\n{body}"));
+    write(
+        &d,
+        "sub/near.arm",
+        &format!("# world: worlds/gone.toml\n{body}"),
+    );
     let (code, out) = arm(&d, &["test", "sub"]);
     assert_eq!(code, 74, "{out}");
     assert!(out.contains("gone.toml"), "{out}");
@@ -193,16 +221,28 @@ fn the_world_directive_is_resolved_beside_the_script() {
 fn set_and_profile_directives_reach_the_run() {
     let d = dir("set");
     let body = "param n\nhome\nturn -30\njoints shoulder=41 elbow=111.32\nhmove z=-10 dx=5 count=n\nreport n=n\n";
-    write(&d, "set.arm", &format!("# The count comes from a directive.\n# set: n=2\n{body}"));
-    let profile = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("src/rm101.toml"))
-        .unwrap()
-        .replace("default_speed = 10", "default_speed = 7");
+    write(
+        &d,
+        "set.arm",
+        &format!("# The count comes from a directive.\n# set: n=2\n{body}"),
+    );
+    let profile =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("src/rm101.toml"))
+            .unwrap()
+            .replace("default_speed = 10", "default_speed = 7");
     write(&d, "p/slow.toml", &profile);
     write(&d, "slow.arm", &format!("# profile: p/slow.toml\n{LINE}"));
     record_and_accept(&d);
     let set = read(&d, "set.golden");
-    assert!(set.contains("status: ok\n") && set.ends_with("-- report\nn = 2\n"), "{set}");
-    assert_eq!(set.lines().filter(|l| l.starts_with("7,")).count(), 2, "{set}");
+    assert!(
+        set.contains("status: ok\n") && set.ends_with("-- report\nn = 2\n"),
+        "{set}"
+    );
+    assert_eq!(
+        set.lines().filter(|l| l.starts_with("7,")).count(),
+        2,
+        "{set}"
+    );
     let slow = read(&d, "slow.golden");
     assert!(slow.contains("\n4,7,0,"), "the profile's speed: {slow}");
     // Without the directive the param has no value: the run fails (exit 64),
@@ -211,7 +251,10 @@ fn set_and_profile_directives_reach_the_run() {
     let (code, out) = arm(&d, &["test", "set.arm"]);
     assert_eq!(code, 1, "{out}");
     assert!(out.contains("the run ended `exit 64 A005`"), "{out}");
-    assert!(out.contains("status: the golden says `ok`, the run `exit 64 A005`"), "{out}");
+    assert!(
+        out.contains("status: the golden says `ok`, the run `exit 64 A005`"),
+        "{out}"
+    );
     // A directive that cannot be read is a usage error, naming its line.
     write(&d, "set.arm", &format!("# set: nonsense\n{body}"));
     let (code, out) = arm(&d, &["test", "set.arm"]);
@@ -224,26 +267,51 @@ fn an_expected_failure_passes_and_an_unexpected_one_does_not() {
     let d = dir("expect");
     // Beyond the shoulder's limit: refused by the check (65); a touch that
     // never comes: a runtime error (70).
-    write(&d, "limit.arm", "# expect: exit 65 A011\nhome\njoints shoulder=170\n");
-    write(&d, "touch.arm", "# expect: exit 70\nhome\nhmove dx=5 count=2 until touch\n");
-    write(&d, "wrong.arm", "# expect: exit 65\nhome\nhmove dx=5 count=2 until touch\n");
+    write(
+        &d,
+        "limit.arm",
+        "# expect: exit 65 A011\nhome\njoints shoulder=170\n",
+    );
+    write(
+        &d,
+        "touch.arm",
+        "# expect: exit 70\nhome\nhmove dx=5 count=2 until touch\n",
+    );
+    write(
+        &d,
+        "wrong.arm",
+        "# expect: exit 65\nhome\nhmove dx=5 count=2 until touch\n",
+    );
     write(&d, "silent.arm", "home\nhmove dx=5 count=2 until touch\n");
     let (code, out) = arm(&d, &["test", "--record"]);
     assert_eq!(code, 1, "{out}");
-    assert!(out.contains("  `# expect: exit 65`, but the run ended `exit 70 A013 line 3`"), "{out}");
-    assert!(out.contains("and no `# expect: exit 70` says it should"), "{out}");
+    assert!(
+        out.contains("  `# expect: exit 65`, but the run ended `exit 70 A013 line 3`"),
+        "{out}"
+    );
+    assert!(
+        out.contains("and no `# expect: exit 70` says it should"),
+        "{out}"
+    );
     // What does not end as the script says is never recorded.
     assert!(!d.join("wrong.golden.new").exists());
     assert!(!d.join("silent.golden.new").exists());
     let limit = read(&d, "limit.golden.new");
     assert!(limit.starts_with("# arm test golden"), "{limit}");
-    assert!(limit.contains("status: exit 65 A011 line 3\n-- instructions\n-- trace\n-- report\n"), "{limit}");
+    assert!(
+        limit.contains("status: exit 65 A011 line 3\n-- instructions\n-- trace\n-- report\n"),
+        "{limit}"
+    );
     assert!(read(&d, "touch.golden.new").contains("status: exit 70 A013 line 3\n"));
     let (code, out) = arm(&d, &["test", "--accept", "limit.arm", "touch.arm"]);
     assert_eq!(code, 0, "{out}");
     assert!(out.ends_with("2 passed, 0 failed\n"), "{out}");
     // The code in the expectation is checked too.
-    write(&d, "limit.arm", "# expect: exit 65 A012\nhome\njoints shoulder=170\n");
+    write(
+        &d,
+        "limit.arm",
+        "# expect: exit 65 A012\nhome\njoints shoulder=170\n",
+    );
     let (code, out) = arm(&d, &["test", "limit.arm"]);
     assert_eq!(code, 1, "{out}");
 }
@@ -252,7 +320,11 @@ fn an_expected_failure_passes_and_an_unexpected_one_does_not() {
 fn parallel_runs_equal_serial_ones() {
     let d = dir("parallel");
     for i in 0..8 {
-        write(&d, &format!("s{i}.arm"), &LINE.replace("count=4", &format!("count={}", i + 1)));
+        write(
+            &d,
+            &format!("s{i}.arm"),
+            &LINE.replace("count=4", &format!("count={}", i + 1)),
+        );
     }
     record_and_accept(&d);
     // One that fails, so the differences are compared too.
@@ -313,11 +385,19 @@ fn on_the_board_emulator_the_step_counts_equal_the_goldens() {
     let (code, out) = arm_bounded(&d, &["zero", "--port", port], limit);
     assert_eq!(code, 0, "{out}");
     // demo ends at home, figure7 away from it: the next script is sent home first.
-    let (code, out) = arm_bounded(&d, &["test", "--port", port, "figure7.arm", "demo.arm"], limit);
+    let (code, out) = arm_bounded(
+        &d,
+        &["test", "--port", port, "figure7.arm", "demo.arm"],
+        limit,
+    );
     assert_eq!(code, 0, "{out}");
-    assert_eq!(out, "ok      figure7.arm\nok      demo.arm\n2 passed, 0 failed\n");
+    assert_eq!(
+        out,
+        "ok      figure7.arm\nok      demo.arm\n2 passed, 0 failed\n"
+    );
     // A golden whose step counts are not the board's fails, naming the row.
-    let g = read(&d, "figure7.golden").replace("\n5,10,0,-14,25,29,-29,0,", "\n5,10,0,-14,26,29,-29,0,");
+    let g = read(&d, "figure7.golden")
+        .replace("\n5,10,0,-14,25,29,-29,0,", "\n5,10,0,-14,26,29,-29,0,");
     std::fs::write(d.join("figure7.golden"), g).unwrap();
     let (code, out) = arm_bounded(&d, &["test", "--port", port, "figure7.arm"], limit);
     assert_eq!(code, 1, "{out}");

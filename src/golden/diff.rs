@@ -181,7 +181,11 @@ fn trace(
         "  trace: {} of {} rows {}{lengths}{}",
         differing.len(),
         g.len().max(r.len()),
-        if differing.len() == 1 { "differs" } else { "differ" },
+        if differing.len() == 1 {
+            "differs"
+        } else {
+            "differ"
+        },
         shown_of(differing.len(), how, "row")
     ));
     let limit = if how.verbose { usize::MAX } else { SHOWN };
@@ -202,9 +206,7 @@ fn trace(
                 .zip(b)
                 .enumerate()
                 .filter(|(_, (x, y))| x != y)
-                .map(|(i, (x, y))| {
-                    format!("{} {x} → {y}", names.get(i).copied().unwrap_or("?"))
-                })
+                .map(|(i, (x, y))| format!("{} {x} → {y}", names.get(i).copied().unwrap_or("?")))
                 .collect::<Vec<_>>()
                 .join(", "),
             (Some(a), None) => format!("only in the golden: {}", a.join(",")),
@@ -230,7 +232,13 @@ mod tests {
 
     #[test]
     fn a_changed_row_names_its_statement_row_and_column() {
-        let quote = |l: usize| if l == 12 { "hmove dx=5".to_string() } else { String::new() };
+        let quote = |l: usize| {
+            if l == 12 {
+                "hmove dx=5".to_string()
+            } else {
+                String::new()
+            }
+        };
         let how = Compare {
             verbose: false,
             board: false,
@@ -256,7 +264,11 @@ mod tests {
     #[test]
     fn a_long_difference_is_cut_unless_verbose() {
         let quote = |_: usize| String::new();
-        let rows = |m: i32| (0..10).map(|i| format!("1,10,{},0,0\n", i * m)).collect::<String>();
+        let rows = |m: i32| {
+            (0..10)
+                .map(|i| format!("1,10,{},0,0\n", i * m))
+                .collect::<String>()
+        };
         let (a, b) = (golden(&rows(1)), golden(&rows(2)));
         let mut how = Compare {
             verbose: false,

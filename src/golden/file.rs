@@ -163,9 +163,8 @@ pub fn directives(text: &str, dir: &Path, name: &str) -> Result<Directives, Erro
             continue;
         };
         let (key, value) = (key.trim(), value.trim());
-        let bad = |why: String| {
-            crate::cli::usage(format!("{name}:{}: `# {key}: {value}`: {why}", n + 1))
-        };
+        let bad =
+            |why: String| crate::cli::usage(format!("{name}:{}: `# {key}: {value}`: {why}", n + 1));
         match key {
             "world" | "profile" if value.is_empty() => return Err(bad("expected a file".into())),
             "world" if d.world.is_some() => return Err(bad("a second world".into())),
@@ -238,7 +237,12 @@ mod tests {
         assert!(e.met_by("exit 70 A013 line 3"));
         assert!(!e.met_by("exit 65 A013"));
         assert!(!e.met_by("ok"));
-        for bad in ["# expect: exit 3\n", "# expect: fail\n", "# set: x\n", "# world:\n"] {
+        for bad in [
+            "# expect: exit 3\n",
+            "# expect: fail\n",
+            "# set: x\n",
+            "# world:\n",
+        ] {
             assert!(directives(bad, Path::new("."), "t.arm").is_err(), "{bad}");
         }
     }

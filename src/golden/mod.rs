@@ -368,7 +368,10 @@ fn on_board(
                 return Err(Error::new(
                     Phase::Runtime,
                     Code::Machine,
-                    format!("the arm on {} did not reach home: counters {at:?}", port.port),
+                    format!(
+                        "the arm on {} did not reach home: counters {at:?}",
+                        port.port
+                    ),
                 ));
             }
         }
