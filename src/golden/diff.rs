@@ -201,14 +201,27 @@ fn trace(
             .or(line_of(&a))
             .map_or("the end".to_string(), |l| statement(l, quote));
         let what = match (&a, &b) {
-            (Some(a), Some(b)) => a
-                .iter()
-                .zip(b)
-                .enumerate()
-                .filter(|(_, (x, y))| x != y)
-                .map(|(i, (x, y))| format!("{} {x} → {y}", names.get(i).copied().unwrap_or("?")))
-                .collect::<Vec<_>>()
-                .join(", "),
+            (Some(a), Some(b)) => {
+                let changed: Vec<usize> = (0..a.len().max(b.len()))
+                    .filter(|&i| a.get(i) != b.get(i))
+                    .collect();
+                // The pose follows from the counts: shown when only it
+                // changed (a profile's geometry), or with --verbose.
+                let counts = changed.iter().any(|&i| i < BOARD_COLUMNS);
+                let cell = |c: &[String], i: usize| c.get(i).cloned().unwrap_or_default();
+                let mut cells: Vec<String> = changed
+                    .iter()
+                    .filter(|&&i| how.verbose || !counts || i < BOARD_COLUMNS)
+                    .map(|&i| {
+                        let name = names.get(i).copied().unwrap_or("?");
+                        format!("{name} {} → {}", cell(a, i), cell(b, i))
+                    })
+                    .collect();
+                if cells.len() < changed.len() {
+                    cells.push("and the pose".into());
+                }
+                cells.join(", ")
+            }
             (Some(a), None) => format!("only in the golden: {}", a.join(",")),
             (None, Some(b)) => format!("only in the run: {}", b.join(",")),
             (None, None) => String::new(),
@@ -258,6 +271,27 @@ mod tests {
         assert_eq!(
             differences(&a, &c, &quote, how)[1],
             "    line 12 hmove dx=5: row 2 only in the golden: 12,10,0,1,26"
+        );
+    }
+
+    #[test]
+    fn the_pose_is_named_when_only_it_changed() {
+        let quote = |_: usize| String::new();
+        let how = Compare {
+            verbose: false,
+            board: false,
+        };
+        let with_pose = |m3: i32, x: &str| Golden {
+            trace: format!("line,speed,m1,m2,m3,m4,m5,m6,waist,x\n1,10,0,0,{m3},0,0,0,0,{x}\n"),
+            ..golden("")
+        };
+        let d = differences(&with_pose(26, "1.5"), &with_pose(27, "1.6"), &quote, how);
+        assert_eq!(d[1], "    line 1: row 1 m3 26 → 27, and the pose");
+        let d = differences(&with_pose(26, "1.5"), &with_pose(26, "1.6"), &quote, how);
+        assert_eq!(d[1], "    line 1: row 1 x 1.5 → 1.6");
+        let board = Compare { board: true, ..how };
+        assert!(
+            differences(&with_pose(26, "1.5"), &with_pose(26, "1.6"), &quote, board).is_empty()
         );
     }
 
