@@ -17,6 +17,7 @@ use crate::diag::{Code, Error, Phase};
 use crate::kinematics::Steps;
 use crate::profile::Profile;
 use crate::runtime::{self, RunOptions, RunResult};
+use crate::world::World;
 use diff::Compare;
 use file::{Directives, Golden};
 use rayon::prelude::*;
@@ -183,6 +184,12 @@ enum Target<'a> {
     Board(&'a Port, &'a Arc<AtomicBool>),
 }
 
+/// A target opened for one script: the simulator with its world loaded.
+enum Place<'a> {
+    Sim(World),
+    Board(&'a Port, &'a Arc<AtomicBool>),
+}
+
 /// One script: run, compare, record if asked.
 fn test_one(script: &Path, record: bool, how: Compare, target: &Target) -> Outcome {
     match try_one(script, record, how, target) {
@@ -298,9 +305,10 @@ fn run(
     let sets = runtime::set_values(&d.sets);
     // As `arm compile` prints it: the same call.
     let instructions = cli::instructions(src, profile).unwrap_or_default();
-    let world = match target {
-        Target::Sim => Some(cli::load_world(d.world.as_deref())?),
-        Target::Board(..) => None,
+    // The world file is read first: a missing one is the test's fault, not the script's.
+    let place = match target {
+        Target::Sim => Place::Sim(cli::load_world(d.world.as_deref())?),
+        Target::Board(port, cancel) => Place::Board(port, cancel),
     };
     // Checked from home with the directives' values before anything opens.
     let program = match runtime::check_run(src, profile, Some([0; 6]), &sets) {
@@ -319,10 +327,9 @@ fn run(
         sets,
         ..RunOptions::default()
     };
-    let result = match (target, world) {
-        (Target::Board(port, cancel), _) => on_board(&program, profile, opts, port, cancel)?,
-        (Target::Sim, Some(world)) => runtime::run_sim(&program, Box::new(world), opts),
-        (Target::Sim, None) => unreachable!("the simulator has its world"),
+    let result = match place {
+        Place::Board(port, cancel) => on_board(&program, profile, opts, port, cancel)?,
+        Place::Sim(world) => runtime::run_sim(&program, Box::new(world), opts),
     };
     let g = Golden {
         status: status(result.error.as_ref(), src),
