@@ -279,7 +279,9 @@ impl<'a> Printer<'a> {
         let s = p.as_span();
         self.inline(s.start());
         self.push(s.as_str());
-        self.pos = s.end();
+        // Never back: a command's parameters may be printed before the
+        // `until` written ahead of them.
+        self.pos = self.pos.max(s.end());
     }
 
     /// A token, written as `text` (keywords and operators).
@@ -287,7 +289,7 @@ impl<'a> Printer<'a> {
         let s = p.as_span();
         self.inline(s.start());
         self.push(text);
-        self.pos = s.end();
+        self.pos = self.pos.max(s.end());
     }
 
     fn stmt(&mut self, p: Pair<'a, Rule>) {
@@ -348,6 +350,15 @@ impl<'a> Printer<'a> {
                 if let Some(name) = parts.next() {
                     self.tok(&name);
                 }
+                // The canonical order: words and parameters, then `until`,
+                // then `-> name` and `else` (docs/editors.md, "Formatting").
+                let mut parts: Vec<_> = parts.collect();
+                parts.sort_by_key(|q| match q.as_rule() {
+                    Rule::until_clause => 1,
+                    Rule::bind => 2,
+                    Rule::else_clause => 3,
+                    _ => 0,
+                });
                 for q in parts {
                     match q.as_rule() {
                         Rule::else_clause => {

@@ -661,6 +661,23 @@ mod tests {
     }
 
     #[test]
+    fn parameters_before_or_after_until() {
+        // The same command either way; spans aside, the same parts in the same order.
+        let a = cmd("grip until touch max=100");
+        let b = cmd("grip max=100 until touch");
+        assert_eq!(a.named.len(), 1);
+        assert_eq!(a.named[0].key.name, "max");
+        assert!(a.until.is_some() && b.until.is_some());
+        let c = cmd("hmove dx=5 until light max=40 count=2 -> h else { home }");
+        let keys: Vec<_> = c.named.iter().map(|n| n.key.name.as_str()).collect();
+        assert_eq!(keys, ["dx", "max", "count"]);
+        assert_eq!(c.bind.unwrap().name, "h");
+        assert!(c.else_block.is_some());
+        // A value after the condition is not a parameter: still an error.
+        assert!(parse("grip until touch 100").is_err());
+    }
+
+    #[test]
     fn precedence() {
         let s = parse("let a = 1 + 2 * 3 > 4 and not b").unwrap();
         let StmtKind::Let(_, e) = &s[0].kind else {
