@@ -240,7 +240,8 @@ pub struct StatementSpec {
     pub summary: &'static str,
     pub positional: Positional,
     pub params: &'static [ParamSpec],
-    /// Exactly one of these must be given (the travel bound of a line move).
+    /// Exactly one of these must be given (the travel bound of a line move;
+    /// at most one for a search, with `until`).
     pub one_of: &'static [&'static str],
     pub until: bool,
     pub bind: bool,
@@ -335,8 +336,8 @@ pub static STATEMENTS: &[StatementSpec] = &[
     StatementSpec {
         kind: Kind::HMove,
         name: "hmove",
-        usage: "hmove [z=<mm>] dx=<mm> (count=<n> | max=<mm> | to=<mm>) [until <condition>] [else { … }]",
-        summary: "straight horizontal wrist move at height z by the paper's method (3.5)-(3.9)",
+        usage: "hmove [z=<mm>] dx=<mm> [count=<n> | max=<mm> | to=<mm>] [until <condition>] [else { … }]",
+        summary: "straight horizontal wrist move at height z by the paper's method (3.5)-(3.9); needs a bound unless it is a search (`until`), which goes to the bound or as far as the arm can",
         positional: Positional::None,
         params: &[
             ranged(
@@ -364,8 +365,8 @@ pub static STATEMENTS: &[StatementSpec] = &[
     StatementSpec {
         kind: Kind::VMove,
         name: "vmove",
-        usage: "vmove up|down dz=<mm> [x=<mm>] (count=<n> | max=<mm> | to=<mm>) [until <condition>] [else { … }]",
-        summary: "straight vertical wrist move at distance x by the paper's method (3.10)-(3.13)",
+        usage: "vmove up|down dz=<mm> [x=<mm>] [count=<n> | max=<mm> | to=<mm>] [until <condition>] [else { … }]",
+        summary: "straight vertical wrist move at distance x by the paper's method (3.10)-(3.13); needs a bound unless it is a search (`until`), which goes to the bound or as far as the arm can",
         positional: Positional::Word(&["up", "down"]),
         params: &[
             nonzero(ranged(

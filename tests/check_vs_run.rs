@@ -1,6 +1,7 @@
 //! The check's promise, tried on generated programs: for a program of
 //! motions whose operands are constants (joints, move, hmove/vmove with
-//! count/max/to, turn, grip, speed, repeat blocks), the whole-program check
+//! count/max/to, searches with `until` with and without a bound, turn,
+//! grip, speed, repeat blocks), the whole-program check
 //! refuses it exactly when running it — compiled without the check, on the
 //! simulator in free space — fails, and with the same error at the same
 //! line. Also the cases from the issue that first showed the check lying.
@@ -78,14 +79,58 @@ fn motion() -> impl Strategy<Value = String> {
     ]
 }
 
+/// A search: a guarded line, with or without a bound. In free space `light`
+/// never holds, so the run always takes the `else`, from the end of the
+/// bound or the edge of what the arm can do along the line; the `else`'s
+/// motion is planned from there by both.
+fn search() -> impl Strategy<Value = String> {
+    let bound = prop::option::of(bound());
+    let after = prop_oneof![
+        Just(""),
+        Just("hmove dx=5 count=1"),
+        Just("hmove dx=-5 count=1"),
+        Just("vmove up dz=5 count=1"),
+        Just("vmove down dz=5 count=1"),
+    ];
+    (
+        prop::bool::ANY,
+        prop::bool::ANY,
+        num(0.5, 15.0),
+        bound,
+        after,
+    )
+        .prop_map(|(h, way, d, b, after)| {
+            let b = b.map(|b| format!(" {b}")).unwrap_or_default();
+            let line = match (h, way) {
+                (true, true) => format!("hmove dx={d}{b}"),
+                (true, false) => format!("hmove dx=-{d}{b}"),
+                (false, true) => format!("vmove up dz={d}{b}"),
+                (false, false) => format!("vmove down dz={d}{b}"),
+            };
+            format!(
+                "{line} until light else {{
+  {after}
+}}"
+            )
+        })
+}
+
 /// A program: motions and `repeat` blocks of them, from home.
 fn program() -> impl Strategy<Value = String> {
     let stmt = prop_oneof![
         4 => motion(),
+        1 => search(),
         1 => (0u32..6, prop::collection::vec(motion(), 1..4))
             .prop_map(|(n, body)| format!("repeat {n} {{\n  {}\n}}", body.join("\n  "))),
     ];
-    prop::collection::vec(stmt, 1..8).prop_map(|s| format!("home\n{}\n", s.join("\n")))
+    // At most two searches, outside loops: each forks the check (found, or
+    // its `else`), and past a few exact paths it joins them, losing the
+    // pose the run has (the check's promise is for what it could know).
+    prop::collection::vec(stmt, 1..8)
+        .prop_filter("two searches at most", |s| {
+            s.iter().filter(|t| t.contains("until")).count() <= 2
+        })
+        .prop_map(|s| format!("home\n{}\n", s.join("\n")))
 }
 
 /// A verdict: `None` for ok, else the error's code, line and message.

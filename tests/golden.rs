@@ -36,9 +36,21 @@ fn opts() -> RunOptions {
     }
 }
 
-/// The world a golden script runs in: `scripts/` in the built-in world (the
-/// paper's case a, as `arm run` uses), the test data in free space.
+/// The world a golden script runs in: the one its first line names
+/// (`# world: scripts/worlds/paper-b.toml`, from the repository's root);
+/// else `scripts/` in the built-in world (the paper's case a, as `arm run`
+/// uses), the test data in free space.
 fn world_for(path: &Path) -> World {
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    if let Some(w) = text
+        .lines()
+        .next()
+        .and_then(|l| l.strip_prefix("# world: "))
+    {
+        let file = Path::new(env!("CARGO_MANIFEST_DIR")).join(w.trim());
+        let toml = std::fs::read_to_string(&file).expect("the named world exists");
+        return World::from_toml(&toml).expect("the named world parses");
+    }
     if path.components().any(|c| c.as_os_str() == "data") {
         World::default()
     } else {

@@ -303,7 +303,8 @@ fn poses_on_line(text: &str, line: usize) -> (PoseSeen, PoseSeen) {
 
 /// The script of the recorded session: an error, then fixed.
 /// (Two spaces in `hmove`'s line, for the formatter to take out.)
-const SESSION: &str = "# Find the object's top with the light beam.\nhome\nhmove dx=-10  count=4\nvmove down dz=10 until light\n";
+const SESSION: &str =
+    "# Find the object's top with the light beam.\nhome\nhmove dx=-10  count=4\nvmove down dz=10\n";
 const FIXED: &str = "# Find the object's top with the light beam.\nhome\nhmove dx=-10  count=4\nvmove down dz=10 max=60 until light\n";
 
 #[test]
@@ -323,14 +324,14 @@ fn a_recorded_session() {
     ] {
         assert!(caps.get(k).is_some(), "{k}: {caps}");
     }
-    // An error: the vertical move has no travel bound.
+    // An error: the vertical move has no travel bound (and is no search).
     c.open(&doc, SESSION);
     let d = c.diagnostics(&doc);
     assert_eq!(d.len(), 1, "{d:?}");
     assert_eq!(d[0]["code"], "A005");
     assert_eq!(
         d[0]["range"],
-        json!({"start": {"line": 3, "character": 0}, "end": {"line": 3, "character": 28}})
+        json!({"start": {"line": 3, "character": 0}, "end": {"line": 3, "character": 16}})
     );
     let msg = d[0]["message"].as_str().unwrap();
     assert!(msg.contains("needs a travel bound"), "{msg}");
@@ -343,7 +344,7 @@ fn a_recorded_session() {
             "textDocument": {"uri": doc, "version": 2},
             "contentChanges": [{
                 "range": {"start": {"line": 3, "character": 16}, "end": {"line": 3, "character": 16}},
-                "text": " max=60"
+                "text": " max=60 until light"
             }]
         }),
     );

@@ -22,5 +22,6 @@ mod plot;
 mod properties;
 mod repl;
 mod rhai;
+mod search;
 mod serial;
 mod worlds;

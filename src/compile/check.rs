@@ -566,6 +566,7 @@ impl Checker<'_> {
                         found: false,
                         increments: p.size() as u64,
                         pose: PoseInfo::at(self.arm, &c),
+                        edge: None,
                     })),
                     _ => Known::Unknown,
                 };
@@ -575,15 +576,33 @@ impl Checker<'_> {
                     return Ok(Next::Go);
                 }
                 bind(&mut end, Known::Unknown);
-                *st = found;
+                // A search already at the edge sends nothing and cannot find:
+                // only its `else` follows (or the run stops there).
+                if matches!(&planned, Some(Plan::Line { increments, .. }) if increments.is_empty())
+                {
+                    return Ok(match on_miss {
+                        Some(t) => {
+                            *st = end;
+                            st.pc = *t;
+                            Next::Go
+                        }
+                        None => Next::End,
+                    });
+                }
                 match on_miss {
-                    // Not found: the whole line was travelled.
+                    // Not found: the whole line was travelled, to its bound or
+                    // the edge. That way, whose pose is known, is followed
+                    // first; the found way (the pose partly unknown) after.
                     Some(t) => {
                         end.pc = *t;
-                        Next::Fork(end)
+                        *st = end;
+                        Next::Fork(found)
                     }
                     // Not found without `else`: the run stops there.
-                    None => Next::Go,
+                    None => {
+                        *st = found;
+                        Next::Go
+                    }
                 }
             }
             // Closed without the switches: the run stops there.

@@ -35,6 +35,8 @@ pub enum Bound {
     Max(Arg),
     /// Until the moving coordinate reaches this value.
     To(Arg),
+    /// None: a search goes as far as the arm can along the line.
+    Edge,
 }
 
 /// What `grip` does.
@@ -67,8 +69,9 @@ pub enum Action {
     },
     /// A straight-line move. `at` is the held coordinate (`None`: the
     /// current one); `d` the increment as written (`down`: a vertical move's
-    /// way). With a guard, a bound that runs out jumps to `on_miss` (the
-    /// `else` block), or is a runtime error if there is none.
+    /// way). With a guard, a bound that runs out, or the edge of what the
+    /// arm can do along the line, jumps to `on_miss` (the `else` block), or
+    /// is a runtime error if there is none.
     Line {
         axis: Axis,
         at: Option<Arg>,
@@ -174,10 +177,11 @@ impl Action {
                 let (at_key, d_key) = line_keys(*axis);
                 let mut v: Vec<Operand> = opt(at_key, at).into_iter().collect();
                 v.push(o(d_key, d));
-                v.push(match bound {
-                    Bound::Count(a) => o("count", a),
-                    Bound::Max(a) => o("max", a),
-                    Bound::To(a) => o("to", a),
+                v.extend(match bound {
+                    Bound::Count(a) => Some(o("count", a)),
+                    Bound::Max(a) => Some(o("max", a)),
+                    Bound::To(a) => Some(o("to", a)),
+                    Bound::Edge => None,
                 });
                 v
             }
@@ -242,15 +246,15 @@ impl Action {
             } => {
                 let at = v.opt(at);
                 let d = v.next();
-                let b = v.next();
                 Op::Line {
                     axis: *axis,
                     at,
                     d: if *down { -d } else { d },
                     bound: match bound {
-                        Bound::Count(_) => LineBound::Count(b as u64),
-                        Bound::Max(_) => LineBound::Max(b),
-                        Bound::To(_) => LineBound::To(b),
+                        Bound::Count(_) => LineBound::Count(v.next() as u64),
+                        Bound::Max(_) => LineBound::Max(v.next()),
+                        Bound::To(_) => LineBound::To(v.next()),
+                        Bound::Edge => LineBound::Edge,
                     },
                     guard: guard.clone(),
                 }
@@ -610,11 +614,12 @@ impl Program {
                     (Axis::Vertical, true) => "VLINE down",
                 };
                 let b = match bound {
-                    Bound::Count(a) => format!("count={}", self.arg(a)),
-                    Bound::Max(a) => format!("max={}", self.arg(a)),
-                    Bound::To(a) => format!("to={}", self.arg(a)),
+                    Bound::Count(a) => format!(" count={}", self.arg(a)),
+                    Bound::Max(a) => format!(" max={}", self.arg(a)),
+                    Bound::To(a) => format!(" to={}", self.arg(a)),
+                    Bound::Edge => " to the edge".into(),
                 };
-                let mut s = format!("{name}{} {d_key}={} {b}", self.opt(at_key, at), self.arg(d));
+                let mut s = format!("{name}{} {d_key}={}{b}", self.opt(at_key, at), self.arg(d));
                 if let Some(g) = guard {
                     s.push_str(&format!(" until {g}"));
                 }

@@ -848,8 +848,11 @@ impl<'a> Compiler<'a> {
                     Bound::Count(self.arg(e, span)?)
                 } else if let Some(e) = get("max") {
                     Bound::Max(self.arg(e, span)?)
-                } else {
+                } else if get("to").is_some() || c.until.is_none() {
                     Bound::To(self.req_arg(&args, "to", span)?)
+                } else {
+                    // A search without a bound: to the edge of what the arm can do.
+                    Bound::Edge
                 };
                 let guard = c.until.as_ref().map(|u| self.cond(u)).transpose()?;
                 let bind = c.bind.as_ref().map(|b| self.bind_slot(b)).transpose()?;
@@ -1161,7 +1164,9 @@ impl<'a> Compiler<'a> {
         if !spec.one_of.is_empty() {
             let n = spec.one_of.iter().filter(|k| given(k)).count()
                 + usize::from(spec.name == "turn" && v.value.is_some());
-            if n != 1 {
+            // A search (`until`) may go without a bound, to the edge.
+            let search = c.until.is_some() && spec.until;
+            if n > 1 || (n == 0 && !search) {
                 let list = spec
                     .one_of
                     .iter()
@@ -1199,7 +1204,7 @@ impl<'a> Compiler<'a> {
                         None => (quote, ""),
                     };
                     format!(
-                        "give one, e.g. `{head} max=40{tail}` (`count=` increments, `max=` mm of travel, `to=` an end {end})"
+                        "give one, e.g. `{head} max=40{tail}` (`count=` increments, `max=` mm of travel, `to=` an end {end}); a search (`until`) may go without one, as far as the arm can"
                     )
                 };
                 return Err(Error::script(code, msg, span).help(example));

@@ -23,6 +23,10 @@ pub enum Extent {
     Count(u64),
     /// Until the moving coordinate reaches this value; the last increment is shortened.
     To(f64),
+    /// Increments of the nominal size with no end of their own: the line
+    /// runs until an increment fails (reach, a limit, the method's own
+    /// limits), the edge a search without a bound goes to.
+    Edge,
 }
 
 /// A straight-line move, fully specified.
@@ -120,6 +124,7 @@ impl Arm {
         }
         let budget = match spec.extent {
             Extent::Count(n) => n,
+            Extent::Edge => u64::MAX,
             Extent::To(t) => {
                 if !t.is_finite() {
                     return Err(KinError::Invalid(format!("line end {t} is not finite")));
@@ -296,7 +301,7 @@ impl Iterator for LinePlanner<'_> {
             return None;
         }
         let d = match self.spec.extent {
-            Extent::Count(_) => self.spec.d,
+            Extent::Count(_) | Extent::Edge => self.spec.d,
             Extent::To(t) => {
                 let cur = match self.spec.axis {
                     Axis::Horizontal => self.at.x,
@@ -325,7 +330,7 @@ impl Iterator for LinePlanner<'_> {
                             };
                             (moved - t) * self.spec.d.signum()
                         }
-                        Extent::Count(_) => 0.0,
+                        Extent::Count(_) | Extent::Edge => 0.0,
                     };
                     if over <= END_TOLERANCE_MM {
                         break Ok((inc, at));

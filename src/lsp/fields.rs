@@ -28,6 +28,7 @@ pub fn result(kind: Kind, arm: &Arm) -> Vec<String> {
             found: false,
             increments: 0,
             pose: PoseInfo::at(arm, &[0; 6]),
+            edge: None,
         })),
         Kind::Range => keys(&Value::from(&Ranging {
             direction: 0.0,

@@ -132,3 +132,22 @@ pub fn kin_code(e: &KinError) -> (Code, String) {
         ),
     }
 }
+
+/// Where a search stopped because the arm could go no further along its
+/// line, in words: "the edge of reach", "the shoulder's limit", ….
+pub fn edge_words(e: &KinError) -> String {
+    match e {
+        KinError::OutOfReach { .. } => "the edge of reach".into(),
+        KinError::JointLimit { joint, .. } => format!("the {joint}'s limit"),
+        KinError::ArmStraight { .. } => {
+            "the straight-line method's limit (the arm nearly straight)".into()
+        }
+        KinError::Forearm { what, .. } => {
+            format!("the straight-line method's limit (the forearm {what})")
+        }
+        KinError::NoProgress { .. } => "increments too small to move a motor".into(),
+        KinError::OffLine { .. } | KinError::Behind { .. } | KinError::Invalid(_) => {
+            "the end of what it could plan".into()
+        }
+    }
+}

@@ -88,7 +88,11 @@ impl Host {
                 self.send_ptp(d)?;
                 Ok(Done::Moved)
             }
-            Plan::Line { increments, guard } => self.line(&increments, guard.as_ref()),
+            Plan::Line {
+                increments,
+                guard,
+                edge,
+            } => self.line(&increments, guard.as_ref(), edge),
             Plan::GripClose { steps, until } => {
                 let fired = if steps == [0; 6] {
                     until.holds(&self.sensors()?)
@@ -177,7 +181,12 @@ impl Host {
     /// Stream a line's increments; a guarded one stops where its condition
     /// holds. They go to the machine together ([`Machine::step_all`]), so a
     /// board with a queue moves from one to the next without a pause.
-    fn line(&mut self, increments: &[Steps], guard: Option<&Cond>) -> Result<Done, MotionError> {
+    fn line(
+        &mut self,
+        increments: &[Steps],
+        guard: Option<&Cond>,
+        edge: Option<crate::kinematics::KinError>,
+    ) -> Result<Done, MotionError> {
         self.check_cancel()?;
         let cmds: Vec<StepCommand> = increments.iter().map(|s| self.command(*s, guard)).collect();
         let mut machine = std::mem::replace(&mut self.machine, Box::new(Unplugged));
@@ -215,6 +224,7 @@ impl Host {
             found,
             increments: n,
             pose: self.pose_info(),
+            edge: if found { None } else { edge },
         }))
     }
 

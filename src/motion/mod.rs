@@ -32,6 +32,9 @@ pub enum LineBound {
     Max(f64),
     /// Until the moving coordinate reaches this value.
     To(f64),
+    /// No bound: as far as the arm can go along the line (a guarded
+    /// search only; see [`plan`]).
+    Edge,
 }
 
 /// What the gripper does.
@@ -87,10 +90,13 @@ pub enum Op {
 pub enum Plan {
     /// One point-to-point command (nothing is sent when it is all zero).
     Ptp(Steps),
-    /// The increments of a straight line, each one command.
+    /// The increments of a straight line, each one command. `edge`: a
+    /// guarded line stops short of its bound where the arm can go no
+    /// further, and this is why the next increment failed.
     Line {
         increments: Vec<Steps>,
         guard: Option<Cond>,
+        edge: Option<KinError>,
     },
     /// One closing command of the gripper, stopped by the condition
     /// (zero steps: the fingers are closed already; only the sensors are read).
@@ -275,7 +281,11 @@ pub fn sweep_steps(from: f64, to: f64, step: f64) -> usize {
 
 /// Plan an operation from the step counters `from`: every limit, reach and
 /// straight-line check happens here, for the check and for the run alike.
-/// A line is planned whole, so a path that would fail never starts.
+/// A line is planned whole, so a path that would fail never starts. A
+/// guarded line (a search) is planned up to its bound or to the edge of
+/// what the arm can do along it, whichever comes first: the increment that
+/// would fail is not planned, and the plan says why ([`Plan::Line`]'s
+/// `edge`). An unguarded line must reach its bound.
 pub fn plan(arm: &Arm, from: &Steps, op: &Op) -> Result<Plan, KinError> {
     Ok(match op {
         Op::Home => {
@@ -311,6 +321,12 @@ pub fn plan(arm: &Arm, from: &Steps, op: &Op) -> Result<Plan, KinError> {
                 LineBound::Count(n) => Extent::Count(n),
                 LineBound::Max(m) => Extent::To(moving + m * d.signum()),
                 LineBound::To(t) => Extent::To(t),
+                LineBound::Edge if guard.is_some() => Extent::Edge,
+                LineBound::Edge => {
+                    return Err(KinError::Invalid(
+                        "a straight move without `until` needs a travel bound".into(),
+                    ));
+                }
             };
             let spec = LineSpec {
                 axis: *axis,
@@ -319,17 +335,27 @@ pub fn plan(arm: &Arm, from: &Steps, op: &Op) -> Result<Plan, KinError> {
                 extent,
             };
             let mut increments = Vec::new();
+            let mut edge = None;
             for inc in arm.line(from, spec)? {
                 if increments.len() as u64 == MAX_INCREMENTS {
                     return Err(KinError::Invalid(format!(
                         "the move would take more than {MAX_INCREMENTS} increments: take larger ones"
                     )));
                 }
-                increments.push(inc?.steps);
+                match inc {
+                    Ok(inc) => increments.push(inc.steps),
+                    // A search ends where the arm can go no further.
+                    Err(e) if guard.is_some() => {
+                        edge = Some(e);
+                        break;
+                    }
+                    Err(e) => return Err(e),
+                }
             }
             Plan::Line {
                 increments,
                 guard: guard.clone(),
+                edge,
             }
         }
         Op::Grip(GripOp::Open) => {

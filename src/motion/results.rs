@@ -4,7 +4,7 @@
 //! `.arm` value here, and only here, so a field's name is written once.
 
 use super::sweep::{Estimate, Shape};
-use crate::kinematics::{Arm, Hand, Steps};
+use crate::kinematics::{Arm, Hand, KinError, Steps};
 use crate::value::Value;
 use std::rc::Rc;
 
@@ -108,7 +108,7 @@ impl From<&Ranging> for Value {
 }
 
 /// The outcome of a straight move.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct LineOutcome {
     /// The condition held (always false without one).
     pub found: bool,
@@ -116,6 +116,9 @@ pub struct LineOutcome {
     pub increments: u64,
     /// Where the arm stopped.
     pub pose: PoseInfo,
+    /// A search that found nothing and stopped short of its bound: why the
+    /// arm could go no further along the line.
+    pub edge: Option<KinError>,
 }
 
 impl From<&LineOutcome> for Value {

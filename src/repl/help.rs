@@ -183,7 +183,12 @@ fn statement(st: &StatementSpec) -> String {
             p.doc
         ));
     }
-    if !st.one_of.is_empty() {
+    if !st.one_of.is_empty() && st.until {
+        s.push_str(&format!(
+            "  one of: {} (a search with `until` may go without: as far as the arm can)\n",
+            st.one_of.join(", ")
+        ));
+    } else if !st.one_of.is_empty() {
         s.push_str(&format!("  exactly one of: {}\n", st.one_of.join(", ")));
     }
     if st.until {

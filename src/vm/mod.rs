@@ -7,8 +7,10 @@
 
 use crate::compile::instr::{Action, Arg, Grip, Instr, Program};
 use crate::diag::{Code, Error, Phase, Problem};
-use crate::motion::errors::{CANCELLED_HELP, MotionError, describe};
+use crate::kinematics::line::Axis;
+use crate::motion::errors::{CANCELLED_HELP, MotionError, describe, edge_words};
 use crate::motion::host::{Done, Host};
+use crate::motion::results::LineOutcome;
 use crate::value::{Value, ops};
 use std::cell::{Cell, RefCell};
 use std::io::Write;
@@ -442,13 +444,39 @@ impl<'p> Vm<'p> {
             Action::Line {
                 guard: Some(g),
                 on_miss: None,
+                axis,
                 ..
-            } => Err(self.err(
-                pc,
-                Code::SearchFailed,
-                format!("`{g}` never held within the move's bound"),
-                "add `else { … }` to handle a miss, or search further with a larger bound",
-            )),
+            } => match &done {
+                Done::Line(LineOutcome {
+                    edge: Some(why),
+                    increments,
+                    pose,
+                    ..
+                }) => {
+                    let at = match axis {
+                        Axis::Horizontal => format!("X={:.2}", pose.x),
+                        Axis::Vertical => format!("Z={:.2}", pose.z),
+                    };
+                    let s = if *increments == 1 { "" } else { "s" };
+                    Err(self.err(
+                        pc,
+                        Code::SearchFailed,
+                        format!(
+                            "`{g}` never held: the search reached {} at {at} after {increments} increment{s}",
+                            edge_words(why)
+                        ),
+                        &format!(
+                            "add `else {{ … }}` to handle a miss, or search along another line; the next increment would fail: {why}"
+                        ),
+                    ))
+                }
+                _ => Err(self.err(
+                    pc,
+                    Code::SearchFailed,
+                    format!("`{g}` never held within the move's bound"),
+                    "add `else { … }` to handle a miss, or search further with a larger bound",
+                )),
+            },
             Action::Grip(Grip::Close { until, .. }) => {
                 let g = self.exec.host.borrow().pose().grip_mm;
                 Err(self.err(
