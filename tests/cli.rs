@@ -65,6 +65,50 @@ fn usage_errors_exit_64() {
 }
 
 #[test]
+fn a_set_of_another_type_than_the_default_is_a_usage_error_before_anything_moves() {
+    let p = temp(
+        "typed.arm",
+        b"param platform = 0\nparam lift = true\nparam label = \"box\"\nhome\nturn 10\nreport p=platform\n",
+    );
+    let trace = temp("typed.csv", b"");
+    std::fs::remove_file(&trace).expect("no trace yet");
+    for (set, want, got) in [
+        ("platform=abc", "is a number", "not a string"),
+        ("platform=true", "is a number", "not a boolean"),
+        ("lift=3", "is a boolean", "not a number"),
+        ("label=7", "is a string", "not a number"),
+    ] {
+        let out = arm()
+            .arg("run")
+            .arg(&p)
+            .args(["--set", set, "--trace"])
+            .arg(&trace)
+            .output()
+            .expect("runs");
+        assert_eq!(out.status.code(), Some(64), "{set}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        let name = set.split('=').next().unwrap_or_default();
+        assert!(
+            err.contains(&format!("`param {name}` {want}")) && err.contains(got),
+            "{set}: {err}"
+        );
+        assert!(out.stdout.is_empty(), "{set}");
+        // Nothing moved: no step command was recorded.
+        let rows = std::fs::read_to_string(&trace).unwrap_or_default();
+        assert!(rows.lines().skip(1).next().is_none(), "{set}: {rows}");
+    }
+    // Of the default's type, it runs.
+    let out = arm()
+        .arg("run")
+        .arg(&p)
+        .args(["--set", "platform=29", "--set", "lift=false", "--set", "label=can"])
+        .output()
+        .expect("runs");
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("p = 29"));
+}
+
+#[test]
 fn script_errors_exit_65_with_location() {
     let p = temp("bad.arm", b"home\nhmov z=-10 dx=5 count=3\n");
     let out = arm().arg("check").arg(&p).output().expect("runs");

@@ -418,6 +418,9 @@ pub struct ParamInfo {
     pub span: Span,
     /// Written with `= default`; otherwise `--set` must give it.
     pub has_default: bool,
+    /// The default's type ("a number"), when the compiler can tell it: a
+    /// `--set` of another type is refused before anything moves.
+    pub kind: Option<&'static str>,
 }
 
 /// What the whole-program check saw of the pose before an instruction.

@@ -429,6 +429,7 @@ impl<'a> Compiler<'a> {
                     slot,
                     span: name.span,
                     has_default: default.is_some(),
+                    kind: default.as_ref().and_then(|d| self.type_of(d)),
                 });
                 self.note_assign(slot);
                 if let Some(d) = default {
@@ -546,6 +547,31 @@ impl<'a> Compiler<'a> {
     }
 
     /// Constant value of an expression, if it has one.
+    /// The type of an expression's value, when its form says it: a
+    /// literal, arithmetic, a comparison, a constant.
+    fn type_of(&self, e: &Expr) -> Option<&'static str> {
+        const NUM: &str = "a number";
+        match &e.kind {
+            ExprKind::Num(_) => Some(NUM),
+            ExprKind::Str(_) => Some("a string"),
+            ExprKind::Bool(_) => Some("a boolean"),
+            ExprKind::List(_) => Some("a list"),
+            ExprKind::Unary(UnOp::Not, _) => Some("a boolean"),
+            ExprKind::Unary(UnOp::Neg, x) => self.type_of(x).filter(|t| *t == NUM),
+            ExprKind::Binary(op, a, b) => match op {
+                BinOp::Add => match (self.type_of(a)?, self.type_of(b)?) {
+                    (NUM, NUM) => Some(NUM),
+                    ("a string", _) | (_, "a string") => Some("a string"),
+                    _ => None,
+                },
+                BinOp::Sub | BinOp::Mul | BinOp::Div | BinOp::Rem => Some(NUM),
+                _ => Some("a boolean"),
+            },
+            ExprKind::Var(_) => self.fold(e).map(|_| NUM),
+            _ => None,
+        }
+    }
+
     fn fold(&self, e: &Expr) -> Option<f64> {
         match &e.kind {
             ExprKind::Num(v) => Some(*v),

@@ -248,18 +248,37 @@ pub fn unknown_param(program: &Program, name: &str) -> String {
 
 pub use crate::motion::record::trace_csv;
 
-/// `--set` names only the script's `param`s, and gives every one without a
-/// default — unless the script asks `defined(name)`, and so handles its
-/// absence itself. A usage error (exit 64) before anything moves.
+/// `--set` names only the script's `param`s, gives each with a default a
+/// value of the default's type, and gives every one without a default —
+/// unless the script asks `defined(name)`, and so handles its absence
+/// itself. A usage error (exit 64) before anything moves.
 pub fn check_sets(program: &Program, sets: &[(String, Value)], src: &Source) -> Result<(), Error> {
     use crate::diag::{Code, Phase};
-    for (k, _) in sets {
-        if !program.params.iter().any(|p| p.name == *k) {
+    for (k, v) in sets {
+        let Some(p) = program.params.iter().find(|p| p.name == *k) else {
             return Err(Error::new(
                 Phase::Usage,
                 Code::UnknownName,
                 unknown_param(program, k),
             ));
+        };
+        // A `param` with a default has the default's type.
+        if let Some(want) = p.kind
+            && v.type_name() != want
+        {
+            let line = program.lines.line(p.span.start);
+            return Err(Error::new(
+                Phase::Usage,
+                Code::BadParam,
+                format!(
+                    "--set {k}={v}: `param {k}` is {want} (as its default, {}:{line}), not {}",
+                    src.name,
+                    v.type_name()
+                ),
+            )
+            .help(format!(
+                "give {want}; `--set` reads a number, `true` or `false`, and anything else as a string"
+            )));
         }
     }
     for p in &program.params {
