@@ -317,16 +317,26 @@ pub static STATEMENTS: &[StatementSpec] = &[
     StatementSpec {
         kind: Kind::Move,
         name: "move",
-        usage: "move x=<mm> z=<mm> [waist=<deg>]",
-        summary: "point-to-point to a wrist position relative to the shoulder axis (inverse kinematics), hand level",
+        usage: "move x=<mm> z=<mm> [waist=<deg>] | move [dx=<mm>] [dz=<mm>] [waist=<deg>]",
+        summary: "point-to-point to a wrist position relative to the shoulder axis (inverse kinematics), hand level; or by offsets from where the wrist is",
         positional: Positional::None,
         params: &[
-            req(
+            p(
                 "x",
                 Unit::Mm,
                 "wrist distance in front of the shoulder axis",
             ),
-            req("z", Unit::Mm, "wrist height above the shoulder axis"),
+            p("z", Unit::Mm, "wrist height above the shoulder axis"),
+            ranged(
+                p("dx", Unit::Mm, "offset along X from the wrist's X"),
+                -LEN,
+                LEN,
+            ),
+            ranged(
+                p("dz", Unit::Mm, "offset along Z from the wrist's Z"),
+                -LEN,
+                LEN,
+            ),
             p("waist", Unit::Deg, "waist angle, positive to the right"),
         ],
         one_of: &[],

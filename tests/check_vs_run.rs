@@ -1,6 +1,6 @@
 //! The check's promise, tried on generated programs: for a program of
 //! motions whose operands are constants (joints, move, hmove/vmove with
-//! count/max/to, searches with `until` with and without a bound, turn,
+//! count/max/to, searches with `until` with and without a bound, relative moves, turn,
 //! grip, speed, repeat blocks), the whole-program check
 //! refuses it exactly when running it — compiled without the check, on the
 //! simulator in free space — fails, and with the same error at the same
@@ -70,6 +70,7 @@ fn motion() -> impl Strategy<Value = String> {
             prop_oneof![bound(), num(-220.0, 320.0).prop_map(|t| format!("to={t}"))]
         )
             .prop_map(|(up, d, b)| format!("vmove {} dz={d} {b}", if up { "up" } else { "down" })),
+        (num(-80.0, 80.0), num(-80.0, 80.0)).prop_map(|(dx, dz)| format!("move dx={dx} dz={dz}")),
         num(-170.0, 170.0).prop_map(|a| format!("turn {a}")),
         num(-70.0, 70.0).prop_map(|a| format!("turn by={a}")),
         num(-5.0, 90.0).prop_map(|g| format!("grip width={g}")),

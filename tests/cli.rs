@@ -101,10 +101,22 @@ fn a_set_of_another_type_than_the_default_is_a_usage_error_before_anything_moves
     let out = arm()
         .arg("run")
         .arg(&p)
-        .args(["--set", "platform=29", "--set", "lift=false", "--set", "label=can"])
+        .args([
+            "--set",
+            "platform=29",
+            "--set",
+            "lift=false",
+            "--set",
+            "label=can",
+        ])
         .output()
         .expect("runs");
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(String::from_utf8_lossy(&out.stdout).contains("p = 29"));
 }
 

@@ -91,7 +91,12 @@ proptest! {
         host.trace = Box::new(trace.clone());
         for (x, z, w, kind) in moves {
             let _ = match kind {
-                0 => host.execute(&Op::Move { x, z, waist: Some(w) }).map(|_| ()),
+                0 => host.execute(&Op::Move {
+                    x,
+                    z,
+                    waist: Some(w),
+                    relative: false,
+                }).map(|_| ()),
                 1 => host.execute(&Op::Turn { angle: w, relative: false }).map(|_| ()),
                 _ => host
                     .execute(&Op::Line { axis: Axis::Horizontal, at: None, d: 5.0, bound: LineBound::Count(3), guard: None })

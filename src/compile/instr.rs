@@ -61,11 +61,13 @@ pub enum Action {
         shoulder: Option<Arg>,
         elbow: Option<Arg>,
     },
-    /// Point-to-point to a wrist position.
+    /// Point-to-point to a wrist position (`relative`: `x`, `z` are the
+    /// offsets `dx=`, `dz=` from where the wrist is).
     Move {
         x: Arg,
         z: Arg,
         waist: Option<Arg>,
+        relative: bool,
     },
     /// A straight-line move. `at` is the held coordinate (`None`: the
     /// current one); `d` the increment as written (`down`: a vertical move's
@@ -166,8 +168,14 @@ impl Action {
             .into_iter()
             .flatten()
             .collect(),
-            Action::Move { x, z, waist } => {
-                let mut v = vec![o("x", x), o("z", z)];
+            Action::Move {
+                x,
+                z,
+                waist,
+                relative,
+            } => {
+                let (kx, kz) = if *relative { ("dx", "dz") } else { ("x", "z") };
+                let mut v = vec![o(kx, x), o(kz, z)];
                 v.extend(opt("waist", waist));
                 v
             }
@@ -228,12 +236,15 @@ impl Action {
                     elbow,
                 })
             }
-            Action::Move { waist, .. } => {
+            Action::Move {
+                waist, relative, ..
+            } => {
                 let (x, z) = (v.next(), v.next());
                 Op::Move {
                     x,
                     z,
                     waist: v.opt(waist),
+                    relative: *relative,
                 }
             }
             Action::Line {
@@ -594,9 +605,16 @@ impl Program {
                 self.opt("shoulder", shoulder),
                 self.opt("elbow", elbow)
             ),
-            Action::Move { x, z, waist } => format!(
-                "MOVE x={} z={}{}",
+            Action::Move {
+                x,
+                z,
+                waist,
+                relative,
+            } => format!(
+                "MOVE {}={} {}={}{}",
+                if *relative { "dx" } else { "x" },
                 self.arg(x),
+                if *relative { "dz" } else { "z" },
                 self.arg(z),
                 self.opt("waist", waist)
             ),

@@ -856,11 +856,35 @@ impl<'a> Compiler<'a> {
                     elbow,
                 }
             }
-            Kind::Move => Action::Move {
-                x: self.req_arg(&args, "x", span)?,
-                z: self.req_arg(&args, "z", span)?,
-                waist: opt(self, "waist")?,
-            },
+            Kind::Move => {
+                let relative = get("dx").is_some() || get("dz").is_some();
+                if relative && (get("x").is_some() || get("z").is_some()) {
+                    return Err(Error::script(
+                        Code::BadParam,
+                        "`move` takes a position (`x=`, `z=`) or offsets (`dx=`, `dz=`), not both",
+                        span,
+                    )
+                    .help(
+                        "e.g. `move x=250 z=-10`, or `move dx=10 dz=-5` from where the wrist is",
+                    ));
+                }
+                if relative {
+                    let off = |me: &mut Self, k| opt(me, k).map(|a| a.unwrap_or(Arg::Const(0.0)));
+                    Action::Move {
+                        x: off(self, "dx")?,
+                        z: off(self, "dz")?,
+                        waist: opt(self, "waist")?,
+                        relative,
+                    }
+                } else {
+                    Action::Move {
+                        x: self.req_arg(&args, "x", span)?,
+                        z: self.req_arg(&args, "z", span)?,
+                        waist: opt(self, "waist")?,
+                        relative,
+                    }
+                }
+            }
             Kind::HMove | Kind::VMove => {
                 let axis = if spec.kind == Kind::HMove {
                     Axis::Horizontal
@@ -1040,7 +1064,7 @@ impl<'a> Compiler<'a> {
             .iter()
             .find(|(n, _)| *n == key)
             .map(|(_, e)| *e)
-            .ok_or_else(|| self.missing(spec, key, span))?;
+            .ok_or_else(|| self.missing(spec, &format!("{key}="), span))?;
         self.arg(e, span)
     }
 

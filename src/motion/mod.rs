@@ -55,11 +55,13 @@ pub enum GripOp {
 pub enum Op {
     Home,
     Joints(JointTarget),
-    /// Point to point to a wrist position, hand level.
+    /// Point to point to a wrist position, hand level (`relative`: `x`,
+    /// `z` are offsets from where the wrist is).
     Move {
         x: f64,
         z: f64,
         waist: Option<f64>,
+        relative: bool,
     },
     /// A straight line; `at` is the held coordinate (`None`: where it is).
     Line {
@@ -248,7 +250,12 @@ impl Op {
                 joint(t.shoulder, lim.shoulder_deg, Joint::Shoulder)?;
                 joint(t.elbow, lim.elbow_deg, Joint::Elbow)
             }
-            Op::Move { x, z, waist } => {
+            Op::Move {
+                relative: true,
+                waist,
+                ..
+            } => joint(*waist, lim.waist_deg, Joint::Waist),
+            Op::Move { x, z, waist, .. } => {
                 let (s, e) = arm.inverse(*x, *z)?;
                 joint(*waist, lim.waist_deg, Joint::Waist)?;
                 joint(Some(s), lim.shoulder_deg, Joint::Shoulder)?;
@@ -296,7 +303,20 @@ pub fn plan(arm: &Arm, from: &Steps, op: &Op) -> Result<Plan, KinError> {
             Plan::Ptp(d)
         }
         Op::Joints(t) => Plan::Ptp(arm.joint_move(from, t)?),
-        Op::Move { x, z, waist } => Plan::Ptp(arm.cartesian_move(from, *x, *z, *waist)?),
+        Op::Move {
+            x,
+            z,
+            waist,
+            relative,
+        } => {
+            let (x, z) = if *relative {
+                let p = arm.pose(from);
+                (p.x + x, p.z + z)
+            } else {
+                (*x, *z)
+            };
+            Plan::Ptp(arm.cartesian_move(from, x, z, *waist)?)
+        }
         Op::Turn { angle, relative } => {
             let target = if *relative {
                 arm.pose(from).waist + angle
