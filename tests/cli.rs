@@ -95,7 +95,7 @@ fn a_set_of_another_type_than_the_default_is_a_usage_error_before_anything_moves
         assert!(out.stdout.is_empty(), "{set}");
         // Nothing moved: no step command was recorded.
         let rows = std::fs::read_to_string(&trace).unwrap_or_default();
-        assert!(rows.lines().skip(1).next().is_none(), "{set}: {rows}");
+        assert!(rows.lines().nth(1).is_none(), "{set}: {rows}");
     }
     // Of the default's type, it runs.
     let out = arm()

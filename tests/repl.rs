@@ -98,6 +98,52 @@ goto pick
 ";
 
 #[test]
+fn expressions_print_their_values_and_measurements_are_shown() {
+    let d = scratch("values");
+    let input = "pose.x\n_ * 2\nlet n = 4\nn\nn + 1\nhom\nturn 10\nrange\nsweep from=-30 to=30 step=5\nturn -30\nrange\n:save values.arm\n";
+    let (code, out) = session(&d, &[], input);
+    assert_eq!(code, 65, "`hom` is an error: {out}");
+    let values: Vec<&str> = out.lines().filter(|l| l.starts_with("  = ")).collect();
+    assert_eq!(
+        values,
+        ["  = 291.4214", "  = 582.8427", "  = 4", "  = 5"],
+        "{out}"
+    );
+    // A mistyped statement is still one, with its suggestion.
+    assert!(
+        out.contains("unknown statement `hom`") && out.contains("did you mean `home`?"),
+        "{out}"
+    );
+    // What range and sweep measured, a line each; the box is 10° right, 320 mm out.
+    let ranges: Vec<&str> = out.lines().filter(|l| l.starts_with("  range: ")).collect();
+    assert_eq!(ranges.len(), 2, "{out}");
+    assert!(
+        ranges[0].starts_with("  range: waist 10.00°: 319.7 mm"),
+        "{}",
+        ranges[0]
+    );
+    assert_eq!(ranges[1], "  range: waist -30.00°: no echo");
+    let sweep = out
+        .lines()
+        .find(|l| l.starts_with("  sweep "))
+        .unwrap_or_else(|| panic!("no sweep line: {out}"));
+    assert!(
+        sweep.starts_with("  sweep -30.00…30.00°, 13 readings: a flat object")
+            && sweep.contains("mm wide at 10.00°, 319."),
+        "{sweep}"
+    );
+    // The saved script replays the expressions as `_` assignments.
+    let saved = std::fs::read_to_string(d.join("values.arm")).expect("saved");
+    assert!(saved.contains("let _ = pose.x"), "{saved}");
+    let replay = Command::new(ARM)
+        .args(["run", "values.arm"])
+        .current_dir(&*d)
+        .output()
+        .expect("runs");
+    assert_eq!(replay.status.code(), Some(0), "{saved}");
+}
+
+#[test]
 fn a_scripted_session_shows_each_pose() {
     let d = scratch("teach");
     let (code, out) = session(&d, &["--echo"], TEACHING);
@@ -362,6 +408,9 @@ fn sigint_in_a_piped_session() {
     let mut out = String::new();
     stdout.read_to_string(&mut out).expect("read");
     assert!(out.contains("the run was cancelled"), "{out}");
+    // The REPL has no `--timeout`: its help says Ctrl-C only.
+    assert!(out.contains("stopped by Ctrl-C"), "{out}");
+    assert!(!out.contains("--timeout"), "{out}");
     assert!(out.contains("steps M1"), "the pose after the stop: {out}");
     assert!(out.ends_with("42\n"), "the session went on: {out}");
     assert_eq!(status.code(), Some(130));

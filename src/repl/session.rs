@@ -77,6 +77,8 @@ struct Recorded {
     sweeps: VecDeque<(usize, SweepResult)>,
     /// Rows recorded over the whole session (the oldest may be gone).
     pushed: usize,
+    /// Sweeps made over the whole session.
+    sweeps_made: usize,
 }
 
 impl Default for Recorded {
@@ -87,6 +89,7 @@ impl Default for Recorded {
             events: VecDeque::new(),
             sweeps: VecDeque::new(),
             pushed: 0,
+            sweeps_made: 0,
         }
     }
 }
@@ -135,6 +138,7 @@ impl TraceSink for SessionTrace {
         }
         let at = rec.pushed;
         rec.sweeps.push_back((at, result.clone()));
+        rec.sweeps_made += 1;
     }
 }
 
@@ -177,6 +181,10 @@ struct HostState {
     temperature_c: f64,
     commands: u64,
 }
+
+/// The help of a statement stopped by Ctrl-C in the REPL (which has no
+/// `--timeout`, unlike `arm run`).
+const REPL_CANCELLED_HELP: &str = "it was stopped by Ctrl-C: the arm stands where the pose below says; type the statement again to go on";
 
 pub struct Session {
     arm: Arm,
@@ -316,7 +324,12 @@ impl Session {
     }
 
     fn fail(&mut self, e: &Error, name: &str, text: &str) {
-        let r = diag::render(e, name, text);
+        // The REPL has no `--timeout`: only Ctrl-C stops a statement here.
+        let mut e = e.clone();
+        if e.code == Code::Cancelled {
+            e.help = Some(REPL_CANCELLED_HELP.into());
+        }
+        let r = diag::render(&e, name, text);
         self.write(&r);
         if self.status == 0 {
             self.status = e.phase.exit_code();
@@ -361,7 +374,69 @@ impl Session {
         Flow::Continue
     }
 
+    /// A bare expression (`pose.x`, `1 + 2`, a variable's name): run as
+    /// `_ = <expr>`, and its value shown. Not a statement of the table nor
+    /// a keyword statement; one line that parses as an expression.
+    fn expression(&self, text: &str) -> Option<String> {
+        let t = text.trim();
+        let (first, _) = split_word(t);
+        let word = first
+            .split(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
+            .next()
+            .unwrap_or("");
+        if t.contains('\n')
+            || crate::lang::find(word).is_some()
+            || crate::lang::KEYWORDS.contains(&word)
+        {
+            return None;
+        }
+        // A bare unknown word is more likely a mistyped statement (`hom`).
+        let bare = t.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+        let known = self.vars.iter().any(|(n, _)| n == t)
+            || t == "pose"
+            || crate::machine::SENSORS.iter().any(|s| s.name == t);
+        if bare && !known {
+            return None;
+        }
+        let with = |head: &str| format!("{head}{t}");
+        let stmt = if self.vars.iter().any(|(n, _)| n == "_") {
+            with("_ = ")
+        } else {
+            with("let _ = ")
+        };
+        let parsed = crate::syntax::parse(&stmt).ok()?;
+        matches!(
+            parsed.as_slice(),
+            [s] if matches!(s.kind, crate::syntax::ast::StmtKind::Let(..) | crate::syntax::ast::StmtKind::Assign(..))
+        )
+        .then_some(stmt)
+    }
+
     fn statements(&mut self, text: &str) {
+        if let Some(stmt) = self.expression(text) {
+            // An error before it runs points at what was typed.
+            if let Err(mut e) = compile_in(
+                &Source::new("input", stmt.clone()),
+                &self.arm,
+                &self.context(),
+            ) {
+                let typed = text.trim();
+                let lead = stmt.len() - typed.len();
+                e.span = e
+                    .span
+                    .filter(|s| s.start >= lead)
+                    .map(|s| Span::new(s.start - lead, s.end - lead));
+                return self.fail(&e, "input", typed);
+            }
+            let recorded = vec![format!("{stmt}  # the value shown: `_`")];
+            if self.run_chunk(&Source::new("input", stmt), recorded, 0)
+                && let Some((_, v)) = self.vars.iter().find(|(n, _)| n == "_")
+            {
+                let shown = format!("  = {v}\n");
+                self.write(&shown);
+            }
+            return;
+        }
         let expanded = match words::expand_gotos(text, &self.arm, &self.points) {
             Ok(t) => t,
             Err(e) => return self.fail(&e, "input", text),
@@ -415,6 +490,27 @@ impl Session {
         }
     }
 
+    /// What an input's `range` or `sweep` measured, a line each (the last
+    /// of each the input made): direction and distance; a sweep's object
+    /// with its width and shape.
+    fn measured(&self, program: &Program, sweeps_before: usize) -> String {
+        let mut out = String::new();
+        let ranged = program
+            .code
+            .iter()
+            .any(|i| matches!(i, Instr::Act(crate::compile::instr::Action::Range { .. })));
+        if ranged && let Some(r) = self.host.borrow().last_range {
+            out.push_str(&show::ranging(&r));
+        }
+        let rec = self.trace.borrow();
+        if rec.sweeps_made > sweeps_before
+            && let Some((_, s)) = rec.sweeps.back()
+        {
+            out.push_str(&show::sweep(s));
+        }
+        out
+    }
+
     /// Compile, check and run one input. On success its `recorded` lines join
     /// the transcript; they stand at line `lead + 1` onward for the trace.
     fn run_chunk(&mut self, src: &Source, recorded: Vec<String>, lead: usize) -> bool {
@@ -426,6 +522,9 @@ impl Session {
             }
         };
         let before = self.host_state();
+        let sweeps_before = self.trace.borrow().sweeps_made;
+        let mut measured = String::new();
+        self.host.borrow_mut().last_range = None;
         self.offset.set(HEADER_LINES + self.transcript.len() + lead);
         self.cancel.store(false, Ordering::Relaxed);
         self.running.store(true, Ordering::Relaxed);
@@ -448,6 +547,7 @@ impl Session {
                     .map(|(n, v)| (n.clone(), v))
                     .collect();
                 self.write(&crate::runtime::report_text(&report_values));
+                measured = self.measured(&program, sweeps_before);
                 self.transcript.extend(recorded);
                 true
             }
@@ -458,6 +558,7 @@ impl Session {
             }
         };
         self.after(&program, &before);
+        self.write(&measured);
         ok
     }
 

@@ -103,6 +103,51 @@ pub fn sensor_changes(before: &Sensors, after: &Sensors) -> Option<String> {
     (!changes.is_empty()).then(|| format!("  sensors: {}\n", changes.join(", ")))
 }
 
+/// A ranging in one line: the waist's direction and the distance from the
+/// waist axis (or no echo).
+pub fn ranging(r: &crate::motion::results::Ranging) -> String {
+    match r.echo {
+        Some(e) => format!(
+            "  range: waist {:.2}°: {:.1} mm from the waist axis (count {})\n",
+            z(r.direction),
+            e.distance,
+            e.count
+        ),
+        None => format!("  range: waist {:.2}°: no echo\n", z(r.direction)),
+    }
+}
+
+/// A sweep in one line: its arc, the nearest reading, and the fitted object
+/// (direction, near-face distance, width, shape).
+pub fn sweep(s: &crate::motion::results::SweepResult) -> String {
+    let (a, b) = match (s.profile.first(), s.profile.last()) {
+        (Some(a), Some(b)) => (a.direction, b.direction),
+        _ => return "  sweep: no readings\n".into(),
+    };
+    let arc = format!(
+        "  sweep {:.2}…{:.2}°, {} readings",
+        z(a),
+        z(b),
+        s.profile.len()
+    );
+    let Some(f) = &s.fit else {
+        return format!("{arc}: no echo\n");
+    };
+    let shape = match f.estimate.shape {
+        crate::motion::sweep::Shape::Flat => "flat",
+        crate::motion::sweep::Shape::Round => "round",
+    };
+    format!(
+        "{arc}: a {shape} object {:.0} mm wide at {:.2}°, {:.1} mm (edges {:.2}…{:.2}°, centre {:.2}°)\n",
+        f.estimate.width,
+        z(f.estimate.direction),
+        f.estimate.distance,
+        z(f.left_edge),
+        z(f.right_edge),
+        z(f.centre)
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
