@@ -261,3 +261,90 @@ fn every_shipped_script_and_world_draws() {
         assert_eq!(data["frames"], r.trace.len() + 1, "{script}");
     }
 }
+
+/// The side view's rectangles of a class: (x, y, width, height) in pixels.
+fn rects(svg: &str, class: &str) -> Vec<[f64; 4]> {
+    let want = format!(r#"<rect class="{class}" "#);
+    svg.lines()
+        .filter(|l| l.starts_with(&want))
+        .map(|l| {
+            let num = |k: &str| -> f64 {
+                let at = l.find(&format!(" {k}=\"")).expect("attribute") + k.len() + 3;
+                l[at..]
+                    .split('"')
+                    .next()
+                    .expect("value")
+                    .parse()
+                    .expect("a number")
+            };
+            [num("x"), num("y"), num("width"), num("height")]
+        })
+        .collect()
+}
+
+fn run_in(text: &str, w: &World) -> RunResult {
+    let program = runtime::check(&Source::new("t.arm", text), &Profile::rm101()).expect("checks");
+    let r = runtime::run_sim(&program, Box::new(w.clone()), RunOptions::default());
+    assert!(r.error.is_none(), "{:?}", r.error);
+    r
+}
+
+/// With the waist at −30° and the box at +10°, the hand low and out where
+/// the box would be on its own bearing: the side view does not draw the box
+/// in the arm's plane (so the hand cannot look as if it hit it), and marks
+/// it as not in this plane. Turned to the box, it is drawn in section.
+#[test]
+fn the_side_view_draws_objects_in_the_arms_plane() {
+    let arm = Arm::new(Profile::rm101());
+    let w = world("scripts/worlds/paper-a.toml");
+    let away = run_in("turn -30\nmove x=240 z=-40\n", &w);
+    let svg = plot::svg(&arm, &w, &away, View::Side);
+    assert!(rects(&svg, "object").is_empty(), "{svg}");
+    assert_eq!(rects(&svg, "object off-plane").len(), 1);
+    assert!(svg.contains("box: not in this plane"));
+    // The drawn hand (the fingertip) against the drawn box: no overlap.
+    let scene = Scene::new(&arm, &w, &away);
+    let (side, _) = scene.arm_pixels(scene.len() - 1);
+    let (tx, ty) = side[3];
+    for [x, y, wd, ht] in rects(&svg, "object") {
+        assert!(!(x <= tx && tx <= x + wd && y <= ty && ty <= y + ht));
+    }
+    // Turned to the box: one section, from the near face, 320 mm out.
+    let facing = run_in("turn 10\nmove x=200 z=20\n", &w);
+    let svg = plot::svg(&arm, &w, &facing, View::Side);
+    let boxes = rects(&svg, "object");
+    assert_eq!(boxes.len(), 1, "{svg}");
+    assert!(!svg.contains("not in this plane"));
+    // A bearing 5° off the box's own cuts it farther in and narrower (60 mm
+    // wide, so the ray leaves through its side).
+    let off = run_in("turn 15\nmove x=200 z=20\n", &w);
+    let svg = plot::svg(&arm, &w, &off, View::Side);
+    let cut = rects(&svg, "object");
+    assert_eq!(cut.len(), 1, "{svg}");
+    assert!(
+        cut[0][0] > boxes[0][0] && cut[0][2] < boxes[0][2],
+        "{cut:?} {boxes:?}"
+    );
+}
+
+/// The top view's echo line is broken where a reading had no echo.
+#[test]
+fn the_echo_line_breaks_where_there_was_no_echo() {
+    let arm = Arm::new(Profile::rm101());
+    // Two boxes with a gap between them, seen in one sweep.
+    let w = World::from_toml(
+        "temperature_c = 31\n[[object]]\nname = \"a\"\nshape = \"box\"\ndirection_deg = -20\ndistance_mm = 300\nwidth_mm = 40\ndepth_mm = 40\nheight_mm = 150\n\
+         [[object]]\nname = \"b\"\nshape = \"box\"\ndirection_deg = 20\ndistance_mm = 300\nwidth_mm = 40\ndepth_mm = 40\nheight_mm = 150\n",
+    )
+    .expect("world");
+    let r = run_in("sweep from=-40 to=40 step=2\n", &w);
+    let gaps = r.sweeps[0]
+        .profile
+        .iter()
+        .filter(|x| x.echo.is_none())
+        .count();
+    assert!(gaps > 0, "the sweep has readings without an echo");
+    let svg = plot::svg(&arm, &w, &r, View::Top);
+    let lines = svg.matches(r#"<polyline class="sweep""#).count();
+    assert_eq!(lines, 2, "one line per run of echoes: {svg}");
+}

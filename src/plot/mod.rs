@@ -1,7 +1,7 @@
 //! Pictures of a run as hand-written SVG (`arm plot`): the side view (the
 //! wrist path in the arm's plane, the arm drawn at intervals, the objects in
-//! section along their bearings) and the top view (each ultrasonic sweep in
-//! polar form, its edges and the paper's centre, the objects' true
+//! section at the waist's bearings, or marked off the plane) and the top view
+//! (each ultrasonic sweep in polar form, broken where there was no echo, its edges and the paper's centre, the objects' true
 //! outlines). Text only, fixed decimals, no fonts embedded: the same run gives
 //! the same bytes, so snapshots can pin it. The replay page (`replay.rs`)
 //! draws the same views and moves the arm over them.
@@ -131,6 +131,35 @@ fn radial_extent(o: &Object) -> (f64, f64) {
         Shape::Cylinder => o.diameter_mm.unwrap_or(0.0),
     };
     (o.distance_mm, o.distance_mm + depth)
+}
+
+/// Where a ray from the waist axis at bearing `deg` passes through an
+/// object's footprint: its nearest and farthest distance, mm (none: the
+/// ray misses it). The side view draws an object in the arm's plane so.
+fn section(o: &Object, deg: f64) -> Option<(f64, f64)> {
+    let (near, far) = radial_extent(o);
+    let (sd, cd) = (deg - o.direction_deg).to_radians().sin_cos();
+    if cd <= 1e-9 {
+        return None;
+    }
+    match o.shape {
+        Shape::Box => {
+            let hw = o.width() / 2.0;
+            let lo = near / cd;
+            let hi = if sd.abs() < 1e-12 {
+                far / cd
+            } else {
+                (far / cd).min(hw / sd.abs())
+            };
+            (hi > lo).then_some((lo, hi))
+        }
+        Shape::Cylinder => {
+            let (c, r) = ((near + far) / 2.0, (far - near) / 2.0);
+            let off = c * sd;
+            let half = (r * r - off * off).sqrt();
+            (half > 0.0).then_some((c * cd - half, c * cd + half))
+        }
+    }
 }
 
 /// Top view: a point at bearing `deg` (positive to the right) and `r` mm,
@@ -464,36 +493,116 @@ impl Scene<'_> {
             f(fr.px(vx1)),
             y = f(fr.py(0.0))
         );
+        // Objects in the arm's plane: the section at the waist's bearing of
+        // each pose drawn. One that no drawn bearing passes through is
+        // outlined along its own bearing, dashed, and marked so.
+        let mut bearings: Vec<f64> = if arms {
+            self.poses_along_path()
+                .iter()
+                .map(|&i| self.waist(i))
+                .collect()
+        } else {
+            vec![]
+        };
+        bearings.push(self.waist(self.len() - 1));
+        bearings.sort_by(f64::total_cmp);
+        bearings.dedup_by(|a, b| (*a - *b).abs() < 0.005);
         for o in &self.world.objects {
-            let (near, far) = radial_extent(o);
-            let rect = |lo: f64, hi: f64, colour: &str, class: &str, title: &str| {
+            let mut cuts: Vec<(f64, f64, f64)> = vec![];
+            for &b in &bearings {
+                if let Some((near, far)) = section(o, b)
+                    && !cuts
+                        .iter()
+                        .any(|(n, f, _)| (n - near).abs() < 0.5 && (f - far).abs() < 0.5)
+                {
+                    cuts.push((near, far, b));
+                }
+            }
+            let rect = |near: f64,
+                        far: f64,
+                        lo: f64,
+                        hi: f64,
+                        colour: &str,
+                        class: &str,
+                        title: &str,
+                        dashed: bool| {
+                let (fill, dash) = if dashed {
+                    ("none", r#" stroke-dasharray="4 3""#)
+                } else {
+                    (colour, "")
+                };
                 format!(
-                    r#"<rect class="{class}" x="{}" y="{}" width="{}" height="{}" fill="{colour}" fill-opacity="0.35" stroke="{colour}"><title>{title}</title></rect>"#,
+                    r#"<rect class="{class}" x="{}" y="{}" width="{}" height="{}" fill="{fill}" fill-opacity="0.35" stroke="{colour}"{dash}><title>{title}</title></rect>"#,
                     f(fr.px(near)),
                     f(fr.py(hi)),
                     f((far - near) * fr.scale),
                     f((hi - lo) * fr.scale)
                 )
             };
-            if o.platform_mm > 0.0 {
-                let _ = writeln!(
-                    s,
-                    "{}",
-                    rect(
+            let off_plane = cuts.is_empty();
+            if off_plane {
+                let (near, far) = radial_extent(o);
+                cuts.push((near, far, o.direction_deg));
+            }
+            for (near, far, b) in cuts {
+                let (class, pclass, title) = if off_plane {
+                    (
+                        "object off-plane",
+                        "pedestal off-plane",
+                        format!(
+                            "{} at {}°: not in this plane (the arm's bearing is {}°)",
+                            escape(&o.name),
+                            o.direction_deg,
+                            f(self.waist(self.len() - 1))
+                        ),
+                    )
+                } else {
+                    (
+                        "object",
+                        "pedestal",
+                        format!(
+                            "{} at {}°, in section at the waist's {}°",
+                            escape(&o.name),
+                            o.direction_deg,
+                            f(b)
+                        ),
+                    )
+                };
+                if o.platform_mm > 0.0 {
+                    let ptitle = format!("pedestal, {} mm", o.platform_mm);
+                    let r = rect(
+                        near,
+                        far,
                         0.0,
                         o.platform_mm,
                         PEDESTAL_COLOUR,
-                        "pedestal",
-                        &format!("pedestal, {} mm", o.platform_mm)
-                    )
+                        pclass,
+                        &ptitle,
+                        off_plane,
+                    );
+                    let _ = writeln!(s, "{r}");
+                }
+                let r = rect(
+                    near,
+                    far,
+                    o.platform_mm,
+                    o.top_mm(),
+                    OBJECT_COLOUR,
+                    class,
+                    &title,
+                    off_plane,
                 );
+                let _ = writeln!(s, "{r}");
+                if off_plane {
+                    let _ = writeln!(
+                        s,
+                        r#"<text class="off-plane" x="{}" y="{}" font-size="10" fill="{OBJECT_COLOUR}">{}: not in this plane</text>"#,
+                        f(fr.px(near)),
+                        f(fr.py(o.top_mm()) - 4.0),
+                        escape(&o.name)
+                    );
+                }
             }
-            let title = format!("{} at {}°", escape(&o.name), o.direction_deg);
-            let _ = writeln!(
-                s,
-                "{}",
-                rect(o.platform_mm, o.top_mm(), OBJECT_COLOUR, "object", &title)
-            );
         }
         if arms {
             // The arm at intervals along the wrist's path in this view
@@ -644,12 +753,23 @@ impl Scene<'_> {
                     f(fr.py(*y))
                 );
             }
-            let pts: Vec<String> = data.iter().map(|(x, y)| fr.pt(*x, *y)).collect();
-            let _ = writeln!(
-                s,
-                r#"<polyline class="sweep" points="{}" fill="none" stroke="{SWEEP_COLOUR}" stroke-width="1"/>"#,
-                pts.join(" ")
-            );
+            // The echo line joins neighbouring readings only: a reading
+            // without an echo breaks it.
+            for run in profile(sw).split(|(_, d)| d.is_none()) {
+                if run.len() < 2 {
+                    continue;
+                }
+                let pts: Vec<String> = run
+                    .iter()
+                    .filter_map(|(a, d)| d.map(|d| polar(*a, d)))
+                    .map(|(x, y)| fr.pt(x, y))
+                    .collect();
+                let _ = writeln!(
+                    s,
+                    r#"<polyline class="sweep" points="{}" fill="none" stroke="{SWEEP_COLOUR}" stroke-width="1"/>"#,
+                    pts.join(" ")
+                );
+            }
             if let Some(fit) = &sw.fit {
                 let reach = fit.nearest_distance + 60.0;
                 for a in [fit.left_edge, fit.right_edge] {
