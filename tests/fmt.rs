@@ -401,6 +401,10 @@ fn stmt(depth: u32) -> BoxedStrategy<St> {
             "turn by=-2.5",
             "hmove dx=5 count=1",
             "vmove up dz=2 max=4 until clear",
+            "vmove up dz=2 until clear max=4",
+            "grip until touch max=100",
+            "hmove z=-10 dx=5 until light",
+            "move dx=10 dz=-5",
             "move x=250 z=-10 waist=0",
             "use \"lib/edges.rhai\"",
         ])
