@@ -240,7 +240,8 @@ pub struct StatementSpec {
     pub summary: &'static str,
     pub positional: Positional,
     pub params: &'static [ParamSpec],
-    /// Exactly one of these must be given (the travel bound of a line move).
+    /// Exactly one of these must be given (the travel bound of a line move;
+    /// at most one for a search, with `until`).
     pub one_of: &'static [&'static str],
     pub until: bool,
     pub bind: bool,
@@ -316,16 +317,26 @@ pub static STATEMENTS: &[StatementSpec] = &[
     StatementSpec {
         kind: Kind::Move,
         name: "move",
-        usage: "move x=<mm> z=<mm> [waist=<deg>]",
-        summary: "point-to-point to a wrist position relative to the shoulder axis (inverse kinematics), hand level",
+        usage: "move x=<mm> z=<mm> [waist=<deg>] | move [dx=<mm>] [dz=<mm>] [waist=<deg>]",
+        summary: "point-to-point to a wrist position relative to the shoulder axis (inverse kinematics), hand level; or by offsets from where the wrist is",
         positional: Positional::None,
         params: &[
-            req(
+            p(
                 "x",
                 Unit::Mm,
                 "wrist distance in front of the shoulder axis",
             ),
-            req("z", Unit::Mm, "wrist height above the shoulder axis"),
+            p("z", Unit::Mm, "wrist height above the shoulder axis"),
+            ranged(
+                p("dx", Unit::Mm, "offset along X from the wrist's X"),
+                -LEN,
+                LEN,
+            ),
+            ranged(
+                p("dz", Unit::Mm, "offset along Z from the wrist's Z"),
+                -LEN,
+                LEN,
+            ),
             p("waist", Unit::Deg, "waist angle, positive to the right"),
         ],
         one_of: &[],
@@ -335,8 +346,8 @@ pub static STATEMENTS: &[StatementSpec] = &[
     StatementSpec {
         kind: Kind::HMove,
         name: "hmove",
-        usage: "hmove [z=<mm>] dx=<mm> (count=<n> | max=<mm> | to=<mm>) [until <condition>] [else { … }]",
-        summary: "straight horizontal wrist move at height z by the paper's method (3.5)-(3.9)",
+        usage: "hmove [z=<mm>] dx=<mm> [count=<n> | max=<mm> | to=<mm>] [until <condition>] [else { … }]",
+        summary: "straight horizontal wrist move at height z by the paper's method (3.5)-(3.9); needs a bound unless it is a search (`until`), which goes to the bound or as far as the arm can",
         positional: Positional::None,
         params: &[
             ranged(
@@ -364,8 +375,8 @@ pub static STATEMENTS: &[StatementSpec] = &[
     StatementSpec {
         kind: Kind::VMove,
         name: "vmove",
-        usage: "vmove up|down dz=<mm> [x=<mm>] (count=<n> | max=<mm> | to=<mm>) [until <condition>] [else { … }]",
-        summary: "straight vertical wrist move at distance x by the paper's method (3.10)-(3.13)",
+        usage: "vmove up|down dz=<mm> [x=<mm>] [count=<n> | max=<mm> | to=<mm>] [until <condition>] [else { … }]",
+        summary: "straight vertical wrist move at distance x by the paper's method (3.10)-(3.13); needs a bound unless it is a search (`until`), which goes to the bound or as far as the arm can",
         positional: Positional::Word(&["up", "down"]),
         params: &[
             nonzero(ranged(

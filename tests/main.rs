@@ -22,6 +22,7 @@ mod plot;
 mod properties;
 mod repl;
 mod rhai;
+mod search;
 mod serial;
 mod test_command;
 mod worlds;

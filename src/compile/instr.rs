@@ -35,6 +35,8 @@ pub enum Bound {
     Max(Arg),
     /// Until the moving coordinate reaches this value.
     To(Arg),
+    /// None: a search goes as far as the arm can along the line.
+    Edge,
 }
 
 /// What `grip` does.
@@ -59,16 +61,19 @@ pub enum Action {
         shoulder: Option<Arg>,
         elbow: Option<Arg>,
     },
-    /// Point-to-point to a wrist position.
+    /// Point-to-point to a wrist position (`relative`: `x`, `z` are the
+    /// offsets `dx=`, `dz=` from where the wrist is).
     Move {
         x: Arg,
         z: Arg,
         waist: Option<Arg>,
+        relative: bool,
     },
     /// A straight-line move. `at` is the held coordinate (`None`: the
     /// current one); `d` the increment as written (`down`: a vertical move's
-    /// way). With a guard, a bound that runs out jumps to `on_miss` (the
-    /// `else` block), or is a runtime error if there is none.
+    /// way). With a guard, a bound that runs out, or the edge of what the
+    /// arm can do along the line, jumps to `on_miss` (the `else` block), or
+    /// is a runtime error if there is none.
     Line {
         axis: Axis,
         at: Option<Arg>,
@@ -163,8 +168,14 @@ impl Action {
             .into_iter()
             .flatten()
             .collect(),
-            Action::Move { x, z, waist } => {
-                let mut v = vec![o("x", x), o("z", z)];
+            Action::Move {
+                x,
+                z,
+                waist,
+                relative,
+            } => {
+                let (kx, kz) = if *relative { ("dx", "dz") } else { ("x", "z") };
+                let mut v = vec![o(kx, x), o(kz, z)];
                 v.extend(opt("waist", waist));
                 v
             }
@@ -174,10 +185,11 @@ impl Action {
                 let (at_key, d_key) = line_keys(*axis);
                 let mut v: Vec<Operand> = opt(at_key, at).into_iter().collect();
                 v.push(o(d_key, d));
-                v.push(match bound {
-                    Bound::Count(a) => o("count", a),
-                    Bound::Max(a) => o("max", a),
-                    Bound::To(a) => o("to", a),
+                v.extend(match bound {
+                    Bound::Count(a) => Some(o("count", a)),
+                    Bound::Max(a) => Some(o("max", a)),
+                    Bound::To(a) => Some(o("to", a)),
+                    Bound::Edge => None,
                 });
                 v
             }
@@ -224,12 +236,15 @@ impl Action {
                     elbow,
                 })
             }
-            Action::Move { waist, .. } => {
+            Action::Move {
+                waist, relative, ..
+            } => {
                 let (x, z) = (v.next(), v.next());
                 Op::Move {
                     x,
                     z,
                     waist: v.opt(waist),
+                    relative: *relative,
                 }
             }
             Action::Line {
@@ -242,15 +257,15 @@ impl Action {
             } => {
                 let at = v.opt(at);
                 let d = v.next();
-                let b = v.next();
                 Op::Line {
                     axis: *axis,
                     at,
                     d: if *down { -d } else { d },
                     bound: match bound {
-                        Bound::Count(_) => LineBound::Count(b as u64),
-                        Bound::Max(_) => LineBound::Max(b),
-                        Bound::To(_) => LineBound::To(b),
+                        Bound::Count(_) => LineBound::Count(v.next() as u64),
+                        Bound::Max(_) => LineBound::Max(v.next()),
+                        Bound::To(_) => LineBound::To(v.next()),
+                        Bound::Edge => LineBound::Edge,
                     },
                     guard: guard.clone(),
                 }
@@ -414,6 +429,9 @@ pub struct ParamInfo {
     pub span: Span,
     /// Written with `= default`; otherwise `--set` must give it.
     pub has_default: bool,
+    /// The default's type ("a number"), when the compiler can tell it: a
+    /// `--set` of another type is refused before anything moves.
+    pub kind: Option<&'static str>,
 }
 
 /// What the whole-program check saw of the pose before an instruction.
@@ -587,9 +605,16 @@ impl Program {
                 self.opt("shoulder", shoulder),
                 self.opt("elbow", elbow)
             ),
-            Action::Move { x, z, waist } => format!(
-                "MOVE x={} z={}{}",
+            Action::Move {
+                x,
+                z,
+                waist,
+                relative,
+            } => format!(
+                "MOVE {}={} {}={}{}",
+                if *relative { "dx" } else { "x" },
                 self.arg(x),
+                if *relative { "dz" } else { "z" },
                 self.arg(z),
                 self.opt("waist", waist)
             ),
@@ -610,11 +635,12 @@ impl Program {
                     (Axis::Vertical, true) => "VLINE down",
                 };
                 let b = match bound {
-                    Bound::Count(a) => format!("count={}", self.arg(a)),
-                    Bound::Max(a) => format!("max={}", self.arg(a)),
-                    Bound::To(a) => format!("to={}", self.arg(a)),
+                    Bound::Count(a) => format!(" count={}", self.arg(a)),
+                    Bound::Max(a) => format!(" max={}", self.arg(a)),
+                    Bound::To(a) => format!(" to={}", self.arg(a)),
+                    Bound::Edge => " to the edge".into(),
                 };
-                let mut s = format!("{name}{} {d_key}={} {b}", self.opt(at_key, at), self.arg(d));
+                let mut s = format!("{name}{} {d_key}={}{b}", self.opt(at_key, at), self.arg(d));
                 if let Some(g) = guard {
                     s.push_str(&format!(" until {g}"));
                 }

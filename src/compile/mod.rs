@@ -429,6 +429,7 @@ impl<'a> Compiler<'a> {
                     slot,
                     span: name.span,
                     has_default: default.is_some(),
+                    kind: default.as_ref().and_then(|d| self.type_of(d)),
                 });
                 self.note_assign(slot);
                 if let Some(d) = default {
@@ -546,6 +547,31 @@ impl<'a> Compiler<'a> {
     }
 
     /// Constant value of an expression, if it has one.
+    /// The type of an expression's value, when its form says it: a
+    /// literal, arithmetic, a comparison, a constant.
+    fn type_of(&self, e: &Expr) -> Option<&'static str> {
+        const NUM: &str = "a number";
+        match &e.kind {
+            ExprKind::Num(_) => Some(NUM),
+            ExprKind::Str(_) => Some("a string"),
+            ExprKind::Bool(_) => Some("a boolean"),
+            ExprKind::List(_) => Some("a list"),
+            ExprKind::Unary(UnOp::Not, _) => Some("a boolean"),
+            ExprKind::Unary(UnOp::Neg, x) => self.type_of(x).filter(|t| *t == NUM),
+            ExprKind::Binary(op, a, b) => match op {
+                BinOp::Add => match (self.type_of(a)?, self.type_of(b)?) {
+                    (NUM, NUM) => Some(NUM),
+                    ("a string", _) | (_, "a string") => Some("a string"),
+                    _ => None,
+                },
+                BinOp::Sub | BinOp::Mul | BinOp::Div | BinOp::Rem => Some(NUM),
+                _ => Some("a boolean"),
+            },
+            ExprKind::Var(_) => self.fold(e).map(|_| NUM),
+            _ => None,
+        }
+    }
+
     fn fold(&self, e: &Expr) -> Option<f64> {
         match &e.kind {
             ExprKind::Num(v) => Some(*v),
@@ -830,11 +856,35 @@ impl<'a> Compiler<'a> {
                     elbow,
                 }
             }
-            Kind::Move => Action::Move {
-                x: self.req_arg(&args, "x", span)?,
-                z: self.req_arg(&args, "z", span)?,
-                waist: opt(self, "waist")?,
-            },
+            Kind::Move => {
+                let relative = get("dx").is_some() || get("dz").is_some();
+                if relative && (get("x").is_some() || get("z").is_some()) {
+                    return Err(Error::script(
+                        Code::BadParam,
+                        "`move` takes a position (`x=`, `z=`) or offsets (`dx=`, `dz=`), not both",
+                        span,
+                    )
+                    .help(
+                        "e.g. `move x=250 z=-10`, or `move dx=10 dz=-5` from where the wrist is",
+                    ));
+                }
+                if relative {
+                    let off = |me: &mut Self, k| opt(me, k).map(|a| a.unwrap_or(Arg::Const(0.0)));
+                    Action::Move {
+                        x: off(self, "dx")?,
+                        z: off(self, "dz")?,
+                        waist: opt(self, "waist")?,
+                        relative,
+                    }
+                } else {
+                    Action::Move {
+                        x: self.req_arg(&args, "x", span)?,
+                        z: self.req_arg(&args, "z", span)?,
+                        waist: opt(self, "waist")?,
+                        relative,
+                    }
+                }
+            }
             Kind::HMove | Kind::VMove => {
                 let axis = if spec.kind == Kind::HMove {
                     Axis::Horizontal
@@ -848,8 +898,11 @@ impl<'a> Compiler<'a> {
                     Bound::Count(self.arg(e, span)?)
                 } else if let Some(e) = get("max") {
                     Bound::Max(self.arg(e, span)?)
-                } else {
+                } else if get("to").is_some() || c.until.is_none() {
                     Bound::To(self.req_arg(&args, "to", span)?)
+                } else {
+                    // A search without a bound: to the edge of what the arm can do.
+                    Bound::Edge
                 };
                 let guard = c.until.as_ref().map(|u| self.cond(u)).transpose()?;
                 let bind = c.bind.as_ref().map(|b| self.bind_slot(b)).transpose()?;
@@ -1011,7 +1064,7 @@ impl<'a> Compiler<'a> {
             .iter()
             .find(|(n, _)| *n == key)
             .map(|(_, e)| *e)
-            .ok_or_else(|| self.missing(spec, key, span))?;
+            .ok_or_else(|| self.missing(spec, &format!("{key}="), span))?;
         self.arg(e, span)
     }
 
@@ -1161,7 +1214,9 @@ impl<'a> Compiler<'a> {
         if !spec.one_of.is_empty() {
             let n = spec.one_of.iter().filter(|k| given(k)).count()
                 + usize::from(spec.name == "turn" && v.value.is_some());
-            if n != 1 {
+            // A search (`until`) may go without a bound, to the edge.
+            let search = c.until.is_some() && spec.until;
+            if n > 1 || (n == 0 && !search) {
                 let list = spec
                     .one_of
                     .iter()
@@ -1199,7 +1254,7 @@ impl<'a> Compiler<'a> {
                         None => (quote, ""),
                     };
                     format!(
-                        "give one, e.g. `{head} max=40{tail}` (`count=` increments, `max=` mm of travel, `to=` an end {end})"
+                        "give one, e.g. `{head} max=40{tail}` (`count=` increments, `max=` mm of travel, `to=` an end {end}); a search (`until`) may go without one, as far as the arm can"
                     )
                 };
                 return Err(Error::script(code, msg, span).help(example));
