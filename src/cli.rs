@@ -5,7 +5,7 @@
 //! line and the dispatch.
 
 use crate::compile::{self, Source};
-use crate::diag::{self, Code, Error, FileError, Phase};
+use crate::diag::{self, Code, Error, FileError, Phase, out};
 use crate::kinematics::{Arm, Steps};
 use crate::machine::board::{self, Board, BoardOptions, Faults};
 use crate::machine::serial::{self, Serial, SerialOptions};
@@ -350,20 +350,23 @@ pub fn run(s: &Script, target: &Target, flags: RunFlags) -> Result<(), Error> {
         let page = plot::replay::html(&scene, &src.text, &title, error);
         write_file(out, "the replay page", page.as_bytes())?;
     }
-    let mut stdout = std::io::stdout().lock();
+    // A closed standard output ended the run: nothing more to say on it.
+    if let Some(e) = result.error.as_ref().filter(|e| out::is_closed(e)) {
+        return Err(e.clone());
+    }
     if let Some(t) = &flags.trace {
         let csv = runtime::trace_csv(&result.trace);
         if t == "-" {
-            let _ = stdout.write_all(csv.as_bytes());
+            out::print(&csv, "the trace")?;
         } else {
             write_file(Path::new(t), "the trace", csv.as_bytes())?;
         }
     }
     if flags.json {
         let json = serde_json::to_string(&result.json(&src)).unwrap_or_default();
-        let _ = writeln!(stdout, "{json}");
+        out::print(&format!("{json}\n"), "the result")?;
     } else {
-        let _ = stdout.write_all(result.report_text().as_bytes());
+        out::print(&result.report_text(), "the result")?;
     }
     match result.error {
         None => Ok(()),
@@ -396,9 +399,7 @@ pub fn plot(
     let result = runtime::run_sim(&program, Box::new(world.clone()), opts);
     let svg = plot::svg(&arm, &world, &result, view);
     if output == Path::new("-") {
-        std::io::stdout()
-            .write_all(svg.as_bytes())
-            .map_err(|e| io(format!("cannot write the plot: {e}")))?;
+        out::print(&svg, "the plot")?;
     } else {
         write_file(output, "the plot", svg.as_bytes())?;
     }
@@ -455,18 +456,19 @@ pub fn board(
     let stop = cancel_on_signal(None);
     let board = Board::new(Box::new(sim), opts);
     let served = board::emulate(link, board, &stop, |l| {
-        println!("link {} -> {}", l.path().display(), l.device());
+        // A closed standard output does not stop the board: the link line
+        // is for whoever started it, and the board serves on without it.
+        let _ = out::print(
+            &format!("link {} -> {}\n", l.path().display(), l.device()),
+            "the link",
+        );
         eprintln!(
             "arm board: serving the simulator on {}; Ctrl-C stops",
             l.path().display()
         );
-        let _ = std::io::stdout().flush();
     });
     match served {
-        Ok(board) => {
-            print!("{}", board.summary());
-            Ok(())
-        }
+        Ok(board) => out::print(&board.summary(), "the summary"),
         Err(e) => Err(io(format!("arm board: {}: {e}", link.display()))),
     }
 }
@@ -513,16 +515,14 @@ pub fn where_is(link: &Port, profile: Option<&Path>) -> Result<String, Error> {
 /// error is shown (a file that does not parse is never rewritten); the
 /// exit code is the last one's.
 pub fn fmt(paths: &[PathBuf], check: bool) -> Result<String, Error> {
-    let mut out = String::new();
+    let mut text = String::new();
     let mut unformatted = 0;
     let mut errors = vec![];
     for path in arm_files(paths, &mut errors) {
-        match fmt_file(&path, check, &mut out) {
+        match fmt_file(&path, check, &mut text) {
             Ok(true) if check => {
                 unformatted += 1;
-                let mut stdout = std::io::stdout().lock();
-                let _ = writeln!(stdout, "{}", shown(&path));
-                let _ = stdout.flush();
+                out::print(&format!("{}\n", shown(&path)), "the file list")?;
             }
             Ok(_) => {}
             Err(e) => errors.push(e),
@@ -532,7 +532,7 @@ pub fn fmt(paths: &[PathBuf], check: bool) -> Result<String, Error> {
         for e in &errors {
             eprint!("{}", render(e));
         }
-        let _ = std::io::stdout().write_all(out.as_bytes());
+        out::print(&text, "the formatted text")?;
         return Err(last);
     }
     if unformatted > 0 {
@@ -548,7 +548,7 @@ pub fn fmt(paths: &[PathBuf], check: bool) -> Result<String, Error> {
             format!("{unformatted} {files} not formatted: `arm fmt FILE…` rewrites them"),
         ));
     }
-    Ok(out)
+    Ok(text)
 }
 
 fn shown(path: &Path) -> String {

@@ -2,6 +2,8 @@
 //! (`file:line:col`, source line, caret) is separate, through miette, so the
 //! stages never format text for a terminal.
 
+pub mod out;
+
 use crate::source::{Span, floor_char_boundary, line_col};
 use std::fmt;
 
@@ -19,6 +21,10 @@ pub enum Phase {
     /// Not an error in anything: a check found files to change
     /// (`arm fmt --check`): exit 1.
     Differs,
+    /// Standard output was closed by its reader (`arm run … | head`): the
+    /// program ends quietly with the status a shell shows for `cat` there,
+    /// 141 (128 + SIGPIPE), and no message.
+    Closed,
 }
 
 impl Phase {
@@ -29,6 +35,7 @@ impl Phase {
             Phase::Runtime => 70,
             Phase::Io => 74,
             Phase::Differs => 1,
+            Phase::Closed => 141,
         }
     }
 }

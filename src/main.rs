@@ -9,7 +9,6 @@ use armscript::explain;
 use armscript::runtime;
 use armscript::runtime::SetValue;
 use clap::{Parser, Subcommand};
-use std::io::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -275,11 +274,11 @@ fn main() -> ExitCode {
         Cmd::Zero { link } => cli::zero(&link.port()),
         Cmd::Where { link, profile } => cli::where_is(&link.port(), profile.as_deref()),
     };
+    let done = done.and_then(|text| armscript::diag::out::print(&text, "the output"));
     match done {
-        Ok(text) => {
-            let _ = std::io::stdout().write_all(text.as_bytes());
-            ExitCode::SUCCESS
-        }
+        Ok(()) => ExitCode::SUCCESS,
+        // The reader went away: end quietly, as `cat` does.
+        Err(e) if armscript::diag::out::is_closed(&e) => ExitCode::from(e.phase.exit_code() as u8),
         Err(e) => {
             eprint!("{}", cli::render(&e));
             ExitCode::from(e.phase.exit_code() as u8)

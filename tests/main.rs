@@ -17,6 +17,7 @@ mod grasp;
 mod grasp_rhai;
 mod guarded;
 mod lsp;
+mod output;
 mod paper;
 mod plot;
 mod properties;

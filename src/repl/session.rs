@@ -197,6 +197,8 @@ pub struct Session {
     run_args: String,
     sensors: Option<Sensors>,
     status: i32,
+    /// The output could not be written (`status` says how).
+    output_failed: bool,
 }
 
 fn split_word(t: &str) -> (&str, &str) {
@@ -268,6 +270,7 @@ impl Session {
             run_args: s.run_args,
             sensors,
             status: 0,
+            output_failed: false,
         }
     }
 
@@ -311,8 +314,19 @@ impl Session {
     }
 
     pub fn write(&mut self, text: &str) {
-        let _ = self.out.write_all(text.as_bytes());
-        let _ = self.out.flush();
+        let written = self.out.write_all(text.as_bytes()).and_then(|()| self.out.flush());
+        if let Err(e) = written
+            && !self.output_failed
+        {
+            // Nothing more can be shown: the session ends after this input,
+            // quietly if the reader went away, else with A020 on stderr.
+            self.output_failed = true;
+            let e = crate::diag::out::error(&e, "the session's output");
+            if !crate::diag::out::is_closed(&e) {
+                eprint!("{}", diag::render(&e, "", ""));
+            }
+            self.status = e.phase.exit_code();
+        }
     }
 
     fn fail(&mut self, e: &Error, name: &str, text: &str) {
@@ -328,8 +342,14 @@ impl Session {
         self.fail(&e, "input", "");
     }
 
-    /// Handle one complete input: a statement or block, a REPL word, or a `:command`.
+    /// Handle one complete input: a statement or block, a REPL word, or a
+    /// `:command`. The session ends once its output cannot be written.
     pub fn handle(&mut self, input: &str) -> Flow {
+        let flow = self.handle_input(input);
+        if self.output_failed { Flow::Quit } else { flow }
+    }
+
+    fn handle_input(&mut self, input: &str) -> Flow {
         let text = input.trim_end();
         let t = text.trim_start();
         if t.is_empty() {

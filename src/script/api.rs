@@ -33,6 +33,9 @@ pub(super) struct Ctx {
     pub source: Rc<str>,
     /// When this entry's compute time runs out.
     pub deadline: Option<Instant>,
+    /// A `print` or `debug` could not be written (its error is `failed`):
+    /// the next progress check ends the Rhai code.
+    pub output_failed: bool,
 }
 
 /// The token of an entry that ran out of time.
@@ -167,6 +170,11 @@ pub(super) fn watch(engine: &mut rhai::Engine, ctx: &Shared, cancel: &Arc<Atomic
         if cancel.load(Ordering::Relaxed) {
             return Some(Dynamic::from(CANCELLED));
         }
+        if let Ok(c) = c.try_borrow()
+            && c.output_failed
+        {
+            return c.failed.as_ref().map(|f| Dynamic::from(f.message.clone()));
+        }
         if ops % 256 == 0
             && let Ok(c) = c.try_borrow()
             && c.deadline.is_some_and(|d| Instant::now() > d)
@@ -248,7 +256,8 @@ pub(super) fn register(engine: &mut rhai::Engine, ctx: &Shared) {
     engine.on_print(move |s| {
         let exec = c.borrow().exec.clone();
         if let Some(e) = exec {
-            let _ = writeln!(e.out.borrow_mut(), "{s}");
+            let written = writeln!(e.out.borrow_mut(), "{s}");
+            printed(&c, written);
         }
     });
     let c = ctx.clone();
@@ -257,7 +266,20 @@ pub(super) fn register(engine: &mut rhai::Engine, ctx: &Shared) {
     engine.on_debug(move |s, _, _| {
         let exec = c.borrow().exec.clone();
         if let Some(e) = exec {
-            let _ = writeln!(e.out.borrow_mut(), "[debug] {s}");
+            let written = writeln!(e.out.borrow_mut(), "[debug] {s}");
+            printed(&c, written);
         }
     });
+}
+
+/// After Rhai's `print` or `debug`: a failed write ends the Rhai code at its
+/// next progress check (the callbacks cannot raise an error themselves).
+fn printed(ctx: &Shared, written: std::io::Result<()>) {
+    if let Err(e) = written {
+        let mut c = ctx.borrow_mut();
+        if !c.output_failed {
+            c.output_failed = true;
+            c.failed = Some(crate::diag::out::error(&e, "Rhai's print"));
+        }
+    }
 }

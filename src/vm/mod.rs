@@ -323,9 +323,9 @@ impl<'p> Vm<'p> {
                             pc,
                             Code::Io,
                             format!("cannot print: {e}"),
-                            "standard output is closed: run without closing it (`arm run … | head` closes it early)",
+                            "standard output could not be written (a full disk or device?)",
                         );
-                        er.phase = Phase::Io;
+                        er.phase = crate::diag::out::error(&e, "print").phase;
                         er
                     })?;
                 }

@@ -1,0 +1,114 @@
+//! Standard output that cannot be written (docs/errors.md, A020): a closed
+//! pipe (its reader gone, as with `arm run … | head -2`) ends the program
+//! quietly with status 141, as `cat` ends; any other failure (`/dev/full`)
+//! is A020, exit 74. Never a panic (exit 101).
+
+use assert_cmd::Command;
+use std::path::PathBuf;
+use std::process::Stdio;
+
+fn arm() -> Command {
+    Command::cargo_bin("arm").expect("the arm binary is built")
+}
+
+fn temp(name: &str, text: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("armscript-output-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let p = dir.join(name);
+    std::fs::write(&p, text).expect("write temp file");
+    p
+}
+
+/// A pipe whose reading end is already closed: every write to it fails
+/// with EPIPE, with no race against the child.
+fn closed_pipe() -> Stdio {
+    let (reader, writer) = std::io::pipe().expect("a pipe");
+    drop(reader);
+    Stdio::from(writer)
+}
+
+fn full() -> Stdio {
+    Stdio::from(std::fs::File::create("/dev/full").expect("/dev/full exists on Linux"))
+}
+
+/// Exit code and stderr of `arm ARGS` with standard output on `out`.
+fn run(args: &[&str], out: Stdio, stdin: Option<&str>) -> (i32, String) {
+    let mut cmd = std::process::Command::new(assert_cmd::cargo::cargo_bin("arm"));
+    cmd.args(args).stdout(out).stderr(Stdio::piped());
+    cmd.stdin(if stdin.is_some() { Stdio::piped() } else { Stdio::null() });
+    let mut child = cmd.spawn().expect("spawns");
+    if let Some(text) = stdin {
+        use std::io::Write as _;
+        let mut i = child.stdin.take().expect("stdin");
+        // The REPL may end before reading all of it.
+        let _ = i.write_all(text.as_bytes());
+    }
+    let o = child.wait_with_output().expect("runs");
+    (
+        o.status.code().expect("an exit code, not a signal"),
+        // Enough to read, not the whole of a failure's output.
+        String::from_utf8_lossy(&o.stderr[..o.stderr.len().min(2000)]).into_owned(),
+    )
+}
+
+const PRINTS: &str = "let i = 0\nwhile i < 100000 {\n    print \"line\", i\n    i = i + 1\n}\n";
+const RHAI_PRINTS: &str = "rhai {\n    for i in 0..100000 { print(`line ${i}`); }\n}\n";
+
+#[test]
+fn a_closed_pipe_ends_each_command_quietly() {
+    let script = temp("prints.arm", PRINTS);
+    let rhai = temp("rhai_prints.arm", RHAI_PRINTS);
+    let fig7 = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts/figure7.arm");
+    let s = script.to_str().unwrap();
+    for args in [
+        vec!["run", s],
+        vec!["run", rhai.to_str().unwrap()],
+        vec!["run", "--json", fig7.to_str().unwrap()],
+        vec!["run", "--trace", "-", fig7.to_str().unwrap()],
+        vec!["compile", s],
+        vec!["explain"],
+        vec!["explain", "A020"],
+        vec!["plot", "-o", "-", s],
+    ] {
+        let (code, err) = run(&args, closed_pipe(), None);
+        assert_eq!(code, 141, "arm {args:?}: {err}");
+        assert_eq!(err, "", "arm {args:?} says nothing");
+    }
+}
+
+#[test]
+fn a_closed_pipe_ends_the_repl_quietly() {
+    let (code, err) = run(&["repl"], closed_pipe(), Some("print 1\nprint 2\nturn 10\n"));
+    assert_eq!(code, 141, "{err}");
+    assert_eq!(err, "");
+}
+
+#[test]
+fn a_full_device_is_a020_exit_74() {
+    let script = temp("prints_full.arm", PRINTS);
+    let rhai = temp("rhai_prints_full.arm", RHAI_PRINTS);
+    let fig7 = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts/figure7.arm");
+    let s = script.to_str().unwrap();
+    for args in [
+        vec!["run", s],
+        vec!["run", rhai.to_str().unwrap()],
+        vec!["run", "--trace", "-", fig7.to_str().unwrap()],
+        vec!["compile", s],
+        vec!["explain"],
+        vec!["explain", "A020"],
+        vec!["plot", "-o", "-", s],
+    ] {
+        let (code, err) = run(&args, full(), None);
+        assert_eq!(code, 74, "arm {args:?}: {err}");
+        assert!(err.contains("error[A020]"), "arm {args:?}: {err}");
+        assert!(err.contains("No space left on device"), "arm {args:?}: {err}");
+    }
+    let (code, err) = run(&["repl"], full(), Some("print 1\n"));
+    assert_eq!(code, 74, "{err}");
+    assert!(err.contains("error[A020]"), "{err}");
+}
+
+#[test]
+fn output_that_fits_is_unchanged() {
+    arm().args(["explain", "A020"]).assert().code(0);
+}
