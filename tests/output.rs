@@ -35,7 +35,11 @@ fn full() -> Stdio {
 fn run(args: &[&str], out: Stdio, stdin: Option<&str>) -> (i32, String) {
     let mut cmd = std::process::Command::new(assert_cmd::cargo::cargo_bin("arm"));
     cmd.args(args).stdout(out).stderr(Stdio::piped());
-    cmd.stdin(if stdin.is_some() { Stdio::piped() } else { Stdio::null() });
+    cmd.stdin(if stdin.is_some() {
+        Stdio::piped()
+    } else {
+        Stdio::null()
+    });
     let mut child = cmd.spawn().expect("spawns");
     if let Some(text) = stdin {
         use std::io::Write as _;
@@ -78,7 +82,11 @@ fn a_closed_pipe_ends_each_command_quietly() {
 
 #[test]
 fn a_closed_pipe_ends_the_repl_quietly() {
-    let (code, err) = run(&["repl"], closed_pipe(), Some("print 1\nprint 2\nturn 10\n"));
+    let (code, err) = run(
+        &["repl"],
+        closed_pipe(),
+        Some("print 1\nprint 2\nturn 10\n"),
+    );
     assert_eq!(code, 141, "{err}");
     assert_eq!(err, "");
 }
@@ -101,7 +109,10 @@ fn a_full_device_is_a020_exit_74() {
         let (code, err) = run(&args, full(), None);
         assert_eq!(code, 74, "arm {args:?}: {err}");
         assert!(err.contains("error[A020]"), "arm {args:?}: {err}");
-        assert!(err.contains("No space left on device"), "arm {args:?}: {err}");
+        assert!(
+            err.contains("No space left on device"),
+            "arm {args:?}: {err}"
+        );
     }
     let (code, err) = run(&["repl"], full(), Some("print 1\n"));
     assert_eq!(code, 74, "{err}");

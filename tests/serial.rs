@@ -700,3 +700,175 @@ fn lost_and_garbled_lines_with_commands_queued_are_recovered() {
         }
     }
 }
+
+/// Run `f` in a thread; its value, or a failure if it takes longer than `limit`
+/// (a hang must fail the test, not stall the suite).
+fn within<T: Send + 'static>(limit: Duration, f: impl FnOnce() -> T + Send + 'static) -> T {
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(f());
+    });
+    rx.recv_timeout(limit)
+        .unwrap_or_else(|_| panic!("did not finish within {limit:?}"))
+}
+
+#[test]
+fn a_board_that_answers_busy_for_ever_is_a_fault_and_the_pose_unknown() {
+    for version in [2, 1] {
+        let faults = Faults {
+            stall_in: Some(2),
+            ..Faults::default()
+        };
+        // The second command: 1000 waist steps at speed 10, 1 s; it stalls
+        // half-way and the board answers BUSY for ever.
+        let emu = Emu::start(&format!("stall{version}"), world, opts(1.0, faults));
+        let cancel = Arc::new(AtomicBool::new(false));
+        let sopts = SerialOptions {
+            version,
+            ..SerialOptions::default()
+        };
+        let (serial, _) = host_v(&emu, cancel.clone(), sopts);
+        let t = Instant::now();
+        let (code, message, note) = within(Duration::from_secs(20), move || {
+            let got = on_board(
+                serial,
+                "joints waist=2\njoints waist=42\njoints waist=0\n",
+                cancel,
+            );
+            let e = got.error.expect("a stalled board must fail the run");
+            (e.phase.exit_code(), e.message, e.note)
+        });
+        assert_eq!(code, 74, "v{version}: {message}");
+        assert!(
+            message.contains("made no progress"),
+            "v{version}: {message}"
+        );
+        // 1 s + 2 × 1 s without progress, after the half second it moved.
+        assert!(
+            t.elapsed() < Duration::from_secs(6),
+            "v{version}: {:?}",
+            t.elapsed()
+        );
+        let note = note.unwrap_or_default();
+        assert!(
+            note.contains("unknown since step command 2"),
+            "v{version}: {note}"
+        );
+        assert!(
+            !note.contains("stopped at"),
+            "v{version}: no guessed pose: {note}"
+        );
+        emu.finish();
+    }
+}
+
+#[test]
+fn a_malformed_hello_is_reported_as_such() {
+    let faults = Faults {
+        bad_hello: true,
+        ..Faults::default()
+    };
+    let emu = Emu::start("badhello", world, opts(0.0, faults));
+    let o = SerialOptions {
+        handshake: Duration::from_millis(600),
+        ..SerialOptions::default()
+    };
+    let err = Serial::open(emu.port(), o, Arc::new(AtomicBool::new(false)))
+        .err()
+        .expect("no usable HELLO");
+    let m = err.to_string();
+    assert!(m.contains("not with a HELLO armscript can read"), "{m}");
+    assert!(m.contains("HELLO 2 boot=?"), "the line is quoted: {m}");
+    assert!(!m.contains("no board answered"), "{m}");
+    emu.finish();
+}
+
+#[test]
+fn commands_beyond_the_boards_max_steps_are_split() {
+    let script = "home\njoints waist=30 shoulder=60\nmove x=220 z=80\nhmove dx=5 count=3\n\
+                  grip max=1800 until touch_both\nreport g=pose.grip\nhome\n";
+    let sim = on_sim(script, rig);
+    assert!(sim.error.is_none(), "{:?}", sim.error);
+    for version in [2, 1] {
+        let mut o = opts(0.0, Faults::default());
+        o.caps.max_steps = 100;
+        let emu = Emu::start(&format!("split{version}"), rig, o);
+        let cancel = Arc::new(AtomicBool::new(false));
+        let sopts = SerialOptions {
+            version,
+            ..SerialOptions::default()
+        };
+        let (serial, _) = host_v(&emu, cancel.clone(), sopts);
+        let got = on_board(serial, script, cancel);
+        assert!(got.error.is_none(), "v{version}: {:?}", got.error);
+        assert!(
+            got.trace.len() > sim.trace.len(),
+            "v{version}: split into more commands"
+        );
+        assert!(
+            got.trace
+                .iter()
+                .all(|r| r.steps.iter().all(|s| s.abs() <= 100))
+        );
+        assert_eq!(got.report, sim.report, "v{version}");
+        assert_eq!(sum(&got), sum(&sim), "v{version}: the same steps in all");
+        let (_, physical) = emu.finish();
+        assert_eq!(physical, sum(&sim), "v{version}");
+    }
+}
+
+#[test]
+fn the_emulator_does_not_wait_for_a_host_that_never_reads() {
+    use armscript::machine::protocol::{Command, Request, next_seq};
+    let emu = Emu::start("noreader", world, opts(0.0, Faults::default()));
+    let mut port = serialport::new(emu.port(), 115_200)
+        .timeout(Duration::from_secs(5))
+        .open()
+        .unwrap();
+    // A HELLO and thousands of SENSEs, never reading a reply: far more than
+    // a pty holds.
+    let mut text = String::new();
+    let mut seq = 1;
+    text.push_str(
+        &Request {
+            seq,
+            cmd: Command::Hello { version: 1 },
+        }
+        .line(),
+    );
+    for _ in 0..4000 {
+        seq = next_seq(seq);
+        text.push_str(
+            &Request {
+                seq,
+                cmd: Command::Sense,
+            }
+            .line(),
+        );
+    }
+    std::io::Write::write_all(&mut port, text.as_bytes()).unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let (stats, _) = within(Duration::from_secs(3), move || emu.finish());
+    assert!(
+        stats.dropped > 0,
+        "replies were dropped, not waited on: {stats:?}"
+    );
+    drop(port);
+}
+
+#[test]
+fn a_second_emulator_refuses_a_link_in_use() {
+    let emu = Emu::start("inuse", world, opts(0.0, Faults::default()));
+    let sim = Sim::new(Arm::new(Profile::rm101()), world());
+    let board = Board::new(Box::new(sim), opts(0.0, Faults::default()));
+    let stop = AtomicBool::new(false);
+    let err = board::emulate(&emu.path, board, &stop, |_| panic!("it must not serve"))
+        .err()
+        .expect("the link is in use");
+    assert_eq!(err.kind(), std::io::ErrorKind::AddrInUse, "{err}");
+    assert!(err.to_string().contains("in use"), "{err}");
+    // The first one's link is untouched and still serves.
+    let (s, _) = host(&emu, Arc::new(AtomicBool::new(false)));
+    drop(s);
+    emu.finish();
+}

@@ -10,10 +10,18 @@ use std::io::{self, Write};
 /// The error for a failed write of `what` ("the trace", "the plot", …).
 pub fn error(e: &io::Error, what: &str) -> Error {
     if e.kind() == io::ErrorKind::BrokenPipe {
-        Error::new(Phase::Closed, Code::Io, format!("standard output closed while writing {what}"))
+        Error::new(
+            Phase::Closed,
+            Code::Io,
+            format!("standard output closed while writing {what}"),
+        )
     } else {
-        Error::new(Phase::Io, Code::Io, format!("cannot write {what} to standard output: {e}"))
-            .help("standard output could not be written (a full disk or device?)")
+        Error::new(
+            Phase::Io,
+            Code::Io,
+            format!("cannot write {what} to standard output: {e}"),
+        )
+        .help("standard output could not be written (a full disk or device?)")
     }
 }
 

@@ -36,10 +36,15 @@ pub struct Faults {
     pub garble_from: Option<u64>,
     /// Speak only protocol versions up to this one (`protocol=1`: an old board).
     pub protocol: Option<u32>,
+    /// Stop the motors half-way through this executed command but go on
+    /// answering BUSY (with the count no longer rising) for ever.
+    pub stall_in: Option<u64>,
+    /// Answer HELLO with a well-framed line that is not a readable HELLO.
+    pub bad_hello: bool,
 }
 
 impl Faults {
-    /// `corrupt-reply=3,drop-reply=5,corrupt-command=2,reset-in=4,hang-in=6,garble-from=9`
+    /// `corrupt-reply=3,drop-reply=5,corrupt-command=2,reset-in=4,hang-in=6,garble-from=9,stall-in=2,bad-hello=1`
     /// (keys may repeat).
     pub fn parse(spec: &str) -> Result<Faults, String> {
         let mut f = Faults::default();
@@ -60,11 +65,13 @@ impl Faults {
                 "reset-in" => f.reset_in = Some(n),
                 "hang-in" => f.hang_in = Some(n),
                 "garble-from" => f.garble_from = Some(n),
+                "stall-in" => f.stall_in = Some(n),
+                "bad-hello" => f.bad_hello = true,
                 "protocol" if n <= protocol::VERSION as u64 => f.protocol = Some(n as u32),
                 other => {
                     return Err(format!(
                         "unknown fault `{other}` (known: corrupt-reply, drop-reply, \
-                         corrupt-command, reset-in, hang-in, garble-from, protocol=1)"
+                         corrupt-command, reset-in, hang-in, garble-from, stall-in, bad-hello=1, protocol=1)"
                     ));
                 }
             }
@@ -124,6 +131,8 @@ pub struct Stats {
     pub most_held: usize,
     /// When the `hang-in` fault struck.
     pub hung_at: Option<Instant>,
+    /// Reply lines dropped because the host was not reading them.
+    pub dropped: u64,
 }
 
 struct Session {
@@ -187,12 +196,15 @@ struct Motion {
     made: Steps,
     /// Inject this fault at tick `n / 2`.
     fault: Option<Fault>,
+    /// The `stall-in` fault struck: no more ticks, BUSY for ever.
+    stalled: bool,
 }
 
 #[derive(Debug, Clone, Copy)]
 enum Fault {
     Reset,
     Hang,
+    Stall,
 }
 
 /// The board: protocol state and the machine it drives.
@@ -397,6 +409,11 @@ impl Board {
                 caps,
                 pos: self.pos,
             };
+            if self.opts.faults.bad_hello {
+                // Well framed, but not a HELLO anyone can read.
+                let body = format!("{} HELLO {version} boot=?", req.seq);
+                return self.transmit(protocol::frame(&body));
+            }
             self.finish(req.seq, hello, 0);
             return;
         }
@@ -498,7 +515,8 @@ impl Board {
         match self.fault_now() {
             Some(Fault::Reset) => return self.reset(),
             Some(Fault::Hang) => return self.hang(),
-            None => {}
+            // Only a motion can stall.
+            Some(Fault::Stall) | None => {}
         }
         let reply = match cmd {
             Command::Stop => {
@@ -618,6 +636,9 @@ impl Board {
         if f.hang_in == Some(self.commands) {
             return Some(Fault::Hang);
         }
+        if f.stall_in == Some(self.commands) {
+            return Some(Fault::Stall);
+        }
         None
     }
 
@@ -663,6 +684,7 @@ impl Board {
             last_beat: now,
             made: [0; 6],
             fault,
+            stalled: false,
         });
         // The condition is looked at before the first step too.
         if self.condition_holds() {
@@ -704,10 +726,14 @@ impl Board {
             if m.t == m.n / 2
                 && let Some(f) = m.fault.take()
             {
-                return match f {
-                    Fault::Reset => self.reset(),
-                    Fault::Hang => self.hang(),
-                };
+                match f {
+                    Fault::Reset => return self.reset(),
+                    Fault::Hang => return self.hang(),
+                    Fault::Stall => m.stalled = true,
+                }
+            }
+            if m.stalled {
+                break;
             }
             m.t += 1;
             let (a, b) = (
@@ -897,11 +923,15 @@ pub use pty::{Link, emulate, serve};
 mod pty {
     use super::Board;
     use serialport::{SerialPort, TTYPort};
+    use std::collections::VecDeque;
     use std::io::{self, Read, Write};
     use std::os::unix::io::AsRawFd;
     use std::path::{Path, PathBuf};
     use std::sync::atomic::{AtomicBool, Ordering};
     use std::time::{Duration, Instant};
+
+    /// Bytes of replies the emulator holds for a host that is not reading.
+    const OUTBOX: usize = 16 * 1024;
 
     /// A pseudo-terminal pair with a symlink at `path` to the side the host opens.
     pub struct Link {
@@ -910,10 +940,40 @@ mod pty {
         slave: TTYPort,
         path: PathBuf,
         target: String,
+        /// `PATH.lock`, locked (flock) while this emulator serves the link,
+        /// so a second `arm board --link PATH` refuses it.
+        lock: (PathBuf, std::fs::File),
+    }
+
+    /// Lock `PATH.lock` for this process's life, or say who holds it.
+    fn lock_link(path: &Path) -> io::Result<(PathBuf, std::fs::File)> {
+        use std::os::unix::io::AsRawFd as _;
+        let mut name = path.as_os_str().to_owned();
+        name.push(".lock");
+        let lock = PathBuf::from(name);
+        let f = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&lock)?;
+        // SAFETY: flock on an open descriptor; it does not block (LOCK_NB).
+        if unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
+            return Err(io::Error::new(
+                io::ErrorKind::AddrInUse,
+                format!(
+                    "the link is in use: another `arm board` serves {} (it holds {}); \
+                     stop it, or choose another --link",
+                    path.display(),
+                    lock.display()
+                ),
+            ));
+        }
+        Ok((lock, f))
     }
 
     impl Link {
         pub fn create(path: &Path) -> io::Result<Link> {
+            let lock = lock_link(path)?;
             let (master, slave) = TTYPort::pair().map_err(io::Error::other)?;
             let target = slave
                 .name()
@@ -934,6 +994,7 @@ mod pty {
                 slave,
                 path: path.to_path_buf(),
                 target,
+                lock,
             })
         }
 
@@ -962,6 +1023,8 @@ mod pty {
             if std::fs::read_link(&self.path).is_ok_and(|t| t == Path::new(&self.target)) {
                 let _ = std::fs::remove_file(&self.path);
             }
+            // Still locked by us: the next emulator creates it afresh.
+            let _ = std::fs::remove_file(&self.lock.0);
         }
     }
 
@@ -983,10 +1046,16 @@ mod pty {
     pub fn serve(link: &mut Link, board: &mut Board, stop: &AtomicBool) -> io::Result<()> {
         let mut buf = [0u8; 256];
         let mut last_clear = Instant::now();
+        // Lines not yet taken by the host; written without waiting, so a
+        // host that writes but never reads cannot stop the motors.
+        let mut outbox: VecDeque<u8> = VecDeque::new();
         link.clear_exclusive();
         while !stop.load(Ordering::Relaxed) {
             let now = Instant::now();
-            let wait = board.next_wake(now).max(Duration::from_millis(1));
+            let mut wait = board.next_wake(now).max(Duration::from_millis(1));
+            if !outbox.is_empty() {
+                wait = wait.min(Duration::from_millis(5));
+            }
             link.master.set_timeout(wait).map_err(io::Error::other)?;
             match link.master.read(&mut buf) {
                 Ok(n) => board.input(&buf[..n], Instant::now()),
@@ -997,10 +1066,21 @@ mod pty {
             }
             board.poll(Instant::now());
             for line in board.take_output() {
-                // A host that went away leaves the output queue full: drop lines
-                // rather than block the motors.
-                link.master.set_timeout(Duration::from_millis(50)).ok();
-                let _ = link.master.write_all(line.as_bytes());
+                // A host that does not read leaves the outbox full: whole
+                // lines are dropped (a lost line is recovered by the
+                // protocol's resend) rather than the motors blocked.
+                if outbox.len() + line.len() > OUTBOX {
+                    board.stats.dropped += 1;
+                } else {
+                    outbox.extend(line.as_bytes());
+                }
+            }
+            if !outbox.is_empty() {
+                link.master.set_timeout(Duration::ZERO).ok();
+                let (front, _) = outbox.as_slices();
+                if let Ok(n) = link.master.write(front) {
+                    outbox.drain(..n);
+                }
             }
             if last_clear.elapsed() >= Duration::from_millis(100) {
                 link.clear_exclusive();

@@ -101,6 +101,29 @@ pub trait Machine {
     fn held(&mut self) -> Option<String> {
         None
     }
+    /// The largest |count| of one motor in one command (a board's
+    /// `max_steps`); the host splits longer commands ([`split`]).
+    fn max_steps(&self) -> Option<u64> {
+        None
+    }
+}
+
+/// A step command's steps cut into the fewest parts within `max` a motor,
+/// each part the next stretch of the one command's interpolation, so the
+/// motors follow the same path (`interpolate` over the parts).
+pub fn split(steps: &Steps, max: u64) -> Vec<Steps> {
+    let n = ticks(steps);
+    let max = max.max(1);
+    if n <= max {
+        return vec![*steps];
+    }
+    let k = n.div_ceil(max);
+    (1..=k)
+        .map(|j| {
+            let (a, b) = (interpolate(steps, j - 1, k), interpolate(steps, j, k));
+            std::array::from_fn(|i| b[i] - a[i])
+        })
+        .collect()
 }
 
 /// Motor positions along a step command, one motor step at a time: after tick
@@ -131,6 +154,32 @@ pub fn interpolate(steps: &Steps, tick: u64, ticks: u64) -> Steps {
 /// Ticks of a step command: the largest motor count.
 pub fn ticks(steps: &Steps) -> u64 {
     steps.iter().map(|s| s.unsigned_abs()).max().unwrap_or(0)
+}
+
+#[cfg(test)]
+mod split_tests {
+    use super::*;
+
+    #[test]
+    fn split_parts_fit_and_add_up() {
+        for (steps, max) in [
+            ([70_000, -3, 0, 12, 0, -65_535], 32_767u64),
+            ([5, 5, 5, 5, 5, 5], 2),
+            ([100, 0, 0, 0, 0, 0], 100),
+            ([-7, 3, 0, 0, 0, 1], 1),
+        ] {
+            let parts = split(&steps, max);
+            assert_eq!(parts.len() as u64, ticks(&steps).div_ceil(max).max(1));
+            let mut sum = [0i64; 6];
+            for p in &parts {
+                assert!(ticks(p) <= max, "{p:?} within {max}");
+                for i in 0..6 {
+                    sum[i] += p[i];
+                }
+            }
+            assert_eq!(sum, steps);
+        }
+    }
 }
 
 #[cfg(test)]

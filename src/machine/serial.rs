@@ -104,6 +104,32 @@ fn first_seq() -> Seq {
     (n % 60_000 + 1) as Seq
 }
 
+/// A running motion's progress: when its BUSY count last rose.
+#[derive(Clone)]
+struct Progress {
+    since: Instant,
+    done: u64,
+    bound: Duration,
+}
+
+impl Progress {
+    fn new(bound: Duration) -> Progress {
+        Progress {
+            since: Instant::now(),
+            done: 0,
+            bound,
+        }
+    }
+    fn busy(&mut self, done: u64) {
+        if done > self.done {
+            (self.done, self.since) = (done, Instant::now());
+        }
+    }
+    fn stalled(&self) -> bool {
+        self.since.elapsed() > self.bound
+    }
+}
+
 /// A line heard from the board.
 enum Heard {
     Reply(Response),
@@ -156,7 +182,20 @@ impl Serial {
         let start = Instant::now();
         self.write(&line)?;
         let mut sent = Instant::now();
+        // The last line heard that was not a usable answer, and why.
+        let mut unusable: Option<String> = None;
         loop {
+            if start.elapsed() >= self.opts.handshake
+                && let Some(why) = unusable.take()
+            {
+                return Err(self.fail(format!(
+                    "the board on {} answered, but not with a HELLO armscript can read within \
+                     {:.1} s: the last line heard was {why} (is it running the armscript \
+                     firmware, protocol 1 or 2?)",
+                    self.name,
+                    self.opts.handshake.as_secs_f64(),
+                )));
+            }
             if start.elapsed() >= self.opts.handshake {
                 return Err(self.fail(format!(
                     "no board answered on {} within {:.1} s (is it running the armscript \
@@ -236,8 +275,20 @@ impl Serial {
                     self.write(&line)?;
                     sent = Instant::now();
                 }
-                // Stale lines from before, or noise while it boots.
-                _ => {}
+                // Stale lines from before, or noise while it boots: noted,
+                // in case nothing better comes.
+                Err(e) => {
+                    let text = String::from_utf8_lossy(&raw);
+                    let text: String = text.trim_end().chars().take(80).collect();
+                    unusable = Some(format!("{e}: `{}`", text.escape_default()));
+                }
+                Ok(r) => {
+                    unusable = Some(format!(
+                        "`{}`, not the answer to `{}`",
+                        shown(&r.line()),
+                        shown(&line)
+                    ));
+                }
             }
         }
     }
@@ -430,6 +481,9 @@ impl Serial {
             return Err(MachineError::Io(why.clone()));
         }
         let moving = cmd.motion().is_some();
+        let mut watch = cmd
+            .motion()
+            .map(|(steps, _, speed)| Progress::new(self.stall_bound(&steps, speed)));
         let seq = next_seq(self.seq);
         self.seq = seq;
         self.stats.commands += 1;
@@ -453,6 +507,13 @@ impl Serial {
                 self.write(&line)?;
                 stop = Some(s);
                 (sent, heard) = (1, Instant::now());
+            }
+            if stop.is_none()
+                && let Some(w) = &watch
+                && w.stalled()
+            {
+                let line = line.clone();
+                return Err(self.stalled(&line, w));
             }
             let Some(raw) = self.poll_line(Duration::from_millis(20))? else {
                 if heard.elapsed() >= silence {
@@ -480,7 +541,11 @@ impl Serial {
                     }
                     match reply {
                         _ if !ours => {} // stale: an answer to an earlier send
-                        Reply::Busy { .. } => {}
+                        Reply::Busy { done, .. } => {
+                            if let Some(w) = &mut watch {
+                                w.busy(done);
+                            }
+                        }
                         Reply::Stopped { pos } if Some(s) == stop => {
                             return Ok(Answer::Stopped { done, pos });
                         }
@@ -498,6 +563,29 @@ impl Serial {
                 heard = Instant::now();
             }
         }
+    }
+
+    /// How long a motion may go without progress (its BUSY count not
+    /// rising, no end): twice the time its ticks take at its speed, and a
+    /// second more for the line and the heartbeat.
+    fn stall_bound(&self, steps: &Steps, speed: u32) -> Duration {
+        let rate = speed.max(1) as f64 * self.caps.rate.max(1) as f64;
+        let t = super::ticks(steps) as f64 / rate;
+        Duration::from_secs_f64(1.0 + 2.0 * t.min(86_400.0))
+    }
+
+    /// A board that answers (BUSY) but whose motion does not progress: a
+    /// fault. Its counters are no longer trusted in this session.
+    fn stalled(&mut self, line: &str, w: &Progress) -> MachineError {
+        self.offset = None;
+        self.fail(format!(
+            "the board on {} made no progress on `{}` for {:.1} s (its BUSY count stayed at {}): \
+             it answers but its motors do not move, so the arm's position is unknown",
+            self.name,
+            shown(line),
+            w.since.elapsed().as_secs_f64(),
+            w.done
+        ))
     }
 
     fn unexpected(&mut self, what: &str, r: &Reply) -> MachineError {
@@ -601,6 +689,8 @@ impl Serial {
             return Err(MachineError::Io(why.clone()));
         }
         struct Pend {
+            /// Set once it is the first unanswered motion: its progress.
+            watch: Option<Progress>,
             seq: Seq,
             /// The command's index in `cmds`; `None` for STOP.
             idx: Option<usize>,
@@ -651,6 +741,7 @@ impl Serial {
                 let line = Request { seq, cmd }.line();
                 self.write(&line)?;
                 pending.push_back(Pend {
+                    watch: None,
                     seq,
                     idx: Some(next),
                     line,
@@ -707,12 +798,26 @@ impl Serial {
                 .line();
                 self.write(&line)?;
                 pending.push_back(Pend {
+                    watch: None,
                     seq,
                     idx: None,
                     line,
                     reply: None,
                 });
                 (sent, heard) = (1, Instant::now());
+            }
+            // The motion running now (the first unanswered) must progress.
+            if !stop_sent
+                && let Some(p) = pending.iter_mut().find(|p| p.reply.is_none())
+                && let Some(i) = p.idx
+            {
+                let c = &cmds[i];
+                let bound = self.stall_bound(&c.steps, c.speed);
+                let w = p.watch.get_or_insert_with(|| Progress::new(bound));
+                if w.stalled() {
+                    let (line, w) = (p.line.clone(), w.clone());
+                    return Err(self.stalled(&line, &w));
+                }
             }
             let Some(raw) = self.poll_line(Duration::from_millis(20))? else {
                 if heard.elapsed() >= silence {
@@ -744,8 +849,11 @@ impl Serial {
                             heard = Instant::now();
                             sent = 1;
                             match reply {
-                                Reply::Busy { .. } => {
+                                Reply::Busy { done, .. } => {
                                     bad = 0;
+                                    if let Some(w) = &mut pending[i].watch {
+                                        w.busy(done);
+                                    }
                                     None
                                 }
                                 // A line before it was lost: send again up to
@@ -931,6 +1039,10 @@ impl Machine for Serial {
             Answer::Reply(r) => Err(self.unexpected("STOP", &r)),
             Answer::Stopped { .. } => Ok(()),
         }
+    }
+
+    fn max_steps(&self) -> Option<u64> {
+        Some(self.caps.max_steps.max(1) as u64)
     }
 
     fn held(&mut self) -> Option<String> {

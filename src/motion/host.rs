@@ -44,6 +44,10 @@ pub struct Host {
     pub last_sensors: Option<Sensors>,
     /// The last ranging.
     pub last_range: Option<Ranging>,
+    /// The step command (counted from 1, as `commands`) during which the
+    /// link failed: how far it moved is not known, so from it on the pose is
+    /// unknown; `counters` stay where the last answered command left them.
+    pub unknown_since: Option<u64>,
 }
 
 impl Host {
@@ -62,6 +66,7 @@ impl Host {
             commands: 0,
             last_sensors: None,
             last_range: None,
+            unknown_since: None,
         }
     }
 
@@ -120,12 +125,26 @@ impl Host {
     }
 
     /// Send one step command; the counters follow what the machine made.
+    /// A command longer than the machine's `max_steps` goes in parts
+    /// ([`crate::machine::split`]) until one's condition fires.
     pub fn send(&mut self, steps: Steps, until: Option<&Cond>) -> Result<StepResult, MotionError> {
-        self.check_cancel()?;
-        let cmd = self.command(steps, until);
-        let result = self.machine.step(&cmd);
-        self.account(&cmd, &result);
-        Ok(result?)
+        let parts = match self.machine.max_steps() {
+            Some(max) => crate::machine::split(&steps, max),
+            None => vec![steps],
+        };
+        let mut made = [0; 6];
+        for part in parts {
+            self.check_cancel()?;
+            let cmd = self.command(part, until);
+            let result = self.machine.step(&cmd);
+            self.account(&cmd, &result);
+            let r = result?;
+            made = Arm::apply(&made, &r.made);
+            if r.fired {
+                return Ok(StepResult { made, fired: true });
+            }
+        }
+        Ok(StepResult { made, fired: false })
     }
 
     fn command(&self, steps: Steps, until: Option<&Cond>) -> StepCommand {
@@ -147,6 +166,9 @@ impl Host {
         };
         self.counters = Arm::apply(&self.counters, &made);
         self.commands += 1;
+        if matches!(result, Err(MachineError::Io(_))) && self.unknown_since.is_none() {
+            self.unknown_since = Some(self.commands);
+        }
         if self.trace.keeps_rows() {
             let row = TraceRow {
                 line: self.line,
@@ -179,7 +201,12 @@ impl Host {
     /// board with a queue moves from one to the next without a pause.
     fn line(&mut self, increments: &[Steps], guard: Option<&Cond>) -> Result<Done, MotionError> {
         self.check_cancel()?;
-        let cmds: Vec<StepCommand> = increments.iter().map(|s| self.command(*s, guard)).collect();
+        let max = self.machine.max_steps();
+        let cmds: Vec<StepCommand> = increments
+            .iter()
+            .flat_map(|s| max.map_or_else(|| vec![*s], |m| crate::machine::split(s, m)))
+            .map(|s| self.command(s, guard))
+            .collect();
         let mut machine = std::mem::replace(&mut self.machine, Box::new(Unplugged));
         let (mut n, mut found, mut failed) = (0u64, false, None);
         let cancel = self.cancel.clone();
@@ -258,6 +285,19 @@ impl Host {
         Ok(r)
     }
 
+    /// When the pose is unknown (the link failed during a step command):
+    /// since which command, and the last pose the board acknowledged.
+    pub fn unknown_text(&self) -> Option<String> {
+        let n = self.unknown_since?;
+        Some(format!(
+            "the arm's position is unknown since step command {n}: the link to the machine \
+             failed during it, so how far it moved is not known; after command {} (the last \
+             answered) it stood at {}",
+            n - 1,
+            self.where_text()
+        ))
+    }
+
     /// "X=… Z=… (waist …°, shoulder …°, elbow …°)".
     pub fn where_text(&self) -> String {
         let p = self.pose();
@@ -271,6 +311,9 @@ impl Host {
     /// `read_now` the sensors are read where it stands (the machine still
     /// answers); otherwise the last reading is quoted.
     pub fn state_note(&mut self, read_now: bool) -> String {
+        if let Some(text) = self.unknown_text() {
+            return text;
+        }
         let mut note = format!("the arm stopped at {}", self.where_text());
         let now = if read_now { self.sensors().ok() } else { None };
         match (now, self.last_sensors) {

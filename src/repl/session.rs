@@ -310,11 +310,18 @@ impl Session {
             s.push_str(l);
             s.push('\n');
         }
+        // Where the session ended is not known: say so, never a guess.
+        if let Some(t) = self.host.borrow().unknown_text() {
+            s.push_str(&format!("# The session ended with {t}.\n"));
+        }
         s
     }
 
     pub fn write(&mut self, text: &str) {
-        let written = self.out.write_all(text.as_bytes()).and_then(|()| self.out.flush());
+        let written = self
+            .out
+            .write_all(text.as_bytes())
+            .and_then(|()| self.out.flush());
         if let Err(e) = written
             && !self.output_failed
         {
@@ -561,6 +568,16 @@ impl Session {
             .help("e.g. `here above_cup`, then `goto above_cup`");
             return self.fail_line(e);
         }
+        let unknown = self.host.borrow().unknown_text();
+        if let Some(t) = unknown {
+            let e = Error::new(
+                Phase::Io,
+                Code::Io,
+                format!("cannot teach `{name}` here: {t}"),
+            )
+            .help("put the arm at home by hand and run `arm zero --port …`, then start again");
+            return self.fail_line(e);
+        }
         let c = self.host.borrow().counters;
         match self.points.iter_mut().find(|p| p.0 == name) {
             Some(p) => p.1 = c,
@@ -597,7 +614,13 @@ impl Session {
                 }
             }
             ":pose" => {
-                let s = show::full_pose(&self.host.borrow());
+                let host = self.host.borrow();
+                // No guess: the last answered pose is named as such.
+                let s = match host.unknown_text() {
+                    Some(t) => format!("  unknown  {t}\n"),
+                    None => show::full_pose(&host),
+                };
+                drop(host);
                 self.write(&s);
             }
             ":sensors" => {
