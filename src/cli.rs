@@ -296,7 +296,7 @@ fn cancel_on_signal(timeout: Option<Duration>) -> Arc<AtomicBool> {
 }
 
 fn write_file(path: &Path, what: &str, data: &[u8]) -> Result<(), Error> {
-    std::fs::write(path, data)
+    out::write_atomic(path, data)
         .map_err(|e| io(format!("cannot write {what} to {}: {e}", path.display())))
 }
 

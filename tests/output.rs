@@ -123,3 +123,93 @@ fn a_full_device_is_a020_exit_74() {
 fn output_that_fits_is_unchanged() {
     arm().args(["explain", "A020"]).assert().code(0);
 }
+
+/// `arm repl` in a fresh folder with piped input: exit code and output.
+fn repl_in(dir: &std::path::Path, input: &str) -> (i32, String) {
+    let o = arm()
+        .arg("repl")
+        .current_dir(dir)
+        .write_stdin(input)
+        .output()
+        .expect("runs");
+    (
+        o.status.code().unwrap(),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+    )
+}
+
+#[test]
+fn save_never_overwrites_unless_told_and_refuses_odd_names() {
+    let d = std::env::temp_dir().join(format!("armscript-save-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    std::fs::write(d.join("keep.arm"), "# mine\n").unwrap();
+    let (code, out) = repl_in(&d, "turn 10\n:save keep.arm\n");
+    assert_eq!(code, 65, "{out}");
+    assert!(out.contains("keep.arm exists"), "{out}");
+    assert!(out.contains(":save! keep.arm"), "{out}");
+    assert_eq!(
+        std::fs::read_to_string(d.join("keep.arm")).unwrap(),
+        "# mine\n"
+    );
+    let (code, out) = repl_in(&d, "turn 10\n:save! keep.arm\n");
+    assert_eq!(code, 0, "{out}");
+    let saved = std::fs::read_to_string(d.join("keep.arm")).unwrap();
+    assert!(saved.contains("turn 10"), "{saved}");
+    for name in ["\"\"", "'a.arm'", "sub/"] {
+        let (code, out) = repl_in(&d, &format!(":save {name}\n"));
+        assert_eq!(code, 65, "{name}: {out}");
+        assert!(
+            out.contains("is not a file name to save to"),
+            "{name}: {out}"
+        );
+    }
+    let mut names: Vec<String> = std::fs::read_dir(&d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(
+        names,
+        ["keep.arm"],
+        "nothing else was created, no temporary file left"
+    );
+}
+
+#[test]
+fn trace_and_plot_files_are_replaced_whole() {
+    let d = std::env::temp_dir().join(format!("armscript-atomic-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    let fig7 = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts/figure7.arm");
+    let trace = d.join("t.csv");
+    let plot = d.join("p.svg");
+    arm()
+        .arg("run")
+        .arg(&fig7)
+        .arg("--trace")
+        .arg(&trace)
+        .assert()
+        .code(0);
+    arm()
+        .arg("plot")
+        .arg(&fig7)
+        .arg("-o")
+        .arg(&plot)
+        .assert()
+        .code(0);
+    let csv = std::fs::read_to_string(&trace).unwrap();
+    assert!(csv.starts_with("line,speed,"), "{csv}");
+    assert!(
+        std::fs::read_to_string(&plot)
+            .unwrap()
+            .trim_end()
+            .ends_with("</svg>")
+    );
+    let mut names: Vec<String> = std::fs::read_dir(&d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["p.svg", "t.csv"], "no temporary file left");
+}

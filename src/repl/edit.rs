@@ -259,7 +259,7 @@ impl Completer for ReplHelper {
         ctx: &Context<'_>,
     ) -> rustyline::Result<(usize, Vec<Pair>)> {
         let t = line.trim_start();
-        if [":load ", ":save ", ":plot ", ":html "]
+        if [":load ", ":save ", ":save! ", ":plot ", ":html "]
             .iter()
             .any(|c| t.starts_with(c))
         {
@@ -412,7 +412,7 @@ mod tests {
         assert_eq!(complete("goto c"), ["cup"]);
         assert_eq!(complete("jog sh"), ["shoulder "]);
         assert_eq!(complete("jog grip -2 m"), ["mm"]);
-        assert_eq!(complete(":sa"), [":save "]);
+        assert_eq!(complete(":sa"), [":save ", ":save! "]);
         assert_eq!(complete(":help hm"), ["hmove"]);
         assert_eq!(complete(":compile hm"), ["hmove "]);
         assert!(complete("print sq").contains(&"sqrt(".to_string()));

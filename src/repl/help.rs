@@ -47,7 +47,12 @@ pub static COMMANDS: &[CommandSpec] = &[
     CommandSpec {
         name: ":save",
         args: "FILE",
-        doc: "write the session's statements and points as a runnable .arm script",
+        doc: "write the session's statements and points as a runnable .arm script (never over a file)",
+    },
+    CommandSpec {
+        name: ":save!",
+        args: "FILE",
+        doc: "as :save, replacing FILE if it exists",
     },
     CommandSpec {
         name: ":plot",

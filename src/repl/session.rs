@@ -219,6 +219,22 @@ fn expansion_note(ex: &words::Expansion) -> String {
 }
 
 /// The plural ending for a count.
+/// Why a name `:save` was given is not one to create, if it is not: quotes
+/// (`:save ""` would make a file named `""`), control characters, a folder.
+fn odd_name(file: &str) -> Option<&'static str> {
+    if file.contains(['"', '\'']) {
+        Some("it has quotes in it")
+    } else if file.chars().any(char::is_control) {
+        Some("it has control characters in it")
+    } else if file.ends_with('/') || Path::new(file).is_dir() {
+        Some("it names a folder")
+    } else if file.starts_with('-') {
+        Some("it starts with `-`")
+    } else {
+        None
+    }
+}
+
 fn plural(n: usize) -> &'static str {
     if n == 1 { "" } else { "s" }
 }
@@ -660,7 +676,8 @@ impl Session {
                 }
                 self.write(&s);
             }
-            ":save" => self.save(arg),
+            ":save" => self.save(arg, false),
+            ":save!" => self.save(arg, true),
             ":plot" => self.picture(arg, Picture::Svg),
             ":html" => self.picture(arg, Picture::Html),
             ":load" => self.load(arg),
@@ -818,7 +835,7 @@ impl Session {
 
     /// Write a file the user named, and say so; or say why not.
     fn write_file(&mut self, file: &str, text: &str, done: &str) {
-        match std::fs::write(file, text) {
+        match crate::diag::out::write_atomic(Path::new(file), text.as_bytes()) {
             Ok(()) => self.write(done),
             Err(e) => {
                 let e = Error::new(Phase::Io, Code::Io, format!("cannot write {file}: {e}"))
@@ -828,10 +845,27 @@ impl Session {
         }
     }
 
-    fn save(&mut self, file: &str) {
+    /// `:save FILE`, or with `overwrite` (`:save! FILE`) over an existing file.
+    fn save(&mut self, file: &str, overwrite: bool) {
         if file.is_empty() {
             return self.fail_line(
                 usage("`:save` needs a file name: :save FILE").help("e.g. `:save pick.arm`"),
+            );
+        }
+        if let Some(why) = odd_name(file) {
+            return self.fail_line(
+                usage(format!(
+                    "`{}` is not a file name to save to: {why}",
+                    file.escape_default()
+                ))
+                .help("e.g. `:save pick.arm` (no quotes needed)"),
+            );
+        }
+        if !overwrite && std::fs::symlink_metadata(file).is_ok() {
+            return self.fail_line(
+                usage(format!("{file} exists: `:save` does not overwrite it")).help(format!(
+                    "`:save! {file}` replaces it; or choose another name"
+                )),
             );
         }
         let text = self.script(file);
