@@ -15,12 +15,14 @@ use crate::motion::host::Host;
 use crate::plot;
 use crate::profile::Profile;
 use crate::repl;
-use crate::runtime::{self, RunOptions, SetValue};
+use crate::runtime::{self, CsvTrace, RunOptions, SetValue};
 use crate::value::Value;
 use crate::vm::Budgets;
 use crate::world::World;
+use std::cell::RefCell;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
+use std::rc::Rc;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -300,6 +302,18 @@ fn write_file(path: &Path, what: &str, data: &[u8]) -> Result<(), Error> {
         .map_err(|e| io(format!("cannot write {what} to {}: {e}", path.display())))
 }
 
+/// The trace file, shared by the run's CSV sink and `run`, which commits it.
+struct SharedFile(Rc<RefCell<out::AtomicFile>>);
+
+impl std::io::Write for SharedFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.borrow_mut().write(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.0.borrow_mut().flush()
+    }
+}
+
 /// `arm run`.
 pub fn run(s: &Script, target: &Target, flags: RunFlags) -> Result<(), Error> {
     // Ctrl-C ends the check as well as the run.
@@ -331,15 +345,42 @@ pub fn run(s: &Script, target: &Target, flags: RunFlags) -> Result<(), Error> {
     } else {
         Box::new(std::io::stdout())
     };
+    // The trace goes out as it is made: to standard output, or to a file
+    // that replaces FILE (atomically) when the run ends.
+    let trace_file = match flags.trace.as_deref() {
+        Some(t) if t != "-" => Some(Rc::new(RefCell::new(
+            out::AtomicFile::create(Path::new(t))
+                .map_err(|e| io(format!("cannot write the trace to {t}: {e}")))?,
+        ))),
+        _ => None,
+    };
+    let csv = match (&flags.trace, &trace_file) {
+        (Some(_), Some(f)) => Some(CsvTrace::new(Box::new(SharedFile(f.clone())))),
+        (Some(_), None) => Some(CsvTrace::new(Box::new(std::io::BufWriter::new(
+            std::io::stdout(),
+        )))),
+        (None, _) => None,
+    };
     let opts = RunOptions {
         profile,
         sets,
         budgets,
         cancel,
         output,
-        trace: flags.trace.is_some() || flags.html.is_some(),
+        trace: flags.html.is_some(),
+        max_rows: Some(plot::replay::MAX_FRAMES),
+        csv,
     };
     let result = runtime::run_on_at(&program, opened.machine, opts, opened.start);
+    if let Some(f) = trace_file {
+        let f = Rc::try_unwrap(f).map_err(|_| io("the trace file is still in use"))?;
+        f.into_inner().commit().map_err(|e| {
+            io(format!(
+                "cannot write the trace to {}: {e}",
+                flags.trace.as_deref().unwrap_or("")
+            ))
+        })?;
+    }
     if let Some(out) = &flags.html {
         let title = format!("{} on {}", src.name, opened.on);
         let error = result
@@ -353,14 +394,6 @@ pub fn run(s: &Script, target: &Target, flags: RunFlags) -> Result<(), Error> {
     // A closed standard output ended the run: nothing more to say on it.
     if let Some(e) = result.error.as_ref().filter(|e| out::is_closed(e)) {
         return Err(e.clone());
-    }
-    if let Some(t) = &flags.trace {
-        let csv = runtime::trace_csv(&result.trace);
-        if t == "-" {
-            out::print(&csv, "the trace")?;
-        } else {
-            write_file(Path::new(t), "the trace", csv.as_bytes())?;
-        }
     }
     if flags.json {
         let json = serde_json::to_string(&result.json(&src)).unwrap_or_default();

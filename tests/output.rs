@@ -213,3 +213,74 @@ fn trace_and_plot_files_are_replaced_whole() {
     names.sort();
     assert_eq!(names, ["p.svg", "t.csv"], "no temporary file left");
 }
+
+/// A writer the test reads back after the run.
+#[derive(Clone, Default)]
+struct Sink(std::rc::Rc<std::cell::RefCell<Vec<u8>>>);
+
+impl std::io::Write for Sink {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.borrow_mut().extend_from_slice(buf);
+        Ok(buf.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+#[test]
+fn the_trace_is_streamed_not_kept() {
+    use armscript::runtime::{self, CsvTrace, RunOptions};
+    let text = "let i = 0\nwhile i < 500 {\n    turn 1\n    turn -1\n    i = i + 1\n}\n";
+    let src = armscript::compile::Source::new("t.arm", text.to_string());
+    let program = runtime::check(&src, &armscript::profile::Profile::rm101()).unwrap();
+    let kept = runtime::run_sim(
+        &program,
+        Box::new(armscript::world::default_world()),
+        RunOptions::default(),
+    );
+    let sink = Sink::default();
+    let opts = RunOptions {
+        trace: false,
+        csv: Some(CsvTrace::new(Box::new(sink.clone()))),
+        ..RunOptions::default()
+    };
+    let streamed = runtime::run_sim(&program, Box::new(armscript::world::default_world()), opts);
+    // Nothing kept in the run's memory, every row written: the same text.
+    assert!(
+        streamed.trace.is_empty(),
+        "{} rows kept",
+        streamed.trace.len()
+    );
+    assert_eq!(streamed.made, 1000);
+    let csv = String::from_utf8(sink.0.borrow().clone()).unwrap();
+    assert_eq!(csv, runtime::trace_csv(&kept.trace));
+    assert_eq!(csv.lines().count(), 1001);
+}
+
+#[test]
+fn a_long_runs_page_is_thinned_and_says_so() {
+    use armscript::runtime::{self, RunOptions};
+    let text = "let i = 0\nwhile i < 60000 {\n    turn 1\n    turn -1\n    i = i + 1\n}\n";
+    let src = armscript::compile::Source::new("t.arm", text.to_string());
+    let program = runtime::check(&src, &armscript::profile::Profile::rm101()).unwrap();
+    let opts = RunOptions {
+        max_rows: Some(armscript::plot::replay::MAX_FRAMES),
+        ..RunOptions::default()
+    };
+    let world = armscript::world::default_world();
+    let r = runtime::run_sim(&program, Box::new(world.clone()), opts);
+    assert_eq!(r.made, 120_000);
+    assert!(
+        r.trace.len() <= armscript::plot::replay::MAX_FRAMES,
+        "{}",
+        r.trace.len()
+    );
+    let arm = armscript::kinematics::Arm::new(armscript::profile::Profile::rm101());
+    let scene = armscript::plot::Scene::new(&arm, &world, &r);
+    let data = armscript::plot::replay::data(&scene, text, "t", None);
+    assert_eq!(data["made"], 120_000);
+    assert_eq!(data["rows"].as_array().unwrap().len(), r.trace.len());
+    let page = armscript::plot::replay::html(&scene, text, "t", None);
+    assert!(page.contains("thinned: "), "the page says so");
+}

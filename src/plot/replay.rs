@@ -15,6 +15,10 @@ use serde_json::{Value as Json, json};
 /// where the title, the views and the data go.
 const TEMPLATE: &str = include_str!("replay.html");
 
+/// Frames a page holds at most: a longer run is thinned evenly to this many
+/// (`motion::record::Frames`), and the page says so.
+pub const MAX_FRAMES: usize = 100_000;
+
 /// The element that holds the page's data (as in the template).
 const DATA_OPEN: &str = r#"<script type="application/json" id="data">"#;
 
@@ -103,6 +107,8 @@ pub fn data(scene: &Scene, source: &str, title: &str, error: Option<String>) -> 
     json!({
         "title": title,
         "frames": scene.len(),
+        // Step commands made in all: more than the rows when thinned.
+        "made": r.made.max(r.trace.len() as u64),
         "side": side,
         "top": top,
         "rows": rows,

@@ -786,6 +786,7 @@ impl Session {
             start,
             events,
             error: None,
+            made: rec.rows.len() as u64,
         }
     }
 

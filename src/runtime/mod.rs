@@ -9,7 +9,8 @@ use crate::kinematics::{Arm, Pose, Steps};
 use crate::machine::Machine;
 use crate::machine::sim::{Environment, Sim};
 use crate::motion::host::Host;
-use crate::motion::record::{SensorEvent, TraceRow, TraceSink};
+pub use crate::motion::record::CsvTrace;
+use crate::motion::record::{Frames, SensorEvent, TraceRow, TraceSink};
 use crate::motion::results::SweepResult;
 use crate::profile::Profile;
 use crate::value::Value;
@@ -31,6 +32,11 @@ pub struct RunOptions {
     pub output: Box<dyn Write>,
     /// Keep the trace rows.
     pub trace: bool,
+    /// Keep at most this many trace rows, thinned evenly
+    /// ([`crate::motion::record::Frames`]); `None`: all of them.
+    pub max_rows: Option<usize>,
+    /// Write the trace rows here as CSV, as they are made (`--trace FILE`).
+    pub csv: Option<CsvTrace>,
 }
 
 impl Default for RunOptions {
@@ -42,6 +48,8 @@ impl Default for RunOptions {
             cancel: Arc::new(AtomicBool::new(false)),
             output: Box::new(std::io::sink()),
             trace: true,
+            max_rows: None,
+            csv: None,
         }
     }
 }
@@ -61,6 +69,8 @@ pub struct RunResult {
     /// Sensor events (conditions met, rangings), when the trace is kept.
     pub events: Vec<SensorEvent>,
     pub error: Option<Error>,
+    /// Step commands made in all: more than `trace` holds when it was thinned.
+    pub made: u64,
 }
 
 impl RunResult {
@@ -75,6 +85,7 @@ impl RunResult {
             start,
             events: vec![],
             error: Some(error),
+            made: 0,
         }
     }
 
@@ -197,10 +208,14 @@ pub fn run_on_at(
     let mut host = Host::new(arm, machine);
     host.counters = start;
     host.cancel = opts.cancel.clone();
-    let trace = SharedTrace::default();
-    if opts.trace {
-        host.trace = Box::new(trace.clone());
-    }
+    let frames = Rc::new(RefCell::new(Frames::new(
+        opts.max_rows.unwrap_or(usize::MAX),
+    )));
+    let csv_error = opts.csv.as_ref().map(|c| c.error());
+    host.trace = Box::new(RunTrace {
+        frames: opts.trace.then(|| frames.clone()),
+        csv: opts.csv,
+    });
     let exec = Exec::new(host, opts.output, opts.budgets);
     for (k, _) in &opts.sets {
         if !program.params.iter().any(|p| p.name == *k) {
@@ -214,13 +229,20 @@ pub fn run_on_at(
         }
     }
     let ran = crate::script::run_program(program, &exec, &opts.sets, None);
-    let (pose, held) = {
+    let (pose, held, made) = {
         let mut h = exec.host.borrow_mut();
-        (h.pose(), h.machine.held())
+        // Dropping the sink flushes the CSV.
+        h.trace = Box::new(crate::motion::record::NoTrace);
+        (h.pose(), h.machine.held(), h.commands)
     };
-    let rows = std::mem::take(&mut *trace.0.borrow_mut());
-    let sweeps = std::mem::take(&mut *trace.2.borrow_mut());
-    let events = std::mem::take(&mut *trace.1.borrow_mut());
+    let frames = std::mem::replace(&mut *frames.borrow_mut(), Frames::new(0));
+    let (rows, events, sweeps) = frames.finish();
+    let mut error = ran.error;
+    if let Some(e) = csv_error.and_then(|e| e.borrow_mut().take())
+        && error.is_none()
+    {
+        error = Some(crate::diag::out::error(&e, "the trace"));
+    }
     RunResult {
         report: ran.report,
         trace: rows,
@@ -229,7 +251,47 @@ pub fn run_on_at(
         sweeps,
         start,
         events,
-        error: ran.error,
+        error,
+        made,
+    }
+}
+
+/// A run's trace: the kept frames (for `--html` and the tests), the CSV
+/// stream (for `--trace`), either or both.
+struct RunTrace {
+    frames: Option<Rc<RefCell<Frames>>>,
+    csv: Option<CsvTrace>,
+}
+
+impl TraceSink for RunTrace {
+    fn keeps_rows(&self) -> bool {
+        self.frames.is_some() || self.csv.is_some()
+    }
+    fn row(&mut self, row: &TraceRow) {
+        if let Some(f) = &self.frames {
+            f.borrow_mut().row(row);
+        }
+        if let Some(c) = &mut self.csv {
+            c.row(row);
+        }
+    }
+    fn event(&mut self, event: &SensorEvent) {
+        if let Some(f) = &self.frames {
+            f.borrow_mut().event(event);
+        }
+    }
+    fn sweep(&mut self, result: &SweepResult) {
+        if let Some(f) = &self.frames {
+            f.borrow_mut().sweep(result);
+        }
+    }
+}
+
+impl Drop for RunTrace {
+    fn drop(&mut self) {
+        if let Some(c) = &mut self.csv {
+            c.flush();
+        }
     }
 }
 
