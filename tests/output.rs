@@ -81,6 +81,49 @@ fn a_closed_pipe_ends_each_command_quietly() {
 }
 
 #[test]
+fn a_trace_to_a_closed_pipe_ends_the_run() {
+    // Far longer than the test may take, were it not stopped.
+    let long = temp(
+        "long.arm",
+        "let i = 0\nwhile i < 50000000 {\n    turn 1\n    turn -1\n    i = i + 1\n}\n",
+    );
+    let t = std::time::Instant::now();
+    let (code, err) = run(
+        &[
+            "run",
+            "--max-instructions",
+            "10000000000",
+            "--trace",
+            "-",
+            long.to_str().unwrap(),
+        ],
+        closed_pipe(),
+        None,
+    );
+    assert_eq!(code, 141, "{err}");
+    assert_eq!(err, "");
+    assert!(
+        t.elapsed() < std::time::Duration::from_secs(20),
+        "{:?}",
+        t.elapsed()
+    );
+    let (code, err) = run(
+        &[
+            "run",
+            "--max-instructions",
+            "10000000000",
+            "--trace",
+            "-",
+            long.to_str().unwrap(),
+        ],
+        full(),
+        None,
+    );
+    assert_eq!(code, 74, "{err}");
+    assert!(err.contains("error[A020]"), "{err}");
+}
+
+#[test]
 fn a_closed_pipe_ends_the_repl_quietly() {
     let (code, err) = run(
         &["repl"],

@@ -215,6 +215,7 @@ pub fn run_on_at(
     host.trace = Box::new(RunTrace {
         frames: opts.trace.then(|| frames.clone()),
         csv: opts.csv,
+        cancel: opts.cancel.clone(),
     });
     let exec = Exec::new(host, opts.output, opts.budgets);
     for (k, _) in &opts.sets {
@@ -238,9 +239,9 @@ pub fn run_on_at(
     let frames = std::mem::replace(&mut *frames.borrow_mut(), Frames::new(0));
     let (rows, events, sweeps) = frames.finish();
     let mut error = ran.error;
-    if let Some(e) = csv_error.and_then(|e| e.borrow_mut().take())
-        && error.is_none()
-    {
+    // A trace that could not be written stopped the run (as Ctrl-C would):
+    // its error is the run's.
+    if let Some(e) = csv_error.and_then(|e| e.borrow_mut().take()) {
         error = Some(crate::diag::out::error(&e, "the trace"));
     }
     RunResult {
@@ -261,6 +262,8 @@ pub fn run_on_at(
 struct RunTrace {
     frames: Option<Rc<RefCell<Frames>>>,
     csv: Option<CsvTrace>,
+    /// Set when the CSV cannot be written: the run stops at its next step.
+    cancel: Arc<AtomicBool>,
 }
 
 impl TraceSink for RunTrace {
@@ -273,6 +276,10 @@ impl TraceSink for RunTrace {
         }
         if let Some(c) = &mut self.csv {
             c.row(row);
+            if c.error().borrow().is_some() {
+                self.cancel
+                    .store(true, std::sync::atomic::Ordering::Relaxed);
+            }
         }
     }
     fn event(&mut self, event: &SensorEvent) {
