@@ -210,6 +210,7 @@ enum Cmd {
     },
 }
 
+#[allow(clippy::result_large_err)] // errors are the cold path, as in the library
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(c) => c,
