@@ -581,3 +581,57 @@ mod pty {
         p.exp_eof().expect("ends");
     }
 }
+
+/// After the board falls silent mid-move the session does not guess: `:pose`
+/// says the position is unknown since that command, `here` refuses, and
+/// `:save` ends the script with the same sentence instead of a pose.
+#[test]
+fn after_a_lost_board_the_pose_is_unknown_not_guessed() {
+    let d = scratch("lostboard");
+    let link = d.join("link");
+    struct Kill(std::process::Child);
+    impl Drop for Kill {
+        fn drop(&mut self) {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+    let (child, _lines) =
+        common::start_board(&link, &["--time-scale", "1", "--fault", "hang-in=1"]);
+    let _board = Kill(child);
+    let port = link.to_str().expect("utf-8 path");
+    let zero = Command::new(ARM)
+        .args(["zero", "--port", port])
+        .env("XDG_STATE_HOME", d.join("state"))
+        .timeout(Duration::from_secs(20))
+        .output()
+        .expect("zero");
+    assert_eq!(zero.status.code(), Some(0));
+    let out = Command::new(ARM)
+        .args(["repl", "--port", port])
+        .env("XDG_STATE_HOME", d.join("state"))
+        .current_dir(&*d)
+        .write_stdin("turn 10\n:pose\nhere p\n:save s.arm\n")
+        .timeout(Duration::from_secs(30))
+        .output()
+        .expect("repl");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(74), "{text}");
+    assert!(text.contains("stopped answering"), "{text}");
+    assert!(
+        text.contains("unknown  the arm's position is unknown since step command 1"),
+        ":pose: {text}"
+    );
+    assert!(
+        !text.contains("wrist    X"),
+        ":pose shows no guessed pose: {text}"
+    );
+    assert!(text.contains("cannot teach `p` here"), "{text}");
+    let saved = std::fs::read_to_string(d.join("s.arm")).expect(":save wrote");
+    assert!(
+        saved.contains(
+            "# At the end of the session the arm's position is unknown since step command 1"
+        ),
+        "{saved}"
+    );
+}

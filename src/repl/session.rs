@@ -328,7 +328,7 @@ impl Session {
         }
         // Where the session ended is not known: say so, never a guess.
         if let Some(t) = self.host.borrow().unknown_text() {
-            s.push_str(&format!("# The session ended with {t}.\n"));
+            s.push_str(&format!("# At the end of the session {t}.\n"));
         }
         s
     }
