@@ -5,7 +5,7 @@
 //! line and the dispatch.
 
 use crate::compile::{self, Source};
-use crate::diag::{self, Code, Error, FileError, Phase};
+use crate::diag::{self, Code, Error, FileError, Phase, out};
 use crate::kinematics::{Arm, Steps};
 use crate::machine::board::{self, Board, BoardOptions, Faults};
 use crate::machine::serial::{self, Serial, SerialOptions};
@@ -15,12 +15,14 @@ use crate::motion::host::Host;
 use crate::plot;
 use crate::profile::Profile;
 use crate::repl;
-use crate::runtime::{self, RunOptions, SetValue};
+use crate::runtime::{self, CsvTrace, RunOptions, SetValue};
 use crate::value::Value;
 use crate::vm::Budgets;
 use crate::world::World;
+use std::cell::RefCell;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
+use std::rc::Rc;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -301,8 +303,20 @@ pub fn cancel_on_signal(timeout: Option<Duration>) -> Arc<AtomicBool> {
 }
 
 fn write_file(path: &Path, what: &str, data: &[u8]) -> Result<(), Error> {
-    std::fs::write(path, data)
+    out::write_atomic(path, data)
         .map_err(|e| io(format!("cannot write {what} to {}: {e}", path.display())))
+}
+
+/// The trace file, shared by the run's CSV sink and `run`, which commits it.
+struct SharedFile(Rc<RefCell<out::AtomicFile>>);
+
+impl std::io::Write for SharedFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.borrow_mut().write(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.0.borrow_mut().flush()
+    }
 }
 
 /// `arm run`.
@@ -336,15 +350,42 @@ pub fn run(s: &Script, target: &Target, flags: RunFlags) -> Result<(), Error> {
     } else {
         Box::new(std::io::stdout())
     };
+    // The trace goes out as it is made: to standard output, or to a file
+    // that replaces FILE (atomically) when the run ends.
+    let trace_file = match flags.trace.as_deref() {
+        Some(t) if t != "-" => Some(Rc::new(RefCell::new(
+            out::AtomicFile::create(Path::new(t))
+                .map_err(|e| io(format!("cannot write the trace to {t}: {e}")))?,
+        ))),
+        _ => None,
+    };
+    let csv = match (&flags.trace, &trace_file) {
+        (Some(_), Some(f)) => Some(CsvTrace::new(Box::new(SharedFile(f.clone())))),
+        (Some(_), None) => Some(CsvTrace::new(Box::new(std::io::BufWriter::new(
+            std::io::stdout(),
+        )))),
+        (None, _) => None,
+    };
     let opts = RunOptions {
         profile,
         sets,
         budgets,
         cancel,
         output,
-        trace: flags.trace.is_some() || flags.html.is_some(),
+        trace: flags.html.is_some(),
+        max_rows: Some(plot::replay::MAX_FRAMES),
+        csv,
     };
     let result = runtime::run_on_at(&program, opened.machine, opts, opened.start);
+    if let Some(f) = trace_file {
+        let f = Rc::try_unwrap(f).map_err(|_| io("the trace file is still in use"))?;
+        f.into_inner().commit().map_err(|e| {
+            io(format!(
+                "cannot write the trace to {}: {e}",
+                flags.trace.as_deref().unwrap_or("")
+            ))
+        })?;
+    }
     if let Some(out) = &flags.html {
         let title = format!("{} on {}", src.name, opened.on);
         let error = result
@@ -355,20 +396,15 @@ pub fn run(s: &Script, target: &Target, flags: RunFlags) -> Result<(), Error> {
         let page = plot::replay::html(&scene, &src.text, &title, error);
         write_file(out, "the replay page", page.as_bytes())?;
     }
-    let mut stdout = std::io::stdout().lock();
-    if let Some(t) = &flags.trace {
-        let csv = runtime::trace_csv(&result.trace);
-        if t == "-" {
-            let _ = stdout.write_all(csv.as_bytes());
-        } else {
-            write_file(Path::new(t), "the trace", csv.as_bytes())?;
-        }
+    // A closed standard output ended the run: nothing more to say on it.
+    if let Some(e) = result.error.as_ref().filter(|e| out::is_closed(e)) {
+        return Err(e.clone());
     }
     if flags.json {
         let json = serde_json::to_string(&result.json(&src)).unwrap_or_default();
-        let _ = writeln!(stdout, "{json}");
+        out::print(&format!("{json}\n"), "the result")?;
     } else {
-        let _ = stdout.write_all(result.report_text().as_bytes());
+        out::print(&result.report_text(), "the result")?;
     }
     match result.error {
         None => Ok(()),
@@ -401,9 +437,7 @@ pub fn plot(
     let result = runtime::run_sim(&program, Box::new(world.clone()), opts);
     let svg = plot::svg(&arm, &world, &result, view);
     if output == Path::new("-") {
-        std::io::stdout()
-            .write_all(svg.as_bytes())
-            .map_err(|e| io(format!("cannot write the plot: {e}")))?;
+        out::print(&svg, "the plot")?;
     } else {
         write_file(output, "the plot", svg.as_bytes())?;
     }
@@ -460,18 +494,19 @@ pub fn board(
     let stop = cancel_on_signal(None);
     let board = Board::new(Box::new(sim), opts);
     let served = board::emulate(link, board, &stop, |l| {
-        println!("link {} -> {}", l.path().display(), l.device());
+        // A closed standard output does not stop the board: the link line
+        // is for whoever started it, and the board serves on without it.
+        let _ = out::print(
+            &format!("link {} -> {}\n", l.path().display(), l.device()),
+            "the link",
+        );
         eprintln!(
             "arm board: serving the simulator on {}; Ctrl-C stops",
             l.path().display()
         );
-        let _ = std::io::stdout().flush();
     });
     match served {
-        Ok(board) => {
-            print!("{}", board.summary());
-            Ok(())
-        }
+        Ok(board) => out::print(&board.summary(), "the summary"),
         Err(e) => Err(io(format!("arm board: {}: {e}", link.display()))),
     }
 }
@@ -518,16 +553,14 @@ pub fn where_is(link: &Port, profile: Option<&Path>) -> Result<String, Error> {
 /// error is shown (a file that does not parse is never rewritten); the
 /// exit code is the last one's.
 pub fn fmt(paths: &[PathBuf], check: bool) -> Result<String, Error> {
-    let mut out = String::new();
+    let mut text = String::new();
     let mut unformatted = 0;
     let mut errors = vec![];
     for path in arm_files(paths, &mut errors) {
-        match fmt_file(&path, check, &mut out) {
+        match fmt_file(&path, check, &mut text) {
             Ok(true) if check => {
                 unformatted += 1;
-                let mut stdout = std::io::stdout().lock();
-                let _ = writeln!(stdout, "{}", shown(&path));
-                let _ = stdout.flush();
+                out::print(&format!("{}\n", shown(&path)), "the file list")?;
             }
             Ok(_) => {}
             Err(e) => errors.push(e),
@@ -537,7 +570,7 @@ pub fn fmt(paths: &[PathBuf], check: bool) -> Result<String, Error> {
         for e in &errors {
             eprint!("{}", render(e));
         }
-        let _ = std::io::stdout().write_all(out.as_bytes());
+        out::print(&text, "the formatted text")?;
         return Err(last);
     }
     if unformatted > 0 {
@@ -553,7 +586,7 @@ pub fn fmt(paths: &[PathBuf], check: bool) -> Result<String, Error> {
             format!("{unformatted} {files} not formatted: `arm fmt FILE…` rewrites them"),
         ));
     }
-    Ok(out)
+    Ok(text)
 }
 
 fn shown(path: &Path) -> String {

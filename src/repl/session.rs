@@ -205,6 +205,8 @@ pub struct Session {
     run_args: String,
     sensors: Option<Sensors>,
     status: i32,
+    /// The output could not be written (`status` says how).
+    output_failed: bool,
 }
 
 fn split_word(t: &str) -> (&str, &str) {
@@ -225,6 +227,22 @@ fn expansion_note(ex: &words::Expansion) -> String {
 }
 
 /// The plural ending for a count.
+/// Why a name `:save` was given is not one to create, if it is not: quotes
+/// (`:save ""` would make a file named `""`), control characters, a folder.
+fn odd_name(file: &str) -> Option<&'static str> {
+    if file.contains(['"', '\'']) {
+        Some("it has quotes in it")
+    } else if file.chars().any(char::is_control) {
+        Some("it has control characters in it")
+    } else if file.ends_with('/') || Path::new(file).is_dir() {
+        Some("it names a folder")
+    } else if file.starts_with('-') {
+        Some("it starts with `-`")
+    } else {
+        None
+    }
+}
+
 fn plural(n: usize) -> &'static str {
     if n == 1 { "" } else { "s" }
 }
@@ -276,6 +294,7 @@ impl Session {
             run_args: s.run_args,
             sensors,
             status: 0,
+            output_failed: false,
         }
     }
 
@@ -315,12 +334,30 @@ impl Session {
             s.push_str(l);
             s.push('\n');
         }
+        // Where the session ended is not known: say so, never a guess.
+        if let Some(t) = self.host.borrow().unknown_text() {
+            s.push_str(&format!("# At the end of the session {t}.\n"));
+        }
         s
     }
 
     pub fn write(&mut self, text: &str) {
-        let _ = self.out.write_all(text.as_bytes());
-        let _ = self.out.flush();
+        let written = self
+            .out
+            .write_all(text.as_bytes())
+            .and_then(|()| self.out.flush());
+        if let Err(e) = written
+            && !self.output_failed
+        {
+            // Nothing more can be shown: the session ends after this input,
+            // quietly if the reader went away, else with A020 on stderr.
+            self.output_failed = true;
+            let e = crate::diag::out::error(&e, "the session's output");
+            if !crate::diag::out::is_closed(&e) {
+                eprint!("{}", diag::render(&e, "", ""));
+            }
+            self.status = e.phase.exit_code();
+        }
     }
 
     fn fail(&mut self, e: &Error, name: &str, text: &str) {
@@ -341,8 +378,14 @@ impl Session {
         self.fail(&e, "input", "");
     }
 
-    /// Handle one complete input: a statement or block, a REPL word, or a `:command`.
+    /// Handle one complete input: a statement or block, a REPL word, or a
+    /// `:command`. The session ends once its output cannot be written.
     pub fn handle(&mut self, input: &str) -> Flow {
+        let flow = self.handle_input(input);
+        if self.output_failed { Flow::Quit } else { flow }
+    }
+
+    fn handle_input(&mut self, input: &str) -> Flow {
         let text = input.trim_end();
         let t = text.trim_start();
         if t.is_empty() {
@@ -642,6 +685,16 @@ impl Session {
             .help("e.g. `here above_cup`, then `goto above_cup`");
             return self.fail_line(e);
         }
+        let unknown = self.host.borrow().unknown_text();
+        if let Some(t) = unknown {
+            let e = Error::new(
+                Phase::Io,
+                Code::Io,
+                format!("cannot teach `{name}` here: {t}"),
+            )
+            .help("put the arm at home by hand and run `arm zero --port …`, then start again");
+            return self.fail_line(e);
+        }
         let c = self.host.borrow().counters;
         match self.points.iter_mut().find(|p| p.0 == name) {
             Some(p) => p.1 = c,
@@ -678,7 +731,13 @@ impl Session {
                 }
             }
             ":pose" => {
-                let s = show::full_pose(&self.host.borrow());
+                let host = self.host.borrow();
+                // No guess: the last answered pose is named as such.
+                let s = match host.unknown_text() {
+                    Some(t) => format!("  unknown  {t}\n"),
+                    None => show::full_pose(&host),
+                };
+                drop(host);
                 self.write(&s);
             }
             ":sensors" => {
@@ -718,7 +777,8 @@ impl Session {
                 }
                 self.write(&s);
             }
-            ":save" => self.save(arg),
+            ":save" => self.save(arg, false),
+            ":save!" => self.save(arg, true),
             ":plot" => self.picture(arg, Picture::Svg),
             ":html" => self.picture(arg, Picture::Html),
             ":load" => self.load(arg),
@@ -827,6 +887,7 @@ impl Session {
             start,
             events,
             error: None,
+            made: rec.rows.len() as u64,
         }
     }
 
@@ -876,7 +937,7 @@ impl Session {
 
     /// Write a file the user named, and say so; or say why not.
     fn write_file(&mut self, file: &str, text: &str, done: &str) {
-        match std::fs::write(file, text) {
+        match crate::diag::out::write_atomic(Path::new(file), text.as_bytes()) {
             Ok(()) => self.write(done),
             Err(e) => {
                 let e = Error::new(Phase::Io, Code::Io, format!("cannot write {file}: {e}"))
@@ -886,10 +947,27 @@ impl Session {
         }
     }
 
-    fn save(&mut self, file: &str) {
+    /// `:save FILE`, or with `overwrite` (`:save! FILE`) over an existing file.
+    fn save(&mut self, file: &str, overwrite: bool) {
         if file.is_empty() {
             return self.fail_line(
                 usage("`:save` needs a file name: :save FILE").help("e.g. `:save pick.arm`"),
+            );
+        }
+        if let Some(why) = odd_name(file) {
+            return self.fail_line(
+                usage(format!(
+                    "`{}` is not a file name to save to: {why}",
+                    file.escape_default()
+                ))
+                .help("e.g. `:save pick.arm` (no quotes needed)"),
+            );
+        }
+        if !overwrite && std::fs::symlink_metadata(file).is_ok() {
+            return self.fail_line(
+                usage(format!("{file} exists: `:save` does not overwrite it")).help(format!(
+                    "`:save! {file}` replaces it; or choose another name"
+                )),
             );
         }
         let text = self.script(file);
