@@ -284,10 +284,10 @@ fn main() -> ExitCode {
                 }),
             };
             match golden::test(&opts) {
-                Ok(s) => {
-                    let _ = std::io::stdout().write_all(s.text.as_bytes());
-                    return ExitCode::from(s.exit as u8);
-                }
+                Ok(s) => match armscript::diag::out::print(&s.text, "the output") {
+                    Ok(()) => return ExitCode::from(s.exit as u8),
+                    Err(e) => Err(e),
+                },
                 Err(e) => Err(e),
             }
         }
