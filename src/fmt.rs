@@ -332,6 +332,80 @@ impl<'a> Printer<'a> {
                     }
                 }
             }
+            Rule::for_stmt => {
+                for q in parts {
+                    match q.as_rule() {
+                        Rule::kw_for => self.tok(&q),
+                        Rule::ident => {
+                            self.push(" ");
+                            self.tok(&q);
+                        }
+                        Rule::block => self.block(q),
+                        _ => {
+                            if q.as_rule() == Rule::for_range {
+                                self.push(" = ");
+                            }
+                            for r in q.into_inner() {
+                                match r.as_rule() {
+                                    Rule::expr => self.expr(r),
+                                    // `to`, `step`, `in`
+                                    _ => {
+                                        self.push(" ");
+                                        self.tok(&r);
+                                        self.push(" ");
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+            Rule::break_stmt | Rule::continue_stmt => {
+                for q in parts {
+                    self.tok(&q);
+                }
+            }
+            Rule::def_stmt => {
+                let mut params = 0;
+                for q in parts {
+                    match q.as_rule() {
+                        Rule::kw_def => self.tok(&q),
+                        Rule::ident if params == 0 => {
+                            self.push(" ");
+                            self.tok(&q);
+                            self.push("(");
+                            params = 1;
+                        }
+                        Rule::ident => {
+                            if params > 1 {
+                                self.push(", ");
+                            }
+                            params += 1;
+                            self.tok(&q);
+                        }
+                        _ => {
+                            self.push(")");
+                            self.block(q);
+                        }
+                    }
+                }
+            }
+            Rule::return_stmt => {
+                for q in parts {
+                    match q.as_rule() {
+                        Rule::kw_return => self.tok(&q),
+                        _ => {
+                            self.push(" ");
+                            self.expr(q);
+                        }
+                    }
+                }
+            }
+            Rule::call_stmt => {
+                for q in parts {
+                    self.call(q);
+                }
+            }
             Rule::print_stmt => {
                 let mut first = true;
                 for q in parts {
@@ -501,15 +575,7 @@ impl<'a> Printer<'a> {
                     self.expr(q);
                     self.push(")");
                 }
-                Rule::call => {
-                    let mut parts = q.into_inner();
-                    if let Some(callee) = parts.next() {
-                        self.tok(&callee);
-                    }
-                    self.push("(");
-                    self.list(parts);
-                    self.push(")");
-                }
+                Rule::call => self.call(q),
                 Rule::list => {
                     self.push("[");
                     self.list(q.into_inner());
@@ -519,6 +585,17 @@ impl<'a> Printer<'a> {
             }
             after_number = rule == Rule::number;
         }
+    }
+
+    /// `name(a, b)`.
+    fn call(&mut self, q: Pair<'a, Rule>) {
+        let mut parts = q.into_inner();
+        if let Some(callee) = parts.next() {
+            self.tok(&callee);
+        }
+        self.push("(");
+        self.list(parts);
+        self.push(")");
     }
 
     /// Expressions, `, ` between them.
@@ -590,6 +667,29 @@ fn erase_block(stmts: &mut [ast::Stmt]) {
             ast::StmtKind::Repeat(e, b) | ast::StmtKind::While(e, b) => {
                 erase_expr(e);
                 erase_block(b);
+            }
+            ast::StmtKind::For(i, how, b) => {
+                i.span = NOWHERE;
+                match how {
+                    ast::ForKind::Range { from, to, step } => {
+                        erase_expr(from);
+                        erase_expr(to);
+                        step.iter_mut().for_each(erase_expr);
+                    }
+                    ast::ForKind::In(e) => erase_expr(e),
+                }
+                erase_block(b);
+            }
+            ast::StmtKind::Break | ast::StmtKind::Continue => {}
+            ast::StmtKind::Def(i, ps, b) => {
+                i.span = NOWHERE;
+                ps.iter_mut().for_each(|p| p.span = NOWHERE);
+                erase_block(b);
+            }
+            ast::StmtKind::Return(e) => e.iter_mut().for_each(erase_expr),
+            ast::StmtKind::Call(i, es) => {
+                i.span = NOWHERE;
+                es.iter_mut().for_each(erase_expr);
             }
             ast::StmtKind::Print(es) => es.iter_mut().for_each(erase_expr),
             ast::StmtKind::Report(ns) => ns.iter_mut().for_each(erase_named),

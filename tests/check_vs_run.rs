@@ -78,14 +78,28 @@ fn motion() -> impl Strategy<Value = String> {
     ]
 }
 
-/// A program: motions and `repeat` blocks of them, from home.
+/// A program: motions, `repeat` and `for` blocks of them, and calls of a
+/// procedure of motions (checked at each call from the pose there), from home.
 fn program() -> impl Strategy<Value = String> {
     let stmt = prop_oneof![
         4 => motion(),
         1 => (0u32..6, prop::collection::vec(motion(), 1..4))
             .prop_map(|(n, body)| format!("repeat {n} {{\n  {}\n}}", body.join("\n  "))),
+        1 => (0u32..5, prop::collection::vec(motion(), 1..3))
+            .prop_map(|(n, body)| format!("for i = 0 to {n} {{\n  {}\n}}", body.join("\n  "))),
+        1 => Just("m()".to_string()),
     ];
-    prop::collection::vec(stmt, 1..8).prop_map(|s| format!("home\n{}\n", s.join("\n")))
+    (
+        prop::collection::vec(motion(), 1..3),
+        prop::collection::vec(stmt, 1..8),
+    )
+        .prop_map(|(m, s)| {
+            format!(
+                "home\n{}\ndef m() {{\n  {}\n}}\n",
+                s.join("\n"),
+                m.join("\n  ")
+            )
+        })
 }
 
 /// A verdict: `None` for ok, else the error's code, line and message.

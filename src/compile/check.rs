@@ -18,7 +18,10 @@
 //! that it says where it stopped ([`Coverage`]) and the rest is checked as
 //! it runs.
 
-use super::instr::{Action, Coverage, Grip, Instr, PoseSeen, Program};
+use super::instr::{
+    Action, Coverage, Grip, Instr, MAX_CALL_DEPTH, PoseSeen, Program, for_continues, for_item,
+    too_deep,
+};
 use crate::diag::{Error, Phase, Problem};
 use crate::kinematics::{Arm, Steps};
 use crate::motion::errors::{MotionError, describe};
@@ -53,6 +56,28 @@ struct State {
     stack: Vec<Known>,
     /// Each motor's counter, when known.
     pose: [Option<i64>; 6],
+    /// The procedure calls under way, innermost last.
+    frames: Vec<Frame>,
+    /// The path took a way the check could not decide (so how deep its
+    /// calls nest is not known to be the run's).
+    guessed: bool,
+}
+
+/// A procedure call the check follows: where it returns to and what it
+/// knew of the caller's values of the procedure's locals.
+#[derive(Debug, Clone, PartialEq)]
+struct Frame {
+    ret: usize,
+    proc: u16,
+    saved: Vec<Known>,
+}
+
+/// Where a state is: its instruction and the calls it is in (the same
+/// instruction reached from another call site is checked on its own).
+type Place = (usize, Vec<usize>);
+
+fn place(pc: usize, st: &State) -> Place {
+    (pc, st.frames.iter().map(|f| f.ret).collect())
 }
 
 impl State {
@@ -79,8 +104,22 @@ impl State {
     /// The state that covers both: what differs becomes unknown. `None` if
     /// they cannot be joined (stacks of different depth).
     fn join(&self, other: &State) -> Option<State> {
-        if self.stack.len() != other.stack.len() || self.slots.len() != other.slots.len() {
+        if self.stack.len() != other.stack.len()
+            || self.slots.len() != other.slots.len()
+            || self.frames.len() != other.frames.len()
+        {
             return None;
+        }
+        let mut frames = self.frames.clone();
+        for (a, b) in frames.iter_mut().zip(&other.frames) {
+            if a.ret != b.ret || a.proc != b.proc || a.saved.len() != b.saved.len() {
+                return None;
+            }
+            for (x, y) in a.saved.iter_mut().zip(&b.saved) {
+                if x != y {
+                    *x = Known::Unknown;
+                }
+            }
         }
         let j = |a: &Known, b: &Known| if a == b { a.clone() } else { Known::Unknown };
         let mut pose = self.pose;
@@ -104,6 +143,8 @@ impl State {
                 .map(|(a, b)| j(a, b))
                 .collect(),
             pose,
+            frames,
+            guessed: self.guessed || other.guessed,
         })
     }
 }
@@ -131,9 +172,9 @@ struct Checker<'a> {
     arm: &'a Arm,
     steps: u64,
     planned: usize,
-    forks: HashMap<usize, ForkPoint>,
+    forks: HashMap<Place, ForkPoint>,
     /// The last states seen at each loop's head (a backward jump's target).
-    loops: HashMap<usize, Vec<State>>,
+    loops: HashMap<Place, Vec<State>>,
     poses: Vec<PoseSeen>,
     stopped: Option<(usize, String)>,
     /// Errors found, and how many to find before stopping.
@@ -184,6 +225,8 @@ pub fn check_all(
         slots,
         stack: vec![],
         pose: start.map_or([None; 6], |s| s.map(Some)),
+        frames: vec![],
+        guessed: false,
     };
     c.explore(first);
     let mut errors = std::mem::take(&mut c.errors);
@@ -217,7 +260,13 @@ impl Checker<'_> {
                 let pc = st.pc;
                 let next = match self.step(&mut st) {
                     Ok(next) => next,
-                    Err(e) => {
+                    Err(mut e) => {
+                        if let Some(calls) = self.calls(&st) {
+                            e.note = Some(match e.note.take() {
+                                Some(n) => format!("{n}\n{calls}"),
+                                None => calls,
+                            });
+                        }
                         if !self.errors.contains(&e) {
                             self.errors.push(e);
                         }
@@ -230,7 +279,9 @@ impl Checker<'_> {
                 match next {
                     Next::Go => {}
                     Next::End => break,
-                    Next::Fork(taken) => {
+                    Next::Fork(mut taken) => {
+                        taken.guessed = true;
+                        st.guessed = true;
                         // The branch point is the instruction both came from.
                         let fall = std::mem::take(&mut st);
                         match self.fork(pc, taken, fall) {
@@ -244,6 +295,26 @@ impl Checker<'_> {
                 }
             }
         }
+    }
+
+    /// The calls a state is in, innermost first: `in `lift`, called from
+    /// line 24`, so an error in a procedure says which call it is.
+    fn calls(&self, st: &State) -> Option<String> {
+        let mut parts: Vec<(String, usize)> = vec![];
+        for f in st.frames.iter().rev() {
+            let name = self.program.procs.get(f.proc as usize)?.name.as_str();
+            let line = self.program.line_of(f.ret.saturating_sub(1));
+            let call = format!("in `{name}`, called from line {line}");
+            match parts.last_mut() {
+                Some((last, n)) if *last == call => *n += 1,
+                _ => parts.push((call, 1)),
+            }
+        }
+        let parts: Vec<String> = parts
+            .into_iter()
+            .map(|(c, n)| if n > 1 { format!("{c} ({n} times)") } else { c })
+            .collect();
+        (!parts.is_empty()).then(|| parts.join("; "))
     }
 
     /// After an error at `pc`: go on as if the instruction had given
@@ -276,6 +347,18 @@ impl Checker<'_> {
                 st.pop();
                 Next::Fork(taken)
             }
+            // A bad bound or list: the loop may run or not.
+            Instr::ForTest { var, exit, .. } | Instr::ForEach { var, exit, .. } => {
+                st.slots[*var as usize] = Known::Unknown;
+                let mut taken = st.clone();
+                taken.pc = *exit;
+                if let Instr::ForEach { index, .. } = instr {
+                    st.slots[*index as usize] = Known::Unknown;
+                }
+                Next::Fork(taken)
+            }
+            // Calls nested too deep: the run stops there.
+            Instr::CallProc(..) => Next::End,
             Instr::Act(a) => {
                 st.forget(a.may_move());
                 if let Some(b) = a.bind() {
@@ -304,6 +387,8 @@ impl Checker<'_> {
             | Instr::Sense(_)
             | Instr::Pose
             | Instr::Jump(_)
+            | Instr::Def { .. }
+            | Instr::Return
             | Instr::Print(_)
             | Instr::Report(_)
             | Instr::Fail
@@ -314,7 +399,7 @@ impl Checker<'_> {
     /// Both ways from an undecided branch, or `None` if this state adds
     /// nothing to what was followed from there already.
     fn fork(&mut self, at: usize, taken: State, fall: State) -> Option<(State, State)> {
-        let point = self.forks.entry(at).or_default();
+        let point = self.forks.entry(place(at, &fall)).or_default();
         point.passes += 1;
         if point.passes <= EXACT_FORKS {
             if point.exact.contains(&fall) && point.exact.contains(&taken) {
@@ -445,7 +530,7 @@ impl Checker<'_> {
             Instr::Jump(t) => {
                 st.pc = *t;
                 if *t <= pc {
-                    let seen = self.loops.entry(*t).or_default();
+                    let seen = self.loops.entry(place(*t, st)).or_default();
                     if seen.contains(st) {
                         // Round the loop to where it was: nothing new from here.
                         return Ok(Next::End);
@@ -485,6 +570,96 @@ impl Checker<'_> {
                         return Ok(Next::Fork(taken));
                     }
                 }
+            }
+            Instr::ForTest {
+                var,
+                end,
+                step,
+                exit,
+            } => {
+                let s = &st.slots;
+                match (&s[*var as usize], &s[*end as usize], &s[*step as usize]) {
+                    (Known::Is(v), Known::Is(e), Known::Is(stp)) => {
+                        if !for_continues(v, e, stp).map_err(|p| self.error(pc, p))? {
+                            st.pc = *exit;
+                        }
+                    }
+                    _ => {
+                        let mut taken = st.clone();
+                        taken.pc = *exit;
+                        return Ok(Next::Fork(taken));
+                    }
+                }
+            }
+            Instr::ForEach {
+                var,
+                list,
+                index,
+                exit,
+            } => match (&st.slots[*list as usize], &st.slots[*index as usize]) {
+                (Known::Is(l), Known::Is(i)) => {
+                    match for_item(l, i).map_err(|p| self.error(pc, p))? {
+                        Some((v, i)) => {
+                            st.slots[*var as usize] = Known::Is(v);
+                            st.slots[*index as usize] = Known::Is(i);
+                        }
+                        None => st.pc = *exit,
+                    }
+                }
+                _ => {
+                    let mut taken = st.clone();
+                    taken.pc = *exit;
+                    st.slots[*var as usize] = Known::Unknown;
+                    st.slots[*index as usize] = Known::Unknown;
+                    return Ok(Next::Fork(taken));
+                }
+            },
+            Instr::Def { end, .. } => st.pc = *end,
+            Instr::CallProc(p, n) => {
+                let args = split(st, *n as usize);
+                let Some(info) = self.program.procs.get(*p as usize) else {
+                    return Ok(Next::End);
+                };
+                if st.frames.len() >= MAX_CALL_DEPTH {
+                    if st.guessed {
+                        // How deep it goes depends on what the run senses.
+                        if self.stopped.is_none() {
+                            self.stopped = Some((
+                                self.program.line_of(pc),
+                                format!("calls nested {MAX_CALL_DEPTH} deep"),
+                            ));
+                        }
+                        return Ok(Next::End);
+                    }
+                    return Err(self.error(pc, too_deep(&info.name)));
+                }
+                let saved = info
+                    .locals
+                    .clone()
+                    .map(|s| std::mem::replace(&mut st.slots[s as usize], Known::Is(Value::Nil)))
+                    .collect();
+                for (s, v) in info.params.iter().zip(args) {
+                    st.slots[*s as usize] = v;
+                }
+                st.frames.push(Frame {
+                    ret: pc + 1,
+                    proc: *p,
+                    saved,
+                });
+                st.pc = info.entry;
+            }
+            Instr::Return => {
+                let v = st.pop();
+                let Some(f) = st.frames.pop() else {
+                    return Ok(Next::End);
+                };
+                if let Some(info) = self.program.procs.get(f.proc as usize) {
+                    for (s, old) in info.locals.clone().zip(f.saved) {
+                        st.slots[s as usize] = old;
+                    }
+                }
+                st.stack.push(v);
+                st.pc = f.ret;
             }
             Instr::Print(n) => {
                 split(st, *n as usize);

@@ -375,6 +375,36 @@ pub enum Instr {
     JumpIfFalseKeep(usize),
     /// Jump if the top is true, else pop it (for `or`).
     JumpIfTrueKeep(usize),
+    /// `for var = … to end step step`: stay in the loop while `var` has not
+    /// passed `end` (counting up for a positive step, down for a negative
+    /// one), else jump to `exit`; see [`for_continues`].
+    ForTest {
+        var: Slot,
+        end: Slot,
+        step: Slot,
+        exit: usize,
+    },
+    /// `for var in list`: set `var` to item `index` of `list` and count
+    /// `index` on, or jump to `exit` after the last; see [`for_item`].
+    ForEach {
+        var: Slot,
+        list: Slot,
+        index: Slot,
+        exit: usize,
+    },
+    // --- procedures ---
+    /// `def`: procedure `proc`'s body follows; running into it jumps to
+    /// `end` (a body runs only when called).
+    Def {
+        proc: u16,
+        end: usize,
+    },
+    /// Pop `argc` arguments and call procedure `proc` (its locals saved and
+    /// cleared, its parameters set); its value is pushed when it returns.
+    CallProc(u16, u8),
+    /// Pop the procedure's value, restore the caller's locals, push the
+    /// value and go on after the call.
+    Return,
     // --- output ---
     /// Pop `n` values and print them, separated by spaces.
     Print(u8),
@@ -389,6 +419,70 @@ pub enum Instr {
     Fail,
     /// End of program.
     Halt,
+}
+
+/// Most procedure calls under way at once (a recursion deeper than this
+/// is an error, in the check when it can know and in the run).
+pub const MAX_CALL_DEPTH: usize = 100;
+
+/// Calls nested deeper than [`MAX_CALL_DEPTH`]: the check says it when it
+/// can know, the run when it gets there.
+pub fn too_deep(name: &str) -> Problem {
+    Problem::new(
+        Code::Budget,
+        format!("calling `{name}` would nest procedure calls deeper than {MAX_CALL_DEPTH}"),
+        "a procedure that calls itself must stop: test for the end first, e.g. `if n > 0 { … }`, or loop with `for`",
+    )
+}
+
+/// Whether a `for … to` loop goes round again: `var` has not passed `end`
+/// in the direction of `step`. A zero step would never end.
+pub fn for_continues(var: &Value, end: &Value, step: &Value) -> Result<bool, Problem> {
+    let v = crate::value::ops::number(var, || "the loop variable".into())?;
+    let e = crate::value::ops::number(end, || "the loop's end (`to`)".into())?;
+    let s = crate::value::ops::number(step, || "the loop's `step`".into())?;
+    if s == 0.0 {
+        return Err(Problem::new(
+            Code::BadParam,
+            "`step 0` would never end the loop",
+            "give a step that is not zero, e.g. `step 1` (or `step -1` to count down)",
+        ));
+    }
+    Ok(if s > 0.0 { v <= e } else { v >= e })
+}
+
+/// Item `index` of a `for … in` list and the index after it, or `None`
+/// past the last item.
+pub fn for_item(list: &Value, index: &Value) -> Result<Option<(Value, Value)>, Problem> {
+    let Value::List(items) = list else {
+        return Err(Problem::new(
+            Code::Type,
+            format!("`for … in` needs a list, not {}", list.type_name()),
+            "loop over a list, e.g. `for h in [10, 20, 30] { … }`",
+        ));
+    };
+    let i = match index {
+        Value::Num(n) => *n as usize,
+        _ => 0,
+    };
+    Ok(items
+        .get(i)
+        .map(|v| (v.clone(), Value::Num((i + 1) as f64))))
+}
+
+/// A procedure (`def`): where its body starts and its variables.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProcInfo {
+    pub name: String,
+    /// The parameters' slots, in order.
+    pub params: Vec<Slot>,
+    /// Every slot the procedure owns (its parameters, `let`s, `for`
+    /// variables and temporaries): saved at a call, restored at its return.
+    pub locals: std::ops::Range<Slot>,
+    /// The first instruction of its body.
+    pub entry: usize,
+    /// Its name where it is defined.
+    pub span: Span,
 }
 
 /// An inline Rhai block or a `use`d file, kept for the script engine.
@@ -473,6 +567,8 @@ pub struct Program {
     pub slots: Vec<String>,
     pub params: Vec<ParamInfo>,
     pub rhai: Vec<RhaiChunk>,
+    /// The procedures, by the index `CallProc` names.
+    pub procs: Vec<ProcInfo>,
     /// The script's source, for line numbers and messages.
     pub source: String,
     pub lines: LineIndex,
@@ -525,6 +621,15 @@ impl Program {
         }
     }
 
+    /// A procedure's own variable (not the script's).
+    pub fn is_local(&self, s: Slot) -> bool {
+        self.procs.iter().any(|p| p.locals.contains(&s))
+    }
+
+    fn proc_name(&self, p: u16) -> &str {
+        self.procs.get(p as usize).map_or("?", |p| p.name.as_str())
+    }
+
     pub fn slot_name(&self, s: Slot) -> String {
         self.slots
             .get(s as usize)
@@ -565,6 +670,40 @@ impl Program {
             Instr::JumpIfFalse(t) => format!("JUMP_IF_FALSE {t:04}"),
             Instr::JumpIfFalseKeep(t) => format!("JUMP_IF_FALSE_KEEP {t:04}"),
             Instr::JumpIfTrueKeep(t) => format!("JUMP_IF_TRUE_KEEP {t:04}"),
+            Instr::ForTest {
+                var,
+                end,
+                step,
+                exit,
+            } => format!(
+                "FOR_TEST {} to {} step {} else {exit:04}",
+                self.slot_name(*var),
+                self.slot_name(*end),
+                self.slot_name(*step)
+            ),
+            Instr::ForEach {
+                var,
+                list,
+                index,
+                exit,
+            } => format!(
+                "FOR_EACH {} in {} at {} else {exit:04}",
+                self.slot_name(*var),
+                self.slot_name(*list),
+                self.slot_name(*index)
+            ),
+            Instr::Def { proc, end } => {
+                let params = self.procs.get(*proc as usize).map_or(String::new(), |p| {
+                    p.params
+                        .iter()
+                        .map(|s| self.slot_name(*s))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                });
+                format!("DEF {}({params}) end {end:04}", self.proc_name(*proc))
+            }
+            Instr::CallProc(p, n) => format!("CALL_PROC {}/{n}", self.proc_name(*p)),
+            Instr::Return => "RETURN".into(),
             Instr::Print(n) => format!("PRINT {n}"),
             Instr::Report(k) => format!("REPORT {k}"),
             Instr::Act(a) => self.show_action(a),

@@ -155,6 +155,7 @@ pub fn lower_all(
     }
     c.rhai_state.present = rhai::has_rhai(&ast);
     c.cap = cap.max(1);
+    c.declare_procs(&ast);
     // An error here is one of `c.errors`: block() stops when they are many enough.
     let _ = c.block(&ast);
     if c.errors.is_empty()
@@ -207,7 +208,13 @@ fn assigned_names<'s>(stmts: &'s [Stmt], out: &mut std::collections::HashSet<&'s
                     rhai |= assigned_names(b, out);
                 }
             }
-            StmtKind::Repeat(_, b) | StmtKind::While(_, b) => rhai |= assigned_names(b, out),
+            StmtKind::Repeat(_, b) | StmtKind::While(_, b) | StmtKind::Def(_, _, b) => {
+                rhai |= assigned_names(b, out)
+            }
+            StmtKind::For(v, _, b) => {
+                out.insert(&v.name);
+                rhai |= assigned_names(b, out);
+            }
             StmtKind::Command(c) => {
                 if let Some(b) = &c.bind {
                     out.insert(&b.name);
@@ -217,7 +224,14 @@ fn assigned_names<'s>(stmts: &'s [Stmt], out: &mut std::collections::HashSet<&'s
                 }
             }
             StmtKind::Rhai(_) | StmtKind::Use(_) => rhai = true,
-            StmtKind::Let(..) | StmtKind::Param(..) | StmtKind::Print(_) | StmtKind::Report(_) => {}
+            StmtKind::Let(..)
+            | StmtKind::Param(..)
+            | StmtKind::Print(_)
+            | StmtKind::Report(_)
+            | StmtKind::Break
+            | StmtKind::Continue
+            | StmtKind::Return(_)
+            | StmtKind::Call(..) => {}
         }
     }
     rhai
@@ -241,6 +255,24 @@ struct Compiler<'a> {
     cap: usize,
     /// What the Rhai chunks define and what the script calls of them.
     rhai_state: rhai::RhaiState,
+    /// The loops being compiled, innermost last: their `break`s and `continue`s.
+    loops: Vec<LoopJumps>,
+    /// The procedures (`def`), known before the script is compiled so a
+    /// call may come before its definition; by name, their index.
+    procs: Vec<ProcInfo>,
+    proc_names: HashMap<String, u16>,
+    /// Compiling a procedure's body: its first slot (the slots from there on
+    /// are its locals).
+    in_proc: Option<Slot>,
+    /// How deep in blocks the statement being compiled is (1: top level).
+    nesting: usize,
+}
+
+/// The jumps of one loop's `break`s and `continue`s, patched at its end.
+#[derive(Default)]
+struct LoopJumps {
+    breaks: Vec<usize>,
+    continues: Vec<usize>,
 }
 
 impl<'a> Compiler<'a> {
@@ -260,6 +292,33 @@ impl<'a> Compiler<'a> {
             errors: vec![],
             cap: 1,
             rhai_state: rhai::RhaiState::default(),
+            loops: vec![],
+            procs: vec![],
+            proc_names: HashMap::new(),
+            in_proc: None,
+            nesting: 0,
+        }
+    }
+
+    /// Every top-level `def`, before any code: calls may come first, and a
+    /// procedure may call itself or one defined after it. A name defined
+    /// twice keeps its first definition (the second is the error).
+    fn declare_procs(&mut self, stmts: &[Stmt]) {
+        for s in stmts {
+            if let StmtKind::Def(name, params, _) = &s.kind
+                && !self.proc_names.contains_key(&name.name)
+                && self.procs.len() < u16::MAX as usize
+            {
+                self.proc_names
+                    .insert(name.name.clone(), self.procs.len() as u16);
+                self.procs.push(ProcInfo {
+                    name: name.name.clone(),
+                    params: vec![0; params.len()],
+                    locals: 0..0,
+                    entry: 0,
+                    span: name.span,
+                });
+            }
         }
     }
 
@@ -273,6 +332,7 @@ impl<'a> Compiler<'a> {
             slots: self.slots,
             params: self.params,
             rhai: self.rhai,
+            procs: self.procs,
             source: self.src.text.clone(),
             lines: crate::source::LineIndex::new(&self.src.text),
             coverage: Coverage::default(),
@@ -296,6 +356,8 @@ impl<'a> Compiler<'a> {
             | Instr::JumpIfFalseKeep(t)
             | Instr::JumpIfTrueKeep(t) => *t = target,
             Instr::Act(Action::Line { on_miss, .. }) => *on_miss = Some(target),
+            Instr::ForTest { exit, .. } | Instr::ForEach { exit, .. } => *exit = target,
+            Instr::Def { end, .. } => *end = target,
             _ => {}
         }
     }
@@ -333,6 +395,16 @@ impl<'a> Compiler<'a> {
             )
             .help("choose another name"));
         }
+        if let Some(start) = self.in_proc {
+            // In a procedure a name of the script's is shadowed, not reused.
+            match self.names.get(&id.name) {
+                Some(s) if *s >= start => {}
+                _ => {
+                    self.check_size(id.span)?;
+                    return Ok(self.fresh(&id.name));
+                }
+            }
+        }
         if self.names.contains_key(&id.name) {
             return Err(Error::script(
                 Code::BadParam,
@@ -346,6 +418,14 @@ impl<'a> Compiler<'a> {
         }
         self.check_size(id.span)?;
         Ok(self.declare_raw(&id.name))
+    }
+
+    /// A new slot for a name, even if the name has one (a procedure's local).
+    fn fresh(&mut self, name: &str) -> Slot {
+        let s = self.slots.len() as Slot;
+        self.slots.push(name.to_string());
+        self.names.insert(name.to_string(), s);
+        s
     }
 
     fn temp(&mut self) -> Slot {
@@ -380,6 +460,13 @@ impl<'a> Compiler<'a> {
     /// Statements in order; a statement that fails is recorded and the
     /// next one compiled. `Err`: enough errors are found, stop.
     fn block(&mut self, stmts: &[Stmt]) -> Result<(), Error> {
+        self.nesting += 1;
+        let r = self.block_in(stmts);
+        self.nesting -= 1;
+        r
+    }
+
+    fn block_in(&mut self, stmts: &[Stmt]) -> Result<(), Error> {
         for s in stmts {
             let Err(e) = self.stmt(s) else { continue };
             if self.errors.len() >= self.cap {
@@ -490,7 +577,8 @@ impl<'a> Compiler<'a> {
                 self.emit(Instr::Push(Value::Num(0.0)), s.span);
                 self.emit(Instr::Binary(BinOp::Gt), s.span);
                 let jf = self.emit(Instr::JumpIfFalse(0), s.span);
-                self.block(body)?;
+                let jumps = self.loop_body(body)?;
+                let next = self.here();
                 self.emit(Instr::Load(counter), s.span);
                 self.emit(Instr::Push(Value::Num(1.0)), s.span);
                 self.emit(Instr::Binary(BinOp::Sub), s.span);
@@ -498,15 +586,67 @@ impl<'a> Compiler<'a> {
                 self.emit(Instr::Jump(top), s.span);
                 let h = self.here();
                 self.patch(jf, h);
+                self.patch_loop(jumps, next, h);
             }
             StmtKind::While(cond, body) => {
                 let top = self.here();
                 self.expr(cond, s.span)?;
                 let jf = self.emit(Instr::JumpIfFalse(0), cond.span);
-                self.block(body)?;
+                let jumps = self.loop_body(body)?;
                 self.emit(Instr::Jump(top), s.span);
                 let h = self.here();
                 self.patch(jf, h);
+                self.patch_loop(jumps, top, h);
+            }
+            StmtKind::For(var, how, body) => self.for_loop(var, how, body, s.span)?,
+            StmtKind::Break | StmtKind::Continue => {
+                let is_break = matches!(s.kind, StmtKind::Break);
+                let word = if is_break { "break" } else { "continue" };
+                if self.loops.is_empty() {
+                    let why = if self.in_proc.is_some() {
+                        " (a procedure's body is not inside its caller's loop)"
+                    } else {
+                        ""
+                    };
+                    return Err(Error::script(
+                        Code::Syntax,
+                        format!("`{word}` outside a loop{why}"),
+                        s.span,
+                    )
+                    .help(format!(
+                        "`{word}` goes inside `for`, `repeat` or `while`; to leave a procedure, write `return`"
+                    )));
+                }
+                let j = self.emit(Instr::Jump(0), s.span);
+                if let Some(l) = self.loops.last_mut() {
+                    if is_break {
+                        l.breaks.push(j);
+                    } else {
+                        l.continues.push(j);
+                    }
+                }
+            }
+            StmtKind::Def(name, params, body) => self.def(name, params, body, s.span)?,
+            StmtKind::Return(e) => {
+                if self.in_proc.is_none() {
+                    return Err(Error::script(
+                        Code::Syntax,
+                        "`return` outside a procedure",
+                        s.span,
+                    )
+                    .help("`return` leaves a `def`; to stop the script, write `fail \"why\"`"));
+                }
+                match e {
+                    Some(e) => self.expr(e, s.span)?,
+                    None => {
+                        self.emit(Instr::Push(Value::Nil), s.span);
+                    }
+                }
+                self.emit(Instr::Return, s.span);
+            }
+            StmtKind::Call(name, args) => {
+                self.call(name, args, s.span, s.span)?;
+                self.emit(Instr::Pop, s.span);
             }
             StmtKind::Print(es) => {
                 if es.len() > 255 {
@@ -543,6 +683,262 @@ impl<'a> Compiler<'a> {
             StmtKind::Command(cmd) => self.command(cmd, s.span)?,
         }
         Ok(())
+    }
+
+    /// A loop's body, with its `break`s and `continue`s collected.
+    fn loop_body(&mut self, body: &[Stmt]) -> Result<LoopJumps, Error> {
+        self.loops.push(LoopJumps::default());
+        let r = self.block(body);
+        let jumps = self.loops.pop().unwrap_or_default();
+        r.map(|_| jumps)
+    }
+
+    fn patch_loop(&mut self, jumps: LoopJumps, next: usize, exit: usize) {
+        for j in jumps.continues {
+            self.patch(j, next);
+        }
+        for j in jumps.breaks {
+            self.patch(j, exit);
+        }
+    }
+
+    /// The variable a `for` sets: the one of that name if it is visible
+    /// (in a procedure, only its own), else a new one.
+    fn loop_var(&mut self, id: &Ident) -> Result<Slot, Error> {
+        let visible = self.names.get(&id.name).copied();
+        let slot = match (visible, self.in_proc) {
+            (Some(s), Some(start)) if s >= start => s,
+            (Some(s), None) => s,
+            _ => self.declare(id)?,
+        };
+        self.note_assign(slot);
+        Ok(slot)
+    }
+
+    /// `for i = a to b [step s] { … }` and `for x in list { … }`.
+    fn for_loop(
+        &mut self,
+        var: &Ident,
+        how: &ForKind,
+        body: &[Stmt],
+        whole: Span,
+    ) -> Result<(), Error> {
+        // Errors and the loop's own instructions point at its first line.
+        let last = match how {
+            ForKind::Range { to, step, .. } => step.as_ref().unwrap_or(to).span,
+            ForKind::In(list) => list.span,
+        };
+        let span = Span::new(whole.start, last.end.max(whole.start));
+        match how {
+            ForKind::Range { from, to, step } => {
+                let (f, t) = (self.fold(from), self.fold(to));
+                let st = match step {
+                    Some(e) => self.fold(e),
+                    None => Some(1.0),
+                };
+                if st == Some(0.0) {
+                    let at = step.as_ref().map_or(span, |e| e.span);
+                    return Err(Error::script(
+                        Code::BadParam,
+                        "`step 0` would never end the loop",
+                        at,
+                    )
+                    .help(
+                        "give a step that is not zero, e.g. `step 1` (or `step -1` to count down)",
+                    ));
+                }
+                if let (Some(f), Some(t), Some(st)) = (f, t, st)
+                    && ((st > 0.0 && f > t) || (st < 0.0 && f < t))
+                {
+                    let (way, side, fix) = if st > 0.0 {
+                        ("up", "below", "step -1")
+                    } else {
+                        ("down", "above", "step 1")
+                    };
+                    return Err(Error::script(
+                        Code::BadParam,
+                        format!(
+                            "this loop never runs: it counts {way} from {} (step {}) and {} is {side} it",
+                            fmt_num(f),
+                            fmt_num(st),
+                            fmt_num(t)
+                        ),
+                        span,
+                    )
+                    .help(format!(
+                        "swap the bounds, or write `{fix}` to count the other way: `for {} = {} to {} {fix}`",
+                        var.name,
+                        fmt_num(f),
+                        fmt_num(t)
+                    )));
+                }
+                self.expr(from, span)?;
+                let v = self.loop_var(var)?;
+                self.emit(Instr::Store(v), span);
+                let end = self.temp();
+                self.expr(to, span)?;
+                self.emit(Instr::Store(end), span);
+                let stp = self.temp();
+                match step {
+                    Some(e) => self.expr(e, span)?,
+                    None => {
+                        self.emit(Instr::Push(Value::Num(1.0)), span);
+                    }
+                }
+                self.emit(Instr::Store(stp), span);
+                let top = self.emit(
+                    Instr::ForTest {
+                        var: v,
+                        end,
+                        step: stp,
+                        exit: 0,
+                    },
+                    span,
+                );
+                let jumps = self.loop_body(body)?;
+                let next = self.here();
+                self.emit(Instr::Load(v), span);
+                self.emit(Instr::Load(stp), span);
+                self.emit(Instr::Binary(BinOp::Add), span);
+                self.emit(Instr::Store(v), span);
+                self.emit(Instr::Jump(top), span);
+                let exit = self.here();
+                self.patch(top, exit);
+                self.patch_loop(jumps, next, exit);
+            }
+            ForKind::In(list) => {
+                self.expr(list, span)?;
+                let l = self.temp();
+                self.emit(Instr::Store(l), span);
+                let index = self.temp();
+                self.emit(Instr::Push(Value::Num(0.0)), span);
+                self.emit(Instr::Store(index), span);
+                let v = self.loop_var(var)?;
+                let top = self.emit(
+                    Instr::ForEach {
+                        var: v,
+                        list: l,
+                        index,
+                        exit: 0,
+                    },
+                    span,
+                );
+                let jumps = self.loop_body(body)?;
+                self.emit(Instr::Jump(top), span);
+                let exit = self.here();
+                self.patch(top, exit);
+                self.patch_loop(jumps, top, exit);
+            }
+        }
+        Ok(())
+    }
+
+    /// `def name(params) { body }`: the body, jumped over where it stands,
+    /// compiled with its own variables and no loop around it.
+    fn def(
+        &mut self,
+        name: &Ident,
+        params: &[Ident],
+        body: &[Stmt],
+        whole: Span,
+    ) -> Result<(), Error> {
+        let span = Span::new(whole.start, name.span.end);
+        let idx = match self.proc_names.get(&name.name) {
+            Some(i) if self.procs[*i as usize].span == name.span => *i,
+            Some(i) if self.nesting == 1 && self.in_proc.is_none() => {
+                let first = self.procs[*i as usize].span;
+                let (l, _) = crate::source::line_col(&self.src.text, first.start);
+                return Err(Error::script(
+                    Code::BadParam,
+                    format!("`{}` is already defined, on line {l}", name.name),
+                    name.span,
+                )
+                .help("give the second procedure another name"));
+            }
+            _ => {
+                return Err(Error::script(
+                    Code::Syntax,
+                    format!("`def {}` inside a block", name.name),
+                    span,
+                )
+                .help("a procedure is defined at the top level of the script, outside any block"));
+            }
+        };
+        if Builtin::lookup(&name.name).is_some() || name.name == "defined" {
+            return Err(Error::script(
+                Code::BadParam,
+                format!("`{}` is a built-in function", name.name),
+                name.span,
+            )
+            .help("give the procedure another name"));
+        }
+        if crate::lang::find(&name.name).is_some() {
+            return Err(Error::script(
+                Code::BadParam,
+                format!("`{}` is a statement of the language", name.name),
+                name.span,
+            )
+            .help("give the procedure another name, e.g. `my_{}`"));
+        }
+        for (i, p) in params.iter().enumerate() {
+            if params[..i].iter().any(|q| q.name == p.name) {
+                return Err(Error::script(
+                    Code::BadParam,
+                    format!("`{}` is a parameter twice", p.name),
+                    p.span,
+                )
+                .help("give each parameter its own name"));
+            }
+        }
+        let at = self.emit(Instr::Def { proc: idx, end: 0 }, span);
+        let start = self.slots.len() as Slot;
+        let names = self.names.clone();
+        let consts = std::mem::take(&mut self.consts);
+        let assigned = self.assigned.clone();
+        let loops = std::mem::take(&mut self.loops);
+        self.in_proc = Some(start);
+        let entry = self.here();
+        let mut slots = vec![];
+        let mut r = Ok(());
+        for p in params {
+            match self.declare(p) {
+                Ok(s) => {
+                    self.note_assign(s);
+                    slots.push(s);
+                }
+                Err(e) => {
+                    r = Err(e);
+                    break;
+                }
+            }
+        }
+        if r.is_ok() {
+            r = self.block(body);
+        }
+        let end_span = Span::new(whole.end.saturating_sub(1), whole.end);
+        self.emit(Instr::Push(Value::Nil), end_span);
+        self.emit(Instr::Return, end_span);
+        let end = self.here();
+        self.patch(at, end);
+        let p = &mut self.procs[idx as usize];
+        p.params = slots;
+        p.locals = start..self.slots.len() as Slot;
+        p.entry = entry;
+        // The script's constants, less those the body assigns.
+        self.names = names;
+        self.consts = consts;
+        let changed: Vec<Slot> = self
+            .assigned
+            .iter()
+            .filter(|(s, n)| assigned.get(s) != Some(n))
+            .map(|(s, _)| *s)
+            .collect();
+        for s in changed {
+            self.consts.remove(&s);
+        }
+        self.loops = loops;
+        self.in_proc = None;
+        r
     }
 
     /// Constant value of an expression, if it has one.
@@ -668,6 +1064,31 @@ impl<'a> Compiler<'a> {
             return Err(Error::script(Code::BadParam, "too many arguments", sp)
                 .help("a call takes at most 255 arguments: pass a list instead"));
         }
+        if let Some(&idx) = self.proc_names.get(&name.name) {
+            let want = self.procs[idx as usize].params.len();
+            if args.len() != want {
+                let (l, _) =
+                    crate::source::line_col(&self.src.text, self.procs[idx as usize].span.start);
+                return Err(Error::script(
+                    Code::BadParam,
+                    format!(
+                        "`{}` takes {want} argument{}, got {}",
+                        name.name,
+                        if want == 1 { "" } else { "s" },
+                        args.len()
+                    ),
+                    sp,
+                )
+                .help(format!(
+                    "call it with {want}, as its `def` on line {l} names them"
+                )));
+            }
+            for a in args {
+                self.expr(a, stmt)?;
+            }
+            self.emit(Instr::CallProc(idx, args.len() as u8), sp);
+            return Ok(());
+        }
         if let Some((b, arity)) = Builtin::lookup(&name.name) {
             let ok = match arity {
                 Some(n) => args.len() == n,
@@ -710,7 +1131,8 @@ impl<'a> Compiler<'a> {
             self.emit(Instr::CallRhai(name.name.clone(), args.len() as u8), sp);
             return Ok(());
         }
-        Err(rhai::unknown_function(&name.name, name.span, &[]))
+        let procs: Vec<&str> = self.procs.iter().map(|p| p.name.as_str()).collect();
+        Err(rhai::unknown_function(&name.name, name.span, &procs))
     }
 
     /// A sensor condition (`until light or touch`).

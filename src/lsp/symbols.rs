@@ -246,7 +246,41 @@ impl Symbols {
                 self.expr(e, sp);
                 self.block(b);
             }
-            StmtKind::Print(es) => {
+            StmtKind::For(id, how, b) => {
+                match how {
+                    ForKind::Range { from, to, step } => {
+                        self.expr(from, sp);
+                        self.expr(to, sp);
+                        if let Some(e) = step {
+                            self.expr(e, sp);
+                        }
+                    }
+                    ForKind::In(e) => self.expr(e, sp),
+                }
+                let role = if self.declared(&id.name) {
+                    Role::Set
+                } else {
+                    Role::Declare
+                };
+                let decl = (role == Role::Declare).then_some(Decl::Let);
+                self.site(&id.name, id.span, sp, role, decl);
+                self.block(b);
+            }
+            StmtKind::Break | StmtKind::Continue => {}
+            StmtKind::Def(_, params, b) => {
+                for p in params {
+                    if !self.declared(&p.name) {
+                        self.site(&p.name, p.span, sp, Role::Declare, Some(Decl::Let));
+                    }
+                }
+                self.block(b);
+            }
+            StmtKind::Return(e) => {
+                if let Some(e) = e {
+                    self.expr(e, sp);
+                }
+            }
+            StmtKind::Print(es) | StmtKind::Call(_, es) => {
                 for e in es {
                     self.expr(e, sp);
                 }

@@ -444,8 +444,9 @@ impl Session {
                     .slots
                     .iter()
                     .zip(slots)
-                    .filter(|(n, _)| !n.starts_with('$'))
-                    .map(|(n, v)| (n.clone(), v))
+                    .enumerate()
+                    .filter(|(i, (n, _))| !n.starts_with('$') && !program.is_local(*i as u16))
+                    .map(|(_, (n, v))| (n.clone(), v))
                     .collect();
                 self.write(&crate::runtime::report_text(&report_values));
                 self.transcript.extend(recorded);

@@ -54,6 +54,19 @@ pub struct Command {
 
 pub type Block = Vec<Stmt>;
 
+/// What a `for` counts over.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ForKind {
+    /// `= from to to [step step]`, BASIC's FOR.
+    Range {
+        from: Expr,
+        to: Expr,
+        step: Option<Expr>,
+    },
+    /// `in list`.
+    In(Expr),
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub enum StmtKind {
     Let(Ident, Expr),
@@ -62,6 +75,14 @@ pub enum StmtKind {
     If(Expr, Block, Option<Block>),
     Repeat(Expr, Block),
     While(Expr, Block),
+    For(Ident, ForKind, Block),
+    Break,
+    Continue,
+    /// `def name(params) { body }`.
+    Def(Ident, Vec<Ident>, Block),
+    Return(Option<Expr>),
+    /// A procedure called as a statement (its value is dropped).
+    Call(Ident, Vec<Expr>),
     Print(Vec<Expr>),
     Report(Vec<Named>),
     /// Inline Rhai; the span covers the code between the braces.

@@ -240,6 +240,9 @@ fn rule_name(r: &Rule) -> Option<&'static str> {
         Rule::block => "`{`",
         Rule::stmt | Rule::command => "a statement",
         Rule::EOI => "the end of the script",
+        Rule::kw_to => "`to`",
+        Rule::kw_in => "`in`",
+        Rule::for_range | Rule::for_in => "`= <from> to <to>` or `in <list>`",
         Rule::sep => "a new line",
         Rule::infix => "an operator",
         Rule::until_clause => "`until`",
@@ -386,6 +389,66 @@ fn stmt(p: Pair<Rule>) -> Result<Stmt, Error> {
                 StmtKind::Repeat(e, body)
             } else {
                 StmtKind::While(e, body)
+            }
+        }
+        Rule::for_stmt => {
+            it.next();
+            let var = ident(next(&mut it)?);
+            let how = next(&mut it)?;
+            let kind = match how.as_rule() {
+                Rule::for_range => {
+                    let mut h = how
+                        .into_inner()
+                        .filter(|q| q.as_rule() == Rule::expr)
+                        .map(expr);
+                    let missing = || {
+                        Error::new(
+                            crate::diag::Phase::Script,
+                            Code::Syntax,
+                            "internal: the parse tree is missing a part",
+                        )
+                    };
+                    let from = h.next().ok_or_else(missing)??;
+                    let to = h.next().ok_or_else(missing)??;
+                    let step = h.next().transpose()?;
+                    ForKind::Range { from, to, step }
+                }
+                _ => {
+                    let mut h = how.into_inner();
+                    h.next();
+                    ForKind::In(expr(next(&mut h)?)?)
+                }
+            };
+            StmtKind::For(var, kind, block(next(&mut it)?)?)
+        }
+        Rule::break_stmt => StmtKind::Break,
+        Rule::continue_stmt => StmtKind::Continue,
+        Rule::def_stmt => {
+            it.next();
+            let name = ident(next(&mut it)?);
+            let mut params = vec![];
+            let mut body = vec![];
+            for q in it {
+                match q.as_rule() {
+                    Rule::ident => params.push(ident(q)),
+                    Rule::block => body = block(q)?,
+                    _ => {}
+                }
+            }
+            StmtKind::Def(name, params, body)
+        }
+        Rule::return_stmt => {
+            it.next();
+            StmtKind::Return(it.next().map(expr).transpose()?)
+        }
+        Rule::call_stmt => {
+            let call = primary(next(&mut it)?)?;
+            match call.kind {
+                ExprKind::Call(name, args) => StmtKind::Call(name, args),
+                _ => {
+                    return Err(Error::script(Code::Syntax, "unexpected input", span)
+                        .help("a call is written `name(value, …)`"));
+                }
             }
         }
         Rule::print_stmt => {

@@ -5,7 +5,9 @@
 //! [`Host`]. Runtime errors carry the statement's span and say where the arm
 //! stopped.
 
-use crate::compile::instr::{Action, Arg, Grip, Instr, Program};
+use crate::compile::instr::{
+    Action, Arg, Grip, Instr, MAX_CALL_DEPTH, Program, for_continues, for_item, too_deep,
+};
 use crate::diag::{Code, Error, Phase, Problem};
 use crate::motion::errors::{CANCELLED_HELP, MotionError, describe};
 use crate::motion::host::{Done, Host};
@@ -83,6 +85,14 @@ pub struct VmState<'a> {
     pub exec: &'a Exec,
 }
 
+/// A procedure call under way: where it returns to, and the caller's
+/// values of the procedure's locals.
+struct Frame {
+    ret: usize,
+    proc: u16,
+    saved: Vec<Value>,
+}
+
 /// The result of a finished run.
 #[derive(Debug, Clone, Default)]
 pub struct Outcome {
@@ -97,6 +107,8 @@ pub struct Vm<'p> {
     stack: Vec<Value>,
     report: Vec<(String, Value)>,
     script: Option<Box<dyn ScriptHost>>,
+    /// The procedure calls under way, innermost last.
+    frames: Vec<Frame>,
     /// The source line the trace shows for this VM's motion, when it is not
     /// the program's own (statements issued from Rhai show the `.arm` line).
     pub trace_line: Option<usize>,
@@ -111,6 +123,7 @@ impl<'p> Vm<'p> {
             stack: Vec::with_capacity(64),
             report: vec![],
             script: None,
+            frames: vec![],
             trace_line: None,
         }
     }
@@ -312,6 +325,79 @@ impl<'p> Vm<'p> {
                     } else {
                         self.pop();
                     }
+                }
+                Instr::ForTest {
+                    var,
+                    end,
+                    step,
+                    exit,
+                } => {
+                    let s = &self.slots;
+                    let go =
+                        for_continues(&s[*var as usize], &s[*end as usize], &s[*step as usize])
+                            .map_err(|p| self.located(pc, p))?;
+                    if !go {
+                        next = *exit;
+                    }
+                }
+                Instr::ForEach {
+                    var,
+                    list,
+                    index,
+                    exit,
+                } => {
+                    let item = for_item(&self.slots[*list as usize], &self.slots[*index as usize])
+                        .map_err(|p| self.located(pc, p))?;
+                    match item {
+                        Some((v, i)) => {
+                            self.slots[*var as usize] = v;
+                            self.slots[*index as usize] = i;
+                        }
+                        None => next = *exit,
+                    }
+                }
+                Instr::Def { end, .. } => next = *end,
+                Instr::CallProc(p, n) => {
+                    let split = self.stack.len().saturating_sub(*n as usize);
+                    let args: Vec<Value> = self.stack.split_off(split);
+                    let Some(info) = self.program.procs.get(*p as usize) else {
+                        return Err(self.err(
+                            pc,
+                            Code::UnknownName,
+                            "internal: no such procedure",
+                            "please report this with the script",
+                        ));
+                    };
+                    if self.frames.len() >= MAX_CALL_DEPTH {
+                        return Err(self.located(pc, too_deep(&info.name)));
+                    }
+                    let saved = info
+                        .locals
+                        .clone()
+                        .map(|s| std::mem::take(&mut self.slots[s as usize]))
+                        .collect();
+                    for (s, v) in info.params.iter().zip(args) {
+                        self.slots[*s as usize] = v;
+                    }
+                    self.frames.push(Frame {
+                        ret: pc + 1,
+                        proc: *p,
+                        saved,
+                    });
+                    next = info.entry;
+                }
+                Instr::Return => {
+                    let v = self.pop();
+                    let Some(f) = self.frames.pop() else {
+                        return Ok(());
+                    };
+                    if let Some(info) = self.program.procs.get(f.proc as usize) {
+                        for (s, old) in info.locals.clone().zip(f.saved) {
+                            self.slots[s as usize] = old;
+                        }
+                    }
+                    self.stack.push(v);
+                    next = f.ret;
                 }
                 Instr::Print(n) => {
                     let split = self.stack.len().saturating_sub(*n as usize);

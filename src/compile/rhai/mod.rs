@@ -77,7 +77,9 @@ pub(super) fn unknown_function(name: &str, span: Span, rhai: &[&str]) -> Error {
     let cands = Builtin::ALL.iter().map(|b| b.1).chain(rhai.iter().copied());
     match did_you_mean(name, cands) {
         Some(m) => e.help(format!("did you mean `{m}`?")),
-        None => e.help("define it in a `rhai { … }` block or a `use`d file"),
+        None => e.help(format!(
+            "define it with `def {name}(…) {{ … }}`, or in a `rhai {{ … }}` block or a `use`d file"
+        )),
     }
 }
 
