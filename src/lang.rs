@@ -531,6 +531,23 @@ pub static KEYWORD_USAGE: &[(&str, &str)] = &[
     ("report", "report name=<expr> …"),
     ("use", "use \"file.rhai\""),
     ("rhai", "rhai { … }"),
+    (
+        "for",
+        "for i = <from> to <to> [step <n>] { … } | for x in <list> { … }",
+    ),
+    (
+        "break",
+        "break  (leaves the innermost for, repeat or while)",
+    ),
+    (
+        "continue",
+        "continue  (starts the innermost loop's next round)",
+    ),
+    ("def", "def name(a, b) { … }"),
+    (
+        "return",
+        "return [<expr>]  (leaves the procedure with the value)",
+    ),
 ];
 
 /// The form of a statement or keyword statement, by its first word.
@@ -546,7 +563,7 @@ pub fn usage_of(word: &str) -> Option<&'static str> {
 /// Keywords, for completion and "did you mean".
 pub static KEYWORDS: &[&str] = &[
     "let", "param", "if", "else", "repeat", "while", "until", "and", "or", "not", "true", "false",
-    "print", "report", "rhai", "use",
+    "print", "report", "rhai", "use", "for", "break", "continue", "def", "return",
 ];
 
 #[cfg(test)]

@@ -20,7 +20,8 @@ use std::path::Path;
 
 /// The keywords that start a statement.
 const STATEMENT_KEYWORDS: &[&str] = &[
-    "let", "param", "if", "repeat", "while", "print", "report", "use", "rhai",
+    "let", "param", "if", "repeat", "while", "print", "report", "use", "rhai", "for", "break",
+    "continue", "def", "return",
 ];
 
 fn item(label: &str, kind: CompletionItemKind, detail: &str, doc: &str) -> CompletionItem {

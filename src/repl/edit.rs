@@ -26,7 +26,8 @@ pub const CONTINUATION: &str = "...> ";
 
 /// Keywords that begin a statement.
 const STATEMENT_KEYWORDS: &[&str] = &[
-    "let", "param", "if", "repeat", "while", "print", "report", "rhai", "use",
+    "let", "param", "if", "repeat", "while", "print", "report", "rhai", "use", "for", "break",
+    "continue", "def", "return",
 ];
 
 /// The history file: `<data dir>/armscript/repl_history`

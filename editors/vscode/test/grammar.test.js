@@ -234,6 +234,11 @@ const KEYWORD_SCOPES = {
   report: ['keyword.other.report.armscript', '@report x=1'],
   rhai: ['keyword.other.rhai.armscript', '@rhai { }'],
   use: ['keyword.control.import.armscript', '@use "lib.rhai"'],
+  for: ['keyword.control.loop.armscript', '@for i = 1 to 3 { home }'],
+  break: ['keyword.control.flow.armscript', 'if a { @break }'],
+  continue: ['keyword.control.flow.armscript', 'if a { @continue }'],
+  def: ['storage.type.function.armscript', '@def lift(dz) {'],
+  return: ['keyword.control.flow.armscript', '@return 1'],
 };
 
 /** The words of the first `(a|b|c)` group in a grammar rule's regex. */
