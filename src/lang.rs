@@ -16,6 +16,7 @@ pub enum Unit {
     Steps,
     Plain,
     Celsius,
+    Seconds,
 }
 
 impl Unit {
@@ -26,6 +27,7 @@ impl Unit {
             Unit::Count | Unit::Plain => "",
             Unit::Steps => " steps",
             Unit::Celsius => " °C",
+            Unit::Seconds => " s",
         }
     }
 }
@@ -211,6 +213,7 @@ kinds!(
     Range,
     Speed,
     Temperature,
+    Wait,
     Fail
 );
 
@@ -259,6 +262,9 @@ impl StatementSpec {
 /// The help of a temperature outside the range a host may assume.
 pub const TEMPERATURE_HELP: &str =
     "give the air temperature in °C, within {lo}…{hi} (the paper calibrated at 31 °C)";
+
+/// Longest dwell one `wait` may ask for, seconds.
+pub const MAX_WAIT_S: f64 = 3600.0;
 
 /// Largest number of increments one straight move may have.
 pub const MAX_COUNT: f64 = crate::motion::MAX_INCREMENTS as f64;
@@ -495,6 +501,24 @@ pub static STATEMENTS: &[StatementSpec] = &[
                 60.0,
             ),
             TEMPERATURE_HELP,
+        )),
+        params: &[],
+        one_of: &[],
+        until: false,
+        bind: false,
+    },
+    StatementSpec {
+        kind: Kind::Wait,
+        name: "wait",
+        usage: "wait <seconds>",
+        summary: "dwell: keep the arm still for a time (real time on a board; the simulator takes none); the trace records it",
+        positional: Positional::Value(helped(
+            ranged(
+                p("wait", Unit::Seconds, "the dwell, seconds"),
+                0.0,
+                MAX_WAIT_S,
+            ),
+            "give the dwell in seconds, {lo}…{hi} (an hour at most: loop for longer)",
         )),
         params: &[],
         one_of: &[],

@@ -59,6 +59,15 @@ fn compile_and_run(path: &Path) -> (String, String) {
     for (k, v) in &r.report {
         out.push_str(&format!("report {k} = {v}\n"));
     }
+    // A dwell is an event of the trace, not a row: after the rows it follows.
+    for e in &r.events {
+        if let armscript::motion::record::EventKind::Dwell { seconds } = e.kind {
+            out.push_str(&format!(
+                "wait {seconds} s at line {} after row {}\n",
+                e.line, e.frame
+            ));
+        }
+    }
     (program.disassemble(), out)
 }
 

@@ -178,3 +178,79 @@ fn for_loops_count_like_basic() {
         .unwrap_err();
     assert!(e.message.contains("step 0"), "{}", e.message);
 }
+
+/// The simulator with a board's sense of time: a dwell takes real time.
+struct Timed(armscript::machine::sim::Sim);
+
+impl armscript::machine::Machine for Timed {
+    fn name(&self) -> String {
+        "timed simulator".into()
+    }
+    fn step(
+        &mut self,
+        cmd: &armscript::machine::StepCommand,
+    ) -> Result<armscript::machine::StepResult, armscript::machine::MachineError> {
+        self.0.step(cmd)
+    }
+    fn sensors(&mut self) -> Result<armscript::machine::Sensors, armscript::machine::MachineError> {
+        self.0.sensors()
+    }
+    fn range(&mut self) -> Result<armscript::machine::Echo, armscript::machine::MachineError> {
+        self.0.range()
+    }
+    fn stop(&mut self) -> Result<(), armscript::machine::MachineError> {
+        self.0.stop()
+    }
+    fn keeps_time(&self) -> bool {
+        true
+    }
+}
+
+fn dwells(r: &runtime::RunResult) -> Vec<(usize, usize, f64)> {
+    r.events
+        .iter()
+        .filter_map(|e| match e.kind {
+            armscript::motion::record::EventKind::Dwell { seconds } => {
+                Some((e.frame, e.line, seconds))
+            }
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn wait_takes_no_time_on_the_simulator_and_is_recorded() {
+    // An hour: were it slept, this test would not end.
+    let p = checked("home\nhmove dx=5 count=2\nwait 3600\nwait 0.5\n").unwrap();
+    let r = runtime::run_sim(&p, Box::new(EmptyWorld::default()), RunOptions::default());
+    assert!(r.error.is_none(), "{:?}", r.error);
+    // After the two step commands, at lines 3 and 4, with their seconds.
+    assert_eq!(dwells(&r), vec![(2, 3, 3600.0), (2, 4, 0.5)]);
+    assert_eq!(r.dwell_seconds(), 3600.5);
+}
+
+#[test]
+fn wait_takes_real_time_on_a_machine_that_keeps_it() {
+    let p = checked("wait 0.05\nwait 0.05\n").unwrap();
+    let arm = Arm::new(Profile::rm101());
+    let sim = armscript::machine::sim::Sim::new(arm, Box::new(EmptyWorld::default()));
+    let start = std::time::Instant::now();
+    let r = runtime::run_on(&p, Box::new(Timed(sim)), RunOptions::default());
+    assert!(r.error.is_none(), "{:?}", r.error);
+    assert!(start.elapsed() >= std::time::Duration::from_millis(100));
+    assert_eq!(r.dwell_seconds(), 0.1);
+}
+
+#[test]
+fn a_wait_is_range_checked_where_it_enters() {
+    let e = checked("wait -1\n").unwrap_err();
+    assert!(
+        e.message.contains("wait -1 s is outside 0…3600 s"),
+        "{}",
+        e.message
+    );
+    // A computed one, known to the check, meets the same range.
+    let e = checked("let t = 7200\nwait t * 1\n").unwrap_err();
+    assert!(e.message.contains("7200"), "{}", e.message);
+    assert!(e.message.contains("`wait t * 1`"), "{}", e.message);
+}

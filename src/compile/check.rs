@@ -777,7 +777,8 @@ impl Checker<'_> {
             | Action::Turn { .. }
             | Action::Grip(Grip::Open | Grip::Width(_))
             | Action::Speed(_)
-            | Action::Temperature(_) => {
+            | Action::Temperature(_)
+            | Action::Wait(_) => {
                 *st = found;
                 Next::Go
             }

@@ -100,6 +100,8 @@ pub enum Action {
     Speed(Arg),
     /// Set the assumed air temperature.
     Temperature(Arg),
+    /// Dwell this many seconds (`wait`).
+    Wait(Arg),
 }
 
 /// An operand and the parameter of the table it gives.
@@ -132,6 +134,7 @@ impl Action {
             Action::Range { .. } => Kind::Range,
             Action::Speed(_) => Kind::Speed,
             Action::Temperature(_) => Kind::Temperature,
+            Action::Wait(_) => Kind::Wait,
         }
     }
 
@@ -193,6 +196,7 @@ impl Action {
             }
             Action::Speed(a) => vec![o("speed", a)],
             Action::Temperature(a) => vec![o("temperature", a)],
+            Action::Wait(a) => vec![o("wait", a)],
         }
     }
 
@@ -203,7 +207,10 @@ impl Action {
         let ops = self.operands();
         for (o, v) in ops.iter().zip(vals) {
             if let Some(p) = spec.param(o.param) {
-                let positional = matches!(self, Action::Speed(_) | Action::Temperature(_));
+                let positional = matches!(
+                    self,
+                    Action::Speed(_) | Action::Temperature(_) | Action::Wait(_)
+                );
                 p.check(*v, profile, positional)?;
             }
         }
@@ -282,6 +289,7 @@ impl Action {
             Action::Range { .. } => Op::Range,
             Action::Speed(_) => Op::Speed(v.next() as u32),
             Action::Temperature(_) => Op::Temperature(v.next()),
+            Action::Wait(_) => Op::Wait(v.next()),
         })
     }
 
@@ -293,7 +301,9 @@ impl Action {
             Action::Line { .. } => Motors::ARM,
             Action::Turn { .. } | Action::Sweep { .. } => Motors::WAIST,
             Action::Grip(_) => Motors::GRIP,
-            Action::Range { .. } | Action::Speed(_) | Action::Temperature(_) => Motors::NONE,
+            Action::Range { .. } | Action::Speed(_) | Action::Temperature(_) | Action::Wait(_) => {
+                Motors::NONE
+            }
         }
     }
 
@@ -309,7 +319,8 @@ impl Action {
             | Action::Turn { .. }
             | Action::Grip(_)
             | Action::Speed(_)
-            | Action::Temperature(_) => None,
+            | Action::Temperature(_)
+            | Action::Wait(_) => None,
         }
     }
 }
@@ -788,6 +799,7 @@ impl Program {
             Action::Range { bind } => format!("RANGE{}", self.bound(bind)),
             Action::Speed(a) => format!("SPEED {}", self.arg(a)),
             Action::Temperature(a) => format!("TEMPERATURE {}", self.arg(a)),
+            Action::Wait(a) => format!("WAIT {} s", self.arg(a)),
         }
     }
 

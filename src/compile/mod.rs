@@ -1363,6 +1363,12 @@ impl<'a> Compiler<'a> {
                     .ok_or_else(|| self.missing(spec, "<deg C>", span))?;
                 Action::Temperature(self.arg(e, span)?)
             }
+            Kind::Wait => {
+                let e = args
+                    .value
+                    .ok_or_else(|| self.missing(spec, "<seconds>", span))?;
+                Action::Wait(self.arg(e, span)?)
+            }
             Kind::Fail => {
                 let e = args
                     .value

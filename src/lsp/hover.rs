@@ -147,6 +147,7 @@ fn unit_name(u: Unit) -> &'static str {
         Unit::Steps => "motor steps",
         Unit::Plain => "a number",
         Unit::Celsius => "°C",
+        Unit::Seconds => "seconds",
     }
 }
 
@@ -279,7 +280,7 @@ fn pose_here(a: &Analysis, line: usize, offset: usize, arm: &Arm) -> Option<Stri
 fn act_is_still(k: lang::Kind) -> bool {
     matches!(
         k,
-        lang::Kind::Range | lang::Kind::Speed | lang::Kind::Temperature
+        lang::Kind::Range | lang::Kind::Speed | lang::Kind::Temperature | lang::Kind::Wait
     )
 }
 

@@ -97,6 +97,11 @@ pub trait Machine {
     fn range(&mut self) -> Result<Echo, MachineError>;
     /// Stop everything now.
     fn stop(&mut self) -> Result<(), MachineError>;
+    /// Whether a dwell (`wait`) takes real time on it: a board's does; the
+    /// simulator's takes none.
+    fn keeps_time(&self) -> bool {
+        false
+    }
     /// The object held between both closed touch switches, if the machine can tell.
     fn held(&mut self) -> Option<String> {
         None

@@ -818,6 +818,10 @@ fn within(made: &Steps, asked: &Steps) -> bool {
 }
 
 impl Machine for Serial {
+    fn keeps_time(&self) -> bool {
+        true
+    }
+
     fn name(&self) -> String {
         format!("board on {}", self.name)
     }

@@ -116,7 +116,37 @@ impl Host {
                 self.temperature_c = t;
                 Ok(Done::Moved)
             }
+            Plan::Wait(seconds) => {
+                self.dwell(seconds)?;
+                Ok(Done::Moved)
+            }
         }
+    }
+
+    /// A dwell: real time on a machine that keeps it (a board; the host
+    /// sleeps, in short slices so a cancel is heard), none on the simulator.
+    /// Either way the trace records it as an event with its seconds, so a
+    /// time estimate can add them (docs/language.md, `wait`).
+    fn dwell(&mut self, seconds: f64) -> Result<(), MotionError> {
+        self.check_cancel()?;
+        if self.machine.keeps_time() {
+            let end = std::time::Instant::now() + std::time::Duration::from_secs_f64(seconds);
+            loop {
+                let now = std::time::Instant::now();
+                if now >= end {
+                    break;
+                }
+                std::thread::sleep((end - now).min(std::time::Duration::from_millis(50)));
+                self.check_cancel()?;
+            }
+        }
+        let event = SensorEvent {
+            frame: self.commands as usize,
+            line: self.line,
+            kind: EventKind::Dwell { seconds },
+        };
+        self.trace.event(&event);
+        Ok(())
     }
 
     /// Send one step command; the counters follow what the machine made.

@@ -80,6 +80,8 @@ pub enum Op {
     Range,
     Speed(u32),
     Temperature(f64),
+    /// Dwell, seconds: no motion; real time on a board, none on the simulator.
+    Wait(f64),
 }
 
 /// What an [`Op`] becomes: the step commands to send.
@@ -103,6 +105,8 @@ pub enum Plan {
     Range,
     Speed(u32),
     Temperature(f64),
+    /// Dwell, seconds: no motion; real time on a board, none on the simulator.
+    Wait(f64),
 }
 
 /// A set of the six motors, as a bit mask.
@@ -154,9 +158,12 @@ impl Op {
     /// check can plan it exactly, whatever the others are.
     pub fn reads(&self) -> Motors {
         match self {
-            Op::Home | Op::Sweep { .. } | Op::Range | Op::Speed(_) | Op::Temperature(_) => {
-                Motors::NONE
-            }
+            Op::Home
+            | Op::Sweep { .. }
+            | Op::Range
+            | Op::Speed(_)
+            | Op::Temperature(_)
+            | Op::Wait(_) => Motors::NONE,
             Op::Grip(GripOp::Open | GripOp::Width(_)) => Motors::NONE,
             Op::Grip(GripOp::Close { .. }) => Motors::GRIP,
             Op::Turn { relative, .. } => {
@@ -217,7 +224,8 @@ impl Op {
             | Op::Line { .. }
             | Op::Range
             | Op::Speed(_)
-            | Op::Temperature(_) => Motors::NONE,
+            | Op::Temperature(_)
+            | Op::Wait(_) => Motors::NONE,
         }
     }
 
@@ -263,7 +271,8 @@ impl Op {
             | Op::Grip(_)
             | Op::Range
             | Op::Speed(_)
-            | Op::Temperature(_) => Ok(()),
+            | Op::Temperature(_)
+            | Op::Wait(_) => Ok(()),
         }
     }
 }
@@ -369,6 +378,7 @@ pub fn plan(arm: &Arm, from: &Steps, op: &Op) -> Result<Plan, KinError> {
         Op::Range => Plan::Range,
         Op::Speed(s) => Plan::Speed(*s),
         Op::Temperature(t) => Plan::Temperature(*t),
+        Op::Wait(s) => Plan::Wait(*s),
     })
 }
 
@@ -381,7 +391,7 @@ impl Plan {
                 increments.iter().fold(*from, |c, d| Arm::apply(&c, d))
             }
             Plan::Sweep(turns) => turns.iter().fold(*from, |c, (_, d)| Arm::apply(&c, d)),
-            Plan::Range | Plan::Speed(_) | Plan::Temperature(_) => *from,
+            Plan::Range | Plan::Speed(_) | Plan::Temperature(_) | Plan::Wait(_) => *from,
         }
     }
 
@@ -403,7 +413,7 @@ impl Plan {
             Plan::Sweep(turns) => turns
                 .iter()
                 .fold(Motors::NONE, |m, (_, d)| m.with(Motors::moved_by(d))),
-            Plan::Range | Plan::Speed(_) | Plan::Temperature(_) => Motors::NONE,
+            Plan::Range | Plan::Speed(_) | Plan::Temperature(_) | Plan::Wait(_) => Motors::NONE,
         }
     }
 

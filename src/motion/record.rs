@@ -89,6 +89,9 @@ pub enum EventKind {
         direction: f64,
         distance: Option<f64>,
     },
+    /// A `wait` of this many seconds (taken in real time on a board, none
+    /// on the simulator: the seconds are kept for a time estimate).
+    Dwell { seconds: f64 },
 }
 
 impl TraceSink for Vec<TraceRow> {

@@ -74,6 +74,10 @@ pub fn data(scene: &Scene, source: &str, title: &str, error: Option<String>) -> 
                 "frame": e.frame, "line": e.line, "kind": "fired",
                 "text": format!("until {cond}: met"),
             }),
+            EventKind::Dwell { seconds } => json!({
+                "frame": e.frame, "line": e.line, "kind": "dwell",
+                "text": format!("wait {seconds} s"),
+            }),
             EventKind::Range {
                 direction,
                 distance,

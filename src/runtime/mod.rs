@@ -356,6 +356,18 @@ fn report_map<S: serde::Serializer>(r: &&[(String, Value)], s: S) -> Result<S::O
 }
 
 impl RunResult {
+    /// The seconds its `wait`s dwelt (taken on a board, not on the
+    /// simulator): what a time estimate adds to the motion's.
+    pub fn dwell_seconds(&self) -> f64 {
+        self.events
+            .iter()
+            .map(|e| match e.kind {
+                crate::motion::record::EventKind::Dwell { seconds } => seconds,
+                _ => 0.0,
+            })
+            .sum()
+    }
+
     /// The result as `--json` prints it; `src` is the script an error
     /// without a file of its own points into.
     pub fn json<'a>(&'a self, src: &'a Source) -> JsonRun<'a> {

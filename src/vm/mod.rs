@@ -505,7 +505,8 @@ impl<'p> Vm<'p> {
             | Action::Grip(Grip::Open | Grip::Width(_))
             | Action::Range { .. }
             | Action::Speed(_)
-            | Action::Temperature(_) => true,
+            | Action::Temperature(_)
+            | Action::Wait(_) => true,
         };
         if let Some(b) = a.bind() {
             self.slots[b as usize] = match &done {
@@ -569,7 +570,8 @@ impl<'p> Vm<'p> {
             | Action::Grip(Grip::Open | Grip::Width(_))
             | Action::Range { .. }
             | Action::Speed(_)
-            | Action::Temperature(_) => Ok(None),
+            | Action::Temperature(_)
+            | Action::Wait(_) => Ok(None),
         }
     }
 }
