@@ -572,6 +572,18 @@ pub static KEYWORD_USAGE: &[(&str, &str)] = &[
         "return",
         "return [<expr>]  (leaves the procedure with the value)",
     ),
+    (
+        "point",
+        "point NAME waist=<deg> shoulder=<deg> elbow=<deg> [grip=<mm>]",
+    ),
+    (
+        "here",
+        "here NAME  (the pose where the arm stands, as a point)",
+    ),
+    (
+        "goto",
+        "goto NAME  (joints to the point's angles; the gripper stays)",
+    ),
 ];
 
 /// The form of a statement or keyword statement, by its first word.

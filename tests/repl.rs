@@ -228,12 +228,7 @@ fn load_runs_a_script_into_the_session_and_restores_its_points() {
     let body: Vec<&str> = taught.lines().collect();
     assert!(again.contains(&body.join("\n")), "{again}");
     assert!(again.contains("\n# :load taught.arm\n"));
-    assert!(
-        again.ends_with(
-            "home\njoints waist=-28 shoulder=35.16 elbow=85.32  # goto pick\nprint step\n"
-        ),
-        "{again}"
-    );
+    assert!(again.ends_with("home\ngoto pick\nprint step\n"), "{again}");
     // And it too replays.
     run_trace(&d, "again.arm", &[]);
 }

@@ -331,7 +331,8 @@ impl Checker<'_> {
             | Instr::Call(..)
             | Instr::Field(_)
             | Instr::Index
-            | Instr::MakeList(_) => {
+            | Instr::MakeList(_)
+            | Instr::MakePoint => {
                 st.stack.push(Known::Unknown);
                 Next::Go
             }
@@ -520,6 +521,16 @@ impl Checker<'_> {
                 st.stack.push(d);
             }
             Instr::Sense(_) => st.stack.push(Known::Unknown),
+            Instr::MakePoint => {
+                let vals = split(st, 4);
+                let v = match known_all(vals) {
+                    Some(vals) if vals.len() == 4 => {
+                        apply(self, super::instr::make_point(self.arm, &vals))?
+                    }
+                    _ => Known::Unknown,
+                };
+                st.stack.push(v);
+            }
             Instr::Pose => {
                 let v = match st.counters() {
                     Some(c) => Known::Is(Value::from(&PoseInfo::at(self.arm, &c))),

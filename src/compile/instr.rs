@@ -378,6 +378,10 @@ pub enum Instr {
     Sense(Cond),
     /// Push the pose as a map.
     Pose,
+    /// Pop a gripper opening (nil: open), an elbow, a shoulder and a waist
+    /// angle and push the point they make (`point NAME …`): the pose, as
+    /// `pose` gives it, at the counters the angles mean; see [`make_point`].
+    MakePoint,
     // --- control flow ---
     Jump(usize),
     /// Pop; jump if false.
@@ -435,6 +439,29 @@ pub enum Instr {
 /// Most procedure calls under way at once (a recursion deeper than this
 /// is an error, in the check when it can know and in the run).
 pub const MAX_CALL_DEPTH: usize = 100;
+
+/// The point of joint angles and a gripper opening (`None`: open): the
+/// pose at the counters the arm would stand at there, hand level, as a
+/// value (`p.x`, `p.waist`, …). Angles past a limit are an error here.
+pub fn make_point(arm: &crate::kinematics::Arm, vals: &[Value]) -> Result<Value, Problem> {
+    let num = |i: usize, what: &'static str| {
+        crate::value::ops::number(&vals[i], || format!("the point's `{what}`"))
+    };
+    let (waist, shoulder, elbow) = (num(0, "waist")?, num(1, "shoulder")?, num(2, "elbow")?);
+    let kin = |e| crate::motion::errors::describe(&crate::motion::errors::MotionError::Kin(e)).1;
+    let t = JointTarget {
+        waist: Some(waist),
+        shoulder: Some(shoulder),
+        elbow: Some(elbow),
+    };
+    let home = [0; 6];
+    let mut c = crate::kinematics::Arm::apply(&home, &arm.joint_move(&home, &t).map_err(kin)?);
+    if vals[3] != Value::Nil {
+        let g = num(3, "grip")?;
+        c = crate::kinematics::Arm::apply(&c, &arm.grip_move(&c, g).map_err(kin)?);
+    }
+    Ok(Value::from(&crate::motion::results::PoseInfo::at(arm, &c)))
+}
 
 /// Calls nested deeper than [`MAX_CALL_DEPTH`]: the check says it when it
 /// can know, the run when it gets there.
@@ -677,6 +704,7 @@ impl Program {
             Instr::Defined(s) => format!("DEFINED {}", self.slot_name(*s)),
             Instr::Sense(c) => format!("SENSE {c}"),
             Instr::Pose => "POSE".into(),
+            Instr::MakePoint => "MAKE_POINT".into(),
             Instr::Jump(t) => format!("JUMP {t:04}"),
             Instr::JumpIfFalse(t) => format!("JUMP_IF_FALSE {t:04}"),
             Instr::JumpIfFalseKeep(t) => format!("JUMP_IF_FALSE_KEEP {t:04}"),

@@ -1206,6 +1206,11 @@ impl<'a> Compiler<'a> {
     }
 
     fn command(&mut self, c: &Command, span: Span) -> Result<(), Error> {
+        if matches!(c.name.name.as_str(), "point" | "here" | "goto")
+            && !self.names.contains_key(&c.name.name)
+        {
+            return self.point_stmt(c, span);
+        }
         let Some(spec) = crate::lang::find(&c.name.name) else {
             let mut e = Error::script(
                 Code::UnknownStatement,
@@ -1404,6 +1409,153 @@ impl<'a> Compiler<'a> {
             self.block(b)?;
             let h = self.here();
             self.patch(skip, h);
+        }
+        Ok(())
+    }
+
+    /// `point NAME waist=… shoulder=… elbow=… [grip=…]`, `here NAME` and
+    /// `goto NAME`: a point is a pose value; `goto` is `joints` to its
+    /// angles (the gripper is not part of going somewhere, as in the REPL).
+    fn point_stmt(&mut self, c: &Command, span: Span) -> Result<(), Error> {
+        let word = c.name.name.as_str();
+        let usage = match word {
+            "point" => "point NAME waist=<deg> shoulder=<deg> elbow=<deg> [grip=<mm>]",
+            "here" => "here NAME",
+            _ => "goto NAME",
+        };
+        let name = match c.positional.as_slice() {
+            [
+                Expr {
+                    kind: ExprKind::Var(n),
+                    span: nspan,
+                    ..
+                },
+            ] => Ident {
+                name: n.clone(),
+                span: *nspan,
+            },
+            _ => {
+                return Err(Error::script(
+                    Code::MissingParam,
+                    format!("`{word}` takes one point name"),
+                    span,
+                )
+                .help(format!("usage: {usage}")));
+            }
+        };
+        if c.until.is_some() || c.bind.is_some() || c.else_block.is_some() {
+            return Err(Error::script(
+                Code::BadParam,
+                format!("`{word}` takes no `until`, `->` or `else`"),
+                span,
+            )
+            .help(format!("usage: {usage}")));
+        }
+        if word != "point"
+            && let Some(n) = c.named.first()
+        {
+            return Err(Error::script(
+                Code::UnknownParam,
+                format!("`{word}` has no parameter `{}`", n.key.name),
+                n.key.span,
+            )
+            .help(format!("usage: {usage}")));
+        }
+        match word {
+            "goto" => {
+                let Some(&slot) = self.names.get(&name.name) else {
+                    let mut e = Error::script(
+                        Code::UnknownName,
+                        format!("there is no point `{}`", name.name),
+                        name.span,
+                    );
+                    let cands = self
+                        .names
+                        .keys()
+                        .filter(|k| !k.starts_with('$'))
+                        .map(String::as_str);
+                    e = match did_you_mean(&name.name, cands) {
+                        Some(m) => e.help(format!("did you mean `{m}`?")),
+                        None => e.help(format!(
+                            "declare it first: `point {0} waist=… shoulder=… elbow=…`, or `here {0}` where the arm stands",
+                            name.name
+                        )),
+                    };
+                    return Err(e);
+                };
+                let joint = |me: &mut Self, f: &str| {
+                    me.emit(Instr::Load(slot), name.span);
+                    me.emit(Instr::Field(f.to_string()), name.span);
+                    let t = me.temp();
+                    me.emit(Instr::Store(t), name.span);
+                    Some(Arg::Var(t))
+                };
+                let waist = joint(self, "waist");
+                let shoulder = joint(self, "shoulder");
+                let elbow = joint(self, "elbow");
+                self.emit(
+                    Instr::Act(Action::Joints {
+                        waist,
+                        shoulder,
+                        elbow,
+                    }),
+                    span,
+                );
+            }
+            "here" => {
+                self.emit(Instr::Pose, span);
+                let slot = self.bind_slot(&name)?;
+                self.emit(Instr::Store(slot), span);
+            }
+            _ => {
+                let quote = self.quote(span).to_string();
+                let mut given: [Option<&Expr>; 4] = [None; 4];
+                const KEYS: [&str; 4] = ["waist", "shoulder", "elbow", "grip"];
+                for n in &c.named {
+                    let Some(i) = KEYS.iter().position(|k| *k == n.key.name) else {
+                        let mut e = Error::script(
+                            Code::UnknownParam,
+                            format!("`point` has no parameter `{}`", n.key.name),
+                            n.key.span,
+                        );
+                        e = match did_you_mean(&n.key.name, KEYS.iter().copied()) {
+                            Some(m) => e.help(format!("did you mean `{m}`?")),
+                            None => e.help(format!("usage: {usage}")),
+                        };
+                        return Err(e);
+                    };
+                    if given[i].is_some() {
+                        return Err(Error::script(
+                            Code::BadParam,
+                            format!("`{}` is given twice", n.key.name),
+                            n.key.span,
+                        )
+                        .help(format!("give `{}=` once", n.key.name)));
+                    }
+                    given[i] = Some(&n.value);
+                }
+                for (i, k) in KEYS[..3].iter().enumerate() {
+                    if given[i].is_none() {
+                        return Err(Error::script(
+                            Code::MissingParam,
+                            format!("`{quote}` needs `{k}=`: a point is a whole pose"),
+                            span,
+                        )
+                        .help(format!("usage: {usage}")));
+                    }
+                }
+                for g in given {
+                    match g {
+                        Some(e) => self.expr(e, span)?,
+                        None => {
+                            self.emit(Instr::Push(Value::Nil), span);
+                        }
+                    }
+                }
+                self.emit(Instr::MakePoint, span);
+                let slot = self.bind_slot(&name)?;
+                self.emit(Instr::Store(slot), span);
+            }
         }
         Ok(())
     }

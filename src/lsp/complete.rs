@@ -21,7 +21,7 @@ use std::path::Path;
 /// The keywords that start a statement.
 const STATEMENT_KEYWORDS: &[&str] = &[
     "let", "param", "if", "repeat", "while", "print", "report", "use", "rhai", "for", "break",
-    "continue", "def", "return",
+    "continue", "def", "return", "point", "here", "goto",
 ];
 
 fn item(label: &str, kind: CompletionItemKind, detail: &str, doc: &str) -> CompletionItem {

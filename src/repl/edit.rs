@@ -27,7 +27,7 @@ pub const CONTINUATION: &str = "...> ";
 /// Keywords that begin a statement.
 const STATEMENT_KEYWORDS: &[&str] = &[
     "let", "param", "if", "repeat", "while", "print", "report", "rhai", "use", "for", "break",
-    "continue", "def", "return",
+    "continue", "def", "return", "point", "here", "goto",
 ];
 
 /// The history file: `<data dir>/armscript/repl_history`

@@ -300,7 +300,7 @@ impl Session {
     pub fn script(&self, file: &str) -> String {
         let mut s = format!(
             "# armscript session saved by `arm repl`: run it with `arm run {file}{}`.\n\
-             # The `# here NAME: counters …` lines are its named points; `:load` restores them.\n",
+             # Its `point` lines are the named points; `:load` restores them.\n",
             self.run_args
         );
         for l in &self.transcript {
@@ -374,19 +374,8 @@ impl Session {
             );
             return self.fail(&e, "input", text);
         }
-        // A `goto` stays readable in the saved script as a comment after its
-        // statement (replacements never cross a line, so the lines pair up).
-        let lines = text
-            .lines()
-            .zip(expanded.lines())
-            .map(|(typed, ran)| {
-                if typed != ran && comment_start(typed).is_none() {
-                    format!("{ran}  # {}", typed.trim())
-                } else {
-                    ran.to_string()
-                }
-            })
-            .collect();
+        // A `goto` is saved as typed: the saved script declares its point.
+        let lines = text.lines().map(str::to_string).collect();
         self.run_chunk(&Source::new("input", expanded), lines, 0);
     }
 
@@ -547,8 +536,16 @@ impl Session {
             Some(p) => p.1 = c,
             None => self.points.push((name.to_string(), c)),
         }
-        self.transcript
-            .push(words::here_marker(&self.arm, name, &c));
+        // Saved as a declaration: the script's `goto NAME` goes there.
+        self.transcript.push(format!(
+            "{}  # here {name}",
+            words::point_decl(&self.arm, name, &c)
+        ));
+        let value = Value::from(&crate::motion::results::PoseInfo::at(&self.arm, &c));
+        match self.vars.iter_mut().find(|v| v.0 == name) {
+            Some(v) => v.1 = value,
+            None => self.vars.push((name.to_string(), value)),
+        }
         let text = format!(
             "  point {name} = {}\n",
             show::pose_line(&self.host.borrow().pose())
@@ -837,9 +834,35 @@ impl Session {
             let mut taught = 0;
             for (name, c) in text.lines().filter_map(words::parse_marker) {
                 taught += 1;
+                // An older saved session's marker: declared, so a later
+                // `goto` replays.
+                self.transcript.push(format!(
+                    "{}  # here {name}",
+                    words::point_decl(&self.arm, &name, &c)
+                ));
+                let value = Value::from(&crate::motion::results::PoseInfo::at(&self.arm, &c));
+                match self.vars.iter_mut().find(|v| v.0 == name) {
+                    Some(v) => v.1 = value,
+                    None => self.vars.push((name.clone(), value)),
+                }
                 match self.points.iter_mut().find(|p| p.0 == name) {
                     Some(p) => p.1 = c,
                     None => self.points.push((name, c)),
+                }
+            }
+            // Its `point` declarations are points of the session too.
+            for line in text.lines() {
+                let Some(rest) = line.trim_start().strip_prefix("point ") else {
+                    continue;
+                };
+                let name = rest.split_whitespace().next().unwrap_or("");
+                let value = self.vars.iter().find(|v| v.0 == name).map(|v| v.1.clone());
+                if let Some(c) = value.and_then(|v| words::point_counters(&self.arm, &v)) {
+                    taught += 1;
+                    match self.points.iter_mut().find(|p| p.0 == name) {
+                        Some(p) => p.1 = c,
+                        None => self.points.push((name.to_string(), c)),
+                    }
                 }
             }
             let lines = text.lines().count();

@@ -457,6 +457,45 @@ pub fn goto(arm: &Arm, point: &Steps) -> String {
     )
 }
 
+/// The declaration `:save` writes for a taught point: its angles (and the
+/// gripper's opening) written so that they mean its counters exactly, so
+/// `goto NAME` in the saved script moves as the session did.
+pub fn point_decl(arm: &Arm, name: &str, c: &Steps) -> String {
+    let p = &arm.profile;
+    let open = p.home.grip_open_mm;
+    let n = c[GRIP];
+    let grip = short(open + n as f64 * p.steps.grip_mm, |v| {
+        ((v - open) / p.steps.grip_mm).round() as i64 == n
+    });
+    format!(
+        "point {name} waist={} shoulder={} elbow={} grip={grip}",
+        angle_text(arm, WAIST, c[WAIST]),
+        angle_text(arm, SHOULDER, c[SHOULDER]),
+        angle_text(arm, ELBOW, c[ELBOW])
+    )
+}
+
+/// The counters of a point value (`point NAME …`, `here NAME`): its
+/// angles and opening, as `goto` and the check take them.
+pub fn point_counters(arm: &Arm, v: &crate::value::Value) -> Option<Steps> {
+    let crate::value::Value::Map(m) = v else {
+        return None;
+    };
+    let num = |k: &str| match m.get(k) {
+        Some(crate::value::Value::Num(n)) => Some(*n),
+        _ => None,
+    };
+    let t = JointTarget {
+        waist: Some(num("waist")?),
+        shoulder: Some(num("shoulder")?),
+        elbow: Some(num("elbow")?),
+    };
+    let home = [0; 6];
+    let c = Arm::apply(&home, &arm.joint_move(&home, &t).ok()?);
+    let g = arm.grip_move(&c, num("grip")?).ok()?;
+    Some(Arm::apply(&c, &g))
+}
+
 /// A name a point may have: an identifier that is not a keyword.
 pub fn valid_name(s: &str) -> bool {
     let mut chars = s.chars();
@@ -467,8 +506,9 @@ pub fn valid_name(s: &str) -> bool {
         && !KEYWORDS.contains(&s)
 }
 
-/// The comment line that records a taught point in a saved session; `:load`
-/// reads it back with [`parse_marker`].
+/// The comment line that recorded a taught point in sessions saved before
+/// `point` declarations; `:load` still reads it back with [`parse_marker`].
+#[cfg(test)]
 pub fn here_marker(arm: &Arm, name: &str, c: &Steps) -> String {
     let counters: Vec<String> = c.iter().map(|n| n.to_string()).collect();
     format!(
@@ -526,9 +566,10 @@ fn collect_gotos(
                     collect_gotos(b, text, arm, points, edits)?;
                 }
             }
-            StmtKind::Repeat(_, b) | StmtKind::While(_, b) => {
-                collect_gotos(b, text, arm, points, edits)?
-            }
+            StmtKind::Repeat(_, b)
+            | StmtKind::While(_, b)
+            | StmtKind::For(_, _, b)
+            | StmtKind::Def(_, _, b) => collect_gotos(b, text, arm, points, edits)?,
             StmtKind::Command(c) if c.name.name == "goto" => {
                 let name = match c.positional.as_slice() {
                     [e] if c.named.is_empty()
@@ -543,7 +584,7 @@ fn collect_gotos(
                     }
                     _ => None,
                 };
-                let Some((name, span)) = name else {
+                let Some((name, _)) = name else {
                     return Err(Error::script(
                         Code::BadParam,
                         "`goto` takes one point name: goto NAME",
@@ -551,28 +592,10 @@ fn collect_gotos(
                     )
                     .help("teach a point with `here NAME` first"));
                 };
+                // A point the input declares itself (`point NAME …`), or none:
+                // the compiler knows it, or says there is none.
                 let Some((_, at)) = points.iter().find(|(n, _)| n == name) else {
-                    let e = Error::script(
-                        Code::UnknownName,
-                        format!("there is no point `{name}`"),
-                        span,
-                    );
-                    return Err(
-                        match did_you_mean(name, points.iter().map(|p| p.0.as_str())) {
-                            Some(m) => e.help(format!("did you mean `{m}`?")),
-                            None if points.is_empty() => {
-                                e.help("teach one first: `here NAME` stores the current pose")
-                            }
-                            None => e.help(format!(
-                                "the points are: {}",
-                                points
-                                    .iter()
-                                    .map(|p| p.0.as_str())
-                                    .collect::<Vec<_>>()
-                                    .join(", ")
-                            )),
-                        },
-                    );
+                    continue;
                 };
                 if text_of(s.span).contains('\n') {
                     return Err(Error::script(
@@ -720,6 +743,29 @@ mod tests {
         assert_eq!(goto(&a, &c), "joints waist=1 shoulder=41 elbow=111.32");
         let m = here_marker(&a, "p1", &c);
         assert_eq!(parse_marker(&m), Some(("p1".to_string(), c)));
+        // The declaration `:save` writes means the same counters.
+        assert_eq!(
+            point_decl(&a, "p1", &c),
+            "point p1 waist=1 shoulder=41 elbow=111.32 grip=78"
+        );
+        let src = crate::compile::Source::new("t", format!("{}\n", point_decl(&a, "p1", &c)));
+        let p = crate::compile::compile(&src, &a).unwrap();
+        let mut vm = crate::vm::Vm::new(
+            &p,
+            crate::vm::Exec::new(
+                crate::motion::host::Host::new(
+                    a.clone(),
+                    Box::new(crate::machine::sim::Sim::new(
+                        a.clone(),
+                        Box::new(crate::machine::sim::EmptyWorld::default()),
+                    )),
+                ),
+                Box::new(std::io::sink()),
+                crate::vm::Budgets::default(),
+            ),
+        );
+        vm.run().unwrap();
+        assert_eq!(point_counters(&a, &vm.slots()[0]), Some(c));
         assert!(valid_name("p_1") && !valid_name("1p") && !valid_name("repeat"));
     }
 
@@ -732,7 +778,8 @@ mod tests {
             t,
             "repeat 2 { joints waist=0 shoulder=41 elbow=111.32; home }"
         );
-        assert!(expand_gotos("goto q", &a, &pts).is_err());
+        // A point the session does not know is left for the compiler.
+        assert_eq!(expand_gotos("goto q", &a, &pts).unwrap(), "goto q");
         assert!(expand_gotos("if true { jog x 5 }", &a, &pts).is_err());
         assert_eq!(expand_gotos("hmove (", &a, &pts).unwrap(), "hmove (");
     }

@@ -310,6 +310,13 @@ impl<'p> Vm<'p> {
                     let p = self.exec.host.borrow().pose_info();
                     self.stack.push(Value::from(&p));
                 }
+                Instr::MakePoint => {
+                    let split = self.stack.len().saturating_sub(4);
+                    let vals = self.stack.split_off(split);
+                    let p = crate::compile::instr::make_point(&self.exec.host.borrow().arm, &vals);
+                    let p = p.map_err(|p| self.located(pc, p))?;
+                    self.stack.push(p);
+                }
                 Instr::Jump(t) => next = *t,
                 Instr::JumpIfFalse(t) => {
                     let v = self.pop();
