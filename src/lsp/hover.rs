@@ -74,6 +74,12 @@ pub fn hover(a: &Analysis, offset: usize, arm: &Arm) -> Option<(String, Option<S
                 b.1, b.3
             )
         }
+        Target::Function(f) if f.procedure => format!(
+            "```armscript\ndef {}({})\n```\n\nProcedure of the script, defined on line {}.",
+            f.name,
+            f.params.join(", "),
+            a.text.position(f.span.start).line + 1
+        ),
         Target::Function(f) => {
             let mut s = format!("```rhai\nfn {}({})\n```\n\n", f.name, f.params.join(", "));
             if !f.doc.is_empty() {
@@ -383,5 +389,12 @@ mod tests {
         assert!(h.contains("repeat <n> { … }"), "{h}");
         let h = hover_at("print pose.x\n", "pose");
         assert!(h.contains("`tip_x`"), "{h}");
+        let h = hover_at("for i = 1 to 3 {\n  print i\n}\n", "for");
+        assert!(h.contains("for i = <from> to <to> [step <n>]"), "{h}");
+        let h = hover_at("repeat 2 {\n  break\n}\n", "break");
+        assert!(h.contains("leaves the innermost"), "{h}");
+        let h = hover_at("def lift(dz) {\n  return dz\n}\nprint lift(2)\n", "lift(2)");
+        assert!(h.contains("def lift(dz)"), "{h}");
+        assert!(h.contains("defined on line 1"), "{h}");
     }
 }

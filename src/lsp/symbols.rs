@@ -88,6 +88,8 @@ pub struct RhaiFn {
     pub file: Option<PathBuf>,
     /// The name's span in that file.
     pub span: Span,
+    /// A procedure of the script (`def`), not a Rhai function.
+    pub procedure: bool,
 }
 
 /// A `use "file.rhai"`.
@@ -134,6 +136,7 @@ impl Symbols {
                 if let Ok(code) = std::fs::read_to_string(&file) {
                     for f in rhai_scan::functions(&code) {
                         s.functions.push(RhaiFn {
+                            procedure: false,
                             span: Span::new(f.at, f.at + f.name.len()),
                             name: f.name,
                             params: f.params,
@@ -267,7 +270,15 @@ impl Symbols {
                 self.block(b);
             }
             StmtKind::Break | StmtKind::Continue => {}
-            StmtKind::Def(_, params, b) => {
+            StmtKind::Def(name, params, b) => {
+                self.functions.push(RhaiFn {
+                    name: name.name.clone(),
+                    params: params.iter().map(|p| p.name.clone()).collect(),
+                    doc: String::new(),
+                    file: None,
+                    span: name.span,
+                    procedure: true,
+                });
                 for p in params {
                     if !self.declared(&p.name) {
                         self.site(&p.name, p.span, sp, Role::Declare, Some(Decl::Let));
@@ -318,6 +329,7 @@ impl Symbols {
         }
         for f in rhai_scan::functions(code) {
             self.functions.push(RhaiFn {
+                procedure: false,
                 span: Span::new(base + f.at, base + f.at + f.name.len()),
                 name: f.name,
                 params: f.params,
