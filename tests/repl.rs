@@ -576,3 +576,67 @@ mod pty {
         p.exp_eof().expect("ends");
     }
 }
+
+/// Points typed as `point` declarations and taught with `here`, used in a
+/// loop: `:save` writes the declarations and the `goto`s as typed, and the
+/// saved script replays the session's step commands exactly.
+#[test]
+fn points_and_loops_save_as_declarations_and_replay() {
+    let d = scratch("points");
+    let input = "\
+turn -30
+joints shoulder=41 elbow=111.32
+here a
+home
+point b waist=-45 shoulder=40 elbow=100
+for i = 1 to 2 {
+  goto a
+  goto b
+}
+print round(a.waist), b.elbow
+:trace all
+:save p.arm
+";
+    let (code, out) = session(&d, &[], input);
+    assert_eq!(code, 0, "{out}");
+    assert!(
+        out.contains("-30 100.04\n"),
+        "the point is at whole motor steps: {out}"
+    );
+    let saved = std::fs::read_to_string(d.join("p.arm")).expect("saved");
+    assert!(
+        saved.contains("\npoint a waist=-30 shoulder=41 elbow=111.32 grip=80  # here a\n"),
+        "{saved}"
+    );
+    assert!(saved.contains("\n  goto a\n  goto b\n"), "{saved}");
+    let in_session = trace_block(&out);
+    assert_eq!(in_session.lines().count(), 1 + 3 + 4, "{in_session}");
+    assert_eq!(run_trace(&d, "p.arm", &[]), in_session);
+}
+
+/// A session saved before scripts had points marks them with comments:
+/// `:load` still restores them, and a later `:save` declares them, so its
+/// `goto` replays.
+#[test]
+fn old_point_markers_load_and_save_as_declarations() {
+    let d = scratch("markers");
+    std::fs::write(
+        d.join("old.arm"),
+        "turn -30\n# here pick: counters -750 -100 -829 -1406 1406 0 (X …)\nhome\n",
+    )
+    .expect("write");
+    let (code, out) = session(
+        &d,
+        &[],
+        ":load old.arm\ngoto pick\n:trace all\n:save new.arm\n",
+    );
+    assert_eq!(code, 0, "{out}");
+    let saved = std::fs::read_to_string(d.join("new.arm")).expect("saved");
+    assert!(
+        saved.contains(
+            "\npoint pick waist=-30 shoulder=41 elbow=111.32 grip=80  # here pick\ngoto pick\n"
+        ),
+        "{saved}"
+    );
+    assert_eq!(run_trace(&d, "new.arm", &[]), trace_block(&out));
+}

@@ -263,7 +263,7 @@ impl Checker<'_> {
                     Err(mut e) => {
                         if let Some(calls) = self.calls(&st) {
                             e.note = Some(match e.note.take() {
-                                Some(n) => format!("{n}\n{calls}"),
+                                Some(n) => format!("{n}; {calls}"),
                                 None => calls,
                             });
                         }

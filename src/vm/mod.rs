@@ -167,12 +167,39 @@ impl<'p> Vm<'p> {
                     );
                 e.note = Some(host.state_note(answers));
             }
+            drop(host);
+            if let Some(calls) = self.calls() {
+                e.note = Some(match e.note.take() {
+                    Some(n) => format!("{n}; {calls}"),
+                    None => calls,
+                });
+            }
             return Err(e);
         }
         let _ = self.exec.out.borrow_mut().flush();
         Ok(Outcome {
             report: std::mem::take(&mut self.report),
         })
+    }
+
+    /// The calls under way, innermost first (`in `f`, called from line 9`),
+    /// so an error in a procedure says which call it is; repeats counted.
+    fn calls(&self) -> Option<String> {
+        let mut parts: Vec<(String, usize)> = vec![];
+        for f in self.frames.iter().rev() {
+            let name = self.program.procs.get(f.proc as usize)?.name.as_str();
+            let line = self.program.line_of(f.ret.saturating_sub(1));
+            let call = format!("in `{name}`, called from line {line}");
+            match parts.last_mut() {
+                Some((last, n)) if *last == call => *n += 1,
+                _ => parts.push((call, 1)),
+            }
+        }
+        let parts: Vec<String> = parts
+            .into_iter()
+            .map(|(c, n)| if n > 1 { format!("{c} ({n} times)") } else { c })
+            .collect();
+        (!parts.is_empty()).then(|| parts.join("; "))
     }
 
     /// An error at an instruction; statements of the table are quoted (an
