@@ -16,6 +16,7 @@ pub enum Unit {
     Steps,
     Plain,
     Celsius,
+    Seconds,
 }
 
 impl Unit {
@@ -26,6 +27,7 @@ impl Unit {
             Unit::Count | Unit::Plain => "",
             Unit::Steps => " steps",
             Unit::Celsius => " °C",
+            Unit::Seconds => " s",
         }
     }
 }
@@ -211,6 +213,7 @@ kinds!(
     Range,
     Speed,
     Temperature,
+    Wait,
     Fail
 );
 
@@ -260,6 +263,9 @@ impl StatementSpec {
 /// The help of a temperature outside the range a host may assume.
 pub const TEMPERATURE_HELP: &str =
     "give the air temperature in °C, within {lo}…{hi} (the paper calibrated at 31 °C)";
+
+/// Longest dwell one `wait` may ask for, seconds.
+pub const MAX_WAIT_S: f64 = 3600.0;
 
 /// Largest number of increments one straight move may have.
 pub const MAX_COUNT: f64 = crate::motion::MAX_INCREMENTS as f64;
@@ -513,6 +519,24 @@ pub static STATEMENTS: &[StatementSpec] = &[
         bind: false,
     },
     StatementSpec {
+        kind: Kind::Wait,
+        name: "wait",
+        usage: "wait <seconds>",
+        summary: "dwell: keep the arm still for a time (real time on a board; the simulator takes none); the trace records it",
+        positional: Positional::Value(helped(
+            ranged(
+                p("wait", Unit::Seconds, "the dwell, seconds"),
+                0.0,
+                MAX_WAIT_S,
+            ),
+            "give the dwell in seconds, {lo}…{hi} (an hour at most: loop for longer)",
+        )),
+        params: &[],
+        one_of: &[],
+        until: false,
+        bind: false,
+    },
+    StatementSpec {
         kind: Kind::Fail,
         name: "fail",
         usage: "fail <message>",
@@ -542,6 +566,35 @@ pub static KEYWORD_USAGE: &[(&str, &str)] = &[
     ("report", "report name=<expr> …"),
     ("use", "use \"file.rhai\""),
     ("rhai", "rhai { … }"),
+    (
+        "for",
+        "for i = <from> to <to> [step <n>] { … } | for x in <list> { … }",
+    ),
+    (
+        "break",
+        "break  (leaves the innermost for, repeat or while)",
+    ),
+    (
+        "continue",
+        "continue  (starts the innermost loop's next round)",
+    ),
+    ("def", "def name(a, b) { … }"),
+    (
+        "return",
+        "return [<expr>]  (leaves the procedure with the value)",
+    ),
+    (
+        "point",
+        "point NAME waist=<deg> shoulder=<deg> elbow=<deg> [grip=<mm>]",
+    ),
+    (
+        "here",
+        "here NAME  (the pose where the arm stands, as a point)",
+    ),
+    (
+        "goto",
+        "goto NAME  (joints to the point's angles; the gripper stays)",
+    ),
 ];
 
 /// The form of a statement or keyword statement, by its first word.
@@ -557,7 +610,7 @@ pub fn usage_of(word: &str) -> Option<&'static str> {
 /// Keywords, for completion and "did you mean".
 pub static KEYWORDS: &[&str] = &[
     "let", "param", "if", "else", "repeat", "while", "until", "and", "or", "not", "true", "false",
-    "print", "report", "rhai", "use",
+    "print", "report", "rhai", "use", "for", "break", "continue", "def", "return",
 ];
 
 #[cfg(test)]

@@ -116,22 +116,36 @@ fn search() -> impl Strategy<Value = String> {
         })
 }
 
-/// A program: motions and `repeat` blocks of them, from home.
+/// A program: motions, searches, `repeat` and `for` blocks of motions, and
+/// calls of a procedure of motions (checked at each call from the pose
+/// there), from home.
 fn program() -> impl Strategy<Value = String> {
     let stmt = prop_oneof![
         4 => motion(),
         1 => search(),
         1 => (0u32..6, prop::collection::vec(motion(), 1..4))
             .prop_map(|(n, body)| format!("repeat {n} {{\n  {}\n}}", body.join("\n  "))),
+        1 => (0u32..5, prop::collection::vec(motion(), 1..3))
+            .prop_map(|(n, body)| format!("for i = 0 to {n} {{\n  {}\n}}", body.join("\n  "))),
+        1 => Just("m()".to_string()),
     ];
     // At most two searches, outside loops: each forks the check (found, or
     // its `else`), and past a few exact paths it joins them, losing the
     // pose the run has (the check's promise is for what it could know).
-    prop::collection::vec(stmt, 1..8)
-        .prop_filter("two searches at most", |s| {
-            s.iter().filter(|t| t.contains("until")).count() <= 2
+    (
+        prop::collection::vec(motion(), 1..3),
+        prop::collection::vec(stmt, 1..8)
+            .prop_filter("two searches at most", |s| {
+                s.iter().filter(|t| t.contains("until")).count() <= 2
+            }),
+    )
+        .prop_map(|(m, s)| {
+            format!(
+                "home\n{}\ndef m() {{\n  {}\n}}\n",
+                s.join("\n"),
+                m.join("\n  ")
+            )
         })
-        .prop_map(|s| format!("home\n{}\n", s.join("\n")))
 }
 
 /// A verdict: `None` for ok, else the error's code, line and message.

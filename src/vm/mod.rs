@@ -5,7 +5,9 @@
 //! [`Host`]. Runtime errors carry the statement's span and say where the arm
 //! stopped.
 
-use crate::compile::instr::{Action, Arg, Grip, Instr, Program};
+use crate::compile::instr::{
+    Action, Arg, Grip, Instr, MAX_CALL_DEPTH, Program, for_continues, for_item, too_deep,
+};
 use crate::diag::{Code, Error, Phase, Problem};
 use crate::kinematics::line::Axis;
 use crate::motion::errors::{CANCELLED_HELP, MotionError, describe, edge_words};
@@ -85,6 +87,14 @@ pub struct VmState<'a> {
     pub exec: &'a Exec,
 }
 
+/// A procedure call under way: where it returns to, and the caller's
+/// values of the procedure's locals.
+struct Frame {
+    ret: usize,
+    proc: u16,
+    saved: Vec<Value>,
+}
+
 /// The result of a finished run.
 #[derive(Debug, Clone, Default)]
 pub struct Outcome {
@@ -99,6 +109,8 @@ pub struct Vm<'p> {
     stack: Vec<Value>,
     report: Vec<(String, Value)>,
     script: Option<Box<dyn ScriptHost>>,
+    /// The procedure calls under way, innermost last.
+    frames: Vec<Frame>,
     /// The source line the trace shows for this VM's motion, when it is not
     /// the program's own (statements issued from Rhai show the `.arm` line).
     pub trace_line: Option<usize>,
@@ -113,6 +125,7 @@ impl<'p> Vm<'p> {
             stack: Vec::with_capacity(64),
             report: vec![],
             script: None,
+            frames: vec![],
             trace_line: None,
         }
     }
@@ -156,12 +169,39 @@ impl<'p> Vm<'p> {
                     );
                 e.note = Some(host.state_note(answers));
             }
+            drop(host);
+            if let Some(calls) = self.calls() {
+                e.note = Some(match e.note.take() {
+                    Some(n) => format!("{n}; {calls}"),
+                    None => calls,
+                });
+            }
             return Err(e);
         }
         let _ = self.exec.out.borrow_mut().flush();
         Ok(Outcome {
             report: std::mem::take(&mut self.report),
         })
+    }
+
+    /// The calls under way, innermost first (`in `f`, called from line 9`),
+    /// so an error in a procedure says which call it is; repeats counted.
+    fn calls(&self) -> Option<String> {
+        let mut parts: Vec<(String, usize)> = vec![];
+        for f in self.frames.iter().rev() {
+            let name = self.program.procs.get(f.proc as usize)?.name.as_str();
+            let line = self.program.line_of(f.ret.saturating_sub(1));
+            let call = format!("in `{name}`, called from line {line}");
+            match parts.last_mut() {
+                Some((last, n)) if *last == call => *n += 1,
+                _ => parts.push((call, 1)),
+            }
+        }
+        let parts: Vec<String> = parts
+            .into_iter()
+            .map(|(c, n)| if n > 1 { format!("{c} ({n} times)") } else { c })
+            .collect();
+        (!parts.is_empty()).then(|| parts.join("; "))
     }
 
     /// An error at an instruction; statements of the table are quoted (an
@@ -299,6 +339,13 @@ impl<'p> Vm<'p> {
                     let p = self.exec.host.borrow().pose_info();
                     self.stack.push(Value::from(&p));
                 }
+                Instr::MakePoint => {
+                    let split = self.stack.len().saturating_sub(4);
+                    let vals = self.stack.split_off(split);
+                    let p = crate::compile::instr::make_point(&self.exec.host.borrow().arm, &vals);
+                    let p = p.map_err(|p| self.located(pc, p))?;
+                    self.stack.push(p);
+                }
                 Instr::Jump(t) => next = *t,
                 Instr::JumpIfFalse(t) => {
                     let v = self.pop();
@@ -314,6 +361,79 @@ impl<'p> Vm<'p> {
                     } else {
                         self.pop();
                     }
+                }
+                Instr::ForTest {
+                    var,
+                    end,
+                    step,
+                    exit,
+                } => {
+                    let s = &self.slots;
+                    let go =
+                        for_continues(&s[*var as usize], &s[*end as usize], &s[*step as usize])
+                            .map_err(|p| self.located(pc, p))?;
+                    if !go {
+                        next = *exit;
+                    }
+                }
+                Instr::ForEach {
+                    var,
+                    list,
+                    index,
+                    exit,
+                } => {
+                    let item = for_item(&self.slots[*list as usize], &self.slots[*index as usize])
+                        .map_err(|p| self.located(pc, p))?;
+                    match item {
+                        Some((v, i)) => {
+                            self.slots[*var as usize] = v;
+                            self.slots[*index as usize] = i;
+                        }
+                        None => next = *exit,
+                    }
+                }
+                Instr::Def { end, .. } => next = *end,
+                Instr::CallProc(p, n) => {
+                    let split = self.stack.len().saturating_sub(*n as usize);
+                    let args: Vec<Value> = self.stack.split_off(split);
+                    let Some(info) = self.program.procs.get(*p as usize) else {
+                        return Err(self.err(
+                            pc,
+                            Code::UnknownName,
+                            "internal: no such procedure",
+                            "please report this with the script",
+                        ));
+                    };
+                    if self.frames.len() >= MAX_CALL_DEPTH {
+                        return Err(self.located(pc, too_deep(&info.name)));
+                    }
+                    let saved = info
+                        .locals
+                        .clone()
+                        .map(|s| std::mem::take(&mut self.slots[s as usize]))
+                        .collect();
+                    for (s, v) in info.params.iter().zip(args) {
+                        self.slots[*s as usize] = v;
+                    }
+                    self.frames.push(Frame {
+                        ret: pc + 1,
+                        proc: *p,
+                        saved,
+                    });
+                    next = info.entry;
+                }
+                Instr::Return => {
+                    let v = self.pop();
+                    let Some(f) = self.frames.pop() else {
+                        return Ok(());
+                    };
+                    if let Some(info) = self.program.procs.get(f.proc as usize) {
+                        for (s, old) in info.locals.clone().zip(f.saved) {
+                            self.slots[s as usize] = old;
+                        }
+                    }
+                    self.stack.push(v);
+                    next = f.ret;
                 }
                 Instr::Print(n) => {
                     let split = self.stack.len().saturating_sub(*n as usize);
@@ -421,7 +541,8 @@ impl<'p> Vm<'p> {
             | Action::Grip(Grip::Open | Grip::Width(_))
             | Action::Range { .. }
             | Action::Speed(_)
-            | Action::Temperature(_) => true,
+            | Action::Temperature(_)
+            | Action::Wait(_) => true,
         };
         if let Some(b) = a.bind() {
             self.slots[b as usize] = match &done {
@@ -511,7 +632,8 @@ impl<'p> Vm<'p> {
             | Action::Grip(Grip::Open | Grip::Width(_))
             | Action::Range { .. }
             | Action::Speed(_)
-            | Action::Temperature(_) => Ok(None),
+            | Action::Temperature(_)
+            | Action::Wait(_) => Ok(None),
         }
     }
 }
