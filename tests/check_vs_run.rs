@@ -134,10 +134,9 @@ fn program() -> impl Strategy<Value = String> {
     // pose the run has (the check's promise is for what it could know).
     (
         prop::collection::vec(motion(), 1..3),
-        prop::collection::vec(stmt, 1..8)
-            .prop_filter("two searches at most", |s| {
-                s.iter().filter(|t| t.contains("until")).count() <= 2
-            }),
+        prop::collection::vec(stmt, 1..8).prop_filter("two searches at most", |s| {
+            s.iter().filter(|t| t.contains("until")).count() <= 2
+        }),
     )
         .prop_map(|(m, s)| {
             format!(

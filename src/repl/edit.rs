@@ -215,8 +215,7 @@ pub fn hint(line: &str, pos: usize) -> Option<ReplHint> {
         return None;
     }
     let usage_of = |n: &str| -> Option<String> {
-        find(n)
-            .map(|s| s.usage)
+        crate::lang::usage_of(n)
             .or_else(|| WORDS.iter().find(|w| w.name == n).map(|w| w.usage))
             .and_then(|u| u.strip_prefix(n))
             .map(|r| r.trim_start().to_string())

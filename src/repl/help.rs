@@ -2,7 +2,7 @@
 //! table the compiler checks commands against) and the REPL's own tables of
 //! words and commands, which completion reads too.
 
-use crate::lang::{KEYWORDS, Positional, STATEMENTS, StatementSpec};
+use crate::lang::{KEYWORD_USAGE, KEYWORDS, Positional, STATEMENTS, StatementSpec};
 use crate::machine::SENSORS;
 use crate::value::{Builtin, fmt_num};
 
@@ -83,23 +83,11 @@ pub struct WordSpec {
     pub doc: &'static str,
 }
 
-pub static WORDS: &[WordSpec] = &[
-    WordSpec {
-        name: "jog",
-        usage: super::words::JOG_USAGE,
-        doc: "move one axis a little: waist, shoulder, elbow (steps or deg), grip (steps or mm), x, z (mm); refused if it would leave the limits",
-    },
-    WordSpec {
-        name: "here",
-        usage: "here NAME",
-        doc: "remember the current pose as the point NAME",
-    },
-    WordSpec {
-        name: "goto",
-        usage: "goto NAME",
-        doc: "go to a point (`joints` to its angles; the gripper stays as it is); works inside blocks",
-    },
-];
+pub static WORDS: &[WordSpec] = &[WordSpec {
+    name: "jog",
+    usage: super::words::JOG_USAGE,
+    doc: "move one axis a little: waist, shoulder, elbow (steps or deg), grip (steps or mm), x, z (mm); refused if it would leave the limits",
+}];
 
 /// The whole `:help`.
 pub fn overview() -> String {
@@ -109,8 +97,8 @@ pub fn overview() -> String {
         s.push_str(&format!("  {:<w$}  {}\n", st.name, st.summary));
     }
     s.push_str(&format!(
-        "  {:<w$}  let, param, if/else, repeat, while, print, report, rhai {{ … }}, use\n",
-        "…"
+        "  {:<w$}  let, param, if/else, repeat, while, for, break, continue, def/return,\n  {:<w$}  point, here, goto, print, report, rhai {{ … }}, use (`:help NAME` for each)\n",
+        "…", ""
     ));
     s.push_str("REPL words (saved as the statements they become):\n");
     for word in WORDS {
@@ -227,6 +215,9 @@ pub fn topic(t: &str) -> Option<String> {
         }
         return Some(s);
     }
+    if let Some((_, usage)) = KEYWORD_USAGE.iter().find(|(k, _)| *k == t) {
+        return Some(format!("{usage}\n"));
+    }
     match t {
         "sensors" => {
             let mut s = String::from(
@@ -257,12 +248,25 @@ pub fn topics() -> impl Iterator<Item = &'static str> {
         .iter()
         .map(|s| s.name)
         .chain(WORDS.iter().map(|w| w.name))
+        .chain(KEYWORD_USAGE.iter().map(|(k, _)| *k))
         .chain(["sensors", "functions", "keywords"])
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_keyword_statement_has_a_topic_and_none_says_repl_only() {
+        for (k, usage) in KEYWORD_USAGE {
+            let t = topic(k).unwrap_or_else(|| panic!("no :help {k}"));
+            assert!(t.starts_with(usage), "{k}: {t}");
+        }
+        // `here` and `goto` are statements of scripts too.
+        for k in ["here", "goto", "point"] {
+            assert!(!topic(k).unwrap_or_default().contains("REPL only"), "{k}");
+        }
+    }
 
     #[test]
     fn every_statement_and_parameter_is_in_the_help() {
