@@ -1,5 +1,5 @@
 //! Source text → AST with spans, by the pest grammar in `grammar/arm.pest`
-//! and a Pratt parser for expressions. Parse errors become [`Error`]s with
+//! and operator-precedence climbing for expressions. Parse errors become [`Error`]s with
 //! the position pest reports, worded for people.
 
 pub mod ast;
@@ -9,8 +9,6 @@ use crate::source::Span;
 use ast::*;
 use pest::Parser;
 use pest::iterators::{Pair, Pairs};
-use pest::pratt_parser::{Assoc, Op, PrattParser};
-use std::sync::OnceLock;
 
 #[derive(pest_derive::Parser)]
 #[grammar = "../grammar/arm.pest"]
@@ -19,28 +17,9 @@ struct ArmParser;
 /// Limits that keep the parser's memory and recursion bounded.
 pub const MAX_SOURCE_BYTES: usize = 1 << 20;
 pub const MAX_NESTING: usize = 64;
-
-fn pratt() -> &'static PrattParser<Rule> {
-    static P: OnceLock<PrattParser<Rule>> = OnceLock::new();
-    P.get_or_init(|| {
-        PrattParser::new()
-            .op(Op::infix(Rule::or, Assoc::Left))
-            .op(Op::infix(Rule::and, Assoc::Left))
-            .op(Op::prefix(Rule::not))
-            .op(Op::infix(Rule::eq, Assoc::Left)
-                | Op::infix(Rule::ne, Assoc::Left)
-                | Op::infix(Rule::lt, Assoc::Left)
-                | Op::infix(Rule::le, Assoc::Left)
-                | Op::infix(Rule::gt, Assoc::Left)
-                | Op::infix(Rule::ge, Assoc::Left))
-            .op(Op::infix(Rule::add, Assoc::Left) | Op::infix(Rule::sub, Assoc::Left))
-            .op(Op::infix(Rule::mul, Assoc::Left)
-                | Op::infix(Rule::div, Assoc::Left)
-                | Op::infix(Rule::rem, Assoc::Left))
-            .op(Op::prefix(Rule::neg))
-            .op(Op::postfix(Rule::field) | Op::postfix(Rule::index))
-    })
-}
+/// Longest `else if` chain (counted along any path through nested chains):
+/// each link nests one level in the parse, the AST, the compiler and the check.
+pub const MAX_ELSE_IF: usize = 256;
 
 /// Parse a whole script; the first error ends it.
 pub fn parse(src: &str) -> Result<Vec<Stmt>, Error> {
@@ -107,22 +86,33 @@ fn parse_once(src: &str) -> Result<Vec<Stmt>, Error> {
 }
 
 /// Find unbalanced braces and parentheses before pest does, so the message can
-/// point at the opening brace, and refuse nesting deep enough to exhaust the stack.
+/// point at the opening brace, and refuse nesting deep enough to exhaust the
+/// stack: blocks and brackets deeper than [`MAX_NESTING`], and `else if`
+/// chains (each `else if` nests one level in the parse) longer than
+/// [`MAX_ELSE_IF`] along any path. Inline Rhai is skipped as the grammar
+/// skips it: its strings (`"…"`, `` `…` ``) and comments (`//`, `/* */`).
 fn check_nesting(src: &str) -> Result<(), Error> {
     let mut stack: Vec<(char, usize)> = Vec::new();
+    // `else if`s of the chain going on at each open block (the script is the first).
+    let mut chains: Vec<usize> = vec![0];
+    let mut at_stmt_start = true;
     let bytes = src.as_bytes();
     let mut i = 0;
     let mut in_rhai_depth: Option<usize> = None;
     while i < bytes.len() {
         let c = bytes[i];
+        let rhai = in_rhai_depth.is_some();
         match c {
-            b'#' if in_rhai_depth.is_none() => {
+            b'#' if !rhai => {
                 while i < bytes.len() && bytes[i] != b'\n' {
                     i += 1;
                 }
                 continue;
             }
+            b'"' if rhai => i = skip_rhai_string(bytes, i, b'"'),
+            b'`' if rhai => i = skip_rhai_string(bytes, i, b'`'),
             b'"' => {
+                at_stmt_start = false;
                 let open = i;
                 i += 1;
                 while i < bytes.len() && bytes[i] != b'"' && bytes[i] != b'\n' {
@@ -131,7 +121,7 @@ fn check_nesting(src: &str) -> Result<(), Error> {
                     }
                     i += 1;
                 }
-                if in_rhai_depth.is_none() && bytes.get(i) != Some(&b'"') {
+                if bytes.get(i) != Some(&b'"') {
                     return Err(Error::script(
                         Code::Unterminated,
                         "this string is never closed",
@@ -140,15 +130,63 @@ fn check_nesting(src: &str) -> Result<(), Error> {
                     .help("close it with `\"` on the same line"));
                 }
             }
-            b'/' if in_rhai_depth.is_some() && bytes.get(i + 1) == Some(&b'/') => {
+            b'/' if rhai && bytes.get(i + 1) == Some(&b'/') => {
                 while i < bytes.len() && bytes[i] != b'\n' {
                     i += 1;
                 }
                 continue;
             }
+            b'/' if rhai && bytes.get(i + 1) == Some(&b'*') => {
+                i = src[i + 2..].find("*/").map_or(bytes.len(), |n| i + 2 + n + 2);
+                continue;
+            }
+            b'\n' | b';' if !rhai => at_stmt_start = true,
+            b'a'..=b'z' | b'A'..=b'Z' | b'_'
+                if !rhai && (i == 0 || !is_word_byte(bytes[i - 1])) =>
+            {
+                let end = word_end(bytes, i);
+                let word = &src[i..end];
+                if at_stmt_start && word != "else" {
+                    // A new statement ends the chain before it.
+                    if let Some(n) = chains.last_mut() {
+                        *n = 0;
+                    }
+                }
+                at_stmt_start = false;
+                if word == "else" {
+                    let mut j = end;
+                    loop {
+                        match bytes.get(j) {
+                            Some(b' ' | b'\t' | b'\r') => j += 1,
+                            Some(b'\\') if bytes.get(j + 1) == Some(&b'\n') => j += 2,
+                            _ => break,
+                        }
+                    }
+                    if src[j..].starts_with("if") && !bytes.get(j + 2).is_some_and(|b| is_word_byte(*b)) {
+                        if let Some(n) = chains.last_mut() {
+                            *n += 1;
+                        }
+                        if chains.iter().sum::<usize>() > MAX_ELSE_IF {
+                            return Err(Error::script(
+                                Code::Budget,
+                                format!("this `else if` chain is longer than {MAX_ELSE_IF}"),
+                                Span::new(i, j + 2),
+                            )
+                            .help("test the cases in a loop over a list, or split the chain into separate `if`s"));
+                        }
+                    }
+                }
+                i = end;
+                continue;
+            }
             b'{' | b'(' | b'[' => {
-                if c == b'{' && in_rhai_depth.is_none() && src[..i].trim_end().ends_with("rhai") {
-                    in_rhai_depth = Some(stack.len());
+                at_stmt_start = c == b'{';
+                if c == b'{' && !rhai {
+                    if after_rhai_keyword(&src[..i]) {
+                        in_rhai_depth = Some(stack.len());
+                    } else {
+                        chains.push(0);
+                    }
                 }
                 stack.push((c as char, i));
                 if stack.len() > MAX_NESTING {
@@ -196,7 +234,15 @@ fn check_nesting(src: &str) -> Result<(), Error> {
                 if in_rhai_depth == Some(stack.len()) {
                     in_rhai_depth = None;
                 }
+                if c == b'}' && !rhai {
+                    chains.pop();
+                }
+                if c == b'}' && in_rhai_depth.is_none() {
+                    at_stmt_start = true;
+                }
             }
+            b' ' | b'\t' | b'\r' => {}
+            _ if !rhai => at_stmt_start = false,
             _ => {}
         }
         i += 1;
@@ -212,6 +258,40 @@ fn check_nesting(src: &str) -> Result<(), Error> {
         .help(format!("add a matching `{}`", closer(open))));
     }
     Ok(())
+}
+
+fn is_word_byte(b: u8) -> bool {
+    b.is_ascii_alphanumeric() || b == b'_'
+}
+
+fn word_end(bytes: &[u8], mut i: usize) -> usize {
+    while i < bytes.len() && is_word_byte(bytes[i]) {
+        i += 1;
+    }
+    i
+}
+
+/// Whether text ends with the word `rhai`, before spaces and `\`-newlines.
+fn after_rhai_keyword(before: &str) -> bool {
+    let mut t = before.trim_end_matches([' ', '\t', '\r']);
+    while let Some(r) = t.strip_suffix('\n').and_then(|r| r.trim_end_matches('\r').strip_suffix('\\')) {
+        t = r.trim_end_matches([' ', '\t', '\r']);
+    }
+    t.strip_suffix("rhai")
+        .is_some_and(|r| !r.bytes().next_back().is_some_and(is_word_byte))
+}
+
+/// The index of the closing quote of a Rhai string opened at `open` (or the
+/// end of the text), as the grammar's `rhai_string` reads it.
+fn skip_rhai_string(bytes: &[u8], open: usize, quote: u8) -> usize {
+    let mut i = open + 1;
+    while i < bytes.len() && bytes[i] != quote {
+        if quote == b'"' && bytes[i] == b'\\' {
+            i += 1;
+        }
+        i += 1;
+    }
+    i.min(bytes.len())
 }
 
 fn opener(close: char) -> char {
@@ -462,14 +542,7 @@ fn stmt(p: Pair<Rule>) -> Result<Stmt, Error> {
 }
 
 fn next<'a>(it: &mut Pairs<'a, Rule>) -> Result<Pair<'a, Rule>, Error> {
-    it.next().ok_or_else(|| {
-        Error::new(
-            crate::diag::Phase::Script,
-            Code::Syntax,
-            "internal: the parse tree is missing a part",
-        )
-        .help("the grammar and the parser disagree: please report this with the script")
-    })
+    it.next().ok_or_else(internal)
 }
 
 fn named(p: Pair<Rule>) -> Result<Named, Error> {
@@ -522,62 +595,138 @@ fn node(kind: ExprKind, span: Span, below: u32) -> Result<Expr, Error> {
     Ok(Expr { kind, span, depth })
 }
 
-/// An expression from its `expr` pair.
-pub fn expr(p: Pair<Rule>) -> Result<Expr, Error> {
-    pratt()
-        .map_primary(primary)
-        .map_prefix(|op, rhs| {
-            let rhs = rhs?;
-            let span = Span::from(op.as_span()).to(rhs.span);
-            let o = if op.as_rule() == Rule::neg {
-                UnOp::Neg
-            } else {
-                UnOp::Not
-            };
-            let d = rhs.depth;
-            node(ExprKind::Unary(o, Box::new(rhs)), span, d)
-        })
-        .map_postfix(|lhs, op| {
-            let lhs = lhs?;
-            let span = lhs.span.to(op.as_span().into());
-            let (kind, d) = match op.as_rule() {
-                Rule::field => {
-                    let d = lhs.depth;
-                    (
-                        ExprKind::Field(Box::new(lhs), ident(next(&mut op.into_inner())?)),
-                        d,
-                    )
-                }
-                _ => {
-                    let i = expr(next(&mut op.into_inner())?)?;
-                    let d = lhs.depth.max(i.depth);
-                    (ExprKind::Index(Box::new(lhs), Box::new(i)), d)
-                }
-            };
-            node(kind, span, d)
-        })
-        .map_infix(|lhs, op, rhs| {
-            let (lhs, rhs) = (lhs?, rhs?);
-            let o = match op.as_rule() {
-                Rule::or => BinOp::Or,
-                Rule::and => BinOp::And,
-                Rule::eq => BinOp::Eq,
-                Rule::ne => BinOp::Ne,
-                Rule::lt => BinOp::Lt,
-                Rule::le => BinOp::Le,
-                Rule::gt => BinOp::Gt,
-                Rule::ge => BinOp::Ge,
-                Rule::add => BinOp::Add,
-                Rule::sub => BinOp::Sub,
-                Rule::mul => BinOp::Mul,
-                Rule::div => BinOp::Div,
-                _ => BinOp::Rem,
-            };
+/// Binding power of an operator, lowest first: as `or < and < not <
+/// comparisons < + - < * / % < unary minus`; postfix `.f` and `[i]` bind
+/// tighter than all and apply to their primary directly.
+fn power(r: Rule) -> u8 {
+    match r {
+        Rule::or => 1,
+        Rule::and => 2,
+        Rule::not => 3,
+        Rule::eq | Rule::ne | Rule::lt | Rule::le | Rule::gt | Rule::ge => 4,
+        Rule::add | Rule::sub => 5,
+        Rule::mul | Rule::div | Rule::rem => 6,
+        _ => 7, // neg
+    }
+}
+
+fn bin_op(r: Rule) -> BinOp {
+    match r {
+        Rule::or => BinOp::Or,
+        Rule::and => BinOp::And,
+        Rule::eq => BinOp::Eq,
+        Rule::ne => BinOp::Ne,
+        Rule::lt => BinOp::Lt,
+        Rule::le => BinOp::Le,
+        Rule::gt => BinOp::Gt,
+        Rule::ge => BinOp::Ge,
+        Rule::add => BinOp::Add,
+        Rule::sub => BinOp::Sub,
+        Rule::mul => BinOp::Mul,
+        Rule::div => BinOp::Div,
+        _ => BinOp::Rem,
+    }
+}
+
+/// An operator waiting for its right operand.
+enum Pending {
+    Prefix(UnOp, Span),
+    Infix(BinOp),
+}
+
+/// Apply the operator on top of `ops` to the operands on top of `vals`.
+fn reduce(vals: &mut Vec<Expr>, ops: &mut Vec<(Pending, u8)>) -> Result<(), Error> {
+    let (Some((op, _)), Some(rhs)) = (ops.pop(), vals.pop()) else {
+        return Err(internal());
+    };
+    let e = match op {
+        Pending::Prefix(o, at) => {
+            let (span, d) = (at.to(rhs.span), rhs.depth);
+            node(ExprKind::Unary(o, Box::new(rhs)), span, d)?
+        }
+        Pending::Infix(o) => {
+            let lhs = vals.pop().ok_or_else(internal)?;
             let span = lhs.span.to(rhs.span);
             let d = lhs.depth.max(rhs.depth);
-            node(ExprKind::Binary(o, Box::new(lhs), Box::new(rhs)), span, d)
-        })
-        .parse(p.into_inner())
+            node(ExprKind::Binary(o, Box::new(lhs), Box::new(rhs)), span, d)?
+        }
+    };
+    vals.push(e);
+    Ok(())
+}
+
+/// An expression from its `expr` pair. Operator precedence is climbed with
+/// two explicit stacks (shunting-yard), not by recursion, so a long run of
+/// prefix operators (`- - - … 1`) ends in the depth error of [`node`]
+/// instead of overflowing the stack; only brackets recurse, and
+/// `check_nesting` bounds those.
+pub fn expr(p: Pair<Rule>) -> Result<Expr, Error> {
+    let mut vals: Vec<Expr> = Vec::new();
+    let mut ops: Vec<(Pending, u8)> = Vec::new();
+    for q in p.into_inner() {
+        let rule = q.as_rule();
+        match rule {
+            Rule::neg | Rule::not => {
+                let o = if rule == Rule::neg {
+                    UnOp::Neg
+                } else {
+                    UnOp::Not
+                };
+                ops.push((Pending::Prefix(o, q.as_span().into()), power(rule)));
+            }
+            Rule::or
+            | Rule::and
+            | Rule::eq
+            | Rule::ne
+            | Rule::lt
+            | Rule::le
+            | Rule::gt
+            | Rule::ge
+            | Rule::add
+            | Rule::sub
+            | Rule::mul
+            | Rule::div
+            | Rule::rem => {
+                // Every infix operator is left-associative.
+                let pw = power(rule);
+                while ops.last().is_some_and(|(_, top)| *top >= pw) {
+                    reduce(&mut vals, &mut ops)?;
+                }
+                ops.push((Pending::Infix(bin_op(rule)), pw));
+            }
+            Rule::field | Rule::index => {
+                let lhs = vals.pop().ok_or_else(internal)?;
+                let span = lhs.span.to(q.as_span().into());
+                let (kind, d) = if rule == Rule::field {
+                    let d = lhs.depth;
+                    let f = ident(next(&mut q.into_inner())?);
+                    (ExprKind::Field(Box::new(lhs), f), d)
+                } else {
+                    let i = expr(next(&mut q.into_inner())?)?;
+                    let d = lhs.depth.max(i.depth);
+                    (ExprKind::Index(Box::new(lhs), Box::new(i)), d)
+                };
+                vals.push(node(kind, span, d)?);
+            }
+            _ => vals.push(primary(q)?),
+        }
+    }
+    while !ops.is_empty() {
+        reduce(&mut vals, &mut ops)?;
+    }
+    match (vals.pop(), vals.is_empty()) {
+        (Some(e), true) => Ok(e),
+        _ => Err(internal()),
+    }
+}
+
+fn internal() -> Error {
+    Error::new(
+        crate::diag::Phase::Script,
+        Code::Syntax,
+        "internal: the parse tree is missing a part",
+    )
+    .help("the grammar and the parser disagree: please report this with the script")
 }
 
 fn primary(p: Pair<Rule>) -> Result<Expr, Error> {
