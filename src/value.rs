@@ -7,6 +7,13 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::rc::Rc;
 
+/// Bytes in one string (as Rhai's limit, `compile::rhai::sandbox`).
+pub const MAX_STRING_BYTES: usize = 65_536;
+/// Size of one value ([`Value::measure`]): items, entries and string bytes.
+pub const MAX_VALUE_SIZE: usize = 1 << 20;
+/// Levels of lists within lists (and maps) in one value.
+pub const MAX_VALUE_DEPTH: usize = 32;
+
 #[derive(Debug, Clone, PartialEq, Default)]
 pub enum Value {
     #[default]
@@ -41,6 +48,46 @@ impl Value {
 
     pub fn list(items: Vec<Value>) -> Value {
         Value::List(Rc::new(items))
+    }
+
+    /// The value's size and nesting depth, each counted only until the size
+    /// passes `cap` (so the walk takes at most about `cap` steps). The size
+    /// is one for the value and for every list item and map entry, counting
+    /// a shared part each time it appears, plus the bytes of every string
+    /// and map key: the work of printing or comparing the value. Lists and
+    /// maps nest at most [`MAX_VALUE_DEPTH`] levels, so this is iterative
+    /// only to keep the count cheap.
+    pub fn measure(&self, cap: usize) -> (usize, usize) {
+        let mut size = 0usize;
+        let mut depth = 0usize;
+        let mut todo: Vec<(&Value, usize)> = vec![(self, 0)];
+        while let Some((v, d)) = todo.pop() {
+            size += 1;
+            depth = depth.max(d);
+            match v {
+                Value::Str(s) => size += s.len(),
+                Value::List(l) => todo.extend(l.iter().map(|x| (x, d + 1))),
+                Value::Map(m) => {
+                    size += m.keys().map(String::len).sum::<usize>();
+                    todo.extend(m.values().map(|x| (x, d + 1)));
+                }
+                Value::Nil | Value::Num(_) | Value::Bool(_) => {}
+            }
+            if size > cap {
+                break;
+            }
+        }
+        (size, depth)
+    }
+
+    /// The work an operation over the whole value does (compare, print,
+    /// convert), in instructions; scalars cost nothing extra.
+    pub fn cost(&self) -> u64 {
+        match self {
+            Value::Nil | Value::Num(_) | Value::Bool(_) => 0,
+            Value::Str(s) => (s.len() / 64) as u64,
+            v => v.measure(MAX_VALUE_SIZE).0 as u64,
+        }
     }
 
     /// The value as it would be written in source (for the disassembler).
@@ -232,12 +279,55 @@ pub fn fmt_num(v: f64) -> String {
 /// them, and the check runs them on the values it knows. A failure is a
 /// [`Problem`]; the caller says where it happened.
 pub mod ops {
-    use super::{BinOp, Builtin, Value};
+    use super::{BinOp, Builtin, MAX_STRING_BYTES, MAX_VALUE_DEPTH, MAX_VALUE_SIZE, Value};
+    use std::fmt::Write as _;
     use crate::diag::{Code, Problem, did_you_mean};
     use std::rc::Rc;
 
     fn type_error(message: String, help: &str) -> Problem {
         Problem::new(Code::Type, message, help)
+    }
+
+    fn too_large(message: String) -> Problem {
+        Problem::new(
+            Code::Budget,
+            message,
+            "values have size limits (docs/language.md, \"Values\"): a loop that grows one without end?",
+        )
+    }
+
+    /// A string under construction that refuses to pass the string limit.
+    struct Capped(String);
+    impl std::fmt::Write for Capped {
+        fn write_str(&mut self, s: &str) -> std::fmt::Result {
+            if self.0.len() + s.len() > MAX_STRING_BYTES {
+                return Err(std::fmt::Error);
+            }
+            self.0.push_str(s);
+            Ok(())
+        }
+    }
+
+    /// `[items…]`, refused past the size and depth limits. Also returns the
+    /// work it took (the items' sizes), for the instruction budget.
+    pub fn make_list(items: Vec<Value>) -> Result<(Value, u64), Problem> {
+        let (mut size, mut depth) = (1usize, 0usize);
+        for v in &items {
+            let (s, d) = v.measure(MAX_VALUE_SIZE);
+            size = size.saturating_add(s);
+            depth = depth.max(d + 1);
+            if size > MAX_VALUE_SIZE {
+                return Err(too_large(format!(
+                    "the list would be larger than the limit ({MAX_VALUE_SIZE} items, entries and string bytes, counted through nested lists)"
+                )));
+            }
+        }
+        if depth > MAX_VALUE_DEPTH {
+            return Err(too_large(format!(
+                "the list would nest lists deeper than {MAX_VALUE_DEPTH} levels"
+            )));
+        }
+        Ok((Value::list(items), size as u64))
     }
 
     /// A value that must be a finite number; `what` names it for the message
@@ -298,7 +388,13 @@ pub mod ops {
             Eq => Value::Bool(a == b),
             Ne => Value::Bool(a != b),
             Add if matches!((a, b), (Value::Str(_), _) | (_, Value::Str(_))) => {
-                Value::Str(Rc::from(format!("{a}{b}").as_str()))
+                let mut out = Capped(String::new());
+                if write!(out, "{a}{b}").is_err() {
+                    return Err(too_large(format!(
+                        "the string would be longer than {MAX_STRING_BYTES} bytes"
+                    )));
+                }
+                Value::Str(Rc::from(out.0.as_str()))
             }
             _ => {
                 let what = || format!("the operands of `{}`", op.symbol());

@@ -377,7 +377,11 @@ impl Checker<'_> {
                 let b = st.pop();
                 let a = st.pop();
                 let v = match (a, b) {
-                    (Known::Is(a), Known::Is(b)) => apply(self, ops::binary(*op, &a, &b))?,
+                    (Known::Is(a), Known::Is(b)) => {
+                        // Comparing or joining whole values is work too.
+                        self.steps = self.steps.saturating_add(a.cost() + b.cost());
+                        apply(self, ops::binary(*op, &a, &b))?
+                    }
                     _ => Known::Unknown,
                 };
                 st.stack.push(v);
@@ -422,10 +426,15 @@ impl Checker<'_> {
             }
             Instr::MakeList(n) => {
                 let items = split(st, *n as usize);
-                st.stack.push(match known_all(items) {
-                    Some(items) => Known::Is(Value::list(items)),
+                let v = match known_all(items) {
+                    Some(items) => {
+                        let (list, work) = ops::make_list(items).map_err(|p| self.error(pc, p))?;
+                        self.steps = self.steps.saturating_add(work);
+                        Known::Is(list)
+                    }
                     None => Known::Unknown,
-                });
+                };
+                st.stack.push(v);
             }
             Instr::Defined(s) => {
                 let d = match &st.slots[*s as usize] {

@@ -181,6 +181,34 @@ impl<'p> Vm<'p> {
         self.err(pc, Code::Cancelled, "the run was cancelled", CANCELLED_HELP)
     }
 
+    /// Count `work` more instructions for an operation over a whole value
+    /// (compare, print, build a list), and stop as the instruction loop
+    /// would: cancelled, or out of budget.
+    fn spend(&self, pc: usize, work: u64) -> Result<(), Error> {
+        if work == 0 {
+            return Ok(());
+        }
+        let executed = self.exec.executed.get().saturating_add(work);
+        self.exec.executed.set(executed);
+        self.budget_check(pc, executed)
+    }
+
+    fn budget_check(&self, pc: usize, executed: u64) -> Result<(), Error> {
+        if self.exec.host.borrow().cancel.load(Ordering::Relaxed) {
+            return Err(self.cancelled(pc));
+        }
+        let max = self.exec.budgets.max_instructions;
+        if executed > max {
+            return Err(self.err(
+                pc,
+                Code::Budget,
+                format!("the script ran {max} instructions without finishing"),
+                "an endless loop? raise the budget with --max-instructions",
+            ));
+        }
+        Ok(())
+    }
+
     fn pop(&mut self) -> Value {
         self.stack.pop().unwrap_or(Value::Nil)
     }
@@ -203,18 +231,7 @@ impl<'p> Vm<'p> {
             let executed = self.exec.executed.get() + 1;
             self.exec.executed.set(executed);
             if executed & 1023 == 0 {
-                if self.exec.host.borrow().cancel.load(Ordering::Relaxed) {
-                    return Err(self.cancelled(pc));
-                }
-                let max = self.exec.budgets.max_instructions;
-                if executed > max {
-                    return Err(self.err(
-                        pc,
-                        Code::Budget,
-                        format!("the script ran {max} instructions without finishing"),
-                        "an endless loop? raise the budget with --max-instructions",
-                    ));
-                }
+                self.budget_check(pc, executed)?;
             }
             if self.stack.len() > MAX_STACK {
                 return Err(self.err(
@@ -248,6 +265,7 @@ impl<'p> Vm<'p> {
                 Instr::Binary(op) => {
                     let b = self.pop();
                     let a = self.pop();
+                    self.spend(pc, a.cost() + b.cost())?;
                     let r = ops::binary(*op, &a, &b).map_err(|p| self.located(pc, p))?;
                     self.stack.push(r);
                 }
@@ -281,7 +299,9 @@ impl<'p> Vm<'p> {
                 Instr::MakeList(n) => {
                     let split = self.stack.len().saturating_sub(*n as usize);
                     let items = self.stack.split_off(split);
-                    self.stack.push(Value::list(items));
+                    let (list, work) = ops::make_list(items).map_err(|p| self.located(pc, p))?;
+                    self.spend(pc, work)?;
+                    self.stack.push(list);
                 }
                 Instr::Defined(s) => {
                     let d = !matches!(self.slots[*s as usize], Value::Nil);
@@ -316,6 +336,7 @@ impl<'p> Vm<'p> {
                 Instr::Print(n) => {
                     let split = self.stack.len().saturating_sub(*n as usize);
                     let items = self.stack.split_off(split);
+                    self.spend(pc, items.iter().map(Value::cost).sum())?;
                     let line: Vec<String> = items.iter().map(|v| v.to_string()).collect();
                     let written = writeln!(self.exec.out.borrow_mut(), "{}", line.join(" "));
                     written.map_err(|e| {
