@@ -4,6 +4,7 @@
 //! trace shows them like any other. `range()` and `sweep()` go through the
 //! same door; `pose()` and `sensors()` only read.
 
+use crate::compile::rhai::sandbox::MAX_RUN_OPERATIONS;
 use super::convert::{from_dynamic, to_dynamic};
 use crate::compile::{self, RESULT};
 use crate::diag::{Code, Error, Phase};
@@ -33,10 +34,16 @@ pub(super) struct Ctx {
     pub source: Rc<str>,
     /// When this entry's compute time runs out.
     pub deadline: Option<Instant>,
+    /// Operations of every entry of the run so far (the run's budget).
+    pub spent: u64,
+    /// The operation count Rhai last reported for the entry running.
+    pub entry_ops: u64,
 }
 
 /// The token of an entry that ran out of time.
 pub(super) const OUT_OF_TIME: &str = "out of time";
+/// The token of a run whose Rhai operations are spent.
+pub(super) const RUN_BUDGET: &str = "run budget";
 /// The token of a cancelled run.
 pub(super) const CANCELLED: &str = "cancelled";
 
@@ -166,6 +173,15 @@ pub(super) fn watch(engine: &mut rhai::Engine, ctx: &Shared, cancel: &Arc<Atomic
     engine.on_progress(move |ops| {
         if cancel.load(Ordering::Relaxed) {
             return Some(Dynamic::from(CANCELLED));
+        }
+        if let Ok(mut c) = c.try_borrow_mut() {
+            // Rhai counts from 0 in every entry (a nested one too): add what is new.
+            let new = if ops >= c.entry_ops { ops - c.entry_ops } else { ops };
+            c.entry_ops = ops;
+            c.spent = c.spent.saturating_add(new);
+            if c.spent > MAX_RUN_OPERATIONS {
+                return Some(Dynamic::from(RUN_BUDGET));
+            }
         }
         if ops % 256 == 0
             && let Ok(c) = c.try_borrow()

@@ -64,6 +64,13 @@ pub(super) fn describe(inner: &E) -> (Code, String, Option<String>) {
                 "one block run or call may compute for at most {MAX_SECONDS} s (time spent moving the arm does not count)"
             )),
         ),
+        E::ErrorTerminated(v, _) if v.to_string() == super::api::RUN_BUDGET => (
+            Code::Budget,
+            format!("the Rhai code of this run took {MAX_RUN_OPERATIONS} operations in all"),
+            Some(format!(
+                "every block run and call of one run shares {MAX_RUN_OPERATIONS} operations: a loop that calls Rhai without end?"
+            )),
+        ),
         E::ErrorTerminated(..) => (
             Code::Cancelled,
             "the run was cancelled while Rhai was running".into(),

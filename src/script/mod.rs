@@ -147,6 +147,7 @@ impl Engine {
         c.block = block;
         c.failed = None;
         c.deadline = Some(api::deadline());
+        c.entry_ops = 0;
     }
 
     fn leave(&self) -> Option<Error> {

@@ -13,6 +13,10 @@ use rhai::packages::{
 /// take; about a quarter of a second of work on the project's machine, so an
 /// endless loop ends well within a second or two.
 pub const MAX_OPERATIONS: u64 = 5_000_000;
+/// Operations all the entries of one run (or one REPL input) may take
+/// together: twenty entries' worth, about five seconds of work, so a `.arm`
+/// loop that calls Rhai again and again ends without `--timeout`.
+pub const MAX_RUN_OPERATIONS: u64 = 100_000_000;
 /// Wall-clock time one entry into Rhai may compute, not counting the
 /// statements it issues (motion takes real time on a real arm). A backstop
 /// for operations that are each expensive (copying long strings).
@@ -106,6 +110,7 @@ pub fn engine() -> rhai::Engine {
 pub fn limits_table() -> Vec<(&'static str, String)> {
     vec![
         ("operations per entry", MAX_OPERATIONS.to_string()),
+        ("operations per run", MAX_RUN_OPERATIONS.to_string()),
         ("seconds per entry", MAX_SECONDS.to_string()),
         ("call depth", MAX_CALL_LEVELS.to_string()),
         ("expression depth", MAX_EXPR_DEPTH.to_string()),
