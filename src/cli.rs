@@ -107,8 +107,16 @@ pub fn render(e: &Error) -> String {
 }
 
 fn read_text(path: &Path, what: &str) -> Result<(String, Vec<u8>), Error> {
-    let bytes = std::fs::read(path)
-        .map_err(|e| io(format!("cannot read {what} {}: {e}", path.display())))?;
+    use crate::source::{MAX_FILE_BYTES, ReadError, read_bounded};
+    let bytes = read_bounded(path, MAX_FILE_BYTES).map_err(|e| {
+        let mut err = io(format!("cannot read {what} {}: {e}", path.display()));
+        if let ReadError::TooLarge(_) = e {
+            // Too large is a fault of the file, not of the disk.
+            err.phase = if what == "script" { Phase::Script } else { Phase::Usage };
+            err = err.help("split it into smaller files");
+        }
+        err
+    })?;
     Ok((path.display().to_string(), bytes))
 }
 
@@ -605,7 +613,8 @@ fn fmt_file(path: &Path, check: bool, out: &mut String) -> Result<bool, Error> {
     let stdin = path == Path::new("-");
     let (name, bytes) = if stdin {
         let mut bytes = vec![];
-        std::io::Read::read_to_end(&mut std::io::stdin(), &mut bytes)
+        let limit = crate::source::MAX_FILE_BYTES as u64;
+        std::io::Read::read_to_end(&mut std::io::Read::take(std::io::stdin(), limit + 1), &mut bytes)
             .map_err(|e| io(format!("cannot read standard input: {e}")))?;
         ("<stdin>".to_string(), bytes)
     } else {

@@ -149,3 +149,51 @@ mod tests {
         assert_eq!(quote(t, Span::new(500, 600)), "");
     }
 }
+
+/// The largest file armscript reads: a script, a `use`d file, a world, a
+/// profile or a REPL `:load` (each may be smaller; see its limit).
+pub const MAX_FILE_BYTES: usize = 1 << 20;
+
+/// Why [`read_bounded`] read nothing.
+#[derive(Debug)]
+pub enum ReadError {
+    Io(std::io::Error),
+    /// A directory, device, pipe or socket: reading one could wait for ever
+    /// or never end.
+    NotAFile,
+    /// More than the limit (the bytes were not all read).
+    TooLarge(usize),
+}
+
+impl std::fmt::Display for ReadError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ReadError::Io(e) => write!(f, "{e}"),
+            ReadError::NotAFile => f.write_str("not a regular file"),
+            ReadError::TooLarge(n) => write!(f, "larger than the limit of {n} bytes"),
+        }
+    }
+}
+
+/// A regular file's bytes, reading at most `limit + 1` of them: a device
+/// (`/dev/zero`), a FIFO or a file larger than `limit` is refused without
+/// reading it all (or, for a FIFO, without opening it: that would wait).
+pub fn read_bounded(path: &Path, limit: usize) -> Result<Vec<u8>, ReadError> {
+    use std::io::Read;
+    if !std::fs::metadata(path).map_err(ReadError::Io)?.is_file() {
+        return Err(ReadError::NotAFile);
+    }
+    let file = std::fs::File::open(path).map_err(ReadError::Io)?;
+    // Checked again on the open file: the path may have changed in between.
+    if !file.metadata().map_err(ReadError::Io)?.is_file() {
+        return Err(ReadError::NotAFile);
+    }
+    let mut bytes = Vec::new();
+    file.take(limit as u64 + 1)
+        .read_to_end(&mut bytes)
+        .map_err(ReadError::Io)?;
+    if bytes.len() > limit {
+        return Err(ReadError::TooLarge(limit));
+    }
+    Ok(bytes)
+}
