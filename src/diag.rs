@@ -306,9 +306,10 @@ fn render_one(err: &Error, file: &str, src: &str) -> String {
     };
     let start = floor_char_boundary(src, span.start.min(src.len()));
     let end = floor_char_boundary(src, span.end.min(src.len())).max(start);
+    let (shown, start, end) = shown_source(src, start, end);
     let r = Rendered {
         err,
-        src: miette::NamedSource::new(file, src.to_string()),
+        src: miette::NamedSource::new(file, shown),
         span: Some((start, end - start).into()),
     };
     let handler =
@@ -322,10 +323,105 @@ fn render_one(err: &Error, file: &str, src: &str) -> String {
             .find("╭─[")
             .and_then(|i| snippet[..i].rfind('\n').map(|n| n + 1))
             .map_or(snippet.as_str(), |i| &snippet[i..]);
-        out.push_str(body);
+        // miette counts the column in the shown (cut) line: name the real one.
+        let body = match (body.find("╭─["), head.strip_suffix(": ")) {
+            (Some(i), Some(place)) => match body[i..].find(']') {
+                Some(j) => format!("{}╭─[{place}{}", &body[..i], &body[i + j..]),
+                None => body.to_string(),
+            },
+            _ => body.to_string(),
+        };
+        out.push_str(&body);
     }
     push_tail(&mut out, err);
-    out
+    escape_controls(&out)
+}
+
+/// Widest source line an error shows, in characters; a longer one is cut
+/// around the caret and marked `…`.
+pub const MAX_SHOWN_LINE: usize = 120;
+
+/// The source as an error shows it, and the span in it: the lines around
+/// the span (one each side, as shown) cut to [`MAX_SHOWN_LINE`] around the
+/// span, and control characters shown as `�` (one column, so the caret
+/// stays under its text). The rest of the text is kept, so line numbers hold.
+fn shown_source(src: &str, start: usize, end: usize) -> (String, usize, usize) {
+    let line_start = |at: usize| src[..at].rfind('\n').map_or(0, |i| i + 1);
+    let line_end = |at: usize| src[at..].find('\n').map_or(src.len(), |i| at + i);
+    let first = line_start(start);
+    let first = if first > 0 { line_start(first - 1) } else { 0 };
+    let last = line_end(end);
+    let last = if last < src.len() { line_end(last + 1) } else { last };
+    let mut out = String::with_capacity(src.len().min(1 << 16));
+    out.push_str(&src[..first]);
+    let (mut new_start, mut new_end) = (None, None);
+    let mut at = first;
+    for line in src[first..last].split_inclusive('\n') {
+        let (body, nl) = match line.strip_suffix('\n') {
+            Some(b) => (b, "\n"),
+            None => (line, ""),
+        };
+        let chars: Vec<(usize, char)> = body.char_indices().map(|(i, c)| (at + i, c)).collect();
+        // The window of characters shown: around the span's start on its line.
+        let (from, to) = if chars.len() <= MAX_SHOWN_LINE {
+            (0, chars.len())
+        } else {
+            let focus = chars.iter().position(|(i, _)| *i >= start).filter(|_| (at..=at + body.len()).contains(&start));
+            let from = focus.map_or(0, |f| f.saturating_sub(MAX_SHOWN_LINE / 2));
+            let from = from.min(chars.len() - MAX_SHOWN_LINE);
+            (from, from + MAX_SHOWN_LINE)
+        };
+        if from > 0 {
+            out.push('…');
+        }
+        for &(i, c) in &chars[from..to] {
+            if i == start {
+                new_start = Some(out.len());
+            }
+            if i == end {
+                new_end = Some(out.len());
+            }
+            out.push(if c.is_control() && c != '\t' { '\u{fffd}' } else { c });
+        }
+        let cut = to < chars.len();
+        let past = chars.get(to).map_or(at + body.len(), |(i, _)| *i);
+        if new_start.is_some() && new_end.is_none() && end <= at + body.len() {
+            // The span ends on this line, here or past the cut.
+            new_end = Some(out.len());
+        }
+        if new_start.is_none() && start <= past && start >= at {
+            // The span starts where the line was cut (or at its end).
+            new_start = Some(out.len());
+            new_end = Some(out.len());
+        }
+        if cut {
+            out.push('…');
+        }
+        out.push_str(nl);
+        at += line.len();
+    }
+    let s = new_start.unwrap_or(out.len());
+    let e = new_end.unwrap_or(out.len()).max(s);
+    out.push_str(&src[last..]);
+    (out, s, e)
+}
+
+/// Text for a terminal with its control characters (but new lines and
+/// tabs) written as escapes, so a script or a board cannot send the
+/// terminal commands through an error message.
+pub fn escape_controls(text: &str) -> String {
+    if !text.chars().any(|c| c.is_control() && c != '\n' && c != '\t') {
+        return text.to_string();
+    }
+    text.chars()
+        .map(|c| {
+            if c.is_control() && c != '\n' && c != '\t' {
+                c.escape_unicode().to_string()
+            } else {
+                c.to_string()
+            }
+        })
+        .collect()
 }
 
 /// The note (where the arm is) and the pointer to the long explanation.
