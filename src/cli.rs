@@ -112,7 +112,11 @@ fn read_text(path: &Path, what: &str) -> Result<(String, Vec<u8>), Error> {
         let mut err = io(format!("cannot read {what} {}: {e}", path.display()));
         if let ReadError::TooLarge(_) = e {
             // Too large is a fault of the file, not of the disk.
-            err.phase = if what == "script" { Phase::Script } else { Phase::Usage };
+            err.phase = if what == "script" {
+                Phase::Script
+            } else {
+                Phase::Usage
+            };
             err = err.help("split it into smaller files");
         }
         err
@@ -614,8 +618,11 @@ fn fmt_file(path: &Path, check: bool, out: &mut String) -> Result<bool, Error> {
     let (name, bytes) = if stdin {
         let mut bytes = vec![];
         let limit = crate::source::MAX_FILE_BYTES as u64;
-        std::io::Read::read_to_end(&mut std::io::Read::take(std::io::stdin(), limit + 1), &mut bytes)
-            .map_err(|e| io(format!("cannot read standard input: {e}")))?;
+        std::io::Read::read_to_end(
+            &mut std::io::Read::take(std::io::stdin(), limit + 1),
+            &mut bytes,
+        )
+        .map_err(|e| io(format!("cannot read standard input: {e}")))?;
         ("<stdin>".to_string(), bytes)
     } else {
         read_text(path, "script")?

@@ -351,7 +351,11 @@ fn shown_source(src: &str, start: usize, end: usize) -> (String, usize, usize) {
     let first = line_start(start);
     let first = if first > 0 { line_start(first - 1) } else { 0 };
     let last = line_end(end);
-    let last = if last < src.len() { line_end(last + 1) } else { last };
+    let last = if last < src.len() {
+        line_end(last + 1)
+    } else {
+        last
+    };
     let mut out = String::with_capacity(src.len().min(1 << 16));
     out.push_str(&src[..first]);
     let (mut new_start, mut new_end) = (None, None);
@@ -366,7 +370,10 @@ fn shown_source(src: &str, start: usize, end: usize) -> (String, usize, usize) {
         let (from, to) = if chars.len() <= MAX_SHOWN_LINE {
             (0, chars.len())
         } else {
-            let focus = chars.iter().position(|(i, _)| *i >= start).filter(|_| (at..=at + body.len()).contains(&start));
+            let focus = chars
+                .iter()
+                .position(|(i, _)| *i >= start)
+                .filter(|_| (at..=at + body.len()).contains(&start));
             let from = focus.map_or(0, |f| f.saturating_sub(MAX_SHOWN_LINE / 2));
             let from = from.min(chars.len() - MAX_SHOWN_LINE);
             (from, from + MAX_SHOWN_LINE)
@@ -381,7 +388,11 @@ fn shown_source(src: &str, start: usize, end: usize) -> (String, usize, usize) {
             if i == end {
                 new_end = Some(out.len());
             }
-            out.push(if c.is_control() && c != '\t' { '\u{fffd}' } else { c });
+            out.push(if c.is_control() && c != '\t' {
+                '\u{fffd}'
+            } else {
+                c
+            });
         }
         let cut = to < chars.len();
         let past = chars.get(to).map_or(at + body.len(), |(i, _)| *i);
@@ -410,7 +421,10 @@ fn shown_source(src: &str, start: usize, end: usize) -> (String, usize, usize) {
 /// tabs) written as escapes, so a script or a board cannot send the
 /// terminal commands through an error message.
 pub fn escape_controls(text: &str) -> String {
-    if !text.chars().any(|c| c.is_control() && c != '\n' && c != '\t') {
+    if !text
+        .chars()
+        .any(|c| c.is_control() && c != '\n' && c != '\t')
+    {
         return text.to_string();
     }
     text.chars()

@@ -280,8 +280,8 @@ pub fn fmt_num(v: f64) -> String {
 /// [`Problem`]; the caller says where it happened.
 pub mod ops {
     use super::{BinOp, Builtin, MAX_STRING_BYTES, MAX_VALUE_DEPTH, MAX_VALUE_SIZE, Value};
-    use std::fmt::Write as _;
     use crate::diag::{Code, Problem, did_you_mean};
+    use std::fmt::Write as _;
     use std::rc::Rc;
 
     fn type_error(message: String, help: &str) -> Problem {

@@ -16,6 +16,7 @@ mod golden;
 mod grasp;
 mod grasp_rhai;
 mod guarded;
+mod hostile;
 mod lsp;
 mod paper;
 mod plot;

@@ -812,8 +812,9 @@ impl Session {
                 .help("give the path of a .arm script, relative to where `arm repl` started")
         };
         // Not a device or a pipe: reading one could wait for ever.
-        let bytes = crate::source::read_bounded(std::path::Path::new(file), crate::source::MAX_FILE_BYTES)
-            .map_err(|e| io(e.to_string()));
+        let bytes =
+            crate::source::read_bounded(std::path::Path::new(file), crate::source::MAX_FILE_BYTES)
+                .map_err(|e| io(e.to_string()));
         let text = match bytes.and_then(|b| crate::compile::source_from_bytes(file, b)) {
             Ok(src) => src.text,
             Err(e) => return self.fail(&e, file, ""),

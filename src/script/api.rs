@@ -4,8 +4,8 @@
 //! trace shows them like any other. `range()` and `sweep()` go through the
 //! same door; `pose()` and `sensors()` only read.
 
-use crate::compile::rhai::sandbox::MAX_RUN_OPERATIONS;
 use super::convert::{from_dynamic, to_dynamic};
+use crate::compile::rhai::sandbox::MAX_RUN_OPERATIONS;
 use crate::compile::{self, RESULT};
 use crate::diag::{Code, Error, Phase};
 use crate::motion::errors::{MotionError, describe};
@@ -176,7 +176,11 @@ pub(super) fn watch(engine: &mut rhai::Engine, ctx: &Shared, cancel: &Arc<Atomic
         }
         if let Ok(mut c) = c.try_borrow_mut() {
             // Rhai counts from 0 in every entry (a nested one too): add what is new.
-            let new = if ops >= c.entry_ops { ops - c.entry_ops } else { ops };
+            let new = if ops >= c.entry_ops {
+                ops - c.entry_ops
+            } else {
+                ops
+            };
             c.entry_ops = ops;
             c.spent = c.spent.saturating_add(new);
             if c.spent > MAX_RUN_OPERATIONS {

@@ -137,7 +137,9 @@ fn check_nesting(src: &str) -> Result<(), Error> {
                 continue;
             }
             b'/' if rhai && bytes.get(i + 1) == Some(&b'*') => {
-                i = src[i + 2..].find("*/").map_or(bytes.len(), |n| i + 2 + n + 2);
+                i = src[i + 2..]
+                    .find("*/")
+                    .map_or(bytes.len(), |n| i + 2 + n + 2);
                 continue;
             }
             b'\n' | b';' if !rhai => at_stmt_start = true,
@@ -162,7 +164,9 @@ fn check_nesting(src: &str) -> Result<(), Error> {
                             _ => break,
                         }
                     }
-                    if src[j..].starts_with("if") && !bytes.get(j + 2).is_some_and(|b| is_word_byte(*b)) {
+                    if src[j..].starts_with("if")
+                        && !bytes.get(j + 2).is_some_and(|b| is_word_byte(*b))
+                    {
                         if let Some(n) = chains.last_mut() {
                             *n += 1;
                         }
@@ -274,7 +278,10 @@ fn word_end(bytes: &[u8], mut i: usize) -> usize {
 /// Whether text ends with the word `rhai`, before spaces and `\`-newlines.
 fn after_rhai_keyword(before: &str) -> bool {
     let mut t = before.trim_end_matches([' ', '\t', '\r']);
-    while let Some(r) = t.strip_suffix('\n').and_then(|r| r.trim_end_matches('\r').strip_suffix('\\')) {
+    while let Some(r) = t
+        .strip_suffix('\n')
+        .and_then(|r| r.trim_end_matches('\r').strip_suffix('\\'))
+    {
         t = r.trim_end_matches([' ', '\t', '\r']);
     }
     t.strip_suffix("rhai")

@@ -167,10 +167,11 @@ impl Compiler<'_> {
             .help("split it into smaller files, each with its own `use`"));
         }
         // Bounded, and never a FIFO or device (opening one could wait for ever).
-        let bytes = crate::source::read_bounded(&canon, sandbox::MAX_SOURCE_BYTES).map_err(|e| {
-            io(format!("cannot read `{path}`: {e}"))
-                .help("`use` reads a UTF-8 text file of Rhai functions")
-        })?;
+        let bytes =
+            crate::source::read_bounded(&canon, sandbox::MAX_SOURCE_BYTES).map_err(|e| {
+                io(format!("cannot read `{path}`: {e}"))
+                    .help("`use` reads a UTF-8 text file of Rhai functions")
+            })?;
         let text = String::from_utf8(bytes).map_err(|e| {
             io(format!("cannot read `{path}`: {e}"))
                 .help("`use` reads a UTF-8 text file of Rhai functions")
