@@ -136,7 +136,14 @@ pub fn read_script(path: &Path) -> Result<Source, Error> {
 
 fn read_data(path: &Path, what: &str) -> Result<String, Error> {
     let (name, bytes) = read_text(path, what)?;
-    compile::source_from_bytes(name, bytes).map(|s| s.text)
+    compile::source_from_bytes(name, bytes)
+        .map(|s| s.text)
+        .map_err(|e| Error {
+            // A world or profile in another encoding is a bad file (64), not a bad script.
+            phase: Phase::Usage,
+            message: format!("the {what} is not valid UTF-8 text"),
+            ..e
+        })
 }
 
 /// A profile file that could not be used, pointing at its key.

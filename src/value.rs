@@ -165,6 +165,60 @@ impl fmt::Display for ReprValue<'_> {
     }
 }
 
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_far_from_one_print_in_exponent_form() {
+        assert_eq!(fmt_num(1e308), "1e308");
+        assert_eq!(fmt_num(-2.5e20), "-2.5e20");
+        assert_eq!(fmt_num(1.5e-300), "1.5e-300");
+        assert_eq!(fmt_num(0.25), "0.25");
+        assert_eq!(fmt_num(-3.0), "-3");
+        for v in [1e308, 1.5e-300, 123456789012345678.0, 0.1 + 0.2] {
+            assert_eq!(fmt_num(v).parse::<f64>().unwrap(), v, "{v} reads back");
+        }
+        assert_eq!(Value::Num(1e308).to_string(), "1e308");
+    }
+
+    #[test]
+    fn values_have_size_and_depth_limits() {
+        let mut l = Value::list(vec![Value::Num(1.0)]);
+        // Doubling a shared list: small in memory, huge to print or compare.
+        let mut refused = false;
+        for _ in 0..40 {
+            match ops::make_list(vec![l.clone(), l.clone()]) {
+                Ok((v, work)) => {
+                    assert!(work as usize <= 2 * MAX_VALUE_SIZE + 1);
+                    l = v;
+                }
+                Err(p) => {
+                    assert_eq!(p.code, crate::diag::Code::Budget);
+                    refused = true;
+                    break;
+                }
+            }
+        }
+        assert!(refused, "a list of 2^40 items was made");
+        let mut deep = Value::list(vec![]);
+        let mut depth_refused = false;
+        for _ in 0..100 {
+            match ops::make_list(vec![deep.clone()]) {
+                Ok((v, _)) => deep = v,
+                Err(_) => {
+                    depth_refused = true;
+                    break;
+                }
+            }
+        }
+        assert!(depth_refused);
+        assert!(deep.measure(usize::MAX).1 <= MAX_VALUE_DEPTH);
+        let s = Value::Str(Rc::from("x".repeat(MAX_STRING_BYTES / 2 + 1).as_str()));
+        assert!(ops::binary(BinOp::Add, &s, &s).is_err());
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 /// A prefix operator.
 pub enum UnOp {
@@ -267,9 +321,13 @@ impl Builtin {
 }
 
 /// A number as the shortest text that reads back the same.
+/// Very large and very small ones are in exponent form (`1e308`, not 309
+/// digits).
 pub fn fmt_num(v: f64) -> String {
     if v == v.trunc() && v.abs() < 1e15 {
         format!("{}", v as i64)
+    } else if v.abs() >= 1e15 || v.abs() < 1e-4 {
+        format!("{v:e}")
     } else {
         format!("{v}")
     }

@@ -35,7 +35,7 @@ pub const MAX_CODE: usize = 1 << 20;
 pub fn source_from_bytes(name: impl Into<String>, bytes: Vec<u8>) -> Result<Source, Error> {
     let name = name.into();
     String::from_utf8(bytes)
-        .map(|text| Source::new(name.clone(), text))
+        .map(|text| Source::new(name.clone(), plain_text(text)))
         .map_err(|e| {
             let at = e.utf8_error().valid_up_to();
             let lossy = String::from_utf8_lossy(e.as_bytes()).into_owned();
@@ -47,6 +47,28 @@ pub fn source_from_bytes(name: impl Into<String>, bytes: Vec<u8>) -> Result<Sour
             .help("save the file as UTF-8")
             .in_file(name, lossy)
         })
+}
+
+/// Text as the parser and every location read it: a UTF-8 byte-order mark
+/// dropped, and a lone carriage return (old Mac line ends) made a new line
+/// (the grammar already ends a line there; now the line numbers agree).
+/// A lone `\r` becomes `\n` in place, so no offset moves.
+fn plain_text(text: String) -> String {
+    let text = match text.strip_prefix('\u{feff}') {
+        Some(t) => t.to_string(),
+        None => text,
+    };
+    if !text.contains('\r') {
+        return text;
+    }
+    let mut bytes = text.into_bytes();
+    for i in 0..bytes.len() {
+        if bytes[i] == b'\r' && bytes.get(i + 1) != Some(&b'\n') {
+            bytes[i] = b'\n';
+        }
+    }
+    // Only ASCII bytes changed, so the text is still UTF-8.
+    String::from_utf8(bytes).unwrap_or_default()
 }
 
 /// Parse, compile and statically check a script, from home; its `param`s
@@ -1252,4 +1274,17 @@ struct Validated<'c> {
     word: Option<&'static str>,
     value: Option<&'c Expr>,
     named: Vec<(&'static str, &'c Expr)>,
+}
+
+#[cfg(test)]
+mod text_tests {
+    use super::*;
+
+    #[test]
+    fn a_bom_is_dropped_and_lone_carriage_returns_end_lines() {
+        let src = source_from_bytes("t", b"\xef\xbb\xbfhome\rprint zz\r\n".to_vec()).unwrap();
+        assert_eq!(src.text, "home\nprint zz\r\n");
+        let at = src.text.find("zz").unwrap();
+        assert_eq!(crate::source::line_col(&src.text, at), (2, 7));
+    }
 }

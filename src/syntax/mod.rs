@@ -842,6 +842,72 @@ mod tests {
     }
 
     #[test]
+    fn long_prefix_chains_are_a_depth_error_not_a_stack_overflow() {
+        for src in [
+            format!("let a = {}1", "- ".repeat(50_000)),
+            format!("let a = {}true", "not ".repeat(50_000)),
+            format!("let a = true{}", " == not true".repeat(5_000)),
+        ] {
+            let e = parse(&src).unwrap_err();
+            assert_eq!(e.code, Code::Budget, "{}", e.message);
+        }
+        // Within the bound, the tree is as the precedence table says.
+        let s = parse("let a = - - 1 * 2 == not not b").unwrap();
+        let StmtKind::Let(_, e) = &s[0].kind else {
+            panic!()
+        };
+        let ExprKind::Binary(BinOp::Eq, l, r) = &e.kind else {
+            panic!("{e:?}")
+        };
+        assert!(matches!(l.kind, ExprKind::Binary(BinOp::Mul, _, _)));
+        assert!(matches!(r.kind, ExprKind::Unary(UnOp::Not, _)));
+        let s = parse("let a = not a == b and c").unwrap();
+        let StmtKind::Let(_, e) = &s[0].kind else {
+            panic!()
+        };
+        let ExprKind::Binary(BinOp::And, l, _) = &e.kind else {
+            panic!("{e:?}")
+        };
+        assert!(
+            matches!(&l.kind, ExprKind::Unary(UnOp::Not, x) if matches!(x.kind, ExprKind::Binary(BinOp::Eq, _, _)))
+        );
+    }
+
+    fn chain(n: usize) -> String {
+        let mut s = "if x == 0 {\n}".to_string();
+        for i in 1..=n {
+            s.push_str(&format!(" else if x == {i} {{\n}}"));
+        }
+        s + "\n"
+    }
+
+    #[test]
+    fn else_if_chains_are_bounded_along_a_path() {
+        assert!(parse(&chain(MAX_ELSE_IF)).is_ok());
+        let e = parse(&chain(MAX_ELSE_IF + 1)).unwrap_err();
+        assert_eq!(e.code, Code::Budget);
+        // Separate chains do not add up; a chain inside a chain's block does.
+        let two = format!("{}{}", chain(200), chain(200));
+        assert!(parse(&two).is_ok());
+        let inner = chain(100);
+        let nested = format!("{}else if x == -1 {{\n{inner}}}\n", chain(200).trim_end());
+        assert_eq!(parse(&nested).unwrap_err().code, Code::Budget);
+    }
+
+    #[test]
+    fn braces_inside_rhai_comments_and_backticks_do_not_count() {
+        for src in [
+            "rhai {\n /* { { { */ let a = 1;\n}\nhome",
+            "rhai {\n let a = `}`;\n}\nhome",
+            "rhai {\n let a = \"}\n\";\n}\nhome",
+            "rhai \\\n{\n let a = \"}\";\n}\nhome",
+        ] {
+            let s = parse(src).unwrap_or_else(|e| panic!("{src:?}: {}", e.message));
+            assert_eq!(s.len(), 2, "{src:?}");
+        }
+    }
+
+    #[test]
     fn unterminated_block_points_at_its_brace() {
         let e = parse("repeat 3 {\n home\n").unwrap_err();
         assert_eq!(e.code, Code::Unterminated);
