@@ -185,9 +185,13 @@ impl Profile {
             message: e.message().to_string(),
             span: e.span(),
         })?;
-        p.validate().map_err(|message| ProfileError {
-            message,
-            span: None,
+        p.validate().map_err(|message| {
+            // The message names its key first, in backticks: point at its line.
+            let key = message.split('`').nth(1).unwrap_or("");
+            ProfileError {
+                span: locate_key(text, key),
+                message,
+            }
         })?;
         Ok(p)
     }
@@ -272,6 +276,77 @@ impl Profile {
         if !self.limits.speed.contains(self.default_speed as f64) {
             return Err("`default_speed` lies outside `limits.speed`".into());
         }
+        self.validate_physical()
+    }
+
+    /// Values a real arm can have, so that no counter can overflow and no
+    /// single statement can take minutes: a step is 0.0001…10 degrees (or
+    /// mm), a joint turns within ±360°, links and the gripper are at most
+    /// 10 m, and the home pose lies within the joint limits. With these, a
+    /// joint's whole range is at most 7.2 million steps.
+    fn validate_physical(&self) -> Result<(), String> {
+        let steps = [
+            ("steps.waist_deg", self.steps.waist_deg),
+            ("steps.shoulder_deg", self.steps.shoulder_deg),
+            ("steps.elbow_deg", self.steps.elbow_deg),
+            ("steps.wrist_deg", self.steps.wrist_deg),
+            ("steps.grip_mm", self.steps.grip_mm),
+        ];
+        for (key, v) in steps {
+            if !(MIN_STEP..=MAX_STEP).contains(&v) {
+                return Err(format!(
+                    "`{key}` must be within {MIN_STEP}…{MAX_STEP} per step, got {}",
+                    crate::value::fmt_num(v)
+                ));
+            }
+        }
+        let joints = [
+            ("limits.waist_deg", self.limits.waist_deg),
+            ("limits.shoulder_deg", self.limits.shoulder_deg),
+            ("limits.elbow_deg", self.limits.elbow_deg),
+            ("limits.wrist_deg", self.limits.wrist_deg),
+        ];
+        for (key, r) in joints {
+            if r.0 < -360.0 || r.1 > 360.0 {
+                return Err(format!("`{key}` must lie within -360…360 degrees"));
+            }
+        }
+        let (lo, hi) = (self.limits.speed.0, self.limits.speed.1);
+        if lo < 1.0 || hi > 1000.0 {
+            return Err(format!(
+                "`limits.speed` must lie within 1…1000, got [{lo}, {hi}]"
+            ));
+        }
+        let lengths = [
+            ("links.upper_arm_mm", self.links.upper_arm_mm),
+            ("links.forearm_mm", self.links.forearm_mm),
+            ("home.grip_open_mm", self.home.grip_open_mm),
+        ];
+        for (key, v) in lengths {
+            if !(v.is_finite() && (0.0..=MAX_LENGTH_MM).contains(&v)) {
+                return Err(format!(
+                    "`{key}` must be within 0…{MAX_LENGTH_MM} mm, got {}",
+                    crate::value::fmt_num(v)
+                ));
+            }
+        }
+        let home = [
+            ("home.waist_deg", self.home.waist_deg, self.limits.waist_deg),
+            (
+                "home.shoulder_deg",
+                self.home.shoulder_deg,
+                self.limits.shoulder_deg,
+            ),
+            ("home.elbow_deg", self.home.elbow_deg, self.limits.elbow_deg),
+        ];
+        for (key, v, r) in home {
+            if !(v.is_finite() && r.contains(v)) {
+                return Err(format!(
+                    "`{key}` = {v} lies outside its joint limits [{}, {}]",
+                    r.0, r.1
+                ));
+            }
+        }
         Ok(())
     }
 
@@ -289,9 +364,75 @@ impl Profile {
 /// A profile file that could not be read.
 pub type ProfileError = crate::diag::FileError;
 
+/// Smallest and largest step, degrees or mm (`validate_physical`).
+pub const MIN_STEP: f64 = 1e-4;
+pub const MAX_STEP: f64 = 10.0;
+/// Longest link or gripper opening, mm.
+pub const MAX_LENGTH_MM: f64 = 10_000.0;
+
+/// Where `table.key` (or a top-level `key`) is set in a TOML text: the
+/// span of its name, for the error's caret. A plain scan of the lines, for
+/// the simple files profiles are; `None` when it is not found.
+fn locate_key(text: &str, key: &str) -> Option<std::ops::Range<usize>> {
+    let (table, name) = key.rsplit_once('.').unwrap_or(("", key));
+    if name.is_empty() {
+        return None;
+    }
+    let mut current = String::new();
+    let mut at = 0;
+    for line in text.split_inclusive('\n') {
+        let t = line.trim_start();
+        let lead = line.len() - t.len();
+        if let Some(h) = t.strip_prefix('[') {
+            current = h.split(']').next().unwrap_or("").trim().to_string();
+        } else {
+            let k = t.split('=').next().unwrap_or("").trim();
+            let here = (current == table && k == name)
+                || (current.is_empty() && !table.is_empty() && k == key);
+            if here && t.contains('=') {
+                return Some(at + lead..at + lead + k.len());
+            }
+        }
+        at += line.len();
+    }
+    None
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn unphysical_values_are_refused_at_their_key() {
+        let with = |from: &str, to: &str| {
+            assert!(RM101_TOML.contains(from), "{from}");
+            Profile::from_toml(&RM101_TOML.replacen(from, to, 1))
+        };
+        for (from, to, key) in [
+            ("waist_deg = 0.04", "waist_deg = 1e-12", "steps.waist_deg"),
+            ("grip_mm = 0.04", "grip_mm = 100.0", "steps.grip_mm"),
+            (
+                "waist_deg = [-120.0, 120.0]",
+                "waist_deg = [-1e300, 1e300]",
+                "limits.waist_deg",
+            ),
+            (
+                "shoulder_deg = 45.0",
+                "shoulder_deg = 140.0",
+                "home.shoulder_deg",
+            ),
+            ("speed = [1.0, 20.0]", "speed = [1.0, 1e12]", "limits.speed"),
+        ] {
+            let e = with(from, to).unwrap_err();
+            assert!(e.message.contains(key), "{}", e.message);
+            let span = e.span.unwrap_or_else(|| panic!("{key} not located"));
+            let text = RM101_TOML.replacen(from, to, 1);
+            let line = text[..span.start].matches('\n').count() + 1;
+            let want = text.lines().position(|l| l.starts_with(to)).unwrap() + 1;
+            // The key of that name in its table (`waist_deg` is in three).
+            assert_eq!(line, want, "{key}");
+        }
+    }
 
     #[test]
     fn builtin_parses() {
