@@ -108,7 +108,13 @@ pub fn render(e: &Error) -> String {
 
 fn read_text(path: &Path, what: &str) -> Result<(String, Vec<u8>), Error> {
     use crate::source::{MAX_FILE_BYTES, ReadError, read_bounded};
-    let bytes = read_bounded(path, MAX_FILE_BYTES).map_err(|e| {
+    // A world of the most objects (world::MAX_OBJECTS) needs more than a script.
+    let limit = if what == "world" {
+        8 * MAX_FILE_BYTES
+    } else {
+        MAX_FILE_BYTES
+    };
+    let bytes = read_bounded(path, limit).map_err(|e| {
         let mut err = io(format!("cannot read {what} {}: {e}", path.display()));
         if let ReadError::TooLarge(_) = e {
             // Too large is a fault of the file, not of the disk.

@@ -173,6 +173,16 @@ impl World {
                 span: text.find("temperature_c").map(|s| s..s + 13),
             });
         }
+        if self.objects.len() > MAX_OBJECTS {
+            return Err(WorldError {
+                message: format!(
+                    "the world has {} objects; the limit is {MAX_OBJECTS}",
+                    self.objects.len()
+                ),
+                span: table_span(MAX_OBJECTS),
+            });
+        }
+        let mut names = std::collections::HashSet::new();
         for (i, o) in self.objects.iter().enumerate() {
             let bad = |key: &str, why: String| WorldError {
                 message: format!("object `{}`: `{key}` {why}", o.name),
@@ -225,7 +235,7 @@ impl World {
                     format!("must be within -180…180, got {}", o.direction_deg),
                 ));
             }
-            if self.objects[..i].iter().any(|p| p.name == o.name) {
+            if !names.insert(o.name.as_str()) {
                 return Err(bad("name", "is used twice".into()));
             }
             if o.distance_mm < MIN_DISTANCE_MM {
@@ -237,15 +247,84 @@ impl World {
                     ),
                 ));
             }
-            if let Some(p) = self.objects[..i].iter().find(|p| overlaps(p, o)) {
-                return Err(bad(
-                    "distance_mm",
-                    format!("puts it inside `{}`: objects may not overlap", p.name),
-                ));
+        }
+        // Overlaps, by a sweep over the objects' bounding boxes sorted
+        // along x: only objects whose boxes meet are compared, so a world
+        // of many small objects is checked in about n log n. The error names
+        // the pair whose later object comes first in the file.
+        let boxes: Vec<[f64; 4]> = self.objects.iter().map(|o| floor_box(&o.solid())).collect();
+        let mut order: Vec<usize> = (0..boxes.len()).collect();
+        order.sort_by(|&a, &b| boxes[a][0].total_cmp(&boxes[b][0]));
+        let mut active: Vec<usize> = Vec::new();
+        let mut worst: Option<(usize, usize)> = None;
+        for &i in &order {
+            let b = boxes[i];
+            active.retain(|&j| boxes[j][1] >= b[0]);
+            for &j in &active {
+                let c = boxes[j];
+                if c[2] > b[3] || b[2] > c[3] {
+                    continue;
+                }
+                let (early, late) = if i < j { (i, j) } else { (j, i) };
+                if worst.is_some_and(|(_, l)| l <= late) {
+                    continue;
+                }
+                let (p, o) = (&self.objects[early], &self.objects[late]);
+                // Both ways: either may enclose the other.
+                if overlaps(p, o) || overlaps(o, p) {
+                    worst = Some((early, late));
+                }
             }
+            active.push(i);
+        }
+        if let Some((early, late)) = worst {
+            let (p, o) = (&self.objects[early], &self.objects[late]);
+            return Err(WorldError {
+                message: format!(
+                    "object `{}`: `distance_mm` puts it inside `{}`: objects may not overlap",
+                    o.name, p.name
+                ),
+                span: key_span(late, "distance_mm"),
+            });
         }
         Ok(())
     }
+}
+
+/// Most objects in one world (validation, and every sensor query, grow with it).
+pub const MAX_OBJECTS: usize = 10_000;
+
+/// A solid's footprint's bounding box in the floor plane: [x0, x1, y0, y1].
+fn floor_box(s: &Solid) -> [f64; 4] {
+    let pts: Vec<(f64, f64)> = match s.footprint {
+        Footprint::Rect {
+            near,
+            far,
+            half_width,
+        } => [
+            (near, -half_width),
+            (near, half_width),
+            (far, -half_width),
+            (far, half_width),
+        ]
+        .into_iter()
+        .map(|(u, w)| (u * s.cos - w * s.sin, u * s.sin + w * s.cos))
+        .collect(),
+        Footprint::Circle { centre, radius } => {
+            let (x, y) = (centre * s.cos, centre * s.sin);
+            vec![(x - radius, y - radius), (x + radius, y + radius)]
+        }
+    };
+    let mut b = [
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    ];
+    for (x, y) in pts {
+        b = [b[0].min(x), b[1].max(x), b[2].min(y), b[3].max(y)];
+    }
+    b
 }
 
 /// Objects may not stand nearer the waist axis than this (the robot's base), mm.
@@ -328,6 +407,40 @@ pub fn default_world() -> World {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn boxes(first: (&str, f64), second: (&str, f64)) -> String {
+        let obj = |(name, w): (&str, f64)| {
+            format!(
+                "[[object]]\nname = \"{name}\"\nshape = \"box\"\nwidth_mm = {w}\ndepth_mm = {w}\nheight_mm = 30.0\ndistance_mm = 300.0\ndirection_deg = 0.0\n"
+            )
+        };
+        format!("temperature_c = 20.0\n\n{}\n{}", obj(first), obj(second))
+    }
+
+    #[test]
+    fn an_object_enclosing_another_is_refused_in_either_order() {
+        for text in [
+            boxes(("small", 20.0), ("big", 200.0)),
+            boxes(("big", 200.0), ("small", 20.0)),
+        ] {
+            let e = World::from_toml(&text).unwrap_err();
+            assert!(
+                e.message.contains("objects may not overlap"),
+                "{}",
+                e.message
+            );
+        }
+    }
+
+    #[test]
+    fn a_world_has_an_object_limit() {
+        let mut text = String::from("temperature_c = 20.0\n");
+        for i in 0..=MAX_OBJECTS {
+            text.push_str(&format!("[[object]]\nname = \"o{i}\"\nshape = \"box\"\nwidth_mm = 1.0\ndepth_mm = 1.0\nheight_mm = 1.0\ndistance_mm = {}\ndirection_deg = 0.0\n", 200 + 2 * i));
+        }
+        let e = World::from_toml(&text).unwrap_err();
+        assert!(e.message.contains("the limit is"), "{}", e.message);
+    }
 
     #[test]
     fn default_world_is_paper_a() {
