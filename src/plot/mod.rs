@@ -55,11 +55,21 @@ fn f(v: f64) -> String {
     format!("{:.1}", r + 0.0)
 }
 
-/// Text for inside SVG or HTML elements (object names come from world files).
+/// Text for inside SVG or HTML elements and attributes (object names come
+/// from world files). XML allows no control characters but tab and line
+/// ends, not even as references: they are shown as `�`.
 fn escape(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
+    s.chars()
+        .map(|c| match c {
+            '\t' | '\n' | '\r' => c.to_string(),
+            c if c.is_control() => '\u{fffd}'.to_string(),
+            '&' => "&amp;".into(),
+            '<' => "&lt;".into(),
+            '>' => "&gt;".into(),
+            '"' => "&quot;".into(),
+            c => c.to_string(),
+        })
+        .collect()
 }
 
 /// Data (mm) → pixels, the same scale on both axes.
@@ -775,4 +785,18 @@ fn ray(s: &mut String, fr: &Canvas, deg: f64, r: f64, colour: &str, class: &str,
         f(fr.py(y)),
         deg + 0.0
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn escaped_text_is_well_formed_xml_text() {
+        let e = escape("a\u{0}b\u{1b}[31m<c>&\"d\"\u{7f}");
+        assert_eq!(
+            e,
+            "a\u{fffd}b\u{fffd}[31m&lt;c&gt;&amp;&quot;d&quot;\u{fffd}"
+        );
+    }
 }
