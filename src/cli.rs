@@ -109,8 +109,26 @@ pub fn render(e: &Error) -> String {
 }
 
 fn read_text(path: &Path, what: &str) -> Result<(String, Vec<u8>), Error> {
-    let bytes = std::fs::read(path)
-        .map_err(|e| io(format!("cannot read {what} {}: {e}", path.display())))?;
+    use crate::source::{MAX_FILE_BYTES, ReadError, read_bounded};
+    // A world of the most objects (world::MAX_OBJECTS) needs more than a script.
+    let limit = if what == "world" {
+        8 * MAX_FILE_BYTES
+    } else {
+        MAX_FILE_BYTES
+    };
+    let bytes = read_bounded(path, limit).map_err(|e| {
+        let mut err = io(format!("cannot read {what} {}: {e}", path.display()));
+        if let ReadError::TooLarge(_) = e {
+            // Too large is a fault of the file, not of the disk.
+            err.phase = if what == "script" {
+                Phase::Script
+            } else {
+                Phase::Usage
+            };
+            err = err.help("split it into smaller files");
+        }
+        err
+    })?;
     Ok((path.display().to_string(), bytes))
 }
 
@@ -126,7 +144,14 @@ pub fn read_script(path: &Path) -> Result<Source, Error> {
 
 fn read_data(path: &Path, what: &str) -> Result<String, Error> {
     let (name, bytes) = read_text(path, what)?;
-    compile::source_from_bytes(name, bytes).map(|s| s.text)
+    compile::source_from_bytes(name, bytes)
+        .map(|s| s.text)
+        .map_err(|e| Error {
+            // A world or profile in another encoding is a bad file (64), not a bad script.
+            phase: Phase::Usage,
+            message: format!("the {what} is not valid UTF-8 text"),
+            ..e
+        })
 }
 
 /// A profile file that could not be used, pointing at its key.
@@ -643,8 +668,12 @@ fn fmt_file(path: &Path, check: bool, out: &mut String) -> Result<bool, Error> {
     let stdin = path == Path::new("-");
     let (name, bytes) = if stdin {
         let mut bytes = vec![];
-        std::io::Read::read_to_end(&mut std::io::stdin(), &mut bytes)
-            .map_err(|e| io(format!("cannot read standard input: {e}")))?;
+        let limit = crate::source::MAX_FILE_BYTES as u64;
+        std::io::Read::read_to_end(
+            &mut std::io::Read::take(std::io::stdin(), limit + 1),
+            &mut bytes,
+        )
+        .map_err(|e| io(format!("cannot read standard input: {e}")))?;
         ("<stdin>".to_string(), bytes)
     } else {
         read_text(path, "script")?

@@ -5,6 +5,7 @@
 //! same door; `pose()` and `sensors()` only read.
 
 use super::convert::{from_dynamic, to_dynamic};
+use crate::compile::rhai::sandbox::MAX_RUN_OPERATIONS;
 use crate::compile::{self, RESULT};
 use crate::diag::{Code, Error, Phase};
 use crate::motion::errors::{MotionError, describe};
@@ -36,10 +37,16 @@ pub(super) struct Ctx {
     /// A `print` or `debug` could not be written (its error is `failed`):
     /// the next progress check ends the Rhai code.
     pub output_failed: bool,
+    /// Operations of every entry of the run so far (the run's budget).
+    pub spent: u64,
+    /// The operation count Rhai last reported for the entry running.
+    pub entry_ops: u64,
 }
 
 /// The token of an entry that ran out of time.
 pub(super) const OUT_OF_TIME: &str = "out of time";
+/// The token of a run whose Rhai operations are spent.
+pub(super) const RUN_BUDGET: &str = "run budget";
 /// The token of a cancelled run.
 pub(super) const CANCELLED: &str = "cancelled";
 
@@ -170,10 +177,21 @@ pub(super) fn watch(engine: &mut rhai::Engine, ctx: &Shared, cancel: &Arc<Atomic
         if cancel.load(Ordering::Relaxed) {
             return Some(Dynamic::from(CANCELLED));
         }
-        if let Ok(c) = c.try_borrow()
-            && c.output_failed
-        {
-            return c.failed.as_ref().map(|f| Dynamic::from(f.message.clone()));
+        if let Ok(mut c) = c.try_borrow_mut() {
+            if c.output_failed {
+                return c.failed.as_ref().map(|f| Dynamic::from(f.message.clone()));
+            }
+            // Rhai counts from 0 in every entry (a nested one too): add what is new.
+            let new = if ops >= c.entry_ops {
+                ops - c.entry_ops
+            } else {
+                ops
+            };
+            c.entry_ops = ops;
+            c.spent = c.spent.saturating_add(new);
+            if c.spent > MAX_RUN_OPERATIONS {
+                return Some(Dynamic::from(RUN_BUDGET));
+            }
         }
         if ops % 256 == 0
             && let Ok(c) = c.try_borrow()
