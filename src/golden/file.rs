@@ -149,6 +149,9 @@ impl std::fmt::Display for Expect {
 /// The directives of a script: the comment lines before its first
 /// statement that start `# world:`, `# set:`, `# profile:` or `# expect:`
 /// (other comments are only comments). Paths are resolved in `dir`.
+/// The directives' names.
+const DIRECTIVES: [&str; 4] = ["world", "set", "profile", "expect"];
+
 pub fn directives(text: &str, dir: &Path, name: &str) -> Result<Directives, Error> {
     let mut d = Directives::default();
     for (n, line) in text.lines().enumerate() {
@@ -174,7 +177,22 @@ pub fn directives(text: &str, dir: &Path, name: &str) -> Result<Directives, Erro
             "set" => d.sets.push(runtime::parse_set(value).map_err(bad)?),
             "expect" if d.expect.is_some() => return Err(bad("a second expectation".into())),
             "expect" => d.expect = Some(parse_expect(value).map_err(bad)?),
-            _ => {}
+            // A slip of a directive's name would silently test something
+            // else (no world, no expectation): name it. Short words are
+            // only a case slip (`# Test:` is a comment, not `set`).
+            other => {
+                let lower = other.to_lowercase();
+                let meant = if lower.len() < 5 {
+                    DIRECTIVES.iter().copied().find(|d| *d == lower)
+                } else {
+                    crate::diag::did_you_mean(&lower, DIRECTIVES)
+                };
+                if let Some(meant) = meant {
+                    return Err(bad(format!(
+                        "`{other}` is not a directive: did you mean `# {meant}:`?"
+                    )));
+                }
+            }
         }
     }
     Ok(d)
@@ -222,6 +240,30 @@ mod tests {
         assert_eq!(Golden::parse(&empty.text()), Ok(empty));
         assert!(Golden::parse("-- trace\n").is_err());
         assert!(Golden::parse("status: ok\n-- report\n-- trace\n").is_err());
+    }
+
+    #[test]
+    fn a_slip_of_a_directive_name_is_refused_other_comments_are_not() {
+        for (text, meant) in [
+            ("# wrold: w.toml\nhome\n", "world"),
+            ("# Expcet: exit 70\nhome\n", "expect"),
+            ("# proflie: p.toml\nhome\n", "profile"),
+            ("# Set: step=5\nhome\n", "set"),
+        ] {
+            let e = directives(text, Path::new("d"), "t.arm").expect_err(text);
+            assert!(
+                e.message.contains(&format!("did you mean `# {meant}:`")),
+                "{}",
+                e.message
+            );
+        }
+        for text in [
+            "# Note: the box is at 10°\nhome\n",
+            "# Exercise 3: grasp it\nhome\n",
+            "# Test: grasp the box\nhome\n",
+        ] {
+            assert!(directives(text, Path::new("d"), "t.arm").is_ok(), "{text}");
+        }
     }
 
     #[test]
