@@ -91,6 +91,33 @@ pub trait Machine {
             }
         }
     }
+    /// As [`Machine::step_all`], but a machine with a queue may return once
+    /// the last command is on its way, before they have run: the results
+    /// not yet told go to `each` of a later `step_ahead` or [`Machine::settle`],
+    /// first and in order. Only for commands without a condition.
+    fn step_ahead(
+        &mut self,
+        cmds: &[StepCommand],
+        each: &mut dyn FnMut(&StepCommand, Result<StepResult, MachineError>) -> bool,
+    ) {
+        self.step_all(cmds, each)
+    }
+    /// Wait until every command sent ahead has ended, telling `each` their
+    /// results in order; nothing to do for a machine without a queue.
+    fn settle(
+        &mut self,
+        each: &mut dyn FnMut(&StepCommand, Result<StepResult, MachineError>) -> bool,
+    ) {
+        let _ = each;
+    }
+    /// Whether [`Machine::step_ahead`] may return before the commands ran.
+    fn sends_ahead(&self) -> bool {
+        false
+    }
+    /// Commands sent ahead whose results are not told yet.
+    fn queued(&self) -> usize {
+        0
+    }
     /// Read the fingertip sensors.
     fn sensors(&mut self) -> Result<Sensors, MachineError>;
     /// One ultrasonic ranging: the echo count.

@@ -94,6 +94,23 @@ pub struct Serial {
     dead: Option<String>,
     opts: SerialOptions,
     pub stats: LinkStats,
+    /// Version 2: motions sent ahead ([`Machine::step_ahead`]) whose final
+    /// reply has not been handed on yet, oldest first.
+    pending: VecDeque<Pend>,
+}
+
+/// A command sent in a version-2 stream and not yet handed on.
+struct Pend {
+    /// Set once it is the first unanswered motion: its progress.
+    watch: Option<Progress>,
+    seq: Seq,
+    /// The motion; `None` for STOP.
+    cmd: Option<StepCommand>,
+    line: String,
+    reply: Option<Reply>,
+    /// Sent again because a later one's reply came first: once is enough
+    /// until the line falls silent.
+    asked: bool,
 }
 
 /// A sequence number to start from that a previous host is unlikely to have used.
@@ -162,6 +179,7 @@ impl Serial {
             dead: None,
             opts,
             stats: LinkStats::default(),
+            pending: VecDeque::new(),
         };
         let _ = s.port.clear(ClearBuffer::All);
         s.handshake()?;
@@ -680,26 +698,23 @@ impl Serial {
     /// (`K`): those never ran and get no result. Lost and garbled lines are
     /// recovered by sending the unanswered lines again (a repeat is answered
     /// from the board's memory, never executed twice). `Err` is a dead link.
+    /// With `ahead`, it returns once the last of `cmds` is sent, the
+    /// unanswered ones kept in `self.pending` for the next call (their
+    /// results go to that call's `each`, first); a later command is a `Q`
+    /// behind them, so it runs only if they made all their steps.
     fn stream(
         &mut self,
         cmds: &[StepCommand],
         each: &mut dyn FnMut(&StepCommand, Result<StepResult, MachineError>) -> bool,
+        ahead: bool,
     ) -> Result<(), MachineError> {
         if let Some(why) = &self.dead {
+            self.pending.clear();
             return Err(MachineError::Io(why.clone()));
-        }
-        struct Pend {
-            /// Set once it is the first unanswered motion: its progress.
-            watch: Option<Progress>,
-            seq: Seq,
-            /// The command's index in `cmds`; `None` for STOP.
-            idx: Option<usize>,
-            line: String,
-            reply: Option<Reply>,
         }
         let window = (self.caps.window as usize).clamp(1, WINDOW);
         let (silence, attempts) = (self.opts.silence, self.opts.attempts);
-        let mut pending: VecDeque<Pend> = VecDeque::new();
+        let mut pending: VecDeque<Pend> = std::mem::take(&mut self.pending);
         let mut next = 0;
         let mut sending = true;
         let mut stopped: Option<Steps> = None;
@@ -736,37 +751,43 @@ impl Serial {
                     speed: c.speed,
                     steps: c.steps,
                     until: c.until.as_ref().map(cond_table),
-                    after: next > 0,
+                    after: next > 0 || !pending.is_empty(),
                 };
                 let line = Request { seq, cmd }.line();
                 self.write(&line)?;
                 pending.push_back(Pend {
                     watch: None,
                     seq,
-                    idx: Some(next),
+                    cmd: Some(c.clone()),
                     line,
                     reply: None,
+                    asked: false,
                 });
                 next += 1;
             }
             // Results in order, as far as they are known.
             while pending.front().is_some_and(|p| p.reply.is_some()) {
-                let Some(Pend { idx, reply, .. }) = pending.pop_front() else {
+                let Some(Pend { cmd, reply, .. }) = pending.pop_front() else {
                     break;
                 };
-                let (Some(i), Some(r)) = (idx, reply) else {
+                let (Some(c), Some(r)) = (cmd, reply) else {
                     continue;
                 };
                 if r == Reply::Skipped {
                     continue;
                 }
-                let r = self.motion_result(&cmds[i], r);
+                let r = self.motion_result(&c, r);
                 if !matches!(r, Ok(StepResult { fired: false, .. })) {
                     (sending, went_on) = (false, false);
                 }
-                if !each(&cmds[i], r) {
+                if !each(&c, r) {
                     (sending, went_on) = (false, false);
                 }
+            }
+            // Sent ahead: the rest is heard by the next call.
+            if ahead && sending && next == cmds.len() && !stop_sent && refused.is_none() {
+                self.pending = pending;
+                return Ok(());
             }
             if pending.is_empty() && (!sending || next == cmds.len()) {
                 if let Some((i, e)) = refused.take()
@@ -800,18 +821,18 @@ impl Serial {
                 pending.push_back(Pend {
                     watch: None,
                     seq,
-                    idx: None,
+                    cmd: None,
                     line,
                     reply: None,
+                    asked: false,
                 });
                 (sent, heard) = (1, Instant::now());
             }
             // The motion running now (the first unanswered) must progress.
             if !stop_sent
                 && let Some(p) = pending.iter_mut().find(|p| p.reply.is_none())
-                && let Some(i) = p.idx
+                && let Some(c) = &p.cmd
             {
-                let c = &cmds[i];
                 let bound = self.stall_bound(&c.steps, c.speed);
                 let w = p.watch.get_or_insert_with(|| Progress::new(bound));
                 if w.stalled() {
@@ -884,8 +905,12 @@ impl Serial {
                                         pending[i].reply = Some(r);
                                     }
                                     // Replies come in order: an earlier one unanswered was lost.
-                                    if pending.iter().take(i).any(|p| p.reply.is_none()) {
-                                        resend(self, &pending, i)?;
+                                    for p in pending.iter_mut().take(i) {
+                                        if p.reply.is_none() && !p.asked {
+                                            p.asked = true;
+                                            self.stats.resends += 1;
+                                            self.write(&p.line)?;
+                                        }
                                     }
                                     None
                                 }
@@ -898,6 +923,29 @@ impl Serial {
                 self.garbled(&mut bad, attempts, &what)?;
                 resend(self, &pending, upto)?;
                 heard = Instant::now();
+            }
+        }
+    }
+}
+
+impl Serial {
+    /// [`Serial::stream`], a failed link reported by the oldest command
+    /// not yet answered (the one it was on).
+    fn stream_reporting(
+        &mut self,
+        cmds: &[StepCommand],
+        each: &mut dyn FnMut(&StepCommand, Result<StepResult, MachineError>) -> bool,
+        ahead: bool,
+    ) {
+        let first = self
+            .pending
+            .iter()
+            .find_map(|p| p.cmd.clone())
+            .or_else(|| cmds.first().cloned());
+        if let Err(e) = self.stream(cmds, each, ahead) {
+            self.pending.clear();
+            if let Some(c) = first {
+                each(&c, Err(e));
             }
         }
     }
@@ -940,7 +988,7 @@ impl Machine for Serial {
             self.stream(std::slice::from_ref(cmd), &mut |_, r| {
                 out = Some(r);
                 true
-            })?;
+            }, false)?;
             // A single S is never discarded: no result means it was never
             // sent, because the run was cancelled first.
             return out.unwrap_or(Err(MachineError::Cancelled { made: [0; 6] }));
@@ -992,12 +1040,32 @@ impl Machine for Serial {
             }
             return;
         }
-        if let Err(e) = self.stream(cmds, each)
-            && let Some(c) = cmds.first()
-        {
-            // The link failed: the command it was on reports it.
-            each(c, Err(e));
+        self.stream_reporting(cmds, each, false);
+    }
+
+    fn step_ahead(
+        &mut self,
+        cmds: &[StepCommand],
+        each: &mut dyn FnMut(&StepCommand, Result<StepResult, MachineError>) -> bool,
+    ) {
+        if self.version < V2 {
+            return self.step_all(cmds, each);
         }
+        self.stream_reporting(cmds, each, true);
+    }
+
+    fn settle(&mut self, each: &mut dyn FnMut(&StepCommand, Result<StepResult, MachineError>) -> bool) {
+        if !self.pending.is_empty() {
+            self.stream_reporting(&[], each, false);
+        }
+    }
+
+    fn sends_ahead(&self) -> bool {
+        self.version >= V2
+    }
+
+    fn queued(&self) -> usize {
+        self.pending.iter().filter(|p| p.cmd.is_some()).count()
     }
 
     fn sensors(&mut self) -> Result<Sensors, MachineError> {

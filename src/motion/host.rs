@@ -10,6 +10,7 @@ use super::sweep::SonarModel;
 use super::{Op, Plan, plan};
 use crate::kinematics::{Arm, Pose, Steps};
 use crate::machine::{Cond, Machine, MachineError, Sensors, StepCommand, StepResult};
+use std::collections::VecDeque;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -48,6 +49,24 @@ pub struct Host {
     /// link failed: how far it moved is not known, so from it on the pose is
     /// unknown; `counters` stay where the last answered command left them.
     pub unknown_since: Option<u64>,
+    /// The caller's mark of the statement now running (the VM: its
+    /// instruction), kept with every command it sends.
+    pub origin: usize,
+    /// The mark of the statement whose command sent ahead failed after
+    /// that statement had returned: the last error is its.
+    pub late: Option<usize>,
+    /// Step commands sent ahead ([`Machine::step_ahead`]) and not yet
+    /// answered, oldest first.
+    ahead: VecDeque<Sent>,
+    sent_ids: u64,
+}
+
+/// A step command on its way: who sent it, and its steps.
+struct Sent {
+    id: u64,
+    line: usize,
+    origin: usize,
+    steps: Steps,
 }
 
 impl Host {
@@ -67,7 +86,64 @@ impl Host {
             last_sensors: None,
             last_range: None,
             unknown_since: None,
+            origin: 0,
+            late: None,
+            ahead: VecDeque::new(),
+            sent_ids: 0,
         }
+    }
+
+    /// Where the arm will stand when the commands sent ahead have run (all
+    /// of an unguarded command's steps, or an error): the counters.
+    fn planned(&self) -> Steps {
+        self.ahead
+            .iter()
+            .fold(self.counters, |c, s| Arm::apply(&c, &s.steps))
+    }
+
+    /// Whether commands sent ahead are still unanswered.
+    pub fn has_ahead(&self) -> bool {
+        !self.ahead.is_empty()
+    }
+
+    /// Wait for the commands sent ahead to end and account for them. A
+    /// failure among them is the error of the statement that sent it
+    /// (its mark in [`Host::late`]).
+    pub fn settle(&mut self) -> Result<(), MotionError> {
+        if self.ahead.is_empty() {
+            return Ok(());
+        }
+        let mut machine = std::mem::replace(&mut self.machine, Box::new(Unplugged));
+        let mut failed: Option<(usize, MachineError)> = None;
+        machine.settle(&mut |cmd, r| {
+            let (line, origin) = match self.ahead.pop_front() {
+                Some(s) => (s.line, s.origin),
+                None => (self.line, self.origin),
+            };
+            self.account_at(cmd, &r, line);
+            let bad = match r {
+                Ok(x) if !x.fired && x.made == cmd.steps => None,
+                Ok(x) => Some(MachineError::Board(format!(
+                    "the machine made {:?} of {:?} steps without its condition firing",
+                    x.made, cmd.steps
+                ))),
+                Err(e) => Some(e),
+            };
+            if failed.is_none()
+                && let Some(e) = bad
+            {
+                failed = Some((origin, e));
+            }
+            failed.is_none()
+        });
+        self.machine = machine;
+        // What the machine discarded after a failure never ran.
+        self.ahead.clear();
+        if let Some((origin, e)) = failed {
+            self.late = Some(origin);
+            return Err(e.into());
+        }
+        Ok(())
     }
 
     pub fn pose(&self) -> Pose {
@@ -88,7 +164,26 @@ impl Host {
 
     /// Plan an operation from where the arm stands and carry it out.
     pub fn execute(&mut self, op: &Op) -> Result<Done, MotionError> {
-        match plan(&self.arm, &self.counters, op)? {
+        let planned = plan(&self.arm, &self.planned(), op)?;
+        // Unguarded motions go ahead on a machine with a queue; everything
+        // else waits for the arm to stand still (settings need not).
+        let ahead = self.machine.sends_ahead();
+        match planned {
+            Plan::Ptp(d) if ahead => {
+                if d != [0; 6] {
+                    self.line(&[d], None, None, true)?;
+                }
+                return Ok(Done::Moved);
+            }
+            Plan::Line {
+                increments,
+                guard: None,
+                edge,
+            } if ahead => return self.line(&increments, None, edge, true),
+            Plan::Speed(_) | Plan::Temperature(_) => {}
+            _ => self.settle()?,
+        }
+        match planned {
             Plan::Ptp(d) => {
                 self.send_ptp(d)?;
                 Ok(Done::Moved)
@@ -97,7 +192,7 @@ impl Host {
                 increments,
                 guard,
                 edge,
-            } => self.line(&increments, guard.as_ref(), edge),
+            } => self.line(&increments, guard.as_ref(), edge, false),
             Plan::GripClose { steps, until } => {
                 let fired = if steps == [0; 6] {
                     until.holds(&self.sensors()?)
@@ -171,7 +266,7 @@ impl Host {
             self.check_cancel()?;
             let cmd = self.command(part, until);
             let result = self.machine.step(&cmd);
-            self.account(&cmd, &result);
+            self.account_at(&cmd, &result, self.line);
             let r = result?;
             made = Arm::apply(&made, &r.made);
             if r.fired {
@@ -189,8 +284,14 @@ impl Host {
         }
     }
 
-    /// The counters, the trace row and the sensor event of a command's result.
-    fn account(&mut self, cmd: &StepCommand, result: &Result<StepResult, MachineError>) {
+    /// The counters, the trace row and the sensor event of a command's
+    /// result; `line` is the statement that sent it.
+    fn account_at(
+        &mut self,
+        cmd: &StepCommand,
+        result: &Result<StepResult, MachineError>,
+        line: usize,
+    ) {
         let made = match result {
             Ok(r) => r.made,
             Err(MachineError::Collision { made, .. }) | Err(MachineError::Cancelled { made }) => {
@@ -205,8 +306,8 @@ impl Host {
         }
         if self.trace.keeps_rows() {
             let row = TraceRow {
-                line: self.line,
-                speed: self.speed,
+                line,
+                speed: cmd.speed,
                 steps: made,
                 pose: self.pose(),
             };
@@ -215,7 +316,7 @@ impl Host {
         if let (Ok(StepResult { fired: true, .. }), Some(c)) = (result, &cmd.until) {
             let event = SensorEvent {
                 frame: self.commands as usize,
-                line: self.line,
+                line,
                 kind: EventKind::Fired(c.to_string()),
             };
             self.trace.event(&event);
@@ -232,12 +333,16 @@ impl Host {
 
     /// Stream a line's increments; a guarded one stops where its condition
     /// holds. They go to the machine together ([`Machine::step_all`]), so a
-    /// board with a queue moves from one to the next without a pause.
+    /// board with a queue moves from one to the next without a pause. With
+    /// `ahead` (unguarded only) it may return before they have run
+    /// ([`Machine::step_ahead`]), with the pose they end at; results of
+    /// earlier statements' commands come first.
     fn line(
         &mut self,
         increments: &[Steps],
         guard: Option<&Cond>,
         edge: Option<crate::kinematics::KinError>,
+        ahead: bool,
     ) -> Result<Done, MotionError> {
         self.check_cancel()?;
         let max = self.machine.max_steps();
@@ -246,12 +351,32 @@ impl Host {
             .flat_map(|s| max.map_or_else(|| vec![*s], |m| crate::machine::split(s, m)))
             .map(|s| self.command(s, guard))
             .collect();
+        let first = self.sent_ids;
+        for c in &cmds {
+            self.ahead.push_back(Sent {
+                id: self.sent_ids,
+                line: self.line,
+                origin: self.origin,
+                steps: c.steps,
+            });
+            self.sent_ids += 1;
+        }
         let mut machine = std::mem::replace(&mut self.machine, Box::new(Unplugged));
         let (mut n, mut found, mut failed) = (0u64, false, None);
         let cancel = self.cancel.clone();
-        machine.step_all(&cmds, &mut |cmd, r| {
-            self.account(cmd, &r);
-            n += 1;
+        let mut each = |cmd: &StepCommand, r: Result<StepResult, MachineError>| {
+            let (line, origin, id) = match self.ahead.pop_front() {
+                Some(s) => (s.line, s.origin, s.id),
+                None => (self.line, self.origin, first),
+            };
+            self.account_at(cmd, &r, line);
+            let mine = id >= first;
+            if mine {
+                n += 1;
+            } else if !matches!(&r, Ok(x) if !x.fired && x.made == cmd.steps) {
+                // An earlier statement's command, sent ahead, failed late.
+                self.late = Some(origin);
+            }
             match r {
                 Ok(r) if r.fired => found = true,
                 // A machine makes every step of an increment unless its condition fires.
@@ -265,10 +390,29 @@ impl Host {
                 Err(e) => failed = Some(e.into()),
             }
             failed.is_none() && !found && !cancel.load(Ordering::Relaxed)
-        });
+        };
+        if ahead {
+            machine.step_ahead(&cmds, &mut each);
+        } else {
+            machine.step_all(&cmds, &mut each);
+        }
         self.machine = machine;
+        let queued = self.machine.queued();
+        if queued == 0 {
+            // What the machine discarded after a stop never ran.
+            self.ahead.clear();
+        }
         if let Some(e) = failed {
             return Err(e);
+        }
+        if queued > 0 {
+            // Sent ahead: the pose is where they end.
+            return Ok(Done::Line(LineOutcome {
+                found: false,
+                increments: cmds.len() as u64,
+                pose: PoseInfo::at(&self.arm, &self.planned()),
+                edge,
+            }));
         }
         if !found && (n as usize) < cmds.len() {
             self.check_cancel()?;
@@ -286,6 +430,7 @@ impl Host {
     }
 
     pub fn sensors(&mut self) -> Result<Sensors, MotionError> {
+        self.settle()?;
         let s = self.machine.sensors()?;
         self.last_sensors = Some(s);
         Ok(s)

@@ -156,7 +156,14 @@ impl<'p> Vm<'p> {
 
     /// Run to the end.
     pub fn run(&mut self) -> Result<Outcome, Error> {
-        if let Err(mut e) = self.run_from(0) {
+        // The run ends when the arm stands still: the motions sent ahead
+        // have ended (an error among them is an earlier statement's).
+        let r = self.run_from(0);
+        let r = match (r, self.settle()) {
+            (_, Err(e)) | (Err(e), Ok(())) => Err(e),
+            (Ok(()), Ok(())) => Ok(()),
+        };
+        if let Err(mut e) = r {
             // The arm stays where it stopped; tell the machine to halt.
             let mut host = self.exec.host.borrow_mut();
             let _ = host.machine.stop();
@@ -215,8 +222,17 @@ impl<'p> Vm<'p> {
     }
 
     fn motion_err(&self, pc: usize, e: MotionError) -> Error {
+        // A motion sent ahead that failed later is its own statement's error.
+        let pc = self.exec.host.borrow_mut().late.take().unwrap_or(pc);
         let (phase, p) = describe(&e);
         self.program.error_at(pc, p, phase)
+    }
+
+    /// Wait for the motions sent ahead to end (on a machine with a queue):
+    /// before anything that observes the arm, prints, or ends the run.
+    fn settle(&self) -> Result<(), Error> {
+        let r = self.exec.host.borrow_mut().settle();
+        r.map_err(|e| self.motion_err(0, e))
     }
 
     fn cancelled(&self, pc: usize) -> Error {
@@ -284,6 +300,9 @@ impl<'p> Vm<'p> {
                 ));
             }
             let mut next = pc + 1;
+            if !keeps_arm_unobserved(instr) && self.exec.host.borrow().has_ahead() {
+                self.settle()?;
+            }
             match instr {
                 Instr::Push(v) => self.stack.push(v.clone()),
                 Instr::Load(s) => self.stack.push(self.slots[*s as usize].clone()),
@@ -546,6 +565,7 @@ impl<'p> Vm<'p> {
         let done = {
             let mut h = self.exec.host.borrow_mut();
             h.line = line;
+            h.origin = pc;
             h.execute(&op)
         };
         let done = done.map_err(|e| self.motion_err(pc, e))?;
@@ -657,4 +677,37 @@ impl<'p> Vm<'p> {
             | Action::Wait(_) => Ok(None),
         }
     }
+}
+
+/// Instructions that may run while motions sent ahead still run: they
+/// neither look at the arm (its pose, sensors) nor show anything, and a
+/// statement of the table (`Act`) waits itself where it must
+/// ([`crate::motion::Host::execute`]).
+fn keeps_arm_unobserved(i: &Instr) -> bool {
+    matches!(
+        i,
+        Instr::Push(_)
+            | Instr::Load(_)
+            | Instr::Store(_)
+            | Instr::Pop
+            | Instr::Neg
+            | Instr::Not
+            | Instr::Binary(_)
+            | Instr::Call(..)
+            | Instr::Field(_)
+            | Instr::Index
+            | Instr::MakeList(_)
+            | Instr::Defined(_)
+            | Instr::MakePoint
+            | Instr::Jump(_)
+            | Instr::JumpIfFalse(_)
+            | Instr::JumpIfFalseKeep(_)
+            | Instr::JumpIfTrueKeep(_)
+            | Instr::ForTest { .. }
+            | Instr::ForEach { .. }
+            | Instr::Def { .. }
+            | Instr::CallProc(..)
+            | Instr::Return
+            | Instr::Act(_)
+    )
 }
