@@ -50,10 +50,12 @@ for cyc, d, seq, body in lines:
     if is_motion and int(seq) not in seqs:
         motions += 1
         seqs.append(int(seq))
-    if motions <= 2:
-        continue
-    if t0 is None:
+    # The line starts when the motion before it ends (its reply): version
+    # 2 sends the line's first increments while that one still runs.
+    if len(seqs) >= 2 and d == '<' and int(seq) == seqs[1] and not body.startswith('BUSY'):
         t0 = int(cyc)
+    if motions <= 2 or int(seq) < seqs[2]:
+        continue
     n = len(seq) + len(body) + 3
     if d == '>':
         out += n
@@ -72,7 +74,7 @@ print(f"v{proto} speed {speed}: {incs} increments of {min(ticks)}..{max(ticks)} 
       f"{out / incs:.1f} bytes/increment to the board, {inn / incs:.1f} back; "
       f"line {took * 1000:.0f} ms for {motor_s * 1000:.0f} ms of motor time ({took / motor_s:.2f}x); "
       f"longest gap between a line's increments {cyc / 16:.0f} us = {per:.3f} step periods "
-      f"(at the statements' starts: {', '.join(f'{p:.1f}' for _, p in bound)} periods)")
+      f"(at the statements' starts: {', '.join(f'{p:.3f}' for _, p in bound)} periods)")
 PY
 }
 

@@ -564,6 +564,45 @@ else
   fail "v2 at real-time pace (exit $code, $skips K, $gapline)" "$WORK/pace.err" "$WORK/pace.out"
 fi
 
+# Consecutive unguarded motions across statements, at real-time pace: the
+# host sends a statement's commands while the one before still runs (it
+# waits only before what observes the arm), so no statement's first step
+# comes more than one step period after the last step of the one before;
+# the trace equals the simulator's.
+printf 'turn -30\njoints shoulder=41 elbow=111.32\nhmove z=-10 dx=5 count=4\nhmove dx=-5 count=4\nspeed 20\nturn -20\nturn -30\njoints shoulder=45\nhome\n' >"$WORK/chain.arm"
+start_hil chain --pace 1
+"$ARM" zero --port "$LINK" >/dev/null
+code=0
+"$ARM" run "$WORK/chain.arm" --port "$LINK" --trace "$WORK/chain.board.csv" >/dev/null 2>"$WORK/chain.run" || code=$?
+stop_hil
+"$ARM" run "$WORK/chain.arm" --trace "$WORK/chain.sim.csv" >/dev/null 2>&1 || true
+# A gap is across statements when the trace rows (one per motion, in the
+# order of the motions' first sends) of the two motions have other lines.
+across=$(python3 - "$WORK/chain.tr" "$WORK/chain.board.csv" "$WORK/chain.err" <<'PY'
+import re, sys
+tr, csv, err = sys.argv[1:4]
+gaps = {int(m.group(1)): float(m.group(2))
+        for m in re.finditer(r'gap before (\d+): \d+ cycles \(([0-9.]+) step periods\)', open(err).read())}
+rows = [l.split(',') for l in open(csv).read().split('\n')[1:] if l]
+seqs = []
+for l in open(tr):
+    cyc, d, seq, body = l.rstrip('\n').split(' ', 3)
+    word = body.split(' ')[0].split('*')[0]
+    if d == '>' and word[:1] in 'SQ' and len(word) > 1 and word not in ('SENSE', 'STOP') and int(seq) not in seqs:
+        seqs.append(int(seq))
+b = [gaps.get(s) for k, s in enumerate(seqs) if k and rows[k][0] != rows[k - 1][0]]
+ok = len(seqs) == len(rows) and b and None not in b
+print(f"{len(b)} {max(b) if ok else 99:.3f}" if ok else f"0 99 (motions {len(seqs)}, rows {len(rows)}, gaps {b})")
+PY
+)
+read -r nacross pacross _ <<<"$across"
+if [ "$code" = 0 ] && cmp -s "$WORK/chain.board.csv" "$WORK/chain.sim.csv" && [ "$nacross" -ge 6 ] &&
+  awk -v p="$pacross" 'BEGIN { exit !(p <= 1.0) }'; then
+  pass "v2 across statements: $nacross gaps between consecutive unguarded statements' steps, max $pacross step periods; the trace equals the simulator's"
+else
+  fail "v2 across statements (exit $code, $across)" "$WORK/chain.run" "$WORK/chain.err"
+fi
+
 echo "firmware tests took $(($(date +%s) - built)) s after $((built - started)) s of building"
 echo "$passed passed, $failed failed"
 [ "$failed" = 0 ]

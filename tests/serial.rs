@@ -872,3 +872,64 @@ fn a_second_emulator_refuses_a_link_in_use() {
     drop(s);
     emu.finish();
 }
+
+/// The line of a run's error.
+fn error_line(text: &str, e: &armscript::diag::Error) -> usize {
+    armscript::source::line_col(text, e.span.expect("a located error").start).0
+}
+
+#[test]
+fn a_reset_during_a_command_sent_ahead_is_the_error_of_the_statement_that_sent_it() {
+    // Version 2 sends each unguarded `joints` ahead (0.25 s of motion each,
+    // at real time): the host is statements further on, at most at the
+    // `print`, when the board resets during command 2, sent by line 2.
+    let text = "joints waist=10\njoints waist=20\njoints waist=30\njoints waist=40\nprint 1\n";
+    let faults = Faults {
+        reset_in: Some(2),
+        ..Faults::default()
+    };
+    let (emu, serial, _, cancel) = faulty("late-reset", world, 1.0, faults);
+    let got = on_board(serial, text, cancel);
+    let e = got.error.expect("a reset must stop the run");
+    assert_eq!(e.phase.exit_code(), 74, "{}", e.message);
+    assert!(e.message.contains("reset"), "{}", e.message);
+    assert_eq!(error_line(text, &e), 2, "{}", e.message);
+    // Line 1's command ran; line 2's made what nobody knows; none after.
+    let lines: Vec<usize> = got.trace.iter().map(|r| r.line).collect();
+    assert_eq!(lines, [1, 2]);
+    assert_eq!(got.trace[1].steps, [0; 6]);
+    let (stats, _) = emu.finish();
+    assert!(
+        stats.most_held >= 2,
+        "the next statement's command was not sent ahead: {stats:?}"
+    );
+}
+
+#[test]
+fn a_stall_of_a_command_sent_ahead_is_the_error_of_the_statement_that_sent_it() {
+    // Line 1's 1000 waist steps (1 s) stall half-way; the host has gone on
+    // to line 2 (sent ahead) and waits at the `print` of line 3.
+    let text = "joints waist=40\njoints waist=0\nprint 1\n";
+    let faults = Faults {
+        stall_in: Some(1),
+        ..Faults::default()
+    };
+    let emu = Emu::start("late-stall", world, opts(1.0, faults));
+    let cancel = Arc::new(AtomicBool::new(false));
+    let (serial, _) = host(&emu, cancel.clone());
+    let (line, code, message, lines) = within(Duration::from_secs(20), move || {
+        let got = on_board(serial, text, cancel);
+        let e = got.error.expect("a stalled board must fail the run");
+        let lines: Vec<usize> = got.trace.iter().map(|r| r.line).collect();
+        (error_line(text, &e), e.phase.exit_code(), e.message, lines)
+    });
+    assert_eq!(code, 74, "{message}");
+    assert!(message.contains("made no progress"), "{message}");
+    assert_eq!(line, 1, "{message}");
+    assert_eq!(lines, [1], "line 2's command never ran and has no row");
+    let (stats, _) = emu.finish();
+    assert!(
+        stats.most_held >= 2,
+        "line 2's command was not sent ahead: {stats:?}"
+    );
+}

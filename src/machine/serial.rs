@@ -985,10 +985,14 @@ impl Machine for Serial {
     fn step(&mut self, cmd: &StepCommand) -> Result<StepResult, MachineError> {
         if self.version >= V2 {
             let mut out = None;
-            self.stream(std::slice::from_ref(cmd), &mut |_, r| {
-                out = Some(r);
-                true
-            }, false)?;
+            self.stream(
+                std::slice::from_ref(cmd),
+                &mut |_, r| {
+                    out = Some(r);
+                    true
+                },
+                false,
+            )?;
             // A single S is never discarded: no result means it was never
             // sent, because the run was cancelled first.
             return out.unwrap_or(Err(MachineError::Cancelled { made: [0; 6] }));
@@ -1054,7 +1058,10 @@ impl Machine for Serial {
         self.stream_reporting(cmds, each, true);
     }
 
-    fn settle(&mut self, each: &mut dyn FnMut(&StepCommand, Result<StepResult, MachineError>) -> bool) {
+    fn settle(
+        &mut self,
+        each: &mut dyn FnMut(&StepCommand, Result<StepResult, MachineError>) -> bool,
+    ) {
         if !self.pending.is_empty() {
             self.stream_reporting(&[], each, false);
         }
