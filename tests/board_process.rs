@@ -474,3 +474,24 @@ fn a_board_run_replays_like_a_simulated_one() {
             .is_some_and(|t| t.contains("the board on"))
     );
 }
+
+#[test]
+fn output_with_motions_sent_ahead_comes_in_the_simulators_order() {
+    // Version 2 sends each unguarded `joints` ahead (0.25 s of motion at
+    // real time); `print` waits for them, so what is printed, and the pose
+    // it prints, are the simulator's.
+    let d = dir("ahead");
+    let b = BoardProc::start(&d, &["--time-scale", "1"]);
+    zero(&d, &b);
+    let s = script(
+        &d,
+        "ahead.arm",
+        "print \"start\"\njoints waist=10\njoints waist=20\nlet n = 3\nprint \"at\", pose.waist, n\n\
+         joints waist=-10\nhome\nprint \"home\", pose.waist\n",
+    );
+    let sim = arm(&d, &["run", &s]);
+    let board = arm(&d, &["run", &s, "--port", b.port()]);
+    assert_eq!(sim.0, 0, "{}", sim.2);
+    assert!(sim.1.contains("at 20"), "{}", sim.1);
+    assert_eq!(sim, board);
+}
