@@ -156,6 +156,8 @@ impl<'p> Vm<'p> {
 
     /// Run to the end.
     pub fn run(&mut self) -> Result<Outcome, Error> {
+        // A late failure's mark is of this program only.
+        self.exec.host.borrow_mut().late = None;
         // The run ends when the arm stands still: the motions sent ahead
         // have ended (an error among them is an earlier statement's).
         let r = self.run_from(0);
@@ -163,6 +165,7 @@ impl<'p> Vm<'p> {
             (_, Err(e)) | (Err(e), Ok(())) => Err(e),
             (Ok(()), Ok(())) => Ok(()),
         };
+        self.exec.host.borrow_mut().late = None;
         if let Err(mut e) = r {
             // The arm stays where it stopped; tell the machine to halt.
             let mut host = self.exec.host.borrow_mut();
