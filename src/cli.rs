@@ -184,12 +184,25 @@ pub fn load_profile(path: Option<&Path>) -> Result<Profile, Error> {
     Profile::from_toml(&text).map_err(|e| bad_file("profile", e, p, &text))
 }
 
-pub fn load_world(path: Option<&Path>) -> Result<World, Error> {
+/// Read a world for an arm: besides the file's own checks, no object may be
+/// where the arm's hand is at home (world and profile meet here).
+pub fn load_world(path: Option<&Path>, arm: &Arm) -> Result<World, Error> {
     let Some(p) = path else {
-        return Ok(crate::world::default_world());
+        let w = crate::world::default_world();
+        return match w.check_home(arm, "") {
+            Ok(()) => Ok(w),
+            Err(e) => Err(Error::new(
+                Phase::Usage,
+                Code::BadParam,
+                format!("bad world (the built-in one, for this profile): {}", e.message),
+            )
+            .help("give a world with --world, or fix the profile's home pose")),
+        };
     };
     let text = read_data(p, "world")?;
-    World::from_toml(&text).map_err(|e| bad_file("world", e, p, &text))
+    World::from_toml(&text)
+        .and_then(|w| w.check_home(arm, &text).map(|()| w))
+        .map_err(|e| bad_file("world", e, p, &text))
 }
 
 fn load(s: &Script) -> Result<(Source, Profile), Error> {
@@ -285,7 +298,7 @@ struct Opened {
 fn open(target: &Target, arm: &Arm, cancel: &Arc<AtomicBool>) -> Result<Opened, Error> {
     Ok(match target {
         Target::Sim(w) => {
-            let world = load_world(w.as_deref())?;
+            let world = load_world(w.as_deref(), arm)?;
             Opened {
                 machine: Box::new(Sim::new(arm.clone(), Box::new(world.clone()))),
                 start: [0; 6],
@@ -450,7 +463,7 @@ pub fn plot(
     view: View,
 ) -> Result<(), Error> {
     let (src, profile) = load(s)?;
-    let world = load_world(world)?;
+    let world = load_world(world, &Arm::new(profile.clone()))?;
     let program =
         runtime::check_run(&src, &profile, Some([0; 6]), &sets).map_err(|e| in_script(e, &src))?;
     let arm = Arm::new(profile.clone());
@@ -509,8 +522,9 @@ pub fn board(
         Ok(f) => f.unwrap_or_default(),
         Err(m) => return Err(usage(format!("--fault: {m}"))),
     };
-    let world = load_world(world)?;
-    let sim = Sim::new(Arm::new(load_profile(profile)?), Box::new(world));
+    let arm = Arm::new(load_profile(profile)?);
+    let world = load_world(world, &arm)?;
+    let sim = Sim::new(arm, Box::new(world));
     let opts = BoardOptions {
         time_scale,
         faults,

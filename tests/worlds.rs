@@ -206,3 +206,41 @@ fn grip_until_touch_on_nothing_is_an_error_and_holds_nothing() {
     assert_eq!(r.error.unwrap().code, Code::SearchFailed);
     assert_eq!(r.held, None);
 }
+
+/// A tall box that encloses the hand at home (the wrist is 291 mm out,
+/// 341 mm up, at bearing 0), second in the file.
+const ENCLOSING_HOME: &str = include_str!("data/hostile/world_encloses_home.toml");
+
+#[test]
+fn an_object_where_the_hand_is_at_home_is_a_world_error() {
+    let arm = Arm::new(Profile::rm101());
+    let w = World::from_toml(ENCLOSING_HOME).expect("valid on its own: no profile");
+    let e = w.check_home(&arm, ENCLOSING_HOME).unwrap_err();
+    assert!(e.message.contains("`shed`"), "{}", e.message);
+    assert!(e.message.contains("home pose"), "{}", e.message);
+    let line = armscript::source::line_col(ENCLOSING_HOME, e.span.unwrap().start).0;
+    assert_eq!(line, 11, "the second object's table");
+    // Every shipped world, and the built-in one, leaves the hand free.
+    assert!(default_world().check_home(&arm, "").is_ok());
+    for e in std::fs::read_dir("scripts/worlds").unwrap() {
+        let path = e.unwrap().path();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let w = World::from_toml(&text).unwrap();
+        assert!(w.check_home(&arm, &text).is_ok(), "{}", path.display());
+    }
+}
+
+#[test]
+fn arm_run_refuses_a_world_enclosing_the_hand_before_moving() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_arm"))
+        .args(["run", "--world", "tests/data/hostile/world_encloses_home.toml"])
+        .arg("tests/data/hostile/home.arm")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(64), "{err}");
+    assert!(
+        err.contains("`shed`") && err.contains("world_encloses_home.toml:11"),
+        "{err}"
+    );
+}

@@ -307,7 +307,10 @@ fn run(
     let instructions = cli::instructions(src, profile).unwrap_or_default();
     // The world file is read first: a missing one is the test's fault, not the script's.
     let place = match target {
-        Target::Sim => Place::Sim(cli::load_world(d.world.as_deref())?),
+        Target::Sim => Place::Sim(cli::load_world(
+            d.world.as_deref(),
+            &crate::kinematics::Arm::new(profile.clone()),
+        )?),
         Target::Board(port, cancel) => Place::Board(port, cancel),
     };
     // Checked from home with the directives' values before anything opens.

@@ -133,22 +133,36 @@ impl World {
         Ok(w)
     }
 
-    fn validate(&self, text: &str) -> Result<(), WorldError> {
-        // Point at the `[[object]]` table a bad value is in, by its index.
-        let table_span = |i: usize| {
-            let mut n = 0;
-            let mut off = 0;
-            for line in text.split_inclusive('\n') {
-                if line.trim_start().starts_with("[[object]]") {
-                    if n == i {
-                        return Some(off..off + line.trim_end().len());
-                    }
-                    n += 1;
-                }
-                off += line.len();
+    /// Refuse an object the hand meets at the home pose (it runs into it,
+    /// or a touch switch closes on it): every move would start in a
+    /// collision. Needs the profile, so it is checked where world and
+    /// profile meet; `text` is the world file, for the object's line.
+    pub fn check_home(&self, arm: &Arm, text: &str) -> Result<(), WorldError> {
+        let home = [0; 6];
+        for (i, s) in self.solids().solids.iter().enumerate() {
+            let one = Solids {
+                solids: vec![s.clone()],
+            };
+            let sensors = one.sense(arm, &home);
+            let meets = one.collision(arm, &home).or_else(|| {
+                (sensors.touch_left || sensors.touch_right)
+                    .then(|| format!("a touch switch would close on `{}`", s.name))
+            });
+            if let Some(what) = meets {
+                return Err(WorldError {
+                    message: format!(
+                        "object `{}` is where the hand is at the home pose ({what}): nothing could move",
+                        s.name
+                    ),
+                    span: table_span(text, i),
+                });
             }
-            None
-        };
+        }
+        Ok(())
+    }
+
+    fn validate(&self, text: &str) -> Result<(), WorldError> {
+        let table_span = |i: usize| table_span(text, i);
         let key_span = |i: usize, key: &str| {
             let t = table_span(i)?;
             let rest = &text[t.end..];
@@ -289,6 +303,22 @@ impl World {
         }
         Ok(())
     }
+}
+
+/// The `[[object]]` table of object `i` in a world file, to point at.
+fn table_span(text: &str, i: usize) -> Option<std::ops::Range<usize>> {
+    let mut n = 0;
+    let mut off = 0;
+    for line in text.split_inclusive('\n') {
+        if line.trim_start().starts_with("[[object]]") {
+            if n == i {
+                return Some(off..off + line.trim_end().len());
+            }
+            n += 1;
+        }
+        off += line.len();
+    }
+    None
 }
 
 /// Most objects in one world (validation, and every sensor query, grow with it).
