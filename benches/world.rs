@@ -1,5 +1,5 @@
 //! Validating a world file of many small objects (issue 15, item 5): the
-//! overlap check sweeps bounding boxes sorted along x, so 10 000 objects
+//! overlap check buckets bounding boxes in a grid, so 10 000 objects
 //! should cost about ten times 1 000, not a hundred. Recorded in
 //! docs/performance.md.
 

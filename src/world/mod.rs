@@ -262,35 +262,25 @@ impl World {
                 ));
             }
         }
-        // Overlaps, by a sweep over the objects' bounding boxes sorted
-        // along x: only objects whose boxes meet are compared, so a world
-        // of many small objects is checked in about n log n. The error names
-        // the pair whose later object comes first in the file.
-        let boxes: Vec<[f64; 4]> = self.objects.iter().map(|o| floor_box(&o.solid())).collect();
-        let mut order: Vec<usize> = (0..boxes.len()).collect();
-        order.sort_by(|&a, &b| boxes[a][0].total_cmp(&boxes[b][0]));
-        let mut active: Vec<usize> = Vec::new();
+        // Overlaps: only objects whose bounding boxes meet are compared
+        // (a grid finds them), so a world of many small objects is checked
+        // in about linear time. The error names the pair whose later object
+        // comes first in the file (then the earlier one), in any order of
+        // search.
+        let solids = &self.solids().solids;
+        let boxes: Vec<[f64; 4]> = solids.iter().map(floor_box).collect();
         let mut worst: Option<(usize, usize)> = None;
-        for &i in &order {
-            let b = boxes[i];
-            active.retain(|&j| boxes[j][1] >= b[0]);
-            for &j in &active {
-                let c = boxes[j];
-                if c[2] > b[3] || b[2] > c[3] {
-                    continue;
-                }
-                let (early, late) = if i < j { (i, j) } else { (j, i) };
-                if worst.is_some_and(|(_, l)| l <= late) {
-                    continue;
-                }
-                let (p, o) = (&self.objects[early], &self.objects[late]);
-                // Both ways: either may enclose the other.
-                if overlaps(p, o) || overlaps(o, p) {
-                    worst = Some((early, late));
-                }
+        meeting_pairs(&boxes, |i, j| {
+            let (early, late) = if i < j { (i, j) } else { (j, i) };
+            if worst.is_some_and(|(e, l)| (l, e) <= (late, early)) {
+                return;
             }
-            active.push(i);
-        }
+            let (p, o) = (&solids[early], &solids[late]);
+            // Both ways: either may enclose the other.
+            if overlaps(p, o) || overlaps(o, p) {
+                worst = Some((early, late));
+            }
+        });
         if let Some((early, late)) = worst {
             let (p, o) = (&self.objects[early], &self.objects[late]);
             return Err(WorldError {
@@ -360,9 +350,69 @@ fn floor_box(s: &Solid) -> [f64; 4] {
 /// Objects may not stand nearer the waist axis than this (the robot's base), mm.
 pub const MIN_DISTANCE_MM: f64 = 150.0;
 
+/// Every pair of boxes ([x0, x1, y0, y1]) that meet, each once, by a
+/// hierarchical uniform grid: the cell of level 0 is the boxes' median
+/// extent, each level doubles it, and a box is bucketed at the level whose
+/// cell is at least its extent (so in at most 2 × 2 cells). A box looks for
+/// partners at its own level and every coarser one (again at most 2 × 2
+/// cells each), and a pair is visited only in the cell holding the lower
+/// corner of the two boxes' intersection, so once.
+fn meeting_pairs(boxes: &[[f64; 4]], mut visit: impl FnMut(usize, usize)) {
+    use std::collections::HashMap;
+    if boxes.len() < 2 {
+        return;
+    }
+    let extent = |b: &[f64; 4]| (b[1] - b[0]).max(b[3] - b[2]);
+    let mut extents: Vec<f64> = boxes.iter().map(extent).collect();
+    let mid = extents.len() / 2;
+    let base = extents.select_nth_unstable_by(mid, f64::total_cmp).1.max(1e-6);
+    let level = |b: &[f64; 4]| (extent(b) / base).log2().ceil().max(0.0) as i32;
+    let size = |l: i32| base * 2f64.powi(l);
+    // Saturating casts: a far-off box lands in an edge cell, still correct.
+    let cell = |v: f64, l: i32| (v / size(l)).floor() as i64;
+    let mut grid: HashMap<(i32, i64, i64), Vec<usize>> = HashMap::new();
+    let mut levels: Vec<i32> = Vec::new();
+    let levels_of: Vec<i32> = boxes.iter().map(level).collect();
+    for (i, b) in boxes.iter().enumerate() {
+        let l = levels_of[i];
+        if let Err(k) = levels.binary_search(&l) {
+            levels.insert(k, l);
+        }
+        for cx in cell(b[0], l)..=cell(b[1], l) {
+            for cy in cell(b[2], l)..=cell(b[3], l) {
+                grid.entry((l, cx, cy)).or_default().push(i);
+            }
+        }
+    }
+    for (i, b) in boxes.iter().enumerate() {
+        let own = levels_of[i];
+        for &l in levels.iter().filter(|&&l| l >= own) {
+            for cx in cell(b[0], l)..=cell(b[1], l) {
+                for cy in cell(b[2], l)..=cell(b[3], l) {
+                    let Some(there) = grid.get(&(l, cx, cy)) else {
+                        continue;
+                    };
+                    for &j in there {
+                        // A pair at one level is taken from its first box.
+                        if l == own && j <= i {
+                            continue;
+                        }
+                        let c = &boxes[j];
+                        if c[0] > b[1] || b[0] > c[1] || c[2] > b[3] || b[2] > c[3] {
+                            continue;
+                        }
+                        if cell(b[0].max(c[0]), l) == cx && cell(b[2].max(c[2]), l) == cy {
+                            visit(i, j);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// Whether two objects' footprints overlap (sampled on the second's outline).
-fn overlaps(a: &Object, b: &Object) -> bool {
-    let (sa, sb) = (a.solid(), b.solid());
+fn overlaps(sa: &Solid, sb: &Solid) -> bool {
     // Points of b's footprint boundary, in the floor plane.
     let outline: Vec<(f64, f64)> = match sb.footprint {
         Footprint::Rect {
@@ -460,6 +510,57 @@ mod tests {
                 e.message
             );
         }
+    }
+
+    #[test]
+    fn the_grid_visits_every_meeting_pair_once() {
+        // Boxes of sizes from 0.1 to 1000 (a few huge), against all pairs.
+        let mut seed = 12345u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let boxes: Vec<[f64; 4]> = (0..400)
+            .map(|i| {
+                let (x, y) = (rnd() * 2000.0 - 1000.0, rnd() * 2000.0 - 1000.0);
+                let w = if i % 50 == 0 { 1000.0 } else { 0.1 + rnd() * 60.0 };
+                let h = w * (0.2 + rnd());
+                [x, x + w, y, y + h]
+            })
+            .collect();
+        let mut seen = std::collections::HashMap::new();
+        meeting_pairs(&boxes, |i, j| *seen.entry((i.min(j), i.max(j))).or_insert(0) += 1);
+        let mut want = 0;
+        for i in 0..boxes.len() {
+            for j in i + 1..boxes.len() {
+                let (b, c) = (boxes[i], boxes[j]);
+                if !(c[0] > b[1] || b[0] > c[1] || c[2] > b[3] || b[2] > c[3]) {
+                    want += 1;
+                    assert_eq!(seen.get(&(i, j)), Some(&1), "pair {i} {j}");
+                }
+            }
+        }
+        assert_eq!(seen.len(), want, "no pair that does not meet");
+        assert!(want > 100, "the test has pairs to find: {want}");
+    }
+
+    #[test]
+    fn the_first_overlap_in_the_file_is_named_whatever_the_places() {
+        // c overlaps a (far to the left), b overlaps d: c is the first later object.
+        let one = |name: &str, dir: f64| {
+            format!(
+                "[[object]]\nname = \"{name}\"\nshape = \"cylinder\"\ndirection_deg = {dir}\ndistance_mm = 300\ndiameter_mm = 60\nheight_mm = 100\n"
+            )
+        };
+        let text = format!(
+            "temperature_c = 20\n{}{}{}{}",
+            one("a", 90.0),
+            one("b", -90.0),
+            one("c", 92.0),
+            one("d", -92.0)
+        );
+        let e = World::from_toml(&text).unwrap_err();
+        assert!(e.message.contains("`c`") && e.message.contains("inside `a`"), "{}", e.message);
     }
 
     #[test]
