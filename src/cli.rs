@@ -563,6 +563,15 @@ pub fn ports() -> Result<String, Error> {
 
 /// `arm zero`: the arm stands at home.
 pub fn zero(link: &Port) -> Result<String, Error> {
+    // Zeroing starts afresh: a file too large to be a journal goes first.
+    if let Some(state) = link
+        .state
+        .clone()
+        .or_else(|| journal::default_path(&link.port))
+    {
+        journal::Journal::discard_oversized(&state)
+            .map_err(|e| io(format!("the step journal {}: {e}", state.display())))?;
+    }
     let (mut board, _) = open_board(link, Arc::new(AtomicBool::new(false)))?;
     board.zero().map_err(|e| io(e.to_string()))?;
     Ok(format!(

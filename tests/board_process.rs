@@ -474,3 +474,28 @@ fn a_board_run_replays_like_a_simulated_one() {
             .is_some_and(|t| t.contains("the board on"))
     );
 }
+
+#[test]
+fn a_journal_too_large_is_refused_and_zero_starts_afresh() {
+    let d = dir("big-journal");
+    let b = BoardProc::start(&d, &["--time-scale", "0"]);
+    let state = d.join("big.journal");
+    std::fs::write(&state, vec![b'#'; 2 << 20]).unwrap();
+    let state = state.to_str().unwrap();
+    let (code, _, err) = arm(&d, &["where", "--port", b.port(), "--state", state]);
+    assert_eq!(code, 74, "{err}");
+    assert!(
+        err.contains("big.journal") && err.contains("`arm zero` starts afresh"),
+        "{err}"
+    );
+    let (code, out, err) = arm(&d, &["zero", "--port", b.port(), "--state", state]);
+    assert_eq!(code, 0, "{out}{err}");
+    let (code, out, err) = arm(&d, &["where", "--port", b.port(), "--state", state]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(out.starts_with("counters 0 0 0 0 0 0"), "{out}");
+    // A state path that is not a regular file is refused the same way.
+    let (code, _, err) = arm(&d, &["where", "--port", b.port(), "--state", "."]);
+    assert_eq!(code, 74, "{err}");
+    assert!(err.contains("not a regular file"), "{err}");
+    b.stop();
+}

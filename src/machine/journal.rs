@@ -10,9 +10,14 @@
 
 use crate::kinematics::Steps;
 use crate::machine::protocol::{Seq, crc16};
+use crate::source::{ReadError, read_bounded};
 use std::fs::{File, OpenOptions};
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
+
+/// The largest step journal read: it holds a header and a few records
+/// (`restart` replaces it at every run), so this is generous.
+pub const MAX_JOURNAL_BYTES: usize = crate::source::MAX_FILE_BYTES;
 
 const HEADER: &str = "# armscript step journal, format 1: one record a line, CRC-16 after `*`";
 
@@ -216,10 +221,24 @@ impl Journal {
         {
             std::fs::create_dir_all(d)?;
         }
-        let known = match std::fs::read(path) {
+        // Read with a bound like every other file: a journal holds a few
+        // records, and a device or FIFO here would never end (or never open).
+        let known = match read_bounded(path, MAX_JOURNAL_BYTES) {
             Ok(bytes) => recover(&String::from_utf8_lossy(&bytes)),
-            Err(e) if e.kind() == io::ErrorKind::NotFound => Known::Never,
-            Err(e) => return Err(e),
+            Err(ReadError::Io(e)) if e.kind() == io::ErrorKind::NotFound => Known::Never,
+            Err(ReadError::Io(e)) => return Err(e),
+            Err(e @ ReadError::TooLarge(_)) => {
+                return Err(io::Error::new(
+                    io::ErrorKind::InvalidData,
+                    format!("{e}, so not a step journal: `arm zero` starts afresh (it replaces the file)"),
+                ));
+            }
+            Err(e @ ReadError::NotAFile) => {
+                return Err(io::Error::new(
+                    io::ErrorKind::InvalidData,
+                    format!("{e}: give --state a regular file (or remove this one); then `arm zero` starts afresh"),
+                ));
+            }
         };
         let existed = path.exists();
         let file = OpenOptions::new().create(true).append(true).open(path)?;
@@ -233,6 +252,19 @@ impl Journal {
             },
             known,
         ))
+    }
+
+    /// Before `arm zero`: remove a regular file too large to be a journal,
+    /// so that zeroing starts afresh (anything else is left for `open` to
+    /// refuse). Whether it removed one.
+    pub fn discard_oversized(path: &Path) -> io::Result<bool> {
+        match std::fs::symlink_metadata(path) {
+            Ok(m) if m.is_file() && m.len() > MAX_JOURNAL_BYTES as u64 => {
+                std::fs::remove_file(path)?;
+                Ok(true)
+            }
+            _ => Ok(false),
+        }
     }
 
     pub fn path(&self) -> &Path {
@@ -358,6 +390,31 @@ mod tests {
         .unwrap();
         let text = std::fs::read_to_string(&path).unwrap();
         assert_eq!(text.lines().count(), 2, "{text}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_journal_too_large_or_not_a_file_is_refused_and_zero_starts_afresh() {
+        let dir = std::env::temp_dir().join(format!("armscript-journal-big-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("big.journal");
+        std::fs::write(&path, vec![b'#'; MAX_JOURNAL_BYTES + 1]).unwrap();
+        let e = Journal::open(&path).err().expect("too large");
+        let m = e.to_string();
+        assert!(m.contains("larger than") && m.contains("`arm zero` starts afresh"), "{m}");
+        // A directory is not a journal either (nor is a device or a FIFO).
+        let e = Journal::open(&dir).err().expect("a directory");
+        assert!(e.to_string().contains("not a regular file"), "{e}");
+        assert!(!Journal::discard_oversized(&dir).unwrap(), "left alone");
+        // What `arm zero` does first: then the journal opens, knowing nothing.
+        assert!(Journal::discard_oversized(&path).unwrap());
+        let (_, known) = Journal::open(&path).unwrap();
+        assert_eq!(known, Known::Never);
+        // A journal of the limit is read.
+        std::fs::write(&path, vec![b'#'; MAX_JOURNAL_BYTES]).unwrap();
+        assert!(!Journal::discard_oversized(&path).unwrap());
+        assert!(Journal::open(&path).is_ok());
         let _ = std::fs::remove_dir_all(&dir);
     }
 
