@@ -89,10 +89,26 @@ pub struct VmState<'a> {
 
 /// A procedure call under way: where it returns to, and the caller's
 /// values of the procedure's locals.
+/// The total size of the values all variables hold at once (saved locals
+/// of the calls under way included), counted as [`Value::measure`] counts.
+pub const MAX_LIVE_SIZE: usize = 8 * crate::value::MAX_VALUE_SIZE;
+
+/// A value's size for the live total: strings by their bytes, lists and
+/// maps measured (at most [`crate::value::MAX_VALUE_SIZE`] steps).
+fn size_of(v: &Value) -> usize {
+    match v {
+        Value::Nil | Value::Num(_) | Value::Bool(_) => 1,
+        Value::Str(t) => 1 + t.len(),
+        v => v.measure(crate::value::MAX_VALUE_SIZE).0,
+    }
+}
+
 struct Frame {
     ret: usize,
     proc: u16,
     saved: Vec<Value>,
+    /// Their sizes, still counted in the live total while they wait.
+    saved_sizes: Vec<usize>,
 }
 
 /// The result of a finished run.
@@ -106,6 +122,10 @@ pub struct Vm<'p> {
     program: &'p Program,
     exec: Exec,
     slots: Vec<Value>,
+    /// Each slot's value's size ([`Value::measure`]) and their total with
+    /// the saved locals' (the live size, bounded by [`MAX_LIVE_SIZE`]).
+    sizes: Vec<usize>,
+    live: usize,
     stack: Vec<Value>,
     report: Vec<(String, Value)>,
     script: Option<Box<dyn ScriptHost>>,
@@ -122,6 +142,8 @@ impl<'p> Vm<'p> {
             program,
             exec,
             slots: vec![Value::Nil; program.slots.len()],
+            sizes: vec![0; program.slots.len()],
+            live: 0,
             stack: Vec::with_capacity(64),
             report: vec![],
             script: None,
@@ -138,11 +160,40 @@ impl<'p> Vm<'p> {
     pub fn set_var(&mut self, name: &str, v: Value) -> bool {
         match self.program.slots.iter().position(|s| s == name) {
             Some(i) => {
+                // Values given from outside (`--set`) are small; counted all the same.
+                let n = size_of(&v);
+                self.live = self.live - self.sizes[i] + n;
+                self.sizes[i] = n;
                 self.slots[i] = v;
                 true
             }
             None => false,
         }
+    }
+
+    /// Store into a slot, keeping the live total: refused past
+    /// [`MAX_LIVE_SIZE`]. Measuring costs at most the value's size, as
+    /// building it did.
+    fn put(&mut self, pc: usize, s: u16, v: Value) -> Result<(), Error> {
+        let i = s as usize;
+        let n = size_of(&v);
+        let live = self.live - self.sizes[i] + n;
+        if live > MAX_LIVE_SIZE {
+            return Err(self.located(
+                pc,
+                Problem::new(
+                    Code::Budget,
+                    format!(
+                        "the variables' values would be larger than the limit together ({MAX_LIVE_SIZE} items, entries and string bytes in all)"
+                    ),
+                    "values have size limits (docs/language.md, \"Values\"): a loop that keeps many large values?",
+                ),
+            ));
+        }
+        self.live = live;
+        self.sizes[i] = n;
+        self.slots[i] = v;
+        Ok(())
     }
 
     /// The report so far (after an error: what was reported before it).
@@ -289,7 +340,7 @@ impl<'p> Vm<'p> {
                 Instr::Load(s) => self.stack.push(self.slots[*s as usize].clone()),
                 Instr::Store(s) => {
                     let v = self.pop();
-                    self.slots[*s as usize] = v;
+                    self.put(pc, *s, v)?;
                 }
                 Instr::Pop => {
                     self.pop();
@@ -406,7 +457,7 @@ impl<'p> Vm<'p> {
                         .map_err(|p| self.located(pc, p))?;
                     match item {
                         Some((v, i)) => {
-                            self.slots[*var as usize] = v;
+                            self.put(pc, *var, v)?;
                             self.slots[*index as usize] = i;
                         }
                         None => next = *exit,
@@ -432,14 +483,20 @@ impl<'p> Vm<'p> {
                         .clone()
                         .map(|s| std::mem::take(&mut self.slots[s as usize]))
                         .collect();
-                    for (s, v) in info.params.iter().zip(args) {
-                        self.slots[*s as usize] = v;
-                    }
+                    let saved_sizes = info
+                        .locals
+                        .clone()
+                        .map(|s| std::mem::take(&mut self.sizes[s as usize]))
+                        .collect();
                     self.frames.push(Frame {
                         ret: pc + 1,
                         proc: *p,
                         saved,
+                        saved_sizes,
                     });
+                    for (s, v) in info.params.iter().zip(args) {
+                        self.put(pc, *s, v)?;
+                    }
                     next = info.entry;
                 }
                 Instr::Return => {
@@ -448,7 +505,9 @@ impl<'p> Vm<'p> {
                         return Ok(());
                     };
                     if let Some(info) = self.program.procs.get(f.proc as usize) {
-                        for (s, old) in info.locals.clone().zip(f.saved) {
+                        for ((s, old), n) in info.locals.clone().zip(f.saved).zip(f.saved_sizes) {
+                            self.live -= self.sizes[s as usize];
+                            self.sizes[s as usize] = n;
                             self.slots[s as usize] = old;
                         }
                     }
@@ -566,12 +625,17 @@ impl<'p> Vm<'p> {
             | Action::Wait(_) => true,
         };
         if let Some(b) = a.bind() {
-            self.slots[b as usize] = match &done {
+            let v = match &done {
                 Done::Line(o) => Value::from(o),
                 Done::Range(r) => Value::from(r),
                 Done::Sweep(r) => Value::from(r),
                 Done::Moved | Done::Grip { .. } => Value::Nil,
             };
+            // A result is small (a sweep's list is bounded by its count).
+            let n = size_of(&v);
+            self.live = self.live - self.sizes[b as usize] + n;
+            self.sizes[b as usize] = n;
+            self.slots[b as usize] = v;
         }
         if found {
             return Ok(None);
