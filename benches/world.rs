@@ -3,7 +3,7 @@
 //! should cost about ten times 1 000, not a hundred. Recorded in
 //! docs/performance.md.
 
-use armscript::world::World;
+use armscript::world::{Object, Shape, World};
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 
@@ -30,9 +30,34 @@ fn validate(c: &mut Criterion) {
     }
 }
 
+/// The overlap check alone, on worlds built in code, so that 100 000
+/// objects (past `world::MAX_OBJECTS`, which files are held to) can be timed.
+fn overlaps(c: &mut Criterion) {
+    for n in [1_000, 10_000, 100_000] {
+        let objects: Vec<Object> = (0..n)
+            .map(|i| Object {
+                name: format!("o{i}"),
+                shape: Shape::Cylinder,
+                direction_deg: -170.0 + (i % 200) as f64 * 1.7,
+                distance_mm: 300.0 + (i / 200) as f64 * 30.0,
+                width_mm: None,
+                depth_mm: None,
+                diameter_mm: Some(5.0),
+                height_mm: 10.0,
+                platform_mm: 0.0,
+            })
+            .collect();
+        let w = World::new(20.0, objects);
+        assert_eq!(w.first_overlap(), None);
+        c.bench_function(&format!("world of {n} objects: overlap check"), |b| {
+            b.iter(|| black_box(&w).first_overlap())
+        });
+    }
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(10);
-    targets = validate
+    targets = validate, overlaps
 }
 criterion_main!(benches);

@@ -194,7 +194,10 @@ pub fn load_world(path: Option<&Path>, arm: &Arm) -> Result<World, Error> {
             Err(e) => Err(Error::new(
                 Phase::Usage,
                 Code::BadParam,
-                format!("bad world (the built-in one, for this profile): {}", e.message),
+                format!(
+                    "bad world (the built-in one, for this profile): {}",
+                    e.message
+                ),
             )
             .help("give a world with --world, or fix the profile's home pose")),
         };

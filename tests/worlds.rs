@@ -233,7 +233,11 @@ fn an_object_where_the_hand_is_at_home_is_a_world_error() {
 #[test]
 fn arm_run_refuses_a_world_enclosing_the_hand_before_moving() {
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_arm"))
-        .args(["run", "--world", "tests/data/hostile/world_encloses_home.toml"])
+        .args([
+            "run",
+            "--world",
+            "tests/data/hostile/world_encloses_home.toml",
+        ])
         .arg("tests/data/hostile/home.arm")
         .output()
         .unwrap();

@@ -230,13 +230,17 @@ impl Journal {
             Err(e @ ReadError::TooLarge(_)) => {
                 return Err(io::Error::new(
                     io::ErrorKind::InvalidData,
-                    format!("{e}, so not a step journal: `arm zero` starts afresh (it replaces the file)"),
+                    format!(
+                        "{e}, so not a step journal: `arm zero` starts afresh (it replaces the file)"
+                    ),
                 ));
             }
             Err(e @ ReadError::NotAFile) => {
                 return Err(io::Error::new(
                     io::ErrorKind::InvalidData,
-                    format!("{e}: give --state a regular file (or remove this one); then `arm zero` starts afresh"),
+                    format!(
+                        "{e}: give --state a regular file (or remove this one); then `arm zero` starts afresh"
+                    ),
                 ));
             }
         };
@@ -395,14 +399,18 @@ mod tests {
 
     #[test]
     fn a_journal_too_large_or_not_a_file_is_refused_and_zero_starts_afresh() {
-        let dir = std::env::temp_dir().join(format!("armscript-journal-big-{}", std::process::id()));
+        let dir =
+            std::env::temp_dir().join(format!("armscript-journal-big-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("big.journal");
         std::fs::write(&path, vec![b'#'; MAX_JOURNAL_BYTES + 1]).unwrap();
         let e = Journal::open(&path).err().expect("too large");
         let m = e.to_string();
-        assert!(m.contains("larger than") && m.contains("`arm zero` starts afresh"), "{m}");
+        assert!(
+            m.contains("larger than") && m.contains("`arm zero` starts afresh"),
+            "{m}"
+        );
         // A directory is not a journal either (nor is a device or a FIFO).
         let e = Journal::open(&dir).err().expect("a directory");
         assert!(e.to_string().contains("not a regular file"), "{e}");

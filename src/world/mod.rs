@@ -161,6 +161,27 @@ impl World {
         Ok(())
     }
 
+    /// The overlapping pair (earlier, later) whose later object comes first
+    /// in the file, if any (public for benches/world.rs).
+    #[doc(hidden)]
+    pub fn first_overlap(&self) -> Option<(usize, usize)> {
+        let solids = &self.solids().solids;
+        let boxes: Vec<[f64; 4]> = solids.iter().map(floor_box).collect();
+        let mut worst: Option<(usize, usize)> = None;
+        meeting_pairs(&boxes, |i, j| {
+            let (early, late) = if i < j { (i, j) } else { (j, i) };
+            if worst.is_some_and(|(e, l)| (l, e) <= (late, early)) {
+                return;
+            }
+            let (p, o) = (&solids[early], &solids[late]);
+            // Both ways: either may enclose the other.
+            if overlaps(p, o) || overlaps(o, p) {
+                worst = Some((early, late));
+            }
+        });
+        worst
+    }
+
     fn validate(&self, text: &str) -> Result<(), WorldError> {
         let table_span = |i: usize| table_span(text, i);
         let key_span = |i: usize, key: &str| {
@@ -267,21 +288,7 @@ impl World {
         // in about linear time. The error names the pair whose later object
         // comes first in the file (then the earlier one), in any order of
         // search.
-        let solids = &self.solids().solids;
-        let boxes: Vec<[f64; 4]> = solids.iter().map(floor_box).collect();
-        let mut worst: Option<(usize, usize)> = None;
-        meeting_pairs(&boxes, |i, j| {
-            let (early, late) = if i < j { (i, j) } else { (j, i) };
-            if worst.is_some_and(|(e, l)| (l, e) <= (late, early)) {
-                return;
-            }
-            let (p, o) = (&solids[early], &solids[late]);
-            // Both ways: either may enclose the other.
-            if overlaps(p, o) || overlaps(o, p) {
-                worst = Some((early, late));
-            }
-        });
-        if let Some((early, late)) = worst {
+        if let Some((early, late)) = self.first_overlap() {
             let (p, o) = (&self.objects[early], &self.objects[late]);
             return Err(WorldError {
                 message: format!(
@@ -365,7 +372,10 @@ fn meeting_pairs(boxes: &[[f64; 4]], mut visit: impl FnMut(usize, usize)) {
     let extent = |b: &[f64; 4]| (b[1] - b[0]).max(b[3] - b[2]);
     let mut extents: Vec<f64> = boxes.iter().map(extent).collect();
     let mid = extents.len() / 2;
-    let base = extents.select_nth_unstable_by(mid, f64::total_cmp).1.max(1e-6);
+    let base = extents
+        .select_nth_unstable_by(mid, f64::total_cmp)
+        .1
+        .max(1e-6);
     let level = |b: &[f64; 4]| (extent(b) / base).log2().ceil().max(0.0) as i32;
     let size = |l: i32| base * 2f64.powi(l);
     // Saturating casts: a far-off box lands in an edge cell, still correct.
@@ -517,19 +527,27 @@ mod tests {
         // Boxes of sizes from 0.1 to 1000 (a few huge), against all pairs.
         let mut seed = 12345u64;
         let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (seed >> 11) as f64 / (1u64 << 53) as f64
         };
         let boxes: Vec<[f64; 4]> = (0..400)
             .map(|i| {
                 let (x, y) = (rnd() * 2000.0 - 1000.0, rnd() * 2000.0 - 1000.0);
-                let w = if i % 50 == 0 { 1000.0 } else { 0.1 + rnd() * 60.0 };
+                let w = if i % 50 == 0 {
+                    1000.0
+                } else {
+                    0.1 + rnd() * 60.0
+                };
                 let h = w * (0.2 + rnd());
                 [x, x + w, y, y + h]
             })
             .collect();
         let mut seen = std::collections::HashMap::new();
-        meeting_pairs(&boxes, |i, j| *seen.entry((i.min(j), i.max(j))).or_insert(0) += 1);
+        meeting_pairs(&boxes, |i, j| {
+            *seen.entry((i.min(j), i.max(j))).or_insert(0) += 1
+        });
         let mut want = 0;
         for i in 0..boxes.len() {
             for j in i + 1..boxes.len() {
@@ -560,7 +578,11 @@ mod tests {
             one("d", -92.0)
         );
         let e = World::from_toml(&text).unwrap_err();
-        assert!(e.message.contains("`c`") && e.message.contains("inside `a`"), "{}", e.message);
+        assert!(
+            e.message.contains("`c`") && e.message.contains("inside `a`"),
+            "{}",
+            e.message
+        );
     }
 
     #[test]
