@@ -372,10 +372,12 @@ fn meeting_pairs(boxes: &[[f64; 4]], mut visit: impl FnMut(usize, usize)) {
     let extent = |b: &[f64; 4]| (b[1] - b[0]).max(b[3] - b[2]);
     let mut extents: Vec<f64> = boxes.iter().map(extent).collect();
     let mid = extents.len() / 2;
-    let base = extents
-        .select_nth_unstable_by(mid, f64::total_cmp)
-        .1
-        .max(1e-6);
+    // Twice the median extent: most boxes then lie in one or two cells.
+    let base = 2.0
+        * extents
+            .select_nth_unstable_by(mid, f64::total_cmp)
+            .1
+            .max(1e-6);
     let level = |b: &[f64; 4]| (extent(b) / base).log2().ceil().max(0.0) as i32;
     let size = |l: i32| base * 2f64.powi(l);
     // Saturating casts: a far-off box lands in an edge cell, still correct.
