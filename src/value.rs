@@ -14,7 +14,7 @@ pub const MAX_VALUE_SIZE: usize = 1 << 20;
 /// Levels of lists within lists (and maps) in one value.
 pub const MAX_VALUE_DEPTH: usize = 32;
 
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, Clone, Default)]
 pub enum Value {
     #[default]
     Nil,
@@ -23,6 +23,24 @@ pub enum Value {
     Str(Rc<str>),
     List(Rc<Vec<Value>>),
     Map(Rc<BTreeMap<String, Value>>),
+}
+
+/// Structural equality, but a shared list or map equals itself at once:
+/// the check compares its states at every pass of a loop, and a large
+/// shared value would make each comparison walk it (numbers are finite,
+/// so a value always equals itself).
+impl PartialEq for Value {
+    fn eq(&self, other: &Value) -> bool {
+        match (self, other) {
+            (Value::Nil, Value::Nil) => true,
+            (Value::Num(a), Value::Num(b)) => a == b,
+            (Value::Bool(a), Value::Bool(b)) => a == b,
+            (Value::Str(a), Value::Str(b)) => Rc::ptr_eq(a, b) || a == b,
+            (Value::List(a), Value::List(b)) => Rc::ptr_eq(a, b) || a == b,
+            (Value::Map(a), Value::Map(b)) => Rc::ptr_eq(a, b) || a == b,
+            _ => false,
+        }
+    }
 }
 
 impl Value {
@@ -58,10 +76,19 @@ impl Value {
     /// maps nest at most [`MAX_VALUE_DEPTH`] levels, so this is iterative
     /// only to keep the count cheap.
     pub fn measure(&self, cap: usize) -> (usize, usize) {
+        let (size, depth, _) = self.walk(cap);
+        (size, depth)
+    }
+
+    /// [`Value::measure`], and how many values the walk visited (its work:
+    /// string bytes are counted, not walked).
+    pub fn walk(&self, cap: usize) -> (usize, usize, usize) {
         let mut size = 0usize;
         let mut depth = 0usize;
+        let mut visited = 0usize;
         let mut todo: Vec<(&Value, usize)> = vec![(self, 0)];
         while let Some((v, d)) = todo.pop() {
+            visited += 1;
             size += 1;
             depth = depth.max(d);
             match v {
@@ -77,7 +104,7 @@ impl Value {
                 break;
             }
         }
-        (size, depth)
+        (size, depth, visited)
     }
 
     /// The work an operation over the whole value does (compare, print,
