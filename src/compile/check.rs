@@ -300,21 +300,8 @@ impl Checker<'_> {
     /// The calls a state is in, innermost first: `in `lift`, called from
     /// line 24`, so an error in a procedure says which call it is.
     fn calls(&self, st: &State) -> Option<String> {
-        let mut parts: Vec<(String, usize)> = vec![];
-        for f in st.frames.iter().rev() {
-            let name = self.program.procs.get(f.proc as usize)?.name.as_str();
-            let line = self.program.line_of(f.ret.saturating_sub(1));
-            let call = format!("in `{name}`, called from line {line}");
-            match parts.last_mut() {
-                Some((last, n)) if *last == call => *n += 1,
-                _ => parts.push((call, 1)),
-            }
-        }
-        let parts: Vec<String> = parts
-            .into_iter()
-            .map(|(c, n)| if n > 1 { format!("{c} ({n} times)") } else { c })
-            .collect();
-        (!parts.is_empty()).then(|| parts.join("; "))
+        let calls = st.frames.iter().rev().map(|f| (f.proc, f.ret));
+        self.program.call_note(calls)
     }
 
     /// After an error at `pc`: go on as if the instruction had given

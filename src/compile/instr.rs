@@ -634,6 +634,27 @@ pub struct Program {
 
 impl Program {
     /// 1-based source line of an instruction.
+    /// The calls under way, innermost first, as (procedure, return pc):
+    /// "in `lift`, called from line 24", repeats counted, so an error in a
+    /// procedure says which call it is (the check's and the run's words).
+    pub fn call_note(&self, calls: impl Iterator<Item = (u16, usize)>) -> Option<String> {
+        let mut parts: Vec<(String, usize)> = vec![];
+        for (proc, ret) in calls {
+            let name = self.procs.get(proc as usize)?.name.as_str();
+            let line = self.line_of(ret.saturating_sub(1));
+            let call = format!("in `{name}`, called from line {line}");
+            match parts.last_mut() {
+                Some((last, n)) if *last == call => *n += 1,
+                _ => parts.push((call, 1)),
+            }
+        }
+        let parts: Vec<String> = parts
+            .into_iter()
+            .map(|(c, n)| if n > 1 { format!("{c} ({n} times)") } else { c })
+            .collect();
+        (!parts.is_empty()).then(|| parts.join("; "))
+    }
+
     pub fn line_of(&self, pc: usize) -> usize {
         self.spans.get(pc).map_or(0, |s| self.lines.line(s.start))
     }

@@ -256,21 +256,8 @@ impl<'p> Vm<'p> {
     /// The calls under way, innermost first (`in `f`, called from line 9`),
     /// so an error in a procedure says which call it is; repeats counted.
     fn calls(&self) -> Option<String> {
-        let mut parts: Vec<(String, usize)> = vec![];
-        for f in self.frames.iter().rev() {
-            let name = self.program.procs.get(f.proc as usize)?.name.as_str();
-            let line = self.program.line_of(f.ret.saturating_sub(1));
-            let call = format!("in `{name}`, called from line {line}");
-            match parts.last_mut() {
-                Some((last, n)) if *last == call => *n += 1,
-                _ => parts.push((call, 1)),
-            }
-        }
-        let parts: Vec<String> = parts
-            .into_iter()
-            .map(|(c, n)| if n > 1 { format!("{c} ({n} times)") } else { c })
-            .collect();
-        (!parts.is_empty()).then(|| parts.join("; "))
+        let calls = self.frames.iter().rev().map(|f| (f.proc, f.ret));
+        self.program.call_note(calls)
     }
 
     /// An error at an instruction; statements of the table are quoted (an
