@@ -58,6 +58,13 @@ struct TargetArgs {
     /// A world file (TOML); default: the built-in world.
     #[arg(long, value_name = "W.toml", conflicts_with = "port")]
     world: Option<PathBuf>,
+    #[command(flatten)]
+    board: BoardOpts,
+}
+
+/// A board instead of the simulator, when `--port` is given.
+#[derive(clap::Args)]
+struct BoardOpts {
     /// Drive the board on this serial port instead of the simulator.
     #[arg(long, value_name = "PATH")]
     port: Option<String>,
@@ -73,15 +80,27 @@ struct TargetArgs {
     state: Option<PathBuf>,
 }
 
+impl BoardOpts {
+    fn port(self) -> Option<Port> {
+        let BoardOpts {
+            port,
+            baud,
+            protocol,
+            state,
+        } = self;
+        port.map(|port| Port {
+            port,
+            baud,
+            protocol,
+            state,
+        })
+    }
+}
+
 impl TargetArgs {
     fn target(self) -> Target {
-        match self.port {
-            Some(port) => Target::Board(Port {
-                port,
-                baud: self.baud,
-                protocol: self.protocol,
-                state: self.state,
-            }),
+        match self.board.port() {
+            Some(port) => Target::Board(port),
             None => Target::Sim(self.world),
         }
     }
@@ -168,19 +187,9 @@ enum Cmd {
         /// How many scripts run at once (default: one per core).
         #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
         jobs: Option<u32>,
-        /// Run on the board on this port, one script after another, and compare its step counts.
-        #[arg(long, value_name = "PATH")]
-        port: Option<String>,
-        /// Line speed of --port.
-        #[arg(long, value_name = "N", default_value_t = 115_200, requires = "port")]
-        baud: u32,
-        /// The highest protocol version to speak on --port (docs/protocol.md).
-        #[arg(long, value_name = "N", default_value_t = 2, requires = "port",
-              value_parser = clap::value_parser!(u32).range(1..=2))]
-        protocol: u32,
-        /// The step journal of --port; default: $XDG_STATE_HOME/armscript/PORT.journal.
-        #[arg(long, value_name = "FILE", requires = "port")]
-        state: Option<PathBuf>,
+        /// With --port: run on the board, one script after another, and compare its step counts.
+        #[command(flatten)]
+        board: BoardOpts,
     },
     /// Print the instruction stream, one instruction per line with its source line.
     Compile {
@@ -265,10 +274,7 @@ fn main() -> ExitCode {
             accept,
             verbose,
             jobs,
-            port,
-            baud,
-            protocol,
-            state,
+            board,
         } => {
             let opts = golden::Options {
                 paths,
@@ -276,12 +282,7 @@ fn main() -> ExitCode {
                 accept,
                 verbose,
                 jobs: jobs.map(|n| n as usize),
-                port: port.map(|port| Port {
-                    port,
-                    baud,
-                    protocol,
-                    state,
-                }),
+                port: board.port(),
             };
             match golden::test(&opts) {
                 Ok(s) => match armscript::diag::out::print(&s.text, "the output") {
