@@ -102,22 +102,12 @@ impl Fitter<'_> {
             Footprint::Circle { centre, radius } => {
                 sign * cross(centre * s.cos, centre * s.sin) - radius
             }
-            Footprint::Rect {
-                near,
-                far,
-                half_width,
-            } => [
-                (near, -half_width),
-                (near, half_width),
-                (far, -half_width),
-                (far, half_width),
-            ]
-            .into_iter()
-            .map(|(u, w)| {
-                let (x, y) = (u * s.cos - w * s.sin, u * s.sin + w * s.cos);
-                sign * cross(x, y)
-            })
-            .fold(f64::INFINITY, f64::min),
+            Footprint::Rect { .. } => s
+                .corners()
+                .into_iter()
+                .flatten()
+                .map(|(x, y)| sign * cross(x, y))
+                .fold(f64::INFINITY, f64::min),
         }
     }
 

@@ -53,6 +53,26 @@ pub struct Solid {
 type Interval = (f64, f64);
 
 impl Solid {
+    /// A rectangle's four corners in the floor plane (x along the waist's
+    /// zero bearing); `None` for a circle.
+    pub fn corners(&self) -> Option<[(f64, f64); 4]> {
+        let Footprint::Rect {
+            near,
+            far,
+            half_width,
+        } = self.footprint
+        else {
+            return None;
+        };
+        let at = |u: f64, w: f64| (u * self.cos - w * self.sin, u * self.sin + w * self.cos);
+        Some([
+            at(near, -half_width),
+            at(near, half_width),
+            at(far, -half_width),
+            at(far, half_width),
+        ])
+    }
+
     pub fn new(
         name: &str,
         footprint: Footprint,

@@ -324,19 +324,7 @@ pub const MAX_OBJECTS: usize = 10_000;
 /// A solid's footprint's bounding box in the floor plane: [x0, x1, y0, y1].
 fn floor_box(s: &Solid) -> [f64; 4] {
     let pts: Vec<(f64, f64)> = match s.footprint {
-        Footprint::Rect {
-            near,
-            far,
-            half_width,
-        } => [
-            (near, -half_width),
-            (near, half_width),
-            (far, -half_width),
-            (far, half_width),
-        ]
-        .into_iter()
-        .map(|(u, w)| (u * s.cos - w * s.sin, u * s.sin + w * s.cos))
-        .collect(),
+        Footprint::Rect { .. } => s.corners().into_iter().flatten().collect(),
         Footprint::Circle { centre, radius } => {
             let (x, y) = (centre * s.cos, centre * s.sin);
             vec![(x - radius, y - radius), (x + radius, y + radius)]
