@@ -154,6 +154,38 @@ impl Sonar {
     }
 }
 
+/// How long the arm takes (docs/profile.md, "Timing"): the model behind
+/// time estimates, the trace's `t` column and `--realtime`. All assumptions:
+/// the paper gives no times. A profile without `[timing]` gets these values.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Timing {
+    /// Motor steps per second at speed 1 (speed 10: 1000 steps/s); the
+    /// board's `rate` (docs/protocol.md).
+    pub step_rate: u32,
+    /// The serial line's speed, bits per second; 10 bits a byte (8N1).
+    pub baud: u32,
+    /// The protocol version the estimate assumes on the simulator: 1, each
+    /// command waits for its reply; 2, motions queue on the board.
+    pub protocol: u32,
+    /// One ranging with an echo: the burst and the echo's way back, ms.
+    pub ranging_ms: f64,
+    /// One ranging without an echo: the board waits this long for one, ms.
+    pub no_echo_ms: f64,
+}
+
+impl Default for Timing {
+    fn default() -> Self {
+        Timing {
+            step_rate: 100,
+            baud: 115_200,
+            protocol: 2,
+            ranging_ms: 5.0,
+            no_echo_ms: 30.0,
+        }
+    }
+}
+
 /// A robot profile.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -168,6 +200,8 @@ pub struct Profile {
     pub sonar: Sonar,
     /// Speed setting used until a script says `speed` (the paper's constant 10).
     pub default_speed: u32,
+    #[serde(default)]
+    pub timing: Timing,
 }
 
 /// The built-in RM-101 profile, as TOML: the single source of its values.
@@ -271,6 +305,36 @@ impl Profile {
         for (key, r) in ranges {
             if !(r.0.is_finite() && r.1.is_finite() && r.0 <= r.1) {
                 return Err(format!("`{key}` must be [min, max] with min <= max"));
+            }
+        }
+        let t = &self.timing;
+        if !(1..=100_000).contains(&t.step_rate) {
+            return Err(format!(
+                "`timing.step_rate` must be within 1…100000, got {}",
+                t.step_rate
+            ));
+        }
+        if !(300..=10_000_000).contains(&t.baud) {
+            return Err(format!(
+                "`timing.baud` must be within 300…10000000, got {}",
+                t.baud
+            ));
+        }
+        if !(1..=2).contains(&t.protocol) {
+            return Err(format!(
+                "`timing.protocol` must be 1 or 2, got {}",
+                t.protocol
+            ));
+        }
+        for (key, v) in [
+            ("timing.ranging_ms", t.ranging_ms),
+            ("timing.no_echo_ms", t.no_echo_ms),
+        ] {
+            if !(v.is_finite() && (0.0..=10_000.0).contains(&v)) {
+                return Err(format!(
+                    "`{key}` must be within 0…10000 ms, got {}",
+                    crate::value::fmt_num(v)
+                ));
             }
         }
         if !self.limits.speed.contains(self.default_speed as f64) {

@@ -12,6 +12,7 @@ pub mod protocol;
 pub mod scripted;
 pub mod serial;
 pub mod sim;
+pub mod timing;
 
 use crate::kinematics::Steps;
 pub use cond::{Beam, Cond, Finger, SENSORS, Sensor, is_sensor, sensor_cond};

@@ -1,0 +1,345 @@
+//! The arm's clock: how long the commands a run sends take on a real arm
+//! (docs/profile.md, "Timing"). A small discrete-event model of the host,
+//! the serial line and the board: a command's line is on the wire for its
+//! bytes × 10 / baud; the board starts a motion when its line has arrived
+//! and the motion before it has ended, and runs it for its ticks at
+//! `speed × step_rate` steps a second; its reply is on the wire after that.
+//! Version 1 sends one command and waits for its reply (a window of one);
+//! version 2 keeps up to [`WINDOW`] motions on the board, so a line crosses
+//! the wire while the motion before it runs. The host, the check and the
+//! tests use this one model, so an estimate and a run's `t` cannot disagree.
+//!
+//! Line lengths are those of the protocol's own lines ([`Request::line`],
+//! [`Response::line`]): an estimate is exact in bytes, not an average.
+
+use super::protocol::{
+    Command, Reply, Request, Response, Seq, V2, WINDOW, Why, cond_table, next_seq,
+};
+use super::{StepCommand, ticks};
+use crate::kinematics::Steps;
+use crate::profile::Timing;
+use std::collections::VecDeque;
+
+/// The link the clock models: what the profile assumes on the simulator, or
+/// what a board said in its HELLO and the port's speed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Link {
+    /// Bits per second (10 bits a byte).
+    pub baud: u32,
+    pub version: u32,
+    /// Motions the board holds at once (1: none queued).
+    pub window: usize,
+    /// Motor steps per second at speed 1.
+    pub step_rate: u32,
+}
+
+impl Link {
+    /// The link a profile assumes.
+    pub fn assumed(t: &Timing) -> Link {
+        Link {
+            baud: t.baud,
+            version: t.protocol,
+            window: if t.protocol >= V2 { WINDOW } else { 1 },
+            step_rate: t.step_rate,
+        }
+    }
+
+    /// Seconds a line of `bytes` is on the wire.
+    pub fn line_s(&self, bytes: usize) -> f64 {
+        bytes as f64 * 10.0 / self.baud.max(1) as f64
+    }
+
+    /// Seconds a motion of `ticks` motor steps takes at `speed`.
+    pub fn motion_s(&self, ticks: u64, speed: u32) -> f64 {
+        ticks as f64 / (speed.max(1) as f64 * self.step_rate.max(1) as f64)
+    }
+}
+
+/// The modelled time of a run, in seconds from its start.
+#[derive(Debug, Clone)]
+pub struct Clock {
+    link: Link,
+    ranging_s: f64,
+    no_echo_s: f64,
+    /// When the host is free to write its next line.
+    host: f64,
+    /// When the board has ended its last motion or query.
+    board: f64,
+    /// When the replies of motions still on the board arrive, oldest first.
+    on_board: VecDeque<f64>,
+    seq: Seq,
+}
+
+impl Clock {
+    pub fn new(link: Link, timing: &Timing) -> Clock {
+        Clock {
+            link,
+            ranging_s: timing.ranging_ms / 1000.0,
+            no_echo_s: timing.no_echo_ms / 1000.0,
+            host: 0.0,
+            board: 0.0,
+            on_board: VecDeque::new(),
+            seq: 0,
+        }
+    }
+
+    /// The clock a profile's own timing gives (the simulator's).
+    pub fn assumed(timing: &Timing) -> Clock {
+        Clock::new(Link::assumed(timing), timing)
+    }
+
+    pub fn link(&self) -> Link {
+        self.link
+    }
+
+    /// Use another link from now on (a board's, once its HELLO is known).
+    pub fn set_link(&mut self, link: Link) {
+        self.link = link;
+    }
+
+    /// The host's time: when what has been sent so far lets it go on.
+    pub fn now(&self) -> f64 {
+        self.host
+    }
+
+    /// When everything sent so far has ended and been answered.
+    pub fn end(&self) -> f64 {
+        self.on_board
+            .iter()
+            .fold(self.host.max(self.board), |a, &b| a.max(b))
+    }
+
+    fn next_seq(&mut self) -> Seq {
+        self.seq = next_seq(self.seq);
+        self.seq
+    }
+
+    /// One step command, `made` of its steps made (all of them unless its
+    /// condition fired or it failed). The host goes on at once unless the
+    /// board's window is full; [`Clock::settle`] waits for the replies.
+    pub fn motion(&mut self, cmd: &StepCommand, made: &Steps, fired: bool) {
+        if self.on_board.len() >= self.link.window.max(1) {
+            let oldest = self.on_board.pop_front().unwrap_or(self.host);
+            self.host = self.host.max(oldest);
+        }
+        let seq = self.next_seq();
+        let (request, reply) = self.lines(seq, cmd, made, fired);
+        let arrived = self.host + self.link.line_s(request);
+        self.host = arrived;
+        let start = arrived.max(self.board);
+        self.board = start + self.link.motion_s(ticks(made), cmd.speed);
+        self.on_board
+            .push_back(self.board + self.link.line_s(reply));
+    }
+
+    /// Wait until every motion sent has been answered.
+    pub fn settle(&mut self) {
+        self.host = self.end();
+        self.on_board.clear();
+    }
+
+    /// A sensor read (SENSE): the host waits for the arm to stand still.
+    pub fn sense(&mut self) {
+        let seq = self.next_seq();
+        let req = Request {
+            seq,
+            cmd: Command::Sense,
+        }
+        .line()
+        .len();
+        let rep = Response {
+            seq,
+            reply: Reply::Sense { sensors: 0 },
+        }
+        .line()
+        .len();
+        self.query(req, 0.0, rep);
+    }
+
+    /// A ranging (RANGE), with or without an echo.
+    pub fn range(&mut self, count: Option<u32>) {
+        let seq = self.next_seq();
+        let req = Request {
+            seq,
+            cmd: Command::Range,
+        }
+        .line()
+        .len();
+        let rep = Response {
+            seq,
+            reply: Reply::Range { count },
+        }
+        .line()
+        .len();
+        let work = if count.is_some() {
+            self.ranging_s
+        } else {
+            self.no_echo_s
+        };
+        self.query(req, work, rep);
+    }
+
+    /// A `wait`: the host waits for the arm, then sleeps.
+    pub fn dwell(&mut self, seconds: f64) {
+        self.settle();
+        self.host += seconds.max(0.0);
+    }
+
+    fn query(&mut self, request: usize, work: f64, reply: usize) {
+        self.settle();
+        let start = (self.host + self.link.line_s(request)).max(self.board);
+        self.board = start + work;
+        self.host = self.board + self.link.line_s(reply);
+    }
+
+    /// The bytes of a motion's command line and of its final reply, as the
+    /// serial host and the board write them for this link's version.
+    fn lines(&self, seq: Seq, cmd: &StepCommand, made: &Steps, fired: bool) -> (usize, usize) {
+        let until = cmd.until.as_ref().map(cond_table);
+        let s = &cmd.steps;
+        let why = if fired { Why::Cond } else { Why::End };
+        if self.link.version >= V2 {
+            let request = Command::Move {
+                speed: cmd.speed,
+                steps: *s,
+                until,
+                after: !self.on_board.is_empty(),
+            };
+            let reply = Reply::Ended {
+                why,
+                sensors: 0,
+                made: Some(*made),
+                note: String::new(),
+            };
+            return (
+                Request { seq, cmd: request }.line().len(),
+                Response { seq, reply }.line().len(),
+            );
+        }
+        let request = if s[..5].iter().all(|&v| v == 0) && s[5] != 0 {
+            Command::Grip {
+                speed: cmd.speed,
+                steps: s[5],
+                until,
+            }
+        } else {
+            Command::Step {
+                speed: cmd.speed,
+                steps: *s,
+                until,
+            }
+        };
+        let reply = Reply::Done {
+            why,
+            sensors: 0,
+            made: *made,
+            note: String::new(),
+        };
+        (
+            Request { seq, cmd: request }.line().len(),
+            Response { seq, reply }.line().len(),
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cmd(steps: Steps) -> StepCommand {
+        StepCommand {
+            speed: 10,
+            steps,
+            until: None,
+        }
+    }
+
+    fn timing(protocol: u32) -> Timing {
+        Timing {
+            protocol,
+            ..Timing::default()
+        }
+    }
+
+    #[test]
+    fn a_motion_takes_its_ticks_over_the_rate_plus_its_lines() {
+        let t = timing(1);
+        let mut c = Clock::assumed(&t);
+        let s = [1000, -500, 0, 0, 0, 0];
+        c.motion(&cmd(s), &s, false);
+        c.settle();
+        let link = Link::assumed(&t);
+        let req = Request {
+            seq: 1,
+            cmd: Command::Step {
+                speed: 10,
+                steps: s,
+                until: None,
+            },
+        }
+        .line()
+        .len();
+        let rep = Response {
+            seq: 1,
+            reply: Reply::Done {
+                why: Why::End,
+                sensors: 0,
+                made: s,
+                note: String::new(),
+            },
+        }
+        .line()
+        .len();
+        let want = 1.0 + (req + rep) as f64 * 10.0 / 115_200.0;
+        assert!((c.now() - want).abs() < 1e-12, "{} vs {want}", c.now());
+        assert!(
+            link.line_s(req) > 0.001,
+            "a STEP line is a millisecond or more"
+        );
+    }
+
+    #[test]
+    fn version_2_hides_the_lines_behind_the_motions() {
+        let s = [100, 0, 0, 0, 0, 0];
+        let run = |protocol| {
+            let mut c = Clock::assumed(&timing(protocol));
+            for _ in 0..50 {
+                c.motion(&cmd(s), &s, false);
+            }
+            c.settle();
+            c.now()
+        };
+        let (v1, v2) = (run(1), run(2));
+        // 50 motions of 0.1 s each: version 2 pays one line each way in
+        // all, version 1 two lines per motion.
+        assert!(v2 < v1, "{v2} vs {v1}");
+        assert!(v2 - 5.0 < 0.003, "{v2}");
+        assert!(v1 - 5.0 > 50.0 * 0.003, "{v1}");
+    }
+
+    #[test]
+    fn a_guarded_stop_costs_only_the_ticks_made() {
+        let t = timing(2);
+        let mut c = Clock::assumed(&t);
+        c.motion(&cmd([0, 0, 0, 0, 0, -2000]), &[0, 0, 0, 0, 0, -500], true);
+        c.settle();
+        assert!(c.now() > 0.5 && c.now() < 0.51, "{}", c.now());
+    }
+
+    #[test]
+    fn queries_and_waits_wait_for_the_arm() {
+        let mut c = Clock::assumed(&timing(2));
+        let s = [1000, 0, 0, 0, 0, 0];
+        c.motion(&cmd(s), &s, false);
+        assert!(c.now() < 0.01, "the host goes on while the arm moves");
+        c.range(None);
+        assert!(c.now() > 1.03, "{}", c.now());
+        let before = c.now();
+        c.dwell(2.0);
+        assert_eq!(c.now(), before + 2.0);
+        c.range(Some(100));
+        assert!(c.now() - before - 2.0 > 0.005);
+        c.sense();
+        assert_eq!(c.end(), c.now());
+    }
+}
