@@ -139,6 +139,11 @@ pub trait Machine {
     fn max_steps(&self) -> Option<u64> {
         None
     }
+    /// The serial link's real values (a board's, from its HELLO and the
+    /// port), for the clock ([`timing`]); `None`: the profile's assumption.
+    fn link(&self) -> Option<timing::Link> {
+        None
+    }
 }
 
 /// A step command's steps cut into the fewest parts within `max` a motor,

@@ -1124,6 +1124,15 @@ impl Machine for Serial {
         Some(self.caps.max_steps.max(1) as u64)
     }
 
+    fn link(&self) -> Option<super::timing::Link> {
+        Some(super::timing::Link {
+            baud: self.opts.baud,
+            version: self.version,
+            window: (self.caps.window as usize).clamp(1, WINDOW),
+            step_rate: self.caps.rate,
+        })
+    }
+
     fn held(&mut self) -> Option<String> {
         if !self.caps.held || self.dead.is_some() {
             return None;

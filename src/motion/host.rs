@@ -9,6 +9,7 @@ use super::results::{Echo, LineOutcome, PoseInfo, Ranging, SweepResult};
 use super::sweep::SonarModel;
 use super::{Op, Plan, plan};
 use crate::kinematics::{Arm, Pose, Steps};
+use crate::machine::timing::{Clock, Link};
 use crate::machine::{Cond, Machine, MachineError, Sensors, StepCommand, StepResult};
 use std::collections::VecDeque;
 use std::sync::Arc;
@@ -59,6 +60,9 @@ pub struct Host {
     /// answered, oldest first.
     ahead: VecDeque<Sent>,
     sent_ids: u64,
+    /// The arm's time: how long what has been sent takes on a real arm
+    /// (docs/profile.md, "Timing"), whichever machine runs it.
+    pub clock: Clock,
 }
 
 /// A step command on its way: who sent it, and its steps.
@@ -73,6 +77,9 @@ impl Host {
     pub fn new(arm: Arm, machine: Box<dyn Machine>) -> Host {
         let speed = arm.profile.default_speed;
         let t = arm.profile.sonar.calibrated_at_c;
+        let timing = &arm.profile.timing;
+        let link = machine.link().unwrap_or_else(|| Link::assumed(timing));
+        let clock = Clock::new(link, timing);
         Host {
             arm,
             machine,
@@ -90,6 +97,7 @@ impl Host {
             late: None,
             ahead: VecDeque::new(),
             sent_ids: 0,
+            clock,
         }
     }
 
@@ -110,6 +118,8 @@ impl Host {
     /// failure among them is the error of the statement that sent it
     /// (its mark in [`Host::late`]).
     pub fn settle(&mut self) -> Result<(), MotionError> {
+        // The clock waits as a board's host would, whichever machine runs.
+        self.clock.settle();
         if self.ahead.is_empty() {
             return Ok(());
         }
@@ -197,7 +207,9 @@ impl Host {
                 let fired = if steps == [0; 6] {
                     until.holds(&self.sensors()?)
                 } else {
-                    self.send(steps, Some(&until))?.fired
+                    let fired = self.send(steps, Some(&until))?.fired;
+                    self.clock.settle();
+                    fired
                 };
                 Ok(Done::Grip { fired })
             }
@@ -233,6 +245,7 @@ impl Host {
     /// time estimate can add them (docs/language.md, `wait`).
     fn dwell(&mut self, seconds: f64) -> Result<(), MotionError> {
         self.check_cancel()?;
+        self.clock.dwell(seconds);
         if self.machine.keeps_time() {
             let end = std::time::Instant::now() + std::time::Duration::from_secs_f64(seconds);
             loop {
@@ -301,6 +314,8 @@ impl Host {
         };
         self.counters = Arm::apply(&self.counters, &made);
         self.commands += 1;
+        let fired = matches!(result, Ok(StepResult { fired: true, .. }));
+        self.clock.motion(cmd, &made, fired);
         if matches!(result, Err(MachineError::Io(_))) && self.unknown_since.is_none() {
             self.unknown_since = Some(self.commands);
         }
@@ -402,6 +417,10 @@ impl Host {
             // What the machine discarded after a stop never ran.
             self.ahead.clear();
         }
+        if guard.is_some() {
+            // A guarded line's host waits for its answers.
+            self.clock.settle();
+        }
         if let Some(e) = failed {
             return Err(e);
         }
@@ -432,6 +451,7 @@ impl Host {
     pub fn sensors(&mut self) -> Result<Sensors, MotionError> {
         self.settle()?;
         let s = self.machine.sensors()?;
+        self.clock.sense();
         self.last_sensors = Some(s);
         Ok(s)
     }
@@ -444,7 +464,9 @@ impl Host {
     /// One ranging in the waist's direction.
     fn range(&mut self) -> Result<Ranging, MotionError> {
         self.check_cancel()?;
+        self.clock.settle();
         let echo = self.machine.range()?;
+        self.clock.range(echo);
         let direction = self.pose().waist;
         let sonar = &self.arm.profile.sonar;
         let fwd = self.arm.profile.geometry.sonar_forward_mm;
