@@ -27,6 +27,9 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
+mod progress;
+pub use progress::{Live, Progress};
+
 /// The script a command reads, and the robot profile.
 pub struct Script {
     pub file: PathBuf,
@@ -71,6 +74,10 @@ pub struct RunFlags {
     /// Instruction budget of the run.
     #[arg(long, value_name = "N")]
     pub max_instructions: Option<u64>,
+    /// Take as long as the arm would: pace the simulator by the arm's clock
+    /// (docs/realtime.md); a board is real time already.
+    #[arg(long)]
+    pub realtime: bool,
 }
 
 /// `--timeout SECS`: positive, and short of forever.
@@ -386,11 +393,16 @@ pub fn run(s: &Script, target: &Target, flags: RunFlags) -> Result<(), Error> {
         budgets.max_instructions = n;
     }
     let trace_to_stdout = flags.trace.as_deref() == Some("-");
-    let output: Box<dyn std::io::Write> = if flags.json || trace_to_stdout {
+    let mut output: Box<dyn std::io::Write> = if flags.json || trace_to_stdout {
         Box::new(std::io::stderr())
     } else {
         Box::new(std::io::stdout())
     };
+    let live = live(&src, target, &flags, trace_to_stdout);
+    let bar = live.progress.as_ref().map(Progress::bar);
+    if let Some(bar) = &bar {
+        output = Box::new(progress::Around::new(bar.clone(), output));
+    }
     // The trace goes out as it is made: to standard output, or to a file
     // that replaces FILE (atomically) when the run ends.
     let trace_file = match flags.trace.as_deref() {
@@ -416,8 +428,14 @@ pub fn run(s: &Script, target: &Target, flags: RunFlags) -> Result<(), Error> {
         trace: flags.html.is_some(),
         max_rows: Some(plot::replay::MAX_FRAMES),
         csv,
+        watch: (live.pace.is_some() || live.progress.is_some())
+            .then(|| Box::new(live) as Box<dyn crate::motion::host::Watch>),
     };
     let result = runtime::run_on_at(&program, opened.machine, opts, opened.start);
+    // Gone before anything else is said on standard error.
+    if let Some(bar) = bar {
+        bar.finish_and_clear();
+    }
     if let Some(f) = trace_file {
         let f = Rc::try_unwrap(f).map_err(|_| io("the trace file is still in use"))?;
         f.into_inner().commit().map_err(|e| {
@@ -450,6 +468,23 @@ pub fn run(s: &Script, target: &Target, flags: RunFlags) -> Result<(), Error> {
     match result.error {
         None => Ok(()),
         Some(e) => Err(in_script(e, &src)),
+    }
+}
+
+/// What watches `arm run` as it goes: with `--realtime` on the simulator
+/// the pacing; on a terminal's standard error, for a run that takes time (a
+/// board, or `--realtime`), the progress line, unless `--json` or a trace
+/// on the same terminal asks for a quiet one.
+fn live(src: &Source, target: &Target, flags: &RunFlags, trace_to_stdout: bool) -> Live {
+    use std::io::IsTerminal as _;
+    let board = matches!(target, Target::Board(_));
+    let slow = flags.realtime || board;
+    let quiet = flags.json || (trace_to_stdout && std::io::stdout().is_terminal());
+    Live {
+        pace: (flags.realtime && !board).then(|| crate::motion::live::Pace::new(0.0)),
+        // The lead wires `arm check --time`'s estimate in as the total.
+        progress: (slow && !quiet && std::io::stderr().is_terminal())
+            .then(|| Progress::new(src, None)),
     }
 }
 
@@ -488,8 +523,14 @@ pub fn plot(
     }
 }
 
-/// `arm repl`: the session's exit code.
-pub fn repl(target: &Target, profile: Option<&Path>, echo: bool) -> Result<i32, Error> {
+/// `arm repl`: the session's exit code. `realtime` paces the simulator by
+/// the arm's clock (a board is real time already).
+pub fn repl(
+    target: &Target,
+    profile: Option<&Path>,
+    echo: bool,
+    realtime: bool,
+) -> Result<i32, Error> {
     let arm = Arm::new(load_profile(profile)?);
     let cancel = Arc::new(AtomicBool::new(false));
     let opened = open(target, &arm, &cancel)?;
@@ -504,6 +545,7 @@ pub fn repl(target: &Target, profile: Option<&Path>, echo: bool) -> Result<i32, 
         cancel,
         running: Arc::new(AtomicBool::new(false)),
         world: opened.world,
+        realtime: realtime && matches!(target, Target::Sim(_)),
     };
     Ok(repl::run(setup, echo))
 }

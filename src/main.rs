@@ -229,6 +229,10 @@ enum Cmd {
         /// With piped input, show each line after the prompt, as a terminal would.
         #[arg(long)]
         echo: bool,
+        /// Take as long as the arm would: pace the simulator by the arm's
+        /// clock (docs/realtime.md); a board is real time already.
+        #[arg(long)]
+        realtime: bool,
     },
     /// Serve the Language Server Protocol on standard input and output (for editors).
     Lsp {
@@ -330,7 +334,8 @@ fn main() -> ExitCode {
             target,
             profile,
             echo,
-        } => match cli::repl(&target.target(), profile.as_deref(), echo) {
+            realtime,
+        } => match cli::repl(&target.target(), profile.as_deref(), echo, realtime) {
             Ok(code) => return ExitCode::from(code.clamp(0, 255) as u8),
             Err(e) => Err(e),
         },

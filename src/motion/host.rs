@@ -63,6 +63,15 @@ pub struct Host {
     /// The arm's time: how long what has been sent takes on a real arm
     /// (docs/profile.md, "Timing"), whichever machine runs it.
     pub clock: Clock,
+    /// Told of each point the clock reaches (`--realtime`, the progress
+    /// line); `None`, the usual case, costs one branch.
+    pub watch: Option<Box<dyn Watch>>,
+}
+
+/// Who watches a run as it happens: told after each step command's result,
+/// sensor read, ranging and `wait`, when `host.clock` has moved on.
+pub trait Watch {
+    fn at(&mut self, host: &Host);
 }
 
 /// A step command on its way: who sent it, and its steps.
@@ -98,6 +107,7 @@ impl Host {
             ahead: VecDeque::new(),
             sent_ids: 0,
             clock,
+            watch: None,
         }
     }
 
@@ -170,6 +180,14 @@ impl Host {
             return Err(MotionError::Cancelled);
         }
         Ok(())
+    }
+
+    /// Tell the watcher, if any, where the clock stands.
+    fn watched(&mut self) {
+        if let Some(mut w) = self.watch.take() {
+            w.at(self);
+            self.watch = Some(w);
+        }
     }
 
     /// Plan an operation from where the arm stands and carry it out.
@@ -263,6 +281,7 @@ impl Host {
             kind: EventKind::Dwell { seconds },
         };
         self.trace.event(&event);
+        self.watched();
         Ok(())
     }
 
@@ -336,6 +355,7 @@ impl Host {
             };
             self.trace.event(&event);
         }
+        self.watched();
     }
 
     /// Send a point-to-point command, unless it is empty.
@@ -452,6 +472,7 @@ impl Host {
         self.settle()?;
         let s = self.machine.sensors()?;
         self.clock.sense();
+        self.watched();
         self.last_sensors = Some(s);
         Ok(s)
     }
@@ -467,6 +488,7 @@ impl Host {
         self.clock.settle();
         let echo = self.machine.range()?;
         self.clock.range(echo);
+        self.watched();
         let direction = self.pose().waist;
         let sonar = &self.arm.profile.sonar;
         let fwd = self.arm.profile.geometry.sonar_forward_mm;

@@ -4,10 +4,12 @@
 //! the check and the run can never disagree about a limit, a reach or a
 //! straight line. [`host::Host`] sends the planned commands to a machine and
 //! records them; [`results`] are the typed outcomes; [`sweep`] analyses a
-//! sweep's profile; [`errors`] maps a motion failure to an error code.
+//! sweep's profile; [`errors`] maps a motion failure to an error code;
+//! [`live`] keeps a simulated run in step with the arm's clock.
 
 pub mod errors;
 pub mod host;
+pub mod live;
 pub mod record;
 pub mod results;
 pub mod sweep;

@@ -171,6 +171,8 @@ pub struct Setup {
     pub running: Arc<AtomicBool>,
     /// What `:plot` and `:html` draw: the simulator's world (empty for a board).
     pub world: World,
+    /// Pace each input by the arm's clock (`--realtime`; the simulator only).
+    pub realtime: bool,
 }
 
 /// The host state a statement can change besides variables.
@@ -256,6 +258,10 @@ impl Session {
         let mut host = Host::new(s.arm.clone(), s.machine);
         host.counters = s.start;
         host.cancel = s.cancel.clone();
+        if s.realtime {
+            let pace = crate::motion::live::Pace::new(host.clock.end());
+            host.watch = Some(Box::new(pace));
+        }
         let trace = Rc::new(RefCell::new(Recorded::default()));
         let offset = Rc::new(Cell::new(0));
         host.trace = Box::new(SessionTrace {
@@ -1076,6 +1082,7 @@ mod tests {
             cancel: Arc::new(AtomicBool::new(false)),
             running: Arc::new(AtomicBool::new(false)),
             world: World::default(),
+            realtime: false,
         });
         (s, buf)
     }

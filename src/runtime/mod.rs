@@ -8,7 +8,7 @@ use crate::diag::Error;
 use crate::kinematics::{Arm, Pose, Steps};
 use crate::machine::Machine;
 use crate::machine::sim::{Environment, Sim};
-use crate::motion::host::Host;
+use crate::motion::host::{Host, Watch};
 pub use crate::motion::record::CsvTrace;
 use crate::motion::record::{Frames, SensorEvent, TraceRow, TraceSink};
 use crate::motion::results::SweepResult;
@@ -37,6 +37,8 @@ pub struct RunOptions {
     pub max_rows: Option<usize>,
     /// Write the trace rows here as CSV, as they are made (`--trace FILE`).
     pub csv: Option<CsvTrace>,
+    /// Watches the run as it happens (`--realtime`, the progress line).
+    pub watch: Option<Box<dyn Watch>>,
 }
 
 impl Default for RunOptions {
@@ -50,6 +52,7 @@ impl Default for RunOptions {
             trace: true,
             max_rows: None,
             csv: None,
+            watch: None,
         }
     }
 }
@@ -208,6 +211,7 @@ pub fn run_on_at(
     let mut host = Host::new(arm, machine);
     host.counters = start;
     host.cancel = opts.cancel.clone();
+    host.watch = opts.watch;
     let frames = Rc::new(RefCell::new(Frames::new(
         opts.max_rows.unwrap_or(usize::MAX),
     )));
