@@ -23,6 +23,7 @@ mod output;
 mod paper;
 mod plot;
 mod properties;
+mod realtime;
 mod repl;
 mod rhai;
 mod search;

@@ -190,6 +190,15 @@ impl Host {
         }
     }
 
+    /// A cancel that came while the watcher paced a motion or a wait stops
+    /// the run there, even at its last statement.
+    fn paced_cancel(&self) -> Result<(), MotionError> {
+        if self.watch.is_some() {
+            return self.check_cancel();
+        }
+        Ok(())
+    }
+
     /// Plan an operation from where the arm stands and carry it out.
     pub fn execute(&mut self, op: &Op) -> Result<Done, MotionError> {
         let planned = plan(&self.arm, &self.planned(), op)?;
@@ -282,7 +291,7 @@ impl Host {
         };
         self.trace.event(&event);
         self.watched();
-        Ok(())
+        self.paced_cancel()
     }
 
     /// Send one step command; the counters follow what the machine made.
@@ -300,6 +309,7 @@ impl Host {
             let result = self.machine.step(&cmd);
             self.account_at(&cmd, &result, self.line);
             let r = result?;
+            self.paced_cancel()?;
             made = Arm::apply(&made, &r.made);
             if r.fired {
                 return Ok(StepResult { made, fired: true });
@@ -444,6 +454,7 @@ impl Host {
         if let Some(e) = failed {
             return Err(e);
         }
+        self.paced_cancel()?;
         if queued > 0 {
             // Sent ahead: the pose is where they end.
             return Ok(Done::Line(LineOutcome {
