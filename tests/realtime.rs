@@ -223,3 +223,21 @@ mod pty {
         assert!(!all.contains("slow.arm:2"), "{all:?}");
     }
 }
+
+/// Measurement for the report (`cargo test realtime_grasp -- --ignored --nocapture`).
+#[test]
+#[ignore]
+fn realtime_grasp_measured() {
+    let file = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/search_and_grasp.arm");
+    let text = std::fs::read_to_string(file).unwrap();
+    let want = modelled(&text);
+    let start = Instant::now();
+    let out = Command::new(ARM)
+        .args(["run", file, "--realtime"])
+        .output()
+        .unwrap();
+    let took = start.elapsed().as_secs_f64();
+    assert_eq!(out.status.code(), Some(0));
+    println!("grasp: modelled {want:.3} s, --realtime wall {took:.3} s");
+    assert!(took >= want);
+}
