@@ -143,12 +143,12 @@ pub struct Live {
 
 impl Watch for Live {
     fn at(&mut self, host: &Host) {
+        // The statement while its motion runs; the pose once reached.
+        if let Some(p) = self.progress.as_mut() {
+            p.statement(host);
+        }
         if let Some(pace) = &mut self.pace {
             let progress = &mut self.progress;
-            // The statement while its motion runs; the pose once reached.
-            if let Some(p) = progress.as_mut() {
-                p.statement(host);
-            }
             pace.until(host.clock.end(), &host.cancel, &mut || {
                 if let Some(p) = progress.as_mut() {
                     p.show_when_due(Instant::now());

@@ -68,8 +68,9 @@ pub struct Host {
     pub watch: Option<Box<dyn Watch>>,
 }
 
-/// Who watches a run as it happens: told after each step command's result,
-/// sensor read, ranging and `wait`, when `host.clock` has moved on.
+/// Who watches a run as it happens: told as each motion statement begins
+/// and after each step command's result, sensor read, ranging and `wait`,
+/// when `host.clock` has moved on.
 pub trait Watch {
     fn at(&mut self, host: &Host);
 }
@@ -201,6 +202,8 @@ impl Host {
 
     /// Plan an operation from where the arm stands and carry it out.
     pub fn execute(&mut self, op: &Op) -> Result<Done, MotionError> {
+        // A statement begins (the progress line shows it).
+        self.watched();
         let planned = plan(&self.arm, &self.planned(), op)?;
         // Unguarded motions go ahead on a machine with a queue; everything
         // else waits for the arm to stand still (settings need not).
