@@ -228,4 +228,18 @@ mod tests {
         assert!(shorten(&long).ends_with('…'));
         assert_eq!(clock_text(3725.4), "01:02:05");
     }
+
+    #[test]
+    fn prints_go_out_a_whole_line_at_a_time() {
+        use std::io::Write as _;
+        let seen = crate::runtime::Captured::default();
+        let mut w = Around::new(ProgressBar::hidden(), Box::new(seen.clone()));
+        write!(w, "half").unwrap();
+        assert_eq!(seen.text(), "", "a piece of a line waits");
+        writeln!(w, "way").unwrap();
+        assert_eq!(seen.text(), "halfway\n");
+        write!(w, "no newline").unwrap();
+        w.flush().unwrap();
+        assert_eq!(seen.text(), "halfway\nno newline");
+    }
 }
