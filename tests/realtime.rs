@@ -224,7 +224,9 @@ mod pty {
     }
 }
 
-/// Measurement for the report (`cargo test realtime_grasp -- --ignored --nocapture`).
+/// Not a check of speed: the figure docs/realtime.md gives, the grasp's
+/// modelled time beside its paced wall time (ten seconds of sleeping).
+/// `cargo test --test suite realtime_grasp -- --ignored --nocapture`
 #[test]
 #[ignore]
 fn realtime_grasp_measured() {
