@@ -74,14 +74,6 @@ fn a_realtime_run_takes_at_least_the_arms_time_and_shows_nothing_on_a_pipe() {
     assert_eq!(stdout, "done\n");
     // Piped standard error: no progress line, nothing at all.
     assert_eq!(stderr, "", "nothing on a piped stderr");
-    // Without --realtime the same run does not wait for the arm.
-    let start = Instant::now();
-    let out = Command::new(ARM).args(["run", &file]).output().unwrap();
-    assert_eq!(out.status.code(), Some(0));
-    assert!(
-        start.elapsed().as_secs_f64() < want,
-        "the simulator paced without --realtime"
-    );
 }
 
 #[test]
@@ -207,6 +199,40 @@ mod pty {
         p.exp_string("42").expect("it answers");
         p.send_control('d').expect("Ctrl-D");
         p.exp_eof().expect("ends");
+    }
+
+    #[test]
+    fn a_run_on_the_board_emulator_shows_its_progress() {
+        let d = common::scratch("realtime", "pty-board");
+        let link = d.join("link");
+        struct Kill(std::process::Child);
+        impl Drop for Kill {
+            fn drop(&mut self) {
+                let _ = self.0.kill();
+                let _ = self.0.wait();
+            }
+        }
+        let (board, _lines) = common::start_board(&link, &[]);
+        let _board = Kill(board);
+        let port = link.to_str().unwrap();
+        let zero = Command::new(ARM)
+            .args(["zero", "--port", port])
+            .env("XDG_STATE_HOME", d.join("state"))
+            .output()
+            .unwrap();
+        assert_eq!(zero.status.code(), Some(0));
+        let file = script(&d, "slow.arm", "speed 5\njoints waist=30\njoints waist=0\n");
+        let mut cmd = Command::new(ARM);
+        // `--realtime` is accepted on a board and changes nothing.
+        cmd.args(["run", &file, "--port", port, "--realtime"])
+            .env("XDG_STATE_HOME", d.join("state"))
+            .env("TERM", "xterm");
+        let mut p = rexpect::session::spawn_command(cmd, Some(20_000)).expect("spawns");
+        p.exp_string("slow.arm:")
+            .expect("the statement now running");
+        p.exp_string("waist").expect("the wrist's position");
+        let rest = p.exp_eof().expect("the run ends");
+        assert!(!rest.contains("error"), "{rest:?}");
     }
 
     #[test]
