@@ -63,6 +63,16 @@ pub struct Host {
     /// The arm's time: how long what has been sent takes on a real arm
     /// (docs/profile.md, "Timing"), whichever machine runs it.
     pub clock: Clock,
+    /// Told of each point the clock reaches (`--realtime`, the progress
+    /// line); `None`, the usual case, costs one branch.
+    pub watch: Option<Box<dyn Watch>>,
+}
+
+/// Who watches a run as it happens: told as each motion statement begins
+/// and after each step command's result, sensor read, ranging and `wait`,
+/// when `host.clock` has moved on.
+pub trait Watch {
+    fn at(&mut self, host: &Host);
 }
 
 /// A step command on its way: who sent it, and its steps.
@@ -98,6 +108,7 @@ impl Host {
             ahead: VecDeque::new(),
             sent_ids: 0,
             clock,
+            watch: None,
         }
     }
 
@@ -172,8 +183,27 @@ impl Host {
         Ok(())
     }
 
+    /// Tell the watcher, if any, where the clock stands.
+    fn watched(&mut self) {
+        if let Some(mut w) = self.watch.take() {
+            w.at(self);
+            self.watch = Some(w);
+        }
+    }
+
+    /// A cancel that came while the watcher paced a motion or a wait stops
+    /// the run there, even at its last statement.
+    fn paced_cancel(&self) -> Result<(), MotionError> {
+        if self.watch.is_some() {
+            return self.check_cancel();
+        }
+        Ok(())
+    }
+
     /// Plan an operation from where the arm stands and carry it out.
     pub fn execute(&mut self, op: &Op) -> Result<Done, MotionError> {
+        // A statement begins (the progress line shows it).
+        self.watched();
         let planned = plan(&self.arm, &self.planned(), op)?;
         // Unguarded motions go ahead on a machine with a queue; everything
         // else waits for the arm to stand still (settings need not).
@@ -263,7 +293,8 @@ impl Host {
             kind: EventKind::Dwell { seconds },
         };
         self.trace.event(&event);
-        Ok(())
+        self.watched();
+        self.paced_cancel()
     }
 
     /// Send one step command; the counters follow what the machine made.
@@ -281,6 +312,7 @@ impl Host {
             let result = self.machine.step(&cmd);
             self.account_at(&cmd, &result, self.line);
             let r = result?;
+            self.paced_cancel()?;
             made = Arm::apply(&made, &r.made);
             if r.fired {
                 return Ok(StepResult { made, fired: true });
@@ -336,6 +368,7 @@ impl Host {
             };
             self.trace.event(&event);
         }
+        self.watched();
     }
 
     /// Send a point-to-point command, unless it is empty.
@@ -424,6 +457,7 @@ impl Host {
         if let Some(e) = failed {
             return Err(e);
         }
+        self.paced_cancel()?;
         if queued > 0 {
             // Sent ahead: the pose is where they end.
             return Ok(Done::Line(LineOutcome {
@@ -452,6 +486,7 @@ impl Host {
         self.settle()?;
         let s = self.machine.sensors()?;
         self.clock.sense();
+        self.watched();
         self.last_sensors = Some(s);
         Ok(s)
     }
@@ -467,6 +502,7 @@ impl Host {
         self.clock.settle();
         let echo = self.machine.range()?;
         self.clock.range(echo);
+        self.watched();
         let direction = self.pose().waist;
         let sonar = &self.arm.profile.sonar;
         let fwd = self.arm.profile.geometry.sonar_forward_mm;
