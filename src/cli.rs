@@ -71,6 +71,13 @@ pub struct RunFlags {
     /// Instruction budget of the run.
     #[arg(long, value_name = "N")]
     pub max_instructions: Option<u64>,
+    /// Stop before this line's statement and take commands on standard
+    /// input (repeatable; docs/debugging.md).
+    #[arg(long = "break", value_name = "LINE", value_parser = parse_line)]
+    pub breaks: Vec<usize>,
+    /// Stop before every statement, as --break on each (docs/debugging.md).
+    #[arg(long)]
+    pub step: bool,
 }
 
 /// `--timeout SECS`: positive, and short of forever.
@@ -80,6 +87,15 @@ pub fn parse_timeout(s: &str) -> Result<Duration, String> {
         return Err(format!("{s}: expected a positive number of seconds"));
     }
     Duration::try_from_secs_f64(t).map_err(|_| format!("{s}: too long a timeout"))
+}
+
+/// `--break LINE`: a line number, from 1 (whether the script has it is
+/// known once it is read).
+pub fn parse_line(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(n) if n > 0 => Ok(n),
+        _ => Err(format!("{s}: expected a line number (1 is the first line)")),
+    }
 }
 
 /// A usage error: exit 64.
@@ -374,6 +390,9 @@ pub fn run(s: &Script, target: &Target, flags: RunFlags) -> Result<(), Error> {
     let sets = runtime::set_values(&flags.sets);
     let program =
         runtime::check_run(&src, &profile, first, &sets).map_err(|e| in_script(e, &src))?;
+    // A breakpoint that cannot be is a usage error before anything moves.
+    let (breaks, notes) = crate::debug::breakpoints(&program, &src.name, &flags.breaks)?;
+    eprint!("{notes}");
     let opened = open(target, &arm, &cancel)?;
     let program = match target {
         // From where the journal says the arm stands.
@@ -417,7 +436,17 @@ pub fn run(s: &Script, target: &Target, flags: RunFlags) -> Result<(), Error> {
         max_rows: Some(plot::replay::MAX_FRAMES),
         csv,
     };
-    let result = runtime::run_on_at(&program, opened.machine, opts, opened.start);
+    let debugger = (flags.step || !breaks.is_empty()).then(|| {
+        Box::new(crate::debug::Debugger::new(
+            &program,
+            &src.name,
+            &breaks,
+            flags.step,
+            Box::new(std::io::stderr()),
+            crate::debug::stdin_commands(),
+        )) as Box<dyn crate::vm::Stops>
+    });
+    let result = runtime::run_debugged(&program, opened.machine, opts, opened.start, debugger);
     if let Some(f) = trace_file {
         let f = Rc::try_unwrap(f).map_err(|_| io("the trace file is still in use"))?;
         f.into_inner().commit().map_err(|e| {

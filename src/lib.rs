@@ -8,6 +8,7 @@
 
 pub mod cli;
 pub mod compile;
+pub mod debug;
 pub mod diag;
 pub mod explain;
 pub mod fmt;

@@ -9,6 +9,7 @@ mod browser;
 mod check_vs_run;
 mod cli;
 mod common;
+mod debug;
 mod docs;
 mod explain;
 mod fmt;

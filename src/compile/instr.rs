@@ -630,6 +630,11 @@ pub struct Program {
     pub lines: LineIndex,
     /// What the check could not follow.
     pub coverage: Coverage,
+    /// Where each statement starts, by instruction: its first instruction
+    /// and its span (`def`s and statements without code of their own left
+    /// out). The debugger stops there (src/debug.rs); the VM's loop never
+    /// reads it.
+    pub statements: Vec<(usize, Span)>,
 }
 
 impl Program {

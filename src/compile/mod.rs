@@ -288,6 +288,8 @@ struct Compiler<'a> {
     in_proc: Option<Slot>,
     /// How deep in blocks the statement being compiled is (1: top level).
     nesting: usize,
+    /// Each statement's first instruction and span (`Program::statements`).
+    statements: Vec<(usize, Span)>,
 }
 
 /// The jumps of one loop's `break`s and `continue`s, patched at its end.
@@ -319,6 +321,7 @@ impl<'a> Compiler<'a> {
             proc_names: HashMap::new(),
             in_proc: None,
             nesting: 0,
+            statements: vec![],
         }
     }
 
@@ -348,6 +351,9 @@ impl<'a> Compiler<'a> {
     fn finish(mut self) -> Program {
         let end = Span::new(self.src.text.len(), self.src.text.len());
         self.emit(Instr::Halt, end);
+        // An outer statement starts before the first one of its block.
+        self.statements.sort_by_key(|(pc, _)| *pc);
+        self.statements.dedup_by_key(|(pc, _)| *pc);
         Program {
             code: self.code,
             spans: self.spans,
@@ -358,6 +364,7 @@ impl<'a> Compiler<'a> {
             source: self.src.text.clone(),
             lines: crate::source::LineIndex::new(&self.src.text),
             coverage: Coverage::default(),
+            statements: self.statements,
         }
     }
 
@@ -518,7 +525,22 @@ impl<'a> Compiler<'a> {
         }
     }
 
+    /// A statement, its start noted where it has code of its own (a `def`
+    /// runs only when called: its body's statements are noted instead).
     fn stmt(&mut self, s: &Stmt) -> Result<(), Error> {
+        let at = self.here();
+        let mark = self.statements.len();
+        if !matches!(s.kind, StmtKind::Def(..)) {
+            self.statements.push((at, s.span));
+        }
+        let r = self.stmt_code(s);
+        if self.here() == at {
+            self.statements.truncate(mark);
+        }
+        r
+    }
+
+    fn stmt_code(&mut self, s: &Stmt) -> Result<(), Error> {
         self.check_size(s.span)?;
         match &s.kind {
             StmtKind::Let(name, e) => {

@@ -204,6 +204,18 @@ pub fn run_on_at(
     opts: RunOptions,
     start: Steps,
 ) -> RunResult {
+    run_debugged(program, machine, opts, start, None)
+}
+
+/// As [`run_on_at`], with a debugger attached when `stops` is given
+/// (`arm run --break`, docs/debugging.md).
+pub fn run_debugged<'p>(
+    program: &'p Program,
+    machine: Box<dyn Machine>,
+    opts: RunOptions,
+    start: Steps,
+    stops: Option<Box<dyn crate::vm::Stops + 'p>>,
+) -> RunResult {
     let arm = Arm::new(opts.profile.clone());
     let mut host = Host::new(arm, machine);
     host.counters = start;
@@ -229,7 +241,7 @@ pub fn run_on_at(
             return RunResult::before_start(start, exec.host.borrow().pose(), e);
         }
     }
-    let ran = crate::script::run_program(program, &exec, &opts.sets, None);
+    let ran = crate::script::run_program_with(program, &exec, &opts.sets, None, stops);
     let (pose, held, made) = {
         let mut h = exec.host.borrow_mut();
         // Dropping the sink flushes the CSV.

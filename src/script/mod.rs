@@ -14,7 +14,7 @@ use crate::compile::rhai::{locate, sandbox};
 use crate::compile::instr::Program;
 use crate::diag::{Code, Error, Phase};
 use crate::value::Value;
-use crate::vm::{Exec, ScriptHost, Vm, VmState};
+use crate::vm::{Exec, ScriptHost, Stops, Vm, VmState};
 use convert::{from_dynamic, to_dynamic};
 use errors::Entry;
 use rhai::{Dynamic, Scope};
@@ -54,8 +54,23 @@ pub fn run_program(
     vars: &[(String, Value)],
     trace_line: Option<usize>,
 ) -> Ran {
+    run_program_with(program, exec, vars, trace_line, None)
+}
+
+/// As [`run_program`], with a debugger attached (`arm run --break`, the
+/// REPL's `:step`) when `stops` is given.
+pub fn run_program_with<'p>(
+    program: &'p Program,
+    exec: &Exec,
+    vars: &[(String, Value)],
+    trace_line: Option<usize>,
+    stops: Option<Box<dyn Stops + 'p>>,
+) -> Ran {
     let mut vm = Vm::new(program, exec.clone());
     vm.trace_line = trace_line;
+    if let Some(s) = stops {
+        vm.set_stops(s);
+    }
     for (k, v) in vars {
         vm.set_var(k, v.clone());
     }

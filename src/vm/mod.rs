@@ -80,6 +80,31 @@ pub trait ScriptHost {
     ) -> Result<Value, Error>;
 }
 
+/// A debugger (implemented in `debug`): while one is attached the VM asks
+/// it before each statement whether to stop there. A run without one runs
+/// a copy of the loop that never asks.
+pub trait Stops {
+    /// Before the statement that starts at `pc` (one of
+    /// `Program::statements`), with `depth` procedure calls under way.
+    fn wants(&mut self, pc: usize, depth: usize) -> bool;
+    /// Stopped there, the arm standing still: take commands until the run
+    /// goes on (`Ok`) or is to end with this error (`quit`).
+    fn stopped(&mut self, at: &Stop<'_>) -> Result<(), Error>;
+}
+
+/// Where a run stands when it stops for the debugger.
+pub struct Stop<'a> {
+    pub pc: usize,
+    pub program: &'a Program,
+    /// Every variable's value (a procedure's locals are those of the call
+    /// under way).
+    pub slots: &'a [Value],
+    pub exec: &'a Exec,
+    /// The procedure calls under way, outermost first: the procedure and
+    /// the instruction that called it.
+    pub calls: Vec<(u16, usize)>,
+}
+
 /// What a script host may touch while Rhai runs.
 pub struct VmState<'a> {
     pub program: &'a Program,
@@ -134,6 +159,8 @@ pub struct Vm<'p> {
     /// The source line the trace shows for this VM's motion, when it is not
     /// the program's own (statements issued from Rhai show the `.arm` line).
     pub trace_line: Option<usize>,
+    /// The debugger, if attached, and which instructions start a statement.
+    debug: Option<(Box<dyn Stops + 'p>, Vec<bool>)>,
 }
 
 impl<'p> Vm<'p> {
@@ -149,7 +176,25 @@ impl<'p> Vm<'p> {
             script: None,
             frames: vec![],
             trace_line: None,
+            debug: None,
         }
+    }
+
+    /// Attach a debugger: the run asks it before every statement.
+    pub fn set_stops(&mut self, s: Box<dyn Stops + 'p>) {
+        let mut starts = vec![false; self.program.code.len()];
+        for (pc, _) in &self.program.statements {
+            if let Some(b) = starts.get_mut(*pc) {
+                *b = true;
+            }
+        }
+        self.debug = Some((s, starts));
+    }
+
+    /// Run an expression's program (the debugger's `print`) where the run
+    /// stands: no settling, no stop of the machine on an error.
+    pub fn eval(&mut self) -> Result<(), Error> {
+        self.run_from::<false>(0)
     }
 
     pub fn set_script_host(&mut self, s: Box<dyn ScriptHost>) {
@@ -219,7 +264,12 @@ impl<'p> Vm<'p> {
         self.exec.host.borrow_mut().late = None;
         // The run ends when the arm stands still: the motions sent ahead
         // have ended (an error among them is an earlier statement's).
-        let r = self.run_from(0);
+        // The loop is compiled twice: only the debugger's copy asks it.
+        let r = if self.debug.is_some() {
+            self.run_from::<true>(0)
+        } else {
+            self.run_from::<false>(0)
+        };
         let r = match (r, self.settle()) {
             (_, Err(e)) | (Err(e), Ok(())) => Err(e),
             (Ok(()), Ok(())) => Ok(()),
@@ -329,12 +379,15 @@ impl<'p> Vm<'p> {
         }
     }
 
-    fn run_from(&mut self, mut pc: usize) -> Result<(), Error> {
+    fn run_from<const DEBUG: bool>(&mut self, mut pc: usize) -> Result<(), Error> {
         let code = &self.program.code;
         loop {
             let Some(instr) = code.get(pc) else {
                 return Ok(());
             };
+            if DEBUG {
+                self.debug_stop(pc)?;
+            }
             let executed = self.exec.executed.get() + 1;
             self.exec.executed.set(executed);
             if executed & 1023 == 0 {
@@ -573,6 +626,38 @@ impl<'p> Vm<'p> {
             }
             pc = next;
         }
+    }
+
+    /// Before instruction `pc` with a debugger attached: stop there if it
+    /// starts a statement the debugger wants, once the arm stands still.
+    fn debug_stop(&mut self, pc: usize) -> Result<(), Error> {
+        let depth = self.frames.len();
+        let Some((hook, starts)) = &mut self.debug else {
+            return Ok(());
+        };
+        if !starts.get(pc).copied().unwrap_or(false) || !hook.wants(pc, depth) {
+            return Ok(());
+        }
+        // The pose shown must be true: the motions sent ahead end first.
+        self.settle()?;
+        let _ = self.exec.out.borrow_mut().flush();
+        let Some((mut hook, starts)) = self.debug.take() else {
+            return Ok(());
+        };
+        let at = Stop {
+            pc,
+            program: self.program,
+            slots: &self.slots,
+            exec: &self.exec,
+            calls: self
+                .frames
+                .iter()
+                .map(|f| (f.proc, f.ret.saturating_sub(1)))
+                .collect(),
+        };
+        let r = hook.stopped(&at);
+        self.debug = Some((hook, starts));
+        r
     }
 
     fn with_script<T>(

@@ -1,0 +1,156 @@
+//! The debugger (`arm run --break`, `--step`; docs/debugging.md) as a user
+//! drives it: golden transcripts of `tests/data/debug/NAME.arm` run with
+//! the arguments of its `# args:` line and `NAME.cmds` piped in as the
+//! commands. Each snapshot holds the exit code, standard output (the
+//! script's `print`s) and standard error (the debugger and the errors).
+//! One transcript runs again on the board emulator and must stop, print and
+//! quit the same way; bad `--break` lines are usage errors.
+
+use std::io::Write;
+use std::path::Path;
+use std::process::{Command, Stdio};
+
+use crate::common;
+
+const ARM: &str = env!("CARGO_BIN_EXE_arm");
+const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/debug");
+
+/// The `# args:` line of a script.
+fn args_of(script: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(script).expect("readable");
+    let line = text
+        .lines()
+        .find_map(|l| l.strip_prefix("# args:"))
+        .unwrap_or_else(|| panic!("{}: no `# args:` line", script.display()));
+    line.split_whitespace().map(String::from).collect()
+}
+
+/// `arm ARGS` in `dir` with `input` piped in: exit code, stdout, stderr.
+fn arm(dir: &Path, args: &[String], input: &str, env: &[(&str, &Path)]) -> (i32, String, String) {
+    let mut cmd = Command::new(ARM);
+    cmd.args(args)
+        .current_dir(dir)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    let mut child = cmd.spawn().expect("arm runs");
+    let mut stdin = child.stdin.take().expect("piped");
+    // A run refused at once reads none of them.
+    let _ = stdin.write_all(input.as_bytes());
+    drop(stdin);
+    let o = child.wait_with_output().expect("arm ends");
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+/// Run a transcript: `arm run NAME.arm ARGS… EXTRA…` with NAME.cmds piped in.
+fn transcript(script: &Path, extra: &[String], env: &[(&str, &Path)]) -> (i32, String, String) {
+    let name = script.file_name().unwrap().to_str().unwrap().to_string();
+    let cmds = std::fs::read_to_string(script.with_extension("cmds")).expect("NAME.cmds");
+    let mut args = vec!["run".to_string(), name];
+    args.extend(args_of(script));
+    args.extend(extra.iter().cloned());
+    arm(Path::new(DATA), &args, &cmds, env)
+}
+
+fn shown(code: i32, out: &str, err: &str) -> String {
+    format!("exit {code}\n--- stdout\n{out}--- stderr\n{err}")
+}
+
+#[test]
+fn transcripts() {
+    insta::glob!("data/debug/*.arm", |path| {
+        let (code, out, err) = transcript(path, &[], &[]);
+        insta::assert_snapshot!(shown(code, &out, &err));
+    });
+}
+
+#[test]
+fn every_transcript_has_its_commands() {
+    let mut n = 0;
+    for e in std::fs::read_dir(DATA).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "arm") {
+            assert!(
+                p.with_extension("cmds").exists(),
+                "{}: no .cmds",
+                p.display()
+            );
+            args_of(&p);
+            n += 1;
+        }
+    }
+    assert!(n >= 6, "found {n} transcripts");
+}
+
+/// The same transcript on the board emulator (protocol 2, which sends
+/// motions ahead): the same stops, values and quit; the board's own
+/// counters are where the host says the arm stopped.
+#[test]
+fn a_transcript_on_the_board_emulator() {
+    let d = common::scratch("debug", "board");
+    let link = d.join("link");
+    let (mut board, lines) = common::start_board(&link, &["--time-scale", "0"]);
+    let port = link.to_str().unwrap().to_string();
+    let state = d.join("state");
+    let env = [("XDG_STATE_HOME", state.as_path())];
+    let zero = arm(
+        &d,
+        &["zero".into(), "--port".into(), port.clone()],
+        "",
+        &env,
+    );
+    assert_eq!(zero.0, 0, "{zero:?}");
+    let script = Path::new(DATA).join("quit.arm");
+    let sim = transcript(&script, &[], &[]);
+    let on_board = transcript(&script, &["--port".into(), port.clone()], &env);
+    assert_eq!(on_board.0, 70, "{}", on_board.2);
+    assert_eq!(sim.1, on_board.1, "the script's output");
+    // The error's note says what the arm last sensed: on a board it was read.
+    let until_note = |s: &str| s.split("  note:").next().unwrap_or("").to_string();
+    assert_eq!(until_note(&sim.2), until_note(&on_board.2));
+    assert!(
+        on_board.2.contains("stopped at quit.arm:7 (breakpoint)"),
+        "{}",
+        on_board.2
+    );
+    // Where the host believes the arm stands (the journal) is where it is.
+    let (code, believed, err) = arm(&d, &["where".into(), "--port".into(), port], "", &env);
+    assert_eq!(code, 0, "{err}");
+    // SAFETY: signalling the child this test started.
+    unsafe {
+        libc::kill(board.id() as i32, libc::SIGINT);
+    }
+    let _ = board.wait();
+    let summary: Vec<String> = (0..10)
+        .map_while(|_| lines.recv_timeout(std::time::Duration::from_secs(2)).ok())
+        .collect();
+    let real = summary
+        .iter()
+        .find(|l| l.starts_with("counters "))
+        .expect("the board printed its counters");
+    assert_eq!(believed.lines().next(), Some(real.as_str()), "{summary:?}");
+}
+
+#[test]
+fn a_bad_break_is_a_usage_error_before_anything_moves() {
+    let d = common::scratch("debug", "usage");
+    std::fs::write(d.join("s.arm"), "move x=200 z=150\n# the end\n").unwrap();
+    for bad in ["0", "x", "-3", "3", "99", "2"] {
+        let args = ["run", "s.arm", "--break", bad, "--trace", "t.csv"].map(String::from);
+        let (code, out, err) = arm(&d, &args, "c\n", &[]);
+        assert_eq!(code, 64, "--break {bad}: {out}{err}");
+        assert!(err.contains(bad), "--break {bad}: {err}");
+        assert!(!d.join("t.csv").exists(), "--break {bad} moved the arm");
+    }
+    let args = ["run", "s.arm", "--break", "1"].map(String::from);
+    let (code, _, err) = arm(&d, &args, "c\n", &[]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("stopped at s.arm:1 (breakpoint)"), "{err}");
+}
