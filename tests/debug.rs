@@ -154,3 +154,21 @@ fn a_bad_break_is_a_usage_error_before_anything_moves() {
     assert_eq!(code, 0, "{err}");
     assert!(err.contains("stopped at s.arm:1 (breakpoint)"), "{err}");
 }
+
+/// The REPL's `:step FILE`: the same stops and commands inside a session,
+/// read from the session's own (piped) input; `q` ends the file's run
+/// (A018), not the session, which goes on from where the arm stopped.
+#[test]
+fn step_in_the_repl() {
+    let d = common::scratch("debug", "repl");
+    std::fs::write(
+        d.join("lift.arm"),
+        "move x=200 z=150\nlet n = 2\nvmove up dz=5 count=n\nprint \"lifted\"\n",
+    )
+    .unwrap();
+    let input = ":step lift.arm\np n\nn\nn\np n\np pose.z\nq\nprint \"still here\", pose.z\n:step lift.arm\nc\n";
+    let args = ["repl", "--echo"].map(String::from);
+    let (code, out, err) = arm(&d, &args, input, &[("XDG_DATA_HOME", &*d)]);
+    assert_eq!(err, "", "a piped session writes only stdout");
+    insta::assert_snapshot!(shown(code, &out, &err));
+}

@@ -259,7 +259,7 @@ impl Completer for ReplHelper {
         ctx: &Context<'_>,
     ) -> rustyline::Result<(usize, Vec<Pair>)> {
         let t = line.trim_start();
-        if [":load ", ":save ", ":save! ", ":plot ", ":html "]
+        if [":load ", ":step ", ":save ", ":save! ", ":plot ", ":html "]
             .iter()
             .any(|c| t.starts_with(c))
         {

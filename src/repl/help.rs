@@ -70,6 +70,11 @@ pub static COMMANDS: &[CommandSpec] = &[
         doc: "run a script into the session (checked whole first, like `arm run`)",
     },
     CommandSpec {
+        name: ":step",
+        args: "FILE",
+        doc: "as :load, under the debugger: it stops before each statement (`h` there lists its commands; docs/debugging.md)",
+    },
+    CommandSpec {
         name: ":quit",
         args: "",
         doc: "leave the REPL (or Ctrl-D)",

@@ -95,13 +95,40 @@ mod interrupt {
 /// Run lines as a session: each complete input is handled as if typed. With
 /// `echo`, each line is shown after the prompt first, as on a terminal.
 /// Returns 0, or the exit code of the first error.
-pub fn scripted(session: &mut Session, mut input: impl BufRead, echo: bool) -> i32 {
+pub fn scripted(session: &mut Session, input: impl BufRead + 'static, echo: bool) -> i32 {
+    // `:step` reads its commands from the same lines.
+    let input = std::rc::Rc::new(std::cell::RefCell::new(input));
+    let shared = input.clone();
+    let mut out = session.out();
+    session.set_commands(Box::new(move |prompt| {
+        use std::io::Write;
+        if echo {
+            let _ = write!(out, "{prompt}");
+        }
+        let mut line = Vec::new();
+        match shared.borrow_mut().read_until(b'\n', &mut line) {
+            Ok(0) | Err(_) => {
+                if echo {
+                    let _ = writeln!(out);
+                }
+                None
+            }
+            Ok(_) => {
+                let text = String::from_utf8_lossy(&line).trim_end().to_string();
+                if echo {
+                    let _ = writeln!(out, "{text}");
+                }
+                Some(text)
+            }
+        }
+    }));
     let mut buf = String::new();
     let mut line = Vec::new();
     let mut number = 0;
     loop {
         line.clear();
-        match input.read_until(b'\n', &mut line) {
+        let read = input.borrow_mut().read_until(b'\n', &mut line);
+        match read {
             Ok(0) => break,
             Ok(_) => {}
             Err(e) => {

@@ -184,6 +184,8 @@ struct HostState {
 
 /// The help of a statement stopped by Ctrl-C in the REPL (which has no
 /// `--timeout`, unlike `arm run`).
+use crate::motion::errors::CANCELLED_HELP;
+
 const REPL_CANCELLED_HELP: &str = "it was stopped by Ctrl-C: the arm stands where the pose below says; type the statement again to go on";
 
 pub struct Session {
@@ -207,6 +209,8 @@ pub struct Session {
     status: i32,
     /// The output could not be written (`status` says how).
     output_failed: bool,
+    /// Where `:step` reads the debugger's commands (docs/debugging.md).
+    commands: crate::debug::Commands<'static>,
 }
 
 fn split_word(t: &str) -> (&str, &str) {
@@ -241,6 +245,23 @@ fn odd_name(file: &str) -> Option<&'static str> {
     } else {
         None
     }
+}
+
+/// The debugger's commands from the terminal: the prompt on the session's
+/// output, a line of standard input (what is typed shows itself).
+fn terminal_commands(mut out: Out) -> crate::debug::Commands<'static> {
+    Box::new(move |prompt| {
+        let _ = write!(out, "{prompt}");
+        let _ = out.flush();
+        let mut line = String::new();
+        match std::io::stdin().read_line(&mut line) {
+            Ok(0) | Err(_) => {
+                let _ = writeln!(out);
+                None
+            }
+            Ok(_) => Some(line.trim_end().to_string()),
+        }
+    })
 }
 
 fn plural(n: usize) -> &'static str {
@@ -290,12 +311,24 @@ impl Session {
             world: s.world,
             cancel: s.cancel,
             running: s.running,
-            out: s.out,
+            out: s.out.clone(),
             run_args: s.run_args,
             sensors,
             status: 0,
             output_failed: false,
+            commands: terminal_commands(s.out),
         }
+    }
+
+    /// Where `:step` reads its commands: the session's own input, when it
+    /// is piped (the default reads the terminal).
+    pub fn set_commands(&mut self, c: crate::debug::Commands<'static>) {
+        self.commands = c;
+    }
+
+    /// The session's output stream (a handle on it).
+    pub fn out(&self) -> Out {
+        self.out.clone()
     }
 
     /// An input the REPL cannot take at all: an error, and nothing runs.
@@ -363,7 +396,7 @@ impl Session {
     fn fail(&mut self, e: &Error, name: &str, text: &str) {
         // The REPL has no `--timeout`: only Ctrl-C stops a statement here.
         let mut e = e.clone();
-        if e.code == Code::Cancelled {
+        if e.code == Code::Cancelled && e.help.as_deref() == Some(CANCELLED_HELP) {
             e.help = Some(REPL_CANCELLED_HELP.into());
         }
         let r = diag::render(&e, name, text);
@@ -546,6 +579,18 @@ impl Session {
     /// Compile, check and run one input. On success its `recorded` lines join
     /// the transcript; they stand at line `lead + 1` onward for the trace.
     fn run_chunk(&mut self, src: &Source, recorded: Vec<String>, lead: usize) -> bool {
+        self.run_chunk_with(src, recorded, lead, false)
+    }
+
+    /// As [`Session::run_chunk`]; `step`: under the debugger, stopping
+    /// before its first statement (`:step`).
+    fn run_chunk_with(
+        &mut self,
+        src: &Source,
+        recorded: Vec<String>,
+        lead: usize,
+        step: bool,
+    ) -> bool {
         let program = match compile_in(src, &self.arm, &self.context()) {
             Ok(p) => p,
             Err(e) => {
@@ -562,7 +607,21 @@ impl Session {
         self.running.store(true, Ordering::Relaxed);
         // Each input is a run of its own: its budget starts afresh.
         self.exec.executed.set(0);
-        let ran = crate::script::run_program(&program, &self.exec, &self.vars, None);
+        let ran = if step {
+            let commands = &mut self.commands;
+            let debugger = crate::debug::Debugger::new(
+                &program,
+                &src.name,
+                &[],
+                true,
+                Box::new(self.out.clone()),
+                Box::new(|prompt: &str| commands(prompt)),
+            );
+            let stops: Box<dyn crate::vm::Stops + '_> = Box::new(debugger);
+            crate::script::run_program_with(&program, &self.exec, &self.vars, None, Some(stops))
+        } else {
+            crate::script::run_program(&program, &self.exec, &self.vars, None)
+        };
         self.running.store(false, Ordering::Relaxed);
         let slots = ran.slots;
         let result = match ran.error {
@@ -779,7 +838,8 @@ impl Session {
             ":save!" => self.save(arg, true),
             ":plot" => self.picture(arg, Picture::Svg),
             ":html" => self.picture(arg, Picture::Html),
-            ":load" => self.load(arg),
+            ":load" => self.load(arg, false),
+            ":step" => self.load(arg, true),
             ":quit" | ":q" | ":exit" => return Flow::Quit,
             _ => {
                 let e = Error::new(
@@ -978,10 +1038,13 @@ impl Session {
         self.write_file(file, &text, &done);
     }
 
-    fn load(&mut self, file: &str) {
+    /// `:load FILE`, or `:step FILE` (`step`: under the debugger).
+    fn load(&mut self, file: &str, step: bool) {
+        let word = if step { ":step" } else { ":load" };
         if file.is_empty() {
             return self.fail_line(
-                usage("`:load` needs a file name: :load FILE").help("e.g. `:load pick.arm`"),
+                usage(format!("`{word}` needs a file name: {word} FILE"))
+                    .help(format!("e.g. `{word} pick.arm`")),
             );
         }
         let io = |why: String| {
@@ -1007,7 +1070,7 @@ impl Session {
         let mut recorded = vec![format!("# :load {file}")];
         recorded.extend(text.lines().map(str::to_string));
         let src = Source::new(file, text.clone()).with_dir(dir);
-        if self.run_chunk(&src, recorded, 1) {
+        if self.run_chunk_with(&src, recorded, 1, step) {
             let mut taught = 0;
             for (name, c) in text.lines().filter_map(words::parse_marker) {
                 taught += 1;
