@@ -15,6 +15,11 @@
 //! - ```` ```repl ```` is a REPL transcript: the lines after its `arm> ` and
 //!   `...> ` prompts are piped into `arm repl --echo` (in a scratch folder)
 //!   and what it prints must be the whole block.
+//! - ```` ```debug ```` is a debugger session (docs/debugging.md): its first
+//!   line `$ arm run FILE ARGS…` runs, in a scratch folder, on the script of
+//!   the nearest `arm` block above it (saved as its `file=` name), with the
+//!   lines after its `(arm) ` prompts piped in as the commands; what it
+//!   prints (standard output and error, in order) must be the rest.
 //!
 //! `UPDATE_DOCS=1 cargo test --test docs` rewrites the output blocks that
 //! differ (and have no `...`); read `git diff docs` before keeping it.
@@ -205,6 +210,51 @@ fn run_repl(b: &Fence) -> Result<String, String> {
     Ok(out)
 }
 
+/// A debugger session: its `$ arm …` line run on `script` (the nearest
+/// `arm` block above) in a scratch folder, its commands piped in; what it
+/// printed, standard output and error in the order written.
+fn run_debug(b: &Fence, script: Option<&Fence>) -> Result<String, String> {
+    let Some(script) = script else {
+        return Err("a debug block needs an `arm` block above it".into());
+    };
+    let mut lines = b.code.lines();
+    let command = lines.next().and_then(|l| l.strip_prefix("$ arm "));
+    let Some(command) = command else {
+        return Err("a debug block starts with `$ arm …`".into());
+    };
+    let input: String = lines
+        .filter_map(|l| l.strip_prefix("(arm) "))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let dir = std::env::temp_dir().join(format!(
+        "armscript-docs-debug-{}-{}",
+        std::process::id(),
+        b.line
+    ));
+    std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
+    let name = script.value("file").unwrap_or("example.arm");
+    std::fs::write(dir.join(name), &script.code).map_err(|e| e.to_string())?;
+    // One file for both streams: the writes keep their order.
+    let log = dir.join("printed");
+    let file = std::fs::File::create(&log).map_err(|e| e.to_string())?;
+    let err = file.try_clone().map_err(|e| e.to_string())?;
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_arm"))
+        .args(command.split_whitespace())
+        .current_dir(&dir)
+        .stdin(std::process::Stdio::piped())
+        .stdout(file)
+        .stderr(err)
+        .spawn()
+        .map_err(|e| e.to_string())?;
+    if let Some(mut stdin) = child.stdin.take() {
+        let _ = stdin.write_all(input.as_bytes());
+    }
+    child.wait().map_err(|e| e.to_string())?;
+    let printed = std::fs::read_to_string(&log).map_err(|e| e.to_string());
+    let _ = std::fs::remove_dir_all(&dir);
+    printed
+}
+
 /// Lines without trailing blanks, and no blank lines at the end.
 fn lines(s: &str) -> Vec<&str> {
     let mut v: Vec<&str> = s.lines().map(str::trim_end).collect();
@@ -259,6 +309,19 @@ fn every_block_in_the_docs() {
                     })
                 }
                 "sh" if output.is_some() => run_sh(b),
+                "debug" => {
+                    shown += 1;
+                    let script = all[..i].iter().rev().find(|f| f.lang == "arm");
+                    let expected: Vec<&str> = lines(&b.code).into_iter().skip(1).collect();
+                    match run_debug(b, script) {
+                        Ok(actual) if matches(&expected, &lines(&actual)) => continue,
+                        Ok(actual) => Err(format!(
+                            "the debugger session differs.\n--- shown\n{}--- actual\n{actual}",
+                            b.code
+                        )),
+                        Err(e) => Err(e),
+                    }
+                }
                 "repl" => {
                     shown += 1;
                     match run_repl(b) {
