@@ -13,8 +13,8 @@
 //!   commands print, run from the repository root. A line `...` stands for
 //!   any number of lines.
 //! - ```` ```repl ```` is a REPL transcript: the lines after its `arm> ` and
-//!   `...> ` prompts are piped into `arm repl --echo` (in a scratch folder)
-//!   and what it prints must be the whole block.
+//!   `...> ` prompts (and the debugger's `(arm) `) are piped into `arm repl
+//!   --echo` (in a scratch folder) and what it prints must be the whole block.
 //! - ```` ```debug ```` is a debugger session (docs/debugging.md): its first
 //!   line `$ arm run FILE ARGS…` runs, in a scratch folder, on the script of
 //!   the nearest `arm` block above it (saved as its `file=` name), with the
@@ -183,7 +183,11 @@ fn run_repl(b: &Fence) -> Result<String, String> {
     let input: String = b
         .code
         .lines()
-        .filter_map(|l| l.strip_prefix("arm> ").or_else(|| l.strip_prefix("...> ")))
+        .filter_map(|l| {
+            l.strip_prefix("arm> ")
+                .or_else(|| l.strip_prefix("...> "))
+                .or_else(|| l.strip_prefix("(arm) "))
+        })
         .map(|l| format!("{l}\n"))
         .collect();
     let dir =
