@@ -10,7 +10,7 @@ use armscript::runtime::{self, RunOptions};
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 
-/// About 20 000 passes of a loop body of two statements: some 300 000 instructions.
+/// 20 000 passes of a loop body of two statements: 400 000 instructions.
 const LOOP: &str = "let s = 0\nlet t = 0\nfor i = 1 to 20000 {\n  s = s + i * 2 - 1\n  t = t + s % 7\n}\nprint s, t\n";
 
 fn program() -> armscript::compile::instr::Program {
