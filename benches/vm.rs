@@ -30,35 +30,44 @@ fn opts() -> RunOptions {
 fn plain(c: &mut Criterion) {
     let p = program();
     c.bench_function("vm: arithmetic loop", |b| {
-        b.iter(|| black_box(runtime::run_sim(&p, Box::new(EmptyWorld::default()), opts())))
+        b.iter(|| {
+            black_box(runtime::run_sim(
+                &p,
+                Box::new(EmptyWorld::default()),
+                opts(),
+            ))
+        })
     });
 }
 
 fn debugged(c: &mut Criterion) {
     let p = program();
-    c.bench_function("vm: arithmetic loop, debugger attached (never stops)", |b| {
-        b.iter(|| {
-            let d = armscript::debug::Debugger::new(
-                &p,
-                "bench.arm",
-                &[],
-                false,
-                Box::new(std::io::sink()),
-                Box::new(|_: &str| None),
-            );
-            let sim = Sim::new(
-                armscript::kinematics::Arm::new(Profile::rm101()),
-                Box::new(EmptyWorld::default()),
-            );
-            black_box(runtime::run_debugged(
-                &p,
-                Box::new(sim),
-                opts(),
-                [0; 6],
-                Some(Box::new(d)),
-            ))
-        })
-    });
+    c.bench_function(
+        "vm: arithmetic loop, debugger attached (never stops)",
+        |b| {
+            b.iter(|| {
+                let d = armscript::debug::Debugger::new(
+                    &p,
+                    "bench.arm",
+                    &[],
+                    false,
+                    Box::new(std::io::sink()),
+                    Box::new(|_: &str| None),
+                );
+                let sim = Sim::new(
+                    armscript::kinematics::Arm::new(Profile::rm101()),
+                    Box::new(EmptyWorld::default()),
+                );
+                black_box(runtime::run_debugged(
+                    &p,
+                    Box::new(sim),
+                    opts(),
+                    [0; 6],
+                    Some(Box::new(d)),
+                ))
+            })
+        },
+    );
 }
 
 criterion_group!(benches, plain, debugged);

@@ -483,7 +483,15 @@ fn evaluate(at: &Stop<'_>, expr: &str) -> Result<Value, Error> {
         params: None,
     };
     let arm = at.exec.host.borrow().arm.clone();
-    let snippet = compile_in(&Source::new("print", text), &arm, &ctx).map_err(back)?;
+    let snippet = compile_in(&Source::new("print", text), &arm, &ctx).map_err(|e| {
+        let mut e = back(e);
+        if e.message.starts_with("unknown function") {
+            e.help = Some(
+                "`p` calls no procedure or Rhai function (they could move the arm): step into it with `s`, or print the values it is given".into(),
+            );
+        }
+        e
+    })?;
     let mut vm = Vm::new(&snippet, at.exec.clone());
     for (n, v) in names {
         vm.set_var(&n, v);
@@ -492,4 +500,76 @@ fn evaluate(at: &Stop<'_>, expr: &str) -> Result<Value, Error> {
     let i = snippet.slots.iter().position(|s| s == "_");
     Ok(i.and_then(|i| vm.slots().get(i).cloned())
         .unwrap_or(Value::Nil))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kinematics::Arm;
+    use crate::profile::Profile;
+
+    fn program(text: &str) -> Program {
+        let arm = Arm::new(Profile::rm101());
+        match crate::compile::compile(&Source::new("t.arm", text), &arm) {
+            Ok(p) => p,
+            Err(e) => panic!("{}", e.message),
+        }
+    }
+
+    /// The lines statements start on, in the order of their code.
+    fn lines(p: &Program) -> Vec<usize> {
+        p.statements.iter().map(|(_, s)| line_of(p, *s)).collect()
+    }
+
+    #[test]
+    fn statements_start_where_their_code_does() {
+        let p = program(
+            "# a comment\nlet a = 1\ndef f(x) {\n  return x + a\n}\nif a > 0 {\n  print f(2)\n} else {\n  print 0\n}\nrepeat 2 { home }\n",
+        );
+        // No `def` (line 3): its body's `return` is a statement of its own.
+        assert_eq!(lines(&p), [2, 4, 6, 7, 9, 11, 11]);
+        let pcs: Vec<usize> = p.statements.iter().map(|(pc, _)| *pc).collect();
+        assert!(pcs.windows(2).all(|w| w[0] < w[1]), "{pcs:?}");
+    }
+
+    #[test]
+    fn a_breakpoint_moves_to_the_next_line_with_a_statement() {
+        let p =
+            program("# a comment\nlet a = 1\ndef f(x) {\n  return x + a\n}\n\nprint f(a)\n# end\n");
+        assert_eq!(resolve(&p, 2).map(|r| r.0), Ok(2));
+        assert_eq!(resolve(&p, 1).map(|r| r.0), Ok(2));
+        // A `def` line stops in its body; a blank line at the next statement.
+        assert_eq!(resolve(&p, 3).map(|r| r.0), Ok(4));
+        assert_eq!(resolve(&p, 5).map(|r| r.0), Ok(7));
+        let after = resolve(&p, 8).unwrap_err();
+        assert!(after.contains("the last one starts on line 7"), "{after}");
+        assert!(
+            resolve(&p, 9)
+                .unwrap_err()
+                .contains("the script has 8 lines")
+        );
+        assert!(resolve(&p, 0).is_err());
+    }
+
+    #[test]
+    fn a_line_of_several_statements_stops_at_its_first() {
+        let p = program("let a = 1; let b = 2\nprint a + b\n");
+        let (line, pc) = resolve(&p, 1).unwrap();
+        assert_eq!((line, pc), (1, p.statements[0].0));
+    }
+
+    #[test]
+    fn bad_break_lines_are_usage_errors_and_moves_are_noted() {
+        let p = program("\nhome\n");
+        let (lines, notes) = breakpoints(&p, "t.arm", &[1, 2, 1]).unwrap();
+        assert_eq!(lines, [2]);
+        assert_eq!(
+            notes,
+            "t.arm:1 has no statement: the breakpoint is on line 2, the next that has one\n"
+                .repeat(2)
+        );
+        let e = breakpoints(&p, "t.arm", &[3]).unwrap_err();
+        assert_eq!(e.phase, Phase::Usage);
+        assert!(e.message.starts_with("--break 3: "), "{}", e.message);
+    }
 }
