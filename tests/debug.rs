@@ -172,3 +172,68 @@ fn step_in_the_repl() {
     assert_eq!(err, "", "a piped session writes only stdout");
     insta::assert_snapshot!(shown(code, &out, &err));
 }
+
+/// On a terminal: the prompt, what is typed not echoed, and Ctrl-C at
+/// the prompt, which stops the run (once the line is ended) as it stops a
+/// motion; `:step` in an interactive REPL reads the same terminal.
+mod pty {
+    use super::*;
+    use rexpect::process::WaitStatus;
+
+    fn spawn(dir: &Path, args: &[&str]) -> rexpect::session::PtySession {
+        let mut cmd = Command::new(ARM);
+        cmd.args(args)
+            .current_dir(dir)
+            .env("XDG_DATA_HOME", dir.join("data"))
+            .env("TERM", "xterm");
+        rexpect::session::spawn_command(cmd, Some(10_000)).expect("spawns in a pty")
+    }
+
+    #[test]
+    fn a_terminal_session_and_ctrl_c_at_the_prompt() {
+        let d = common::scratch("debug", "pty");
+        std::fs::write(d.join("s.arm"), "move x=200 z=150\nvmove up dz=5 count=2\n").unwrap();
+        let mut p = spawn(&d, &["run", "s.arm", "--break", "2"]);
+        p.exp_string("stopped at s.arm:2 (breakpoint)")
+            .expect("the stop");
+        p.exp_string("(arm) ").expect("the prompt");
+        p.send_line("p pose.x").expect("send");
+        // A terminal shows what is typed itself (rexpect's pty has its echo
+        // off): the debugger does not repeat it as it does piped lines.
+        let before = p.exp_string("pose.x = 200.0224").expect("the value");
+        assert!(!before.contains("p pose.x"), "{before:?}");
+        p.exp_string("(arm) ").expect("the prompt again");
+        p.send_control('c').expect("Ctrl-C");
+        p.send_line("").expect("Enter");
+        p.exp_string("the run was cancelled")
+            .expect("stopped as by Ctrl-C");
+        p.exp_eof().expect("the run ends");
+        match p.process().wait() {
+            Ok(WaitStatus::Exited(_, code)) => assert_eq!(code, 70),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn step_in_an_interactive_repl() {
+        let d = common::scratch("debug", "pty-repl");
+        std::fs::write(d.join("s.arm"), "move x=200 z=150\nprint \"moved\"\n").unwrap();
+        let mut p = spawn(&d, &["repl"]);
+        p.exp_string("arm> ").expect("prompt");
+        std::thread::sleep(std::time::Duration::from_millis(300));
+        while p.try_read().is_some() {}
+        p.send_line(":step s.arm").expect("send");
+        p.exp_string("stopped at s.arm:1 (step)")
+            .expect("the first stop");
+        p.exp_string("(arm) ").expect("the debugger's prompt");
+        p.send_line("n").expect("send");
+        p.exp_string("stopped at s.arm:2 (step)")
+            .expect("the next stop");
+        p.send_line("c").expect("send");
+        p.exp_string("moved").expect("the script's print");
+        p.exp_string("loaded s.arm").expect("the file ran");
+        p.exp_string("arm> ").expect("the REPL's prompt again");
+        p.send_control('d').expect("Ctrl-D");
+        p.exp_eof().expect("ends");
+    }
+}
