@@ -237,3 +237,63 @@ mod pty {
         p.exp_eof().expect("ends");
     }
 }
+
+/// On a real-time board a stop waits for the arm to stand still: protocol 2
+/// sends the motion ahead and the host could stop at once; the stop is
+/// shown only after the 1.5 s move has been made (a lower bound, which a
+/// slow machine only makes longer).
+#[test]
+fn a_stop_on_a_board_waits_for_the_arm_to_stand_still() {
+    use std::io::{BufRead, BufReader};
+    let d = common::scratch("debug", "settle");
+    let link = d.join("link");
+    let (mut board, _lines) = common::start_board(&link, &[]);
+    let port = link.to_str().unwrap().to_string();
+    let state = d.join("state");
+    let env = [("XDG_STATE_HOME", state.as_path())];
+    let zero = arm(
+        &d,
+        &["zero".into(), "--port".into(), port.clone()],
+        "",
+        &env,
+    );
+    assert_eq!(zero.0, 0, "{zero:?}");
+    // 750 waist steps at speed 5 (500 steps/s): 1.5 s.
+    std::fs::write(
+        d.join("slow.arm"),
+        "speed 5\njoints waist=30\nprint \"after\"\n",
+    )
+    .unwrap();
+    let start = std::time::Instant::now();
+    let mut child = Command::new(ARM)
+        .args(["run", "slow.arm", "--break", "3", "--port", &port])
+        .current_dir(&*d)
+        .env("XDG_STATE_HOME", &state)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("arm runs");
+    let err = BufReader::new(child.stderr.take().unwrap());
+    let mut shown = None;
+    let mut text = String::new();
+    for line in err.lines().map_while(Result::ok) {
+        if shown.is_none() && line.starts_with("stopped at slow.arm:3") {
+            shown = Some(start.elapsed());
+            let mut stdin = child.stdin.take().unwrap();
+            stdin.write_all(b"p pose.waist\nc\n").unwrap();
+        }
+        text.push_str(&line);
+        text.push('\n');
+    }
+    let status = child.wait().unwrap();
+    let _ = board.kill();
+    let _ = board.wait();
+    assert_eq!(status.code(), Some(0), "{text}");
+    let shown = shown.unwrap_or_else(|| panic!("no stop: {text}"));
+    assert!(
+        shown >= std::time::Duration::from_millis(1200),
+        "stopped after {shown:?}, before the move ended: {text}"
+    );
+    assert!(text.contains("pose.waist = 30"), "{text}");
+}
