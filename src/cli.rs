@@ -78,6 +78,13 @@ pub struct RunFlags {
     /// (docs/realtime.md); a board is real time already.
     #[arg(long)]
     pub realtime: bool,
+    /// Stop before this line's statement and take commands on standard
+    /// input (repeatable; docs/debugging.md).
+    #[arg(long = "break", value_name = "LINE", value_parser = parse_line)]
+    pub breaks: Vec<usize>,
+    /// Stop before every statement, as --break on each (docs/debugging.md).
+    #[arg(long)]
+    pub step: bool,
 }
 
 /// `--timeout SECS`: positive, and short of forever.
@@ -87,6 +94,15 @@ pub fn parse_timeout(s: &str) -> Result<Duration, String> {
         return Err(format!("{s}: expected a positive number of seconds"));
     }
     Duration::try_from_secs_f64(t).map_err(|_| format!("{s}: too long a timeout"))
+}
+
+/// `--break LINE`: a line number, from 1 (whether the script has it is
+/// known once it is read).
+pub fn parse_line(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(n) if n > 0 => Ok(n),
+        _ => Err(format!("{s}: expected a line number (1 is the first line)")),
+    }
 }
 
 /// A usage error: exit 64.
@@ -381,6 +397,9 @@ pub fn run(s: &Script, target: &Target, flags: RunFlags) -> Result<(), Error> {
     let sets = runtime::set_values(&flags.sets);
     let program =
         runtime::check_run(&src, &profile, first, &sets).map_err(|e| in_script(e, &src))?;
+    // A breakpoint that cannot be is a usage error before anything moves.
+    let (breaks, notes) = crate::debug::breakpoints(&program, &src.name, &flags.breaks)?;
+    eprint!("{notes}");
     let opened = open(target, &arm, &cancel)?;
     let program = match target {
         // From where the journal says the arm stands.
@@ -423,7 +442,7 @@ pub fn run(s: &Script, target: &Target, flags: RunFlags) -> Result<(), Error> {
         profile,
         sets,
         budgets,
-        cancel,
+        cancel: cancel.clone(),
         output,
         trace: flags.html.is_some(),
         max_rows: Some(plot::replay::MAX_FRAMES),
@@ -431,7 +450,17 @@ pub fn run(s: &Script, target: &Target, flags: RunFlags) -> Result<(), Error> {
         watch: (live.pace.is_some() || live.progress.is_some())
             .then(|| Box::new(live) as Box<dyn crate::motion::host::Watch>),
     };
-    let result = runtime::run_on_at(&program, opened.machine, opts, opened.start);
+    let debugger = (flags.step || !breaks.is_empty()).then(|| {
+        Box::new(crate::debug::Debugger::new(
+            &program,
+            &src.name,
+            &breaks,
+            flags.step,
+            Box::new(std::io::stderr()),
+            crate::debug::stdin_commands(cancel.clone()),
+        )) as Box<dyn crate::vm::Stops>
+    });
+    let result = runtime::run_debugged(&program, opened.machine, opts, opened.start, debugger);
     // Gone before anything else is said on standard error.
     if let Some(bar) = bar {
         bar.finish_and_clear();
@@ -479,7 +508,9 @@ fn live(src: &Source, target: &Target, flags: &RunFlags, trace_to_stdout: bool) 
     use std::io::IsTerminal as _;
     let board = matches!(target, Target::Board(_));
     let slow = flags.realtime || board;
-    let quiet = flags.json || (trace_to_stdout && std::io::stdout().is_terminal());
+    // The debugger's prompts own standard error while it runs.
+    let debugging = flags.step || !flags.breaks.is_empty();
+    let quiet = flags.json || debugging || (trace_to_stdout && std::io::stdout().is_terminal());
     Live {
         pace: (flags.realtime && !board).then(|| crate::motion::live::Pace::new(0.0)),
         // The lead wires `arm check --time`'s estimate in as the total.
