@@ -190,8 +190,9 @@ impl Host {
                 guard: None,
                 edge,
             } if ahead => return self.line(&increments, None, edge, true),
-            Plan::Speed(_) | Plan::Temperature(_) => {}
-            _ => self.settle()?,
+            // Where the estimate waits too (`arm check --time`).
+            ref p if super::charge::waits_before(p, ahead) => self.settle()?,
+            _ => {}
         }
         match planned {
             Plan::Ptp(d) => {

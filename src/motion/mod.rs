@@ -6,6 +6,7 @@
 //! records them; [`results`] are the typed outcomes; [`sweep`] analyses a
 //! sweep's profile; [`errors`] maps a motion failure to an error code.
 
+pub mod charge;
 pub mod errors;
 pub mod host;
 pub mod record;

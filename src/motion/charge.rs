@@ -1,0 +1,177 @@
+//! What a planned motion costs on the arm's clock ([`Clock`],
+//! docs/timing.md). The host charges the commands it really sends, one by
+//! one as their results come back ([`super::host::Host`]); the check's
+//! estimate (`arm check --time`) charges a [`Plan`] as if it ran in full,
+//! with [`charge`]. Both wait for the arm at the points [`waits_before`]
+//! names, so the two cannot disagree about where the host stands still.
+
+use super::Plan;
+use crate::machine::timing::Clock;
+use crate::machine::{Cond, StepCommand, split};
+
+/// Whether the host waits for the arm to stand still before it sends a
+/// plan's commands: always, but for a setting (speed, temperature), and
+/// for an unguarded motion on a machine that sends ahead (`ahead`).
+pub fn waits_before(plan: &Plan, ahead: bool) -> bool {
+    match plan {
+        Plan::Speed(_) | Plan::Temperature(_) => false,
+        Plan::Ptp(_) | Plan::Line { guard: None, .. } => !ahead,
+        _ => true,
+    }
+}
+
+/// How the estimate charges a plan: the host's speed, the machine's
+/// largest command (`None`: any size, as the simulator), whether it sends
+/// ahead, and the echo count each ranging is assumed to hear (`None`: no
+/// echo).
+#[derive(Debug, Clone, Copy)]
+pub struct Charging {
+    pub speed: u32,
+    pub max_steps: Option<u64>,
+    pub ahead: bool,
+    pub echo: Option<u32>,
+}
+
+/// Charge the clock for a plan run in full: every step made and no
+/// condition met (so a guarded motion's time is its most), each ranging
+/// answered as `how.echo` says. The same commands, in the same order and
+/// with the same waits, as [`super::host::Host::execute`] sends for it.
+pub fn charge(clock: &mut Clock, plan: &Plan, how: &Charging) {
+    if waits_before(plan, how.ahead) {
+        clock.settle();
+    }
+    let send = |clock: &mut Clock, steps, until: Option<&Cond>| {
+        let parts = match how.max_steps {
+            Some(max) => split(&steps, max),
+            None => vec![steps],
+        };
+        for part in parts {
+            let cmd = StepCommand {
+                speed: how.speed,
+                steps: part,
+                until: until.cloned(),
+            };
+            clock.motion(&cmd, &part, false);
+        }
+    };
+    match plan {
+        Plan::Ptp(d) => {
+            if *d != [0; 6] {
+                send(clock, *d, None);
+            }
+        }
+        Plan::Line {
+            increments, guard, ..
+        } => {
+            for d in increments {
+                send(clock, *d, guard.as_ref());
+            }
+            if guard.is_some() {
+                // A guarded line's host waits for its answers.
+                clock.settle();
+            }
+        }
+        Plan::GripClose { steps, until } => {
+            if *steps == [0; 6] {
+                clock.sense();
+            } else {
+                send(clock, *steps, Some(until));
+                clock.settle();
+            }
+        }
+        Plan::Sweep(turns) => {
+            for (_, d) in turns {
+                if *d != [0; 6] {
+                    send(clock, *d, None);
+                }
+                clock.settle();
+                clock.range(how.echo);
+            }
+        }
+        Plan::Range => {
+            clock.settle();
+            clock.range(how.echo);
+        }
+        Plan::Wait(seconds) => clock.dwell(*seconds),
+        Plan::Speed(_) | Plan::Temperature(_) => {}
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kinematics::Arm;
+    use crate::machine::sim::{EmptyWorld, Sim};
+    use crate::motion::host::Host;
+    use crate::kinematics::line::Axis;
+    use crate::motion::{GripOp, LineBound, Op, plan};
+    use crate::profile::Profile;
+
+    /// Each kind of plan, run by the host on the simulator and charged in
+    /// full by [`charge`] on a clock of its own: the same time.
+    #[test]
+    fn a_full_plan_costs_what_the_host_charges_for_it() {
+        let arm = Arm::new(Profile::rm101());
+        let touch = crate::machine::sensor_cond("touch").expect("a sensor");
+        let line = |axis, d, bound, guard| Op::Line {
+            axis,
+            at: None,
+            d,
+            bound,
+            guard,
+        };
+        let ops = [
+            Op::Home,
+            Op::Turn {
+                angle: -30.0,
+                relative: false,
+            },
+            Op::Move {
+                x: 220.0,
+                z: -10.0,
+                waist: None,
+                relative: false,
+            },
+            line(Axis::Horizontal, 5.0, LineBound::Count(6), None),
+            Op::Wait(0.25),
+            Op::Speed(5),
+            line(Axis::Vertical, -10.0, LineBound::Max(40.0), Some(touch.clone())),
+            Op::Grip(GripOp::Width(30.0)),
+            Op::Speed(10),
+            Op::Grip(GripOp::Close {
+                until: touch.clone(),
+                max: None,
+            }),
+            Op::Grip(GripOp::Close {
+                until: touch,
+                max: None,
+            }),
+            Op::Range,
+            Op::Sweep {
+                from: -10.0,
+                to: 10.0,
+                step: 5.0,
+            },
+            Op::Temperature(20.0),
+            Op::Home,
+        ];
+        let mut host = Host::new(
+            arm.clone(),
+            Box::new(Sim::new(arm.clone(), Box::new(EmptyWorld::default()))),
+        );
+        let mut clock = Clock::assumed(&arm.profile.timing);
+        for op in &ops {
+            let p = plan(&arm, &host.counters, op).expect("plans");
+            let how = Charging {
+                speed: host.speed,
+                max_steps: None,
+                ahead: false,
+                echo: None,
+            };
+            charge(&mut clock, &p, &how);
+            host.execute(op).expect("runs");
+            assert_eq!(clock.end(), host.clock.end(), "after {op:?}");
+        }
+        assert!(clock.end() > 0.25, "{}", clock.end());
+    }
+}
