@@ -213,8 +213,9 @@ fn load(s: &Script) -> Result<(Source, Profile), Error> {
 }
 
 /// `arm check`: parse, compile and check; every independent error at once
-/// (the exit code is the first's), or how far the check followed.
-pub fn check(s: &Script) -> Result<String, Error> {
+/// (the exit code is the first's), or how far the check followed; with
+/// `time`, how long it takes on the arm (docs/timing.md).
+pub fn check(s: &Script, time: bool) -> Result<String, Error> {
     let (src, profile) = load(s)?;
     let p = runtime::check_all(&src, &profile).map_err(|errors| {
         let mut errors = errors.into_iter().map(|e| in_script(e, &src));
@@ -229,6 +230,11 @@ pub fn check(s: &Script) -> Result<String, Error> {
         out.push_str(&format!(
             "note: the check followed {what} and stopped at line {line}; what follows is checked as it runs\n"
         ));
+    }
+    if time {
+        let arm = Arm::new(profile);
+        let e = crate::compile::estimate::of_run(&p, &arm).map_err(|e| in_script(e, &src))?;
+        out.push_str(&e.text(&src.name));
     }
     Ok(out)
 }

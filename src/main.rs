@@ -159,6 +159,9 @@ enum Cmd {
     Check {
         #[command(flatten)]
         common: Common,
+        /// Also say how long it takes on the arm, statement by statement (docs/timing.md).
+        #[arg(long)]
+        time: bool,
     },
     /// Lay scripts out in the one canonical layout, in place (docs/editors.md).
     Fmt {
@@ -265,7 +268,7 @@ fn main() -> ExitCode {
     };
     // Each command returns what it prints last, or the error that ends it.
     let done: Result<String, Error> = match cli.command {
-        Cmd::Check { common } => cli::check(&common.script()),
+        Cmd::Check { common, time } => cli::check(&common.script(), time),
         Cmd::Compile { common } => cli::compile(&common.script()),
         Cmd::Fmt { files, check } => cli::fmt(&files, check),
         Cmd::Test {

@@ -24,11 +24,14 @@ use super::instr::{
 };
 use crate::diag::{Error, Phase, Problem};
 use crate::kinematics::{Arm, Steps};
+use crate::machine::timing::Clock;
+use crate::motion::charge::{Charging, charge};
 use crate::motion::errors::{MotionError, describe};
 use crate::motion::results::{LineOutcome, PoseInfo};
 use crate::motion::{self, Motors, Plan};
 use crate::value::{Value, ops};
 use std::collections::HashMap;
+use std::rc::Rc;
 
 /// Planned increments the check follows before it stops.
 pub const MAX_PLANNED: usize = 1_000_000;
@@ -61,6 +64,110 @@ struct State {
     /// The path took a way the check could not decide (so how deep its
     /// calls nest is not known to be the run's).
     guessed: bool,
+    /// The arm's time along the path, when the check estimates it.
+    time: Timed,
+}
+
+/// How sure the estimate is of a statement's time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Mark {
+    Exact,
+    /// A search or a closing grip: it may end sooner.
+    AtMost,
+    /// Not known before it runs.
+    Unknown,
+}
+
+/// One statement's time on one path, linked to the one before it.
+#[derive(Debug)]
+pub struct Entry {
+    pub pc: usize,
+    pub seconds: f64,
+    pub mark: Mark,
+    /// Why its time is at most or unknown.
+    pub why: &'static str,
+    /// The seconds more it takes if no ranging of it hears an echo.
+    pub no_echo: f64,
+    /// The path had taken a way the check could not decide.
+    pub guessed: bool,
+    prev: Option<Rc<Entry>>,
+}
+
+/// The arm's time along one path: the clock fed with the commands the run
+/// would send ([`charge`], as the host charges them), the speed, and what
+/// each statement took.
+#[derive(Debug, Clone)]
+struct PathTime {
+    clock: Clock,
+    speed: Option<u32>,
+    trail: Option<Rc<Entry>>,
+    /// Cut short: a loop the sensors end, or the check's budget.
+    open: bool,
+}
+
+impl PathTime {
+    fn push(&mut self, pc: usize, seconds: f64, mark: Mark, why: &'static str, guessed: bool) {
+        self.trail = Some(Rc::new(Entry {
+            pc,
+            seconds,
+            mark,
+            why,
+            no_echo: 0.0,
+            guessed,
+            prev: self.trail.take(),
+        }));
+    }
+
+    /// A statement whose time is not known: the arm is taken to stand
+    /// still after it.
+    fn unknown(&mut self, pc: usize, why: &'static str, guessed: bool) {
+        self.clock.settle();
+        self.push(pc, 0.0, Mark::Unknown, why, guessed);
+    }
+}
+
+/// A path's time, or none when the check does not estimate. Two paths
+/// that reach one state at different times are followed each (up to
+/// [`EXACT_FORKS`] passes of a branch): equal when the arm's time and speed
+/// are. Loops and joins compare states without it ([`same`]).
+#[derive(Debug, Clone, Default)]
+struct Timed(Option<Box<PathTime>>);
+
+impl PartialEq for Timed {
+    fn eq(&self, other: &Timed) -> bool {
+        match (&self.0, &other.0) {
+            (Some(a), Some(b)) => a.clock.end() == b.clock.end() && a.speed == b.speed,
+            _ => true,
+        }
+    }
+}
+
+/// Whether two states are one, whatever time their paths took.
+fn same(a: &State, b: &State) -> bool {
+    a.pc == b.pc
+        && a.slots == b.slots
+        && a.stack == b.stack
+        && a.pose == b.pose
+        && a.frames == b.frames
+        && a.guessed == b.guessed
+}
+
+/// One path's time to its end: its statements in the order they ran.
+#[derive(Debug)]
+pub struct PathEnd {
+    pub entries: Vec<Rc<Entry>>,
+    /// When the arm has done everything the path sent.
+    pub end: f64,
+    /// Cut short (a loop the sensors end, or the check's budget).
+    pub open: bool,
+}
+
+/// Every path's time ([`estimate`]).
+#[derive(Debug)]
+pub struct Paths {
+    pub ended: Vec<PathEnd>,
+    /// Where the check stopped, if it did.
+    pub stopped: Option<(usize, String)>,
 }
 
 /// A procedure call the check follows: where it returns to and what it
@@ -145,6 +252,7 @@ impl State {
             pose,
             frames,
             guessed: self.guessed || other.guessed,
+            time: other.time.clone(),
         })
     }
 }
@@ -180,6 +288,12 @@ struct Checker<'a> {
     /// Errors found, and how many to find before stopping.
     errors: Vec<Error>,
     cap: usize,
+    /// With an estimate: the echo count each ranging is assumed to hear,
+    /// and the paths' times as they end.
+    echo: Option<u32>,
+    ended: Vec<PathEnd>,
+    /// The last fork dropped a path that had passed its branch too often.
+    cut: bool,
 }
 
 /// Check a program from a start pose (`None`: unknown, as on a real arm
@@ -219,6 +333,9 @@ pub fn check_all(
         stopped: None,
         errors: vec![],
         cap: cap.max(1),
+        echo: None,
+        ended: vec![],
+        cut: false,
     };
     let first = State {
         pc: 0,
@@ -227,6 +344,7 @@ pub fn check_all(
         pose: start.map_or([None; 6], |s| s.map(Some)),
         frames: vec![],
         guessed: false,
+        time: Timed::default(),
     };
     c.explore(first);
     let mut errors = std::mem::take(&mut c.errors);
@@ -240,7 +358,83 @@ pub fn check_all(
     )
 }
 
+/// The check with the arm's time along every path it follows (`arm check
+/// --time`, docs/timing.md): each statement it plans is charged as the
+/// host charges it ([`charge`], with the simulator's machine), a search as
+/// its whole length. The first error ends it.
+pub fn estimate(
+    program: &Program,
+    arm: &Arm,
+    start: Option<Steps>,
+    slots: Vec<Known>,
+) -> Result<Paths, Error> {
+    let mut c = Checker {
+        program,
+        arm,
+        steps: 0,
+        planned: 0,
+        forks: HashMap::new(),
+        loops: HashMap::new(),
+        poses: vec![PoseSeen::Unreached; program.code.len()],
+        stopped: None,
+        errors: vec![],
+        cap: 1,
+        echo: farthest_echo(arm),
+        ended: vec![],
+        cut: false,
+    };
+    let time = PathTime {
+        clock: Clock::assumed(&arm.profile.timing),
+        speed: Some(arm.profile.default_speed),
+        trail: None,
+        open: false,
+    };
+    let first = State {
+        pc: 0,
+        slots,
+        stack: vec![],
+        pose: start.map_or([None; 6], |s| s.map(Some)),
+        frames: vec![],
+        guessed: false,
+        time: Timed(Some(Box::new(time))),
+    };
+    c.explore(first);
+    if !c.errors.is_empty() {
+        return Err(c.errors.remove(0));
+    }
+    Ok(Paths {
+        ended: c.ended,
+        stopped: c.stopped,
+    })
+}
+
+/// The count of an echo from the sensor's farthest distance: the longest
+/// reply line a ranging gets.
+fn farthest_echo(arm: &Arm) -> Option<u32> {
+    let sonar = &arm.profile.sonar;
+    let far = arm.profile.geometry.sonar_max_mm;
+    let count = (far - sonar.offset_mm) / sonar.slope_mm.max(1e-9);
+    Some(count.clamp(1.0, u32::MAX as f64).ceil() as u32)
+}
+
 impl Checker<'_> {
+    /// A path has ended (`open`: cut short): keep its time.
+    fn finish(&mut self, st: &State, open: bool) {
+        let Some(t) = &st.time.0 else { return };
+        let mut entries = vec![];
+        let mut at = t.trail.clone();
+        while let Some(e) = at {
+            at = e.prev.clone();
+            entries.push(e);
+        }
+        entries.reverse();
+        self.ended.push(PathEnd {
+            entries,
+            end: t.clock.end(),
+            open: open || t.open,
+        });
+    }
+
     /// Follow every path from a state, until the paths end, the budget is
     /// spent or enough errors are found.
     fn explore(&mut self, first: State) {
@@ -254,6 +448,7 @@ impl Checker<'_> {
                         format!("{MAX_STEPS} instructions")
                     };
                     self.stopped = Some((self.program.line_of(st.pc), what));
+                    self.finish(&st, true);
                     return;
                 }
                 self.steps += 1;
@@ -278,18 +473,30 @@ impl Checker<'_> {
                 };
                 match next {
                     Next::Go => {}
-                    Next::End => break,
+                    Next::End => {
+                        self.finish(&st, false);
+                        break;
+                    }
                     Next::Fork(mut taken) => {
                         taken.guessed = true;
                         st.guessed = true;
                         // The branch point is the instruction both came from.
                         let fall = std::mem::take(&mut st);
+                        let late = fall.time.0.is_some().then(|| fall.clone());
+                        self.cut = false;
                         match self.fork(pc, taken, fall) {
                             Some((a, b)) => {
                                 work.push(a);
                                 st = b;
                             }
-                            None => break,
+                            None => {
+                                // Round a loop the sensors end: how often
+                                // it runs is not known.
+                                if let (Some(late), true) = (late, self.cut) {
+                                    self.finish(&late, true);
+                                }
+                                break;
+                            }
                         }
                     }
                 }
@@ -401,15 +608,27 @@ impl Checker<'_> {
             None => Some(new.clone()),
             Some(old) => old.join(new),
         };
+        // From here on a path that ends is cut short (passes of a loop the
+        // sensors end): its time is a part.
+        self.cut = true;
         let (Some(t), Some(f)) = (joined(&point.taken, &taken), joined(&point.fall, &fall)) else {
             return None;
         };
-        if point.taken.as_ref() == Some(&t) && point.fall.as_ref() == Some(&f) {
+        if point.taken.as_ref().is_some_and(|o| same(o, &t))
+            && point.fall.as_ref().is_some_and(|o| same(o, &f))
+        {
             return None;
         }
         point.taken = Some(t.clone());
         point.fall = Some(f.clone());
-        Some((t, f))
+        // Joined: passes of a loop the sensors end, counted no further.
+        let open = |mut s: State| {
+            if let Some(time) = &mut s.time.0 {
+                time.open = true;
+            }
+            s
+        };
+        Some((open(t), open(f)))
     }
 
     fn error(&self, pc: usize, p: Problem) -> Error {
@@ -472,6 +691,7 @@ impl Checker<'_> {
                 st.stack.push(Known::Unknown);
                 // Rhai may move the arm (`arm("…")`).
                 st.forget(Motors::ALL);
+                rhai_time(pc, st);
             }
             Instr::Rhai(idx) => {
                 if let Some(chunk) = self.program.rhai.get(*idx) {
@@ -480,6 +700,7 @@ impl Checker<'_> {
                     }
                 }
                 st.forget(Motors::ALL);
+                rhai_time(pc, st);
             }
             Instr::Field(f) => {
                 let v = match st.pop() {
@@ -516,7 +737,17 @@ impl Checker<'_> {
                 };
                 st.stack.push(d);
             }
-            Instr::Sense(_) => st.stack.push(Known::Unknown),
+            Instr::Sense(_) => {
+                st.stack.push(Known::Unknown);
+                // The run reads the sensors here (the host waits for the arm).
+                let guessed = st.guessed;
+                if let Some(t) = &mut st.time.0 {
+                    let before = t.clock.end();
+                    t.clock.sense();
+                    let s = t.clock.end() - before;
+                    t.push(pc, s, Mark::Exact, "", guessed);
+                }
+            }
             Instr::MakePoint => {
                 let vals = split(st, 4);
                 let v = match known_all(vals) {
@@ -538,8 +769,11 @@ impl Checker<'_> {
                 st.pc = *t;
                 if *t <= pc {
                     let seen = self.loops.entry(place(*t, st)).or_default();
-                    if seen.contains(st) {
+                    if seen.iter().any(|s| same(s, st)) {
                         // Round the loop to where it was: nothing new from here.
+                        if let Some(time) = &mut st.time.0 {
+                            time.open = true;
+                        }
                         return Ok(Next::End);
                     }
                     if seen.len() == LOOP_MEMORY {
@@ -704,6 +938,8 @@ impl Checker<'_> {
         // What the statement does to the pose, on each way it can end.
         let mut end = st.clone();
         let mut planned: Option<Plan> = None;
+        // The time of a plan from where the check knows every motor it moves.
+        let mut timed = false;
         match &vals {
             Some(vals) => {
                 let op = a
@@ -713,6 +949,7 @@ impl Checker<'_> {
                 if op.reads().is_subset(known) {
                     let from = st.pose.map(|k| k.unwrap_or(0));
                     let plan = motion::plan(self.arm, &from, &op).map_err(|e| kin(self, e))?;
+                    timed = op.sets().is_subset(known);
                     self.planned += plan.size();
                     let to = plan.end(&from);
                     let sets = op.sets();
@@ -735,6 +972,19 @@ impl Checker<'_> {
             Some(p) if p.guarded() => found.forget(p.moves()),
             Some(_) => {}
             None => found.forget(a.may_move()),
+        }
+        if let Some(t) = &st.time.0 {
+            let mut t = (**t).clone();
+            let why = match (&vals, timed) {
+                (None, _) => "its operands are known only when it runs",
+                (Some(_), false) => "where the arm stands is known only when it runs",
+                _ => "",
+            };
+            let plan = planned.as_ref().filter(|_| timed);
+            self.charge_act(&mut t, pc, a, plan, why, st.guessed);
+            // Found or not, a search's time is at most its whole length.
+            found.time = Timed(Some(Box::new(t.clone())));
+            end.time = Timed(Some(Box::new(t)));
         }
         let bind = |s: &mut State, v: Known| {
             if let Some(b) = a.bind() {
@@ -809,6 +1059,79 @@ impl Checker<'_> {
                 Next::Go
             }
         })
+    }
+}
+
+impl Checker<'_> {
+    /// Charge a statement's time to a path: its plan in full, as the
+    /// host sends it; unknown without a plan (`why`) or a speed.
+    fn charge_act(
+        &self,
+        t: &mut PathTime,
+        pc: usize,
+        a: &Action,
+        plan: Option<&Plan>,
+        why: &'static str,
+        guessed: bool,
+    ) {
+        let Some(plan) = plan else {
+            if matches!(a, Action::Speed(_)) {
+                t.speed = None;
+            }
+            return t.unknown(pc, why, guessed);
+        };
+        let moves = matches!(
+            plan,
+            Plan::Ptp(_) | Plan::Line { .. } | Plan::GripClose { .. } | Plan::Sweep(_)
+        );
+        let speed = match (t.speed, plan) {
+            (_, Plan::Speed(s)) => {
+                t.speed = Some(*s);
+                *s
+            }
+            (Some(s), _) => s,
+            (None, _) if moves => return t.unknown(pc, "the speed is known only when it runs", guessed),
+            (None, _) => 1,
+        };
+        let how = Charging {
+            speed,
+            max_steps: None,
+            ahead: false,
+            echo: self.echo,
+        };
+        let before = t.clock.end();
+        let mut silent = matches!(plan, Plan::Sweep(_) | Plan::Range).then(|| t.clock.clone());
+        charge(&mut t.clock, plan, &how);
+        let seconds = t.clock.end() - before;
+        let (mark, why) = match plan {
+            Plan::Line {
+                guard: Some(_),
+                increments,
+                ..
+            } if !increments.is_empty() => (Mark::AtMost, "a search: its whole length"),
+            Plan::GripClose { steps, .. } if *steps != [0; 6] => {
+                (Mark::AtMost, "closing all the way")
+            }
+            _ => (Mark::Exact, ""),
+        };
+        t.push(pc, seconds, mark, why, guessed);
+        if let (Some(c), Some(last)) = (&mut silent, &mut t.trail) {
+            charge(c, plan, &Charging { echo: None, ..how });
+            let more = (c.end() - t.clock.end()).max(0.0);
+            if let Some(e) = Rc::get_mut(last) {
+                e.no_echo = more;
+            }
+        }
+    }
+}
+
+/// Rhai ran (or may have): what it did to the arm's time and speed is not
+/// known.
+fn rhai_time(pc: usize, st: &mut State) {
+    let guessed = st.guessed;
+    if let Some(t) = &mut st.time.0 {
+        t.speed = None;
+        t.unknown(pc, "Rhai: it may move the arm", guessed);
     }
 }
 

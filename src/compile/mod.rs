@@ -4,6 +4,7 @@
 //! ([`check`]) tries every motion whose targets are known before anything moves.
 
 pub mod check;
+pub mod estimate;
 pub mod instr;
 pub mod rhai;
 
@@ -140,6 +141,16 @@ pub fn analyse(src: &Source, arm: &Arm, ctx: &Context) -> (Option<Program>, Vec<
 /// The whole-program check of a compiled program, in its context.
 pub fn check_program(program: &Program, arm: &Arm, ctx: &Context) -> Result<Coverage, Error> {
     check::check(program, arm, ctx.start, known_slots(program, ctx))
+}
+
+/// How long a checked program takes on the arm (`arm check --time`), in
+/// its context: the check again, with the arm's clock along every path.
+pub fn estimate(
+    program: &Program,
+    arm: &Arm,
+    ctx: &Context,
+) -> Result<estimate::Estimate, Error> {
+    estimate::estimate(program, arm, ctx.start, known_slots(program, ctx))
 }
 
 /// Parse and compile without the whole-program check (tests compare the

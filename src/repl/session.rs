@@ -876,6 +876,7 @@ impl Session {
         drop(host);
         let held = self.host.borrow_mut().machine.held();
         let pose = self.host.borrow().pose();
+        let duration = self.host.borrow().clock.end();
         RunResult {
             report: vec![],
             trace: rec.rows.iter().copied().collect(),
@@ -886,6 +887,7 @@ impl Session {
             events,
             error: None,
             made: rec.rows.len() as u64,
+            duration,
         }
     }
 

@@ -71,6 +71,8 @@ pub struct RunResult {
     pub error: Option<Error>,
     /// Step commands made in all: more than `trace` holds when it was thinned.
     pub made: u64,
+    /// The arm's clock at the end: how long the run takes on the arm.
+    pub duration: f64,
 }
 
 impl RunResult {
@@ -86,11 +88,18 @@ impl RunResult {
             events: vec![],
             error: Some(error),
             made: 0,
+            duration: 0.0,
         }
     }
 
     /// The report as `arm run` prints it after a run that finished: one
     /// `name = value` line each (nothing after an error).
+    /// Seconds the run takes on the arm (docs/profile.md, "Timing"): the
+    /// host's clock when everything it sent has ended.
+    pub fn duration_s(&self) -> f64 {
+        self.duration
+    }
+
     pub fn report_text(&self) -> String {
         if self.error.is_some() {
             return String::new();
@@ -230,11 +239,11 @@ pub fn run_on_at(
         }
     }
     let ran = crate::script::run_program(program, &exec, &opts.sets, None);
-    let (pose, held, made) = {
+    let (pose, held, made, duration) = {
         let mut h = exec.host.borrow_mut();
         // Dropping the sink flushes the CSV.
         h.trace = Box::new(crate::motion::record::NoTrace);
-        (h.pose(), h.machine.held(), h.commands)
+        (h.pose(), h.machine.held(), h.commands, h.clock.end())
     };
     let frames = std::mem::replace(&mut *frames.borrow_mut(), Frames::new(0));
     let (rows, events, sweeps) = frames.finish();
@@ -254,6 +263,7 @@ pub fn run_on_at(
         events,
         error,
         made,
+        duration,
     }
 }
 
