@@ -28,4 +28,5 @@ mod rhai;
 mod search;
 mod serial;
 mod test_command;
+mod time;
 mod worlds;

@@ -1107,8 +1107,11 @@ impl Checker<'_> {
             Plan::Line {
                 guard: Some(_),
                 increments,
-                ..
-            } if !increments.is_empty() => (Mark::AtMost, "a search: its whole length"),
+                edge,
+            } if !increments.is_empty() => match edge {
+                Some(_) => (Mark::AtMost, "a search: as far as the arm can go"),
+                None => (Mark::AtMost, "a search: its whole length"),
+            },
             Plan::GripClose { steps, .. } if *steps != [0; 6] => {
                 (Mark::AtMost, "closing all the way")
             }
