@@ -4,9 +4,9 @@
 //! motion, never less where it gives "at most".
 
 use armscript::cli::{self, Script};
+use armscript::compile::Source;
 use armscript::compile::check::Mark;
 use armscript::compile::estimate::{self, Estimate};
-use armscript::compile::Source;
 use armscript::diag;
 use armscript::kinematics::Arm;
 use armscript::machine::sim::{EmptyWorld, Environment};
@@ -75,7 +75,10 @@ fn golden() {
 #[test]
 fn the_estimate_is_the_runs_time() {
     let (mut equal, mut bounded) = (vec![], vec![]);
-    for path in scripts("tests/data/time").into_iter().chain(scripts("scripts")) {
+    for path in scripts("tests/data/time")
+        .into_iter()
+        .chain(scripts("scripts"))
+    {
         let name = relative(&path).display().to_string();
         let worlds: [Box<dyn Environment>; 2] = [
             Box::new(armscript::world::default_world()),
@@ -115,7 +118,13 @@ fn the_estimate_is_the_runs_time() {
             "{want} was not compared exactly: {equal:?}"
         );
     }
-    for want in ["search.arm", "search_edge.arm", "search_found.arm", "branch.arm", "sweep.arm"] {
+    for want in [
+        "search.arm",
+        "search_edge.arm",
+        "search_found.arm",
+        "branch.arm",
+        "sweep.arm",
+    ] {
         assert!(
             bounded.iter().any(|n| n.ends_with(want)),
             "{want} was not compared with its bound: {bounded:?}"
@@ -164,7 +173,10 @@ fn half_the_speed_twice_the_motors_time() {
     };
     let (fast, slow) = (at(4), at(7));
     let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
-    assert!(close(at(5), fast) && close(at(8), slow), "the same turn back");
+    assert!(
+        close(at(5), fast) && close(at(8), slow),
+        "the same turn back"
+    );
     let lines = 2.0 * fast - slow;
     assert!(fast > 1.0, "{fast}");
     assert!(lines > 0.0 && lines < 0.005, "one command's lines: {lines}");
@@ -227,9 +239,13 @@ fn a_failing_check_fails_the_same_with_time() {
         if without.status.success() {
             continue;
         }
-        assert_eq!(with.status.code(), without.status.code(), "{}", file.display());
+        assert_eq!(
+            with.status.code(),
+            without.status.code(),
+            "{}",
+            file.display()
+        );
         assert_eq!(with.stdout, without.stdout, "{}", file.display());
         assert_eq!(with.stderr, without.stderr, "{}", file.display());
     }
 }
-

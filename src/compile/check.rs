@@ -1090,7 +1090,9 @@ impl Checker<'_> {
                 *s
             }
             (Some(s), _) => s,
-            (None, _) if moves => return t.unknown(pc, "the speed is known only when it runs", guessed),
+            (None, _) if moves => {
+                return t.unknown(pc, "the speed is known only when it runs", guessed);
+            }
             (None, _) => 1,
         };
         let how = Charging {

@@ -40,7 +40,12 @@ pub struct Estimate {
 impl Estimate {
     /// From the check's paths: the longest one, its entries by line.
     pub fn from_paths(paths: Paths, program: &Program, timing: &Timing) -> Estimate {
-        let unknowns = |p: &PathEnd| rows(p, program).iter().filter(|r| r.mark == Mark::Unknown).count();
+        let unknowns = |p: &PathEnd| {
+            rows(p, program)
+                .iter()
+                .filter(|r| r.mark == Mark::Unknown)
+                .count()
+        };
         let unknown_most = paths.ended.iter().map(unknowns).max().unwrap_or(0);
         let open = paths.ended.iter().any(|p| p.open);
         let longest = paths
@@ -120,7 +125,13 @@ impl Estimate {
                 }
                 note.push_str(&format!("{} s more if no echo comes", secs(r.no_echo)));
             }
-            lines.push([format!("{name}:{}", r.line), runs, seconds, cumulative, note]);
+            lines.push([
+                format!("{name}:{}", r.line),
+                runs,
+                seconds,
+                cumulative,
+                note,
+            ]);
         }
         let n = self.unknown();
         let rest = match n {
@@ -130,7 +141,13 @@ impl Estimate {
         let mut total = bounded(self.total, self.at_most());
         total.push_str(" s");
         lines.push(["total".into(), String::new(), String::new(), total, rest]);
-        let width = |i: usize| lines.iter().map(|l| l[i].chars().count()).max().unwrap_or(0);
+        let width = |i: usize| {
+            lines
+                .iter()
+                .map(|l| l[i].chars().count())
+                .max()
+                .unwrap_or(0)
+        };
         let w: Vec<usize> = (0..4).map(width).collect();
         for l in &lines {
             let row = format!(
@@ -209,15 +226,18 @@ fn rows(p: &PathEnd, program: &Program) -> Vec<Row> {
     for e in &p.entries {
         let line = program.line_of(e.pc);
         let i = *at.entry(line).or_insert_with(|| {
-            out.push((e.pc, Row {
-                line,
-                runs: 0,
-                seconds: 0.0,
-                mark: Mark::Exact,
-                why: "",
-                no_echo: 0.0,
-                guessed: false,
-            }));
+            out.push((
+                e.pc,
+                Row {
+                    line,
+                    runs: 0,
+                    seconds: 0.0,
+                    mark: Mark::Exact,
+                    why: "",
+                    no_echo: 0.0,
+                    guessed: false,
+                },
+            ));
             out.len() - 1
         });
         let (first, r) = &mut out[i];
@@ -250,7 +270,10 @@ pub fn estimate(
 /// The estimate of `arm run FILE` from home: its `param`s at their
 /// defaults (none given). If that run would fail its check (a `param`
 /// with no default that a motion needs), whatever they will be.
-pub fn of_run(program: &Program, arm: &crate::kinematics::Arm) -> Result<Estimate, crate::diag::Error> {
+pub fn of_run(
+    program: &Program,
+    arm: &crate::kinematics::Arm,
+) -> Result<Estimate, crate::diag::Error> {
     let ctx = |params| super::Context {
         start: Some([0; 6]),
         params,

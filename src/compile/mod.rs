@@ -145,11 +145,7 @@ pub fn check_program(program: &Program, arm: &Arm, ctx: &Context) -> Result<Cove
 
 /// How long a checked program takes on the arm (`arm check --time`), in
 /// its context: the check again, with the arm's clock along every path.
-pub fn estimate(
-    program: &Program,
-    arm: &Arm,
-    ctx: &Context,
-) -> Result<estimate::Estimate, Error> {
+pub fn estimate(program: &Program, arm: &Arm, ctx: &Context) -> Result<estimate::Estimate, Error> {
     estimate::estimate(program, arm, ctx.start, known_slots(program, ctx))
 }
 

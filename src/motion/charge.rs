@@ -101,9 +101,9 @@ pub fn charge(clock: &mut Clock, plan: &Plan, how: &Charging) {
 mod tests {
     use super::*;
     use crate::kinematics::Arm;
+    use crate::kinematics::line::Axis;
     use crate::machine::sim::{EmptyWorld, Sim};
     use crate::motion::host::Host;
-    use crate::kinematics::line::Axis;
     use crate::motion::{GripOp, LineBound, Op, plan};
     use crate::profile::Profile;
 
@@ -135,7 +135,12 @@ mod tests {
             line(Axis::Horizontal, 5.0, LineBound::Count(6), None),
             Op::Wait(0.25),
             Op::Speed(5),
-            line(Axis::Vertical, -10.0, LineBound::Max(40.0), Some(touch.clone())),
+            line(
+                Axis::Vertical,
+                -10.0,
+                LineBound::Max(40.0),
+                Some(touch.clone()),
+            ),
             Op::Grip(GripOp::Width(30.0)),
             Op::Speed(10),
             Op::Grip(GripOp::Close {
