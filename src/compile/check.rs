@@ -88,6 +88,8 @@ pub struct Entry {
     pub why: &'static str,
     /// The seconds more it takes if no ranging of it hears an echo.
     pub no_echo: f64,
+    /// Its rangings.
+    pub rangings: usize,
     /// The path had taken a way the check could not decide.
     pub guessed: bool,
     prev: Option<Rc<Entry>>,
@@ -113,6 +115,7 @@ impl PathTime {
             mark,
             why,
             no_echo: 0.0,
+            rangings: 0,
             guessed,
             prev: self.trail.take(),
         }));
@@ -1125,6 +1128,10 @@ impl Checker<'_> {
             let more = (c.end() - t.clock.end()).max(0.0);
             if let Some(e) = Rc::get_mut(last) {
                 e.no_echo = more;
+                e.rangings = match plan {
+                    Plan::Sweep(turns) => turns.len(),
+                    _ => 1,
+                };
             }
         }
     }

@@ -17,6 +17,8 @@ pub struct Row {
     pub why: &'static str,
     /// The seconds more if none of its rangings hears an echo.
     pub no_echo: f64,
+    /// Its rangings, all runs.
+    pub rangings: usize,
     /// It runs after a way the check could not decide (the longer is shown).
     pub guessed: bool,
 }
@@ -119,11 +121,16 @@ impl Estimate {
                 cumulative.push_str(" + ?");
             }
             let mut note = r.why.to_string();
-            if r.no_echo > 5e-4 {
+            if r.rangings > 0 {
                 if !note.is_empty() {
                     note.push_str("; ");
                 }
-                note.push_str(&format!("{} s more if no echo comes", secs(r.no_echo)));
+                let s = if r.rangings == 1 { "" } else { "s" };
+                note.push_str(&format!(
+                    "{} ranging{s}: {} s more if no echo comes",
+                    r.rangings,
+                    secs(r.no_echo)
+                ));
             }
             lines.push([
                 format!("{name}:{}", r.line),
@@ -235,6 +242,7 @@ fn rows(p: &PathEnd, program: &Program) -> Vec<Row> {
                     mark: Mark::Exact,
                     why: "",
                     no_echo: 0.0,
+                    rangings: 0,
                     guessed: false,
                 },
             ));
@@ -246,6 +254,7 @@ fn rows(p: &PathEnd, program: &Program) -> Vec<Row> {
         }
         r.seconds += e.seconds;
         r.no_echo += e.no_echo;
+        r.rangings += e.rangings;
         r.guessed |= e.guessed;
         if e.mark > r.mark {
             r.mark = e.mark;
