@@ -29,16 +29,28 @@ fn source(path: &Path) -> Source {
 }
 
 /// The estimate of a script, and its run's time on the simulator in a
-/// world (`None`: the run failed, and its error's note read the sensors).
-fn estimate_and_run(path: &Path, world: Box<dyn Environment>) -> (Estimate, Option<f64>) {
+/// world (`None`: the run failed, and its error's note read the sensors;
+/// or, with `skip_open`, not run since a loop the sensors end may not end).
+fn estimate_then_run(
+    path: &Path,
+    world: Box<dyn Environment>,
+    skip_open: bool,
+) -> (Estimate, Option<f64>) {
     let src = source(path);
     let profile = Profile::rm101();
     let program = runtime::check(&src, &profile)
         .unwrap_or_else(|e| panic!("{}", diag::render(&e, &src.name, &src.text)));
     let e = estimate::of_run(&program, &Arm::new(profile))
         .unwrap_or_else(|e| panic!("{}", diag::render(&e, &src.name, &src.text)));
+    if skip_open && e.open {
+        return (e, None);
+    }
     let r = runtime::run_sim(&program, world, RunOptions::default());
     (e, r.error.is_none().then(|| r.duration_s()))
+}
+
+fn estimate_and_run(path: &Path, world: Box<dyn Environment>) -> (Estimate, Option<f64>) {
+    estimate_then_run(path, world, false)
 }
 
 fn scripts(folder: &str) -> Vec<PathBuf> {
@@ -85,7 +97,7 @@ fn the_estimate_is_the_runs_time() {
             Box::new(EmptyWorld::default()),
         ];
         for world in worlds {
-            let (e, run) = estimate_and_run(&path, world);
+            let (e, run) = estimate_then_run(&path, world, true);
             assert!(e.total.is_finite() && e.total >= 0.0, "{name}: {}", e.total);
             let Some(run) = run else { continue };
             let silent: f64 = e.rows.iter().map(|r| r.no_echo).sum();
@@ -215,7 +227,10 @@ fn what_the_check_cannot_know_is_marked() {
     assert_eq!(e.unknown(), 2, "the turn, and the home after it");
     let (e, m) = mark("branch.arm", 7);
     assert_eq!(m, Some(Mark::Exact), "the longer way's wait");
-    assert!(e.at_most() && e.ways == 2);
+    assert!(e.at_most() && e.ways == 2 && !e.open);
+    let path = Path::new(ROOT).join("tests/data/time/sensor_loop.arm");
+    let (e, _) = estimate_then_run(&path, Box::new(EmptyWorld::default()), true);
+    assert!(e.open, "a loop the sensors end");
 }
 
 /// `--time` changes nothing of a check that fails: the same errors, the

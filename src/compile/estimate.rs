@@ -141,10 +141,16 @@ impl Estimate {
             ]);
         }
         let n = self.unknown();
-        let rest = match n {
+        let mut rest = match n {
             0 => String::new(),
             n => format!("+ {}", statements(n)),
         };
+        if self.open {
+            if !rest.is_empty() {
+                rest.push(' ');
+            }
+            rest.push_str("+ passes not followed");
+        }
         let mut total = bounded(self.total, self.at_most());
         total.push_str(" s");
         lines.push(["total".into(), String::new(), String::new(), total, rest]);
@@ -194,7 +200,8 @@ impl Estimate {
         }
         if self.open {
             out.push_str(
-                "a loop the sensors end is counted only as far as the check followed it: it may run longer\n",
+                "some ways were followed only part of the way (a loop the sensors end, or a branch \
+                 passed more often than the check follows one by one): they may take longer\n",
             );
         }
         if let Some((line, what)) = &self.stopped {
