@@ -1078,10 +1078,21 @@ impl Checker<'_> {
         guessed: bool,
     ) {
         let Some(plan) = plan else {
-            if matches!(a, Action::Speed(_)) {
-                t.speed = None;
-            }
-            return t.unknown(pc, why, guessed);
+            return match a {
+                // A setting takes no time, whatever it sets.
+                Action::Speed(_) => {
+                    t.speed = None;
+                    t.push(
+                        pc,
+                        0.0,
+                        Mark::Exact,
+                        "the speed it sets is known only when it runs",
+                        guessed,
+                    );
+                }
+                Action::Temperature(_) => t.push(pc, 0.0, Mark::Exact, "", guessed),
+                _ => t.unknown(pc, why, guessed),
+            };
         };
         let moves = matches!(
             plan,
