@@ -118,8 +118,8 @@ fn search() -> impl Strategy<Value = String> {
 
 /// A program: motions, searches, `repeat` and `for` blocks of motions, and
 /// calls of a procedure of motions (checked at each call from the pose
-/// there), from home.
-fn program() -> impl Strategy<Value = String> {
+/// there), from home. (`tests/time.rs` times them too.)
+pub(crate) fn program() -> impl Strategy<Value = String> {
     let stmt = prop_oneof![
         4 => motion(),
         1 => search(),

@@ -12,6 +12,7 @@ use armscript::kinematics::Arm;
 use armscript::machine::sim::{EmptyWorld, Environment};
 use armscript::profile::Profile;
 use armscript::runtime::{self, RunOptions};
+use proptest::prelude::*;
 use std::path::{Path, PathBuf};
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
@@ -263,4 +264,70 @@ fn a_failing_check_fails_the_same_with_time() {
         assert_eq!(with.stdout, without.stdout, "{}", file.display());
         assert_eq!(with.stderr, without.stderr, "{}", file.display());
     }
+}
+
+/// The generated programs of `tests/check_vs_run.rs` (constant-operand
+/// motions, searches, loops, a procedure): where the check passes one and
+/// the run on the simulator ends without an error, the estimate is the
+/// run's clock to the bit if it knows every motion, and never less if it
+/// says "at most".
+fn timed_like_the_run(text: &str) -> Result<Option<bool>, TestCaseError> {
+    let src = Source::new("gen.arm", text);
+    let arm = Arm::new(Profile::rm101());
+    let ctx = armscript::compile::Context {
+        start: Some([0; 6]),
+        params: Some(vec![]),
+        ..Default::default()
+    };
+    let Ok(program) = armscript::compile::compile_in(&src, &arm, &ctx) else {
+        return Ok(None);
+    };
+    let e = armscript::compile::estimate(&program, &arm, &ctx).expect("it passed the check");
+    let r = runtime::run_sim(
+        &program,
+        Box::new(EmptyWorld::default()),
+        RunOptions {
+            trace: false,
+            ..RunOptions::default()
+        },
+    );
+    if r.error.is_some() {
+        return Ok(None);
+    }
+    let run = r.duration_s();
+    if exact(&e) {
+        prop_assert_eq!(run, e.total, "\n{}", text);
+        return Ok(Some(true));
+    }
+    if e.unknown_most == 0 && !e.open {
+        prop_assert!(run <= e.total + 1e-9, "{} > {}\n{}", run, e.total, text);
+    }
+    Ok(Some(false))
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
+
+    #[test]
+    fn generated_programs_take_the_time_estimated(text in crate::check_vs_run::program()) {
+        timed_like_the_run(&text)?;
+    }
+}
+
+/// The generated programs include many the estimate times exactly.
+#[test]
+fn the_generated_programs_are_often_timed_exactly() {
+    use proptest::strategy::ValueTree;
+    let mut runner = proptest::test_runner::TestRunner::deterministic();
+    let mut exact = 0;
+    for _ in 0..100 {
+        let text = crate::check_vs_run::program()
+            .new_tree(&mut runner)
+            .expect("a program")
+            .current();
+        if timed_like_the_run(&text).expect("timed like the run") == Some(true) {
+            exact += 1;
+        }
+    }
+    assert!(exact >= 10, "only {exact} of 100 timed exactly");
 }
