@@ -236,8 +236,9 @@ fn load(s: &Script) -> Result<(Source, Profile), Error> {
 }
 
 /// `arm check`: parse, compile and check; every independent error at once
-/// (the exit code is the first's), or how far the check followed.
-pub fn check(s: &Script) -> Result<String, Error> {
+/// (the exit code is the first's), or how far the check followed; with
+/// `time`, how long it takes on the arm (docs/timing.md).
+pub fn check(s: &Script, time: bool) -> Result<String, Error> {
     let (src, profile) = load(s)?;
     let p = runtime::check_all(&src, &profile).map_err(|errors| {
         let mut errors = errors.into_iter().map(|e| in_script(e, &src));
@@ -252,6 +253,11 @@ pub fn check(s: &Script) -> Result<String, Error> {
         out.push_str(&format!(
             "note: the check followed {what} and stopped at line {line}; what follows is checked as it runs\n"
         ));
+    }
+    if time {
+        let arm = Arm::new(profile);
+        let e = crate::compile::estimate::of_run(&p, &arm).map_err(|e| in_script(e, &src))?;
+        out.push_str(&e.text(&src.name));
     }
     Ok(out)
 }
@@ -417,7 +423,19 @@ pub fn run(s: &Script, target: &Target, flags: RunFlags) -> Result<(), Error> {
     } else {
         Box::new(std::io::stdout())
     };
-    let live = live(&src, target, &flags, trace_to_stdout);
+    let total = || {
+        let ctx = crate::compile::Context {
+            start: Some(opened.start),
+            params: Some(sets.clone()),
+            ..Default::default()
+        };
+        // Only a total the check knows (exact, or at most): never a guess.
+        crate::compile::estimate(&program, &arm, &ctx)
+            .ok()
+            .filter(|e| e.unknown() == 0 && !e.open)
+            .map(|e| e.total)
+    };
+    let live = live(&src, target, &flags, trace_to_stdout, total);
     let bar = live.progress.as_ref().map(Progress::bar);
     if let Some(bar) = &bar {
         output = Box::new(progress::Around::new(bar.clone(), output));
@@ -504,7 +522,13 @@ pub fn run(s: &Script, target: &Target, flags: RunFlags) -> Result<(), Error> {
 /// the pacing; on a terminal's standard error, for a run that takes time (a
 /// board, or `--realtime`), the progress line, unless `--json` or a trace
 /// on the same terminal asks for a quiet one.
-fn live(src: &Source, target: &Target, flags: &RunFlags, trace_to_stdout: bool) -> Live {
+fn live(
+    src: &Source,
+    target: &Target,
+    flags: &RunFlags,
+    trace_to_stdout: bool,
+    total: impl FnOnce() -> Option<f64>,
+) -> Live {
     use std::io::IsTerminal as _;
     let board = matches!(target, Target::Board(_));
     let slow = flags.realtime || board;
@@ -513,9 +537,8 @@ fn live(src: &Source, target: &Target, flags: &RunFlags, trace_to_stdout: bool) 
     let quiet = flags.json || debugging || (trace_to_stdout && std::io::stdout().is_terminal());
     Live {
         pace: (flags.realtime && !board).then(|| crate::motion::live::Pace::new(0.0)),
-        // The lead wires `arm check --time`'s estimate in as the total.
         progress: (slow && !quiet && std::io::stderr().is_terminal())
-            .then(|| Progress::new(src, None)),
+            .then(|| Progress::new(src, total())),
     }
 }
 

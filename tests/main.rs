@@ -30,4 +30,5 @@ mod rhai;
 mod search;
 mod serial;
 mod test_command;
+mod time;
 mod worlds;

@@ -163,6 +163,8 @@ mod pty {
         let mut p = spawn(&d, &["run", &file, "--realtime"]);
         p.exp_string("slow.arm:2  joints waist=30")
             .expect("the statement now running");
+        // The check knows this run's length: 2 × 750 steps at 500 steps/s.
+        p.exp_string("of ~00:00:03").expect("the estimated total");
         p.exp_string("waist").expect("the wrist's position");
         let rest = p.exp_eof().expect("the run ends");
         // The print is a line of its own, not run into the progress line.
@@ -230,6 +232,8 @@ mod pty {
         let mut p = rexpect::session::spawn_command(cmd, Some(20_000)).expect("spawns");
         p.exp_string("slow.arm:")
             .expect("the statement now running");
+        // The check knows this run's length: 2 × 750 steps at 500 steps/s.
+        p.exp_string("of ~00:00:03").expect("the estimated total");
         p.exp_string("waist").expect("the wrist's position");
         let rest = p.exp_eof().expect("the run ends");
         assert!(!rest.contains("error"), "{rest:?}");

@@ -7,6 +7,7 @@
 //! sweep's profile; [`errors`] maps a motion failure to an error code;
 //! [`live`] keeps a simulated run in step with the arm's clock.
 
+pub mod charge;
 pub mod errors;
 pub mod host;
 pub mod live;
