@@ -116,6 +116,12 @@ trace_counters() {
     END { printf "%d %d %d %d %d %d\n", s[3], s[4], s[5], s[6], s[7], s[8] }' "$1"
 }
 
+# Two traces' motions are the same: every column but the last, `t` (a
+# board's t is on its own link's clock, the simulator's on the profile's).
+same_steps() {
+  cmp -s <(cut -d, -f1-13 "$1") <(cut -d, -f1-13 "$2")
+}
+
 # grasp NAME [WORLD]: the search and grasp on the firmware and on the
 # simulator, compared; with the profile $PROFILE when it is set.
 grasp() {
@@ -140,11 +146,12 @@ grasp() {
   sim_held=$(sed -n 's/.*"held":\("[^"]*"\|null\).*/\1/p' "$WORK/$name.sim.json" | tr -d '"')
   [ "$sim_held" = null ] && sim_held=-
   board_held=$(sed -n 's/^held //p' "$WORK/$name.out")
-  strip() { sed 's/"held":\("[^"]*"\|null\),\?//' "$1"; }
+  # duration_s is on each one's own link's clock.
+  strip() { sed 's/"held":\("[^"]*"\|null\),\?//; s/"duration_s":[^,}]*,\?//' "$1"; }
   [ "$cb" = "$cs" ] || why="exit $cb on the firmware, $cs on the simulator"
   [ -z "$why" ] && ! diff <(strip "$WORK/$name.board.json") <(strip "$WORK/$name.sim.json") >/dev/null &&
     why="the JSON results differ"
-  [ -z "$why" ] && ! cmp -s "$WORK/$name.board.csv" "$WORK/$name.sim.csv" && why="the step traces differ"
+  [ -z "$why" ] && ! same_steps "$WORK/$name.board.csv" "$WORK/$name.sim.csv" && why="the step traces differ"
   [ -z "$why" ] && [ "$board_held" != "$sim_held" ] && why="held: $board_held on the firmware, $sim_held on the simulator"
   local c_hil c_sim
   c_hil=$(sed -n 's/^counters //p' "$WORK/$name.out")
@@ -557,7 +564,7 @@ stop_hil
 gapline=$(grep '^gaps ' "$WORK/pace.out" || true)
 periods=$(echo "$gapline" | sed -n 's/.* \([0-9.]*\) step periods$/\1/p')
 skips=$(grep -c ' < [0-9]* K\*' "$WORK/pace.tr" || true)
-if [ "$code" = 0 ] && cmp -s "$WORK/pace.board.csv" "$WORK/pace.sim.csv" && [ "$skips" -ge 1 ] &&
+if [ "$code" = 0 ] && same_steps "$WORK/pace.board.csv" "$WORK/pace.sim.csv" && [ "$skips" -ge 1 ] &&
   [ -n "$periods" ] && awk -v p="$periods" 'BEGIN { exit !(p <= 1.0) }'; then
   pass "v2 at real-time pace: the grasp's trace equals the simulator's, $skips queued commands discarded at guarded stops, $gapline"
 else
@@ -596,7 +603,7 @@ print(f"{len(b)} {max(b) if ok else 99:.3f}" if ok else f"0 99 (motions {len(seq
 PY
 )
 read -r nacross pacross _ <<<"$across"
-if [ "$code" = 0 ] && cmp -s "$WORK/chain.board.csv" "$WORK/chain.sim.csv" && [ "$nacross" -ge 6 ] &&
+if [ "$code" = 0 ] && same_steps "$WORK/chain.board.csv" "$WORK/chain.sim.csv" && [ "$nacross" -ge 6 ] &&
   awk -v p="$pacross" 'BEGIN { exit !(p <= 1.0) }'; then
   pass "v2 across statements: $nacross gaps between consecutive unguarded statements' steps, max $pacross step periods; the trace equals the simulator's"
 else

@@ -508,12 +508,13 @@ pub fn repl(target: &Target, profile: Option<&Path>, echo: bool) -> Result<i32, 
     Ok(repl::run(setup, echo))
 }
 
-/// `arm board`: serve the simulator as a board until stopped.
+/// `arm board`: serve the simulator as a board until stopped, keeping the
+/// profile's time at `(time scale, baud)`.
 pub fn board(
     link: &Path,
     world: Option<&Path>,
     profile: Option<&Path>,
-    time_scale: f64,
+    (time_scale, baud): (f64, u32),
     fault: Option<&str>,
 ) -> Result<(), Error> {
     if !(time_scale.is_finite() && time_scale >= 0.0) {
@@ -521,18 +522,23 @@ pub fn board(
             "--time-scale {time_scale}: expected a number 0 or more"
         )));
     }
+    if baud == 0 {
+        return Err(usage("--baud 0: expected bits per second, 1 or more"));
+    }
     let faults = match fault.map(Faults::parse).transpose() {
         Ok(f) => f.unwrap_or_default(),
         Err(m) => return Err(usage(format!("--fault: {m}"))),
     };
     let arm = Arm::new(load_profile(profile)?);
     let world = load_world(world, &arm)?;
+    let timing = arm.profile.timing.clone();
     let sim = Sim::new(arm, Box::new(world));
     let opts = BoardOptions {
         time_scale,
         faults,
         ..BoardOptions::default()
-    };
+    }
+    .timed(&timing, baud);
     let stop = cancel_on_signal(None);
     let board = Board::new(Box::new(sim), opts);
     let served = board::emulate(link, board, &stop, |l| {

@@ -207,9 +207,12 @@ enum Cmd {
         /// A robot profile (TOML); default: the built-in RM-101.
         #[arg(long, value_name = "FILE")]
         profile: Option<PathBuf>,
-        /// Multiply motion times (1: real time; 0: as fast as possible).
+        /// Multiply motion, line and ranging times (1: real time; 0: as fast as possible).
         #[arg(long, value_name = "F", default_value_t = 1.0)]
         time_scale: f64,
+        /// The serial line's speed the board keeps time for, bits per second.
+        #[arg(long, value_name = "N", default_value_t = 115_200)]
+        baud: u32,
         /// Inject faults, e.g. corrupt-reply=3,drop-reply=5,reset-in=4,hang-in=6.
         #[arg(long, value_name = "SPEC", hide = true)]
         fault: Option<String>,
@@ -313,12 +316,13 @@ fn main() -> ExitCode {
             world,
             profile,
             time_scale,
+            baud,
             fault,
         } => cli::board(
             &link,
             world.as_deref(),
             profile.as_deref(),
-            time_scale,
+            (time_scale, baud),
             fault.as_deref(),
         )
         .map(|_| String::new()),

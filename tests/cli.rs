@@ -203,7 +203,7 @@ fn trace_csv_is_the_papers_figure7() {
     let mut lines = text.lines();
     assert_eq!(
         lines.next(),
-        Some("line,speed,m1,m2,m3,m4,m5,m6,waist,shoulder,elbow,x,z")
+        Some("line,speed,m1,m2,m3,m4,m5,m6,waist,shoulder,elbow,x,z,t")
     );
     // It first turns away from the built-in world's box (the paper's case a).
     let turn: Vec<&str> = lines.next().expect("a row").split(',').collect();

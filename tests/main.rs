@@ -28,4 +28,5 @@ mod rhai;
 mod search;
 mod serial;
 mod test_command;
+mod timing;
 mod worlds;

@@ -52,7 +52,19 @@ fn run_trace(dir: &Path, file: &str, extra: &[&str]) -> String {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    String::from_utf8_lossy(&out.stdout).into_owned()
+    without_t(&String::from_utf8_lossy(&out.stdout))
+}
+
+/// A trace without its last column, `t`: a session reads the sensors after
+/// every statement (and that takes time on the arm's clock), so its `t`
+/// runs ahead of a replay's while the motions are the same.
+fn without_t(csv: &str) -> String {
+    csv.lines()
+        .map(|l| match l.rsplit_once(',') {
+            Some((rest, _)) => format!("{rest}\n"),
+            None => format!("{l}\n"),
+        })
+        .collect()
 }
 
 /// The trace CSV a `:trace all` printed: from its header to the next non-row line.
@@ -67,7 +79,7 @@ fn trace_block(output: &str) -> String {
         s.push_str(l);
         s.push('\n');
     }
-    s
+    without_t(&s)
 }
 
 /// Facing away from the built-in world's box (the paper's case a, 10° right).

@@ -483,8 +483,19 @@ fn the_journal_is_written_once_a_session_and_gives_the_exact_count() {
 #[test]
 fn both_versions_give_the_simulators_runs() {
     let text = GUARDED[0].1;
-    let expected = on_sim(text, rig);
+    // The trace's `t` is on the link's clock: the simulator assuming the
+    // version spoken keeps the same time (docs/profile.md, "Timing").
+    let on_sim_as = |version: u32| {
+        let mut profile = Profile::rm101();
+        profile.timing.protocol = version;
+        let opts = RunOptions {
+            profile,
+            ..RunOptions::default()
+        };
+        runtime::run_sim(&compile(text), rig(), opts)
+    };
     for (host_version, board_fault, spoken) in [(2, "", 2), (1, "", 1), (2, "protocol=1", 1)] {
+        let expected = on_sim_as(spoken);
         let emu = Emu::start(
             &format!("versions-{host_version}-{spoken}"),
             rig,

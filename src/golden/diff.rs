@@ -15,7 +15,10 @@ pub struct Compare {
     /// Show every difference.
     pub verbose: bool,
     /// On a board: the trace's step counts only (`line,speed,m1..m6`), and
-    /// not the report (its values come from real sensors).
+    /// not the report (its values come from real sensors). The pose follows
+    /// from the counts, and `t` is on the board's own link's clock (a
+    /// version-1 board's or a slower line's differs from the simulator's
+    /// assumption), so neither is compared.
     pub board: bool,
 }
 
@@ -293,6 +296,28 @@ mod tests {
         assert!(
             differences(&with_pose(26, "1.5"), &with_pose(26, "1.6"), &quote, board).is_empty()
         );
+    }
+
+    #[test]
+    fn a_board_run_is_not_compared_on_its_time() {
+        let quote = |_: usize| String::new();
+        let how = Compare {
+            verbose: false,
+            board: false,
+        };
+        let row = |m3: i32, t: &str| Golden {
+            trace: format!(
+                "line,speed,m1,m2,m3,m4,m5,m6,waist,shoulder,elbow,x,z,t\n\
+                 1,10,0,0,{m3},0,0,0,0,45,45,291,141,{t}\n"
+            ),
+            ..golden("")
+        };
+        let d = differences(&row(26, "0.0290"), &row(26, "0.0310"), &quote, how);
+        assert_eq!(d[1], "    line 1: row 1 t 0.0290 → 0.0310");
+        let board = Compare { board: true, ..how };
+        assert!(differences(&row(26, "0.0290"), &row(26, "0.0310"), &quote, board).is_empty());
+        let d = differences(&row(26, "0.0290"), &row(27, "0.0310"), &quote, board);
+        assert_eq!(d[1], "    line 1: row 1 m3 26 → 27");
     }
 
     #[test]

@@ -4,6 +4,10 @@
 //! [`Board`] is the protocol state machine without I/O (sessions, sequence
 //! numbers, the window of replies, the version-2 queue of motions, motions,
 //! heartbeats, injected faults); [`Link`] and [`serve`] put it on a pty.
+//! It keeps the arm's time (docs/profile.md, "Timing"): a line reaches it
+//! only after its bytes' time on the wire ([`Wire`]), its replies leave the
+//! same way, and a RANGE takes the profile's ranging time, all scaled by
+//! `time_scale` like the motions; [`Stats::measured`] is its own clock.
 
 use super::protocol::{
     self, Caps, Command, CondTable, ErrCode, Reply, Request, Response, Seq, V1, V2, WINDOW, Why,
@@ -83,8 +87,16 @@ impl Faults {
 /// How the emulator behaves.
 #[derive(Debug, Clone)]
 pub struct BoardOptions {
-    /// Multiplies every motion's duration: 1 is real time, 0 as fast as possible.
+    /// Multiplies every motion's, line's and ranging's duration: 1 is real
+    /// time, 0 as fast as possible.
     pub time_scale: f64,
+    /// The serial line's speed each way, bits per second (10 bits a byte);
+    /// 0: lines take no time (the default here; `arm board` gives 115200).
+    pub baud: u32,
+    /// A RANGE with an echo takes this long (`timing.ranging_ms`).
+    pub ranging: Duration,
+    /// A RANGE without one (`timing.no_echo_ms`).
+    pub no_echo: Duration,
     pub faults: Faults,
     /// The first boot id (a real board takes a new one at every start).
     pub boot: u32,
@@ -95,6 +107,9 @@ impl Default for BoardOptions {
     fn default() -> Self {
         BoardOptions {
             time_scale: 1.0,
+            baud: 0,
+            ranging: Duration::ZERO,
+            no_echo: Duration::ZERO,
             faults: Faults::default(),
             boot: fresh_boot_id(),
             caps: Caps {
@@ -102,6 +117,61 @@ impl Default for BoardOptions {
                 ..Caps::default()
             },
         }
+    }
+}
+
+impl BoardOptions {
+    /// The profile's timing: the board's `rate`, its rangings' times, and
+    /// its line at `baud`.
+    pub fn timed(mut self, timing: &crate::profile::Timing, baud: u32) -> BoardOptions {
+        self.caps.rate = timing.step_rate;
+        self.ranging = Duration::from_secs_f64(timing.ranging_ms.max(0.0) / 1000.0);
+        self.no_echo = Duration::from_secs_f64(timing.no_echo_ms.max(0.0) / 1000.0);
+        self.baud = baud;
+        self
+    }
+
+    /// `d` at this time scale.
+    fn scaled(&self, d: Duration) -> Duration {
+        Duration::try_from_secs_f64(d.as_secs_f64() * self.time_scale.max(0.0))
+            .unwrap_or(Duration::from_secs(3600))
+    }
+}
+
+/// One direction of the serial line: bytes cross it one after another, each
+/// in `byte` (10 bits at the baud, scaled), so a line sent while another is
+/// on the wire waits for it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Wire {
+    byte: Duration,
+    /// When the last byte handed to it has crossed.
+    free: Option<Instant>,
+}
+
+impl Wire {
+    /// A line at `baud` (0: it takes no time), at `time_scale`.
+    pub fn new(baud: u32, time_scale: f64) -> Wire {
+        let s = if baud == 0 {
+            0.0
+        } else {
+            10.0 / baud as f64 * time_scale.max(0.0)
+        };
+        Wire {
+            byte: Duration::try_from_secs_f64(s).unwrap_or(Duration::from_secs(1)),
+            free: None,
+        }
+    }
+
+    /// When `bytes` handed to the wire at `at` have all crossed it.
+    pub fn pass(&mut self, bytes: usize, at: Instant) -> Instant {
+        if self.byte.is_zero() {
+            // A line that takes no time keeps no order of its own either.
+            return at;
+        }
+        let start = self.free.map_or(at, |f| f.max(at));
+        let end = start + self.byte.mul_f64(bytes as f64);
+        self.free = Some(end);
+        end
     }
 }
 
@@ -133,6 +203,18 @@ pub struct Stats {
     pub hung_at: Option<Instant>,
     /// Reply lines dropped because the host was not reading them.
     pub dropped: u64,
+    /// The board's own clock of the latest session: when the first command
+    /// after its HELLO began to arrive, and when the last reply had crossed
+    /// the wire.
+    pub clock: Option<(Instant, Instant)>,
+}
+
+impl Stats {
+    /// The time from the first command after the HELLO to the last reply.
+    pub fn measured(&self) -> Option<Duration> {
+        self.clock
+            .map(|(from, to)| to.saturating_duration_since(from))
+    }
 }
 
 struct Session {
@@ -221,7 +303,22 @@ pub struct Board {
     queue: VecDeque<Queued>,
     rx: Vec<u8>,
     rx_overflow: bool,
-    out: Vec<String>,
+    /// When the line being received began to arrive.
+    rx_from: Option<Instant>,
+    /// Lines received but still on the wire: the line, too long, when it
+    /// began and when it has arrived.
+    inbox: VecDeque<(Vec<u8>, bool, Instant, Instant)>,
+    wire_in: Wire,
+    wire_out: Wire,
+    /// Replies on their way out, with when each has crossed the wire.
+    out: VecDeque<(String, Instant)>,
+    /// The time of what the board is doing now (a line's arrival, a
+    /// motion's last step, a poll).
+    now: Instant,
+    /// A RANGE (or SENSE) being carried out: its reply and when it is ready.
+    query: Option<(Seq, Reply, u64, Instant)>,
+    /// Whether the latest session's first command has come.
+    clock_started: bool,
     lines_in: u64,
     commands: u64,
     hung: bool,
@@ -232,6 +329,10 @@ impl Board {
     /// A board that has just started: it announces itself with BOOT.
     pub fn new(machine: Box<dyn Machine>, opts: BoardOptions) -> Board {
         let boot = opts.boot;
+        let (wire_in, wire_out) = (
+            Wire::new(opts.baud, opts.time_scale),
+            Wire::new(opts.baud, opts.time_scale),
+        );
         let mut b = Board {
             machine,
             opts,
@@ -243,7 +344,14 @@ impl Board {
             queue: VecDeque::new(),
             rx: Vec::new(),
             rx_overflow: false,
-            out: Vec::new(),
+            rx_from: None,
+            inbox: VecDeque::new(),
+            wire_in,
+            wire_out,
+            out: VecDeque::new(),
+            now: Instant::now(),
+            query: None,
+            clock_started: false,
             lines_in: 0,
             commands: 0,
             hung: false,
@@ -276,9 +384,16 @@ impl Board {
     /// What the emulator says when it stops (tests read the `counters` line).
     pub fn summary(&self) -> String {
         let c = |v: &Steps| v.map(|x| x.to_string()).join(" ");
+        let clock = match self.stats.measured() {
+            Some(d) => format!(
+                "clock {:.4} s from the first command to the last reply\n",
+                d.as_secs_f64()
+            ),
+            None => "clock none: no command after a HELLO\n".to_string(),
+        };
         format!(
             "counters {}\nboard {} boot {:08X}\nexecuted {} replayed {} bad-lines {} resets {} \
-             skipped {} most-held {}\n",
+             skipped {} most-held {}\n{clock}",
             c(&self.physical),
             c(&self.pos),
             self.boot,
@@ -299,46 +414,76 @@ impl Board {
         self.machine.as_mut()
     }
 
-    /// Lines to transmit, in order.
+    /// Lines to transmit, in order, whether or not they have crossed the
+    /// wire yet (tests at time scale 0; [`Board::take_due`] paces them).
     pub fn take_output(&mut self) -> Vec<String> {
-        std::mem::take(&mut self.out)
+        let out = std::mem::take(&mut self.out);
+        if let Some((_, at)) = out.back() {
+            self.clocked(*at);
+        }
+        out.into_iter().map(|(l, _)| l).collect()
     }
 
-    /// How long the I/O loop may wait for input before calling [`Board::poll`].
+    /// The lines that have crossed the wire by `now`, in order.
+    pub fn take_due(&mut self, now: Instant) -> Vec<String> {
+        let mut due = vec![];
+        while let Some((_, at)) = self.out.front()
+            && *at <= now
+        {
+            let at = *at;
+            if let Some((line, _)) = self.out.pop_front() {
+                due.push(line);
+            }
+            self.clocked(at);
+        }
+        due
+    }
+
+    /// A reply has reached the host at `at`: the clock runs to it.
+    fn clocked(&mut self, at: Instant) {
+        if let Some((_, to)) = &mut self.stats.clock {
+            *to = (*to).max(at);
+        }
+    }
+
+    /// How long the I/O loop may wait for input before calling
+    /// [`Board::poll`]: until the next step, line or reply is due.
     pub fn next_wake(&self, now: Instant) -> Duration {
         let idle = Duration::from_millis(20);
-        match &self.motion {
+        let mut wake = match &self.motion {
             Some(m) if !self.hung => {
                 let next = m.period.as_secs_f64() * (m.t + 1) as f64;
                 let left = next - now.saturating_duration_since(m.start).as_secs_f64();
                 Duration::from_secs_f64(left.clamp(0.0, idle.as_secs_f64()))
             }
             _ => idle,
+        };
+        let dues = [
+            self.inbox.front().map(|l| l.3),
+            self.out.front().map(|l| l.1),
+            self.query.as_ref().map(|q| q.3),
+        ];
+        for at in dues.into_iter().flatten() {
+            wake = wake.min(at.saturating_duration_since(now));
         }
+        wake
     }
 
-    /// Bytes received.
+    /// Bytes received at `now`: each line is taken once its last byte has
+    /// crossed the wire.
     pub fn input(&mut self, bytes: &[u8], now: Instant) {
         if self.hung {
             return;
         }
-        // Bring the motion up to now first: a STOP acts at the step it arrives.
-        self.poll(now);
         for &b in bytes {
+            let at = self.wire_in.pass(1, now);
+            let from = at.checked_sub(self.wire_in.byte).unwrap_or(at);
+            let first = *self.rx_from.get_or_insert(from);
             if b == b'\n' {
                 let line = std::mem::take(&mut self.rx);
-                if std::mem::take(&mut self.rx_overflow) {
-                    self.stats.bad_lines += 1;
-                    self.send(
-                        0,
-                        Reply::Err {
-                            code: ErrCode::Syntax,
-                            text: "line too long".into(),
-                        },
-                    );
-                } else if !line.is_empty() && line != b"\r" {
-                    self.line(line, now);
-                }
+                let long = std::mem::take(&mut self.rx_overflow);
+                self.rx_from = None;
+                self.inbox.push_back((line, long, first, at));
             } else if self.rx.len() > protocol::MAX_LINE + 2 {
                 self.rx_overflow = true;
             } else {
@@ -348,12 +493,45 @@ impl Board {
         self.poll(now);
     }
 
-    fn line(&mut self, mut raw: Vec<u8>, now: Instant) {
+    /// A line that has arrived.
+    fn arrived(&mut self, line: Vec<u8>, long: bool, from: Instant, at: Instant) {
+        self.now = at;
+        if long {
+            self.stats.bad_lines += 1;
+            self.send(
+                0,
+                Reply::Err {
+                    code: ErrCode::Syntax,
+                    text: "line too long".into(),
+                },
+            );
+        } else if !line.is_empty() && line != b"\r" {
+            self.line(line, from, at);
+        }
+    }
+
+    fn line(&mut self, mut raw: Vec<u8>, from: Instant, now: Instant) {
         self.lines_in += 1;
         if self.opts.faults.corrupt_command.contains(&self.lines_in) {
             corrupt(&mut raw);
         }
-        match protocol::parse_request(&raw) {
+        let parsed = protocol::parse_request(&raw);
+        // The board's clock: from the first command after a HELLO.
+        match &parsed {
+            Ok(Request {
+                cmd: Command::Hello { .. },
+                ..
+            }) => {
+                self.clock_started = false;
+                self.stats.clock = None;
+            }
+            _ if !self.clock_started && self.session.is_some() => {
+                self.clock_started = true;
+                self.stats.clock = Some((from, from));
+            }
+            _ => {}
+        }
+        match parsed {
             Ok(req) => self.request(req, now),
             Err(bad) => {
                 self.stats.bad_lines += 1;
@@ -388,6 +566,7 @@ impl Board {
                 return;
             }
             self.end_motion(Why::Stop);
+            self.query = None;
             let mut window = VecDeque::new();
             window.push_back(Slot {
                 seq: req.seq,
@@ -420,9 +599,10 @@ impl Board {
         self.sequenced(req.seq, now, Ok(req.cmd));
     }
 
-    /// Motions accepted and not yet ended: the running one and the queue.
+    /// Commands accepted and not yet ended: the running motion and the
+    /// queue, or a ranging.
     fn pending(&self) -> usize {
-        self.motion.is_some() as usize + self.queue.len()
+        self.motion.is_some() as usize + self.queue.len() + self.query.is_some() as usize
     }
 
     /// The sequence-number rules, then the command (or its parse error).
@@ -530,7 +710,21 @@ impl Board {
                 Err(e) => machine_err(e),
             },
             Command::Range => match self.machine.range() {
-                Ok(count) => Reply::Range { count },
+                Ok(count) => {
+                    let reply = Reply::Range { count };
+                    let work = if count.is_some() {
+                        self.opts.ranging
+                    } else {
+                        self.opts.no_echo
+                    };
+                    let work = self.opts.scaled(work);
+                    if !work.is_zero() {
+                        // The burst and the echo (or the wait for one).
+                        self.query = Some((seq, reply, self.commands, now + work));
+                        return;
+                    }
+                    reply
+                }
                 Err(e) => machine_err(e),
             },
             Command::Held => Reply::Held {
@@ -690,7 +884,7 @@ impl Board {
         if self.condition_holds() {
             return self.end_motion(Why::Cond);
         }
-        self.poll(now);
+        self.advance(now);
     }
 
     fn condition_holds(&mut self) -> bool {
@@ -703,11 +897,46 @@ impl Board {
         }
     }
 
-    /// Advance the running motion (and the ones queued behind it) to `now`.
+    /// Take the lines that have arrived by `now` (each at its own time) and
+    /// advance the running motion (and the ones queued behind it) to `now`.
     pub fn poll(&mut self, now: Instant) {
+        while let Some(l) = self.inbox.front()
+            && l.3 <= now
+        {
+            let Some((line, long, from, at)) = self.inbox.pop_front() else {
+                break;
+            };
+            // A STOP acts at the step it arrives.
+            self.advance(at);
+            if self.hung {
+                return;
+            }
+            self.arrived(line, long, from, at);
+        }
+        self.advance(now);
+    }
+
+    /// Advance the ranging and the running motion (and the ones queued
+    /// behind it) to `now`.
+    fn advance(&mut self, now: Instant) {
         if self.hung {
             return;
         }
+        if let Some((seq, reply, nth, at)) = self.query.take() {
+            if at <= now {
+                self.now = at;
+                self.finish(seq, reply, nth);
+                // ok: a motion sent during the ranging waited for it.
+                if self.motion.is_none()
+                    && let Some(q) = self.queue.pop_front()
+                {
+                    self.run_queued(q, at);
+                }
+            } else {
+                self.query = Some((seq, reply, nth, at));
+            }
+        }
+        self.now = self.now.max(now);
         loop {
             let Some(m) = &mut self.motion else { return };
             if m.t >= m.n {
@@ -789,6 +1018,9 @@ impl Board {
     /// gap); any other end discards the queue.
     fn end_motion_with(&mut self, why: Why, note: String) {
         let Some(m) = self.motion.take() else { return };
+        // Its reply leaves when its last step was made.
+        let last = m.start + m.period.mul_f64(m.t as f64);
+        self.now = self.now.min(last.max(m.start));
         let sensors = self.machine.sensors().map_or(0, |s| sensor_bits(&s));
         let done = if m.compact {
             Reply::Ended {
@@ -830,6 +1062,7 @@ impl Board {
     /// are gone, and the board announces a new boot.
     fn reset(&mut self) {
         self.motion = None;
+        self.query = None;
         self.queue.clear();
         self.session = None;
         self.pos = [0; 6];
@@ -844,6 +1077,7 @@ impl Board {
         self.hung = true;
         self.stats.hung_at = Some(Instant::now());
         self.out.clear();
+        self.inbox.clear();
     }
 
     /// The final reply to `seq`: kept for repeats while `seq` is in the
@@ -891,7 +1125,9 @@ impl Board {
             .faults
             .garble_from
             .is_some_and(|k| self.commands >= k);
-        self.out.push(if garble { corrupted(&line) } else { line });
+        let line = if garble { corrupted(&line) } else { line };
+        let at = self.wire_out.pass(line.len(), self.now);
+        self.out.push_back((line, at));
     }
 }
 
@@ -1052,7 +1288,13 @@ mod pty {
         link.clear_exclusive();
         while !stop.load(Ordering::Relaxed) {
             let now = Instant::now();
-            let mut wait = board.next_wake(now).max(Duration::from_millis(1));
+            // A wait under a millisecond is slept here, more exactly than
+            // the port's timeout can, and the port only looked at.
+            let mut wait = board.next_wake(now);
+            if wait < Duration::from_millis(1) {
+                std::thread::sleep(wait);
+                wait = Duration::ZERO;
+            }
             if !outbox.is_empty() {
                 wait = wait.min(Duration::from_millis(5));
             }
@@ -1065,7 +1307,7 @@ mod pty {
                 Err(_) => std::thread::sleep(Duration::from_millis(20)),
             }
             board.poll(Instant::now());
-            for line in board.take_output() {
+            for line in board.take_due(Instant::now()) {
                 // A host that does not read leaves the outbox full: whole
                 // lines are dropped (a lost line is recovered by the
                 // protocol's resend) rather than the motors blocked.

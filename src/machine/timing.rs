@@ -102,6 +102,12 @@ impl Clock {
         self.host
     }
 
+    /// Whether motions sent are still unanswered (a board's host would
+    /// wait for them before it looks at the arm).
+    pub fn busy(&self) -> bool {
+        !self.on_board.is_empty()
+    }
+
     /// When everything sent so far has ended and been answered.
     pub fn end(&self) -> f64 {
         self.on_board
@@ -117,7 +123,8 @@ impl Clock {
     /// One step command, `made` of its steps made (all of them unless its
     /// condition fired or it failed). The host goes on at once unless the
     /// board's window is full; [`Clock::settle`] waits for the replies.
-    pub fn motion(&mut self, cmd: &StepCommand, made: &Steps, fired: bool) {
+    /// Returns when the motion ends on the board (the trace's `t`).
+    pub fn motion(&mut self, cmd: &StepCommand, made: &Steps, fired: bool) -> f64 {
         if self.on_board.len() >= self.link.window.max(1) {
             let oldest = self.on_board.pop_front().unwrap_or(self.host);
             self.host = self.host.max(oldest);
@@ -130,6 +137,7 @@ impl Clock {
         self.board = start + self.link.motion_s(ticks(made), cmd.speed);
         self.on_board
             .push_back(self.board + self.link.line_s(reply));
+        self.board
     }
 
     /// Wait until every motion sent has been answered.

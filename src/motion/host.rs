@@ -109,18 +109,20 @@ impl Host {
             .fold(self.counters, |c, s| Arm::apply(&c, &s.steps))
     }
 
-    /// Whether commands sent ahead are still unanswered.
+    /// Whether commands sent ahead are still unanswered, on the machine or
+    /// on the arm's clock (where a board with a queue would still run them).
     pub fn has_ahead(&self) -> bool {
-        !self.ahead.is_empty()
+        !self.ahead.is_empty() || self.clock.busy()
     }
 
     /// Wait for the commands sent ahead to end and account for them. A
     /// failure among them is the error of the statement that sent it
     /// (its mark in [`Host::late`]).
     pub fn settle(&mut self) -> Result<(), MotionError> {
-        // The clock waits as a board's host would, whichever machine runs.
-        self.clock.settle();
+        // The clock waits as a board's host would, whichever machine runs
+        // (for what is still ahead, once it is accounted for, below).
         if self.ahead.is_empty() {
+            self.clock.settle();
             return Ok(());
         }
         let mut machine = std::mem::replace(&mut self.machine, Box::new(Unplugged));
@@ -149,6 +151,8 @@ impl Host {
         self.machine = machine;
         // What the machine discarded after a failure never ran.
         self.ahead.clear();
+        // Their answers are in: the clock waited for them too.
+        self.clock.settle();
         if let Some((origin, e)) = failed {
             self.late = Some(origin);
             return Err(e.into());
@@ -178,6 +182,9 @@ impl Host {
         // Unguarded motions go ahead on a machine with a queue; everything
         // else waits for the arm to stand still (settings need not).
         let ahead = self.machine.sends_ahead();
+        // The clock goes ahead where a board with a queue would, whatever
+        // machine runs (one that does not send ahead has nothing to settle).
+        let clock_ahead = self.clock.link().window > 1;
         match planned {
             Plan::Ptp(d) if ahead => {
                 if d != [0; 6] {
@@ -191,6 +198,7 @@ impl Host {
                 edge,
             } if ahead => return self.line(&increments, None, edge, true),
             Plan::Speed(_) | Plan::Temperature(_) => {}
+            Plan::Ptp(_) | Plan::Line { guard: None, .. } if clock_ahead && !ahead => {}
             _ => self.settle()?,
         }
         match planned {
@@ -315,7 +323,7 @@ impl Host {
         self.counters = Arm::apply(&self.counters, &made);
         self.commands += 1;
         let fired = matches!(result, Ok(StepResult { fired: true, .. }));
-        self.clock.motion(cmd, &made, fired);
+        let t = self.clock.motion(cmd, &made, fired);
         if matches!(result, Err(MachineError::Io(_))) && self.unknown_since.is_none() {
             self.unknown_since = Some(self.commands);
         }
@@ -325,6 +333,7 @@ impl Host {
                 speed: cmd.speed,
                 steps: made,
                 pose: self.pose(),
+                t,
             };
             self.trace.row(&row);
         }

@@ -14,10 +14,14 @@ pub struct TraceRow {
     /// The steps each motor made (relative, as the command said).
     pub steps: Steps,
     pub pose: Pose,
+    /// Seconds since the start, on the arm's clock, when the command ends
+    /// on the board ([`crate::machine::timing::Clock::motion`]).
+    pub t: f64,
 }
 
-/// The trace CSV header (the format golden tests compare).
-pub const TRACE_HEADER: &str = "line,speed,m1,m2,m3,m4,m5,m6,waist,shoulder,elbow,x,z";
+/// The trace CSV header (the format golden tests compare). `t` is last, so
+/// the columns before it stay where every reader expects them.
+pub const TRACE_HEADER: &str = "line,speed,m1,m2,m3,m4,m5,m6,waist,shoulder,elbow,x,z,t";
 
 impl TraceRow {
     /// Append the row as CSV (4 decimals) and a newline, without Rust's
@@ -33,7 +37,7 @@ impl TraceRow {
             out.push_str(b.format(s));
         }
         let p = &self.pose;
-        for v in [p.waist, p.shoulder, p.elbow, p.x, p.z] {
+        for v in [p.waist, p.shoulder, p.elbow, p.x, p.z, self.t] {
             out.push(',');
             push_fixed4(out, v + 0.0);
         }
@@ -45,7 +49,7 @@ impl TraceRow {
         let s = &self.steps;
         let p = &self.pose;
         format!(
-            "{},{},{},{},{},{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4}",
+            "{},{},{},{},{},{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4}",
             self.line,
             self.speed,
             s[0],
@@ -58,7 +62,8 @@ impl TraceRow {
             p.shoulder + 0.0,
             p.elbow + 0.0,
             p.x + 0.0,
-            p.z + 0.0
+            p.z + 0.0,
+            self.t + 0.0
         )
     }
 }
@@ -349,6 +354,7 @@ mod tests {
                 speed: 10,
                 steps: [1, 0, 0, 0, 0, 0],
                 pose,
+                t: i as f64,
             });
             c += 1;
             if i % 10_007 == 0 {

@@ -875,7 +875,10 @@ impl Session {
             .collect();
         drop(host);
         let held = self.host.borrow_mut().machine.held();
-        let pose = self.host.borrow().pose();
+        let (pose, duration_s) = {
+            let h = self.host.borrow();
+            (h.pose(), h.clock.end())
+        };
         RunResult {
             report: vec![],
             trace: rec.rows.iter().copied().collect(),
@@ -886,6 +889,7 @@ impl Session {
             events,
             error: None,
             made: rec.rows.len() as u64,
+            duration_s,
         }
     }
 

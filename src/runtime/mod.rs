@@ -71,6 +71,10 @@ pub struct RunResult {
     pub error: Option<Error>,
     /// Step commands made in all: more than `trace` holds when it was thinned.
     pub made: u64,
+    /// The run's whole time on the arm's clock, seconds: until everything
+    /// sent was answered (docs/profile.md, "Timing"); up to the error if
+    /// it stopped early.
+    pub duration_s: f64,
 }
 
 impl RunResult {
@@ -86,6 +90,7 @@ impl RunResult {
             events: vec![],
             error: Some(error),
             made: 0,
+            duration_s: 0.0,
         }
     }
 
@@ -230,11 +235,12 @@ pub fn run_on_at(
         }
     }
     let ran = crate::script::run_program(program, &exec, &opts.sets, None);
-    let (pose, held, made) = {
+    let (pose, held, made, duration_s) = {
         let mut h = exec.host.borrow_mut();
         // Dropping the sink flushes the CSV.
         h.trace = Box::new(crate::motion::record::NoTrace);
-        (h.pose(), h.machine.held(), h.commands)
+        // When the last reply is in: a final settle on the clock.
+        (h.pose(), h.machine.held(), h.commands, h.clock.end())
     };
     let frames = std::mem::replace(&mut *frames.borrow_mut(), Frames::new(0));
     let (rows, events, sweeps) = frames.finish();
@@ -254,6 +260,7 @@ pub fn run_on_at(
         events,
         error,
         made,
+        duration_s,
     }
 }
 
@@ -423,6 +430,8 @@ pub struct JsonRun<'a> {
     pub report: &'a [(String, Value)],
     pub pose: &'a Pose,
     pub held: &'a Option<String>,
+    /// The run's time on the arm's clock, seconds ([`RunResult::duration_s`]).
+    pub duration_s: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub error: Option<JsonError<'a>>,
 }
@@ -464,6 +473,7 @@ impl RunResult {
             report: &self.report,
             pose: &self.pose,
             held: &self.held,
+            duration_s: self.duration_s,
             error: self.error.as_ref().map(|e| {
                 let (file, text) = match &e.file {
                     Some((f, t)) => (f.as_str(), t.as_str()),
