@@ -1757,4 +1757,131 @@ mod tests {
         assert!(Faults::parse("melt=1").is_err());
         assert!(Faults::parse("reset-in=0").is_err());
     }
+
+    /// A board that keeps time: real time, a line at `baud`, rangings of
+    /// 5 ms (30 ms without an echo), 100 steps a second at speed 1.
+    fn timed(baud: u32, time_scale: f64) -> Board {
+        let sim = Sim::new(Arm::new(Profile::rm101()), Box::new(EmptyWorld::default()));
+        let opts = BoardOptions {
+            time_scale,
+            ..BoardOptions::default()
+        }
+        .timed(&crate::profile::Timing::default(), baud);
+        let mut b = Board::new(Box::new(sim), opts);
+        b.take_output();
+        b
+    }
+
+    fn secs(s: f64) -> Duration {
+        Duration::from_secs_f64(s)
+    }
+
+    #[test]
+    fn a_wire_takes_ten_bits_a_byte_one_line_after_another() {
+        let t0 = Instant::now();
+        let mut w = Wire::new(9600, 1.0);
+        let a = w.pass(12, t0);
+        // Each byte's time is whole nanoseconds: within a microsecond.
+        assert!(((a - t0).as_secs_f64() - 0.0125).abs() < 1e-6, "{a:?}");
+        // Handed over at once, the second line follows the first.
+        let b = w.pass(24, t0);
+        assert!(((b - t0).as_secs_f64() - 0.0375).abs() < 1e-6);
+        // After a pause it starts when it is handed over.
+        let c = w.pass(1, t0 + secs(1.0));
+        assert!(((c - t0).as_secs_f64() - (1.0 + 10.0 / 9600.0)).abs() < 1e-6);
+        // Half time at a time scale of one half; none at 0 or without a baud.
+        let half = Wire::new(9600, 0.5).pass(96, t0) - t0;
+        assert!((half.as_secs_f64() - 0.05).abs() < 1e-6, "{half:?}");
+        assert_eq!(Wire::new(9600, 0.0).pass(96, t0), t0);
+        assert_eq!(Wire::new(0, 1.0).pass(96, t0), t0);
+    }
+
+    #[test]
+    fn a_line_is_taken_when_its_last_byte_has_arrived_and_its_reply_leaves_the_same_way() {
+        let mut b = timed(9600, 1.0);
+        // Once the BOOT line has crossed.
+        let t0 = Instant::now() + secs(0.1);
+        let hello = Request {
+            seq: 1,
+            cmd: Command::Hello { version: 2 },
+        }
+        .line();
+        // (Each byte's time is whole nanoseconds: a microsecond's margin.)
+        let arrives = t0 + secs(hello.len() as f64 * 10.0 / 9600.0 + 1e-6);
+        b.input(hello.as_bytes(), t0);
+        b.poll(arrives - secs(0.0005));
+        assert!(b.take_output().is_empty(), "not yet arrived");
+        b.poll(arrives);
+        let reply = b.out.front().expect("answered").clone();
+        let leaves = reply.1;
+        let want = arrives + secs(reply.0.len() as f64 * 10.0 / 9600.0);
+        assert!(leaves.max(want) - leaves.min(want) < secs(2e-6));
+        assert!(
+            b.take_due(leaves - secs(0.0005)).is_empty(),
+            "still on the wire"
+        );
+        let due = b.take_due(leaves);
+        assert_eq!(due, vec![reply.0]);
+        assert!(matches!(
+            parse_reply(due[0].as_bytes()).unwrap().reply,
+            Reply::Hello { version: 2, .. }
+        ));
+        // HELLO does not start the board's clock; the first command does.
+        assert_eq!(b.stats.measured(), None);
+        // 100 steps at speed 10: 0.1 s on the board, between two lines.
+        let t1 = leaves + secs(0.01);
+        let cmd = Request {
+            seq: 2,
+            cmd: step([100, 0, 0, 0, 0, 0], None),
+        }
+        .line();
+        b.input(cmd.as_bytes(), t1);
+        let mut at = t1;
+        let mut lines = vec![];
+        while at < t1 + secs(0.5) {
+            at += secs(0.001);
+            b.poll(at);
+            lines.extend(b.take_due(at));
+        }
+        let done = lines
+            .iter()
+            .map(|l| (l.len(), parse_reply(l.as_bytes()).unwrap()))
+            .find(|(_, r)| matches!(r.reply, Reply::Done { .. }))
+            .expect("the motion ended");
+        let want = 0.1 + (cmd.len() + done.0) as f64 * 10.0 / 9600.0;
+        let measured = b.stats.measured().expect("measured").as_secs_f64();
+        assert!((measured - want).abs() < 1e-6, "{measured} vs {want}");
+        assert!(b.summary().contains(&format!("clock {measured:.4} s")));
+    }
+
+    #[test]
+    fn a_ranging_takes_its_time_and_time_scale_0_none() {
+        for (scale, wait) in [(1.0, 0.030), (0.5, 0.015), (0.0, 0.0)] {
+            let mut b = timed(115_200, scale);
+            let t0 = Instant::now() + secs(0.1);
+            say_at(&mut b, 1, Command::Hello { version: 1 }, t0);
+            b.poll(t0 + secs(0.01));
+            b.take_output();
+            // The empty world gives no echo: the board waits `no_echo_ms`.
+            let t0 = t0 + secs(0.01);
+            let range = Request {
+                seq: 2,
+                cmd: Command::Range,
+            }
+            .line();
+            b.input(range.as_bytes(), t0);
+            let line = range.len() as f64 * 10.0 / 115_200.0 * scale;
+            if scale > 0.0 {
+                b.poll(t0 + secs(wait + line - 1e-4));
+                assert!(b.take_output().is_empty(), "at {scale}: too soon");
+            }
+            b.poll(t0 + secs(wait + line + 1e-6));
+            let r: Vec<_> = b
+                .take_output()
+                .iter()
+                .map(|l| parse_reply(l.as_bytes()).unwrap().reply)
+                .collect();
+            assert_eq!(r, vec![Reply::Range { count: None }], "at {scale}");
+        }
+    }
 }
