@@ -207,6 +207,8 @@ pub struct Stats {
     /// after its HELLO began to arrive, and when the last reply had crossed
     /// the wire.
     pub clock: Option<(Instant, Instant)>,
+    /// Bytes received and sent since the latest HELLO.
+    pub bytes: (u64, u64),
 }
 
 impl Stats {
@@ -386,8 +388,10 @@ impl Board {
         let c = |v: &Steps| v.map(|x| x.to_string()).join(" ");
         let clock = match self.stats.measured() {
             Some(d) => format!(
-                "clock {:.4} s from the first command to the last reply\n",
-                d.as_secs_f64()
+                "clock {:.4} s from the first command to the last reply, bytes in {} out {}\n",
+                d.as_secs_f64(),
+                self.stats.bytes.0,
+                self.stats.bytes.1
             ),
             None => "clock none: no command after a HELLO\n".to_string(),
         };
@@ -477,6 +481,7 @@ impl Board {
         }
         for &b in bytes {
             let at = self.wire_in.pass(1, now);
+            self.stats.bytes.0 += 1;
             let from = at.checked_sub(self.wire_in.byte).unwrap_or(at);
             let first = *self.rx_from.get_or_insert(from);
             if b == b'\n' {
@@ -524,6 +529,7 @@ impl Board {
             }) => {
                 self.clock_started = false;
                 self.stats.clock = None;
+                self.stats.bytes = (0, 0);
             }
             _ if !self.clock_started && self.session.is_some() => {
                 self.clock_started = true;
@@ -1127,6 +1133,7 @@ impl Board {
             .is_some_and(|k| self.commands >= k);
         let line = if garble { corrupted(&line) } else { line };
         let at = self.wire_out.pass(line.len(), self.now);
+        self.stats.bytes.1 += line.len() as u64;
         self.out.push_back((line, at));
     }
 }
