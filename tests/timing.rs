@@ -13,6 +13,7 @@ use armscript::machine::protocol::{
     Command, Reply, Request, Response, Seq, Why, cond_table, next_seq,
 };
 use armscript::machine::sim::{Environment, Sim};
+use armscript::machine::timing::FIRST_SEQ;
 use armscript::machine::{Echo, Machine, MachineError, Sensors, StepCommand, StepResult};
 use armscript::motion::record::EventKind;
 use armscript::profile::Profile;
@@ -297,7 +298,8 @@ fn dwell_s(r: &RunResult) -> f64 {
 fn check_v1(case: &Case) -> f64 {
     let m = Model::new();
     let (r, asked) = run(case, 1);
-    let (mut seq, mut total, mut row) = (0, 0.0, 0);
+    // Lines are numbered from the documented first number (five digits).
+    let (mut seq, mut total, mut row) = (FIRST_SEQ - 1, 0.0, 0);
     // Waits come after the row count their event names.
     let dwells: Vec<(usize, f64)> = r
         .events
@@ -364,7 +366,7 @@ fn check_v1(case: &Case) -> f64 {
 fn check_v2(case: &Case) -> (f64, f64, f64) {
     let m = Model::new();
     let (r, asked) = run(case, 2);
-    let (mut seq, mut low, mut high) = (0, dwell_s(&r), dwell_s(&r));
+    let (mut seq, mut low, mut high) = (FIRST_SEQ - 1, dwell_s(&r), dwell_s(&r));
     for a in &asked {
         seq = next_seq(seq);
         match a {
@@ -569,15 +571,13 @@ mod emulator {
     }
 
     /// Every shipped script at 115200 baud (the grasp takes about 11 s at
-    /// real time), and one more at 9600: `cargo test -- --ignored timing::`.
+    /// real time), and the grasp at 9600: `cargo test -- --ignored timing::`.
     #[test]
     #[ignore]
     fn the_estimate_is_the_emulators_clock_on_every_shipped_script() {
         let names: Vec<String> = super::shipped().into_iter().map(|c| c.name).collect();
         let mut runs: Vec<(&str, u32)> = names.iter().map(|n| (n.as_str(), 115_200)).collect();
-        // (The grasp at 9600 baud measured 6.5 % over its estimate: not
-        // yet within the 5 %, see docs/testing.md.)
-        runs.push(("demo.arm", 9600));
+        runs.push(("search_and_grasp.arm", 9600));
         agree(&runs);
     }
 }

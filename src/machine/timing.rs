@@ -20,6 +20,13 @@ use crate::kinematics::Steps;
 use crate::profile::Timing;
 use std::collections::VecDeque;
 
+/// The sequence number the clock counts its lines from. A host numbers
+/// its commands from a random start below 60 000 (`serial::first_seq`), so
+/// most hosts' lines carry five digits: so do the clock's, on the simulator
+/// and on a board alike (a board whose numbers are shorter gives lines a
+/// byte shorter than the clock says).
+pub const FIRST_SEQ: Seq = 10_000;
+
 /// The link the clock models: what the profile assumes on the simulator, or
 /// what a board said in its HELLO and the port's speed.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -79,7 +86,7 @@ impl Clock {
             host: 0.0,
             board: 0.0,
             on_board: VecDeque::new(),
-            seq: 0,
+            seq: FIRST_SEQ - 1,
         }
     }
 
@@ -278,7 +285,7 @@ mod tests {
         c.settle();
         let link = Link::assumed(&t);
         let req = Request {
-            seq: 1,
+            seq: FIRST_SEQ,
             cmd: Command::Step {
                 speed: 10,
                 steps: s,
@@ -288,7 +295,7 @@ mod tests {
         .line()
         .len();
         let rep = Response {
-            seq: 1,
+            seq: FIRST_SEQ,
             reply: Reply::Done {
                 why: Why::End,
                 sensors: 0,
@@ -321,7 +328,7 @@ mod tests {
         // 50 motions of 0.1 s each: version 2 pays one line each way in
         // all, version 1 two lines per motion.
         assert!(v2 < v1, "{v2} vs {v1}");
-        assert!(v2 - 5.0 < 0.003, "{v2}");
+        assert!(v2 - 5.0 < 0.004, "{v2}");
         assert!(v1 - 5.0 > 50.0 * 0.003, "{v1}");
     }
 
