@@ -581,3 +581,17 @@ mod emulator {
         agree(&runs);
     }
 }
+
+#[test]
+fn arm_board_wants_a_baud_of_1_or_more() {
+    let d = std::env::temp_dir().join(format!("armscript-timing-baud0-{}", std::process::id()));
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_arm"))
+        .args(["board", "--time-scale", "0", "--baud", "0", "--link"])
+        .arg(&d)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(64));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--baud 0"), "{err}");
+    assert!(!d.exists(), "no link made");
+}
