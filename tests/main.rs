@@ -31,4 +31,5 @@ mod search;
 mod serial;
 mod test_command;
 mod time;
+mod timing;
 mod worlds;

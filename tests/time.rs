@@ -171,8 +171,9 @@ fn without_echoes_a_ranging_takes_what_the_note_says() {
     assert_eq!(run, Some(e.total + silent), "no echo: {silent} s more");
 }
 
-/// Speed 5 takes the motors twice as long as speed 10; the lines do not
-/// change.
+/// Speed 5 takes the motors twice as long as speed 10. On a link with a
+/// queue the commands after the first go while the one before runs, so
+/// only the first turn pays for its line.
 #[test]
 fn half_the_speed_twice_the_motors_time() {
     let path = Path::new(ROOT).join("tests/data/time/speed.arm");
@@ -184,15 +185,20 @@ fn half_the_speed_twice_the_motors_time() {
             .unwrap_or_else(|| panic!("no row for line {line}"))
             .seconds
     };
-    let (fast, slow) = (at(4), at(7));
-    let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+    let close = |a: f64, b: f64| (a - b).abs() < 1e-9;
+    // 45° of waist is 1125 steps: 1.125 s at speed 10, 2.25 s at speed 5.
+    assert!(close(at(5), 1.125), "{}", at(5));
     assert!(
-        close(at(5), fast) && close(at(8), slow),
-        "the same turn back"
+        close(at(7), 2.0 * at(5)) && close(at(8), 2.0 * at(5)),
+        "{} {}",
+        at(7),
+        at(8)
     );
-    let lines = 2.0 * fast - slow;
-    assert!(fast > 1.0, "{fast}");
-    assert!(lines > 0.0 && lines < 0.005, "one command's lines: {lines}");
+    let lines = at(4) - at(5);
+    assert!(
+        lines > 0.0 && lines < 0.005,
+        "the first command's line: {lines}"
+    );
 }
 
 /// A search that finds the box stops sooner than its whole length.

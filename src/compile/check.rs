@@ -645,6 +645,13 @@ impl Checker<'_> {
         };
         self.poses[pc].join(&st.pose);
         st.pc += 1;
+        // The run's host waits for the arm here (the VM settles), so the
+        // estimate's clock does too.
+        if !instr.keeps_arm_unobserved()
+            && let Some(t) = st.time.0.as_mut()
+        {
+            t.clock.settle();
+        }
         // Apply an operation to known values; an error with known operands
         // is one the run would meet here.
         let apply = |this: &Self, r: Result<Value, Problem>| -> Result<Known, Error> {
@@ -1112,7 +1119,8 @@ impl Checker<'_> {
         let how = Charging {
             speed,
             max_steps: None,
-            ahead: false,
+            // As the host: ahead where the clock's link has a queue.
+            ahead: t.clock.link().window > 1,
             echo: self.echo,
         };
         let before = t.clock.end();

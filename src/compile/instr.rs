@@ -896,3 +896,38 @@ impl Program {
         out
     }
 }
+
+impl Instr {
+    /// Instructions that may run while motions sent ahead still run: they
+    /// neither look at the arm (its pose, sensors) nor show anything, and a
+    /// statement of the table (`Act`) waits itself where it must
+    /// (`Host::execute`).
+    pub fn keeps_arm_unobserved(&self) -> bool {
+        matches!(
+            self,
+            Instr::Push(_)
+                | Instr::Load(_)
+                | Instr::Store(_)
+                | Instr::Pop
+                | Instr::Neg
+                | Instr::Not
+                | Instr::Binary(_)
+                | Instr::Call(..)
+                | Instr::Field(_)
+                | Instr::Index
+                | Instr::MakeList(_)
+                | Instr::Defined(_)
+                | Instr::MakePoint
+                | Instr::Jump(_)
+                | Instr::JumpIfFalse(_)
+                | Instr::JumpIfFalseKeep(_)
+                | Instr::JumpIfTrueKeep(_)
+                | Instr::ForTest { .. }
+                | Instr::ForEach { .. }
+                | Instr::Def { .. }
+                | Instr::CallProc(..)
+                | Instr::Return
+                | Instr::Act(_)
+        )
+    }
+}

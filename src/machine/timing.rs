@@ -20,6 +20,13 @@ use crate::kinematics::Steps;
 use crate::profile::Timing;
 use std::collections::VecDeque;
 
+/// The sequence number the clock counts its lines from. A host numbers
+/// its commands from a random start below 60 000 (`serial::first_seq`), so
+/// most hosts' lines carry five digits: so do the clock's, on the simulator
+/// and on a board alike (a board whose numbers are shorter gives lines a
+/// byte shorter than the clock says).
+pub const FIRST_SEQ: Seq = 10_000;
+
 /// The link the clock models: what the profile assumes on the simulator, or
 /// what a board said in its HELLO and the port's speed.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -79,7 +86,7 @@ impl Clock {
             host: 0.0,
             board: 0.0,
             on_board: VecDeque::new(),
-            seq: 0,
+            seq: FIRST_SEQ - 1,
         }
     }
 
@@ -102,6 +109,12 @@ impl Clock {
         self.host
     }
 
+    /// Whether motions sent are still unanswered (a board's host would
+    /// wait for them before it looks at the arm).
+    pub fn busy(&self) -> bool {
+        !self.on_board.is_empty()
+    }
+
     /// When everything sent so far has ended and been answered.
     pub fn end(&self) -> f64 {
         self.on_board
@@ -117,7 +130,8 @@ impl Clock {
     /// One step command, `made` of its steps made (all of them unless its
     /// condition fired or it failed). The host goes on at once unless the
     /// board's window is full; [`Clock::settle`] waits for the replies.
-    pub fn motion(&mut self, cmd: &StepCommand, made: &Steps, fired: bool) {
+    /// Returns when the motion ends on the board (the trace's `t`).
+    pub fn motion(&mut self, cmd: &StepCommand, made: &Steps, fired: bool) -> f64 {
         if self.on_board.len() >= self.link.window.max(1) {
             let oldest = self.on_board.pop_front().unwrap_or(self.host);
             self.host = self.host.max(oldest);
@@ -130,6 +144,7 @@ impl Clock {
         self.board = start + self.link.motion_s(ticks(made), cmd.speed);
         self.on_board
             .push_back(self.board + self.link.line_s(reply));
+        self.board
     }
 
     /// Wait until every motion sent has been answered.
@@ -270,7 +285,7 @@ mod tests {
         c.settle();
         let link = Link::assumed(&t);
         let req = Request {
-            seq: 1,
+            seq: FIRST_SEQ,
             cmd: Command::Step {
                 speed: 10,
                 steps: s,
@@ -280,7 +295,7 @@ mod tests {
         .line()
         .len();
         let rep = Response {
-            seq: 1,
+            seq: FIRST_SEQ,
             reply: Reply::Done {
                 why: Why::End,
                 sensors: 0,
@@ -313,7 +328,7 @@ mod tests {
         // 50 motions of 0.1 s each: version 2 pays one line each way in
         // all, version 1 two lines per motion.
         assert!(v2 < v1, "{v2} vs {v1}");
-        assert!(v2 - 5.0 < 0.003, "{v2}");
+        assert!(v2 - 5.0 < 0.004, "{v2}");
         assert!(v1 - 5.0 > 50.0 * 0.003, "{v1}");
     }
 

@@ -170,12 +170,13 @@ mod tests {
             let how = Charging {
                 speed: host.speed,
                 max_steps: None,
-                ahead: false,
+                ahead: host.clock.link().window > 1,
                 echo: None,
             };
             charge(&mut clock, &p, &how);
             host.execute(op).expect("runs");
             assert_eq!(clock.end(), host.clock.end(), "after {op:?}");
+            assert_eq!(clock.now(), host.clock.now(), "after {op:?}");
         }
         assert!(clock.end() > 0.25, "{}", clock.end());
     }

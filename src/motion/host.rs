@@ -120,18 +120,20 @@ impl Host {
             .fold(self.counters, |c, s| Arm::apply(&c, &s.steps))
     }
 
-    /// Whether commands sent ahead are still unanswered.
+    /// Whether commands sent ahead are still unanswered, on the machine or
+    /// on the arm's clock (where a board with a queue would still run them).
     pub fn has_ahead(&self) -> bool {
-        !self.ahead.is_empty()
+        !self.ahead.is_empty() || self.clock.busy()
     }
 
     /// Wait for the commands sent ahead to end and account for them. A
     /// failure among them is the error of the statement that sent it
     /// (its mark in [`Host::late`]).
     pub fn settle(&mut self) -> Result<(), MotionError> {
-        // The clock waits as a board's host would, whichever machine runs.
-        self.clock.settle();
+        // The clock waits as a board's host would, whichever machine runs
+        // (for what is still ahead, once it is accounted for, below).
         if self.ahead.is_empty() {
+            self.clock.settle();
             return Ok(());
         }
         let mut machine = std::mem::replace(&mut self.machine, Box::new(Unplugged));
@@ -160,6 +162,8 @@ impl Host {
         self.machine = machine;
         // What the machine discarded after a failure never ran.
         self.ahead.clear();
+        // Their answers are in: the clock waited for them too.
+        self.clock.settle();
         if let Some((origin, e)) = failed {
             self.late = Some(origin);
             return Err(e.into());
@@ -208,6 +212,9 @@ impl Host {
         // Unguarded motions go ahead on a machine with a queue; everything
         // else waits for the arm to stand still (settings need not).
         let ahead = self.machine.sends_ahead();
+        // The clock goes ahead where a board with a queue would, whatever
+        // machine runs (one that does not send ahead has nothing to settle).
+        let clock_ahead = self.clock.link().window > 1;
         match planned {
             Plan::Ptp(d) if ahead => {
                 if d != [0; 6] {
@@ -220,8 +227,9 @@ impl Host {
                 guard: None,
                 edge,
             } if ahead => return self.line(&increments, None, edge, true),
-            // Where the estimate waits too (`arm check --time`).
-            ref p if super::charge::waits_before(p, ahead) => self.settle()?,
+            // Where the estimate waits too (`arm check --time`); the clock
+            // sends ahead when its link has a queue, whatever the machine.
+            ref p if super::charge::waits_before(p, ahead || clock_ahead) => self.settle()?,
             _ => {}
         }
         match planned {
@@ -348,7 +356,7 @@ impl Host {
         self.counters = Arm::apply(&self.counters, &made);
         self.commands += 1;
         let fired = matches!(result, Ok(StepResult { fired: true, .. }));
-        self.clock.motion(cmd, &made, fired);
+        let t = self.clock.motion(cmd, &made, fired);
         if matches!(result, Err(MachineError::Io(_))) && self.unknown_since.is_none() {
             self.unknown_since = Some(self.commands);
         }
@@ -358,6 +366,7 @@ impl Host {
                 speed: cmd.speed,
                 steps: made,
                 pose: self.pose(),
+                t,
             };
             self.trace.row(&row);
         }

@@ -941,8 +941,10 @@ impl Session {
             .collect();
         drop(host);
         let held = self.host.borrow_mut().machine.held();
-        let pose = self.host.borrow().pose();
-        let duration = self.host.borrow().clock.end();
+        let (pose, duration_s) = {
+            let h = self.host.borrow();
+            (h.pose(), h.clock.end())
+        };
         RunResult {
             report: vec![],
             trace: rec.rows.iter().copied().collect(),
@@ -953,7 +955,7 @@ impl Session {
             events,
             error: None,
             made: rec.rows.len() as u64,
-            duration,
+            duration_s,
         }
     }
 

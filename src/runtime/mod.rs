@@ -74,8 +74,10 @@ pub struct RunResult {
     pub error: Option<Error>,
     /// Step commands made in all: more than `trace` holds when it was thinned.
     pub made: u64,
-    /// The arm's clock at the end: how long the run takes on the arm.
-    pub duration: f64,
+    /// The run's whole time on the arm's clock, seconds: until everything
+    /// sent was answered (docs/profile.md, "Timing"); up to the error if
+    /// it stopped early.
+    pub duration_s: f64,
 }
 
 impl RunResult {
@@ -91,7 +93,7 @@ impl RunResult {
             events: vec![],
             error: Some(error),
             made: 0,
-            duration: 0.0,
+            duration_s: 0.0,
         }
     }
 
@@ -100,7 +102,7 @@ impl RunResult {
     /// Seconds the run takes on the arm (docs/profile.md, "Timing"): the
     /// host's clock when everything it sent has ended.
     pub fn duration_s(&self) -> f64 {
-        self.duration
+        self.duration_s
     }
 
     pub fn report_text(&self) -> String {
@@ -255,10 +257,11 @@ pub fn run_debugged<'p>(
         }
     }
     let ran = crate::script::run_program_with(program, &exec, &opts.sets, None, stops);
-    let (pose, held, made, duration) = {
+    let (pose, held, made, duration_s) = {
         let mut h = exec.host.borrow_mut();
         // Dropping the sink flushes the CSV.
         h.trace = Box::new(crate::motion::record::NoTrace);
+        // When the last reply is in: a final settle on the clock.
         (h.pose(), h.machine.held(), h.commands, h.clock.end())
     };
     let frames = std::mem::replace(&mut *frames.borrow_mut(), Frames::new(0));
@@ -279,7 +282,7 @@ pub fn run_debugged<'p>(
         events,
         error,
         made,
-        duration,
+        duration_s,
     }
 }
 
@@ -449,6 +452,8 @@ pub struct JsonRun<'a> {
     pub report: &'a [(String, Value)],
     pub pose: &'a Pose,
     pub held: &'a Option<String>,
+    /// The run's time on the arm's clock, seconds ([`RunResult::duration_s`]).
+    pub duration_s: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub error: Option<JsonError<'a>>,
 }
@@ -490,6 +495,7 @@ impl RunResult {
             report: &self.report,
             pose: &self.pose,
             held: &self.held,
+            duration_s: self.duration_s,
             error: self.error.as_ref().map(|e| {
                 let (file, text) = match &e.file {
                     Some((f, t)) => (f.as_str(), t.as_str()),

@@ -402,7 +402,7 @@ impl<'p> Vm<'p> {
                 ));
             }
             let mut next = pc + 1;
-            if !keeps_arm_unobserved(instr) && self.exec.host.borrow().has_ahead() {
+            if !instr.keeps_arm_unobserved() && self.exec.host.borrow().has_ahead() {
                 self.settle()?;
             }
             match instr {
@@ -824,37 +824,4 @@ impl<'p> Vm<'p> {
             | Action::Wait(_) => Ok(None),
         }
     }
-}
-
-/// Instructions that may run while motions sent ahead still run: they
-/// neither look at the arm (its pose, sensors) nor show anything, and a
-/// statement of the table (`Act`) waits itself where it must
-/// ([`crate::motion::Host::execute`]).
-fn keeps_arm_unobserved(i: &Instr) -> bool {
-    matches!(
-        i,
-        Instr::Push(_)
-            | Instr::Load(_)
-            | Instr::Store(_)
-            | Instr::Pop
-            | Instr::Neg
-            | Instr::Not
-            | Instr::Binary(_)
-            | Instr::Call(..)
-            | Instr::Field(_)
-            | Instr::Index
-            | Instr::MakeList(_)
-            | Instr::Defined(_)
-            | Instr::MakePoint
-            | Instr::Jump(_)
-            | Instr::JumpIfFalse(_)
-            | Instr::JumpIfFalseKeep(_)
-            | Instr::JumpIfTrueKeep(_)
-            | Instr::ForTest { .. }
-            | Instr::ForEach { .. }
-            | Instr::Def { .. }
-            | Instr::CallProc(..)
-            | Instr::Return
-            | Instr::Act(_)
-    )
 }
