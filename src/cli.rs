@@ -429,8 +429,15 @@ pub fn run(s: &Script, target: &Target, flags: RunFlags) -> Result<(), Error> {
             params: Some(sets.clone()),
             ..Default::default()
         };
+        // On a board, its link: the baud, version and rate it announced.
+        let mut profile = arm.profile.clone();
+        if let Some(link) = opened.machine.link() {
+            profile.timing.baud = link.baud;
+            profile.timing.protocol = link.version;
+            profile.timing.step_rate = link.step_rate;
+        }
         // Only a total the check knows (exact, or at most): never a guess.
-        crate::compile::estimate(&program, &arm, &ctx)
+        crate::compile::estimate(&program, &Arm::new(profile), &ctx)
             .ok()
             .filter(|e| e.unknown() == 0 && !e.open)
             .map(|e| e.total)
