@@ -315,6 +315,28 @@ pub fn check(
     }
 }
 
+impl<'a> Checker<'a> {
+    /// A checker that reports up to `cap` errors; `echo`: the echo count
+    /// the estimate assumes each ranging hears (`None`: no estimate).
+    fn new(program: &'a Program, arm: &'a Arm, cap: usize, echo: Option<u32>) -> Checker<'a> {
+        Checker {
+            program,
+            arm,
+            steps: 0,
+            planned: 0,
+            forks: HashMap::new(),
+            loops: HashMap::new(),
+            poses: vec![PoseSeen::Unreached; program.code.len()],
+            stopped: None,
+            errors: vec![],
+            cap,
+            echo,
+            ended: vec![],
+            cut: false,
+        }
+    }
+}
+
 /// As [`check`], going on past an error (what the statement would have
 /// given becomes unknown, so nothing follows from the error itself) to
 /// find up to `cap` errors, in source order.
@@ -325,21 +347,7 @@ pub fn check_all(
     slots: Vec<Known>,
     cap: usize,
 ) -> (Coverage, Vec<Error>) {
-    let mut c = Checker {
-        program,
-        arm,
-        steps: 0,
-        planned: 0,
-        forks: HashMap::new(),
-        loops: HashMap::new(),
-        poses: vec![PoseSeen::Unreached; program.code.len()],
-        stopped: None,
-        errors: vec![],
-        cap: cap.max(1),
-        echo: None,
-        ended: vec![],
-        cut: false,
-    };
+    let mut c = Checker::new(program, arm, cap.max(1), None);
     let first = State {
         pc: 0,
         slots,
@@ -371,21 +379,7 @@ pub fn estimate(
     start: Option<Steps>,
     slots: Vec<Known>,
 ) -> Result<Paths, Error> {
-    let mut c = Checker {
-        program,
-        arm,
-        steps: 0,
-        planned: 0,
-        forks: HashMap::new(),
-        loops: HashMap::new(),
-        poses: vec![PoseSeen::Unreached; program.code.len()],
-        stopped: None,
-        errors: vec![],
-        cap: 1,
-        echo: farthest_echo(arm),
-        ended: vec![],
-        cut: false,
-    };
+    let mut c = Checker::new(program, arm, 1, farthest_echo(arm));
     let time = PathTime {
         clock: Clock::assumed(&arm.profile.timing),
         speed: Some(arm.profile.default_speed),

@@ -196,6 +196,26 @@ pub enum Command {
 }
 
 impl Command {
+    /// How version 1 asks for a step command: `GRIP` when only the gripper
+    /// moves, `STEP` otherwise.
+    pub fn v1_motion(cmd: &super::StepCommand) -> Command {
+        let until = cmd.until.as_ref().map(cond_table);
+        let s = &cmd.steps;
+        if s[..5].iter().all(|&v| v == 0) && s[5] != 0 {
+            Command::Grip {
+                speed: cmd.speed,
+                steps: s[5],
+                until,
+            }
+        } else {
+            Command::Step {
+                speed: cmd.speed,
+                steps: *s,
+                until,
+            }
+        }
+    }
+
     /// The motion a command asks for, if it moves motors.
     pub fn motion(&self) -> Option<(Steps, Option<CondTable>, u32)> {
         match *self {

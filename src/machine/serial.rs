@@ -998,21 +998,8 @@ impl Machine for Serial {
             return out.unwrap_or(Err(MachineError::Cancelled { made: [0; 6] }));
         }
         self.check_step(cmd)?;
-        let until = cmd.until.as_ref().map(cond_table);
         let s = &cmd.steps;
-        let c = if s[..5].iter().all(|&v| v == 0) && s[5] != 0 {
-            Command::Grip {
-                speed: cmd.speed,
-                steps: s[5],
-                until,
-            }
-        } else {
-            Command::Step {
-                speed: cmd.speed,
-                steps: cmd.steps,
-                until,
-            }
-        };
+        let c = Command::v1_motion(cmd);
         let before = self.board_pos;
         let reply = match self.transact(c)? {
             Answer::Stopped { done, pos } => {

@@ -231,19 +231,7 @@ impl Clock {
                 Response { seq, reply }.line().len(),
             );
         }
-        let request = if s[..5].iter().all(|&v| v == 0) && s[5] != 0 {
-            Command::Grip {
-                speed: cmd.speed,
-                steps: s[5],
-                until,
-            }
-        } else {
-            Command::Step {
-                speed: cmd.speed,
-                steps: *s,
-                until,
-            }
-        };
+        let request = Command::v1_motion(cmd);
         let reply = Reply::Done {
             why,
             sensors: 0,
