@@ -357,6 +357,42 @@ fn the_replay_page_plays_the_run_in_chromium() {
         "paused"
     );
 
+    // At the arm's own time the first command (the waist's 1500 steps to
+    // -60°, 1.5 s) is still running after 0.8 s: between frames 0 and 1.
+    b.js("document.getElementById('speed').value = 'arm'; return 0");
+    b.keys(&slider, "\u{E011}");
+    b.click(&b.element("#play"));
+    std::thread::sleep(Duration::from_millis(800));
+    b.click(&b.element("#play"));
+    assert_eq!(
+        b.js("return document.body.dataset.frame"),
+        "0",
+        "still in the first command"
+    );
+    // A turn of the waist: the top view shows it (the side view is the arm's plane).
+    let between =
+        numbers(&b.js("return document.getElementById('arm-top').getAttribute('points')"));
+    for k in [0, 1] {
+        let want: Vec<f64> = scene
+            .arm_pixels(k)
+            .1
+            .iter()
+            .flat_map(|(x, y)| [*x, *y])
+            .collect();
+        let moved = between.iter().zip(&want).any(|(a, b)| (a - b).abs() > 1.0);
+        assert!(
+            moved,
+            "drawn between frames 0 and 1, not at {k}: {between:?}"
+        );
+    }
+    let now = b.js("return document.getElementById('now').textContent");
+    assert!(
+        now.as_str()
+            .is_some_and(|t| t.starts_with("frame 0 / ") && t.contains("t 0.000 s")),
+        "{now}"
+    );
+    b.js("document.getElementById('speed').value = '12'; return 0");
+
     // Space on the slider plays too.
     b.keys(&slider, "\u{E011} ");
     std::thread::sleep(Duration::from_millis(600));

@@ -65,6 +65,18 @@ pub fn data(scene: &Scene, source: &str, title: &str, error: Option<String>) -> 
             Json::Array(v)
         })
         .collect();
+    // When each row's motion begins and ends on the arm's clock: it ends at
+    // its `t` and takes its ticks at its speed, so the page can hold the
+    // arm still through waits and lines and move it while the motors run.
+    let rate = scene.arm.profile.timing.step_rate.max(1) as f64;
+    let times: Vec<Json> = r
+        .trace
+        .iter()
+        .map(|row| {
+            let run = crate::machine::ticks(&row.steps) as f64 / (row.speed.max(1) as f64 * rate);
+            json!([dec4((row.t - run).max(0.0)), dec4(row.t)])
+        })
+        .collect();
     let top_canvas = super::Canvas {
         ox: super::W,
         ..scene.top
@@ -116,6 +128,7 @@ pub fn data(scene: &Scene, source: &str, title: &str, error: Option<String>) -> 
         "side": side,
         "top": top,
         "rows": rows,
+        "times": times,
         "events": events,
         "source": source.lines().collect::<Vec<_>>(),
         "report": report,
