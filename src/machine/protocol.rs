@@ -20,6 +20,8 @@ pub const VERSION: u32 = V2;
 /// Commands a version-2 board holds at once: the running motion and the
 /// ones queued behind it; also how many of the last numbers it can repeat.
 pub const WINDOW: usize = 4;
+/// What [`frame`] adds to a line's body: `*`, four hex digits, newline.
+pub const FRAME_BYTES: usize = 6;
 /// The longest line either side accepts, checksum included (bytes).
 pub const MAX_LINE: usize = 200;
 
@@ -66,6 +68,10 @@ pub fn crc16(data: &[u8]) -> u16 {
 
 /// A line on the wire: `body*CCCC\n`, CCCC the CRC of `body` in hex.
 pub fn frame(body: &str) -> String {
+    debug_assert_eq!(
+        format!("*{:04X}\n", crc16(body.as_bytes())).len(),
+        FRAME_BYTES
+    );
     format!("{body}*{:04X}\n", crc16(body.as_bytes()))
 }
 
@@ -256,7 +262,22 @@ fn push_until(s: &mut String, until: Option<CondTable>) {
 impl Request {
     /// The framed line.
     pub fn line(&self) -> String {
-        let mut s = format!("{} ", self.seq);
+        let mut s = String::new();
+        self.body(&mut s);
+        frame(&s)
+    }
+
+    /// The framed line's length in bytes, written into `scratch` (the
+    /// clock's: no allocation a line).
+    pub fn line_len(&self, scratch: &mut String) -> usize {
+        scratch.clear();
+        self.body(scratch);
+        scratch.len() + FRAME_BYTES
+    }
+
+    /// The line before its checksum.
+    fn body(&self, s: &mut String) {
+        let _ = write!(s, "{} ", self.seq);
         match &self.cmd {
             Command::Hello { version } => {
                 let _ = write!(s, "HELLO {version}");
@@ -270,7 +291,7 @@ impl Request {
                 for v in steps {
                     let _ = write!(s, " {v}");
                 }
-                push_until(&mut s, *until);
+                push_until(s, *until);
             }
             Command::Grip {
                 speed,
@@ -278,7 +299,7 @@ impl Request {
                 until,
             } => {
                 let _ = write!(s, "GRIP {speed} {steps}");
-                push_until(&mut s, *until);
+                push_until(s, *until);
             }
             Command::Move {
                 speed,
@@ -287,18 +308,17 @@ impl Request {
                 after,
             } => {
                 s.push(if *after { 'Q' } else { 'S' });
-                push_num(&mut s, *speed as u64);
+                push_num(s, *speed as u64);
                 for v in steps {
-                    push_count(&mut s, *v);
+                    push_count(s, *v);
                 }
-                push_until(&mut s, *until);
+                push_until(s, *until);
             }
             Command::Sense => s.push_str("SENSE"),
             Command::Range => s.push_str("RANGE"),
             Command::Stop => s.push_str("STOP"),
             Command::Held => s.push_str("HELD"),
         }
-        frame(&s)
     }
 }
 
@@ -511,7 +531,22 @@ pub fn push_steps(s: &mut String, v: &Steps, sep: char) {
 impl Response {
     /// The framed line.
     pub fn line(&self) -> String {
-        let mut s = format!("{} ", self.seq);
+        let mut s = String::new();
+        self.body(&mut s);
+        frame(&s)
+    }
+
+    /// The framed line's length in bytes, written into `scratch` (the
+    /// clock's: no allocation a line).
+    pub fn line_len(&self, scratch: &mut String) -> usize {
+        scratch.clear();
+        self.body(scratch);
+        scratch.len() + FRAME_BYTES
+    }
+
+    /// The line before its checksum.
+    fn body(&self, s: &mut String) {
+        let _ = write!(s, "{} ", self.seq);
         match &self.reply {
             Reply::Hello {
                 version,
@@ -536,7 +571,7 @@ impl Response {
                 } else {
                     s.push_str("pos=");
                 }
-                push_steps(&mut s, pos, ',');
+                push_steps(s, pos, ',');
             }
             Reply::Busy { done, total } => {
                 let _ = write!(s, "BUSY {done} {total}");
@@ -548,7 +583,7 @@ impl Response {
                 note,
             } => {
                 let _ = write!(s, "DONE {} {sensors:X} ", why.word());
-                push_steps(&mut s, made, ' ');
+                push_steps(s, made, ' ');
                 if !note.is_empty() {
                     let _ = write!(s, " {}", escape(note, MAX_TEXT));
                 }
@@ -564,7 +599,7 @@ impl Response {
             },
             Reply::Stopped { pos } => {
                 s.push_str("STOPPED ");
-                push_steps(&mut s, pos, ' ');
+                push_steps(s, pos, ' ');
             }
             Reply::Held { name } => match name {
                 Some(n) if !n.is_empty() && n != "-" => {
@@ -590,7 +625,7 @@ impl Response {
                 let _ = write!(s, "{}{sensors:X}", why.letter());
                 if let (Some(m), false) = (made, *why == Why::End) {
                     for v in m {
-                        push_count(&mut s, *v);
+                        push_count(s, *v);
                     }
                 }
                 if !note.is_empty() {
@@ -599,7 +634,6 @@ impl Response {
             }
             Reply::Skipped => s.push('K'),
         }
-        frame(&s)
     }
 }
 
@@ -1215,6 +1249,7 @@ mod tests {
                 "{}",
                 r.line()
             );
+            assert_eq!(r.line_len(&mut String::new()), r.line().len());
         }
     }
 
@@ -1265,6 +1300,7 @@ mod tests {
                 "{}",
                 r.line()
             );
+            assert_eq!(r.line_len(&mut String::from("left over")), r.line().len());
         }
     }
 

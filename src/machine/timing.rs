@@ -75,6 +75,8 @@ pub struct Clock {
     /// When the replies of motions still on the board arrive, oldest first.
     on_board: VecDeque<f64>,
     seq: Seq,
+    /// Where line lengths are measured (no allocation a command).
+    scratch: String,
 }
 
 impl Clock {
@@ -86,6 +88,7 @@ impl Clock {
             host: 0.0,
             board: 0.0,
             on_board: VecDeque::new(),
+            scratch: String::with_capacity(128),
             seq: FIRST_SEQ - 1,
         }
     }
@@ -160,14 +163,12 @@ impl Clock {
             seq,
             cmd: Command::Sense,
         }
-        .line()
-        .len();
+        .line_len(&mut self.scratch);
         let rep = Response {
             seq,
             reply: Reply::Sense { sensors: 0 },
         }
-        .line()
-        .len();
+        .line_len(&mut self.scratch);
         self.query(req, 0.0, rep);
     }
 
@@ -178,14 +179,12 @@ impl Clock {
             seq,
             cmd: Command::Range,
         }
-        .line()
-        .len();
+        .line_len(&mut self.scratch);
         let rep = Response {
             seq,
             reply: Reply::Range { count },
         }
-        .line()
-        .len();
+        .line_len(&mut self.scratch);
         let work = if count.is_some() {
             self.ranging_s
         } else {
@@ -209,7 +208,7 @@ impl Clock {
 
     /// The bytes of a motion's command line and of its final reply, as the
     /// serial host and the board write them for this link's version.
-    fn lines(&self, seq: Seq, cmd: &StepCommand, made: &Steps, fired: bool) -> (usize, usize) {
+    fn lines(&mut self, seq: Seq, cmd: &StepCommand, made: &Steps, fired: bool) -> (usize, usize) {
         let until = cmd.until.as_ref().map(cond_table);
         let s = &cmd.steps;
         let why = if fired { Why::Cond } else { Why::End };
@@ -227,8 +226,8 @@ impl Clock {
                 note: String::new(),
             };
             return (
-                Request { seq, cmd: request }.line().len(),
-                Response { seq, reply }.line().len(),
+                Request { seq, cmd: request }.line_len(&mut self.scratch),
+                Response { seq, reply }.line_len(&mut self.scratch),
             );
         }
         let request = Command::v1_motion(cmd);
@@ -239,8 +238,8 @@ impl Clock {
             note: String::new(),
         };
         (
-            Request { seq, cmd: request }.line().len(),
-            Response { seq, reply }.line().len(),
+            Request { seq, cmd: request }.line_len(&mut self.scratch),
+            Response { seq, reply }.line_len(&mut self.scratch),
         )
     }
 }
