@@ -559,24 +559,18 @@ mod emulator {
         }
     }
 
-    /// Two shipped scripts at the default line and one at 9600 baud, where
-    /// the line matters; the rest in the ignored test below.
-    #[test]
-    fn the_estimate_is_the_emulators_clock() {
-        agree(&[
-            ("figure7.arm", 115_200),
-            ("demo.arm", 115_200),
-            ("figure9.arm", 9600),
-        ]);
-    }
-
     /// Every shipped script at 115200 baud (the grasp takes about 11 s at
-    /// real time), and the grasp at 9600: `cargo test -- --ignored timing::`.
+    /// real time), and figure9 and the grasp at 9600, where the line
+    /// matters. A wall-time test: threads delayed by a busy machine make
+    /// the emulator late (figure7 measured 1.049 beside a build), so it is
+    /// left out of the default suite and `.ci/run` runs it on its own:
+    /// `cargo test -- --ignored timing::emulator`.
     #[test]
     #[ignore]
     fn the_estimate_is_the_emulators_clock_on_every_shipped_script() {
         let names: Vec<String> = super::shipped().into_iter().map(|c| c.name).collect();
         let mut runs: Vec<(&str, u32)> = names.iter().map(|n| (n.as_str(), 115_200)).collect();
+        runs.push(("figure9.arm", 9600));
         runs.push(("search_and_grasp.arm", 9600));
         agree(&runs);
     }
