@@ -337,3 +337,20 @@ fn the_generated_programs_are_often_timed_exactly() {
     }
     assert!(exact >= 10, "only {exact} of 100 timed exactly");
 }
+
+/// A loop of many moves: its path's chain of statements is long (400 000
+/// links), and the estimate neither overflows the stack (it did, dropping
+/// the chain recursively) nor differs from the run.
+#[test]
+fn a_long_loop_is_estimated_as_it_runs() {
+    let dir = std::env::temp_dir().join(format!("armscript-time-long-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("a scratch folder");
+    let file = dir.join("long.arm");
+    std::fs::write(&file, "for i = 1 to 200000 {\n  turn 1\n  turn 0\n}\n").expect("writable");
+    let (e, run) = estimate_and_run(&file, Box::new(EmptyWorld::default()));
+    let _ = std::fs::remove_dir_all(&dir);
+    assert!(exact(&e), "every statement known");
+    assert_eq!(run, Some(e.total));
+    // 400 000 turns of 25 steps at 1000 steps/s, the lines hidden behind them.
+    assert!(e.total > 10_000.0 && e.total < 10_000.01, "{}", e.total);
+}

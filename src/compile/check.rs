@@ -95,6 +95,21 @@ pub struct Entry {
     prev: Option<Rc<Entry>>,
 }
 
+impl Drop for Entry {
+    /// One link at a time: a long path's chain (a loop of 400 000 moves)
+    /// dropped recursively would overflow the stack.
+    fn drop(&mut self) {
+        let mut next = self.prev.take();
+        while let Some(rc) = next {
+            match Rc::try_unwrap(rc) {
+                Ok(mut e) => next = e.prev.take(),
+                // Another path shares the rest: it drops it.
+                Err(_) => break,
+            }
+        }
+    }
+}
+
 /// The arm's time along one path: the clock fed with the commands the run
 /// would send ([`charge`], as the host charges them), the speed, and what
 /// each statement took.

@@ -1,5 +1,5 @@
 //! A run kept in step with the arm's clock (`arm run --realtime`, `arm repl
-//! --realtime`; docs/profile.md, "Real time"): [`Pace`] sleeps until the wall
+//! --realtime`; docs/realtime.md): [`Pace`] sleeps until the wall
 //! clock has caught up with the host's modelled time ([`Clock::end`]) at
 //! each point the host reports to its [`Watch`], so a simulated run takes as
 //! long as it would on the arm. Only for a machine that takes no time of its
