@@ -328,6 +328,9 @@ fn the_replay_page_plays_the_run_in_chromium() {
         last.to_string(),
         "the table marks the row that made the frame"
     );
+    let t = b.js("return document.querySelector('#trace tr.current td:last-child').textContent");
+    let want = result.trace.last().expect("rows").t;
+    assert_eq!(t, format!("{want:.2}"), "the row's time on the arm's clock");
 
     // A mouse click left of the slider's middle lands on a frame before the middle.
     b.click_at(&slider, -100);
