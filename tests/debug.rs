@@ -95,18 +95,9 @@ fn every_transcript_has_its_commands() {
 #[test]
 fn a_transcript_on_the_board_emulator() {
     let d = common::scratch("debug", "board");
-    let link = d.join("link");
-    let (mut board, lines) = common::start_board(&link, &["--time-scale", "0"]);
-    let port = link.to_str().unwrap().to_string();
-    let state = d.join("state");
-    let env = [("XDG_STATE_HOME", state.as_path())];
-    let zero = arm(
-        &d,
-        &["zero".into(), "--port".into(), port.clone()],
-        "",
-        &env,
-    );
-    assert_eq!(zero.0, 0, "{zero:?}");
+    let mut b = common::zeroed_board(&d, &["--time-scale", "0"]);
+    let port = b.port.clone();
+    let env = [("XDG_STATE_HOME", b.state.as_path())];
     let script = Path::new(DATA).join("quit.arm");
     let sim = transcript(&script, &[], &[]);
     let on_board = transcript(&script, &["--port".into(), port.clone()], &env);
@@ -125,11 +116,11 @@ fn a_transcript_on_the_board_emulator() {
     assert_eq!(code, 0, "{err}");
     // SAFETY: signalling the child this test started.
     unsafe {
-        libc::kill(board.id() as i32, libc::SIGINT);
+        libc::kill(b.child.id() as i32, libc::SIGINT);
     }
-    let _ = board.wait();
+    let _ = b.child.wait();
     let summary: Vec<String> = (0..10)
-        .map_while(|_| lines.recv_timeout(std::time::Duration::from_secs(2)).ok())
+        .map_while(|_| b.lines.recv_timeout(std::time::Duration::from_secs(2)).ok())
         .collect();
     let real = summary
         .iter()
@@ -246,18 +237,8 @@ mod pty {
 fn a_stop_on_a_board_waits_for_the_arm_to_stand_still() {
     use std::io::{BufRead, BufReader};
     let d = common::scratch("debug", "settle");
-    let link = d.join("link");
-    let (mut board, _lines) = common::start_board(&link, &[]);
-    let port = link.to_str().unwrap().to_string();
-    let state = d.join("state");
-    let env = [("XDG_STATE_HOME", state.as_path())];
-    let zero = arm(
-        &d,
-        &["zero".into(), "--port".into(), port.clone()],
-        "",
-        &env,
-    );
-    assert_eq!(zero.0, 0, "{zero:?}");
+    let b = common::zeroed_board(&d, &[]);
+    let (port, state) = (b.port.clone(), b.state.clone());
     // 750 waist steps at speed 5 (500 steps/s): 1.5 s.
     std::fs::write(
         d.join("slow.arm"),
@@ -287,8 +268,7 @@ fn a_stop_on_a_board_waits_for_the_arm_to_stand_still() {
         text.push('\n');
     }
     let status = child.wait().unwrap();
-    let _ = board.kill();
-    let _ = board.wait();
+    drop(b);
     assert_eq!(status.code(), Some(0), "{text}");
     let shown = shown.unwrap_or_else(|| panic!("no stop: {text}"));
     assert!(

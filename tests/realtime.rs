@@ -206,28 +206,13 @@ mod pty {
     #[test]
     fn a_run_on_the_board_emulator_shows_its_progress() {
         let d = common::scratch("realtime", "pty-board");
-        let link = d.join("link");
-        struct Kill(std::process::Child);
-        impl Drop for Kill {
-            fn drop(&mut self) {
-                let _ = self.0.kill();
-                let _ = self.0.wait();
-            }
-        }
-        let (board, _lines) = common::start_board(&link, &[]);
-        let _board = Kill(board);
-        let port = link.to_str().unwrap();
-        let zero = Command::new(ARM)
-            .args(["zero", "--port", port])
-            .env("XDG_STATE_HOME", d.join("state"))
-            .output()
-            .unwrap();
-        assert_eq!(zero.status.code(), Some(0));
+        let board = common::zeroed_board(&d, &[]);
+        let port = board.port.as_str();
         let file = script(&d, "slow.arm", "speed 5\njoints waist=30\njoints waist=0\n");
         let mut cmd = Command::new(ARM);
         // `--realtime` is accepted on a board and changes nothing.
         cmd.args(["run", &file, "--port", port, "--realtime"])
-            .env("XDG_STATE_HOME", d.join("state"))
+            .env("XDG_STATE_HOME", &board.state)
             .env("TERM", "xterm");
         let mut p = rexpect::session::spawn_command(cmd, Some(20_000)).expect("spawns");
         p.exp_string("slow.arm:")

@@ -75,6 +75,21 @@ pub fn frame(body: &str) -> String {
     format!("{body}*{:04X}\n", crc16(body.as_bytes()))
 }
 
+/// A line from what writes its body.
+fn framed(body: impl FnOnce(&mut String)) -> String {
+    let mut s = String::new();
+    body(&mut s);
+    frame(&s)
+}
+
+/// The length in bytes of the line `body` writes, measured in `scratch`
+/// (the clock's: no allocation a line).
+fn framed_len(scratch: &mut String, body: impl FnOnce(&mut String)) -> usize {
+    scratch.clear();
+    body(scratch);
+    scratch.len() + FRAME_BYTES
+}
+
 /// Why a received line was rejected before its meaning was looked at.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum LineError {
@@ -262,17 +277,12 @@ fn push_until(s: &mut String, until: Option<CondTable>) {
 impl Request {
     /// The framed line.
     pub fn line(&self) -> String {
-        let mut s = String::new();
-        self.body(&mut s);
-        frame(&s)
+        framed(|s| self.body(s))
     }
 
-    /// The framed line's length in bytes, written into `scratch` (the
-    /// clock's: no allocation a line).
+    /// The framed line's length in bytes, measured in `scratch`.
     pub fn line_len(&self, scratch: &mut String) -> usize {
-        scratch.clear();
-        self.body(scratch);
-        scratch.len() + FRAME_BYTES
+        framed_len(scratch, |s| self.body(s))
     }
 
     /// The line before its checksum.
@@ -531,17 +541,12 @@ pub fn push_steps(s: &mut String, v: &Steps, sep: char) {
 impl Response {
     /// The framed line.
     pub fn line(&self) -> String {
-        let mut s = String::new();
-        self.body(&mut s);
-        frame(&s)
+        framed(|s| self.body(s))
     }
 
-    /// The framed line's length in bytes, written into `scratch` (the
-    /// clock's: no allocation a line).
+    /// The framed line's length in bytes, measured in `scratch`.
     pub fn line_len(&self, scratch: &mut String) -> usize {
-        scratch.clear();
-        self.body(scratch);
-        scratch.len() + FRAME_BYTES
+        framed_len(scratch, |s| self.body(s))
     }
 
     /// The line before its checksum.

@@ -59,3 +59,40 @@ pub fn start_board(link: &Path, extra: &[&str]) -> (Child, mpsc::Receiver<String
     }
     (child, lines)
 }
+
+/// `arm board` on `DIR/link`, with the arm declared at home (`arm zero`)
+/// in a step journal under `DIR/state`; stopped when dropped.
+pub struct ZeroedBoard {
+    pub child: Child,
+    /// Its stdout lines, kept read (a closed pipe would fail its prints).
+    pub lines: mpsc::Receiver<String>,
+    pub port: String,
+    /// The step journal's folder: `XDG_STATE_HOME` for the runs on it.
+    pub state: PathBuf,
+}
+
+impl Drop for ZeroedBoard {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// Start `arm board --link DIR/link EXTRA…` and zero the arm on it.
+pub fn zeroed_board(dir: &Path, extra: &[&str]) -> ZeroedBoard {
+    let link = dir.join("link");
+    let (child, lines) = start_board(&link, extra);
+    let board = ZeroedBoard {
+        child,
+        lines,
+        port: link.to_str().expect("a utf-8 path").to_string(),
+        state: dir.join("state"),
+    };
+    let zero = Command::new(env!("CARGO_BIN_EXE_arm"))
+        .args(["zero", "--port", &board.port])
+        .env("XDG_STATE_HOME", &board.state)
+        .output()
+        .expect("arm zero runs");
+    assert_eq!(zero.status.code(), Some(0), "arm zero: {zero:?}");
+    board
+}
