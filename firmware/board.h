@@ -13,6 +13,14 @@
 #define RATE 100              /* steps per second per unit of speed */
 #define HEARTBEAT_MS 100
 #define SONAR_US 10
+/* The receiver's blanking after the burst's start, µs: the burst itself
+ * (200 µs), no more by default, so the paper's line still hears the
+ * documented range's near faces (docs/firmware.md, "Ultrasonic ranging");
+ * a transducer that rings on after the burst needs a longer one
+ * (`make EXTRA_CFLAGS=-DBLANK_US=300`) and a line calibrated for it. */
+#ifndef BLANK_US
+#define BLANK_US 200
+#endif
 /* Motors with a homing switch on the chain at ADC6 (bit m-1: motor m; the
  * Nano's A6, docs/firmware.md, "Endstops"): `make EXTRA_CFLAGS=-DENDSTOPS=0x07`.
  * 0: no switches (and a step interrupt without the switch check). */

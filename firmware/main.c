@@ -58,6 +58,9 @@ static uint8_t full_valid;
  * on the chain (ENDSTOPS, board.h), those homed
  * since the start, and the cycle running (home_seq 0: none). */
 static uint8_t homed;
+/* A stall since the start: motions are refused until every switch has
+ * homed again (docs/protocol.md, "Homing and stalls"). */
+static uint8_t stalled;
 static uint16_t home_seq;
 static uint8_t home_m, home_phase, home_compact;
 static int8_t home_dir;
@@ -162,13 +165,19 @@ static void say_end(const struct slot *sl) {
     if (sl->state == S_SKIP) {
         out_char('K');
     } else if (sl->compact) {
-        out_char(sl->why == WHY_END ? 'F' : sl->why == WHY_COND ? 'C' : 'X');
+        out_char(sl->why == WHY_END    ? 'F'
+                 : sl->why == WHY_COND ? 'C'
+                 : sl->why == WHY_STALL ? 'T'
+                                        : 'X');
         out_hex(sl->s, 1);
         if (sl->why != WHY_END)
             for (uint8_t i = 0; i < 6; i++)
                 out_count(sl->v[i]);
     } else {
-        out_str_P(sl->why == WHY_END ? PSTR("DONE end") : sl->why == WHY_COND ? PSTR("DONE cond") : PSTR("DONE stop"));
+        out_str_P(sl->why == WHY_END    ? PSTR("DONE end")
+                  : sl->why == WHY_COND ? PSTR("DONE cond")
+                  : sl->why == WHY_STALL ? PSTR("DONE stall")
+                                         : PSTR("DONE stop"));
         out_char(' ');
         out_hex(sl->s, 1);
         for (uint8_t i = 0; i < 6; i++) {
@@ -176,6 +185,9 @@ static void say_end(const struct slot *sl) {
             out_i32(sl->v[i]);
         }
     }
+    /* The emulator's note, in both forms. */
+    if (sl->state != S_SKIP && sl->why == WHY_STALL)
+        out_str_P(PSTR(" stalled: position unknown"));
     out_end();
     send_out();
 }
@@ -287,6 +299,8 @@ static void home_next(uint8_t why, uint8_t s, const int16_t *made) {
         }
         pos[home_m] = home_at;
         homed |= (uint8_t)(1 << home_m);
+        if ((homed & ENDSTOPS) == ENDSTOPS)
+            stalled = 0;
         uint16_t seq = home_seq;
         home_seq = 0;
         out_begin(seq);
@@ -323,6 +337,11 @@ static void collect(void) {
         return;
     }
     why = motion_ended(&s, made);
+    if (why == WHY_STALL) {
+        /* The counts are not trusted: no motor is homed now. */
+        homed = 0;
+        stalled = 1;
+    }
     if (why != WHY_NONE && run && run->state == S_RUNNING) {
         ended(run, why, s, made);
         if (why != WHY_END) {
@@ -407,9 +426,30 @@ static void start_slot(struct slot *sl) {
     motion_start(sl->v, sl->speed, sl->table);
 }
 
+/* After a stall, until every switch has homed again, a motion that moves
+ * a motor not homed since is refused (`ERR unhomed`, consuming seq): one
+ * that moves only homed motors is not, so the host can move a motor off
+ * its switch before the next one homes (the switches share one input). */
+static uint8_t refused_unhomed(uint16_t seq, const int16_t counts[6]) {
+    if (!stalled || (homed & ENDSTOPS) == ENDSTOPS)
+        return 0;
+    uint8_t moves = 0;
+    for (uint8_t i = 0; i < 6; i++)
+        if (counts[i])
+            moves |= (uint8_t)(1 << i);
+    if (!(moves & ~homed))
+        return 0;
+    msg_begin_P(PSTR("position unknown: home first"));
+    error_line(seq, PSTR("unhomed"));
+    finish(seq);
+    return 1;
+}
+
 static void execute(uint16_t seq, const struct request *r, uint8_t pending) {
     switch (r->cmd) {
     case CMD_STEP: {
+        if (refused_unhomed(seq, r->counts))
+            return;
         struct slot *sl = slot_of(seq);
         sl->state = S_QUEUED;
         sl->compact = r->compact;

@@ -20,7 +20,7 @@
  * (firmware/measure.sh does), within the bound checked below. */
 #ifndef MIN_OCR1A
 #if ENDSTOPS
-#define MIN_OCR1A 44 /* the switch check makes the interrupt longer: 44 444 steps/s */
+#define MIN_OCR1A 45 /* the switch chain's check makes the interrupt longer: 43 478 steps/s */
 #else
 #define MIN_OCR1A 39
 #endif
@@ -32,7 +32,7 @@
  * plus 8 for the hardware's entry and the instruction being finished.
  * Measure again after changing the interrupt (firmware/measure.sh). */
 #if ENDSTOPS
-#define STEP_ISR_CYCLES (292 + 8) /* a homing seek's tick */
+#define STEP_ISR_CYCLES (300 + 8) /* a homing seek's end; its tick 291, six motors watching for a stall 289 */
 #else
 #define STEP_ISR_CYCLES (255 + 8)
 #endif
@@ -79,9 +79,19 @@ static struct bank {
     uint8_t neg;     /* bit i: motor i counts down */
     uint8_t up;      /* DIR bits */
     uint8_t pend;    /* the next tick's pulses, computed one tick ahead */
-    uint8_t home;    /* a homing seek: also ends where the switch input closes */
+    uint8_t watch;   /* the switch chain (ENDSTOPS): WATCH_SEEK, WATCH_STALL or 0 */
     uint8_t holds[16]; /* the truth table, one byte per sensor value */
 } banks[2];
+/* What a motion does with the switch chain on ADC6 (ENDSTOPS builds): a
+ * homing seek ends where it closes (WHY_COND); an ordinary motion ends
+ * where it closes after having been open (WHY_STALL: an endstop hit where
+ * none should be, or a driver's DIAG output on the chain); a homing
+ * back-off, which starts on its switch, ignores it. */
+enum { WATCH_NONE = 0, WATCH_SEEK, WATCH_STALL };
+/* The chain has been open since the motion (or the queue) started: a
+ * closing is then a stall. A motion that starts on a switch (the one a
+ * motor just homed to) arms only once it has left it. */
+static volatile uint8_t sw_armed;
 static struct bank *volatile cur = &banks[0];
 static struct bank *volatile nxt = &banks[1];
 static volatile uint16_t ms;
@@ -119,10 +129,19 @@ static inline __attribute__((always_inline)) void next_pulses(struct bank *b) {
 ISR(TIMER1_COMPA_vect) {
     uint8_t s = sensors(); /* the pose after tick m_t */
     struct bank *b = cur;
-    /* A homing seek: the switch chain as the conversion started after the
-     * last tick's edge saw it (docs/firmware.md, "Homing"). */
+    /* The switch chain as the conversion started after the last tick's
+     * edge saw it (docs/firmware.md, "Homing" and "Stalls"). */
 #if ENDSTOPS
-    uint8_t hit = b->home && ADCH >= 128;
+    uint8_t hit = 0;
+    if (b->watch) {
+        uint8_t closed = ADCH >= 128;
+        if (b->watch == WATCH_SEEK)
+            hit = closed;
+        else if (closed)
+            hit = sw_armed;
+        else
+            sw_armed = 1;
+    }
 #else
     const uint8_t hit = 0;
 #endif
@@ -131,7 +150,7 @@ ISR(TIMER1_COMPA_vect) {
          * a fixed time after the entry, whatever the counts (GRBL's way). */
         PORTC = b->pend;
 #if ENDSTOPS
-        if (b->home)
+        if (b->watch)
             ADCSRA |= _BV(ADSC); /* the switch after this edge, for the next tick */
 #endif
         uint16_t t = m_t + 1;
@@ -152,6 +171,8 @@ ISR(TIMER1_COMPA_vect) {
     uint8_t why;
     if (m_stop)
         why = WHY_STOP;
+    else if (hit && b->watch == WATCH_STALL)
+        why = WHY_STALL;
     else if (b->holds[s] || hit)
         why = WHY_COND;
     else {
@@ -176,6 +197,10 @@ ISR(TIMER1_COMPA_vect) {
             } else if (b->n) {
                 /* Its first tick, computed when it was prepared. */
                 PORTC = b->pend;
+#if ENDSTOPS
+                if (b->watch)
+                    ADCSRA |= _BV(ADSC);
+#endif
                 m_t = 1;
                 OCR1A = b->ocr;
                 if (TCNT1 >= b->ocr) /* a shorter period than the time spent here */
@@ -269,7 +294,7 @@ static void fill(struct bank *b, const int16_t counts[6], uint32_t speed, uint16
     b->n = n;
     uint32_t period = 20000UL / speed; /* 2 MHz counts / (speed × 100 steps/s) */
     b->ocr = period > MIN_OCR1A + 1 ? (uint16_t)(period - 1) : MIN_OCR1A;
-    b->home = 0;
+    b->watch = ENDSTOPS ? WATCH_STALL : WATCH_NONE;
     next_pulses(b); /* the first tick's pulses, ready for its interrupt */
 }
 
@@ -292,6 +317,11 @@ void motion_start(const int16_t counts[6], uint32_t speed, uint16_t table) {
     m_switched = 0;
     struct bank *b = cur;
     fill(b, counts, speed, table);
+#if ENDSTOPS
+    /* ADCH valid before the first tick; a start on a closed switch arms
+     * the stall input only once the chain has opened. */
+    sw_armed = !motion_switch_closed();
+#endif
     start_bank(b);
 }
 
@@ -311,9 +341,10 @@ void motion_start_home(const int16_t counts[6], uint32_t steps_per_s, uint8_t se
     struct bank *b = cur;
     fill(b, counts, 1, 0);
     b->ocr = ocr_for(steps_per_s);
+    b->watch = WATCH_NONE;
     if (seek) {
         motion_switch_closed(); /* ADCH valid before the first tick */
-        b->home = 1;
+        b->watch = WATCH_SEEK;
     }
     start_bank(b);
 }
@@ -453,7 +484,8 @@ int16_t range(void) {
     TCCR2B = 0;
     TCCR2A = 0;
     PORTD &= ~_BV(BURST_BIT);
-    while (TCNT1 < 600) /* blanking: the transmitter rings, the horn couples */
+    _Static_assert(BLANK_US >= 200 && BLANK_US <= 20000, "BLANK_US: from the burst's end to 20 ms");
+    while (TCNT1 < 2 * BLANK_US) /* blanking: the burst, and a ringing tail if BLANK_US says so */
         ;
     TIFR1 = _BV(ICF1);
     uint8_t got = 0;

@@ -7,7 +7,9 @@
 #include "board.h"
 #include <stdint.h>
 
-enum why { WHY_NONE = 0, WHY_END, WHY_COND, WHY_STOP };
+/* WHY_STALL: the stall input (the switch chain, ENDSTOPS builds) closed
+ * during an ordinary motion (docs/firmware.md, "Stalls"). */
+enum why { WHY_NONE = 0, WHY_END, WHY_COND, WHY_STOP, WHY_STALL };
 
 extern volatile uint8_t m_why, m_end_s;
 

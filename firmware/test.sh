@@ -83,7 +83,7 @@ start_hil() {
   local name=$1
   shift
   LINK=$WORK/$name.link
-  "$HIL" --firmware "$FW/build/armscript.elf" --link "$LINK" --transcript "$WORK/$name.tr" "$@" \
+  "$HIL" --firmware "${HIL_ELF:-$FW/build/armscript.elf}" --link "$LINK" --transcript "$WORK/$name.tr" "$@" \
     >"$WORK/$name.out" 2>"$WORK/$name.err" &
   HIL_PID=$!
   for _ in $(seq 100); do
@@ -129,8 +129,16 @@ grasp() {
   local wargs=() pargs=()
   [ -n "$world" ] && wargs=(--world "$world")
   [ -n "${PROFILE:-}" ] && pargs=(--profile "$PROFILE")
-  start_hil "$name" "${wargs[@]}" "${pargs[@]}"
-  "$ARM" zero --port "$LINK" >/dev/null
+  # HILARGS: more arm-hil arguments; PREP=home: `arm home` (then `arm
+  # where` must say counters 0) instead of `arm zero`.
+  # shellcheck disable=SC2086
+  start_hil "$name" "${wargs[@]}" "${pargs[@]}" ${HILARGS:-}
+  if [ "${PREP:-}" = home ]; then
+    "$ARM" home --port "$LINK" "${pargs[@]}" >"$WORK/$name.home" 2>&1 || true
+    "$ARM" where --port "$LINK" "${pargs[@]}" >"$WORK/$name.where" 2>&1 || true
+  else
+    "$ARM" zero --port "$LINK" >/dev/null
+  fi
   local cb=0 cs=0
   # HOSTARGS: e.g. `--protocol 1`.
   # shellcheck disable=SC2086
@@ -164,15 +172,6 @@ grasp() {
     why="ticks off the interpolation: $(grep '^ticks' "$WORK/$name.out"; grep 'interpolation says' "$WORK/$name.err")"
   local rows
   rows=$(($(wc -l <"$WORK/$name.sim.csv") - 1))
-  # KNOWN_NEAR: a world whose near face lies inside the firmware's 300 µs
-  # blanking under the paper's sonar line (docs/firmware.md, "Ultrasonic
-  # ranging", not resolved): the firmware fails where the simulator grasps.
-  # Said as known, neither passed nor failed; any other difference fails.
-  if [ -n "$why" ] && [ -n "${KNOWN_NEAR:-}" ] && [ "$cs" = 0 ] && [ "$cb" != 0 ]; then
-    echo "known  grasp $name: $why (the near face inside the firmware's blanking under the paper's line)"
-    known=$((known + 1))
-    return
-  fi
   if [ -z "$why" ]; then
     pass "grasp $name: same result ($(tr -d '\n' <"$WORK/$name.sim.json" | sed 's/.*"report":\({[^}]*}\).*/\1/'), held $sim_held, counters $c_hil, $rows step commands equal, $ticks ticks on the interpolation"
   else
@@ -201,10 +200,8 @@ else
   fail "the version-1 grasp did not speak version 1" "$WORK/paper-b-v1.tr"
 fi
 
-# 20 generated worlds, with the board's profile: with the paper's line a near
-# face closer than 154 mm to the sensor gives counts under 30, inside the
-# firmware's 300 µs blanking (docs/firmware.md), where a real board hears
-# nothing either.
+# 20 generated worlds, with the board's profile (its physical line: a near
+# face 140 mm from the sensor counts 80, far beyond the 200 µs blanking).
 PROFILE=$FW/board.toml
 # 20 generated worlds: boxes and cylinders at varied bearings, distances and
 # sizes (deterministic, so a failure reproduces).
@@ -233,19 +230,13 @@ for i in $(seq 0 19); do
   grasp "gen-$i" "$WORK/gen-$i.toml"
 done
 # The same 20 worlds with the default profile (the built-in RM-101, the
-# paper's sonar line): its count 30 (the firmware's 300 µs blanking) is
-# 154 mm from the sensor, and gen-5's and gen-10's near faces count less
-# (issue 25 item 6, not resolved: docs/firmware.md, "Ultrasonic ranging").
-# Those two are reported as known when the firmware fails where the
-# simulator grasps; the other 18 must agree.
+# paper's sonar line): its count 20 (the firmware's 200 µs blanking, the
+# burst itself) is 134 mm from the sensor, 252 mm from the waist, below the
+# documented 260 mm; gen-5's and gen-10's near faces count 27 and 29 under
+# it (docs/firmware.md, "Ultrasonic ranging"). All 20 must agree.
 PROFILE=
-known=0
 for i in $(seq 0 19); do
-  if [ "$i" = 5 ] || [ "$i" = 10 ]; then
-    KNOWN_NEAR=1 grasp "gen-$i-rm101" "$WORK/gen-$i.toml"
-  else
-    grasp "gen-$i-rm101" "$WORK/gen-$i.toml"
-  fi
+  grasp "gen-$i-rm101" "$WORK/gen-$i.toml"
 done
 
 # Determinism: the same grasp twice makes the same motions with the same
@@ -712,6 +703,87 @@ else
   fail "homing errors" "$WORK/homerr.probe"
 fi
 
+# End-to-end homing through the host, on a build with a switch on every
+# motor (ENDSTOPS=0x3F; the harness presses each where firmware/board.toml's
+# [[endstops]] say, so counter 0 is the true home): from five random start
+# poses the firmware does not know, `arm home` finds every switch, `arm
+# where` then says counters 0 0 0 0 0 0 (the board's own HELLO too), and
+# the search and grasp after it equals the simulator's (the harness's
+# counters, where the arm really is, included).
+make -s -B EXTRA_CFLAGS="-DENDSTOPS=0x3F" build/armscript.elf
+cp build/armscript.elf "$WORK/home6.elf"
+make -s -B
+SW6=2:2150:1,3:600:1,4:2750:1,5:-2750:-1,6:50:1,1:-3050:-1
+RANDOM=250
+for k in 1 2 3 4 5; do
+  # Before each switch: below the "max" ones, above the "min" ones.
+  st="$((RANDOM % 600 - 300)),$((RANDOM % 600 - 300)),$((RANDOM % 500 - 300)),$((RANDOM % 600 - 300)),$((RANDOM % 600 - 300)),$((-(RANDOM % 300)))"
+  HIL_ELF=$WORK/home6.elf HILARGS="--switches $SW6 --start $st" PREP=home PROFILE=$FW/board.toml \
+    grasp "home-$k" >"$WORK/home-$k.grasp"
+  board_pos=$(grep ' < [0-9]* HELLO ' "$WORK/home-$k.tr" | tail -n +2 | head -1 | sed -n 's/.* pos=\([-0-9,]*\).*/\1/p')
+  if grep -q '^ok ' "$WORK/home-$k.grasp" && grep -q 'stands at home: M2, M3, M4, M5, M6, M1 homed' "$WORK/home-$k.home" &&
+    grep -q '^counters 0 0 0 0 0 0$' "$WORK/home-$k.where" && [ "$board_pos" = "0,0,0,0,0,0" ]; then
+    pass "arm home from ($st): arm where counters 0 0 0 0 0 0 = the board's, $(grep -c ' > [0-9]* HOME ' "$WORK/home-$k.tr") HOME cycles; $(sed 's/^ok     //' "$WORK/home-$k.grasp")"
+  else
+    cat "$WORK/home-$k.grasp"
+    fail "arm home from ($st) (board pos ${board_pos:-?})" "$WORK/home-$k.home" "$WORK/home-$k.where" "$WORK/home-$k.err"
+  fi
+done
+
+# A stall (docs/protocol.md, "Homing and stalls"): the harness stalls the
+# gripper (M6) after 200 steps of one motion: its steps move nothing and its
+# driver's DIAG line, on the switch chain, goes high. The firmware ends the
+# motion at once (`T… stalled: position unknown`, the queue behind it K);
+# the host stops ("stalled: position unknown; home first", exit 70); the
+# next run says "home first" (the board's HELLO: homed=00) before moving; a
+# raw STEP gets `ERR unhomed`; after `arm home` a run moves again.
+printf 'grip width=30\n' >"$WORK/stall.arm"
+printf 'joints waist=1\n' >"$WORK/short.arm"
+HIL_ELF=$WORK/home6.elf start_hil stall --switches "$SW6" --profile "$FW/board.toml" --stall 6:200
+"$ARM" home --port "$LINK" --profile "$FW/board.toml" >"$WORK/stall.home" 2>&1 || true
+sc1=0 sc2=0 sc3=0
+"$ARM" run "$WORK/stall.arm" --port "$LINK" --profile "$FW/board.toml" >"$WORK/stall.run1" 2>&1 || sc1=$?
+"$ARM" run "$WORK/short.arm" --port "$LINK" --profile "$FW/board.toml" >"$WORK/stall.run2" 2>&1 || sc2=$?
+printf 'LINE 900 HELLO 2\nWAIT 50\nLINE 901 STEP 10 5 0 0 0 0 0\nWAIT 50\nLINE 902 SK\\@00000\nWAIT 50\n' |
+  "$PROBE" "$LINK" >"$WORK/stall.probe" 2>&1 || true
+"$ARM" home --port "$LINK" --profile "$FW/board.toml" >"$WORK/stall.home2" 2>&1 || true
+"$ARM" run "$WORK/short.arm" --port "$LINK" --profile "$FW/board.toml" >"$WORK/stall.run3" 2>&1 || sc3=$?
+stop_hil
+if [ "$sc1" = 70 ] && grep -q 'stalled: position unknown; home first (`arm home --port' "$WORK/stall.run1" &&
+  grep -Eq ' < [0-9]+ T[0-9A-F][^ ]* stalled: position unknown\*' "$WORK/stall.tr" &&
+  grep -q 'motor 6 stalls' "$WORK/stall.err" && [ "$sc2" = 70 ] && grep -q 'home first' "$WORK/stall.run2" &&
+  grep -q '^900 HELLO 2 .* endstops=3F homed=00 ' "$WORK/stall.probe" &&
+  grep -q '^901 ERR unhomed position unknown: home first\*' "$WORK/stall.probe" &&
+  grep -q '^902 ERR unhomed position unknown: home first\*' "$WORK/stall.probe" &&
+  grep -q 'stands at home' "$WORK/stall.home2" && [ "$sc3" = 0 ]; then
+  pass "stall: the firmware ends the motion (T… stalled: position unknown, $(grep -c ' < [0-9]* K\*' "$WORK/stall.tr") queued K), the host says stalled: position unknown; home first (exit 70), then home first before moving; STEP and S refused ERR unhomed (homed=00); after arm home a run moves"
+else
+  fail "stall (exits $sc1 $sc2 $sc3)" "$WORK/stall.run1" "$WORK/stall.run2" "$WORK/stall.probe" "$WORK/stall.err"
+fi
+
+# A receive overrun in the USART itself (DOR0): the harness feeds bytes at
+# the baud's pace whether or not the firmware has read the last one, through
+# the USART's two-byte FIFO and shift register (docs/firmware.md, "Hardware
+# in the loop"). The shipped firmware always reads within a byte time, so a
+# build whose step interrupt starves everything else (MIN_OCR1A=28, allowed
+# only with STARVE_OK) runs six motors at the top rate while a line comes:
+# frames are lost, the first read after the motion sees DOR0, the firmware
+# refuses the line (`0 ERR crc bytes lost`) and answers the host's resend.
+make -s -B EXTRA_CFLAGS="-DMIN_OCR1A=28 -DSTARVE_OK" build/armscript.elf
+cp build/armscript.elf "$WORK/starve.elf"
+make -s -B
+HIL_ELF=$WORK/starve.elf start_hil dor --pace 1
+printf 'LINE 1 HELLO 2\nWAIT 50\nLINE 2 STEP 60000 32767 -32767 32767 -32767 32767 -32767\nWAIT 100\nLINE 3 SENSE\nUNTIL 2 DONE\nWAIT 100\nLINE 3 SENSE\nWAIT 100\n' |
+  "$PROBE" "$LINK" >"$WORK/dor.probe" 2>&1 || true
+stop_hil
+lostf=$(sed -n 's/^overruns \([0-9]*\) .*/\1/p' "$WORK/dor.out")
+if [ "${lostf:-0}" -ge 1 ] && grep -q '^0 ERR crc bytes lost: the line came faster than the board read it\*' "$WORK/dor.probe" &&
+  grep -q '^2 DONE end ' "$WORK/dor.probe" && grep -q '^3 SENSE 0\*' "$WORK/dor.probe"; then
+  pass "a receive overrun (DOR0): $lostf frames lost while the step interrupt starved the receiver, detected (0 ERR crc bytes lost), the resend answered (3 SENSE)"
+else
+  fail "receive overrun (${lostf:-?} frames lost)" "$WORK/dor.probe" "$WORK/dor.out"
+fi
+
 # A build whose step rate would starve the main loop does not compile.
 if avr-gcc -mmcu=atmega328p -DF_CPU=16000000UL -DMIN_OCR1A=37 -Os -std=gnu11 -c motion.c -o "$WORK/starve.o" 2>"$WORK/starve.err"; then
   fail "MIN_OCR1A=37 compiled: the static assertion on the step interrupt's share is missing" "$WORK/starve.err"
@@ -873,5 +945,5 @@ else
 fi
 
 echo "firmware tests took $(($(date +%s) - built)) s after $((built - started)) s of building"
-echo "$passed passed, $failed failed${known:+, $known known differences (see above)}"
+echo "$passed passed, $failed failed"
 [ "$failed" = 0 ]

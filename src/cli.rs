@@ -769,6 +769,10 @@ pub fn home(link: &Port, profile: Option<&Path>) -> Result<String, Error> {
         Error::new(Phase::Runtime, Code::Machine, e.to_string())
             .help("check the switch's wiring and the profile's `[[endstops]]` (docs/profile.md, \"Homing\")")
     };
+    // Home at the start rate: a motion a ramp is not needed for.
+    let rate = board.caps().rate.max(1);
+    let speed = crate::motion::ramp::Ramp::of(&arm.profile.motion, rate)
+        .map_or(arm.profile.default_speed, |r| r.start_speed());
     for e in &ends {
         let pos = board
             .home(crate::machine::protocol::Command::Home {
@@ -783,12 +787,21 @@ pub fn home(link: &Port, profile: Option<&Path>) -> Result<String, Error> {
             .map_err(failed)?;
         let m = e.motor as usize - 1;
         host[m] = pos[m];
+        // Off the switch again before the next one homes: on a board whose
+        // switches share one input (docs/firmware.md, "Endstops") it would
+        // otherwise hold that input closed.
+        board.declare(host).map_err(|e| io(e.to_string()))?;
+        let mut off = Steps::ZERO;
+        off[m] = -(e.dir() as i64) * e.backoff_steps as i64;
+        let cmd = crate::machine::StepCommand {
+            speed,
+            steps: off,
+            until: None,
+        };
+        board.step(&cmd).map_err(failed)?;
+        host[m] += off[m];
     }
     board.declare(host).map_err(|e| io(e.to_string()))?;
-    // Home at the start rate: a motion a ramp is not needed for.
-    let rate = board.caps().rate.max(1);
-    let speed = crate::motion::ramp::Ramp::of(&arm.profile.motion, rate)
-        .map_or(arm.profile.default_speed, |r| r.start_speed());
     let back = host.to(&Steps::ZERO);
     for part in crate::machine::split(&back, board.caps().max_steps.max(1) as u64) {
         let cmd = crate::machine::StepCommand {

@@ -1,7 +1,9 @@
 /* shim.c: the harness's one contact with libsimavr. It owns the simulated
  * ATmega328P and everything that must happen at an exact simulated cycle:
  * counting STEP edges with the DIR lines of the 74HC595, feeding received
- * bytes into the UART at the line rate, the echo on the capture pin, input
+ * bytes into the UART at the baud's pace (through a model of the USART's
+ * two-byte receive FIFO and shift register, with its overrun), the echo on
+ * the capture pin, input
  * pins held against the firmware's own pull-ups, and the worst-case cycles
  * of each interrupt. The Rust side (src/sim.rs) sees plain functions and
  * numbers: avr_t is a large struct whose layout depends on simavr's build
@@ -35,6 +37,7 @@
 #define OCIE1A 1
 #define UDRIE0 5
 #define U2X0 1
+#define DOR0 3
 #define EXTRF 1
 
 /* Events hil_run() returns (bits). */
@@ -55,6 +58,7 @@ typedef struct hil {
     avr_t *avr;
     uint32_t events;
     int64_t counters[6];  /* motor positions: every STEP edge with the drivers on */
+    uint8_t frozen;       /* motors that stall: their STEP edges move nothing */
     uint8_t step_level;   /* PC0..PC5 as last seen */
     uint8_t ser, sr, dirs; /* 74HC595: SER level, shift register, latched outputs */
     uint8_t srclk, rclk;
@@ -63,8 +67,19 @@ typedef struct hil {
     uint8_t rx[4096];
     uint32_t rx_head, rx_len;
     int feeding;
-    uint8_t xoff;
-    uint8_t fifo_busy; /* a fed byte not yet read by the firmware (cleared by XON) */
+    /* The USART's receiver as the ATmega328P has it: a two-level FIFO
+     * (fifo[0] is UDR0, handed to simavr's UART, whose own 64-byte FIFO
+     * holds only that one) and the shift register. A frame that completes
+     * while both FIFO levels and the shift register are full overwrites the
+     * shift register (that frame is lost) and flags DOR0 on the frame that
+     * next moves into the FIFO. */
+    avr_uart_t *uart;
+    uint8_t fifo[2], fifo_dor[2], fifo_stop[2];
+    uint8_t fifo_n;        /* frames in the FIFO */
+    uint8_t sr_full, sr_byte, sr_dor, sr_stop;
+    uint8_t in_udr;        /* fifo[0] is in simavr's UART, not yet read */
+    uint8_t read_seen;     /* simavr's XON: the firmware read UDR0 */
+    uint64_t overruns;     /* frames lost to an overrun */
     uint64_t last_toggle, burst_cycle;
     int echo_pending;
     uint8_t in_b, in_d; /* levels the harness drives on PB0..PB4 and PD2 */
@@ -143,6 +158,8 @@ static void on_step(struct avr_irq_t *irq, uint32_t value, void *param) {
     if (!enabled)
         return;
     int m = irq->irq;
+    if ((h->frozen >> m) & 1)
+        return;
     h->counters[m] += (h->dirs >> m) & 1 ? 1 : -1;
     if (m == 0) {
         if (!h->edge_count++)
@@ -191,18 +208,15 @@ static void on_tx(struct avr_irq_t *irq, uint32_t value, void *param) {
     h->events |= EV_TX;
 }
 
-static void on_xoff(struct avr_irq_t *irq, uint32_t value, void *param) {
-    (void)irq;
-    ((hil_t *)param)->xoff = value != 0;
-}
-
-/* simavr raises XON whenever the firmware's read empties the receive FIFO. */
+/* simavr raises XON whenever its receive FIFO is empty after a read (of
+ * UDR0, or of UCSR0A while nothing waits): with a byte handed over, the
+ * firmware has read it. Acted on after the instruction (hil_run), not
+ * inside simavr's read. */
 static void on_xon(struct avr_irq_t *irq, uint32_t value, void *param) {
     (void)irq;
-    if (value) {
-        ((hil_t *)param)->xoff = 0;
-        ((hil_t *)param)->fifo_busy = 0;
-    }
+    hil_t *h = param;
+    if (value && h->in_udr)
+        h->read_seen = 1;
 }
 
 /* OC2B toggles at 40 kHz during a burst: the first toggle after a quiet
@@ -221,21 +235,20 @@ static void on_burst(struct avr_irq_t *irq, uint32_t value, void *param) {
 
 /* A fed line that is a STOP (`N STOP` with or without its `*CRC`) while
  * the step timer runs arms the latency measurement at its last byte. */
-static void track_line(hil_t *h, uint8_t b) {
+static int track_line(hil_t *h, uint8_t b) {
     if (b != '\n') {
         if (h->line_n < sizeof h->line)
             h->line[h->line_n] = b;
         h->line_n++;
-        return;
+        return 0;
     }
     uint32_t n = h->line_n < sizeof h->line ? h->line_n : 0;
     h->line_n = 0;
     uint32_t k = 0;
     while (k < n && h->line[k] >= '0' && h->line[k] <= '9')
         k++;
-    if (k && k + 5 <= n && !memcmp(h->line + k, " STOP", 5) && (k + 5 == n || h->line[k + 5] == '*' || h->line[k + 5] == '\r') &&
-        (h->avr->data[R_TIMSK1] & (1 << OCIE1A)))
-        h->stop_line_fed = 1;
+    return k && k + 5 <= n && !memcmp(h->line + k, " STOP", 5) &&
+           (k + 5 == n || h->line[k + 5] == '*' || h->line[k + 5] == '\r');
 }
 
 static void stop_arm(hil_t *h) {
@@ -251,24 +264,88 @@ static uint32_t cycles_per_byte(avr_t *avr) {
     return per_bit * 10; /* 8N1: start, eight data bits, stop */
 }
 
+/* fifo[0] into UDR0: simavr's UART takes it and raises RXC at once (its
+ * own pacing, 11 bit times a byte counting a parity bit, is the line's
+ * job here, so it is set to one cycle while the byte goes in). */
+static void to_udr(hil_t *h) {
+    avr_t *avr = h->avr;
+    avr_cycle_count_t cpb = h->uart ? h->uart->cycles_per_byte : 0;
+    if (h->uart)
+        h->uart->cycles_per_byte = 1;
+    avr_raise_irq(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT), h->fifo[0]);
+    if (h->uart)
+        h->uart->cycles_per_byte = cpb;
+    /* DOR0 is read with the frame (UCSR0A before UDR0), so it is set after
+     * simavr's input, which clears it. */
+    if (h->fifo_dor[0])
+        avr->data[R_UCSR0A] |= 1 << DOR0;
+    else
+        avr->data[R_UCSR0A] &= ~(1 << DOR0);
+    /* The STOP latency counts from this byte's receive interrupt. */
+    if (h->fifo_stop[0] && (avr->data[R_TIMSK1] & (1 << OCIE1A)))
+        h->stop_line_fed = 1;
+    h->in_udr = 1;
+}
+
+static void fifo_push(hil_t *h, uint8_t b, uint8_t dor, uint8_t stop) {
+    h->fifo[h->fifo_n] = b;
+    h->fifo_dor[h->fifo_n] = dor;
+    h->fifo_stop[h->fifo_n] = stop;
+    if (h->fifo_n++ == 0)
+        to_udr(h);
+}
+
+/* The firmware read UDR0: the next frame moves up, the shift register's
+ * into the FIFO. */
+static void udr_read(hil_t *h) {
+    h->read_seen = 0;
+    h->in_udr = 0;
+    if (!h->fifo_n)
+        return;
+    h->fifo_n--;
+    h->fifo[0] = h->fifo[1];
+    h->fifo_dor[0] = h->fifo_dor[1];
+    h->fifo_stop[0] = h->fifo_stop[1];
+    if (h->sr_full) {
+        h->sr_full = 0;
+        h->fifo[h->fifo_n] = h->sr_byte;
+        h->fifo_dor[h->fifo_n] = h->sr_dor;
+        h->fifo_stop[h->fifo_n] = h->sr_stop;
+        h->fifo_n++;
+    }
+    if (h->fifo_n)
+        to_udr(h);
+    else
+        h->avr->data[R_UCSR0A] &= ~(1 << DOR0);
+}
+
+/* One frame's stop bit every 10 bit times while the host has bytes,
+ * whether or not the firmware has read the ones before. */
 static avr_cycle_count_t feed(avr_t *avr, avr_cycle_count_t when, void *param) {
     hil_t *h = param;
-    uint32_t cpb = cycles_per_byte(avr);
     if (!h->rx_len) {
         h->feeding = 0;
         return 0;
     }
-    /* One byte at a time, each after the previous one was read: simavr's
-     * UART otherwise may hold the last byte of a line until the next one. */
-    if (!h->xoff && !h->fifo_busy) {
-        uint8_t b = h->rx[h->rx_head];
-        h->rx_head = (h->rx_head + 1) % sizeof h->rx;
-        h->rx_len--;
-        h->fifo_busy = 1;
-        track_line(h, b);
-        avr_raise_irq(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT), b);
+    uint8_t b = h->rx[h->rx_head];
+    h->rx_head = (h->rx_head + 1) % sizeof h->rx;
+    h->rx_len--;
+    uint8_t stop = (uint8_t)track_line(h, b);
+    if (h->fifo_n < 2) {
+        fifo_push(h, b, 0, stop);
+    } else if (!h->sr_full) {
+        h->sr_full = 1;
+        h->sr_byte = b;
+        h->sr_dor = 0;
+        h->sr_stop = stop;
+    } else {
+        /* Overrun: the frame waiting in the shift register is lost. */
+        h->overruns++;
+        h->sr_byte = b;
+        h->sr_dor = 1;
+        h->sr_stop = stop;
     }
-    return when + cpb;
+    return when + cycles_per_byte(avr);
 }
 
 static avr_cycle_count_t echo_off(avr_t *avr, avr_cycle_count_t when, void *param) {
@@ -298,7 +375,6 @@ static void connect(hil_t *h) {
     for (int i = 4; i <= 6; i++)
         avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('D'), i), on_portd, h);
     avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT), on_tx, h);
-    avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XOFF), on_xoff, h);
     avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XON), on_xon, h);
     avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_TIMER_GETIRQ('2'), TIMER_IRQ_OUT_COMP + 1),
                             on_burst, h);
@@ -309,7 +385,7 @@ static void connect(hil_t *h) {
 static void after_reset(hil_t *h) {
     h->resets++;
     h->feeding = 0;
-    h->fifo_busy = 0;
+    h->fifo_n = h->sr_full = h->in_udr = h->read_seen = 0;
     h->echo_pending = 0;
     h->isr_vec = -1;
     /* simavr polls a low-level INT0/INT1 every cycle while the pin is low
@@ -357,6 +433,9 @@ hil_t *hil_new(const char *elf, uint32_t temp_mv, char *err, size_t errlen) {
         return NULL;
     }
     h->avr = avr;
+    for (avr_io_t *io = avr->io_port; io; io = io->next)
+        if (!strcmp(io->kind, "uart") && ((avr_uart_t *)io)->name == '0')
+            h->uart = (avr_uart_t *)io;
     h->edge_min = UINT32_MAX;
     h->high_min = h->low_min = h->setup_min = UINT32_MAX;
     /* Idle levels: beams clear (low), switches open (high), e-stop closed (low). */
@@ -420,12 +499,14 @@ uint32_t hil_run(hil_t *h, uint64_t budget) {
                 h->stop_ticks_max = h->stop_ticks;
             h->stop_from = 0;
         }
+        if (h->read_seen)
+            udr_read(h);
         if (avr->pc == 0) {
             after_reset(h);
             h->events |= EV_RESET;
         }
         if (state == cpu_Sleeping && !(avr->data[R_TIMSK1] & (1 << OCIE1A)) &&
-            !(avr->data[R_UCSR0B] & (1 << UDRIE0)) && !h->rx_len && !h->fifo_busy &&
+            !(avr->data[R_UCSR0B] & (1 << UDRIE0)) && !h->rx_len && !h->fifo_n && !h->sr_full &&
             !h->echo_pending)
             h->events |= EV_IDLE;
         if (avr->cycle >= end)
@@ -535,4 +616,24 @@ void hil_timing(const hil_t *h, uint64_t out[7]) {
  * while any switch is pressed. */
 void hil_set_switch(hil_t *h, uint8_t pressed) {
     avr_raise_irq(avr_io_getirq(h->avr, AVR_IOCTL_ADC_GETIRQ, ADC_IRQ_ADC6), pressed ? 5000 : 0);
+}
+
+/* Where the motors stand (a start the firmware does not know), and the
+ * motors whose STEP edges move nothing (a stall). */
+void hil_set_counters(hil_t *h, const int64_t c[6]) {
+    memcpy(h->counters, c, sizeof h->counters);
+}
+
+void hil_freeze(hil_t *h, uint8_t mask) {
+    h->frozen = mask;
+}
+
+/* 1 while the step timer's interrupt is on (a motion runs). */
+uint8_t hil_stepping(const hil_t *h) {
+    return (h->avr->data[R_TIMSK1] & (1 << OCIE1A)) != 0;
+}
+
+/* Frames lost to receive overruns (the USART's DOR0). */
+uint64_t hil_overruns(const hil_t *h) {
+    return h->overruns;
 }

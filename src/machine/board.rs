@@ -753,10 +753,13 @@ impl Board {
             Ok(c) => c,
             Err(reply) => return self.finish(seq, reply, 0),
         };
-        if cmd.motion().is_some()
-            && self.lost
-            && self.homed & self.endstop_bits() != self.endstop_bits()
-        {
+        // A motion of homed motors only is not refused: the host moves a
+        // motor off its switch before the next one homes (the firmware's
+        // switches share one input).
+        let unhomed = cmd.motion().is_some_and(|(steps, _, _)| {
+            (0..6).any(|i| steps[i] != 0 && self.homed & (1 << i) == 0)
+        });
+        if unhomed && self.lost && self.homed & self.endstop_bits() != self.endstop_bits() {
             let reply = Reply::Err {
                 code: ErrCode::Unhomed,
                 text: "position unknown: home first".into(),

@@ -34,10 +34,15 @@ use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::time::{Duration, Instant};
 
 const USAGE: &str = "usage: arm-hil --firmware ELF --link PATH [--world W.toml] [--profile P.toml] \
-                     [--transcript FILE] [--pace F] [--switches M:POS:DIR,...]\n\
+                     [--transcript FILE] [--pace F] [--switches M:POS:DIR,...] [--start C1,...,C6] \
+                     [--stall M:AFTER]\n\
                      --pace F: at most F simulated seconds per second (default: as fast as it goes)\n\
                      --switches: homing switches on the chain (ADC6): motor M's is pressed while its \
-                     counter is at or beyond POS in direction DIR (1 or -1)";
+                     counter is at or beyond POS in direction DIR (1 or -1)\n\
+                     --start: the motors' counters at the start (the firmware's are 0)\n\
+                     --stall: motor M stalls once it has made AFTER steps of one motion the host \
+                     asked for: its steps move nothing and the chain (ADC6, a driver's DIAG line) \
+                     goes high until that motion ends";
 
 struct Args {
     firmware: PathBuf,
@@ -47,12 +52,16 @@ struct Args {
     transcript: Option<PathBuf>,
     pace: Option<f64>,
     switches: Vec<(usize, i64, i64)>,
+    start: [i64; 6],
+    /// Motor index and steps of one asked motion before it stalls.
+    stall: Option<(usize, u64)>,
 }
 
 fn parse_args() -> Result<Args, String> {
     let mut it = std::env::args_os().skip(1);
     let (mut firmware, mut link, mut world, mut profile, mut transcript, mut pace, mut switches) =
         (None, None, None, None, None, None, None);
+    let (mut start, mut stall) = (None, None);
     while let Some(a) = it.next() {
         let a = a.to_string_lossy().into_owned();
         if a == "-h" || a == "--help" {
@@ -67,6 +76,8 @@ fn parse_args() -> Result<Args, String> {
             "--transcript" => &mut transcript,
             "--pace" => &mut pace,
             "--switches" => &mut switches,
+            "--start" => &mut start,
+            "--stall" => &mut stall,
             _ => return Err(format!("unknown argument `{a}`")),
         };
         let v = it.next().ok_or_else(|| format!("{a} needs a value"))?;
@@ -100,7 +111,39 @@ fn parse_args() -> Result<Args, String> {
             })
             .collect::<Result<Vec<_>, String>>()?,
     };
+    let start = match start {
+        None => [0; 6],
+        Some(v) => {
+            let c: Vec<i64> = v
+                .to_string_lossy()
+                .split(',')
+                .map(|w| w.trim().parse::<i64>())
+                .collect::<Result<_, _>>()
+                .map_err(|_| format!("--start {}: expected six integers", v.display()))?;
+            c.try_into()
+                .map_err(|_| format!("--start {}: expected six integers", v.display()))?
+        }
+    };
+    let stall = match stall {
+        None => None,
+        Some(v) => {
+            let t = v.to_string_lossy().into_owned();
+            match t
+                .split_once(':')
+                .map(|(m, a)| (m.parse::<usize>(), a.parse::<u64>()))
+            {
+                Some((Ok(m), Ok(a))) if (1..=6).contains(&m) && a >= 1 => Some((m - 1, a)),
+                _ => {
+                    return Err(format!(
+                        "--stall {t}: expected M:AFTER, M 1…6, AFTER 1 or more"
+                    ));
+                }
+            }
+        }
+    };
     Ok(Args {
+        start,
+        stall,
         switches,
         pace,
         firmware: firmware.ok_or("--firmware ELF is required")?,
@@ -245,10 +288,18 @@ fn run(args: Args) -> Result<(), String> {
     };
     install_signals();
     let mut estop = false;
-    model.set_counters([0; 6]);
+    avr.set_counters(args.start);
+    model.set_counters(args.start);
     avr.set_inputs(model.sensor_bits(), estop);
     let pressed = |c: &[i64; 6]| args.switches.iter().any(|&(m, p, d)| (c[m] - p) * d >= 0);
-    avr.set_switch(pressed(&[0; 6]));
+    avr.set_switch(pressed(&args.start));
+    // --stall: armed until it strikes once; then the motor's edges move
+    // nothing and the chain stays high until that motion ends.
+    let mut stall_armed = args.stall;
+    let mut stalling = false;
+    // A HOME cycle runs (its number), so its ticks are not "unasked".
+    let mut homing: Option<u16> = None;
+    let mut homing_ticks = 0u64;
 
     // Boot before the link exists: the BOOT line waits in the pty for the
     // first host, which discards it when it opens the port.
@@ -361,6 +412,9 @@ fn run(args: Args) -> Result<(), String> {
                             if model::is_hello(&line) {
                                 seen.clear();
                             }
+                            if let Some(seq) = model::home_of(&line) {
+                                homing = Some(seq);
+                            }
                             other_since = true;
                         }
                     }
@@ -445,6 +499,14 @@ fn run(args: Args) -> Result<(), String> {
                     }) => {
                         *t += 1;
                         ticks_checked += 1;
+                        if let Some((m, after)) = stall_armed
+                            && (c[m] - start[m]).unsigned_abs() >= after
+                        {
+                            eprintln!("arm-hil: motor {} stalls at counter {}", m + 1, c[m]);
+                            stall_armed = None;
+                            stalling = true;
+                            avr.freeze(1 << m);
+                        }
                         last_tick = Some((avr.cycle(), *period));
                         let want = model::expected(start, steps, *t);
                         if want != c {
@@ -457,11 +519,12 @@ fn run(args: Args) -> Result<(), String> {
                             ticks_off += 1;
                         }
                     }
+                    None if homing.is_some() => homing_ticks += 1,
                     None => ticks_unasked += 1,
                 }
                 model.set_counters(c);
                 avr.set_inputs(model.sensor_bits(), estop);
-                avr.set_switch(pressed(&c));
+                avr.set_switch(stalling || pressed(&c));
                 if let Some(what) = model.collision() {
                     collisions += 1;
                     if first_collision.is_none() {
@@ -470,6 +533,13 @@ fn run(args: Args) -> Result<(), String> {
                     }
                 }
             }
+        }
+        // The stalled motion has ended: the motor moves again, DIAG drops.
+        if stalling && !avr.stepping() {
+            stalling = false;
+            avr.freeze(0);
+            let c = avr.counters();
+            avr.set_switch(pressed(&c));
         }
         if ev.has(Events::RESET) {
             transcript.cut(avr.cycle());
@@ -482,6 +552,9 @@ fn run(args: Args) -> Result<(), String> {
             transcript.add(1, &out, avr.cycle());
             link.write(&out);
             for line in std::mem::take(&mut transcript.board_lines) {
+                if homing.is_some_and(|h| model::answers(&line, h)) {
+                    homing = None;
+                }
                 // A motion that ended early, or never ran: the queued ones behind it go too.
                 if let Some((seq, false)) = model::end_of(&line) {
                     if motion.as_ref().is_some_and(|m| m.seq == seq) {
@@ -532,6 +605,11 @@ fn run(args: Args) -> Result<(), String> {
     out.push_str(&format!(
         "ticks {ticks_checked} checked against the interpolation, {ticks_off} off, \
          {ticks_unasked} unasked\n"
+    ));
+    out.push_str(&format!("homing {homing_ticks} ticks of HOME cycles\n"));
+    out.push_str(&format!(
+        "overruns {} received frames lost (DOR0: the FIFO and the shift register full)\n",
+        avr.overruns()
     ));
     out.push_str(&format!(
         "gaps {gaps} between a motion's last step and the first of the one queued behind it: \

@@ -122,6 +122,22 @@ pub fn motion_of(line: &str) -> Option<Asked> {
     })
 }
 
+/// The number of a host's HOME line (a homing cycle: its ticks are the
+/// board's own, not asked tick by tick).
+pub fn home_of(line: &str) -> Option<u16> {
+    parse_request(line.as_bytes())
+        .ok()
+        .filter(|r| matches!(r.cmd, Command::Home { .. }))
+        .map(|r| r.seq)
+}
+
+/// Whether a board's line is the final answer to number `seq` (not a
+/// heartbeat).
+pub fn answers(line: &str, seq: u16) -> bool {
+    parse_reply(line.as_bytes())
+        .is_ok_and(|r| r.seq == seq && !matches!(r.reply, Reply::Busy { .. }))
+}
+
 /// Whether a line from the host opens a session (HELLO).
 pub fn is_hello(line: &str) -> bool {
     parse_request(line.as_bytes()).is_ok_and(|r| matches!(r.cmd, Command::Hello { .. }))

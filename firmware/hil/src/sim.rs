@@ -35,6 +35,10 @@ unsafe extern "C" {
     fn hil_timing(h: *const Hil, out: *mut u64);
     fn hil_set_switch(h: *mut Hil, pressed: u8);
     fn hil_runs(h: *const Hil, runs: *mut u64, sleeping: *mut u64);
+    fn hil_set_counters(h: *mut Hil, c: *const i64);
+    fn hil_freeze(h: *mut Hil, mask: u8);
+    fn hil_stepping(h: *const Hil) -> u8;
+    fn hil_overruns(h: *const Hil) -> u64;
 }
 
 /// What a run of the core stopped for (several may be set).
@@ -171,6 +175,27 @@ impl Avr {
     /// The homing switch chain (ADC6): pressed or not.
     pub fn set_switch(&mut self, pressed: bool) {
         unsafe { hil_set_switch(self.h, pressed as u8) }
+    }
+
+    /// Put the motors at these counters (where the arm stands, unknown to
+    /// the firmware).
+    pub fn set_counters(&mut self, c: [i64; 6]) {
+        unsafe { hil_set_counters(self.h, c.as_ptr()) }
+    }
+
+    /// The motors (bit i: motor i+1) whose STEP edges move nothing: stalled.
+    pub fn freeze(&mut self, mask: u8) {
+        unsafe { hil_freeze(self.h, mask) }
+    }
+
+    /// Frames lost to receive overruns (the USART's DOR0), since the start.
+    pub fn overruns(&self) -> u64 {
+        unsafe { hil_overruns(self.h) }
+    }
+
+    /// Whether the step timer runs (a motion is under way).
+    pub fn stepping(&self) -> bool {
+        unsafe { hil_stepping(self.h) != 0 }
     }
 
     pub fn resets(&self) -> u64 {
