@@ -10,7 +10,11 @@
 # (the host's default, so every grasp above speaks it): a guarded stop with
 # commands queued, STOP and a reset with commands queued, a corpus of v2
 # lines line for line against the emulator, and the gap between queued
-# commands' steps at real-time pace.
+# commands' steps at real-time pace. Issue 25: STOP's latency, homing (raw
+# HOME lines, and `arm home` from five random start poses followed by the
+# grasp), a stall through the host and the unhomed refusal, the receive
+# ring and the USART's own FIFO overrunning (bytes arrive at the baud's
+# pace), the drivers' timing, the static assertion, `make flash`.
 #
 # Environment: ARM=path uses that `arm` instead of building a release one;
 # HIL_PROFILE=debug builds the harness without optimisation (quicker to
