@@ -584,7 +584,8 @@ fi
 
 # The line faster than the firmware reads it: two RANGEs keep the main
 # loop busy for about 60 ms (no echo: a 30 ms wait each) while 30 lines
-# (450 bytes) arrive at the baud's pace (real-time pace, so they do); the
+# (450 bytes) arrive at the baud's pace (the harness feeds them whether or
+# not the firmware has read the last byte, at real-time pace); the
 # 256-byte receive ring fills and the receive interrupt drops what does
 # not fit, marking where. The line at the mark is refused (`0 ERR crc bytes
 # lost`, even when the cut falls between two lines), and the protocol
