@@ -107,13 +107,70 @@ fn guarded_moves_run_at_the_start_rate_with_a_note() {
     );
 }
 
+/// The speeds of a statement line's rows.
+fn speeds_of(rows: &[(usize, u32)], line: usize) -> Vec<u32> {
+    rows.iter().filter(|r| r.0 == line).map(|r| r.1).collect()
+}
+
+#[test]
+fn the_speed_is_carried_across_statements_where_no_motor_turns_back() {
+    let rows = traced_speeds(Some("firmware/board.toml"), "tests/data/time/carry.arm");
+    // `turn 10`, `turn 20`, (a `let`), `turn w + 5`: one ramp over three
+    // statements, no dip to the start rate at either junction.
+    let (a, b, c) = (
+        speeds_of(&rows, 5),
+        speeds_of(&rows, 6),
+        speeds_of(&rows, 8),
+    );
+    assert_eq!(a, [3, 4, 5, 6, 7, 8, 9, 10], "{rows:?}");
+    assert_eq!(b, [10], "{rows:?}");
+    assert_eq!(c, [10, 9, 8, 7, 6, 5, 4, 3], "{rows:?}");
+    // `turn 20` turns the waist back: at rest on both sides of it.
+    let back = speeds_of(&rows, 9);
+    assert_eq!((back[0], *back.last().expect("rows")), (3, 3), "{back:?}");
+    // A print between two turns the same way: at rest on both sides.
+    let after = speeds_of(&rows, 11);
+    assert_eq!(after.first(), Some(&3), "{after:?}");
+    // The paper's arm: as before, one command a statement at speed 10.
+    let paper = traced_speeds(None, "tests/data/time/carry.arm");
+    assert!(paper.iter().all(|r| r.1 == 10), "{paper:?}");
+    assert_eq!(speeds_of(&paper, 6), [10]);
+}
+
+#[test]
+fn a_search_between_two_motions_brings_the_arm_to_rest() {
+    let rows = traced_speeds(
+        Some("firmware/board.toml"),
+        "tests/data/time/carry_search.arm",
+    );
+    // `turn -20` into `turn -10`: carried.
+    assert_eq!(speeds_of(&rows, 6).last(), Some(&10), "{rows:?}");
+    assert_eq!(speeds_of(&rows, 7).first(), Some(&10), "{rows:?}");
+    // `turn -10` ends at rest before the search, `turn 0` starts from rest.
+    assert_eq!(speeds_of(&rows, 7).last(), Some(&3), "{rows:?}");
+    let search = speeds_of(&rows, 8);
+    assert!(
+        !search.is_empty() && search.iter().all(|&s| s == 3),
+        "{search:?}"
+    );
+    assert_eq!(speeds_of(&rows, 11).first(), Some(&3), "{rows:?}");
+}
+
 /// With the ramps on, the estimate of every script whose motions the check
 /// knows is the run's clock to the bit, and more than without them.
 #[test]
 fn the_estimate_is_the_runs_time_with_ramps_on() {
     let board = board_profile();
     let mut compared = vec![];
-    for name in ["ptp", "lines", "loop", "procedure", "speed", "wait"] {
+    for name in [
+        "ptp",
+        "lines",
+        "loop",
+        "procedure",
+        "speed",
+        "wait",
+        "carry",
+    ] {
         let path = Path::new(ROOT).join(format!("tests/data/time/{name}.arm"));
         let text = std::fs::read_to_string(&path).expect("read");
         let src = armscript::compile::Source::new(format!("{name}.arm"), &text)
@@ -145,7 +202,7 @@ fn the_estimate_is_the_runs_time_with_ramps_on() {
         );
         compared.push(name);
     }
-    assert_eq!(compared.len(), 6);
+    assert_eq!(compared.len(), 7);
 }
 
 proptest::proptest! {

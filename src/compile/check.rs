@@ -142,6 +142,8 @@ impl Drop for Entry {
 struct PathTime {
     clock: Clock,
     speed: Option<u32>,
+    /// The motion the host would hold (speed carried into the next).
+    carry: crate::motion::charge::Carry,
     trail: Option<Rc<Entry>>,
     /// Cut short: a loop the sensors end, or the check's budget.
     open: bool,
@@ -165,6 +167,7 @@ impl PathTime {
     /// still after it.
     fn unknown(&mut self, pc: usize, why: &'static str, guessed: bool) {
         self.clock.settle();
+        self.carry.rest();
         self.push(pc, 0.0, Mark::Unknown, why, guessed);
     }
 }
@@ -179,7 +182,9 @@ struct Timed(Option<Box<PathTime>>);
 impl PartialEq for Timed {
     fn eq(&self, other: &Timed) -> bool {
         match (&self.0, &other.0) {
-            (Some(a), Some(b)) => a.clock.end() == b.clock.end() && a.speed == b.speed,
+            (Some(a), Some(b)) => {
+                a.clock.end() == b.clock.end() && a.speed == b.speed && a.carry == b.carry
+            }
             _ => true,
         }
     }
@@ -459,6 +464,7 @@ pub fn estimate(
     let time = PathTime {
         clock: Clock::assumed(&arm.profile.timing),
         speed: Some(arm.profile.default_speed),
+        carry: Default::default(),
         trail: None,
         open: false,
     };
@@ -717,6 +723,7 @@ impl Checker<'_> {
             && let Some(t) = st.time.0.as_mut()
         {
             t.clock.settle();
+            t.carry.rest();
         }
         // Apply an operation to known values; an error with known operands
         // is one the run would meet here.
@@ -1211,9 +1218,26 @@ impl Checker<'_> {
             echo: self.echo,
             ramp: crate::motion::ramp::Ramp::of(&self.arm.profile.motion, t.clock.link().step_rate),
         };
-        let before = t.clock.end();
+        let mut before = t.clock.end();
         let mut silent = (rangings(plan) > 0).then(|| t.clock.clone());
-        charge(&mut t.clock, plan, &how);
+        if let Some((prev, start)) =
+            crate::motion::charge::charge_carried(&mut t.clock, plan, &how, &mut t.carry)
+        {
+            // The speed carried out of the statement before changed its time.
+            before = start;
+            if let Some(last) = t.trail.take() {
+                t.trail = Some(Rc::new(Entry {
+                    pc: last.pc,
+                    seconds: prev,
+                    mark: last.mark,
+                    why: last.why,
+                    no_echo: last.no_echo,
+                    rangings: last.rangings,
+                    guessed: last.guessed,
+                    prev: last.prev.clone(),
+                }));
+            }
+        }
         let seconds = t.clock.end() - before;
         let (mark, why) = match plan {
             Plan::Line {

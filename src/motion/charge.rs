@@ -6,7 +6,7 @@
 //! names, so the two cannot disagree about where the host stands still.
 
 use super::Plan;
-use super::ramp::{Ramp, guarded_speed, unguarded};
+use super::ramp::{Held, Ramp, carried_moves, guarded_speed, unguarded};
 use crate::kinematics::Steps;
 use crate::machine::timing::Clock;
 use crate::machine::{Cond, StepCommand, split};
@@ -113,6 +113,73 @@ pub fn charge(clock: &mut Clock, plan: &Plan, how: &Charging) {
         }
         Plan::Wait(seconds) => clock.dwell(*seconds),
         Plan::Speed(_) | Plan::Temperature(_) => {}
+    }
+}
+
+/// The estimate's side of the motion the host holds ([`Held`]): charged at
+/// once as if it came to rest, with the clock as it stood before it, so the
+/// next statement can charge it again ending at the junction's level.
+#[derive(Debug, Clone, Default)]
+pub struct Carry(Option<(Clock, Held)>);
+
+impl PartialEq for Carry {
+    fn eq(&self, other: &Carry) -> bool {
+        match (&self.0, &other.0) {
+            (Some((a, x)), Some((b, y))) => x == y && a.end() == b.end(),
+            (None, None) => true,
+            (Some(_), None) | (None, Some(_)) => false,
+        }
+    }
+}
+
+impl Carry {
+    /// The arm waits (the host settles): nothing is held any more.
+    pub fn rest(&mut self) {
+        self.0 = None;
+    }
+}
+
+/// Charge a plan as [`charge`] does, carrying the speed from the motion
+/// before it as the host does (ramps on a link with a queue, `how.ahead`).
+/// When the carried speed changed the statement before's time, gives its
+/// seconds now and the clock's end where this statement's began.
+pub fn charge_carried(
+    clock: &mut Clock,
+    plan: &Plan,
+    how: &Charging,
+    carry: &mut Carry,
+) -> Option<(f64, f64)> {
+    let (Some(ramp), true, Some(moves)) = (how.ramp, how.ahead, carried_moves(plan)) else {
+        carry.rest();
+        charge(clock, plan, how);
+        return None;
+    };
+    let mut next = Held {
+        moves: moves.to_vec(),
+        speed: how.speed,
+        entry: ramp.start_speed(),
+    };
+    let mut revised = None;
+    if let Some((before, h)) = carry.0.take() {
+        next.entry = ramp.junction(&h, &next);
+        if next.entry != ramp.start_speed() {
+            *clock = before;
+            let start = clock.end();
+            charge_held(clock, &ramp, &h, how.max_steps, next.entry);
+            revised = Some((clock.end() - start, clock.end()));
+        }
+    }
+    if next.moves.iter().any(|m| !m.is_zero()) {
+        let before = clock.clone();
+        charge_held(clock, &ramp, &next, how.max_steps, ramp.start_speed());
+        carry.0 = Some((before, next));
+    }
+    revised
+}
+
+fn charge_held(clock: &mut Clock, ramp: &Ramp, h: &Held, max: Option<u64>, exit: u32) {
+    for cmd in h.commands(ramp, max, exit) {
+        clock.motion(&cmd, &cmd.steps, false);
     }
 }
 

@@ -4,7 +4,7 @@
 //! planner and sends its commands; nothing else moves the arm.
 
 use super::errors::MotionError;
-use super::ramp::{Ramp, guarded_speed, unguarded};
+use super::ramp::{Held, Ramp, guarded_speed, unguarded};
 use super::record::{EventKind, NoTrace, SensorEvent, TraceRow, TraceSink};
 use super::results::{Echo, LineOutcome, PoseInfo, Ranging, SweepResult};
 use super::sweep::SonarModel;
@@ -73,6 +73,10 @@ pub struct Host {
     ramp: Option<Ramp>,
     /// What the run should be told once (a search's speed clamped).
     notes: Vec<String>,
+    /// The last unguarded motion, not sent yet: the next statement says
+    /// whether the speed is carried into it ([`super::ramp::Held`]); with
+    /// the line and the mark of the statement it is.
+    held: Option<(Held, usize, usize)>,
 }
 
 /// Who watches a run as it happens: told as each motion statement begins
@@ -121,6 +125,7 @@ impl Host {
             layout,
             ramp,
             notes: Vec::new(),
+            held: None,
         }
     }
 
@@ -219,21 +224,28 @@ impl Host {
     /// Where the arm will stand when the commands sent ahead have run (all
     /// of an unguarded command's steps, or an error): the counters.
     fn planned(&self) -> Steps {
-        self.ahead
+        let sent = self
+            .ahead
             .iter()
-            .fold(self.counters, |c, s| c.apply(&s.steps))
+            .fold(self.counters, |c, s| c.apply(&s.steps));
+        match &self.held {
+            Some((h, ..)) => h.moves.iter().fold(sent, |c, m| c.apply(m)),
+            None => sent,
+        }
     }
 
     /// Whether commands sent ahead are still unanswered, on the machine or
     /// on the arm's clock (where a board with a queue would still run them).
     pub fn has_ahead(&self) -> bool {
-        !self.ahead.is_empty() || self.clock.busy()
+        self.held.is_some() || !self.ahead.is_empty() || self.clock.busy()
     }
 
     /// Wait for the commands sent ahead to end and account for them. A
     /// failure among them is the error of the statement that sent it
     /// (its mark in [`Host::late`]).
     pub fn settle(&mut self) -> Result<(), MotionError> {
+        // A held motion comes to rest and goes first.
+        self.release()?;
         // The clock waits as a board's host would, whichever machine runs
         // (for what is still ahead, once it is accounted for, below).
         if self.ahead.is_empty() {
@@ -313,6 +325,37 @@ impl Host {
         // A statement begins (the progress line shows it).
         self.watched();
         let planned = plan(&self.arm, &self.planned(), op)?;
+        // With ramps on a link with a queue, an unguarded motion is held
+        // until the next statement shows how it ends; anything else brings
+        // the held one to rest first.
+        if let Some(ramp) = self.ramp.filter(|_| self.clock.link().window > 1) {
+            match planned {
+                Plan::Ptp(d) => {
+                    self.hold(&ramp, &[d])?;
+                    return Ok(Done::Moved);
+                }
+                Plan::Line {
+                    increments,
+                    guard: None,
+                    edge,
+                } => {
+                    self.hold(&ramp, &increments)?;
+                    return Ok(Done::Line(LineOutcome {
+                        found: false,
+                        increments: increments.len() as u64,
+                        pose: PoseInfo::at(&self.arm, &self.planned()),
+                        edge,
+                    }));
+                }
+                Plan::Line { guard: Some(_), .. }
+                | Plan::GripClose { .. }
+                | Plan::Sweep(_)
+                | Plan::Range
+                | Plan::Speed(_)
+                | Plan::Temperature(_)
+                | Plan::Wait(_) => self.release()?,
+            }
+        }
         // Unguarded motions go ahead on a machine with a queue; everything
         // else waits for the arm to stand still (settings need not).
         let ahead = self.machine.sends_ahead();
@@ -390,6 +433,68 @@ impl Host {
                 Ok(Done::Moved)
             }
         }
+    }
+
+    /// Hold an unguarded motion's `moves`, sending the one held before it,
+    /// ended at the junction's level (the speed carried into these).
+    fn hold(&mut self, ramp: &Ramp, moves: &[Steps]) -> Result<(), MotionError> {
+        self.check_cancel()?;
+        let mut next = Held {
+            moves: moves.to_vec(),
+            speed: self.speed,
+            entry: ramp.start_speed(),
+        };
+        if let Some((h, line, origin)) = self.held.take() {
+            next.entry = ramp.junction(&h, &next);
+            self.send_held(ramp, h, line, origin, next.entry)?;
+        }
+        if next.moves.iter().any(|m| !m.is_zero()) {
+            self.held = Some((next, self.line, self.origin));
+        }
+        Ok(())
+    }
+
+    /// Send the held motion, if any, ending at rest.
+    fn release(&mut self) -> Result<(), MotionError> {
+        match (self.held.take(), self.ramp) {
+            (Some((h, line, origin)), Some(ramp)) => {
+                self.send_held(&ramp, h, line, origin, ramp.start_speed())
+            }
+            (Some(_), None) | (None, _) => Ok(()),
+        }
+    }
+
+    /// Send a held motion's commands, ending at level `exit`, as its own
+    /// statement's (the trace's line; a failure is its error).
+    fn send_held(
+        &mut self,
+        ramp: &Ramp,
+        h: Held,
+        line: usize,
+        origin: usize,
+        exit: u32,
+    ) -> Result<(), MotionError> {
+        let cmds = h.commands(ramp, self.machine.max_steps(), exit);
+        let mine = (self.line, self.origin);
+        (self.line, self.origin) = (line, origin);
+        let ahead = self.machine.sends_ahead();
+        let r = self
+            .send_cmds(&cmds, false, ahead)
+            .and_then(|(n, _, queued)| {
+                if queued == 0 && (n as usize) < cmds.len() {
+                    self.check_cancel()?;
+                    return Err(MotionError::Machine(MachineError::Board(format!(
+                        "the machine ran {n} of the motion's {} commands",
+                        cmds.len()
+                    ))));
+                }
+                Ok(())
+            });
+        (self.line, self.origin) = mine;
+        if r.is_err() && self.late.is_none() {
+            self.late = Some(origin);
+        }
+        r
     }
 
     /// A dwell: real time on a machine that keeps it (a board; the host
@@ -547,9 +652,53 @@ impl Host {
     ) -> Result<Done, MotionError> {
         self.check_cancel()?;
         let cmds = self.commands_for(increments, guard);
+        let (n, found, queued) = self.send_cmds(&cmds, guard.is_some(), ahead)?;
+        if queued > 0 {
+            // Sent ahead: the pose is where they end.
+            return Ok(Done::Line(LineOutcome {
+                found: false,
+                increments: if self.ramp.is_none() {
+                    cmds.len()
+                } else {
+                    increments.len()
+                } as u64,
+                pose: PoseInfo::at(&self.arm, &self.planned()),
+                edge,
+            }));
+        }
+        if !found && (n as usize) < cmds.len() {
+            self.check_cancel()?;
+            return Err(MotionError::Machine(MachineError::Board(format!(
+                "the machine ran {n} of the line's {} increments",
+                cmds.len()
+            ))));
+        }
+        Ok(Done::Line(LineOutcome {
+            found,
+            // A ramp cuts increments into commands: all of them ran.
+            increments: if found || self.ramp.is_none() {
+                n
+            } else {
+                increments.len() as u64
+            },
+            pose: self.pose_info(),
+            edge: if found { None } else { edge },
+        }))
+    }
+
+    /// Send step commands together (ahead, on a machine with a queue, when
+    /// `ahead`); `guarded` ones' host waits for their answers. Gives how
+    /// many of them were answered, whether a condition fired, and how many
+    /// are still queued.
+    fn send_cmds(
+        &mut self,
+        cmds: &[StepCommand],
+        guarded: bool,
+        ahead: bool,
+    ) -> Result<(u64, bool, usize), MotionError> {
         self.ahead.reserve(cmds.len());
         let first = self.sent_ids;
-        for c in &cmds {
+        for c in cmds {
             self.ahead.push_back(Sent {
                 id: self.sent_ids,
                 line: self.line,
@@ -591,9 +740,9 @@ impl Host {
             failed.is_none() && !found && !cancel.load(Ordering::Relaxed)
         };
         if ahead {
-            machine.step_ahead(&cmds, &mut each);
+            machine.step_ahead(cmds, &mut each);
         } else {
-            machine.step_all(&cmds, &mut each);
+            machine.step_all(cmds, &mut each);
         }
         self.machine = machine;
         let queued = self.machine.queued();
@@ -601,7 +750,7 @@ impl Host {
             // What the machine discarded after a stop never ran.
             self.ahead.clear();
         }
-        if guard.is_some() {
+        if guarded {
             // A guarded line's host waits for its answers.
             self.clock.settle();
         }
@@ -609,37 +758,7 @@ impl Host {
             return Err(e);
         }
         self.paced_cancel()?;
-        if queued > 0 {
-            // Sent ahead: the pose is where they end.
-            return Ok(Done::Line(LineOutcome {
-                found: false,
-                increments: if self.ramp.is_none() {
-                    cmds.len()
-                } else {
-                    increments.len()
-                } as u64,
-                pose: PoseInfo::at(&self.arm, &self.planned()),
-                edge,
-            }));
-        }
-        if !found && (n as usize) < cmds.len() {
-            self.check_cancel()?;
-            return Err(MotionError::Machine(MachineError::Board(format!(
-                "the machine ran {n} of the line's {} increments",
-                cmds.len()
-            ))));
-        }
-        Ok(Done::Line(LineOutcome {
-            found,
-            // A ramp cuts increments into commands: all of them ran.
-            increments: if found || self.ramp.is_none() {
-                n
-            } else {
-                increments.len() as u64
-            },
-            pose: self.pose_info(),
-            edge: if found { None } else { edge },
-        }))
+        Ok((n, found, queued))
     }
 
     pub fn sensors(&mut self) -> Result<Sensors, MotionError> {

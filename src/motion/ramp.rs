@@ -15,6 +15,14 @@
 //! than the start rate (at the script's speed) are one ramp: the speed is
 //! carried across them. Anywhere else (a motor turning back at speed, a
 //! corner) the arm comes to rest at the start level between them.
+//!
+//! Across statements ([`Held`], [`Ramp::junction`]): an unguarded motion
+//! followed by another with only computation between them (docs/profile.md,
+//! "Speed carried across statements") ends at the junction's level, the
+//! highest at which no motor turns back, no motor's rate jumps by more than
+//! the start rate, the first motion reaches it by its last step and the
+//! second can shed it to rest within its first chain. The host holds the
+//! last such motion until the next statement shows how it ends.
 
 use crate::kinematics::{MAX_MOTORS, Steps};
 use crate::machine::{StepCommand, interpolate, split, ticks};
@@ -46,22 +54,130 @@ impl Ramp {
         self.start
     }
 
-    /// Motor steps from rest (the start level) before level `k` may begin.
-    fn ticks_to(&self, k: u32) -> u64 {
-        let (k, s) = (k as f64, self.start as f64);
+    /// Motor steps from level `from` before level `k` may begin.
+    fn ticks_between(&self, from: u32, k: u32) -> u64 {
+        let (k, s) = (k as f64, from as f64);
         let x = (k * k - s * s) * self.rate * self.rate / (2.0 * self.accel);
         // Within a rounding of a whole step, that step.
         (x - 1e-9).ceil().max(0.0) as u64
     }
 
-    /// The highest level reachable `from_rest` motor steps after rest.
-    fn level_after(&self, from_rest: u64, cruise: u32) -> u32 {
-        let mut k = self.start;
-        while k < cruise && self.ticks_to(k + 1) <= from_rest {
+    /// Motor steps from rest (the start level) before level `k` may begin.
+    fn ticks_to(&self, k: u32) -> u64 {
+        self.ticks_between(self.start, k)
+    }
+
+    /// The highest level reachable `steps` motor steps after level `from`.
+    fn level_after(&self, from: u32, steps: u64, cruise: u32) -> u32 {
+        let mut k = from;
+        while k < cruise && self.ticks_between(from, k + 1) <= steps {
             k += 1;
         }
         k
     }
+
+    /// The level the speed is carried at from motion `a` into motion `b`
+    /// (the start level: `a` comes to rest). Both must ramp; no motor may
+    /// turn back at the junction, nor its rate jump there by more than the
+    /// start level; `a`'s last chain must reach the level by its last step
+    /// and `b`'s first chain shed it to rest by its end.
+    pub fn junction(&self, a: &Held, b: &Held) -> u32 {
+        let rest = self.start;
+        let top = a.speed.min(b.speed);
+        if top <= rest {
+            return rest;
+        }
+        let (ca, cb) = (
+            chains(&a.moves, a.speed, rest),
+            chains(&b.moves, b.speed, rest),
+        );
+        let (Some(la), Some(fb)) = (ca.last(), cb.first()) else {
+            return rest;
+        };
+        let nonzero = |m: &&Steps| !m.is_zero();
+        let (Some(ma), Some(mb)) = (
+            a.moves[la.clone()].iter().rev().find(nonzero),
+            b.moves[fb.clone()].iter().find(nonzero),
+        ) else {
+            return rest;
+        };
+        let (na, nb) = (ticks(ma) as f64, ticks(mb) as f64);
+        let mut limit = top as f64;
+        for i in 0..MAX_MOTORS {
+            if ma[i].signum() * mb[i].signum() < 0 {
+                // A motor turns back: it stops first.
+                return rest;
+            }
+            let jump = (ma[i] as f64 / na - mb[i] as f64 / nb).abs();
+            if jump > 0.0 {
+                limit = limit.min(rest as f64 / jump + 1e-9);
+            }
+        }
+        let entry = if ca.len() == 1 { a.entry } else { rest };
+        let ta: u64 = a.moves[la.clone()].iter().map(ticks).sum();
+        let tb: u64 = b.moves[fb.clone()].iter().map(ticks).sum();
+        let mut v = (limit.floor() as u32).clamp(rest, top);
+        while v > rest
+            && (self.ticks_between(entry, v) + 1 > ta || self.ticks_between(rest, v) + 1 > tb)
+        {
+            v -= 1;
+        }
+        v
+    }
+}
+
+/// An unguarded motion of a queue, held by the host until the statement
+/// after it shows whether the speed is carried into it: its moves, the
+/// script's speed and the level it is entered at.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Held {
+    pub moves: Vec<Steps>,
+    pub speed: u32,
+    pub entry: u32,
+}
+
+impl Held {
+    /// Its step commands, ending at level `exit`, each within `max` steps a motor.
+    pub fn commands(&self, ramp: &Ramp, max: Option<u64>, exit: u32) -> Vec<StepCommand> {
+        unguarded_between(Some(ramp), &self.moves, self.speed, max, self.entry, exit)
+    }
+}
+
+/// The moves of a motion the speed may be carried into and out of (an
+/// unguarded one); `None` for anything else, before which the arm comes to
+/// rest. The host and the estimate ask the same question here.
+pub fn carried_moves(plan: &super::Plan) -> Option<&[Steps]> {
+    use super::Plan;
+    match plan {
+        Plan::Ptp(d) => Some(std::slice::from_ref(d)),
+        Plan::Line {
+            increments,
+            guard: None,
+            ..
+        } => Some(increments),
+        Plan::Line { guard: Some(_), .. }
+        | Plan::GripClose { .. }
+        | Plan::Sweep(_)
+        | Plan::Range
+        | Plan::Speed(_)
+        | Plan::Temperature(_)
+        | Plan::Wait(_) => None,
+    }
+}
+
+/// The chains of `moves` the speed is carried across (see [`joins`]).
+fn chains(moves: &[Steps], speed: u32, start: u32) -> Vec<std::ops::Range<usize>> {
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < moves.len() {
+        let mut j = i + 1;
+        while j < moves.len() && joins(&moves[j - 1], &moves[j], speed, start) {
+            j += 1;
+        }
+        out.push(i..j);
+        i = j;
+    }
+    out
 }
 
 /// The speed a guarded move runs at: the script's, clamped to the start
@@ -99,6 +215,20 @@ pub fn unguarded(
     speed: u32,
     max: Option<u64>,
 ) -> Vec<StepCommand> {
+    let rest = ramp.map_or(0, |r| r.start);
+    unguarded_between(ramp, moves, speed, max, rest, rest)
+}
+
+/// As [`unguarded`], but entered at level `entry` and left at level `exit`
+/// (both the start level: from rest to rest).
+pub fn unguarded_between(
+    ramp: Option<&Ramp>,
+    moves: &[Steps],
+    speed: u32,
+    max: Option<u64>,
+    entry: u32,
+    exit: u32,
+) -> Vec<StepCommand> {
     let mut out = Vec::with_capacity(moves.len());
     let mut push = |speed: u32, steps: Steps| match max {
         Some(m) => out.extend(split(&steps, m).into_iter().map(|s| StepCommand {
@@ -121,35 +251,50 @@ pub fn unguarded(
             return out;
         }
     };
-    // Chains of moves the speed is carried across.
-    let mut i = 0;
-    while i < moves.len() {
-        let mut j = i + 1;
-        while j < moves.len() && joins(&moves[j - 1], &moves[j], speed, ramp.start) {
-            j += 1;
-        }
-        let chain = &moves[i..j];
+    let chains = chains(moves, speed, ramp.start);
+    let last = chains.len().saturating_sub(1);
+    for (c, range) in chains.into_iter().enumerate() {
+        let chain = &moves[range];
+        // Only the first chain is entered at speed, only the last left so.
+        let e = if c == 0 {
+            entry.max(ramp.start)
+        } else {
+            ramp.start
+        };
+        let x = if c == last {
+            exit.max(ramp.start)
+        } else {
+            ramp.start
+        };
         let total: u64 = chain.iter().map(ticks).sum();
-        // Where the staircase changes level: rising at x_k, falling at T − x_k.
-        let mut cuts: Vec<u64> = Vec::new();
-        let mut k = ramp.start + 1;
-        while k <= speed {
-            let x = ramp.ticks_to(k);
-            if 2 * x > total {
-                break;
-            }
-            cuts.push(x);
-            cuts.push(total - x);
-            k += 1;
-        }
-        cuts.sort_unstable();
-        cuts.dedup();
         // The level of the motor step at `p` (0-based) of the chain.
         let level = |p: u64| {
             let rest = total.saturating_sub(p + 1);
-            ramp.level_after(p, speed)
-                .min(ramp.level_after(rest, speed))
+            ramp.level_after(e, p, speed)
+                .min(ramp.level_after(x, rest, speed))
         };
+        // Where the staircase changes level: rising at x_k, falling at T − x_k.
+        let mut cuts: Vec<u64> = Vec::new();
+        if e == ramp.start && x == ramp.start {
+            let mut k = ramp.start + 1;
+            while k <= speed {
+                let at = ramp.ticks_to(k);
+                if 2 * at > total {
+                    break;
+                }
+                cuts.push(at);
+                cuts.push(total - at);
+                k += 1;
+            }
+        } else {
+            for k in ramp.start + 1..=speed {
+                cuts.push(ramp.ticks_between(e, k));
+                cuts.push(total.saturating_sub(ramp.ticks_between(x, k)));
+            }
+            cuts.retain(|&c| c > 0 && c < total && level(c) != level(c - 1));
+        }
+        cuts.sort_unstable();
+        cuts.dedup();
         let mut at = 0u64;
         for m in chain {
             let n = ticks(m);
@@ -168,7 +313,6 @@ pub fn unguarded(
             push(level(at + from), part);
             at += n;
         }
-        i = j;
     }
     out
 }
@@ -233,6 +377,49 @@ mod tests {
             .expect("the move back");
         assert_eq!(rested[first_of_back - 1].speed, 3);
         assert_eq!(rested[first_of_back].speed, 3);
+    }
+
+    fn held(moves: &[Steps], entry: u32) -> Held {
+        Held {
+            moves: moves.to_vec(),
+            speed: 10,
+            entry,
+        }
+    }
+
+    #[test]
+    fn statements_the_same_way_carry_the_speed_and_keep_their_steps() {
+        let r = ramp();
+        let a = held(&[Steps::from_slice(&[400, 100, 0, 0, 0, 0])], 3);
+        let mut b = held(&[Steps::from_slice(&[300, 80, 0, 0, 0, 0])], 3);
+        // Rates 1 and 0.25 against 1 and 0.267: a jump well within the start level.
+        b.entry = r.junction(&a, &b);
+        assert_eq!(b.entry, 10);
+        let first = a.commands(&r, None, b.entry);
+        let second = b.commands(&r, None, 3);
+        assert_eq!(first.last().map(|c| c.speed), Some(10));
+        assert_eq!(second.first().map(|c| c.speed), Some(10));
+        assert_eq!(sum(&first), a.moves[0]);
+        assert_eq!(sum(&second), b.moves[0]);
+        let all: Vec<u32> = first.iter().chain(&second).map(|c| c.speed).collect();
+        assert!(all.windows(2).all(|w| w[0].abs_diff(w[1]) <= 1), "{all:?}");
+        // A motor turning back, a corner, or a second motion too short to
+        // shed the speed: at rest.
+        let back = held(&[Steps::from_slice(&[300, -80, 0, 0, 0, 0])], 3);
+        let corner = held(&[Steps::from_slice(&[0, 300, 0, 0, 0, 0])], 3);
+        let short = held(&[Steps::from_slice(&[30, 8, 0, 0, 0, 0])], 3);
+        assert_eq!(r.junction(&a, &back), 3);
+        assert_eq!(r.junction(&a, &corner), 3);
+        assert!(r.junction(&a, &short) < 10);
+        let level = r.junction(&a, &short);
+        let s = short.commands(&r, None, 3);
+        let shed = Held {
+            entry: level,
+            ..short.clone()
+        }
+        .commands(&r, None, 3);
+        assert_eq!(shed.first().map(|c| c.speed), Some(level), "{s:?}");
+        assert_eq!(shed.last().map(|c| c.speed), Some(3));
     }
 
     #[test]
