@@ -712,7 +712,7 @@ fn home_first(port: &str, unhomed: u8) -> Error {
         Phase::Runtime,
         Code::Machine,
         format!(
-            "home first: the board on {port} has not homed {} since it started or a motor \
+            "{HOME_FIRST} the board on {port} has not homed {} since it started or a motor \
              stalled, so the arm's position is unknown",
             motors.join(", ")
         ),
@@ -721,6 +721,41 @@ fn home_first(port: &str, unhomed: u8) -> Error {
         "run `arm home --port {port}`: it finds each switch and moves the arm home"
     ))
 }
+
+/// A board's "home first" refusal, located at the script's first `home`
+/// statement when it has one: that statement moves to the counters' zero
+/// and does not run the homing cycle itself (docs/language.md, `home`).
+fn home_first_at_home(e: Error, program: &compile::instr::Program, target: &Target) -> Error {
+    let (Target::Board(link, _), true) = (target, e.message.starts_with(HOME_FIRST)) else {
+        return e;
+    };
+    let home = program
+        .code
+        .iter()
+        .position(|i| matches!(i, compile::instr::Instr::Act(compile::instr::Action::Home)));
+    let Some(pc) = home else {
+        return e;
+    };
+    let port = &link.port;
+    let p = diag::Problem::new(
+        Code::Machine,
+        format!(
+            "cannot find home on the board on {port}: its switches have not homed since it \
+             started or a motor stalled, and this statement moves to the step counters' zero, \
+             which only the homing cycle puts where the arm is"
+        ),
+        format!(
+            "run `arm home --port {port}` first (it finds each switch and moves the arm home), \
+             then this script; nothing has moved"
+        ),
+    );
+    let mut located = program.error_at(pc, p, Phase::Runtime);
+    located.note = Some(e.message);
+    located
+}
+
+/// How a board's refusal to move before homing begins.
+const HOME_FIRST: &str = "home first:";
 
 /// `arm home`: each motor with a switch runs its homing cycle (seek fast,
 /// back off, seek slow: docs/protocol.md, "Homing and stalls"), in the
@@ -967,7 +1002,8 @@ pub fn run(s: &Script, target: &Target, flags: RunFlags, say: Say) -> Result<(),
              the page opens (a board is real time already)",
         )));
     }
-    let opened = open(target, world, &cancel, &arm).map_err(before)?;
+    let opened = open(target, world, &cancel, &arm)
+        .map_err(|e| before(in_script(home_first_at_home(e, &program, target), &src)))?;
     let program = match target {
         // From where the journal says the arm stands.
         Target::Board(..) => {

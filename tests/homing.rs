@@ -206,3 +206,56 @@ fn a_stall_stops_the_run_and_the_next_refuses_until_homed() {
     assert_eq!(run.status.code(), Some(0), "after homing: {}", text(&run));
     stop(child, lines);
 }
+
+/// The `home` statement on a board whose switches have not homed: the run
+/// refuses before anything moves, located at the statement, and says what
+/// to do (docs/language.md, `home`); after `arm home` the same run goes.
+#[test]
+fn the_home_statement_on_an_unhomed_board_says_to_home_first() {
+    let dir = common::scratch("home", "statement");
+    let link = dir.join("link");
+    let state = dir.join("state");
+    let (child, lines) = common::start_board(
+        &link,
+        &[
+            "--profile",
+            PROFILE,
+            "--time-scale",
+            "0",
+            "--start",
+            "waist=12 shoulder=50 elbow=40",
+        ],
+    );
+    let port = link.to_str().expect("utf-8");
+    let script = dir.join("home.arm");
+    std::fs::write(&script, "# back home\nhome\nturn 10\n").expect("write");
+    let script = script.to_str().expect("utf-8");
+    let run = arm(
+        &["run", "--port", port, "--profile", PROFILE, script],
+        &state,
+    );
+    assert_eq!(run.status.code(), Some(70), "{}", text(&run));
+    let err = text(&run);
+    assert!(err.contains("home.arm:2:1"), "{err}");
+    assert!(
+        err.contains("`home`: cannot find home on the board on"),
+        "{err}"
+    );
+    assert!(
+        err.contains(&format!("run `arm home --port {port}` first")),
+        "{err}"
+    );
+    assert!(err.contains("nothing has moved"), "{err}");
+    let home = arm(&["home", "--port", port, "--profile", PROFILE], &state);
+    assert_eq!(home.status.code(), Some(0), "{}", text(&home));
+    let run = arm(
+        &["run", "--port", port, "--profile", PROFILE, script],
+        &state,
+    );
+    assert_eq!(run.status.code(), Some(0), "after homing: {}", text(&run));
+    // Nothing moved before the refusal: the board's own counters are the
+    // script's end (`turn 10` from home), as the host's.
+    let summary = stop(child, lines);
+    let counters = line(&summary, "counters ").to_string();
+    assert!(counters.starts_with("counters 250 0 0"), "{summary:?}");
+}
