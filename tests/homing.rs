@@ -259,3 +259,135 @@ fn the_home_statement_on_an_unhomed_board_says_to_home_first() {
     let counters = line(&summary, "counters ").to_string();
     assert!(counters.starts_with("counters 250 0 0"), "{summary:?}");
 }
+
+/// The emulator's inner arm, counting the motor steps each homing phase
+/// makes (a phase: a run of single steps one way).
+struct Counted {
+    sim: armscript::machine::sim::Sim,
+    phases: std::rc::Rc<std::cell::RefCell<Vec<(i64, u64)>>>,
+}
+
+impl armscript::machine::Machine for Counted {
+    fn name(&self) -> String {
+        "counted".into()
+    }
+    fn step(
+        &mut self,
+        cmd: &armscript::machine::StepCommand,
+    ) -> Result<armscript::machine::StepResult, armscript::machine::MachineError> {
+        let d = cmd.steps.iter().copied().find(|&s| s != 0).unwrap_or(0);
+        let mut p = self.phases.borrow_mut();
+        match p.last_mut() {
+            Some((dir, n)) if *dir == d => *n += 1,
+            Some(_) | None => p.push((d, 1)),
+        }
+        self.sim.step(cmd)
+    }
+    fn sensors(&mut self) -> Result<armscript::machine::Sensors, armscript::machine::MachineError> {
+        self.sim.sensors()
+    }
+    fn range(&mut self) -> Result<armscript::machine::Echo, armscript::machine::MachineError> {
+        self.sim.range()
+    }
+    fn stop(&mut self) -> Result<(), armscript::machine::MachineError> {
+        self.sim.stop()
+    }
+}
+
+/// Homing in the in-process simulator: from the same start, each motor's
+/// seek fast, back off and seek slow take the steps the emulator's cycle
+/// takes against the same profile's switches, end at the same counters,
+/// and take the seconds the emulator charges (each phase at its rate).
+#[test]
+fn the_simulators_homing_takes_the_emulators_steps() {
+    use armscript::kinematics::{Arm, Steps};
+    use armscript::machine::board::{Board, BoardOptions, Switch};
+    use armscript::machine::sim::{EmptyWorld, Sim};
+    let text = std::fs::read_to_string(Path::new(ROOT).join(PROFILE)).expect("read");
+    let profile = armscript::profile::Profile::from_toml(&text).expect("parses");
+    let arm = Arm::new(profile.clone());
+    for start in [
+        Steps::from_slice(&[300, 800, -500, 0, 0, 0]),
+        Steps::from_slice(&[-2000, -100, 300, 10, -10, 5]),
+    ] {
+        let phases = std::rc::Rc::new(std::cell::RefCell::new(vec![]));
+        let mut inner = Sim::new(arm.clone(), Box::new(EmptyWorld::default()));
+        inner.set_counters(start);
+        let opts = BoardOptions {
+            time_scale: 0.0,
+            endstops: profile
+                .endstops
+                .iter()
+                .map(|e| Switch {
+                    motor: e.motor,
+                    dir: e.dir(),
+                    at: e.at_steps,
+                })
+                .collect(),
+            start,
+            ..BoardOptions::default()
+        };
+        let mut board = Board::new(
+            Box::new(Counted {
+                sim: inner,
+                phases: phases.clone(),
+            }),
+            opts,
+        );
+        let mut sim = Sim::new(arm.clone(), Box::new(EmptyWorld::default()));
+        sim.set_counters(start);
+        let now = std::time::Instant::now();
+        let hello = armscript::machine::protocol::Request {
+            seq: 9_999,
+            cmd: armscript::machine::protocol::Command::Hello { version: 2 },
+        };
+        board.input(hello.line().as_bytes(), now);
+        board.poll(now);
+        board.take_output();
+        for (i, e) in profile.endstops.iter().enumerate() {
+            phases.borrow_mut().clear();
+            let line = armscript::machine::protocol::Request {
+                seq: 10_000 + i as u16,
+                cmd: armscript::machine::protocol::Command::Home {
+                    motor: e.motor,
+                    dir: e.dir(),
+                    fast: e.fast_steps_per_s,
+                    slow: e.slow_steps_per_s,
+                    backoff: e.backoff_steps,
+                    max: e.max_steps,
+                    at: e.at_steps,
+                },
+            }
+            .line();
+            board.input(line.as_bytes(), now);
+            board.poll(now);
+            let out = board.take_output();
+            assert!(
+                out.iter()
+                    .any(|l| l.contains(&format!("HOMED {}", e.motor))),
+                "{line}: {out:?}"
+            );
+            let h = sim.home(e).expect("the simulator homes");
+            let emulated: Vec<u64> = phases.borrow().iter().map(|p| p.1).collect();
+            assert_eq!(
+                vec![h.seek, h.backoff, h.slow]
+                    .into_iter()
+                    .filter(|&n| n > 0)
+                    .collect::<Vec<_>>(),
+                emulated,
+                "M{} from {start:?}",
+                e.motor
+            );
+            let (f, s) = (e.fast_steps_per_s as f64, e.slow_steps_per_s as f64);
+            // As the emulator adds them: phase by phase, at each one's rate.
+            let want = emulated[1..]
+                .iter()
+                .fold(emulated[0] as f64 / f, |t, &n| t + n as f64 / s);
+            if h.seek > 0 {
+                assert_eq!(h.seconds, want, "M{}", e.motor);
+            }
+        }
+        assert_eq!(sim.counters(), board.pos(), "from {start:?}");
+        assert_eq!(sim.counters(), board.physical(), "from {start:?}");
+    }
+}

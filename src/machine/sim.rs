@@ -146,6 +146,86 @@ impl Sim {
     }
 }
 
+/// One motor's homing cycle on the simulator: the steps of each phase and
+/// the seconds they take (each phase's steps at its own rate, as the
+/// emulator's cycle charges them).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Homed {
+    /// The fast seek's steps, until the switch closed.
+    pub seek: u64,
+    /// The back-off's steps, at the slow speed.
+    pub backoff: u64,
+    /// The slow seek's steps, until the switch closed again.
+    pub slow: u64,
+    pub seconds: f64,
+}
+
+impl Sim {
+    /// The homing cycle of one motor against a switch at the profile's
+    /// place (docs/profile.md, "Homing"; docs/protocol.md, "Homing and
+    /// stalls"): seek fast toward it until it closes (at most `max_steps`),
+    /// back off `backoff_steps` at the slow speed, seek slow until it closes
+    /// again (at most twice the back-off), one motor step a command, so the
+    /// world can stop it as it would any motion. The counter then reads the
+    /// switch's `at_steps`. The same cycle and the same step counts as the
+    /// emulator's (`arm board`); the errors are its words.
+    pub fn home(&mut self, e: &crate::profile::Endstop) -> Result<Homed, MachineError> {
+        let m = (e.motor as usize).wrapping_sub(1);
+        if m >= self.arm.motor_count() {
+            return Err(MachineError::Board(format!(
+                "home motor {} has no switch",
+                e.motor
+            )));
+        }
+        let dir = e.dir() as i64;
+        let at = e.at_steps;
+        // Closed at the switch's counter and beyond, toward it.
+        let closed = move |p: i64| if dir > 0 { p >= at } else { p <= at };
+        let seek = |sim: &mut Sim, d: i64, n: u64, stop: &dyn Fn(i64) -> bool| {
+            for k in 0..n {
+                if stop(sim.counters[m]) {
+                    return Ok((k, true));
+                }
+                let mut one = Steps::ZERO;
+                one[m] = d;
+                sim.step(&StepCommand {
+                    speed: 1,
+                    steps: one,
+                    until: None,
+                })?;
+            }
+            Ok::<_, MachineError>((n, stop(sim.counters[m])))
+        };
+        let fail = |text: String| MachineError::Board(format!("home {text}"));
+        let (fast, found) = seek(self, dir, e.max_steps, &closed)?;
+        if !found {
+            return Err(fail(format!("no switch after {} steps", e.max_steps)));
+        }
+        let (back, _) = seek(self, -dir, e.backoff_steps, &|_| false)?;
+        if closed(self.counters[m]) {
+            return Err(fail(format!(
+                "switch still closed after backing off {} steps",
+                e.backoff_steps
+            )));
+        }
+        let (slow, found) = seek(self, dir, 2 * e.backoff_steps, &closed)?;
+        if !found {
+            return Err(fail("switch lost on the slow seek".into()));
+        }
+        self.counters[m] = at;
+        let (f, s) = (
+            e.fast_steps_per_s.max(1) as f64,
+            e.slow_steps_per_s.max(1) as f64,
+        );
+        Ok(Homed {
+            seek: fast,
+            backoff: back,
+            slow,
+            seconds: fast as f64 / f + back as f64 / s + slow as f64 / s,
+        })
+    }
+}
+
 impl Machine for Sim {
     fn name(&self) -> String {
         "simulator".into()
