@@ -1143,3 +1143,85 @@ fn a_script_read_again_from_the_unchanged_point_is_the_whole_parse() {
     // Most edits are read from the unchanged point.
     assert!(answered * 2 > edits, "{answered} of {edits}");
 }
+
+/// The language server's check goes on from the nearest unchanged point of
+/// the last one (`compile::Kept`, issue 26): on every one-line edit of the
+/// shipped scripts and the test data — a line deleted, doubled, a word
+/// added to it, a statement inserted before it, one the check refuses
+/// inserted before it — and on the edit undone from there, its verdict
+/// (errors, poses and passes at every motion, where it stopped) is the
+/// whole check's.
+#[test]
+fn a_check_from_the_unchanged_point_is_the_whole_check() {
+    use armscript::lsp::document::{self, LIMIT, LastClean};
+    let arm = Arm::new(Profile::rm101());
+    let mut files: Vec<_> = ["scripts", "tests/data/ok"]
+        .iter()
+        .flat_map(|d| std::fs::read_dir(d).expect("a folder"))
+        .map(|e| e.expect("an entry").path())
+        .filter(|p| p.extension().is_some_and(|e| e == "arm"))
+        .collect();
+    files.sort();
+    let verdict =
+        |c: &document::Checked| format!("{:?}\n{:?}\n{:?}", c.errors, c.motions, c.stopped);
+    let (mut resumed, mut edits) = (0, 0);
+    for f in files {
+        let old = std::fs::read_to_string(&f).expect("the script");
+        let name = f.display().to_string();
+        let check = |text: &str, kept: &mut compile::Kept| {
+            document::check_kept(
+                text,
+                &name,
+                Some(&f),
+                &arm,
+                LIMIT,
+                &mut LastClean::default(),
+                kept,
+            )
+        };
+        let mut first = compile::Kept::default();
+        let whole_old = check(&old, &mut first);
+        let lines: Vec<&str> = old.split_inclusive('\n').collect();
+        for i in 0..lines.len() {
+            let with = |k: usize, line: &str| {
+                let mut l: Vec<String> = lines.iter().map(|s| s.to_string()).collect();
+                l[k] = line.to_string();
+                l.concat()
+            };
+            let line = lines[i];
+            let news = [
+                with(i, ""),
+                with(i, &format!("{line}{line}")),
+                with(i, &line.replacen('\n', " x\n", 1)),
+                with(i, &format!("turn 1\n{line}")),
+                with(i, &format!("hmove dx=5\n{line}")),
+            ];
+            for new in news {
+                edits += 1;
+                let mut kept = first.clone();
+                let got = check(&new, &mut kept);
+                resumed += usize::from(kept.resumed_at().is_some());
+                let whole = check(&new, &mut compile::Kept::default());
+                assert_eq!(
+                    verdict(&got),
+                    verdict(&whole),
+                    "{}, line {}:\n{new}",
+                    f.display(),
+                    i + 1
+                );
+                // And back: from the edited text's check.
+                let back = check(&old, &mut kept);
+                assert_eq!(
+                    verdict(&back),
+                    verdict(&whole_old),
+                    "{}, line {} undone",
+                    f.display(),
+                    i + 1
+                );
+            }
+        }
+    }
+    // Many edits go on from a point past the start (scripts with a `def`
+    // or Rhai are checked whole).
+    assert!(resumed * 3 > edits, "{resumed} of {edits}");
+}

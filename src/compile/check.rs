@@ -351,6 +351,127 @@ struct Checker<'a> {
     cut: bool,
     /// The world known motions are followed in (`None`: free space).
     world: Option<collide::Collide>,
+    /// Where to keep the state for a later check of an edited program.
+    record: Option<Record>,
+    /// Every instruction below this has been followed (by any path).
+    high: usize,
+}
+
+/// The check's state where it stood before a top-level statement, on the
+/// only path (nothing else waiting, nothing at or past it followed yet, no
+/// call under way, no estimate): a
+/// later check of a program whose code is the same up to there goes on
+/// from it (the language server; issue 26). In a program without
+/// procedures nothing before such a point is reached again from it, so
+/// the forks and loops met before it are not needed.
+#[derive(Debug, Clone)]
+pub struct Snapshot {
+    pub pc: usize,
+    state: State,
+    steps: u64,
+    planned: usize,
+    /// The errors found before it (a prefix of the run's, as found).
+    errors: usize,
+}
+
+/// The snapshots a check takes, and where it may take them.
+#[derive(Debug, Default)]
+struct Record {
+    /// By instruction: a top-level statement starts there.
+    at: Vec<bool>,
+    snaps: Vec<Snapshot>,
+}
+
+/// Where a check starts from an earlier one's snapshot: the snapshot, its
+/// slots made for this program, and what that check saw before it.
+pub struct Resume<'k> {
+    pub snap: &'k Snapshot,
+    pub slots: Vec<Known>,
+    /// The earlier check's poses, passes and errors (as found).
+    pub poses: &'k [PoseSeen],
+    pub passes: &'k std::collections::BTreeMap<usize, Passes>,
+    pub found: &'k [Error],
+}
+
+impl Snapshot {
+    /// A slot's value there.
+    pub fn slot(&self, i: usize) -> Known {
+        self.state.slots.get(i).clone()
+    }
+}
+
+/// What [`check_recorded`] gives: as [`check_all_within`], with the errors
+/// as found and the snapshots.
+pub struct Recorded {
+    pub coverage: Coverage,
+    pub errors: Vec<Error>,
+    pub found: Vec<Error>,
+    pub snaps: Vec<Snapshot>,
+}
+
+/// As [`check_all_within`] in free space, taking a [`Snapshot`] before
+/// each top-level statement (`tops`: their first instructions) on the only
+/// path; `from`: go on from an earlier check's snapshot (the caller has
+/// made sure the code before it is this program's), keeping `kept` (its
+/// snapshots before that point).
+pub fn check_recorded(
+    program: &Program,
+    arm: &Arm,
+    start: Option<Steps>,
+    slots: Vec<Known>,
+    cap: usize,
+    limit: Limit,
+    tops: impl Iterator<Item = usize>,
+    from: Option<Resume<'_>>,
+    kept: Vec<Snapshot>,
+) -> Recorded {
+    let mut c = Checker::new(program, arm, cap.max(1), None);
+    c.limit = limit;
+    let mut at = vec![false; program.code.len()];
+    for pc in tops {
+        if let Some(a) = at.get_mut(pc) {
+            *a = true;
+        }
+    }
+    c.record = Some(Record { at, snaps: kept });
+    let first = match from {
+        None => State {
+            pc: 0,
+            slots: Slots::from(slots),
+            stack: vec![],
+            pose: start.map_or([None; MAX_MOTORS], |s| s.0.map(Some)),
+            frames: vec![],
+            guessed: false,
+            time: Timed::default(),
+        },
+        Some(f) => {
+            let p = f.snap.pc;
+            c.steps = f.snap.steps;
+            c.high = p;
+            c.planned = f.snap.planned;
+            c.errors = f.found[..f.snap.errors].to_vec();
+            c.poses[..p].copy_from_slice(&f.poses[..p]);
+            c.passes = f.passes.range(..p).map(|(k, v)| (*k, v.clone())).collect();
+            State {
+                slots: Slots::from(f.slots),
+                ..f.snap.state.clone()
+            }
+        }
+    };
+    c.explore(first);
+    let found = std::mem::take(&mut c.errors);
+    let mut errors = found.clone();
+    errors.sort_by_key(|e| e.span.map(|s| s.start));
+    Recorded {
+        coverage: Coverage {
+            stopped: c.stopped,
+            poses: c.poses,
+            passes: c.passes,
+        },
+        errors,
+        found,
+        snaps: c.record.map(|r| r.snaps).unwrap_or_default(),
+    }
 }
 
 /// Check a program from a start pose (`None`: unknown, as on a real arm
@@ -391,6 +512,8 @@ impl<'a> Checker<'a> {
             ended: vec![],
             cut: false,
             world: None,
+            record: None,
+            high: 0,
         }
     }
 }
@@ -514,6 +637,9 @@ impl Checker<'_> {
         let mut work = vec![first];
         while let Some(mut st) = work.pop() {
             loop {
+                if work.is_empty() {
+                    self.snapshot(&st);
+                }
                 if self.steps >= self.limit.steps || self.planned >= self.limit.planned {
                     let what = if self.planned >= self.limit.planned {
                         format!("{} planned increments", self.limit.planned)
@@ -526,6 +652,7 @@ impl Checker<'_> {
                 }
                 self.steps += 1;
                 let pc = st.pc;
+                self.high = self.high.max(pc + 1);
                 let next = match self.step(&mut st) {
                     Ok(next) => next,
                     Err(mut e) => {
@@ -575,6 +702,30 @@ impl Checker<'_> {
                 }
             }
         }
+    }
+
+    /// Keep the state before a top-level statement on the only path.
+    fn snapshot(&mut self, st: &State) {
+        let Some(r) = &mut self.record else { return };
+        // Nothing at or past it followed yet: what follows from it is all
+        // this path's.
+        if st.pc < self.high
+            || r.at.get(st.pc) != Some(&true)
+            || !st.frames.is_empty()
+            || !st.stack.is_empty()
+            || st.time.0.is_some()
+            || self.stopped.is_some()
+            || r.snaps.last().is_some_and(|s| s.pc >= st.pc)
+        {
+            return;
+        }
+        r.snaps.push(Snapshot {
+            pc: st.pc,
+            state: st.clone(),
+            steps: self.steps,
+            planned: self.planned,
+            errors: self.errors.len(),
+        });
     }
 
     /// The calls a state is in, innermost first: `in `lift`, called from

@@ -727,6 +727,18 @@ pub struct Program {
     /// out). The debugger stops there (src/debug.rs); the VM's loop never
     /// reads it.
     pub statements: Vec<(usize, Span)>,
+    /// Each top-level statement, in order: where the check of an edited
+    /// text may go on from an earlier check (`compile::Kept`).
+    pub tops: Vec<Top>,
+}
+
+/// A top-level statement: its first instruction, where its text starts,
+/// and how many slots were declared before it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Top {
+    pub pc: usize,
+    pub start: usize,
+    pub slots: usize,
 }
 
 impl Program {

@@ -197,6 +197,165 @@ pub fn analyse_parsed(
     (Some(program), errors)
 }
 
+/// What one check of a text keeps for the next check of it edited (the
+/// language server's worker; issue 26): the program, what the check knew
+/// of its slots at the start, its errors as found and its snapshots.
+#[derive(Debug, Clone, Default)]
+pub struct Kept {
+    program: Option<Program>,
+    initial: Vec<check::Known>,
+    found: Vec<Error>,
+    snaps: Vec<check::Snapshot>,
+    /// The instruction this check went on from (`None`: from the start).
+    from: Option<usize>,
+}
+
+impl Kept {
+    /// The program of the last text checked, with its coverage (`None`:
+    /// it did not compile whole).
+    pub fn program(&self) -> Option<&Program> {
+        self.program.as_ref()
+    }
+
+    /// The instruction the last check went on from, if not the start.
+    pub fn resumed_at(&self) -> Option<usize> {
+        self.from
+    }
+}
+
+/// As [`analyse_parsed`], going on from the last check kept where the
+/// code before a top-level statement is the same (only what follows is
+/// checked again), and keeping this one: the result is the whole check's.
+/// The program is left in `kept` ([`Kept::program`]).
+pub fn analyse_parsed_from(
+    src: &Source,
+    arm: &Arm,
+    ctx: &Context,
+    limit: check::Limit,
+    ast: &[crate::syntax::ast::Stmt],
+    parse_errors: Vec<Error>,
+    kept: &mut Kept,
+) -> Vec<Error> {
+    let (program, mut errors) = lower_parsed(src, arm, ctx, MAX_ERRORS, ast, parse_errors);
+    let old = std::mem::take(kept);
+    let Some(mut program) = program else {
+        return errors;
+    };
+    // Procedures are reached again from anywhere, and a world's or Rhai's
+    // state is not kept: the whole check then.
+    if ctx.world.is_some() || !program.procs.is_empty() || !program.rhai.is_empty() {
+        let slots = known_slots(&program, ctx);
+        let (coverage, found) = check::check_all_within(
+            &program,
+            arm,
+            ctx.start,
+            slots,
+            MAX_ERRORS,
+            limit,
+            ctx.world.as_deref(),
+        );
+        program.coverage = coverage;
+        errors.extend(found);
+        in_source_order(&mut errors);
+        kept.program = Some(program);
+        return errors;
+    }
+    let initial = known_slots(&program, ctx);
+    let resume = resume_point(&old, &program, &initial);
+    let at = resume.map(|i| old.snaps[i].pc);
+    let (from, prior) = match resume {
+        Some(i) => {
+            let snap = &old.snaps[i];
+            let k = top_at(&program.tops, snap.pc).map_or(0, |t| t.slots);
+            let slots = (0..initial.len())
+                .map(|s| {
+                    if s < k {
+                        snap.slot(s)
+                    } else {
+                        initial[s].clone()
+                    }
+                })
+                .collect();
+            let prior = old.snaps[..i].to_vec();
+            let p = old
+                .program
+                .as_ref()
+                .expect("a resume point is of a kept program"); // ok: resume_point found one
+            (
+                Some(check::Resume {
+                    snap,
+                    slots,
+                    poses: &p.coverage.poses,
+                    passes: &p.coverage.passes,
+                    found: &old.found,
+                }),
+                prior,
+            )
+        }
+        None => (None, vec![]),
+    };
+    let tops: Vec<usize> = program.tops.iter().map(|t| t.pc).collect();
+    let r = check::check_recorded(
+        &program,
+        arm,
+        ctx.start,
+        initial.clone(),
+        MAX_ERRORS,
+        limit,
+        tops.into_iter(),
+        from,
+        prior,
+    );
+    program.coverage = r.coverage;
+    errors.extend(r.errors);
+    in_source_order(&mut errors);
+    *kept = Kept {
+        program: Some(program),
+        initial,
+        found: r.found,
+        snaps: r.snaps,
+        from: at,
+    };
+    errors
+}
+
+/// The last of the kept snapshots the check of `new` can go on from: the
+/// text before its statement, the code and spans before it, the slots'
+/// names and what is known of them at the start are all the same.
+fn resume_point(old: &Kept, new: &Program, initial: &[check::Known]) -> Option<usize> {
+    let p = old.program.as_ref()?;
+    let text = p
+        .source
+        .bytes()
+        .zip(new.source.bytes())
+        .take_while(|(a, b)| a == b)
+        .count();
+    let code = p
+        .code
+        .iter()
+        .zip(&new.code)
+        .zip(p.spans.iter().zip(&new.spans))
+        .take_while(|((a, b), (x, y))| a == b && x == y)
+        .count();
+    (0..old.snaps.len()).rev().find(|&i| {
+        let pc = old.snaps[i].pc;
+        let (Some(a), Some(b)) = (top_at(&p.tops, pc), top_at(&new.tops, pc)) else {
+            return false;
+        };
+        a == b
+            && a.start <= text
+            && pc <= code
+            && p.slots.get(..a.slots) == new.slots.get(..a.slots)
+            && old.initial.get(..a.slots) == initial.get(..a.slots)
+    })
+}
+
+/// The first top-level statement whose code starts at `pc`.
+fn top_at(tops: &[Top], pc: usize) -> Option<&Top> {
+    tops.get(tops.partition_point(|t| t.pc < pc))
+        .filter(|t| t.pc == pc)
+}
+
 /// Errors of every phase, in the order of their place in the script
 /// (errors in other files, a `use`d Rhai file's, after them), the same one
 /// once, at most [`MAX_ERRORS`].
@@ -454,6 +613,8 @@ struct Compiler<'a> {
     statements: Vec<(usize, Span)>,
     /// Slots below this are the session's names, declared before the source.
     session: usize,
+    /// The top-level statements (`Program::tops`).
+    tops: Vec<Top>,
 }
 
 /// The jumps of one loop's `break`s and `continue`s, patched at its end.
@@ -489,6 +650,7 @@ impl<'a> Compiler<'a> {
             nesting: 0,
             statements: vec![],
             session: 0,
+            tops: vec![],
         }
     }
 
@@ -510,6 +672,7 @@ impl<'a> Compiler<'a> {
             lines: crate::source::LineIndex::new(&self.src.text),
             coverage: Coverage::default(),
             statements: self.statements,
+            tops: self.tops,
         }
     }
 
@@ -622,11 +785,17 @@ impl<'a> Compiler<'a> {
     fn resolve(&self, id: &str, span: Span) -> Result<Slot, Error> {
         self.names.get(id).copied().ok_or_else(|| {
             let mut e = Error::script(Code::UnknownName, format!("unknown variable `{id}`"), span);
-            let cands = self
+            // In name order: the map's order is another each run, and of
+            // names as near the first would be said.
+            let mut names: Vec<&str> = self
                 .names
                 .keys()
                 .filter(|k| !k.starts_with('$'))
                 .map(String::as_str)
+                .collect();
+            names.sort_unstable();
+            let cands = names
+                .into_iter()
                 .chain(crate::machine::SENSORS.iter().map(|s| s.name));
             if let Some(m) = did_you_mean(id, cands) {
                 e = e.help(format!("did you mean `{m}`?"));

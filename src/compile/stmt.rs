@@ -18,6 +18,13 @@ impl Compiler<'_> {
     pub(super) fn block_in(&mut self, stmts: &[Stmt]) -> Result<(), Error> {
         for s in stmts {
             let at = self.here();
+            if self.nesting == 1 && self.in_proc.is_none() {
+                self.tops.push(Top {
+                    pc: at,
+                    start: s.span.start,
+                    slots: self.slots.len(),
+                });
+            }
             let Err(e) = self.stmt(s) else { continue };
             if self.errors.len() >= self.cap {
                 return Err(e);

@@ -105,19 +105,44 @@ impl LastClean {
     /// can; `editor`: a block never closed is closed at the end
     /// (`syntax::read_all`), as the features read it.
     pub fn parse(&mut self, text: &str, editor: bool) -> (Vec<Stmt>, Vec<Error>) {
+        match self.read(text, editor) {
+            Read::Kept => (self.ast().to_vec(), vec![]),
+            Read::Whole(ast, errors) => (ast, errors),
+        }
+    }
+
+    /// As [`LastClean::parse`], the AST of a clean text left here (not
+    /// copied: the worker's check only reads it; a copy of a 10k-line AST
+    /// was a good part of an edit's cost).
+    fn read(&mut self, text: &str, editor: bool) -> Read {
         if let Some((old, ast)) = &self.0
             && let Some(new) = crate::syntax::reparse(old, ast, text)
         {
-            self.0 = Some((text.to_string(), new.clone()));
-            return (new, vec![]);
+            self.0 = Some((text.to_string(), new));
+            return Read::Kept;
         }
         let (ast, errors) = match editor {
             true => crate::syntax::read_all(text, MAX_ERRORS),
             false => crate::syntax::parse_all(text, MAX_ERRORS),
         };
-        self.0 = errors.is_empty().then(|| (text.to_string(), ast.clone()));
-        (ast, errors)
+        if errors.is_empty() {
+            self.0 = Some((text.to_string(), ast));
+            return Read::Kept;
+        }
+        self.0 = None;
+        Read::Whole(ast, errors)
     }
+
+    fn ast(&self) -> &[Stmt] {
+        self.0.as_ref().map_or(&[], |(_, a)| a.as_slice())
+    }
+}
+
+/// What [`LastClean::read`] read: a clean text, its AST kept there, or a
+/// text with errors.
+enum Read {
+    Kept,
+    Whole(Vec<Stmt>, Vec<Error>),
 }
 
 /// Read a text's syntax (the [`Analysis`] without a check).
@@ -154,17 +179,49 @@ pub fn check_from(
     limit: Limit,
     last: &mut LastClean,
 ) -> Checked {
+    check_kept(
+        text,
+        name,
+        path,
+        arm,
+        limit,
+        last,
+        &mut compile::Kept::default(),
+    )
+}
+
+/// As [`check_from`], checking from the nearest unchanged point of the
+/// document's last check (`kept`, which this one replaces): the result is
+/// the whole check's.
+pub fn check_kept(
+    text: &str,
+    name: &str,
+    path: Option<&Path>,
+    arm: &Arm,
+    limit: Limit,
+    last: &mut LastClean,
+    kept: &mut compile::Kept,
+) -> Checked {
     let dir = folder(path);
     let src = Source::new(name, text).with_dir(&dir);
-    let (ast, parse_errors) = last.parse(text, false);
-    let (program, errors) =
-        compile::analyse_parsed(&src, arm, &check_context(), limit, &ast, parse_errors);
+    let whole;
+    let (ast, parse_errors) = match last.read(text, false) {
+        Read::Kept => (last.ast(), vec![]),
+        Read::Whole(ast, errors) => {
+            whole = ast;
+            (whole.as_slice(), errors)
+        }
+    };
+    let errors =
+        compile::analyse_parsed_from(&src, arm, &check_context(), limit, ast, parse_errors, kept);
     let mut out = Checked {
         text: text.to_string(),
         errors,
         ..Checked::default()
     };
-    let Some(p) = program else { return out };
+    let Some(p) = kept.program() else {
+        return out;
+    };
     out.stopped = p.coverage.stopped.clone();
     for (pc, i) in p.code.iter().enumerate() {
         let Instr::Act(act) = i else { continue };

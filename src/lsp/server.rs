@@ -161,7 +161,7 @@ fn json<T: serde::Serialize>(v: T) -> Answer {
 fn worker(arm: Arm, jobs: mpsc::Receiver<Job>, out: mpsc::Sender<Event>) {
     let mut queue: VecDeque<Job> = VecDeque::new();
     // Each document's last clean text, where its next parse starts.
-    let mut last: HashMap<String, document::LastClean> = HashMap::new();
+    let mut last: HashMap<String, (document::LastClean, crate::compile::Kept)> = HashMap::new();
     loop {
         if queue.is_empty() {
             match jobs.recv() {
@@ -181,17 +181,21 @@ fn worker(arm: Arm, jobs: mpsc::Receiver<Job>, out: mpsc::Sender<Event>) {
         if last.len() > 64 && !last.contains_key(&job.key) {
             last.clear();
         }
-        let clean = last.entry(job.key.clone()).or_default();
+        let (clean, kept) = last.entry(job.key.clone()).or_default();
         let checked = catch_unwind(AssertUnwindSafe(|| {
-            document::check_from(
+            document::check_kept(
                 &job.text,
                 &job.name,
                 job.path.as_deref(),
                 &arm,
                 document::LIMIT,
                 clean,
+                kept,
             )
         }));
+        if checked.is_err() {
+            *kept = crate::compile::Kept::default();
+        }
         let mut c = checked.unwrap_or_else(|_| {
             log("the server failed checking a document (a bug)");
             Checked {
