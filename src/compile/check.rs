@@ -391,6 +391,8 @@ pub struct Resume<'k> {
     pub poses: &'k [PoseSeen],
     pub passes: &'k std::collections::BTreeMap<usize, Passes>,
     pub found: &'k [Error],
+    /// Its snapshots before that point, kept.
+    pub prior: Vec<Snapshot>,
 }
 
 impl Snapshot {
@@ -410,10 +412,9 @@ pub struct Recorded {
 }
 
 /// As [`check_all_within`] in free space, taking a [`Snapshot`] before
-/// each top-level statement (`tops`: their first instructions) on the only
-/// path; `from`: go on from an earlier check's snapshot (the caller has
-/// made sure the code before it is this program's), keeping `kept` (its
-/// snapshots before that point).
+/// each top-level statement (`Program::tops`) on the only path; `from`: go
+/// on from an earlier check's snapshot (the caller has made sure the code
+/// before it is this program's).
 pub fn check_recorded(
     program: &Program,
     arm: &Arm,
@@ -421,18 +422,20 @@ pub fn check_recorded(
     slots: Vec<Known>,
     cap: usize,
     limit: Limit,
-    tops: impl Iterator<Item = usize>,
-    from: Option<Resume<'_>>,
-    kept: Vec<Snapshot>,
+    mut from: Option<Resume<'_>>,
 ) -> Recorded {
     let mut c = Checker::new(program, arm, cap.max(1), None);
     c.limit = limit;
     let mut at = vec![false; program.code.len()];
-    for pc in tops {
-        if let Some(a) = at.get_mut(pc) {
+    for t in &program.tops {
+        if let Some(a) = at.get_mut(t.pc) {
             *a = true;
         }
     }
+    let kept = from
+        .as_mut()
+        .map(|f| std::mem::take(&mut f.prior))
+        .unwrap_or_default();
     c.record = Some(Record { at, snaps: kept });
     let first = match from {
         None => State {

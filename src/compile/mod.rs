@@ -263,7 +263,7 @@ pub fn analyse_parsed_from(
     let initial = known_slots(&program, ctx);
     let resume = resume_point(&old, &program, &initial);
     let at = resume.map(|i| old.snaps[i].pc);
-    let (from, prior) = match resume {
+    let from = match resume {
         Some(i) => {
             let snap = &old.snaps[i];
             let k = top_at(&program.tops, snap.pc).map_or(0, |t| t.slots);
@@ -281,20 +281,17 @@ pub fn analyse_parsed_from(
                 .program
                 .as_ref()
                 .expect("a resume point is of a kept program"); // ok: resume_point found one
-            (
-                Some(check::Resume {
-                    snap,
-                    slots,
-                    poses: &p.coverage.poses,
-                    passes: &p.coverage.passes,
-                    found: &old.found,
-                }),
+            Some(check::Resume {
+                snap,
+                slots,
+                poses: &p.coverage.poses,
+                passes: &p.coverage.passes,
+                found: &old.found,
                 prior,
-            )
+            })
         }
-        None => (None, vec![]),
+        None => None,
     };
-    let tops: Vec<usize> = program.tops.iter().map(|t| t.pc).collect();
     let r = check::check_recorded(
         &program,
         arm,
@@ -302,9 +299,7 @@ pub fn analyse_parsed_from(
         initial.clone(),
         MAX_ERRORS,
         limit,
-        tops.into_iter(),
         from,
-        prior,
     );
     program.coverage = r.coverage;
     errors.extend(r.errors);
