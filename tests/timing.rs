@@ -262,12 +262,14 @@ fn v2_lines(m: &Model, seq: Seq, cmd: &StepCommand, made: &Steps, fired: bool) -
                 steps: cmd.steps,
                 until: cmd.until.as_ref().map(cond_table),
                 after,
+                rest: vec![],
             };
             let reply = Reply::Ended {
                 why,
                 sensors: 0,
                 made: Some(*made),
                 note: String::new(),
+                at: None,
             };
             m.query(seq, request, reply)
         })

@@ -1,5 +1,5 @@
 //! The board emulator: any [`Machine`] (the simulator) served as a driver
-//! board speaking the protocol of [`super::protocol`] (versions 1 and 2),
+//! board speaking the protocol of [`super::protocol`] (versions 1 to 3),
 //! one motor step at a time in (scaled) real time, over a pseudo-terminal.
 //! [`Board`] is the protocol state machine without I/O (sessions, sequence
 //! numbers, the window of replies, the version-2 queue of motions, motions,
@@ -10,8 +10,8 @@
 //! `time_scale` like the motions; [`Stats::measured`] is its own clock.
 
 use super::protocol::{
-    self, Caps, Command, CondTable, ErrCode, Reply, Request, Response, Seq, V1, V2, WINDOW, Why,
-    next_seq, sensor_bits, table_holds,
+    self, Caps, Command, CondTable, ErrCode, FRAME, Reply, Request, Response, Seq, V1, V2, V3,
+    WINDOW, Why, next_seq, sensor_bits, table_holds,
 };
 use super::{Machine, MachineError, StepCommand, interpolate, ticks};
 use crate::kinematics::{Arm, Steps};
@@ -307,6 +307,8 @@ struct Queued {
     motion: (Steps, Option<CondTable>, u32),
     after: bool,
     compact: bool,
+    /// Version 3: the increments after the first.
+    rest: Vec<Steps>,
 }
 
 struct Motion {
@@ -328,6 +330,14 @@ struct Motion {
     fault: Option<Fault>,
     /// The `stall-in` fault struck: no more ticks, BUSY for ever.
     stalled: bool,
+    /// Version 3: the increments still to run after this one, the index of
+    /// this one (reported when there are several), the ticks of those
+    /// before it, and all of the command's ticks (BUSY counts them all).
+    rest: VecDeque<Steps>,
+    index: u32,
+    several: bool,
+    done_before: u64,
+    total: u64,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -660,6 +670,7 @@ impl Board {
             });
             let caps = Caps {
                 window: if version >= V2 { WINDOW as u32 } else { 1 },
+                frame: if version >= V3 { FRAME as u32 } else { 1 },
                 endstops: self.endstop_bits(),
                 homed: self.homed,
                 ..self.opts.caps
@@ -704,6 +715,12 @@ impl Board {
         // A compact command in a version-1 session is a word it does not know.
         let cmd = match cmd {
             Ok(Command::Move { .. }) if version < V2 => Err(self.unknown_in_v1(&cmd)),
+            // Several increments: version 3's, at most its frame.
+            Ok(Command::Move { ref rest, .. })
+                if !rest.is_empty() && (version < V3 || rest.len() >= FRAME) =>
+            {
+                Err(self.not_compact(&cmd))
+            }
             c => c,
         };
         let held = session
@@ -764,15 +781,16 @@ impl Board {
             return self.finish(seq, reply, 0);
         }
         if let Some(m) = cmd.motion() {
-            let (after, compact) = match cmd {
-                Command::Move { after, .. } => (after, true),
-                _ => (false, false),
+            let (after, compact, rest) = match cmd {
+                Command::Move { after, rest, .. } => (after, true, rest),
+                _ => (false, false, Vec::new()),
             };
             let q = Queued {
                 seq,
                 motion: m,
                 after,
                 compact,
+                rest,
             };
             self.stats.most_held = self.stats.most_held.max(pending + 1);
             if pending > 0 {
@@ -876,19 +894,41 @@ impl Board {
         }
     }
 
+    /// The syntax error a compact command of more increments than the
+    /// session's frame gets (the parser's text for a malformed one).
+    fn not_compact(&self, cmd: &Result<Command, Reply>) -> Reply {
+        let word = match cmd {
+            Ok(c) => {
+                let line = Request {
+                    seq: 1,
+                    cmd: c.clone(),
+                }
+                .line();
+                let w = line.split(' ').nth(1).unwrap_or("");
+                w.split('*').next().unwrap_or("").to_string()
+            }
+            Err(_) => String::new(),
+        };
+        Reply::Err {
+            code: ErrCode::Syntax,
+            text: protocol::LineError::Syntax(format!("`{word}` is not a speed and six counts"))
+                .to_string(),
+        }
+    }
+
     /// A repeated number: BUSY while its motion runs or waits, else its reply.
     fn repeat(&mut self, seq: Seq, answer: &Option<Option<String>>) {
         if let Some(m) = self.motion.as_ref().filter(|m| m.seq == seq) {
             let busy = Reply::Busy {
-                done: m.t,
-                total: m.n,
+                done: m.done_before + m.t,
+                total: m.total,
             };
             return self.send(seq, busy);
         }
         if let Some(q) = self.queue.iter().find(|q| q.seq == seq) {
             let busy = Reply::Busy {
                 done: 0,
-                total: ticks(&q.motion.0),
+                total: ticks(&q.motion.0) + q.rest.iter().map(ticks).sum::<u64>(),
             };
             return self.send(seq, busy);
         }
@@ -938,7 +978,7 @@ impl Board {
         self.commands += 1;
         self.stats.executed.push((self.boot, q.seq));
         let fault = self.fault_now();
-        self.start_motion(q.seq, q.motion, q.compact, fault, now);
+        self.start_motion(q.seq, q.motion, q.compact, q.rest, fault, now);
     }
 
     fn fault_now(&mut self) -> Option<Fault> {
@@ -961,11 +1001,13 @@ impl Board {
         seq: Seq,
         (steps, until, speed): (Steps, Option<CondTable>, u32),
         compact: bool,
+        rest: Vec<Steps>,
         fault: Option<Fault>,
         now: Instant,
     ) {
         let max = self.opts.caps.max_steps;
-        if speed == 0 || steps.iter().any(|s| s.unsigned_abs() > max.unsigned_abs()) {
+        let beyond = |s: &Steps| s.iter().any(|s| s.unsigned_abs() > max.unsigned_abs());
+        if speed == 0 || beyond(&steps) || rest.iter().any(beyond) {
             let text = format!("speed must be 1 or more and each count within ±{max}");
             let nth = self.commands;
             self.finish(
@@ -999,6 +1041,11 @@ impl Board {
             made: Steps::ZERO,
             fault,
             stalled: false,
+            several: !rest.is_empty(),
+            total: ticks(&steps) + rest.iter().map(ticks).sum::<u64>(),
+            rest: rest.into(),
+            index: 0,
+            done_before: 0,
         });
         // The condition is looked at before the first step too.
         if self.condition_holds() {
@@ -1184,6 +1231,21 @@ impl Board {
         self.now = self.now.max(now);
         loop {
             let Some(m) = &mut self.motion else { return };
+            if m.t >= m.n
+                && let Some(next) = m.rest.pop_front()
+            {
+                // Version 3: the command's next increment, one step period
+                // after the last step of the one before, its condition
+                // looked at first on the same pose.
+                m.start += m.period.mul_f64(m.n as f64);
+                m.done_before += m.n;
+                (m.steps, m.n, m.t, m.made) = (next, ticks(&next), 0, Steps::ZERO);
+                m.index += 1;
+                if self.condition_holds() {
+                    self.end_motion(Why::Cond);
+                }
+                continue;
+            }
             if m.t >= m.n {
                 self.end_motion(Why::End);
                 continue;
@@ -1253,7 +1315,7 @@ impl Board {
             let beat = Duration::from_millis(self.opts.caps.heartbeat_ms as u64);
             if now.saturating_duration_since(m.last_beat) >= beat {
                 m.last_beat = now;
-                let (seq, done, total) = (m.seq, m.t, m.n);
+                let (seq, done, total) = (m.seq, m.done_before + m.t, m.total);
                 self.send(seq, Reply::Busy { done, total });
             }
         }
@@ -1286,6 +1348,7 @@ impl Board {
                 sensors,
                 made: (why != Why::End).then_some(m.made),
                 note,
+                at: (m.several && why != Why::End).then_some(m.index),
             }
         } else {
             Reply::Done {
@@ -1666,7 +1729,7 @@ mod tests {
             parse_reply(out[0].as_bytes()).unwrap().reply,
             Reply::Boot {
                 boot: 0xB007,
-                version: V2
+                version: V3
             }
         );
         let r = say(&mut b, 5, Command::Sense);
@@ -1677,13 +1740,13 @@ mod tests {
                 ..
             }
         ));
-        let r = say(&mut b, 5, Command::Hello { version: 3 });
+        let r = say(&mut b, 5, Command::Hello { version: 4 });
         assert!(matches!(
-            r[0].reply,
+            &r[0].reply,
             Reply::Err {
                 code: ErrCode::Version,
-                ..
-            }
+                text,
+            } if text == "this board speaks protocols 1 to 3"
         ));
         // An old board (`protocol=1`) refuses version 2 and says BOOT … 1.
         let mut old = board(
@@ -1705,6 +1768,7 @@ mod tests {
             steps,
             until,
             after,
+            rest: vec![],
         }
     }
 
@@ -1988,6 +2052,63 @@ mod tests {
         assert_eq!(
             (res.made, res.fired),
             (Steps::from_slice(&[40, 20, 0, 0, 0, 0]), true)
+        );
+    }
+
+    /// Version 3: a command of several increments runs them in turn, one
+    /// reply for all; a condition names the increment it held in, and what
+    /// was queued behind it is discarded.
+    #[test]
+    fn several_increments_to_a_command() {
+        let mut b = board(Box::new(Post), Faults::default());
+        b.take_output();
+        let r = say(&mut b, 1, Command::Hello { version: 3 });
+        assert!(matches!(r[0].reply, Reply::Hello { version: V3, caps, .. } if caps.frame == 4));
+        let inc = Steps::from_slice(&[15, 7, 0, 0, 0, 0]);
+        let frame = |after, until| Command::Move {
+            speed: 10,
+            steps: inc,
+            until,
+            after,
+            rest: vec![inc, inc],
+        };
+        let r = say(&mut b, 2, frame(false, None));
+        assert_eq!(ended(&r[0]), (2, Some(Why::End), None));
+        assert_eq!(b.pos()[0], 45);
+        // The beam is blocked from M1 = 40 on (the post): back to 0, a
+        // guarded command holds in its third increment, 10 steps in.
+        say(
+            &mut b,
+            3,
+            mv(Steps::from_slice(&[-45, -21, 0, 0, 0, 0]), None, false),
+        );
+        let blocked = cond_table(&Cond::Blocked(Beam::Upper));
+        let r = say(&mut b, 4, frame(false, Some(blocked)));
+        let Reply::Ended { why, made, at, .. } = &r[0].reply else {
+            panic!("{r:?}")
+        };
+        assert_eq!((*why, *at), (Why::Cond, Some(2)), "{r:?}");
+        assert_eq!(made.map(|m| m[0]), Some(10));
+        assert_eq!(b.pos()[0], 40);
+        // Several increments are version 3's, at most four.
+        let mut old = board(Box::new(Post), Faults::default());
+        say(&mut old, 1, Command::Hello { version: 2 });
+        let r = say(&mut old, 2, frame(false, None));
+        assert!(
+            matches!(&r[0].reply, Reply::Err { code: ErrCode::Syntax, text } if text.contains("is not a speed and six counts")),
+            "{r:?}"
+        );
+        let five = Command::Move {
+            speed: 10,
+            steps: inc,
+            until: None,
+            after: false,
+            rest: vec![inc; 4],
+        };
+        let r = say(&mut b, 5, five);
+        assert!(
+            matches!(&r[0].reply, Reply::Err { code: ErrCode::Syntax, .. }),
+            "{r:?}"
         );
     }
 

@@ -1,7 +1,8 @@
 //! The host–board line protocol (docs/protocol.md), as pure functions shared
 //! by the serial backend and the board emulator: framing with a CRC-16 per
-//! line, sequence numbers, requests and replies (version 1's words and
-//! version 2's compact step commands and their replies), and the stop
+//! line, sequence numbers, requests and replies (version 1's words,
+//! version 2's compact step commands and their replies, version 3's several
+//! increments to a command), and the stop
 //! condition as a 16-bit truth table over the four sensor bits. Nothing here
 //! does I/O, so the reply parser can be fuzzed on its own.
 
@@ -22,13 +23,21 @@ pub enum Version {
     V1 = 1,
     /// A queue of step commands on the board and their compact form.
     V2 = 2,
+    /// Version 2 with several increments to a compact step command, one
+    /// reply a command (docs/protocol.md, "Version 3").
+    V3 = 3,
 }
 
-pub use Version::{V1, V2};
+pub use Version::{V1, V2, V3};
 
 /// The highest version this side speaks (a host offers it; a board accepts
 /// it and every one below).
-pub const VERSION: Version = V2;
+pub const VERSION: Version = V3;
+
+/// Version 3: the most increments one compact step command carries (the
+/// board says its own in HELLO, `frame=`; this is the emulator's and the
+/// firmware's, and the most a host packs).
+pub const FRAME: usize = 4;
 
 impl Version {
     /// Its number on the wire and in a profile's `timing.protocol`.
@@ -41,6 +50,7 @@ impl Version {
         match self {
             V1 => None,
             V2 => Some(V1),
+            V3 => Some(V2),
         }
     }
 
@@ -49,6 +59,7 @@ impl Version {
         match n {
             1 => Some(V1),
             2 => Some(V2),
+            3 => Some(V3),
             _ => None,
         }
     }
@@ -243,12 +254,15 @@ pub enum Command {
     },
     /// Version 2's compact step command (`S…`, or `Q…` with `after`): queued
     /// behind a running one; with `after` it runs only if the command
-    /// numbered one less was a motion that made all its steps.
+    /// numbered one less was a motion that made all its steps. Version 3:
+    /// `rest` holds further increments, each run as its own motion after
+    /// the one before (same speed and condition), one reply for all.
     Move {
         speed: u32,
         steps: Steps,
         until: Option<CondTable>,
         after: bool,
+        rest: Vec<Steps>,
     },
     Sense,
     Range,
@@ -374,15 +388,8 @@ impl Request {
                 steps,
                 until: u,
                 after: _,
-            } => {
-                1 + num_len(*speed as u64)
-                    + steps
-                        .first(WIRE_MOTORS)
-                        .iter()
-                        .map(|v| count_len(*v))
-                        .sum::<usize>()
-                    + until(u)
-            }
+                rest,
+            } => move_body_len(*speed, std::iter::once(steps).chain(rest), u.is_some()),
             Command::Sense | Command::Range => 5,
             Command::Stop | Command::Held => 4,
             Command::Home {
@@ -438,11 +445,14 @@ impl Request {
                 steps,
                 until,
                 after,
+                rest,
             } => {
                 s.push(if *after { 'Q' } else { 'S' });
                 push_num(s, *speed as u64);
-                for v in steps.first(WIRE_MOTORS) {
-                    push_count(s, *v);
+                for inc in std::iter::once(steps).chain(rest) {
+                    for v in inc.first(WIRE_MOTORS) {
+                        push_count(s, *v);
+                    }
                 }
                 push_until(s, *until);
             }
@@ -589,6 +599,9 @@ pub struct Caps {
     pub held: bool,
     /// Commands the board holds at once (version 2; 1 means no queue).
     pub window: u32,
+    /// Version 3: the most increments one compact step command may carry
+    /// (1: one, as in version 2).
+    pub frame: u32,
     /// Bit m-1: motor m has a homing switch (`endstops=`, absent 0).
     pub endstops: u8,
     /// Bit m-1: motor m has homed since the board started or last stalled.
@@ -606,6 +619,7 @@ impl Default for Caps {
             heartbeat_ms: 100,
             held: false,
             window: 1,
+            frame: 1,
             endstops: 0,
             homed: 0,
         }
@@ -667,12 +681,15 @@ pub enum Reply {
     },
     /// Version 2's compact end of a `S`/`Q` motion: `F<s>` when every step
     /// was made (`made` is then `None`: the counts sent), otherwise `C`, `X`
-    /// or `W` with the sensor bits and the steps made.
+    /// or `W` with the sensor bits and the steps made. Version 3, a command
+    /// of several increments: `at` is the one it ended in (those before it
+    /// made all their steps, those after it never ran).
     Ended {
         why: Why,
         sensors: u8,
         made: Option<Steps>,
         note: String,
+        at: Option<u32>,
     },
     /// Version 2: a queued command discarded unexecuted, because the motion
     /// before it did not make all its steps (`K`).
@@ -746,13 +763,16 @@ impl Response {
                 sensors,
                 made,
                 note: n,
+                at,
             } => {
                 let counts = match (made, *why == Why::End) {
-                    (Some(m), false) => m
-                        .first(WIRE_MOTORS)
-                        .iter()
-                        .map(|v| count_len(*v))
-                        .sum::<usize>(),
+                    (Some(m), false) => {
+                        m.first(WIRE_MOTORS)
+                            .iter()
+                            .map(|v| count_len(*v))
+                            .sum::<usize>()
+                            + at.map_or(0, |a| num_len(a as u64))
+                    }
                     (Some(_), true) | (None, _) => 0,
                 };
                 1 + hex_len(*sensors as u64) + counts + note(n)
@@ -786,6 +806,9 @@ impl Response {
                 );
                 if caps.window > 1 {
                     let _ = write!(s, "window={} ", caps.window);
+                }
+                if caps.frame > 1 {
+                    let _ = write!(s, "frame={} ", caps.frame);
                 }
                 // Only a board with switches says so: the others' HELLO is as before.
                 if caps.endstops != 0 {
@@ -846,9 +869,13 @@ impl Response {
                 sensors,
                 made,
                 note,
+                at,
             } => {
                 let _ = write!(s, "{}{sensors:X}", why.letter());
                 if let (Some(m), false) = (made, *why == Why::End) {
+                    if let Some(a) = at {
+                        push_num(s, *a as u64);
+                    }
                     for v in m.first(WIRE_MOTORS) {
                         push_count(s, *v);
                     }
@@ -862,8 +889,28 @@ impl Response {
     }
 }
 
+/// Version 3: how many of `cmds`, from the first, a host sends as one
+/// command: those with the first one's speed and condition, at most
+/// `frame`, and the line within [`MAX_LINE`] (with a five-digit number).
+pub fn pack(cmds: &[super::StepCommand], frame: usize) -> usize {
+    let Some(first) = cmds.first() else { return 0 };
+    let mut len = move_line_len(Seq::MAX, first.speed, [&first.steps], first.until.is_some());
+    let mut k = 1;
+    for c in &cmds[1..] {
+        if k >= frame || c.speed != first.speed || c.until != first.until {
+            break;
+        }
+        len += move_body_len(0, [&c.steps], false) - 2;
+        if len > MAX_LINE {
+            break;
+        }
+        k += 1;
+    }
+    k
+}
+
 /// Decimal digits of `v`.
-fn dec_len(v: u64) -> usize {
+pub fn dec_len(v: u64) -> usize {
     v.checked_ilog10().map_or(1, |d| d as usize + 1)
 }
 
@@ -885,6 +932,37 @@ fn num_len(v: u64) -> usize {
 /// Characters of [`push_count`]'s form of `c`.
 fn count_len(c: i64) -> usize {
     num_len(((c << 1) ^ (c >> 63)) as u64)
+}
+
+/// The body of a compact step command after its sequence number and space:
+/// `S`/`Q`, the speed, every increment's counts, the condition (the clock
+/// counts a version-3 command of several increments with it).
+pub fn move_body_len<'a>(
+    speed: u32,
+    incs: impl IntoIterator<Item = &'a Steps>,
+    until: bool,
+) -> usize {
+    1 + num_len(speed as u64)
+        + incs
+            .into_iter()
+            .map(|s| {
+                s.first(WIRE_MOTORS)
+                    .iter()
+                    .map(|v| count_len(*v))
+                    .sum::<usize>()
+            })
+            .sum::<usize>()
+        + if until { 5 } else { 0 }
+}
+
+/// The framed line of a compact step command numbered `seq` (bytes).
+pub fn move_line_len<'a>(
+    seq: Seq,
+    speed: u32,
+    incs: impl IntoIterator<Item = &'a Steps>,
+    until: bool,
+) -> usize {
+    dec_len(seq as u64) + 1 + move_body_len(speed, incs, until) + FRAME_BYTES
 }
 
 /// The length of [`escape`]`(text, max)`, without building it.
@@ -996,9 +1074,11 @@ fn read_count(b: &[u8], at: &mut usize) -> Option<i64> {
     (c.unsigned_abs() <= MAX_COUNTER as u64).then_some(c)
 }
 
-/// `S<speed><m1>…<m6>` or `Q…`: whether it waits for the one before, the
-/// speed, the counts.
-fn compact_move(w: &str) -> Option<(bool, u32, Steps)> {
+/// `S<speed><m1>…<m6>` or `Q…`, then (version 3) more sets of six counts:
+/// whether it waits for the one before, the speed, the counts.
+type CompactMove = (bool, u32, Steps, Vec<Steps>);
+
+fn compact_move(w: &str) -> Option<CompactMove> {
     let b = w.as_bytes();
     let after = match b.first()? {
         b'S' => false,
@@ -1007,15 +1087,24 @@ fn compact_move(w: &str) -> Option<(bool, u32, Steps)> {
     };
     let mut at = 1;
     let speed = u32::try_from(read_num(b, &mut at)?).ok()?;
-    let mut steps = Steps::ZERO;
-    for x in &mut steps.0[..WIRE_MOTORS] {
-        *x = read_count(b, &mut at)?;
+    let mut incs = Vec::new();
+    loop {
+        let mut steps = Steps::ZERO;
+        for x in &mut steps.0[..WIRE_MOTORS] {
+            *x = read_count(b, &mut at)?;
+        }
+        incs.push(steps);
+        if at == b.len() {
+            break;
+        }
     }
-    (at == b.len()).then_some((after, speed, steps))
+    let first = incs.remove(0);
+    Some((after, speed, first, incs))
 }
 
-/// `F<s>`, or `C`/`X`/`W` with the sensor digit and six counts.
-fn compact_end(w: &str) -> Option<(Why, u8, Option<Steps>)> {
+/// `F<s>`, or `C`/`X`/`W` with the sensor digit, (version 3, several
+/// increments) the one it ended in, and six counts.
+fn compact_end(w: &str) -> Option<(Why, u8, Option<Steps>, Option<u32>)> {
     let b = w.as_bytes();
     let why = Why::from_letter(*b.first()?)?;
     let s = (*b.get(1)? as char).to_digit(16)? as u8;
@@ -1023,14 +1112,33 @@ fn compact_end(w: &str) -> Option<(Why, u8, Option<Steps>)> {
         return None;
     }
     if why == Why::End {
-        return (b.len() == 2).then_some((why, s, None));
+        return (b.len() == 2).then_some((why, s, None, None));
     }
+    // Six counts, or an increment's index and six counts.
     let mut at = 2;
-    let mut made = Steps::ZERO;
-    for x in &mut made.0[..WIRE_MOTORS] {
-        *x = read_count(b, &mut at)?;
+    let mut nums = [0u64; WIRE_MOTORS + 1];
+    let mut n = 0;
+    while at < b.len() && n <= WIRE_MOTORS {
+        nums[n] = read_num(b, &mut at)?;
+        n += 1;
     }
-    (at == b.len()).then_some((why, s, Some(made)))
+    if at != b.len() || n < WIRE_MOTORS {
+        return None;
+    }
+    let (index, counts) = if n == WIRE_MOTORS + 1 {
+        (Some(u32::try_from(nums[0]).ok()?), &nums[1..])
+    } else {
+        (None, &nums[..WIRE_MOTORS])
+    };
+    let mut made = Steps::ZERO;
+    for (x, &z) in made.0[..WIRE_MOTORS].iter_mut().zip(counts) {
+        let c = (z >> 1) as i64 ^ -((z & 1) as i64);
+        if c.unsigned_abs() > MAX_COUNTER as u64 {
+            return None;
+        }
+        *x = c;
+    }
+    Some((why, s, Some(made), index))
 }
 
 /// Longest free text in a reply, escaped.
@@ -1161,6 +1269,7 @@ fn hello(w: &mut Words<'_>) -> Result<Reply, LineError> {
             "heartbeat_ms" => caps.heartbeat_ms = n()?,
             "held" => caps.held = n()? != 0,
             "window" => caps.window = n()?.max(1),
+            "frame" => caps.frame = n()?.max(1),
             "endstops" => caps.endstops = hex::<u8>(v, 2, "endstops")?,
             "homed" => caps.homed = hex::<u8>(v, 2, "homed")?,
             // Later versions may add capabilities: ignore what we do not know.
@@ -1249,11 +1358,12 @@ pub fn parse_reply(line: &[u8]) -> Result<Response, LineError> {
         },
         "K" => Reply::Skipped,
         other => match compact_end(other) {
-            Some((why, sensors, made)) => Reply::Ended {
+            Some((why, sensors, made, at)) => Reply::Ended {
                 why,
                 sensors,
                 made,
                 note: unescape(w.rest()),
+                at,
             },
             None => return Err(LineError::Syntax(format!("unknown reply `{other}`"))),
         },
@@ -1331,11 +1441,12 @@ pub fn parse_request(line: &[u8]) -> Result<Request, BadRequest> {
                 at: w.counter("position")?,
             },
             other => match compact_move(other) {
-                Some((after, speed, steps)) => Command::Move {
+                Some((after, speed, steps, rest)) => Command::Move {
                     speed,
                     steps,
                     until: until(&mut w)?,
                     after,
+                    rest,
                 },
                 None if other.starts_with(['S', 'Q']) && other.len() > 1 => {
                     return Err(LineError::Syntax(format!(
@@ -1386,6 +1497,7 @@ mod tests {
                 sensors: 0,
                 made: Some(pos),
                 note: String::new(),
+                at: None,
             },
             Reply::Done {
                 why: Why::Stall,
@@ -1413,6 +1525,7 @@ mod tests {
                 sensors: 0,
                 made: Some(pos),
                 note: String::new(),
+                at: None,
             },
         };
         assert!(compact.line().starts_with("9 T0"), "{}", compact.line());
@@ -1595,24 +1708,52 @@ mod tests {
                 sensors: 0,
                 made: None,
                 note: String::new(),
+                at: None,
             },
             Reply::Ended {
                 why: Why::Cond,
                 sensors: 1,
                 made: Some(Steps::from_slice(&[0, -9, 18, 21, -21, 0])),
                 note: String::new(),
+                at: None,
             },
             Reply::Ended {
                 why: Why::Stop,
                 sensors: 0xF,
                 made: Some(Steps::from_slice(&[-32767, 32767, 0, 1, -1, 1 << 40])),
                 note: String::new(),
+                at: None,
             },
             Reply::Ended {
                 why: Why::Hit,
                 sensors: 0,
                 made: Some(Steps::from_slice(&[0, 0, 0, 0, 0, -7])),
                 note: "the hand would run into `box a`".into(),
+                at: None,
+            },
+            Reply::Ended {
+                why: Why::Cond,
+                sensors: 1,
+                made: Some(Steps::from_slice(&[0, -2, 1, 1, -1, 0])),
+                note: String::new(),
+                at: Some(3),
+            },
+            Reply::Ended {
+                why: Why::Hit,
+                sensors: 0,
+                made: Some(Steps::from_slice(&[0, 0, 0, 0, 0, -7])),
+                note: "the hand would run into `box a`".into(),
+                at: Some(40),
+            },
+            Reply::Hello {
+                version: V3,
+                boot: 1,
+                caps: Caps {
+                    window: 4,
+                    frame: 4,
+                    ..Caps::default()
+                },
+                pos: Steps::ZERO,
             },
             Reply::Skipped,
         ];
@@ -1659,12 +1800,24 @@ mod tests {
                 steps: Steps::from_slice(&[0, -13, 26, 31, -31, 0]),
                 until: None,
                 after: false,
+                rest: vec![],
             },
             Command::Move {
                 speed: 20,
                 steps: Steps::from_slice(&[-32767, 32767, 0, 1, -1, 16]),
                 until: Some(0xAAAA),
                 after: true,
+                rest: vec![],
+            },
+            Command::Move {
+                speed: 20,
+                steps: Steps::from_slice(&[0, -3, 1, 2, -2, 0]),
+                until: None,
+                after: true,
+                rest: vec![
+                    Steps::from_slice(&[0, -3, 2, 2, -2, 0]),
+                    Steps::from_slice(&[0, -100, 1, 2, -2, 0]),
+                ],
             },
         ];
         for (i, cmd) in cmds.into_iter().enumerate() {
@@ -1826,6 +1979,7 @@ mod tests {
                 steps,
                 until: None,
                 after: true,
+                rest: vec![],
             },
         };
         assert_eq!(v2.line(), frame("4713 Q:0IQDQNQM0"));
@@ -1843,8 +1997,83 @@ mod tests {
             sensors: 0,
             made: None,
             note: String::new(),
+            at: None,
         });
         assert_eq!((v1, v2), (39, 13));
+    }
+
+    /// Version 3 packs increments of one speed and condition, at most a
+    /// frame, the line within [`MAX_LINE`]; the sizes docs/protocol.md gives.
+    #[test]
+    fn several_increments_to_a_line() {
+        use crate::machine::StepCommand;
+        let c = |speed, m: &[i64], until: Option<Cond>| StepCommand {
+            speed,
+            steps: Steps::from_slice(m),
+            until,
+        };
+        let inc = [0, -3, 1, 2, -2, 0];
+        let cmds = vec![c(20, &inc, None); 9];
+        assert_eq!(pack(&cmds, 4), 4);
+        assert_eq!(pack(&cmds[..2], 4), 2);
+        assert_eq!(pack(&cmds, 1), 1);
+        assert_eq!(pack(&[], 4), 0);
+        let mixed = vec![c(20, &inc, None), c(20, &inc, None), c(10, &inc, None)];
+        assert_eq!(pack(&mixed, 4), 2);
+        let light = Some(Cond::Blocked(Beam::Upper));
+        let guarded = vec![c(20, &inc, None), c(20, &inc, light)];
+        assert_eq!(pack(&guarded, 4), 1);
+        // Counts of 32767 take four characters each: seven increments fit.
+        let big = vec![c(20, &[32767; 6], None); 9];
+        assert_eq!(pack(&big, 9), 7);
+        let line = |k: usize| {
+            Request {
+                seq: 12345,
+                cmd: Command::Move {
+                    speed: 20,
+                    steps: cmds[0].steps,
+                    until: None,
+                    after: true,
+                    rest: vec![cmds[0].steps; k - 1],
+                },
+            }
+            .line()
+        };
+        assert_eq!(line(1), frame("12345 QD052430"));
+        assert_eq!(
+            (line(1).len(), line(4).len()),
+            (20, 38),
+            "{} {}",
+            line(1),
+            line(4)
+        );
+        let stopped = Response {
+            seq: 12345,
+            reply: Reply::Ended {
+                why: Why::Cond,
+                sensors: 1,
+                made: Some(Steps::from_slice(&[0, -2, 1, 1, -1, 0])),
+                note: String::new(),
+                at: Some(2),
+            },
+        };
+        assert_eq!(stopped.line(), frame("12345 C12032210"));
+        for k in 1..=4 {
+            let r = Request {
+                seq: 12345,
+                cmd: Command::Move {
+                    speed: 20,
+                    steps: cmds[0].steps,
+                    until: None,
+                    after: true,
+                    rest: vec![cmds[0].steps; k - 1],
+                },
+            };
+            assert_eq!(
+                move_line_len(12345, 20, vec![&cmds[0].steps; k], false),
+                r.line().len()
+            );
+        }
     }
 
     #[test]
@@ -1926,14 +2155,20 @@ mod tests {
                     until,
                 }
             }),
-            (any::<u32>(), any_steps(), until, any::<bool>()).prop_map(
-                |(speed, steps, until, after)| Command::Move {
+            (
+                any::<u32>(),
+                any_steps(),
+                until,
+                any::<bool>(),
+                proptest::collection::vec(any_steps(), 0..4)
+            )
+                .prop_map(|(speed, steps, until, after, rest)| Command::Move {
                     speed,
                     steps,
                     until,
                     after,
-                }
-            ),
+                    rest,
+                }),
             Just(Command::Sense),
             Just(Command::Range),
             Just(Command::Stop),
@@ -1960,7 +2195,7 @@ mod tests {
     }
 
     fn any_reply() -> impl Strategy<Value = Reply> {
-        let v = prop_oneof![Just(V1), Just(V2)];
+        let v = prop_oneof![Just(V1), Just(V2), Just(V3)];
         prop_oneof![
             (v.clone(), any::<u32>(), any::<u32>(), any_steps()).prop_map(
                 |(version, boot, window, pos)| Reply::Hello {
@@ -1968,6 +2203,7 @@ mod tests {
                     boot,
                     caps: Caps {
                         window: window % 9,
+                        frame: window / 9 % 9,
                         endstops: (boot % 64) as u8,
                         homed: (boot / 64 % 64) as u8,
                         ..Caps::default()
@@ -2003,13 +2239,15 @@ mod tests {
                 any_why(),
                 any::<u8>(),
                 proptest::option::of(any_steps()),
-                any_text()
+                any_text(),
+                proptest::option::of(any::<u32>()),
             )
-                .prop_map(|(why, sensors, made, note)| Reply::Ended {
+                .prop_map(|(why, sensors, made, note, at)| Reply::Ended {
                     why,
                     sensors,
                     made,
                     note,
+                    at,
                 }),
             Just(Reply::Skipped),
         ]

@@ -1,8 +1,9 @@
 //! The serial backend: a [`Machine`] that drives a board over a serial line
 //! with the protocol of [`super::protocol`]. Handshake (the version: 2 when
-//! the board speaks it, else 1; capabilities, boot id, the board's counters),
-//! numbered commands (version 1: one at a time; version 2: step commands in
-//! their compact form, a window of them queued on the board), retries with
+//! the board speaks it, else 2, else 1; capabilities, boot id, the board's
+//! counters), numbered commands (version 1: one at a time; version 2: step
+//! commands in their compact form, a window of them queued on the board;
+//! version 3: several increments to a command), retries with
 //! the same number (the board answers a repeat without executing it),
 //! heartbeats while the motors run, STOP on cancel, reset and disconnect
 //! detection, and the step journal ([`crate::machine::journal`]): one
@@ -10,8 +11,8 @@
 //! docs/protocol.md is the contract.
 
 use super::protocol::{
-    self, Caps, Command, ErrCode, Reply, Request, Response, Seq, V1, V2, WINDOW, Why, cond_table,
-    next_seq, sensors_from_bits,
+    self, Caps, Command, ErrCode, Reply, Request, Response, Seq, V1, V2, V3, WINDOW, Why,
+    cond_table, next_seq, sensors_from_bits,
 };
 use super::{Echo, Machine, MachineError, Sensors, StepCommand, StepResult};
 use crate::kinematics::Steps;
@@ -108,8 +109,8 @@ struct Pend {
     /// Set once it is the first unanswered motion: its progress.
     watch: Option<Progress>,
     seq: Seq,
-    /// The motion; `None` for STOP.
-    cmd: Option<StepCommand>,
+    /// The motion's increments (several in version 3); none for STOP.
+    cmds: Vec<StepCommand>,
     line: String,
     reply: Option<Reply>,
     /// Sent again because a later one's reply came first: once is enough
@@ -215,7 +216,7 @@ impl Serial {
                 return Err(self.fail(format!(
                     "the board on {} answered, but not with a HELLO armscript can read within \
                      {:.1} s: the last line heard was {why} (is it running the armscript \
-                     firmware, protocol 1 or 2?)",
+                     firmware, protocol 1 to 3?)",
                     self.name,
                     self.opts.handshake.as_secs_f64(),
                 )));
@@ -404,6 +405,16 @@ impl Serial {
     /// The protocol version of the session.
     pub fn version(&self) -> protocol::Version {
         self.version
+    }
+
+    /// Version 3: the most increments the host packs into one command
+    /// (the board's `frame`, at most [`protocol::FRAME`]); 1 before.
+    fn frame(&self) -> usize {
+        if self.version >= V3 {
+            (self.caps.frame as usize).clamp(1, protocol::FRAME)
+        } else {
+            1
+        }
     }
 
     /// The board's own counters since it started.
@@ -805,6 +816,7 @@ impl Serial {
             return Err(MachineError::Io(why.clone()));
         }
         let window = (self.caps.window as usize).clamp(1, WINDOW);
+        let frame = self.frame();
         let (silence, attempts) = (self.opts.silence, self.opts.attempts);
         let mut pending: VecDeque<Pend> = std::mem::take(&mut self.pending);
         let mut next = 0;
@@ -830,12 +842,22 @@ impl Serial {
                 sending = false;
             }
             while sending && pending.len() < window && next < cmds.len() {
-                let c = &cmds[next];
-                if let Err(e) = self.check_step(c) {
+                // Version 3: the next increments of the same speed and
+                // condition go as one command (as the clock packs them).
+                let k = protocol::pack(&cmds[next..], frame);
+                let ok = cmds[next..next + k]
+                    .iter()
+                    .position(|c| self.check_step(c).is_err())
+                    .unwrap_or(k);
+                if ok == 0 {
+                    if let Err(e) = self.check_step(&cmds[next]) {
+                        refused = Some((next, e));
+                    }
                     sending = false;
-                    refused = Some((next, e));
                     break;
                 }
+                let group = &cmds[next..next + ok];
+                let c = &group[0];
                 let seq = next_seq(self.seq);
                 self.seq = seq;
                 self.stats.commands += 1;
@@ -844,36 +866,54 @@ impl Serial {
                     steps: c.steps,
                     until: c.until.as_ref().map(cond_table),
                     after: next > 0 || !pending.is_empty(),
+                    rest: group[1..].iter().map(|c| c.steps).collect(),
                 };
                 let line = Request { seq, cmd }.line();
                 self.write(&line)?;
                 pending.push_back(Pend {
                     watch: None,
                     seq,
-                    cmd: Some(c.clone()),
+                    cmds: group.to_vec(),
                     line,
                     reply: None,
                     asked: false,
                 });
-                next += 1;
+                next += ok;
             }
             // Results in order, as far as they are known.
             while pending.front().is_some_and(|p| p.reply.is_some()) {
-                let Some(Pend { cmd, reply, .. }) = pending.pop_front() else {
+                let Some(Pend { cmds: group, reply, .. }) = pending.pop_front() else {
                     break;
                 };
-                let (Some(c), Some(r)) = (cmd, reply) else {
+                let Some(r) = reply else { continue };
+                if group.is_empty() || r == Reply::Skipped {
                     continue;
+                }
+                // Version 3: the increments before the one it ended in made
+                // all their steps; those after it never ran.
+                let ended_at = match &r {
+                    Reply::Ended {
+                        why: Why::End, ..
+                    } => group.len() - 1,
+                    Reply::Ended { at, .. } => at.map_or(0, |a| a as usize),
+                    _ => 0,
                 };
-                if r == Reply::Skipped {
-                    continue;
+                if ended_at >= group.len() {
+                    self.offset = None;
+                    return Err(self.unexpected("a step command", &r));
                 }
-                let r = self.motion_result(&c, r);
-                if !matches!(r, Ok(StepResult { fired: false, .. })) {
-                    (sending, went_on) = (false, false);
-                }
-                if !each(&c, r) {
-                    (sending, went_on) = (false, false);
+                for (i, c) in group.iter().enumerate().take(ended_at + 1) {
+                    let r = if i == ended_at {
+                        self.motion_result(c, r.clone())
+                    } else {
+                        self.motion_result(c, all_made())
+                    };
+                    if !matches!(r, Ok(StepResult { fired: false, .. })) {
+                        (sending, went_on) = (false, false);
+                    }
+                    if !each(c, r) {
+                        (sending, went_on) = (false, false);
+                    }
                 }
             }
             // Sent ahead: the rest is heard by the next call.
@@ -913,7 +953,7 @@ impl Serial {
                 pending.push_back(Pend {
                     watch: None,
                     seq,
-                    cmd: None,
+                    cmds: Vec::new(),
                     line,
                     reply: None,
                     asked: false,
@@ -923,9 +963,13 @@ impl Serial {
             // The motion running now (the first unanswered) must progress.
             if !stop_sent
                 && let Some(p) = pending.iter_mut().find(|p| p.reply.is_none())
-                && let Some(c) = &p.cmd
+                && !p.cmds.is_empty()
             {
-                let bound = self.stall_bound(&c.steps, c.speed);
+                let bound = p
+                    .cmds
+                    .iter()
+                    .map(|c| self.stall_bound(&c.steps, c.speed))
+                    .sum();
                 let w = p.watch.get_or_insert_with(|| Progress::new(bound));
                 if w.stalled() {
                     let (line, w) = (p.line.clone(), w.clone());
@@ -1032,7 +1076,7 @@ impl Serial {
         let first = self
             .pending
             .iter()
-            .find_map(|p| p.cmd.clone())
+            .find_map(|p| p.cmds.first().cloned())
             .or_else(|| cmds.first().cloned());
         if let Err(e) = self.stream(cmds, each, ahead) {
             self.pending.clear();
@@ -1040,6 +1084,18 @@ impl Serial {
                 each(&c, Err(e));
             }
         }
+    }
+}
+
+/// The end of an increment that made all its steps, inside a version-3
+/// command that ended in a later one.
+fn all_made() -> Reply {
+    Reply::Ended {
+        why: Why::End,
+        sensors: 0,
+        made: None,
+        note: String::new(),
+        at: None,
     }
 }
 
@@ -1151,7 +1207,7 @@ impl Machine for Serial {
     }
 
     fn queued(&self) -> usize {
-        self.pending.iter().filter(|p| p.cmd.is_some()).count()
+        self.pending.iter().map(|p| p.cmds.len()).sum()
     }
 
     fn sensors(&mut self) -> Result<Sensors, MachineError> {
@@ -1208,6 +1264,7 @@ impl Machine for Serial {
             baud: self.opts.baud,
             version: self.version,
             window: (self.caps.window as usize).clamp(1, WINDOW),
+            frame: self.frame(),
             step_rate: self.caps.rate,
         })
     }

@@ -6,14 +6,20 @@
 //! `speed × step_rate` steps a second; its reply is on the wire after that.
 //! Version 1 sends one command and waits for its reply (a window of one);
 //! version 2 keeps up to [`WINDOW`] motions on the board, so a line crosses
-//! the wire while the motion before it runs. The host, the check and the
+//! the wire while the motion before it runs. Version 3 sends a line's
+//! increments several to a command ([`Clock::batch`] says which the host
+//! packs together): the command's line arrives before its first increment
+//! runs, the rest follow it on the board, and one reply comes when the last
+//! ends. The host, the check and the
 //! tests use this one model, so an estimate and a run's `t` cannot disagree.
 //!
 //! Line lengths are those of the protocol's own lines, counted without
 //! writing them ([`Request::wire_len`], [`Response::wire_len`], tested equal
 //! to the written lines' lengths): an estimate is exact in bytes, not an average.
 
-use super::protocol::{Command, Reply, Request, Response, Seq, V2, WINDOW, Why, next_seq};
+use super::protocol::{
+    Command, FRAME, Reply, Request, Response, Seq, V2, V3, WINDOW, Why, move_line_len, next_seq,
+};
 use super::{StepCommand, ticks};
 use crate::kinematics::Steps;
 use crate::profile::Timing;
@@ -35,6 +41,8 @@ pub struct Link {
     pub version: super::protocol::Version,
     /// Motions the board holds at once (1: none queued).
     pub window: usize,
+    /// Version 3: the most increments one command carries (1: one).
+    pub frame: usize,
     /// Motor steps per second at speed 1.
     pub step_rate: u32,
 }
@@ -44,9 +52,10 @@ impl Link {
     pub fn assumed(t: &Timing) -> Link {
         Link {
             baud: t.baud,
-            // A profile's `timing.protocol` is checked to be 1 or 2 when it loads.
+            // A profile's `timing.protocol` is checked to be 1, 2 or 3 when it loads.
             version: super::protocol::Version::from_number(t.protocol).unwrap_or(V2),
             window: if t.protocol >= V2.number() { WINDOW } else { 1 },
+            frame: if t.protocol >= V3.number() { FRAME } else { 1 },
             step_rate: t.step_rate,
         }
     }
@@ -75,6 +84,14 @@ pub struct Clock {
     /// When the replies of motions still on the board arrive, oldest first.
     on_board: VecDeque<f64>,
     seq: Seq,
+    /// Version 3: the commands the host will pack the next motions into,
+    /// as (increments, the line's bytes less its sequence number's).
+    plan: VecDeque<(usize, usize)>,
+    /// Increments of the current command still to come, and when its line arrived.
+    left: usize,
+    arrived: f64,
+    /// Increments of the current command.
+    frame_k: usize,
 }
 
 impl Clock {
@@ -87,6 +104,34 @@ impl Clock {
             board: 0.0,
             on_board: VecDeque::new(),
             seq: FIRST_SEQ - 1,
+            plan: VecDeque::new(),
+            left: 0,
+            arrived: 0.0,
+            frame_k: 0,
+        }
+    }
+
+    /// The host is about to send `cmds` together (a line's increments):
+    /// version 3 packs them into commands of several increments as
+    /// [`super::protocol::pack`] does, and the next motions are charged so.
+    /// A motion outside a batch is a command of its own.
+    pub fn batch(&mut self, cmds: &[super::StepCommand]) {
+        if self.link.version < V3 || self.link.frame <= 1 {
+            return;
+        }
+        let mut at = 0;
+        while at < cmds.len() {
+            let k = super::protocol::pack(&cmds[at..], self.link.frame);
+            let c = &cmds[at];
+            // The sequence number's digits are added when it is sent.
+            let bytes = move_line_len(
+                0,
+                c.speed,
+                cmds[at..at + k].iter().map(|c| &c.steps),
+                c.until.is_some(),
+            ) - 1;
+            self.plan.push_back((k, bytes));
+            at += k;
         }
     }
 
@@ -132,6 +177,9 @@ impl Clock {
     /// board's window is full; [`Clock::settle`] waits for the replies.
     /// Returns when the motion ends on the board (the trace's `t`).
     pub fn motion(&mut self, cmd: &StepCommand, made: &Steps, fired: bool) -> f64 {
+        if self.link.version >= V3 && (self.left > 0 || !self.plan.is_empty()) {
+            return self.framed(cmd, made, fired);
+        }
         if self.on_board.len() >= self.link.window.max(1) {
             let oldest = self.on_board.pop_front().unwrap_or(self.host);
             self.host = self.host.max(oldest);
@@ -147,10 +195,59 @@ impl Clock {
         self.board
     }
 
+    /// Version 3: an increment of a command that carries several (the
+    /// first sends the command's line; the last, or one whose condition
+    /// fired, sends its reply).
+    fn framed(&mut self, cmd: &StepCommand, made: &Steps, fired: bool) -> f64 {
+        if self.left == 0 {
+            let (k, bytes) = self.plan.pop_front().unwrap_or((1, 0));
+            if self.on_board.len() >= self.link.window.max(1) {
+                let oldest = self.on_board.pop_front().unwrap_or(self.host);
+                self.host = self.host.max(oldest);
+            }
+            let seq = self.next_seq();
+            let bytes = if bytes == 0 {
+                self.lines(seq, cmd, made, fired).0
+            } else {
+                bytes + super::protocol::dec_len(seq as u64)
+            };
+            self.host += self.link.line_s(bytes);
+            (self.arrived, self.left, self.frame_k) = (self.host, k, k);
+        }
+        self.left -= 1;
+        let k = self.frame_k;
+        let start = self.arrived.max(self.board);
+        self.board = start + self.link.motion_s(ticks(made), cmd.speed);
+        if self.left == 0 || fired {
+            let reply = Reply::Ended {
+                why: if fired { Why::Cond } else { Why::End },
+                sensors: 0,
+                made: Some(*made),
+                note: String::new(),
+                at: (k > 1).then_some((k - 1 - self.left) as u32),
+            };
+            let bytes = Response {
+                seq: self.seq,
+                reply,
+            }
+            .wire_len();
+            self.on_board
+                .push_back(self.board + self.link.line_s(bytes));
+            if fired {
+                // The rest of the line is never sent.
+                self.left = 0;
+                self.plan.clear();
+            }
+        }
+        self.board
+    }
+
     /// Wait until every motion sent has been answered.
     pub fn settle(&mut self) {
         self.host = self.end();
         self.on_board.clear();
+        self.plan.clear();
+        self.left = 0;
     }
 
     /// A sensor read (SENSE): the host waits for the arm to stand still.
@@ -216,12 +313,14 @@ impl Clock {
                 steps: *s,
                 until,
                 after: !self.on_board.is_empty(),
+                rest: Vec::new(),
             };
             let reply = Reply::Ended {
                 why,
                 sensors: 0,
                 made: Some(*made),
                 note: String::new(),
+                at: None,
             };
             return (
                 Request { seq, cmd: request }.wire_len(),

@@ -48,43 +48,49 @@ pub fn charge(clock: &mut Clock, plan: &Plan, how: &Charging) {
     if waits_before(plan, how.ahead) {
         clock.settle();
     }
-    // The commands the host sends for the moves (`Host::commands_for`).
-    let send_all = |clock: &mut Clock, moves: &[Steps], until: Option<&Cond>| match until {
-        None => {
-            for cmd in unguarded(how.ramp.as_ref(), moves, how.speed, how.max_steps) {
-                clock.motion(&cmd, &cmd.steps, false);
-            }
-        }
-        Some(c) => {
-            let speed = guarded_speed(how.ramp.as_ref(), how.speed);
-            for steps in moves {
-                let parts = match how.max_steps {
-                    Some(max) => split(steps, max),
-                    None => vec![*steps],
-                };
-                for part in parts {
-                    let cmd = StepCommand {
+    // The commands the host sends for the moves (`Host::commands_for`);
+    // `together`: as one batch (`Host::line`), which version 3 packs.
+    let send_all = |clock: &mut Clock, moves: &[Steps], until: Option<&Cond>, together: bool| {
+        let cmds = match until {
+            None => unguarded(how.ramp.as_ref(), moves, how.speed, how.max_steps),
+            Some(c) => {
+                let speed = guarded_speed(how.ramp.as_ref(), how.speed);
+                let mut cmds = Vec::with_capacity(moves.len());
+                for steps in moves {
+                    let parts = match how.max_steps {
+                        Some(max) => split(steps, max),
+                        None => vec![*steps],
+                    };
+                    cmds.extend(parts.into_iter().map(|part| StepCommand {
                         speed,
                         steps: part,
                         until: Some(c.clone()),
-                    };
-                    clock.motion(&cmd, &part, false);
+                    }));
                 }
+                cmds
             }
+        };
+        if together {
+            clock.batch(&cmds);
+        }
+        for cmd in &cmds {
+            clock.motion(cmd, &cmd.steps, false);
         }
     };
-    let send =
-        |clock: &mut Clock, steps: Steps, until: Option<&Cond>| send_all(clock, &[steps], until);
+    let send = |clock: &mut Clock, steps: Steps, until: Option<&Cond>, together: bool| {
+        send_all(clock, &[steps], until, together)
+    };
     match plan {
         Plan::Ptp(d) => {
             if !d.is_zero() {
-                send(clock, *d, None);
+                // A host that sends ahead sends it as a line (`Host::execute`).
+                send(clock, *d, None, how.ahead);
             }
         }
         Plan::Line {
             increments, guard, ..
         } => {
-            send_all(clock, increments, guard.as_ref());
+            send_all(clock, increments, guard.as_ref(), true);
             if guard.is_some() {
                 // A guarded line's host waits for its answers.
                 clock.settle();
@@ -94,14 +100,14 @@ pub fn charge(clock: &mut Clock, plan: &Plan, how: &Charging) {
             if steps.is_zero() {
                 clock.sense();
             } else {
-                send(clock, *steps, Some(until));
+                send(clock, *steps, Some(until), false);
                 clock.settle();
             }
         }
         Plan::Sweep(turns) => {
             for (_, d) in turns {
                 if !d.is_zero() {
-                    send(clock, *d, None);
+                    send(clock, *d, None, false);
                 }
                 clock.settle();
                 clock.range(how.echo);

@@ -911,9 +911,9 @@ impl Profile {
                 t.baud
             ));
         }
-        if !(1..=2).contains(&t.protocol) {
+        if !(1..=3).contains(&t.protocol) {
             return Err(format!(
-                "`timing.protocol` must be 1 or 2, got {}",
+                "`timing.protocol` must be 1, 2 or 3, got {}",
                 t.protocol
             ));
         }
