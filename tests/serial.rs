@@ -1,8 +1,9 @@
 //! The serial path end to end in one process, through a real pseudo-terminal:
 //! the board emulator serves a simulator on a pty (in a thread), the host's
 //! serial backend drives it, and the trace, report, held object and error of
-//! every script equal the in-process simulator's run, in protocol version 2
-//! (step commands queued on the board) and version 1. Then the faults:
+//! every script equal the in-process simulator's run, in protocol version 3
+//! (several increments to a command), 2 (step commands queued on the
+//! board) and 1. Then the faults:
 //! garbled and lost lines, a reset, a board that falls silent, a cancel
 //! mid-move, and the journal: one record a session, the count exact.
 
@@ -197,8 +198,16 @@ fn compile(text: &str) -> armscript::compile::instr::Program {
     runtime::check(&src, &Profile::rm101()).unwrap()
 }
 
+/// The simulator's run, its clock assuming the version the host and the
+/// emulator agree on (the trace's `t` is on the link's clock).
 fn on_sim(text: &str, env: EnvFn) -> RunResult {
-    runtime::run_sim(&compile(text), env(), RunOptions::default())
+    let mut profile = Profile::rm101();
+    profile.timing.protocol = armscript::machine::protocol::VERSION.number();
+    let opts = RunOptions {
+        profile,
+        ..RunOptions::default()
+    };
+    runtime::run_sim(&compile(text), env(), opts)
 }
 
 fn on_board(serial: Serial, text: &str, cancel: Arc<AtomicBool>) -> RunResult {
@@ -496,9 +505,10 @@ fn the_journal_is_written_once_a_session_and_gives_the_exact_count() {
     assert_eq!(emu.finish().1, sum(&got));
 }
 
-/// Version 2 against version 1, and each side with an older other side:
-/// the host speaks version 1 to a board that knows no more, and a version-1
-/// host is served by a version-2 board. Every run equals the simulator's.
+/// Versions 3, 2 and 1, and each side with an older other side: the host
+/// speaks version 2 or 1 to a board that knows no more, and a version-1 or
+/// version-2 host is served by a version-3 board. Every run equals the
+/// simulator's.
 #[test]
 fn both_versions_give_the_simulators_runs() {
     let text = GUARDED[0].1;
@@ -513,7 +523,14 @@ fn both_versions_give_the_simulators_runs() {
         };
         runtime::run_sim(&compile(text), rig(), opts)
     };
-    for (host_version, board_fault, spoken) in [(2, "", 2), (1, "", 1), (2, "protocol=1", 1)] {
+    for (host_version, board_fault, spoken) in [
+        (3, "", 3),
+        (2, "", 2),
+        (1, "", 1),
+        (3, "protocol=2", 2),
+        (3, "protocol=1", 1),
+        (2, "protocol=1", 1),
+    ] {
         let expected = on_sim_as(spoken);
         let emu = Emu::start(
             &format!("versions-{host_version}-{spoken}"),
@@ -531,7 +548,8 @@ fn both_versions_give_the_simulators_runs() {
             spoken,
             "{host_version} {board_fault}"
         );
-        assert_eq!(serial.caps().window, if spoken == 2 { 4 } else { 1 });
+        assert_eq!(serial.caps().window, if spoken >= 2 { 4 } else { 1 });
+        assert_eq!(serial.caps().frame, if spoken >= 3 { 4 } else { 1 });
         let got = on_board(serial, text, cancel);
         assert_same(&format!("v{spoken}"), &expected, &got);
         let (stats, physical) = emu.finish();
@@ -812,7 +830,7 @@ fn a_malformed_hello_is_reported_as_such() {
         .expect("no usable HELLO");
     let m = err.to_string();
     assert!(m.contains("not with a HELLO armscript can read"), "{m}");
-    assert!(m.contains("HELLO 2 boot=?"), "the line is quoted: {m}");
+    assert!(m.contains("HELLO 3 boot=?"), "the line is quoted: {m}");
     assert!(!m.contains("no board answered"), "{m}");
     emu.finish();
 }
