@@ -6,8 +6,9 @@
 #include <avr/io.h>
 #include <stdint.h>
 
-#define PROTOCOL_VERSION 2   /* the highest it speaks; 1 too */
+#define PROTOCOL_VERSION 3   /* the highest it speaks; 1 and 2 too */
 #define WINDOW 4              /* version 2: motions held at once, numbers repeatable */
+#define FRAME 4               /* version 3: the most increments one S/Q carries */
 #define MAX_LINE 200          /* bytes before the newline (docs/protocol.md) */
 #define MAX_STEPS 32767       /* largest |count| of one motor in one command */
 #define RATE 100              /* steps per second per unit of speed */

@@ -1,6 +1,7 @@
 /* main.c: start-up and the protocol's state machine (docs/protocol.md):
- * lines in, sequence numbers and the window of replies, sessions (version 1
- * or 2), commands, version 2's queue of motions. The behaviour is the
+ * lines in, sequence numbers and the window of replies, sessions (version 1,
+ * 2 or 3), commands, version 2's queue of motions, version 3's several
+ * increments to a motion command. The behaviour is the
  * emulator's (src/machine/board.rs), which is the reference: where a case is
  * subtle the comment names the emulator's rule. */
 #include "board.h"
@@ -24,7 +25,11 @@ struct request {
     uint16_t table;
     uint32_t num; /* HELLO's version, STEP's and GRIP's speed */
     int16_t counts[6];
-    int32_t home[7]; /* HOME: motor, direction, fast, slow, back-off, max, at */
+    uint8_t n; /* version 3: increments (1 … FRAME) */
+    union {
+        int16_t more[FRAME - 1][6]; /* version 3: the ones after the first */
+        int32_t home[7]; /* HOME: motor, direction, fast, slow, back-off, max, at */
+    };
 };
 
 /* The last accepted numbers (one in version 1, WINDOW in version 2) and
@@ -39,6 +44,11 @@ struct slot {
     uint16_t table;
     uint16_t speed; /* at most 65535: from 500 on every speed is the fastest */
     int16_t v[6];   /* the counts asked; the steps made once it has ended */
+    /* Version 3: increments, the one running (v holds it), the ticks of
+     * those before it, and the ones after the first. */
+    uint8_t n, at;
+    uint16_t done_before;
+    int16_t more[FRAME - 1][6];
 };
 static struct slot slots[WINDOW];
 static uint8_t first, used; /* the oldest slot, how many */
@@ -164,9 +174,12 @@ static void say_end(const struct slot *sl) {
     } else if (sl->compact) {
         out_char(sl->why == WHY_END ? 'F' : sl->why == WHY_COND ? 'C' : 'X');
         out_hex(sl->s, 1);
-        if (sl->why != WHY_END)
+        if (sl->why != WHY_END) {
+            if (sl->n > 1) /* version 3: the increment it ended in */
+                out_char((char)('0' + sl->at));
             for (uint8_t i = 0; i < 6; i++)
                 out_count(sl->v[i]);
+        }
     } else {
         out_str_P(sl->why == WHY_END ? PSTR("DONE end") : sl->why == WHY_COND ? PSTR("DONE cond") : PSTR("DONE stop"));
         out_char(' ');
@@ -196,6 +209,26 @@ static void ended(struct slot *sl, uint8_t why, uint8_t s, const int16_t *made) 
 }
 
 static void start_slot(struct slot *sl);
+
+static uint16_t ticks_of(const int16_t *v) {
+    uint16_t t = 0;
+    for (uint8_t i = 0; i < 6; i++) {
+        uint16_t m = v[i] < 0 ? (uint16_t)-v[i] : (uint16_t)v[i];
+        if (m > t)
+            t = m;
+    }
+    return t;
+}
+
+/* Version 3: the running increment made all its steps; the next one of the
+ * same command takes its place (no reply between them). */
+static void next_increment(struct slot *sl) {
+    for (uint8_t i = 0; i < 6; i++)
+        pos[i] += sl->v[i];
+    sl->done_before += ticks_of(sl->v);
+    memcpy(sl->v, sl->more[sl->at], sizeof sl->v);
+    sl->at++;
+}
 
 /* Every queued motion is answered K, unexecuted. */
 static void discard_queue(void) {
@@ -307,11 +340,15 @@ static void collect(void) {
     struct slot *run = slot_of(motion_seq);
     if (motion_switched(&s) && run && run->state == S_RUNNING) {
         /* It made all its steps, and the prepared one started at once. */
-        ended(run, WHY_END, s, run->v);
-        run = first_queued();
-        if (run) {
-            run->state = S_RUNNING;
-            motion_seq = run->seq;
+        if (run->at + 1 < run->n) {
+            next_increment(run);
+        } else {
+            ended(run, WHY_END, s, run->v);
+            run = first_queued();
+            if (run) {
+                run->state = S_RUNNING;
+                motion_seq = run->seq;
+            }
         }
     }
     int16_t made[6];
@@ -323,6 +360,13 @@ static void collect(void) {
         return;
     }
     why = motion_ended(&s, made);
+    if (why == WHY_END && run && run->state == S_RUNNING && run->at + 1 < run->n) {
+        /* The next increment was not prepared in time: start it now. */
+        next_increment(run);
+        motion_unprepare();
+        motion_start(run->v, run->speed, run->table);
+        why = WHY_NONE;
+    }
     if (why != WHY_NONE && run && run->state == S_RUNNING) {
         ended(run, why, s, made);
         if (why != WHY_END) {
@@ -334,7 +378,14 @@ static void collect(void) {
                 start_slot(q);
         }
     }
-    /* The next one, ready before the running one ends (no gap). */
+    /* The next one, ready before the running one ends (no gap): the
+     * running command's next increment, or the first queued one. */
+    run = slot_of(motion_seq);
+    if (run && run->state == S_RUNNING && run->at + 1 < run->n) {
+        if (motion_running() && !motion_prepared())
+            motion_prepare(run->more[run->at], run->speed, run->table);
+        return;
+    }
     struct slot *q = first_queued();
     if (q && motion_running() && !motion_prepared() && !q->big && q->speed &&
         (!q->after || prev_running(q)))
@@ -343,7 +394,7 @@ static void collect(void) {
 
 static void hello(uint16_t seq, uint32_t version) {
     if (version < 1 || version > PROTOCOL_VERSION) {
-        ERROR(seq, "version", "this board speaks protocols 1 to 2");
+        ERROR(seq, "version", "this board speaks protocols 1 to 3");
         return;
     }
     /* As STOP would: the old session's motion gets its end, its queue K. */
@@ -366,6 +417,8 @@ static void hello(uint16_t seq, uint32_t version) {
                    "held=0 "));
     if (version >= 2)
         out_str_P(PSTR("window=4 "));
+    if (version >= 3)
+        out_str_P(PSTR("frame=4 "));
     if (ENDSTOPS) {
         out_str_P(PSTR("endstops="));
         out_hex(ENDSTOPS, 2);
@@ -418,6 +471,10 @@ static void execute(uint16_t seq, const struct request *r, uint8_t pending) {
         sl->speed = r->num > 0xFFFF ? 0xFFFF : (uint16_t)r->num;
         sl->table = r->table;
         memcpy(sl->v, r->counts, sizeof sl->v);
+        sl->n = r->n;
+        sl->at = 0;
+        sl->done_before = 0;
+        memcpy(sl->more, r->more, sizeof sl->more);
         if (!pending)
             start_slot(sl);
         return;
@@ -506,6 +563,14 @@ static void execute(uint16_t seq, const struct request *r, uint8_t pending) {
  * phases against its most (max + 3 x back-off). */
 static void progress(uint16_t *done, uint16_t *total) {
     motion_progress(done, total);
+    struct slot *run = slot_of(motion_seq);
+    if (!home_seq && run && run->state == S_RUNNING && run->n > 1) {
+        /* Version 3: the whole command's ticks. */
+        *done += run->done_before;
+        *total = run->done_before + ticks_of(run->v);
+        for (uint8_t k = run->at; k + 1 < run->n; k++)
+            *total += ticks_of(run->more[k]);
+    }
     if (home_seq) {
         *done += home_done;
         *total = home_max + 3 * home_backoff;
@@ -549,12 +614,11 @@ static void repeat(struct slot *sl) {
         progress(&done, &total);
         /* fall through */
     case S_QUEUED:
-        if (sl->state == S_QUEUED)
-            for (uint8_t i = 0; i < 6; i++) {
-                uint16_t m = sl->v[i] < 0 ? (uint16_t)-sl->v[i] : (uint16_t)sl->v[i];
-                if (m > total)
-                    total = m;
-            }
+        if (sl->state == S_QUEUED) {
+            total = ticks_of(sl->v);
+            for (uint8_t k = 0; k + 1 < sl->n; k++)
+                total += ticks_of(sl->more[k]);
+        }
         out_begin(sl->seq);
         out_str_P(PSTR("BUSY "));
         out_u32(done);
@@ -667,24 +731,31 @@ static uint8_t read_cnum(const char **p, const char *end, struct cnum *c) {
     return 0;
 }
 
-/* `S<speed><m1>…<m6>` or `Q…` into r: 1 when well formed. */
+/* `S<speed><m1>…<m6>` or `Q…` (version 3: up to FRAME sets of six
+ * counts) into r: 1 when well formed. */
 static uint8_t parse_compact(const char *w, uint8_t n, struct request *r) {
     const char *p = w + 1, *end = w + n;
     struct cnum c;
     if (!read_cnum(&p, end, &c) || c.over)
         return 0;
     r->num = c.v;
-    for (uint8_t i = 0; i < 6; i++) {
-        if (!read_cnum(&p, end, &c))
+    for (r->n = 0; r->n == 0 || p < end; r->n++) {
+        /* Version 2 reads one set; version 1 refuses S/Q after parsing. */
+        if (r->n >= (session == 2 ? 1 : FRAME))
             return 0;
-        /* Within ±2^40 (zigzagged: at most 2^41), else malformed. */
-        if (c.n == 9 && !(c.top < 2 || (c.top == 2 && c.rest_zero)))
-            return 0;
-        if (c.over || c.n > 4 || c.v >= 65535) {
-            r->big = 1;
-        } else {
-            uint16_t z = (uint16_t)c.v;
-            r->counts[i] = (z & 1) ? -(int16_t)(z >> 1) - 1 : (int16_t)(z >> 1);
+        int16_t *v = r->n ? r->more[r->n - 1] : r->counts;
+        for (uint8_t i = 0; i < 6; i++) {
+            if (!read_cnum(&p, end, &c))
+                return 0;
+            /* Within ±2^40 (zigzagged: at most 2^41), else malformed. */
+            if (c.n == 9 && !(c.top < 2 || (c.top == 2 && c.rest_zero)))
+                return 0;
+            if (c.over || c.n > 4 || c.v >= 65535) {
+                r->big = 1;
+            } else {
+                uint16_t z = (uint16_t)c.v;
+                v[i] = (z & 1) ? -(int16_t)(z >> 1) - 1 : (int16_t)(z >> 1);
+            }
         }
     }
     r->compact = 1;
@@ -907,7 +978,7 @@ int main(void) {
     out_begin(0);
     out_str_P(PSTR("BOOT "));
     out_hex(boot, 8);
-    out_str_P(PSTR(" 2"));
+    out_str_P(PSTR(" 3"));
     out_end();
     send_out();
 

@@ -6,7 +6,8 @@
 # directory). `measure.sh link` measures only the line: a straight line's
 # increments with protocol 1 and 2 at speeds 10 and 20, at real-time pace
 # (bytes per increment each way, the gap between increments, how long the
-# line took against the motors' own time). Run firmware/test.sh first (it
+# line took against the motors' own time); `measure.sh wire` the same for
+# protocol 2 and 3 at 0.5 mm increments. Run firmware/test.sh first (it
 # builds the harness); HIL_TARGET=DIR if it was built elsewhere (e.g. the
 # main target/ with HIL_PROFILE=debug); ARM=path for `arm`.
 set -euo pipefail
@@ -80,6 +81,59 @@ PY
 
 if [ "${1:-}" = link ]; then
   for p in 1 2; do for v in 10 20; do link $p $v; done; done
+  exit 0
+fi
+
+# wire PROTOCOL: Figure 7's line in 0.5 mm increments (190 of 1 … 5 ticks)
+# at speed 20, at real-time pace (issue 26, item 5): the line's time from
+# the end of the motion before it to its last reply, over the motors' own
+# time; bytes per increment each way (heartbeats apart).
+wire() {
+  export XDG_STATE_HOME=$W/state
+  rm -f "$W/out" "$W/link"
+  "$HIL" --firmware build/armscript.elf --link "$W/link" --transcript "$W/tr" --pace 1 >"$W/out" 2>"$W/err" &
+  local pid=$!
+  for _ in $(seq 100); do grep -q '^link' "$W/out" && break; sleep 0.05; done
+  printf 'turn -30\njoints shoulder=41 elbow=111.32\nspeed 20\nhmove z=-10 dx=0.5 count=190\n' >"$W/wire.arm"
+  "$ARM" zero --port "$W/link" >/dev/null
+  "$ARM" run "$W/wire.arm" --port "$W/link" --protocol "$1" --trace "$W/wire.csv" >/dev/null
+  kill -INT $pid
+  wait $pid || true
+  python3 - "$W/tr" "$W/wire.csv" "$1" <<'PY'
+import sys
+tr, csv, proto = sys.argv[1:4]
+rows = [l.split(',') for l in open(csv).read().split('\n')[1:] if l]
+ticks = [max(abs(int(x)) for x in r[2:8]) for r in rows if r[0] == '4']
+lines = [l.rstrip('\n').split(' ', 3) for l in open(tr)]
+seqs, out, inn, t0, t1, heart = [], 0, 0, None, None, 0
+for cyc, d, seq, body in lines:
+    word = body.split(' ')[0].split('*')[0]
+    if d == '>' and word[:1] in 'SQ' and word not in ('SENSE', 'STOP') and int(seq) not in seqs:
+        seqs.append(int(seq))
+    n = len(seq) + len(body) + 3
+    # The line starts when the joints' motion ends: its reply began then.
+    if len(seqs) >= 2 and d == '<' and int(seq) == seqs[1] and not body.startswith('BUSY'):
+        t0 = int(cyc) - n * 10 / 115200 * 16e6
+    if len(seqs) < 3 or int(seq) < seqs[2]:
+        continue
+    if d == '>':
+        out += n
+    elif body.startswith('BUSY'):
+        heart += n
+    else:
+        inn += n
+        t1 = int(cyc)
+incs = len(ticks)
+motor_s = sum(ticks) / 2000
+took = (t1 - t0) / 16e6
+print(f"v{proto}: {incs} increments of {min(ticks)}..{max(ticks)} ticks in {len(seqs) - 2} commands; "
+      f"{out / incs:.1f} bytes/increment to the board, {inn / incs:.1f} back (+{heart / incs:.1f} of heartbeats); "
+      f"line {took * 1000:.1f} ms for {motor_s * 1000:.1f} ms of motor time ({took / motor_s:.3f}x)")
+PY
+}
+
+if [ "${1:-}" = wire ]; then
+  for p in 2 3 2 3; do wire $p; done
   exit 0
 fi
 

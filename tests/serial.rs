@@ -1011,3 +1011,95 @@ fn a_profile_with_more_motors_than_the_board_is_refused_at_hello() {
     };
     assert!(Serial::open(emu.port(), four, cancel_flag()).is_ok());
 }
+
+/// Not a check: the figures of docs/performance.md's "The wire (issue 26,
+/// item 5)", versions 2 and 3 side by side in one run. Figure 7's line in
+/// 0.5 mm increments at speed 20 on the emulator at real time and 115200
+/// baud: the run on the board's own clock (first command to last reply)
+/// over the motors' own time, and the bytes per increment each way.
+/// `cargo test --release --test suite measure_the_wire -- --ignored --nocapture`
+#[test]
+#[ignore]
+fn measure_the_wire() {
+    use armscript::machine::protocol::{Reply, Response, Version};
+    use armscript::machine::sim::EmptyWorld;
+    let text = "home\nturn -30\njoints shoulder=41 elbow=111.32\nspeed 20\n\
+                hmove z=-10 dx=0.5 count=190\n";
+    let sim = runtime::run_sim(&compile(text), Box::new(EmptyWorld::default()), RunOptions::default());
+    let cmds: Vec<StepCommand> = sim
+        .trace
+        .iter()
+        .filter(|r| r.line == 5)
+        .map(|r| StepCommand {
+            speed: 20,
+            steps: r.steps,
+            until: None,
+        })
+        .collect();
+    assert_eq!(cmds.len(), 190);
+    let ticks: u64 = cmds.iter().map(|c| armscript::machine::ticks(&c.steps)).sum();
+    let motors = ticks as f64 / 2000.0;
+    let empty = || -> Box<dyn Environment> { Box::new(EmptyWorld::default()) };
+    for round in 0..3 {
+        for version in [2, 3] {
+            let o = BoardOptions {
+                baud: 115_200,
+                ..opts(1.0, Faults::default())
+            };
+            let emu = Emu::start(&format!("wire-{version}-{round}"), empty, o);
+            let so = SerialOptions {
+                version: Version::from_number(version).unwrap(),
+                ..SerialOptions::default()
+            };
+            let (mut s, _) = host_v(&emu, cancel_flag(), so);
+            let hello = Response {
+                seq: 1,
+                reply: Reply::Hello {
+                    version: s.version(),
+                    boot: s.boot(),
+                    caps: s.caps(),
+                    pos: Steps::ZERO,
+                },
+            }
+            .line()
+            .len()
+                - 1
+                + s.board_counters().0[..6].iter().map(|_| 0).sum::<usize>();
+            let mut ok = 0;
+            s.step_all(&cmds, &mut |_, r| {
+                ok += r.is_ok() as usize;
+                true
+            });
+            assert_eq!(ok, cmds.len());
+            drop(s);
+            let (stats, _) = emu.finish();
+            let took = stats.measured().unwrap().as_secs_f64();
+            // The clock's model of the same run (no latency of its own).
+            let mut clock = armscript::machine::timing::Clock::assumed(&{
+                let mut t = Profile::rm101().timing;
+                t.protocol = version;
+                t
+            });
+            clock.batch(&cmds);
+            for c in &cmds {
+                clock.motion(c, &c.steps, false);
+            }
+            clock.settle();
+            eprintln!("v{version}: the clock says {:.3}x", clock.end() / motors);
+            let n = cmds.len() as f64;
+            // The HELLO reply's bytes are counted from the HELLO on: its
+            // sequence number has up to five digits (`seq: 1` writes one).
+            let (sent, back) = (stats.bytes.0 as f64, stats.bytes.1 as f64);
+            eprintln!(
+                "v{version}: {:.1} ms for {:.1} ms of motor time ({:.3}x); {:.1} bytes/increment \
+                 to the board, {:.1} back (less the HELLO reply, about {hello} bytes: {:.1})",
+                took * 1000.0,
+                motors * 1000.0,
+                took / motors,
+                sent / n,
+                back / n,
+                (back - hello as f64 - 4.0) / n,
+            );
+        }
+    }
+}

@@ -1851,7 +1851,7 @@ mod tests {
     #[test]
     fn the_documented_session_parses() {
         let doc = include_str!("../../docs/protocol.md");
-        // Version 2's session, then version 1's.
+        // Version 2's session, version 3's, then version 1's.
         let mut blocks = 0;
         for block in doc.split("```text\n").skip(1) {
             let block = block.split("```").next().unwrap();
@@ -1872,10 +1872,10 @@ mod tests {
                 }
                 n += 1;
             }
-            assert!(n > 20, "{block}");
+            assert!(n > 10, "{block}");
             blocks += 1;
         }
-        assert_eq!(blocks, 2);
+        assert_eq!(blocks, 3);
         let table = |c: &str| {
             let row = doc
                 .lines()

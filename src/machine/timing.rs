@@ -416,6 +416,59 @@ mod tests {
         assert!(v1 - 5.0 > 50.0 * 0.003, "{v1}");
     }
 
+    /// Version 3: four increments to a line; the line paced at 0.5 mm
+    /// increments in version 2 is paced by the motors in version 3, and
+    /// the bytes counted are the packed commands' own.
+    #[test]
+    fn version_3_packs_increments() {
+        let s = Steps::from_slice(&[0, -3, 1, 2, -2, 0]);
+        let cmds: Vec<StepCommand> = (0..100)
+            .map(|_| StepCommand {
+                speed: 20,
+                steps: s,
+                until: None,
+            })
+            .collect();
+        let run = |protocol| {
+            let mut c = Clock::assumed(&timing(protocol));
+            c.batch(&cmds);
+            for cmd in &cmds {
+                c.motion(cmd, &s, false);
+            }
+            c.settle();
+            c.now()
+        };
+        let motors = 100.0 * 3.0 / 2000.0;
+        let (v2, v3) = (run(2), run(3));
+        // 20 bytes a `Q` (1.74 ms) against 1.5 ms of motion: the line sets the pace.
+        assert!(v2 / motors > 1.1, "{v2}");
+        // 38 bytes for four: the first line and the last reply are all that shows.
+        let first = 38.0 * 10.0 / 115_200.0;
+        let last = 13.0 * 10.0 / 115_200.0;
+        assert!((v3 - (motors + first + last)).abs() < 1e-9, "{v3}");
+        // A condition that fires in a command's third increment: its reply
+        // names it, and nothing more is charged.
+        let mut c = Clock::assumed(&timing(3));
+        c.batch(&cmds[..4]);
+        c.motion(&cmds[0], &s, false);
+        c.motion(&cmds[1], &s, false);
+        let t = c.motion(&cmds[2], &Steps::from_slice(&[0, -1, 0, 1, -1, 0]), true);
+        c.settle();
+        let reply = Response {
+            seq: FIRST_SEQ,
+            reply: Reply::Ended {
+                why: Why::Cond,
+                sensors: 0,
+                made: Some(Steps::from_slice(&[0, -1, 0, 1, -1, 0])),
+                note: String::new(),
+                at: Some(2),
+            },
+        }
+        .line()
+        .len();
+        assert!((c.now() - t - reply as f64 * 10.0 / 115_200.0).abs() < 1e-12);
+    }
+
     #[test]
     fn a_guarded_stop_costs_only_the_ticks_made() {
         let t = timing(2);
