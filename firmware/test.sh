@@ -837,12 +837,14 @@ echo "info   interrupts' worst cases over the grasp at real-time pace (cycles): 
 # host sends a statement's commands while the one before still runs (it
 # waits only before what observes the arm), so no statement's first step
 # comes more than one step period after the last step of the one before;
-# the trace equals the simulator's.
+# the trace equals the simulator's. In version 2 (one motion a command, as
+# the analysis below counts them); version 3's commands of several
+# increments are the grasps' above.
 printf 'turn -30\njoints shoulder=41 elbow=111.32\nhmove z=-10 dx=5 count=4\nhmove dx=-5 count=4\nspeed 20\nturn -20\nturn -30\njoints shoulder=45\nhome\n' >"$WORK/chain.arm"
 start_hil chain --pace 1
 "$ARM" zero --port "$LINK" >/dev/null
 code=0
-"$ARM" run "$WORK/chain.arm" --port "$LINK" --trace "$WORK/chain.board.csv" >/dev/null 2>"$WORK/chain.run" || code=$?
+"$ARM" run "$WORK/chain.arm" --port "$LINK" --protocol 2 --trace "$WORK/chain.board.csv" >/dev/null 2>"$WORK/chain.run" || code=$?
 stop_hil
 "$ARM" run "$WORK/chain.arm" --trace "$WORK/chain.sim.csv" >/dev/null 2>&1 || true
 # A gap is across statements when the trace rows (one per motion, in the

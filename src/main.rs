@@ -59,7 +59,7 @@ struct PortArgs {
     #[arg(long, value_name = "N", default_value_t = 115_200)]
     baud: u32,
     /// The highest protocol version to speak (`arm doc protocol`).
-    #[arg(long, value_name = "N", default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=2))]
+    #[arg(long, value_name = "N", default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=3))]
     protocol: u32,
     /// The step journal; default: $XDG_STATE_HOME/armscript/PORT.journal
     /// (or ~/.local/state/armscript/).
@@ -88,8 +88,8 @@ struct BoardOpts {
     #[arg(long, value_name = "N", default_value_t = 115_200, requires = "port")]
     baud: u32,
     /// The highest protocol version to speak on --port (`arm doc protocol`).
-    #[arg(long, value_name = "N", default_value_t = 2, requires = "port",
-          value_parser = clap::value_parser!(u32).range(1..=2))]
+    #[arg(long, value_name = "N", default_value_t = 3, requires = "port",
+          value_parser = clap::value_parser!(u32).range(1..=3))]
     protocol: u32,
     /// The step journal of --port; default: $XDG_STATE_HOME/armscript/PORT.journal.
     #[arg(long, value_name = "FILE", requires = "port")]

@@ -1025,7 +1025,11 @@ fn measure_the_wire() {
     use armscript::machine::sim::EmptyWorld;
     let text = "home\nturn -30\njoints shoulder=41 elbow=111.32\nspeed 20\n\
                 hmove z=-10 dx=0.5 count=190\n";
-    let sim = runtime::run_sim(&compile(text), Box::new(EmptyWorld::default()), RunOptions::default());
+    let sim = runtime::run_sim(
+        &compile(text),
+        Box::new(EmptyWorld::default()),
+        RunOptions::default(),
+    );
     let cmds: Vec<StepCommand> = sim
         .trace
         .iter()
@@ -1037,7 +1041,10 @@ fn measure_the_wire() {
         })
         .collect();
     assert_eq!(cmds.len(), 190);
-    let ticks: u64 = cmds.iter().map(|c| armscript::machine::ticks(&c.steps)).sum();
+    let ticks: u64 = cmds
+        .iter()
+        .map(|c| armscript::machine::ticks(&c.steps))
+        .sum();
     let motors = ticks as f64 / 2000.0;
     let empty = || -> Box<dyn Environment> { Box::new(EmptyWorld::default()) };
     for round in 0..3 {

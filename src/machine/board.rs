@@ -2107,7 +2107,13 @@ mod tests {
         };
         let r = say(&mut b, 5, five);
         assert!(
-            matches!(&r[0].reply, Reply::Err { code: ErrCode::Syntax, .. }),
+            matches!(
+                &r[0].reply,
+                Reply::Err {
+                    code: ErrCode::Syntax,
+                    ..
+                }
+            ),
             "{r:?}"
         );
     }

@@ -434,11 +434,12 @@ impl Serial {
         ))
     }
 
+    /// Write a line. The port has no buffer of its own (the bytes go to the
+    /// kernel at once), and no flush: a tty's flush waits until the line has
+    /// crossed the wire (`tcdrain`), and the host would not hear the board's
+    /// replies meanwhile (a 38-byte command is 3.3 ms at 115 200 baud).
     fn write(&mut self, line: &str) -> Result<(), MachineError> {
-        let r = self
-            .port
-            .write_all(line.as_bytes())
-            .and_then(|_| self.port.flush());
+        let r = self.port.write_all(line.as_bytes());
         r.map_err(|e| self.lost(e))
     }
 
@@ -882,7 +883,10 @@ impl Serial {
             }
             // Results in order, as far as they are known.
             while pending.front().is_some_and(|p| p.reply.is_some()) {
-                let Some(Pend { cmds: group, reply, .. }) = pending.pop_front() else {
+                let Some(Pend {
+                    cmds: group, reply, ..
+                }) = pending.pop_front()
+                else {
                     break;
                 };
                 let Some(r) = reply else { continue };
@@ -892,9 +896,7 @@ impl Serial {
                 // Version 3: the increments before the one it ended in made
                 // all their steps; those after it never ran.
                 let ended_at = match &r {
-                    Reply::Ended {
-                        why: Why::End, ..
-                    } => group.len() - 1,
+                    Reply::Ended { why: Why::End, .. } => group.len() - 1,
                     Reply::Ended { at, .. } => at.map_or(0, |a| a as usize),
                     _ => 0,
                 };

@@ -348,12 +348,12 @@ fn run(args: Args) -> Result<(), String> {
                     match model::motion_of(&line) {
                         // A resend (the same number again, of any of the
                         // motions the board may still hold) asks nothing new.
-                        Some(m) if !seen.contains(&m.seq) => {
+                        Some(m) if !seen.contains(&m[0].seq) => {
                             if seen.len() == SEEN {
                                 seen.pop_front();
                             }
-                            seen.push_back(m.seq);
-                            asked.push_back(m);
+                            seen.push_back(m[0].seq);
+                            asked.extend(m);
                         }
                         Some(_) => {}
                         None => {

@@ -108,18 +108,26 @@ pub struct Asked {
     pub after: bool,
 }
 
-/// The motion a line from the host asks for (STEP, GRIP, or version 2's
-/// compact S/Q), read with the library's own parser.
-pub fn motion_of(line: &str) -> Option<Asked> {
+/// The motions a line from the host asks for (STEP, GRIP, or version 2's
+/// compact S/Q; version 3's several increments, one each, the later ones
+/// after the one before), read with the library's own parser.
+pub fn motion_of(line: &str) -> Option<Vec<Asked>> {
     let r = parse_request(line.as_bytes()).ok()?;
     let after = matches!(r.cmd, Command::Move { after: true, .. });
     let (steps, _, speed) = r.cmd.motion()?;
-    Some(Asked {
+    let rest = match &r.cmd {
+        Command::Move { rest, .. } => rest.clone(),
+        _ => Vec::new(),
+    };
+    let asked = |steps: &armscript::kinematics::Steps, after| Asked {
         seq: r.seq,
         steps: std::array::from_fn(|i| steps[i]),
         speed,
         after,
-    })
+    };
+    let mut all = vec![asked(&steps, after)];
+    all.extend(rest.iter().map(|s| asked(s, true)));
+    Some(all)
 }
 
 /// Whether a line from the host opens a session (HELLO).
