@@ -442,9 +442,9 @@ mod tests {
         let (v2, v3) = (run(2), run(3));
         // 20 bytes a `Q` (1.74 ms) against 1.5 ms of motion: the line sets the pace.
         assert!(v2 / motors > 1.1, "{v2}");
-        // 38 bytes for four: the first line and the last reply are all that shows.
+        // 38 bytes for four: the first line and the last reply (14) are all that shows.
         let first = 38.0 * 10.0 / 115_200.0;
-        let last = 13.0 * 10.0 / 115_200.0;
+        let last = 14.0 * 10.0 / 115_200.0;
         assert!((v3 - (motors + first + last)).abs() < 1e-9, "{v3}");
         // A condition that fires in a command's third increment: its reply
         // names it, and nothing more is charged.
