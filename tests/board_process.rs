@@ -213,8 +213,17 @@ fn runs_through_the_emulator_equal_runs_on_the_simulator() {
             args.extend(&with);
             arm(&d, &args)
         };
+        // The simulator's clock assumes the profile's `timing.protocol` (2):
+        // in version 2 the board's `t` is the same to the last digit.
         let (c1, sim_json, e1) = run(&["--trace", "sim.csv"]);
-        let (c2, board_json, e2) = run(&["--trace", "board.csv", "--port", b.port()]);
+        let (c2, board_json, e2) = run(&[
+            "--trace",
+            "board.csv",
+            "--port",
+            b.port(),
+            "--protocol",
+            "2",
+        ]);
         assert_eq!((c1, &e1), (c2, &e2), "{s}");
         assert_eq!(sim_json, board_json, "{s}");
         let (t1, t2) = (
@@ -223,6 +232,22 @@ fn runs_through_the_emulator_equal_runs_on_the_simulator() {
         );
         assert!(t1.lines().count() > 1, "{s}: no motion");
         assert_eq!(t1, t2, "{s}: traces differ");
+        // Version 3 (the default) packs a line's increments, so its `t` is
+        // its own; everything else is the same.
+        drop(b);
+        let b = BoardProc::start(&d, &[&["--time-scale", "0"], &with[..]].concat());
+        zero(&d, &b);
+        let (c3, v3_json, e3) = run(&["--trace", "board3.csv", "--port", b.port()]);
+        assert_eq!((c1, &e1), (c3, &e3), "{s}");
+        let no_duration = |j: &str| j.split(",\"duration_s\"").next().unwrap_or("").to_string();
+        assert_eq!(no_duration(&sim_json), no_duration(&v3_json), "{s}");
+        let no_t = |t: &str| -> Vec<String> {
+            t.lines()
+                .map(|l| l.rsplit_once(',').map_or(l, |p| p.0).to_string())
+                .collect()
+        };
+        let t3 = std::fs::read_to_string(d.join("board3.csv")).unwrap();
+        assert_eq!(no_t(&t1), no_t(&t3), "{s}: version 3's trace differs");
     }
     // Faults on the wire change nothing either.
     let b = BoardProc::start(
