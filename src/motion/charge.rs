@@ -136,7 +136,17 @@ mod tests {
     /// full by [`charge`] on a clock of its own: the same time.
     #[test]
     fn a_full_plan_costs_what_the_host_charges_for_it() {
-        let arm = Arm::new(Profile::rm101());
+        for protocol in [2, 3] {
+            full_plan_in(protocol);
+        }
+    }
+
+    /// The same with the clock on a link of `protocol` (version 3 packs a
+    /// line's increments in both).
+    fn full_plan_in(protocol: u32) {
+        let mut profile = Profile::rm101();
+        profile.timing.protocol = protocol;
+        let arm = Arm::new(profile);
         let touch = crate::machine::sensor_cond("touch").expect("a sensor");
         let line = |axis, d, bound, guard| Op::Line {
             axis,
