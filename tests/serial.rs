@@ -1,8 +1,9 @@
 //! The serial path end to end in one process, through a real pseudo-terminal:
 //! the board emulator serves a simulator on a pty (in a thread), the host's
 //! serial backend drives it, and the trace, report, held object and error of
-//! every script equal the in-process simulator's run, in protocol version 2
-//! (step commands queued on the board) and version 1. Then the faults:
+//! every script equal the in-process simulator's run, in protocol version 3
+//! (several increments to a command), 2 (step commands queued on the
+//! board) and 1. Then the faults:
 //! garbled and lost lines, a reset, a board that falls silent, a cancel
 //! mid-move, and the journal: one record a session, the count exact.
 
@@ -197,8 +198,16 @@ fn compile(text: &str) -> armscript::compile::instr::Program {
     runtime::check(&src, &Profile::rm101()).unwrap()
 }
 
+/// The simulator's run, its clock assuming the version the host and the
+/// emulator agree on (the trace's `t` is on the link's clock).
 fn on_sim(text: &str, env: EnvFn) -> RunResult {
-    runtime::run_sim(&compile(text), env(), RunOptions::default())
+    let mut profile = Profile::rm101();
+    profile.timing.protocol = armscript::machine::protocol::VERSION.number();
+    let opts = RunOptions {
+        profile,
+        ..RunOptions::default()
+    };
+    runtime::run_sim(&compile(text), env(), opts)
 }
 
 fn on_board(serial: Serial, text: &str, cancel: Arc<AtomicBool>) -> RunResult {
@@ -496,9 +505,10 @@ fn the_journal_is_written_once_a_session_and_gives_the_exact_count() {
     assert_eq!(emu.finish().1, sum(&got));
 }
 
-/// Version 2 against version 1, and each side with an older other side:
-/// the host speaks version 1 to a board that knows no more, and a version-1
-/// host is served by a version-2 board. Every run equals the simulator's.
+/// Versions 3, 2 and 1, and each side with an older other side: the host
+/// speaks version 2 or 1 to a board that knows no more, and a version-1 or
+/// version-2 host is served by a version-3 board. Every run equals the
+/// simulator's.
 #[test]
 fn both_versions_give_the_simulators_runs() {
     let text = GUARDED[0].1;
@@ -513,7 +523,14 @@ fn both_versions_give_the_simulators_runs() {
         };
         runtime::run_sim(&compile(text), rig(), opts)
     };
-    for (host_version, board_fault, spoken) in [(2, "", 2), (1, "", 1), (2, "protocol=1", 1)] {
+    for (host_version, board_fault, spoken) in [
+        (3, "", 3),
+        (2, "", 2),
+        (1, "", 1),
+        (3, "protocol=2", 2),
+        (3, "protocol=1", 1),
+        (2, "protocol=1", 1),
+    ] {
         let expected = on_sim_as(spoken);
         let emu = Emu::start(
             &format!("versions-{host_version}-{spoken}"),
@@ -531,7 +548,8 @@ fn both_versions_give_the_simulators_runs() {
             spoken,
             "{host_version} {board_fault}"
         );
-        assert_eq!(serial.caps().window, if spoken == 2 { 4 } else { 1 });
+        assert_eq!(serial.caps().window, if spoken >= 2 { 4 } else { 1 });
+        assert_eq!(serial.caps().frame, if spoken >= 3 { 4 } else { 1 });
         let got = on_board(serial, text, cancel);
         assert_same(&format!("v{spoken}"), &expected, &got);
         let (stats, physical) = emu.finish();
@@ -812,7 +830,7 @@ fn a_malformed_hello_is_reported_as_such() {
         .expect("no usable HELLO");
     let m = err.to_string();
     assert!(m.contains("not with a HELLO armscript can read"), "{m}");
-    assert!(m.contains("HELLO 2 boot=?"), "the line is quoted: {m}");
+    assert!(m.contains("HELLO 3 boot=?"), "the line is quoted: {m}");
     assert!(!m.contains("no board answered"), "{m}");
     emu.finish();
 }
@@ -992,4 +1010,103 @@ fn a_profile_with_more_motors_than_the_board_is_refused_at_hello() {
         ..SerialOptions::default()
     };
     assert!(Serial::open(emu.port(), four, cancel_flag()).is_ok());
+}
+
+/// Not a check: the figures of docs/performance.md's "The wire (issue 26,
+/// item 5)", versions 2 and 3 side by side in one run. Figure 7's line in
+/// 0.5 mm increments at speed 20 on the emulator at real time and 115200
+/// baud: the run on the board's own clock (first command to last reply)
+/// over the motors' own time, and the bytes per increment each way.
+/// `cargo test --release --test suite measure_the_wire -- --ignored --nocapture`
+#[test]
+#[ignore]
+fn measure_the_wire() {
+    use armscript::machine::protocol::{Reply, Response, Version};
+    use armscript::machine::sim::EmptyWorld;
+    let text = "home\nturn -30\njoints shoulder=41 elbow=111.32\nspeed 20\n\
+                hmove z=-10 dx=0.5 count=190\n";
+    let sim = runtime::run_sim(
+        &compile(text),
+        Box::new(EmptyWorld::default()),
+        RunOptions::default(),
+    );
+    let cmds: Vec<StepCommand> = sim
+        .trace
+        .iter()
+        .filter(|r| r.line == 5)
+        .map(|r| StepCommand {
+            speed: 20,
+            steps: r.steps,
+            until: None,
+        })
+        .collect();
+    assert_eq!(cmds.len(), 190);
+    let ticks: u64 = cmds
+        .iter()
+        .map(|c| armscript::machine::ticks(&c.steps))
+        .sum();
+    let motors = ticks as f64 / 2000.0;
+    let empty = || -> Box<dyn Environment> { Box::new(EmptyWorld::default()) };
+    for round in 0..3 {
+        for version in [2, 3] {
+            let o = BoardOptions {
+                baud: 115_200,
+                ..opts(1.0, Faults::default())
+            };
+            let emu = Emu::start(&format!("wire-{version}-{round}"), empty, o);
+            let so = SerialOptions {
+                version: Version::from_number(version).unwrap(),
+                ..SerialOptions::default()
+            };
+            let (mut s, _) = host_v(&emu, cancel_flag(), so);
+            let hello = Response {
+                seq: 1,
+                reply: Reply::Hello {
+                    version: s.version(),
+                    boot: s.boot(),
+                    caps: s.caps(),
+                    pos: Steps::ZERO,
+                },
+            }
+            .line()
+            .len()
+                - 1
+                + s.board_counters().0[..6].iter().map(|_| 0).sum::<usize>();
+            let mut ok = 0;
+            s.step_all(&cmds, &mut |_, r| {
+                ok += r.is_ok() as usize;
+                true
+            });
+            assert_eq!(ok, cmds.len());
+            drop(s);
+            let (stats, _) = emu.finish();
+            let took = stats.measured().unwrap().as_secs_f64();
+            // The clock's model of the same run (no latency of its own).
+            let mut clock = armscript::machine::timing::Clock::assumed(&{
+                let mut t = Profile::rm101().timing;
+                t.protocol = version;
+                t
+            });
+            clock.batch(&cmds);
+            for c in &cmds {
+                clock.motion(c, &c.steps, false);
+            }
+            clock.settle();
+            eprintln!("v{version}: the clock says {:.3}x", clock.end() / motors);
+            let n = cmds.len() as f64;
+            // The HELLO reply's bytes are counted from the HELLO on: its
+            // sequence number has up to five digits (`seq: 1` writes one).
+            let (sent, back) = (stats.bytes.0 as f64, stats.bytes.1 as f64);
+            eprintln!(
+                "v{version}: {:.1} ms for {:.1} ms of motor time ({:.3}x); {:.1} bytes/increment \
+                 to the board, {:.1} back (less the HELLO reply, about {hello} bytes: {:.1})",
+                took * 1000.0,
+                motors * 1000.0,
+                took / motors,
+                sent / n,
+                back / n,
+                (back - hello as f64 - 4.0) / n,
+            );
+        }
+    }
 }
