@@ -437,6 +437,7 @@ pub fn check_all_within(
     errors.sort_by_key(|e| e.span.map(|s| s.start));
     (
         Coverage {
+            clear: c.world.as_ref().and_then(collide::Collide::clear),
             stopped: c.stopped,
             poses: c.poses,
             passes: c.passes,

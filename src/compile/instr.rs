@@ -661,6 +661,10 @@ pub struct Coverage {
     /// By instruction, what each statement of the table did on the paths
     /// that ran it (a loop's passes one by one).
     pub passes: std::collections::BTreeMap<usize, Passes>,
+    /// The step commands the check's simulator in the world found clear,
+    /// which the run's takes when its world and profile are equal
+    /// ([`crate::machine::sim::Clear`]; `None`: checked in free space).
+    pub clear: Option<std::rc::Rc<crate::machine::sim::Clear>>,
 }
 
 /// Most distinct passes kept of one statement.

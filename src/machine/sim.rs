@@ -5,6 +5,10 @@
 
 use super::{Echo, Machine, MachineError, Sensors, StepCommand, StepResult, interpolate, ticks};
 use crate::kinematics::{Arm, Steps};
+use crate::profile::Profile;
+use crate::world::geometry::Solids;
+use std::collections::HashMap;
+use std::rc::Rc;
 
 /// What the simulated arm senses and bumps into.
 pub trait Environment {
@@ -16,6 +20,12 @@ pub trait Environment {
     fn untouched(&self, arm: &Arm, start: &Steps, steps: &Steps) -> bool {
         let _ = (arm, start, steps);
         self.is_empty()
+    }
+    /// The solids [`Environment::untouched`] answers from, when they are
+    /// all it reads (a world): two environments with equal solids give
+    /// the same answers, so one's may stand for the other's ([`Clear`]).
+    fn solids(&self) -> Option<&Solids> {
+        None
     }
     /// The fingertip sensors at a pose.
     fn sense(&self, arm: &Arm, c: &Steps) -> Sensors;
@@ -68,6 +78,76 @@ impl Environment for EmptyWorld {
 /// Motor steps the simulator tries to clear in one go before it looks at each.
 pub const CHUNK: u64 = 16;
 
+/// Most commands one [`Clear`] holds (8 MiB): past it, the run asks the world.
+const CLEAR_MAX: usize = 1 << 16;
+
+/// Step commands a simulator's world answered certainly clear
+/// ([`Environment::untouched`]), in the order they were asked, with the
+/// arm's profile and the world's solids they were asked of. The check
+/// follows every known motion on a simulator in the run's world
+/// (`compile::check`'s collide), so the run's simulator, when its profile
+/// and solids are equal, takes these answers instead of asking again: the
+/// answer is a pure function of the profile, the solids and the command.
+#[derive(Debug, Clone)]
+pub struct Clear {
+    profile: Profile,
+    solids: Solids,
+    commands: Vec<(Steps, Steps)>,
+}
+
+impl PartialEq for Clear {
+    fn eq(&self, other: &Clear) -> bool {
+        self.commands == other.commands && self.solids == other.solids
+    }
+}
+
+impl Clear {
+    /// Commands it holds.
+    pub fn len(&self) -> usize {
+        self.commands.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.commands.is_empty()
+    }
+}
+
+/// A [`Clear`] being followed: the next command expected (the run asks in
+/// the check's order, line by line), and every command's place, made at
+/// the first that comes out of order.
+struct Known {
+    clear: Rc<Clear>,
+    next: usize,
+    places: Option<HashMap<(Steps, Steps), usize>>,
+}
+
+impl Known {
+    fn holds(&mut self, start: &Steps, steps: &Steps) -> bool {
+        let c = &self.clear.commands;
+        if let Some((s, d)) = c.get(self.next)
+            && s == start
+            && d == steps
+        {
+            self.next += 1;
+            return true;
+        }
+        let places = self.places.get_or_insert_with(|| {
+            let mut m = HashMap::with_capacity(c.len());
+            for (i, k) in c.iter().enumerate() {
+                m.entry(*k).or_insert(i);
+            }
+            m
+        });
+        match places.get(&(*start, *steps)) {
+            Some(&i) => {
+                self.next = i + 1;
+                true
+            }
+            None => false,
+        }
+    }
+}
+
 /// The simulator.
 pub struct Sim {
     pub arm: Arm,
@@ -78,6 +158,11 @@ pub struct Sim {
     /// Motor steps cleared in one go when nothing can be met (1: look at every one).
     pub chunk: u64,
     noise: Noise,
+    /// Commands its world answered clear, kept for another simulator
+    /// ([`Sim::learn`]).
+    learnt: Option<Vec<(Steps, Steps)>>,
+    /// Another simulator's answers, taken ([`Sim::take_clear`]).
+    known: Option<Known>,
 }
 
 /// A small deterministic generator for sonar noise (seeded; no crate needed
@@ -108,7 +193,59 @@ impl Sim {
             ticks: 0,
             chunk: CHUNK,
             noise: Noise(seed),
+            learnt: None,
+            known: None,
         }
+    }
+
+    /// Keep the commands the world answers clear from now on (the check's
+    /// simulator), for [`Sim::clear`].
+    pub fn learn(&mut self) {
+        self.learnt.get_or_insert_with(Vec::new);
+    }
+
+    /// The commands learnt, with what they were asked of (`None`: not
+    /// learning, or its world is not one [`Environment::solids`] names).
+    pub fn clear(&self) -> Option<Clear> {
+        Some(Clear {
+            profile: self.arm.profile.clone(),
+            solids: self.env.solids()?.clone(),
+            commands: self.learnt.clone()?,
+        })
+    }
+
+    /// Take another simulator's answers, if they were asked of an equal
+    /// profile and equal solids (then they are this one's own); whether
+    /// it took them.
+    pub fn take_clear(&mut self, clear: &Rc<Clear>) -> bool {
+        let same = clear.profile == self.arm.profile
+            && self.env.solids().is_some_and(|s| *s == clear.solids);
+        if same {
+            self.known = Some(Known {
+                clear: clear.clone(),
+                next: 0,
+                places: None,
+            });
+        }
+        same
+    }
+
+    /// [`Environment::untouched`] for a whole command: from the answers
+    /// taken when they hold it, else asked (and learnt when learning).
+    fn untouched(&mut self, start: &Steps, steps: &Steps) -> bool {
+        if let Some(k) = &mut self.known
+            && k.holds(start, steps)
+        {
+            return true;
+        }
+        let clear = self.env.untouched(&self.arm, start, steps);
+        if clear
+            && let Some(l) = &mut self.learnt
+            && l.len() < CLEAR_MAX
+        {
+            l.push((*start, *steps));
+        }
+        clear
     }
 
     /// The simulator's own step counters (the truth).
@@ -155,7 +292,7 @@ impl Machine for Sim {
         let n = ticks(&cmd.steps);
         let start = self.counters;
         // When nothing can be met, the sensors cannot change during the move.
-        let untouched = self.env.untouched(&self.arm, &start, &cmd.steps);
+        let untouched = self.untouched(&start, &cmd.steps);
         if let Some(cond) = &cmd.until
             && cond.holds(&self.env.sense(&self.arm, &start))
         {
@@ -227,5 +364,104 @@ impl Machine for Sim {
 
     fn held(&mut self) -> Option<String> {
         self.env.held(&self.arm, &self.counters)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kinematics::JointTarget;
+    use crate::world::{World, default_world};
+
+    /// Commands of a random walk about the box of the paper's case a:
+    /// point-to-point moves of up to 60 steps a motor, from a pose near it.
+    fn walk(seed: u64, n: usize) -> Vec<Steps> {
+        let mut r = Noise(seed);
+        (0..n)
+            .map(|_| {
+                let mut s = Steps::ZERO;
+                for m in 0..6 {
+                    s[m] = (r.next_f64() * 121.0) as i64 - 60;
+                }
+                s
+            })
+            .collect()
+    }
+
+    /// Each command's outcome and the counters after it, following the walk
+    /// (a collision leaves the arm where it stopped; the walk goes on).
+    fn follow(sim: &mut Sim, start: Steps, cmds: &[Steps]) -> Vec<(String, Steps)> {
+        sim.set_counters(start);
+        cmds.iter()
+            .map(|&steps| {
+                let r = sim.step(&StepCommand {
+                    speed: 1,
+                    steps,
+                    until: None,
+                });
+                (format!("{r:?}"), sim.counters())
+            })
+            .collect()
+    }
+
+    #[test]
+    fn answers_taken_are_the_worlds_own() {
+        let arm = Arm::new(Profile::rm101());
+        // The wrist before the box's near face, at its height.
+        let t = JointTarget::KEEP.set(0, 10.0).set(1, 30.0).set(2, 80.0);
+        let start = arm.joint_move(&Steps::ZERO, &t).unwrap();
+        let (mut met, mut clear) = (0, 0);
+        for seed in 1..=20 {
+            let cmds = walk(seed, 200);
+            let mut learning = Sim::new(arm.clone(), Box::new(default_world()));
+            learning.learn();
+            let asked = follow(&mut learning, start, &cmds);
+            let answers = Rc::new(learning.clear().unwrap());
+            clear += answers.len();
+            met += asked
+                .iter()
+                .filter(|(r, _)| r.contains("Collision"))
+                .count();
+            let mut taking = Sim::new(arm.clone(), Box::new(default_world()));
+            assert!(taking.take_clear(&answers));
+            assert_eq!(follow(&mut taking, start, &cmds), asked, "seed {seed}");
+            // Out of order too: the walk backwards, against a fresh simulator.
+            let back: Vec<Steps> = cmds.iter().rev().copied().collect();
+            let mut fresh = Sim::new(arm.clone(), Box::new(default_world()));
+            let mut taking = Sim::new(arm.clone(), Box::new(default_world()));
+            assert!(taking.take_clear(&answers));
+            assert_eq!(
+                follow(&mut taking, start, &back),
+                follow(&mut fresh, start, &back),
+                "seed {seed} backwards"
+            );
+        }
+        // The walks both clear commands and run into things.
+        assert!(met > 0 && clear > 0, "{met} collisions, {clear} clear");
+    }
+
+    #[test]
+    fn answers_of_another_world_or_arm_are_not_taken() {
+        let arm = Arm::new(Profile::rm101());
+        let mut learning = Sim::new(arm.clone(), Box::new(default_world()));
+        learning.learn();
+        follow(&mut learning, Steps::ZERO, &walk(7, 20));
+        let answers = Rc::new(learning.clear().unwrap());
+        let mut other = Sim::new(arm.clone(), Box::new(World::default()));
+        assert!(!other.take_clear(&answers));
+        // (A world's solids are made once, from its objects as they were.)
+        let mut objects = default_world().objects;
+        objects[0].distance_mm += 1.0;
+        let moved = World::new(31.0, objects);
+        let mut other = Sim::new(arm.clone(), Box::new(moved));
+        assert!(!other.take_clear(&answers));
+        let profile = Profile {
+            default_speed: arm.profile.default_speed + 1,
+            ..arm.profile.clone()
+        };
+        let mut other = Sim::new(Arm::new(profile), Box::new(default_world()));
+        assert!(!other.take_clear(&answers));
+        let mut empty = Sim::new(arm, Box::new(EmptyWorld::default()));
+        assert!(!empty.take_clear(&answers));
     }
 }

@@ -207,7 +207,12 @@ pub fn check_run_in(
 /// Run a compiled program on the simulator in an environment.
 pub fn run_sim(program: &Program, env: Box<dyn Environment>, opts: RunOptions) -> RunResult {
     let arm = Arm::new(opts.profile.clone());
-    let sim = Sim::new(arm, env);
+    let mut sim = Sim::new(arm, env);
+    // The check followed the known motions in its world: where that is
+    // this world, its answers are the run's.
+    if let Some(clear) = &program.coverage.clear {
+        sim.take_clear(clear);
+    }
     run_on(program, Box::new(sim), opts)
 }
 

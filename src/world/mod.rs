@@ -525,6 +525,9 @@ impl crate::machine::sim::Environment for World {
     fn untouched(&self, arm: &Arm, start: &Steps, steps: &Steps) -> bool {
         self.solids().untouched(arm, start, steps)
     }
+    fn solids(&self) -> Option<&Solids> {
+        Some(World::solids(self))
+    }
     fn sense(&self, arm: &Arm, c: &Steps) -> crate::machine::Sensors {
         self.solids().sense(arm, c)
     }

@@ -11,7 +11,7 @@
 //! height is the same at every waist angle.
 
 use crate::kinematics::{Arm, MAX_MOTORS, Motors, Steps};
-use crate::machine::sim::Sim;
+use crate::machine::sim::{Clear, Sim};
 use crate::machine::{Machine, MachineError, StepCommand};
 use crate::motion::Plan;
 use crate::world::World;
@@ -33,11 +33,23 @@ pub(super) struct Collide {
 
 impl Collide {
     pub(super) fn new(arm: &Arm, world: &World) -> Collide {
+        let mut in_world = Sim::new(arm.clone(), Box::new(world.clone()));
+        // The run's simulator takes these answers (`Coverage::clear`).
+        in_world.learn();
         Collide {
-            world: Sim::new(arm.clone(), Box::new(world.clone())),
+            world: in_world,
             floor: Sim::new(arm.clone(), Box::new(World::default())),
             turn: arm.roles().turn,
         }
+    }
+
+    /// The commands the world answered clear, for the run's simulator
+    /// (the floor's are of another world, and are not kept).
+    pub(super) fn clear(&self) -> Option<std::rc::Rc<Clear>> {
+        self.world
+            .clear()
+            .filter(|c| !c.is_empty())
+            .map(std::rc::Rc::new)
     }
 
     /// The collision a plan from `pose` certainly meets, if any: `None`
