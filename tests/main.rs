@@ -24,6 +24,7 @@ mod hostile;
 mod json;
 mod lang;
 mod lsp;
+mod oracle;
 mod output;
 mod paper;
 mod plot;

@@ -113,13 +113,21 @@ impl Clear {
 }
 
 /// A [`Clear`] being followed: the next command expected (the run asks in
-/// the check's order, line by line), and every command's place, made at
-/// the first that comes out of order.
+/// the check's order, line by line), and every command's place, made when
+/// the run has lost that order ([`LOST`] misses in a row: a command the
+/// check did not follow is one miss, and the order goes on after it; one
+/// the run did not send is skipped, [`AHEAD`]).
 struct Known {
     clear: Rc<Clear>,
     next: usize,
+    misses: u32,
     places: Option<HashMap<(Steps, Steps), usize>>,
 }
+
+/// Misses in a row after which the run looks its commands up by place.
+const LOST: u32 = 16;
+/// Commands of the check's looked at past the next before a miss.
+const AHEAD: usize = 4;
 
 impl Known {
     fn holds(&mut self, start: &Steps, steps: &Steps) -> bool {
@@ -129,7 +137,24 @@ impl Known {
             && d == steps
         {
             self.next += 1;
+            self.misses = 0;
             return true;
+        }
+        if self.places.is_none() {
+            // A command or two of the check's the run did not send (a
+            // sensor stopped it short, say): the order goes on after them.
+            let ahead = c.iter().enumerate().skip(self.next + 1).take(AHEAD);
+            for (i, (s, d)) in ahead {
+                if s == start && d == steps {
+                    self.next = i + 1;
+                    self.misses = 0;
+                    return true;
+                }
+            }
+            if self.misses < LOST {
+                self.misses += 1;
+                return false;
+            }
         }
         let places = self.places.get_or_insert_with(|| {
             let mut m = HashMap::with_capacity(c.len());
@@ -224,6 +249,7 @@ impl Sim {
             self.known = Some(Known {
                 clear: clear.clone(),
                 next: 0,
+                misses: 0,
                 places: None,
             });
         }
@@ -239,7 +265,9 @@ impl Sim {
             return true;
         }
         let clear = self.env.untouched(&self.arm, start, steps);
+        // A command of no steps is never sent by the run (`Plan::Ptp`).
         if clear
+            && *steps != Steps::ZERO
             && let Some(l) = &mut self.learnt
             && l.len() < CLEAR_MAX
         {
