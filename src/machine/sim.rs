@@ -6,8 +6,6 @@
 use super::{Echo, Machine, MachineError, Sensors, StepCommand, StepResult, interpolate, ticks};
 use crate::kinematics::{Arm, Steps};
 use crate::profile::Profile;
-use crate::world::geometry::Solids;
-use std::collections::HashMap;
 use std::rc::Rc;
 
 /// What the simulated arm senses and bumps into.
@@ -21,10 +19,10 @@ pub trait Environment {
         let _ = (arm, start, steps);
         self.is_empty()
     }
-    /// The solids [`Environment::untouched`] answers from, when they are
-    /// all it reads (a world): two environments with equal solids give
-    /// the same answers, so one's may stand for the other's ([`Clear`]).
-    fn solids(&self) -> Option<&Solids> {
+    /// All that [`Environment::untouched`] reads of it, as exact text (a
+    /// world: its solids): two environments with the same text give the
+    /// same answers, so one's may stand for the other's ([`Clear`]).
+    fn answers_key(&self) -> Option<String> {
         None
     }
     /// The fingertip sensors at a pose.
@@ -91,13 +89,13 @@ const CLEAR_MAX: usize = 1 << 16;
 #[derive(Debug, Clone)]
 pub struct Clear {
     profile: Profile,
-    solids: Solids,
+    world: String,
     commands: Vec<(Steps, Steps)>,
 }
 
 impl PartialEq for Clear {
     fn eq(&self, other: &Clear) -> bool {
-        self.commands == other.commands && self.solids == other.solids
+        self.commands == other.commands && self.world == other.world
     }
 }
 
@@ -112,64 +110,32 @@ impl Clear {
     }
 }
 
-/// A [`Clear`] being followed: the next command expected (the run asks in
-/// the check's order, line by line), and every command's place, made when
-/// the run has lost that order ([`LOST`] misses in a row: a command the
-/// check did not follow is one miss, and the order goes on after it; one
-/// the run did not send is skipped, [`AHEAD`]).
+/// A [`Clear`] being followed: the next command expected. The run asks in
+/// the check's order, line by line: a command the check did not follow is
+/// a miss (asked of the world), and the order goes on after it; one the
+/// run did not send is skipped ([`AHEAD`]). Where the run has left the
+/// check's order for good it asks its world, as without the answers (a
+/// look-up by place was tried: hashing every command cost more than the
+/// questions it saved on a loop the check followed otherwise).
 struct Known {
     clear: Rc<Clear>,
     next: usize,
-    misses: u32,
-    places: Option<HashMap<(Steps, Steps), usize>>,
 }
 
-/// Misses in a row after which the run looks its commands up by place.
-const LOST: u32 = 16;
 /// Commands of the check's looked at past the next before a miss.
 const AHEAD: usize = 4;
 
 impl Known {
     fn holds(&mut self, start: &Steps, steps: &Steps) -> bool {
         let c = &self.clear.commands;
-        if let Some((s, d)) = c.get(self.next)
-            && s == start
-            && d == steps
-        {
-            self.next += 1;
-            self.misses = 0;
-            return true;
-        }
-        if self.places.is_none() {
-            // A command or two of the check's the run did not send (a
-            // sensor stopped it short, say): the order goes on after them.
-            let ahead = c.iter().enumerate().skip(self.next + 1).take(AHEAD);
-            for (i, (s, d)) in ahead {
-                if s == start && d == steps {
-                    self.next = i + 1;
-                    self.misses = 0;
-                    return true;
-                }
-            }
-            if self.misses < LOST {
-                self.misses += 1;
-                return false;
-            }
-        }
-        let places = self.places.get_or_insert_with(|| {
-            let mut m = HashMap::with_capacity(c.len());
-            for (i, k) in c.iter().enumerate() {
-                m.entry(*k).or_insert(i);
-            }
-            m
-        });
-        match places.get(&(*start, *steps)) {
-            Some(&i) => {
+        let ahead = c.iter().enumerate().skip(self.next).take(AHEAD + 1);
+        for (i, (s, d)) in ahead {
+            if s == start && d == steps {
                 self.next = i + 1;
-                true
+                return true;
             }
-            None => false,
         }
+        false
     }
 }
 
@@ -230,11 +196,11 @@ impl Sim {
     }
 
     /// The commands learnt, with what they were asked of (`None`: not
-    /// learning, or its world is not one [`Environment::solids`] names).
+    /// learning, or its world gives no [`Environment::answers_key`]).
     pub fn clear(&self) -> Option<Clear> {
         Some(Clear {
             profile: self.arm.profile.clone(),
-            solids: self.env.solids()?.clone(),
+            world: self.env.answers_key()?,
             commands: self.learnt.clone()?,
         })
     }
@@ -244,13 +210,11 @@ impl Sim {
     /// it took them.
     pub fn take_clear(&mut self, clear: &Rc<Clear>) -> bool {
         let same = clear.profile == self.arm.profile
-            && self.env.solids().is_some_and(|s| *s == clear.solids);
+            && self.env.answers_key().is_some_and(|k| k == clear.world);
         if same {
             self.known = Some(Known {
                 clear: clear.clone(),
                 next: 0,
-                misses: 0,
-                places: None,
             });
         }
         same

@@ -525,8 +525,9 @@ impl crate::machine::sim::Environment for World {
     fn untouched(&self, arm: &Arm, start: &Steps, steps: &Steps) -> bool {
         self.solids().untouched(arm, start, steps)
     }
-    fn solids(&self) -> Option<&Solids> {
-        Some(World::solids(self))
+    fn answers_key(&self) -> Option<String> {
+        // Debug prints every float exactly (the shortest text that reads back).
+        Some(format!("{:?}", self.solids().solids))
     }
     fn sense(&self, arm: &Arm, c: &Steps) -> crate::machine::Sensors {
         self.solids().sense(arm, c)
