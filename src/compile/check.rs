@@ -475,6 +475,7 @@ pub fn check_recorded(
             stopped: c.stopped,
             poses: c.poses,
             passes: c.passes,
+            clear: c.world.as_ref().and_then(collide::Collide::clear),
         },
         errors,
         found,

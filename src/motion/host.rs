@@ -708,7 +708,7 @@ impl Host {
             self.sent_ids += 1;
         }
         // Version 3 packs them several to a command: the clock too.
-        self.clock.batch(&cmds);
+        self.clock.batch(cmds);
         let mut machine = std::mem::replace(&mut self.machine, Box::new(Unplugged));
         let (mut n, mut found, mut failed) = (0u64, false, None);
         let cancel = self.cancel.clone();
