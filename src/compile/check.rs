@@ -93,6 +93,22 @@ struct State {
     time: Timed,
 }
 
+impl State {
+    /// The check's first state: at the program's start, from a start pose
+    /// (`None`: unknown) with what is known of each slot.
+    fn at_start(start: Option<Steps>, slots: Vec<Known>) -> State {
+        State {
+            pc: 0,
+            slots: Slots::from(slots),
+            stack: vec![],
+            pose: start.map_or([None; MAX_MOTORS], |s| s.0.map(Some)),
+            frames: vec![],
+            guessed: false,
+            time: Timed::default(),
+        }
+    }
+}
+
 /// How sure the estimate is of a statement's time.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Mark {
@@ -443,15 +459,7 @@ pub fn check_recorded(
         .unwrap_or_default();
     c.record = Some(Record { at, snaps: kept });
     let first = match from {
-        None => State {
-            pc: 0,
-            slots: Slots::from(slots),
-            stack: vec![],
-            pose: start.map_or([None; MAX_MOTORS], |s| s.0.map(Some)),
-            frames: vec![],
-            guessed: false,
-            time: Timed::default(),
-        },
+        None => State::at_start(start, slots),
         Some(f) => {
             let p = f.snap.pc;
             c.steps = f.snap.steps;
@@ -555,15 +563,7 @@ pub fn check_all_within(
     let mut c = Checker::new(program, arm, cap.max(1), None);
     c.world = world.map(|w| collide::Collide::new(arm, w));
     c.limit = limit;
-    let first = State {
-        pc: 0,
-        slots: Slots::from(slots),
-        stack: vec![],
-        pose: start.map_or([None; MAX_MOTORS], |s| s.0.map(Some)),
-        frames: vec![],
-        guessed: false,
-        time: Timed::default(),
-    };
+    let first = State::at_start(start, slots);
     c.explore(first);
     let mut errors = std::mem::take(&mut c.errors);
     errors.sort_by_key(|e| e.span.map(|s| s.start));

@@ -181,9 +181,22 @@ pub fn analyse_parsed(
     let Some(mut program) = program else {
         return (None, errors);
     };
-    let slots = known_slots(&program, ctx);
+    check_whole(&mut program, arm, ctx, limit, &mut errors);
+    (Some(program), errors)
+}
+
+/// The whole check of a lowered program: its coverage set, its errors
+/// added to the lowering's, in source order.
+fn check_whole(
+    program: &mut Program,
+    arm: &Arm,
+    ctx: &Context,
+    limit: check::Limit,
+    errors: &mut Vec<Error>,
+) {
+    let slots = known_slots(program, ctx);
     let (coverage, found) = check::check_all_within(
-        &program,
+        program,
         arm,
         ctx.start,
         slots,
@@ -193,8 +206,7 @@ pub fn analyse_parsed(
     );
     program.coverage = coverage;
     errors.extend(found);
-    in_source_order(&mut errors);
-    (Some(program), errors)
+    in_source_order(errors);
 }
 
 /// What one check of a text keeps for the next check of it edited (the
@@ -244,19 +256,7 @@ pub fn analyse_parsed_from(
     // Procedures are reached again from anywhere, and a world's or Rhai's
     // state is not kept: the whole check then.
     if ctx.world.is_some() || !program.procs.is_empty() || !program.rhai.is_empty() {
-        let slots = known_slots(&program, ctx);
-        let (coverage, found) = check::check_all_within(
-            &program,
-            arm,
-            ctx.start,
-            slots,
-            MAX_ERRORS,
-            limit,
-            ctx.world.as_deref(),
-        );
-        program.coverage = coverage;
-        errors.extend(found);
-        in_source_order(&mut errors);
+        check_whole(&mut program, arm, ctx, limit, &mut errors);
         kept.program = Some(program);
         return errors;
     }
