@@ -17,26 +17,29 @@ CFLAGS = -mmcu=$(MCU) -DF_CPU=$(F_CPU) $(EXTRA_CFLAGS) -Os -std=gnu11 -Wall -Wex
 	-ffunction-sections -fdata-sections -g
 LDFLAGS = -mmcu=$(MCU) -Wl,--gc-sections
 
+# BUILD=DIR builds into another folder (firmware/test.sh builds its variants,
+# EXTRA_CFLAGS=..., side by side, each once).
+BUILD ?= build
 SRC = main.c proto.c motion.c serial.c
-OBJ = $(SRC:%.c=build/%.o)
+OBJ = $(SRC:%.c=$(BUILD)/%.o)
 
-all: build/armscript.elf build/armscript.hex
+all: $(BUILD)/armscript.elf $(BUILD)/armscript.hex
 
-build/%.o: %.c board.h motion.h proto.h serial.h | build
+$(BUILD)/%.o: %.c board.h motion.h proto.h serial.h | $(BUILD)
 	$(CC) $(CFLAGS) -c $< -o $@
 
-build/armscript.elf: $(OBJ)
+$(BUILD)/armscript.elf: $(OBJ)
 	$(CC) $(LDFLAGS) $^ -o $@
 
-build/armscript.hex: build/armscript.elf
+$(BUILD)/armscript.hex: $(BUILD)/armscript.elf
 	$(OBJCOPY) -O ihex -R .eeprom $< $@
 
 # The disassembly, for counting an interrupt's cycles by hand.
 build/armscript.lst: build/armscript.elf
 	avr-objdump -d -S $< > $@
 
-build:
-	mkdir -p build
+$(BUILD):
+	mkdir -p $(BUILD)
 
 size: build/armscript.elf
 	$(SIZE) --format=avr --mcu=$(MCU) $< 2>/dev/null || $(SIZE) $<

@@ -8,11 +8,11 @@
 # (bytes per increment each way, the gap between increments, how long the
 # line took against the motors' own time); `measure.sh wire` the same for
 # protocol 2 and 3 at 0.5 mm increments. Run firmware/test.sh first (it
-# builds the harness); HIL_TARGET=DIR if it was built elsewhere (e.g. the
-# main target/ with HIL_PROFILE=debug); ARM=path for `arm`.
+# builds the harness, in the main target/); HIL_TARGET=DIR if it was built
+# elsewhere (../target/debug with HIL_PROFILE=debug); ARM=path for `arm`.
 set -euo pipefail
 cd "$(dirname "$0")"
-HIL_TARGET=${HIL_TARGET:-hil/target/release}
+HIL_TARGET=${HIL_TARGET:-../target/release}
 HIL=$HIL_TARGET/arm-hil
 PROBE=$HIL_TARGET/hil-probe
 ARM=${ARM:-../target/release/arm}
@@ -91,7 +91,8 @@ fi
 wire() {
   export XDG_STATE_HOME=$W/state
   rm -f "$W/out" "$W/link"
-  "$HIL" --firmware build/armscript.elf --link "$W/link" --transcript "$W/tr" --pace 1 >"$W/out" 2>"$W/err" &
+  # shellcheck disable=SC2086
+  "$HIL" --firmware build/armscript.elf --link "$W/link" --transcript "$W/tr" --pace 1 ${HILARGS:-} >"$W/out" 2>"$W/err" &
   local pid=$!
   for _ in $(seq 100); do grep -q '^link' "$W/out" && break; sleep 0.05; done
   printf 'turn -30\njoints shoulder=41 elbow=111.32\nspeed 20\nhmove z=-10 dx=0.5 count=190\n' >"$W/wire.arm"
@@ -172,10 +173,7 @@ echo "fastest (speed >= 500, OCR1A 39): $lo..$hi cycles $rest"
 # STOP reply show whether the main loop is still served.
 echo "OCR1A  period(cycles)  M1 interval min..max, mean (the ISR keeps up while the mean is the period)"
 for ocr in 37 33 31 30 29 24; do
-  mkdir -p "$W/fw$ocr"
-  make -s -B EXTRA_CFLAGS="-DMIN_OCR1A=$ocr -DSTARVE_OK" build/armscript.elf >/dev/null
-  cp build/armscript.elf "$W/fw$ocr/armscript.elf"
+  make -s BUILD="$W/fw$ocr" EXTRA_CFLAGS="-DMIN_OCR1A=$ocr -DSTARVE_OK" "$W/fw$ocr/armscript.elf" >/dev/null
   read -r lo hi rest <<<"$(interval "$W/fw$ocr/armscript.elf" 60000 20000)"
   printf '%5d  %6d  %d..%d  %s\n' $ocr $(((ocr + 1) * 8)) "$lo" "$hi" "$rest"
 done
-make -s -B build/armscript.elf >/dev/null

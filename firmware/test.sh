@@ -19,42 +19,27 @@
 # Environment: ARM=path uses that `arm` instead of building a release one;
 # HIL_PROFILE=debug builds the harness without optimisation (quicker to
 # build, slower to run). Needs gcc-avr avr-libc simavr libsimavr-dev libelf-dev.
+#
+# The firmware's variants are built once each, side by side, while cargo
+# builds the harness (a member of the main workspace: in CI it links the
+# library `cargo test` built). The checks then run in three groups at once,
+# each in a subshell with its own harnesses and state folder: two of the
+# simulator-bound grasps (a core each) and one of the probes and the checks
+# at real-time pace, which mostly wait.
 set -euo pipefail
 cd "$(dirname "$0")"
 FW=$PWD
 TOP=$(cd .. && pwd)
 export CARGO_BUILD_JOBS=${CARGO_BUILD_JOBS:-1}
 export CARGO_TERM_COLOR=never
-
-started=$(date +%s)
-make -s -j1
-profile=${HIL_PROFILE:-release}
-if [ "$profile" = release ]; then
-  (cd hil && cargo build --release --locked -q)
-  HIL_TARGET=$FW/hil/target
-else
-  # In the main crate's target folder, with its debug profile: the
-  # dependencies `cargo test` built there are used again (CI).
-  HIL_TARGET=$TOP/target
-  (cd hil && CARGO_TARGET_DIR=$HIL_TARGET cargo build --locked -q)
-fi
-HIL=$HIL_TARGET/$profile/arm-hil
-PROBE=$HIL_TARGET/$profile/hil-probe
-if [ -z "${ARM:-}" ]; then
-  (cd "$TOP" && cargo build --release --locked -q --bin arm)
-  ARM=$TOP/target/release/arm
-fi
-built=$(date +%s)
-echo "built in $((built - started)) s: $(avr-size build/armscript.elf | tail -1 | awk '{print "text " $1 " data " $2 " bss " $3}')"
-
 WORK=$(mktemp -d)
-export XDG_STATE_HOME=$WORK/state
 GRASP=$TOP/scripts/search_and_grasp.arm
 passed=0
 failed=0
 HIL_PID=
 
-cleanup() {
+# The harness and emulator a group (or the builds) started.
+stop_procs() {
   if [ -n "$HIL_PID" ]; then
     kill -INT "$HIL_PID" 2>/dev/null || true
     wait "$HIL_PID" 2>/dev/null || true
@@ -63,8 +48,16 @@ cleanup() {
     kill -INT "$EMU_PID" 2>/dev/null || true
     wait "$EMU_PID" 2>/dev/null || true
   fi
+}
+cleanup() {
+  stop_procs
+  for p in "${GROUP_PIDS[@]}"; do
+    kill "$p" 2>/dev/null || true
+  done
+  wait 2>/dev/null || true
   [ -n "${KEEP:-}" ] && echo "kept $WORK" || rm -rf "$WORK"
 }
+GROUP_PIDS=()
 trap cleanup EXIT
 
 pass() {
@@ -183,10 +176,50 @@ grasp() {
   fi
 }
 
+started=$(date +%s)
+# The shipped build (build/, what `make flash` writes) and the variants the
+# checks need, each once, in the background: homing switches on M1…M3
+# (0x07) and on every motor (0x3F), and a step interrupt that starves the
+# receiver.
+variant() {
+  local name=$1
+  shift
+  make -s BUILD="$WORK/fw-$name" EXTRA_CFLAGS="$*" "$WORK/fw-$name/armscript.elf" &&
+    cp "$WORK/fw-$name/armscript.elf" "$WORK/$name.elf"
+}
+make -s &
+make_pids=($!)
+variant home -DENDSTOPS=0x07 &
+make_pids+=($!)
+variant home6 -DENDSTOPS=0x3F &
+make_pids+=($!)
+variant starve -DMIN_OCR1A=28 -DSTARVE_OK &
+make_pids+=($!)
+profile=${HIL_PROFILE:-release}
+if [ "$profile" = release ]; then
+  (cd "$TOP" && cargo build --release --locked -q -p arm-hil)
+else
+  # The main crate's debug profile: the library `cargo test` built there is
+  # used again (CI).
+  (cd "$TOP" && cargo build --locked -q -p arm-hil)
+fi
+HIL=$TOP/target/$profile/arm-hil
+PROBE=$TOP/target/$profile/hil-probe
+if [ -z "${ARM:-}" ]; then
+  (cd "$TOP" && cargo build --release --locked -q --bin arm)
+  ARM=$TOP/target/release/arm
+fi
+for p in "${make_pids[@]}"; do
+  wait "$p"
+done
+built=$(date +%s)
+echo "built in $((built - started)) s: $(avr-size build/armscript.elf | tail -1 | awk '{print "text " $1 " data " $2 " bss " $3}')"
+
 # The named worlds with the built-in RM-101 profile (the paper's sonar line)
 # and with firmware/board.toml (the same arm, the sonar line of a board that
 # counts exact 10 µs units: the echo then arrives at the physical time of
 # flight, 2d/c).
+check_worlds() {
 for PROFILE in "" "$FW/board.toml"; do
   tag=${PROFILE:+-board}
   grasp "builtin$tag"
@@ -194,8 +227,10 @@ for PROFILE in "" "$FW/board.toml"; do
     grasp "$w$tag" "$TOP/scripts/worlds/$w.toml"
   done
 done
+}
 
 # Version 1 still works: a host that speaks only version 1 to the firmware.
+check_v1() {
 HOSTARGS="--protocol 1" grasp paper-b-v1 "$TOP/scripts/worlds/paper-b.toml"
 if grep -q ' > [0-9]* HELLO 1\*' "$WORK/paper-b-v1.tr" &&
   ! grep -E ' > [0-9]+ [SQ]' "$WORK/paper-b-v1.tr" | grep -qvE ' (STEP|SENSE|STOP)( |\*)'; then
@@ -203,45 +238,28 @@ if grep -q ' > [0-9]* HELLO 1\*' "$WORK/paper-b-v1.tr" &&
 else
   fail "the version-1 grasp did not speak version 1" "$WORK/paper-b-v1.tr"
 fi
+}
 
 # 20 generated worlds, with the board's profile (its physical line: a near
 # face 140 mm from the sensor counts 80, far beyond the 200 µs blanking).
+check_genb() {
 PROFILE=$FW/board.toml
-# 20 generated worlds: boxes and cylinders at varied bearings, distances and
-# sizes (deterministic, so a failure reproduces).
 for i in $(seq 0 19); do
-  dir=$(((i * 37) % 81 - 40))
-  dist=$((262 + (i * 23) % 110))
-  height=$((90 + (i * 13) % 90))
-  platform=$(((i * 11) % 50))
-  {
-    echo "temperature_c = $((20 + i % 15)).0"
-    echo "[[object]]"
-    echo "name = \"thing $i\""
-    if [ $((i % 2)) = 0 ]; then
-      echo 'shape = "box"'
-      echo "width_mm = $((40 + (i * 7) % 25))"
-      echo "depth_mm = $((40 + (i * 5) % 30))"
-    else
-      echo 'shape = "cylinder"'
-      echo "diameter_mm = $((40 + (i * 7) % 25))"
-    fi
-    echo "direction_deg = $dir"
-    echo "distance_mm = $dist"
-    echo "height_mm = $height"
-    echo "platform_mm = $platform"
-  } >"$WORK/gen-$i.toml"
   grasp "gen-$i" "$WORK/gen-$i.toml"
 done
+}
+
 # The same 20 worlds with the default profile (the built-in RM-101, the
 # paper's sonar line): its count 20 (the firmware's 200 µs blanking, the
 # burst itself) is 134 mm from the sensor, 252 mm from the waist, below the
 # documented 260 mm; gen-5's and gen-10's near faces count 27 and 29 under
 # it (docs/firmware.md, "Ultrasonic ranging"). All 20 must agree.
+check_genr() {
 PROFILE=
 for i in $(seq 0 19); do
   grasp "gen-$i-rm101" "$WORK/gen-$i.toml"
 done
+}
 
 # Determinism: the same grasp twice makes the same motions with the same
 # ends, each direction of the line in the same order. With version 2 how far
@@ -249,6 +267,7 @@ done
 # lines, and how many queued commands a stop discards: K, with the numbers
 # after them) depends on the host's own timing; what moves does not. So
 # sequence numbers, heartbeats and the discarded commands are left out.
+check_det() {
 det_view() {
   awk '{ sub(/\*[0-9A-F][0-9A-F][0-9A-F][0-9A-F]$/, ""); sub(/boot=[0-9A-F]*/, "") }
     $2 == "<" && $4 == "K" { k[$3] = 1 }
@@ -269,9 +288,11 @@ if diff <(det_view "$WORK/det-1.tr") <(det_view "$WORK/det-2.tr") >"$WORK/det.di
 else
   fail "the same grasp twice gave different lines" "$WORK/det.diff"
 fi
+}
 
 # The protocol, line for line against the emulator (docs/protocol.md): no
 # session, versions, repeats, gaps, bad checksums, malformed lines, limits.
+check_proto() {
 cat >"$WORK/corpus" <<'EOF'
 WAIT 100
 LINE 5 SENSE
@@ -365,11 +386,13 @@ if [ "$bad_crc" = 0 ] && grep -q '^0 ERR crc a bad checksum (sent 0000, computed
 else
   fail "protocol: a documented reply is missing or a checksum is wrong ($bad_crc bad)" "$WORK/proto.fw"
 fi
+}
 
 # Version 2, line for line against the emulator: compact commands and
 # replies, the Q rule, repeats within the window, malformed compact words,
 # limits, a version-1 STEP in a version-2 session, and S/Q in a version-1
 # session. Each motion is a few ticks at speed 20, done before the next line.
+check_proto2() {
 cat >"$WORK/corpus2" <<'EOF2'
 WAIT 100
 LINE 200 HELLO 2
@@ -419,10 +442,12 @@ if diff <(normalise "$WORK/proto2.fw") <(normalise "$WORK/proto2.emu") >"$WORK/p
 else
   fail "protocol v2: the firmware and the emulator answer differently (< firmware, > emulator)" "$WORK/proto2.diff" "$WORK/proto2.fw"
 fi
+}
 
 # Version 2, STOP with commands queued: the running one ends (X, with the
 # steps made), the three behind it are discarded (K), STOPPED gives the
 # counters, and the arm moved exactly what X says.
+check_stop2() {
 start_hil stop2
 cat >"$WORK/stop2.in" <<'EOF2'
 LINE 40 HELLO 2
@@ -446,8 +471,10 @@ if [ -n "$made" ] && [ -n "$stopped" ] && [ "$stopped" -ge 100 ] && [ "$stopped"
 else
   fail "STOP with commands queued" "$WORK/stop2.probe" "$WORK/stop2.out"
 fi
+}
 
 # STOP and the emergency stop end a motion at the next motor step.
+check_stop() {
 start_hil stop
 cat >"$WORK/stop.in" <<'EOF'
 LINE 40 HELLO 1
@@ -470,8 +497,10 @@ if [ -n "$made" ] && [ "$made" -ge 100 ] && [ "$made" -lt 3000 ] && [ "$stopped"
 else
   fail "STOP mid-motion" "$WORK/stop.probe" "$WORK/stop.out"
 fi
+}
 
 # The emergency stop: the harness opens the input (SIGUSR1) mid-motion.
+check_estop() {
 start_hil estop --pace 20
 cat >"$WORK/estop.in" <<'EOF'
 LINE 40 HELLO 1
@@ -499,8 +528,10 @@ if [ -n "$made" ] && [ "$made" -gt 0 ] && [ "$made" -lt 3000 ] &&
 else
   fail "emergency stop" "$WORK/estop.probe" "$WORK/estop.err"
 fi
+}
 
 # The emergency stop ends the motion in its own interrupt, at once.
+check_estoplat() {
 lat=$(sed -n 's/^stop-latency \([0-9]*\) stops: max \([0-9]*\) cycles .*, \([0-9.]*\) step periods, \([0-9]*\) ticks meanwhile$/\1 \2 \3 \4/p' "$WORK/estop.out")
 read -r nst lcyc lper lticks <<<"${lat:-0 0 9 9}"
 if [ "$nst" -ge 1 ] && [ "$lticks" = 0 ] && awk -v p="$lper" 'BEGIN { exit !(p <= 1.0) }'; then
@@ -508,12 +539,14 @@ if [ "$nst" -ge 1 ] && [ "$lticks" = 0 ] && awk -v p="$lper" 'BEGIN { exit !(p <
 else
   fail "emergency stop latency (${lat:-none measured})" "$WORK/estop.out"
 fi
+}
 
 # A stop that stops: at every speed, six motors stepping, STOP ends the
 # motion within one step period of the receive interrupt of its last byte
 # (the receive interrupt acts on a STOP with the next number itself), no
 # more than one tick is made meanwhile, and DONE stop, STOPPED and the
 # arm's counters agree. Speed 60000 is clamped to the top rate (20 µs).
+check_lat() {
 lat_all=""
 lat_bad=""
 for v in 1 5 20 60000; do
@@ -537,11 +570,13 @@ if [ -z "$lat_bad" ]; then
 else
   fail "STOP latency at speeds$lat_bad:$lat_all" "$WORK/lat1.out" "$WORK/lat60000.out" "$WORK/lat60000.probe"
 fi
+}
 
 # A queued motion that moves nothing and whose condition already holds
 # ends C (as the emulator and a direct start answer), also when it was
 # prepared behind a running one; resends of several queued lines (by
 # number) ask nothing new: the harness's tick check stays exact.
+check_proto3() {
 cat >"$WORK/corpus3" <<'EOF3'
 WAIT 100
 LINE 400 HELLO 2
@@ -581,6 +616,7 @@ if grep -q '^402 C0000000\*' "$WORK/proto3.fw" && grep -q '^403 C0000000\*' "$WO
 else
   fail "zero-count C and resends (ticks: ${ticks3:-?})" "$WORK/proto3.fw" "$WORK/proto3.emu" "$WORK/proto3.out"
 fi
+}
 
 # The line faster than the firmware reads it: two RANGEs keep the main
 # loop busy for about 60 ms (no echo: a 30 ms wait each) while 30 lines
@@ -590,6 +626,7 @@ fi
 # not fit, marking where. The line at the mark is refused (`0 ERR crc bytes
 # lost`, even when the cut falls between two lines), and the protocol
 # recovers: the host's resend of it is answered.
+check_overrun() {
 {
   echo 'LINE 500 HELLO 2'
   echo 'WAIT 50'
@@ -613,6 +650,7 @@ if [ "$garbled" -ge 1 ] && grep -q '^502 RANGE' "$WORK/overrun.probe" && [ "$ans
 else
   fail "overrun and recovery ($garbled detected, $answered of 30 answered)" "$WORK/overrun.probe"
 fi
+}
 
 # HOME on a board without homing switches (docs/protocol.md, "Homing and
 # stalls"; every pin of this board is in use): HELLO has no `endstops`
@@ -620,6 +658,7 @@ fi
 # motor M has no switch` (consuming its number; a repeat gets the same),
 # out-of-range numbers `ERR range`, a short line `ERR syntax`, and while a
 # motion runs `ERR busy`.
+check_homenone() {
 cat >"$WORK/home.in" <<'EOF4'
 LINE 600 HELLO 2
 WAIT 50
@@ -649,6 +688,7 @@ if grep -q '^600 HELLO 2 ' "$WORK/home.probe" && ! grep -q 'endstops=' "$WORK/ho
 else
   fail "HOME without switches" "$WORK/home.probe" "$WORK/home.out"
 fi
+}
 
 # Homing on a build with switches (ENDSTOPS=0x07: M1…M3 on the chain at
 # ADC6; docs/firmware.md, "Homing"): the harness presses M1's switch at
@@ -658,9 +698,7 @@ fi
 # input); each cycle ends HOMED with the motor's counter = at, and the
 # harness's counters (where the motors really are) are the switch points
 # exactly: the slow seek stopped at the step where the switch closed.
-make -s -B EXTRA_CFLAGS="-DENDSTOPS=0x07" build/armscript.elf
-cp build/armscript.elf "$WORK/home.elf"
-make -s -B
+check_homing() {
 RANDOM=25
 home_bad=""
 home_seen=""
@@ -689,9 +727,11 @@ if [ -z "$home_bad" ]; then
 else
   fail "homing from random starts (runs$home_bad)" "$WORK/homing${home_bad##* }.probe" "$WORK/homing${home_bad##* }.out"
 fi
+}
 
 # The cycle's errors and STOP: no switch within max, STOP mid-seek (the
 # HOME's number ends like a motion's, DONE stop; the motor is not homed).
+check_homerr() {
 LINK=$WORK/homerr.link
 "$HIL" --firmware "$WORK/home.elf" --link "$LINK" --switches 1:-300:-1,2:-500:-1,3:400:1 \
   >"$WORK/homerr.out" 2>"$WORK/homerr.err" &
@@ -707,6 +747,7 @@ if grep -q '^2 ERR home no switch after 100 steps\*' "$WORK/homerr.probe" &&
 else
   fail "homing errors" "$WORK/homerr.probe"
 fi
+}
 
 # End-to-end homing through the host, on a build with a switch on every
 # motor (ENDSTOPS=0x3F; the harness presses each where firmware/board.toml's
@@ -715,9 +756,7 @@ fi
 # where` then says counters 0 0 0 0 0 0 (the board's own HELLO too), and
 # the search and grasp after it equals the simulator's (the harness's
 # counters, where the arm really is, included).
-make -s -B EXTRA_CFLAGS="-DENDSTOPS=0x3F" build/armscript.elf
-cp build/armscript.elf "$WORK/home6.elf"
-make -s -B
+check_home6() {
 SW6=2:2150:1,3:600:1,4:2750:1,5:-2750:-1,6:50:1,1:-3050:-1
 RANDOM=250
 for k in 1 2 3 4 5; do
@@ -734,6 +773,7 @@ for k in 1 2 3 4 5; do
     fail "arm home from ($st) (board pos ${board_pos:-?})" "$WORK/home-$k.home" "$WORK/home-$k.where" "$WORK/home-$k.err"
   fi
 done
+}
 
 # A stall (docs/protocol.md, "Homing and stalls"): the harness stalls the
 # gripper (M6) after 200 steps of one motion: its steps move nothing and its
@@ -742,17 +782,18 @@ done
 # the host stops ("stalled: position unknown; home first", exit 70); the
 # next run says "home first" (the board's HELLO: homed=00) before moving; a
 # raw STEP gets `ERR unhomed`; after `arm home` a run moves again.
+check_stall() {
 printf 'grip width=30\n' >"$WORK/stall.arm"
-printf 'joints waist=1\n' >"$WORK/short.arm"
+printf 'joints waist=1\n' >"$WORK/stall-short.arm"
 HIL_ELF=$WORK/home6.elf start_hil stall --switches "$SW6" --profile "$FW/board.toml" --stall 6:200
 "$ARM" home --port "$LINK" --profile "$FW/board.toml" >"$WORK/stall.home" 2>&1 || true
 sc1=0 sc2=0 sc3=0
 "$ARM" run "$WORK/stall.arm" --port "$LINK" --profile "$FW/board.toml" >"$WORK/stall.run1" 2>&1 || sc1=$?
-"$ARM" run "$WORK/short.arm" --port "$LINK" --profile "$FW/board.toml" >"$WORK/stall.run2" 2>&1 || sc2=$?
+"$ARM" run "$WORK/stall-short.arm" --port "$LINK" --profile "$FW/board.toml" >"$WORK/stall.run2" 2>&1 || sc2=$?
 printf 'LINE 900 HELLO 2\nWAIT 50\nLINE 901 STEP 10 5 0 0 0 0 0\nWAIT 50\nLINE 902 SK\\@00000\nWAIT 50\n' |
   "$PROBE" "$LINK" >"$WORK/stall.probe" 2>&1 || true
 "$ARM" home --port "$LINK" --profile "$FW/board.toml" >"$WORK/stall.home2" 2>&1 || true
-"$ARM" run "$WORK/short.arm" --port "$LINK" --profile "$FW/board.toml" >"$WORK/stall.run3" 2>&1 || sc3=$?
+"$ARM" run "$WORK/stall-short.arm" --port "$LINK" --profile "$FW/board.toml" >"$WORK/stall.run3" 2>&1 || sc3=$?
 stop_hil
 if [ "$sc1" = 70 ] && grep -q 'stalled: position unknown; home first (`arm home --port' "$WORK/stall.run1" &&
   grep -Eq ' < [0-9]+ T[0-9A-F][^ ]* stalled: position unknown\*' "$WORK/stall.tr" &&
@@ -765,6 +806,7 @@ if [ "$sc1" = 70 ] && grep -q 'stalled: position unknown; home first (`arm home 
 else
   fail "stall (exits $sc1 $sc2 $sc3)" "$WORK/stall.run1" "$WORK/stall.run2" "$WORK/stall.probe" "$WORK/stall.err"
 fi
+}
 
 # A receive overrun in the USART itself (DOR0): the harness feeds bytes at
 # the baud's pace whether or not the firmware has read the last one, through
@@ -774,9 +816,7 @@ fi
 # only with STARVE_OK) runs six motors at the top rate while a line comes:
 # frames are lost, the first read after the motion sees DOR0, the firmware
 # refuses the line (`0 ERR crc bytes lost`) and answers the host's resend.
-make -s -B EXTRA_CFLAGS="-DMIN_OCR1A=28 -DSTARVE_OK" build/armscript.elf
-cp build/armscript.elf "$WORK/starve.elf"
-make -s -B
+check_dor() {
 HIL_ELF=$WORK/starve.elf start_hil dor --pace 1
 printf 'LINE 1 HELLO 2\nWAIT 50\nLINE 2 STEP 60000 32767 -32767 32767 -32767 32767 -32767\nWAIT 100\nLINE 3 SENSE\nUNTIL 2 DONE\nWAIT 100\nLINE 3 SENSE\nWAIT 100\n' |
   "$PROBE" "$LINK" >"$WORK/dor.probe" 2>&1 || true
@@ -788,8 +828,10 @@ if [ "${lostf:-0}" -ge 1 ] && grep -q '^0 ERR crc bytes lost: the line came fast
 else
   fail "receive overrun (${lostf:-?} frames lost)" "$WORK/dor.probe" "$WORK/dor.out"
 fi
+}
 
 # A build whose step rate would starve the main loop does not compile.
+check_assert() {
 if avr-gcc -mmcu=atmega328p -DF_CPU=16000000UL -DMIN_OCR1A=37 -Os -std=gnu11 -c motion.c -o "$WORK/starve.o" 2>"$WORK/starve.err"; then
   fail "MIN_OCR1A=37 compiled: the static assertion on the step interrupt's share is missing" "$WORK/starve.err"
 elif grep -q 'starve the main loop' "$WORK/starve.err" &&
@@ -798,16 +840,20 @@ elif grep -q 'starve the main loop' "$WORK/starve.err" &&
 else
   fail "the starvation assertion" "$WORK/starve.err"
 fi
+}
 
 # Flashing: the avrdude line `make flash` runs (no board here: make -n).
+check_flash() {
 flashline=$(make -s -n flash PORT=/dev/ttyACM0 | grep avrdude || true)
 if [ "$flashline" = "avrdude -p m328p -c arduino -P /dev/ttyACM0 -b 115200 -D -U flash:w:build/armscript.hex:i" ]; then
   pass "make flash PORT=/dev/ttyACM0 runs: $flashline"
 else
   fail "make flash: ${flashline:-no avrdude line}" /dev/null
 fi
+}
 
 # The emergency stop through the host: the run ends, cancelled.
+check_estophost() {
 printf 'speed 1\njoints waist=60\n' >"$WORK/slow.arm"
 start_hil estop-host --pace 20
 "$ARM" zero --port "$LINK" >/dev/null
@@ -824,9 +870,11 @@ if [ "$code" = 70 ] && grep -q 'cancelled' "$WORK/estop-host.run" && grep -Eq ' 
 else
   fail "emergency stop under arm run (exit $code)" "$WORK/estop-host.run"
 fi
+}
 
 # A reset mid-run: the host notices (exit 74), later runs refuse to move
 # (A016) until `arm zero`.
+check_reset() {
 start_hil reset --pace 20
 "$ARM" zero --port "$LINK" >/dev/null
 code1=0
@@ -850,10 +898,12 @@ if [ "$code1" = 74 ] && grep -q 'reset' "$WORK/reset.run1" && [ "$code2" = 70 ] 
 else
   fail "reset mid-run (exits $code1 $code2 $code3, $boots BOOT lines)" "$WORK/reset.run1" "$WORK/reset.run2" "$WORK/reset.run3"
 fi
+}
 
 # A reset with commands queued: a slow line (speed 1) streams its
 # increments, the reset button is pressed while some wait on the board; the
 # host stops (exit 74), the next run refuses (A016) until `arm zero`.
+check_reset2() {
 printf 'speed 1\nhmove dx=-5 count=20\n' >"$WORK/line.arm"
 start_hil reset2 --pace 5
 "$ARM" zero --port "$LINK" >/dev/null
@@ -874,6 +924,7 @@ if [ "$code1" = 74 ] && grep -q 'reset' "$WORK/reset2.run1" && [ "$code2" = 70 ]
 else
   fail "reset with commands queued (exits $code1 $code2, $queued queued)" "$WORK/reset2.run1" "$WORK/reset2.run2"
 fi
+}
 
 # A guarded stop with commands queued, and the gap between queued motions,
 # at real-time pace (the host's latency is then what a real board sees):
@@ -881,6 +932,7 @@ fi
 # the guarded lines' stops discard queued commands (K), and no queued
 # command's first step comes more than one step period after the last step
 # of the one before.
+check_pace() {
 start_hil pace --pace 1
 "$ARM" zero --port "$LINK" >/dev/null
 code=0
@@ -909,6 +961,7 @@ else
 fi
 isrs=$(sed -n 's/^isr \([A-Z0-9_]*\).*: max \([0-9]*\) cycles.*/\1 \2/p' "$WORK/pace.out" | tr '\n' ',')
 echo "info   interrupts' worst cases over the grasp at real-time pace (cycles): $isrs"
+}
 
 # Consecutive unguarded motions across statements, at real-time pace: the
 # host sends a statement's commands while the one before still runs (it
@@ -917,6 +970,7 @@ echo "info   interrupts' worst cases over the grasp at real-time pace (cycles): 
 # the trace equals the simulator's. In version 2 (one motion a command, as
 # the analysis below counts them); version 3's commands of several
 # increments are the grasps' above.
+check_chain() {
 printf 'turn -30\njoints shoulder=41 elbow=111.32\nhmove z=-10 dx=5 count=4\nhmove dx=-5 count=4\nspeed 20\nturn -20\nturn -30\njoints shoulder=45\nhome\n' >"$WORK/chain.arm"
 start_hil chain --pace 1
 "$ARM" zero --port "$LINK" >/dev/null
@@ -950,6 +1004,74 @@ if [ "$code" = 0 ] && same_steps "$WORK/chain.board.csv" "$WORK/chain.sim.csv" &
 else
   fail "v2 across statements (exit $code, $across)" "$WORK/chain.run" "$WORK/chain.err"
 fi
+}
+
+# run_group NAME CHECK…: the checks one after another in a subshell of their
+# own (its own harness and emulator, state folder and counts), in the
+# background; what it prints in $WORK/NAME.log, its counts and time in
+# $WORK/NAME.count.
+run_group() {
+  local name=$1
+  shift
+  (
+    HIL_PID= EMU_PID=
+    trap stop_procs EXIT
+    export XDG_STATE_HOME=$WORK/state-$name
+    passed=0 failed=0
+    local t0 c
+    t0=$(date +%s)
+    for c in "$@"; do
+      "check_$c"
+    done
+    echo "$passed $failed $(($(date +%s) - t0))" >"$WORK/$name.count"
+  ) >"$WORK/$name.log" 2>&1 &
+  GROUP_PIDS+=($!)
+}
+
+# 20 generated worlds: boxes and cylinders at varied bearings, distances and
+# sizes (deterministic, so a failure reproduces).
+for i in $(seq 0 19); do
+  dir=$(((i * 37) % 81 - 40))
+  dist=$((262 + (i * 23) % 110))
+  height=$((90 + (i * 13) % 90))
+  platform=$(((i * 11) % 50))
+  {
+    echo "temperature_c = $((20 + i % 15)).0"
+    echo "[[object]]"
+    echo "name = \"thing $i\""
+    if [ $((i % 2)) = 0 ]; then
+      echo 'shape = "box"'
+      echo "width_mm = $((40 + (i * 7) % 25))"
+      echo "depth_mm = $((40 + (i * 5) % 30))"
+    else
+      echo 'shape = "cylinder"'
+      echo "diameter_mm = $((40 + (i * 7) % 25))"
+    fi
+    echo "direction_deg = $dir"
+    echo "distance_mm = $dist"
+    echo "height_mm = $height"
+    echo "platform_mm = $platform"
+  } >"$WORK/gen-$i.toml"
+done
+
+# The grasps bound to the simulator, half to a core; the probes and the
+# checks at real-time pace (their harness waits for the wall clock) beside.
+run_group a worlds v1 genb
+run_group b genr det homing homerr home6 stall
+run_group c proto proto2 stop2 stop estop estoplat lat proto3 overrun homenone dor assert flash estophost reset reset2 pace chain
+wait "${GROUP_PIDS[@]}" || true
+for g in a b c; do
+  cat "$WORK/$g.log"
+  if [ -f "$WORK/$g.count" ]; then
+    read -r p f s <"$WORK/$g.count"
+    passed=$((passed + p))
+    failed=$((failed + f))
+    echo "info   group $g: $p passed, $f failed in $s s"
+  else
+    failed=$((failed + 1))
+    echo "FAILED group $g stopped before its end (the log above)"
+  fi
+done
 
 echo "firmware tests took $(($(date +%s) - built)) s after $((built - started)) s of building"
 echo "$passed passed, $failed failed"

@@ -909,6 +909,99 @@ pub fn pack(cmds: &[super::StepCommand], frame: usize) -> usize {
     k
 }
 
+/// Version 3: the commands a host packs a line's increments into (how many
+/// each carries, from the first). [`pack`] greedily, except from an idle
+/// board (`idle`: the link's baud and the motors' steps a second at speed 1,
+/// given when nothing sent before is still on the board): its motors wait
+/// for the whole of the first line, so the first two commands carry fewer
+/// increments when that makes the line's first [`LOOK`] increments end
+/// sooner — a short first line starts the motors early, and the lines after
+/// it must still arrive before they are needed. The host and the clock
+/// (`timing::Clock::batch`) both pack so.
+pub fn packing(cmds: &[super::StepCommand], frame: usize, idle: Option<(u32, u32)>) -> Vec<usize> {
+    let greedy = |mut at: usize, upto: usize, out: &mut Vec<usize>| {
+        while at < upto {
+            let k = pack(&cmds[at..], frame);
+            out.push(k);
+            at += k;
+        }
+    };
+    let mut plan = vec![];
+    let Some((baud, rate)) = idle.filter(|_| frame > 1 && cmds.len() > 1) else {
+        greedy(0, cmds.len(), &mut plan);
+        return plan;
+    };
+    let look = cmds.len().min(LOOK);
+    let mut best: Option<(f64, usize, usize)> = None;
+    // Larger first: a smaller command is taken only when strictly sooner.
+    for k1 in (1..=pack(cmds, frame)).rev() {
+        let more = pack(&cmds[k1..], frame);
+        for k2 in (more.min(1)..=more).rev() {
+            let mut p = vec![k1];
+            if k2 > 0 {
+                p.push(k2);
+            }
+            greedy(k1 + k2, look, &mut p);
+            let t = first_ends(cmds, &p, look, baud, rate);
+            if best.is_none_or(|(b, ..)| t < b) {
+                best = Some((t, k1, k2));
+            }
+        }
+    }
+    let (_, k1, k2) = best.unwrap_or((0.0, pack(cmds, frame), 0));
+    plan.push(k1);
+    if k2 > 0 {
+        plan.push(k2);
+    }
+    greedy(k1 + k2, cmds.len(), &mut plan);
+    plan
+}
+
+/// How many of a line's increments [`packing`] looks at.
+pub const LOOK: usize = 32;
+
+/// When increment `upto` − 1 of `cmds` ends, sent as commands of `plan`'s
+/// sizes to an idle board from time 0: each line after the one before on
+/// the wire, at most [`WINDOW`] unanswered, each command's increments after
+/// its line has arrived and the motion before has ended.
+fn first_ends(
+    cmds: &[super::StepCommand],
+    plan: &[usize],
+    upto: usize,
+    baud: u32,
+    rate: u32,
+) -> f64 {
+    let byte = 10.0 / baud.max(1) as f64;
+    // A final reply `N F0`, with a five-digit number.
+    let reply = (dec_len(Seq::MAX as u64) + 3 + FRAME_BYTES) as f64 * byte;
+    let (mut wire, mut motors, mut at) = (0.0f64, 0.0f64, 0);
+    let mut answered = std::collections::VecDeque::new();
+    for &k in plan {
+        let c = &cmds[at];
+        let group = &cmds[at..at + k];
+        let bytes = move_line_len(
+            Seq::MAX,
+            c.speed,
+            group.iter().map(|c| &c.steps),
+            c.until.is_some(),
+        );
+        if answered.len() >= WINDOW {
+            wire = wire.max(answered.pop_front().unwrap_or(0.0));
+        }
+        wire += bytes as f64 * byte;
+        motors = motors.max(wire);
+        for g in group {
+            motors += super::ticks(&g.steps) as f64 / (g.speed.max(1) as f64 * rate.max(1) as f64);
+            at += 1;
+            if at >= upto {
+                return motors;
+            }
+        }
+        answered.push_back(motors + reply);
+    }
+    motors
+}
+
 /// Decimal digits of `v`.
 pub fn dec_len(v: u64) -> usize {
     v.checked_ilog10().map_or(1, |d| d as usize + 1)
@@ -2074,6 +2167,46 @@ mod tests {
                 r.line().len()
             );
         }
+    }
+
+    /// From an idle board the first commands are smaller when the motors
+    /// then start sooner (0.5 mm increments at speed 20: 1 … 5 ticks), and
+    /// the line's first increments never end later than packed greedily;
+    /// behind motions still on the board it packs greedily.
+    #[test]
+    fn an_idle_board_gets_a_short_first_command() {
+        use crate::machine::StepCommand;
+        let c = |t: i64| StepCommand {
+            speed: 20,
+            steps: Steps::from_slice(&[0, -t, t, t, -t, 0]),
+            until: None,
+        };
+        let cmds: Vec<_> = [1, 2, 3, 4, 5, 3, 2, 4, 3, 3, 2, 5, 1, 3, 4, 2, 3, 3, 4, 2]
+            .iter()
+            .cycle()
+            .take(60)
+            .map(|&t| c(t))
+            .collect();
+        let greedy = packing(&cmds, 4, None);
+        assert_eq!(greedy, [vec![4; 15]].concat());
+        let idle = packing(&cmds, 4, Some((115_200, 100)));
+        assert_eq!(idle.iter().sum::<usize>(), cmds.len());
+        assert!(idle.iter().all(|&k| (1..=4).contains(&k)), "{idle:?}");
+        assert!(idle[0] < 4, "{idle:?}");
+        assert!(idle[2..idle.len() - 1].iter().all(|&k| k == 4), "{idle:?}");
+        let ends = |p: &[usize]| first_ends(&cmds, p, LOOK, 115_200, 100);
+        assert!(
+            ends(&idle) < ends(&greedy),
+            "{} vs {}",
+            ends(&idle),
+            ends(&greedy)
+        );
+        // Long increments: the next line always arrives in time, so the
+        // first command is one increment and the rest are full.
+        let slow: Vec<_> = (0..8).map(|_| c(200)).collect();
+        assert_eq!(packing(&slow, 4, Some((115_200, 100))), [1, 4, 3]);
+        assert_eq!(packing(&cmds[..1], 4, Some((115_200, 100))), [1]);
+        assert_eq!(packing(&cmds, 1, Some((115_200, 100))), vec![1; 60]);
     }
 
     #[test]

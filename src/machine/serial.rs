@@ -838,14 +838,20 @@ impl Serial {
         // error comes after the results of those sent before it.
         let mut refused: Option<(usize, MachineError)> = None;
         let mut went_on = true;
+        // Version 3: the commands the increments go as (smaller first ones
+        // to an idle board), as the clock packs them.
+        let idle = pending
+            .is_empty()
+            .then_some((self.opts.baud, self.caps.rate));
+        let mut plan = protocol::packing(cmds, frame, idle).into_iter();
         loop {
             if sending && self.cancel.load(Ordering::Relaxed) {
                 sending = false;
             }
             while sending && pending.len() < window && next < cmds.len() {
                 // Version 3: the next increments of the same speed and
-                // condition go as one command (as the clock packs them).
-                let k = protocol::pack(&cmds[next..], frame);
+                // condition go as one command.
+                let k = plan.next().unwrap_or(1);
                 let ok = cmds[next..next + k]
                     .iter()
                     .position(|c| self.check_step(c).is_err())

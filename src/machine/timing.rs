@@ -113,15 +113,19 @@ impl Clock {
 
     /// The host is about to send `cmds` together (a line's increments):
     /// version 3 packs them into commands of several increments as
-    /// [`super::protocol::pack`] does, and the next motions are charged so.
+    /// [`super::protocol::packing`] does, and the next motions are charged so.
     /// A motion outside a batch is a command of its own.
     pub fn batch(&mut self, cmds: &[super::StepCommand]) {
         if self.link.version < V3 || self.link.frame <= 1 {
             return;
         }
+        // From an idle board the first commands may be smaller.
+        let idle = self
+            .on_board
+            .is_empty()
+            .then_some((self.link.baud, self.link.step_rate));
         let mut at = 0;
-        while at < cmds.len() {
-            let k = super::protocol::pack(&cmds[at..], self.link.frame);
+        for k in super::protocol::packing(cmds, self.link.frame, idle) {
             let c = &cmds[at];
             // The sequence number's digits are added when it is sent.
             let bytes = move_line_len(
@@ -442,13 +446,18 @@ mod tests {
         let (v2, v3) = (run(2), run(3));
         // 20 bytes a `Q` (1.74 ms) against 1.5 ms of motion: the line sets the pace.
         assert!(v2 / motors > 1.1, "{v2}");
-        // 38 bytes for four: the first line and the last reply (14) are all that shows.
-        let first = 38.0 * 10.0 / 115_200.0;
-        let last = 14.0 * 10.0 / 115_200.0;
-        assert!((v3 - (motors + first + last)).abs() < 1e-9, "{v3}");
-        // A condition that fires in a command's third increment: its reply
+        // 38 bytes for four: the first line and the last reply (14) are all
+        // that shows; from an idle board the first line is shorter (a
+        // single increment's is 20 bytes), and no later one comes late.
+        let byte = 10.0 / 115_200.0;
+        let (first, last) = (38.0 * byte, 14.0 * byte);
+        assert!(v3 < motors + first + last - 1e-9, "{v3}");
+        assert!(v3 > motors + 20.0 * byte + last - 1e-9, "{v3}");
+        // Behind a motion still on the board it packs four to a line: a
+        // condition that fires in a command's third increment: its reply
         // names it, and nothing more is charged.
         let mut c = Clock::assumed(&timing(3));
+        c.motion(&cmds[0], &s, false);
         c.batch(&cmds[..4]);
         c.motion(&cmds[0], &s, false);
         c.motion(&cmds[1], &s, false);

@@ -117,6 +117,23 @@ impl Link {
         }
     }
 
+    /// Wait up to `d` for the host to send something (to the microsecond);
+    /// whether it did.
+    pub fn wait_for(&self, d: std::time::Duration) -> bool {
+        let mut p = libc::pollfd {
+            fd: self.master,
+            events: libc::POLLIN,
+            revents: 0,
+        };
+        let t = libc::timespec {
+            tv_sec: d.as_secs() as libc::time_t,
+            tv_nsec: d.subsec_nanos() as libc::c_long,
+        };
+        // SAFETY: one pollfd on our own descriptor, a timeout on the stack.
+        let n = unsafe { libc::ppoll(&mut p, 1, &t, std::ptr::null()) };
+        n > 0 && p.revents & libc::POLLIN != 0
+    }
+
     /// A host killed without closing leaves the tty's exclusive flag set,
     /// and only root could open it again: clear it (as `arm board` does).
     pub fn clear_exclusive(&self) {

@@ -35,8 +35,11 @@ use std::time::{Duration, Instant};
 
 const USAGE: &str = "usage: arm-hil --firmware ELF --link PATH [--world W.toml] [--profile P.toml] \
                      [--transcript FILE] [--pace F] [--switches M:POS:DIR,...] [--start C1,...,C6] \
-                     [--stall M:AFTER]\n\
+                     [--stall M:AFTER] [--catch-up]\n\
                      --pace F: at most F simulated seconds per second (default: as fast as it goes)\n\
+                     --catch-up: at --pace, the old pacing (for comparison): millisecond slices, \
+                     and a board behind the wall clock runs as fast as it goes until it has \
+                     caught up\n\
                      --switches: homing switches on the chain (ADC6): motor M's is pressed while its \
                      counter is at or beyond POS in direction DIR (1 or -1)\n\
                      --start: the motors' counters at the start (the firmware's are 0)\n\
@@ -55,18 +58,23 @@ struct Args {
     start: [i64; 6],
     /// Motor index and steps of one asked motion before it stalls.
     stall: Option<(usize, u64)>,
+    catch_up: bool,
 }
 
 fn parse_args() -> Result<Args, String> {
     let mut it = std::env::args_os().skip(1);
     let (mut firmware, mut link, mut world, mut profile, mut transcript, mut pace, mut switches) =
         (None, None, None, None, None, None, None);
-    let (mut start, mut stall) = (None, None);
+    let (mut start, mut stall, mut catch_up) = (None, None, false);
     while let Some(a) = it.next() {
         let a = a.to_string_lossy().into_owned();
         if a == "-h" || a == "--help" {
             println!("{USAGE}");
             std::process::exit(0);
+        }
+        if a == "--catch-up" {
+            catch_up = true;
+            continue;
         }
         let slot = match a.as_str() {
             "--firmware" => &mut firmware,
@@ -142,6 +150,7 @@ fn parse_args() -> Result<Args, String> {
         }
     };
     Ok(Args {
+        catch_up,
         start,
         stall,
         switches,
@@ -252,6 +261,10 @@ fn period_cycles(speed: u32) -> u64 {
     (ocr + 1) * 8
 }
 
+/// At `--pace`: how far (seconds) the simulated board may fall behind the
+/// wall clock before the pacing goes on from where it is.
+const CATCH_UP: f64 = 0.002;
+
 fn main() -> ExitCode {
     let args = match parse_args() {
         Ok(a) => a,
@@ -361,6 +374,14 @@ fn run(args: Args) -> Result<(), String> {
     // --pace: simulated time is held to F × the wall time since the board
     // last left idle (tests that act mid-motion need the motion to last).
     let mut paced_from: Option<(Instant, u64)> = None;
+    // At real-time pace the board runs in slices of a quarter millisecond
+    // (the host's bytes fed that often); otherwise of a millisecond.
+    let slice = if args.pace.is_some() && !args.catch_up {
+        HZ / 4000
+    } else {
+        HZ / 1000
+    };
+    let mut woke = false;
     while !STOP.load(Ordering::Relaxed) {
         if ESTOP_TOGGLES.swap(0, Ordering::Relaxed) % 2 == 1 {
             estop = !estop;
@@ -389,7 +410,10 @@ fn run(args: Args) -> Result<(), String> {
             link.clear_exclusive();
             last_clear = Instant::now();
         }
-        if idle || avr.cycle() - last_read >= HZ / 1000 {
+        // The host's bytes are looked for every slice (and at once when the
+        // pacing's wait ends on them).
+        if idle || woke || avr.cycle() - last_read >= slice {
+            woke = false;
             last_read = avr.cycle();
             let got = link.read().map_err(|e| format!("the pty: {e}"))?;
             if !got.is_empty() {
@@ -432,8 +456,18 @@ fn run(args: Args) -> Result<(), String> {
             } else {
                 let (t0, c0) = *paced_from.get_or_insert((Instant::now(), avr.cycle()));
                 let ahead = (avr.cycle() - c0) as f64 / HZ as f64 - f * t0.elapsed().as_secs_f64();
-                if ahead > 0.0 {
+                if ahead > 0.0 && args.catch_up {
                     std::thread::sleep(Duration::from_secs_f64((ahead / f).min(0.01)));
+                } else if ahead > 0.0 {
+                    // Waiting for the wall clock, awake to the host: its
+                    // bytes are fed at the moment they come.
+                    woke = link.wait_for(Duration::from_secs_f64((ahead / f).min(0.01)));
+                } else if ahead < -CATCH_UP && !args.catch_up {
+                    // Behind the wall clock (the machine was busy): go on
+                    // from here at F, rather than run the board faster than
+                    // real time to catch up, which would make the host
+                    // look that much slower than it is.
+                    paced_from = Some((Instant::now(), avr.cycle()));
                 }
             }
         }
@@ -443,7 +477,7 @@ fn run(args: Args) -> Result<(), String> {
             waited += t.elapsed();
             continue;
         }
-        let ev = avr.run(HZ / 1000);
+        let ev = avr.run(slice);
         if ev.has(Events::STEP) {
             let c = avr.counters();
             if c != last_counters {
