@@ -7,7 +7,8 @@
 # increments with protocol 1 and 2 at speeds 10 and 20, at real-time pace
 # (bytes per increment each way, the gap between increments, how long the
 # line took against the motors' own time); `measure.sh wire` the same for
-# protocol 2 and 3 at 0.5 mm increments. Run firmware/test.sh first (it
+# protocol 2 and 3 at 0.5 mm increments (arm-hil --fine-pace; HILARGS=
+# for the old pacing). Run firmware/test.sh first (it
 # builds the harness, in the main target/); HIL_TARGET=DIR if it was built
 # elsewhere (../target/debug with HIL_PROFILE=debug); ARM=path for `arm`.
 set -euo pipefail
@@ -92,7 +93,7 @@ wire() {
   export XDG_STATE_HOME=$W/state
   rm -f "$W/out" "$W/link"
   # shellcheck disable=SC2086
-  "$HIL" --firmware build/armscript.elf --link "$W/link" --transcript "$W/tr" --pace 1 ${HILARGS:-} >"$W/out" 2>"$W/err" &
+  "$HIL" --firmware build/armscript.elf --link "$W/link" --transcript "$W/tr" --pace 1 ${HILARGS---fine-pace} >"$W/out" 2>"$W/err" &
   local pid=$!
   for _ in $(seq 100); do grep -q '^link' "$W/out" && break; sleep 0.05; done
   printf 'turn -30\njoints shoulder=41 elbow=111.32\nspeed 20\nhmove z=-10 dx=0.5 count=190\n' >"$W/wire.arm"

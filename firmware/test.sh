@@ -7,7 +7,7 @@
 # and out-of-order lines (line for line against `arm board`), a reset
 # mid-run (the host stops, then refuses to move until `arm zero`), the
 # emergency stop and STOP mid-motion, and determinism. Protocol version 2
-# (the host's default, so every grasp above speaks it): a guarded stop with
+# (version 3, the host's default, is every grasp's above): a guarded stop with
 # commands queued, STOP and a reset with commands queued, a corpus of v2
 # lines line for line against the emulator, and the gap between queued
 # commands' steps at real-time pace. Issue 25: STOP's latency, homing (raw
@@ -83,9 +83,9 @@ start_hil() {
   "$HIL" --firmware "${HIL_ELF:-$FW/build/armscript.elf}" --link "$LINK" --transcript "$WORK/$name.tr" "$@" \
     >"$WORK/$name.out" 2>"$WORK/$name.err" &
   HIL_PID=$!
-  for _ in $(seq 100); do
+  for _ in $(seq 500); do
     grep -q '^link ' "$WORK/$name.out" 2>/dev/null && return 0
-    sleep 0.05
+    sleep 0.01
   done
   echo "arm-hil did not start:" >&2
   cat "$WORK/$name.err" >&2
@@ -100,9 +100,9 @@ stop_hil() {
 
 # wait_for FILE PATTERN: until the pattern appears (at most 20 s).
 wait_for() {
-  for _ in $(seq 400); do
+  for _ in $(seq 2000); do
     grep -q "$2" "$1" 2>/dev/null && return 0
-    sleep 0.05
+    sleep 0.01
   done
   return 1
 }

@@ -35,11 +35,11 @@ use std::time::{Duration, Instant};
 
 const USAGE: &str = "usage: arm-hil --firmware ELF --link PATH [--world W.toml] [--profile P.toml] \
                      [--transcript FILE] [--pace F] [--switches M:POS:DIR,...] [--start C1,...,C6] \
-                     [--stall M:AFTER] [--catch-up]\n\
+                     [--stall M:AFTER] [--fine-pace]\n\
                      --pace F: at most F simulated seconds per second (default: as fast as it goes)\n\
-                     --catch-up: at --pace, the old pacing (for comparison): millisecond slices, \
-                     and a board behind the wall clock runs as fast as it goes until it has \
-                     caught up\n\
+                     --fine-pace: at --pace, quarter-millisecond slices, the host's bytes fed \
+                     the moment they come, and a board behind the wall clock catches up at \
+                     most twice as fast (default: millisecond slices, and as fast as it goes)\n\
                      --switches: homing switches on the chain (ADC6): motor M's is pressed while its \
                      counter is at or beyond POS in direction DIR (1 or -1)\n\
                      --start: the motors' counters at the start (the firmware's are 0)\n\
@@ -58,22 +58,23 @@ struct Args {
     start: [i64; 6],
     /// Motor index and steps of one asked motion before it stalls.
     stall: Option<(usize, u64)>,
-    catch_up: bool,
+    /// `--fine-pace`.
+    fine: bool,
 }
 
 fn parse_args() -> Result<Args, String> {
     let mut it = std::env::args_os().skip(1);
     let (mut firmware, mut link, mut world, mut profile, mut transcript, mut pace, mut switches) =
         (None, None, None, None, None, None, None);
-    let (mut start, mut stall, mut catch_up) = (None, None, false);
+    let (mut start, mut stall, mut fine) = (None, None, false);
     while let Some(a) = it.next() {
         let a = a.to_string_lossy().into_owned();
         if a == "-h" || a == "--help" {
             println!("{USAGE}");
             std::process::exit(0);
         }
-        if a == "--catch-up" {
-            catch_up = true;
+        if a == "--fine-pace" {
+            fine = true;
             continue;
         }
         let slot = match a.as_str() {
@@ -150,7 +151,7 @@ fn parse_args() -> Result<Args, String> {
         }
     };
     Ok(Args {
-        catch_up,
+        fine,
         start,
         stall,
         switches,
@@ -261,9 +262,9 @@ fn period_cycles(speed: u32) -> u64 {
     (ocr + 1) * 8
 }
 
-/// At `--pace`: how far (seconds) the simulated board may fall behind the
-/// wall clock before the pacing goes on from where it is.
-const CATCH_UP: f64 = 0.002;
+/// At `--pace F`: a board behind the wall clock catches up at most this
+/// many times F.
+const CATCH_UP: f64 = 2.0;
 
 fn main() -> ExitCode {
     let args = match parse_args() {
@@ -374,14 +375,16 @@ fn run(args: Args) -> Result<(), String> {
     // --pace: simulated time is held to F × the wall time since the board
     // last left idle (tests that act mid-motion need the motion to last).
     let mut paced_from: Option<(Instant, u64)> = None;
-    // At real-time pace the board runs in slices of a quarter millisecond
+    // With --fine-pace the board runs in slices of a quarter millisecond
     // (the host's bytes fed that often); otherwise of a millisecond.
-    let slice = if args.pace.is_some() && !args.catch_up {
+    let slice = if args.pace.is_some() && args.fine {
         HZ / 4000
     } else {
         HZ / 1000
     };
     let mut woke = false;
+    // At --pace: when the last slice began (wall clock, cycle).
+    let mut last_slice: Option<(Instant, u64)> = None;
     while !STOP.load(Ordering::Relaxed) {
         if ESTOP_TOGGLES.swap(0, Ordering::Relaxed) % 2 == 1 {
             estop = !estop;
@@ -452,23 +455,29 @@ fn run(args: Args) -> Result<(), String> {
         }
         if let Some(f) = args.pace {
             if idle {
-                paced_from = None;
+                (paced_from, last_slice) = (None, None);
             } else {
                 let (t0, c0) = *paced_from.get_or_insert((Instant::now(), avr.cycle()));
                 let ahead = (avr.cycle() - c0) as f64 / HZ as f64 - f * t0.elapsed().as_secs_f64();
-                if ahead > 0.0 && args.catch_up {
+                let (w0, cyc0) = last_slice.unwrap_or((Instant::now(), avr.cycle()));
+                if ahead > 0.0 && !args.fine {
                     std::thread::sleep(Duration::from_secs_f64((ahead / f).min(0.01)));
                 } else if ahead > 0.0 {
                     // Waiting for the wall clock, awake to the host: its
                     // bytes are fed at the moment they come.
                     woke = link.wait_for(Duration::from_secs_f64((ahead / f).min(0.01)));
-                } else if ahead < -CATCH_UP && !args.catch_up {
-                    // Behind the wall clock (the machine was busy): go on
-                    // from here at F, rather than run the board faster than
-                    // real time to catch up, which would make the host
-                    // look that much slower than it is.
-                    paced_from = Some((Instant::now(), avr.cycle()));
+                } else if args.fine {
+                    // Behind the wall clock (the machine was busy): catch
+                    // up, but at most CATCH_UP × F, not as fast as simavr
+                    // goes (20 ×), which would make the host look that much
+                    // slower than it is meanwhile.
+                    let ran = (avr.cycle() - cyc0) as f64 / HZ as f64;
+                    let wait = ran / (f * CATCH_UP) - w0.elapsed().as_secs_f64();
+                    if wait > 0.0 {
+                        woke = link.wait_for(Duration::from_secs_f64(wait.min(0.01)));
+                    }
                 }
+                last_slice = Some((Instant::now(), avr.cycle()));
             }
         }
         if idle {
