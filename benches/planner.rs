@@ -1,61 +1,85 @@
 //! Straight-line increments planned per second: the paper's method (3.5)-(3.13)
 //! on the RM-101 profile, streamed (nothing is stored per increment).
+//! For callgrind, `PLAN_COST=h:N` (or `v:N`) plans that line N times and
+//! exits, so instructions per increment are the difference of two counts
+//! over the difference of their increments (docs/performance.md).
 
 use armscript::kinematics::line::{Axis, Extent, LineSpec};
-use armscript::kinematics::{Arm, JointTarget};
+use armscript::kinematics::{Arm, JointTarget, Steps};
 use armscript::profile::Profile;
-use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use criterion::{Criterion, Throughput, criterion_group};
 use std::hint::black_box;
 
-fn start(arm: &Arm, shoulder: f64, elbow: f64) -> armscript::kinematics::Steps {
+fn start(arm: &Arm, shoulder: f64, elbow: f64) -> Steps {
     let t = JointTarget::KEEP.set(1, shoulder).set(2, elbow);
-    arm.joint_move(&armscript::kinematics::Steps::ZERO, &t)
+    arm.joint_move(&Steps::ZERO, &t)
         .expect("start pose is reachable")
+}
+
+/// Figure 7's line (Zc = -10 mm, X from 201 mm in 190 increments of 0.5 mm)
+/// or Figure 9's (Xc = 250 mm, Z down from 23 mm in 210).
+fn case(arm: &Arm, which: &str) -> (Steps, LineSpec) {
+    match which {
+        "h" => (
+            start(arm, 41.0, 111.32),
+            LineSpec {
+                axis: Axis::Horizontal,
+                at: -10.0,
+                d: 0.5,
+                extent: Extent::Count(190),
+            },
+        ),
+        "v" => (
+            start(arm, 41.92, 89.48),
+            LineSpec {
+                axis: Axis::Vertical,
+                at: 250.0,
+                d: -0.5,
+                extent: Extent::Count(210),
+            },
+        ),
+        other => panic!("no case {other}"),
+    }
+}
+
+/// Plans the whole line, giving its last counters.
+fn plan(arm: &Arm, from: &Steps, spec: LineSpec) -> Steps {
+    let mut last = Steps::ZERO;
+    for inc in arm.line(from, spec).expect("plans") {
+        last = inc.expect("reachable").counters;
+    }
+    last
 }
 
 fn bench(c: &mut Criterion) {
     let arm = Arm::new(Profile::rm101());
     let mut g = c.benchmark_group("planner");
-    // Figure 7's line, in 0.05 mm increments from X = 201 to 300 mm.
-    let h0 = start(&arm, 41.0, 111.32);
-    let h = LineSpec {
-        axis: Axis::Horizontal,
-        at: -10.0,
-        d: 0.5,
-        extent: Extent::Count(190),
-    };
-    let n = arm.line(&h0, h).expect("plans").count() as u64;
-    g.throughput(Throughput::Elements(n));
-    g.bench_function("horizontal increments", |b| {
-        b.iter(|| {
-            let mut last = armscript::kinematics::Steps::ZERO;
-            for inc in arm.line(black_box(&h0), black_box(h)).expect("plans") {
-                last = inc.expect("reachable").counters;
-            }
-            last
-        })
-    });
-    // Figure 9's line, down from Z = 23 to -85 mm.
-    let v0 = start(&arm, 41.92, 89.48);
-    let v = LineSpec {
-        axis: Axis::Vertical,
-        at: 250.0,
-        d: -0.5,
-        extent: Extent::Count(210),
-    };
-    let n = arm.line(&v0, v).expect("plans").count() as u64;
-    g.throughput(Throughput::Elements(n));
-    g.bench_function("vertical increments", |b| {
-        b.iter(|| {
-            let mut last = armscript::kinematics::Steps::ZERO;
-            for inc in arm.line(black_box(&v0), black_box(v)).expect("plans") {
-                last = inc.expect("reachable").counters;
-            }
-            last
-        })
-    });
+    for (which, name) in [("h", "horizontal increments"), ("v", "vertical increments")] {
+        let (from, spec) = case(&arm, which);
+        let n = arm.line(&from, spec).expect("plans").count() as u64;
+        g.throughput(Throughput::Elements(n));
+        g.bench_function(name, |b| {
+            b.iter(|| plan(&arm, black_box(&from), black_box(spec)))
+        });
+    }
     g.finish();
 }
 
 criterion_group!(benches, bench);
-criterion_main!(benches);
+
+fn main() {
+    if let Ok(cost) = std::env::var("PLAN_COST") {
+        let (which, n) = cost.split_once(':').expect("PLAN_COST=h:N");
+        let n: u64 = n.parse().expect("a count");
+        let arm = Arm::new(Profile::rm101());
+        let (from, spec) = case(&arm, which);
+        let mut last = Steps::ZERO;
+        for _ in 0..n {
+            last = plan(&arm, black_box(&from), black_box(spec));
+        }
+        println!("{cost}: {last:?}");
+        return;
+    }
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}

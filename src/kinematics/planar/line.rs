@@ -4,6 +4,17 @@
 //! theta3 on the line for the new theta2 and quantises its change to whole
 //! elbow steps (docs/method.md §4.4). The planner is an iterator: it streams
 //! increments, so memory stays flat however long the move.
+//!
+//! Two paths give the same steps. The exact one is the method as written,
+//! with libm's sin, cos, asin and acos ([`PaperLine::increment`]). The fast
+//! one ([`PaperLine::fast_increment`]) needs no libm: the forearm's sine and
+//! cosine come from the shoulder's and elbow's tables by the angle-sum
+//! formulas, and the new forearm angle from a short series about the
+//! current one. Its values differ from the exact path's by a few units in
+//! the last place; each rounding INT(v + 0.5) and each test it decides is
+//! taken only when the value lies farther from the tie than a proven bound
+//! on that difference (`Bounds`), and otherwise the increment is planned
+//! the exact way. So every step is the exact path's, bit for bit.
 
 use super::{ELBOW, Planar, SHOULDER};
 use crate::kinematics::line::{Axis, END_TOLERANCE_MM, Extent, Increment, LineSpec};
@@ -14,9 +25,16 @@ pub struct PaperLine<'a> {
     arm: &'a Planar,
     spec: LineSpec,
     c: Steps,
-    /// Trigonometry of the current (quantised) pose, carried from one
-    /// increment to the next so each costs four trig calls.
+    /// Trigonometry of the current (quantised) pose for the exact path, a
+    /// function of the counters alone (`Trig::of`).
     at: Trig,
+    /// Whether `at` is the current counters' (the fast path leaves it stale).
+    at_fresh: bool,
+    /// The fast path's tables and constants; `None` plans every increment
+    /// the exact way (the oracle, or an arm without tables).
+    fast: Option<Fast<'a>>,
+    /// Increments the fast path handed to the exact one.
+    fell_back: u64,
     done: u64,
     /// Upper bound on increments for `To`, so a line can never run forever.
     budget: u64,
@@ -65,6 +83,18 @@ impl Planar {
     /// Start planning a line from the counters `from`. Fails at once if the
     /// start is off the line or the spec is unusable.
     pub fn line_planner(&self, from: &Steps, spec: LineSpec) -> Result<PaperLine<'_>, KinError> {
+        let mut line = self.line_planner_exact(from, spec)?;
+        line.fast = Fast::new(self, &spec);
+        Ok(line)
+    }
+
+    /// [`Planar::line_planner`] with every increment planned the exact way:
+    /// the oracle the fast path is tested against.
+    pub fn line_planner_exact(
+        &self,
+        from: &Steps,
+        spec: LineSpec,
+    ) -> Result<PaperLine<'_>, KinError> {
         let at = Trig::of(self, from);
         let budget = spec.budget_from(at.x, at.z, self.line_tolerance)?;
         Ok(PaperLine {
@@ -72,6 +102,9 @@ impl Planar {
             spec,
             c: *from,
             at,
+            at_fresh: true,
+            fast: None,
+            fell_back: 0,
             done: 0,
             budget,
             finished: false,
@@ -85,6 +118,11 @@ impl PaperLine<'_> {
     /// Counters after the increments produced so far.
     pub fn counters(&self) -> Steps {
         self.c
+    }
+
+    /// Increments so far that the fast path left to the exact one.
+    pub fn fell_back(&self) -> u64 {
+        self.fell_back
     }
 
     /// Plan one increment of nominal size `d` from the current counters.
@@ -214,6 +252,26 @@ impl Iterator for PaperLine<'_> {
         if self.finished || self.done >= self.budget {
             return None;
         }
+        if let Some(f) = &self.fast {
+            if let Some(inc) = self.fast_next(f) {
+                self.c = inc.counters;
+                self.at_fresh = false;
+                self.done += 1;
+                return Some(Ok(inc));
+            }
+            self.fell_back += 1;
+        }
+        if !self.at_fresh {
+            self.at = Trig::of(self.arm, &self.c);
+            self.at_fresh = true;
+        }
+        self.exact_next()
+    }
+}
+
+impl PaperLine<'_> {
+    /// The next increment the exact way, from `at` (fresh).
+    fn exact_next(&mut self) -> Option<Result<Increment, KinError>> {
         let d = match self.spec.extent {
             Extent::Count(_) | Extent::Edge => self.spec.d,
             Extent::To(t) => {
@@ -280,6 +338,276 @@ impl Iterator for PaperLine<'_> {
                 Some(Err(e))
             }
         }
+    }
+}
+
+/// Smallest |sine| or |cosine| the fast path divides by or takes a branch
+/// on (the forearm's leading term in (3.8) or (3.13), sin theta3, the new
+/// forearm's cosine or sine on the line); below it, the exact way.
+const FLOOR: f64 = 1.0 / 32.0;
+/// Largest |sin| of the forearm's turn in one increment the series covers
+/// (about 9 mm of a 150 mm forearm); beyond it, the exact way.
+const TURN_MAX: f64 = 1.0 / 16.0;
+/// Below this |sin| of the turn the series' first two terms suffice.
+const TURN_SHORT: f64 = 1.0 / 128.0;
+
+// The bounds (u = 2^-53; every angle within ±360°, as `Fast::new` asks of
+// the limits, so a forearm angle within ±720°):
+// - A sine or cosine from libm or a table (libm's) is within 1 ulp of the
+//   true one of its float radians, which lie within 3u|x|π/180 <= 4.2e-15
+//   of the angle x: within 4.5e-15. The angle-sum products and sum add
+//   4 × 4.5e-15 + 3u, and the exact path's sin theta3 = s2 cf - c2 sf is
+//   made the same way: every sine and cosine either path uses is within
+//   2.5e-14 of the true one, so the two paths' differ by E = 5e-14 at most.
+// - (3.8)/(3.13)'s shoulder change v = lead d/(L2 sin theta3) in steps:
+//   with |lead| and |sin theta3| >= FLOOR its relative difference is at
+//   most 2 × 32 E + 12u <= 3.3e-12. Margin 1e-9 |v| + 1e-9 (the absolute
+//   part for v + 0.5's rounding): 300 times the bound.
+// - The new forearm angle: its cosine on the line sqrt(1 - st²) (>= FLOOR)
+//   within u/FLOOR + u; the turn's sine st c0 - cn s0 within 2E + 4e-15;
+//   the series within 1e-16 of asin, whose slope is <= 1.002 here; the
+//   current angle's float radians within 4.2e-15 of it; the sum's rounding
+//   and 2π's 2e-15: within 1.2e-13 rad = 7e-12° of the true angle, libm's
+//   asin, acos and π - a within 1e-15. The elbow's change in steps w then
+//   differs by at most (7e-12 + 8 × 720u)/|step| + 2u|w| (the degrees, the
+//   sum and the differences of values within 720° rounding in each path)
+//   <= 8e-12/|step| + 2u|w|. Margin 1e-9/|step| + 1e-12|w|: over 100 times.
+// - The forearm test |lead| < sin(min_forearm): decided 1e-11 (200 E) away.
+// - A place L2 c2 + L3 cf (`to` lines) within E L3 + 4u(L2 + L3) <= 1e-13
+//   (L2 + L3); margin 1e-11 (L2 + L3) + 4u |end| (the remainder's rounding).
+
+/// The shoulder rounding's margin: absolute, and relative to |v|.
+const MARGIN_V_ABS: f64 = 1e-9;
+const MARGIN_V_REL: f64 = 1e-9;
+/// The elbow rounding's margin relative to |w| (its absolute part is `Fast::margin_w`).
+const MARGIN_W_REL: f64 = 1e-12;
+/// The forearm test's margin.
+const MARGIN_TEST: f64 = 1e-11;
+
+/// What the fast path needs, fixed for a line.
+struct Fast<'a> {
+    shoulder_first: i64,
+    shoulder: &'a [(f64, f64)],
+    elbow_first: i64,
+    elbow: &'a [(f64, f64)],
+    /// theta3 is the elbow motor's angle (else the motor holds the forearm
+    /// below the horizontal, a parallel linkage).
+    relative: bool,
+    /// The shoulder's change in steps is lead × `k_v` / sin theta3.
+    k_v: f64,
+    /// |lead| below this: the exact way (the forearm test, or `FLOOR`).
+    lead_min: f64,
+    /// The elbow rounding's absolute margin, steps.
+    margin_w: f64,
+    /// A place's margin, mm.
+    margin_place: f64,
+}
+
+impl<'a> Fast<'a> {
+    /// The fast path for a line of this arm, where its tables exist and the
+    /// bounds hold.
+    fn new(arm: &'a Planar, spec: &LineSpec) -> Option<Fast<'a>> {
+        let (shoulder_first, shoulder) = arm.shoulder_table();
+        let (elbow_first, elbow) = arm.elbow_table();
+        let within = |r: crate::profile::Range| r.0.abs() <= 360.0 && r.1.abs() <= 360.0;
+        let k_v = -spec.d * (180.0 / std::f64::consts::PI) / (arm.l2() * arm.step_shoulder);
+        let margin_w = 1e-9 / arm.step_elbow.abs();
+        let margin_place = 1e-11 * (arm.l2().abs() + arm.l3().abs());
+        let usable = !shoulder.is_empty()
+            && !elbow.is_empty()
+            && within(arm.lim_shoulder)
+            && within(arm.lim_elbow)
+            && k_v.is_finite()
+            && margin_w.is_finite()
+            && margin_place.is_finite();
+        usable.then(|| Fast {
+            shoulder_first,
+            shoulder,
+            elbow_first,
+            elbow,
+            relative: arm.elbow_ref == crate::profile::ElbowReference::Relative,
+            k_v,
+            lead_min: (arm.min_forearm.to_radians().sin() + MARGIN_TEST).max(FLOOR),
+            margin_w,
+            margin_place,
+        })
+    }
+
+    #[inline]
+    fn shoulder_at(&self, n: i64) -> Option<(f64, f64)> {
+        let i = usize::try_from(n.wrapping_sub(self.shoulder_first)).ok()?;
+        self.shoulder.get(i).copied()
+    }
+
+    #[inline]
+    fn elbow_at(&self, n: i64) -> Option<(f64, f64)> {
+        let i = usize::try_from(n.wrapping_sub(self.elbow_first)).ok()?;
+        self.elbow.get(i).copied()
+    }
+
+    /// sin and cos of the shoulder angle and of the forearm's (theta2 -
+    /// theta3), and sin theta3, at counters, from the tables.
+    #[inline]
+    fn trig(&self, c: &Steps) -> Option<[f64; 5]> {
+        let (s2, c2) = self.shoulder_at(c[SHOULDER])?;
+        let (se, ce) = self.elbow_at(c[ELBOW])?;
+        Some(if self.relative {
+            // The forearm at theta2 - e, theta3 = e.
+            [s2, c2, s2 * ce - c2 * se, c2 * ce + s2 * se, se]
+        } else {
+            // The forearm at -e, theta3 = theta2 + e.
+            [s2, c2, -se, ce, s2 * ce + c2 * se]
+        })
+    }
+}
+
+/// INT(v + 0.5), as [`round_half_up`] gives it, when `v` lies more than
+/// `margin` from the tie: then every value within `margin` of `v` rounds
+/// the same way.
+#[inline]
+fn round_checked(v: f64, margin: f64) -> Option<i64> {
+    let t = v + 0.5;
+    if !(t.abs() < (1u64 << 50) as f64) {
+        return None;
+    }
+    // Truncate, then floor: `f64::floor` is a libm call on plain x86-64.
+    let i = t as i64;
+    let i = i - ((i as f64) > t) as i64;
+    let frac = t - i as f64;
+    (frac > margin && frac < 1.0 - margin).then_some(i)
+}
+
+/// asin(x) for |x| <= `TURN_MAX`, by its series: every term is positive
+/// and the next left out, over 1 - x², bounds the rest (5/112 x^7 <= 8e-17
+/// at 1/128; 231/13312 x^13 <= 4e-18 at 1/16). Hand-written: a library
+/// asin is the libm call this path exists to avoid.
+#[inline]
+fn asin_small(x: f64) -> f64 {
+    let x2 = x * x;
+    let p = if x.abs() <= TURN_SHORT {
+        1.0 / 6.0 + x2 * (3.0 / 40.0)
+    } else {
+        1.0 / 6.0
+            + x2 * (3.0 / 40.0 + x2 * (5.0 / 112.0 + x2 * (35.0 / 1152.0 + x2 * (63.0 / 2816.0))))
+    };
+    x + x * x2 * p
+}
+
+impl PaperLine<'_> {
+    /// The next increment the fast way, or `None` to plan it the exact way:
+    /// an error, a value too near its tie, a `to` line's end.
+    #[inline]
+    fn fast_next(&self, f: &Fast) -> Option<Increment> {
+        let Extent::To(t) = self.spec.extent else {
+            return self.fast_increment(f);
+        };
+        // Only in the line's middle, where the exact path plans a whole
+        // increment and cannot overshoot; it shortens the last ones itself.
+        let d = self.spec.d;
+        let m = f.margin_place + 2.0 * f64::EPSILON * t.abs();
+        let rem = t - self.fast_moving(f, &self.c)?;
+        if !(rem.abs() > d.abs().max(END_TOLERANCE_MM) + m) || rem.signum() != d.signum() {
+            return None;
+        }
+        let inc = self.fast_increment(f)?;
+        let over = (self.fast_moving(f, &inc.counters)? - t) * d.signum();
+        (over < END_TOLERANCE_MM - m).then_some(inc)
+    }
+
+    /// The moving coordinate at counters, from the tables.
+    #[inline]
+    fn fast_moving(&self, f: &Fast, c: &Steps) -> Option<f64> {
+        let [s2, c2, sf, cf, _] = f.trig(c)?;
+        let arm = self.arm;
+        Some(match self.spec.axis {
+            Axis::Horizontal => arm.l2() * c2 + arm.l3() * cf,
+            Axis::Vertical => arm.l2() * s2 + arm.l3() * sf,
+        })
+    }
+
+    /// [`PaperLine::increment`] of the nominal size without libm: the same
+    /// increment, or `None` where the exact path must decide.
+    #[inline]
+    fn fast_increment(&self, f: &Fast) -> Option<Increment> {
+        use std::f64::consts::{FRAC_PI_2, PI, TAU};
+        let arm = self.arm;
+        let (n2, n3) = (self.c[SHOULDER], self.c[ELBOW]);
+        let [_, _, sf, cf, s3] = f.trig(&self.c)?;
+        let t2 = arm.shoulder_deg(n2);
+        let t3 = arm.theta3(t2, arm.elbow_deg(n3));
+        let lead = match self.spec.axis {
+            Axis::Horizontal => cf,
+            Axis::Vertical => sf,
+        };
+        if t3 < self.min_elbow || s3.abs() < FLOOR || lead.abs() < f.lead_min {
+            return None;
+        }
+        // (3.8) / (3.13) in steps, and (3.9).
+        let v = lead * f.k_v / s3;
+        let k2 = round_checked(v, MARGIN_V_ABS + MARGIN_V_REL * v.abs())?;
+        let t2n = arm.shoulder_deg(n2 + k2);
+        let (s2, c2) = f.shoulder_at(n2 + k2)?;
+        // The new forearm angle on the line, on the exact path's branch (the
+        // side the forearm is on), as the current one plus a turn whose sine
+        // is the angle-difference formula's; `lo` starts the branch's range.
+        let (lo, turn_sin, turn_cos) = match self.spec.axis {
+            Axis::Horizontal => {
+                let st = (self.spec.at - arm.l2() * s2) / arm.l3();
+                let q = 1.0 - st * st;
+                if !(q >= FLOOR * FLOOR) {
+                    return None;
+                }
+                let cn = q.sqrt().copysign(cf);
+                let lo = if cf >= 0.0 { -FRAC_PI_2 } else { FRAC_PI_2 };
+                (lo, st * cf - cn * sf, cn * cf + st * sf)
+            }
+            Axis::Vertical => {
+                let ct = (self.spec.at - arm.l2() * c2) / arm.l3();
+                let q = 1.0 - ct * ct;
+                if !(q >= FLOOR * FLOOR) {
+                    return None;
+                }
+                let sn = q.sqrt().copysign(sf);
+                let lo = if sf > 0.0 { 0.0 } else { -PI };
+                (lo, sn * cf - ct * sf, ct * cf + sn * sf)
+            }
+        };
+        if !(turn_sin.abs() <= TURN_MAX && turn_cos > 0.0) {
+            return None;
+        }
+        let mut fa0 = (t2 - t3).to_radians();
+        while fa0 < lo - 1.0 {
+            fa0 += TAU;
+        }
+        while fa0 > lo + PI + 1.0 {
+            fa0 -= TAU;
+        }
+        let fa_new = fa0 + asin_small(turn_sin);
+        if !(fa_new > lo && fa_new < lo + PI) {
+            return None;
+        }
+        let t3_target = t2n - fa_new.to_degrees();
+        let (e_now, e_target) = (arm.elbow_for(t2, t3), arm.elbow_for(t2n, t3_target));
+        let w = (e_target - e_now) / arm.step_elbow;
+        let k3 = round_checked(w, f.margin_w + MARGIN_W_REL * w.abs())?;
+        // From here as the exact path: no trigonometry.
+        let (m2, m3) = (k2, -k3);
+        if m2 == 0 && m3 == 0 {
+            return None;
+        }
+        let w = arm.wrist_steps(&self.c, n2 + m2, n3 + m3);
+        let mut s = Steps::ZERO;
+        s[SHOULDER] = m2;
+        s[ELBOW] = m3;
+        arm.wrist_command(&mut s, w, 0);
+        let counters = self.c.apply(&s);
+        let e_n = arm.elbow_deg(counters[ELBOW]);
+        let t3n = arm.theta3(t2n, e_n);
+        let fine = t3n >= self.min_elbow
+            && arm.lim_shoulder.contains(t2n)
+            && arm.lim_elbow.contains(e_n)
+            && arm.check_wrist(&self.c, &s).is_ok();
+        fine.then_some(Increment { steps: s, counters })
     }
 }
 
@@ -357,6 +685,266 @@ mod tests {
             assert!((p.joints[J_ELBOW] - t3).abs() < 0.005, "{p:?}");
             assert!((p.x - x).abs() <= 0.01, "{p:?} x {x}");
             assert!((p.z - z).abs() <= 0.01, "{p:?} z {z}");
+        }
+    }
+}
+
+/// The fast path against the exact one (the planner as it was before it
+/// had a fast path): random lines of both planar profiles, every
+/// increment's steps and every error the same.
+#[cfg(test)]
+mod fast_tests {
+    use super::*;
+    use crate::kinematics::planar::{J_ELBOW, J_PITCH, J_SHOULDER};
+    use crate::kinematics::{JointTarget, Kinematics};
+    use crate::profile::Profile;
+    use proptest::prelude::*;
+    use proptest::test_runner::{Config, TestRunner};
+    use std::sync::OnceLock;
+
+    /// The shipped planar arms: the RM-101 (theta3 relative, a
+    /// differential wrist) and the Dobot Magician (a parallel linkage, a
+    /// hand offset).
+    fn arms() -> &'static [Planar; 2] {
+        static ARMS: OnceLock<[Planar; 2]> = OnceLock::new();
+        ARMS.get_or_init(|| {
+            let dobot = crate::profile::builtin("dobot-magician")
+                .expect("shipped")
+                .expect("parses");
+            [Planar::new(&Profile::rm101()), Planar::new(&dobot)]
+        })
+    }
+
+    /// Every item of a line both ways (at most `most`), and how many
+    /// increments the fast way handed over.
+    fn both(
+        k: &Planar,
+        from: &Steps,
+        spec: LineSpec,
+        most: usize,
+    ) -> (Vec<Result<Increment, KinError>>, u64) {
+        let spec = k.wrist_line(spec);
+        let (fast, exact) = (k.line_planner(from, spec), k.line_planner_exact(from, spec));
+        let (mut fast, mut exact) = match (fast, exact) {
+            (Ok(f), Ok(e)) => (f, e),
+            (f, e) => {
+                assert_eq!(f.err(), e.err(), "the start's verdict");
+                return (Vec::new(), 0);
+            }
+        };
+        assert!(fast.fast.is_some(), "the shipped arms have a fast path");
+        let got: Vec<_> = fast.by_ref().take(most).collect();
+        let want: Vec<_> = exact.by_ref().take(most).collect();
+        for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+            assert_eq!(g, w, "increment {i} of {spec:?} from {from:?}");
+        }
+        assert_eq!(got.len(), want.len(), "{spec:?} from {from:?}");
+        (got, fast.fell_back())
+    }
+
+    fn start(k: &Planar, s: f64, e: f64, pitch: Option<f64>) -> Option<Steps> {
+        let mut t = JointTarget::KEEP.set(J_SHOULDER, s).set(J_ELBOW, e);
+        if let Some(p) = pitch {
+            t = t.set(J_PITCH, p);
+        }
+        k.joint_move(&Steps::ZERO, &t).ok()
+    }
+
+    /// A random line: an arm, a start anywhere within the limits (and a
+    /// pitch for the RM-101), either axis, an increment of 0.05 to 12 mm
+    /// either way, and a count, an end or no end.
+    #[derive(Debug, Clone)]
+    struct Case {
+        arm: usize,
+        shoulder: f64,
+        elbow: f64,
+        pitch: Option<f64>,
+        vertical: bool,
+        d: f64,
+        /// 0: a count, 1: an end, 2: none.
+        extent: u8,
+        count: u64,
+        to: f64,
+        off: f64,
+    }
+
+    fn cases() -> impl Strategy<Value = Case> {
+        (
+            0..2usize,
+            0.0..1.0f64,
+            0.0..1.0f64,
+            proptest::option::of(-60.0..60.0f64),
+            any::<bool>(),
+            prop_oneof![0.05..1.0f64, 1.0..12.0f64],
+            any::<bool>(),
+            0..3u8,
+            1..400u64,
+            0.0..250.0f64,
+            -0.9..0.9f64,
+        )
+            .prop_map(
+                |(arm, s, e, pitch, vertical, d, back, extent, count, to, off)| Case {
+                    arm,
+                    shoulder: s,
+                    elbow: e,
+                    pitch,
+                    vertical,
+                    d: if back { -d } else { d },
+                    extent,
+                    count,
+                    to,
+                    off,
+                },
+            )
+    }
+
+    /// Runs one case: the increments planned, and those handed over.
+    fn run(c: &Case) -> (u64, u64) {
+        let k = &arms()[c.arm];
+        let (ls, le) = (k.lim_shoulder, k.lim_elbow);
+        let s = ls.0 + c.shoulder * (ls.1 - ls.0);
+        let e = le.0 + c.elbow * (le.1 - le.0);
+        let pitch = c.pitch.filter(|_| c.arm == 0);
+        let Some(from) = start(k, s, e, pitch) else {
+            return (0, 0);
+        };
+        let p = k.pose(&from);
+        let (axis, held, moving) = if c.vertical {
+            (Axis::Vertical, p.x, p.z)
+        } else {
+            (Axis::Horizontal, p.z, p.x)
+        };
+        let extent = match c.extent {
+            0 => Extent::Count(c.count),
+            1 => Extent::To(moving + c.to * c.d.signum()),
+            _ => Extent::Edge,
+        };
+        let spec = LineSpec {
+            axis,
+            at: held + c.off * k.line_tolerance,
+            d: c.d,
+            extent,
+        };
+        let (items, fell) = both(k, &from, spec, 800);
+        (items.iter().filter(|r| r.is_ok()).count() as u64, fell)
+    }
+
+    #[test]
+    fn fast_is_exact_over_random_lines() {
+        let mut runner = TestRunner::new(Config::with_cases(400));
+        let total = std::cell::Cell::new((0u64, 0u64));
+        runner
+            .run(&cases(), |c| {
+                let (n, fell) = run(&c);
+                let (a, b) = total.get();
+                total.set((a + n, b + fell));
+                Ok(())
+            })
+            .unwrap();
+        // The test means something only if the fast path planned most of it.
+        let (n, fell) = total.get();
+        eprintln!("{n} increments, {fell} handed over");
+        assert!(
+            n > 20_000 && fell * 5 < n,
+            "{n} increments, {fell} handed over"
+        );
+    }
+
+    /// The benchmark's lines (0.5 mm) and the paper's (5 and 10 mm): all
+    /// the fast way.
+    #[test]
+    fn the_figures_lines_need_no_libm() {
+        let k = &arms()[0];
+        for (s, e, axis, at, d, n) in [
+            (41.0, 111.32, Axis::Horizontal, -10.0, 0.5, 190),
+            (41.92, 89.48, Axis::Vertical, 250.0, -0.5, 210),
+            (41.0, 111.32, Axis::Horizontal, -10.0, 5.0, 10),
+            (41.92, 89.48, Axis::Vertical, 250.0, -10.0, 11),
+        ] {
+            let from = start(k, s, e, None).unwrap();
+            let spec = LineSpec {
+                axis,
+                at,
+                d,
+                extent: Extent::Count(n),
+            };
+            let (items, fell) = both(k, &from, spec, 1000);
+            assert_eq!(items.len() as u64, n);
+            assert!(items.iter().all(|r| r.is_ok()));
+            assert_eq!(fell, 0, "{spec:?}");
+        }
+    }
+
+    /// The bounds' premise: the tables' sines and cosines of a pose lie
+    /// within E = 5e-14 of libm's, everywhere within the limits.
+    #[test]
+    fn the_tables_trig_is_within_its_bound() {
+        let spec = LineSpec {
+            axis: Axis::Horizontal,
+            at: 0.0,
+            d: 1.0,
+            extent: Extent::Count(1),
+        };
+        let mut x: u64 = 0x2545_F491_4F6C_DD1D;
+        for k in arms() {
+            let f = Fast::new(k, &spec).unwrap();
+            let mut worst: f64 = 0.0;
+            for _ in 0..200_000 {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                let n2 = f.shoulder_first + (x % f.shoulder.len() as u64) as i64;
+                let n3 = f.elbow_first + ((x >> 32) % f.elbow.len() as u64) as i64;
+                let mut c = Steps::ZERO;
+                c[SHOULDER] = n2;
+                c[ELBOW] = n3;
+                let [_, _, sf, cf, s3] = f.trig(&c).unwrap();
+                let t = Trig::of(k, &c);
+                for (a, b) in [(sf, t.sf), (cf, t.cf), (s3, t.s3)] {
+                    worst = worst.max((a - b).abs());
+                }
+            }
+            // In practice a few ulp: a tenth of E.
+            assert!(worst <= 5e-15, "worst {worst:e}");
+        }
+    }
+
+    #[test]
+    fn round_checked_is_int_of_v_plus_a_half_away_from_ties() {
+        for (v, want) in [
+            (0.3, Some(0)),
+            (-0.3, Some(0)),
+            (-0.7, Some(-1)),
+            (2.49, Some(2)),
+            (-2.51, Some(-3)),
+            (1.5, None),
+            (-2.5, None),
+            (-0.5, None),
+            (7.0 + 0.5 - 1e-12, None),
+            (f64::NAN, None),
+            (1e300, None),
+        ] {
+            assert_eq!(round_checked(v, 1e-9), want, "{v}");
+        }
+        let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+        for _ in 0..100_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let v = (x as i64 as f64) / (1u64 << 50) as f64;
+            if let Some(k) = round_checked(v, 1e-9) {
+                assert_eq!(k, round_half_up(v), "{v}");
+            }
+        }
+    }
+
+    #[test]
+    fn asin_small_is_asin() {
+        for i in -1000..=1000 {
+            let x = i as f64 / 1000.0 * TURN_MAX;
+            let err = (asin_small(x) - x.asin()).abs();
+            // The series' remainder (below 1e-16), and a few roundings.
+            assert!(err <= 1e-16 + 4.0 * f64::EPSILON * x.abs(), "{x}: {err:e}");
         }
     }
 }

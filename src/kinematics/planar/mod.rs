@@ -31,23 +31,27 @@ pub const J_ELBOW: usize = 2;
 pub const J_PITCH: usize = 3;
 pub const J_ROLL: usize = 4;
 
-/// Largest shoulder table the arm keeps (a profile with tiny steps computes instead).
+/// Largest shoulder or elbow table the arm keeps (a profile with tiny
+/// steps computes instead).
 const MAX_TRIG_TABLE: i64 = 1 << 20;
 
-/// Shoulder tables already made, most recent last: a run makes an `Arm` for
-/// the compiler, the simulator and the host, all of one profile, and the
-/// table is most of what making one costs (3 500 sin_cos for the RM-101).
-static SHOULDER_TABLES: std::sync::Mutex<Vec<(ShoulderKey, TrigTable)>> =
+/// Shoulder and elbow tables already made, most recent last: a run makes an
+/// `Arm` for the compiler, the simulator and the host, all of one profile,
+/// and the shoulder's table is most of what making one costs (3 500
+/// sin_cos for the RM-101).
+static TRIG_TABLES: std::sync::Mutex<Vec<(TableKey, TrigTable)>> =
     std::sync::Mutex::new(Vec::new());
-/// Tables kept (profiles a process uses at once).
-const SHOULDER_TABLES_KEPT: usize = 4;
+/// Tables kept (two a profile, for the profiles a process uses at once).
+const TRIG_TABLES_KEPT: usize = 8;
 
 /// sin and cos by counter, shared.
 type TrigTable = std::sync::Arc<[(f64, f64)]>;
 
-/// What a shoulder table depends on: the home angle and the step (as bits),
-/// and the counter range.
-type ShoulderKey = (u64, u64, i64, i64);
+/// What a table depends on: the motor (shoulder or elbow), the home angle
+/// and the step (as bits), and the counter range.
+type TableKey = (u8, u64, u64, i64, i64);
+const TABLE_SHOULDER: u8 = 0;
+const TABLE_ELBOW: u8 = 1;
 
 /// The planar arm of a profile.
 #[derive(Debug, Clone)]
@@ -91,29 +95,41 @@ pub struct Planar {
     /// the planner's hottest trig call becomes a lookup with the same bits.
     shoulder_trig: TrigTable,
     shoulder_first: i64,
+    /// sin and cos of every elbow motor angle within the limits, by
+    /// counter (the first counter, the table), for the straight-line
+    /// planner's fast path: made when the arm plans its first line, so a
+    /// process that plans none does not pay for it. Empty where too big.
+    elbow_trig: std::sync::OnceLock<(i64, TrigTable)>,
 }
 
 /// sin and cos of the shoulder angle at every counter in `first..=last`,
 /// shared with every arm of the same profile.
 fn shoulder_table(arm: &Planar, first: i64, last: i64) -> TrigTable {
     let key = (
+        TABLE_SHOULDER,
         arm.home_shoulder.to_bits(),
         arm.step_shoulder.to_bits(),
         first,
         last,
     );
+    trig_table(key, first, last, |n| arm.shoulder_deg(n))
+}
+
+/// The trig table of an angle by counter, `deg(n)` for `n` in
+/// `first..=last`, from the shared tables or made (libm's bits) and kept.
+fn trig_table(key: TableKey, first: i64, last: i64, deg: impl Fn(i64) -> f64) -> TrigTable {
     // A poisoned lock only means another thread panicked mid-insert: the
     // entries are whole either way.
-    let mut kept = SHOULDER_TABLES
+    let mut kept = TRIG_TABLES
         .lock()
         .unwrap_or_else(|poisoned| poisoned.into_inner());
     if let Some((_, t)) = kept.iter().find(|(k, _)| *k == key) {
         return t.clone();
     }
     let table: TrigTable = (first..=last)
-        .map(|n| arm.shoulder_deg(n).to_radians().sin_cos())
+        .map(|n| deg(n).to_radians().sin_cos())
         .collect();
-    if kept.len() == SHOULDER_TABLES_KEPT {
+    if kept.len() == TRIG_TABLES_KEPT {
         kept.remove(0);
     }
     kept.push((key, table.clone()));
@@ -218,11 +234,54 @@ impl Planar {
             joints,
             shoulder_trig: std::sync::Arc::from(Vec::new()),
             shoulder_first: first,
+            elbow_trig: std::sync::OnceLock::new(),
         };
         if last - first < MAX_TRIG_TABLE {
             arm.shoulder_trig = shoulder_table(&arm, first, last);
         }
         arm
+    }
+
+    /// The shoulder's table: its first counter and its entries (empty
+    /// where the range was too big to keep).
+    pub(crate) fn shoulder_table(&self) -> (i64, &[(f64, f64)]) {
+        (self.shoulder_first, &self.shoulder_trig)
+    }
+
+    /// The elbow's table as [`Planar::shoulder_table`]'s, made on first use.
+    pub(crate) fn elbow_table(&self) -> (i64, &[(f64, f64)]) {
+        let (first, table) = self.elbow_trig.get_or_init(|| {
+            let (h, s) = (self.home_elbow, self.step_elbow);
+            let r = self.lim_elbow;
+            // Counters whose elbow angle, h - n s, lies within the limits.
+            let (a, b) = ((h - r.0) / s, (h - r.1) / s);
+            let first = a.min(b).floor() as i64 - 1;
+            let last = a.max(b).ceil() as i64 + 1;
+            if last - first >= MAX_TRIG_TABLE {
+                return (first, std::sync::Arc::from(Vec::new()));
+            }
+            let key = (TABLE_ELBOW, h.to_bits(), s.to_bits(), first, last);
+            (first, trig_table(key, first, last, |n| self.elbow_deg(n)))
+        });
+        (*first, table)
+    }
+
+    /// The wrist's line for the tool's: the paper's method plans the
+    /// wrist, so the tool's line moves by the hand's fixed offset (none on
+    /// the RM-101).
+    pub fn wrist_line(&self, spec: LineSpec) -> LineSpec {
+        let mut spec = spec;
+        if self.off_x != 0.0 || self.off_down != 0.0 {
+            let (held, moving) = match spec.axis {
+                super::line::Axis::Horizontal => (self.off_down, -self.off_x),
+                super::line::Axis::Vertical => (-self.off_x, self.off_down),
+            };
+            spec.at += held;
+            if let super::line::Extent::To(t) = &mut spec.extent {
+                *t += moving;
+            }
+        }
+        spec
     }
 
     /// sin and cos of the shoulder angle at counter `n`.
@@ -649,20 +708,7 @@ impl Kinematics for Planar {
     }
 
     fn line<'a>(&'a self, from: &Steps, spec: LineSpec) -> Result<LinePlanner<'a>, KinError> {
-        // The paper's method plans the wrist: the tool's line, moved by the
-        // hand's fixed offset (none on the RM-101).
-        let mut spec = spec;
-        if self.off_x != 0.0 || self.off_down != 0.0 {
-            let (held, moving) = match spec.axis {
-                super::line::Axis::Horizontal => (self.off_down, -self.off_x),
-                super::line::Axis::Vertical => (-self.off_x, self.off_down),
-            };
-            spec.at += held;
-            if let super::line::Extent::To(t) = &mut spec.extent {
-                *t += moving;
-            }
-        }
-        Ok(Box::new(self.line_planner(from, spec)?))
+        Ok(Box::new(self.line_planner(from, self.wrist_line(spec))?))
     }
 
     fn reach(&self) -> (f64, f64) {
