@@ -2,7 +2,9 @@
 //! on the RM-101 profile, streamed (nothing is stored per increment).
 //! For callgrind, `PLAN_COST=h:N` (or `v:N`) plans that line N times and
 //! exits, so instructions per increment are the difference of two counts
-//! over the difference of their increments (docs/performance.md).
+//! over the difference of their increments (docs/performance.md);
+//! `hf:N` and `vf:N` move the line 1 µm each time, so that no angle
+//! repeats (libm's answers are remembered by the argument).
 
 use armscript::kinematics::line::{Axis, Extent, LineSpec};
 use armscript::kinematics::{Arm, JointTarget, Steps};
@@ -72,9 +74,17 @@ fn main() {
         let (which, n) = cost.split_once(':').expect("PLAN_COST=h:N");
         let n: u64 = n.parse().expect("a count");
         let arm = Arm::new(Profile::rm101());
+        let (fresh, which) = match which.strip_suffix('f') {
+            Some(w) => (true, w),
+            None => (false, which),
+        };
         let (from, spec) = case(&arm, which);
         let mut last = Steps::ZERO;
-        for _ in 0..n {
+        for i in 0..n {
+            let mut spec = spec;
+            if fresh {
+                spec.at += (i % 500) as f64 * 1e-3;
+            }
             last = plan(&arm, black_box(&from), black_box(spec));
         }
         println!("{cost}: {last:?}");

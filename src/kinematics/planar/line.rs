@@ -363,15 +363,18 @@ const TURN_SHORT: f64 = 1.0 / 128.0;
 //   with |lead| and |sin theta3| >= FLOOR its relative difference is at
 //   most 2 × 32 E + 12u <= 3.3e-12. Margin 1e-9 |v| + 1e-9 (the absolute
 //   part for v + 0.5's rounding): 300 times the bound.
-// - The new forearm angle: its cosine on the line sqrt(1 - st²) (>= FLOOR)
-//   within u/FLOOR + u; the turn's sine st c0 - cn s0 within 2E + 4e-15;
-//   the series within 1e-16 of asin, whose slope is <= 1.002 here; the
-//   current angle's float radians within 4.2e-15 of it; the sum's rounding
-//   and 2π's 2e-15: within 1.2e-13 rad = 7e-12° of the true angle, libm's
-//   asin, acos and π - a within 1e-15. The elbow's change in steps w then
-//   differs by at most (7e-12 + 8 × 720u)/|step| + 2u|w| (the degrees, the
-//   sum and the differences of values within 720° rounding in each path)
-//   <= 8e-12/|step| + 2u|w|. Margin 1e-9/|step| + 1e-12|w|: over 100 times.
+// - The new forearm angle: st (times 1/L3, not over L3) within 3u of the
+//   exact path's, so |st| < 1 there too when 1 - st² >= FLOOR²; its cosine
+//   on the line sqrt(1 - st²) (>= FLOOR) within 6u/FLOOR + u; the turn's
+//   sine st c0 - cn s0 within 2E + 1.5e-14; the series within 1e-16 of
+//   asin, whose slope is <= 1.002 here; the current angle's float radians
+//   within 4.2e-15 of it; the sum's rounding and 2π's 2e-15: within
+//   1.3e-13 rad = 7.5e-12° of the true angle, libm's asin, acos and π - a
+//   within 1e-15. The elbow's change in steps w then differs by at most
+//   (7.5e-12 + 8 × 720u)/|step| + 3u|w| (the degrees, the sum and the
+//   differences of values within 720° rounding in each path, and the
+//   step's reciprocal) <= 9e-12/|step| + 3u|w|. Margin 1e-9/|step| +
+//   1e-12|w|: over 100 times the bound.
 // - The forearm test |lead| < sin(min_forearm): decided 1e-11 (200 E) away.
 // - A place L2 c2 + L3 cf (`to` lines) within E L3 + 4u(L2 + L3) <= 1e-13
 //   (L2 + L3); margin 1e-11 (L2 + L3) + 4u |end| (the remainder's rounding).
@@ -399,6 +402,10 @@ struct Fast<'a> {
     lead_min: f64,
     /// The elbow rounding's absolute margin, steps.
     margin_w: f64,
+    /// 1/L3 and 1/the elbow's step: multiplying is shorter than dividing,
+    /// and the bounds allow for the extra rounding.
+    inv_l3: f64,
+    inv_step_elbow: f64,
     /// A place's margin, mm.
     margin_place: f64,
 }
@@ -419,6 +426,7 @@ impl<'a> Fast<'a> {
             && within(arm.lim_elbow)
             && k_v.is_finite()
             && margin_w.is_finite()
+            && (1.0 / arm.l3()).is_finite()
             && margin_place.is_finite();
         usable.then(|| Fast {
             shoulder_first,
@@ -430,6 +438,8 @@ impl<'a> Fast<'a> {
             lead_min: (arm.min_forearm.to_radians().sin() + MARGIN_TEST).max(FLOOR),
             margin_w,
             margin_place,
+            inv_l3: 1.0 / arm.l3(),
+            inv_step_elbow: 1.0 / arm.step_elbow,
         })
     }
 
@@ -467,7 +477,7 @@ impl<'a> Fast<'a> {
 #[inline]
 fn round_checked(v: f64, margin: f64) -> Option<i64> {
     let t = v + 0.5;
-    if !(t.abs() < (1u64 << 50) as f64) {
+    if t.is_nan() || t.abs() >= (1u64 << 50) as f64 {
         return None;
     }
     // Truncate, then floor: `f64::floor` is a libm call on plain x86-64.
@@ -506,7 +516,10 @@ impl PaperLine<'_> {
         let d = self.spec.d;
         let m = f.margin_place + 2.0 * f64::EPSILON * t.abs();
         let rem = t - self.fast_moving(f, &self.c)?;
-        if !(rem.abs() > d.abs().max(END_TOLERANCE_MM) + m) || rem.signum() != d.signum() {
+        if rem.is_nan()
+            || rem.abs() <= d.abs().max(END_TOLERANCE_MM) + m
+            || rem.signum() != d.signum()
+        {
             return None;
         }
         let inc = self.fast_increment(f)?;
@@ -552,9 +565,9 @@ impl PaperLine<'_> {
         // is the angle-difference formula's; `lo` starts the branch's range.
         let (lo, turn_sin, turn_cos) = match self.spec.axis {
             Axis::Horizontal => {
-                let st = (self.spec.at - arm.l2() * s2) / arm.l3();
+                let st = (self.spec.at - arm.l2() * s2) * f.inv_l3;
                 let q = 1.0 - st * st;
-                if !(q >= FLOOR * FLOOR) {
+                if q.is_nan() || q < FLOOR * FLOOR {
                     return None;
                 }
                 let cn = q.sqrt().copysign(cf);
@@ -562,9 +575,9 @@ impl PaperLine<'_> {
                 (lo, st * cf - cn * sf, cn * cf + st * sf)
             }
             Axis::Vertical => {
-                let ct = (self.spec.at - arm.l2() * c2) / arm.l3();
+                let ct = (self.spec.at - arm.l2() * c2) * f.inv_l3;
                 let q = 1.0 - ct * ct;
-                if !(q >= FLOOR * FLOOR) {
+                if q.is_nan() || q < FLOOR * FLOOR {
                     return None;
                 }
                 let sn = q.sqrt().copysign(sf);
@@ -588,7 +601,7 @@ impl PaperLine<'_> {
         }
         let t3_target = t2n - fa_new.to_degrees();
         let (e_now, e_target) = (arm.elbow_for(t2, t3), arm.elbow_for(t2n, t3_target));
-        let w = (e_target - e_now) / arm.step_elbow;
+        let w = (e_target - e_now) * f.inv_step_elbow;
         let k3 = round_checked(w, f.margin_w + MARGIN_W_REL * w.abs())?;
         // From here as the exact path: no trigonometry.
         let (m2, m3) = (k2, -k3);
