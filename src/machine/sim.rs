@@ -76,8 +76,23 @@ impl Environment for EmptyWorld {
 /// Motor steps the simulator tries to clear in one go before it looks at each.
 pub const CHUNK: u64 = 16;
 
-/// Most commands one [`Clear`] holds (8 MiB): past it, the run asks the world.
-const CLEAR_MAX: usize = 1 << 16;
+/// Most commands one [`Clear`] holds: past it, the run asks the world.
+const CLEAR_MAX: usize = 1 << 20;
+
+/// Commands asked together at most by [`Sim::follow`] (a bound over more
+/// grows so wide that it is seldom clear near anything).
+const RUN_MAX: usize = 32;
+
+/// A stretch of commands answered clear, one after another: `cmds[lo..hi]`
+/// from the counters `start`. The commands are the plan's own (a line's
+/// increments, shared with the run), not copies.
+#[derive(Debug, Clone)]
+struct Stretch {
+    start: Steps,
+    cmds: Rc<[Steps]>,
+    lo: usize,
+    hi: usize,
+}
 
 /// Step commands a simulator's world answered certainly clear
 /// ([`Environment::untouched`]), in the order they were asked, with the
@@ -90,24 +105,47 @@ const CLEAR_MAX: usize = 1 << 16;
 pub struct Clear {
     profile: Profile,
     world: String,
-    commands: Vec<(Steps, Steps)>,
+    stretches: Vec<Stretch>,
+    count: usize,
 }
 
 impl PartialEq for Clear {
     fn eq(&self, other: &Clear) -> bool {
-        self.commands == other.commands && self.world == other.world
+        self.count == other.count
+            && self.world == other.world
+            && self.commands().eq(other.commands())
     }
 }
 
 impl Clear {
     /// Commands it holds.
     pub fn len(&self) -> usize {
-        self.commands.len()
+        self.count
     }
 
     pub fn is_empty(&self) -> bool {
-        self.commands.is_empty()
+        self.count == 0
     }
+
+    /// Each command answered clear, as (the counters it starts from, its steps).
+    fn commands(&self) -> impl Iterator<Item = (Steps, Steps)> + '_ {
+        self.stretches.iter().flat_map(|s| {
+            s.cmds[s.lo..s.hi].iter().scan(s.start, |at, d| {
+                let from = *at;
+                *at = at.apply(d);
+                Some((from, *d))
+            })
+        })
+    }
+}
+
+/// A place in a [`Clear`]: the stretch, the command in it, and the
+/// counters that command starts from.
+#[derive(Debug, Clone, Copy)]
+struct Place {
+    stretch: usize,
+    cmd: usize,
+    at: Steps,
 }
 
 /// A [`Clear`] being followed: the next command expected. The run asks in
@@ -119,21 +157,64 @@ impl Clear {
 /// questions it saved on a loop the check followed otherwise).
 struct Known {
     clear: Rc<Clear>,
-    next: usize,
+    next: Place,
 }
 
 /// Commands of the check's looked at past the next before a miss.
 const AHEAD: usize = 4;
 
 impl Known {
+    fn new(clear: Rc<Clear>) -> Known {
+        let next = match clear.stretches.first() {
+            Some(s) => Place {
+                stretch: 0,
+                cmd: s.lo,
+                at: s.start,
+            },
+            None => Place {
+                stretch: 0,
+                cmd: 0,
+                at: Steps::ZERO,
+            },
+        };
+        Known { clear, next }
+    }
+
+    /// The place after `p` (past the last: the stretch index is past them).
+    fn after(&self, p: Place) -> Place {
+        let ss = &self.clear.stretches;
+        let s = &ss[p.stretch];
+        if p.cmd + 1 < s.hi {
+            return Place {
+                stretch: p.stretch,
+                cmd: p.cmd + 1,
+                at: p.at.apply(&s.cmds[p.cmd]),
+            };
+        }
+        match ss.get(p.stretch + 1) {
+            Some(n) => Place {
+                stretch: p.stretch + 1,
+                cmd: n.lo,
+                at: n.start,
+            },
+            None => Place {
+                stretch: ss.len(),
+                ..p
+            },
+        }
+    }
+
     fn holds(&mut self, start: &Steps, steps: &Steps) -> bool {
-        let c = &self.clear.commands;
-        let ahead = c.iter().enumerate().skip(self.next).take(AHEAD + 1);
-        for (i, (s, d)) in ahead {
-            if s == start && d == steps {
-                self.next = i + 1;
+        let mut p = self.next;
+        for _ in 0..=AHEAD {
+            let Some(s) = self.clear.stretches.get(p.stretch) else {
+                return false;
+            };
+            if p.at == *start && s.cmds[p.cmd] == *steps {
+                self.next = self.after(p);
                 return true;
             }
+            p = self.after(p);
         }
         false
     }
@@ -150,8 +231,10 @@ pub struct Sim {
     pub chunk: u64,
     noise: Noise,
     /// Commands its world answered clear, kept for another simulator
-    /// ([`Sim::learn`]).
-    learnt: Option<Vec<(Steps, Steps)>>,
+    /// ([`Sim::learn`]), and how many.
+    learnt: Option<(Vec<Stretch>, usize)>,
+    /// Whether the last command [`Sim::step`] made was answered clear whole.
+    was_clear: bool,
     /// Another simulator's answers, taken ([`Sim::take_clear`]).
     known: Option<Known>,
 }
@@ -185,6 +268,7 @@ impl Sim {
             chunk: CHUNK,
             noise: Noise(seed),
             learnt: None,
+            was_clear: false,
             known: None,
         }
     }
@@ -192,17 +276,44 @@ impl Sim {
     /// Keep the commands the world answers clear from now on (the check's
     /// simulator), for [`Sim::clear`].
     pub fn learn(&mut self) {
-        self.learnt.get_or_insert_with(Vec::new);
+        self.learnt.get_or_insert_with(Default::default);
     }
 
     /// The commands learnt, with what they were asked of (`None`: not
     /// learning, or its world gives no [`Environment::answers_key`]).
     pub fn clear(&self) -> Option<Clear> {
+        let (stretches, count) = self.learnt.clone()?;
         Some(Clear {
             profile: self.arm.profile.clone(),
             world: self.env.answers_key()?,
-            commands: self.learnt.clone()?,
+            stretches,
+            count,
         })
+    }
+
+    /// Keep `cmds[lo..hi]` from `start` as answered clear (when learning).
+    fn learnt(&mut self, start: Steps, cmds: &Rc<[Steps]>, lo: usize, hi: usize) {
+        let Some((l, count)) = &mut self.learnt else {
+            return;
+        };
+        if *count >= CLEAR_MAX {
+            return;
+        }
+        *count += hi - lo;
+        // Where it goes on from the last stretch, the stretch grows.
+        if let Some(last) = l.last_mut()
+            && Rc::ptr_eq(&last.cmds, cmds)
+            && last.hi == lo
+        {
+            last.hi = hi;
+            return;
+        }
+        l.push(Stretch {
+            start,
+            cmds: cmds.clone(),
+            lo,
+            hi,
+        });
     }
 
     /// Take another simulator's answers, if they were asked of an equal
@@ -212,32 +323,100 @@ impl Sim {
         let same = clear.profile == self.arm.profile
             && self.env.answers_key().is_some_and(|k| k == clear.world);
         if same {
-            self.known = Some(Known {
-                clear: clear.clone(),
-                next: 0,
-            });
+            self.known = Some(Known::new(clear.clone()));
         }
         same
     }
 
     /// [`Environment::untouched`] for a whole command: from the answers
-    /// taken when they hold it, else asked (and learnt when learning).
+    /// taken when they hold it, else asked.
     fn untouched(&mut self, start: &Steps, steps: &Steps) -> bool {
         if let Some(k) = &mut self.known
             && k.holds(start, steps)
         {
             return true;
         }
-        let clear = self.env.untouched(&self.arm, start, steps);
-        // A command of no steps is never sent by the run (`Plan::Ptp`).
-        if clear
-            && *steps != Steps::ZERO
-            && let Some(l) = &mut self.learnt
-            && l.len() < CLEAR_MAX
-        {
-            l.push((*start, *steps));
+        self.env.untouched(&self.arm, start, steps)
+    }
+
+    /// Make `cmds` one after another from where the arm stands, as
+    /// [`Sim::step`] makes each (at speed 1, no condition), learning those
+    /// answered clear when learning; the first error ends it. Where a run
+    /// of them is certainly clear as a whole it is made in one go
+    /// ([`Sim::clear_run`]), else each is made alone.
+    pub fn follow(&mut self, cmds: &Rc<[Steps]>) -> Result<(), MachineError> {
+        let mut i = 0;
+        // Commands to ask together next; after a refusal, one at a time
+        // for a while (near a solid most runs are refused).
+        let mut run = 2;
+        let mut alone = 0;
+        while i < cmds.len() {
+            if run > 1 {
+                let end = self.clear_run(cmds, i, run);
+                if end > i {
+                    i = end;
+                    run = (run * 2).min(RUN_MAX);
+                    continue;
+                }
+                (run, alone) = (1, 0);
+            }
+            let start = self.counters;
+            let cmd = StepCommand {
+                speed: 1,
+                steps: cmds[i],
+                until: None,
+            };
+            self.step(&cmd)?;
+            // A command of no steps is never sent by the run (`Plan::Ptp`).
+            if self.was_clear && cmds[i] != Steps::ZERO {
+                self.learnt(start, cmds, i, i + 1);
+            }
+            i += 1;
+            alone += 1;
+            if alone >= RUN_MAX / 4 {
+                run = 2;
+            }
         }
-        clear
+        Ok(())
+    }
+
+    /// Make the commands from `cmds[i]` on, at most `run` of them and
+    /// none past one that turns a motor back against an earlier one, in
+    /// one go if the world says the whole is certainly clear; where they
+    /// end (`i`: not clear, nothing made). Why a run's answer is
+    /// conservative: the motor steps of commands in which no motor turns
+    /// back are, one after another, a path on which every motor goes
+    /// monotonically from the first's start to the last's end, which is
+    /// what [`Environment::untouched`] is asked of for one command (its
+    /// motor steps are such a path) and bounds (the kinematics' travel
+    /// bound holds for any such path); so every motor step of every
+    /// command in it meets nothing and leaves the sensors as they are,
+    /// which is what each command's own exact simulation would find.
+    fn clear_run(&mut self, cmds: &Rc<[Steps]>, i: usize, run: usize) -> usize {
+        let mut sum = Steps::ZERO;
+        let mut n = 0;
+        let mut end = i;
+        for d in cmds.iter().skip(i).take(run) {
+            let turns_back = (0..crate::kinematics::MAX_MOTORS)
+                .any(|m| (d[m] > 0 && sum[m] < 0) || (d[m] < 0 && sum[m] > 0));
+            if turns_back {
+                break;
+            }
+            sum = sum.apply(d);
+            n += ticks(d);
+            end += 1;
+        }
+        if end - i < 2 {
+            return i;
+        }
+        let start = self.counters;
+        if !self.env.untouched(&self.arm, &start, &sum) {
+            return i;
+        }
+        self.counters = start.apply(&sum);
+        self.ticks += n;
+        self.learnt(start, cmds, i, end);
+        end
     }
 
     /// The simulator's own step counters (the truth).
@@ -365,6 +544,7 @@ impl Machine for Sim {
         let start = self.counters;
         // When nothing can be met, the sensors cannot change during the move.
         let untouched = self.untouched(&start, &cmd.steps);
+        self.was_clear = untouched;
         if let Some(cond) = &cmd.until
             && cond.holds(&self.env.sense(&self.arm, &start))
         {
@@ -462,15 +642,22 @@ mod tests {
 
     /// Each command's outcome and the counters after it, following the walk
     /// (a collision leaves the arm where it stopped; the walk goes on).
+    /// A learning simulator follows each command as the check does
+    /// ([`Sim::follow`]), any other steps it as the run does.
     fn follow(sim: &mut Sim, start: Steps, cmds: &[Steps]) -> Vec<(String, Steps)> {
         sim.set_counters(start);
         cmds.iter()
             .map(|&steps| {
-                let r = sim.step(&StepCommand {
-                    speed: 1,
-                    steps,
-                    until: None,
-                });
+                let r = if sim.learnt.is_some() {
+                    sim.follow(&Rc::from([steps].as_slice()))
+                } else {
+                    sim.step(&StepCommand {
+                        speed: 1,
+                        steps,
+                        until: None,
+                    })
+                    .map(|_| ())
+                };
                 (format!("{r:?}"), sim.counters())
             })
             .collect()
@@ -510,6 +697,127 @@ mod tests {
         }
         // The walks both clear commands and run into things.
         assert!(met > 0 && clear > 0, "{met} collisions, {clear} clear");
+    }
+
+    /// A world whose fast path never answers: every motor step is looked at.
+    struct Exact(World);
+
+    impl Environment for Exact {
+        fn is_empty(&self) -> bool {
+            false
+        }
+        fn sense(&self, arm: &Arm, c: &Steps) -> Sensors {
+            self.0.sense(arm, c)
+        }
+        fn collision(&self, arm: &Arm, c: &Steps) -> Option<String> {
+            self.0.collision(arm, c)
+        }
+        fn echo_mm(&self, arm: &Arm, c: &Steps) -> Option<f64> {
+            self.0.echo_mm(arm, c)
+        }
+        fn temperature_c(&self) -> f64 {
+            self.0.temperature_c()
+        }
+        fn held(&self, arm: &Arm, c: &Steps) -> Option<String> {
+            self.0.held(arm, c)
+        }
+    }
+
+    /// A line-like run of commands: each motor's increments of one sign
+    /// (now and then one turning back), a few steps each, from `n` to `n + 150`.
+    fn line(r: &mut Noise, n: usize) -> Vec<Steps> {
+        let mut rate = [0.0; 6];
+        for v in &mut rate {
+            *v = (r.next_f64() - 0.5) * 12.0;
+        }
+        (0..n + (r.next_f64() * 150.0) as usize)
+            .map(|_| {
+                if r.next_f64() < 0.03 {
+                    let m = (r.next_f64() * 6.0) as usize;
+                    rate[m] = -rate[m];
+                }
+                let mut s = Steps::ZERO;
+                for m in 0..6 {
+                    s[m] = (rate[m] * (0.5 + r.next_f64())) as i64;
+                }
+                s
+            })
+            .collect()
+    }
+
+    /// The outcome of following commands on a simulator: the first error,
+    /// the counters after and the motor steps made.
+    fn outcome(
+        sim: &mut Sim,
+        start: Steps,
+        cmds: &Rc<[Steps]>,
+        whole: bool,
+    ) -> (String, Steps, u64) {
+        sim.set_counters(start);
+        let r = if whole {
+            sim.follow(cmds)
+        } else {
+            cmds.iter().try_for_each(|&steps| {
+                sim.step(&StepCommand {
+                    speed: 1,
+                    steps,
+                    until: None,
+                })
+                .map(|_| ())
+            })
+        };
+        (format!("{r:?}"), sim.counters(), sim.ticks)
+    }
+
+    #[test]
+    fn lines_followed_in_runs_meet_what_each_motor_step_meets() {
+        let arm = Arm::new(Profile::rm101());
+        let mut r = Noise(26);
+        let (mut met, mut clear, mut asked) = (0, 0, 0);
+        for case in 0..300 {
+            // A start about the box of the paper's case a.
+            let t = JointTarget::KEEP
+                .set(0, (r.next_f64() - 0.5) * 40.0)
+                .set(1, 15.0 + r.next_f64() * 30.0)
+                .set(2, 60.0 + r.next_f64() * 40.0);
+            let Ok(start) = arm.joint_move(&Steps::ZERO, &t) else {
+                continue;
+            };
+            let cmds: Rc<[Steps]> = line(&mut r, 5).into();
+            let mut fast = Sim::new(arm.clone(), Box::new(default_world()));
+            fast.learn();
+            let mut exact = Sim::new(arm.clone(), Box::new(Exact(default_world())));
+            let got = outcome(&mut fast, start, &cmds, true);
+            assert_eq!(got, outcome(&mut exact, start, &cmds, false), "case {case}");
+            // Each command called clear is: at every motor step nothing is
+            // hit and the sensors are as they were.
+            let answers = fast.clear().unwrap(); // ok: learning in a world
+            for (from, steps) in answers.commands() {
+                let n = ticks(&steps);
+                let before = exact.environment().sense(&arm, &from);
+                for tick in 1..=n {
+                    let c = from.apply(&interpolate(&steps, tick, n));
+                    assert!(
+                        exact.environment().collision(&arm, &c).is_none(),
+                        "case {case}"
+                    );
+                    assert_eq!(exact.environment().sense(&arm, &c), before, "case {case}");
+                }
+            }
+            // The run, taking them, makes each command as the exact simulator does.
+            let mut taking = Sim::new(arm.clone(), Box::new(default_world()));
+            assert!(taking.take_clear(&Rc::new(answers.clone())));
+            let run = outcome(&mut taking, start, &cmds, false);
+            assert_eq!(run, got, "case {case}: taking");
+            clear += answers.len();
+            asked += cmds.len();
+            met += got.0.contains("Collision") as usize;
+        }
+        // The lines both run into the box and pass it.
+        assert!(
+            met > 20 && clear > 1000,
+            "{met} collisions, {clear} of {asked} clear"
+        );
     }
 
     #[test]

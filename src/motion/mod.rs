@@ -103,9 +103,11 @@ pub enum Plan {
     Ptp(Steps),
     /// The increments of a straight line, each one command. `edge`: a
     /// guarded line stops short of its bound where the arm can go no
-    /// further, and this is why the next increment failed.
+    /// further, and this is why the next increment failed. Shared, not
+    /// copied: the check's plan is the run's, and the check's answers in
+    /// the world refer to it ([`crate::machine::sim::Clear`]).
     Line {
-        increments: Vec<Steps>,
+        increments: std::rc::Rc<[Steps]>,
         guard: Option<Cond>,
         edge: Option<KinError>,
     },
@@ -435,7 +437,7 @@ pub fn plan_anew(arm: &Arm, from: &Steps, op: &Op) -> Result<Plan, KinError> {
                 }
             }
             Plan::Line {
-                increments,
+                increments: increments.into(),
                 guard: guard.clone(),
                 edge,
             }

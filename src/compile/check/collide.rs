@@ -11,8 +11,8 @@
 //! height is the same at every waist angle.
 
 use crate::kinematics::{Arm, MAX_MOTORS, Motors, Steps};
+use crate::machine::MachineError;
 use crate::machine::sim::{Clear, Sim};
-use crate::machine::{Machine, MachineError, StepCommand};
 use crate::motion::Plan;
 use crate::world::World;
 
@@ -56,18 +56,14 @@ impl Collide {
     /// also where it cannot be known (a sensor may stop the motion, or the
     /// pose is not known enough).
     pub(super) fn meets(&mut self, pose: &[Option<i64>; MAX_MOTORS], plan: &Plan) -> Option<Met> {
-        let turns: Vec<Steps>;
-        let commands: &[Steps] = match plan {
-            Plan::Ptp(d) => std::slice::from_ref(d),
+        let commands: std::rc::Rc<[Steps]> = match plan {
+            Plan::Ptp(d) => std::rc::Rc::new([*d]),
             Plan::Line {
                 increments,
                 guard: None,
                 ..
-            } => increments,
-            Plan::Sweep(t) => {
-                turns = t.iter().map(|(_, d)| *d).collect();
-                &turns
-            }
+            } => increments.clone(),
+            Plan::Sweep(t) => t.iter().map(|(_, d)| *d).collect(),
             // A sensor ends these: where, the run finds out.
             Plan::Line { guard: Some(_), .. } | Plan::GripClose { .. } => return None,
             Plan::Range | Plan::Speed(_) | Plan::Temperature(_) | Plan::Wait(_) => return None,
@@ -83,30 +79,20 @@ impl Collide {
             _ => return None,
         };
         sim.set_counters(Steps(pose.map(|k| k.unwrap_or(0))));
-        for &steps in commands {
-            let cmd = StepCommand {
-                speed: 1,
-                steps,
-                until: None,
-            };
-            match sim.step(&cmd) {
-                Ok(_) => {}
-                Err(MachineError::Collision { message, .. }) => {
-                    return Some(Met {
-                        message,
-                        at: sim.counters(),
-                    });
-                }
-                // The simulator fails a motion only by a collision.
-                Err(
-                    MachineError::Sensor(_)
-                    | MachineError::Io(_)
-                    | MachineError::Board(_)
-                    | MachineError::Stalled { .. }
-                    | MachineError::Cancelled { .. },
-                ) => return None,
-            }
+        match sim.follow(&commands) {
+            Ok(()) => None,
+            Err(MachineError::Collision { message, .. }) => Some(Met {
+                message,
+                at: sim.counters(),
+            }),
+            // The simulator fails a motion only by a collision.
+            Err(
+                MachineError::Sensor(_)
+                | MachineError::Io(_)
+                | MachineError::Board(_)
+                | MachineError::Stalled { .. }
+                | MachineError::Cancelled { .. },
+            ) => None,
         }
-        None
     }
 }
