@@ -94,6 +94,38 @@ pub struct Clock {
     frame_k: usize,
 }
 
+/// Command shapes whose lengths the clock remembers (a line's increments
+/// repeat a few shapes).
+const COUNTED: usize = 64;
+
+/// A command shape and its request's and reply's lengths.
+type Lengths = (Counted, (usize, usize));
+
+thread_local! {
+    /// Lines' lengths counted, by command shape: a pure function's answers,
+    /// kept by the thread rather than by each clock (the check clones its
+    /// clocks at every branch of a timed path).
+    static LENGTHS: std::cell::RefCell<[Option<Lengths>; COUNTED]> =
+        const { std::cell::RefCell::new([None; COUNTED]) };
+}
+
+/// A command's request and reply lengths, by all they depend on: the
+/// protocol's version, the command, what it made, whether its condition
+/// fired, whether motions are on the board, and the sequence number's
+/// digits (both lines carry it in decimal, and nothing else of it:
+/// `tests::lengths_remembered_are_counted`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Counted {
+    version: super::protocol::Version,
+    speed: u32,
+    steps: Steps,
+    made: Steps,
+    until: bool,
+    fired: bool,
+    after: bool,
+    seq_digits: usize,
+}
+
 impl Clock {
     pub fn new(link: Link, timing: &Timing) -> Clock {
         Clock {
@@ -302,7 +334,38 @@ impl Clock {
 
     /// The bytes of a motion's command line and of its final reply, as the
     /// serial host and the board write them for this link's version.
-    fn lines(&mut self, seq: Seq, cmd: &StepCommand, made: &Steps, fired: bool) -> (usize, usize) {
+    /// [`Clock::count`], remembered by the command's shape: counting
+    /// every digit of every command cost more than the rest of the clock.
+    fn lines(&self, seq: Seq, cmd: &StepCommand, made: &Steps, fired: bool) -> (usize, usize) {
+        let key = Counted {
+            version: self.link.version,
+            speed: cmd.speed,
+            steps: cmd.steps,
+            made: *made,
+            until: cmd.until.is_some(),
+            fired,
+            after: !self.on_board.is_empty(),
+            seq_digits: super::protocol::dec_len(seq as u64),
+        };
+        // A cheap mix of the steps picks the slot.
+        let mix = cmd.steps.iter().chain(made.iter()).fold(0u64, |h, &s| {
+            (h ^ s as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        });
+        let slot = (mix >> 58) as usize % COUNTED;
+        let known = LENGTHS.with_borrow(|l| match &l[slot] {
+            Some((k, lens)) if *k == key => Some(*lens),
+            Some(_) | None => None,
+        });
+        if let Some(lens) = known {
+            return lens;
+        }
+        let lens = self.count(seq, cmd, made, fired);
+        LENGTHS.with_borrow_mut(|l| l[slot] = Some((key, lens)));
+        lens
+    }
+
+    /// The lengths of a command's request line and its reply's.
+    fn count(&self, seq: Seq, cmd: &StepCommand, made: &Steps, fired: bool) -> (usize, usize) {
         // Only the condition's length counts (four hex digits), not its table.
         let until = cmd.until.as_ref().map(|_| 0);
         let s = &cmd.steps;
@@ -357,6 +420,59 @@ mod tests {
         Timing {
             protocol,
             ..Timing::default()
+        }
+    }
+
+    #[test]
+    fn lengths_remembered_are_counted() {
+        // A few shapes, asked again and again with every kind of sequence
+        // number (one to five digits, across the wrap), on each version.
+        let mut r = 0x2545_F491_4F6C_DD1Du64;
+        let mut next = move |n: u64| {
+            r ^= r << 13;
+            r ^= r >> 7;
+            r ^= r << 17;
+            r % n
+        };
+        for version in 1..=3 {
+            let t = timing(version);
+            let mut c = Clock::assumed(&t);
+            let shapes: Vec<Steps> = (0..12)
+                .map(|_| {
+                    let mut s = Steps::ZERO;
+                    for m in 0..6 {
+                        s[m] = next(2001) as i64 - 1000;
+                    }
+                    s
+                })
+                .collect();
+            for _ in 0..20_000 {
+                let steps = shapes[next(12) as usize];
+                let made = if next(4) == 0 {
+                    shapes[next(12) as usize]
+                } else {
+                    steps
+                };
+                let cmd = StepCommand {
+                    speed: 1 + next(3) as u32,
+                    steps,
+                    until: (next(3) == 0)
+                        .then(|| crate::machine::sensor_cond("touch_both").unwrap()),
+                };
+                let seq = 1 + next(Seq::MAX as u64) as Seq;
+                let seq =
+                    [seq, seq % 10, seq % 100, seq % 1000, seq % 10_000][next(5) as usize].max(1);
+                let fired = next(2) == 0;
+                if next(3) == 0 {
+                    c.on_board.push_back(0.0);
+                } else {
+                    c.on_board.clear();
+                }
+                assert_eq!(
+                    c.lines(seq, &cmd, &made, fired),
+                    c.count(seq, &cmd, &made, fired)
+                );
+            }
         }
     }
 
