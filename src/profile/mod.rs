@@ -394,7 +394,7 @@ pub mod urdf;
 
 /// A profile as its file says it, before the defaults and the derived
 /// values: every table a family may leave out is optional here.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawProfile {
     name: String,
@@ -418,7 +418,7 @@ struct RawProfile {
     endstops: Vec<Endstop>,
 }
 
-#[derive(Debug, Deserialize, Default)]
+#[derive(Debug, Clone, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 struct RawSteps {
     waist_deg: Option<f64>,
@@ -428,7 +428,7 @@ struct RawSteps {
     grip_mm: Option<f64>,
 }
 
-#[derive(Debug, Deserialize, Default)]
+#[derive(Debug, Clone, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 struct RawHome {
     waist_deg: Option<f64>,
@@ -438,7 +438,7 @@ struct RawHome {
     joints_deg: Option<Vec<f64>>,
 }
 
-#[derive(Debug, Deserialize, Default)]
+#[derive(Debug, Clone, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 struct RawLimits {
     waist_deg: Option<Range>,
@@ -519,18 +519,59 @@ struct Defaults {
 
 fn rm101_defaults() -> Defaults {
     static D: std::sync::OnceLock<Defaults> = std::sync::OnceLock::new();
-    D.get_or_init(|| {
-        #[derive(Deserialize)]
-        struct Whole {
-            #[serde(flatten)]
-            d: Defaults,
-            #[serde(flatten)]
-            _rest: toml::Table,
-        }
-        let w: Whole = toml::from_str(RM101_TOML).expect("the built-in RM-101 profile parses"); // ok: tested by profile::tests::builtin_parses
-        w.d
-    })
-    .clone()
+    D.get_or_init(|| Defaults::of(rm101_raw()).expect("the built-in RM-101 gives every table")) // ok: tested by profile::tests::builtin_parses
+        .clone()
+}
+
+/// The built-in RM-101's TOML, parsed once: both its profile and the
+/// defaults of every other profile are made from it (issue 26: a process
+/// on the built-in arm parsed the same text twice).
+fn rm101_raw() -> &'static RawProfile {
+    static R: std::sync::OnceLock<RawProfile> = std::sync::OnceLock::new();
+    R.get_or_init(|| toml::from_str(RM101_TOML).expect("the built-in RM-101 profile parses")) // ok: tested by profile::tests::builtin_parses
+}
+
+impl Defaults {
+    /// The tables of a profile that gives them all (the RM-101's), with the
+    /// values serde gives the keys it leaves out.
+    fn of(raw: &RawProfile) -> Option<Defaults> {
+        let (s, h, l) = (
+            raw.steps.as_ref()?,
+            raw.home.as_ref()?,
+            raw.limits.as_ref()?,
+        );
+        Some(Defaults {
+            links: raw.links.clone()?,
+            steps: StepSizes {
+                waist_deg: s.waist_deg?,
+                shoulder_deg: s.shoulder_deg?,
+                elbow_deg: s.elbow_deg?,
+                wrist_deg: s.wrist_deg?,
+                grip_mm: s.grip_mm?,
+            },
+            home: Home {
+                waist_deg: h.waist_deg?,
+                shoulder_deg: h.shoulder_deg?,
+                elbow_deg: h.elbow_deg?,
+                grip_open_mm: h.grip_open_mm?,
+                joints_deg: h.joints_deg.clone().unwrap_or_default(),
+            },
+            limits: Limits {
+                waist_deg: l.waist_deg?,
+                shoulder_deg: l.shoulder_deg?,
+                elbow_deg: l.elbow_deg?,
+                wrist_deg: l.wrist_deg?,
+                pitch_deg: l.pitch_deg.unwrap_or_else(default_pitch),
+                roll_deg: l.roll_deg.unwrap_or_else(default_roll),
+                speed: l.speed?,
+                joints_deg: l.joints_deg.clone().unwrap_or_default(),
+            },
+            straight: raw.straight.clone()?,
+            geometry: raw.geometry.clone()?,
+            sonar: raw.sonar.clone()?,
+            default_speed: raw.default_speed?,
+        })
+    }
 }
 
 /// Steps per degree of each joint motor that `[motors]` gives or derives
@@ -574,7 +615,10 @@ fn missing(what: &str, family: &str) -> String {
 impl Profile {
     /// The built-in Mitsubishi Movemaster RM-101 profile.
     pub fn rm101() -> Profile {
-        Profile::from_toml(RM101_TOML).expect("built-in RM-101 profile parses") // ok: tested by profile::tests::builtin_parses
+        let p = Profile::resolve(rm101_raw().clone(), &mut |_| Err(String::new()))
+            .expect("built-in RM-101 profile resolves"); // ok: tested by profile::tests::builtin_parses
+        p.validate().expect("built-in RM-101 profile is valid"); // ok: tested by profile::tests::builtin_parses
+        p
     }
 
     /// Parse a profile from TOML, checking that its values make sense. A
@@ -1253,6 +1297,23 @@ mod tests {
         assert_eq!(p.links.upper_arm_mm, 200.0);
         assert_eq!(p.steps.elbow_deg, 0.08);
         assert_eq!(p.grip_closed_steps(), -2000);
+        // Made from the one parse of its text, it is the profile its text gives.
+        assert_eq!(format!("{:?}", Profile::rm101()), format!("{p:?}"));
+    }
+
+    #[test]
+    fn defaults_are_the_rm101_tables() {
+        // The defaults built from the parsed RM-101 are what serde reads of
+        // the same tables (every key a table leaves out defaulted alike).
+        #[derive(Deserialize)]
+        struct Whole {
+            #[serde(flatten)]
+            d: Defaults,
+            #[serde(flatten)]
+            _rest: toml::Table,
+        }
+        let w: Whole = toml::from_str(RM101_TOML).unwrap();
+        assert_eq!(format!("{:?}", rm101_defaults()), format!("{:?}", w.d));
     }
 
     #[test]
