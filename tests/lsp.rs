@@ -1148,9 +1148,13 @@ fn a_script_read_again_from_the_unchanged_point_is_the_whole_parse() {
 /// the last one (`compile::Kept`, issue 26): on every one-line edit of the
 /// shipped scripts and the test data — a line deleted, doubled, a word
 /// added to it, a statement inserted before it, one the check refuses
-/// inserted before it — and on the edit undone from there, its verdict
-/// (errors, poses and passes at every motion, where it stopped) is the
-/// whole check's.
+/// inserted before it, a comment inserted before it, its first digit
+/// changed — and on the edit undone from there, its verdict (errors, poses
+/// and passes at every motion, where it stopped) is the whole check's.
+/// Where the edited check's state meets the last one's past the edit it
+/// takes that check's results from there (the slots nothing after reads
+/// set to its own values): so after an edit of a `let`, a motion appended
+/// that reads the variable is checked again from that point too.
 #[test]
 fn a_check_from_the_unchanged_point_is_the_whole_check() {
     use armscript::lsp::document::{self, LIMIT, LastClean};
@@ -1164,7 +1168,7 @@ fn a_check_from_the_unchanged_point_is_the_whole_check() {
     files.sort();
     let verdict =
         |c: &document::Checked| format!("{:?}\n{:?}\n{:?}", c.errors, c.motions, c.stopped);
-    let (mut resumed, mut edits) = (0, 0);
+    let (mut resumed, mut met, mut edits) = (0, 0, 0);
     for f in files {
         let old = std::fs::read_to_string(&f).expect("the script");
         let name = f.display().to_string();
@@ -1189,18 +1193,31 @@ fn a_check_from_the_unchanged_point_is_the_whole_check() {
                 l.concat()
             };
             let line = lines[i];
-            let news = [
+            let mut news = vec![
                 with(i, ""),
                 with(i, &format!("{line}{line}")),
                 with(i, &line.replacen('\n', " x\n", 1)),
                 with(i, &format!("turn 1\n{line}")),
                 with(i, &format!("hmove dx=5\n{line}")),
+                with(i, &format!("# a note\n{line}")),
             ];
+            if let Some(at) = line.find(|c: char| c.is_ascii_digit()) {
+                let d = line.as_bytes()[at] - b'0';
+                let changed = format!("{}{}{}", &line[..at], (d + 3) % 10, &line[at + 1..]);
+                news.push(with(i, &changed));
+            }
+            // A variable the edit may set: read by a motion appended after.
+            let var = line
+                .trim_start()
+                .strip_prefix("let ")
+                .and_then(|r| r.split(|c: char| !c.is_alphanumeric() && c != '_').next())
+                .filter(|v| !v.is_empty());
             for new in news {
                 edits += 1;
                 let mut kept = first.clone();
                 let got = check(&new, &mut kept);
                 resumed += usize::from(kept.resumed_at().is_some());
+                met += usize::from(kept.met_at().is_some());
                 let whole = check(&new, &mut compile::Kept::default());
                 assert_eq!(
                     verdict(&got),
@@ -1209,6 +1226,19 @@ fn a_check_from_the_unchanged_point_is_the_whole_check() {
                     f.display(),
                     i + 1
                 );
+                if let Some(v) = var {
+                    let then = format!("{new}hmove dx={v} count=1\n");
+                    let mut kept = kept.clone();
+                    let got = check(&then, &mut kept);
+                    let whole = check(&then, &mut compile::Kept::default());
+                    assert_eq!(
+                        verdict(&got),
+                        verdict(&whole),
+                        "{}, line {} and a motion appended:\n{then}",
+                        f.display(),
+                        i + 1
+                    );
+                }
                 // And back: from the edited text's check.
                 let back = check(&old, &mut kept);
                 assert_eq!(
@@ -1222,6 +1252,62 @@ fn a_check_from_the_unchanged_point_is_the_whole_check() {
         }
     }
     // Many edits go on from a point past the start (scripts with a `def`
-    // or Rhai are checked whole).
+    // or Rhai are checked whole), and some meet the last check again.
     assert!(resumed * 3 > edits, "{resumed} of {edits}");
+    assert!(met * 20 > edits, "{met} of {edits}");
+}
+
+/// On the language server's bench script (a value changed on a middle
+/// line of a generated structured script), the check of the edit meets
+/// the last one's at the next block: it follows a few statements, not the
+/// rest of the script, and its verdict is the whole check's.
+#[test]
+fn an_edited_value_is_checked_only_to_where_nothing_reads_it() {
+    use armscript::lsp::document::{self, LIMIT, LastClean};
+    let arm = Arm::new(Profile::rm101());
+    let mut text = String::from("home\njoints shoulder=41.92 elbow=89.48\n");
+    for i in 0..100 {
+        text.push_str(&format!(
+            "let v{i} = {i} * 2\njoints waist={} shoulder=41.92 elbow=89.48\nhmove dx=5 count=2\nif v{i} > 10 {{\n  print \"v\", v{i}\n}}\nreport r{i}=v{i}\n",
+            (i % 40) as i64 - 20
+        ));
+    }
+    let at = text.find("let v50 = 50 * 2").expect("the line") + "let v50 = 50 *".len();
+    let edited = format!("{} 3{}", &text[..at], &text[at + 2..]);
+    let check = |t: &str, kept: &mut compile::Kept| {
+        document::check_kept(
+            t,
+            "gen.arm",
+            None,
+            &arm,
+            LIMIT,
+            &mut LastClean::default(),
+            kept,
+        )
+    };
+    let verdict =
+        |c: &document::Checked| format!("{:?}\n{:?}\n{:?}", c.errors, c.motions, c.stopped);
+    let mut kept = compile::Kept::default();
+    check(&text, &mut kept);
+    let mut texts = vec![edited.clone(), text.clone(), edited.clone()];
+    // Then the edited variable read at the end: checked on from there.
+    texts.push(format!("{edited}hmove dx=v50 count=1\n"));
+    for t in texts {
+        let got = check(&t, &mut kept);
+        let whole = check(&t, &mut compile::Kept::default());
+        assert_eq!(verdict(&got), verdict(&whole));
+        let program = kept.program().expect("it compiles");
+        let (from, met) = (kept.resumed_at(), kept.met_at());
+        if t.ends_with("count=1\n") {
+            assert_eq!(met, None, "the appended motion reads v50");
+            continue;
+        }
+        let (Some(from), Some(met)) = (from, met) else {
+            panic!("resumed at {from:?}, met at {met:?}")
+        };
+        // From the edited block's statement (line 353) to the next
+        // block's first.
+        let lines = (program.line_of(from), program.line_of(met));
+        assert_eq!(lines, (353, 360));
+    }
 }

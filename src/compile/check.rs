@@ -374,6 +374,14 @@ struct Checker<'a> {
     world: Option<collide::Collide>,
     /// Where to keep the state for a later check of an edited program.
     record: Option<Record>,
+    /// A resumed check's way back to the earlier check's results.
+    meet: Option<Meet>,
+    /// By instruction: a top-level statement starts there.
+    top: Vec<bool>,
+    /// The snapshots' patch when nothing is patched (one for all).
+    unpatched: Rc<Vec<(usize, Known)>>,
+    /// The last such statement the only path passed, outside any call.
+    behind: usize,
     /// Every instruction below this has been followed (by any path).
     high: usize,
 }
@@ -393,6 +401,10 @@ pub struct Snapshot {
     planned: usize,
     /// The errors found before it (a prefix of the run's, as found).
     errors: usize,
+    /// Slots a later check set otherwise (slots no code from here on
+    /// mentions: that check took this one's states for the rest with
+    /// these values), shared by the snapshots it took over.
+    patch: Rc<Vec<(usize, Known)>>,
 }
 
 /// The snapshots a check takes, and where it may take them.
@@ -403,39 +415,168 @@ struct Record {
     snaps: Vec<Snapshot>,
 }
 
-/// Where a check starts from an earlier one's snapshot: the snapshot, its
-/// slots made for this program, and what that check saw before it.
-pub struct Resume<'k> {
-    pub snap: &'k Snapshot,
-    pub slots: Vec<Known>,
-    /// The earlier check's poses, passes and errors (as found).
-    pub poses: &'k [PoseSeen],
-    pub passes: &'k std::collections::BTreeMap<usize, Passes>,
-    pub found: &'k [Error],
-    /// Its snapshots before that point, kept.
-    pub prior: Vec<Snapshot>,
+/// Where a check starts from an earlier one's snapshot: that check's
+/// results (taken over), which of its snapshots, and the slots made for
+/// this program (`None`: the snapshot's own).
+pub struct Resume {
+    pub old: Old,
+    pub at: usize,
+    pub slots: Option<Vec<Known>>,
+}
+
+/// An earlier check's results, for a check of the program edited.
+pub struct Old {
+    pub snaps: Vec<Snapshot>,
+    pub poses: Vec<PoseSeen>,
+    pub passes: std::collections::BTreeMap<usize, Passes>,
+    /// Its errors, as found.
+    pub found: Vec<Error>,
+    pub stopped: Option<(usize, String)>,
+    /// Its work when it ended.
+    pub steps: u64,
+    pub planned: usize,
+    /// Where its code is this program's to the end (`None`: nowhere).
+    pub tail: Option<Tail>,
+}
+
+/// From `from` on, the earlier program's code is this one's, its spans
+/// `bytes` and its lines `lines` away (the text after an edit, moved).
+#[derive(Debug, Clone, Copy)]
+pub struct Tail {
+    pub from: usize,
+    pub bytes: isize,
+    pub lines: isize,
 }
 
 impl Snapshot {
     /// A slot's value there.
     pub fn slot(&self, i: usize) -> Known {
-        self.state.slots.get(i).clone()
+        match self.patch.iter().rev().find(|(s, _)| *s == i) {
+            Some((_, v)) => v.clone(),
+            None => self.state.slots.get(i).clone(),
+        }
+    }
+
+    /// Its state, with the later checks' values set.
+    fn state(&self) -> State {
+        let mut st = self.state.clone();
+        for (i, v) in self.patch.iter() {
+            st.slots.set(*i, v.clone());
+        }
+        st
     }
 }
 
 /// What [`check_recorded`] gives: as [`check_all_within`], with the errors
-/// as found and the snapshots.
+/// as found, the snapshots and the work done.
 pub struct Recorded {
     pub coverage: Coverage,
     pub errors: Vec<Error>,
     pub found: Vec<Error>,
     pub snaps: Vec<Snapshot>,
+    pub steps: u64,
+    pub planned: usize,
+    /// The instruction from which the earlier check's results were taken.
+    pub met: Option<usize>,
+}
+
+/// Most slots a resumed check's state may differ in from the earlier
+/// check's where it takes that check's results over.
+const MOST_PATCHED: usize = 64;
+
+/// A resumed check's way back to the earlier check: past the edit, once
+/// its state before a top-level statement is that check's there but for
+/// slots no code from there on mentions, what follows is that check's.
+struct Meet {
+    /// The earlier check's snapshots from where this one went on.
+    later: Vec<Snapshot>,
+    tail: Tail,
+    /// By slot: one past the last instruction that mentions it (made
+    /// when first asked).
+    mentioned: Option<Vec<usize>>,
+    /// The earlier check's errors (as found) and work at its end, and
+    /// whether it stopped on its limit.
+    found: usize,
+    steps: u64,
+    planned: usize,
+    stopped: bool,
+    /// Where it met: the earlier snapshot's index in `later`, and the
+    /// slots (and this check's values) that differ there.
+    met: Option<(usize, Vec<(usize, Known)>)>,
+}
+
+/// By slot, one past the last instruction that mentions it (reads or
+/// writes it); 0 for none. Only for programs without procedures or Rhai.
+fn mentions(program: &Program) -> Vec<usize> {
+    let mut last = vec![0; program.slots.len()];
+    let mut note = |s: super::instr::Slot, pc: usize| {
+        if let Some(l) = last.get_mut(s as usize) {
+            *l = pc + 1;
+        }
+    };
+    for (pc, i) in program.code.iter().enumerate() {
+        match i {
+            Instr::Load(s) | Instr::Store(s) | Instr::Defined(s) => note(*s, pc),
+            Instr::ForTest { var, end, step, .. } => {
+                [*var, *end, *step].into_iter().for_each(|s| note(s, pc))
+            }
+            Instr::ForEach {
+                var, list, index, ..
+            } => [*var, *list, *index].into_iter().for_each(|s| note(s, pc)),
+            Instr::Act(a) => {
+                for o in a.operands() {
+                    if let super::instr::Arg::Var(s) = o.arg {
+                        note(s, pc);
+                    }
+                }
+                if let Some(b) = a.bind() {
+                    note(b, pc);
+                }
+            }
+            // Procedures and Rhai are checked whole (`compile::Kept`).
+            Instr::Rhai(_) | Instr::CallRhai(..) | Instr::CallProc(..) | Instr::Def { .. } => {
+                return vec![usize::MAX; program.slots.len()];
+            }
+            Instr::Push(_)
+            | Instr::Pop
+            | Instr::Neg
+            | Instr::Not
+            | Instr::Binary(_)
+            | Instr::Call(..)
+            | Instr::Field(_)
+            | Instr::Index
+            | Instr::MakeList(_)
+            | Instr::Sense(_)
+            | Instr::Pose
+            | Instr::MakePoint(_)
+            | Instr::Jump(_)
+            | Instr::JumpIfFalse(_)
+            | Instr::JumpIfFalseKeep(_)
+            | Instr::JumpIfTrueKeep(_)
+            | Instr::Return
+            | Instr::Print(_)
+            | Instr::Report(_)
+            | Instr::Fail
+            | Instr::Halt => {}
+        }
+    }
+    last
+}
+
+/// An error's spans (and those shown with it), moved.
+fn moved(e: &mut Error, by: isize) {
+    let m = |at: usize| (at as isize + by).max(0) as usize;
+    if let Some(s) = &mut e.span {
+        *s = crate::source::Span::new(m(s.start), m(s.end));
+    }
+    e.more.iter_mut().for_each(|e| moved(e, by));
 }
 
 /// As [`check_all_within`] in free space, taking a [`Snapshot`] before
 /// each top-level statement (`Program::tops`) on the only path; `from`: go
 /// on from an earlier check's snapshot (the caller has made sure the code
-/// before it is this program's).
+/// before it is this program's), and where the earlier check's code is
+/// this program's again and the states agree, take its results from there.
 pub fn check_recorded(
     program: &Program,
     arm: &Arm,
@@ -443,7 +584,7 @@ pub fn check_recorded(
     slots: Vec<Known>,
     cap: usize,
     limit: Limit,
-    mut from: Option<Resume<'_>>,
+    from: Option<Resume>,
 ) -> Recorded {
     let mut c = Checker::new(program, arm, cap.max(1), None);
     c.limit = limit;
@@ -453,41 +594,194 @@ pub fn check_recorded(
             *a = true;
         }
     }
-    let kept = from
-        .as_mut()
-        .map(|f| std::mem::take(&mut f.prior))
-        .unwrap_or_default();
-    c.record = Some(Record { at, snaps: kept });
+    let mut taken = None;
     let first = match from {
-        None => State::at_start(start, slots),
-        Some(f) => {
-            let p = f.snap.pc;
-            c.steps = f.snap.steps;
+        None => {
+            c.record = Some(Record { at, snaps: vec![] });
+            State::at_start(start, slots)
+        }
+        Some(Resume {
+            old,
+            at: i,
+            slots: made,
+        }) => {
+            let Old {
+                mut snaps,
+                poses,
+                mut passes,
+                found,
+                stopped,
+                steps,
+                planned,
+                tail,
+            } = old;
+            let later = snaps.split_off(i.min(snaps.len()));
+            let Some(snap) = later.first() else {
+                c.record = Some(Record { at, snaps });
+                return c.recorded(None);
+            };
+            let p = snap.pc;
+            c.steps = snap.steps;
             c.high = p;
-            c.planned = f.snap.planned;
-            c.errors = f.found[..f.snap.errors].to_vec();
-            c.poses[..p].copy_from_slice(&f.poses[..p]);
-            c.passes = f.passes.range(..p).map(|(k, v)| (*k, v.clone())).collect();
-            State {
-                slots: Slots::from(f.slots),
-                ..f.snap.state.clone()
+            c.planned = snap.planned;
+            c.errors = found[..snap.errors.min(found.len())].to_vec();
+            c.poses[..p].copy_from_slice(&poses[..p]);
+            let after = passes.split_off(&p);
+            c.passes = passes;
+            let mut first = snap.state();
+            if let Some(made) = made {
+                first.slots = Slots::from(made);
             }
+            if let Some(tail) = tail {
+                c.meet = Some(Meet {
+                    later,
+                    tail,
+                    mentioned: None,
+                    found: found.len(),
+                    steps,
+                    planned,
+                    stopped: stopped.is_some(),
+                    met: None,
+                });
+                taken = Some((poses, after, found, stopped));
+            }
+            c.record = Some(Record { at, snaps });
+            first
         }
     };
     c.explore(first);
-    let found = std::mem::take(&mut c.errors);
-    let mut errors = found.clone();
-    errors.sort_by_key(|e| e.span.map(|s| s.start));
-    Recorded {
-        coverage: Coverage {
-            stopped: c.stopped,
-            poses: c.poses,
-            passes: c.passes,
-            clear: c.world.as_ref().and_then(collide::Collide::clear),
-        },
-        errors,
-        found,
-        snaps: c.record.map(|r| r.snaps).unwrap_or_default(),
+    let Some((meet, (poses, mut passes, found, stopped))) = c.meet.take().zip(taken) else {
+        return c.recorded(None);
+    };
+    let Some((j, diff)) = meet.met else {
+        return c.recorded(None);
+    };
+    // Met: the rest is the earlier check's, moved.
+    let tail = meet.tail;
+    let snap = &meet.later[j];
+    let p = snap.pc;
+    // This check's work and errors at the meeting point, less the earlier's.
+    let dsteps = c.steps as i64 - snap.steps as i64;
+    let dplanned = c.planned as i64 - snap.planned as i64;
+    let derrors = c.errors.len() as i64 - snap.errors as i64;
+    c.poses[p..].copy_from_slice(&poses[p..]);
+    c.passes.append(&mut passes.split_off(&p));
+    for e in &found[snap.errors..] {
+        let mut e = e.clone();
+        moved(&mut e, tail.bytes);
+        c.errors.push(e);
+    }
+    c.stopped = stopped.map(|(line, why)| ((line as isize + tail.lines).max(0) as usize, why));
+    c.steps = (meet.steps as i64 + dsteps) as u64;
+    c.planned = (meet.planned as i64 + dplanned) as usize;
+    // The patches the taken snapshots get, made once for each they had
+    // (consecutive ones share theirs).
+    let fresh: Rc<Vec<(usize, Known)>> = Rc::new(diff.clone());
+    type Patch = Rc<Vec<(usize, Known)>>;
+    let mut last: Option<(Patch, Patch)> = None;
+    if let Some(r) = &mut c.record {
+        for mut s in meet.later.into_iter().skip(j + 1) {
+            s.steps = (s.steps as i64 + dsteps) as u64;
+            s.planned = (s.planned as i64 + dplanned) as usize;
+            s.errors = (s.errors as i64 + derrors) as usize;
+            if s.patch.is_empty() {
+                s.patch = fresh.clone();
+            } else if !diff.is_empty() {
+                s.patch = match &last {
+                    Some((k, p)) if Rc::ptr_eq(k, &s.patch) => p.clone(),
+                    _ => {
+                        let mut p: Vec<(usize, Known)> = s
+                            .patch
+                            .iter()
+                            .filter(|(i, _)| !diff.iter().any(|(d, _)| d == i))
+                            .cloned()
+                            .collect();
+                        p.extend(diff.iter().cloned());
+                        let p = Rc::new(p);
+                        last = Some((s.patch.clone(), p.clone()));
+                        p
+                    }
+                };
+            }
+            r.snaps.push(s);
+        }
+    }
+    c.recorded(Some(p))
+}
+
+impl Checker<'_> {
+    /// What a recorded check gives, from where it ended.
+    fn recorded(mut self, met: Option<usize>) -> Recorded {
+        let found = std::mem::take(&mut self.errors);
+        let mut errors = found.clone();
+        errors.sort_by_key(|e| e.span.map(|s| s.start));
+        Recorded {
+            coverage: Coverage {
+                stopped: self.stopped,
+                poses: self.poses,
+                passes: self.passes,
+                clear: self.world.as_ref().and_then(collide::Collide::clear),
+            },
+            errors,
+            found,
+            snaps: self.record.map(|r| r.snaps).unwrap_or_default(),
+            steps: self.steps,
+            planned: self.planned,
+            met,
+        }
+    }
+
+    /// Whether the state before a top-level statement past the edit is the
+    /// earlier check's there, but for slots nothing from there on
+    /// mentions, and the earlier check's limits and errors from there on
+    /// are what this check's would be: then it stops, to take that
+    /// check's results over.
+    fn meets(&mut self, st: &State) {
+        let Some(m) = &mut self.meet else { return };
+        if st.pc < m.tail.from || m.met.is_some() {
+            return;
+        }
+        let Ok(j) = m.later.binary_search_by_key(&st.pc, |s| s.pc) else {
+            return;
+        };
+        let old = &m.later[j];
+        // The earlier check from there to its end, done by this one: the
+        // same limits met, the same cap of errors.
+        let (steps, planned) = (
+            self.steps as i64 - old.steps as i64,
+            self.planned as i64 - old.planned as i64,
+        );
+        let within = (steps == 0 && planned == 0)
+            || (!m.stopped
+                && (m.steps as i64 + steps) < self.limit.steps as i64
+                && (m.planned as i64 + planned) < self.limit.planned as i64);
+        let errors = self.errors.len() + (m.found - old.errors);
+        if !within || m.found >= self.cap || errors >= self.cap {
+            return;
+        }
+        let was = old.state();
+        if was.pose != st.pose
+            || was.guessed != st.guessed
+            || was.stack != st.stack
+            || was.frames != st.frames
+        {
+            return;
+        }
+        let Some(differ) = st.slots.differ(&was.slots, MOST_PATCHED) else {
+            return;
+        };
+        let mentioned = m.mentioned.get_or_insert_with(|| mentions(self.program));
+        if differ
+            .iter()
+            .any(|&s| mentioned.get(s).is_none_or(|&l| l > st.pc))
+        {
+            return;
+        }
+        let diff = differ
+            .into_iter()
+            .map(|s| (s, st.slots.get(s).clone()))
+            .collect();
+        m.met = Some((j, diff));
     }
 }
 
@@ -530,6 +824,18 @@ impl<'a> Checker<'a> {
             cut: false,
             world: None,
             record: None,
+            meet: None,
+            top: {
+                let mut top = vec![false; program.code.len()];
+                for t in &program.tops {
+                    if let Some(a) = top.get_mut(t.pc) {
+                        *a = true;
+                    }
+                }
+                top
+            },
+            behind: 0,
+            unpatched: Rc::default(),
             high: 0,
         }
     }
@@ -649,7 +955,11 @@ impl Checker<'_> {
         while let Some(mut st) = work.pop() {
             loop {
                 if work.is_empty() {
+                    self.forget_behind(&st);
                     self.snapshot(&st);
+                    if self.meet.as_ref().is_some_and(|m| m.met.is_some()) {
+                        return;
+                    }
                 }
                 if self.steps >= self.limit.steps || self.planned >= self.limit.planned {
                     let what = if self.planned >= self.limit.planned {
@@ -715,6 +1025,33 @@ impl Checker<'_> {
         }
     }
 
+    /// On the only path at a top-level statement, outside any call, nothing
+    /// before it is reached again (no loop holds it, and a call made from
+    /// here on returns past it): the states kept at the loops' heads and
+    /// branches behind it are dropped (a script of 20 000 loops kept them
+    /// all, hundreds of MB; issue 26).
+    fn forget_behind(&mut self, st: &State) {
+        let pc = st.pc;
+        if pc <= self.behind || !st.frames.is_empty() || self.top.get(pc) != Some(&true) {
+            return;
+        }
+        self.behind = pc;
+        let dead = |p: &Place| p.1.first().map_or(p.0 < pc, |&ret| ret <= pc);
+        // Kept small: a map's walk costs its capacity.
+        if !self.loops.is_empty() {
+            self.loops.retain(|p, _| !dead(p));
+            if self.loops.capacity() > 4 * self.loops.len() + 64 {
+                self.loops.shrink_to_fit();
+            }
+        }
+        if !self.forks.is_empty() {
+            self.forks.retain(|p, _| !dead(p));
+            if self.forks.capacity() > 4 * self.forks.len() + 64 {
+                self.forks.shrink_to_fit();
+            }
+        }
+    }
+
     /// Keep the state before a top-level statement on the only path.
     fn snapshot(&mut self, st: &State) {
         let Some(r) = &mut self.record else { return };
@@ -736,7 +1073,9 @@ impl Checker<'_> {
             steps: self.steps,
             planned: self.planned,
             errors: self.errors.len(),
+            patch: self.unpatched.clone(),
         });
+        self.meets(st);
     }
 
     /// The calls a state is in, innermost first: `in `lift`, called from

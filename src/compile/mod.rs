@@ -218,8 +218,13 @@ pub struct Kept {
     initial: Vec<check::Known>,
     found: Vec<Error>,
     snaps: Vec<check::Snapshot>,
+    /// Its work at its end.
+    steps: u64,
+    planned: usize,
     /// The instruction this check went on from (`None`: from the start).
     from: Option<usize>,
+    /// The instruction from which it took the check before's results.
+    met: Option<usize>,
 }
 
 impl Kept {
@@ -232,6 +237,12 @@ impl Kept {
     /// The instruction the last check went on from, if not the start.
     pub fn resumed_at(&self) -> Option<usize> {
         self.from
+    }
+
+    /// The instruction from which the last check took the results of the
+    /// one before (its state agreed there), if it did.
+    pub fn met_at(&self) -> Option<usize> {
+        self.met
     }
 }
 
@@ -263,34 +274,38 @@ pub fn analyse_parsed_from(
     let initial = known_slots(&program, ctx);
     let resume = resume_point(&old, &program, &initial);
     let at = resume.map(|i| old.snaps[i].pc);
-    let from = match resume {
-        Some(i) => {
-            let snap = &old.snaps[i];
-            let k = top_at(&program.tops, snap.pc).map_or(0, |t| t.slots);
-            let slots = (0..initial.len())
-                .map(|s| {
-                    if s < k {
-                        snap.slot(s)
-                    } else {
-                        initial[s].clone()
-                    }
-                })
-                .collect();
-            let prior = old.snaps[..i].to_vec();
-            let p = old
-                .program
-                .as_ref()
-                .expect("a resume point is of a kept program"); // ok: resume_point found one
+    let from = match (resume, old.program) {
+        (Some(i), Some(p)) => {
+            // Slots declared after the snapshot's statement still hold
+            // their first values there: the snapshot's own serve when
+            // those are the same.
+            let slots = (old.initial != initial).then(|| {
+                let snap = &old.snaps[i];
+                let k = top_at(&program.tops, snap.pc).map_or(0, |t| t.slots);
+                (0..initial.len())
+                    .map(|s| match s < k {
+                        true => snap.slot(s),
+                        false => initial[s].clone(),
+                    })
+                    .collect()
+            });
+            let tail = tail(&p, &program);
             Some(check::Resume {
-                snap,
+                old: check::Old {
+                    snaps: old.snaps,
+                    poses: p.coverage.poses,
+                    passes: p.coverage.passes,
+                    found: old.found,
+                    stopped: p.coverage.stopped,
+                    steps: old.steps,
+                    planned: old.planned,
+                    tail,
+                },
+                at: i,
                 slots,
-                poses: &p.coverage.poses,
-                passes: &p.coverage.passes,
-                found: &old.found,
-                prior,
             })
         }
-        None => None,
+        _ => None,
     };
     let r = check::check_recorded(
         &program,
@@ -309,9 +324,51 @@ pub fn analyse_parsed_from(
         initial,
         found: r.found,
         snaps: r.snaps,
+        steps: r.steps,
+        planned: r.planned,
         from: at,
+        met: r.met,
     };
     errors
+}
+
+/// Where the code of `old` is that of `new` to the end, past an edit: the
+/// same instructions at the same places, their spans in the text after the
+/// edit (moved by its length), and the same slots. `None`: nowhere.
+fn tail(old: &Program, new: &Program) -> Option<check::Tail> {
+    if old.code.len() != new.code.len() || old.slots != new.slots {
+        return None;
+    }
+    let (a, b) = (old.source.as_bytes(), new.source.as_bytes());
+    let prefix = a.iter().zip(b).take_while(|(x, y)| x == y).count();
+    let suffix = a
+        .iter()
+        .rev()
+        .zip(b.iter().rev())
+        .take(a.len().min(b.len()) - prefix)
+        .take_while(|(x, y)| x == y)
+        .count();
+    // The old text from `edge` on is the new text's end.
+    let edge = a.len() - suffix;
+    let bytes = b.len() as isize - a.len() as isize;
+    let moved = |at: usize| (at as isize + bytes) as usize;
+    let mut from = old.code.len();
+    while let Some(i) = from.checked_sub(1) {
+        let (x, y) = (old.spans[i], new.spans[i]);
+        if x.start < edge || moved(x.start) != y.start || moved(x.end) != y.end {
+            break;
+        }
+        if old.code[i] != new.code[i] {
+            break;
+        }
+        from = i;
+    }
+    let lines = |t: &[u8]| t.iter().filter(|&&c| c == b'\n').count() as isize;
+    Some(check::Tail {
+        from,
+        bytes,
+        lines: lines(&b[prefix..b.len() - suffix]) - lines(&a[prefix..edge]),
+    })
 }
 
 /// The last of the kept snapshots the check of `new` can go on from: the

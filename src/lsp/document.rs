@@ -23,6 +23,7 @@ use crate::motion::Motors;
 use crate::source::Span;
 use crate::syntax::ast::Stmt;
 use std::path::{Path, PathBuf};
+use std::rc::Rc;
 use std::sync::Arc;
 
 /// How much of a script the server's check follows before it stops and
@@ -42,8 +43,10 @@ pub struct Analysis {
     pub text: Text,
     /// The file, for a `file:` document (`use` resolves beside it).
     pub path: Option<PathBuf>,
-    /// The AST, with a placeholder for each statement that did not parse.
-    pub ast: Vec<Stmt>,
+    /// The AST, with a placeholder for each statement that did not parse
+    /// (shared with the document's [`LastClean`], which the next edit's
+    /// reparse changes in place once this analysis is dropped).
+    pub ast: Rc<Vec<Stmt>>,
     pub symbols: Symbols,
     /// The last check (maybe of an earlier text).
     pub checked: Option<Arc<Checked>>,
@@ -98,35 +101,51 @@ pub fn folder(path: Option<&Path>) -> PathBuf {
 /// where the next parse of it starts from (`syntax::reparse` reads only
 /// the statements around the change again; issue 26).
 #[derive(Debug, Default)]
-pub struct LastClean(Option<(String, Vec<Stmt>)>);
+pub struct LastClean(Option<(String, Rc<Vec<Stmt>>)>);
 
 impl LastClean {
     /// A text's AST and parse errors, from the last clean text where it
     /// can; `editor`: a block never closed is closed at the end
     /// (`syntax::read_all`), as the features read it.
-    pub fn parse(&mut self, text: &str, editor: bool) -> (Vec<Stmt>, Vec<Error>) {
+    pub fn parse(&mut self, text: &str, editor: bool) -> (Rc<Vec<Stmt>>, Vec<Error>) {
         match self.read(text, editor) {
-            Read::Kept => (self.ast().to_vec(), vec![]),
-            Read::Whole(ast, errors) => (ast, errors),
+            Read::Kept => (
+                self.0.as_ref().map_or_else(Rc::default, |(_, a)| a.clone()),
+                vec![],
+            ),
+            Read::Whole(ast, errors) => (Rc::new(ast), errors),
         }
     }
 
     /// As [`LastClean::parse`], the AST of a clean text left here (not
-    /// copied: the worker's check only reads it; a copy of a 10k-line AST
-    /// was a good part of an edit's cost).
+    /// copied: the worker's check only reads it, and the features share
+    /// it; a copy of a 10k-line AST was a good part of an edit's cost).
     fn read(&mut self, text: &str, editor: bool) -> Read {
-        if let Some((old, ast)) = &self.0
-            && let Some(new) = crate::syntax::reparse(old, ast, text)
-        {
-            self.0 = Some((text.to_string(), new));
-            return Read::Kept;
+        if let Some((old, ast)) = &mut self.0 {
+            // In place when nothing else holds it (the features' analysis
+            // of the last text is dropped on a change).
+            let read = match Rc::get_mut(ast) {
+                Some(a) => crate::syntax::reparse_in(old, a, text),
+                None => match crate::syntax::reparse(old, ast, text) {
+                    Some(new) => {
+                        *ast = Rc::new(new);
+                        true
+                    }
+                    None => false,
+                },
+            };
+            if read {
+                old.clear();
+                old.push_str(text);
+                return Read::Kept;
+            }
         }
         let (ast, errors) = match editor {
             true => crate::syntax::read_all(text, MAX_ERRORS),
             false => crate::syntax::parse_all(text, MAX_ERRORS),
         };
         if errors.is_empty() {
-            self.0 = Some((text.to_string(), ast));
+            self.0 = Some((text.to_string(), Rc::new(ast)));
             return Read::Kept;
         }
         self.0 = None;

@@ -30,7 +30,7 @@ pub fn parse(src: &str) -> Result<Vec<Stmt>, Error> {
 }
 
 pub use recover::{parse_all, read_all};
-pub use reuse::{map_spans, reparse};
+pub use reuse::{map_spans, reparse, reparse_in};
 
 /// Why a parse stopped, for the recovery ([`recover`]).
 pub(crate) enum Stop {

@@ -16,6 +16,33 @@ use crate::source::Span;
 /// The AST of `new`, from the AST of `old` (a text that parsed without an
 /// error); `None`: parse `new` whole.
 pub fn reparse(old: &str, old_ast: &[Stmt], new: &str) -> Option<Vec<Stmt>> {
+    let mut ast = old_ast.to_vec();
+    reparse_in(old, &mut ast, new).then_some(ast)
+}
+
+/// As [`reparse`], in place: `ast`, the AST of `old`, becomes that of `new`
+/// (the statements kept are neither copied nor, where the edit keeps the
+/// text's length, visited); false, with `ast` unchanged: parse `new` whole.
+pub fn reparse_in(old: &str, ast: &mut Vec<Stmt>, new: &str) -> bool {
+    let Some((kept_before, first_after, middle)) = read_between(old, ast, new) else {
+        return false;
+    };
+    let delta = new.len() as isize - old.len() as isize;
+    let after = kept_before + middle.len();
+    ast.splice(kept_before..first_after, middle);
+    if delta != 0 {
+        map_spans(&mut ast[after..], &shift(delta));
+    }
+    true
+}
+
+fn shift(by: isize) -> impl Fn(Span) -> Span {
+    move |s: Span| Span::new(moved(s.start, by), moved(s.end, by))
+}
+
+/// How many statements of `old_ast` are kept before the change, the first
+/// kept after it, and the part of `new` between them read.
+fn read_between(old: &str, old_ast: &[Stmt], new: &str) -> Option<(usize, usize, Vec<Stmt>)> {
     if new.len() > super::MAX_SOURCE_BYTES {
         return None;
     }
@@ -65,15 +92,8 @@ pub fn reparse(old: &str, old_ast: &[Stmt], new: &str) -> Option<Vec<Stmt>> {
         return None;
     }
     let mut middle = parse_once(part).ok()?;
-    let shift = |by: isize| move |s: Span| Span::new(moved(s.start, by), moved(s.end, by));
     map_spans(&mut middle, &shift(from as isize));
-    let mut out = Vec::with_capacity(old_ast.len() + middle.len());
-    out.extend_from_slice(&old_ast[..kept_before]);
-    out.extend(middle);
-    let mut after = old_ast[first_after..].to_vec();
-    map_spans(&mut after, &shift(delta));
-    out.extend(after);
-    Some(out)
+    Some((kept_before, first_after, middle))
 }
 
 fn moved(at: usize, by: isize) -> usize {

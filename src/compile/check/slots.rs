@@ -138,6 +138,26 @@ impl Slots {
         })
     }
 
+    /// The slots whose values differ from `other`'s, in order, skipping
+    /// the subtrees both share; `None` if there are more than `most` or
+    /// the lengths differ (the check of an edit stops where its state meets
+    /// the last check's but for slots nothing after reads).
+    pub fn differ(&self, other: &Slots, most: usize) -> Option<Vec<usize>> {
+        if self.len != other.len || self.height != other.height {
+            return None;
+        }
+        let mut out = vec![];
+        differ(
+            &self.root,
+            &other.root,
+            0,
+            BITS * self.height,
+            most,
+            &mut out,
+        )
+        .then_some(out)
+    }
+
     /// Every slot, in order.
     pub fn iter(&self) -> impl Iterator<Item = &Known> {
         let mut leaves = vec![];
@@ -150,6 +170,31 @@ fn collect<'a>(n: &'a Node, out: &mut Vec<&'a Vec<Known>>) {
     match n {
         Node::Leaf(items) => out.push(items),
         Node::Branch(kids) => kids.iter().for_each(|k| collect(k, out)),
+    }
+}
+
+/// Collect the differing slots under two nodes of one shape (`at`: the
+/// first slot under them, `shift`: their level's); false past `most`.
+fn differ(a: &Node, b: &Node, at: usize, shift: u32, most: usize, out: &mut Vec<usize>) -> bool {
+    match (a, b) {
+        (Node::Leaf(x), Node::Leaf(y)) => {
+            if !Rc::ptr_eq(x, y) {
+                for (i, (p, q)) in x.iter().zip(y.iter()).enumerate() {
+                    if p != q {
+                        out.push(at + i);
+                    }
+                }
+            }
+            out.len() <= most
+        }
+        (Node::Branch(x), Node::Branch(y)) => {
+            Rc::ptr_eq(x, y)
+                || x.iter()
+                    .zip(y.iter())
+                    .enumerate()
+                    .all(|(i, (p, q))| differ(p, q, at + (i << shift), shift - BITS, most, out))
+        }
+        (Node::Leaf(_), Node::Branch(_)) | (Node::Branch(_), Node::Leaf(_)) => false,
     }
 }
 
@@ -256,5 +301,30 @@ mod tests {
         assert_eq!(j.get(18), &n(18.0));
         assert_eq!(a.join(&a), Some(a.clone()));
         assert_eq!(a.join(&Slots::from(vec![])), None);
+    }
+
+    #[test]
+    fn the_slots_that_differ_are_found_in_order() {
+        for len in [0, 1, 32, 33, 1025, 40_000] {
+            let base = Slots::from((0..len).map(|i| n(i as f64)).collect::<Vec<_>>());
+            let mut a = base.clone();
+            let mut b = Slots::from((0..len).map(|i| n(i as f64)).collect::<Vec<_>>());
+            assert_eq!(a.differ(&base, 0), Some(vec![]));
+            assert_eq!(a.differ(&b, 0), Some(vec![]));
+            let want: Vec<usize> = (0..len).step_by(997).collect();
+            for &i in &want {
+                a.set(i, Known::Unknown);
+            }
+            b.set(len.saturating_sub(1), n(len as f64 - 1.0));
+            assert_eq!(a.differ(&base, 64), Some(want.clone()), "{len}");
+            assert_eq!(a.differ(&b, 64), Some(want.clone()), "{len}");
+            if want.len() > 1 {
+                assert_eq!(a.differ(&base, want.len() - 1), None);
+            }
+        }
+        assert_eq!(
+            Slots::from(vec![n(1.0)]).differ(&Slots::from(vec![]), 9),
+            None
+        );
     }
 }
