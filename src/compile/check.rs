@@ -903,13 +903,8 @@ pub fn estimate(
         open: false,
     };
     let first = State {
-        pc: 0,
-        slots: Slots::from(slots),
-        stack: vec![],
-        pose: start.map_or([None; MAX_MOTORS], |s| s.0.map(Some)),
-        frames: vec![],
-        guessed: false,
         time: Timed(Some(Box::new(time))),
+        ..State::at_start(start, slots)
     };
     c.explore(first);
     if !c.errors.is_empty() {
