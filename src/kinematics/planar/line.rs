@@ -129,7 +129,7 @@ impl PaperLine<'_> {
     #[inline]
     fn increment(&self, d: f64) -> Result<(Increment, Trig), KinError> {
         let arm = self.arm;
-        let (n2, n3) = (self.c[SHOULDER], self.c[ELBOW]);
+        let n2 = self.c[SHOULDER];
         let Trig {
             t2, t3, sf, cf, s3, ..
         } = self.at;
@@ -197,14 +197,7 @@ impl PaperLine<'_> {
         let k3 = round_half_up((e_target - e_now) / arm.step_elbow);
         // A positive M3 count lowers theta3.
         let (m2, m3) = (k2, -k3);
-        let w = arm.wrist_steps(&self.c, n2 + m2, n3 + m3);
-        let mut s = Steps::ZERO;
-        s[SHOULDER] = m2;
-        s[ELBOW] = m3;
-        arm.wrist_command(&mut s, w, 0);
-        let counters = self.c.apply(&s);
-        let e_n = arm.elbow_deg(counters[ELBOW]);
-        let t3n = arm.theta3(t2n, e_n);
+        let (s, counters, e_n, t3n) = self.command(m2, m3, t2n);
         if t3n < self.min_elbow {
             return Err(KinError::ArmStraight {
                 elbow: t3n,
@@ -231,6 +224,23 @@ impl PaperLine<'_> {
             Increment { steps: s, counters },
             Trig::new(arm, t2n, t3n, s2, c2),
         ))
+    }
+
+    /// The step command of an increment turning the shoulder by `m2` and the
+    /// elbow by `m3` (the wrist following), the counters after it, and the
+    /// elbow and forearm angles there: shared by the exact and fast paths.
+    #[inline]
+    fn command(&self, m2: i64, m3: i64, t2n: f64) -> (Steps, Steps, f64, f64) {
+        let arm = self.arm;
+        let (n2, n3) = (self.c[SHOULDER], self.c[ELBOW]);
+        let w = arm.wrist_steps(&self.c, n2 + m2, n3 + m3);
+        let mut s = Steps::ZERO;
+        s[SHOULDER] = m2;
+        s[ELBOW] = m3;
+        arm.wrist_command(&mut s, w, 0);
+        let counters = self.c.apply(&s);
+        let e_n = arm.elbow_deg(counters[ELBOW]);
+        (s, counters, e_n, arm.theta3(t2n, e_n))
     }
 
     fn out_of_reach(&self, x: f64, z: f64) -> KinError {
@@ -608,14 +618,7 @@ impl PaperLine<'_> {
         if m2 == 0 && m3 == 0 {
             return None;
         }
-        let w = arm.wrist_steps(&self.c, n2 + m2, n3 + m3);
-        let mut s = Steps::ZERO;
-        s[SHOULDER] = m2;
-        s[ELBOW] = m3;
-        arm.wrist_command(&mut s, w, 0);
-        let counters = self.c.apply(&s);
-        let e_n = arm.elbow_deg(counters[ELBOW]);
-        let t3n = arm.theta3(t2n, e_n);
+        let (s, counters, e_n, t3n) = self.command(m2, m3, t2n);
         let fine = t3n >= self.min_elbow
             && arm.lim_shoulder.contains(t2n)
             && arm.lim_elbow.contains(e_n)
