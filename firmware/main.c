@@ -357,12 +357,19 @@ static void collect(void) {
         if (run->at + 1 < run->n) {
             next_increment(run);
         } else {
-            ended(run, WHY_END, s, run->v);
-            run = first_queued();
-            if (run) {
-                run->state = S_RUNNING;
-                motion_seq = run->seq;
+            /* The one behind it runs now: its second increment is prepared
+             * before the reply is built (2,700 cycles), or a first
+             * increment of one tick (8,000 cycles at speed 20) could end
+             * before it. */
+            struct slot *q = first_queued();
+            if (q) {
+                q->state = S_RUNNING;
+                motion_seq = q->seq;
+                if (q->n > 1)
+                    motion_prepare(q->more[0], q->speed, q->table);
             }
+            ended(run, WHY_END, s, run->v);
+            run = q;
         }
     }
     int16_t made[6];

@@ -292,7 +292,10 @@ static void fill(struct bank *b, const int16_t counts[6], uint32_t speed, uint16
     for (uint8_t s = 0; s < 16; s++)
         b->holds[s] = (table >> s) & 1;
     b->n = n;
-    uint32_t period = 20000UL / speed; /* 2 MHz counts / (speed × 100 steps/s) */
+    /* 2 MHz counts / (speed × 100 steps/s); in 16 bits where it fits (a
+     * third of a 32-bit division's 600 cycles, on the way to the next
+     * increment). */
+    uint16_t period = speed > 0xFFFF ? 0 : 20000u / (uint16_t)speed;
     b->ocr = period > MIN_OCR1A + 1 ? (uint16_t)(period - 1) : MIN_OCR1A;
     b->watch = ENDSTOPS ? WATCH_STALL : WATCH_NONE;
     next_pulses(b); /* the first tick's pulses, ready for its interrupt */
@@ -444,8 +447,12 @@ uint8_t motion_ended(uint8_t *s, int16_t made[6]) {
     uint16_t t = m_t;
     struct bank *b = cur;
     for (uint8_t i = 0; i < 6; i++) {
-        /* a = 2|m|: round(|m|·t/n) = (a·t + n) / 2n */
-        int16_t c = b->n ? (int16_t)(((uint32_t)b->a[i] * t + b->n) / (2UL * b->n)) : 0;
+        /* a = 2|m|: round(|m|·t/n) = (a·t + n) / 2n; all of them (|m|)
+         * after the last tick, without six 32-bit divisions (4,000 cycles
+         * on the way to the next increment). */
+        int16_t c = !b->n ? 0
+                    : t == b->n ? (int16_t)(b->a[i] / 2)
+                                : (int16_t)(((uint32_t)b->a[i] * t + b->n) / (2UL * b->n));
         made[i] = (b->neg & (1 << i)) ? -c : c;
     }
     m_running = 0;

@@ -33,10 +33,18 @@ void out_str_P(const char *s) {
 void out_u32(uint32_t v) {
     char d[10];
     uint8_t i = 0;
-    do {
+    /* A 32-bit division is about 600 cycles, a 16-bit one a third of
+     * that: a motion's end (sequence number, counts) is built while the
+     * next increment waits to be prepared (docs/firmware.md, "Motion"). */
+    while (v > 0xFFFF) {
         d[i++] = (char)('0' + v % 10);
         v /= 10;
-    } while (v);
+    }
+    uint16_t u = (uint16_t)v;
+    do {
+        d[i++] = (char)('0' + u % 10);
+        u /= 10;
+    } while (u);
     while (i)
         out_char(d[--i]);
 }
@@ -204,7 +212,8 @@ uint8_t parse_u32(const char *w, uint8_t n, uint32_t *v) {
         if (c < '0' || c > '9')
             return 0;
         uint8_t d = (uint8_t)(c - '0');
-        if (x > (0xFFFFFFFFUL - d) / 10)
+        /* x * 10 + d <= 2^32 - 1, without a 32-bit division a digit. */
+        if (x > 429496729UL || (x == 429496729UL && d > 5))
             return 0;
         x = x * 10 + d;
     }

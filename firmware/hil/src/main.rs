@@ -510,9 +510,10 @@ fn run(args: Args) -> Result<(), String> {
                             }
                             if !other_since {
                                 eprintln!(
-                                    "arm-hil: gap before {}: {gap} cycles ({:.3} step periods)",
+                                    "arm-hil: gap before {}: {gap} cycles ({:.3} step periods) at cycle {}",
                                     a.seq,
-                                    gap as f64 / period as f64
+                                    gap as f64 / period as f64,
+                                    avr.cycle()
                                 );
                                 next_gaps += 1;
                                 next_max = next_max.max(gap);
