@@ -468,20 +468,34 @@ fn the_replay_page_plays_the_run_in_chromium() {
 /// The live page (`--view`) of a grasp on the emulator, in Chromium, as it
 /// runs: the highlighted line follows the run's statements, and the page's
 /// last state is the run's final pose and its trace's last row.
+/// Poll `ok` until it holds, at most `limit` (a generous, finite deadline:
+/// the page's timing depends on the machine's load, its answer does not).
+fn wait_for(b: &Browser, limit: Duration, what: &str, ok: impl Fn(&Browser) -> bool) {
+    let t0 = Instant::now();
+    while !ok(b) {
+        assert!(t0.elapsed() < limit, "waited {limit:?} for {what}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
 #[test]
 fn the_live_page_follows_a_grasp_on_the_emulator() {
     if !browser_available() {
         return;
     }
     let d = crate::common::scratch("view", "live");
-    // Half real time: the grasp's 10.5 s on the arm take about 5 s, time
-    // for the page to open while it runs.
+    // Half real time: the grasp's 10.5 s on the arm take about 5 s.
     let world = "scripts/worlds/paper-a.toml";
     let board = crate::common::zeroed_board(&d, &["--time-scale", "0.5", "--world", world]);
     let b = Browser::start();
     let trace = d.join("live.csv");
     let state = board.state.to_str().expect("utf-8").to_string();
-    let mut run = crate::view::Arm::spawn(
+    // Held at a breakpoint after both sweeps (line 53, `turn direction`)
+    // until the page is open, as a user who wants to watch the approach
+    // would: what the page must see live cannot pass before it is ready,
+    // however loaded the machine (a wall-clock race before, which lost at
+    // load average 13-20), and the page still opens late in the run.
+    let mut run = crate::view::Arm::spawn_with(
         &[
             "run",
             "scripts/search_and_grasp.arm",
@@ -493,35 +507,61 @@ fn the_live_page_follows_a_grasp_on_the_emulator() {
             "--json",
             "--trace",
             trace.to_str().expect("utf-8"),
+            "--break",
+            "53",
         ],
         &[("XDG_STATE_HOME", &state)],
+        Stdio::piped(),
     );
     let url = run.url();
-    b.goto(&url);
-    // The highlighted line, sampled while the run goes on.
-    let mut highlighted: Vec<u64> = vec![];
+    // Generous deadlines, each finite: a stuck run or page still fails.
+    let long = Duration::from_secs(120);
     let t0 = Instant::now();
-    let (code, out) = loop {
-        let v = b.js("const li = document.querySelector('#source li.current'); \
-             return li ? Number(li.dataset.line) : 0");
-        let line = v.as_u64().unwrap_or(0);
-        if line > 0 && highlighted.last() != Some(&line) {
-            highlighted.push(line);
+    loop {
+        let left = long.saturating_sub(t0.elapsed());
+        let l = run
+            .err
+            .recv_timeout(left)
+            .expect("the run stops at line 53");
+        if l.starts_with("stopped at") {
+            assert!(l.ends_with(":53 (breakpoint)"), "{l}");
+            break;
         }
-        if let Some(s) = run.child.try_wait().expect("waits") {
-            let (_, out) = run.finish(Duration::from_secs(1));
-            break (s.code().unwrap_or(-1), out);
-        }
-        assert!(
-            t0.elapsed() < Duration::from_secs(60),
-            "the run never ended"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    };
+    }
+    b.goto(&url);
+    // Open once its event stream has delivered (the stream begins with the
+    // state now, after the history).
+    wait_for(&b, long, "the page's event stream", |b| {
+        b.js("const v = window.armView; \
+              return !!v && v.history !== undefined && v.states > v.history")
+            .as_bool()
+            == Some(true)
+    });
+    // Every change of the highlighted line from here on, recorded by the page
+    // itself (no sampling to lose a short statement to a busy machine).
+    b.js("window.testHighlights = []; \
+          const note = () => { \
+            const li = document.querySelector('#source li.current'); \
+            const n = li ? Number(li.dataset.line) : 0; \
+            const h = window.testHighlights; \
+            if (n > 0 && h[h.length - 1] !== n) h.push(n); }; \
+          note(); \
+          new MutationObserver(note).observe(document.getElementById('source'), \
+            { subtree: true, attributes: true, attributeFilter: ['class'] }); \
+          return null");
+    {
+        use std::io::Write as _;
+        let mut stdin = run.child.stdin.take().expect("piped");
+        stdin.write_all(b"continue\n").expect("the debugger reads");
+    }
+    let (code, out) = run.finish(Duration::from_secs(300));
     assert_eq!(code, 0, "{out}");
     let json: Value = serde_json::from_str(out.trim()).expect("--json");
+    // The page hears the end a moment after the run ends.
+    wait_for(&b, long, "the page to see the end", |b| {
+        b.js("return window.armView.last").get("done") == Some(&Value::Bool(true))
+    });
     let last = b.js("return window.armView.last");
-    assert_eq!(last["done"], true, "the page saw the end: {last}");
     crate::view::assert_state_is_pose(&last, &json);
     // The trace's last row: its x and z (from the shoulder axis) and joints.
     let csv = std::fs::read_to_string(&trace).expect("the trace");
@@ -539,6 +579,13 @@ fn the_live_page_follows_a_grasp_on_the_emulator() {
     }
     // The highlighted line followed the run: several of the script's
     // statements in turn, each a line of code, ending at the last state's.
+    let highlighted: Vec<u64> = b
+        .js("return window.testHighlights")
+        .as_array()
+        .expect("highlights")
+        .iter()
+        .filter_map(Value::as_u64)
+        .collect();
     let text = std::fs::read_to_string("scripts/search_and_grasp.arm").expect("script");
     let lines: Vec<&str> = text.lines().collect();
     assert!(highlighted.len() >= 3, "the line moved on: {highlighted:?}");
