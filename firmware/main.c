@@ -795,6 +795,11 @@ static uint8_t parse_compact(const char *w, uint8_t n, struct request *r) {
         if (r->n >= (session == 2 ? 1 : FRAME))
             return 0;
         int16_t *v = r->n ? r->more[r->n - 1] : r->counts;
+        /* A set takes about 3,000 cycles to read: between sets, an
+         * increment that has just started (one tick is 8,000 cycles at
+         * speed 20) gets the next one prepared behind it. */
+        if (r->n)
+            collect();
         for (uint8_t i = 0; i < 6; i++) {
             if (!read_cnum(&p, end, &c))
                 return 0;
