@@ -16,7 +16,7 @@
 //! on that difference (`Bounds`), and otherwise the increment is planned
 //! the exact way. So every step is the exact path's, bit for bit.
 
-use super::{ELBOW, Planar, SHOULDER};
+use super::{ELBOW, Planar, SHOULDER, limit_ok};
 use crate::kinematics::line::{Axis, END_TOLERANCE_MM, Extent, Increment, LineSpec};
 use crate::kinematics::{Joint, KinError, Steps, round_half_up};
 
@@ -234,13 +234,21 @@ impl PaperLine<'_> {
         let arm = self.arm;
         let (n2, n3) = (self.c[SHOULDER], self.c[ELBOW]);
         let w = arm.wrist_steps(&self.c, n2 + m2, n3 + m3);
-        let mut s = Steps::ZERO;
-        s[SHOULDER] = m2;
-        s[ELBOW] = m3;
-        arm.wrist_command(&mut s, w, 0);
+        let s = self.steps_of(m2, m3, w);
         let counters = self.c.apply(&s);
         let e_n = arm.elbow_deg(counters[ELBOW]);
         (s, counters, e_n, arm.theta3(t2n, e_n))
+    }
+
+    /// The step command turning the shoulder by `m2`, the elbow by `m3` and
+    /// the wrist's pitch part by `w`.
+    #[inline]
+    fn steps_of(&self, m2: i64, m3: i64, w: i64) -> Steps {
+        let mut s = Steps::ZERO;
+        s[SHOULDER] = m2;
+        s[ELBOW] = m3;
+        self.arm.wrist_command(&mut s, w, 0);
+        s
     }
 
     fn out_of_reach(&self, x: f64, z: f64) -> KinError {
@@ -263,11 +271,15 @@ impl Iterator for PaperLine<'_> {
             return None;
         }
         if let Some(f) = &self.fast {
-            if let Some(inc) = self.fast_next(f) {
-                self.c = inc.counters;
+            if let Some((m2, m3, w)) = self.fast_next(f) {
+                let steps = self.steps_of(m2, m3, w);
+                self.c = self.c.apply(&steps);
                 self.at_fresh = false;
                 self.done += 1;
-                return Some(Ok(inc));
+                return Some(Ok(Increment {
+                    steps,
+                    counters: self.c,
+                }));
             }
             self.fell_back += 1;
         }
@@ -418,6 +430,52 @@ struct Fast<'a> {
     inv_step_elbow: f64,
     /// A place's margin, mm.
     margin_place: f64,
+    /// The counters after an increment at which the exact path's limit
+    /// tests pass, as ranges (`counters_where`): the shoulder's limits, the
+    /// elbow motor's (and, theta3 being its angle, the elbow's floor), and
+    /// the wrist's pitch count's.
+    shoulder_ok: (i64, i64),
+    elbow_ok: (i64, i64),
+    pitch_ok: (i64, i64),
+    /// The wrist has a differential's pitch: its count grows by `kp` per
+    /// step of its pitch part.
+    differential: bool,
+    kp: i64,
+}
+
+/// Whether `n` lies in the range `r`.
+#[inline]
+fn within(n: i64, r: (i64, i64)) -> bool {
+    n >= r.0 && n <= r.1
+}
+
+/// A range of counters within `first..=last` at every one of which `ok`
+/// holds, from estimates `a` and `b` of its ends: each end moved inward
+/// until `ok` holds there (at most 64 counters). `ok` must hold on a range
+/// (a monotone function of the counter tested against an interval): then
+/// it holds between two counters where it holds. Where the estimates are
+/// too far out, empty (every increment the exact way); where they are
+/// inside, shorter (the same). Either way every counter in it passes.
+fn counters_where(a: f64, b: f64, first: i64, last: i64, ok: impl Fn(i64) -> bool) -> (i64, i64) {
+    let mut lo = (a.min(b).floor() as i64).saturating_sub(1).max(first);
+    let mut hi = (a.max(b).ceil() as i64).saturating_add(1).min(last);
+    for _ in 0..64 {
+        if lo > hi || ok(lo) {
+            break;
+        }
+        lo += 1;
+    }
+    for _ in 0..64 {
+        if hi < lo || ok(hi) {
+            break;
+        }
+        hi -= 1;
+    }
+    if lo <= hi && ok(lo) && ok(hi) {
+        (lo, hi)
+    } else {
+        (1, 0)
+    }
 }
 
 impl<'a> Fast<'a> {
@@ -438,12 +496,53 @@ impl<'a> Fast<'a> {
             && margin_w.is_finite()
             && (1.0 / arm.l3()).is_finite()
             && margin_place.is_finite();
+        let table_end = |first: i64, t: &[(f64, f64)]| first.saturating_add(t.len() as i64 - 1);
+        let (h, r) = (arm.home_shoulder, arm.lim_shoulder);
+        let shoulder_ok = counters_where(
+            (r.0 - h) / arm.step_shoulder,
+            (r.1 - h) / arm.step_shoulder,
+            shoulder_first,
+            table_end(shoulder_first, shoulder),
+            |n| arm.lim_shoulder.contains(arm.shoulder_deg(n)),
+        );
+        let relative = arm.elbow_ref == crate::profile::ElbowReference::Relative;
+        let (h, r) = (arm.home_elbow, arm.lim_elbow);
+        let low = if relative {
+            r.0.max(arm.min_elbow)
+        } else {
+            r.0
+        };
+        let elbow_ok = counters_where(
+            (h - low) / arm.step_elbow,
+            (h - r.1) / arm.step_elbow,
+            elbow_first,
+            table_end(elbow_first, elbow),
+            |n| {
+                let e = arm.elbow_deg(n);
+                arm.lim_elbow.contains(e) && !(relative && e < arm.min_elbow)
+            },
+        );
+        let differential = arm.wrist == crate::profile::WristDrive::Differential;
+        let (sw, r) = (arm.step_wrist, arm.lim_wrist);
+        let pitch_ok = counters_where(
+            2.0 * r.0 / sw,
+            2.0 * r.1 / sw,
+            i64::MIN / 4,
+            i64::MAX / 4,
+            // As `Planar::check_wrist` tests it.
+            |p| limit_ok(p as f64 / 2.0 * sw, r),
+        );
         usable.then(|| Fast {
+            shoulder_ok,
+            elbow_ok,
+            pitch_ok,
+            differential,
+            kp: arm.dir_a * arm.dir_a + arm.dir_b * arm.dir_b,
             shoulder_first,
             shoulder,
             elbow_first,
             elbow,
-            relative: arm.elbow_ref == crate::profile::ElbowReference::Relative,
+            relative,
             k_v,
             lead_min: (arm.min_forearm.to_radians().sin() + MARGIN_TEST).max(FLOOR),
             margin_w,
@@ -468,9 +567,9 @@ impl<'a> Fast<'a> {
     /// sin and cos of the shoulder angle and of the forearm's (theta2 -
     /// theta3), and sin theta3, at counters, from the tables.
     #[inline]
-    fn trig(&self, c: &Steps) -> Option<[f64; 5]> {
-        let (s2, c2) = self.shoulder_at(c[SHOULDER])?;
-        let (se, ce) = self.elbow_at(c[ELBOW])?;
+    fn trig(&self, n2: i64, n3: i64) -> Option<[f64; 5]> {
+        let (s2, c2) = self.shoulder_at(n2)?;
+        let (se, ce) = self.elbow_at(n3)?;
         Some(if self.relative {
             // The forearm at theta2 - e, theta3 = e.
             [s2, c2, s2 * ce - c2 * se, c2 * ce + s2 * se, se]
@@ -486,15 +585,16 @@ impl<'a> Fast<'a> {
 /// the same way.
 #[inline]
 fn round_checked(v: f64, margin: f64) -> Option<i64> {
-    let t = v + 0.5;
-    if t.is_nan() || t.abs() >= (1u64 << 50) as f64 {
-        return None;
-    }
-    // Truncate, then floor: `f64::floor` is a libm call on plain x86-64.
-    let i = t as i64;
-    let i = i - ((i as f64) > t) as i64;
-    let frac = t - i as f64;
-    (frac > margin && frac < 1.0 - margin).then_some(i)
+    // 1.5 × 2^52: below 2^51 in size, v + SHIFT lies where the floats are
+    // the integers, so the sum is v rounded to the nearest integer k (plus
+    // SHIFT), its bits count k, and v - k is exact. Away from the tie, k is
+    // also INT(v + 0.5). (`f64::round` is a libm call on plain x86-64.)
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    let t = v + SHIFT;
+    let off = (v - (t - SHIFT)).abs();
+    let k = (t.to_bits() as i64).wrapping_sub(SHIFT.to_bits() as i64);
+    // NaN fails both tests.
+    (off < 0.5 - margin && v.abs() < (1u64 << 50) as f64).then_some(k)
 }
 
 /// asin(x) for |x| <= `TURN_MAX`, by its series: every term is positive
@@ -517,7 +617,7 @@ impl PaperLine<'_> {
     /// The next increment the fast way, or `None` to plan it the exact way:
     /// an error, a value too near its tie, a `to` line's end.
     #[inline]
-    fn fast_next(&self, f: &Fast) -> Option<Increment> {
+    fn fast_next(&self, f: &Fast) -> Option<(i64, i64, i64)> {
         let Extent::To(t) = self.spec.extent else {
             return self.fast_increment(f);
         };
@@ -525,7 +625,8 @@ impl PaperLine<'_> {
         // increment and cannot overshoot; it shortens the last ones itself.
         let d = self.spec.d;
         let m = f.margin_place + 2.0 * f64::EPSILON * t.abs();
-        let rem = t - self.fast_moving(f, &self.c)?;
+        let (n2, n3) = (self.c[SHOULDER], self.c[ELBOW]);
+        let rem = t - self.fast_moving(f, n2, n3)?;
         if rem.is_nan()
             || rem.abs() <= d.abs().max(END_TOLERANCE_MM) + m
             || rem.signum() != d.signum()
@@ -533,14 +634,14 @@ impl PaperLine<'_> {
             return None;
         }
         let inc = self.fast_increment(f)?;
-        let over = (self.fast_moving(f, &inc.counters)? - t) * d.signum();
+        let over = (self.fast_moving(f, n2 + inc.0, n3 + inc.1)? - t) * d.signum();
         (over < END_TOLERANCE_MM - m).then_some(inc)
     }
 
     /// The moving coordinate at counters, from the tables.
     #[inline]
-    fn fast_moving(&self, f: &Fast, c: &Steps) -> Option<f64> {
-        let [s2, c2, sf, cf, _] = f.trig(c)?;
+    fn fast_moving(&self, f: &Fast, n2: i64, n3: i64) -> Option<f64> {
+        let [s2, c2, sf, cf, _] = f.trig(n2, n3)?;
         let arm = self.arm;
         Some(match self.spec.axis {
             Axis::Horizontal => arm.l2() * c2 + arm.l3() * cf,
@@ -549,13 +650,14 @@ impl PaperLine<'_> {
     }
 
     /// [`PaperLine::increment`] of the nominal size without libm: the same
-    /// increment, or `None` where the exact path must decide.
+    /// increment's shoulder, elbow and wrist pitch steps, or `None` where the
+    /// exact path must decide.
     #[inline]
-    fn fast_increment(&self, f: &Fast) -> Option<Increment> {
+    fn fast_increment(&self, f: &Fast) -> Option<(i64, i64, i64)> {
         use std::f64::consts::{FRAC_PI_2, PI, TAU};
         let arm = self.arm;
         let (n2, n3) = (self.c[SHOULDER], self.c[ELBOW]);
-        let [_, _, sf, cf, s3] = f.trig(&self.c)?;
+        let [_, _, sf, cf, s3] = f.trig(n2, n3)?;
         let t2 = arm.shoulder_deg(n2);
         let t3 = arm.theta3(t2, arm.elbow_deg(n3));
         let lead = match self.spec.axis {
@@ -613,17 +715,30 @@ impl PaperLine<'_> {
         let (e_now, e_target) = (arm.elbow_for(t2, t3), arm.elbow_for(t2n, t3_target));
         let w = (e_target - e_now) * f.inv_step_elbow;
         let k3 = round_checked(w, f.margin_w + MARGIN_W_REL * w.abs())?;
-        // From here as the exact path: no trigonometry.
+        // From here as the exact path (`PaperLine::command`), the limit
+        // tests on the counters (`Fast::new`).
         let (m2, m3) = (k2, -k3);
         if m2 == 0 && m3 == 0 {
             return None;
         }
-        let (s, counters, e_n, t3n) = self.command(m2, m3, t2n);
-        let fine = t3n >= self.min_elbow
-            && arm.lim_shoulder.contains(t2n)
-            && arm.lim_elbow.contains(e_n)
-            && arm.check_wrist(&self.c, &s).is_ok();
-        fine.then_some(Increment { steps: s, counters })
+        let n3n = n3 + m3;
+        if !(within(n2 + m2, f.shoulder_ok) && within(n3n, f.elbow_ok)) {
+            return None;
+        }
+        let t3n = arm.theta3(t2n, arm.elbow_deg(n3n));
+        if !f.relative && t3n < self.min_elbow {
+            return None;
+        }
+        let w = if f.differential {
+            let w = arm.wrist_for(&self.c, t2 - t3, t2n - t3n);
+            if !within(arm.pitch_counts(&self.c) + f.kp * w, f.pitch_ok) {
+                return None;
+            }
+            w
+        } else {
+            0
+        };
+        Some((m2, m3, w))
     }
 }
 
@@ -914,7 +1029,7 @@ mod fast_tests {
                 let mut c = Steps::ZERO;
                 c[SHOULDER] = n2;
                 c[ELBOW] = n3;
-                let [_, _, sf, cf, s3] = f.trig(&c).unwrap();
+                let [_, _, sf, cf, s3] = f.trig(n2, n3).unwrap();
                 let t = Trig::of(k, &c);
                 for (a, b) in [(sf, t.sf), (cf, t.cf), (s3, t.s3)] {
                     worst = worst.max((a - b).abs());
@@ -922,6 +1037,46 @@ mod fast_tests {
             }
             // In practice a few ulp: a tenth of E.
             assert!(worst <= 5e-15, "worst {worst:e}");
+        }
+    }
+
+    /// The fast path's limit tests on counters are the exact path's, at
+    /// every counter of the tables (and the pitch counts about its range).
+    #[test]
+    fn the_counter_ranges_are_the_limits() {
+        let spec = LineSpec {
+            axis: Axis::Vertical,
+            at: 0.0,
+            d: 1.0,
+            extent: Extent::Count(1),
+        };
+        for k in arms() {
+            let f = Fast::new(k, &spec).unwrap();
+            let relative = k.elbow_ref == crate::profile::ElbowReference::Relative;
+            for (i, _) in f.shoulder.iter().enumerate() {
+                let n = f.shoulder_first + i as i64;
+                let ok = k.lim_shoulder.contains(k.shoulder_deg(n));
+                assert_eq!(within(n, f.shoulder_ok), ok, "shoulder {n}");
+            }
+            for (i, _) in f.elbow.iter().enumerate() {
+                let n = f.elbow_first + i as i64;
+                let e = k.elbow_deg(n);
+                let mut c = Steps::ZERO;
+                c[ELBOW] = n;
+                let t3 = k.theta3(0.0, e);
+                let ok = k.lim_elbow.contains(e) && !(relative && t3 < k.min_elbow);
+                assert_eq!(within(n, f.elbow_ok), ok, "elbow {n}");
+            }
+            if f.differential {
+                let (lo, hi) = f.pitch_ok;
+                assert!(lo < hi);
+                for p in (lo - 10..lo + 10).chain(hi - 10..hi + 10) {
+                    let mut c = Steps::ZERO;
+                    c[super::super::WRIST_A] = p * k.dir_a;
+                    let ok = k.check_wrist(&c, &Steps::ZERO).is_ok();
+                    assert_eq!(within(p, f.pitch_ok), ok, "pitch {p}");
+                }
+            }
         }
     }
 

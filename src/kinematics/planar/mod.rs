@@ -442,12 +442,17 @@ impl Planar {
         if self.wrist != WristDrive::Differential {
             return 0;
         }
-        let fa = self.forearm_at(shoulder, elbow);
+        let fa0 = self.forearm_at(from[SHOULDER], from[ELBOW]);
+        self.wrist_for(from, fa0, self.forearm_at(shoulder, elbow))
+    }
+
+    /// [`Planar::wrist_steps`] of a differential wrist from the forearm's
+    /// angles at `from` (`fa0`) and after (`fa`), as [`Planar::forearm_at`]
+    /// gives them: the line planner's fast path has them already.
+    #[inline]
+    pub(crate) fn wrist_for(&self, from: &Steps, fa0: f64, fa: f64) -> i64 {
         match self.tracking {
-            WristTracking::PerIncrement => {
-                let fa0 = self.forearm_at(from[SHOULDER], from[ELBOW]);
-                round_half_up((fa - fa0) / self.step_wrist)
-            }
+            WristTracking::PerIncrement => round_half_up((fa - fa0) / self.step_wrist),
             WristTracking::Absolute => {
                 let home_fa = self.forearm_at(0, 0);
                 let target = round_half_up((fa - home_fa) / self.step_wrist);
@@ -536,9 +541,15 @@ impl Planar {
     }
 }
 
+/// Whether a joint's value passes [`limit`].
+#[inline]
+fn limit_ok(value: f64, r: Range) -> bool {
+    value.is_finite() && r.contains(value)
+}
+
 /// A joint's value against its limits.
 fn limit(name: &'static str, value: f64, r: Range) -> Result<(), KinError> {
-    if !value.is_finite() || !r.contains(value) {
+    if !limit_ok(value, r) {
         return Err(KinError::JointLimit {
             joint: Joint::named(name),
             value,
