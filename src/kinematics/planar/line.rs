@@ -283,15 +283,22 @@ impl Iterator for PaperLine<'_> {
             }
             self.fell_back += 1;
         }
+        self.slow_next()
+    }
+}
+
+impl PaperLine<'_> {
+    /// The next increment the exact way. Not inlined: the fast path's
+    /// `next` then saves and restores only the registers it uses.
+    #[inline(never)]
+    fn slow_next(&mut self) -> Option<Result<Increment, KinError>> {
         if !self.at_fresh {
             self.at = Trig::of(self.arm, &self.c);
             self.at_fresh = true;
         }
         self.exact_next()
     }
-}
 
-impl PaperLine<'_> {
     /// The next increment the exact way, from `at` (fresh).
     fn exact_next(&mut self) -> Option<Result<Increment, KinError>> {
         let d = match self.spec.extent {
@@ -616,7 +623,7 @@ fn asin_small(x: f64) -> f64 {
 impl PaperLine<'_> {
     /// The next increment the fast way, or `None` to plan it the exact way:
     /// an error, a value too near its tie, a `to` line's end.
-    #[inline]
+    #[inline(always)]
     fn fast_next(&self, f: &Fast) -> Option<(i64, i64, i64)> {
         let Extent::To(t) = self.spec.extent else {
             return self.fast_increment(f);
@@ -652,7 +659,7 @@ impl PaperLine<'_> {
     /// [`PaperLine::increment`] of the nominal size without libm: the same
     /// increment's shoulder, elbow and wrist pitch steps, or `None` where the
     /// exact path must decide.
-    #[inline]
+    #[inline(always)]
     fn fast_increment(&self, f: &Fast) -> Option<(i64, i64, i64)> {
         use std::f64::consts::{FRAC_PI_2, PI, TAU};
         let arm = self.arm;

@@ -449,7 +449,7 @@ impl Planar {
     /// [`Planar::wrist_steps`] of a differential wrist from the forearm's
     /// angles at `from` (`fa0`) and after (`fa`), as [`Planar::forearm_at`]
     /// gives them: the line planner's fast path has them already.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn wrist_for(&self, from: &Steps, fa0: f64, fa: f64) -> i64 {
         match self.tracking {
             WristTracking::PerIncrement => round_half_up((fa - fa0) / self.step_wrist),
