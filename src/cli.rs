@@ -436,7 +436,7 @@ fn check_script(s: &Script, opts: &CheckOpts) -> Result<Checked, Error> {
     let world = load_world(opts.world.as_deref(), &arm)?;
     let sets = runtime::set_values(&opts.sets);
     let given = (!opts.sets.is_empty()).then_some(&sets[..]);
-    let program =
+    let mut program =
         runtime::check_all_in(&src, &profile, Some(Rc::new(world)), given).map_err(|errors| {
             let mut errors = errors.into_iter().map(|e| in_script(e, &src));
             let mut first = errors
@@ -446,6 +446,10 @@ fn check_script(s: &Script, opts: &CheckOpts) -> Result<Checked, Error> {
             first
         })?;
     let estimate = if opts.time {
+        // Nothing here reads the poses the check saw: freed before the
+        // estimate's own check, not held beside it.
+        program.coverage.poses = vec![];
+        program.coverage.passes.clear();
         Some(crate::compile::estimate::of_run(&program, &arm).map_err(|e| in_script(e, &src))?)
     } else {
         None

@@ -813,7 +813,12 @@ impl<'a> Checker<'a> {
             planned: 0,
             forks: HashMap::new(),
             loops: HashMap::new(),
-            poses: vec![PoseSeen::Unreached; program.code.len()],
+            // The estimate reads neither (they were a good part of its
+            // memory on a long script, and memory is its time there).
+            poses: match echo {
+                None => vec![PoseSeen::Unreached; program.code.len()],
+                Some(_) => vec![],
+            },
             passes: Default::default(),
             stopped: None,
             limit: Limit::default(),
@@ -1205,7 +1210,9 @@ impl Checker<'_> {
         let Some(instr) = self.program.code.get(pc) else {
             return Ok(Next::End);
         };
-        self.poses[pc].join(&st.pose);
+        if let Some(p) = self.poses.get_mut(pc) {
+            p.join(&st.pose);
+        }
         st.pc += 1;
         // The run's host waits for the arm here (the VM settles), so the
         // estimate's clock does too.
@@ -1572,20 +1579,26 @@ impl Checker<'_> {
                 s.slots.set(b as usize, v);
             }
         };
-        self.passes.entry(pc).or_default().add(
-            &st.pose,
-            &found.pose,
-            planned.as_ref().is_some_and(Plan::guarded),
-        );
+        if self.echo.is_none() {
+            self.passes.entry(pc).or_default().add(
+                &st.pose,
+                &found.pose,
+                planned.as_ref().is_some_and(Plan::guarded),
+            );
+        }
         Ok(match a {
             Action::Line { guard, on_miss, .. } => {
-                let outcome = match (&planned, found.counters()) {
-                    (Some(p), Some(c)) if guard.is_none() => Known::Is(Value::from(&LineOutcome {
-                        found: false,
-                        increments: p.size() as u64,
-                        pose: PoseInfo::at(self.arm, &c),
-                        edge: None,
-                    })),
+                // Its value only where a name takes it: a map of a dozen
+                // entries for every line was most of the allocator's work.
+                let outcome = match (&planned, found.counters(), a.bind()) {
+                    (Some(p), Some(c), Some(_)) if guard.is_none() => {
+                        Known::Is(Value::from(&LineOutcome {
+                            found: false,
+                            increments: p.size() as u64,
+                            pose: PoseInfo::at(self.arm, &c),
+                            edge: None,
+                        }))
+                    }
                     _ => Known::Unknown,
                 };
                 bind(&mut found, outcome);

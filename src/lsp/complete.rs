@@ -55,7 +55,7 @@ pub fn complete(a: &Analysis, offset: usize, arm: &Arm) -> Vec<CompletionItem> {
         return statement_start(a, offset);
     };
     // `goto NAME`: a point (whether or not the table has the statement).
-    if is_point_word(head) && a.symbols.var(head).is_none() {
+    if is_point_word(head) && a.symbols().var(head).is_none() {
         return match head {
             "goto" if t.words.len() == 2 => points(a, offset),
             _ => vec![],
@@ -88,7 +88,7 @@ pub fn complete(a: &Analysis, offset: usize, arm: &Arm) -> Vec<CompletionItem> {
 
 /// The points taught before a byte offset.
 fn points(a: &Analysis, offset: usize) -> Vec<CompletionItem> {
-    a.symbols
+    a.symbols()
         .declared_before(offset)
         .filter(|v| matches!(v.decl, Some(Decl::Point { .. })))
         .map(|v| {
@@ -156,7 +156,7 @@ fn statement_start(a: &Analysis, offset: usize) -> Vec<CompletionItem> {
         }
     }
     // `name = …` sets a variable declared before.
-    for v in a.symbols.declared_before(offset) {
+    for v in a.symbols().declared_before(offset) {
         let mut i = item(
             &v.name,
             CompletionItemKind::VARIABLE,
@@ -271,7 +271,11 @@ fn value_items(a: &Analysis, offset: usize, partial: &str, arm: &Arm) -> Vec<Com
         let fields = if base == "pose" {
             fields::pose(arm)
         } else {
-            match a.symbols.var_in(base, offset).and_then(|v| v.decl.as_ref()) {
+            match a
+                .symbols()
+                .var_in(base, offset)
+                .and_then(|v| v.decl.as_ref())
+            {
                 Some(Decl::Bind(stmt)) => lang::find(stmt)
                     .map(|s| fields::result(s.kind, arm))
                     .unwrap_or_default(),
@@ -285,7 +289,7 @@ fn value_items(a: &Analysis, offset: usize, partial: &str, arm: &Arm) -> Vec<Com
             .collect();
     }
     let mut out = vec![];
-    for v in a.symbols.declared_before(offset) {
+    for v in a.symbols().declared_before(offset) {
         let detail = match &v.decl {
             Some(Decl::Param { .. }) => "param".to_string(),
             Some(Decl::Bind(s)) => format!("the result of `{s}`"),
@@ -312,7 +316,7 @@ fn value_items(a: &Analysis, offset: usize, partial: &str, arm: &Arm) -> Vec<Com
         "defined(name)",
         "whether a variable has a value (a `param` not given has none)",
     ));
-    for f in &a.symbols.functions {
+    for f in &a.symbols().functions {
         let sig = format!("fn {}({})", f.name, f.params.join(", "));
         out.push(item(&f.name, CompletionItemKind::FUNCTION, &sig, &f.doc));
     }

@@ -100,7 +100,7 @@ pub fn publish(a: &Analysis) -> Published {
         let file_uri = uri::from_path(Path::new(name));
         // On the script: at the `use` of that file.
         let at = a
-            .symbols
+            .symbols()
             .uses
             .iter()
             .find(|u| {

@@ -22,6 +22,7 @@ use crate::kinematics::Arm;
 use crate::motion::Motors;
 use crate::source::Span;
 use crate::syntax::ast::Stmt;
+use std::cell::OnceCell;
 use std::path::{Path, PathBuf};
 use std::rc::Rc;
 use std::sync::Arc;
@@ -47,7 +48,11 @@ pub struct Analysis {
     /// (shared with the document's [`LastClean`], which the next edit's
     /// reparse changes in place once this analysis is dropped).
     pub ast: Rc<Vec<Stmt>>,
-    pub symbols: Symbols,
+    /// The names, walked from the AST when a feature first asks
+    /// ([`Analysis::symbols`]): publishing an edit's diagnostics needs
+    /// them only for an error in a `use`d file, and on a long script the
+    /// walk was a sixth of an edit's time.
+    symbols: OnceCell<Symbols>,
     /// The last check (maybe of an earlier text).
     pub checked: Option<Arc<Checked>>,
 }
@@ -171,14 +176,12 @@ pub fn read(text: &str, path: Option<&Path>) -> Analysis {
 
 /// As [`read`], from the document's last clean text.
 pub fn read_from(text: &str, path: Option<&Path>, last: &mut LastClean) -> Analysis {
-    let dir = folder(path);
     let (ast, _) = last.parse(text, true);
-    let symbols = Symbols::of(&ast, Some(&dir));
     Analysis {
         text: Text::new(text),
         path: path.map(Path::to_path_buf),
         ast,
-        symbols,
+        symbols: OnceCell::new(),
         checked: None,
     }
 }
@@ -265,6 +268,12 @@ pub fn analyse(text: &str, name: &str, path: Option<&Path>, arm: &Arm) -> Analys
 }
 
 impl Analysis {
+    /// The names of the text, walked once, when first asked for.
+    pub fn symbols(&self) -> &Symbols {
+        self.symbols
+            .get_or_init(|| Symbols::of(&self.ast, Some(&folder(self.path.as_deref()))))
+    }
+
     /// The check's errors, when the check is of this text.
     pub fn errors(&self) -> &[Error] {
         match &self.checked {
@@ -366,7 +375,7 @@ mod tests {
     fn a_line_that_does_not_parse_keeps_the_rest() {
         let t = "let a = 1\nhmove dx=5 until \nlet b = a\nif a > 0 {\n";
         let a = read(t, None);
-        let names: Vec<&str> = a.symbols.vars.iter().map(|v| v.name.as_str()).collect();
+        let names: Vec<&str> = a.symbols().vars.iter().map(|v| v.name.as_str()).collect();
         assert_eq!(names, ["a", "b"]);
     }
 

@@ -119,7 +119,7 @@ pub fn hover(a: &Analysis, offset: usize, arm: &Arm) -> Option<(String, Option<S
         },
         Target::Use(u) => {
             let fns: Vec<String> = a
-                .symbols
+                .symbols()
                 .functions
                 .iter()
                 .filter(|f| f.file.is_some() && f.file == u.file)

@@ -704,7 +704,7 @@ impl Server {
                         out.push(l);
                     }
                     out.extend(
-                        a.symbols
+                        a.symbols()
                             .calls
                             .iter()
                             .filter(|c| c.name == f.name)

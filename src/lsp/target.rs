@@ -63,14 +63,14 @@ pub fn word_at(text: &str, offset: usize) -> Option<(Span, &str)> {
 /// What is at a byte offset of an analysed script.
 pub fn at(a: &Analysis, offset: usize) -> Option<Target<'_>> {
     let word = word_at(&a.text.text, offset);
-    if let Some(v) = a.symbols.var_at(offset) {
+    if let Some(v) = a.symbols().var_at(offset) {
         return Some(Target::Var(v));
     }
-    if let Some(c) = a.symbols.calls.iter().find(|c| contains(c.span, offset)) {
-        return a.symbols.function(&c.name).map(Target::Function);
+    if let Some(c) = a.symbols().calls.iter().find(|c| contains(c.span, offset)) {
+        return a.symbols().function(&c.name).map(Target::Function);
     }
     if let Some(f) = a
-        .symbols
+        .symbols()
         .functions
         .iter()
         .find(|f| f.file.is_none() && contains(f.span, offset))
@@ -138,13 +138,15 @@ pub fn at(a: &Analysis, offset: usize) -> Option<Target<'_>> {
                 }
             }
             StmtKind::Use(_) => {
-                if let Some(u) = a.symbols.uses.iter().find(|u| u.stmt == s.span) {
+                if let Some(u) = a.symbols().uses.iter().find(|u| u.stmt == s.span) {
                     return Some(Target::Use(u));
                 }
             }
             StmtKind::Rhai(_) => {
                 // A call of a script's function inside a block.
-                return w.and_then(|w| a.symbols.function(w)).map(Target::Function);
+                return w
+                    .and_then(|w| a.symbols().function(w))
+                    .map(Target::Function);
             }
             _ => {}
         }
@@ -168,7 +170,7 @@ fn simple<'a>(a: &'a Analysis, w: Option<&str>) -> Option<Target<'a>> {
     if let Some(b) = Builtin::ALL.iter().find(|b| b.1 == w) {
         return Some(Target::Builtin(b));
     }
-    a.symbols.function(w).map(Target::Function)
+    a.symbols().function(w).map(Target::Function)
 }
 
 #[cfg(test)]
