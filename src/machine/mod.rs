@@ -196,6 +196,13 @@ pub fn interpolate(steps: &Steps, tick: u64, ticks: u64) -> Steps {
     out
 }
 
+/// `a == b`, every motor compared without a branch (the derived `==` of
+/// eight counts calls `memcmp`, which cost the run's simulator and host
+/// more than the rest of a command's look-up).
+pub fn same(a: &Steps, b: &Steps) -> bool {
+    a.0.iter().zip(&b.0).fold(0, |d, (x, y)| d | (x ^ y)) == 0
+}
+
 /// Ticks of a step command: the largest motor count.
 pub fn ticks(steps: &Steps) -> u64 {
     steps.iter().map(|s| s.unsigned_abs()).max().unwrap_or(0)

@@ -3,7 +3,9 @@
 //! evaluated at each motor step, and sensors and collisions from an
 //! [`Environment`] (the world). It receives exactly the stream a board would.
 
-use super::{Echo, Machine, MachineError, Sensors, StepCommand, StepResult, interpolate, ticks};
+use super::{
+    Echo, Machine, MachineError, Sensors, StepCommand, StepResult, interpolate, same, ticks,
+};
 use crate::kinematics::{Arm, Steps};
 use crate::profile::Profile;
 use std::rc::Rc;
@@ -148,6 +150,15 @@ struct Place {
     at: Steps,
 }
 
+impl Place {
+    /// No place (nothing taken).
+    const NONE: Place = Place {
+        stretch: usize::MAX,
+        cmd: 0,
+        at: Steps::ZERO,
+    };
+}
+
 /// A [`Clear`] being followed: the next command expected. The run asks in
 /// the check's order, line by line: a command the check did not follow is
 /// a miss (asked of the world), and the order goes on after it; one the
@@ -210,7 +221,7 @@ impl Known {
             let Some(s) = self.clear.stretches.get(p.stretch) else {
                 return false;
             };
-            if p.at == *start && s.cmds[p.cmd] == *steps {
+            if same(&p.at, start) && same(&s.cmds[p.cmd], steps) {
                 self.next = self.after(p);
                 return true;
             }
@@ -225,8 +236,6 @@ pub struct Sim {
     pub arm: Arm,
     counters: Steps,
     env: Box<dyn Environment>,
-    /// Motor steps simulated so far (for statistics).
-    pub ticks: u64,
     /// Motor steps cleared in one go when nothing can be met (1: look at every one).
     pub chunk: u64,
     noise: Noise,
@@ -264,7 +273,6 @@ impl Sim {
             arm,
             counters: Steps::ZERO,
             env,
-            ticks: 0,
             chunk: CHUNK,
             noise: Noise(seed),
             learnt: None,
@@ -339,6 +347,71 @@ impl Sim {
         self.env.untouched(&self.arm, start, steps)
     }
 
+    /// The first of `cmds` that the answers taken hold next, in order,
+    /// from where the arm stands, within one stretch, made (the counters
+    /// after them, the place after them the next expected): how many.
+    /// Only the stretch's start is compared with the counters; each
+    /// command after it starts where the one before ended, as the
+    /// stretch's do. Also the place it took from.
+    fn take_known(&mut self, cmds: &[StepCommand]) -> (usize, Place) {
+        let Some(k) = &mut self.known else {
+            return (0, Place::NONE);
+        };
+        let p = k.next;
+        let Some(s) = k.clear.stretches.get(p.stretch) else {
+            return (0, p);
+        };
+        if !same(&p.at, &self.counters) {
+            return (0, p);
+        }
+        let mut at = p.at;
+        let mut n = 0;
+        for (c, held) in cmds.iter().zip(&s.cmds[p.cmd..s.hi]) {
+            if c.until.is_some() || !same(&c.steps, held) {
+                break;
+            }
+            at = at.apply(held);
+            n += 1;
+        }
+        if n == 0 {
+            return (0, p);
+        }
+        let last = Place {
+            stretch: p.stretch,
+            cmd: p.cmd + n - 1,
+            at,
+        };
+        k.next = if last.cmd + 1 < s.hi {
+            Place {
+                cmd: last.cmd + 1,
+                ..last
+            }
+        } else {
+            k.after(last)
+        };
+        self.counters = at;
+        self.was_clear = true;
+        (n, p)
+    }
+
+    /// Undo [`Sim::take_known`]'s `n` commands taken from `from` but for
+    /// the first `made` of them (the run stopped after them).
+    fn untake_known(&mut self, from: Place, made: &[StepCommand], n: usize) {
+        if made.len() == n {
+            return;
+        }
+        let at = made.iter().fold(from.at, |at, c| at.apply(&c.steps));
+        self.counters = at;
+        if let Some(k) = &mut self.known {
+            // Within the stretch taken from (`n` did not pass its end).
+            k.next = Place {
+                stretch: from.stretch,
+                cmd: from.cmd + made.len(),
+                at,
+            };
+        }
+    }
+
     /// Make `cmds` one after another from where the arm stands, as
     /// [`Sim::step`] makes each (at speed 1, no condition), learning those
     /// answered clear when learning; the first error ends it. Where a run
@@ -394,16 +467,18 @@ impl Sim {
     /// which is what each command's own exact simulation would find.
     fn clear_run(&mut self, cmds: &Rc<[Steps]>, i: usize, run: usize) -> usize {
         let mut sum = Steps::ZERO;
-        let mut n = 0;
         let mut end = i;
         for d in cmds.iter().skip(i).take(run) {
-            let turns_back = (0..crate::kinematics::MAX_MOTORS)
-                .any(|m| (d[m] > 0 && sum[m] < 0) || (d[m] < 0 && sum[m] > 0));
+            // Signs opposite, neither zero (the smaller below zero, the
+            // larger above), every motor without a branch.
+            let turns_back =
+                d.0.iter()
+                    .zip(&sum.0)
+                    .fold(false, |b, (x, y)| b | ((*x.min(y) < 0) & (*x.max(y) > 0)));
             if turns_back {
                 break;
             }
             sum = sum.apply(d);
-            n += ticks(d);
             end += 1;
         }
         if end - i < 2 {
@@ -414,7 +489,6 @@ impl Sim {
             return i;
         }
         self.counters = start.apply(&sum);
-        self.ticks += n;
         self.learnt(start, cmds, i, end);
         end
     }
@@ -539,6 +613,42 @@ impl Machine for Sim {
         "simulator".into()
     }
 
+    /// As [`Sim::step`] makes each, but the commands the answers taken
+    /// hold next, in order (the run following the check's order), are
+    /// made at once, a stretch of them together ([`Sim::take_known`]):
+    /// what `step` does for each when its look-up finds it clear.
+    fn step_all(
+        &mut self,
+        cmds: &[StepCommand],
+        each: &mut dyn FnMut(&StepCommand, Result<StepResult, MachineError>) -> bool,
+    ) {
+        let mut i = 0;
+        while i < cmds.len() {
+            let (n, from) = self.take_known(&cmds[i..]);
+            for (j, c) in cmds[i..i + n].iter().enumerate() {
+                let made = StepResult {
+                    made: c.steps,
+                    fired: false,
+                };
+                if !each(c, Ok(made)) {
+                    // Those after it were never sent: back to where it ends.
+                    self.untake_known(from, &cmds[i..i + j + 1], n);
+                    return;
+                }
+            }
+            i += n;
+            let Some(c) = cmds.get(i) else {
+                return;
+            };
+            let r = self.step(c);
+            let go = matches!(r, Ok(StepResult { fired: false, .. }));
+            if !each(c, r) || !go {
+                return;
+            }
+            i += 1;
+        }
+    }
+
     fn step(&mut self, cmd: &StepCommand) -> Result<StepResult, MachineError> {
         let n = ticks(&cmd.steps);
         let start = self.counters;
@@ -555,7 +665,6 @@ impl Machine for Sim {
         }
         if untouched {
             self.counters = start.apply(&cmd.steps);
-            self.ticks += n;
             return Ok(StepResult {
                 made: cmd.steps,
                 fired: false,
@@ -573,7 +682,6 @@ impl Machine for Sim {
             if end - t > 1 && self.env.untouched(&self.arm, &self.counters, &delta) {
                 made = m_end;
                 self.counters = start.apply(&made);
-                self.ticks += end - t;
                 t = end;
                 continue;
             }
@@ -586,7 +694,6 @@ impl Machine for Sim {
                 }
                 made = m;
                 self.counters = c;
-                self.ticks += 1;
                 if let Some(cond) = &cmd.until
                     && cond.holds(&self.env.sense(&self.arm, &c))
                 {
@@ -746,13 +853,8 @@ mod tests {
     }
 
     /// The outcome of following commands on a simulator: the first error,
-    /// the counters after and the motor steps made.
-    fn outcome(
-        sim: &mut Sim,
-        start: Steps,
-        cmds: &Rc<[Steps]>,
-        whole: bool,
-    ) -> (String, Steps, u64) {
+    /// the counters after.
+    fn outcome(sim: &mut Sim, start: Steps, cmds: &Rc<[Steps]>, whole: bool) -> (String, Steps) {
         sim.set_counters(start);
         let r = if whole {
             sim.follow(cmds)
@@ -766,7 +868,7 @@ mod tests {
                 .map(|_| ())
             })
         };
-        (format!("{r:?}"), sim.counters(), sim.ticks)
+        (format!("{r:?}"), sim.counters())
     }
 
     #[test]

@@ -18,7 +18,8 @@
 //! to the written lines' lengths): an estimate is exact in bytes, not an average.
 
 use super::protocol::{
-    Command, FRAME, Reply, Request, Response, Seq, V2, V3, WINDOW, Why, move_line_len, next_seq,
+    Command, FRAME, Reply, Request, Response, Seq, V2, V3, WINDOW, Why, dec_len, move_line_len,
+    next_seq,
 };
 use super::{StepCommand, ticks};
 use crate::kinematics::Steps;
@@ -92,38 +93,8 @@ pub struct Clock {
     arrived: f64,
     /// Increments of the current command.
     frame_k: usize,
-}
-
-/// Command shapes whose lengths the clock remembers (a line's increments
-/// repeat a few shapes).
-const COUNTED: usize = 64;
-
-/// A command shape and its request's and reply's lengths.
-type Lengths = (Counted, (usize, usize));
-
-thread_local! {
-    /// Lines' lengths counted, by command shape: a pure function's answers,
-    /// kept by the thread rather than by each clock (the check clones its
-    /// clocks at every branch of a timed path).
-    static LENGTHS: std::cell::RefCell<[Option<Lengths>; COUNTED]> =
-        const { std::cell::RefCell::new([None; COUNTED]) };
-}
-
-/// A command's request and reply lengths, by all they depend on: the
-/// protocol's version, the command, what it made, whether its condition
-/// fired, whether motions are on the board, and the sequence number's
-/// digits (both lines carry it in decimal, and nothing else of it:
-/// `tests::lengths_remembered_are_counted`).
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Counted {
-    version: super::protocol::Version,
-    speed: u32,
-    steps: Steps,
-    made: Steps,
-    until: bool,
-    fired: bool,
-    after: bool,
-    seq_digits: usize,
+    /// An ended motion's reply (version 2 on) less its sequence number's digits.
+    ended_len: usize,
 }
 
 impl Clock {
@@ -140,6 +111,18 @@ impl Clock {
             left: 0,
             arrived: 0.0,
             frame_k: 0,
+            ended_len: Response {
+                seq: 0,
+                reply: Reply::Ended {
+                    why: Why::End,
+                    sensors: 0,
+                    made: None,
+                    note: String::new(),
+                    at: None,
+                },
+            }
+            .wire_len()
+                - 1,
         }
     }
 
@@ -337,35 +320,23 @@ impl Clock {
     }
 
     /// The bytes of a motion's command line and of its final reply, as the
-    /// serial host and the board write them for this link's version.
-    /// [`Clock::count`], remembered by the command's shape: counting
-    /// every digit of every command cost more than the rest of the clock.
+    /// serial host and the board write them for this link's version: a
+    /// compact command's line counted straight from its numbers (a few
+    /// instructions a motor: cheaper than remembering lengths by the
+    /// command, whose key held two whole `Steps`), and an ended reply's
+    /// from its sequence number alone; anything else by [`Clock::count`]
+    /// (`tests::lengths_counted_fast_are_counted`).
     fn lines(&self, seq: Seq, cmd: &StepCommand, made: &Steps, fired: bool) -> (usize, usize) {
-        let key = Counted {
-            version: self.link.version,
-            speed: cmd.speed,
-            steps: cmd.steps,
-            made: *made,
-            until: cmd.until.is_some(),
-            fired,
-            after: !self.on_board.is_empty(),
-            seq_digits: super::protocol::dec_len(seq as u64),
-        };
-        // A cheap mix of the steps picks the slot.
-        let mix = cmd.steps.iter().chain(made.iter()).fold(0u64, |h, &s| {
-            (h ^ s as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        });
-        let slot = (mix >> 58) as usize % COUNTED;
-        let known = LENGTHS.with_borrow(|l| match &l[slot] {
-            Some((k, lens)) if *k == key => Some(*lens),
-            Some(_) | None => None,
-        });
-        if let Some(lens) = known {
-            return lens;
+        if self.link.version >= V2 && !fired {
+            let request = move_line_len(
+                seq,
+                cmd.speed,
+                std::iter::once(&cmd.steps),
+                cmd.until.is_some(),
+            );
+            return (request, dec_len(seq as u64) + self.ended_len);
         }
-        let lens = self.count(seq, cmd, made, fired);
-        LENGTHS.with_borrow_mut(|l| l[slot] = Some((key, lens)));
-        lens
+        self.count(seq, cmd, made, fired)
     }
 
     /// The lengths of a command's request line and its reply's.
@@ -428,7 +399,7 @@ mod tests {
     }
 
     #[test]
-    fn lengths_remembered_are_counted() {
+    fn lengths_counted_fast_are_counted() {
         // A few shapes, asked again and again with every kind of sequence
         // number (one to five digits, across the wrap), on each version.
         let mut r = 0x2545_F491_4F6C_DD1Du64;

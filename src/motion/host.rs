@@ -721,14 +721,15 @@ impl Host {
             let mine = id >= first;
             if mine {
                 n += 1;
-            } else if !matches!(&r, Ok(x) if !x.fired && x.made == cmd.steps) {
+            } else if !matches!(&r, Ok(x) if !x.fired && crate::machine::same(&x.made, &cmd.steps))
+            {
                 // An earlier statement's command, sent ahead, failed late.
                 self.late = Some(origin);
             }
             match r {
                 Ok(r) if r.fired => found = true,
                 // A machine makes every step of an increment unless its condition fires.
-                Ok(r) if r.made != cmd.steps => {
+                Ok(r) if !crate::machine::same(&r.made, &cmd.steps) => {
                     failed = Some(MotionError::Machine(MachineError::Board(format!(
                         "the machine made {:?} of {:?} steps without its condition firing",
                         r.made, cmd.steps

@@ -415,6 +415,33 @@ pub fn plan_anew(arm: &Arm, from: &Steps, op: &Op) -> Result<Plan, KinError> {
                 d: *d,
                 extent,
             };
+            // A count and no guard: the increments written straight into
+            // the shared slice (a `Vec` collected and then copied into the
+            // `Rc` cost a copy of every increment). A line short of its
+            // count, or failing, is planned again below (the planner is a
+            // pure function), which says what it does.
+            if let (LineBound::Count(n), None) = (*bound, guard)
+                && n <= MAX_INCREMENTS
+            {
+                let mut planner = arm.line(from, spec)?;
+                let mut whole = true;
+                let increments: std::rc::Rc<[Steps]> = (0..n)
+                    .map(|_| match planner.next() {
+                        Some(Ok(inc)) => inc.steps,
+                        Some(Err(_)) | None => {
+                            whole = false;
+                            Steps::ZERO
+                        }
+                    })
+                    .collect();
+                if whole && planner.next().is_none() {
+                    return Ok(Plan::Line {
+                        increments,
+                        guard: None,
+                        edge: None,
+                    });
+                }
+            }
             let mut increments = match *bound {
                 LineBound::Count(n) => Vec::with_capacity(n.min(MAX_INCREMENTS) as usize),
                 LineBound::Max(_) | LineBound::To(_) | LineBound::Edge => Vec::new(),
