@@ -911,6 +911,51 @@ mod tests {
             assert!(taking.take_clear(&Rc::new(answers.clone())));
             let run = outcome(&mut taking, start, &cmds, false);
             assert_eq!(run, got, "case {case}: taking");
+            // The run's way: a line's commands to the machine at once
+            // (`Machine::step_all`, stretches of them taken together),
+            // its host stopping it after `k` of them, then the rest.
+            let sent: Vec<StepCommand> = cmds
+                .iter()
+                .map(|&steps| StepCommand {
+                    speed: 1,
+                    steps,
+                    until: None,
+                })
+                .collect();
+            let k = 1 + (r.next_f64() * sent.len() as f64) as usize;
+            let mut all = Sim::new(arm.clone(), Box::new(default_world()));
+            assert!(all.take_clear(&Rc::new(answers.clone())));
+            all.set_counters(start);
+            let (mut told, mut failed) = (0, None);
+            all.step_all(&sent, &mut |_, res| {
+                told += 1;
+                if let Err(e) = res {
+                    failed.get_or_insert(e);
+                }
+                failed.is_none() && told < k
+            });
+            let part: Rc<[Steps]> = cmds[..told].iter().copied().collect();
+            let r1: Result<(), MachineError> = failed.take().map_or(Ok(()), Err);
+            let mut exact_part = Sim::new(arm.clone(), Box::new(Exact(default_world())));
+            assert_eq!(
+                (format!("{r1:?}"), all.counters()),
+                outcome(&mut exact_part, start, &part, false),
+                "case {case}: stopped after {told}"
+            );
+            if r1.is_ok() {
+                all.step_all(&sent[told..], &mut |_, res| {
+                    if let Err(e) = res {
+                        failed.get_or_insert(e);
+                    }
+                    failed.is_none()
+                });
+                let r2: Result<(), MachineError> = failed.map_or(Ok(()), Err);
+                assert_eq!(
+                    (format!("{r2:?}"), all.counters()),
+                    got,
+                    "case {case}: the rest after {told}"
+                );
+            }
             clear += answers.len();
             asked += cmds.len();
             met += got.0.contains("Collision") as usize;

@@ -18,8 +18,8 @@
 //! to the written lines' lengths): an estimate is exact in bytes, not an average.
 
 use super::protocol::{
-    Command, FRAME, Reply, Request, Response, Seq, V2, V3, WINDOW, Why, dec_len, move_line_len,
-    next_seq,
+    Command, FRAME, Reply, Request, Response, Seq, V2, V3, WINDOW, WIRE_MOTORS, Why, dec_len,
+    move_line_len, next_seq,
 };
 use super::{StepCommand, ticks};
 use crate::kinematics::Steps;
@@ -70,6 +70,31 @@ impl Link {
     pub fn motion_s(&self, ticks: u64, speed: u32) -> f64 {
         ticks as f64 / (speed.max(1) as f64 * self.step_rate.max(1) as f64)
     }
+}
+
+/// Characters of a compact command's counts (`protocol::move_body_len`'s
+/// for one increment): each count zigzagged, in base 32, its digits read
+/// from a table by its bit length, not a division a motor (the clock
+/// counts every increment's line; `tests::lengths_counted_fast_are_counted`).
+fn counts_len(steps: &Steps) -> usize {
+    /// Base-32 digits of a number of `b` bits (`b` from 1 to 64).
+    const DIGITS: [u8; 65] = {
+        let mut t = [0u8; 65];
+        let mut b = 1;
+        while b <= 64 {
+            t[b] = ((b - 1) / 5 + 1) as u8;
+            b += 1;
+        }
+        t
+    };
+    steps
+        .first(WIRE_MOTORS)
+        .iter()
+        .map(|&c| {
+            let z = ((c << 1) ^ (c >> 63)) as u64;
+            DIGITS[(64 - (z | 1).leading_zeros()) as usize] as usize
+        })
+        .sum()
 }
 
 /// The modelled time of a run, in seconds from its start.
@@ -328,12 +353,9 @@ impl Clock {
     /// (`tests::lengths_counted_fast_are_counted`).
     fn lines(&self, seq: Seq, cmd: &StepCommand, made: &Steps, fired: bool) -> (usize, usize) {
         if self.link.version >= V2 && !fired {
-            let request = move_line_len(
-                seq,
-                cmd.speed,
-                std::iter::once(&cmd.steps),
-                cmd.until.is_some(),
-            );
+            // The line without counts, then each count's characters.
+            let request = move_line_len(seq, cmd.speed, std::iter::empty(), cmd.until.is_some())
+                + counts_len(&cmd.steps);
             return (request, dec_len(seq as u64) + self.ended_len);
         }
         self.count(seq, cmd, made, fired)
@@ -415,8 +437,9 @@ mod tests {
             let shapes: Vec<Steps> = (0..12)
                 .map(|_| {
                     let mut s = Steps::ZERO;
+                    // Counts of every size, up to 2^59 and down to -2^59.
                     for m in 0..6 {
-                        s[m] = next(2001) as i64 - 1000;
+                        s[m] = (next(2001) as i64 - 1000) << next(50);
                     }
                     s
                 })
