@@ -469,12 +469,10 @@ impl Sim {
         let mut sum = Steps::ZERO;
         let mut end = i;
         for d in cmds.iter().skip(i).take(run) {
-            // Signs opposite, neither zero (the smaller below zero, the
-            // larger above), every motor without a branch.
-            let turns_back =
-                d.0.iter()
-                    .zip(&sum.0)
-                    .fold(false, |b, (x, y)| b | ((*x.min(y) < 0) & (*x.max(y) > 0)));
+            // (A branch-free form of this test over every motor counted
+            // more instructions than this one's early exits.)
+            let turns_back = (0..crate::kinematics::MAX_MOTORS)
+                .any(|m| (d[m] > 0 && sum[m] < 0) || (d[m] < 0 && sum[m] > 0));
             if turns_back {
                 break;
             }
