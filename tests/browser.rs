@@ -129,6 +129,16 @@ impl Browser {
         )
     }
 
+    /// The whole numbers in the array a script returns.
+    fn js_numbers(&self, script: &str) -> Vec<u64> {
+        self.js(script)
+            .as_array()
+            .unwrap_or_else(|| panic!("an array from {script}"))
+            .iter()
+            .filter_map(Value::as_u64)
+            .collect()
+    }
+
     fn element(&self, css: &str) -> String {
         let v = self.session(
             "POST",
@@ -579,13 +589,7 @@ fn the_live_page_follows_a_grasp_on_the_emulator() {
     }
     // The highlighted line followed the run: several of the script's
     // statements in turn, each a line of code, ending at the last state's.
-    let highlighted: Vec<u64> = b
-        .js("return window.testHighlights")
-        .as_array()
-        .expect("highlights")
-        .iter()
-        .filter_map(Value::as_u64)
-        .collect();
+    let highlighted = b.js_numbers("return window.testHighlights");
     let text = std::fs::read_to_string("scripts/search_and_grasp.arm").expect("script");
     let lines: Vec<&str> = text.lines().collect();
     assert!(highlighted.len() >= 3, "the line moved on: {highlighted:?}");
@@ -602,13 +606,7 @@ fn the_live_page_follows_a_grasp_on_the_emulator() {
         "{highlighted:?}"
     );
     // Each highlighted in the order of the states the page was sent.
-    let seen: Vec<u64> = b
-        .js("return window.armView.lines")
-        .as_array()
-        .expect("lines")
-        .iter()
-        .filter_map(Value::as_u64)
-        .collect();
+    let seen = b.js_numbers("return window.armView.lines");
     let mut rest = seen.iter();
     for l in &highlighted {
         assert!(rest.any(|s| s == l), "{highlighted:?} in {seen:?}");

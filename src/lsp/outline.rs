@@ -33,7 +33,7 @@ fn symbol(
 
 /// The outline of a script, in source order.
 pub fn outline(a: &Analysis) -> Vec<DocumentSymbol> {
-    let s = &a.symbols();
+    let s = a.symbols();
     let mut out: Vec<(usize, DocumentSymbol)> = vec![];
     // A procedure's own names are its children.
     let mut locals: Vec<(Span, usize, DocumentSymbol)> = vec![];

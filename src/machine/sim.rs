@@ -747,6 +747,16 @@ mod tests {
 
     /// Each command's outcome and the counters after it, following the walk
     /// (a collision leaves the arm where it stopped; the walk goes on).
+    /// One command made as the run makes it (speed 1, no condition).
+    fn make(sim: &mut Sim, steps: Steps) -> Result<(), MachineError> {
+        sim.step(&StepCommand {
+            speed: 1,
+            steps,
+            until: None,
+        })
+        .map(|_| ())
+    }
+
     /// A learning simulator follows each command as the check does
     /// ([`Sim::follow`]), any other steps it as the run does.
     fn follow(sim: &mut Sim, start: Steps, cmds: &[Steps]) -> Vec<(String, Steps)> {
@@ -756,12 +766,7 @@ mod tests {
                 let r = if sim.learnt.is_some() {
                     sim.follow(&Rc::from([steps].as_slice()))
                 } else {
-                    sim.step(&StepCommand {
-                        speed: 1,
-                        steps,
-                        until: None,
-                    })
-                    .map(|_| ())
+                    make(sim, steps)
                 };
                 (format!("{r:?}"), sim.counters())
             })
@@ -857,14 +862,7 @@ mod tests {
         let r = if whole {
             sim.follow(cmds)
         } else {
-            cmds.iter().try_for_each(|&steps| {
-                sim.step(&StepCommand {
-                    speed: 1,
-                    steps,
-                    until: None,
-                })
-                .map(|_| ())
-            })
+            cmds.iter().try_for_each(|&steps| make(sim, steps))
         };
         (format!("{r:?}"), sim.counters())
     }
