@@ -35,6 +35,8 @@ pub struct PaperLine<'a> {
     fast: Option<Fast<'a>>,
     /// Increments the fast path handed to the exact one.
     fell_back: u64,
+    /// The fast path's guess of the next shoulder change: the last one's.
+    k2_guess: i64,
     done: u64,
     /// Upper bound on increments for `To`, so a line can never run forever.
     budget: u64,
@@ -105,6 +107,7 @@ impl Planar {
             at_fresh: true,
             fast: None,
             fell_back: 0,
+            k2_guess: 0,
             done: 0,
             budget,
             finished: false,
@@ -274,6 +277,7 @@ impl Iterator for PaperLine<'_> {
             if let Some((m2, m3, w)) = self.fast_next(f) {
                 let steps = self.steps_of(m2, m3, w);
                 self.c = self.c.apply(&steps);
+                self.k2_guess = m2;
                 self.at_fresh = false;
                 self.done += 1;
                 return Some(Ok(Increment {
@@ -659,6 +663,19 @@ impl PaperLine<'_> {
     /// [`PaperLine::increment`] of the nominal size without libm: the same
     /// increment's shoulder, elbow and wrist pitch steps, or `None` where the
     /// exact path must decide.
+    ///
+    /// The increment has two halves: the shoulder's change k2 (the division
+    /// of (3.8)/(3.13) and its rounding) and the elbow's on the line at the
+    /// shoulder's new counter (a square root, the series, a second
+    /// rounding). The second needs the first's k2, and the next increment
+    /// needs both, so done in order they are one chain of dependent
+    /// operations, and its latency, not the instruction count, sets the
+    /// pace. So the second half is planned first with k2 guessed to be the
+    /// last increment's (`k2_guess`: on a line of many small increments k2
+    /// seldom changes), beside the first half rather than after it, and the
+    /// guess is checked once k2 is known: a miss plans the second half
+    /// again with the true k2. Either way the steps are those of the true
+    /// k2; the guess only decides which work the processor can overlap.
     #[inline(always)]
     fn fast_increment(&self, f: &Fast) -> Option<(i64, i64, i64)> {
         use std::f64::consts::{FRAC_PI_2, PI, TAU};
@@ -674,39 +691,15 @@ impl PaperLine<'_> {
         if t3 < self.min_elbow || s3.abs() < FLOOR || lead.abs() < f.lead_min {
             return None;
         }
-        // (3.8) / (3.13) in steps, and (3.9).
-        let v = lead * f.k_v / s3;
-        let k2 = round_checked(v, MARGIN_V_ABS + MARGIN_V_REL * v.abs())?;
-        let t2n = arm.shoulder_deg(n2 + k2);
-        let (s2, c2) = f.shoulder_at(n2 + k2)?;
-        // The new forearm angle on the line, on the exact path's branch (the
-        // side the forearm is on), as the current one plus a turn whose sine
-        // is the angle-difference formula's; `lo` starts the branch's range.
-        let (lo, turn_sin, turn_cos) = match self.spec.axis {
-            Axis::Horizontal => {
-                let st = (self.spec.at - arm.l2() * s2) * f.inv_l3;
-                let q = 1.0 - st * st;
-                if q.is_nan() || q < FLOOR * FLOOR {
-                    return None;
-                }
-                let cn = q.sqrt().copysign(cf);
-                let lo = if cf >= 0.0 { -FRAC_PI_2 } else { FRAC_PI_2 };
-                (lo, st * cf - cn * sf, cn * cf + st * sf)
-            }
-            Axis::Vertical => {
-                let ct = (self.spec.at - arm.l2() * c2) * f.inv_l3;
-                let q = 1.0 - ct * ct;
-                if q.is_nan() || q < FLOOR * FLOOR {
-                    return None;
-                }
-                let sn = q.sqrt().copysign(sf);
-                let lo = if sf > 0.0 { 0.0 } else { -PI };
-                (lo, sn * cf - ct * sf, ct * cf + sn * sf)
-            }
+        // The exact path's branch of the new forearm angle (the side the
+        // forearm is on): `lo` starts its range, and the current angle is
+        // brought within a radian of it (the new one lies within a turn).
+        let lo = match self.spec.axis {
+            Axis::Horizontal if cf >= 0.0 => -FRAC_PI_2,
+            Axis::Horizontal => FRAC_PI_2,
+            Axis::Vertical if sf > 0.0 => 0.0,
+            Axis::Vertical => -PI,
         };
-        if !(turn_sin.abs() <= TURN_MAX && turn_cos > 0.0) {
-            return None;
-        }
         let mut fa0 = (t2 - t3).to_radians();
         while fa0 < lo - 1.0 {
             fa0 += TAU;
@@ -714,17 +707,29 @@ impl PaperLine<'_> {
         while fa0 > lo + PI + 1.0 {
             fa0 -= TAU;
         }
-        let fa_new = fa0 + asin_small(turn_sin);
-        if !(fa_new > lo && fa_new < lo + PI) {
-            return None;
-        }
-        let t3_target = t2n - fa_new.to_degrees();
-        let (e_now, e_target) = (arm.elbow_for(t2, t3), arm.elbow_for(t2n, t3_target));
-        let w = (e_target - e_now) * f.inv_step_elbow;
-        let k3 = round_checked(w, f.margin_w + MARGIN_W_REL * w.abs())?;
+        let now = Now {
+            sf,
+            cf,
+            fa0,
+            lo,
+            e_now: arm.elbow_for(t2, t3),
+        };
+        // The second half on the guess, then the first half.
+        let g = self.k2_guess;
+        let guessed = self.fast_elbow(f, &now, g);
+        // (3.8) / (3.13) in steps, and (3.9).
+        let v = lead * f.k_v / s3;
+        let k2 = round_checked(v, MARGIN_V_ABS + MARGIN_V_REL * v.abs())?;
+        // On a hit every value below is the guess's (`g`, not `k2`), so
+        // nothing after waits for the division.
+        let (m2, (t2n, k3)) = if k2 == g {
+            (g, guessed?)
+        } else {
+            (k2, self.fast_elbow(f, &now, k2)?)
+        };
         // From here as the exact path (`PaperLine::command`), the limit
-        // tests on the counters (`Fast::new`).
-        let (m2, m3) = (k2, -k3);
+        // tests on the counters (`Fast::new`). A positive M3 count lowers theta3.
+        let m3 = -k3;
         if m2 == 0 && m3 == 0 {
             return None;
         }
@@ -747,6 +752,66 @@ impl PaperLine<'_> {
         };
         Some((m2, m3, w))
     }
+
+    /// The second half of [`PaperLine::fast_increment`] for a shoulder
+    /// change `k2`: the shoulder's new angle and the elbow's change on the
+    /// line there (in the exact path's `k3`), or `None` for the exact way.
+    #[inline(always)]
+    fn fast_elbow(&self, f: &Fast, now: &Now, k2: i64) -> Option<(f64, i64)> {
+        use std::f64::consts::PI;
+        let arm = self.arm;
+        let n2n = self.c[SHOULDER].wrapping_add(k2);
+        let t2n = arm.shoulder_deg(n2n);
+        let (s2, c2) = f.shoulder_at(n2n)?;
+        let Now { sf, cf, .. } = *now;
+        // The new forearm angle on the line, as the current one plus a turn
+        // whose sine is the angle-difference formula's.
+        let (turn_sin, turn_cos) = match self.spec.axis {
+            Axis::Horizontal => {
+                let st = (self.spec.at - arm.l2() * s2) * f.inv_l3;
+                let q = 1.0 - st * st;
+                if q.is_nan() || q < FLOOR * FLOOR {
+                    return None;
+                }
+                let cn = q.sqrt().copysign(cf);
+                (st * cf - cn * sf, cn * cf + st * sf)
+            }
+            Axis::Vertical => {
+                let ct = (self.spec.at - arm.l2() * c2) * f.inv_l3;
+                let q = 1.0 - ct * ct;
+                if q.is_nan() || q < FLOOR * FLOOR {
+                    return None;
+                }
+                let sn = q.sqrt().copysign(sf);
+                (sn * cf - ct * sf, ct * cf + sn * sf)
+            }
+        };
+        if !(turn_sin.abs() <= TURN_MAX && turn_cos > 0.0) {
+            return None;
+        }
+        let fa_new = now.fa0 + asin_small(turn_sin);
+        if !(fa_new > now.lo && fa_new < now.lo + PI) {
+            return None;
+        }
+        let t3_target = t2n - fa_new.to_degrees();
+        let w = (arm.elbow_for(t2n, t3_target) - now.e_now) * f.inv_step_elbow;
+        let k3 = round_checked(w, f.margin_w + MARGIN_W_REL * w.abs())?;
+        Some((t2n, k3))
+    }
+}
+
+/// The current pose's values both halves of an increment use.
+#[derive(Clone, Copy)]
+struct Now {
+    /// sin and cos of the forearm angle (the tables').
+    sf: f64,
+    cf: f64,
+    /// The forearm angle, radians, within a radian of `lo`.
+    fa0: f64,
+    /// Where the exact path's branch of the new forearm angle starts.
+    lo: f64,
+    /// The elbow motor's angle.
+    e_now: f64,
 }
 
 #[cfg(test)]
@@ -1010,6 +1075,13 @@ mod fast_tests {
             assert_eq!(items.len() as u64, n);
             assert!(items.iter().all(|r| r.is_ok()));
             assert_eq!(fell, 0, "{spec:?}");
+            // How often the guess of k2 (the last increment's) misses.
+            let k2: Vec<i64> = items
+                .iter()
+                .map(|r| r.as_ref().map_or(0, |i| i.steps[SHOULDER]))
+                .collect();
+            let missed = k2.windows(2).filter(|w| w[0] != w[1]).count();
+            eprintln!("{axis:?} {d} mm: k2 guessed wrong {missed} times in {n}");
         }
     }
 
