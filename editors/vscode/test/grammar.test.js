@@ -190,11 +190,13 @@ function languageTables() {
   const pest = read(path.join(REPO, 'grammar', 'arm.pest'));
   const kwRule = /^keyword\s*=\s*@\{([\s\S]*?)\}/m.exec(pest);
   if (!kwRule) throw new Error('grammar/arm.pest has no `keyword` rule');
-  // The rule spells its words by first letter ("l" ~ "et" | …), so it is
-  // read as a pattern of literals, sequences and choices, and the words
-  // are the `kw_NAME` rules' that it matches.
+  // The rule groups its words by first letter (&('a'..'f') ~ ("and" | …)),
+  // so it is read, without the groups' lookaheads, as a pattern of
+  // literals, sequences and choices, and the words are the `kw_NAME`
+  // rules' that it matches.
   const pattern = kwRule[1]
     .replace(/\/\/.*$/gm, '')
+    .replace(/&\('[a-z]'\.\.'[a-z]'\)/g, '')
     .replace(/\bword_end\b/g, '$')
     .replace(/"([a-z_]+)"/g, '$1')
     .replace(/[~\s]/g, '');
