@@ -369,8 +369,13 @@ fn the_replay_page_plays_the_run_in_chromium() {
     // Play from the start: the frame advances by itself, and pause holds it.
     b.keys(&slider, "\u{E011}");
     b.click(&b.element("#play"));
+    let playing =
+        |on: &'static str| move |b: &Browser| b.js("return document.body.dataset.playing") == on;
+    wait_for(&b, Duration::from_secs(20), "play", playing("1"));
     std::thread::sleep(Duration::from_millis(1200));
     b.click(&b.element("#play"));
+    // On a busy machine the click's handler can run after the click returns.
+    wait_for(&b, Duration::from_secs(20), "pause", playing("0"));
     let played: usize = b
         .js("return document.body.dataset.frame")
         .as_str()
@@ -390,7 +395,12 @@ fn the_replay_page_plays_the_run_in_chromium() {
     b.keys(&slider, "\u{E011}");
     assert_eq!(b.js("return document.body.dataset.frame"), "0", "Home");
     b.click(&b.element("#play"));
-    assert_eq!(b.js("return document.body.dataset.playing"), "1", "playing");
+    wait_for(
+        &b,
+        Duration::from_secs(20),
+        "play at the arm's time",
+        playing("1"),
+    );
     std::thread::sleep(Duration::from_millis(800));
     // Read at once, in one call: a click takes its own time on a busy machine.
     let at = b.js("return [document.body.dataset.frame, \
@@ -423,18 +433,9 @@ fn the_replay_page_plays_the_run_in_chromium() {
 
     // Space on the slider plays too.
     b.keys(&slider, "\u{E011} ");
-    std::thread::sleep(Duration::from_millis(600));
-    assert_eq!(
-        b.js("return document.body.dataset.playing"),
-        "1",
-        "space plays"
-    );
+    wait_for(&b, Duration::from_secs(20), "space to play", playing("1"));
     b.keys(&slider, " ");
-    assert_eq!(
-        b.js("return document.body.dataset.playing"),
-        "0",
-        "space pauses"
-    );
+    wait_for(&b, Duration::from_secs(20), "space to pause", playing("0"));
 
     // A frame with a sensor event says so.
     let fired = result
@@ -475,9 +476,6 @@ fn the_replay_page_plays_the_run_in_chromium() {
     );
 }
 
-/// The live page (`--view`) of a grasp on the emulator, in Chromium, as it
-/// runs: the highlighted line follows the run's statements, and the page's
-/// last state is the run's final pose and its trace's last row.
 /// Poll `ok` until it holds, at most `limit` (a generous, finite deadline:
 /// the page's timing depends on the machine's load, its answer does not).
 fn wait_for(b: &Browser, limit: Duration, what: &str, ok: impl Fn(&Browser) -> bool) {
@@ -488,6 +486,9 @@ fn wait_for(b: &Browser, limit: Duration, what: &str, ok: impl Fn(&Browser) -> b
     }
 }
 
+/// The live page (`--view`) of a grasp on the emulator, in Chromium, as it
+/// runs: the highlighted line follows the run's statements, and the page's
+/// last state is the run's final pose and its trace's last row.
 #[test]
 fn the_live_page_follows_a_grasp_on_the_emulator() {
     if !browser_available() {
