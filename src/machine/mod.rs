@@ -96,6 +96,13 @@ pub trait Machine {
             }
         }
     }
+    /// As [`Machine::step_all`], telling a [`Told`]: a machine that knows
+    /// a stretch of commands made whole at once (the simulator taking the
+    /// check's answers) tells them together ([`Told::made`]); any other
+    /// tells each, as `step_all` does.
+    fn step_told(&mut self, cmds: &[StepCommand], told: &mut dyn Told) {
+        self.step_all(cmds, &mut |c, r| told.one(c, r))
+    }
     /// As [`Machine::step_all`], but a machine with a queue may return once
     /// the last command is on its way, before they have run: the results
     /// not yet told go to `each` of a later `step_ahead` or [`Machine::settle`],
@@ -147,6 +154,43 @@ pub trait Machine {
     /// port), for the clock ([`timing`]); `None`: the profile's assumption.
     fn link(&self) -> Option<timing::Link> {
         None
+    }
+}
+
+/// Who is told the results of [`Machine::step_told`]: one by one, or a
+/// stretch of commands at once where each was made whole.
+pub trait Told {
+    /// One command's result; whether to go on.
+    fn one(&mut self, cmd: &StepCommand, r: Result<StepResult, MachineError>) -> bool;
+    /// `cmds`, one after another, each made whole without its condition
+    /// firing (`Ok`, all its steps made), `sum` their steps added up: how
+    /// many were told and whether to go on (all of them told, or stopped
+    /// at the last told, which said no). The same as [`Told::one`] of
+    /// each in order, which it does unless told faster.
+    fn made(&mut self, cmds: &[StepCommand], sum: &Steps) -> (usize, bool) {
+        let _ = sum;
+        each_made(self, cmds)
+    }
+}
+
+/// [`Told::made`] told as each command's own [`Told::one`].
+pub fn each_made<T: Told + ?Sized>(told: &mut T, cmds: &[StepCommand]) -> (usize, bool) {
+    for (i, c) in cmds.iter().enumerate() {
+        let whole = StepResult {
+            made: c.steps,
+            fired: false,
+        };
+        if !told.one(c, Ok(whole)) {
+            return (i + 1, false);
+        }
+    }
+    (cmds.len(), true)
+}
+
+/// A closure told one by one ([`Machine::step_all`]'s `each`).
+impl<F: FnMut(&StepCommand, Result<StepResult, MachineError>) -> bool> Told for F {
+    fn one(&mut self, cmd: &StepCommand, r: Result<StepResult, MachineError>) -> bool {
+        self(cmd, r)
     }
 }
 

@@ -4,7 +4,7 @@
 //! [`Environment`] (the world). It receives exactly the stream a board would.
 
 use super::{
-    Echo, Machine, MachineError, Sensors, StepCommand, StepResult, interpolate, same, ticks,
+    Echo, Machine, MachineError, Sensors, StepCommand, StepResult, Told, interpolate, same, ticks,
 };
 use crate::kinematics::{Arm, Steps};
 use crate::profile::Profile;
@@ -91,6 +91,8 @@ const RUN_MAX: usize = 32;
 #[derive(Debug, Clone)]
 struct Stretch {
     start: Steps,
+    /// The counters after its last command (`cmds[hi - 1]`).
+    end: Steps,
     cmds: Rc<[Steps]>,
     lo: usize,
     hi: usize,
@@ -231,6 +233,54 @@ impl Known {
     }
 }
 
+/// The sum of `run`'s commands if no motor turns back in it, counted
+/// without a test per motor and command: no motor turns back (each
+/// motor's counts are all of one sign or zero) exactly where every
+/// motor's sum's magnitude is the sum of its counts' magnitudes. The
+/// sums are wrapping, so they are trusted only where no count's
+/// magnitude reaches 2^57 (32 commands then sum below 2^62); `None`:
+/// a motor turns back, or a count is that large ([`turned_back`] says).
+fn unturned_sum(run: &[Steps]) -> Option<Steps> {
+    const N: usize = crate::kinematics::MAX_MOTORS;
+    if run.len() > RUN_MAX {
+        return None;
+    }
+    let (mut sum, mut mag, mut bits) = ([0i64; N], [0i64; N], [0i64; N]);
+    for d in run {
+        for m in 0..N {
+            let v = d.0[m];
+            let sign = v >> 63;
+            let abs = (v ^ sign).wrapping_sub(sign);
+            sum[m] = sum[m].wrapping_add(v);
+            mag[m] = mag[m].wrapping_add(abs);
+            bits[m] |= abs;
+        }
+    }
+    let mut off = 0;
+    for m in 0..N {
+        let sign = sum[m] >> 63;
+        off |= ((sum[m] ^ sign).wrapping_sub(sign) ^ mag[m]) | (bits[m] >> 57);
+    }
+    (off == 0).then_some(Steps(sum))
+}
+
+/// The commands of `run` (from `cmds[i]`) up to the first that turns a
+/// motor back against those before it: their sum, and where they end.
+fn turned_back(run: &[Steps], i: usize) -> (Steps, usize) {
+    let mut sum = Steps::ZERO;
+    let mut end = i;
+    for d in run {
+        let turns_back = (0..crate::kinematics::MAX_MOTORS)
+            .any(|m| (d[m] > 0 && sum[m] < 0) || (d[m] < 0 && sum[m] > 0));
+        if turns_back {
+            break;
+        }
+        sum = sum.apply(d);
+        end += 1;
+    }
+    (sum, end)
+}
+
 /// The simulator.
 pub struct Sim {
     pub arm: Arm,
@@ -299,8 +349,8 @@ impl Sim {
         })
     }
 
-    /// Keep `cmds[lo..hi]` from `start` as answered clear (when learning).
-    fn learnt(&mut self, start: Steps, cmds: &Rc<[Steps]>, lo: usize, hi: usize) {
+    /// Keep `cmds[lo..hi]` from `start` to `end` as answered clear (when learning).
+    fn learnt(&mut self, start: Steps, end: Steps, cmds: &Rc<[Steps]>, lo: usize, hi: usize) {
         let Some((l, count)) = &mut self.learnt else {
             return;
         };
@@ -314,10 +364,12 @@ impl Sim {
             && last.hi == lo
         {
             last.hi = hi;
+            last.end = end;
             return;
         }
         l.push(Stretch {
             start,
+            end,
             cmds: cmds.clone(),
             lo,
             hi,
@@ -364,18 +416,21 @@ impl Sim {
         if !same(&p.at, &self.counters) {
             return (0, p);
         }
-        let mut at = p.at;
-        let mut n = 0;
-        for (c, held) in cmds.iter().zip(&s.cmds[p.cmd..s.hi]) {
-            if c.until.is_some() || !same(&c.steps, held) {
-                break;
-            }
-            at = at.apply(held);
-            n += 1;
-        }
+        let held = &s.cmds[p.cmd..s.hi];
+        let n = cmds
+            .iter()
+            .zip(held)
+            .take_while(|(c, held)| c.until.is_none() && same(&c.steps, held))
+            .count();
         if n == 0 {
             return (0, p);
         }
+        // The stretch's own end where they run to it (the check counted it).
+        let at = if n == held.len() {
+            s.end
+        } else {
+            held[..n].iter().fold(p.at, |at, d| at.apply(d))
+        };
         let last = Place {
             stretch: p.stretch,
             cmd: p.cmd + n - 1,
@@ -442,7 +497,7 @@ impl Sim {
             self.step(&cmd)?;
             // A command of no steps is never sent by the run (`Plan::Ptp`).
             if self.was_clear && cmds[i] != Steps::ZERO {
-                self.learnt(start, cmds, i, i + 1);
+                self.learnt(start, self.counters, cmds, i, i + 1);
             }
             i += 1;
             alone += 1;
@@ -466,19 +521,11 @@ impl Sim {
     /// command in it meets nothing and leaves the sensors as they are,
     /// which is what each command's own exact simulation would find.
     fn clear_run(&mut self, cmds: &Rc<[Steps]>, i: usize, run: usize) -> usize {
-        let mut sum = Steps::ZERO;
-        let mut end = i;
-        for d in cmds.iter().skip(i).take(run) {
-            // (A branch-free form of this test over every motor counted
-            // more instructions than this one's early exits.)
-            let turns_back = (0..crate::kinematics::MAX_MOTORS)
-                .any(|m| (d[m] > 0 && sum[m] < 0) || (d[m] < 0 && sum[m] > 0));
-            if turns_back {
-                break;
-            }
-            sum = sum.apply(d);
-            end += 1;
-        }
+        let run = &cmds[i..cmds.len().min(i + run)];
+        let (sum, end) = match unturned_sum(run) {
+            Some(sum) => (sum, i + run.len()),
+            None => turned_back(run, i),
+        };
         if end - i < 2 {
             return i;
         }
@@ -487,7 +534,7 @@ impl Sim {
             return i;
         }
         self.counters = start.apply(&sum);
-        self.learnt(start, cmds, i, end);
+        self.learnt(start, self.counters, cmds, i, end);
         end
     }
 
@@ -620,17 +667,21 @@ impl Machine for Sim {
         cmds: &[StepCommand],
         each: &mut dyn FnMut(&StepCommand, Result<StepResult, MachineError>) -> bool,
     ) {
+        self.step_told(cmds, &mut |c: &StepCommand, r| each(c, r))
+    }
+
+    /// [`Machine::step_all`]'s work: a stretch taken is told at once
+    /// ([`Told::made`]), anything else one by one.
+    fn step_told(&mut self, cmds: &[StepCommand], told: &mut dyn Told) {
         let mut i = 0;
         while i < cmds.len() {
             let (n, from) = self.take_known(&cmds[i..]);
-            for (j, c) in cmds[i..i + n].iter().enumerate() {
-                let made = StepResult {
-                    made: c.steps,
-                    fired: false,
-                };
-                if !each(c, Ok(made)) {
+            if n > 0 {
+                let sum = from.at.to(&self.counters);
+                let (k, go) = told.made(&cmds[i..i + n], &sum);
+                if !go {
                     // Those after it were never sent: back to where it ends.
-                    self.untake_known(from, &cmds[i..i + j + 1], n);
+                    self.untake_known(from, &cmds[i..i + k], n);
                     return;
                 }
             }
@@ -640,7 +691,7 @@ impl Machine for Sim {
             };
             let r = self.step(c);
             let go = matches!(r, Ok(StepResult { fired: false, .. }));
-            if !each(c, r) || !go {
+            if !told.one(c, r) || !go {
                 return;
             }
             i += 1;
@@ -960,6 +1011,60 @@ mod tests {
         assert!(
             met > 20 && clear > 1000,
             "{met} collisions, {clear} of {asked} clear"
+        );
+    }
+
+    /// The sums' test of a run without a turn back is the per-motor one:
+    /// over random runs of small counts (of one sign a motor, now and then
+    /// one turning back, or none moving) and of counts about the sums'
+    /// bound, 2^57.
+    #[test]
+    fn runs_unturned_by_their_sums_are_runs_unturned_motor_by_motor() {
+        let mut r = Noise(57);
+        let (mut whole, mut turned) = (0, 0);
+        for case in 0..20_000 {
+            let len = (r.next_f64() * (RUN_MAX + 1) as f64) as usize;
+            let big = case % 10 == 0;
+            let mut sign = [0i64; crate::kinematics::MAX_MOTORS];
+            for s in &mut sign {
+                *s = (r.next_f64() * 3.0) as i64 - 1;
+            }
+            let run: Vec<Steps> = (0..len)
+                .map(|_| {
+                    let mut d = Steps::ZERO;
+                    for m in 0..crate::kinematics::MAX_MOTORS {
+                        // Large ones at the sums' bound, none the scan's
+                        // own sums overflow at.
+                        let size = if big {
+                            [1 << 57, (1 << 57) - 1, 1 << 56, 3][(r.next_f64() * 4.0) as usize]
+                        } else {
+                            (r.next_f64() * 9.0) as i64
+                        };
+                        let turn = if r.next_f64() < 0.01 { -1 } else { 1 };
+                        d[m] = sign[m] * turn * size;
+                    }
+                    d
+                })
+                .collect();
+            let (sum, end) = turned_back(&run, 3);
+            match unturned_sum(&run) {
+                Some(s) => {
+                    assert_eq!((s, end), (sum, 3 + len), "case {case}: {run:?}");
+                    whole += 1;
+                }
+                // Refused: a motor turns back, or a count is too large to sum.
+                None => {
+                    let large = run
+                        .iter()
+                        .any(|d| d.0.iter().any(|v| v.unsigned_abs() >= 1 << 57));
+                    assert!(end < 3 + len || large, "case {case}: {run:?}");
+                    turned += (end < 3 + len) as usize;
+                }
+            }
+        }
+        assert!(
+            whole > 2_000 && turned > 2_000,
+            "{whole} whole, {turned} turned back"
         );
     }
 

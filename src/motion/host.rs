@@ -11,7 +11,7 @@ use super::sweep::SonarModel;
 use super::{Op, Plan, plan};
 use crate::kinematics::{Arm, Pose, Steps};
 use crate::machine::timing::{Clock, Link};
-use crate::machine::{Cond, Machine, MachineError, Sensors, StepCommand, StepResult};
+use crate::machine::{Cond, Machine, MachineError, Sensors, StepCommand, StepResult, Told};
 use std::collections::VecDeque;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -696,57 +696,47 @@ impl Host {
         guarded: bool,
         ahead: bool,
     ) -> Result<(u64, bool, usize), MotionError> {
-        self.ahead.reserve(cmds.len());
         let first = self.sent_ids;
-        for c in cmds {
-            self.ahead.push_back(Sent {
-                id: self.sent_ids,
-                line: self.line,
-                origin: self.origin,
-                steps: c.steps,
-            });
-            self.sent_ids += 1;
+        // The book of commands on their way, kept where a result told may
+        // be an earlier statement's or may be left unanswered, or a watcher
+        // may look; otherwise every result told is this line's, of this
+        // statement (what an empty book gives), and none is left.
+        let book =
+            ahead || !self.ahead.is_empty() || self.machine.sends_ahead() || self.watch.is_some();
+        if book {
+            self.ahead.reserve(cmds.len());
+            for c in cmds {
+                self.ahead.push_back(Sent {
+                    id: self.sent_ids,
+                    line: self.line,
+                    origin: self.origin,
+                    steps: c.steps,
+                });
+                self.sent_ids += 1;
+            }
+        } else {
+            self.sent_ids += cmds.len() as u64;
         }
         // Version 3 packs them several to a command: the clock too.
         self.clock.batch(cmds);
         let mut machine = std::mem::replace(&mut self.machine, Box::new(Unplugged));
-        let (mut n, mut found, mut failed) = (0u64, false, None);
         let cancel = self.cancel.clone();
-        let mut each = |cmd: &StepCommand, r: Result<StepResult, MachineError>| {
-            let (line, origin, id) = match self.ahead.pop_front() {
-                Some(s) => (s.line, s.origin, s.id),
-                None => (self.line, self.origin, first),
-            };
-            self.account_at(cmd, &r, line);
-            let mine = id >= first;
-            if mine {
-                n += 1;
-            } else if !matches!(&r, Ok(x) if !x.fired && crate::machine::same(&x.made, &cmd.steps))
-            {
-                // An earlier statement's command, sent ahead, failed late.
-                self.late = Some(origin);
-            }
-            match r {
-                Ok(r) if r.fired => found = true,
-                // A machine makes every step of an increment unless its condition fires.
-                Ok(r) if !crate::machine::same(&r.made, &cmd.steps) => {
-                    failed = Some(MotionError::Machine(MachineError::Board(format!(
-                        "the machine made {:?} of {:?} steps without its condition firing",
-                        r.made, cmd.steps
-                    ))));
-                }
-                Ok(_) => {}
-                // The first failure is the run's (a stall, then the refusals behind it).
-                Err(e) if failed.is_none() => failed = Some(e.into()),
-                Err(_) => {}
-            }
-            failed.is_none() && !found && !cancel.load(Ordering::Relaxed)
+        let mut told = Telling {
+            host: self,
+            first,
+            n: 0,
+            found: false,
+            failed: None,
+            cancel,
         };
         if ahead {
-            machine.step_ahead(cmds, &mut each);
+            machine.step_ahead(cmds, &mut |c, r| told.one(c, r));
         } else {
-            machine.step_all(cmds, &mut each);
+            machine.step_told(cmds, &mut told);
         }
+        let Telling {
+            n, found, failed, ..
+        } = told;
         self.machine = machine;
         let queued = self.machine.queued();
         if queued == 0 {
@@ -853,6 +843,79 @@ impl Host {
     }
 }
 
+/// The host told a line's results ([`Host::send_cmds`]): how many of its
+/// own were answered, whether a condition fired, the first failure.
+struct Telling<'a> {
+    host: &'a mut Host,
+    /// The line's first command's id: those before it are earlier
+    /// statements' (sent ahead).
+    first: u64,
+    n: u64,
+    found: bool,
+    failed: Option<MotionError>,
+    cancel: Arc<AtomicBool>,
+}
+
+impl Telling<'_> {
+    fn go_on(&self) -> bool {
+        self.failed.is_none() && !self.found && !self.cancel.load(Ordering::Relaxed)
+    }
+}
+
+impl Told for Telling<'_> {
+    fn one(&mut self, cmd: &StepCommand, r: Result<StepResult, MachineError>) -> bool {
+        let host = &mut *self.host;
+        let (line, origin, id) = match host.ahead.pop_front() {
+            Some(s) => (s.line, s.origin, s.id),
+            None => (host.line, host.origin, self.first),
+        };
+        host.account_at(cmd, &r, line);
+        let mine = id >= self.first;
+        if mine {
+            self.n += 1;
+        } else if !matches!(&r, Ok(x) if !x.fired && crate::machine::same(&x.made, &cmd.steps)) {
+            // An earlier statement's command, sent ahead, failed late.
+            host.late = Some(origin);
+        }
+        match r {
+            Ok(r) if r.fired => self.found = true,
+            // A machine makes every step of an increment unless its condition fires.
+            Ok(r) if !crate::machine::same(&r.made, &cmd.steps) => {
+                self.failed = Some(MotionError::Machine(MachineError::Board(format!(
+                    "the machine made {:?} of {:?} steps without its condition firing",
+                    r.made, cmd.steps
+                ))));
+            }
+            Ok(_) => {}
+            // The first failure is the run's (a stall, then the refusals behind it).
+            Err(e) if self.failed.is_none() => self.failed = Some(e.into()),
+            Err(_) => {}
+        }
+        self.go_on()
+    }
+
+    /// A stretch made whole, told at once where nothing looks at each
+    /// command: no book (each is this line's own, of this statement), no
+    /// watcher, no trace rows (the sink asked once a stretch). Then each
+    /// one's account is what [`Host::account_at`] does for a whole,
+    /// unfired result: the counters (by the stretch's sum), the count,
+    /// the clock. A cancel is heard at the stretch's end rather than
+    /// after each command (the simulator makes a stretch in microseconds).
+    fn made(&mut self, cmds: &[StepCommand], sum: &Steps) -> (usize, bool) {
+        let host = &mut *self.host;
+        if !host.ahead.is_empty() || host.watch.is_some() || host.trace.keeps_rows() {
+            return crate::machine::each_made(self, cmds);
+        }
+        host.counters = host.counters.apply(sum);
+        for c in cmds {
+            host.clock.motion(c, &c.steps, false);
+        }
+        host.commands += cmds.len() as u64;
+        self.n += cmds.len() as u64;
+        (cmds.len(), self.go_on())
+    }
+}
+
 /// Stands in for the machine while [`Host::line`] lends it out.
 struct Unplugged;
 
@@ -888,4 +951,131 @@ pub fn sensed_text(s: &Sensors) -> String {
         beam(s.upper_blocked),
         beam(s.lower_blocked)
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kinematics::JointTarget;
+    use crate::kinematics::line::Axis;
+    use crate::machine::sim::Sim;
+    use crate::motion::LineBound;
+    use crate::profile::Profile;
+    use crate::world::default_world;
+    use std::rc::Rc;
+
+    /// A small deterministic generator (xorshift64*).
+    struct Rand(u64);
+
+    impl Rand {
+        fn next(&mut self) -> f64 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    /// What a host tells of itself after an op: its answer, the counters,
+    /// the commands sent and the clock.
+    fn state(host: &Host, done: &Result<Done, MotionError>) -> String {
+        format!(
+            "{done:?} {:?} {} {} {}",
+            host.counters(),
+            host.commands(),
+            host.clock().now(),
+            host.clock().end()
+        )
+    }
+
+    /// Lines told a stretch at once (the simulator taking the check's
+    /// answers, the host accounting a stretch together) end as lines told
+    /// command by command (a simulator asking its world of each, and a
+    /// host keeping trace rows): the same answers, counters, commands and
+    /// clock after every op, and a row for every command.
+    #[test]
+    fn lines_told_a_stretch_at_once_are_lines_told_one_by_one() {
+        let arm = Arm::new(Profile::rm101());
+        let mut r = Rand(26);
+        let (mut met, mut taken) = (0, 0);
+        for case in 0..60 {
+            let t = JointTarget::KEEP
+                .set(0, (r.next() - 0.5) * 40.0)
+                .set(1, 15.0 + r.next() * 30.0)
+                .set(2, 60.0 + r.next() * 40.0);
+            let Ok(start) = arm.joint_move(&Steps::ZERO, &t) else {
+                continue;
+            };
+            let ops: Vec<Op> = (0..4)
+                .map(|_| Op::Line {
+                    axis: if r.next() < 0.5 {
+                        Axis::Horizontal
+                    } else {
+                        Axis::Vertical
+                    },
+                    at: None,
+                    d: (r.next() - 0.5) * 4.0,
+                    bound: LineBound::Count(16 + (r.next() * 60.0) as u64),
+                    guard: None,
+                })
+                .collect();
+            // The check's simulator follows each line from where the last ended.
+            let mut learning = Sim::new(arm.clone(), Box::new(default_world()));
+            learning.learn();
+            learning.set_counters(start);
+            for op in &ops {
+                let from = learning.counters();
+                let Ok(Plan::Line { increments, .. }) = plan(&arm, &from, op) else {
+                    break;
+                };
+                if learning.follow(&increments).is_err() {
+                    break;
+                }
+            }
+            let Some(answers) = learning.clear() else {
+                panic!("a world answers");
+            };
+            taken += answers.len();
+            let answers = Rc::new(answers);
+            let host_on = |take: bool, rows: bool| {
+                let mut sim = Sim::new(arm.clone(), Box::new(default_world()));
+                if take {
+                    assert!(sim.take_clear(&answers));
+                }
+                sim.set_counters(start);
+                let mut host = Host::new(arm.clone(), Box::new(sim));
+                host.start_at(start);
+                let kept: Rc<std::cell::RefCell<Vec<TraceRow>>> = Rc::default();
+                if rows {
+                    host.set_trace(Box::new(Rows(kept.clone())));
+                }
+                let seen: Vec<String> = ops
+                    .iter()
+                    .map(|op| {
+                        let done = host.execute(op);
+                        state(&host, &done)
+                    })
+                    .collect();
+                (seen, kept.borrow().len() as u64, host.commands())
+            };
+            let (fast, _, _) = host_on(true, false);
+            let (exact, rows, commands) = host_on(false, true);
+            assert_eq!(fast, exact, "case {case}");
+            assert_eq!(rows, commands, "case {case}: a row a command");
+            // Taking the answers with rows kept: each told one by one.
+            assert_eq!(host_on(true, true).0, exact, "case {case}: rows kept");
+            met += exact.iter().any(|s| s.contains("Collision")) as usize;
+        }
+        // The lines both run into the box and pass it clear.
+        assert!(met > 3 && taken > 1000, "{met} collisions, {taken} taken");
+    }
+
+    /// A sink keeping its rows where the test reads them.
+    struct Rows(Rc<std::cell::RefCell<Vec<TraceRow>>>);
+
+    impl TraceSink for Rows {
+        fn row(&mut self, row: &TraceRow) {
+            self.0.borrow_mut().push(*row);
+        }
+    }
 }
