@@ -233,37 +233,6 @@ impl Known {
     }
 }
 
-/// The sum of `run`'s commands if no motor turns back in it, counted
-/// without a test per motor and command: no motor turns back (each
-/// motor's counts are all of one sign or zero) exactly where every
-/// motor's sum's magnitude is the sum of its counts' magnitudes. The
-/// sums are wrapping, so they are trusted only where no count's
-/// magnitude reaches 2^57 (32 commands then sum below 2^62); `None`:
-/// a motor turns back, or a count is that large ([`turned_back`] says).
-fn unturned_sum(run: &[Steps]) -> Option<Steps> {
-    const N: usize = crate::kinematics::MAX_MOTORS;
-    if run.len() > RUN_MAX {
-        return None;
-    }
-    let (mut sum, mut mag, mut bits) = ([0i64; N], [0i64; N], [0i64; N]);
-    for d in run {
-        for m in 0..N {
-            let v = d.0[m];
-            let sign = v >> 63;
-            let abs = (v ^ sign).wrapping_sub(sign);
-            sum[m] = sum[m].wrapping_add(v);
-            mag[m] = mag[m].wrapping_add(abs);
-            bits[m] |= abs;
-        }
-    }
-    let mut off = 0;
-    for m in 0..N {
-        let sign = sum[m] >> 63;
-        off |= ((sum[m] ^ sign).wrapping_sub(sign) ^ mag[m]) | (bits[m] >> 57);
-    }
-    (off == 0).then_some(Steps(sum))
-}
-
 /// The commands of `run` (from `cmds[i]`) up to the first that turns a
 /// motor back against those before it: their sum, and where they end.
 fn turned_back(run: &[Steps], i: usize) -> (Steps, usize) {
@@ -522,10 +491,7 @@ impl Sim {
     /// which is what each command's own exact simulation would find.
     fn clear_run(&mut self, cmds: &Rc<[Steps]>, i: usize, run: usize) -> usize {
         let run = &cmds[i..cmds.len().min(i + run)];
-        let (sum, end) = match unturned_sum(run) {
-            Some(sum) => (sum, i + run.len()),
-            None => turned_back(run, i),
-        };
+        let (sum, end) = turned_back(run, i);
         if end - i < 2 {
             return i;
         }
@@ -1011,60 +977,6 @@ mod tests {
         assert!(
             met > 20 && clear > 1000,
             "{met} collisions, {clear} of {asked} clear"
-        );
-    }
-
-    /// The sums' test of a run without a turn back is the per-motor one:
-    /// over random runs of small counts (of one sign a motor, now and then
-    /// one turning back, or none moving) and of counts about the sums'
-    /// bound, 2^57.
-    #[test]
-    fn runs_unturned_by_their_sums_are_runs_unturned_motor_by_motor() {
-        let mut r = Noise(57);
-        let (mut whole, mut turned) = (0, 0);
-        for case in 0..20_000 {
-            let len = (r.next_f64() * (RUN_MAX + 1) as f64) as usize;
-            let big = case % 10 == 0;
-            let mut sign = [0i64; crate::kinematics::MAX_MOTORS];
-            for s in &mut sign {
-                *s = (r.next_f64() * 3.0) as i64 - 1;
-            }
-            let run: Vec<Steps> = (0..len)
-                .map(|_| {
-                    let mut d = Steps::ZERO;
-                    for m in 0..crate::kinematics::MAX_MOTORS {
-                        // Large ones at the sums' bound, none the scan's
-                        // own sums overflow at.
-                        let size = if big {
-                            [1 << 57, (1 << 57) - 1, 1 << 56, 3][(r.next_f64() * 4.0) as usize]
-                        } else {
-                            (r.next_f64() * 9.0) as i64
-                        };
-                        let turn = if r.next_f64() < 0.01 { -1 } else { 1 };
-                        d[m] = sign[m] * turn * size;
-                    }
-                    d
-                })
-                .collect();
-            let (sum, end) = turned_back(&run, 3);
-            match unturned_sum(&run) {
-                Some(s) => {
-                    assert_eq!((s, end), (sum, 3 + len), "case {case}: {run:?}");
-                    whole += 1;
-                }
-                // Refused: a motor turns back, or a count is too large to sum.
-                None => {
-                    let large = run
-                        .iter()
-                        .any(|d| d.0.iter().any(|v| v.unsigned_abs() >= 1 << 57));
-                    assert!(end < 3 + len || large, "case {case}: {run:?}");
-                    turned += (end < 3 + len) as usize;
-                }
-            }
-        }
-        assert!(
-            whole > 2_000 && turned > 2_000,
-            "{whole} whole, {turned} turned back"
         );
     }
 
