@@ -68,8 +68,137 @@ impl Link {
 
     /// Seconds a motion of `ticks` motor steps takes at `speed`.
     pub fn motion_s(&self, ticks: u64, speed: u32) -> f64 {
-        ticks as f64 / (speed.max(1) as f64 * self.step_rate.max(1) as f64)
+        ticks as f64 / self.steps_per_s(speed)
     }
+
+    /// Motor steps a second at `speed` ([`Link::motion_s`]'s divisor).
+    fn steps_per_s(&self, speed: u32) -> f64 {
+        speed.max(1) as f64 * self.step_rate.max(1) as f64
+    }
+}
+
+/// `ticks(steps) as f64`, without the unsigned conversion: the largest
+/// |count| as a float. Rounding to a float is monotone and symmetric, so the
+/// largest of the rounded magnitudes is the rounded largest magnitude, bit
+/// for bit (`tests::ticks_as_a_float_are_the_ticks`); a signed conversion is
+/// one instruction where an unsigned one is six.
+fn ticks_f64(steps: &Steps) -> f64 {
+    steps.0.iter().fold(0.0, |top, &c| {
+        let a = (c as f64).abs();
+        if a > top { a } else { top }
+    })
+}
+
+/// The later of two times, as `a.max(b)` gives it: the clock's times are
+/// never NaN (sums of lines' and motions' seconds, which are finite and not
+/// negative, a dwell's `max(0.0)` and the profile's delays, checked finite
+/// when it loads), and without NaN this is `max` in one instruction where
+/// `max`'s NaN handling costs five.
+fn later(a: f64, b: f64) -> f64 {
+    if b > a { b } else { a }
+}
+
+/// Whether every compact count of `steps` is one base-32 character (its
+/// zigzag below 32: the count within -16..=15): [`counts_len`] is then
+/// [`WIRE_MOTORS`]. A line's increments at fine steps mostly are.
+fn counts_small(steps: &Steps) -> bool {
+    // Each count plus 16 below 32 (a count near the top wraps to one far
+    // above), so their bits together too.
+    let any = steps
+        .first(WIRE_MOTORS)
+        .iter()
+        .fold(0u64, |a, &c| a | c.wrapping_add(16) as u64);
+    any < 32
+}
+
+/// The replies still to come, oldest first: a ring whose size is a power
+/// of two, grown when full (one push and one pop a command; `VecDeque`'s
+/// index arithmetic cost about twice this).
+#[derive(Debug, Clone, Default)]
+struct Replies {
+    at: Vec<f64>,
+    head: usize,
+    len: usize,
+}
+
+impl Replies {
+    fn len(&self) -> usize {
+        self.len
+    }
+
+    fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    fn clear(&mut self) {
+        self.len = 0;
+    }
+
+    #[inline]
+    fn push_back(&mut self, t: f64) {
+        if self.len == self.at.len() {
+            self.grow();
+        }
+        let i = (self.head + self.len) & (self.at.len() - 1);
+        self.at[i] = t;
+        self.len += 1;
+    }
+
+    /// Twice the room (eight at first), the oldest first.
+    #[cold]
+    fn grow(&mut self) {
+        let mut at: Vec<f64> = self.iter().collect();
+        at.resize((2 * self.len).max(8), 0.0);
+        (self.at, self.head) = (at, 0);
+    }
+
+    #[inline]
+    fn pop_front(&mut self) -> Option<f64> {
+        if self.len == 0 {
+            return None;
+        }
+        let t = self.at[self.head];
+        self.head = (self.head + 1) & (self.at.len() - 1);
+        self.len -= 1;
+        Some(t)
+    }
+
+    fn iter(&self) -> impl Iterator<Item = f64> + '_ {
+        (0..self.len).map(|i| self.at[(self.head + i) & (self.at.len() - 1)])
+    }
+}
+
+/// What a compact command's times depend on besides its counts (version 2
+/// on, its condition not fired), kept from the last command: a line's
+/// commands share their speed, their condition's presence and their
+/// sequence numbers' count of digits, so its lines' seconds are computed
+/// once, not per command. Each value is the one [`Link::line_s`] and
+/// [`Link::steps_per_s`] give, so a time made with it is the same to the bit.
+#[derive(Debug, Clone, Copy)]
+struct Shape {
+    speed: u32,
+    until: bool,
+    /// The sequence numbers of as many digits: `lo..=hi`.
+    lo: Seq,
+    hi: Seq,
+    /// The request's bytes without its counts.
+    base: usize,
+    /// Seconds of the request whose counts are one character each.
+    small_s: f64,
+    /// Seconds of the ended reply.
+    reply_s: f64,
+    /// The motion's divisor.
+    per_s: f64,
+}
+
+/// The sequence numbers with as many decimal digits as `seq`.
+fn same_digits(seq: Seq) -> (Seq, Seq) {
+    let mut lo: u32 = 1;
+    while lo * 10 <= seq as u32 {
+        lo *= 10;
+    }
+    let hi = (lo * 10 - 1).min(Seq::MAX as u32);
+    (if lo == 1 { 0 } else { lo as Seq }, hi as Seq)
 }
 
 /// Characters of a compact command's counts (`protocol::move_body_len`'s
@@ -108,7 +237,7 @@ pub struct Clock {
     /// When the board has ended its last motion or query.
     board: f64,
     /// When the replies of motions still on the board arrive, oldest first.
-    on_board: VecDeque<f64>,
+    on_board: Replies,
     seq: Seq,
     /// Version 3: the commands the host will pack the next motions into,
     /// as (increments, the line's bytes less its sequence number's).
@@ -120,6 +249,8 @@ pub struct Clock {
     frame_k: usize,
     /// An ended motion's reply (version 2 on) less its sequence number's digits.
     ended_len: usize,
+    /// The last compact command's shape (none after a change of link).
+    shape: Option<Shape>,
 }
 
 impl Clock {
@@ -130,7 +261,7 @@ impl Clock {
             no_echo_s: timing.no_echo_ms / 1000.0,
             host: 0.0,
             board: 0.0,
-            on_board: VecDeque::new(),
+            on_board: Replies::default(),
             seq: FIRST_SEQ - 1,
             plan: VecDeque::new(),
             left: 0,
@@ -148,6 +279,7 @@ impl Clock {
             }
             .wire_len()
                 - 1,
+            shape: None,
         }
     }
 
@@ -191,6 +323,7 @@ impl Clock {
     /// Use another link from now on (a board's, once its HELLO is known).
     pub fn set_link(&mut self, link: Link) {
         self.link = link;
+        self.shape = None;
     }
 
     /// The host's time: when what has been sent so far lets it go on.
@@ -208,7 +341,7 @@ impl Clock {
     pub fn end(&self) -> f64 {
         self.on_board
             .iter()
-            .fold(self.host.max(self.board), |a, &b| a.max(b))
+            .fold(self.host.max(self.board), |a, b| a.max(b))
     }
 
     fn next_seq(&mut self) -> Seq {
@@ -226,22 +359,55 @@ impl Clock {
         }
         if self.on_board.len() >= self.link.window.max(1) {
             let oldest = self.on_board.pop_front().unwrap_or(self.host);
-            self.host = self.host.max(oldest);
+            self.host = later(self.host, oldest);
         }
         let seq = self.next_seq();
-        let (request, reply) = self.lines(seq, cmd, made, fired);
-        let arrived = self.host + self.link.line_s(request);
+        let (request_s, reply_s, per_s) = if self.link.version >= V2 && !fired {
+            self.compact(seq, cmd)
+        } else {
+            let (request, reply) = self.count(seq, cmd, made, fired);
+            (
+                self.link.line_s(request),
+                self.link.line_s(reply),
+                self.link.steps_per_s(cmd.speed),
+            )
+        };
+        let arrived = self.host + request_s;
         self.host = arrived;
-        let start = arrived.max(self.board);
-        self.board = start + self.link.motion_s(ticks(made), cmd.speed);
-        self.on_board
-            .push_back(self.board + self.link.line_s(reply));
+        let start = later(arrived, self.board);
+        // `Link::motion_s(ticks(made), cmd.speed)`, to the bit.
+        self.board = start + ticks_f64(made) / per_s;
+        self.on_board.push_back(self.board + reply_s);
         self.board
+    }
+
+    /// Seconds of a compact command's line and of its ended reply, and its
+    /// motion's divisor: those of [`Clock::lines`]' lengths, from the
+    /// line's [`Shape`] (`tests::compact_times_are_the_lines`).
+    fn compact(&mut self, seq: Seq, cmd: &StepCommand) -> (f64, f64, f64) {
+        let until = cmd.until.is_some();
+        let shape = match self.shape {
+            Some(s)
+                if s.speed == cmd.speed
+                    && s.until == until
+                    && seq.wrapping_sub(s.lo) <= s.hi - s.lo =>
+            {
+                s
+            }
+            Some(_) | None => self.new_shape(seq, cmd.speed, until),
+        };
+        let request_s = if counts_small(&cmd.steps) {
+            shape.small_s
+        } else {
+            self.link.line_s(shape.base + counts_len(&cmd.steps))
+        };
+        (request_s, shape.reply_s, shape.per_s)
     }
 
     /// Version 3: an increment of a command that carries several (the
     /// first sends the command's line; the last, or one whose condition
     /// fired, sends its reply).
+    #[inline(never)]
     fn framed(&mut self, cmd: &StepCommand, made: &Steps, fired: bool) -> f64 {
         if self.left == 0 {
             let (k, bytes) = self.plan.pop_front().unwrap_or((1, 0));
@@ -344,6 +510,25 @@ impl Clock {
         self.host = self.board + self.link.line_s(reply);
     }
 
+    /// A compact command's [`Shape`], remembered.
+    #[cold]
+    fn new_shape(&mut self, seq: Seq, speed: u32, until: bool) -> Shape {
+        let (lo, hi) = same_digits(seq);
+        let base = move_line_len(seq, speed, std::iter::empty(), until);
+        let s = Shape {
+            speed,
+            until,
+            lo,
+            hi,
+            base,
+            small_s: self.link.line_s(base + WIRE_MOTORS),
+            reply_s: self.link.line_s(dec_len(seq as u64) + self.ended_len),
+            per_s: self.link.steps_per_s(speed),
+        };
+        self.shape = Some(s);
+        s
+    }
+
     /// The bytes of a motion's command line and of its final reply, as the
     /// serial host and the board write them for this link's version: a
     /// compact command's line counted straight from its numbers (a few
@@ -362,6 +547,7 @@ impl Clock {
     }
 
     /// The lengths of a command's request line and its reply's.
+    #[inline(never)]
     fn count(&self, seq: Seq, cmd: &StepCommand, made: &Steps, fired: bool) -> (usize, usize) {
         // Only the condition's length counts (four hex digits), not its table.
         let until = cmd.until.as_ref().map(|_| 0);
@@ -404,6 +590,8 @@ impl Clock {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::kinematics::MAX_MOTORS;
+    use proptest::prelude::*;
 
     fn cmd(steps: Steps) -> StepCommand {
         StepCommand {
@@ -471,6 +659,385 @@ mod tests {
                     c.count(seq, &cmd, &made, fired)
                 );
             }
+        }
+    }
+
+    /// The clock as it was before it remembered a line's shape: every
+    /// length counted from the protocol's own requests and replies
+    /// ([`Clock::count`]), every time from [`Link::line_s`] and
+    /// [`Link::motion_s`], the window a `VecDeque`. The clock must give its
+    /// times to the bit.
+    struct Reference {
+        link: Link,
+        timing: Timing,
+        host: f64,
+        board: f64,
+        on_board: VecDeque<f64>,
+        seq: Seq,
+        plan: VecDeque<(usize, usize)>,
+        left: usize,
+        arrived: f64,
+        frame_k: usize,
+    }
+
+    impl Reference {
+        fn new(link: Link, timing: &Timing) -> Reference {
+            Reference {
+                link,
+                timing: timing.clone(),
+                host: 0.0,
+                board: 0.0,
+                on_board: VecDeque::new(),
+                seq: FIRST_SEQ - 1,
+                plan: VecDeque::new(),
+                left: 0,
+                arrived: 0.0,
+                frame_k: 0,
+            }
+        }
+
+        /// `Clock::count`'s lengths: a clock of this link and window state.
+        fn count(&self, seq: Seq, cmd: &StepCommand, made: &Steps, fired: bool) -> (usize, usize) {
+            let mut c = Clock::new(self.link, &self.timing);
+            if !self.on_board.is_empty() {
+                c.on_board.push_back(0.0);
+            }
+            c.count(seq, cmd, made, fired)
+        }
+
+        fn next_seq(&mut self) -> Seq {
+            self.seq = next_seq(self.seq);
+            self.seq
+        }
+
+        fn end(&self) -> f64 {
+            self.on_board
+                .iter()
+                .fold(self.host.max(self.board), |a, &b| a.max(b))
+        }
+
+        fn batch(&mut self, cmds: &[StepCommand]) {
+            if self.link.version < V3 || self.link.frame <= 1 {
+                return;
+            }
+            let idle = self
+                .on_board
+                .is_empty()
+                .then_some((self.link.baud, self.link.step_rate));
+            let mut at = 0;
+            for k in super::super::protocol::packing(cmds, self.link.frame, idle) {
+                let c = &cmds[at];
+                let bytes = move_line_len(
+                    0,
+                    c.speed,
+                    cmds[at..at + k].iter().map(|c| &c.steps),
+                    c.until.is_some(),
+                ) - 1;
+                self.plan.push_back((k, bytes));
+                at += k;
+            }
+        }
+
+        fn motion(&mut self, cmd: &StepCommand, made: &Steps, fired: bool) -> f64 {
+            if self.link.version >= V3 && (self.left > 0 || !self.plan.is_empty()) {
+                return self.framed(cmd, made, fired);
+            }
+            if self.on_board.len() >= self.link.window.max(1) {
+                let oldest = self.on_board.pop_front().unwrap_or(self.host);
+                self.host = self.host.max(oldest);
+            }
+            let seq = self.next_seq();
+            let (request, reply) = self.count(seq, cmd, made, fired);
+            let arrived = self.host + self.link.line_s(request);
+            self.host = arrived;
+            let start = arrived.max(self.board);
+            self.board = start + self.link.motion_s(ticks(made), cmd.speed);
+            self.on_board
+                .push_back(self.board + self.link.line_s(reply));
+            self.board
+        }
+
+        fn framed(&mut self, cmd: &StepCommand, made: &Steps, fired: bool) -> f64 {
+            if self.left == 0 {
+                let (k, bytes) = self.plan.pop_front().unwrap_or((1, 0));
+                if self.on_board.len() >= self.link.window.max(1) {
+                    let oldest = self.on_board.pop_front().unwrap_or(self.host);
+                    self.host = self.host.max(oldest);
+                }
+                let seq = self.next_seq();
+                let bytes = if bytes == 0 {
+                    self.count(seq, cmd, made, fired).0
+                } else {
+                    bytes + dec_len(seq as u64)
+                };
+                self.host += self.link.line_s(bytes);
+                (self.arrived, self.left, self.frame_k) = (self.host, k, k);
+            }
+            self.left -= 1;
+            let k = self.frame_k;
+            let start = self.arrived.max(self.board);
+            self.board = start + self.link.motion_s(ticks(made), cmd.speed);
+            if self.left == 0 || fired {
+                let reply = Reply::Ended {
+                    why: if fired { Why::Cond } else { Why::End },
+                    sensors: 0,
+                    made: Some(*made),
+                    note: String::new(),
+                    at: (k > 1).then_some((k - 1 - self.left) as u32),
+                };
+                let bytes = Response {
+                    seq: self.seq,
+                    reply,
+                }
+                .wire_len();
+                self.on_board
+                    .push_back(self.board + self.link.line_s(bytes));
+                if fired {
+                    self.left = 0;
+                    self.plan.clear();
+                }
+            }
+            self.board
+        }
+
+        fn settle(&mut self) {
+            self.host = self.end();
+            self.on_board.clear();
+            self.plan.clear();
+            self.left = 0;
+        }
+
+        fn query(&mut self, request: usize, work: f64, reply: usize) {
+            self.settle();
+            let start = (self.host + self.link.line_s(request)).max(self.board);
+            self.board = start + work;
+            self.host = self.board + self.link.line_s(reply);
+        }
+
+        fn sense(&mut self) {
+            let seq = self.next_seq();
+            let req = Request {
+                seq,
+                cmd: Command::Sense,
+            }
+            .wire_len();
+            let rep = Response {
+                seq,
+                reply: Reply::Sense { sensors: 0 },
+            }
+            .wire_len();
+            self.query(req, 0.0, rep);
+        }
+
+        fn range(&mut self, count: Option<u32>) {
+            let seq = self.next_seq();
+            let req = Request {
+                seq,
+                cmd: Command::Range,
+            }
+            .wire_len();
+            let rep = Response {
+                seq,
+                reply: Reply::Range { count },
+            }
+            .wire_len();
+            let work = if count.is_some() {
+                self.timing.ranging_ms / 1000.0
+            } else {
+                self.timing.no_echo_ms / 1000.0
+            };
+            self.query(req, work, rep);
+        }
+
+        fn dwell(&mut self, seconds: f64) {
+            self.settle();
+            self.host += seconds.max(0.0);
+        }
+    }
+
+    /// What a run asks its clock, drawn at random.
+    #[derive(Debug, Clone)]
+    enum Ask {
+        /// A line's commands, sent together; a condition firing at one of them.
+        Line(Vec<StepCommand>, Option<(usize, Steps)>),
+        /// A command alone, made whole or not, fired or not.
+        Motion(StepCommand, Steps, bool),
+        Settle,
+        Sense,
+        Range(Option<u32>),
+        Dwell(f64),
+        /// Another link: a version, a window, a frame, a speed of the line.
+        Link(u32, usize, usize, u32),
+    }
+
+    fn counts() -> impl Strategy<Value = Steps> {
+        let count = prop_oneof![
+            6 => -17i64..=16,
+            2 => -2000i64..=2000,
+            1 => (any::<i64>(), 0u32..64).prop_map(|(c, k)| c >> k),
+            1 => Just(i64::MIN),
+        ];
+        proptest::collection::vec(count, MAX_MOTORS).prop_map(|v| Steps::from_slice(&v))
+    }
+
+    fn command() -> impl Strategy<Value = StepCommand> {
+        (counts(), 1u32..40, any::<bool>()).prop_map(|(steps, speed, until)| StepCommand {
+            speed,
+            steps,
+            until: until.then(|| crate::machine::sensor_cond("touch_both").unwrap()),
+        })
+    }
+
+    fn ask() -> impl Strategy<Value = Ask> {
+        prop_oneof![
+            6 => (
+                // Lines of one shape, as a planner's are, or of any.
+                (command(), 1usize..30, proptest::collection::vec(command(), 1..30), any::<bool>())
+                    .prop_map(|(c, n, any, same)| if same { vec![c; n] } else { any }),
+                proptest::option::of((0usize..30, counts())),
+            )
+                .prop_map(|(cmds, fire)| Ask::Line(cmds, fire)),
+            3 => (command(), counts(), any::<bool>(), any::<bool>()).prop_map(
+                |(c, other, whole, fired)| {
+                    let made = if whole { c.steps } else { other };
+                    Ask::Motion(c, made, fired)
+                }
+            ),
+            1 => Just(Ask::Settle),
+            1 => Just(Ask::Sense),
+            1 => proptest::option::of(0u32..70_000).prop_map(Ask::Range),
+            1 => (-1.0f64..3.0).prop_map(Ask::Dwell),
+            1 => (1u32..=3, 0usize..7, 0usize..6, prop_oneof![Just(115_200u32), 1u32..1_000_000])
+                .prop_map(|(v, w, f, b)| Ask::Link(v, w, f, b)),
+        ]
+    }
+
+    proptest! {
+        /// The clock's times, every one of them, are the reference clock's
+        /// to the bit, over random runs on every version (sequence numbers
+        /// of every length: a run starts at a random one).
+        #[test]
+        fn the_clock_is_the_reference_clock(
+            protocol in 1u32..=3,
+            seq in any::<Seq>(),
+            asks in proptest::collection::vec(ask(), 1..40),
+        ) {
+            let t = Timing { protocol, step_rate: 2000, ..Timing::default() };
+            let mut c = Clock::assumed(&t);
+            let mut r = Reference::new(Link::assumed(&t), &t);
+            (c.seq, r.seq) = (seq, seq);
+            let same = |a: f64, b: f64| a.to_bits() == b.to_bits();
+            for ask in asks {
+                match ask {
+                    Ask::Line(cmds, fire) => {
+                        c.batch(&cmds);
+                        r.batch(&cmds);
+                        for (i, cmd) in cmds.iter().enumerate() {
+                            let (made, fired) = match fire {
+                                Some((at, made)) if at == i => (made, true),
+                                Some(_) | None => (cmd.steps, false),
+                            };
+                            let (a, b) = (c.motion(cmd, &made, fired), r.motion(cmd, &made, fired));
+                            prop_assert!(same(a, b), "command {i}: {a} vs {b}");
+                            if fired {
+                                break;
+                            }
+                        }
+                    }
+                    Ask::Motion(cmd, made, fired) => {
+                        let (a, b) = (c.motion(&cmd, &made, fired), r.motion(&cmd, &made, fired));
+                        prop_assert!(same(a, b), "{a} vs {b}");
+                    }
+                    Ask::Settle => {
+                        c.settle();
+                        r.settle();
+                    }
+                    Ask::Sense => {
+                        c.sense();
+                        r.sense();
+                    }
+                    Ask::Range(n) => {
+                        c.range(n);
+                        r.range(n);
+                    }
+                    Ask::Dwell(s) => {
+                        c.dwell(s);
+                        r.dwell(s);
+                    }
+                    Ask::Link(version, window, frame, baud) => {
+                        let link = Link {
+                            baud,
+                            version: crate::machine::protocol::Version::from_number(version)
+                                .unwrap(),
+                            window,
+                            frame,
+                            step_rate: 2000,
+                        };
+                        c.set_link(link);
+                        r.link = link;
+                    }
+                }
+                prop_assert!(same(c.now(), r.host), "{} vs {}", c.now(), r.host);
+                prop_assert!(same(c.end(), r.end()), "{} vs {}", c.end(), r.end());
+                prop_assert_eq!(c.busy(), !r.on_board.is_empty());
+            }
+        }
+
+        /// A count's magnitude as a float is `ticks` converted, to the bit.
+        #[test]
+        fn ticks_as_a_float_are_the_ticks(s in counts()) {
+            prop_assert_eq!(ticks_f64(&s).to_bits(), (ticks(&s) as f64).to_bits());
+        }
+
+        /// A command whose counts are one character each is one whose
+        /// counts' length is one a motor, and only such a one.
+        #[test]
+        fn small_counts_are_one_character(s in counts()) {
+            prop_assert_eq!(counts_small(&s), counts_len(&s) == WIRE_MOTORS);
+        }
+
+        /// A compact command's seconds from its line's shape are those of
+        /// the lengths [`Clock::lines`] counts, to the bit, over commands of
+        /// one shape and of many, with sequence numbers of every length.
+        #[test]
+        fn compact_times_are_the_lines(
+            baud in 1u32..1_000_000,
+            seq in any::<Seq>(),
+            cmds in proptest::collection::vec(command(), 1..60),
+        ) {
+            let t = Timing { protocol: 2, baud, ..Timing::default() };
+            let mut c = Clock::assumed(&t);
+            let mut seq = seq;
+            for (i, cmd) in cmds.iter().enumerate() {
+                // Runs of one command, then another.
+                for _ in 0..(i % 4) {
+                    seq = next_seq(seq);
+                    let (request, reply) = c.lines(seq, cmd, &cmd.steps, false);
+                    let (a, b, per) = c.compact(seq, cmd);
+                    prop_assert_eq!(a.to_bits(), c.link.line_s(request).to_bits());
+                    prop_assert_eq!(b.to_bits(), c.link.line_s(reply).to_bits());
+                    prop_assert_eq!(
+                        (1.0 / per).to_bits(),
+                        (1.0 / c.link.steps_per_s(cmd.speed)).to_bits()
+                    );
+                    prop_assert_eq!(
+                        (ticks_f64(&cmd.steps) / per).to_bits(),
+                        c.link.motion_s(ticks(&cmd.steps), cmd.speed).to_bits()
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn sequence_numbers_of_as_many_digits() {
+        for seq in 0..=Seq::MAX {
+            let (lo, hi) = same_digits(seq);
+            assert!(lo <= seq && seq <= hi, "{seq}: {lo}..={hi}");
+            assert_eq!(dec_len(lo as u64), dec_len(seq as u64));
+            assert_eq!(dec_len(hi as u64), dec_len(seq as u64));
+            assert!(lo == 0 || dec_len(lo as u64 - 1) < dec_len(seq as u64));
+            assert!(hi == Seq::MAX || dec_len(hi as u64 + 1) > dec_len(seq as u64));
         }
     }
 

@@ -219,6 +219,31 @@ pub fn unguarded(
     unguarded_between(ramp, moves, speed, max, rest, rest)
 }
 
+/// One command a move at `speed`, each within `max` steps a motor: a move
+/// that needs no cutting copied straight in (`split` gives it whole), not
+/// built on the stack and copied twice more as the ramp's `push` does.
+fn unramped(moves: &[Steps], speed: u32, max: Option<u64>) -> Vec<StepCommand> {
+    let whole = |steps: Steps| StepCommand {
+        speed,
+        steps,
+        until: None,
+    };
+    let mut out = Vec::with_capacity(moves.len());
+    match max {
+        None => out.extend(moves.iter().copied().map(whole)),
+        Some(m) => {
+            for s in moves {
+                if ticks(s) <= m.max(1) {
+                    out.push(whole(*s));
+                } else {
+                    out.extend(split(s, m).into_iter().map(whole));
+                }
+            }
+        }
+    }
+    out
+}
+
 /// As [`unguarded`], but entered at level `entry` and left at level `exit`
 /// (both the start level: from rest to rest).
 pub fn unguarded_between(
@@ -229,27 +254,25 @@ pub fn unguarded_between(
     entry: u32,
     exit: u32,
 ) -> Vec<StepCommand> {
+    let ramp = match ramp {
+        Some(r) if speed > r.start => r,
+        _ => return unramped(moves, speed, max),
+    };
     let mut out = Vec::with_capacity(moves.len());
     let mut push = |speed: u32, steps: Steps| match max {
-        Some(m) => out.extend(split(&steps, m).into_iter().map(|s| StepCommand {
-            speed,
-            steps: s,
-            until: None,
-        })),
-        None => out.push(StepCommand {
+        Some(m) if ticks(&steps) > m.max(1) => {
+            out.extend(split(&steps, m).into_iter().map(|s| StepCommand {
+                speed,
+                steps: s,
+                until: None,
+            }))
+        }
+        // Within `max`, `split` gives the move whole.
+        Some(_) | None => out.push(StepCommand {
             speed,
             steps,
             until: None,
         }),
-    };
-    let ramp = match ramp {
-        Some(r) if speed > r.start => r,
-        _ => {
-            for m in moves {
-                push(speed, *m);
-            }
-            return out;
-        }
     };
     let chains = chains(moves, speed, ramp.start);
     let last = chains.len().saturating_sub(1);
