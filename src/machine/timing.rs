@@ -912,6 +912,17 @@ mod tests {
         ]
     }
 
+    /// A first sequence number: any, or a few before one gains a digit
+    /// (or wraps), so that lines cross there.
+    fn first_seq() -> impl Strategy<Value = Seq> {
+        prop_oneof![
+            any::<Seq>(),
+            (0usize..5, 0u16..40).prop_map(|(k, back)| [10u16, 100, 1000, 10_000, Seq::MAX][k]
+                .saturating_sub(back)
+                .max(1)),
+        ]
+    }
+
     proptest! {
         /// The clock's times, every one of them, are the reference clock's
         /// to the bit, over random runs on every version (sequence numbers
@@ -919,7 +930,7 @@ mod tests {
         #[test]
         fn the_clock_is_the_reference_clock(
             protocol in 1u32..=3,
-            seq in any::<Seq>(),
+            seq in first_seq(),
             asks in proptest::collection::vec(ask(), 1..40),
         ) {
             let t = Timing { protocol, step_rate: 2000, ..Timing::default() };
@@ -1002,7 +1013,7 @@ mod tests {
         #[test]
         fn compact_times_are_the_lines(
             baud in 1u32..1_000_000,
-            seq in any::<Seq>(),
+            seq in first_seq(),
             cmds in proptest::collection::vec(command(), 1..60),
         ) {
             let t = Timing { protocol: 2, baud, ..Timing::default() };
