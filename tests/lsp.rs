@@ -1309,5 +1309,141 @@ fn an_edited_value_is_checked_only_to_where_nothing_reads_it() {
         // block's first.
         let lines = (program.line_of(from), program.line_of(met));
         assert_eq!(lines, (353, 360));
+        // And compiled again from that statement (the 253rd: five a block
+        // after two) to the next, the rest the last program's.
+        assert_eq!(kept.compiled_from(), Some((252, Some(257))));
     }
+}
+
+/// A compile that goes on from the last one's state (`compile::Kept`, the
+/// language server's worker) gives the whole compile's program, over
+/// chains of random edits of every script of `scripts/` and
+/// `tests/data/ok/` and of a generated structured script: values changed,
+/// lines deleted, repeated and inserted (new variables, assignments,
+/// blocks, `param`s, errors), names changed; and its check's verdict is the
+/// whole check's.
+#[test]
+fn a_compile_from_the_unchanged_point_is_the_whole_compile() {
+    use armscript::lsp::document::{self, LIMIT, LastClean};
+    let arm = Arm::new(Profile::rm101());
+    let mut files: Vec<_> = ["scripts", "tests/data/ok"]
+        .iter()
+        .flat_map(|d| std::fs::read_dir(d).expect("a folder"))
+        .map(|e| e.expect("an entry").path())
+        .filter(|p| p.extension().is_some_and(|e| e == "arm"))
+        .map(|p| {
+            (
+                p.display().to_string(),
+                std::fs::read_to_string(&p).expect("the script"),
+            )
+        })
+        .collect();
+    files.sort();
+    let mut generated = String::from("home\njoints shoulder=41.92 elbow=89.48\n");
+    for i in 0..30 {
+        generated.push_str(&format!(
+            "let v{i} = {i} * 2\njoints waist={} shoulder=41.92 elbow=89.48\nhmove dx=5 count=2\nif v{i} > 10 {{\n  print \"v\", v{i}\n}}\nreport r{i}=v{i}\n",
+            (i % 40) as i64 - 20
+        ));
+    }
+    files.push(("gen.arm".into(), generated));
+    let inserts = [
+        "let zz = 1\n",
+        "zz = 2\n",
+        "v3 = v3 + 1\n",
+        "turn 3\n",
+        "hmove dx=2 count=1\n",
+        "if v2 > 2 {\n  turn 1\n}\n",
+        "for q = 1 to 2 {\n  turn 1\n}\n",
+        "param p = 3\n",
+        "print \"x\", 1 + 2\n",
+        "let w = v1 * 3\n",
+        "hmove dx=5\n",
+    ];
+    // A fixed sequence of pseudo-random numbers (a linear congruence).
+    let mut seed: u64 = 26;
+    let mut next = |n: usize| {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((seed >> 33) as usize) % n.max(1)
+    };
+    let verdict =
+        |c: &document::Checked| format!("{:?}\n{:?}\n{:?}", c.errors, c.motions, c.stopped);
+    let plain = |k: &compile::Kept| {
+        k.program().map(|p| compile::instr::Program {
+            coverage: Default::default(),
+            ..p.clone()
+        })
+    };
+    let (mut edits, mut resumed, mut met) = (0, 0, 0);
+    for (name, first) in files {
+        let check = |text: &str, kept: &mut compile::Kept| {
+            document::check_kept(
+                text,
+                &name,
+                Some(Path::new(&name)),
+                &arm,
+                LIMIT,
+                &mut LastClean::default(),
+                kept,
+            )
+        };
+        let mut text = first.clone();
+        let mut kept = compile::Kept::default();
+        check(&text, &mut kept);
+        for _ in 0..40 {
+            let lines: Vec<&str> = text.split_inclusive('\n').collect();
+            let l = next(lines.len());
+            let mut ls: Vec<String> = lines.iter().map(|s| s.to_string()).collect();
+            match next(6) {
+                0 => {
+                    let digits: Vec<usize> = text
+                        .char_indices()
+                        .filter(|(_, c)| c.is_ascii_digit())
+                        .map(|(i, _)| i)
+                        .collect();
+                    if let Some(&at) = digits.get(next(digits.len())) {
+                        let d = (text.as_bytes()[at] - b'0' + 1 + next(8) as u8) % 10;
+                        let mut t = text.clone();
+                        t.replace_range(at..at + 1, &d.to_string());
+                        ls = vec![t];
+                    }
+                }
+                1 if ls.len() > 1 => {
+                    ls.remove(l);
+                }
+                2 if !ls.is_empty() => {
+                    let again = ls[l].clone();
+                    ls.insert(l, again);
+                }
+                3 => ls.insert(l.min(ls.len()), inserts[next(inserts.len())].to_string()),
+                4 if !ls.is_empty() => {
+                    let n = next(40);
+                    ls[l] = ls[l].replace(&format!("v{}", next(40)), &format!("v{n}"));
+                }
+                _ if !ls.is_empty() => {
+                    // Back to the first text now and then.
+                    ls = vec![first.clone()];
+                }
+                _ => {}
+            }
+            let before = std::mem::replace(&mut text, ls.concat());
+            edits += 1;
+            let got = check(&text, &mut kept);
+            resumed += usize::from(kept.compiled_from().is_some());
+            met += usize::from(kept.compiled_from().is_some_and(|(_, m)| m.is_some()));
+            let mut whole_kept = compile::Kept::default();
+            let whole = check(&text, &mut whole_kept);
+            assert_eq!(plain(&kept), plain(&whole_kept), "{name}:\n{text}");
+            assert_eq!(
+                verdict(&got),
+                verdict(&whole),
+                "{name}:\n{before}\n---- edited to ----\n{text}"
+            );
+        }
+    }
+    // Many edits go on from the last compile, and some meet it again.
+    assert!(resumed * 4 > edits, "{resumed} of {edits}");
+    assert!(met * 10 > edits, "{met} of {edits}");
 }

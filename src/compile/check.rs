@@ -405,6 +405,11 @@ pub struct Snapshot {
     /// mentions: that check took this one's states for the rest with
     /// these values), shared by the snapshots it took over.
     patch: Rc<Vec<(usize, Known)>>,
+    /// What the check that took it knew of the slots at the start: the
+    /// slots declared after its statement hold those values there (a
+    /// snapshot kept over several checks may be older than the last
+    /// one's start).
+    initial: Rc<Vec<Known>>,
 }
 
 /// The snapshots a check takes, and where it may take them.
@@ -413,6 +418,8 @@ struct Record {
     /// By instruction: a top-level statement starts there.
     at: Vec<bool>,
     snaps: Vec<Snapshot>,
+    /// What the check knew of the slots at the start.
+    initial: Rc<Vec<Known>>,
 }
 
 /// Where a check starts from an earlier one's snapshot: that check's
@@ -449,6 +456,11 @@ pub struct Tail {
 }
 
 impl Snapshot {
+    /// What the check that took it knew of the slots at the start.
+    pub fn initial(&self) -> &[Known] {
+        &self.initial
+    }
+
     /// A slot's value there.
     pub fn slot(&self, i: usize) -> Known {
         match self.patch.iter().rev().find(|(s, _)| *s == i) {
@@ -595,10 +607,15 @@ pub fn check_recorded(
         }
     }
     let mut taken = None;
+    let initial = Rc::new(slots);
     let first = match from {
         None => {
-            c.record = Some(Record { at, snaps: vec![] });
-            State::at_start(start, slots)
+            c.record = Some(Record {
+                at,
+                snaps: vec![],
+                initial: initial.clone(),
+            });
+            State::at_start(start, (*initial).clone())
         }
         Some(Resume {
             old,
@@ -617,7 +634,7 @@ pub fn check_recorded(
             } = old;
             let later = snaps.split_off(i.min(snaps.len()));
             let Some(snap) = later.first() else {
-                c.record = Some(Record { at, snaps });
+                c.record = Some(Record { at, snaps, initial });
                 return c.recorded(None);
             };
             let p = snap.pc;
@@ -645,7 +662,7 @@ pub fn check_recorded(
                 });
                 taken = Some((poses, after, found, stopped));
             }
-            c.record = Some(Record { at, snaps });
+            c.record = Some(Record { at, snaps, initial });
             first
         }
     };
@@ -1074,6 +1091,7 @@ impl Checker<'_> {
             planned: self.planned,
             errors: self.errors.len(),
             patch: self.unpatched.clone(),
+            initial: r.initial.clone(),
         });
         self.meets(st);
     }

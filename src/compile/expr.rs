@@ -193,7 +193,9 @@ impl Compiler<'_> {
         let t = self.temp();
         self.emit(Instr::Store(t), e.span);
         if let Some(v) = self.fold(e) {
-            self.consts.insert(t, v);
+            self.change_slot(t, |c| {
+                c.consts.insert(t, v);
+            });
         }
         Ok(Arg::Var(t))
     }

@@ -10,6 +10,7 @@ pub mod estimate;
 mod expr;
 pub mod instr;
 mod point;
+mod resume;
 pub mod rhai;
 mod stmt;
 mod validate;
@@ -210,12 +211,12 @@ fn check_whole(
 }
 
 /// What one check of a text keeps for the next check of it edited (the
-/// language server's worker; issue 26): the program, what the check knew
-/// of its slots at the start, its errors as found and its snapshots.
+/// language server's worker; issue 26): the program, its errors as found
+/// and its snapshots (each with what the check that took it knew of the
+/// slots at the start), and the compiler's state at its end.
 #[derive(Debug, Clone, Default)]
 pub struct Kept {
     program: Option<Program>,
-    initial: Vec<check::Known>,
     found: Vec<Error>,
     snaps: Vec<check::Snapshot>,
     /// Its work at its end.
@@ -225,6 +226,10 @@ pub struct Kept {
     from: Option<usize>,
     /// The instruction from which it took the check before's results.
     met: Option<usize>,
+    /// The compiler's state at its end, to compile an edit from.
+    compiler: Option<resume::Resumable>,
+    /// Where this compile went on from the last one's (`None`: whole).
+    compiled: Option<resume::Resumed>,
 }
 
 impl Kept {
@@ -244,6 +249,13 @@ impl Kept {
     pub fn met_at(&self) -> Option<usize> {
         self.met
     }
+
+    /// The top-level statement the last compile went on from, and the one
+    /// from which it took the code of the compile before (`None`: it
+    /// compiled the whole text).
+    pub fn compiled_from(&self) -> Option<(usize, Option<usize>)> {
+        self.compiled.map(|r| (r.from, r.met))
+    }
 }
 
 /// As [`analyse_parsed`], going on from the last check kept where the
@@ -259,8 +271,21 @@ pub fn analyse_parsed_from(
     parse_errors: Vec<Error>,
     kept: &mut Kept,
 ) -> Vec<Error> {
-    let (program, mut errors) = lower_parsed(src, arm, ctx, MAX_ERRORS, ast, parse_errors);
-    let old = std::mem::take(kept);
+    let mut old = std::mem::take(kept);
+    // From the last compile's state where the text before is the same.
+    let resumed = match (&old.program, old.compiler.take()) {
+        (Some(p), Some(r)) if parse_errors.is_empty() => {
+            resume::lower_resumed(src, arm, ctx, ast, p, r)
+        }
+        _ => None,
+    };
+    let (program, mut errors, compiler, compiled) = match resumed {
+        Some((p, r, at)) => (Some(p), vec![], Some(r), Some(at)),
+        None => {
+            let (p, e, r) = lower_parsed_kept(src, arm, ctx, MAX_ERRORS, ast, parse_errors, true);
+            (p, e, r, None)
+        }
+    };
     let Some(mut program) = program else {
         return errors;
     };
@@ -269,6 +294,8 @@ pub fn analyse_parsed_from(
     if ctx.world.is_some() || !program.procs.is_empty() || !program.rhai.is_empty() {
         check_whole(&mut program, arm, ctx, limit, &mut errors);
         kept.program = Some(program);
+        kept.compiler = compiler;
+        kept.compiled = compiled;
         return errors;
     }
     let initial = known_slots(&program, ctx);
@@ -279,8 +306,8 @@ pub fn analyse_parsed_from(
             // Slots declared after the snapshot's statement still hold
             // their first values there: the snapshot's own serve when
             // those are the same.
-            let slots = (old.initial != initial).then(|| {
-                let snap = &old.snaps[i];
+            let snap = &old.snaps[i];
+            let slots = (snap.initial() != initial.as_slice()).then(|| {
                 let k = top_at(&program.tops, snap.pc).map_or(0, |t| t.slots);
                 (0..initial.len())
                     .map(|s| match s < k {
@@ -307,27 +334,20 @@ pub fn analyse_parsed_from(
         }
         _ => None,
     };
-    let r = check::check_recorded(
-        &program,
-        arm,
-        ctx.start,
-        initial.clone(),
-        MAX_ERRORS,
-        limit,
-        from,
-    );
+    let r = check::check_recorded(&program, arm, ctx.start, initial, MAX_ERRORS, limit, from);
     program.coverage = r.coverage;
     errors.extend(r.errors);
     in_source_order(&mut errors);
     *kept = Kept {
         program: Some(program),
-        initial,
         found: r.found,
         snaps: r.snaps,
         steps: r.steps,
         planned: r.planned,
         from: at,
         met: r.met,
+        compiler,
+        compiled,
     };
     errors
 }
@@ -398,7 +418,7 @@ fn resume_point(old: &Kept, new: &Program, initial: &[check::Known]) -> Option<u
             && a.start <= text
             && pc <= code
             && p.slots.get(..a.slots) == new.slots.get(..a.slots)
-            && old.initial.get(..a.slots) == initial.get(..a.slots)
+            && old.snaps[i].initial().get(..a.slots) == initial.get(..a.slots)
     })
 }
 
@@ -482,11 +502,26 @@ fn lower_parsed(
     ctx: &Context,
     cap: usize,
     ast: &[crate::syntax::ast::Stmt],
-    mut errors: Vec<Error>,
+    errors: Vec<Error>,
 ) -> (Option<Program>, Vec<Error>) {
+    let (p, errors, _) = lower_parsed_kept(src, arm, ctx, cap, ast, errors, false);
+    (p, errors)
+}
+
+/// As [`lower_parsed`], with the compiler's state for the next compile of
+/// the text edited where `keep` and it can go on from it (`resume`).
+fn lower_parsed_kept(
+    src: &Source,
+    arm: &Arm,
+    ctx: &Context,
+    cap: usize,
+    ast: &[crate::syntax::ast::Stmt],
+    mut errors: Vec<Error>,
+    keep: bool,
+) -> (Option<Program>, Vec<Error>, Option<resume::Resumable>) {
     let cap = cap.max(1);
     if errors.len() >= cap {
-        return (None, errors);
+        return (None, errors, None);
     }
     // A session value is a constant of this source only if nothing in it can
     // change the variable (an assignment, a `-> name`, or any Rhai).
@@ -519,9 +554,14 @@ fn lower_parsed(
     {
         c.errors.push(e);
     }
+    let keep = keep && errors.is_empty() && c.resumable(ctx);
     errors.append(&mut c.errors);
     in_source_order(&mut errors);
-    (whole.then(|| c.finish()), errors)
+    if !whole {
+        return (None, errors, None);
+    }
+    let (p, kept) = c.finish_kept(keep);
+    (Some(p), errors, kept)
 }
 
 /// What the check knows of each slot where the program starts: nothing of
@@ -633,7 +673,7 @@ struct Compiler<'a> {
     code: Vec<Instr>,
     spans: Vec<Span>,
     slots: Vec<String>,
-    names: HashMap<String, Slot>,
+    names: resume::Names,
     params: Vec<ParamInfo>,
     rhai: Vec<RhaiChunk>,
     /// Variables assigned exactly once, by a `let` with a constant value.
@@ -665,8 +705,14 @@ struct Compiler<'a> {
     statements: Vec<(usize, Span)>,
     /// Slots below this are the session's names, declared before the source.
     session: usize,
-    /// The top-level statements (`Program::tops`).
+    /// The top-level statements (`Program::tops`), and what else their
+    /// state starts with (`resume`).
     tops: Vec<Top>,
+    more: Vec<resume::TopMore>,
+    /// Each change of a slot's constant or count (`resume`).
+    log: Vec<resume::Change>,
+    /// The code ends with the last program's, its `Halt` included.
+    spliced: bool,
 }
 
 /// The jumps of one loop's `break`s and `continue`s, patched at its end.
@@ -684,7 +730,7 @@ impl<'a> Compiler<'a> {
             code: vec![],
             spans: vec![],
             slots: vec![],
-            names: HashMap::new(),
+            names: resume::Names::default(),
             params: vec![],
             rhai: vec![],
             consts: HashMap::new(),
@@ -703,13 +749,18 @@ impl<'a> Compiler<'a> {
             statements: vec![],
             session: 0,
             tops: vec![],
+            more: vec![],
+            log: vec![],
+            spliced: false,
         }
     }
 
     /// The program, unchecked.
     fn finish(mut self) -> Program {
         let end = Span::new(self.src.text.len(), self.src.text.len());
-        self.emit(Instr::Halt, end);
+        if !self.spliced {
+            self.emit(Instr::Halt, end);
+        }
         // An outer statement starts before the first one of its block.
         self.statements.sort_by_key(|(pc, _)| *pc);
         self.statements.dedup_by_key(|(pc, _)| *pc);
@@ -859,11 +910,13 @@ impl<'a> Compiler<'a> {
     }
 
     fn note_assign(&mut self, slot: Slot) {
-        *self.assigned.entry(slot).or_insert(0) += 1;
+        self.change_slot(slot, |c| {
+            *c.assigned.entry(slot).or_insert(0) += 1;
+            c.consts.remove(&slot);
+        });
         if self.in_proc.is_some() {
             self.assigned_in_proc.push(slot);
         }
-        self.consts.remove(&slot);
     }
 
     fn bind_slot(&mut self, b: &Ident) -> Result<Slot, Error> {

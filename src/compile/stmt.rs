@@ -19,10 +19,16 @@ impl Compiler<'_> {
         for s in stmts {
             let at = self.here();
             if self.nesting == 1 && self.in_proc.is_none() {
+                self.names.top = self.tops.len() as u32;
                 self.tops.push(Top {
                     pc: at,
                     start: s.span.start,
                     slots: self.slots.len(),
+                });
+                self.more.push(resume::TopMore {
+                    end: s.span.end,
+                    temps: self.temps,
+                    params: self.params.len(),
                 });
             }
             let Err(e) = self.stmt(s) else { continue };
@@ -100,7 +106,9 @@ impl Compiler<'_> {
                 let first = !self.assigned.contains_key(&slot);
                 self.note_assign(slot);
                 if first && let Some(v) = self.fold(e) {
-                    self.consts.insert(slot, v);
+                    self.change_slot(slot, |c| {
+                        c.consts.insert(slot, v);
+                    });
                 }
             }
             StmtKind::Param(name, default) => {

@@ -1,0 +1,386 @@
+//! Compiling an edited text from the nearest unchanged point (the language
+//! server's worker; issue 26). At the top level of a script with no
+//! procedure and no Rhai, the compiler's state before a statement is the
+//! code, spans and slots so far (a name is bound once, to its slot), the
+//! constants and assignment counts of the slots, and a few counts. The
+//! last compile keeps its final names, constants and counts with a log of
+//! each slot's changes by top-level statement ([`Resumable`]), so the state
+//! before its first changed statement is the final one with the later
+//! changes undone. The statements from there are compiled again until the
+//! state meets the last compile's before a statement of the unchanged end
+//! (the same code length, slots and counts, and every slot whose constant
+//! or count the edit changed not read again from there): the rest is the
+//! last program's, its spans moved by the edit's length. Anything else (an
+//! error, a `def`, Rhai, a session's names) is compiled whole, as before.
+//! Tests compare the result with a whole compile over random edits.
+
+use super::instr::{Program, Top};
+use super::*;
+use std::cell::Cell;
+
+/// The compiler's names, each bound to its slot, noting for each slot the
+/// last top-level statement that looked it up or bound it (a constant is
+/// read through its name).
+#[derive(Debug, Default)]
+pub(super) struct Names {
+    map: HashMap<String, Slot>,
+    /// By slot: the last top-level statement that read or bound it.
+    touch: Vec<Cell<u32>>,
+    /// The top-level statement being compiled.
+    pub top: u32,
+}
+
+impl Names {
+    pub fn get(&self, name: &str) -> Option<&Slot> {
+        let s = self.map.get(name)?;
+        self.touched(*s);
+        Some(s)
+    }
+
+    pub fn contains_key(&self, name: &str) -> bool {
+        self.get(name).is_some()
+    }
+
+    pub fn insert(&mut self, name: String, s: Slot) -> Option<Slot> {
+        let i = s as usize;
+        if self.touch.len() <= i {
+            self.touch.resize(i + 1, Cell::new(0));
+        }
+        self.touched(s);
+        self.map.insert(name, s)
+    }
+
+    pub fn remove(&mut self, name: &str) -> Option<Slot> {
+        self.map.remove(name)
+    }
+
+    pub fn keys(&self) -> impl Iterator<Item = &String> {
+        self.map.keys()
+    }
+
+    pub fn touched(&self, s: Slot) {
+        if let Some(c) = self.touch.get(s as usize) {
+            c.set(c.get().max(self.top));
+        }
+    }
+}
+
+/// A slot's constant and assignment count.
+pub(super) type SlotState = (Option<f64>, Option<usize>);
+
+/// One change of a slot's constant or count, in the top-level statement
+/// `top`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Change {
+    pub top: u32,
+    pub slot: Slot,
+    pub before: SlotState,
+    pub after: SlotState,
+}
+
+/// What a top-level statement's state starts with beyond its `Top`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) struct TopMore {
+    /// Where its text ends.
+    pub end: usize,
+    pub temps: usize,
+    pub params: usize,
+}
+
+/// A compile's final state, for the next compile of the text edited.
+#[derive(Debug, Clone, Default)]
+pub struct Resumable {
+    names: HashMap<String, Slot>,
+    touch: Vec<u32>,
+    consts: HashMap<Slot, f64>,
+    assigned: HashMap<Slot, usize>,
+    log: Vec<Change>,
+    temps: usize,
+    more: Vec<TopMore>,
+}
+
+impl Compiler<'_> {
+    /// A slot's constant or count changed by `f`, logged.
+    pub(super) fn change_slot(&mut self, slot: Slot, f: impl FnOnce(&mut Self)) {
+        let before = self.slot_state(slot);
+        f(self);
+        let after = self.slot_state(slot);
+        if before != after {
+            self.names.touched(slot);
+            self.log.push(Change {
+                top: self.names.top,
+                slot,
+                before,
+                after,
+            });
+        }
+    }
+
+    fn slot_state(&self, slot: Slot) -> SlotState {
+        (
+            self.consts.get(&slot).copied(),
+            self.assigned.get(&slot).copied(),
+        )
+    }
+
+    fn set_slot_state(&mut self, slot: Slot, (c, a): SlotState) {
+        match c {
+            Some(v) => self.consts.insert(slot, v),
+            None => self.consts.remove(&slot),
+        };
+        match a {
+            Some(n) => self.assigned.insert(slot, n),
+            None => self.assigned.remove(&slot),
+        };
+    }
+
+    /// The state to keep, when the next compile can go on from it.
+    pub(super) fn resumable(&self, ctx: &Context) -> bool {
+        ctx.names.is_empty()
+            && self.errors.is_empty()
+            && self.procs.is_empty()
+            && self.rhai.is_empty()
+            && !self.rhai_state.present
+            && self.rhai_state.calls.is_empty()
+    }
+
+    /// The program and, where `keep`, the state for the next compile.
+    pub(super) fn finish_kept(mut self, keep: bool) -> (Program, Option<Resumable>) {
+        let kept = keep.then(|| Resumable {
+            names: std::mem::take(&mut self.names.map),
+            touch: self.names.touch.iter().map(Cell::get).collect(),
+            consts: std::mem::take(&mut self.consts),
+            assigned: std::mem::take(&mut self.assigned),
+            log: std::mem::take(&mut self.log),
+            temps: self.temps,
+            more: std::mem::take(&mut self.more),
+        });
+        (self.finish(), kept)
+    }
+}
+
+/// Whether a statement the resumed compile reads again may hold what it
+/// does not go on through (a `def`, Rhai, a `use`, a statement that did
+/// not parse).
+fn plain(stmts: &[Stmt]) -> bool {
+    stmts.iter().all(|s| match &s.kind {
+        StmtKind::Def(..) | StmtKind::Rhai(_) | StmtKind::Use(_) | StmtKind::Unparsed(..) => false,
+        StmtKind::Call(..) => false,
+        StmtKind::If(_, a, b) => plain(a) && b.as_deref().is_none_or(plain),
+        StmtKind::Repeat(_, b) | StmtKind::While(_, b) | StmtKind::For(_, _, b) => plain(b),
+        StmtKind::Command(c) => c.else_block.as_deref().is_none_or(plain),
+        StmtKind::Let(..)
+        | StmtKind::Param(..)
+        | StmtKind::Assign(..)
+        | StmtKind::Break
+        | StmtKind::Continue
+        | StmtKind::Return(_)
+        | StmtKind::Print(_)
+        | StmtKind::Report(_) => true,
+    })
+}
+
+/// What the state is before top-level statement `i` of a compile (`i` past
+/// the last: at its end, before the closing `Halt`).
+fn state_at(p: &Program, more: &[TopMore], temps: usize, i: usize) -> (Top, TopMore) {
+    match (p.tops.get(i), more.get(i)) {
+        (Some(t), Some(m)) => (*t, *m),
+        _ => (
+            Top {
+                pc: p.code.len().saturating_sub(1),
+                start: p.source.len(),
+                slots: p.slots.len(),
+            },
+            TopMore {
+                end: p.source.len(),
+                temps,
+                params: p.params.len(),
+            },
+        ),
+    }
+}
+
+/// How many times the resumed compile tries to meet the last one before it
+/// compiles to the end (each try reads the slots the edit changed).
+const TRIES: usize = 64;
+
+/// Where a resumed compile went on from and met the last one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Resumed {
+    /// The first top-level statement compiled again.
+    pub from: usize,
+    /// The top-level statement (of the new text) from which the code is
+    /// the last program's (`None`: compiled to the end).
+    pub met: Option<usize>,
+}
+
+/// Compile `ast` (the text of `src`, an edit of `old`'s) from the last
+/// compile's state before its first changed top-level statement. `None`:
+/// it cannot (the caller compiles whole). The program is the whole
+/// compile's.
+pub(super) fn lower_resumed(
+    src: &Source,
+    arm: &Arm,
+    ctx: &Context,
+    ast: &[Stmt],
+    old: &Program,
+    r: Resumable,
+) -> Option<(Program, Resumable, Resumed)> {
+    if !ctx.names.is_empty() || r.more.len() != old.tops.len() || old.tops.len() > u32::MAX as usize
+    {
+        return None;
+    }
+    let (a, b) = (old.source.as_bytes(), src.text.as_bytes());
+    let prefix = a.iter().zip(b).take_while(|(x, y)| x == y).count();
+    let suffix = a
+        .iter()
+        .rev()
+        .zip(b.iter().rev())
+        .take(a.len().min(b.len()) - prefix)
+        .take_while(|(x, y)| x == y)
+        .count();
+    let bytes = b.len() as isize - a.len() as isize;
+    let moved = |at: usize| (at as isize + bytes) as usize;
+    let shift = |s: Span| Span::new(moved(s.start), moved(s.end));
+    let (n_old, n_new) = (old.tops.len(), ast.len());
+    // The statements before the edit: the same text, and the byte after.
+    let k = (0..n_old.min(n_new))
+        .take_while(|&i| {
+            let s = ast[i].span;
+            s.start == old.tops[i].start && s.end == r.more[i].end && s.end < prefix
+        })
+        .count();
+    // The statements after it: the same text moved, and the byte before.
+    let edge = a.len() - suffix;
+    let same_end = (0..(n_old - k).min(n_new - k))
+        .take_while(|&t| {
+            let (i, j) = (n_new - 1 - t, n_old - 1 - t);
+            let s = ast[i].span;
+            old.tops[j].start > edge
+                && s.start == moved(old.tops[j].start)
+                && s.end == moved(r.more[j].end)
+        })
+        .count();
+    let (m_new, m_old) = (n_new - same_end, n_old - same_end);
+    if !plain(&ast[k..m_new]) {
+        return None;
+    }
+    let (top_k, more_k) = state_at(old, &r.more, r.temps, k);
+    let Resumable {
+        mut names,
+        touch,
+        consts,
+        assigned,
+        mut log,
+        temps: old_temps,
+        more: old_more,
+    } = r;
+    for s in &old.slots[top_k.slots..] {
+        names.remove(s);
+    }
+    let mut c = Compiler::new(src, arm);
+    c.consts = consts;
+    c.assigned = assigned;
+    // The changes from statement k on undone, kept to be done again.
+    let at = log.partition_point(|ch| (ch.top as usize) < k);
+    let later = log.split_off(at);
+    for ch in later.iter().rev() {
+        c.set_slot_state(ch.slot, ch.before);
+    }
+    c.code = old.code[..top_k.pc].to_vec();
+    c.spans = old.spans[..top_k.pc].to_vec();
+    c.slots = old.slots[..top_k.slots].to_vec();
+    c.names = Names {
+        map: names,
+        touch: touch.iter().map(|&t| Cell::new(t)).collect(),
+        top: 0,
+    };
+    c.params = old.params[..more_k.params].to_vec();
+    c.log = log;
+    c.temps = more_k.temps;
+    let st = old.statements.partition_point(|(pc, _)| *pc < top_k.pc);
+    c.statements = old.statements[..st].to_vec();
+    c.tops = old.tops[..k].to_vec();
+    c.more = old_more[..k].to_vec();
+    c.cap = MAX_ERRORS;
+    let from_log = c.log.len();
+    let mut tries = 0;
+    let mut met = None;
+    c.nesting = 1;
+    for i in k..n_new {
+        if i >= m_new && tries < TRIES {
+            tries += 1;
+            let j = i - m_new + m_old;
+            let (t, m) = state_at(old, &old_more, old_temps, j);
+            // The slots this edit or the last text's changed there are
+            // read no more from there on.
+            let unread = |ch: &Change| {
+                touch
+                    .get(ch.slot as usize)
+                    .is_some_and(|&o| (o as usize) < j)
+            };
+            if c.code.len() == t.pc
+                && c.slots.len() == t.slots
+                && c.temps == m.temps
+                && c.params.len() == more_k.params
+                && m.params == more_k.params
+                && c.slots[top_k.slots..] == old.slots[top_k.slots..t.slots]
+                && c.log[from_log..].iter().all(unread)
+                && later
+                    .iter()
+                    .take_while(|ch| (ch.top as usize) < j)
+                    .all(unread)
+            {
+                c.code.extend_from_slice(&old.code[t.pc..]);
+                c.spans.extend(old.spans[t.pc..].iter().map(|&s| shift(s)));
+                for (n, name) in old.slots[t.slots..].iter().enumerate() {
+                    c.names.insert(name.clone(), (t.slots + n) as Slot);
+                }
+                c.slots.extend_from_slice(&old.slots[t.slots..]);
+                let st = old.statements.partition_point(|(pc, _)| *pc < t.pc);
+                c.statements
+                    .extend(old.statements[st..].iter().map(|&(pc, s)| (pc, shift(s))));
+                c.tops.extend(old.tops[j..].iter().map(|t| Top {
+                    start: moved(t.start),
+                    ..*t
+                }));
+                c.more.extend(old_more[j..].iter().map(|m| TopMore {
+                    end: moved(m.end),
+                    ..*m
+                }));
+                c.params
+                    .extend(old.params[m.params..].iter().map(|p| ParamInfo {
+                        span: shift(p.span),
+                        ..p.clone()
+                    }));
+                for ch in later.iter().filter(|ch| ch.top as usize >= j) {
+                    c.set_slot_state(ch.slot, ch.after);
+                    c.log.push(Change {
+                        top: (ch.top as usize - j + i) as u32,
+                        ..*ch
+                    });
+                }
+                c.temps = old_temps;
+                let n = c.slots.len();
+                c.names.touch.resize(n, Cell::new(0));
+                for (s, &o) in touch.iter().enumerate().take(n) {
+                    if o as usize >= j {
+                        c.names.touch[s].set((o as usize - j + i) as u32);
+                    }
+                }
+                c.spliced = true;
+                met = Some(i);
+                break;
+            }
+        }
+        if c.block_in(&ast[i..=i]).is_err() || !c.errors.is_empty() {
+            return None;
+        }
+    }
+    c.nesting = 0;
+    if !c.resumable(ctx) {
+        return None;
+    }
+    let (p, kept) = c.finish_kept(true);
+    Some((p, kept?, Resumed { from: k, met }))
+}
