@@ -9,7 +9,7 @@ use crate::diag::{self, Code, Error, FileError, Phase, out};
 use crate::kinematics::{Arm, Steps};
 use crate::machine::board::{self, Board, BoardOptions, Faults};
 use crate::machine::serial::{self, Serial, SerialOptions};
-use crate::machine::sim::Sim;
+use crate::machine::sim::{Clear, Sim};
 use crate::machine::{Machine, journal};
 use crate::plot;
 use crate::profile::Profile;
@@ -887,6 +887,7 @@ fn target_world(target: &Target, arm: &Arm) -> Result<Option<World>, Error> {
 fn open(
     target: &Target,
     world: Option<World>,
+    clear: Option<&Rc<Clear>>,
     cancel: &Arc<AtomicBool>,
     arm: &Arm,
 ) -> Result<Opened, Error> {
@@ -896,8 +897,14 @@ fn open(
                 Some(w) => w,
                 None => load_world(w.as_deref(), arm)?,
             };
+            let mut sim = Sim::new(arm.clone(), Box::new(world.clone()));
+            // The check's answers in its world, where that is this one
+            // (`Sim::take_clear` compares the profile and the solids).
+            if let Some(c) = clear {
+                sim.take_clear(c);
+            }
             Opened {
-                machine: Box::new(Sim::new(arm.clone(), Box::new(world.clone()))),
+                machine: Box::new(sim),
                 start: Steps::ZERO,
                 world,
                 on: w
@@ -1019,8 +1026,14 @@ pub fn run(s: &Script, target: &Target, flags: RunFlags, say: Say) -> Result<(),
              the page opens (a board is real time already)",
         )));
     }
-    let opened = open(target, world, &cancel, &arm)
-        .map_err(|e| before(in_script(home_first_at_home(e, &program, target), &src)))?;
+    let opened = open(
+        target,
+        world,
+        program.coverage.clear.as_ref(),
+        &cancel,
+        &arm,
+    )
+    .map_err(|e| before(in_script(home_first_at_home(e, &program, target), &src)))?;
     let program = match target {
         // From where the journal says the arm stands.
         Target::Board(..) => {
@@ -1272,7 +1285,7 @@ pub fn repl(
 ) -> Result<i32, Error> {
     let arm = Arm::new(load_profile(profile)?);
     let cancel = Arc::new(AtomicBool::new(false));
-    let opened = open(target, None, &cancel, &arm)?;
+    let opened = open(target, None, None, &cancel, &arm)?;
     // The page, with jogs: the only server that takes commands.
     let mut page = None;
     let served = match view {

@@ -8,6 +8,8 @@ use super::{
 };
 use crate::kinematics::{Arm, Steps};
 use crate::profile::Profile;
+use std::cell::OnceCell;
+use std::collections::HashMap;
 use std::rc::Rc;
 
 /// What the simulated arm senses and bumps into.
@@ -164,13 +166,19 @@ impl Place {
 /// A [`Clear`] being followed: the next command expected. The run asks in
 /// the check's order, line by line: a command the check did not follow is
 /// a miss (asked of the world), and the order goes on after it; one the
-/// run did not send is skipped ([`AHEAD`]). Where the run has left the
-/// check's order for good it asks its world, as without the answers (a
-/// look-up by place was tried: hashing every command cost more than the
-/// questions it saved on a loop the check followed otherwise).
+/// run did not send is skipped ([`AHEAD`]). On a miss the run looks for a
+/// stretch starting where it stands with the command it makes
+/// ([`Known::find`]): a loop's later passes, which the check stopped
+/// following once its state repeated, begin where an earlier pass's
+/// stretches did. Only misses look (a look-up of every command was
+/// tried: hashing each cost more than the questions it saved on a loop
+/// the check followed otherwise).
 struct Known {
     clear: Rc<Clear>,
     next: Place,
+    /// Each stretch's first place by its start and its first command,
+    /// built at the first look ([`Known::find`]).
+    starts: OnceCell<HashMap<(Steps, Steps), Place>>,
 }
 
 /// Commands of the check's looked at past the next before a miss.
@@ -190,7 +198,32 @@ impl Known {
                 at: Steps::ZERO,
             },
         };
-        Known { clear, next }
+        Known {
+            clear,
+            next,
+            starts: OnceCell::new(),
+        }
+    }
+
+    /// The place of a stretch that starts at `at` with `steps`, if one
+    /// does (the first such): the answers there are the same commands from
+    /// the same counters, asked of the same profile and solids, so they
+    /// are this command's wherever in the run it comes.
+    fn find(&self, at: &Steps, steps: &Steps) -> Option<Place> {
+        let starts = self.starts.get_or_init(|| {
+            let mut m = HashMap::new();
+            for (i, s) in self.clear.stretches.iter().enumerate() {
+                if s.lo < s.hi {
+                    m.entry((s.start, s.cmds[s.lo])).or_insert(Place {
+                        stretch: i,
+                        cmd: s.lo,
+                        at: s.start,
+                    });
+                }
+            }
+            m
+        });
+        starts.get(&(*at, *steps)).copied()
     }
 
     /// The place after `p` (past the last: the stretch index is past them).
@@ -229,7 +262,13 @@ impl Known {
             }
             p = self.after(p);
         }
-        false
+        match self.find(start, steps) {
+            Some(p) => {
+                self.next = self.after(p);
+                true
+            }
+            None => false,
+        }
     }
 }
 
@@ -378,13 +417,23 @@ impl Sim {
         let Some(k) = &mut self.known else {
             return (0, Place::NONE);
         };
-        let p = k.next;
-        let Some(s) = k.clear.stretches.get(p.stretch) else {
-            return (0, p);
-        };
-        if !same(&p.at, &self.counters) {
-            return (0, p);
+        let mut p = k.next;
+        let in_order = k
+            .clear
+            .stretches
+            .get(p.stretch)
+            .is_some_and(|_| same(&p.at, &self.counters));
+        if !in_order {
+            // Off the check's order: a stretch starting here, if any.
+            match cmds.first() {
+                Some(c) if c.until.is_none() => match k.find(&self.counters, &c.steps) {
+                    Some(found) => p = found,
+                    None => return (0, p),
+                },
+                _ => return (0, p),
+            }
         }
+        let s = &k.clear.stretches[p.stretch]; // ok: in order, or found
         let held = &s.cmds[p.cmd..s.hi];
         let n = cmds
             .iter()
@@ -977,6 +1026,121 @@ mod tests {
         assert!(
             met > 20 && clear > 1000,
             "{met} collisions, {clear} of {asked} clear"
+        );
+    }
+
+    /// A world that counts the questions asked of its fast path.
+    struct Counting(World, Rc<std::cell::Cell<usize>>);
+
+    impl Environment for Counting {
+        fn is_empty(&self) -> bool {
+            false
+        }
+        fn untouched(&self, arm: &Arm, start: &Steps, steps: &Steps) -> bool {
+            self.1.set(self.1.get() + 1);
+            self.0.untouched(arm, start, steps)
+        }
+        fn answers_key(&self) -> Option<String> {
+            self.0.answers_key()
+        }
+        fn sense(&self, arm: &Arm, c: &Steps) -> Sensors {
+            self.0.sense(arm, c)
+        }
+        fn collision(&self, arm: &Arm, c: &Steps) -> Option<String> {
+            self.0.collision(arm, c)
+        }
+        fn echo_mm(&self, arm: &Arm, c: &Steps) -> Option<f64> {
+            self.0.echo_mm(arm, c)
+        }
+        fn temperature_c(&self) -> f64 {
+            self.0.temperature_c()
+        }
+        fn held(&self, arm: &Arm, c: &Steps) -> Option<String> {
+            self.0.held(arm, c)
+        }
+    }
+
+    /// A line's commands to the machine at once, as the run sends them:
+    /// the first error.
+    fn send(sim: &mut Sim, cmds: &[Steps]) -> Result<(), MachineError> {
+        let sent: Vec<StepCommand> = cmds
+            .iter()
+            .map(|&steps| StepCommand {
+                speed: 1,
+                steps,
+                until: None,
+            })
+            .collect();
+        let mut failed = None;
+        sim.step_all(&sent, &mut |_, res| {
+            if let Err(e) = res {
+                failed.get_or_insert(e);
+            }
+            failed.is_none()
+        });
+        failed.map_or(Ok(()), Err)
+    }
+
+    /// A loop's pass the check followed once, made three times from the
+    /// same start (as `repeat` after `home`): each pass makes what the
+    /// exact simulator makes, and the later passes ask the world no more
+    /// than the first (their stretches are found by where they start).
+    #[test]
+    fn a_loops_later_passes_take_the_first_ones_answers() {
+        let arm = Arm::new(Profile::rm101());
+        let mut r = Noise(53);
+        let (mut whole, mut met) = (0, 0);
+        for case in 0..60 {
+            let t = JointTarget::KEEP
+                .set(0, (r.next_f64() - 0.5) * 40.0)
+                .set(1, 15.0 + r.next_f64() * 30.0)
+                .set(2, 60.0 + r.next_f64() * 40.0);
+            let Ok(start) = arm.joint_move(&Steps::ZERO, &t) else {
+                continue;
+            };
+            let lines: Vec<Rc<[Steps]>> = (0..3).map(|_| line(&mut r, 5).into()).collect();
+            let mut learning = Sim::new(arm.clone(), Box::new(default_world()));
+            learning.learn();
+            learning.set_counters(start);
+            let first: Result<(), MachineError> = lines.iter().try_for_each(|l| learning.follow(l));
+            let answers = Rc::new(learning.clear().unwrap()); // ok: learning in a world
+            let asked = Rc::new(std::cell::Cell::new(0));
+            let mut taking = Sim::new(
+                arm.clone(),
+                Box::new(Counting(default_world(), asked.clone())),
+            );
+            assert!(taking.take_clear(&answers));
+            let mut exact = Sim::new(arm.clone(), Box::new(Exact(default_world())));
+            let mut questions = vec![];
+            for pass in 0..3 {
+                asked.set(0);
+                taking.set_counters(start);
+                exact.set_counters(start);
+                let got: Result<(), MachineError> =
+                    lines.iter().try_for_each(|l| send(&mut taking, l));
+                let want: Result<(), MachineError> = lines
+                    .iter()
+                    .try_for_each(|l| l.iter().try_for_each(|&s| make(&mut exact, s)));
+                assert_eq!(
+                    (format!("{got:?}"), taking.counters()),
+                    (format!("{want:?}"), exact.counters()),
+                    "case {case}, pass {pass}"
+                );
+                questions.push(asked.get());
+            }
+            if first.is_ok() {
+                assert!(
+                    questions[1] <= questions[0] && questions[2] <= questions[0],
+                    "case {case}: questions a pass {questions:?}"
+                );
+                whole += 1;
+            } else {
+                met += 1;
+            }
+        }
+        assert!(
+            whole > 10 && met > 5,
+            "{whole} passes clear, {met} meeting the box"
         );
     }
 
