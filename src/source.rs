@@ -88,6 +88,22 @@ pub fn floor_char_boundary(s: &str, mut i: usize) -> usize {
     i
 }
 
+/// What two texts share at their ends, in bytes: the common start and the
+/// common end after it (the two never overlap), so the edit from `old` to
+/// `new` is `old[prefix..old.len() - suffix]`. Either may end inside a
+/// character.
+pub fn common_ends(old: &[u8], new: &[u8]) -> (usize, usize) {
+    let prefix = old.iter().zip(new).take_while(|(x, y)| x == y).count();
+    let suffix = old
+        .iter()
+        .rev()
+        .zip(new.iter().rev())
+        .take(old.len().min(new.len()) - prefix)
+        .take_while(|(x, y)| x == y)
+        .count();
+    (prefix, suffix)
+}
+
 /// A statement as messages quote it: the first line of its span, trimmed.
 pub fn quote(text: &str, span: Span) -> &str {
     text.get(span.start..span.end)

@@ -360,14 +360,7 @@ fn tail(old: &Program, new: &Program) -> Option<check::Tail> {
         return None;
     }
     let (a, b) = (old.source.as_bytes(), new.source.as_bytes());
-    let prefix = a.iter().zip(b).take_while(|(x, y)| x == y).count();
-    let suffix = a
-        .iter()
-        .rev()
-        .zip(b.iter().rev())
-        .take(a.len().min(b.len()) - prefix)
-        .take_while(|(x, y)| x == y)
-        .count();
+    let (prefix, suffix) = crate::source::common_ends(a, b);
     // The old text from `edge` on is the new text's end.
     let edge = a.len() - suffix;
     let bytes = b.len() as isize - a.len() as isize;

@@ -231,14 +231,7 @@ pub(super) fn lower_resumed(
         return None;
     }
     let (a, b) = (old.source.as_bytes(), src.text.as_bytes());
-    let prefix = a.iter().zip(b).take_while(|(x, y)| x == y).count();
-    let suffix = a
-        .iter()
-        .rev()
-        .zip(b.iter().rev())
-        .take(a.len().min(b.len()) - prefix)
-        .take_while(|(x, y)| x == y)
-        .count();
+    let (prefix, suffix) = crate::source::common_ends(a, b);
     let bytes = b.len() as isize - a.len() as isize;
     let moved = |at: usize| (at as isize + bytes) as usize;
     let shift = |s: Span| Span::new(moved(s.start), moved(s.end));

@@ -46,16 +46,7 @@ fn read_between(old: &str, old_ast: &[Stmt], new: &str) -> Option<(usize, usize,
     if new.len() > super::MAX_SOURCE_BYTES {
         return None;
     }
-    let common = |a: &[u8], b: &[u8]| a.iter().zip(b).take_while(|(x, y)| x == y).count();
-    let mut prefix = common(old.as_bytes(), new.as_bytes());
-    let max_suffix = old.len().min(new.len()) - prefix;
-    let suffix = old
-        .bytes()
-        .rev()
-        .zip(new.bytes().rev())
-        .take(max_suffix)
-        .take_while(|(x, y)| x == y)
-        .count();
+    let (mut prefix, suffix) = crate::source::common_ends(old.as_bytes(), new.as_bytes());
     // On a character boundary (the common part may end inside one).
     while !new.is_char_boundary(prefix) || !old.is_char_boundary(prefix) {
         prefix -= 1;
