@@ -1091,6 +1091,18 @@ fn errors_of_three_phases_as_arm_check_lists_them() {
     assert_eq!(c.finish(), 0);
 }
 
+/// Every `.arm` file of `scripts/` and `tests/data/ok/`, in order.
+fn scripts_and_ok_data() -> Vec<std::path::PathBuf> {
+    let mut files: Vec<_> = ["scripts", "tests/data/ok"]
+        .iter()
+        .flat_map(|d| std::fs::read_dir(d).expect("a folder"))
+        .map(|e| e.expect("an entry").path())
+        .filter(|p| p.extension().is_some_and(|e| e == "arm"))
+        .collect();
+    files.sort();
+    files
+}
+
 /// The language server reads an edited script from the nearest unchanged
 /// point (`syntax::reparse`, issue 26): on every one-line edit of the
 /// shipped scripts and the test data — a line deleted, doubled, a word
@@ -1099,13 +1111,7 @@ fn errors_of_three_phases_as_arm_check_lists_them() {
 #[test]
 fn a_script_read_again_from_the_unchanged_point_is_the_whole_parse() {
     use armscript::syntax::{parse, reparse};
-    let mut files: Vec<_> = ["scripts", "tests/data/ok"]
-        .iter()
-        .flat_map(|d| std::fs::read_dir(d).expect("a folder"))
-        .map(|e| e.expect("an entry").path())
-        .filter(|p| p.extension().is_some_and(|e| e == "arm"))
-        .collect();
-    files.sort();
+    let files = scripts_and_ok_data();
     let (mut answered, mut edits) = (0, 0);
     for f in files {
         let old = std::fs::read_to_string(&f).expect("the script");
@@ -1159,13 +1165,7 @@ fn a_script_read_again_from_the_unchanged_point_is_the_whole_parse() {
 fn a_check_from_the_unchanged_point_is_the_whole_check() {
     use armscript::lsp::document::{self, LIMIT, LastClean};
     let arm = Arm::new(Profile::rm101());
-    let mut files: Vec<_> = ["scripts", "tests/data/ok"]
-        .iter()
-        .flat_map(|d| std::fs::read_dir(d).expect("a folder"))
-        .map(|e| e.expect("an entry").path())
-        .filter(|p| p.extension().is_some_and(|e| e == "arm"))
-        .collect();
-    files.sort();
+    let files = scripts_and_ok_data();
     let verdict =
         |c: &document::Checked| format!("{:?}\n{:?}\n{:?}", c.errors, c.motions, c.stopped);
     let (mut resumed, mut met, mut edits) = (0, 0, 0);
@@ -1326,11 +1326,8 @@ fn an_edited_value_is_checked_only_to_where_nothing_reads_it() {
 fn a_compile_from_the_unchanged_point_is_the_whole_compile() {
     use armscript::lsp::document::{self, LIMIT, LastClean};
     let arm = Arm::new(Profile::rm101());
-    let mut files: Vec<_> = ["scripts", "tests/data/ok"]
-        .iter()
-        .flat_map(|d| std::fs::read_dir(d).expect("a folder"))
-        .map(|e| e.expect("an entry").path())
-        .filter(|p| p.extension().is_some_and(|e| e == "arm"))
+    let mut files: Vec<_> = scripts_and_ok_data()
+        .into_iter()
         .map(|p| {
             (
                 p.display().to_string(),
