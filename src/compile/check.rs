@@ -384,6 +384,9 @@ struct Checker<'a> {
     behind: usize,
     /// Every instruction below this has been followed (by any path).
     high: usize,
+    /// The poses below this are this check's; from it on, an earlier
+    /// check's, reset when a path first reaches past them.
+    fresh: usize,
 }
 
 /// The check's state where it stood before a top-level statement, on the
@@ -396,7 +399,9 @@ struct Checker<'a> {
 #[derive(Debug, Clone)]
 pub struct Snapshot {
     pub pc: usize,
-    state: State,
+    /// Boxed: the snapshots are one a top-level statement, moved and split
+    /// on each edit, so each is kept small.
+    state: Box<State>,
     steps: u64,
     planned: usize,
     /// The errors found before it (a prefix of the run's, as found).
@@ -448,7 +453,7 @@ pub struct Old {
 
 /// From `from` on, the earlier program's code is this one's, its spans
 /// `bytes` and its lines `lines` away (the text after an edit, moved).
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Tail {
     pub from: usize,
     pub bytes: isize,
@@ -471,7 +476,7 @@ impl Snapshot {
 
     /// Its state, with the later checks' values set.
     fn state(&self) -> State {
-        let mut st = self.state.clone();
+        let mut st = (*self.state).clone();
         for (i, v) in self.patch.iter() {
             st.slots.set(*i, v.clone());
         }
@@ -598,7 +603,10 @@ pub fn check_recorded(
     limit: Limit,
     from: Option<Resume>,
 ) -> Recorded {
-    let mut c = Checker::new(program, arm, cap.max(1), None);
+    // A resumed check takes the earlier check's poses in place (a pose for
+    // every instruction: copying them in and out was most of an edit's
+    // cache misses on a long document) and resets them as it goes.
+    let mut c = Checker::with_poses(program, arm, cap.max(1), None, from.is_some());
     c.limit = limit;
     let mut at = vec![false; program.code.len()];
     for t in &program.tops {
@@ -642,7 +650,12 @@ pub fn check_recorded(
             c.high = p;
             c.planned = snap.planned;
             c.errors = found[..snap.errors.min(found.len())].to_vec();
-            c.poses[..p].copy_from_slice(&poses[..p]);
+            // Below `p` the earlier check's poses are this one's; from `p`
+            // on they are reset as the check reaches them (`fresh`), and
+            // where it meets the earlier check the rest are kept.
+            c.poses = poses;
+            c.poses.resize(program.code.len(), PoseSeen::Unreached);
+            c.fresh = p;
             let after = passes.split_off(&p);
             c.passes = passes;
             let mut first = snap.state();
@@ -660,14 +673,14 @@ pub fn check_recorded(
                     stopped: stopped.is_some(),
                     met: None,
                 });
-                taken = Some((poses, after, found, stopped));
+                taken = Some((after, found, stopped));
             }
             c.record = Some(Record { at, snaps, initial });
             first
         }
     };
     c.explore(first);
-    let Some((meet, (poses, mut passes, found, stopped))) = c.meet.take().zip(taken) else {
+    let Some((meet, (mut passes, found, stopped))) = c.meet.take().zip(taken) else {
         return c.recorded(None);
     };
     let Some((j, diff)) = meet.met else {
@@ -681,7 +694,12 @@ pub fn check_recorded(
     let dsteps = c.steps as i64 - snap.steps as i64;
     let dplanned = c.planned as i64 - snap.planned as i64;
     let derrors = c.errors.len() as i64 - snap.errors as i64;
-    c.poses[p..].copy_from_slice(&poses[p..]);
+    // The poses from `p` on are still the earlier check's (nothing at or
+    // past a meeting point was followed: `snapshot`); those this check
+    // passed over below it are unreached.
+    let fresh = c.fresh.min(p);
+    c.poses[fresh..p].fill(PoseSeen::Unreached);
+    c.fresh = c.poses.len();
     c.passes.append(&mut passes.split_off(&p));
     for e in &found[snap.errors..] {
         let mut e = e.clone();
@@ -729,6 +747,13 @@ pub fn check_recorded(
 impl Checker<'_> {
     /// What a recorded check gives, from where it ended.
     fn recorded(mut self, met: Option<usize>) -> Recorded {
+        // The poses no path of this check reached, not yet reset.
+        if self.echo.is_none() {
+            self.poses
+                .resize(self.program.code.len(), PoseSeen::Unreached);
+        }
+        let fresh = self.fresh.min(self.poses.len());
+        self.poses[fresh..].fill(PoseSeen::Unreached);
         let found = std::mem::take(&mut self.errors);
         let mut errors = found.clone();
         errors.sort_by_key(|e| e.span.map(|s| s.start));
@@ -823,6 +848,22 @@ impl<'a> Checker<'a> {
     /// A checker that reports up to `cap` errors; `echo`: the echo count
     /// the estimate assumes each ranging hears (`None`: no estimate).
     fn new(program: &'a Program, arm: &'a Arm, cap: usize, echo: Option<u32>) -> Checker<'a> {
+        Checker::with_poses(program, arm, cap, echo, false)
+    }
+
+    /// As [`Checker::new`]; `later`: the poses are set by the caller (a
+    /// resumed check takes the earlier one's).
+    fn with_poses(
+        program: &'a Program,
+        arm: &'a Arm,
+        cap: usize,
+        echo: Option<u32>,
+        later: bool,
+    ) -> Checker<'a> {
+        let poses = match (echo, later) {
+            (None, false) => vec![PoseSeen::Unreached; program.code.len()],
+            _ => vec![],
+        };
         Checker {
             program,
             arm,
@@ -832,10 +873,8 @@ impl<'a> Checker<'a> {
             loops: HashMap::new(),
             // The estimate reads neither (they were a good part of its
             // memory on a long script, and memory is its time there).
-            poses: match echo {
-                None => vec![PoseSeen::Unreached; program.code.len()],
-                Some(_) => vec![],
-            },
+            fresh: poses.len(),
+            poses,
             passes: Default::default(),
             stopped: None,
             limit: Limit::default(),
@@ -1086,7 +1125,7 @@ impl Checker<'_> {
         }
         r.snaps.push(Snapshot {
             pc: st.pc,
-            state: st.clone(),
+            state: Box::new(st.clone()),
             steps: self.steps,
             planned: self.planned,
             errors: self.errors.len(),
@@ -1228,6 +1267,11 @@ impl Checker<'_> {
         let Some(instr) = self.program.code.get(pc) else {
             return Ok(Next::End);
         };
+        if pc >= self.fresh && pc < self.poses.len() {
+            self.poses[self.fresh..pc].fill(PoseSeen::Unreached);
+            self.fresh = pc + 1;
+            self.poses[pc] = PoseSeen::Unreached;
+        }
         if let Some(p) = self.poses.get_mut(pc) {
             p.join(&st.pose);
         }

@@ -272,10 +272,18 @@ pub fn analyse_parsed_from(
     kept: &mut Kept,
 ) -> Vec<Error> {
     let mut old = std::mem::take(kept);
+    // What the last text and this one share at their ends (read once).
+    let ends = old.program.as_ref().map_or((0, 0), |p| {
+        crate::source::common_ends(p.source.as_bytes(), src.text.as_bytes())
+    });
+    // The last program as it was (the resumed compile moves its end away),
+    // for the tests' comparison of the shortcut below with the whole walk.
+    #[cfg(debug_assertions)]
+    let before = old.program.clone();
     // From the last compile's state where the text before is the same.
-    let resumed = match (&old.program, old.compiler.take()) {
+    let resumed = match (&mut old.program, old.compiler.take()) {
         (Some(p), Some(r)) if parse_errors.is_empty() => {
-            resume::lower_resumed(src, arm, ctx, ast, p, r)
+            resume::lower_resumed(src, arm, ctx, ast, p, r, ends)
         }
         _ => None,
     };
@@ -299,7 +307,7 @@ pub fn analyse_parsed_from(
         return errors;
     }
     let initial = known_slots(&program, ctx);
-    let resume = resume_point(&old, &program, &initial);
+    let resume = resume_point(&old, &program, &initial, ends, compiled);
     let at = resume.map(|i| old.snaps[i].pc);
     let from = match (resume, old.program) {
         (Some(i), Some(p)) => {
@@ -316,7 +324,16 @@ pub fn analyse_parsed_from(
                     })
                     .collect()
             });
-            let tail = tail(&p, &program);
+            // Where the compile met the last one the code is the same to
+            // the end: only what it compiled again is compared.
+            let met = compiled.and_then(|r| r.met_pc);
+            let tail = tail(&p, &program, ends, met);
+            #[cfg(debug_assertions)]
+            if met.is_some()
+                && let Some(b) = &before
+            {
+                debug_assert_eq!(tail, self::tail(b, &program, ends, None));
+            }
             Some(check::Resume {
                 old: check::Old {
                     snaps: old.snaps,
@@ -355,17 +372,26 @@ pub fn analyse_parsed_from(
 /// Where the code of `old` is that of `new` to the end, past an edit: the
 /// same instructions at the same places, their spans in the text after the
 /// edit (moved by its length), and the same slots. `None`: nowhere.
-fn tail(old: &Program, new: &Program) -> Option<check::Tail> {
-    if old.code.len() != new.code.len() || old.slots != new.slots {
+///
+/// `ends`: the two texts' common ends; `met`: an instruction from which the
+/// code is known to be the same to the end, and the slots the same (the
+/// resumed compile took the last program's from there).
+fn tail(
+    old: &Program,
+    new: &Program,
+    ends: (usize, usize),
+    met: Option<usize>,
+) -> Option<check::Tail> {
+    if met.is_none() && (old.code.len() != new.code.len() || old.slots != new.slots) {
         return None;
     }
     let (a, b) = (old.source.as_bytes(), new.source.as_bytes());
-    let (prefix, suffix) = crate::source::common_ends(a, b);
+    let (prefix, suffix) = ends;
     // The old text from `edge` on is the new text's end.
     let edge = a.len() - suffix;
     let bytes = b.len() as isize - a.len() as isize;
     let moved = |at: usize| (at as isize + bytes) as usize;
-    let mut from = old.code.len();
+    let mut from = met.unwrap_or(old.code.len()).min(old.code.len());
     while let Some(i) = from.checked_sub(1) {
         let (x, y) = (old.spans[i], new.spans[i]);
         if x.start < edge || moved(x.start) != y.start || moved(x.end) != y.end {
@@ -387,21 +413,40 @@ fn tail(old: &Program, new: &Program) -> Option<check::Tail> {
 /// The last of the kept snapshots the check of `new` can go on from: the
 /// text before its statement, the code and spans before it, the slots'
 /// names and what is known of them at the start are all the same.
-fn resume_point(old: &Kept, new: &Program, initial: &[check::Known]) -> Option<usize> {
+/// `ends`: the texts' common ends; `compiled`: where the compile went on
+/// from the last one's (the code and slots before that are its).
+fn resume_point(
+    old: &Kept,
+    new: &Program,
+    initial: &[check::Known],
+    ends: (usize, usize),
+    compiled: Option<resume::Resumed>,
+) -> Option<usize> {
     let p = old.program.as_ref()?;
-    let text = p
-        .source
-        .bytes()
-        .zip(new.source.bytes())
-        .take_while(|(a, b)| a == b)
-        .count();
-    let code = p
-        .code
-        .iter()
-        .zip(&new.code)
-        .zip(p.spans.iter().zip(&new.spans))
-        .take_while(|((a, b), (x, y))| a == b && x == y)
-        .count();
+    let text = ends.0;
+    let (pc0, slots0) = compiled.map_or((0, 0), |r| (r.pc, r.slots));
+    // No statement that starts past the common text can be chosen, so the
+    // code is compared up to the first one's (not to the end).
+    let bound = new
+        .tops
+        .get(new.tops.partition_point(|t| t.start <= text))
+        .map_or(new.code.len(), |t| t.pc);
+    let code = pc0
+        + p.code
+            .get(pc0..)
+            .unwrap_or(&[])
+            .iter()
+            .zip(new.code.get(pc0..).unwrap_or(&[]))
+            .zip(
+                p.spans
+                    .get(pc0..)
+                    .unwrap_or(&[])
+                    .iter()
+                    .zip(new.spans.get(pc0..).unwrap_or(&[])),
+            )
+            .take(bound.saturating_sub(pc0))
+            .take_while(|((a, b), (x, y))| a == b && x == y)
+            .count();
     (0..old.snaps.len()).rev().find(|&i| {
         let pc = old.snaps[i].pc;
         let (Some(a), Some(b)) = (top_at(&p.tops, pc), top_at(&new.tops, pc)) else {
@@ -410,7 +455,7 @@ fn resume_point(old: &Kept, new: &Program, initial: &[check::Known]) -> Option<u
         a == b
             && a.start <= text
             && pc <= code
-            && p.slots.get(..a.slots) == new.slots.get(..a.slots)
+            && (a.slots <= slots0 || p.slots.get(..a.slots) == new.slots.get(..a.slots))
             && old.snaps[i].initial().get(..a.slots) == initial.get(..a.slots)
     })
 }

@@ -200,6 +200,14 @@ fn state_at(p: &Program, more: &[TopMore], temps: usize, i: usize) -> (Top, TopM
     }
 }
 
+/// The first `n` of `all`, in a vector with room for all of them and a
+/// little more (an edit seldom adds more).
+fn prefix_of<T: Clone>(all: &[T], n: usize) -> Vec<T> {
+    let mut v = Vec::with_capacity(all.len() + all.len() / 16 + 16);
+    v.extend_from_slice(&all[..n]);
+    v
+}
+
 /// How many times the resumed compile tries to meet the last one before it
 /// compiles to the end (each try reads the slots the edit changed).
 const TRIES: usize = 64;
@@ -212,6 +220,12 @@ pub struct Resumed {
     /// The top-level statement (of the new text) from which the code is
     /// the last program's (`None`: compiled to the end).
     pub met: Option<usize>,
+    /// The first instruction compiled again (below it, the code, spans
+    /// and the slots below `slots` are the last program's).
+    pub pc: usize,
+    pub slots: usize,
+    /// Where the code is the last program's to the end (`met`'s first).
+    pub met_pc: Option<usize>,
 }
 
 /// Compile `ast` (the text of `src`, an edit of `old`'s) from the last
@@ -223,15 +237,16 @@ pub(super) fn lower_resumed(
     arm: &Arm,
     ctx: &Context,
     ast: &[Stmt],
-    old: &Program,
+    old: &mut Program,
     r: Resumable,
+    ends: (usize, usize),
 ) -> Option<(Program, Resumable, Resumed)> {
     if !ctx.names.is_empty() || r.more.len() != old.tops.len() || old.tops.len() > u32::MAX as usize
     {
         return None;
     }
     let (a, b) = (old.source.as_bytes(), src.text.as_bytes());
-    let (prefix, suffix) = crate::source::common_ends(a, b);
+    let (prefix, suffix) = ends;
     let bytes = b.len() as isize - a.len() as isize;
     let moved = |at: usize| (at as isize + bytes) as usize;
     let shift = |s: Span| Span::new(moved(s.start), moved(s.end));
@@ -280,9 +295,11 @@ pub(super) fn lower_resumed(
     for ch in later.iter().rev() {
         c.set_slot_state(ch.slot, ch.before);
     }
-    c.code = old.code[..top_k.pc].to_vec();
-    c.spans = old.spans[..top_k.pc].to_vec();
-    c.slots = old.slots[..top_k.slots].to_vec();
+    // Sized once for the whole program (grown by doubling, each vector
+    // was copied whole again on a long document).
+    c.code = prefix_of(&old.code, top_k.pc);
+    c.spans = prefix_of(&old.spans, top_k.pc);
+    c.slots = prefix_of(&old.slots, top_k.slots);
     c.names = Names {
         map: names,
         touch: touch.iter().map(|&t| Cell::new(t)).collect(),
@@ -292,13 +309,14 @@ pub(super) fn lower_resumed(
     c.log = log;
     c.temps = more_k.temps;
     let st = old.statements.partition_point(|(pc, _)| *pc < top_k.pc);
-    c.statements = old.statements[..st].to_vec();
-    c.tops = old.tops[..k].to_vec();
-    c.more = old_more[..k].to_vec();
+    c.statements = prefix_of(&old.statements, st);
+    c.tops = prefix_of(&old.tops, k);
+    c.more = prefix_of(&old_more, k);
     c.cap = MAX_ERRORS;
     let from_log = c.log.len();
     let mut tries = 0;
     let mut met = None;
+    let mut met_pc = None;
     c.nesting = 1;
     for i in k..n_new {
         if i >= m_new && tries < TRIES {
@@ -324,12 +342,15 @@ pub(super) fn lower_resumed(
                     .take_while(|ch| (ch.top as usize) < j)
                     .all(unread)
             {
-                c.code.extend_from_slice(&old.code[t.pc..]);
-                c.spans.extend(old.spans[t.pc..].iter().map(|&s| shift(s)));
-                for (n, name) in old.slots[t.slots..].iter().enumerate() {
+                // Moved, not copied: the last program is dropped after
+                // this compile, and its code before `t.pc` (what was
+                // compiled again) is all its caller compares.
+                c.code.extend(old.code.drain(t.pc..));
+                c.spans.extend(old.spans.drain(t.pc..).map(shift));
+                for (n, name) in old.slots.drain(t.slots..).enumerate() {
                     c.names.insert(name.clone(), (t.slots + n) as Slot);
+                    c.slots.push(name);
                 }
-                c.slots.extend_from_slice(&old.slots[t.slots..]);
                 let st = old.statements.partition_point(|(pc, _)| *pc < t.pc);
                 c.statements
                     .extend(old.statements[st..].iter().map(|&(pc, s)| (pc, shift(s))));
@@ -363,6 +384,7 @@ pub(super) fn lower_resumed(
                 }
                 c.spliced = true;
                 met = Some(i);
+                met_pc = Some(t.pc);
                 break;
             }
         }
@@ -375,5 +397,15 @@ pub(super) fn lower_resumed(
         return None;
     }
     let (p, kept) = c.finish_kept(true);
-    Some((p, kept?, Resumed { from: k, met }))
+    Some((
+        p,
+        kept?,
+        Resumed {
+            from: k,
+            met,
+            pc: top_k.pc,
+            slots: top_k.slots,
+            met_pc,
+        },
+    ))
 }

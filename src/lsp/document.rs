@@ -245,6 +245,7 @@ pub fn check_kept(
         return out;
     };
     out.stopped = p.coverage.stopped.clone();
+    out.motions.reserve(p.coverage.passes.len() + 16);
     for (pc, i) in p.code.iter().enumerate() {
         let Instr::Act(act) = i else { continue };
         let span = p.span(pc);
