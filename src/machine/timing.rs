@@ -163,6 +163,15 @@ impl Replies {
         Some(t)
     }
 
+    /// Room for `n` replies without growing, the oldest first.
+    fn reserve(&mut self, n: usize) {
+        if self.at.len() < n {
+            let mut at: Vec<f64> = self.iter().collect();
+            at.resize(n.next_power_of_two().max(8), 0.0);
+            (self.at, self.head) = (at, 0);
+        }
+    }
+
     fn iter(&self) -> impl Iterator<Item = f64> + '_ {
         (0..self.len).map(|i| self.at[(self.head + i) & (self.at.len() - 1)])
     }
@@ -379,6 +388,82 @@ impl Clock {
         self.board = start + ticks_f64(made) / per_s;
         self.on_board.push_back(self.board + reply_s);
         self.board
+    }
+
+    /// `cmds`, one after another, each made whole without its condition
+    /// firing: [`Clock::motion`] of each with its own steps made, to the bit
+    /// (`tests::the_clock_is_the_reference_clock`), charged in one call: the
+    /// times and the window held in locals, the line's [`Shape`] checked
+    /// once a run of commands whose sequence numbers keep their digits (each
+    /// command's speed and condition still compared with it). Version 1 and
+    /// version 3's packed commands are charged one by one.
+    pub fn made(&mut self, cmds: &[StepCommand]) {
+        if self.link.version < V2
+            || (self.link.version >= V3 && (self.left > 0 || !self.plan.is_empty()))
+        {
+            for c in cmds {
+                self.motion(c, &c.steps, false);
+            }
+            return;
+        }
+        let mut rest = cmds;
+        while let Some(first) = rest.first() {
+            let seq = next_seq(self.seq);
+            let until = first.until.is_some();
+            let shape = match self.shape {
+                Some(s)
+                    if s.speed == first.speed
+                        && s.until == until
+                        && seq.wrapping_sub(s.lo) <= s.hi - s.lo =>
+                {
+                    s
+                }
+                Some(_) | None => self.new_shape(seq, first.speed, until),
+            };
+            // Up to `hi` the numbers are `seq`, `seq + 1`, … without a wrap.
+            let room = (shape.hi - seq) as usize + 1;
+            let n = self.run_of(&rest[..room.min(rest.len())], &shape);
+            self.seq = seq + (n - 1) as Seq;
+            rest = &rest[n..];
+        }
+    }
+
+    /// [`Clock::made`] of commands whose sequence numbers have `shape`'s
+    /// digits, as far as their speed and condition are `shape`'s (the
+    /// first's are): how many were charged (one or more). The same sums
+    /// in the same order as [`Clock::motion`]'s compact path.
+    #[inline]
+    fn run_of(&mut self, cmds: &[StepCommand], shape: &Shape) -> usize {
+        let window = self.link.window.max(1);
+        let r = &mut self.on_board;
+        // The queue is never longer than it is now or than the window, so
+        // no push below grows it.
+        r.reserve(r.len.max(window));
+        let (mut head, mut len, mask) = (r.head, r.len, r.at.len() - 1);
+        let (mut host, mut board) = (self.host, self.board);
+        let mut n = 0;
+        for c in cmds {
+            if c.speed != shape.speed || c.until.is_some() != shape.until {
+                break;
+            }
+            if len >= window {
+                host = later(host, r.at[head]);
+                head = (head + 1) & mask;
+                len -= 1;
+            }
+            host += if counts_small(&c.steps) {
+                shape.small_s
+            } else {
+                self.link.line_s(shape.base + counts_len(&c.steps))
+            };
+            board = later(host, board) + ticks_f64(&c.steps) / shape.per_s;
+            r.at[(head + len) & mask] = board + shape.reply_s;
+            len += 1;
+            n += 1;
+        }
+        (r.head, r.len) = (head, len);
+        (self.host, self.board) = (host, board);
+        n
     }
 
     /// Seconds of a compact command's line and of its ended reply, and its
@@ -860,6 +945,10 @@ mod tests {
     enum Ask {
         /// A line's commands, sent together; a condition firing at one of them.
         Line(Vec<StepCommand>, Option<(usize, Steps)>),
+        /// A stretch of commands made whole, charged at once
+        /// ([`Clock::made`]), after the host said it sends them together
+        /// (version 3 packs them) or not.
+        Made(Vec<StepCommand>, bool),
         /// A command alone, made whole or not, fired or not.
         Motion(StepCommand, Steps, bool),
         Settle,
@@ -897,6 +986,21 @@ mod tests {
                 proptest::option::of((0usize..30, counts())),
             )
                 .prop_map(|(cmds, fire)| Ask::Line(cmds, fire)),
+            4 => (
+                // A line's stretch (one shape, its numbers crossing a digit
+                // now and then), one of any commands, or a speed changing.
+                prop_oneof![
+                    (command(), 1usize..40).prop_map(|(c, n)| vec![c; n]),
+                    proptest::collection::vec(command(), 0..30),
+                    (command(), 1usize..20, 1u32..40).prop_map(|(c, n, speed)| {
+                        let mut v = vec![c.clone(); n];
+                        v.extend(std::iter::repeat_n(StepCommand { speed, ..c }, n));
+                        v
+                    }),
+                ],
+                any::<bool>(),
+            )
+                .prop_map(|(cmds, together)| Ask::Made(cmds, together)),
             3 => (command(), counts(), any::<bool>(), any::<bool>()).prop_map(
                 |(c, other, whole, fired)| {
                     let made = if whole { c.steps } else { other };
@@ -926,7 +1030,10 @@ mod tests {
     proptest! {
         /// The clock's times, every one of them, are the reference clock's
         /// to the bit, over random runs on every version (sequence numbers
-        /// of every length: a run starts at a random one).
+        /// of every length: a run starts at a random one). A stretch charged
+        /// at once ([`Clock::made`]) leaves the clock as the reference's
+        /// commands one by one, and as a clock told each by
+        /// [`Clock::motion`].
         #[test]
         fn the_clock_is_the_reference_clock(
             protocol in 1u32..=3,
@@ -936,10 +1043,30 @@ mod tests {
             let t = Timing { protocol, step_rate: 2000, ..Timing::default() };
             let mut c = Clock::assumed(&t);
             let mut r = Reference::new(Link::assumed(&t), &t);
+            // The clock told each command of a stretch by `motion`.
+            let mut o = c.clone();
             (c.seq, r.seq) = (seq, seq);
             let same = |a: f64, b: f64| a.to_bits() == b.to_bits();
             for ask in asks {
                 match ask {
+                    Ask::Made(cmds, together) => {
+                        o.clone_from(&c);
+                        if together {
+                            c.batch(&cmds);
+                            r.batch(&cmds);
+                            o.batch(&cmds);
+                        }
+                        c.made(&cmds);
+                        for cmd in &cmds {
+                            r.motion(cmd, &cmd.steps, false);
+                            o.motion(cmd, &cmd.steps, false);
+                        }
+                        prop_assert!(same(c.now(), o.now()), "{} vs {}", c.now(), o.now());
+                        prop_assert!(same(c.end(), o.end()), "{} vs {}", c.end(), o.end());
+                        prop_assert_eq!(c.seq, o.seq);
+                        prop_assert_eq!(c.seq, r.seq);
+                        prop_assert_eq!(c.busy(), o.busy());
+                    }
                     Ask::Line(cmds, fire) => {
                         c.batch(&cmds);
                         r.batch(&cmds);

@@ -907,9 +907,7 @@ impl Told for Telling<'_> {
             return crate::machine::each_made(self, cmds);
         }
         host.counters = host.counters.apply(sum);
-        for c in cmds {
-            host.clock.motion(c, &c.steps, false);
-        }
+        host.clock.made(cmds);
         host.commands += cmds.len() as u64;
         self.n += cmds.len() as u64;
         (cmds.len(), self.go_on())
