@@ -111,6 +111,40 @@ fn counts_small(steps: &Steps) -> bool {
     any < 32
 }
 
+/// Whether every one of the counts (all [`crate::kinematics::MAX_MOTORS`]) is within
+/// -16..=15, so that each compact count is one base-32 character
+/// ([`counts_small`], and the motors off the wire too), and if so the
+/// ticks as a float, [`ticks_f64`]'s to the bit (such a count converts
+/// exactly through an `i32`). Done in pairs of counts so the compiler
+/// makes both in two-lane SSE2 (`tests::small_ticks_are_the_ticks`): a
+/// line's increments at fine steps mostly are small.
+#[inline]
+fn small_ticks(steps: &Steps) -> Option<f64> {
+    let (mut any, mut top) = ([0u64; 2], [0.0f64; 2]);
+    for pair in steps.0.chunks_exact(2) {
+        for k in 0..2 {
+            any[k] |= pair[k].wrapping_add(16) as u64;
+            // Only read where the count is small (it then fits).
+            let a = (pair[k] as i32 as f64).abs();
+            top[k] = if a > top[k] { a } else { top[k] };
+        }
+    }
+    ((any[0] | any[1]) < 32).then(|| later(top[0], top[1]))
+}
+
+/// A compact command's request seconds and its ticks as a float where its
+/// counts are not all small ([`small_ticks`]), out of the stretch's loop.
+#[cold]
+#[inline(never)]
+fn large_counts(link: &Link, shape: &Shape, steps: &Steps) -> (f64, f64) {
+    let request_s = if counts_small(steps) {
+        shape.small_s
+    } else {
+        link.line_s(shape.base + counts_len(steps))
+    };
+    (request_s, ticks_f64(steps))
+}
+
 /// The replies still to come, oldest first: a ring whose size is a power
 /// of two, grown when full (one push and one pop a command; `VecDeque`'s
 /// index arithmetic cost about twice this).
@@ -434,12 +468,15 @@ impl Clock {
     /// in the same order as [`Clock::motion`]'s compact path.
     #[inline]
     fn run_of(&mut self, cmds: &[StepCommand], shape: &Shape) -> usize {
-        let window = self.link.window.max(1);
+        let link = self.link;
+        let window = link.window.max(1);
         let r = &mut self.on_board;
         // The queue is never longer than it is now or than the window, so
         // no push below grows it.
         r.reserve(r.len.max(window));
-        let (mut head, mut len, mask) = (r.head, r.len, r.at.len() - 1);
+        let (mut head, mut len) = (r.head, r.len);
+        let at = &mut r.at[..];
+        let mask = at.len() - 1;
         let (mut host, mut board) = (self.host, self.board);
         let mut n = 0;
         for c in cmds {
@@ -447,17 +484,17 @@ impl Clock {
                 break;
             }
             if len >= window {
-                host = later(host, r.at[head]);
+                host = later(host, at[head]);
                 head = (head + 1) & mask;
                 len -= 1;
             }
-            host += if counts_small(&c.steps) {
-                shape.small_s
-            } else {
-                self.link.line_s(shape.base + counts_len(&c.steps))
+            let (request_s, ticks) = match small_ticks(&c.steps) {
+                Some(t) => (shape.small_s, t),
+                None => large_counts(&link, shape, &c.steps),
             };
-            board = later(host, board) + ticks_f64(&c.steps) / shape.per_s;
-            r.at[(head + len) & mask] = board + shape.reply_s;
+            host += request_s;
+            board = later(host, board) + ticks / shape.per_s;
+            at[(head + len) & mask] = board + shape.reply_s;
             len += 1;
             n += 1;
         }
@@ -969,12 +1006,27 @@ mod tests {
         proptest::collection::vec(count, MAX_MOTORS).prop_map(|v| Steps::from_slice(&v))
     }
 
-    fn command() -> impl Strategy<Value = StepCommand> {
-        (counts(), 1u32..40, any::<bool>()).prop_map(|(steps, speed, until)| StepCommand {
+    /// Counts mostly all within -16..=15 (a fine line's increments), now
+    /// and then one just outside.
+    fn small_counts() -> impl Strategy<Value = Steps> {
+        proptest::collection::vec(-17i64..=16, MAX_MOTORS).prop_map(|v| Steps::from_slice(&v))
+    }
+
+    fn command_of(counts: impl Strategy<Value = Steps>) -> impl Strategy<Value = StepCommand> {
+        (counts, 1u32..40, any::<bool>()).prop_map(|(steps, speed, until)| StepCommand {
             speed,
             steps,
             until: until.then(|| crate::machine::sensor_cond("touch_both").unwrap()),
         })
+    }
+
+    fn command() -> impl Strategy<Value = StepCommand> {
+        command_of(counts())
+    }
+
+    /// A stretch's command: mostly of small counts, as a line's are.
+    fn stretch_command() -> impl Strategy<Value = StepCommand> {
+        command_of(prop_oneof![3 => small_counts(), 1 => counts()])
     }
 
     fn ask() -> impl Strategy<Value = Ask> {
@@ -990,9 +1042,9 @@ mod tests {
                 // A line's stretch (one shape, its numbers crossing a digit
                 // now and then), one of any commands, or a speed changing.
                 prop_oneof![
-                    (command(), 1usize..40).prop_map(|(c, n)| vec![c; n]),
-                    proptest::collection::vec(command(), 0..30),
-                    (command(), 1usize..20, 1u32..40).prop_map(|(c, n, speed)| {
+                    (stretch_command(), 1usize..40).prop_map(|(c, n)| vec![c; n]),
+                    proptest::collection::vec(stretch_command(), 0..30),
+                    (stretch_command(), 1usize..20, 1u32..40).prop_map(|(c, n, speed)| {
                         let mut v = vec![c.clone(); n];
                         v.extend(std::iter::repeat_n(StepCommand { speed, ..c }, n));
                         v
@@ -1125,6 +1177,17 @@ mod tests {
         #[test]
         fn ticks_as_a_float_are_the_ticks(s in counts()) {
             prop_assert_eq!(ticks_f64(&s).to_bits(), (ticks(&s) as f64).to_bits());
+        }
+
+        /// Counts all within -16..=15 have [`small_ticks`], which are
+        /// [`ticks_f64`]'s to the bit; any others have none.
+        #[test]
+        fn small_ticks_are_the_ticks(s in prop_oneof![counts(), small_counts()]) {
+            let small = s.iter().all(|&c| (-16..=15).contains(&c));
+            prop_assert_eq!(small_ticks(&s).map(f64::to_bits), small.then(|| ticks_f64(&s).to_bits()));
+            if small {
+                prop_assert!(counts_small(&s));
+            }
         }
 
         /// A command whose counts are one character each is one whose
