@@ -73,9 +73,7 @@ pub fn charge(clock: &mut Clock, plan: &Plan, how: &Charging) {
         if together {
             clock.batch(&cmds);
         }
-        for cmd in &cmds {
-            clock.motion(cmd, &cmd.steps, false);
-        }
+        clock.made(&cmds);
     };
     let send = |clock: &mut Clock, steps: Steps, until: Option<&Cond>, together: bool| {
         send_all(clock, &[steps], until, together)
@@ -184,9 +182,7 @@ pub fn charge_carried(
 }
 
 fn charge_held(clock: &mut Clock, ramp: &Ramp, h: &Held, max: Option<u64>, exit: u32) {
-    for cmd in h.commands(ramp, max, exit) {
-        clock.motion(&cmd, &cmd.steps, false);
-    }
+    clock.made(&h.commands(ramp, max, exit));
 }
 
 #[cfg(test)]
