@@ -4,7 +4,10 @@
 //! exits, so instructions per increment are the difference of two counts
 //! over the difference of their increments (docs/performance.md);
 //! `hf:N` and `vf:N` move the line 1 µm each time, so that no angle
-//! repeats (libm's answers are remembered by the argument).
+//! repeats (libm's answers are remembered by the argument). The lines are
+//! planned as the motion layer plans them, into a slice of steps
+//! (`LinePlan::fill`); `hi:N` and `vi:N` (and the benches named "by
+//! next") take the increments one at a time from the iterator instead.
 
 use armscript::kinematics::line::{Axis, Extent, LineSpec};
 use armscript::kinematics::{Arm, JointTarget, Steps};
@@ -44,8 +47,20 @@ fn case(arm: &Arm, which: &str) -> (Steps, LineSpec) {
     }
 }
 
-/// Plans the whole line, giving its last counters.
-fn plan(arm: &Arm, from: &Steps, spec: LineSpec) -> Steps {
+/// Plans the whole line into `out` (as the motion layer does), giving
+/// its last counters.
+fn plan(arm: &Arm, from: &Steps, spec: LineSpec, out: &mut [Steps]) -> Steps {
+    let mut line = arm.line(from, spec).expect("plans");
+    let (n, err) = line.fill(out);
+    assert!(
+        err.is_none() && n < out.len(),
+        "reachable, and room for all"
+    );
+    line.counters()
+}
+
+/// Plans the whole line one increment at a time, giving its last counters.
+fn plan_by_next(arm: &Arm, from: &Steps, spec: LineSpec) -> Steps {
     let mut last = Steps::ZERO;
     for inc in arm.line(from, spec).expect("plans") {
         last = inc.expect("reachable").counters;
@@ -56,12 +71,16 @@ fn plan(arm: &Arm, from: &Steps, spec: LineSpec) -> Steps {
 fn bench(c: &mut Criterion) {
     let arm = Arm::new(Profile::rm101());
     let mut g = c.benchmark_group("planner");
+    let mut out = vec![Steps::ZERO; 256];
     for (which, name) in [("h", "horizontal increments"), ("v", "vertical increments")] {
         let (from, spec) = case(&arm, which);
         let n = arm.line(&from, spec).expect("plans").count() as u64;
         g.throughput(Throughput::Elements(n));
         g.bench_function(name, |b| {
-            b.iter(|| plan(&arm, black_box(&from), black_box(spec)))
+            b.iter(|| plan(&arm, black_box(&from), black_box(spec), &mut out))
+        });
+        g.bench_function(format!("{name} by next"), |b| {
+            b.iter(|| plan_by_next(&arm, black_box(&from), black_box(spec)))
         });
     }
     g.finish();
@@ -78,14 +97,23 @@ fn main() {
             Some(w) => (true, w),
             None => (false, which),
         };
+        let (by_next, which) = match which.strip_suffix('i') {
+            Some(w) => (true, w),
+            None => (false, which),
+        };
         let (from, spec) = case(&arm, which);
         let mut last = Steps::ZERO;
+        let mut out = vec![Steps::ZERO; 256];
         for i in 0..n {
             let mut spec = spec;
             if fresh {
                 spec.at += (i % 500) as f64 * 1e-3;
             }
-            last = plan(&arm, black_box(&from), black_box(spec));
+            last = if by_next {
+                plan_by_next(&arm, black_box(&from), black_box(spec))
+            } else {
+                plan(&arm, black_box(&from), black_box(spec), &mut out)
+            };
         }
         println!("{cost}: {last:?}");
         return;

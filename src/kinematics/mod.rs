@@ -505,7 +505,32 @@ impl HandFrame {
 }
 
 /// The increments of a straight line, planned one at a time.
-pub type LinePlanner<'a> = Box<dyn Iterator<Item = Result<Increment, KinError>> + 'a>;
+pub type LinePlanner<'a> = Box<dyn LinePlan + 'a>;
+
+/// A straight line's planner: the increments one at a time (the
+/// iterator), or many steps at once ([`LinePlan::fill`]), which saves
+/// the 128-byte item and the call per increment where only the step
+/// commands are wanted.
+pub trait LinePlan: Iterator<Item = Result<Increment, KinError>> {
+    /// The counters after the increments planned so far.
+    fn counters(&self) -> Steps;
+
+    /// Writes the next increments' step commands into `out`, as many as
+    /// the line has (at most `out.len()`): how many it wrote, and the
+    /// error that ended the line if one did (the line is then over, as
+    /// after the iterator's `Err`). Fewer than `out.len()` and no error:
+    /// the line ended. The same increments as the iterator's.
+    fn fill(&mut self, out: &mut [Steps]) -> (usize, Option<KinError>) {
+        for (i, o) in out.iter_mut().enumerate() {
+            match self.next() {
+                Some(Ok(inc)) => *o = inc.steps,
+                Some(Err(e)) => return (i, Some(e)),
+                None => return (i, None),
+            }
+        }
+        (out.len(), None)
+    }
+}
 
 /// One family of arms: everything armscript needs to know of an arm's
 /// geometry, and nothing else. Implementations: [`planar::Planar`],

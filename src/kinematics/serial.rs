@@ -897,6 +897,12 @@ impl SerialLine<'_> {
     }
 }
 
+impl super::LinePlan for SerialLine<'_> {
+    fn counters(&self) -> Steps {
+        self.c
+    }
+}
+
 impl Iterator for SerialLine<'_> {
     type Item = Result<Increment, KinError>;
 

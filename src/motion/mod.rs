@@ -424,17 +424,12 @@ pub fn plan_anew(arm: &Arm, from: &Steps, op: &Op) -> Result<Plan, KinError> {
                 && n <= MAX_INCREMENTS
             {
                 let mut planner = arm.line(from, spec)?;
-                let mut whole = true;
-                let increments: std::rc::Rc<[Steps]> = (0..n)
-                    .map(|_| match planner.next() {
-                        Some(Ok(inc)) => inc.steps,
-                        Some(Err(_)) | None => {
-                            whole = false;
-                            Steps::ZERO
-                        }
-                    })
-                    .collect();
-                if whole && planner.next().is_none() {
+                let mut increments: std::rc::Rc<[Steps]> =
+                    std::iter::repeat_n(Steps::ZERO, n as usize).collect();
+                // ok: just made, so not shared.
+                let slice = std::rc::Rc::get_mut(&mut increments).expect("unshared");
+                let (got, err) = planner.fill(slice);
+                if got as u64 == n && err.is_none() && planner.next().is_none() {
                     return Ok(Plan::Line {
                         increments,
                         guard: None,

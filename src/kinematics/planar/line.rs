@@ -16,9 +16,9 @@
 //! on that difference (`Bounds`), and otherwise the increment is planned
 //! the exact way. So every step is the exact path's, bit for bit.
 
-use super::{ELBOW, Planar, SHOULDER, limit_ok};
+use super::{ELBOW, Planar, SHOULDER, TrigEntry, limit_ok};
 use crate::kinematics::line::{Axis, END_TOLERANCE_MM, Extent, Increment, LineSpec};
-use crate::kinematics::{Joint, KinError, Steps, round_half_up};
+use crate::kinematics::{Joint, KinError, LinePlan, Steps, round_half_up};
 
 /// Streams the increments of a line from a start pose.
 pub struct PaperLine<'a> {
@@ -118,11 +118,6 @@ impl Planar {
 }
 
 impl PaperLine<'_> {
-    /// Counters after the increments produced so far.
-    pub fn counters(&self) -> Steps {
-        self.c
-    }
-
     /// Increments so far that the fast path left to the exact one.
     pub fn fell_back(&self) -> u64 {
         self.fell_back
@@ -274,7 +269,12 @@ impl Iterator for PaperLine<'_> {
             return None;
         }
         if let Some(f) = &self.fast {
-            if let Some((m2, m3, w)) = self.fast_next(f) {
+            let mut fast = self.fast_one(f);
+            // Declined where the tables were not made yet: made, and again.
+            if fast.is_none() && self.make_tables_near() {
+                fast = self.fast_one(f);
+            }
+            if let Some((m2, m3, w)) = fast {
                 let steps = self.steps_of(m2, m3, w);
                 self.c = self.c.apply(&steps);
                 self.k2_guess = m2;
@@ -291,7 +291,124 @@ impl Iterator for PaperLine<'_> {
     }
 }
 
+impl LinePlan for PaperLine<'_> {
+    fn counters(&self) -> Steps {
+        self.c
+    }
+
+    /// As many increments as `next` would give, the fast ones in one loop
+    /// (`PaperLine::fast_run`) and the others the exact way.
+    fn fill(&mut self, out: &mut [Steps]) -> (usize, Option<KinError>) {
+        let mut n = 0;
+        while n < out.len() {
+            n += self.fast_run(&mut out[n..]);
+            // Full, or at the line's end: `next` would stop here too.
+            if n == out.len() || self.finished || self.done >= self.budget {
+                break;
+            }
+            // The fast way declined this increment: as in `next`.
+            if self.fast.is_some() {
+                if self.make_tables_near() {
+                    continue;
+                }
+                self.fell_back += 1;
+            }
+            match self.slow_next() {
+                Some(Ok(inc)) => {
+                    out[n] = inc.steps;
+                    n += 1;
+                }
+                Some(Err(e)) => return (n, Some(e)),
+                None => break,
+            }
+        }
+        (n, None)
+    }
+}
+
 impl PaperLine<'_> {
+    /// The fast increments from the current counters into `out`, until it
+    /// is full, the line's budget is spent or the fast way declines one:
+    /// how many. The counters and the guess are carried in locals, so
+    /// nothing but the steps is written per increment.
+    fn fast_run(&mut self, out: &mut [Steps]) -> usize {
+        let Some(f) = &self.fast else {
+            return 0;
+        };
+        // The axis and the elbow's reference as constants: no tests of them
+        // per increment.
+        match (self.spec.axis, f.relative) {
+            (Axis::Horizontal, true) => self.fast_run_as::<true, true>(out),
+            (Axis::Horizontal, false) => self.fast_run_as::<true, false>(out),
+            (Axis::Vertical, true) => self.fast_run_as::<false, true>(out),
+            (Axis::Vertical, false) => self.fast_run_as::<false, false>(out),
+        }
+    }
+
+    /// [`PaperLine::fast_run`] for a horizontal line (`H`) or a vertical
+    /// one, of an arm whose theta3 is the elbow motor's angle (`REL`) or not.
+    fn fast_run_as<const H: bool, const REL: bool>(&mut self, out: &mut [Steps]) -> usize {
+        let Some(f) = &self.fast else {
+            return 0;
+        };
+        if self.finished {
+            return 0;
+        }
+        let left = self.budget.saturating_sub(self.done);
+        let room = out.len().min(usize::try_from(left).unwrap_or(usize::MAX));
+        let Some(mut now) = Carried::of::<REL>(self.arm, f, &self.c) else {
+            return 0;
+        };
+        let mut g = self.k2_guess;
+        // The wrist's pitch parts summed: its counters are linear in them.
+        let mut wrist = 0;
+        let mut n = 0;
+        for o in &mut out[..room] {
+            let Some(((m2, m3, w), next)) = self.fast_next::<H, REL>(f, &now, g) else {
+                break;
+            };
+            *o = self.steps_of(m2, m3, w);
+            g = m2;
+            wrist += w;
+            now = next;
+            n += 1;
+        }
+        if n > 0 {
+            let moved = self.steps_of(now.n2 - self.c[SHOULDER], now.n3 - self.c[ELBOW], wrist);
+            self.c = self.c.apply(&moved);
+            self.k2_guess = g;
+            self.done += n as u64;
+            self.at_fresh = false;
+        }
+        n
+    }
+
+    /// The next increment the fast way, for `next`.
+    fn fast_one(&self, f: &Fast) -> Option<(i64, i64, i64)> {
+        fn one<const H: bool, const REL: bool>(l: &PaperLine, f: &Fast) -> Option<(i64, i64, i64)> {
+            let now = Carried::of::<REL>(l.arm, f, &l.c)?;
+            Some(l.fast_next::<H, REL>(f, &now, l.k2_guess)?.0)
+        }
+        match (self.spec.axis, f.relative) {
+            (Axis::Horizontal, true) => one::<true, true>(self, f),
+            (Axis::Horizontal, false) => one::<true, false>(self, f),
+            (Axis::Vertical, true) => one::<false, true>(self, f),
+            (Axis::Vertical, false) => one::<false, false>(self, f),
+        }
+    }
+
+    /// Makes the table entries about the counters that the fast path reads
+    /// (`Planar::make_tables_near`): a few either side, more as the last
+    /// fast shoulder change was larger, so that a line of small increments
+    /// makes a few entries ahead, and one of large ones (which the fast
+    /// path mostly declines) makes few.
+    #[cold]
+    fn make_tables_near(&self) -> bool {
+        let near = 4 + 2 * self.k2_guess.saturating_abs();
+        self.arm
+            .make_tables_near(self.c[SHOULDER], self.c[ELBOW], near)
+    }
+
     /// The next increment the exact way. Not inlined: the fast path's
     /// `next` then saves and restores only the registers it uses.
     #[inline(never)]
@@ -423,9 +540,11 @@ const MARGIN_TEST: f64 = 1e-11;
 /// What the fast path needs, fixed for a line.
 struct Fast<'a> {
     shoulder_first: i64,
-    shoulder: &'a [(f64, f64)],
+    /// The tables: an entry not made yet reads NaN, which every use
+    /// below turns into `None` (the exact way, after making the entries).
+    shoulder: &'a [TrigEntry],
     elbow_first: i64,
-    elbow: &'a [(f64, f64)],
+    elbow: &'a [TrigEntry],
     /// theta3 is the elbow motor's angle (else the motor holds the forearm
     /// below the horizontal, a parallel linkage).
     relative: bool,
@@ -496,6 +615,7 @@ impl<'a> Fast<'a> {
         let (shoulder_first, shoulder) = arm.shoulder_table();
         let (elbow_first, elbow) = arm.elbow_table();
         let within = |r: crate::profile::Range| r.0.abs() <= 360.0 && r.1.abs() <= 360.0;
+        const BELOW: f64 = (1u64 << 50) as f64;
         let k_v = -spec.d * (180.0 / std::f64::consts::PI) / (arm.l2() * arm.step_shoulder);
         let margin_w = 1e-9 / arm.step_elbow.abs();
         let margin_place = 1e-11 * (arm.l2().abs() + arm.l3().abs());
@@ -506,8 +626,15 @@ impl<'a> Fast<'a> {
             && k_v.is_finite()
             && margin_w.is_finite()
             && (1.0 / arm.l3()).is_finite()
-            && margin_place.is_finite();
-        let table_end = |first: i64, t: &[(f64, f64)]| first.saturating_add(t.len() as i64 - 1);
+            && margin_place.is_finite()
+            // The roundings' values stay below 2^50 (`round_checked`,
+            // `round_half_up_near`): the shoulder's |v| <= |k_v| / FLOOR,
+            // and the angles' differences lie within 4 000 degrees (the
+            // limits' 360 each and the home's forearm).
+            && 64.0 * k_v.abs() < BELOW
+            && 4000.0 / arm.step_elbow.abs() < BELOW
+            && (4000.0 + arm.forearm_at(0, 0).abs()) / arm.step_wrist.abs() < BELOW;
+        let table_end = |first: i64, t: &[TrigEntry]| first.saturating_add(t.len() as i64 - 1);
         let (h, r) = (arm.home_shoulder, arm.lim_shoulder);
         let shoulder_ok = counters_where(
             (r.0 - h) / arm.step_shoulder,
@@ -566,13 +693,26 @@ impl<'a> Fast<'a> {
     #[inline]
     fn shoulder_at(&self, n: i64) -> Option<(f64, f64)> {
         let i = usize::try_from(n.wrapping_sub(self.shoulder_first)).ok()?;
-        self.shoulder.get(i).copied()
+        self.shoulder.get(i).map(TrigEntry::get)
     }
 
     #[inline]
     fn elbow_at(&self, n: i64) -> Option<(f64, f64)> {
         let i = usize::try_from(n.wrapping_sub(self.elbow_first)).ok()?;
-        self.elbow.get(i).copied()
+        self.elbow.get(i).map(TrigEntry::get)
+    }
+
+    /// sin and cos of the forearm's angle (theta2 - theta3), and sin
+    /// theta3, from the shoulder's sine and cosine and the elbow's table at
+    /// `n3`: [`Fast::trig`]'s.
+    #[inline(always)]
+    fn forearm<const REL: bool>(&self, s2: f64, c2: f64, n3: i64) -> Option<[f64; 3]> {
+        let (se, ce) = self.elbow_at(n3)?;
+        Some(if REL {
+            [s2 * ce - c2 * se, c2 * ce + s2 * se, se]
+        } else {
+            [-se, ce, s2 * ce + c2 * se]
+        })
     }
 
     /// sin and cos of the shoulder angle and of the forearm's (theta2 -
@@ -593,7 +733,8 @@ impl<'a> Fast<'a> {
 
 /// INT(v + 0.5), as [`round_half_up`] gives it, when `v` lies more than
 /// `margin` from the tie: then every value within `margin` of `v` rounds
-/// the same way.
+/// the same way. For |v| below 2^50 or NaN (`Fast::new` makes sure the
+/// fast path's values are).
 #[inline]
 fn round_checked(v: f64, margin: f64) -> Option<i64> {
     // 1.5 × 2^52: below 2^51 in size, v + SHIFT lies where the floats are
@@ -604,8 +745,21 @@ fn round_checked(v: f64, margin: f64) -> Option<i64> {
     let t = v + SHIFT;
     let off = (v - (t - SHIFT)).abs();
     let k = (t.to_bits() as i64).wrapping_sub(SHIFT.to_bits() as i64);
-    // NaN fails both tests.
-    (off < 0.5 - margin && v.abs() < (1u64 << 50) as f64).then_some(k)
+    // NaN fails the test.
+    (off < 0.5 - margin).then_some(k)
+}
+
+/// [`round_half_up`] of a value below 2^50 in size (the fast path's wrist
+/// change, `Fast::new`): floor(v + 0.5) by the same 2^52 shift, without
+/// the saturating conversion's tests.
+#[inline(always)]
+fn round_half_up_near(v: f64) -> i64 {
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    let t = v + 0.5;
+    let r = t + SHIFT;
+    // The nearest integer to t, and as a float (exact).
+    let k = (r.to_bits() as i64).wrapping_sub(SHIFT.to_bits() as i64);
+    if r - SHIFT > t { k - 1 } else { k }
 }
 
 /// asin(x) for |x| <= `TURN_MAX`, by its series: every term is positive
@@ -628,15 +782,20 @@ impl PaperLine<'_> {
     /// The next increment the fast way, or `None` to plan it the exact way:
     /// an error, a value too near its tie, a `to` line's end.
     #[inline(always)]
-    fn fast_next(&self, f: &Fast) -> Option<(i64, i64, i64)> {
+    fn fast_next<const H: bool, const REL: bool>(
+        &self,
+        f: &Fast,
+        now: &Carried,
+        g: i64,
+    ) -> Option<((i64, i64, i64), Carried)> {
         let Extent::To(t) = self.spec.extent else {
-            return self.fast_increment(f);
+            return self.fast_increment::<H, REL>(f, now, g);
         };
         // Only in the line's middle, where the exact path plans a whole
         // increment and cannot overshoot; it shortens the last ones itself.
         let d = self.spec.d;
         let m = f.margin_place + 2.0 * f64::EPSILON * t.abs();
-        let (n2, n3) = (self.c[SHOULDER], self.c[ELBOW]);
+        let (n2, n3) = (now.n2, now.n3);
         let rem = t - self.fast_moving(f, n2, n3)?;
         if rem.is_nan()
             || rem.abs() <= d.abs().max(END_TOLERANCE_MM) + m
@@ -644,8 +803,8 @@ impl PaperLine<'_> {
         {
             return None;
         }
-        let inc = self.fast_increment(f)?;
-        let over = (self.fast_moving(f, n2 + inc.0, n3 + inc.1)? - t) * d.signum();
+        let inc = self.fast_increment::<H, REL>(f, now, g)?;
+        let over = (self.fast_moving(f, n2 + inc.0.0, n3 + inc.0.1)? - t) * d.signum();
         (over < END_TOLERANCE_MM - m).then_some(inc)
     }
 
@@ -677,28 +836,36 @@ impl PaperLine<'_> {
     /// again with the true k2. Either way the steps are those of the true
     /// k2; the guess only decides which work the processor can overlap.
     #[inline(always)]
-    fn fast_increment(&self, f: &Fast) -> Option<(i64, i64, i64)> {
+    fn fast_increment<const H: bool, const REL: bool>(
+        &self,
+        f: &Fast,
+        now: &Carried,
+        g: i64,
+    ) -> Option<((i64, i64, i64), Carried)> {
         use std::f64::consts::{FRAC_PI_2, PI, TAU};
         let arm = self.arm;
-        let (n2, n3) = (self.c[SHOULDER], self.c[ELBOW]);
-        let [_, _, sf, cf, s3] = f.trig(n2, n3)?;
-        let t2 = arm.shoulder_deg(n2);
-        let t3 = arm.theta3(t2, arm.elbow_deg(n3));
-        let lead = match self.spec.axis {
-            Axis::Horizontal => cf,
-            Axis::Vertical => sf,
-        };
+        let Carried {
+            n2,
+            n3,
+            t2,
+            t3,
+            s2,
+            c2,
+            pitch,
+        } = *now;
+        let [sf, cf, s3] = f.forearm::<REL>(s2, c2, n3)?;
+        let lead = if H { cf } else { sf };
         if t3 < self.min_elbow || s3.abs() < FLOOR || lead.abs() < f.lead_min {
             return None;
         }
         // The exact path's branch of the new forearm angle (the side the
         // forearm is on): `lo` starts its range, and the current angle is
         // brought within a radian of it (the new one lies within a turn).
-        let lo = match self.spec.axis {
-            Axis::Horizontal if cf >= 0.0 => -FRAC_PI_2,
-            Axis::Horizontal => FRAC_PI_2,
-            Axis::Vertical if sf > 0.0 => 0.0,
-            Axis::Vertical => -PI,
+        let lo = match (H, if H { cf >= 0.0 } else { sf > 0.0 }) {
+            (true, true) => -FRAC_PI_2,
+            (true, false) => FRAC_PI_2,
+            (false, true) => 0.0,
+            (false, false) => -PI,
         };
         let mut fa0 = (t2 - t3).to_radians();
         while fa0 < lo - 1.0 {
@@ -707,84 +874,98 @@ impl PaperLine<'_> {
         while fa0 > lo + PI + 1.0 {
             fa0 -= TAU;
         }
-        let now = Now {
+        let here = Now {
             sf,
             cf,
             fa0,
             lo,
-            e_now: arm.elbow_for(t2, t3),
+            e_now: elbow_for::<REL>(t2, t3),
         };
         // The second half on the guess, then the first half.
-        let g = self.k2_guess;
-        let guessed = self.fast_elbow(f, &now, g);
+        let guessed = self.fast_elbow::<H, REL>(f, &here, n2, g);
         // (3.8) / (3.13) in steps, and (3.9).
         let v = lead * f.k_v / s3;
         let k2 = round_checked(v, MARGIN_V_ABS + MARGIN_V_REL * v.abs())?;
         // On a hit every value below is the guess's (`g`, not `k2`), so
         // nothing after waits for the division.
-        let (m2, (t2n, k3)) = if k2 == g {
+        let (m2, e) = if k2 == g {
             (g, guessed?)
         } else {
-            (k2, self.fast_elbow(f, &now, k2)?)
+            (k2, self.fast_elbow::<H, REL>(f, &here, n2, k2)?)
         };
         // From here as the exact path (`PaperLine::command`), the limit
         // tests on the counters (`Fast::new`). A positive M3 count lowers theta3.
-        let m3 = -k3;
+        let m3 = -e.k3;
         if m2 == 0 && m3 == 0 {
             return None;
         }
-        let n3n = n3 + m3;
-        if !(within(n2 + m2, f.shoulder_ok) && within(n3n, f.elbow_ok)) {
+        let (n2n, n3n) = (n2 + m2, n3 + m3);
+        if !(within(n2n, f.shoulder_ok) && within(n3n, f.elbow_ok)) {
             return None;
         }
-        let t3n = arm.theta3(t2n, arm.elbow_deg(n3n));
-        if !f.relative && t3n < self.min_elbow {
+        let t3n = theta3::<REL>(e.t2n, arm.elbow_deg(n3n));
+        if !REL && t3n < self.min_elbow {
             return None;
         }
-        let w = if f.differential {
-            let w = arm.wrist_for(&self.c, t2 - t3, t2n - t3n);
-            if !within(arm.pitch_counts(&self.c) + f.kp * w, f.pitch_ok) {
+        let (w, pitch) = if f.differential {
+            let w = arm.wrist_with(pitch, t2 - t3, e.t2n - t3n, round_half_up_near);
+            let p = pitch + f.kp * w;
+            if !within(p, f.pitch_ok) {
                 return None;
             }
-            w
+            (w, p)
         } else {
-            0
+            (0, pitch)
         };
-        Some((m2, m3, w))
+        // The next pose's values, by the expressions `Carried::of` uses.
+        let next = Carried {
+            n2: n2n,
+            n3: n3n,
+            t2: e.t2n,
+            t3: t3n,
+            s2: e.s2,
+            c2: e.c2,
+            pitch,
+        };
+        Some(((m2, m3, w), next))
     }
 
     /// The second half of [`PaperLine::fast_increment`] for a shoulder
-    /// change `k2`: the shoulder's new angle and the elbow's change on the
-    /// line there (in the exact path's `k3`), or `None` for the exact way.
+    /// change `k2` from counter `n2`: the shoulder's new angle, its sine
+    /// and cosine, and the elbow's change on the line there (in the exact
+    /// path's `k3`), or `None` for the exact way.
     #[inline(always)]
-    fn fast_elbow(&self, f: &Fast, now: &Now, k2: i64) -> Option<(f64, i64)> {
+    fn fast_elbow<const H: bool, const REL: bool>(
+        &self,
+        f: &Fast,
+        now: &Now,
+        n2: i64,
+        k2: i64,
+    ) -> Option<Elbow> {
         use std::f64::consts::PI;
         let arm = self.arm;
-        let n2n = self.c[SHOULDER].wrapping_add(k2);
+        let n2n = n2.wrapping_add(k2);
         let t2n = arm.shoulder_deg(n2n);
         let (s2, c2) = f.shoulder_at(n2n)?;
         let Now { sf, cf, .. } = *now;
         // The new forearm angle on the line, as the current one plus a turn
         // whose sine is the angle-difference formula's.
-        let (turn_sin, turn_cos) = match self.spec.axis {
-            Axis::Horizontal => {
-                let st = (self.spec.at - arm.l2() * s2) * f.inv_l3;
-                let q = 1.0 - st * st;
-                if q.is_nan() || q < FLOOR * FLOOR {
-                    return None;
-                }
-                let cn = q.sqrt().copysign(cf);
-                (st * cf - cn * sf, cn * cf + st * sf)
+        let (turn_sin, turn_cos) = if H {
+            let st = (self.spec.at - arm.l2() * s2) * f.inv_l3;
+            let q = 1.0 - st * st;
+            if q.is_nan() || q < FLOOR * FLOOR {
+                return None;
             }
-            Axis::Vertical => {
-                let ct = (self.spec.at - arm.l2() * c2) * f.inv_l3;
-                let q = 1.0 - ct * ct;
-                if q.is_nan() || q < FLOOR * FLOOR {
-                    return None;
-                }
-                let sn = q.sqrt().copysign(sf);
-                (sn * cf - ct * sf, ct * cf + sn * sf)
+            let cn = q.sqrt().copysign(cf);
+            (st * cf - cn * sf, cn * cf + st * sf)
+        } else {
+            let ct = (self.spec.at - arm.l2() * c2) * f.inv_l3;
+            let q = 1.0 - ct * ct;
+            if q.is_nan() || q < FLOOR * FLOOR {
+                return None;
             }
+            let sn = q.sqrt().copysign(sf);
+            (sn * cf - ct * sf, ct * cf + sn * sf)
         };
         if !(turn_sin.abs() <= TURN_MAX && turn_cos > 0.0) {
             return None;
@@ -794,10 +975,69 @@ impl PaperLine<'_> {
             return None;
         }
         let t3_target = t2n - fa_new.to_degrees();
-        let w = (arm.elbow_for(t2n, t3_target) - now.e_now) * f.inv_step_elbow;
+        let w = (elbow_for::<REL>(t2n, t3_target) - now.e_now) * f.inv_step_elbow;
         let k3 = round_checked(w, f.margin_w + MARGIN_W_REL * w.abs())?;
-        Some((t2n, k3))
+        Some(Elbow { t2n, s2, c2, k3 })
     }
+}
+
+/// theta3 from the shoulder's and the elbow motor's angles, as
+/// [`Planar::theta3`] gives it for an arm whose theta3 is the elbow
+/// motor's angle (`REL`) or not.
+#[inline(always)]
+fn theta3<const REL: bool>(shoulder: f64, elbow: f64) -> f64 {
+    if REL { elbow } else { shoulder + elbow }
+}
+
+/// The elbow motor's angle for theta3, as [`Planar::elbow_for`].
+#[inline(always)]
+fn elbow_for<const REL: bool>(shoulder: f64, theta3: f64) -> f64 {
+    if REL { theta3 } else { theta3 - shoulder }
+}
+
+/// What the fast path carries from one increment to the next: the
+/// counters it reads and the values of them that the exact path computes
+/// (by the same expressions, so the same bits).
+#[derive(Clone, Copy)]
+struct Carried {
+    n2: i64,
+    n3: i64,
+    /// The differential's pitch count (`Planar::pitch_counts`).
+    pitch: i64,
+    /// The shoulder's angle and theta3.
+    t2: f64,
+    t3: f64,
+    /// sin and cos of the shoulder's angle (the table's).
+    s2: f64,
+    c2: f64,
+}
+
+impl Carried {
+    #[inline(always)]
+    fn of<const REL: bool>(arm: &Planar, f: &Fast, c: &Steps) -> Option<Carried> {
+        let (n2, n3) = (c[SHOULDER], c[ELBOW]);
+        let t2 = arm.shoulder_deg(n2);
+        let (s2, c2) = f.shoulder_at(n2)?;
+        Some(Carried {
+            n2,
+            n3,
+            pitch: arm.pitch_counts(c),
+            t2,
+            t3: theta3::<REL>(t2, arm.elbow_deg(n3)),
+            s2,
+            c2,
+        })
+    }
+}
+
+/// The second half's answer: the shoulder's new angle, its sine and
+/// cosine, and the elbow's change.
+#[derive(Clone, Copy)]
+struct Elbow {
+    t2n: f64,
+    s2: f64,
+    c2: f64,
+    k3: i64,
 }
 
 /// The current pose's values both halves of an increment use.
@@ -942,6 +1182,27 @@ mod fast_tests {
             assert_eq!(g, w, "increment {i} of {spec:?} from {from:?}");
         }
         assert_eq!(got.len(), want.len(), "{spec:?} from {from:?}");
+        // The same line filled into slices of a few sizes (as the motion
+        // layer plans it): the same steps, the same error, the same end.
+        let mut filler = k.line_planner(from, spec).expect("as above");
+        let (mut steps, mut ended) = (Vec::new(), None);
+        for size in [1usize, 7, 64].iter().cycle() {
+            let mut out = vec![Steps::ZERO; (*size).min(most - steps.len())];
+            let (n, err) = filler.fill(&mut out);
+            steps.extend_from_slice(&out[..n]);
+            if n < out.len() || err.is_some() || steps.len() == most {
+                ended = err;
+                break;
+            }
+        }
+        let want_steps: Vec<Steps> = want
+            .iter()
+            .map_while(|r| r.as_ref().ok())
+            .map(|i| i.steps)
+            .collect();
+        assert_eq!(steps, want_steps, "filled, {spec:?} from {from:?}");
+        let want_err = want.iter().find_map(|r| r.as_ref().err());
+        assert_eq!(ended.as_ref(), want_err, "filled, {spec:?} from {from:?}");
         (got, fast.fell_back())
     }
 
@@ -1097,6 +1358,7 @@ mod fast_tests {
         };
         let mut x: u64 = 0x2545_F491_4F6C_DD1D;
         for k in arms() {
+            k.make_tables_whole();
             let f = Fast::new(k, &spec).unwrap();
             let mut worst: f64 = 0.0;
             for _ in 0..200_000 {
@@ -1172,7 +1434,6 @@ mod fast_tests {
             (-0.5, None),
             (7.0 + 0.5 - 1e-12, None),
             (f64::NAN, None),
-            (1e300, None),
         ] {
             assert_eq!(round_checked(v, 1e-9), want, "{v}");
         }
@@ -1185,6 +1446,84 @@ mod fast_tests {
             if let Some(k) = round_checked(v, 1e-9) {
                 assert_eq!(k, round_half_up(v), "{v}");
             }
+        }
+    }
+
+    /// The tables made entry by entry, as lines and poses ask for them,
+    /// hold libm's bits: those a whole table made at once had.
+    #[test]
+    fn the_tables_made_as_asked_are_the_whole_tables() {
+        // Tables of their own (no other test's arm has this home): the
+        // tables are shared by every arm of the same home and step.
+        let mut p = Profile::rm101();
+        p.home.shoulder_deg = 44.5;
+        p.home.elbow_deg = 45.5;
+        let k = Planar::new(&p);
+        let (sf, st) = k.shoulder_table();
+        let (ef, et) = k.elbow_table();
+        let whole = |first: i64, len: usize, deg: &dyn Fn(i64) -> f64| -> Vec<(u64, u64)> {
+            (first..first + len as i64)
+                .map(|n| {
+                    let (s, c) = deg(n).to_radians().sin_cos();
+                    (s.to_bits(), c.to_bits())
+                })
+                .collect()
+        };
+        let want_s = whole(sf, st.len(), &|n| k.shoulder_deg(n));
+        let want_e = whole(ef, et.len(), &|n| k.elbow_deg(n));
+        // Some entries by lines, some by poses, in no order; then the rest.
+        let from = start(&k, 41.0, 111.32, None).unwrap();
+        let spec = LineSpec {
+            axis: Axis::Horizontal,
+            at: -10.0,
+            d: 0.5,
+            extent: Extent::Count(190),
+        };
+        assert!(k.line_planner(&from, spec).unwrap().all(|r| r.is_ok()));
+        let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+        for _ in 0..2000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let n = sf + (x % st.len() as u64) as i64;
+            let (s, c) = k.shoulder_sin_cos(n);
+            assert_eq!((s.to_bits(), c.to_bits()), want_s[(n - sf) as usize], "{n}");
+        }
+        let bits = |t: &[TrigEntry]| -> Vec<(u64, u64)> {
+            t.iter()
+                .map(|e| e.get())
+                .map(|(s, c)| (s.to_bits(), c.to_bits()))
+                .collect()
+        };
+        // What is made so far is the whole table's; NaN where not made.
+        for (got, want) in [(bits(st), &want_s), (bits(et), &want_e)] {
+            assert!(
+                got.iter().any(|g| f64::from_bits(g.0).is_nan()),
+                "made lazily"
+            );
+            for (g, w) in got.iter().zip(want.iter()) {
+                assert!(g == w || f64::from_bits(g.0).is_nan(), "{g:?} {w:?}");
+            }
+        }
+        k.make_tables_whole();
+        assert_eq!(bits(st), want_s);
+        assert_eq!(bits(et), want_e);
+    }
+
+    #[test]
+    fn round_half_up_near_is_round_half_up() {
+        let mut x: u64 = 0x2545_F491_4F6C_DD1D;
+        for i in 0..200_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            // Ties, their neighbours and plain values, either sign, up to 2^49.
+            let v = match i % 3 {
+                0 => (x % 4000) as f64 / 2.0 - 1000.0,
+                1 => f64::from_bits(((x % 4000) as f64 / 2.0 - 1000.0).to_bits() ^ 1),
+                _ => (x as i64 as f64) / (1u64 << 14) as f64,
+            };
+            assert_eq!(round_half_up_near(v), round_half_up(v), "{v}");
         }
     }
 

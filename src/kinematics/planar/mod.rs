@@ -13,6 +13,8 @@ use super::{
     Steps, ToolTarget, round_half_up,
 };
 use crate::profile::{ElbowReference, Profile, Range, WristDrive, WristTracking};
+use std::sync::atomic::AtomicU64;
+use std::sync::atomic::Ordering::Relaxed;
 
 /// The arm's motors as positions in [`Steps`]: the waist, shoulder and
 /// elbow first; then the wrist's (two for a differential, as the RM-101's
@@ -37,15 +39,71 @@ const MAX_TRIG_TABLE: i64 = 1 << 20;
 
 /// Shoulder and elbow tables already made, most recent last: a run makes an
 /// `Arm` for the compiler, the simulator and the host, all of one profile,
-/// and the shoulder's table is most of what making one costs (3 500
-/// sin_cos for the RM-101).
+/// and they share one table of each (and the entries made in it).
 static TRIG_TABLES: std::sync::Mutex<Vec<(TableKey, TrigTable)>> =
     std::sync::Mutex::new(Vec::new());
 /// Tables kept (two a profile, for the profiles a process uses at once).
 const TRIG_TABLES_KEPT: usize = 8;
 
-/// sin and cos by counter, shared.
-type TrigTable = std::sync::Arc<[(f64, f64)]>;
+/// sin and cos by counter, shared, each entry made when first asked for:
+/// a process uses a part of the range (the grasp about a fifth of it),
+/// and the whole cost 5 257 libm sin_cos for the RM-101.
+type TrigTable = std::sync::Arc<[TrigEntry]>;
+
+/// One counter's sine and cosine, libm's bits, or NaN until made.
+/// Atomics because the tables are shared between threads: each value is a
+/// pure function of the counter, so whichever thread makes it stores the
+/// same bits, and a reader that finds a NaN (not made yet, or half stored)
+/// makes it itself or, on the planner's fast path, declines the increment.
+/// Relaxed loads are plain loads on x86-64 and ARM.
+#[derive(Debug)]
+pub(crate) struct TrigEntry([AtomicU64; 2]);
+
+impl TrigEntry {
+    fn empty() -> TrigEntry {
+        let nan = f64::NAN.to_bits();
+        TrigEntry([AtomicU64::new(nan), AtomicU64::new(nan)])
+    }
+
+    /// sin and cos, either NaN where not made yet.
+    #[inline(always)]
+    pub(crate) fn get(&self) -> (f64, f64) {
+        (
+            f64::from_bits(self.0[0].load(Relaxed)),
+            f64::from_bits(self.0[1].load(Relaxed)),
+        )
+    }
+
+    /// sin and cos, made from `deg()` (libm's sin_cos of it in radians)
+    /// where not made yet.
+    #[inline]
+    fn made(&self, deg: impl Fn() -> f64) -> (f64, f64) {
+        let (s, c) = self.get();
+        if !(s + c).is_nan() {
+            return (s, c);
+        }
+        let (s, c) = deg().to_radians().sin_cos();
+        self.0[0].store(s.to_bits(), Relaxed);
+        self.0[1].store(c.to_bits(), Relaxed);
+        (s, c)
+    }
+}
+
+/// Makes the entries of `t` (its first counter `first`) for counters
+/// `lo..=hi` that are not made yet; whether there were any.
+fn make_entries(t: &[TrigEntry], first: i64, lo: i64, hi: i64, deg: impl Fn(i64) -> f64) -> bool {
+    let last = first.saturating_add(t.len() as i64 - 1);
+    let mut any = false;
+    for n in lo.max(first)..=hi.min(last) {
+        let e = &t[(n - first) as usize];
+        let (s, c) = e.get();
+        if (s + c).is_nan() {
+            e.made(|| deg(n));
+            any = true;
+        }
+    }
+    any
+}
 
 /// What a table depends on: the motor (shoulder or elbow), the home angle
 /// and the step (as bits), and the counter range.
@@ -91,8 +149,9 @@ pub struct Planar {
     pub(crate) min_forearm: f64,
     pub(crate) line_tolerance: f64,
     joints: Vec<JointInfo>,
-    /// sin and cos of every shoulder angle within the limits, by counter:
-    /// the planner's hottest trig call becomes a lookup with the same bits.
+    /// sin and cos of every shoulder angle within the limits, by counter,
+    /// each made when first asked for: the planner's hottest trig call
+    /// becomes a lookup with the same bits.
     shoulder_trig: TrigTable,
     shoulder_first: i64,
     /// sin and cos of every elbow motor angle within the limits, by
@@ -112,12 +171,12 @@ fn shoulder_table(arm: &Planar, first: i64, last: i64) -> TrigTable {
         first,
         last,
     );
-    trig_table(key, first, last, |n| arm.shoulder_deg(n))
+    trig_table(key, first, last)
 }
 
-/// The trig table of an angle by counter, `deg(n)` for `n` in
-/// `first..=last`, from the shared tables or made (libm's bits) and kept.
-fn trig_table(key: TableKey, first: i64, last: i64, deg: impl Fn(i64) -> f64) -> TrigTable {
+/// The trig table of an angle by counter, for `n` in `first..=last`, from
+/// the shared tables or made (its entries not yet) and kept.
+fn trig_table(key: TableKey, first: i64, last: i64) -> TrigTable {
     // A poisoned lock only means another thread panicked mid-insert: the
     // entries are whole either way.
     let mut kept = TRIG_TABLES
@@ -126,9 +185,7 @@ fn trig_table(key: TableKey, first: i64, last: i64, deg: impl Fn(i64) -> f64) ->
     if let Some((_, t)) = kept.iter().find(|(k, _)| *k == key) {
         return t.clone();
     }
-    let table: TrigTable = (first..=last)
-        .map(|n| deg(n).to_radians().sin_cos())
-        .collect();
+    let table: TrigTable = (first..=last).map(|_| TrigEntry::empty()).collect();
     if kept.len() == TRIG_TABLES_KEPT {
         kept.remove(0);
     }
@@ -244,12 +301,12 @@ impl Planar {
 
     /// The shoulder's table: its first counter and its entries (empty
     /// where the range was too big to keep).
-    pub(crate) fn shoulder_table(&self) -> (i64, &[(f64, f64)]) {
+    pub(crate) fn shoulder_table(&self) -> (i64, &[TrigEntry]) {
         (self.shoulder_first, &self.shoulder_trig)
     }
 
     /// The elbow's table as [`Planar::shoulder_table`]'s, made on first use.
-    pub(crate) fn elbow_table(&self) -> (i64, &[(f64, f64)]) {
+    pub(crate) fn elbow_table(&self) -> (i64, &[TrigEntry]) {
         let (first, table) = self.elbow_trig.get_or_init(|| {
             let (h, s) = (self.home_elbow, self.step_elbow);
             let r = self.lim_elbow;
@@ -261,7 +318,7 @@ impl Planar {
                 return (first, std::sync::Arc::from(Vec::new()));
             }
             let key = (TABLE_ELBOW, h.to_bits(), s.to_bits(), first, last);
-            (first, trig_table(key, first, last, |n| self.elbow_deg(n)))
+            (first, trig_table(key, first, last))
         });
         (*first, table)
     }
@@ -292,9 +349,44 @@ impl Planar {
             .ok()
             .and_then(|i| self.shoulder_trig.get(i))
         {
-            Some(sc) => *sc,
+            Some(e) => e.made(|| self.shoulder_deg(n)),
             None => self.shoulder_deg(n).to_radians().sin_cos(),
         }
+    }
+
+    /// Makes the table entries the line planner's fast path reads about
+    /// the counters `shoulder` and `elbow` (within `near` of each), where
+    /// not made yet; whether there were any. Where an increment reaches
+    /// past them it goes the exact way (which makes the entries it uses).
+    pub(crate) fn make_tables_near(&self, shoulder: i64, elbow: i64, near: i64) -> bool {
+        let near = near.clamp(1, 64);
+        let s = make_entries(
+            &self.shoulder_trig,
+            self.shoulder_first,
+            shoulder.saturating_sub(near),
+            shoulder.saturating_add(near),
+            |n| self.shoulder_deg(n),
+        );
+        let e = match self.elbow_trig.get() {
+            Some((first, t)) => make_entries(
+                t,
+                *first,
+                elbow.saturating_sub(near),
+                elbow.saturating_add(near),
+                |n| self.elbow_deg(n),
+            ),
+            None => false,
+        };
+        s || e
+    }
+
+    /// Makes every entry of both tables (the tests compare them whole).
+    #[cfg(test)]
+    pub(crate) fn make_tables_whole(&self) {
+        let (first, t) = self.elbow_table();
+        make_entries(t, first, i64::MIN, i64::MAX, |n| self.elbow_deg(n));
+        let (first, t) = self.shoulder_table();
+        make_entries(t, first, i64::MIN, i64::MAX, |n| self.shoulder_deg(n));
     }
 
     pub fn l2(&self) -> f64 {
@@ -451,12 +543,26 @@ impl Planar {
     /// gives them: the line planner's fast path has them already.
     #[inline(always)]
     pub(crate) fn wrist_for(&self, from: &Steps, fa0: f64, fa: f64) -> i64 {
+        self.wrist_with(self.pitch_counts(from), fa0, fa, round_half_up)
+    }
+
+    /// [`Planar::wrist_for`] from the pitch count at `from`
+    /// ([`Planar::pitch_counts`]), with `round` for INT(v + 0.5) (the fast
+    /// path's own, where it knows the value is small).
+    #[inline(always)]
+    pub(crate) fn wrist_with(
+        &self,
+        pitch: i64,
+        fa0: f64,
+        fa: f64,
+        round: impl Fn(f64) -> i64,
+    ) -> i64 {
         match self.tracking {
-            WristTracking::PerIncrement => round_half_up((fa - fa0) / self.step_wrist),
+            WristTracking::PerIncrement => round((fa - fa0) / self.step_wrist),
             WristTracking::Absolute => {
                 let home_fa = self.forearm_at(0, 0);
-                let target = round_half_up((fa - home_fa) / self.step_wrist);
-                target - self.pitch_counts(from) / 2
+                let target = round((fa - home_fa) / self.step_wrist);
+                target - pitch / 2
             }
         }
     }
