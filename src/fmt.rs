@@ -134,7 +134,7 @@ impl<'a> Printer<'a> {
         while i < b.len() {
             match b[i] {
                 b'#' => {
-                    // As the grammar's COMMENT: up to a `\n` or a `\r`.
+                    // As the grammar's comments: up to a `\n` or a `\r`.
                     let n = gap[i..].find(['\n', '\r']).map_or(gap.len(), |n| i + n);
                     out.push(Trivia::Comment(gap[i..n].trim_end()));
                     i = n;

@@ -826,9 +826,17 @@ fn reduce(vals: &mut Vec<Expr>, ops: &mut Vec<(Pending, u8)>) -> Result<(), Erro
 /// instead of overflowing the stack; only brackets recurse, and
 /// `check_nesting` bounds those.
 pub fn expr(p: Pair<Rule>) -> Result<Expr, Error> {
+    let mut inner = p.into_inner();
+    // One part alone is a primary (`5`, `x`, `"a"`: most values): no stacks
+    // to allocate (issue 26).
+    if inner.len() == 1
+        && let Some(q) = inner.next()
+    {
+        return primary(q);
+    }
     let mut vals: Vec<Expr> = Vec::new();
     let mut ops: Vec<(Pending, u8)> = Vec::new();
-    for q in p.into_inner() {
+    for q in inner {
         let rule = q.as_rule();
         match rule {
             Rule::neg | Rule::not => {
@@ -989,6 +997,46 @@ mod tests {
         assert!(c.else_block.is_some());
         // A value after the condition is not a parameter: still an error.
         assert!(parse("grip until touch 100").is_err());
+    }
+
+    #[test]
+    fn comments_end_at_a_line_end() {
+        // `#` to the next `\n` or lone `\r`, wherever whitespace may be.
+        let s = parse("home # a\rturn 5 # b\r\n# c\n  vmove up # d").unwrap();
+        let names: Vec<_> = s
+            .iter()
+            .map(|st| match &st.kind {
+                StmtKind::Command(c) => c.name.name.as_str(),
+                k => panic!("{k:?}"),
+            })
+            .collect();
+        assert_eq!(names, ["home", "turn", "vmove"]);
+        // A `#` in a string is the string's; a comment hides what follows it.
+        let s = parse("print \"# no\" # print 2").unwrap();
+        let StmtKind::Print(items) = &s[0].kind else {
+            panic!()
+        };
+        assert_eq!(items.len(), 1);
+        assert!(matches!(&items[0].kind, ExprKind::Str(t) if t == "# no"));
+    }
+
+    #[test]
+    fn one_value_alone_and_operators_in_any_order() {
+        // The one-part shortcut and the stacks give the same trees.
+        let s = parse("let a = (7)\nlet b = 1 - 2 + 3 * 4 / 5 % 6 <= 7 or x >= 8 and y != 9 == z")
+            .unwrap();
+        let StmtKind::Let(_, a) = &s[0].kind else {
+            panic!()
+        };
+        assert!(matches!(a.kind, ExprKind::Num(v) if v == 7.0));
+        let StmtKind::Let(_, b) = &s[1].kind else {
+            panic!()
+        };
+        let ExprKind::Binary(BinOp::Or, l, r) = &b.kind else {
+            panic!("{b:?}")
+        };
+        assert!(matches!(l.kind, ExprKind::Binary(BinOp::Le, _, _)));
+        assert!(matches!(r.kind, ExprKind::Binary(BinOp::And, _, _)));
     }
 
     #[test]
