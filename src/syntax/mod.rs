@@ -1001,8 +1001,8 @@ mod tests {
 
     #[test]
     fn comments_end_at_a_line_end() {
-        // `#` to the next `\n` or lone `\r`, wherever whitespace may be.
-        let s = parse("home # a\rturn 5 # b\r\n# c\n  vmove up # d").unwrap();
+        // `#` to the next `\n` or `\r`, wherever whitespace may be.
+        let s = parse("home # a\r\nturn 5 # b\n# c\n  vmove up # d").unwrap();
         let names: Vec<_> = s
             .iter()
             .map(|st| match &st.kind {
@@ -1011,6 +1011,9 @@ mod tests {
             })
             .collect();
         assert_eq!(names, ["home", "turn", "vmove"]);
+        // A lone `\r` ends the comment but not the line (it is whitespace):
+        // `up` is a word of `vmove`.
+        assert_eq!(cmd("vmove # a\rup").positional.len(), 1);
         // A `#` in a string is the string's; a comment hides what follows it.
         let s = parse("print \"# no\" # print 2").unwrap();
         let StmtKind::Print(items) = &s[0].kind else {
