@@ -870,6 +870,8 @@ struct Opened {
     /// Where it runs, in words and as `arm run` arguments.
     on: String,
     args: String,
+    /// The simulator's counts of its world's questions (`ARM_SIM_STATS`).
+    asked: Option<Rc<crate::machine::sim::Asked>>,
 }
 
 /// The world a target's check follows known motions in: the simulator's
@@ -904,6 +906,7 @@ fn open(
                 sim.take_clear(c);
             }
             Opened {
+                asked: Some(sim.asked()),
                 machine: Box::new(sim),
                 start: Steps::ZERO,
                 world,
@@ -921,6 +924,7 @@ fn open(
                 machine: Box::new(board),
                 start,
                 world: world.unwrap_or_default(),
+                asked: None,
                 on: format!("the board on {}", link.port),
                 args: format!(
                     " --port {}{}",
@@ -1134,6 +1138,17 @@ pub fn run(s: &Script, target: &Target, flags: RunFlags, say: Say) -> Result<(),
         )) as Box<dyn crate::vm::Stops>
     });
     let result = runtime::run_debugged(&program, opened.machine, opts, opened.start, debugger);
+    // What the run's simulator asked its world, for a test's guard that it
+    // takes the check's answers (tests/run_answers.rs).
+    if let Some(a) = &opened.asked
+        && std::env::var_os("ARM_SIM_STATS").is_some()
+    {
+        eprintln!(
+            "arm: the simulator asked its world {} questions for {} step commands",
+            a.questions.get(),
+            a.commands.get()
+        );
+    }
     // Gone before anything else is said on standard error.
     if let Some(bar) = bar {
         bar.finish_and_clear();

@@ -34,6 +34,7 @@ mod realtime;
 mod repl;
 mod rhai;
 mod rhai_scan;
+mod run_answers;
 mod search;
 mod serial;
 mod test_command;

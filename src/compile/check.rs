@@ -1554,10 +1554,11 @@ impl Checker<'_> {
                 if op.reads(&roles).is_subset(known) {
                     let from = Steps(st.pose.map(|k| k.unwrap_or(0)));
                     let plan = motion::plan(self.arm, &from, &op).map_err(|e| kin(self, e))?;
-                    self.follow_in_world(pc, &st.pose, &plan)?;
+                    let followed = self.follow_in_world(pc, &st.pose, &plan)?;
                     timed = op.sets(&roles).is_subset(known);
                     self.planned += plan.size();
-                    let to = plan.end(&from);
+                    // Followed to its end, its simulator counted it.
+                    let to = followed.unwrap_or_else(|| plan.end(&from));
                     let sets = op.sets(&roles);
                     for (m, k) in end.pose.iter_mut().enumerate() {
                         if k.is_some() || sets.contains(m) {
@@ -1811,15 +1812,18 @@ fn rangings(plan: &Plan) -> usize {
 
 impl Checker<'_> {
     /// A motion followed in the world the check was given: a collision it
-    /// certainly meets is the run's error (A015), found before anything moves.
+    /// certainly meets is the run's error (A015), found before anything moves;
+    /// else where it ends when it was followed to its end.
     fn follow_in_world(
         &mut self,
         pc: usize,
         pose: &[Option<i64>; MAX_MOTORS],
         plan: &Plan,
-    ) -> Result<(), Error> {
-        let Some(met) = self.world.as_mut().and_then(|w| w.meets(pose, plan)) else {
-            return Ok(());
+    ) -> Result<Option<Steps>, Error> {
+        let met = match self.world.as_mut().map(|w| w.meets(pose, plan)) {
+            None => return Ok(None),
+            Some(Ok(end)) => return Ok(end),
+            Some(Err(met)) => met,
         };
         let fail = MotionError::Machine(crate::machine::MachineError::Collision {
             message: met.message,

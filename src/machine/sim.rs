@@ -8,7 +8,7 @@ use super::{
 };
 use crate::kinematics::{Arm, Steps};
 use crate::profile::Profile;
-use std::cell::OnceCell;
+use std::cell::{Cell, OnceCell};
 use std::collections::HashMap;
 use std::rc::Rc;
 
@@ -84,8 +84,13 @@ pub const CHUNK: u64 = 16;
 const CLEAR_MAX: usize = 1 << 20;
 
 /// Commands asked together at most by [`Sim::follow`] (a bound over more
-/// grows so wide that it is seldom clear near anything).
-const RUN_MAX: usize = 32;
+/// grows so wide that it is seldom clear near anything; a run refused is
+/// halved, so near something the runs stay as long as are clear).
+const RUN_MAX: usize = 64;
+
+/// Commands made alone after a run of two is refused, before runs are
+/// tried again.
+const ALONE: usize = 8;
 
 /// A stretch of commands answered clear, one after another: `cmds[lo..hi]`
 /// from the counters `start`. The commands are the plan's own (a line's
@@ -274,7 +279,38 @@ impl Known {
 
 /// The commands of `run` (from `cmds[i]`) up to the first that turns a
 /// motor back against those before it: their sum, and where they end.
+/// Branch-free over the motors (the compiler makes it a few vector
+/// operations a command): a motor's sign bit in `down` says it went down
+/// in the run so far, in `up` that it went up (`-d & !d` is negative
+/// exactly when `d > 0`, `i64::MIN` too); a command turns one back when
+/// it has then gone both ways. Before it none had, so each motor's earlier
+/// counts are of one sign and their sum has it: this is
+/// [`turned_back_plain`]'s test of the command against the sum.
 fn turned_back(run: &[Steps], i: usize) -> (Steps, usize) {
+    const M: usize = crate::kinematics::MAX_MOTORS;
+    let mut sum = Steps::ZERO;
+    let (mut down, mut up) = ([0i64; M], [0i64; M]);
+    let mut end = i;
+    for d in run {
+        let (mut now_down, mut now_up, mut both) = ([0i64; M], [0i64; M], 0);
+        for m in 0..M {
+            now_down[m] = down[m] | d[m];
+            now_up[m] = up[m] | (d[m].wrapping_neg() & !d[m]);
+            both |= now_down[m] & now_up[m];
+        }
+        if both < 0 {
+            break;
+        }
+        (down, up) = (now_down, now_up);
+        sum = sum.apply(d);
+        end += 1;
+    }
+    (sum, end)
+}
+
+/// [`turned_back`] as it reads: each motor's count against the sum.
+#[cfg(test)]
+fn turned_back_plain(run: &[Steps], i: usize) -> (Steps, usize) {
     let mut sum = Steps::ZERO;
     let mut end = i;
     for d in run {
@@ -287,6 +323,23 @@ fn turned_back(run: &[Steps], i: usize) -> (Steps, usize) {
         end += 1;
     }
     (sum, end)
+}
+
+/// What a simulator asked its world's fast path ([`Environment::untouched`])
+/// and how many step commands it was given, counted (shared, so that it can
+/// be read after the simulator is handed to a run): `arm run`'s
+/// `ARM_SIM_STATS` prints them, the guard that the run takes the check's
+/// answers (without them every command asks at least once).
+#[derive(Debug, Default)]
+pub struct Asked {
+    pub questions: Cell<u64>,
+    pub commands: Cell<u64>,
+}
+
+impl Asked {
+    fn add(c: &Cell<u64>, n: u64) {
+        c.set(c.get() + n);
+    }
 }
 
 /// The simulator.
@@ -304,6 +357,7 @@ pub struct Sim {
     was_clear: bool,
     /// Another simulator's answers, taken ([`Sim::take_clear`]).
     known: Option<Known>,
+    asked: Rc<Asked>,
 }
 
 /// A small deterministic generator for sonar noise (seeded; no crate needed
@@ -336,7 +390,19 @@ impl Sim {
             learnt: None,
             was_clear: false,
             known: None,
+            asked: Rc::default(),
         }
+    }
+
+    /// Its counts of questions and commands ([`Asked`]).
+    pub fn asked(&self) -> Rc<Asked> {
+        self.asked.clone()
+    }
+
+    /// [`Environment::untouched`], counted.
+    fn ask(&self, start: &Steps, steps: &Steps) -> bool {
+        Asked::add(&self.asked.questions, 1);
+        self.env.untouched(&self.arm, start, steps)
     }
 
     /// Keep the commands the world answers clear from now on (the check's
@@ -404,7 +470,7 @@ impl Sim {
         {
             return true;
         }
-        self.env.untouched(&self.arm, start, steps)
+        self.ask(start, steps)
     }
 
     /// The first of `cmds` that the answers taken hold next, in order,
@@ -492,19 +558,26 @@ impl Sim {
     /// ([`Sim::clear_run`]), else each is made alone.
     pub fn follow(&mut self, cmds: &Rc<[Steps]>) -> Result<(), MachineError> {
         let mut i = 0;
-        // Commands to ask together next; after a refusal, one at a time
+        // Commands to ask together next, doubling up to `most`; a run
+        // refused is tried again halved, and runs no longer than that
+        // follow (the world is near); a run of two refused, one at a time
         // for a while (near a solid most runs are refused).
-        let mut run = 2;
+        let (mut run, mut most) = (2, RUN_MAX);
         let mut alone = 0;
         while i < cmds.len() {
             if run > 1 {
-                let end = self.clear_run(cmds, i, run);
-                if end > i {
-                    i = end;
-                    run = (run * 2).min(RUN_MAX);
-                    continue;
+                match self.clear_run(cmds, i, run) {
+                    Ok(end) => {
+                        i = end;
+                        run = (run * 2).min(most);
+                        continue;
+                    }
+                    Err(asked) if asked > 2 => {
+                        (run, most) = (asked / 2, asked / 2);
+                        continue;
+                    }
+                    Err(_) => (run, alone) = (1, 0),
                 }
-                (run, alone) = (1, 0);
             }
             let start = self.counters;
             let cmd = StepCommand {
@@ -519,8 +592,8 @@ impl Sim {
             }
             i += 1;
             alone += 1;
-            if alone >= RUN_MAX / 4 {
-                run = 2;
+            if alone >= ALONE {
+                (run, most) = (2, RUN_MAX);
             }
         }
         Ok(())
@@ -529,7 +602,8 @@ impl Sim {
     /// Make the commands from `cmds[i]` on, at most `run` of them and
     /// none past one that turns a motor back against an earlier one, in
     /// one go if the world says the whole is certainly clear; where they
-    /// end (`i`: not clear, nothing made). Why a run's answer is
+    /// end, or how many were asked of and refused (fewer than two: not
+    /// asked, nothing made either way). Why a run's answer is
     /// conservative: the motor steps of commands in which no motor turns
     /// back are, one after another, a path on which every motor goes
     /// monotonically from the first's start to the last's end, which is
@@ -538,19 +612,19 @@ impl Sim {
     /// bound holds for any such path); so every motor step of every
     /// command in it meets nothing and leaves the sensors as they are,
     /// which is what each command's own exact simulation would find.
-    fn clear_run(&mut self, cmds: &Rc<[Steps]>, i: usize, run: usize) -> usize {
+    fn clear_run(&mut self, cmds: &Rc<[Steps]>, i: usize, run: usize) -> Result<usize, usize> {
         let run = &cmds[i..cmds.len().min(i + run)];
         let (sum, end) = turned_back(run, i);
         if end - i < 2 {
-            return i;
+            return Err(end - i);
         }
         let start = self.counters;
-        if !self.env.untouched(&self.arm, &start, &sum) {
-            return i;
+        if !self.ask(&start, &sum) {
+            return Err(end - i);
         }
         self.counters = start.apply(&sum);
         self.learnt(start, self.counters, cmds, i, end);
-        end
+        Ok(end)
     }
 
     /// The simulator's own step counters (the truth).
@@ -694,6 +768,7 @@ impl Machine for Sim {
             if n > 0 {
                 let sum = from.at.to(&self.counters);
                 let (k, go) = told.made(&cmds[i..i + n], &sum);
+                Asked::add(&self.asked.commands, if go { n } else { k } as u64);
                 if !go {
                     // Those after it were never sent: back to where it ends.
                     self.untake_known(from, &cmds[i..i + k], n);
@@ -714,6 +789,7 @@ impl Machine for Sim {
     }
 
     fn step(&mut self, cmd: &StepCommand) -> Result<StepResult, MachineError> {
+        Asked::add(&self.asked.commands, 1);
         let n = ticks(&cmd.steps);
         let start = self.counters;
         // When nothing can be met, the sensors cannot change during the move.
@@ -743,7 +819,7 @@ impl Machine for Sim {
             let end = (t + self.chunk.max(1)).min(n);
             let m_end = interpolate(&cmd.steps, end, n);
             let delta = made.to(&m_end);
-            if end - t > 1 && self.env.untouched(&self.arm, &self.counters, &delta) {
+            if end - t > 1 && self.ask(&self.counters, &delta) {
                 made = m_end;
                 self.counters = start.apply(&made);
                 t = end;
@@ -793,7 +869,7 @@ impl Machine for Sim {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::kinematics::JointTarget;
+    use crate::kinematics::{JointTarget, MAX_MOTORS};
     use crate::world::{World, default_world};
 
     /// Commands of a random walk about the box of the paper's case a:
@@ -1142,6 +1218,58 @@ mod tests {
             whole > 10 && met > 5,
             "{whole} passes clear, {met} meeting the box"
         );
+    }
+
+    /// The branch-free turn-back test ends runs where the plain one does:
+    /// random runs of small counts (zeros, one sign, now and then one
+    /// turning back), and runs with a count at either end of `i64` first.
+    #[test]
+    fn runs_turn_back_where_the_plain_test_says() {
+        let mut r = Noise(61);
+        let count = |r: &mut Noise, sign: i64| -> i64 {
+            match (r.next_f64() * 4.0) as u32 {
+                0 => 0,
+                1 => -sign * (1 + (r.next_f64() * 3.0) as i64),
+                _ => sign * (r.next_f64() * 4.0) as i64,
+            }
+        };
+        let mut ended = [0; 2];
+        for case in 0..4000 {
+            let signs: Vec<i64> = (0..MAX_MOTORS)
+                .map(|_| if r.next_f64() < 0.5 { -1 } else { 1 })
+                .collect();
+            let run: Vec<Steps> = (0..1 + (r.next_f64() * 40.0) as usize)
+                .map(|_| {
+                    let mut s = Steps::ZERO;
+                    for m in 0..MAX_MOTORS {
+                        // Now and then a motor that stays still.
+                        if r.next_f64() < 0.8 {
+                            s[m] = if r.next_f64() < 0.97 {
+                                count(&mut r, signs[m]).abs() * signs[m]
+                            } else {
+                                count(&mut r, signs[m])
+                            };
+                        }
+                    }
+                    s
+                })
+                .collect();
+            let i = case % 7;
+            let got = turned_back(&run, i);
+            assert_eq!(got, turned_back_plain(&run, i), "case {case}: {run:?}");
+            ended[(got.1 - i == run.len()) as usize] += 1;
+        }
+        // Both runs that turn back and runs that do not.
+        assert!(ended[0] > 500 && ended[1] > 500, "{ended:?}");
+        // Counts at either end of `i64` (pairs whose sum does not overflow).
+        for (first, then) in [(i64::MIN, 0), (i64::MIN, 1), (i64::MAX, 0), (i64::MAX, -1)] {
+            let (mut a, mut b) = (Steps::ZERO, Steps::ZERO);
+            (a[2], b[2], b[3]) = (first, then, first);
+            let run = [a, b];
+            for i in 0..2 {
+                assert_eq!(turned_back(&run[i..], i), turned_back_plain(&run[i..], i));
+            }
+        }
     }
 
     #[test]

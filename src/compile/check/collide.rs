@@ -52,10 +52,16 @@ impl Collide {
             .map(std::rc::Rc::new)
     }
 
-    /// The collision a plan from `pose` certainly meets, if any: `None`
-    /// also where it cannot be known (a sensor may stop the motion, or the
-    /// pose is not known enough).
-    pub(super) fn meets(&mut self, pose: &[Option<i64>; MAX_MOTORS], plan: &Plan) -> Option<Met> {
+    /// The collision a plan from `pose` certainly meets, if any; else
+    /// where it ends when it was followed to its end (`pose` with its
+    /// unknown motors at zero, plus the plan's steps: [`Plan::end`] from
+    /// there, which the simulator has counted), `None` where it cannot be
+    /// known (a sensor may stop the motion, or the pose is not known enough).
+    pub(super) fn meets(
+        &mut self,
+        pose: &[Option<i64>; MAX_MOTORS],
+        plan: &Plan,
+    ) -> Result<Option<Steps>, Met> {
         let commands: std::rc::Rc<[Steps]> = match plan {
             Plan::Ptp(d) => std::rc::Rc::new([*d]),
             Plan::Line {
@@ -65,8 +71,8 @@ impl Collide {
             } => increments.clone(),
             Plan::Sweep(t) => t.iter().map(|(_, d)| *d).collect(),
             // A sensor ends these: where, the run finds out.
-            Plan::Line { guard: Some(_), .. } | Plan::GripClose { .. } => return None,
-            Plan::Range | Plan::Speed(_) | Plan::Temperature(_) | Plan::Wait(_) => return None,
+            Plan::Line { guard: Some(_), .. } | Plan::GripClose { .. } => return Ok(None),
+            Plan::Range | Plan::Speed(_) | Plan::Temperature(_) | Plan::Wait(_) => return Ok(None),
         };
         let known = pose.iter().all(Option::is_some);
         let but_waist = pose
@@ -76,12 +82,13 @@ impl Collide {
         let sim = match plan {
             _ if known => &mut self.world,
             Plan::Line { .. } if but_waist => &mut self.floor,
-            _ => return None,
+            _ => return Ok(None),
         };
         sim.set_counters(Steps(pose.map(|k| k.unwrap_or(0))));
         match sim.follow(&commands) {
-            Ok(()) => None,
-            Err(MachineError::Collision { message, .. }) => Some(Met {
+            // Made whole: no condition stops a command `follow` makes.
+            Ok(()) => Ok(Some(sim.counters())),
+            Err(MachineError::Collision { message, .. }) => Err(Met {
                 message,
                 at: sim.counters(),
             }),
@@ -92,7 +99,7 @@ impl Collide {
                 | MachineError::Board(_)
                 | MachineError::Stalled { .. }
                 | MachineError::Cancelled { .. },
-            ) => None,
+            ) => Ok(None),
         }
     }
 }
