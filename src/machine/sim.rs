@@ -34,6 +34,16 @@ pub trait Environment {
     /// What the hand would run into at this pose, as a phrase naming the
     /// part and the object ("the left finger would run into `box`").
     fn collision(&self, arm: &Arm, c: &Steps) -> Option<String>;
+    /// A motor step's two questions at once: what the hand would run into
+    /// at this pose ([`Environment::collision`]), else, when `sense`, the
+    /// sensors there (else the default). A world answers both from one hand.
+    fn meet(&self, arm: &Arm, c: &Steps, sense: bool) -> Result<Sensors, String> {
+        match self.collision(arm, c) {
+            Some(message) => Err(message),
+            None if sense => Ok(self.sense(arm, c)),
+            None => Ok(Sensors::default()),
+        }
+    }
     /// Distance from the ultrasonic sensor to the nearest echoing surface, mm.
     fn echo_mm(&self, arm: &Arm, c: &Steps) -> Option<f64>;
     /// Air temperature, °C.
@@ -752,14 +762,17 @@ impl Machine for Sim {
             for tick in t + 1..=end {
                 let m = interpolate(&cmd.steps, tick, n);
                 let c = start.apply(&m);
-                if let Some(message) = self.env.collision(&self.arm, &c) {
-                    self.counters = start.apply(&made);
-                    return Err(MachineError::Collision { message, made });
-                }
+                let sensors = match self.env.meet(&self.arm, &c, cmd.until.is_some()) {
+                    Ok(sensors) => sensors,
+                    Err(message) => {
+                        self.counters = start.apply(&made);
+                        return Err(MachineError::Collision { message, made });
+                    }
+                };
                 made = m;
                 self.counters = c;
                 if let Some(cond) = &cmd.until
-                    && cond.holds(&self.env.sense(&self.arm, &c))
+                    && cond.holds(&sensors)
                 {
                     return Ok(StepResult { made, fired: true });
                 }

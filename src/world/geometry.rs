@@ -226,6 +226,46 @@ impl Solid {
         }
     }
 
+    /// The solid in the frame of a hand whose bearing relative to it is
+    /// (ce, se): what [`Solid::span`] computes of it before it looks at the
+    /// band, worked out once for all of a pose's spans, with the range of
+    /// `a` the footprint covers for the broad phase.
+    pub fn local(&self, ce: f64, se: f64) -> Local {
+        match self.footprint {
+            Footprint::Circle { centre, radius } => Local::Circle {
+                ca: centre * ce,
+                cv: -centre * se,
+                radius,
+            },
+            Footprint::Rect {
+                near,
+                far,
+                half_width,
+            } => {
+                let to_hand = |u: f64, w: f64| (u * ce + w * se, -u * se + w * ce);
+                Local::quad([
+                    to_hand(near, -half_width),
+                    to_hand(near, half_width),
+                    to_hand(far, half_width),
+                    to_hand(far, -half_width),
+                ])
+            }
+            Footprint::Turned {
+                centre,
+                half_depth,
+                half_width,
+                cos,
+                sin,
+            } => {
+                let to_hand = |(u, w): (f64, f64)| (u * ce + w * se, -u * se + w * ce);
+                Local::quad(
+                    Footprint::turned_corners(centre, half_depth, half_width, cos, sin)
+                        .map(to_hand),
+                )
+            }
+        }
+    }
+
     /// Distance from a sensor `fwd` ahead of the waist axis on bearing
     /// (ct, st) to the nearest point of the footprint inside the fan of
     /// half-angle α (given as cos α and the two edge rays' directions
@@ -355,6 +395,76 @@ impl Solid {
     }
 }
 
+/// A solid in a hand's frame ([`Solid::local`]): its spans are
+/// [`Solid::span`]'s, the same arithmetic on the same numbers.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Local {
+    /// A circle's centre (along, across) and radius.
+    Circle { ca: f64, cv: f64, radius: f64 },
+    /// A quadrilateral's corners in order round it, and the range of `a`
+    /// outside which a band certainly misses it (its corners' range grown
+    /// by far more than rounding).
+    Quad {
+        c: [(f64, f64); 4],
+        below: f64,
+        above: f64,
+    },
+}
+
+impl Local {
+    fn quad(c: [(f64, f64); 4]) -> Local {
+        let (lo, hi) = c
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+                (lo.min(p.0), hi.max(p.0))
+            });
+        // A band this far past every corner meets no edge in
+        // `polygon_span` whatever the rounding (its ts fall outside 0…1
+        // by more than an ulp): 1e-6 mm, and 1e-9 of the corners' size.
+        let margin = 1e-6 + 1e-9 * lo.abs().max(hi.abs());
+        // A corner not a number (which `min` would pass over): no broad phase.
+        let (lo, hi) = if c.iter().any(|p| p.0.is_nan()) {
+            (f64::NEG_INFINITY, f64::INFINITY)
+        } else {
+            (lo, hi)
+        };
+        Local::Quad {
+            c,
+            below: lo - margin,
+            above: hi + margin,
+        }
+    }
+
+    /// [`Solid::span`] of the solid this was made of, at its (ce, se).
+    #[inline]
+    pub fn span(&self, a1: f64, a2: f64) -> Option<Interval> {
+        match *self {
+            Local::Circle { ca, cv, radius } => {
+                let h = if ca < a1 {
+                    a1 - ca
+                } else if ca > a2 {
+                    ca - a2
+                } else {
+                    0.0
+                };
+                if h >= radius {
+                    return None;
+                }
+                let half = (radius * radius - h * h).sqrt();
+                Some((cv - half, cv + half))
+            }
+            // The broad phase: a band wholly before or past the corners
+            // (either end first: `polygon_span` reads a band either way).
+            Local::Quad { below, above, .. }
+                if (a1 < below && a2 < below) || (a1 > above && a2 > above) =>
+            {
+                None
+            }
+            Local::Quad { ref c, .. } => polygon_span(c, a1, a2),
+        }
+    }
+}
+
 /// The lateral extent of a convex quadrilateral's part whose `a` lies in
 /// `[a1, a2]` (its corners in the hand frame, in order round it).
 #[inline]
@@ -435,6 +545,60 @@ fn parts(hand: &Hand, geo: &Geometry, open: f64) -> Parts {
         lower: hand.point(pad, -geo.lower_beam_mm),
         palm_half: open / 2.0 + geo.finger_thickness_mm,
         height: geo.palm_half_height_mm.max(geo.finger_half_height_mm),
+    }
+}
+
+/// The part of the hand a solid stops: the palm, or the fingers (which
+/// [`Solids::fit`] names).
+#[derive(Debug, Clone, Copy)]
+enum Part {
+    Palm,
+    Fingers(&'static str),
+}
+
+/// The plane model's hand at one pose with what every solid's tests read
+/// of it worked out once: its parts, its lowest point and the broad
+/// phase's circle round it ([`Solids::far_from`]'s, the same numbers).
+struct Posed<'a> {
+    hand: Hand,
+    p: Parts,
+    geo: &'a Geometry,
+    low: f64,
+    /// The circle's centre in the floor plane and its radius (less the solid's).
+    hx: f64,
+    hy: f64,
+    hr: f64,
+}
+
+impl<'a> Posed<'a> {
+    fn new(hand: &Hand, arm: &'a Arm) -> Posed<'a> {
+        let geo = &arm.profile.geometry;
+        let p = parts(hand, geo, arm.gripper().open_mm);
+        let reach = geo.finger_reach_mm + hand.shift + geo.finger_length_mm / 2.0;
+        let (r1, dz) = (reach * hand.cp, p.height * hand.sp.abs());
+        let (lo, hi) = (r1.min(0.0) - dz, r1.max(0.0) + dz);
+        let mid = hand.x + (lo + hi) / 2.0;
+        Posed {
+            hand: *hand,
+            low: p.fingers.1.0.min(p.palm.1.0),
+            hx: mid * hand.ct,
+            hy: mid * hand.st,
+            hr: ((hi - lo) / 2.0).hypot(p.palm_half),
+            p,
+            geo,
+        }
+    }
+
+    /// [`Solids::far_from`] for this hand.
+    #[inline]
+    fn far(&self, s: &Solid) -> bool {
+        let r = self.hr + s.br + 1.0;
+        (self.hx - s.bx).powi(2) + (self.hy - s.by).powi(2) > r * r
+    }
+
+    /// [`Solids::floor`] for this hand.
+    fn floor(&self) -> Option<&'static str> {
+        Solids::floor(&self.p, self.geo.squeeze_mm)
     }
 }
 
@@ -568,14 +732,21 @@ impl Solids {
         (hx - s.bx).powi(2) + (hy - s.by).powi(2) > r * r
     }
 
-    /// The sensors and the grasp on one solid.
-    fn probe(s: &Solid, hand: &Hand, p: &Parts, geo: &Geometry) -> Probe {
+    /// The sensors and the grasp on one solid, at the bearing (ce, se)
+    /// relative to it, whose spans `span` gives (both paths' arithmetic).
+    fn probe(
+        s: &Solid,
+        hand: &Hand,
+        p: &Parts,
+        geo: &Geometry,
+        (ce, se): (f64, f64),
+        span: impl Fn(f64, f64) -> Option<Interval>,
+    ) -> Probe {
         let mut out = Probe::default();
-        let (ce, se) = s.relative(hand.ct, hand.st);
         let solid_z = (0.0, s.top);
         let fit = if overlap(p.fingers.1, solid_z) > 0.0 {
             Self::fit(
-                s.span(ce, se, p.fingers.0.0, p.fingers.0.1),
+                span(p.fingers.0.0, p.fingers.0.1),
                 hand.g,
                 geo,
                 geo.max_slide_mm,
@@ -590,13 +761,13 @@ impl Solids {
         let beam = |(a, z): (f64, f64)| {
             z >= 0.0
                 && z <= s.top
-                && s.span(ce, se, a, a)
+                && span(a, a)
                     .is_some_and(|(lo, hi)| overlap((lo + shift, hi + shift), (-half, half)) >= 0.0)
         };
         out.sensors.upper_blocked = beam(p.upper);
         out.sensors.lower_blocked = beam(p.lower);
         if overlap(p.pads.1, solid_z) > 0.0
-            && let Some((lo, hi)) = s.span(ce, se, p.pads.0.0, p.pads.0.1)
+            && let Some((lo, hi)) = span(p.pads.0.0, p.pads.0.1)
         {
             let (lo, hi) = (lo + shift, hi + shift);
             let between = (lo + hi).abs() / 2.0 < half;
@@ -645,7 +816,11 @@ impl Solids {
         self.solids
             .iter()
             .filter(move |s| low <= s.top && !Self::far_from(s, hand, reach, p.palm_half, p.height))
-            .map(move |s| (s, Self::probe(s, hand, p, geo)))
+            .map(move |s| {
+                let rel = s.relative(hand.ct, hand.st);
+                let span = |a1, a2| s.span(rel.0, rel.1, a1, a2);
+                (s, Self::probe(s, hand, p, geo, rel, span))
+            })
     }
 
     /// Whether a step command certainly meets nothing, so the simulator need
@@ -735,12 +910,113 @@ impl Solids {
     /// The fingertip sensors at a pose.
     pub fn sense(&self, arm: &Arm, c: &Steps) -> Sensors {
         match HandAt::new(arm, c) {
+            // Not asked of collisions, the scan answers the sensors.
+            HandAt::Planar(h) => self
+                .scan(&Posed::new(&h, arm), false, true)
+                .unwrap_or_default(),
+            HandAt::Spatial(h) => h.sense(self, arm),
+        }
+    }
+
+    /// What the hand would run into at a pose, as a phrase.
+    pub fn collision(&self, arm: &Arm, c: &Steps) -> Option<String> {
+        self.meet(arm, c, false).err()
+    }
+
+    /// What the simulator asks at each motor step of a move: what the hand
+    /// would run into at a pose ([`Solids::collision`]), else the sensors
+    /// there when `sense` ([`Solids::sense`]; else the default). One hand
+    /// and one look at each solid serve both questions.
+    pub fn meet(&self, arm: &Arm, c: &Steps, sense: bool) -> Result<Sensors, String> {
+        match HandAt::new(arm, c) {
+            HandAt::Planar(h) => {
+                let posed = Posed::new(&h, arm);
+                if let Some(floor) = posed.floor() {
+                    return Err(floor.into());
+                }
+                self.scan(&posed, true, sense)
+                    .map_err(|(part, s, span)| Self::phrase(part, s, span, h.g))
+            }
+            HandAt::Spatial(h) => match h.collision(self, arm) {
+                Some(m) => Err(m),
+                None => Ok(if sense {
+                    h.sense(self, arm)
+                } else {
+                    Sensors::default()
+                }),
+            },
+        }
+    }
+
+    /// The fast path's one pass over the solids: the first one the hand
+    /// runs into when `collide` (the part, the solid, the span refused),
+    /// else the sensors when `sense`. Each solid the broad phase keeps is
+    /// put in the hand's frame once ([`Solid::local`]) for all its spans;
+    /// the answers are the plain path's ([`Solids::collision_plain`],
+    /// [`Solids::sense_plain`]; `tests::the_fast_answers_are_the_plain_ones`).
+    fn scan<'s>(
+        &'s self,
+        posed: &Posed,
+        collide: bool,
+        sense: bool,
+    ) -> Result<Sensors, (Part, &'s Solid, Option<Interval>)> {
+        let (hand, p, geo) = (&posed.hand, &posed.p, posed.geo);
+        let (low, sq) = (posed.low, geo.squeeze_mm);
+        let mut out = Sensors::default();
+        for s in &self.solids {
+            // The plain path's two filters, written as it writes them (a
+            // height not a number passes one and not the other).
+            let hits = collide
+                && !matches!(
+                    low.partial_cmp(&(s.top - sq)),
+                    Some(std::cmp::Ordering::Greater)
+                );
+            let sees = sense && low <= s.top;
+            if !(hits || sees) || posed.far(s) {
+                continue;
+            }
+            let rel = s.relative(hand.ct, hand.st);
+            let local = s.local(rel.0, rel.1);
+            // The last band's span kept: a level hand's beams lie at the
+            // same `a`, and ask the same band twice.
+            let last: std::cell::Cell<Option<((u64, u64), Option<Interval>)>> = Default::default();
+            let span = |a1: f64, a2: f64| {
+                let key = (a1.to_bits(), a2.to_bits());
+                if let Some((k, at)) = last.get()
+                    && k == key
+                {
+                    return at;
+                }
+                let at = local.span(a1, a2);
+                last.set(Some((key, at)));
+                at
+            };
+            if hits && let Some((part, at)) = Self::collide(s, hand, p, geo, &span) {
+                return Err((part, s, at));
+            }
+            if sees {
+                let pr = Self::probe(s, hand, p, geo, rel, &span).sensors;
+                out.upper_blocked |= pr.upper_blocked;
+                out.lower_blocked |= pr.lower_blocked;
+                out.touch_left |= pr.touch_left;
+                out.touch_right |= pr.touch_right;
+            }
+        }
+        Ok(out)
+    }
+
+    /// The plain path's [`Solids::sense`]: the hand built for this query
+    /// alone, each span from the footprint (the reference the fast path is
+    /// tested against).
+    #[doc(hidden)]
+    pub fn sense_plain(&self, arm: &Arm, c: &Steps) -> Sensors {
+        match HandAt::new(arm, c) {
             HandAt::Planar(h) => self.sense_planar(&h, arm),
             HandAt::Spatial(h) => h.sense(self, arm),
         }
     }
 
-    /// [`Solids::sense`] for a hand of the plane model.
+    /// [`Solids::sense_plain`] for a hand of the plane model.
     pub(super) fn sense_planar(&self, hand: &Hand, arm: &Arm) -> Sensors {
         let hand = *hand;
         let geo = &arm.profile.geometry;
@@ -774,25 +1050,68 @@ impl Solids {
             .map(|(s, _)| s.name.clone())
     }
 
-    /// What the hand would run into at a pose, as a phrase.
-    pub fn collision(&self, arm: &Arm, c: &Steps) -> Option<String> {
+    /// The plain path's [`Solids::collision`] (see [`Solids::sense_plain`]).
+    #[doc(hidden)]
+    pub fn collision_plain(&self, arm: &Arm, c: &Steps) -> Option<String> {
         match HandAt::new(arm, c) {
             HandAt::Planar(h) => self.collision_planar(&h, arm),
             HandAt::Spatial(h) => h.collision(self, arm),
         }
     }
 
-    /// [`Solids::collision`] for a hand of the plane model.
+    /// What a part refused says ([`refusal`]); the palm's own phrase.
+    fn phrase(part: Part, s: &Solid, span: Option<Interval>, g: f64) -> String {
+        match part {
+            Part::Palm => format!("the hand would run into `{}`", s.name),
+            Part::Fingers(part) => refusal(part, &s.name, span, g),
+        }
+    }
+
+    /// What the hand at a pose runs into first: the floor, if it does.
+    fn floor(p: &Parts, sq: f64) -> Option<&'static str> {
+        if p.fingers.1.0 < -sq {
+            return Some("the fingers would run into the floor");
+        }
+        if p.palm.1.0 < -sq {
+            return Some("the hand would run into the floor");
+        }
+        None
+    }
+
+    /// What the hand runs into of one solid (that the broad phase kept),
+    /// the part and the span it refused, its spans from `span`.
+    fn collide(
+        s: &Solid,
+        hand: &Hand,
+        p: &Parts,
+        geo: &Geometry,
+        span: impl Fn(f64, f64) -> Option<Interval>,
+    ) -> Option<(Part, Option<Interval>)> {
+        let sq = geo.squeeze_mm;
+        let solid_z = (0.0, s.top);
+        if overlap(p.palm.1, solid_z) > sq
+            && let Some(at) = span(p.palm.0.0 + sq, p.palm.0.1 - sq)
+            && overlap(at, (-p.palm_half, p.palm_half)) > sq
+        {
+            return Some((Part::Palm, Some(at)));
+        }
+        if overlap(p.fingers.1, solid_z) > sq {
+            let at = span(p.fingers.0.0 + sq, p.fingers.0.1 - sq);
+            if let Err(part) = Self::fit(at, hand.g, geo, geo.max_slide_mm) {
+                return Some((Part::Fingers(part), at));
+            }
+        }
+        None
+    }
+
+    /// [`Solids::collision_plain`] for a hand of the plane model.
     pub(super) fn collision_planar(&self, hand: &Hand, arm: &Arm) -> Option<String> {
         let hand = *hand;
         let geo = &arm.profile.geometry;
         let p = parts(&hand, geo, arm.gripper().open_mm);
         let sq = geo.squeeze_mm;
-        if p.fingers.1.0 < -sq {
-            return Some("the fingers would run into the floor".into());
-        }
-        if p.palm.1.0 < -sq {
-            return Some("the hand would run into the floor".into());
+        if let Some(floor) = Self::floor(&p, sq) {
+            return Some(floor.into());
         }
         let reach = geo.finger_reach_mm + hand.shift + geo.finger_length_mm / 2.0;
         let low = p.fingers.1.0.min(p.palm.1.0);
@@ -801,18 +1120,9 @@ impl Solids {
                 continue;
             }
             let (ce, se) = s.relative(hand.ct, hand.st);
-            let solid_z = (0.0, s.top);
-            if overlap(p.palm.1, solid_z) > sq
-                && let Some(span) = s.span(ce, se, p.palm.0.0 + sq, p.palm.0.1 - sq)
-                && overlap(span, (-p.palm_half, p.palm_half)) > sq
-            {
-                return Some(format!("the hand would run into `{}`", s.name));
-            }
-            if overlap(p.fingers.1, solid_z) > sq {
-                let span = s.span(ce, se, p.fingers.0.0 + sq, p.fingers.0.1 - sq);
-                if let Err(part) = Self::fit(span, hand.g, geo, geo.max_slide_mm) {
-                    return Some(refusal(part, &s.name, span, hand.g));
-                }
+            let span = |a1, a2| s.span(ce, se, a1, a2);
+            if let Some((part, at)) = Self::collide(s, &hand, &p, geo, span) {
+                return Some(Self::phrase(part, s, at, hand.g));
             }
         }
         None
@@ -933,5 +1243,176 @@ mod tests {
         let c = Arm::apply(&Steps::ZERO, &d);
         assert!(!scene.sense(&arm, &c).upper_blocked);
         assert_eq!(scene.collision(&arm, &c), None);
+    }
+
+    /// A solid of a random world about the hand's reach: any shape, any
+    /// bearing ahead, any size; worlds may overlap (the queries do not care).
+    fn random_solid(k: u8, v: [f64; 6]) -> Solid {
+        let [bearing, near, a, b, turn, top] = v;
+        let fp = match k % 3 {
+            0 => Footprint::Rect {
+                near,
+                far: near + a,
+                half_width: b / 2.0,
+            },
+            1 => {
+                let (sin, cos) = turn.to_radians().sin_cos();
+                Footprint::Turned {
+                    centre: near + a / 2.0,
+                    half_depth: a / 2.0,
+                    half_width: b / 2.0,
+                    cos,
+                    sin,
+                }
+            }
+            _ => Footprint::Circle {
+                centre: near + a / 2.0,
+                radius: a / 2.0,
+            },
+        };
+        Solid::new("o", fp, bearing, top * 0.3 * (k / 3) as f64, top)
+    }
+
+    /// Counters near the hand pose (x, z, bearing, pitch) with the gripper
+    /// at `grip` mm, every motor then moved by `jitter` (a roll motor's
+    /// steps give a hand in space); `None` out of reach.
+    fn random_pose(arm: &Arm, v: [f64; 5], jitter: [i64; 6]) -> Option<Steps> {
+        use crate::kinematics::ToolTarget;
+        let [x, z, bearing, pitch, grip] = v;
+        let t = ToolTarget {
+            x,
+            z,
+            bearing: Some(bearing),
+            pitch: Some(pitch),
+            roll: None,
+        };
+        let c = Arm::apply(&Steps::ZERO, &arm.tool_move(&Steps::ZERO, &t).ok()?);
+        let c = Arm::apply(&c, &arm.grip_move(&c, grip).ok()?);
+        let mut j = Steps::ZERO;
+        for (m, d) in jitter.into_iter().enumerate() {
+            j[m] = d;
+        }
+        Some(Arm::apply(&c, &j))
+    }
+
+    /// Every question the fast path answers, against the plain path at the
+    /// same pose: what each says, and which outcome it was (for coverage).
+    fn agree(scene: &Solids, arm: &Arm, c: &Steps) -> [bool; 4] {
+        let plain = (scene.collision_plain(arm, c), scene.sense_plain(arm, c));
+        assert_eq!(scene.collision(arm, c), plain.0, "collision at {c:?}");
+        assert_eq!(scene.sense(arm, c), plain.1, "sense at {c:?}");
+        let want = match &plain.0 {
+            Some(m) => Err(m.clone()),
+            None => Ok(plain.1),
+        };
+        assert_eq!(scene.meet(arm, c, true), want, "meet at {c:?}");
+        let bare = want.clone().map(|_| Sensors::default());
+        assert_eq!(scene.meet(arm, c, false), bare, "meet, unsensed, at {c:?}");
+        let s = plain.1;
+        [
+            plain.0.is_some(),
+            s.upper_blocked || s.lower_blocked,
+            s.touch_left || s.touch_right,
+            s.upper_blocked != s.lower_blocked,
+        ]
+    }
+
+    #[test]
+    fn the_fast_answers_are_the_plain_ones() {
+        // Random worlds of one to four solids and random hands about them;
+        // each kind of answer must be met often enough to have been compared.
+        let arm = Arm::new(Profile::rm101());
+        let mut seed = 0x5eed_u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut seen = [0usize; 4];
+        let mut asked = 0;
+        for _ in 0..300 {
+            let n = 1 + (rnd() * 4.0) as usize;
+            let scene = Solids::new(
+                (0..n)
+                    .map(|_| {
+                        let k = (rnd() * 6.0) as u8;
+                        let mut v = [0.0; 6];
+                        for (x, (lo, hi)) in v.iter_mut().zip([
+                            (-30.0, 30.0),
+                            (200.0, 380.0),
+                            (5.0, 90.0),
+                            (5.0, 90.0),
+                            (-90.0, 90.0),
+                            (30.0, 220.0),
+                        ]) {
+                            *x = lo + rnd() * (hi - lo);
+                        }
+                        random_solid(k, v)
+                    })
+                    .collect(),
+            );
+            for _ in 0..60 {
+                let v = [
+                    130.0 + rnd() * 270.0,
+                    -170.0 + rnd() * 200.0,
+                    -35.0 + rnd() * 70.0,
+                    if rnd() < 0.5 {
+                        0.0
+                    } else {
+                        -90.0 + rnd() * 120.0
+                    },
+                    rnd() * 70.0,
+                ];
+                let mut jitter = [0i64; 6];
+                if rnd() < 0.3 {
+                    for j in &mut jitter {
+                        *j = (rnd() * 41.0) as i64 - 20;
+                    }
+                }
+                let Some(c) = random_pose(&arm, v, jitter) else {
+                    continue;
+                };
+                asked += 1;
+                for (n, on) in seen.iter_mut().zip(agree(&scene, &arm, &c)) {
+                    *n += on as usize;
+                }
+            }
+        }
+        assert!(asked > 5000, "{asked}");
+        // Measured: [3855, 739, 361, 97] of 13 336 (a top between the beams is rare).
+        assert!(seen.iter().all(|&n| n >= 50), "{seen:?} of {asked}");
+    }
+
+    proptest::proptest! {
+        /// The same over proptest's worlds and poses (it shrinks a
+        /// failure): hands about the first solid (its bearing, its near
+        /// side, its top), half of them moved off the plane model.
+        #[test]
+        fn the_fast_answers_are_the_plain_ones_anywhere(
+            world in proptest::collection::vec(
+                (0u8..6, [-40.0..40.0f64, 150.0..420.0, 1.0..150.0, 1.0..150.0, -90.0..90.0, 1.0..300.0]),
+                1..6,
+            ),
+            poses in proptest::collection::vec(
+                ([-10.0..10.0f64, -160.0..40.0, -80.0..40.0, -100.0..40.0, 0.0..80.0],
+                 proptest::prop_oneof![
+                     proptest::strategy::Just([0i64; 6]),
+                     [-25i64..25, -25..25, -25..25, -25..25, -25..25, -25..25],
+                 ]),
+                1..40,
+            ),
+        ) {
+            let arm = Arm::new(Profile::rm101());
+            let [bearing, near, .., top] = world[0].1;
+            let shoulder = arm.profile.geometry.shoulder_height_mm;
+            let scene = Solids::new(world.into_iter().map(|(k, v)| random_solid(k, v)).collect());
+            for ([db, dx, dz, pitch, grip], jitter) in poses {
+                let v = [near + dx, top - shoulder + dz, bearing + db, pitch, grip];
+                if let Some(c) = random_pose(&arm, v, jitter) {
+                    agree(&scene, &arm, &c);
+                }
+            }
+        }
     }
 }

@@ -535,6 +535,9 @@ impl crate::machine::sim::Environment for World {
     fn collision(&self, arm: &Arm, c: &Steps) -> Option<String> {
         self.solids().collision(arm, c)
     }
+    fn meet(&self, arm: &Arm, c: &Steps, sense: bool) -> Result<crate::machine::Sensors, String> {
+        self.solids().meet(arm, c, sense)
+    }
     fn echo_mm(&self, arm: &Arm, c: &Steps) -> Option<f64> {
         self.solids().echo_mm(arm, c)
     }
