@@ -54,6 +54,42 @@ struct Reading {
     sin: f64,
 }
 
+/// One edge ray of the fan: the sensor's place (sx, sy), the ray's
+/// direction (rx, ry), and which side of it is clear (+1 left, -1 right).
+#[derive(Debug, Clone, Copy)]
+struct Edge {
+    sx: f64,
+    sy: f64,
+    rx: f64,
+    ry: f64,
+    sign: f64,
+}
+
+impl Edge {
+    /// [`Fitter::gap`] of a solid against this ray.
+    fn gap(&self, s: &Solid) -> f64 {
+        let Edge {
+            sx,
+            sy,
+            rx,
+            ry,
+            sign,
+        } = *self;
+        let cross = |px: f64, py: f64| rx * (py - sy) - ry * (px - sx);
+        match s.footprint {
+            Footprint::Circle { centre, radius } => {
+                sign * cross(centre * s.cos, centre * s.sin) - radius
+            }
+            Footprint::Rect { .. } | Footprint::Turned { .. } => s
+                .corners()
+                .into_iter()
+                .flatten()
+                .map(|(x, y)| sign * cross(x, y))
+                .fold(f64::INFINITY, f64::min),
+        }
+    }
+}
+
 struct Fitter<'a> {
     model: &'a SonarModel,
     cone: Cone,
@@ -90,24 +126,23 @@ impl Fitter<'_> {
     /// Signed clearance between the object and the fan at waist angle `angle`
     /// on one side: positive when the fan's edge ray misses it, mm.
     fn gap(&self, s: &Solid, angle: f64, left_edge: bool) -> f64 {
+        self.edge(angle, left_edge).gap(s)
+    }
+
+    /// The fan's edge ray at waist angle `angle` on one side, for
+    /// [`Fitter::gap`]: its trigonometry once for every solid measured
+    /// against it (the bisection of `size_from_edges` asks it 40 times).
+    fn edge(&self, angle: f64, left_edge: bool) -> Edge {
         let a = self.model.half_angle_deg.to_radians();
         let fwd = self.model.forward_mm;
-        let (sx, sy) = (fwd * angle.cos(), fwd * angle.sin());
         // At the left edge the object lies right of the fan's right ray.
         let ray = if left_edge { angle + a } else { angle - a };
-        let (rx, ry) = (ray.cos(), ray.sin());
-        let cross = |px: f64, py: f64| rx * (py - sy) - ry * (px - sx);
-        let sign = if left_edge { 1.0 } else { -1.0 };
-        match s.footprint {
-            Footprint::Circle { centre, radius } => {
-                sign * cross(centre * s.cos, centre * s.sin) - radius
-            }
-            Footprint::Rect { .. } | Footprint::Turned { .. } => s
-                .corners()
-                .into_iter()
-                .flatten()
-                .map(|(x, y)| sign * cross(x, y))
-                .fold(f64::INFINITY, f64::min),
+        Edge {
+            sx: fwd * angle.cos(),
+            sy: fwd * angle.sin(),
+            rx: ray.cos(),
+            ry: ray.sin(),
+            sign: if left_edge { 1.0 } else { -1.0 },
         }
     }
 
@@ -117,7 +152,8 @@ impl Fitter<'_> {
         let mut sizes = vec![];
         for (edge, left) in [(self.left, true), (self.right, false)] {
             let Some(e) = edge else { continue };
-            let g = |size: f64| self.gap(&Self::solid(shape, dir, d, size), e, left);
+            let edge = self.edge(e, left);
+            let g = |size: f64| edge.gap(&Self::solid(shape, dir, d, size));
             let (mut lo, mut hi) = (0.5, 600.0);
             if g(lo) <= 0.0 || g(hi) > 0.0 {
                 continue;

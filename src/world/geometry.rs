@@ -758,11 +758,20 @@ impl Solids {
         };
         let shift = fit.map_or(0.0, |f| f.shift);
         let half = hand.g / 2.0;
-        let beam = |(a, z): (f64, f64)| {
+        // The beams lie at the same `a` when the hand is level: one span for both.
+        let mut last: Option<(u64, Option<Interval>)> = None;
+        let mut beam = |(a, z): (f64, f64)| {
             z >= 0.0
                 && z <= s.top
-                && span(a, a)
-                    .is_some_and(|(lo, hi)| overlap((lo + shift, hi + shift), (-half, half)) >= 0.0)
+                && match last {
+                    Some((k, at)) if k == a.to_bits() => at,
+                    _ => {
+                        let at = span(a, a);
+                        last = Some((a.to_bits(), at));
+                        at
+                    }
+                }
+                .is_some_and(|(lo, hi)| overlap((lo + shift, hi + shift), (-half, half)) >= 0.0)
         };
         out.sensors.upper_blocked = beam(p.upper);
         out.sensors.lower_blocked = beam(p.lower);
@@ -977,25 +986,12 @@ impl Solids {
             }
             let rel = s.relative(hand.ct, hand.st);
             let local = s.local(rel.0, rel.1);
-            // The last band's span kept: a level hand's beams lie at the
-            // same `a`, and ask the same band twice.
-            let last: std::cell::Cell<Option<((u64, u64), Option<Interval>)>> = Default::default();
-            let span = |a1: f64, a2: f64| {
-                let key = (a1.to_bits(), a2.to_bits());
-                if let Some((k, at)) = last.get()
-                    && k == key
-                {
-                    return at;
-                }
-                let at = local.span(a1, a2);
-                last.set(Some((key, at)));
-                at
-            };
-            if hits && let Some((part, at)) = Self::collide(s, hand, p, geo, &span) {
+            let span = |a1, a2| local.span(a1, a2);
+            if hits && let Some((part, at)) = Self::collide(s, hand, p, geo, span) {
                 return Err((part, s, at));
             }
             if sees {
-                let pr = Self::probe(s, hand, p, geo, rel, &span).sensors;
+                let pr = Self::probe(s, hand, p, geo, rel, span).sensors;
                 out.upper_blocked |= pr.upper_blocked;
                 out.lower_blocked |= pr.lower_blocked;
                 out.touch_left |= pr.touch_left;
