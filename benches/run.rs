@@ -5,6 +5,10 @@
 //! for callgrind, `RUN_COST=fig7:190` (or `fig9:N`) runs that case once and
 //! exits, so instructions per increment are the difference of two counts
 //! over the difference of their increments (docs/performance.md).
+//! `RUN_WARM=N` runs the case at N increments first, uncounted by the
+//! difference as long as both counts warm alike: the planner's trig
+//! entries are made as a line first asks for them, once a process, so a
+//! cold difference also counts the entries the longer line makes.
 
 use armscript::compile::Source;
 use armscript::profile::Profile;
@@ -69,8 +73,13 @@ fn main() {
     if let Ok(case) = std::env::var("RUN_COST") {
         let (fig, n) = case.split_once(':').expect("RUN_COST=fig7:190");
         let n: u64 = n.parse().expect("a count");
+        let profile = Profile::rm101();
+        if let Ok(warm) = std::env::var("RUN_WARM") {
+            let warm: u64 = warm.parse().expect("RUN_WARM=N, a count");
+            black_box(whole(&Source::new("w.arm", script(fig, warm)), &profile));
+        }
         let src = Source::new("s.arm", script(fig, n));
-        let r = whole(&src, &Profile::rm101());
+        let r = whole(&src, &profile);
         println!("{case}: {} step commands", r.0);
         return;
     }
