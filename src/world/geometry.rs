@@ -1004,8 +1004,8 @@ impl Solids {
     /// The plain path's [`Solids::sense`]: the hand built for this query
     /// alone, each span from the footprint (the reference the fast path is
     /// tested against).
-    #[doc(hidden)]
-    pub fn sense_plain(&self, arm: &Arm, c: &Steps) -> Sensors {
+    #[cfg(test)]
+    pub(crate) fn sense_plain(&self, arm: &Arm, c: &Steps) -> Sensors {
         match HandAt::new(arm, c) {
             HandAt::Planar(h) => self.sense_planar(&h, arm),
             HandAt::Spatial(h) => h.sense(self, arm),
@@ -1013,6 +1013,7 @@ impl Solids {
     }
 
     /// [`Solids::sense_plain`] for a hand of the plane model.
+    #[cfg(test)]
     pub(super) fn sense_planar(&self, hand: &Hand, arm: &Arm) -> Sensors {
         let hand = *hand;
         let geo = &arm.profile.geometry;
@@ -1047,8 +1048,8 @@ impl Solids {
     }
 
     /// The plain path's [`Solids::collision`] (see [`Solids::sense_plain`]).
-    #[doc(hidden)]
-    pub fn collision_plain(&self, arm: &Arm, c: &Steps) -> Option<String> {
+    #[cfg(test)]
+    pub(crate) fn collision_plain(&self, arm: &Arm, c: &Steps) -> Option<String> {
         match HandAt::new(arm, c) {
             HandAt::Planar(h) => self.collision_planar(&h, arm),
             HandAt::Spatial(h) => h.collision(self, arm),
@@ -1101,6 +1102,7 @@ impl Solids {
     }
 
     /// [`Solids::collision_plain`] for a hand of the plane model.
+    #[cfg(test)]
     pub(super) fn collision_planar(&self, hand: &Hand, arm: &Arm) -> Option<String> {
         let hand = *hand;
         let geo = &arm.profile.geometry;
