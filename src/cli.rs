@@ -1138,6 +1138,10 @@ pub fn run(s: &Script, target: &Target, flags: RunFlags, say: Say) -> Result<(),
         )) as Box<dyn crate::vm::Stops>
     });
     let result = runtime::run_debugged(&program, opened.machine, opts, opened.start, debugger);
+    // Gone before anything else is said on standard error.
+    if let Some(bar) = bar {
+        bar.finish_and_clear();
+    }
     // What the run's simulator asked its world, for a test's guard that it
     // takes the check's answers (tests/run_answers.rs).
     if let Some(a) = &opened.asked
@@ -1148,10 +1152,6 @@ pub fn run(s: &Script, target: &Target, flags: RunFlags, say: Say) -> Result<(),
             a.questions.get(),
             a.commands.get()
         );
-    }
-    // Gone before anything else is said on standard error.
-    if let Some(bar) = bar {
-        bar.finish_and_clear();
     }
     // The page's last state, sent to the pages open; the server ends here.
     if let Some((hub, server)) = view {
