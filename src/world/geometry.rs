@@ -183,19 +183,7 @@ impl Solid {
     pub fn span(&self, ce: f64, se: f64, a1: f64, a2: f64) -> Option<Interval> {
         match self.footprint {
             Footprint::Circle { centre, radius } => {
-                let (ca, cv) = (centre * ce, -centre * se);
-                let h = if ca < a1 {
-                    a1 - ca
-                } else if ca > a2 {
-                    ca - a2
-                } else {
-                    0.0
-                };
-                if h >= radius {
-                    return None;
-                }
-                let half = (radius * radius - h * h).sqrt();
-                Some((cv - half, cv + half))
+                circle_span(centre * ce, -centre * se, radius, a1, a2)
             }
             Footprint::Rect {
                 near,
@@ -439,20 +427,7 @@ impl Local {
     #[inline]
     pub fn span(&self, a1: f64, a2: f64) -> Option<Interval> {
         match *self {
-            Local::Circle { ca, cv, radius } => {
-                let h = if ca < a1 {
-                    a1 - ca
-                } else if ca > a2 {
-                    ca - a2
-                } else {
-                    0.0
-                };
-                if h >= radius {
-                    return None;
-                }
-                let half = (radius * radius - h * h).sqrt();
-                Some((cv - half, cv + half))
-            }
+            Local::Circle { ca, cv, radius } => circle_span(ca, cv, radius, a1, a2),
             // The broad phase: a band wholly before or past the corners
             // (either end first: `polygon_span` reads a band either way).
             Local::Quad { below, above, .. }
@@ -1138,6 +1113,25 @@ impl Solids {
             .filter_map(|s| s.echo(ct, st, geo.sonar_forward_mm, &cone))
             .min_by(f64::total_cmp)
     }
+}
+
+/// The lateral extent of a circle centred at `ca` along the hand and `cv`
+/// across it, where its part in the band `[a1, a2]` along the hand lies;
+/// `None` if the band misses it ([`Solid::span`] and [`Local::span`]).
+#[inline]
+fn circle_span(ca: f64, cv: f64, radius: f64, a1: f64, a2: f64) -> Option<Interval> {
+    let h = if ca < a1 {
+        a1 - ca
+    } else if ca > a2 {
+        ca - a2
+    } else {
+        0.0
+    };
+    if h >= radius {
+        return None;
+    }
+    let half = (radius * radius - h * h).sqrt();
+    Some((cv - half, cv + half))
 }
 
 #[cfg(test)]
