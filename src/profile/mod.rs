@@ -390,6 +390,7 @@ pub struct Profile {
     pub differential: Option<[String; 2]>,
 }
 
+mod rm101;
 pub mod urdf;
 
 /// A profile as its file says it, before the defaults and the derived
@@ -523,12 +524,13 @@ fn rm101_defaults() -> Defaults {
         .clone()
 }
 
-/// The built-in RM-101's TOML, parsed once: both its profile and the
-/// defaults of every other profile are made from it (issue 26: a process
-/// on the built-in arm parsed the same text twice).
+/// The built-in RM-101's tables, made once: both its profile and the
+/// defaults of every other profile are made from them (issue 26: a process
+/// on the built-in arm parsed the same text twice). They are the values
+/// of its TOML without the parse ([`rm101::raw`], tested against it).
 fn rm101_raw() -> &'static RawProfile {
     static R: std::sync::OnceLock<RawProfile> = std::sync::OnceLock::new();
-    R.get_or_init(|| toml::from_str(RM101_TOML).expect("the built-in RM-101 profile parses")) // ok: tested by profile::tests::builtin_parses
+    R.get_or_init(rm101::raw)
 }
 
 impl Defaults {
@@ -1297,8 +1299,26 @@ mod tests {
         assert_eq!(p.links.upper_arm_mm, 200.0);
         assert_eq!(p.steps.elbow_deg, 0.08);
         assert_eq!(p.grip_closed_steps(), -2000);
-        // Made from the one parse of its text, it is the profile its text gives.
+        // Made without parsing its text (`rm101::raw`), it is the profile
+        // its text gives, bit for bit.
         assert_eq!(format!("{:?}", Profile::rm101()), format!("{p:?}"));
+    }
+
+    #[test]
+    fn the_rm101_values_are_its_toml() {
+        // The values made without the parse are the parse's, bit for bit:
+        // `{:?}` writes an f64 in the fewest digits that read back as the
+        // same bits, so equal texts are equal values.
+        let parsed: RawProfile = toml::from_str(RM101_TOML).unwrap();
+        assert_eq!(
+            format!("{:?}", rm101::raw()),
+            format!("{parsed:?}"),
+            "profiles/rm101.toml and src/profile/rm101.rs differ: make rm101.rs say what the file says"
+        );
+        // And a value changed in the text is seen.
+        let text = RM101_TOML.replace("slope_mm = 1.985", "slope_mm = 1.9850000000000003");
+        let changed: RawProfile = toml::from_str(&text).unwrap();
+        assert_ne!(format!("{:?}", rm101::raw()), format!("{changed:?}"));
     }
 
     #[test]
