@@ -941,11 +941,7 @@ fn open(
 /// handler could not be installed.
 pub fn cancel_on_signal(timeout: Option<Duration>) -> Arc<AtomicBool> {
     let cancel = Arc::new(AtomicBool::new(false));
-    let c = cancel.clone();
-    let _ = ctrlc::set_handler(move || {
-        INTERRUPTED.store(true, Ordering::Relaxed);
-        c.store(true, Ordering::Relaxed);
-    });
+    on_interrupt(&cancel);
     if let Some(t) = timeout {
         let c = cancel.clone();
         std::thread::spawn(move || {
@@ -954,6 +950,56 @@ pub fn cancel_on_signal(timeout: Option<Duration>) -> Arc<AtomicBool> {
         });
     }
     cancel
+}
+
+/// Ctrl-C (SIGINT, and SIGTERM and SIGHUP, as `ctrlc`'s `termination`
+/// did) sets `cancel` and [`INTERRUPTED`], from the signal handler itself.
+/// Not `ctrlc`, which starts a thread to run its handler: the thread was
+/// about 5 % of a grasp process's CPU time (issue 26). As `ctrlc`, the first
+/// flag given keeps the signals, and nothing is installed where a signal
+/// is already handled (or ignored, as a shell does for `cmd &`).
+#[cfg(unix)]
+fn on_interrupt(cancel: &Arc<AtomicBool>) {
+    static CANCEL: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
+    extern "C" fn on_signal(_: libc::c_int) {
+        // Only atomic loads and stores: async-signal-safe.
+        INTERRUPTED.store(true, Ordering::Relaxed);
+        if let Some(c) = CANCEL.get() {
+            c.store(true, Ordering::Relaxed);
+        }
+    }
+    if CANCEL.set(cancel.clone()).is_err() {
+        return;
+    }
+    const SIGNALS: [libc::c_int; 3] = [libc::SIGINT, libc::SIGTERM, libc::SIGHUP];
+    // SAFETY: zeroed sigactions are valid, the handler is async-signal-safe,
+    // and each old action is put back as it was.
+    unsafe {
+        let mut sa: libc::sigaction = std::mem::zeroed();
+        sa.sa_sigaction = on_signal as *const () as libc::sighandler_t;
+        sa.sa_flags = libc::SA_RESTART;
+        libc::sigemptyset(&mut sa.sa_mask);
+        let mut old: [libc::sigaction; 3] = std::mem::zeroed();
+        for (i, sig) in SIGNALS.iter().enumerate() {
+            let set = libc::sigaction(*sig, &sa, &mut old[i]) == 0;
+            if !set || old[i].sa_sigaction != libc::SIG_DFL {
+                let done = if set { i + 1 } else { i };
+                for (sig, was) in SIGNALS.iter().zip(&old).take(done) {
+                    libc::sigaction(*sig, was, std::ptr::null_mut());
+                }
+                return;
+            }
+        }
+    }
+}
+
+#[cfg(not(unix))]
+fn on_interrupt(cancel: &Arc<AtomicBool>) {
+    let c = cancel.clone();
+    let _ = ctrlc::set_handler(move || {
+        INTERRUPTED.store(true, Ordering::Relaxed);
+        c.store(true, Ordering::Relaxed);
+    });
 }
 
 fn write_file(path: &Path, what: &str, data: &[u8]) -> Result<(), Error> {

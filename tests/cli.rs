@@ -756,26 +756,29 @@ fn quiet_and_verbose() {
 fn ctrl_c_exits_130_with_the_cancel_message() {
     use std::process::Stdio;
     let p = temp("long-wait.arm", b"home\nwait 30\n");
-    let child = std::process::Command::new(env!("CARGO_BIN_EXE_arm"))
-        .arg("run")
-        .arg(&p)
-        .arg("--realtime")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(700));
-    // SAFETY: a signal to the child this test started.
-    unsafe {
-        libc::kill(child.id() as i32, libc::SIGINT);
+    // Ctrl-C, and the signals a terminal's close or `kill` send, alike.
+    for sig in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP] {
+        let child = std::process::Command::new(env!("CARGO_BIN_EXE_arm"))
+            .arg("run")
+            .arg(&p)
+            .arg("--realtime")
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(700));
+        // SAFETY: a signal to the child this test started.
+        unsafe {
+            libc::kill(child.id() as i32, sig);
+        }
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(130), "signal {sig}: {err}");
+        assert!(
+            err.contains("error[A018]") && err.contains("cancelled"),
+            "signal {sig}: {err}"
+        );
     }
-    let out = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(130), "{err}");
-    assert!(
-        err.contains("error[A018]") && err.contains("cancelled"),
-        "{err}"
-    );
     // A --timeout is the run's limit: 70, as before.
     let (code, _, err) = run_out(
         arm()
