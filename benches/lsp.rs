@@ -5,13 +5,18 @@
 //! the re-check of a generated 1 000-line script on a change (parse,
 //! compile, the whole-program check on the worker, the AST and names, the
 //! diagnostics) — target under 100 ms. Recorded in docs/performance.md.
+//!
+//! For callgrind, `LSP_EDITS=10000:9` opens the 10k-line script of the
+//! edit bench, makes that many edits (each until its diagnostics) and
+//! exits, so an edit's cost is the difference of two counts (9 and 1)
+//! over their difference in edits (docs/performance.md).
 
 #[path = "common/scripts.rs"]
 mod scripts;
 
 use armscript::lsp::Server;
 use armscript::profile::Profile;
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{Criterion, criterion_group};
 use lsp_server::{Message, Notification, Request, RequestId};
 use serde_json::{Value, json};
 use std::hint::black_box;
@@ -185,6 +190,19 @@ fn big_script(c: &mut Criterion) {
     );
 }
 
+/// The edit bench's server, document and its two texts (`* 2` ↔ `* 3` on
+/// the middle line), the first open.
+fn edit_case(lines: usize) -> (Server, String, [String; 2]) {
+    let text = scripts::structured(lines);
+    let u = uri(&format!("generated-{lines}.arm"));
+    let mut s = server();
+    open(&mut s, &u, &text);
+    let mid = text.len() / 2;
+    let at = mid + text[mid..].find(" * 2").expect("a value");
+    let edited = format!("{} * 3{}", &text[..at], &text[at + 4..]);
+    (s, u, [text, edited])
+}
+
 /// One edit (a value changed on a middle line) of a generated script of
 /// 1 000 and 10 000 lines, until its diagnostics (issue 26: at most 12×
 /// for 10× the lines; a 10k-line edit answered under 50 ms).
@@ -192,16 +210,7 @@ fn edit_scaling(c: &mut Criterion) {
     let mut g = c.benchmark_group("lsp: an edit, until its diagnostics");
     g.sample_size(10);
     for lines in [1_000, 10_000] {
-        let text = scripts::structured(lines);
-        let u = uri(&format!("generated-{lines}.arm"));
-        let mut s = server();
-        open(&mut s, &u, &text);
-        let mid = text.len() / 2;
-        let at = mid + text[mid..].find(" * 2").expect("a value");
-        let edited = [
-            text.clone(),
-            format!("{} * 3{}", &text[..at], &text[at + 4..]),
-        ];
+        let (mut s, u, edited) = edit_case(lines);
         let mut version = 1;
         g.bench_function(format!("{lines} lines"), |b| {
             b.iter(|| {
@@ -219,4 +228,19 @@ criterion_group! {
     config = Criterion::default().sample_size(30);
     targets = grasp_script, big_script, edit_scaling
 }
-criterion_main!(lsp);
+fn main() {
+    if let Ok(case) = std::env::var("LSP_EDITS") {
+        let (lines, n) = case.split_once(':').expect("LSP_EDITS=10000:9");
+        let lines: usize = lines.parse().expect("a line count");
+        let n: i32 = n.parse().expect("an edit count");
+        let (mut s, u, edited) = edit_case(lines);
+        for version in 2..n + 2 {
+            let d = diagnostics_after(&mut s, &u, version, &edited[version as usize % 2]);
+            assert_eq!(d, json!([]), "the script checks");
+        }
+        println!("{case}: {n} edits");
+        return;
+    }
+    lsp();
+    Criterion::default().configure_from_args().final_summary();
+}

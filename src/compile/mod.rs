@@ -327,12 +327,13 @@ pub fn analyse_parsed_from(
             // Where the compile met the last one the code is the same to
             // the end: only what it compiled again is compared.
             let met = compiled.and_then(|r| r.met_pc);
-            let tail = tail(&p, &program, ends, met);
+            let base = compiled.filter(|_| met.is_some()).map_or(0, |r| r.pc);
+            let tail = tail(&p, &program, ends, met, base);
             #[cfg(debug_assertions)]
             if met.is_some()
                 && let Some(b) = &before
             {
-                debug_assert_eq!(tail, self::tail(b, &program, ends, None));
+                debug_assert_eq!(tail, self::tail(b, &program, ends, None, 0));
             }
             Some(check::Resume {
                 old: check::Old {
@@ -347,6 +348,7 @@ pub fn analyse_parsed_from(
                 },
                 at: i,
                 slots,
+                mentioned: compiler.as_ref().map(|r| r.mentioned(&program)),
             })
         }
         _ => None,
@@ -375,12 +377,15 @@ pub fn analyse_parsed_from(
 ///
 /// `ends`: the two texts' common ends; `met`: an instruction from which the
 /// code is known to be the same to the end, and the slots the same (the
-/// resumed compile took the last program's from there).
+/// resumed compile took the last program's from there); then `old`'s code
+/// and spans are only the part it compiled again, from `base` to `met`
+/// (the rest is `new`'s: `resume`).
 fn tail(
     old: &Program,
     new: &Program,
     ends: (usize, usize),
     met: Option<usize>,
+    base: usize,
 ) -> Option<check::Tail> {
     if met.is_none() && (old.code.len() != new.code.len() || old.slots != new.slots) {
         return None;
@@ -391,13 +396,15 @@ fn tail(
     let edge = a.len() - suffix;
     let bytes = b.len() as isize - a.len() as isize;
     let moved = |at: usize| (at as isize + bytes) as usize;
-    let mut from = met.unwrap_or(old.code.len()).min(old.code.len());
-    while let Some(i) = from.checked_sub(1) {
-        let (x, y) = (old.spans[i], new.spans[i]);
+    let end = base + old.code.len();
+    let mut from = met.unwrap_or(end).min(end);
+    // Below `base` the code is before the edit (its spans before `edge`).
+    while let Some(i) = from.checked_sub(1).filter(|&i| i >= base) {
+        let (x, y) = (old.spans[i - base], new.spans[i]);
         if x.start < edge || moved(x.start) != y.start || moved(x.end) != y.end {
             break;
         }
-        if old.code[i] != new.code[i] {
+        if old.code[i - base] != new.code[i] {
             break;
         }
         from = i;
@@ -425,21 +432,26 @@ fn resume_point(
     let p = old.program.as_ref()?;
     let text = ends.0;
     let (pc0, slots0) = compiled.map_or((0, 0), |r| (r.pc, r.slots));
+    // Where the compile met the last one, the last program's code and
+    // spans are only what was compiled again (from `pc0`), the rest and
+    // the slots are the new program's (`resume`).
+    let met = compiled.and_then(|r| r.met_pc);
+    let from = if met.is_some() { 0 } else { pc0 };
     // No statement that starts past the common text can be chosen, so the
     // code is compared up to the first one's (not to the end).
     let bound = new
         .tops
         .get(new.tops.partition_point(|t| t.start <= text))
         .map_or(new.code.len(), |t| t.pc);
-    let code = pc0
+    let mut code = pc0
         + p.code
-            .get(pc0..)
+            .get(from..)
             .unwrap_or(&[])
             .iter()
             .zip(new.code.get(pc0..).unwrap_or(&[]))
             .zip(
                 p.spans
-                    .get(pc0..)
+                    .get(from..)
                     .unwrap_or(&[])
                     .iter()
                     .zip(new.spans.get(pc0..).unwrap_or(&[])),
@@ -447,6 +459,11 @@ fn resume_point(
             .take(bound.saturating_sub(pc0))
             .take_while(|((a, b), (x, y))| a == b && x == y)
             .count();
+    // Past what was compiled again the code is the same, and so are the
+    // spans if the text kept its length.
+    if met == Some(code) && p.source.len() == new.source.len() {
+        code = code.max(bound);
+    }
     (0..old.snaps.len()).rev().find(|&i| {
         let pc = old.snaps[i].pc;
         let (Some(a), Some(b)) = (top_at(&p.tops, pc), top_at(&new.tops, pc)) else {
@@ -455,7 +472,9 @@ fn resume_point(
         a == b
             && a.start <= text
             && pc <= code
-            && (a.slots <= slots0 || p.slots.get(..a.slots) == new.slots.get(..a.slots))
+            && (a.slots <= slots0
+                || met.is_some()
+                || p.slots.get(..a.slots) == new.slots.get(..a.slots))
             && old.snaps[i].initial().get(..a.slots) == initial.get(..a.slots)
     })
 }
@@ -708,9 +727,9 @@ fn clash(id: &Ident, is: &str, what: &str) -> Error {
 struct Compiler<'a> {
     src: &'a Source,
     arm: &'a Arm,
-    code: Vec<Instr>,
-    spans: Vec<Span>,
-    slots: Vec<String>,
+    code: Seg<Instr>,
+    spans: Seg<Span>,
+    slots: Seg<String>,
     names: resume::Names,
     params: Vec<ParamInfo>,
     rhai: Vec<RhaiChunk>,
@@ -760,14 +779,64 @@ struct LoopJumps {
     continues: Vec<usize>,
 }
 
+/// A vector of which a compile holds only the end: the first `base`
+/// elements are the last program's, left where they are (a resumed
+/// compile, `resume`; copying them was most of an edit's memory traffic).
+#[derive(Debug)]
+pub(super) struct Seg<T> {
+    pub base: usize,
+    pub v: Vec<T>,
+}
+
+impl<T> Default for Seg<T> {
+    fn default() -> Seg<T> {
+        Seg::whole(vec![])
+    }
+}
+
+impl<T> Seg<T> {
+    pub fn whole(v: Vec<T>) -> Seg<T> {
+        Seg { base: 0, v }
+    }
+
+    pub fn len(&self) -> usize {
+        self.base + self.v.len()
+    }
+
+    pub fn push(&mut self, x: T) {
+        self.v.push(x);
+    }
+
+    /// To `at` elements in all (never below the base: a statement's code
+    /// is cut back only to its own start).
+    pub fn truncate(&mut self, at: usize) {
+        self.v.truncate(at.saturating_sub(self.base));
+    }
+
+    pub fn get(&self, at: usize) -> Option<&T> {
+        self.v.get(at.checked_sub(self.base)?)
+    }
+
+    pub fn get_mut(&mut self, at: usize) -> Option<&mut T> {
+        self.v.get_mut(at.checked_sub(self.base)?)
+    }
+
+    /// The vector, when it is whole (the resumed compile makes it whole
+    /// before the program is finished).
+    fn into_whole(self) -> Vec<T> {
+        debug_assert_eq!(self.base, 0, "a part of a vector finished");
+        self.v
+    }
+}
+
 impl<'a> Compiler<'a> {
     fn new(src: &'a Source, arm: &'a Arm) -> Compiler<'a> {
         Compiler {
             src,
             arm,
-            code: vec![],
-            spans: vec![],
-            slots: vec![],
+            code: Seg::whole(vec![]),
+            spans: Seg::whole(vec![]),
+            slots: Seg::whole(vec![]),
             names: resume::Names::default(),
             params: vec![],
             rhai: vec![],
@@ -803,9 +872,9 @@ impl<'a> Compiler<'a> {
         self.statements.sort_by_key(|(pc, _)| *pc);
         self.statements.dedup_by_key(|(pc, _)| *pc);
         Program {
-            code: self.code,
-            spans: self.spans,
-            slots: self.slots,
+            code: self.code.into_whole(),
+            spans: self.spans.into_whole(),
+            slots: self.slots.into_whole(),
             params: self.params,
             rhai: self.rhai,
             procs: self.procs,
@@ -828,7 +897,11 @@ impl<'a> Compiler<'a> {
     }
 
     fn patch(&mut self, at: usize, target: usize) {
-        match &mut self.code[at] {
+        // A jump is patched within its own statement, never below the base.
+        let Some(i) = self.code.get_mut(at) else {
+            return;
+        };
+        match i {
             Instr::Jump(t)
             | Instr::JumpIfFalse(t)
             | Instr::JumpIfFalseKeep(t)

@@ -28,11 +28,28 @@ pub(super) struct Names {
     touch: Vec<Cell<u32>>,
     /// The top-level statement being compiled.
     pub top: u32,
+    /// A resumed compile: the names of the last compile's slots from here
+    /// on are left in the map (removing them and binding them again where
+    /// it meets the last compile was a string's clone and two hashings a
+    /// slot of the document's end), and count only where bound `again`.
+    floor: Option<Slot>,
+    again: std::collections::HashSet<String>,
 }
 
 impl Names {
+    /// Whether an entry of the map is this compile's.
+    fn live(&self, name: &str, s: Slot) -> bool {
+        match self.floor {
+            Some(f) => s < f || self.again.contains(name),
+            None => true,
+        }
+    }
+
     pub fn get(&self, name: &str) -> Option<&Slot> {
         let s = self.map.get(name)?;
+        if !self.live(name, *s) {
+            return None;
+        }
         self.touched(*s);
         Some(s)
     }
@@ -47,7 +64,27 @@ impl Names {
             self.touch.resize(i + 1, Cell::new(0));
         }
         self.touched(s);
-        self.map.insert(name, s)
+        // The last compile's entry it replaces was not this one's.
+        let stale =
+            self.floor.is_some() && self.map.get(&name).is_some_and(|&o| !self.live(&name, o));
+        if self.floor.is_some_and(|f| s >= f) {
+            self.again.insert(name.clone());
+        }
+        let old = self.map.insert(name, s);
+        old.filter(|_| !stale)
+    }
+
+    /// Every entry is this compile's from now on: where the resumed compile
+    /// met the last one (the names from there are its, slot for slot), or,
+    /// dropping the last compile's others, at its end.
+    fn settle(&mut self, met: bool) {
+        if let Some(f) = self.floor.take() {
+            if !met {
+                let again = std::mem::take(&mut self.again);
+                self.map.retain(|k, s| *s < f || again.contains(k));
+            }
+            self.again.clear();
+        }
     }
 
     pub fn remove(&mut self, name: &str) -> Option<Slot> {
@@ -55,7 +92,10 @@ impl Names {
     }
 
     pub fn keys(&self) -> impl Iterator<Item = &String> {
-        self.map.keys()
+        self.map
+            .iter()
+            .filter(|(k, s)| self.live(k, **s))
+            .map(|(k, _)| k)
     }
 
     pub fn touched(&self, s: Slot) {
@@ -97,6 +137,24 @@ pub struct Resumable {
     log: Vec<Change>,
     temps: usize,
     more: Vec<TopMore>,
+}
+
+impl Resumable {
+    /// By slot, past the last instruction of `p` (this compile's program)
+    /// that may mention it: the first of the top-level statement after the
+    /// last one that looked its name up or bound it (every slot in the
+    /// code comes from a name); the end for a slot it does not know.
+    pub fn mentioned(&self, p: &Program) -> Vec<usize> {
+        let end = p.code.len();
+        (0..p.slots.len())
+            .map(|s| {
+                self.touch
+                    .get(s)
+                    .and_then(|&t| p.tops.get(t as usize + 1))
+                    .map_or(end, |t| t.pc)
+            })
+            .collect()
+    }
 }
 
 impl Compiler<'_> {
@@ -208,6 +266,13 @@ fn prefix_of<T: Clone>(all: &[T], n: usize) -> Vec<T> {
     v
 }
 
+/// A part's vector made whole, its start copied from `all`.
+fn joined<T: Clone>(all: &[T], mut part: Seg<T>) -> Seg<T> {
+    let mut v = prefix_of(all, part.base);
+    v.append(&mut part.v);
+    Seg::whole(v)
+}
+
 /// How many times the resumed compile tries to meet the last one before it
 /// compiles to the end (each try reads the slots the edit changed).
 const TRIES: usize = 64;
@@ -275,7 +340,7 @@ pub(super) fn lower_resumed(
     }
     let (top_k, more_k) = state_at(old, &r.more, r.temps, k);
     let Resumable {
-        mut names,
+        names,
         touch,
         consts,
         assigned,
@@ -283,9 +348,6 @@ pub(super) fn lower_resumed(
         temps: old_temps,
         more: old_more,
     } = r;
-    for s in &old.slots[top_k.slots..] {
-        names.remove(s);
-    }
     let mut c = Compiler::new(src, arm);
     c.consts = consts;
     c.assigned = assigned;
@@ -297,13 +359,28 @@ pub(super) fn lower_resumed(
     }
     // Sized once for the whole program (grown by doubling, each vector
     // was copied whole again on a long document).
-    c.code = prefix_of(&old.code, top_k.pc);
-    c.spans = prefix_of(&old.spans, top_k.pc);
-    c.slots = prefix_of(&old.slots, top_k.slots);
+    // The code, spans and slots before the first statement compiled again
+    // are left in the last program's vectors: where the compile meets it,
+    // what was compiled again takes the place of as much of its code, and
+    // elsewhere they are copied at the end.
+    c.code = Seg {
+        base: top_k.pc,
+        v: vec![],
+    };
+    c.spans = Seg {
+        base: top_k.pc,
+        v: vec![],
+    };
+    c.slots = Seg {
+        base: top_k.slots,
+        v: vec![],
+    };
     c.names = Names {
         map: names,
         touch: touch.iter().map(|&t| Cell::new(t)).collect(),
         top: 0,
+        floor: Some(top_k.slots as Slot),
+        again: Default::default(),
     };
     c.params = old.params[..more_k.params].to_vec();
     c.log = log;
@@ -335,22 +412,33 @@ pub(super) fn lower_resumed(
                 && c.temps == m.temps
                 && c.params.len() == more_k.params
                 && m.params == more_k.params
-                && c.slots[top_k.slots..] == old.slots[top_k.slots..t.slots]
+                && c.slots.v[..] == old.slots[top_k.slots..t.slots]
                 && c.log[from_log..].iter().all(unread)
                 && later
                     .iter()
                     .take_while(|ch| (ch.top as usize) < j)
                     .all(unread)
+                && c.resumable(ctx)
             {
-                // Moved, not copied: the last program is dropped after
-                // this compile, and its code before `t.pc` (what was
-                // compiled again) is all its caller compares.
-                c.code.extend(old.code.drain(t.pc..));
-                c.spans.extend(old.spans.drain(t.pc..).map(shift));
-                for (n, name) in old.slots.drain(t.slots..).enumerate() {
-                    c.names.insert(name.clone(), (t.slots + n) as Slot);
-                    c.slots.push(name);
+                // In place, not copied: what was compiled again takes the
+                // place of as much of the last program's code (the same
+                // length), which is dropped after this compile; the
+                // code it replaced (all its caller compares) is left there.
+                let code = std::mem::take(&mut c.code.v);
+                let again: Vec<Instr> = old.code.splice(top_k.pc..t.pc, code).collect();
+                c.code = Seg::whole(std::mem::replace(&mut old.code, again));
+                let spans = std::mem::take(&mut c.spans.v);
+                let again: Vec<Span> = old.spans.splice(top_k.pc..t.pc, spans).collect();
+                c.spans = Seg::whole(std::mem::replace(&mut old.spans, again));
+                if bytes != 0 {
+                    for s in &mut c.spans.v[t.pc..] {
+                        *s = shift(*s);
+                    }
                 }
+                // The same names, slot for slot (compared above), and in
+                // the map from there on.
+                c.slots = Seg::whole(std::mem::take(&mut old.slots));
+                c.names.settle(true);
                 let st = old.statements.partition_point(|(pc, _)| *pc < t.pc);
                 c.statements
                     .extend(old.statements[st..].iter().map(|&(pc, s)| (pc, shift(s))));
@@ -395,6 +483,14 @@ pub(super) fn lower_resumed(
     c.nesting = 0;
     if !c.resumable(ctx) {
         return None;
+    }
+    if met.is_none() {
+        // Compiled to the end: the last program is compared whole by the
+        // caller, so its start is copied.
+        c.names.settle(false);
+        c.code = joined(&old.code, std::mem::take(&mut c.code));
+        c.spans = joined(&old.spans, std::mem::take(&mut c.spans));
+        c.slots = joined(&old.slots, std::mem::take(&mut c.slots));
     }
     let (p, kept) = c.finish_kept(true);
     Some((

@@ -110,7 +110,11 @@ impl Compiler<'_> {
         }
         let mut vars: Vec<Slot> = words(code)
             .filter_map(|w| self.names.get(w).copied())
-            .filter(|s| !self.slots[*s as usize].starts_with('$'))
+            .filter(|s| {
+                self.slots
+                    .get(*s as usize)
+                    .is_some_and(|n| !n.starts_with('$'))
+            })
             .collect();
         vars.sort_unstable();
         vars.dedup();
