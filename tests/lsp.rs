@@ -1315,6 +1315,77 @@ fn an_edited_value_is_checked_only_to_where_nothing_reads_it() {
     }
 }
 
+/// The resumed compile leaves the names of the slots past the edit in its
+/// map (bound again only where it meets the last compile): a name declared
+/// further down must still be unknown where the edit reads it, its
+/// did-you-mean the whole compile's, and a name the edit removes must be
+/// gone for the next edit.
+#[test]
+fn a_name_declared_further_down_is_unknown_after_an_edit() {
+    use armscript::lsp::document::{self, LIMIT, LastClean};
+    let arm = Arm::new(Profile::rm101());
+    let mut text = String::from("home\njoints shoulder=41.92 elbow=89.48\n");
+    for i in 0..60 {
+        text.push_str(&format!(
+            "let v{i} = {i} * 2\nhmove dx=5 count=2\nhmove dx=-5 count=2\nreport r{i}=v{i}\n"
+        ));
+    }
+    let check = |t: &str, kept: &mut compile::Kept| {
+        document::check_kept(
+            t,
+            "names.arm",
+            None,
+            &arm,
+            LIMIT,
+            &mut LastClean::default(),
+            kept,
+        )
+    };
+    let verdict =
+        |c: &document::Checked| format!("{:?}\n{:?}\n{:?}", c.errors, c.motions, c.stopped);
+    let plain = |k: &compile::Kept| {
+        k.program().map(|p| compile::instr::Program {
+            coverage: Default::default(),
+            ..p.clone()
+        })
+    };
+    let texts = [
+        // A later variable read at v20's: unknown there.
+        text.replace("let v20 = 20 * 2", "let v20 = v40 * 2"),
+        text.clone(),
+        // v20 renamed: v20's later reads are unknown; then v20 back.
+        text.replace("let v20 = 20 * 2", "let w20 = 20 * 2"),
+        text.clone(),
+        // A new variable, then read further down, then removed again.
+        text.replace("let v20 = 20 * 2", "let v20 = 20 * 2\nlet nw = 1"),
+        text.replace("let v20 = 20 * 2", "let v20 = 20 * 2\nlet nw = 1")
+            .replace("report r50=v50", "report r50=nw"),
+        text.replace("report r50=v50", "report r50=nw"),
+        text.clone(),
+    ];
+    let mut kept = compile::Kept::default();
+    check(&text, &mut kept);
+    let mut resumed = 0;
+    for t in &texts {
+        let got = check(t, &mut kept);
+        resumed += usize::from(kept.compiled_from().is_some());
+        let mut whole_kept = compile::Kept::default();
+        let whole = check(t, &mut whole_kept);
+        assert_eq!(verdict(&got), verdict(&whole), "{t}");
+        assert_eq!(plain(&kept), plain(&whole_kept), "{t}");
+    }
+    let first = check(&texts[0], &mut compile::Kept::default());
+    assert!(
+        format!("{:?}", first.errors).contains("v40"),
+        "{:?}",
+        first.errors
+    );
+    // An edit with an error is compiled whole, and so is the next (no
+    // state kept): the resumed compile was tried on the first, third,
+    // fifth, sixth and seventh, and went through on the two without one.
+    assert!(resumed >= 2, "{resumed} of {} resumed", texts.len());
+}
+
 /// A compile that goes on from the last one's state (`compile::Kept`, the
 /// language server's worker) gives the whole compile's program, over
 /// chains of random edits of every script of `scripts/` and

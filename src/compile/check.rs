@@ -434,6 +434,10 @@ pub struct Resume {
     pub old: Old,
     pub at: usize,
     pub slots: Option<Vec<Known>>,
+    /// By slot, past the last instruction that may mention it (at least
+    /// [`mentions`]'s; from the compiler's names, so the code is not read
+    /// whole on each edit). `None`: read from the code when asked.
+    pub mentioned: Option<Vec<usize>>,
 }
 
 /// An earlier check's results, for a check of the program edited.
@@ -629,6 +633,7 @@ pub fn check_recorded(
             old,
             at: i,
             slots: made,
+            mentioned,
         }) => {
             let Old {
                 mut snaps,
@@ -666,7 +671,7 @@ pub fn check_recorded(
                 c.meet = Some(Meet {
                     later,
                     tail,
-                    mentioned: None,
+                    mentioned,
                     found: found.len(),
                     steps,
                     planned,
@@ -813,6 +818,14 @@ impl Checker<'_> {
             return;
         };
         let mentioned = m.mentioned.get_or_insert_with(|| mentions(self.program));
+        // The compiler's bound is never below the code's own (every test).
+        #[cfg(debug_assertions)]
+        for (s, l) in mentions(self.program).into_iter().enumerate() {
+            debug_assert!(
+                mentioned.get(s).is_none_or(|&b| b >= l),
+                "slot {s} mentioned at {l}"
+            );
+        }
         if differ
             .iter()
             .any(|&s| mentioned.get(s).is_none_or(|&l| l > st.pc))

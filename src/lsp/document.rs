@@ -246,15 +246,19 @@ pub fn check_kept(
     };
     out.stopped = p.coverage.stopped.clone();
     out.motions.reserve(p.coverage.passes.len() + 16);
+    // The passes are in instruction order: read along, not looked up in
+    // the tree for each motion.
+    let mut passes = p.coverage.passes.iter().peekable();
     for (pc, i) in p.code.iter().enumerate() {
         let Instr::Act(act) = i else { continue };
         let span = p.span(pc);
+        while passes.next_if(|&(&at, _)| at < pc).is_some() {}
         out.motions.push(Motion {
             span,
             line: p.line_of(pc).saturating_sub(1),
             moves: act.may_move(&crate::kinematics::MotorRoles::ANY) != Motors::NONE,
             before: p.coverage.poses.get(pc).copied().unwrap_or_default(),
-            passes: p.coverage.passes.get(&pc).cloned(),
+            passes: passes.next_if(|&(&at, _)| at == pc).map(|(_, x)| x.clone()),
         });
     }
     out
