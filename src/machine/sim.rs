@@ -44,6 +44,15 @@ pub trait Environment {
             None => Ok(Sensors::default()),
         }
     }
+    /// What [`Environment::meet`] answers at every motor step of a stretch
+    /// from `from` by `steps` (each motor monotonic), when it certainly
+    /// cannot change over it (`None`: it may, or it cannot tell; always
+    /// safe). Asked only where the hand is of the plane model, unrolled, at
+    /// one bearing all along ([`Sim::level`]).
+    fn steady(&self, arm: &Arm, from: &Steps, steps: &Steps, sense: bool) -> Option<Sensors> {
+        let _ = (arm, from, steps, sense);
+        None
+    }
     /// Distance from the ultrasonic sensor to the nearest echoing surface, mm.
     fn echo_mm(&self, arm: &Arm, c: &Steps) -> Option<f64>;
     /// Air temperature, °C.
@@ -637,6 +646,24 @@ impl Sim {
         Ok(end)
     }
 
+    /// Whether every motor step of a command from `start` leaves the hand
+    /// of the plane model, unrolled, at one bearing (what
+    /// [`Environment::steady`] is asked on): a planar arm whose pose at
+    /// both ends is unrolled at the same bearing. The bearing is the
+    /// waist's count's, monotonic along the command. The roll is a wrist
+    /// count's (level-roll: nought at both ends, so it does not move), or
+    /// half the two wrist motors' sum in their directions (differential:
+    /// nought at both ends, so they make opposite counts, and
+    /// `interpolate` rounds a count and its negative alike): nought at
+    /// every motor step (`tests::a_level_command_is_level_at_every_step`).
+    fn level(&self, start: &Steps, steps: &Steps) -> bool {
+        if self.arm.kinematics().family() != "planar" {
+            return false;
+        }
+        let (a, b) = (self.arm.pose(start), self.arm.pose(&start.apply(steps)));
+        a.roll == 0.0 && b.roll == 0.0 && a.bearing == b.bearing
+    }
+
     /// The simulator's own step counters (the truth).
     pub fn counters(&self) -> Steps {
         self.counters
@@ -822,6 +849,9 @@ impl Machine for Sim {
         }
         let mut made = Steps::ZERO;
         let mut t = 0;
+        // Whether a stretch's answers may be bounded whole (asked once).
+        let mut level = None;
+        let sense = cmd.until.is_some();
         while t < n {
             // A stretch of motor steps that certainly meets nothing is made in
             // one go: the sensors cannot change in it (every motor moves
@@ -835,10 +865,24 @@ impl Machine for Sim {
                 t = end;
                 continue;
             }
+            // Near something, a stretch whose answers cannot change is made
+            // in one go too: at each of its motor steps nothing is hit and
+            // the sensors are the same, so a condition that holds at none
+            // of them before holds at none of them.
+            if end - t > 1
+                && *level.get_or_insert_with(|| self.level(&start, &cmd.steps))
+                && let Some(sensors) = self.env.steady(&self.arm, &self.counters, &delta, sense)
+                && !cmd.until.as_ref().is_some_and(|c| c.holds(&sensors))
+            {
+                made = m_end;
+                self.counters = start.apply(&made);
+                t = end;
+                continue;
+            }
             for tick in t + 1..=end {
                 let m = interpolate(&cmd.steps, tick, n);
                 let c = start.apply(&m);
-                let sensors = match self.env.meet(&self.arm, &c, cmd.until.is_some()) {
+                let sensors = match self.env.meet(&self.arm, &c, sense) {
                     Ok(sensors) => sensors,
                     Err(message) => {
                         self.counters = start.apply(&made);

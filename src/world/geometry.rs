@@ -24,6 +24,10 @@ use crate::profile::Geometry;
 /// A finger's face counts as touching within this of a surface, mm.
 pub const TOUCH_MM: f64 = 0.05;
 
+/// [`Solids::steady`]'s slack for rounding, mm: far more than a band's,
+/// a span's or a pose's (about 1e-12 of hundreds of mm).
+const STEADY_MM: f64 = 1e-6;
+
 /// An object's footprint in its own frame (u along its bearing, w across).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Footprint {
@@ -870,6 +874,151 @@ impl Solids {
         })
     }
 
+    /// What [`Solids::meet`] answers at every pose of a stretch, when it
+    /// certainly cannot change over it: `Some(sensors)` says that at every
+    /// pose on a path from `from` by `steps` on which each motor moves
+    /// monotonically (a stretch of a command's motor steps) the hand runs
+    /// into nothing and the sensors are `sensors` (the default unless
+    /// `sense`). The caller vouches that the hand is of the plane model,
+    /// unrolled, at one bearing all along ([`crate::machine::sim::Sim`]'s
+    /// `level`): then the solids stand still in the hand's frame, and
+    /// every band end, beam and height moves less than the travel bound
+    /// `t` and the fingers' half opening by less than `dh`. Each answer is
+    /// then bounded over the stretch from the pose at `from` alone: a
+    /// part is clear when its band grown by `t` is (a span grows with its
+    /// band), a beam is clear when its swept segment is, and blocked when
+    /// the chords at both ends of its sweep cross the opening (a convex
+    /// footprint's chord between them holds their mix). `None` when
+    /// anything may change, or the bounds cannot tell; the answers are the
+    /// exact path's (`tests::steady_answers_are_every_steps`).
+    pub fn steady(&self, arm: &Arm, from: &Steps, steps: &Steps, sense: bool) -> Option<Sensors> {
+        let HandAt::Planar(hand) = HandAt::new(arm, from) else {
+            return None;
+        };
+        let end = from.apply(steps);
+        let geo = &arm.profile.geometry;
+        let g = arm.gripper();
+        let open = g.open_mm;
+        let tip = geo.finger_reach_mm + geo.finger_forward_mm + geo.finger_length_mm / 2.0;
+        let hand_r = self.hand_radius(
+            tip,
+            open / 2.0 + geo.finger_thickness_mm,
+            geo.palm_half_height_mm.max(geo.finger_half_height_mm),
+        );
+        let dg = ((end[g.motor] - from[g.motor]) as f64 * g.mm_per_step).abs();
+        let m = STEADY_MM;
+        // Any point of the hand (the fingers as they close included).
+        let t = arm.kinematics().travel(from, &end, hand_r)
+            + dg / 2.0
+            + geo.finger_forward_mm * dg / open.max(1e-9)
+            + m;
+        let posed = Posed::new(&hand, arm);
+        let p = &posed.p;
+        let (sq, th) = (geo.squeeze_mm, geo.finger_thickness_mm);
+        if !(p.fingers.1.0 - t >= -sq && p.palm.1.0 - t >= -sq) {
+            return None;
+        }
+        let half = hand.g / 2.0;
+        let (h_lo, h_hi) = (half - dg / 2.0 - m, half + dg / 2.0 + m);
+        // A band's ends at any pose of the stretch lie within these
+        // (`None`: it may turn over, where a circle's span reads it otherwise).
+        let swept = |(a1, a2): Interval| (a2 - a1 > 2.0 * t).then_some((a1 - t, a2 + t));
+        let grown = |(lo, hi): Interval| (lo - t, hi + t);
+        // Whatever the span within `outer`, the fingers take it without a
+        // refusal and without shifting it: none, between them with room,
+        // or wholly beyond one of them.
+        let fits = |outer: Option<Interval>| match outer {
+            None => true,
+            Some((lo, hi)) => {
+                (lo >= -h_lo + m && hi <= h_lo - m) || lo >= h_hi + th + m || hi <= -h_hi - th - m
+            }
+        };
+        let palm = swept((p.palm.0.0 + sq, p.palm.0.1 - sq))?;
+        let fingers_sq = swept((p.fingers.0.0 + sq, p.fingers.0.1 - sq))?;
+        let fingers = swept(p.fingers.0)?;
+        let pads = swept(p.pads.0)?;
+        let low = posed.low;
+        let mut out = Sensors::default();
+        for s in &self.solids {
+            let hits = !(low - t > s.top - sq);
+            let sees = sense && !(low - t > s.top);
+            if !(hits || sees) {
+                continue;
+            }
+            let d = ((posed.hx - s.bx).powi(2) + (posed.hy - s.by).powi(2)).sqrt();
+            let r = posed.hr + s.br + 1.0;
+            if d - 2.0 * t > r {
+                continue;
+            }
+            // Asked at every pose of the stretch (else a sensor it
+            // blocks at one may be left out at another).
+            let always = d + 2.0 * t < r && low + t <= s.top;
+            let rel = s.relative(hand.ct, hand.st);
+            let local = s.local(rel.0, rel.1);
+            let solid_z = (0.0, s.top);
+            if hits {
+                let palm_clear = overlap(grown(p.palm.1), solid_z) <= sq
+                    || local
+                        .span(palm.0, palm.1)
+                        .is_none_or(|at| overlap(at, (-p.palm_half, p.palm_half)) <= sq - m);
+                let fingers_clear = overlap(grown(p.fingers.1), solid_z) <= sq
+                    || fits(local.span(fingers_sq.0, fingers_sq.1));
+                if !(palm_clear && fingers_clear) {
+                    return None;
+                }
+            }
+            if !sees {
+                continue;
+            }
+            // The probe's shift is nought all along.
+            if !(overlap(grown(p.fingers.1), solid_z) <= 0.0
+                || fits(local.span(fingers.0, fingers.1)))
+            {
+                return None;
+            }
+            for (upper, (a, z)) in [(true, p.upper), (false, p.lower)] {
+                let clear = z + t < 0.0
+                    || z - t > s.top
+                    || local
+                        .span(a - t, a + t)
+                        .is_none_or(|(lo, hi)| hi < -h_hi - m || lo > h_hi + m);
+                let blocked = || {
+                    always
+                        && z - t >= 0.0
+                        && z + t <= s.top
+                        && match (local.span(a - t, a - t), local.span(a + t, a + t)) {
+                            (Some(e1), Some(e2)) => {
+                                e1.0.max(e2.0) <= h_lo - m && e1.1.min(e2.1) >= -h_lo + m
+                            }
+                            _ => false,
+                        }
+                };
+                if clear {
+                    continue;
+                }
+                if !blocked() {
+                    return None;
+                }
+                if upper {
+                    out.upper_blocked = true;
+                } else {
+                    out.lower_blocked = true;
+                }
+            }
+            // The switches stay open (a guarded move stops where one closes).
+            let untouched = overlap(grown(p.pads.1), solid_z) <= 0.0
+                || local.span(pads.0, pads.1).is_none_or(|(lo, hi)| {
+                    (lo > -h_lo + TOUCH_MM + m && hi < h_lo - TOUCH_MM - m)
+                        || lo >= h_hi + m
+                        || hi <= -h_hi - m
+                });
+            if !untouched {
+                return None;
+            }
+        }
+        Some(out)
+    }
+
     /// The solids of a world.
     pub fn new(solids: Vec<Solid>) -> Solids {
         Solids {
@@ -1374,6 +1523,167 @@ mod tests {
         assert!(asked > 5000, "{asked}");
         // Measured: [3855, 739, 361, 97] of 13 336 (a top between the beams is rare).
         assert!(seen.iter().all(|&n| n >= 50), "{seen:?} of {asked}");
+    }
+
+    /// A guarded move near a world: from counters `c` to the hand moved
+    /// by (dx, dz) mm and its pitch by `dp`°, at the same bearing and
+    /// unrolled, the gripper moved to `grip` mm when given; `None` out of reach.
+    fn nearby_move(
+        arm: &Arm,
+        c: &Steps,
+        [dx, dz, dp]: [f64; 3],
+        grip: Option<f64>,
+    ) -> Option<Steps> {
+        use crate::kinematics::ToolTarget;
+        let p = arm.pose(c);
+        let t = ToolTarget {
+            x: p.x + dx,
+            z: p.z + dz,
+            bearing: Some(p.bearing),
+            pitch: Some(p.pitch + dp),
+            roll: None,
+        };
+        let mut steps = arm.tool_move(c, &t).ok()?;
+        if let Some(mm) = grip {
+            let g = arm.gripper().motor;
+            steps[g] = arm.grip_move(c, mm).ok()?[g];
+        }
+        Some(steps)
+    }
+
+    /// One move cut into stretches of `cut` motor steps (its last may be
+    /// shorter): every stretch [`Solids::steady`] answers is checked at
+    /// each of its motor steps against [`Solids::meet`], and the first
+    /// motor step at which the answer differs from the first's is the same
+    /// asked stretch by stretch as step by step. Counts (answered, answered
+    /// with a beam blocked, answered where `untouched` is not).
+    fn steady_agrees(
+        scene: &Solids,
+        arm: &Arm,
+        start: &Steps,
+        steps: &Steps,
+        sense: bool,
+        cut: u64,
+    ) -> [usize; 3] {
+        use crate::machine::interpolate;
+        let n = crate::machine::ticks(steps);
+        let at = |tick: u64| start.apply(&interpolate(steps, tick, n));
+        let every: Vec<_> = (0..=n).map(|k| scene.meet(arm, &at(k), sense)).collect();
+        let (ends, level) = (arm.pose(&at(n)), arm.pose(start));
+        if !(level.roll == 0.0 && ends.roll == 0.0 && level.bearing == ends.bearing) {
+            return [0; 3];
+        }
+        let changes = every.iter().position(|a| *a != every[0]);
+        let (mut counts, mut t, mut chunked) = ([0; 3], 0, None);
+        while t < n {
+            let end = (t + cut).min(n);
+            let (from, to) = (at(t), at(end));
+            if let Some(s) = scene.steady(arm, &from, &from.to(&to), sense) {
+                for k in t..=end {
+                    assert_eq!(
+                        every[k as usize],
+                        Ok(s),
+                        "steady from {from:?} to {to:?}, step {k} of {n} ({steps:?} from {start:?})"
+                    );
+                }
+                counts[0] += 1;
+                counts[1] += (s.upper_blocked || s.lower_blocked) as usize;
+                counts[2] += !scene.untouched(arm, &from, &from.to(&to)) as usize;
+            } else if chunked.is_none() {
+                chunked = (t..=end).find(|&k| every[k as usize] != every[0]);
+            }
+            t = end;
+        }
+        assert_eq!(
+            chunked.map(|k| k as usize),
+            changes,
+            "first change, {steps:?} from {start:?}"
+        );
+        counts
+    }
+
+    #[test]
+    fn steady_answers_are_every_steps() {
+        // Random worlds of one to four solids, guarded moves about the
+        // first (its near face, its top, the fingers either side of it),
+        // cut into stretches of 2 to 24 motor steps.
+        let arm = Arm::new(Profile::rm101());
+        let shoulder = arm.profile.geometry.shoulder_height_mm;
+        let mut seed = 0x57ead_u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut moves, mut counts) = (0, [0usize; 3]);
+        for _ in 0..250 {
+            let n = 1 + (rnd() * 4.0) as usize;
+            let solids: Vec<Solid> = (0..n)
+                .map(|_| {
+                    let k = (rnd() * 6.0) as u8;
+                    let mut v = [0.0; 6];
+                    for (x, (lo, hi)) in v.iter_mut().zip([
+                        (-30.0, 30.0),
+                        (200.0, 380.0),
+                        (5.0, 60.0),
+                        (5.0, 60.0),
+                        (-90.0, 90.0),
+                        (30.0, 220.0),
+                    ]) {
+                        *x = lo + rnd() * (hi - lo);
+                    }
+                    random_solid(k, v)
+                })
+                .collect();
+            let first = solids[0].clone();
+            let bearing = first.sin.atan2(first.cos).to_degrees();
+            let near = first.nearest_to_waist();
+            let scene = Solids::new(solids);
+            for _ in 0..12 {
+                let v = [
+                    near - 60.0 + rnd() * 80.0,
+                    first.top - shoulder - 40.0 + rnd() * 60.0,
+                    bearing - 4.0 + rnd() * 8.0,
+                    if rnd() < 0.6 {
+                        0.0
+                    } else {
+                        -60.0 + rnd() * 70.0
+                    },
+                    rnd() * 70.0,
+                ];
+                let Some(c) = random_pose(&arm, v, [0; 6]) else {
+                    continue;
+                };
+                let d = [
+                    (rnd() - 0.5) * 30.0,
+                    (rnd() - 0.5) * 30.0,
+                    if rnd() < 0.7 {
+                        0.0
+                    } else {
+                        (rnd() - 0.5) * 10.0
+                    },
+                ];
+                let grip = (rnd() < 0.4).then(|| rnd() * 70.0);
+                let Some(steps) = nearby_move(&arm, &c, d, grip) else {
+                    continue;
+                };
+                let cut = 2 + (rnd() * 23.0) as u64;
+                moves += 1;
+                for sense in [true, false] {
+                    let got = steady_agrees(&scene, &arm, &c, &steps, sense, cut);
+                    for (n, k) in counts.iter_mut().zip(got) {
+                        *n += k;
+                    }
+                }
+            }
+        }
+        assert!(moves > 1000, "{moves}");
+        eprintln!("{moves} moves: {counts:?}");
+        assert!(
+            counts.iter().all(|&n| n >= 100),
+            "{counts:?} of {moves} moves"
+        );
     }
 
     proptest::proptest! {

@@ -538,6 +538,15 @@ impl crate::machine::sim::Environment for World {
     fn meet(&self, arm: &Arm, c: &Steps, sense: bool) -> Result<crate::machine::Sensors, String> {
         self.solids().meet(arm, c, sense)
     }
+    fn steady(
+        &self,
+        arm: &Arm,
+        from: &Steps,
+        steps: &Steps,
+        sense: bool,
+    ) -> Option<crate::machine::Sensors> {
+        self.solids().steady(arm, from, steps, sense)
+    }
     fn echo_mm(&self, arm: &Arm, c: &Steps) -> Option<f64> {
         self.solids().echo_mm(arm, c)
     }
