@@ -99,6 +99,14 @@ impl Environment for EmptyWorld {
 /// Motor steps the simulator tries to clear in one go before it looks at each.
 pub const CHUNK: u64 = 16;
 
+/// Most motor steps a guarded move near something asks
+/// [`Environment::steady`] of at once (doubling from [`CHUNK`]).
+const STEADY_MAX: u64 = 256;
+
+/// Fewest motor steps it asks of: a stretch this short that may change is
+/// looked at step by step.
+const STEADY_MIN: u64 = 2;
+
 /// Most commands one [`Clear`] holds: past it, the run asks the world.
 const CLEAR_MAX: usize = 1 << 20;
 
@@ -852,14 +860,19 @@ impl Machine for Sim {
         // Whether a stretch's answers may be bounded whole (asked once).
         let mut level = None;
         let sense = cmd.until.is_some();
+        let chunk = self.chunk.max(1);
+        // Near something (a chunk not clear), the stretches asked whole
+        // ([`Environment::steady`]): doubled while answered, halved when not.
+        let (mut near, mut len) = (false, chunk);
         while t < n {
             // A stretch of motor steps that certainly meets nothing is made in
             // one go: the sensors cannot change in it (every motor moves
             // monotonically within it).
-            let end = (t + self.chunk.max(1)).min(n);
+            let end = (t + if near { len } else { chunk }).min(n);
             let m_end = interpolate(&cmd.steps, end, n);
             let delta = made.to(&m_end);
-            if end - t > 1 && self.ask(&self.counters, &delta) {
+            // (The whole command was asked already.)
+            if !near && end - t > 1 && !(t == 0 && end == n) && self.ask(&self.counters, &delta) {
                 made = m_end;
                 self.counters = start.apply(&made);
                 t = end;
@@ -867,18 +880,34 @@ impl Machine for Sim {
             }
             // Near something, a stretch whose answers cannot change is made
             // in one go too: at each of its motor steps nothing is hit and
-            // the sensors are the same, so a condition that holds at none
-            // of them before holds at none of them.
+            // the sensors are the same, so a condition that held at none
+            // of the steps before holds at none of them.
             if end - t > 1
+                && chunk > 1
                 && *level.get_or_insert_with(|| self.level(&start, &cmd.steps))
-                && let Some(sensors) = self.env.steady(&self.arm, &self.counters, &delta, sense)
-                && !cmd.until.as_ref().is_some_and(|c| c.holds(&sensors))
             {
-                made = m_end;
-                self.counters = start.apply(&made);
-                t = end;
-                continue;
+                if let Some(sensors) = self.env.steady(&self.arm, &self.counters, &delta, sense)
+                    && !cmd.until.as_ref().is_some_and(|c| c.holds(&sensors))
+                {
+                    made = m_end;
+                    self.counters = start.apply(&made);
+                    t = end;
+                    len = if near {
+                        (len * 2).min(STEADY_MAX)
+                    } else {
+                        chunk
+                    };
+                    near = true;
+                    continue;
+                }
+                if end - t > STEADY_MIN {
+                    // Something may change in it: ask its first half.
+                    (near, len) = (true, (end - t) / 2);
+                    continue;
+                }
             }
+            near = near || level == Some(true);
+            len = chunk;
             for tick in t + 1..=end {
                 let m = interpolate(&cmd.steps, tick, n);
                 let c = start.apply(&m);
@@ -1327,6 +1356,131 @@ mod tests {
                 assert_eq!(turned_back(&run[i..], i), turned_back_plain(&run[i..], i));
             }
         }
+    }
+
+    /// Counters of a hand about the box of the paper's case a (its near
+    /// face, its top), the gripper at some opening, and a command from
+    /// there: the hand moved by up to 20 mm at the same bearing and pitch,
+    /// or the gripper moved, or both; `None` out of reach.
+    fn near_the_box(arm: &Arm, r: &mut Noise) -> Option<(Steps, Steps)> {
+        use crate::kinematics::ToolTarget;
+        let at = ToolTarget {
+            x: 200.0 + r.next_f64() * 100.0,
+            z: -100.0 + r.next_f64() * 110.0,
+            bearing: Some(5.0 + r.next_f64() * 10.0),
+            pitch: (r.next_f64() < 0.3).then(|| -30.0 + r.next_f64() * 30.0),
+            roll: None,
+        };
+        let c = Arm::apply(&Steps::ZERO, &arm.tool_move(&Steps::ZERO, &at).ok()?);
+        let open = arm.gripper().open_mm;
+        let c = Arm::apply(&c, &arm.grip_move(&c, r.next_f64() * open).ok()?);
+        let p = arm.pose(&c);
+        let mut steps = Steps::ZERO;
+        let kind = r.next_f64();
+        if kind < 0.7 {
+            let to = ToolTarget {
+                x: p.x + (r.next_f64() - 0.5) * 40.0,
+                z: p.z + (r.next_f64() - 0.5) * 40.0,
+                bearing: None,
+                pitch: None,
+                roll: None,
+            };
+            steps = arm.tool_move(&c, &to).ok()?;
+        }
+        if kind > 0.5 {
+            let g = arm.gripper().motor;
+            steps[g] = arm.grip_move(&c, r.next_f64() * open).ok()?[g];
+        }
+        Some((c, steps))
+    }
+
+    #[test]
+    fn a_level_command_is_level_at_every_step() {
+        // Sim::level's argument: a command it passes leaves every motor
+        // step unrolled at its bearing. Random commands from the box's
+        // moves, and random wrist counts (half of them opposite).
+        let arm = Arm::new(Profile::rm101());
+        let sim = Sim::new(arm.clone(), Box::new(default_world()));
+        let mut r = Noise(71);
+        let (mut level, mut not) = (0, 0);
+        for case in 0..3000 {
+            let Some((c, mut steps)) = near_the_box(&arm, &mut r) else {
+                continue;
+            };
+            if case % 2 == 1 {
+                let a = (r.next_f64() * 81.0) as i64 - 40;
+                steps[3] = a;
+                steps[4] = if r.next_f64() < 0.5 {
+                    -a
+                } else {
+                    (r.next_f64() * 81.0) as i64 - 40
+                };
+            }
+            if !sim.level(&c, &steps) {
+                not += 1;
+                continue;
+            }
+            level += 1;
+            let n = ticks(&steps);
+            let bearing = arm.pose(&c).bearing;
+            for tick in 0..=n {
+                let p = arm.pose(&c.apply(&interpolate(&steps, tick, n)));
+                assert!(
+                    p.roll == 0.0 && p.bearing == bearing,
+                    "case {case}, step {tick}"
+                );
+            }
+        }
+        assert!(level > 1000 && not > 300, "{level} level, {not} not");
+    }
+
+    #[test]
+    fn guarded_moves_near_the_box_stop_where_every_step_says() {
+        // The stretches asked whole near the box (`Environment::steady`,
+        // doubled and halved) against a world looked at every motor step:
+        // the same outcome (stopped where, fired or not, which collision).
+        use crate::machine::{Beam, Cond, Finger};
+        let arm = Arm::new(Profile::rm101());
+        let mut r = Noise(97);
+        let conds = [
+            None,
+            Some(Cond::Blocked(Beam::Upper)),
+            Some(Cond::Blocked(Beam::Lower)),
+            Some(Cond::Not(Box::new(Cond::Blocked(Beam::Upper)))),
+            Some(Cond::Touch(Finger::Left)),
+            Some(Cond::Or(
+                Box::new(Cond::Touch(Finger::Left)),
+                Box::new(Cond::Touch(Finger::Right)),
+            )),
+        ];
+        let mut seen = [0usize; 3];
+        for case in 0..1500 {
+            let Some((c, steps)) = near_the_box(&arm, &mut r) else {
+                continue;
+            };
+            let cmd = StepCommand {
+                speed: 1,
+                steps,
+                until: conds[case % conds.len()].clone(),
+            };
+            let mut fast = Sim::new(arm.clone(), Box::new(default_world()));
+            let mut exact = Sim::new(arm.clone(), Box::new(Exact(default_world())));
+            fast.set_counters(c);
+            exact.set_counters(c);
+            let (got, want) = (fast.step(&cmd), exact.step(&cmd));
+            assert_eq!(
+                (format!("{got:?}"), fast.counters()),
+                (format!("{want:?}"), exact.counters()),
+                "case {case}: {cmd:?} from {c:?}"
+            );
+            match want {
+                Ok(StepResult { fired: true, .. }) => seen[0] += 1,
+                Ok(_) => seen[1] += 1,
+                Err(_) => seen[2] += 1,
+            }
+        }
+        // Moves that stop on their condition, that end, that run into the box.
+        assert!(seen.iter().all(|&n| n >= 50), "{seen:?}");
     }
 
     #[test]
