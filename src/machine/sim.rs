@@ -861,22 +861,29 @@ impl Machine for Sim {
         let mut level = None;
         let sense = cmd.until.is_some();
         let chunk = self.chunk.max(1);
-        // Near something (a chunk not clear), the stretches asked whole
-        // ([`Environment::steady`]): doubled while answered, halved when not.
+        // The stretch asked next: doubled while answered, halved when not;
+        // past the first not clear (`near`), asked of [`Environment::steady`].
         let (mut near, mut len) = (false, chunk);
         while t < n {
             // A stretch of motor steps that certainly meets nothing is made in
             // one go: the sensors cannot change in it (every motor moves
             // monotonically within it).
-            let end = (t + if near { len } else { chunk }).min(n);
+            let end = (t + len).min(n);
             let m_end = interpolate(&cmd.steps, end, n);
             let delta = made.to(&m_end);
             // (The whole command was asked already.)
-            if !near && end - t > 1 && !(t == 0 && end == n) && self.ask(&self.counters, &delta) {
-                made = m_end;
-                self.counters = start.apply(&made);
-                t = end;
-                continue;
+            if !near && end - t > 1 && !(t == 0 && end == n) {
+                if self.ask(&self.counters, &delta) {
+                    made = m_end;
+                    self.counters = start.apply(&made);
+                    t = end;
+                    len = (len * 2).min(STEADY_MAX.max(chunk));
+                    continue;
+                }
+                if end - t > chunk {
+                    len = ((end - t) / 2).max(chunk);
+                    continue;
+                }
             }
             // Near something, a stretch whose answers cannot change is made
             // in one go too: at each of its motor steps nothing is hit and
