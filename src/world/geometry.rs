@@ -940,8 +940,15 @@ impl Solids {
         let low = posed.low;
         let mut out = Sensors::default();
         for s in &self.solids {
-            let hits = !(low - t > s.top - sq);
-            let sees = sense && !(low - t > s.top);
+            // As the exact pass filters (a height not a number passes).
+            let above = |top: f64| {
+                matches!(
+                    (low - t).partial_cmp(&top),
+                    Some(std::cmp::Ordering::Greater)
+                )
+            };
+            let hits = !above(s.top - sq);
+            let sees = sense && !above(s.top);
             if !(hits || sees) {
                 continue;
             }
