@@ -907,10 +907,24 @@ impl Solids {
         );
         let dg = ((end[g.motor] - from[g.motor]) as f64 * g.mm_per_step).abs();
         let m = STEADY_MM;
+        // The motor steps lie within a count of each motor of the straight
+        // line in counts from `from` to `end` (each is rounded, as are the
+        // stretch's ends), along which the angles are affine and `travel`
+        // bounds the motion; from the line, a count of each moving motor
+        // more, one at a time (the bearing's motor does not move).
+        let mut wiggle = g.mm_per_step.abs() * (0.5 + geo.finger_forward_mm / open.max(1e-9));
+        for (k, &d) in steps.iter().enumerate() {
+            if d != 0 && k != g.motor {
+                let mut one = *from;
+                one[k] += d.signum();
+                wiggle += arm.kinematics().travel(from, &one, hand_r);
+            }
+        }
         // Any point of the hand (the fingers as they close included).
         let t = arm.kinematics().travel(from, &end, hand_r)
             + dg / 2.0
             + geo.finger_forward_mm * dg / open.max(1e-9)
+            + wiggle
             + m;
         let posed = Posed::new(&hand, arm);
         let p = &posed.p;
@@ -919,7 +933,8 @@ impl Solids {
             return None;
         }
         let half = hand.g / 2.0;
-        let (h_lo, h_hi) = (half - dg / 2.0 - m, half + dg / 2.0 + m);
+        let dh = (dg + g.mm_per_step.abs()) / 2.0 + m;
+        let (h_lo, h_hi) = (half - dh, half + dh);
         // A band's ends at any pose of the stretch lie within these
         // (`None`: it may turn over, where a circle's span reads it otherwise).
         let swept = |(a1, a2): Interval| (a2 - a1 > 2.0 * t).then_some((a1 - t, a2 + t));
