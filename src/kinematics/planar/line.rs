@@ -269,12 +269,7 @@ impl Iterator for PaperLine<'_> {
             return None;
         }
         if let Some(f) = &self.fast {
-            let mut fast = self.fast_one(f);
-            // Declined where the tables were not made yet: made, and again.
-            if fast.is_none() && self.make_tables_near() {
-                fast = self.fast_one(f);
-            }
-            if let Some((m2, m3, w)) = fast {
+            if let Some((m2, m3, w)) = self.fast_one(f) {
                 let steps = self.steps_of(m2, m3, w);
                 self.c = self.c.apply(&steps);
                 self.k2_guess = m2;
@@ -308,9 +303,6 @@ impl LinePlan for PaperLine<'_> {
             }
             // The fast way declined this increment: as in `next`.
             if self.fast.is_some() {
-                if self.make_tables_near() {
-                    continue;
-                }
                 self.fell_back += 1;
             }
             match self.slow_next() {
@@ -395,18 +387,6 @@ impl PaperLine<'_> {
             (Axis::Vertical, true) => one::<false, true>(self, f),
             (Axis::Vertical, false) => one::<false, false>(self, f),
         }
-    }
-
-    /// Makes the table entries about the counters that the fast path reads
-    /// (`Planar::make_tables_near`): a few either side, more as the last
-    /// fast shoulder change was larger, so that a line of small increments
-    /// makes a few entries ahead, and one of large ones (which the fast
-    /// path mostly declines) makes few.
-    #[cold]
-    fn make_tables_near(&self) -> bool {
-        let near = 4 + 2 * self.k2_guess.saturating_abs();
-        self.arm
-            .make_tables_near(self.c[SHOULDER], self.c[ELBOW], near)
     }
 
     /// The next increment the exact way. Not inlined: the fast path's
@@ -539,9 +519,11 @@ const MARGIN_TEST: f64 = 1e-11;
 
 /// What the fast path needs, fixed for a line.
 struct Fast<'a> {
+    /// The arm, for the angle of an entry to make.
+    arm: &'a Planar,
     shoulder_first: i64,
-    /// The tables: an entry not made yet reads NaN, which every use
-    /// below turns into `None` (the exact way, after making the entries).
+    /// The tables: an entry not made yet is made as it is read, so a line
+    /// makes just the entries at the counters it passes.
     shoulder: &'a [TrigEntry],
     elbow_first: i64,
     elbow: &'a [TrigEntry],
@@ -671,6 +653,7 @@ impl<'a> Fast<'a> {
             |p| limit_ok(p as f64 / 2.0 * sw, r),
         );
         usable.then(|| Fast {
+            arm,
             shoulder_ok,
             elbow_ok,
             pitch_ok,
@@ -690,16 +673,21 @@ impl<'a> Fast<'a> {
         })
     }
 
-    #[inline]
+    /// The shoulder's sine and cosine at counter `n`, made if not yet;
+    /// `None` past the table.
+    #[inline(always)]
     fn shoulder_at(&self, n: i64) -> Option<(f64, f64)> {
         let i = usize::try_from(n.wrapping_sub(self.shoulder_first)).ok()?;
-        self.shoulder.get(i).map(TrigEntry::get)
+        let e = self.shoulder.get(i)?;
+        Some(e.made(|| self.arm.shoulder_deg(n)))
     }
 
-    #[inline]
+    /// The elbow motor's angle's, as [`Fast::shoulder_at`].
+    #[inline(always)]
     fn elbow_at(&self, n: i64) -> Option<(f64, f64)> {
         let i = usize::try_from(n.wrapping_sub(self.elbow_first)).ok()?;
-        self.elbow.get(i).map(TrigEntry::get)
+        let e = self.elbow.get(i)?;
+        Some(e.made(|| self.arm.elbow_deg(n)))
     }
 
     /// sin and cos of the forearm's angle (theta2 - theta3), and sin
@@ -1479,7 +1467,30 @@ mod fast_tests {
             d: 0.5,
             extent: Extent::Count(190),
         };
-        assert!(k.line_planner(&from, spec).unwrap().all(|r| r.is_ok()));
+        let mut passed = vec![from];
+        for r in k.line_planner(&from, spec).unwrap() {
+            passed.push(r.unwrap().counters);
+        }
+        // The line makes the entries at the counters it passes (and at a
+        // few guessed shoulder counters), not a stretch about them.
+        let made = |t: &[TrigEntry], first: i64| -> Vec<i64> {
+            (first..)
+                .zip(t)
+                .filter(|(_, e)| !e.get().0.is_nan())
+                .map(|(n, _)| n)
+                .collect()
+        };
+        let elbow_made = made(et, ef);
+        assert!(elbow_made.len() > 100, "{}", elbow_made.len());
+        for n in &elbow_made {
+            assert!(passed.iter().any(|c| c[ELBOW] == *n), "elbow {n} not passed");
+        }
+        let shoulder_made = made(st, sf);
+        let off_line = shoulder_made
+            .iter()
+            .filter(|n| !passed.iter().any(|c| c[SHOULDER] == **n))
+            .count();
+        assert!(off_line <= 10, "{off_line} shoulder entries off the line");
         let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
         for _ in 0..2000 {
             x ^= x << 13;

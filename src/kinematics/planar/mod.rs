@@ -75,34 +75,35 @@ impl TrigEntry {
     }
 
     /// sin and cos, made from `deg()` (libm's sin_cos of it in radians)
-    /// where not made yet.
-    #[inline]
-    fn made(&self, deg: impl Fn() -> f64) -> (f64, f64) {
+    /// where not made yet: the test inline, the making out of line (a
+    /// line's planner reads an entry made at every increment but its first
+    /// ones in a process).
+    #[inline(always)]
+    pub(crate) fn made(&self, deg: impl Fn() -> f64) -> (f64, f64) {
         let (s, c) = self.get();
         if !(s + c).is_nan() {
             return (s, c);
         }
-        let (s, c) = deg().to_radians().sin_cos();
+        self.make(deg())
+    }
+
+    /// Stores libm's sin and cos of `deg` degrees, and gives them.
+    #[cold]
+    #[inline(never)]
+    fn make(&self, deg: f64) -> (f64, f64) {
+        let (s, c) = deg.to_radians().sin_cos();
         self.0[0].store(s.to_bits(), Relaxed);
         self.0[1].store(c.to_bits(), Relaxed);
         (s, c)
     }
 }
 
-/// Makes the entries of `t` (its first counter `first`) for counters
-/// `lo..=hi` that are not made yet; whether there were any.
-fn make_entries(t: &[TrigEntry], first: i64, lo: i64, hi: i64, deg: impl Fn(i64) -> f64) -> bool {
-    let last = first.saturating_add(t.len() as i64 - 1);
-    let mut any = false;
-    for n in lo.max(first)..=hi.min(last) {
-        let e = &t[(n - first) as usize];
-        let (s, c) = e.get();
-        if (s + c).is_nan() {
-            e.made(|| deg(n));
-            any = true;
-        }
+/// Makes every entry of `t` (its first counter `first`) not made yet.
+#[cfg(test)]
+fn make_entries(t: &[TrigEntry], first: i64, deg: impl Fn(i64) -> f64) {
+    for (n, e) in (first..).zip(t) {
+        e.made(|| deg(n));
     }
-    any
 }
 
 /// What a table depends on: the motor (shoulder or elbow), the home angle
@@ -354,39 +355,13 @@ impl Planar {
         }
     }
 
-    /// Makes the table entries the line planner's fast path reads about
-    /// the counters `shoulder` and `elbow` (within `near` of each), where
-    /// not made yet; whether there were any. Where an increment reaches
-    /// past them it goes the exact way (which makes the entries it uses).
-    pub(crate) fn make_tables_near(&self, shoulder: i64, elbow: i64, near: i64) -> bool {
-        let near = near.clamp(1, 64);
-        let s = make_entries(
-            &self.shoulder_trig,
-            self.shoulder_first,
-            shoulder.saturating_sub(near),
-            shoulder.saturating_add(near),
-            |n| self.shoulder_deg(n),
-        );
-        let e = match self.elbow_trig.get() {
-            Some((first, t)) => make_entries(
-                t,
-                *first,
-                elbow.saturating_sub(near),
-                elbow.saturating_add(near),
-                |n| self.elbow_deg(n),
-            ),
-            None => false,
-        };
-        s || e
-    }
-
     /// Makes every entry of both tables (the tests compare them whole).
     #[cfg(test)]
     pub(crate) fn make_tables_whole(&self) {
         let (first, t) = self.elbow_table();
-        make_entries(t, first, i64::MIN, i64::MAX, |n| self.elbow_deg(n));
+        make_entries(t, first, |n| self.elbow_deg(n));
         let (first, t) = self.shoulder_table();
-        make_entries(t, first, i64::MIN, i64::MAX, |n| self.shoulder_deg(n));
+        make_entries(t, first, |n| self.shoulder_deg(n));
     }
 
     pub fn l2(&self) -> f64 {
