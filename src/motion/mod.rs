@@ -442,20 +442,33 @@ pub fn plan_anew(arm: &Arm, from: &Steps, op: &Op) -> Result<Plan, KinError> {
                 LineBound::Max(_) | LineBound::To(_) | LineBound::Edge => Vec::new(),
             };
             let mut edge = None;
-            for inc in arm.line(from, spec)? {
-                if increments.len() as u64 == MAX_INCREMENTS {
+            // Filled in chunks (the planner's fast loop), as the iterator
+            // would give them: one more than the limit asked at most, so
+            // a line past it fails as when taken one by one.
+            let mut planner = arm.line(from, spec)?;
+            loop {
+                let len = increments.len();
+                let left = MAX_INCREMENTS as usize + 1 - len;
+                let room = left.min(len.max(64));
+                increments.resize(len + room, Steps::ZERO);
+                let (got, err) = planner.fill(&mut increments[len..]);
+                increments.truncate(len + got);
+                if increments.len() > MAX_INCREMENTS as usize
+                    || (increments.len() == MAX_INCREMENTS as usize && err.is_some())
+                {
                     return Err(KinError::Invalid(format!(
                         "the move would take more than {MAX_INCREMENTS} increments: take larger ones"
                     )));
                 }
-                match inc {
-                    Ok(inc) => increments.push(inc.steps),
+                match err {
+                    None if got == room => continue,
+                    None => break,
                     // A search ends where the arm can go no further.
-                    Err(e) if guard.is_some() => {
+                    Some(e) if guard.is_some() => {
                         edge = Some(e);
                         break;
                     }
-                    Err(e) => return Err(e),
+                    Some(e) => return Err(e),
                 }
             }
             Plan::Line {

@@ -269,7 +269,12 @@ impl Iterator for PaperLine<'_> {
             return None;
         }
         if let Some(f) = &self.fast {
-            if let Some((m2, m3, w)) = self.fast_one(f) {
+            let mut fast = self.fast_one(f);
+            // Declined for an entry not made yet: made, and again.
+            while fast.is_none() && f.make_needed() {
+                fast = self.fast_one(f);
+            }
+            if let Some((m2, m3, w)) = fast {
                 let steps = self.steps_of(m2, m3, w);
                 self.c = self.c.apply(&steps);
                 self.k2_guess = m2;
@@ -348,22 +353,33 @@ impl PaperLine<'_> {
         }
         let left = self.budget.saturating_sub(self.done);
         let room = out.len().min(usize::try_from(left).unwrap_or(usize::MAX));
-        let Some(mut now) = Carried::of::<REL>(self.arm, f, &self.c) else {
-            return 0;
+        let mut now = loop {
+            match Carried::of::<REL>(self.arm, f, &self.c) {
+                Some(now) => break now,
+                None if f.make_needed() => continue,
+                None => return 0,
+            }
         };
         let mut g = self.k2_guess;
         // The wrist's pitch parts summed: its counters are linear in them.
         let mut wrist = 0;
         let mut n = 0;
-        for o in &mut out[..room] {
-            let Some(((m2, m3, w), next)) = self.fast_next::<H, REL>(f, &now, g) else {
+        loop {
+            for o in &mut out[n..room] {
+                let Some(((m2, m3, w), next)) = self.fast_next::<H, REL>(f, &now, g) else {
+                    break;
+                };
+                *o = self.steps_of(m2, m3, w);
+                g = m2;
+                wrist += w;
+                now = next;
+                n += 1;
+            }
+            // Declined for an entry not made yet: made here, out of the
+            // loop (a call in it would cost the loop registers), and on.
+            if n == room || !f.make_needed() {
                 break;
-            };
-            *o = self.steps_of(m2, m3, w);
-            g = m2;
-            wrist += w;
-            now = next;
-            n += 1;
+            }
         }
         if n > 0 {
             let moved = self.steps_of(now.n2 - self.c[SHOULDER], now.n3 - self.c[ELBOW], wrist);
@@ -375,8 +391,14 @@ impl PaperLine<'_> {
         n
     }
 
-    /// The next increment the fast way, for `next`.
+    /// The next increment the fast way, for `next`. Inlined: returned
+    /// from a call, the counts went through memory, stored one by one and
+    /// loaded two at a time, which the processor cannot forward from the
+    /// stores, and that wait was on the chain from one increment to the
+    /// next (docs/performance.md, "Seventh round").
+    #[inline(always)]
     fn fast_one(&self, f: &Fast) -> Option<(i64, i64, i64)> {
+        #[inline(always)]
         fn one<const H: bool, const REL: bool>(l: &PaperLine, f: &Fast) -> Option<(i64, i64, i64)> {
             let now = Carried::of::<REL>(l.arm, f, &l.c)?;
             Some(l.fast_next::<H, REL>(f, &now, l.k2_guess)?.0)
@@ -522,11 +544,15 @@ struct Fast<'a> {
     /// The arm, for the angle of an entry to make.
     arm: &'a Planar,
     shoulder_first: i64,
-    /// The tables: an entry not made yet is made as it is read, so a line
-    /// makes just the entries at the counters it passes.
+    /// The tables. An entry not made yet declines the increment and is
+    /// noted in `need`; the caller makes it and plans the increment again,
+    /// so a line makes just the entries at the counters it passes.
     shoulder: &'a [TrigEntry],
     elbow_first: i64,
     elbow: &'a [TrigEntry],
+    /// The entry last found not made: the elbow's table (or the
+    /// shoulder's) and the counter; `NONE_NEEDED` if none.
+    need: std::cell::Cell<(bool, i64)>,
     /// theta3 is the elbow motor's angle (else the motor holds the forearm
     /// below the horizontal, a parallel linkage).
     relative: bool,
@@ -554,6 +580,9 @@ struct Fast<'a> {
     differential: bool,
     kp: i64,
 }
+
+/// `Fast::need`'s "no entry": not a counter of any table.
+const NONE_NEEDED: i64 = i64::MIN;
 
 /// Whether `n` lies in the range `r`.
 #[inline]
@@ -663,6 +692,7 @@ impl<'a> Fast<'a> {
             shoulder,
             elbow_first,
             elbow,
+            need: std::cell::Cell::new((false, NONE_NEEDED)),
             relative,
             k_v,
             lead_min: (arm.min_forearm.to_radians().sin() + MARGIN_TEST).max(FLOOR),
@@ -673,21 +703,51 @@ impl<'a> Fast<'a> {
         })
     }
 
-    /// The shoulder's sine and cosine at counter `n`, made if not yet;
-    /// `None` past the table.
+    /// The shoulder's sine and cosine at counter `n`; `None` past the
+    /// table, or not made yet (noted in `need`). Only the sine is tested:
+    /// a cosine half stored by another thread reads NaN, which every use
+    /// turns into a declined increment too.
     #[inline(always)]
     fn shoulder_at(&self, n: i64) -> Option<(f64, f64)> {
         let i = usize::try_from(n.wrapping_sub(self.shoulder_first)).ok()?;
-        let e = self.shoulder.get(i)?;
-        Some(e.made(|| self.arm.shoulder_deg(n)))
+        let (s, c) = self.shoulder.get(i)?.get();
+        if s.is_nan() {
+            self.need.set((false, n));
+            return None;
+        }
+        Some((s, c))
     }
 
     /// The elbow motor's angle's, as [`Fast::shoulder_at`].
     #[inline(always)]
     fn elbow_at(&self, n: i64) -> Option<(f64, f64)> {
         let i = usize::try_from(n.wrapping_sub(self.elbow_first)).ok()?;
-        let e = self.elbow.get(i)?;
-        Some(e.made(|| self.arm.elbow_deg(n)))
+        let (s, c) = self.elbow.get(i)?.get();
+        if s.is_nan() {
+            self.need.set((true, n));
+            return None;
+        }
+        Some((s, c))
+    }
+
+    /// Makes the entry `need` notes (libm's bits) and forgets it: whether
+    /// there was one to make.
+    #[cold]
+    #[inline(never)]
+    fn make_needed(&self) -> bool {
+        let (elbow, n) = self.need.replace((false, NONE_NEEDED));
+        if n == NONE_NEEDED {
+            return false;
+        }
+        let (first, table, deg) = if elbow {
+            (self.elbow_first, self.elbow, self.arm.elbow_deg(n))
+        } else {
+            (self.shoulder_first, self.shoulder, self.arm.shoulder_deg(n))
+        };
+        // ok: noted only where the lookup found the entry.
+        let e = &table[(n - first) as usize];
+        // A finite angle's sine is not NaN, so the next try moves on.
+        !e.made(|| deg).0.is_nan()
     }
 
     /// sin and cos of the forearm's angle (theta2 - theta3), and sin

@@ -92,8 +92,8 @@ impl TrigEntry {
     #[inline(never)]
     fn make(&self, deg: f64) -> (f64, f64) {
         let (s, c) = deg.to_radians().sin_cos();
-        self.0[0].store(s.to_bits(), Relaxed);
         self.0[1].store(c.to_bits(), Relaxed);
+        self.0[0].store(s.to_bits(), Relaxed);
         (s, c)
     }
 }
