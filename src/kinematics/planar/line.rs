@@ -269,12 +269,7 @@ impl Iterator for PaperLine<'_> {
             return None;
         }
         if let Some(f) = &self.fast {
-            let mut fast = self.fast_one(f);
-            // Declined for an entry not made yet: made, and again.
-            while fast.is_none() && f.make_needed() {
-                fast = self.fast_one(f);
-            }
-            if let Some((m2, m3, w)) = fast {
+            if let Some((m2, m3, w)) = self.fast_one(f) {
                 let steps = self.steps_of(m2, m3, w);
                 self.c = self.c.apply(&steps);
                 self.k2_guess = m2;
@@ -353,33 +348,22 @@ impl PaperLine<'_> {
         }
         let left = self.budget.saturating_sub(self.done);
         let room = out.len().min(usize::try_from(left).unwrap_or(usize::MAX));
-        let mut now = loop {
-            match Carried::of::<REL>(self.arm, f, &self.c) {
-                Some(now) => break now,
-                None if f.make_needed() => continue,
-                None => return 0,
-            }
+        let Some(mut now) = Carried::of::<REL>(self.arm, f, &self.c) else {
+            return 0;
         };
         let mut g = self.k2_guess;
         // The wrist's pitch parts summed: its counters are linear in them.
         let mut wrist = 0;
         let mut n = 0;
-        loop {
-            for o in &mut out[n..room] {
-                let Some(((m2, m3, w), next)) = self.fast_next::<H, REL>(f, &now, g) else {
-                    break;
-                };
-                *o = self.steps_of(m2, m3, w);
-                g = m2;
-                wrist += w;
-                now = next;
-                n += 1;
-            }
-            // Declined for an entry not made yet: made here, out of the
-            // loop (a call in it would cost the loop registers), and on.
-            if n == room || !f.make_needed() {
+        for o in &mut out[..room] {
+            let Some(((m2, m3, w), next)) = self.fast_next::<H, REL>(f, &now, g) else {
                 break;
-            }
+            };
+            *o = self.steps_of(m2, m3, w);
+            g = m2;
+            wrist += w;
+            now = next;
+            n += 1;
         }
         if n > 0 {
             let moved = self.steps_of(now.n2 - self.c[SHOULDER], now.n3 - self.c[ELBOW], wrist);
@@ -544,15 +528,11 @@ struct Fast<'a> {
     /// The arm, for the angle of an entry to make.
     arm: &'a Planar,
     shoulder_first: i64,
-    /// The tables. An entry not made yet declines the increment and is
-    /// noted in `need`; the caller makes it and plans the increment again,
-    /// so a line makes just the entries at the counters it passes.
+    /// The tables: an entry not made yet is made as it is read, so a line
+    /// makes just the entries at the counters it passes.
     shoulder: &'a [TrigEntry],
     elbow_first: i64,
     elbow: &'a [TrigEntry],
-    /// The entry last found not made: the elbow's table (or the
-    /// shoulder's) and the counter; `NONE_NEEDED` if none.
-    need: std::cell::Cell<(bool, i64)>,
     /// theta3 is the elbow motor's angle (else the motor holds the forearm
     /// below the horizontal, a parallel linkage).
     relative: bool,
@@ -580,9 +560,6 @@ struct Fast<'a> {
     differential: bool,
     kp: i64,
 }
-
-/// `Fast::need`'s "no entry": not a counter of any table.
-const NONE_NEEDED: i64 = i64::MIN;
 
 /// Whether `n` lies in the range `r`.
 #[inline]
@@ -692,7 +669,6 @@ impl<'a> Fast<'a> {
             shoulder,
             elbow_first,
             elbow,
-            need: std::cell::Cell::new((false, NONE_NEEDED)),
             relative,
             k_v,
             lead_min: (arm.min_forearm.to_radians().sin() + MARGIN_TEST).max(FLOOR),
@@ -703,51 +679,21 @@ impl<'a> Fast<'a> {
         })
     }
 
-    /// The shoulder's sine and cosine at counter `n`; `None` past the
-    /// table, or not made yet (noted in `need`). Only the sine is tested:
-    /// a cosine half stored by another thread reads NaN, which every use
-    /// turns into a declined increment too.
+    /// The shoulder's sine and cosine at counter `n`, made if not yet;
+    /// `None` past the table.
     #[inline(always)]
     fn shoulder_at(&self, n: i64) -> Option<(f64, f64)> {
         let i = usize::try_from(n.wrapping_sub(self.shoulder_first)).ok()?;
-        let (s, c) = self.shoulder.get(i)?.get();
-        if s.is_nan() {
-            self.need.set((false, n));
-            return None;
-        }
-        Some((s, c))
+        let e = self.shoulder.get(i)?;
+        Some(e.made_fast(|| self.arm.shoulder_deg(n)))
     }
 
     /// The elbow motor's angle's, as [`Fast::shoulder_at`].
     #[inline(always)]
     fn elbow_at(&self, n: i64) -> Option<(f64, f64)> {
         let i = usize::try_from(n.wrapping_sub(self.elbow_first)).ok()?;
-        let (s, c) = self.elbow.get(i)?.get();
-        if s.is_nan() {
-            self.need.set((true, n));
-            return None;
-        }
-        Some((s, c))
-    }
-
-    /// Makes the entry `need` notes (libm's bits) and forgets it: whether
-    /// there was one to make.
-    #[cold]
-    #[inline(never)]
-    fn make_needed(&self) -> bool {
-        let (elbow, n) = self.need.replace((false, NONE_NEEDED));
-        if n == NONE_NEEDED {
-            return false;
-        }
-        let (first, table, deg) = if elbow {
-            (self.elbow_first, self.elbow, self.arm.elbow_deg(n))
-        } else {
-            (self.shoulder_first, self.shoulder, self.arm.shoulder_deg(n))
-        };
-        // ok: noted only where the lookup found the entry.
-        let e = &table[(n - first) as usize];
-        // A finite angle's sine is not NaN, so the next try moves on.
-        !e.made(|| deg).0.is_nan()
+        let e = self.elbow.get(i)?;
+        Some(e.made_fast(|| self.arm.elbow_deg(n)))
     }
 
     /// sin and cos of the forearm's angle (theta2 - theta3), and sin
@@ -1543,7 +1489,10 @@ mod fast_tests {
         let elbow_made = made(et, ef);
         assert!(elbow_made.len() > 100, "{}", elbow_made.len());
         for n in &elbow_made {
-            assert!(passed.iter().any(|c| c[ELBOW] == *n), "elbow {n} not passed");
+            assert!(
+                passed.iter().any(|c| c[ELBOW] == *n),
+                "elbow {n} not passed"
+            );
         }
         let shoulder_made = made(st, sf);
         let off_line = shoulder_made

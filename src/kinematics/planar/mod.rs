@@ -87,6 +87,18 @@ impl TrigEntry {
         self.make(deg())
     }
 
+    /// [`TrigEntry::made`] for the planner's fast path, which turns a NaN
+    /// into a declined increment (the exact way): only the sine tested, so
+    /// a cosine half stored by another thread gives a NaN, not a wrong value.
+    #[inline(always)]
+    pub(crate) fn made_fast(&self, deg: impl Fn() -> f64) -> (f64, f64) {
+        let (s, c) = self.get();
+        if !s.is_nan() {
+            return (s, c);
+        }
+        self.make(deg())
+    }
+
     /// Stores libm's sin and cos of `deg` degrees, and gives them.
     #[cold]
     #[inline(never)]
