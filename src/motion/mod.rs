@@ -616,6 +616,49 @@ mod tests {
     }
 
     #[test]
+    fn a_line_to_an_end_is_filled_as_the_iterator_gives_it() {
+        // Planned in chunks through `fill`: the iterator's increments.
+        let arm = Arm::new(Profile::rm101());
+        let from = Steps::from_slice(&[0, -100, -829, -1406, 1406, 0]);
+        for (axis, d, m) in [
+            (Axis::Horizontal, 0.5, 60.0),
+            (Axis::Horizontal, -0.5, 40.0),
+            (Axis::Vertical, -0.5, 40.0),
+            (Axis::Vertical, 0.5, 40.0),
+        ] {
+            let op = Op::Line {
+                axis,
+                at: None,
+                d,
+                bound: LineBound::Max(m),
+                guard: None,
+            };
+            let got = plan_anew(&arm, &from, &op);
+            let Ok(Plan::Line { increments, .. }) = got else {
+                panic!("{op:?} plans: {got:?}");
+            };
+            let pose = arm.pose(&from);
+            let (held, moving) = match axis {
+                Axis::Horizontal => (pose.z, pose.x),
+                Axis::Vertical => (pose.x, pose.z),
+            };
+            let spec = LineSpec {
+                axis,
+                at: held,
+                d,
+                extent: Extent::To(moving + m * d.signum()),
+            };
+            let want: Vec<Steps> = arm
+                .line(&from, spec)
+                .unwrap()
+                .map(|r| r.unwrap().steps)
+                .collect();
+            assert!(want.len() > 64, "{}", want.len());
+            assert_eq!(&increments[..], &want[..], "{op:?}");
+        }
+    }
+
+    #[test]
     fn a_plan_from_a_partly_known_pose_agrees_on_what_it_reads() {
         // Planned from two poses that agree on the motors it reads, an op
         // ends the same on the motors it reads or sets.
