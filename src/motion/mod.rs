@@ -442,20 +442,33 @@ pub fn plan_anew(arm: &Arm, from: &Steps, op: &Op) -> Result<Plan, KinError> {
                 LineBound::Max(_) | LineBound::To(_) | LineBound::Edge => Vec::new(),
             };
             let mut edge = None;
-            for inc in arm.line(from, spec)? {
-                if increments.len() as u64 == MAX_INCREMENTS {
+            // Filled in chunks (the planner's fast loop), as the iterator
+            // would give them: one more than the limit asked at most, so
+            // a line past it fails as when taken one by one.
+            let mut planner = arm.line(from, spec)?;
+            loop {
+                let len = increments.len();
+                let left = MAX_INCREMENTS as usize + 1 - len;
+                let room = left.min(len.max(64));
+                increments.resize(len + room, Steps::ZERO);
+                let (got, err) = planner.fill(&mut increments[len..]);
+                increments.truncate(len + got);
+                if increments.len() > MAX_INCREMENTS as usize
+                    || (increments.len() == MAX_INCREMENTS as usize && err.is_some())
+                {
                     return Err(KinError::Invalid(format!(
                         "the move would take more than {MAX_INCREMENTS} increments: take larger ones"
                     )));
                 }
-                match inc {
-                    Ok(inc) => increments.push(inc.steps),
+                match err {
+                    None if got == room => continue,
+                    None => break,
                     // A search ends where the arm can go no further.
-                    Err(e) if guard.is_some() => {
+                    Some(e) if guard.is_some() => {
                         edge = Some(e);
                         break;
                     }
-                    Err(e) => return Err(e),
+                    Some(e) => return Err(e),
                 }
             }
             Plan::Line {
@@ -599,6 +612,49 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    #[test]
+    fn a_line_to_an_end_is_filled_as_the_iterator_gives_it() {
+        // Planned in chunks through `fill`: the iterator's increments.
+        let arm = Arm::new(Profile::rm101());
+        let from = Steps::from_slice(&[0, -100, -829, -1406, 1406, 0]);
+        for (axis, d, m) in [
+            (Axis::Horizontal, 0.5, 60.0),
+            (Axis::Horizontal, -0.5, 40.0),
+            (Axis::Vertical, -0.5, 40.0),
+            (Axis::Vertical, 0.5, 40.0),
+        ] {
+            let op = Op::Line {
+                axis,
+                at: None,
+                d,
+                bound: LineBound::Max(m),
+                guard: None,
+            };
+            let got = plan_anew(&arm, &from, &op);
+            let Ok(Plan::Line { increments, .. }) = got else {
+                panic!("{op:?} plans: {got:?}");
+            };
+            let pose = arm.pose(&from);
+            let (held, moving) = match axis {
+                Axis::Horizontal => (pose.z, pose.x),
+                Axis::Vertical => (pose.x, pose.z),
+            };
+            let spec = LineSpec {
+                axis,
+                at: held,
+                d,
+                extent: Extent::To(moving + m * d.signum()),
+            };
+            let want: Vec<Steps> = arm
+                .line(&from, spec)
+                .unwrap()
+                .map(|r| r.unwrap().steps)
+                .collect();
+            assert!(want.len() > 64, "{}", want.len());
+            assert_eq!(&increments[..], &want[..], "{op:?}");
         }
     }
 
