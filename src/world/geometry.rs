@@ -182,49 +182,14 @@ impl Solid {
         (ct * self.cos + st * self.sin, st * self.cos - ct * self.sin)
     }
 
-    /// The lateral extent, in the hand frame, of the footprint's part whose
-    /// `a` lies in `[a1, a2]`; `None` if no part does.
-    pub fn span(&self, ce: f64, se: f64, a1: f64, a2: f64) -> Option<Interval> {
+    /// The footprint in the frame of a hand whose bearing relative to the
+    /// solid is (ce, se): a circle's centre, or a quadrilateral's corners
+    /// in order round it. The plain span and the fast path's [`Local`] both
+    /// start from it.
+    fn in_hand(&self, ce: f64, se: f64) -> InHand {
+        let to_hand = |(u, w): (f64, f64)| (u * ce + w * se, -u * se + w * ce);
         match self.footprint {
-            Footprint::Circle { centre, radius } => {
-                circle_span(centre * ce, -centre * se, radius, a1, a2)
-            }
-            Footprint::Rect {
-                near,
-                far,
-                half_width,
-            } => {
-                let to_hand = |u: f64, w: f64| (u * ce + w * se, -u * se + w * ce);
-                let c = [
-                    to_hand(near, -half_width),
-                    to_hand(near, half_width),
-                    to_hand(far, half_width),
-                    to_hand(far, -half_width),
-                ];
-                polygon_span(&c, a1, a2)
-            }
-            Footprint::Turned {
-                centre,
-                half_depth,
-                half_width,
-                cos,
-                sin,
-            } => {
-                let to_hand = |(u, w): (f64, f64)| (u * ce + w * se, -u * se + w * ce);
-                let c = Footprint::turned_corners(centre, half_depth, half_width, cos, sin)
-                    .map(to_hand);
-                polygon_span(&c, a1, a2)
-            }
-        }
-    }
-
-    /// The solid in the frame of a hand whose bearing relative to it is
-    /// (ce, se): what [`Solid::span`] computes of it before it looks at the
-    /// band, worked out once for all of a pose's spans, with the range of
-    /// `a` the footprint covers for the broad phase.
-    pub fn local(&self, ce: f64, se: f64) -> Local {
-        match self.footprint {
-            Footprint::Circle { centre, radius } => Local::Circle {
+            Footprint::Circle { centre, radius } => InHand::Circle {
                 ca: centre * ce,
                 cv: -centre * se,
                 radius,
@@ -233,28 +198,44 @@ impl Solid {
                 near,
                 far,
                 half_width,
-            } => {
-                let to_hand = |u: f64, w: f64| (u * ce + w * se, -u * se + w * ce);
-                Local::quad([
-                    to_hand(near, -half_width),
-                    to_hand(near, half_width),
-                    to_hand(far, half_width),
-                    to_hand(far, -half_width),
-                ])
-            }
+            } => InHand::Quad(
+                [
+                    (near, -half_width),
+                    (near, half_width),
+                    (far, half_width),
+                    (far, -half_width),
+                ]
+                .map(to_hand),
+            ),
             Footprint::Turned {
                 centre,
                 half_depth,
                 half_width,
                 cos,
                 sin,
-            } => {
-                let to_hand = |(u, w): (f64, f64)| (u * ce + w * se, -u * se + w * ce);
-                Local::quad(
-                    Footprint::turned_corners(centre, half_depth, half_width, cos, sin)
-                        .map(to_hand),
-                )
-            }
+            } => InHand::Quad(
+                Footprint::turned_corners(centre, half_depth, half_width, cos, sin).map(to_hand),
+            ),
+        }
+    }
+
+    /// The lateral extent, in the hand frame, of the footprint's part whose
+    /// `a` lies in `[a1, a2]`; `None` if no part does.
+    pub fn span(&self, ce: f64, se: f64, a1: f64, a2: f64) -> Option<Interval> {
+        match self.in_hand(ce, se) {
+            InHand::Circle { ca, cv, radius } => circle_span(ca, cv, radius, a1, a2),
+            InHand::Quad(c) => polygon_span(&c, a1, a2),
+        }
+    }
+
+    /// The solid in the frame of a hand whose bearing relative to it is
+    /// (ce, se): what [`Solid::span`] computes of it before it looks at the
+    /// band, worked out once for all of a pose's spans, with the range of
+    /// `a` the footprint covers for the broad phase.
+    pub fn local(&self, ce: f64, se: f64) -> Local {
+        match self.in_hand(ce, se) {
+            InHand::Circle { ca, cv, radius } => Local::Circle { ca, cv, radius },
+            InHand::Quad(c) => Local::quad(c),
         }
     }
 
@@ -385,6 +366,12 @@ impl Solid {
             }
         }
     }
+}
+
+/// A footprint in a hand's frame ([`Solid::in_hand`]).
+enum InHand {
+    Circle { ca: f64, cv: f64, radius: f64 },
+    Quad([(f64, f64); 4]),
 }
 
 /// A solid in a hand's frame ([`Solid::local`]): its spans are
