@@ -821,6 +821,7 @@ impl Solids {
         let travel = arm.kinematics().travel(start, &end, hand_r)
             + dg / 2.0
             + geo.finger_forward_mm * dg / open.max(1e-9)
+            + count_wiggle(arm, start, steps, hand_r)
             + geo.squeeze_mm
             + TOUCH_MM;
         let hand = match HandAt::new(arm, start) {
@@ -894,24 +895,11 @@ impl Solids {
         );
         let dg = ((end[g.motor] - from[g.motor]) as f64 * g.mm_per_step).abs();
         let m = STEADY_MM;
-        // The motor steps lie within a count of each motor of the straight
-        // line in counts from `from` to `end` (each is rounded, as are the
-        // stretch's ends), along which the angles are affine and `travel`
-        // bounds the motion; from the line, a count of each moving motor
-        // more, one at a time (the bearing's motor does not move).
-        let mut wiggle = g.mm_per_step.abs() * (0.5 + geo.finger_forward_mm / open.max(1e-9));
-        for (k, &d) in steps.iter().enumerate() {
-            if d != 0 && k != g.motor {
-                let mut one = *from;
-                one[k] += d.signum();
-                wiggle += arm.kinematics().travel(from, &one, hand_r);
-            }
-        }
         // Any point of the hand (the fingers as they close included).
         let t = arm.kinematics().travel(from, &end, hand_r)
             + dg / 2.0
             + geo.finger_forward_mm * dg / open.max(1e-9)
-            + wiggle
+            + count_wiggle(arm, from, steps, hand_r)
             + m;
         let posed = Posed::new(&hand, arm);
         let p = &posed.p;
@@ -1271,6 +1259,28 @@ impl Solids {
             .filter_map(|s| s.echo(ct, st, geo.sonar_forward_mm, &cone))
             .min_by(f64::total_cmp)
     }
+}
+
+/// How much farther than `travel` from `from` to `from + steps` any point
+/// of the hand (`hand_r` from its origin) may go on the way, mm. The motor
+/// steps lie within a count of each motor of the straight line in counts
+/// (each is rounded, as are a stretch's ends), along which the angles are
+/// affine and `travel` bounds the motion; a pitch or forearm angle made of
+/// two motors may leave the ends' range there by a count. So: a count of
+/// each moving motor more, one at a time, and of the gripper.
+fn count_wiggle(arm: &Arm, from: &Steps, steps: &Steps, hand_r: f64) -> f64 {
+    let g = arm.gripper();
+    let open = g.open_mm;
+    let mut wiggle =
+        g.mm_per_step.abs() * (0.5 + arm.profile.geometry.finger_forward_mm / open.max(1e-9));
+    for (k, &d) in steps.iter().enumerate() {
+        if d != 0 && k != g.motor {
+            let mut one = *from;
+            one[k] += d.signum();
+            wiggle += arm.kinematics().travel(from, &one, hand_r);
+        }
+    }
+    wiggle
 }
 
 /// The lateral extent of a circle centred at `ca` along the hand and `cv`
