@@ -956,8 +956,10 @@ pub fn cancel_on_signal(timeout: Option<Duration>) -> Arc<AtomicBool> {
 /// did) sets `cancel` and [`INTERRUPTED`], from the signal handler itself.
 /// Not `ctrlc`, which starts a thread to run its handler: the thread was
 /// about 5 % of a grasp process's CPU time (issue 26). As `ctrlc`, the first
-/// flag given keeps the signals, and nothing is installed where a signal
-/// is already handled (or ignored, as a shell does for `cmd &`).
+/// flag given keeps the signals, and an ignored signal is taken too: a
+/// shell ignores SIGINT for `cmd &`, and `kill -INT` must still stop a
+/// background `arm board` (firmware/test.sh does). A signal another
+/// handler already takes is left to it.
 #[cfg(unix)]
 fn on_interrupt(cancel: &Arc<AtomicBool>) {
     static CANCEL: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
@@ -982,7 +984,8 @@ fn on_interrupt(cancel: &Arc<AtomicBool>) {
         let mut old: [libc::sigaction; 3] = std::mem::zeroed();
         for (i, sig) in SIGNALS.iter().enumerate() {
             let set = libc::sigaction(*sig, &sa, &mut old[i]) == 0;
-            if !set || old[i].sa_sigaction != libc::SIG_DFL {
+            let taken = ![libc::SIG_DFL, libc::SIG_IGN].contains(&old[i].sa_sigaction);
+            if !set || taken {
                 let done = if set { i + 1 } else { i };
                 for (sig, was) in SIGNALS.iter().zip(&old).take(done) {
                     libc::sigaction(*sig, was, std::ptr::null_mut());

@@ -756,9 +756,27 @@ fn quiet_and_verbose() {
 fn ctrl_c_exits_130_with_the_cancel_message() {
     use std::process::Stdio;
     let p = temp("long-wait.arm", b"home\nwait 30\n");
-    // Ctrl-C, and the signals a terminal's close or `kill` send, alike.
-    for sig in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP] {
-        let child = std::process::Command::new(env!("CARGO_BIN_EXE_arm"))
+    // Ctrl-C, and the signals a terminal's close or `kill` send, alike; and
+    // SIGINT where the parent ignored it, as a shell does for `cmd &`
+    // (firmware/test.sh stops its background `arm board` so).
+    for (sig, ignored) in [
+        (libc::SIGINT, false),
+        (libc::SIGTERM, false),
+        (libc::SIGHUP, false),
+        (libc::SIGINT, true),
+    ] {
+        let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_arm"));
+        if ignored {
+            use std::os::unix::process::CommandExt;
+            // SAFETY: only `signal`, async-signal-safe, between fork and exec.
+            unsafe {
+                cmd.pre_exec(|| {
+                    libc::signal(libc::SIGINT, libc::SIG_IGN);
+                    Ok(())
+                });
+            }
+        }
+        let child = cmd
             .arg("run")
             .arg(&p)
             .arg("--realtime")
@@ -773,10 +791,14 @@ fn ctrl_c_exits_130_with_the_cancel_message() {
         }
         let out = child.wait_with_output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(130), "signal {sig}: {err}");
+        assert_eq!(
+            out.status.code(),
+            Some(130),
+            "signal {sig} (ignored: {ignored}): {err}"
+        );
         assert!(
             err.contains("error[A018]") && err.contains("cancelled"),
-            "signal {sig}: {err}"
+            "signal {sig} (ignored: {ignored}): {err}"
         );
     }
     // A --timeout is the run's limit: 70, as before.
