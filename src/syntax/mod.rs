@@ -6,12 +6,13 @@ pub mod ast;
 mod recover;
 mod reuse;
 pub mod rhai_block;
+mod tree;
 
 use crate::diag::{Code, Error};
 use crate::source::Span;
 use ast::*;
 use pest::Parser;
-use pest::iterators::{Pair, Pairs};
+use tree::{Pair, Pairs, Tree};
 
 #[derive(pest_derive::Parser)]
 #[grammar = "../grammar/arm.pest"]
@@ -66,12 +67,29 @@ impl Failure {
 }
 
 fn parse_once(src: &str) -> Result<Vec<Stmt>, Failure> {
-    let pairs = checked_tree(src)?;
-    ast_of(pairs).map_err(Failure::statement)
+    let tree = checked_tree(src)?;
+    ast_of(&tree).map_err(Failure::statement)
 }
 
-/// The parse tree of a script within the limits (its size, its nesting).
-fn checked_tree(src: &str) -> Result<Pairs<'_, Rule>, Failure> {
+/// The parse tree of a script within the limits (its size, its nesting):
+/// the generated reader's ([`tree`]); where it refuses the text, pest's
+/// error. The reader refuses what pest refuses (`tree`'s tests), so pest
+/// reads only the scripts that are wrong; were they ever to disagree, pest's
+/// tree is taken.
+fn checked_tree(src: &str) -> Result<Tree<'_>, Failure> {
+    within_limits(src)?;
+    if let Some(tree) = Tree::read(src) {
+        return Ok(tree);
+    }
+    match ArmParser::parse(Rule::program, src) {
+        Ok(pairs) => Ok(Tree::from_pest(src, pairs)),
+        Err(e) => Err(Failure::statement(parse_error(src, e))),
+    }
+}
+
+/// The script's size and nesting within what the parser and the stages
+/// after it are built for.
+fn within_limits(src: &str) -> Result<(), Failure> {
     if src.len() > MAX_SOURCE_BYTES {
         return Err(Failure::fatal(
             Error::script(
@@ -85,13 +103,17 @@ fn checked_tree(src: &str) -> Result<Pairs<'_, Rule>, Failure> {
             .help("split it into smaller scripts; Rhai libraries (`use`) can hold shared code"),
         ));
     }
-    check_nesting(src)?;
-    ArmParser::parse(Rule::program, src).map_err(|e| Failure::statement(parse_error(src, e)))
+    check_nesting(src)
 }
 
 /// The AST of a parse tree.
-fn ast_of(mut pairs: Pairs<'_, Rule>) -> Result<Vec<Stmt>, Error> {
-    let program = pairs.next().map(|p| p.into_inner()).into_iter().flatten();
+fn ast_of(tree: &Tree<'_>) -> Result<Vec<Stmt>, Error> {
+    let program = tree
+        .pairs()
+        .next()
+        .map(|p| p.into_inner())
+        .into_iter()
+        .flatten();
     let mut out = Vec::new();
     for p in program {
         if p.as_rule() == Rule::EOI {
@@ -102,12 +124,13 @@ fn ast_of(mut pairs: Pairs<'_, Rule>) -> Result<Vec<Stmt>, Error> {
     Ok(out)
 }
 
-/// As [`parse`], with the pest parse tree the AST was made from (every
+/// As [`parse`], with pest's parse tree the AST was made from (every
 /// token with its span): one parse for the formatter (`crate::fmt`), which
 /// lays the tree out and compares the ASTs.
-pub fn parse_with_tree(src: &str) -> Result<(Pairs<'_, Rule>, Vec<Stmt>), Error> {
-    let pairs = checked_tree(src).map_err(|f| f.error)?;
-    let ast = ast_of(pairs.clone())?;
+pub fn parse_with_tree(src: &str) -> Result<(pest::iterators::Pairs<'_, Rule>, Vec<Stmt>), Error> {
+    within_limits(src).map_err(|f| f.error)?;
+    let pairs = ArmParser::parse(Rule::program, src).map_err(|e| parse_error(src, e))?;
+    let ast = ast_of(&Tree::from_pest(src, pairs.clone()))?;
     Ok((pairs, ast))
 }
 
@@ -525,19 +548,19 @@ fn join_or(items: &[&str]) -> String {
     }
 }
 
-fn ident(p: Pair<Rule>) -> Ident {
+fn ident(p: Pair) -> Ident {
     Ident {
         name: p.as_str().to_string(),
-        span: p.as_span().into(),
+        span: p.as_span(),
     }
 }
 
-fn block(p: Pair<Rule>) -> Result<Block, Error> {
+fn block(p: Pair) -> Result<Block, Error> {
     p.into_inner().map(stmt).collect()
 }
 
-fn stmt(p: Pair<Rule>) -> Result<Stmt, Error> {
-    let span: Span = p.as_span().into();
+fn stmt(p: Pair) -> Result<Stmt, Error> {
+    let span: Span = p.as_span();
     let rule = p.as_rule();
     let mut it = p.into_inner();
     let kind = match rule {
@@ -656,7 +679,7 @@ fn stmt(p: Pair<Rule>) -> Result<Stmt, Error> {
             it.next();
             let code = next(&mut it)?.into_inner().next();
             let (text, cspan) = match code {
-                Some(c) => (c.as_str().to_string(), Span::from(c.as_span())),
+                Some(c) => (c.as_str().to_string(), c.as_span()),
                 None => (String::new(), span),
             };
             return Ok(Stmt {
@@ -682,7 +705,7 @@ fn stmt(p: Pair<Rule>) -> Result<Stmt, Error> {
                         return Err(Error::script(
                             Code::MissingParam,
                             format!("`{key}=` has no value"),
-                            q.as_span().into(),
+                            q.as_span(),
                         )
                         .help(format!("write a value right after `=`, e.g. `{key}=10`")));
                     }
@@ -713,18 +736,18 @@ fn stmt(p: Pair<Rule>) -> Result<Stmt, Error> {
     Ok(Stmt { kind, span })
 }
 
-fn next<'a>(it: &mut Pairs<'a, Rule>) -> Result<Pair<'a, Rule>, Error> {
+fn next<'t, 'i>(it: &mut Pairs<'t, 'i>) -> Result<Pair<'t, 'i>, Error> {
     it.next().ok_or_else(internal)
 }
 
-fn named(p: Pair<Rule>) -> Result<Named, Error> {
+fn named(p: Pair) -> Result<Named, Error> {
     let mut it = p.into_inner();
     let key = ident(next(&mut next(&mut it)?.into_inner())?);
     let value = expr(next(&mut it)?)?;
     Ok(Named { key, value })
 }
 
-fn unescape(p: Pair<Rule>) -> String {
+fn unescape(p: Pair) -> String {
     let raw = p.into_inner().next().map_or("", |x| x.as_str());
     let mut out = String::with_capacity(raw.len());
     let mut chars = raw.chars();
@@ -825,7 +848,7 @@ fn reduce(vals: &mut Vec<Expr>, ops: &mut Vec<(Pending, u8)>) -> Result<(), Erro
 /// prefix operators (`- - - … 1`) ends in the depth error of [`node`]
 /// instead of overflowing the stack; only brackets recurse, and
 /// `check_nesting` bounds those.
-pub fn expr(p: Pair<Rule>) -> Result<Expr, Error> {
+pub fn expr(p: Pair) -> Result<Expr, Error> {
     let mut inner = p.into_inner();
     // One part alone is a primary (`5`, `x`, `"a"`: most values): no stacks
     // to allocate (issue 26).
@@ -845,7 +868,7 @@ pub fn expr(p: Pair<Rule>) -> Result<Expr, Error> {
                 } else {
                     UnOp::Not
                 };
-                ops.push((Pending::Prefix(o, q.as_span().into()), power(rule)));
+                ops.push((Pending::Prefix(o, q.as_span()), power(rule)));
             }
             Rule::or
             | Rule::and
@@ -869,7 +892,7 @@ pub fn expr(p: Pair<Rule>) -> Result<Expr, Error> {
             }
             Rule::field | Rule::index => {
                 let lhs = vals.pop().ok_or_else(internal)?;
-                let span = lhs.span.to(q.as_span().into());
+                let span = lhs.span.to(q.as_span());
                 let (kind, d) = if rule == Rule::field {
                     let d = lhs.depth;
                     let f = ident(next(&mut q.into_inner())?);
@@ -902,8 +925,8 @@ fn internal() -> Error {
     .help("the grammar and the parser disagree: please report this with the script")
 }
 
-fn primary(p: Pair<Rule>) -> Result<Expr, Error> {
-    let span: Span = p.as_span().into();
+fn primary(p: Pair) -> Result<Expr, Error> {
+    let span: Span = p.as_span();
     let kind = match p.as_rule() {
         Rule::number => {
             let v: f64 = p.as_str().parse().map_err(|_| {
