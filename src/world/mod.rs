@@ -561,9 +561,26 @@ impl crate::machine::sim::Environment for World {
 /// The paper's case a (docs/method.md §6.4), the world `arm run` uses when none is given.
 pub const PAPER_A_TOML: &str = include_str!("../../scripts/worlds/paper-a.toml");
 
-/// The world `arm run` uses when none is given: the paper's case a.
+/// The world `arm run` uses when none is given: the paper's case a, as
+/// [`PAPER_A_TOML`] says, made from its values rather than read: a run on
+/// the built-in world then never touches the TOML reader
+/// (`tests::default_world_is_paper_a` compares the two).
 pub fn default_world() -> World {
-    World::from_toml(PAPER_A_TOML).expect("built-in world parses") // ok: tested by world::tests::default_world_is_paper_a
+    World::new(
+        31.0,
+        vec![Object {
+            name: "box".to_string(),
+            shape: Shape::Box,
+            direction_deg: 10.0,
+            distance_mm: 320.0,
+            width_mm: Some(60.0),
+            depth_mm: Some(60.0),
+            diameter_mm: None,
+            height_mm: 137.0,
+            platform_mm: 47.5,
+            turn_deg: 0.0,
+        }],
+    )
 }
 
 #[cfg(test)]
@@ -670,6 +687,11 @@ mod tests {
     #[test]
     fn default_world_is_paper_a() {
         let w = default_world();
+        // The file's world, value for value (bit for bit: `==` on f64 of
+        // the same decimal), and it passes the file's checks.
+        let file = World::from_toml(PAPER_A_TOML).unwrap();
+        assert_eq!((w.temperature_c, &w.objects), (file.temperature_c, &file.objects));
+        assert!(w.clone().validated().is_ok());
         assert_eq!(w.objects.len(), 1);
         let o = &w.objects[0];
         assert_eq!((o.direction_deg, o.distance_mm), (10.0, 320.0));
