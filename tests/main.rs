@@ -42,5 +42,6 @@ mod time;
 mod timing;
 mod urdf;
 mod view;
+mod wiggle;
 mod worlds;
 mod wrist;
