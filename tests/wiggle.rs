@@ -197,8 +197,8 @@ fn untouched_and_steady_take_a_counts_wiggle_on_a_coarse_arm() {
 /// down and the hand 0.05° up against it, 0.03° down where the ends go
 /// from 0 to 0.02° up; its fingertips drop a few micrometres more than
 /// the bound. `untouched`'s slack (the squeeze twice and the touch
-/// margin, 1.05 mm) covers it with room: the RM-101's wiggle is a tenth
-/// of a millimetre or so.
+/// margin, 1.05 mm) covers it with room: the RM-101's motor steps go at
+/// most 0.064 mm past the ends' bound (the grid below).
 #[test]
 fn steady_takes_a_counts_wiggle_on_the_rm101() {
     let arm = Arm::new(Profile::rm101());
@@ -227,6 +227,22 @@ fn arm_cmd() -> Command {
 /// wiggle both ran to the end (0).
 #[test]
 fn the_coarse_arm_over_the_ledge_as_a_process() {
+    // The elbow step is the one command the tests above take.
+    let out = arm_cmd()
+        .args([
+            "run",
+            "--profile",
+            COARSE,
+            "--world",
+            "tests/data/worlds/empty.toml",
+        ])
+        .args(["--trace", "-", "-"])
+        .write_stdin("joints pitch=-20\njoints elbow=47\n")
+        .output()
+        .expect("runs");
+    let trace = String::from_utf8_lossy(&out.stdout);
+    assert!(trace.contains("\n1,10,0,0,0,40,-40,0,"), "{trace}");
+    assert!(trace.contains("\n2,10,0,0,-1,-4,4,0,"), "{trace}");
     let crush = "the gripper would crush `ledge`";
     for (script, code, line, found) in [
         (
