@@ -690,7 +690,10 @@ mod tests {
         // The file's world, value for value (bit for bit: `==` on f64 of
         // the same decimal), and it passes the file's checks.
         let file = World::from_toml(PAPER_A_TOML).unwrap();
-        assert_eq!((w.temperature_c, &w.objects), (file.temperature_c, &file.objects));
+        assert_eq!(
+            (w.temperature_c, &w.objects),
+            (file.temperature_c, &file.objects)
+        );
         assert!(w.clone().validated().is_ok());
         assert_eq!(w.objects.len(), 1);
         let o = &w.objects[0];
