@@ -124,6 +124,18 @@ fn ast_of(tree: &Tree<'_>) -> Result<Vec<Stmt>, Error> {
     Ok(out)
 }
 
+/// Whether the reader generated from the grammar and pest's parser agree
+/// on a script within the parser's limits (`Ok(false)` outside them,
+/// where neither reads it): `Ok(whether it parses)`, or what differs. For
+/// the fuzz target `parse`; `tree`'s tests ask the same.
+#[doc(hidden)]
+pub fn readers_agree(src: &str) -> Result<bool, String> {
+    if within_limits(src).is_err() {
+        return Ok(false);
+    }
+    tree::agree(src)
+}
+
 /// As [`parse`], with pest's parse tree the AST was made from (every
 /// token with its span): one parse for the formatter (`crate::fmt`), which
 /// lays the tree out and compares the ASTs.

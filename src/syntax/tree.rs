@@ -379,21 +379,41 @@ impl Reader<'_> {
 
 include!(concat!(env!("OUT_DIR"), "/arm_reader.rs"));
 
+/// Whether the reader and pest agree on `src`: both refuse it, or both
+/// give the same pairs with the same spans, nested alike. `Ok(whether
+/// pest read it)`, or what differs. The tests below and the fuzz target
+/// `parse` ask it.
+pub fn agree(src: &str) -> Result<bool, String> {
+    use pest::Parser as _;
+    let ours = Tree::read(src).map(|t| t.nodes);
+    let pest = super::ArmParser::parse(Rule::program, src)
+        .ok()
+        .map(|p| Tree::from_pest(src, p).nodes);
+    if ours != pest {
+        let first = match (&ours, &pest) {
+            (Some(a), Some(b)) => {
+                let i = a.iter().zip(b).take_while(|(x, y)| x == y).count();
+                format!(
+                    "node {i}: the reader's {:?}, pest's {:?}",
+                    a.get(i),
+                    b.get(i)
+                )
+            }
+            (Some(_), None) => "the reader read it, pest refused it".to_string(),
+            (None, _) => "pest read it, the reader refused it".to_string(),
+        };
+        return Err(format!("the readers disagree on {src:?}: {first}"));
+    }
+    Ok(pest.is_some())
+}
+
 #[cfg(test)]
 mod tests {
-    use super::*;
-    use pest::Parser as _;
     use proptest::prelude::*;
 
-    /// The reader and pest agree on `src`: both refuse it, or both give the
-    /// same pairs with the same spans, nested alike. Whether pest read it.
+    /// The reader and pest agree on `src` (see [`super::agree`]); whether pest read it.
     fn agree(src: &str) -> bool {
-        let ours = Tree::read(src).map(|t| t.nodes);
-        let pest = super::super::ArmParser::parse(Rule::program, src)
-            .ok()
-            .map(|p| Tree::from_pest(src, p).nodes);
-        assert_eq!(ours, pest, "{src:?}");
-        pest.is_some()
+        super::agree(src).unwrap_or_else(|e| panic!("{e}"))
     }
 
     /// Every `.arm` under a folder of the repository, recursively.
