@@ -355,15 +355,27 @@ impl PaperLine<'_> {
         // The wrist's pitch parts summed: its counters are linear in them.
         let mut wrist = 0;
         let mut n = 0;
-        for o in &mut out[..room] {
-            let Some(((m2, m3, w), next)) = self.fast_next::<H, REL>(f, &now, g) else {
-                break;
-            };
-            *o = self.steps_of(m2, m3, w);
-            g = m2;
-            wrist += w;
-            now = next;
-            n += 1;
+        // The sines read from the tables every `REFRESH` increments and
+        // turned between (the bounds); outside the inner loop, whose
+        // registers then hold across it.
+        'run: for chunk in out[..room].chunks_mut(REFRESH) {
+            if n > 0 {
+                let (Some(shoulder), Some(elbow)) = (f.shoulder_at(now.n2), f.elbow_at(now.n3))
+                else {
+                    break;
+                };
+                ((now.s2, now.c2), (now.se, now.ce)) = (shoulder, elbow);
+            }
+            for o in chunk {
+                let Some(((m2, m3, w), next)) = self.fast_next::<H, REL>(f, &now, g) else {
+                    break 'run;
+                };
+                *o = self.steps_of(m2, m3, w);
+                g = m2;
+                wrist += w;
+                now = next;
+                n += 1;
+            }
         }
         if n > 0 {
             let moved = self.steps_of(now.n2 - self.c[SHOULDER], now.n3 - self.c[ELBOW], wrist);
@@ -487,38 +499,65 @@ const TURN_MAX: f64 = 1.0 / 16.0;
 /// Below this |sin| of the turn the series' first two terms suffice.
 const TURN_SHORT: f64 = 1.0 / 128.0;
 
-// The bounds (u = 2^-53; every angle within ±360°, as `Fast::new` asks of
-// the limits, so a forearm angle within ±720°):
-// - A sine or cosine from libm or a table (libm's) is within 1 ulp of the
-//   true one of its float radians, which lie within 3u|x|π/180 <= 4.2e-15
-//   of the angle x: within 4.5e-15. The angle-sum products and sum add
-//   4 × 4.5e-15 + 3u, and the exact path's sin theta3 = s2 cf - c2 sf is
-//   made the same way: every sine and cosine either path uses is within
-//   2.5e-14 of the true one, so the two paths' differ by E = 5e-14 at most.
+/// Increments a carried sine is turned before it is read from the tables
+/// again: the carried error grows by a turn's rounding each time (the
+/// bounds), and a line reads two table entries every `REFRESH` increments
+/// instead of two every increment (libm's `sin_cos` when not made yet).
+const REFRESH: usize = 32;
+
+// The bounds (u = 2^-53; every angle within ±360°, and the homes, as
+// `Fast::new` asks, so a forearm angle within ±720°). The true angle of
+// counter n is A(n) = home + n step (reals, of the floats home and step);
+// `shoulder_deg(n)` lies within 1 080u degrees of it.
+// - A table's sine or cosine (libm's, 1 ulp, of the float radians of the
+//   float degrees) is within 4.5e-15 of the true one of A(n); the exact
+//   path's values are these, and its angle-sums (sin theta3, the forearm)
+//   within 2.5e-14 of the true ones.
+// - The fast path carries the shoulder's and the elbow motor's sine and
+//   cosine from one increment to the next by turning them (`turned`) by a
+//   turn table's entry: k steps (libm's, within u of its float radians,
+//   which lie within 3u|k step| <= 3u of k step's, |k step| <= 1 rad,
+//   `Planar::turn_tables`). A(n + k) - A(n) is k step exactly, so a turn
+//   adds at most its products' and sum's rounding (2.5u a value) and the
+//   entry's error (5.7u): the pair's error (2-norm) grows by at most
+//   1.42e-15 a turn, and the computed rotation's norm is within 8u of 1.
+//   Every value is read from the tables again after `REFRESH` turns, and
+//   the second half's new shoulder is one turn more: every carried sine or
+//   cosine is within D = 6.4e-15 + 32 × 1.42e-15 <= 6e-14 of the true one,
+//   within 6.5e-14 of the exact path's.
+// - The forearm's by the angle-sum of carried values: within 2√2 D + 3√2 u
+//   <= 1.71e-13 of the true one; so the two paths' forearm sines and
+//   cosines and sin theta3 differ by E = 2e-13 at most.
 // - (3.8)/(3.13)'s shoulder change v = lead d/(L2 sin theta3) in steps:
 //   with |lead| and |sin theta3| >= FLOOR its relative difference is at
-//   most 2 × 32 E + 12u <= 3.3e-12. Margin 1e-9 |v| + 1e-9 (the absolute
-//   part for v + 0.5's rounding): 300 times the bound.
-// - The new forearm angle: st (times 1/L3, not over L3) within 3u of the
-//   exact path's, so |st| < 1 there too when 1 - st² >= FLOOR²; its cosine
-//   on the line sqrt(1 - st²) (>= FLOOR) within 6u/FLOOR + u; the turn's
-//   sine st c0 - cn s0 within 2E + 1.5e-14; the series within 1e-16 of
-//   asin, whose slope is <= 1.002 here; the current angle's float radians
-//   within 4.2e-15 of it; the sum's rounding and 2π's 2e-15: within
-//   1.3e-13 rad = 7.5e-12° of the true angle, libm's asin, acos and π - a
-//   within 1e-15. The elbow's change in steps w then differs by at most
-//   (7.5e-12 + 8 × 720u)/|step| + 3u|w| (the degrees, the sum and the
-//   differences of values within 720° rounding in each path, and the
-//   step's reciprocal) <= 9e-12/|step| + 3u|w|. Margin 1e-9/|step| +
+//   most 2 × 32 E + 12u <= 1.3e-11. Margin 1e-9 |v| + 1e-9 (the absolute
+//   part for v + 0.5's rounding): 77 times the bound.
+// - The new forearm angle: st (times 1/L3, not over L3) within r 6.5e-14
+//   + 3u of the exact path's, r = L2/L3 (the carried new shoulder's sine),
+//   so |st| < 1 there too when 1 - st² >= FLOOR²; its cosine on the line
+//   sqrt(1 - st²) (>= FLOOR) within 32 times that + 17u; the turn's sine
+//   st c0 - cn s0 within 33 (r 6.5e-14 + 3u) + 2E + 20u <= r 2.2e-12 +
+//   4.2e-13; the series within 1e-16 of asin, whose slope is <= 1.002
+//   here; the current angle's float radians within 4.2e-15 of it; the
+//   sum's rounding and 2π's 2e-15: within r 2.21e-12 + 4.3e-13 rad = r
+//   1.27e-10 + 2.5e-11 degrees of the true angle, libm's asin, acos and π -
+//   a within 1e-15. The elbow's change in steps w then differs by at most
+//   (r 1.27e-10 + 2.6e-11)/|step| + 3u|w| (with the degrees, the sum and
+//   the differences of values within 720° rounding in each path, 8 × 720u,
+//   and the step's reciprocal). Margin (4e-9 + r 1.5e-8)/|step| +
 //   1e-12|w|: over 100 times the bound.
-// - The forearm test |lead| < sin(min_forearm): decided 1e-11 (200 E) away.
-// - A place L2 c2 + L3 cf (`to` lines) within E L3 + 4u(L2 + L3) <= 1e-13
-//   (L2 + L3); margin 1e-11 (L2 + L3) + 4u |end| (the remainder's rounding).
+// - The forearm test |lead| < sin(min_forearm): decided 1e-11 (50 E) away.
+// - A place L2 c2 + L3 cf (`to` lines, from carried values) within
+//   L2 6.5e-14 + E L3 + 4u(L2 + L3) <= 2.1e-13 (L2 + L3); margin 1e-11
+//   (L2 + L3) + 4u |end| (the remainder's rounding): 47 times.
 
 /// The shoulder rounding's margin: absolute, and relative to |v|.
 const MARGIN_V_ABS: f64 = 1e-9;
 const MARGIN_V_REL: f64 = 1e-9;
-/// The elbow rounding's margin relative to |w| (its absolute part is `Fast::margin_w`).
+/// The elbow rounding's margin: degrees, and degrees for each L2/L3 (the
+/// carried shoulder's error through st), over the step; and relative to |w|.
+const MARGIN_W_DEG: f64 = 4e-9;
+const MARGIN_W_ST: f64 = 1.5e-8;
 const MARGIN_W_REL: f64 = 1e-12;
 /// The forearm test's margin.
 const MARGIN_TEST: f64 = 1e-11;
@@ -533,6 +572,12 @@ struct Fast<'a> {
     shoulder: &'a [TrigEntry],
     elbow_first: i64,
     elbow: &'a [TrigEntry],
+    /// The turn tables (`Planar::turn_tables`): sin and cos of a turn by k
+    /// shoulder steps (k from `shoulder_turn_first`) and by k elbow counts.
+    shoulder_turn_first: i64,
+    shoulder_turn: &'a [TrigEntry],
+    elbow_turn_first: i64,
+    elbow_turn: &'a [TrigEntry],
     /// theta3 is the elbow motor's angle (else the motor holds the forearm
     /// below the horizontal, a parallel linkage).
     relative: bool,
@@ -602,15 +647,21 @@ impl<'a> Fast<'a> {
     fn new(arm: &'a Planar, spec: &LineSpec) -> Option<Fast<'a>> {
         let (shoulder_first, shoulder) = arm.shoulder_table();
         let (elbow_first, elbow) = arm.elbow_table();
+        let (shoulder_turn_first, shoulder_turn, elbow_turn_first, elbow_turn) = arm.turn_tables();
         let within = |r: crate::profile::Range| r.0.abs() <= 360.0 && r.1.abs() <= 360.0;
         const BELOW: f64 = (1u64 << 50) as f64;
         let k_v = -spec.d * (180.0 / std::f64::consts::PI) / (arm.l2() * arm.step_shoulder);
-        let margin_w = 1e-9 / arm.step_elbow.abs();
+        let margin_w =
+            (MARGIN_W_DEG + MARGIN_W_ST * (arm.l2() / arm.l3()).abs()) / arm.step_elbow.abs();
         let margin_place = 1e-11 * (arm.l2().abs() + arm.l3().abs());
         let usable = !shoulder.is_empty()
             && !elbow.is_empty()
             && within(arm.lim_shoulder)
             && within(arm.lim_elbow)
+            // The homes too, so that every angle at a counter is within
+            // 1 080 u of home + n step (the bounds).
+            && arm.home_shoulder.abs() <= 360.0
+            && arm.home_elbow.abs() <= 360.0
             && k_v.is_finite()
             && margin_w.is_finite()
             && (1.0 / arm.l3()).is_finite()
@@ -669,6 +720,10 @@ impl<'a> Fast<'a> {
             shoulder,
             elbow_first,
             elbow,
+            shoulder_turn_first,
+            shoulder_turn,
+            elbow_turn_first,
+            elbow_turn,
             relative,
             k_v,
             lead_min: (arm.min_forearm.to_radians().sin() + MARGIN_TEST).max(FLOOR),
@@ -696,22 +751,49 @@ impl<'a> Fast<'a> {
         Some(e.made_fast(|| self.arm.elbow_deg(n)))
     }
 
-    /// sin and cos of the forearm's angle (theta2 - theta3), and sin
-    /// theta3, from the shoulder's sine and cosine and the elbow's table at
-    /// `n3`: [`Fast::trig`]'s.
+    /// sin and cos after turning `(s, c)` by `k` shoulder steps, from the
+    /// turn table; beyond it, the shoulder's table at `n`, the counter
+    /// reached. `None` past that table.
     #[inline(always)]
-    fn forearm<const REL: bool>(&self, s2: f64, c2: f64, n3: i64) -> Option<[f64; 3]> {
-        let (se, ce) = self.elbow_at(n3)?;
-        Some(if REL {
+    fn shoulder_turned(&self, (s, c): (f64, f64), k: i64, n: i64) -> Option<(f64, f64)> {
+        let i = usize::try_from(k.wrapping_sub(self.shoulder_turn_first)).ok();
+        match i.and_then(|i| self.shoulder_turn.get(i)) {
+            Some(e) => Some(turned(
+                (s, c),
+                e.made_fast(|| k as f64 * self.arm.step_shoulder),
+            )),
+            None => self.shoulder_at(n),
+        }
+    }
+
+    /// The elbow motor angle's, as [`Fast::shoulder_turned`], for `k`
+    /// elbow counts (a positive count lowers the angle).
+    #[inline(always)]
+    fn elbow_turned(&self, (s, c): (f64, f64), k: i64, n: i64) -> Option<(f64, f64)> {
+        let i = usize::try_from(k.wrapping_sub(self.elbow_turn_first)).ok();
+        match i.and_then(|i| self.elbow_turn.get(i)) {
+            Some(e) => Some(turned(
+                (s, c),
+                e.made_fast(|| -(k as f64) * self.arm.step_elbow),
+            )),
+            None => self.elbow_at(n),
+        }
+    }
+
+    /// sin and cos of the forearm's angle (theta2 - theta3), and sin
+    /// theta3, from the shoulder's and the elbow motor's sines and cosines.
+    #[inline(always)]
+    fn forearm<const REL: bool>(s2: f64, c2: f64, se: f64, ce: f64) -> [f64; 3] {
+        if REL {
             [s2 * ce - c2 * se, c2 * ce + s2 * se, se]
         } else {
             [-se, ce, s2 * ce + c2 * se]
-        })
+        }
     }
 
     /// sin and cos of the shoulder angle and of the forearm's (theta2 -
     /// theta3), and sin theta3, at counters, from the tables.
-    #[inline]
+    #[cfg(test)]
     fn trig(&self, n2: i64, n3: i64) -> Option<[f64; 5]> {
         let (s2, c2) = self.shoulder_at(n2)?;
         let (se, ce) = self.elbow_at(n3)?;
@@ -723,6 +805,13 @@ impl<'a> Fast<'a> {
             [s2, c2, -se, ce, s2 * ce + c2 * se]
         })
     }
+}
+
+/// `(s, c)`, a sine and cosine, turned by the angle whose sine and cosine
+/// are `(sk, ck)`: the angle-sum formulas.
+#[inline(always)]
+fn turned((s, c): (f64, f64), (sk, ck): (f64, f64)) -> (f64, f64) {
+    (s * ck + c * sk, c * ck - s * sk)
 }
 
 /// INT(v + 0.5), as [`round_half_up`] gives it, when `v` lies more than
@@ -789,8 +878,7 @@ impl PaperLine<'_> {
         // increment and cannot overshoot; it shortens the last ones itself.
         let d = self.spec.d;
         let m = f.margin_place + 2.0 * f64::EPSILON * t.abs();
-        let (n2, n3) = (now.n2, now.n3);
-        let rem = t - self.fast_moving(f, n2, n3)?;
+        let rem = t - self.fast_moving::<REL>(now);
         if rem.is_nan()
             || rem.abs() <= d.abs().max(END_TOLERANCE_MM) + m
             || rem.signum() != d.signum()
@@ -798,19 +886,19 @@ impl PaperLine<'_> {
             return None;
         }
         let inc = self.fast_increment::<H, REL>(f, now, g)?;
-        let over = (self.fast_moving(f, n2 + inc.0.0, n3 + inc.0.1)? - t) * d.signum();
+        let over = (self.fast_moving::<REL>(&inc.1) - t) * d.signum();
         (over < END_TOLERANCE_MM - m).then_some(inc)
     }
 
-    /// The moving coordinate at counters, from the tables.
+    /// The moving coordinate at a carried pose, from its sines.
     #[inline]
-    fn fast_moving(&self, f: &Fast, n2: i64, n3: i64) -> Option<f64> {
-        let [s2, c2, sf, cf, _] = f.trig(n2, n3)?;
+    fn fast_moving<const REL: bool>(&self, at: &Carried) -> f64 {
+        let [sf, cf, _] = Fast::forearm::<REL>(at.s2, at.c2, at.se, at.ce);
         let arm = self.arm;
-        Some(match self.spec.axis {
-            Axis::Horizontal => arm.l2() * c2 + arm.l3() * cf,
-            Axis::Vertical => arm.l2() * s2 + arm.l3() * sf,
-        })
+        match self.spec.axis {
+            Axis::Horizontal => arm.l2() * at.c2 + arm.l3() * cf,
+            Axis::Vertical => arm.l2() * at.s2 + arm.l3() * sf,
+        }
     }
 
     /// [`PaperLine::increment`] of the nominal size without libm: the same
@@ -845,9 +933,11 @@ impl PaperLine<'_> {
             t3,
             s2,
             c2,
+            se,
+            ce,
             pitch,
         } = *now;
-        let [sf, cf, s3] = f.forearm::<REL>(s2, c2, n3)?;
+        let [sf, cf, s3] = Fast::forearm::<REL>(s2, c2, se, ce);
         let lead = if H { cf } else { sf };
         if t3 < self.min_elbow || s3.abs() < FLOOR || lead.abs() < f.lead_min {
             return None;
@@ -869,6 +959,8 @@ impl PaperLine<'_> {
             fa0 -= TAU;
         }
         let here = Now {
+            s2,
+            c2,
             sf,
             cf,
             fa0,
@@ -911,7 +1003,10 @@ impl PaperLine<'_> {
         } else {
             (0, pitch)
         };
-        // The next pose's values, by the expressions `Carried::of` uses.
+        // The next pose's values: the angles by the expressions
+        // `Carried::of` uses, the sines turned from these (`fast_run_as`
+        // reads them from the tables again every `REFRESH` increments).
+        let (se, ce) = f.elbow_turned((se, ce), m3, n3n)?;
         let next = Carried {
             n2: n2n,
             n3: n3n,
@@ -919,6 +1014,8 @@ impl PaperLine<'_> {
             t3: t3n,
             s2: e.s2,
             c2: e.c2,
+            se,
+            ce,
             pitch,
         };
         Some(((m2, m3, w), next))
@@ -940,7 +1037,7 @@ impl PaperLine<'_> {
         let arm = self.arm;
         let n2n = n2.wrapping_add(k2);
         let t2n = arm.shoulder_deg(n2n);
-        let (s2, c2) = f.shoulder_at(n2n)?;
+        let (s2, c2) = f.shoulder_turned((now.s2, now.c2), k2, n2n)?;
         let Now { sf, cf, .. } = *now;
         // The new forearm angle on the line, as the current one plus a turn
         // whose sine is the angle-difference formula's.
@@ -1001,9 +1098,12 @@ struct Carried {
     /// The shoulder's angle and theta3.
     t2: f64,
     t3: f64,
-    /// sin and cos of the shoulder's angle (the table's).
+    /// sin and cos of the shoulder's angle and of the elbow motor's: the
+    /// tables', or turned from them (fewer than `REFRESH` times).
     s2: f64,
     c2: f64,
+    se: f64,
+    ce: f64,
 }
 
 impl Carried {
@@ -1012,6 +1112,7 @@ impl Carried {
         let (n2, n3) = (c[SHOULDER], c[ELBOW]);
         let t2 = arm.shoulder_deg(n2);
         let (s2, c2) = f.shoulder_at(n2)?;
+        let (se, ce) = f.elbow_at(n3)?;
         Some(Carried {
             n2,
             n3,
@@ -1020,6 +1121,8 @@ impl Carried {
             t3: theta3::<REL>(t2, arm.elbow_deg(n3)),
             s2,
             c2,
+            se,
+            ce,
         })
     }
 }
@@ -1037,7 +1140,10 @@ struct Elbow {
 /// The current pose's values both halves of an increment use.
 #[derive(Clone, Copy)]
 struct Now {
-    /// sin and cos of the forearm angle (the tables').
+    /// sin and cos of the shoulder angle (carried).
+    s2: f64,
+    c2: f64,
+    /// sin and cos of the forearm angle (from the carried sines).
     sf: f64,
     cf: f64,
     /// The forearm angle, radians, within a radian of `lo`.

@@ -42,8 +42,9 @@ const MAX_TRIG_TABLE: i64 = 1 << 20;
 /// and they share one table of each (and the entries made in it).
 static TRIG_TABLES: std::sync::Mutex<Vec<(TableKey, TrigTable)>> =
     std::sync::Mutex::new(Vec::new());
-/// Tables kept (two a profile, for the profiles a process uses at once).
-const TRIG_TABLES_KEPT: usize = 8;
+/// Tables kept (four a profile: the angles' and the turns', for the
+/// profiles a process uses at once).
+const TRIG_TABLES_KEPT: usize = 16;
 
 /// sin and cos by counter, shared, each entry made when first asked for:
 /// a process uses a part of the range (the grasp about a fifth of it),
@@ -123,6 +124,14 @@ fn make_entries(t: &[TrigEntry], first: i64, deg: impl Fn(i64) -> f64) {
 type TableKey = (u8, u64, u64, i64, i64);
 const TABLE_SHOULDER: u8 = 0;
 const TABLE_ELBOW: u8 = 1;
+/// The turns of a few steps (the fast path's rotations): the home angle 0.
+const TABLE_SHOULDER_TURN: u8 = 2;
+const TABLE_ELBOW_TURN: u8 = 3;
+
+/// Most steps of one motor a turn table holds either way: a line's
+/// increment seldom turns the shoulder or elbow more; the fast path reads
+/// the angle's own table beyond it.
+const MAX_TURN_STEPS: i64 = 256;
 
 /// The planar arm of a profile.
 #[derive(Debug, Clone)]
@@ -172,6 +181,12 @@ pub struct Planar {
     /// planner's fast path: made when the arm plans its first line, so a
     /// process that plans none does not pay for it. Empty where too big.
     elbow_trig: std::sync::OnceLock<(i64, TrigTable)>,
+    /// sin and cos of a turn by k shoulder steps and by k elbow counts
+    /// (-k elbow steps of angle), |k| at most the first counter's size
+    /// each: the fast path turns the last increment's sines by them
+    /// instead of reading the angle's tables at every increment. Made on
+    /// first use, each entry when first asked for.
+    turn_trig: std::sync::OnceLock<(i64, TrigTable, i64, TrigTable)>,
 }
 
 /// sin and cos of the shoulder angle at every counter in `first..=last`,
@@ -305,6 +320,7 @@ impl Planar {
             shoulder_trig: std::sync::Arc::from(Vec::new()),
             shoulder_first: first,
             elbow_trig: std::sync::OnceLock::new(),
+            turn_trig: std::sync::OnceLock::new(),
         };
         if last - first < MAX_TRIG_TABLE {
             arm.shoulder_trig = shoulder_table(&arm, first, last);
@@ -334,6 +350,27 @@ impl Planar {
             (first, trig_table(key, first, last))
         });
         (*first, table)
+    }
+
+    /// The turn tables ([`Planar::turn_trig`]): the shoulder's (`-ks..=ks`
+    /// steps) and the elbow's (`-ke..=ke` counts), each turn at most a
+    /// radian (so the bound of `line`'s fast path holds), as `(-ks, table,
+    /// -ke, table)`; the entry for k shoulder steps is sin and cos of k
+    /// `step_shoulder` degrees, for k elbow counts of -k `step_elbow`.
+    pub(crate) fn turn_tables(&self) -> (i64, &[TrigEntry], i64, &[TrigEntry]) {
+        let (fs, s, fe, e) = self.turn_trig.get_or_init(|| {
+            // At most a radian either way: 57 degrees.
+            let most = |step: f64| ((57.0 / step.abs()).floor() as i64).clamp(0, MAX_TURN_STEPS);
+            let (ks, ke) = (most(self.step_shoulder), most(self.step_elbow));
+            let key = |kind: u8, step: f64, k: i64| (kind, 0, step.to_bits(), -k, k);
+            (
+                -ks,
+                trig_table(key(TABLE_SHOULDER_TURN, self.step_shoulder, ks), -ks, ks),
+                -ke,
+                trig_table(key(TABLE_ELBOW_TURN, self.step_elbow, ke), -ke, ke),
+            )
+        });
+        (*fs, s, *fe, e)
     }
 
     /// The wrist's line for the tool's: the paper's method plans the
