@@ -587,6 +587,9 @@ struct Fast<'a> {
     lead_min: f64,
     /// The elbow rounding's absolute margin, steps.
     margin_w: f64,
+    /// Its part relative to |w| (`MARGIN_W_REL`; a field so that a test
+    /// can make the bound too tight).
+    margin_w_rel: f64,
     /// 1/L3 and 1/the elbow's step: multiplying is shorter than dividing,
     /// and the bounds allow for the extra rounding.
     inv_l3: f64,
@@ -728,6 +731,7 @@ impl<'a> Fast<'a> {
             k_v,
             lead_min: (arm.min_forearm.to_radians().sin() + MARGIN_TEST).max(FLOOR),
             margin_w,
+            margin_w_rel: MARGIN_W_REL,
             margin_place,
             inv_l3: 1.0 / arm.l3(),
             inv_step_elbow: 1.0 / arm.step_elbow,
@@ -1067,7 +1071,7 @@ impl PaperLine<'_> {
         }
         let t3_target = t2n - fa_new.to_degrees();
         let w = (elbow_for::<REL>(t2n, t3_target) - now.e_now) * f.inv_step_elbow;
-        let k3 = round_checked(w, f.margin_w + MARGIN_W_REL * w.abs())?;
+        let k3 = round_checked(w, f.margin_w + f.margin_w_rel * w.abs())?;
         Some(Elbow { t2n, s2, c2, k3 })
     }
 }
@@ -1479,6 +1483,107 @@ mod fast_tests {
             // In practice a few ulp: a tenth of E.
             assert!(worst <= 5e-15, "worst {worst:e}");
         }
+    }
+
+    /// The elbow's margin is needed, and enough: the line's end held `at`
+    /// is moved by single ulps across each place where the exact path's
+    /// rounding of an increment's elbow change flips (found by bisection
+    /// on `at`, so the exact value there lies within about 1e-14 steps of
+    /// the tie), for Figure 7's and Figure 9's lines at 0.5 mm (most of
+    /// whose increments use sines turned up to 31 times). With the margin
+    /// made 0 the fast path rounds some of them the other way (the case is
+    /// sharp: this test fails if the margin is made smaller than the
+    /// difference the two paths really have there); with the margin as
+    /// shipped, every line is the exact path's, step for step.
+    #[test]
+    fn the_elbow_margin_is_needed_at_ties_and_enough() {
+        let k = &arms()[0];
+        let plan = |from: &Steps, spec: LineSpec, scale: Option<f64>| -> Vec<Steps> {
+            let mut line = match scale {
+                Some(x) => {
+                    let mut l = k.line_planner(from, spec).unwrap();
+                    let f = l.fast.as_mut().expect("a fast path");
+                    f.margin_w *= x;
+                    f.margin_w_rel *= x;
+                    l
+                }
+                None => k.line_planner_exact(from, spec).unwrap(),
+            };
+            let mut out = vec![Steps::ZERO; 256];
+            let (n, err) = line.fill(&mut out);
+            assert!(err.is_none(), "{spec:?}");
+            out.truncate(n);
+            out
+        };
+        let (mut flips, mut wrong_at_zero, mut wrong_shipped) = (0, 0, 0);
+        let mut turned_at_wrong = Vec::new();
+        for (s, e, axis, at, d, n) in [
+            (41.0, 111.32, Axis::Horizontal, -10.0, 0.5, 190),
+            (41.92, 89.48, Axis::Vertical, 250.0, -0.5, 210),
+        ] {
+            let from = start(k, s, e, None).unwrap();
+            let spec = |at| LineSpec {
+                axis,
+                at,
+                d,
+                extent: Extent::Count(n),
+            };
+            // Intervals of `at` 4 µm wide over 0.2 mm: where the exact
+            // steps differ at the ends, bisect to two adjacent floats.
+            for i in 0..50 {
+                let (mut lo, mut hi) = (at + i as f64 * 4e-3, at + (i + 1) as f64 * 4e-3);
+                let ends = plan(&from, spec(lo), None);
+                if ends == plan(&from, spec(hi), None) {
+                    continue;
+                }
+                while lo.next_up() < hi {
+                    let mid = lo + (hi - lo) / 2.0;
+                    let mid = if mid <= lo {
+                        lo.next_up()
+                    } else {
+                        mid.min(hi.next_down())
+                    };
+                    if plan(&from, spec(mid), None) == ends {
+                        lo = mid;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                let (a, b) = (plan(&from, spec(lo), None), plan(&from, spec(hi), None));
+                let j = a
+                    .iter()
+                    .zip(&b)
+                    .position(|(x, y)| x != y)
+                    .unwrap_or(a.len());
+                if a.get(j).map(|x| x[SHOULDER]) != b.get(j).map(|x| x[SHOULDER]) {
+                    continue; // a shoulder flip: not the elbow's margin
+                }
+                flips += 1;
+                // A few ulps either side of the flip.
+                let mut x = lo;
+                for _ in 0..4 {
+                    x = x.next_down();
+                }
+                for _ in 0..10 {
+                    let exact = plan(&from, spec(x), None);
+                    if plan(&from, spec(x), Some(0.0)) != exact {
+                        wrong_at_zero += 1;
+                        turned_at_wrong.push(j % REFRESH);
+                    }
+                    if plan(&from, spec(x), Some(1.0)) != exact {
+                        wrong_shipped += 1;
+                    }
+                    x = x.next_up();
+                }
+            }
+        }
+        eprintln!(
+            "{flips} elbow flips; {wrong_at_zero} lines wrong with no margin \
+             (turns {turned_at_wrong:?}), {wrong_shipped} with the margin"
+        );
+        assert!(flips >= 10, "{flips} flips found");
+        assert!(wrong_at_zero > 0, "no case where the margin matters");
+        assert_eq!(wrong_shipped, 0, "the margin as shipped is too tight");
     }
 
     /// The fast path's limit tests on counters are the exact path's, at
