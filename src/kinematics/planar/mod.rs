@@ -131,7 +131,7 @@ const TABLE_ELBOW_TURN: u8 = 3;
 /// Most steps of one motor a turn table holds either way: a line's
 /// increment seldom turns the shoulder or elbow more; the fast path reads
 /// the angle's own table beyond it.
-const MAX_TURN_STEPS: i64 = 256;
+const MAX_TURN_STEPS: i64 = 64;
 
 /// The planar arm of a profile.
 #[derive(Debug, Clone)]
