@@ -7,10 +7,11 @@
 //!
 //! Two paths give the same steps. The exact one is the method as written,
 //! with libm's sin, cos, asin and acos ([`PaperLine::increment`]). The fast
-//! one ([`PaperLine::fast_increment`]) needs no libm: the forearm's sine and
-//! cosine come from the shoulder's and elbow's tables by the angle-sum
-//! formulas, and the new forearm angle from a short series about the
-//! current one. Its values differ from the exact path's by a few units in
+//! one ([`PaperLine::fast_increment`]) needs no libm: the shoulder's and
+//! elbow's sines and cosines are carried from the last increment, turned by
+//! its steps (and read from the tables every `REFRESH` increments), the
+//! forearm's come from them by the angle-sum formulas, and the new forearm
+//! angle from a short series about the current one. Its values differ from the exact path's by a few units in
 //! the last place; each rounding INT(v + 0.5) and each test it decides is
 //! taken only when the value lies farther from the tie than a proven bound
 //! on that difference (`Bounds`), and otherwise the increment is planned
@@ -568,7 +569,8 @@ struct Fast<'a> {
     arm: &'a Planar,
     shoulder_first: i64,
     /// The tables: an entry not made yet is made as it is read, so a line
-    /// makes just the entries at the counters it passes.
+    /// makes just the entries at the counters where it reads them (its
+    /// start, and every `REFRESH` increments).
     shoulder: &'a [TrigEntry],
     elbow_first: i64,
     elbow: &'a [TrigEntry],
