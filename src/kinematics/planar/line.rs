@@ -761,11 +761,10 @@ impl<'a> Fast<'a> {
     /// turn table; beyond it, the shoulder's table at `n`, the counter
     /// reached. `None` past that table.
     #[inline(always)]
-    fn shoulder_turned(&self, (s, c): (f64, f64), k: i64, n: i64) -> Option<(f64, f64)> {
-        let i = usize::try_from(k.wrapping_sub(self.shoulder_turn_first)).ok();
-        match i.and_then(|i| self.shoulder_turn.get(i)) {
+    fn shoulder_turned(&self, sc: (f64, f64), k: i64, n: i64) -> Option<(f64, f64)> {
+        match entry(self.shoulder_turn_first, self.shoulder_turn, k) {
             Some(e) => Some(turned(
-                (s, c),
+                sc,
                 e.made_fast(|| k as f64 * self.arm.step_shoulder),
             )),
             None => self.shoulder_at(n),
@@ -775,11 +774,10 @@ impl<'a> Fast<'a> {
     /// The elbow motor angle's, as [`Fast::shoulder_turned`], for `k`
     /// elbow counts (a positive count lowers the angle).
     #[inline(always)]
-    fn elbow_turned(&self, (s, c): (f64, f64), k: i64, n: i64) -> Option<(f64, f64)> {
-        let i = usize::try_from(k.wrapping_sub(self.elbow_turn_first)).ok();
-        match i.and_then(|i| self.elbow_turn.get(i)) {
+    fn elbow_turned(&self, sc: (f64, f64), k: i64, n: i64) -> Option<(f64, f64)> {
+        match entry(self.elbow_turn_first, self.elbow_turn, k) {
             Some(e) => Some(turned(
-                (s, c),
+                sc,
                 e.made_fast(|| -(k as f64) * self.arm.step_elbow),
             )),
             None => self.elbow_at(n),
@@ -811,6 +809,13 @@ impl<'a> Fast<'a> {
             [s2, c2, -se, ce, s2 * ce + c2 * se]
         })
     }
+}
+
+/// The entry of counter (or turn) `n` in a table starting at `first`.
+#[inline(always)]
+fn entry(first: i64, table: &[TrigEntry], n: i64) -> Option<&TrigEntry> {
+    let i = usize::try_from(n.wrapping_sub(first)).ok();
+    i.and_then(|i| table.get(i))
 }
 
 /// `(s, c)`, a sine and cosine, turned by the angle whose sine and cosine
