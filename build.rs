@@ -346,24 +346,18 @@ impl Gen<'_> {
             E::PosPred(a) => format!("r.look{}(true, |r| {})", st(a), self.expr(a, atomic)),
             E::NegPred(a) => format!("r.look{}(false, |r| {})", st(a), self.expr(a, atomic)),
             E::Seq(..) => {
-                let mut parts = vec![];
-                let mut cur = e;
-                while let E::Seq(a, b) = cur {
-                    parts.push(self.expr(a, atomic));
-                    cur = b;
-                }
-                parts.push(self.expr(cur, atomic));
+                let parts = self.run_of(e, atomic, |e| match e {
+                    E::Seq(a, b) => Some((a, b)),
+                    _ => None,
+                });
                 let join = if atomic { " && " } else { " && skip(r) && " };
                 format!("r.seq{}(|r| {})", st(e), parts.join(join))
             }
             E::Choice(..) => {
-                let mut parts = vec![];
-                let mut cur = e;
-                while let E::Choice(a, b) = cur {
-                    parts.push(self.expr(a, atomic));
-                    cur = b;
-                }
-                parts.push(self.expr(cur, atomic));
+                let parts = self.run_of(e, atomic, |e| match e {
+                    E::Choice(a, b) => Some((a, b)),
+                    _ => None,
+                });
                 format!("({})", parts.join(" || "))
             }
             E::Opt(a) => format!("({} || true)", self.expr(a, atomic)),
@@ -390,6 +384,26 @@ impl Gen<'_> {
             #[allow(unreachable_patterns)]
             _ => unsupported("a grammar-extras expression"),
         }
+    }
+}
+
+impl Gen<'_> {
+    /// The parts of a run of sequences (or choices) nested to the right,
+    /// flattened as pest's generator does.
+    fn run_of<'e>(
+        &self,
+        e: &'e OptimizedExpr,
+        atomic: bool,
+        split: fn(&'e OptimizedExpr) -> Option<(&'e OptimizedExpr, &'e OptimizedExpr)>,
+    ) -> Vec<String> {
+        let mut parts = vec![];
+        let mut cur = e;
+        while let Some((a, b)) = split(cur) {
+            parts.push(self.expr(a, atomic));
+            cur = b;
+        }
+        parts.push(self.expr(cur, atomic));
+        parts
     }
 }
 
