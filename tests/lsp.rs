@@ -8,6 +8,7 @@
 use armscript::compile::instr::{Instr, PoseSeen};
 use armscript::compile::{self, Source};
 use armscript::kinematics::Arm;
+use armscript::lsp::document::{self, LIMIT, LastClean};
 use armscript::profile::Profile;
 use serde_json::{Value, json};
 use std::io::{BufRead, BufReader, Write};
@@ -1157,32 +1158,54 @@ fn a_script_read_again_from_the_unchanged_point_is_the_whole_parse() {
 /// inserted before it, a comment inserted before it, its first digit
 /// changed — and on the edit undone from there, its verdict (errors, poses
 /// and passes at every motion, where it stopped) is the whole check's.
+/// The language server's check of `text` after an edit: the document's
+/// check, from what `kept` holds of the last one.
+fn check_edit(
+    text: &str,
+    name: &str,
+    path: Option<&Path>,
+    arm: &Arm,
+    kept: &mut compile::Kept,
+) -> document::Checked {
+    document::check_kept(
+        text,
+        name,
+        path,
+        arm,
+        LIMIT,
+        &mut LastClean::default(),
+        kept,
+    )
+}
+
+/// What a check says: its errors, its motions and where it stopped.
+fn verdict(c: &document::Checked) -> String {
+    format!("{:?}\n{:?}\n{:?}", c.errors, c.motions, c.stopped)
+}
+
+/// A kept program with its coverage (the check's record, which the tests
+/// compare through [`verdict`]) left out.
+fn plain(k: &compile::Kept) -> Option<compile::instr::Program> {
+    k.program().map(|p| compile::instr::Program {
+        coverage: Default::default(),
+        ..p.clone()
+    })
+}
+
 /// Where the edited check's state meets the last one's past the edit it
 /// takes that check's results from there (the slots nothing after reads
 /// set to its own values): so after an edit of a `let`, a motion appended
 /// that reads the variable is checked again from that point too.
 #[test]
 fn a_check_from_the_unchanged_point_is_the_whole_check() {
-    use armscript::lsp::document::{self, LIMIT, LastClean};
     let arm = Arm::new(Profile::rm101());
     let files = scripts_and_ok_data();
-    let verdict =
-        |c: &document::Checked| format!("{:?}\n{:?}\n{:?}", c.errors, c.motions, c.stopped);
     let (mut resumed, mut met, mut edits) = (0, 0, 0);
     for f in files {
         let old = std::fs::read_to_string(&f).expect("the script");
         let name = f.display().to_string();
-        let check = |text: &str, kept: &mut compile::Kept| {
-            document::check_kept(
-                text,
-                &name,
-                Some(&f),
-                &arm,
-                LIMIT,
-                &mut LastClean::default(),
-                kept,
-            )
-        };
+        let check =
+            |text: &str, kept: &mut compile::Kept| check_edit(text, &name, Some(&f), &arm, kept);
         let mut first = compile::Kept::default();
         let whole_old = check(&old, &mut first);
         let lines: Vec<&str> = old.split_inclusive('\n').collect();
@@ -1263,7 +1286,6 @@ fn a_check_from_the_unchanged_point_is_the_whole_check() {
 /// rest of the script, and its verdict is the whole check's.
 #[test]
 fn an_edited_value_is_checked_only_to_where_nothing_reads_it() {
-    use armscript::lsp::document::{self, LIMIT, LastClean};
     let arm = Arm::new(Profile::rm101());
     let mut text = String::from("home\njoints shoulder=41.92 elbow=89.48\n");
     for i in 0..100 {
@@ -1274,19 +1296,7 @@ fn an_edited_value_is_checked_only_to_where_nothing_reads_it() {
     }
     let at = text.find("let v50 = 50 * 2").expect("the line") + "let v50 = 50 *".len();
     let edited = format!("{} 3{}", &text[..at], &text[at + 2..]);
-    let check = |t: &str, kept: &mut compile::Kept| {
-        document::check_kept(
-            t,
-            "gen.arm",
-            None,
-            &arm,
-            LIMIT,
-            &mut LastClean::default(),
-            kept,
-        )
-    };
-    let verdict =
-        |c: &document::Checked| format!("{:?}\n{:?}\n{:?}", c.errors, c.motions, c.stopped);
+    let check = |t: &str, kept: &mut compile::Kept| check_edit(t, "gen.arm", None, &arm, kept);
     let mut kept = compile::Kept::default();
     check(&text, &mut kept);
     let mut texts = vec![edited.clone(), text.clone(), edited.clone()];
@@ -1322,7 +1332,6 @@ fn an_edited_value_is_checked_only_to_where_nothing_reads_it() {
 /// gone for the next edit.
 #[test]
 fn a_name_declared_further_down_is_unknown_after_an_edit() {
-    use armscript::lsp::document::{self, LIMIT, LastClean};
     let arm = Arm::new(Profile::rm101());
     let mut text = String::from("home\njoints shoulder=41.92 elbow=89.48\n");
     for i in 0..60 {
@@ -1330,25 +1339,7 @@ fn a_name_declared_further_down_is_unknown_after_an_edit() {
             "let v{i} = {i} * 2\nhmove dx=5 count=2\nhmove dx=-5 count=2\nreport r{i}=v{i}\n"
         ));
     }
-    let check = |t: &str, kept: &mut compile::Kept| {
-        document::check_kept(
-            t,
-            "names.arm",
-            None,
-            &arm,
-            LIMIT,
-            &mut LastClean::default(),
-            kept,
-        )
-    };
-    let verdict =
-        |c: &document::Checked| format!("{:?}\n{:?}\n{:?}", c.errors, c.motions, c.stopped);
-    let plain = |k: &compile::Kept| {
-        k.program().map(|p| compile::instr::Program {
-            coverage: Default::default(),
-            ..p.clone()
-        })
-    };
+    let check = |t: &str, kept: &mut compile::Kept| check_edit(t, "names.arm", None, &arm, kept);
     let texts = [
         // A later variable read at v20's: unknown there.
         text.replace("let v20 = 20 * 2", "let v20 = v40 * 2"),
@@ -1395,7 +1386,6 @@ fn a_name_declared_further_down_is_unknown_after_an_edit() {
 /// whole check's.
 #[test]
 fn a_compile_from_the_unchanged_point_is_the_whole_compile() {
-    use armscript::lsp::document::{self, LIMIT, LastClean};
     let arm = Arm::new(Profile::rm101());
     let mut files: Vec<_> = scripts_and_ok_data()
         .into_iter()
@@ -1436,26 +1426,10 @@ fn a_compile_from_the_unchanged_point_is_the_whole_compile() {
             .wrapping_add(1442695040888963407);
         ((seed >> 33) as usize) % n.max(1)
     };
-    let verdict =
-        |c: &document::Checked| format!("{:?}\n{:?}\n{:?}", c.errors, c.motions, c.stopped);
-    let plain = |k: &compile::Kept| {
-        k.program().map(|p| compile::instr::Program {
-            coverage: Default::default(),
-            ..p.clone()
-        })
-    };
     let (mut edits, mut resumed, mut met) = (0, 0, 0);
     for (name, first) in files {
         let check = |text: &str, kept: &mut compile::Kept| {
-            document::check_kept(
-                text,
-                &name,
-                Some(Path::new(&name)),
-                &arm,
-                LIMIT,
-                &mut LastClean::default(),
-                kept,
-            )
+            check_edit(text, &name, Some(Path::new(&name)), &arm, kept)
         };
         let mut text = first.clone();
         let mut kept = compile::Kept::default();
