@@ -22,8 +22,13 @@ pub enum Value {
     Bool(bool),
     Str(Rc<str>),
     List(Rc<Vec<Value>>),
-    Map(Rc<BTreeMap<String, Value>>),
+    Map(Rc<BTreeMap<Key, Value>>),
 }
+
+/// A map's key: the result maps (poses, sweeps, lines) name their fields
+/// with static text, so building one allocates no key; a Rhai map's keys
+/// are owned.
+pub type Key = std::borrow::Cow<'static, str>;
 
 /// Structural equality, but a shared list or map equals itself at once:
 /// the check compares its states at every pass of a loop, and a large
@@ -59,7 +64,7 @@ impl Value {
         Value::Map(Rc::new(
             entries
                 .into_iter()
-                .map(|(k, v)| (k.to_string(), v))
+                .map(|(k, v)| (Key::Borrowed(k), v))
                 .collect(),
         ))
     }
@@ -95,7 +100,7 @@ impl Value {
                 Value::Str(s) => size += s.len(),
                 Value::List(l) => todo.extend(l.iter().map(|x| (x, d + 1))),
                 Value::Map(m) => {
-                    size += m.keys().map(String::len).sum::<usize>();
+                    size += m.keys().map(|k| k.len()).sum::<usize>();
                     todo.extend(m.values().map(|x| (x, d + 1)));
                 }
                 Value::Nil | Value::Num(_) | Value::Bool(_) => {}
@@ -547,7 +552,7 @@ pub mod ops {
     pub fn field(base: &Value, f: &str) -> Result<Value, Problem> {
         match base {
             Value::Map(m) => m.get(f).cloned().ok_or_else(|| {
-                let keys: Vec<&str> = m.keys().map(String::as_str).collect();
+                let keys: Vec<&str> = m.keys().map(|k| k.as_ref()).collect();
                 let help = match did_you_mean(f, keys.iter().copied()) {
                     Some(k) => format!("did you mean `{k}`?"),
                     None => format!("its fields are: {}", keys.join(", ")),

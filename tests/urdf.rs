@@ -608,8 +608,8 @@ fn reserved_joint_names_are_the_languages_own() {
         panic!("a pose is a map")
     };
     for (k, _) in m.iter() {
-        let joint = arm.joints().iter().any(|j| j.name == k.as_str());
-        assert!(joint || RESERVED.contains(&k.as_str()), "pose field {k}");
+        let joint = arm.joints().iter().any(|j| j.name == k.as_ref());
+        assert!(joint || RESERVED.contains(&k.as_ref()), "pose field {k}");
     }
 }
 

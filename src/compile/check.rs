@@ -378,6 +378,8 @@ struct Checker<'a> {
     meet: Option<Meet>,
     /// By instruction: a top-level statement starts there.
     top: Vec<bool>,
+    /// The last `pose` value made and its counters (as the VM's memo).
+    pose_memo: Option<(Steps, Value)>,
     /// The snapshots' patch when nothing is patched (one for all).
     unpatched: Rc<Vec<(usize, Known)>>,
     /// The last such statement the only path passed, outside any call.
@@ -890,6 +892,7 @@ impl<'a> Checker<'a> {
             poses,
             passes: Default::default(),
             stopped: None,
+            pose_memo: None,
             limit: Limit::default(),
             errors: vec![],
             cap,
@@ -1415,7 +1418,14 @@ impl Checker<'_> {
             }
             Instr::Pose => {
                 let v = match st.counters() {
-                    Some(c) => Known::Is(Value::from(&PoseInfo::at(self.arm, &c))),
+                    Some(c) => Known::Is(match &self.pose_memo {
+                        Some((at, v)) if *at == c => v.clone(),
+                        _ => {
+                            let v = Value::from(&PoseInfo::at(self.arm, &c));
+                            self.pose_memo = Some((c, v.clone()));
+                            v
+                        }
+                    }),
                     None => Known::Unknown,
                 };
                 st.stack.push(v);

@@ -11,7 +11,7 @@ use crate::value::Value;
 
 fn keys(v: &Value) -> Vec<String> {
     match v {
-        Value::Map(m) => m.keys().cloned().collect(),
+        Value::Map(m) => m.keys().map(|k| k.to_string()).collect(),
         _ => vec![],
     }
 }

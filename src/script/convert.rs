@@ -22,7 +22,7 @@ pub fn to_dynamic(v: &Value) -> Dynamic {
         Value::List(l) => Dynamic::from_array(l.iter().map(to_dynamic).collect()),
         Value::Map(m) => Dynamic::from_map(
             m.iter()
-                .map(|(k, v)| (k.as_str().into(), to_dynamic(v)))
+                .map(|(k, v)| (k.as_ref().into(), to_dynamic(v)))
                 .collect(),
         ),
     }
@@ -104,7 +104,10 @@ fn from_dynamic_at(d: &Dynamic, depth: usize, sizes: &mut Sizes) -> Result<Value
                     "it holds more than {MAX_MAP_SIZE} map properties, the limit"
                 ));
             }
-            out.insert(k.to_string(), from_dynamic_at(x, depth + 1, sizes)?);
+            out.insert(
+                crate::value::Key::Owned(k.to_string()),
+                from_dynamic_at(x, depth + 1, sizes)?,
+            );
         }
         return Ok(Value::Map(Rc::new(out)));
     }

@@ -164,9 +164,8 @@ fn check_nesting(src: &str) -> Result<(), Failure> {
         let c = bytes[i];
         match c {
             b'#' => {
-                while i < bytes.len() && bytes[i] != b'\n' {
-                    i += 1;
-                }
+                // To the line's end (a comment is most of a commented script).
+                i = memchr::memchr(b'\n', &bytes[i..]).map_or(bytes.len(), |n| i + n);
                 continue;
             }
             b'"' => {

@@ -161,6 +161,10 @@ pub struct Vm<'p> {
     pub trace_line: Option<usize>,
     /// The debugger, if attached, and which instructions start a statement.
     debug: Option<(Box<dyn Stops + 'p>, Vec<bool>)>,
+    /// The last `pose` value and the counters it was made at: a pose is a
+    /// pure function of them (the arm is the host's, fixed), and a script
+    /// reads several fields of one pose in a row (a map of 25 fields each).
+    pose_memo: Option<(crate::kinematics::Steps, Value)>,
 }
 
 impl<'p> Vm<'p> {
@@ -175,6 +179,7 @@ impl<'p> Vm<'p> {
             report: vec![],
             script: None,
             frames: vec![],
+            pose_memo: None,
             trace_line: None,
             debug: None,
         }
@@ -477,8 +482,18 @@ impl<'p> Vm<'p> {
                     self.stack.push(Value::Bool(c.holds(&s)));
                 }
                 Instr::Pose => {
-                    let p = self.exec.host.borrow().pose_info();
-                    self.stack.push(Value::from(&p));
+                    let host = self.exec.host.borrow();
+                    let at = host.counters();
+                    let v = match &self.pose_memo {
+                        Some((c, v)) if *c == at => v.clone(),
+                        _ => {
+                            let v = Value::from(&host.pose_info());
+                            self.pose_memo = Some((at, v.clone()));
+                            v
+                        }
+                    };
+                    drop(host);
+                    self.stack.push(v);
                 }
                 Instr::MakePoint(names) => {
                     let split = self.stack.len().saturating_sub(names.len());
