@@ -11,6 +11,9 @@
 //! and leaves every text it refuses to pest, whose error it reports. No
 //! crate generates such a reader from a pest grammar, hence this one.
 //! `src/syntax/tree.rs`'s tests compare its trees with pest's.
+//!
+//! It also passes `benches/layout/hot-text.ld` to the `arm` binary's link
+//! ([`hot_text_layout`]).
 
 use pest_meta::ast::RuleType;
 use pest_meta::optimizer::{OptimizedExpr, OptimizedRule};
@@ -23,6 +26,7 @@ const GRAMMAR: &str = "grammar/arm.pest";
 fn main() {
     println!("cargo:rerun-if-changed={GRAMMAR}");
     println!("cargo:rerun-if-changed=build.rs");
+    hot_text_layout();
     let text = std::fs::read_to_string(GRAMMAR).expect("grammar/arm.pest is readable");
     let (_, rules) = match pest_meta::parse_and_optimize(&text) {
         Ok(r) => r,
@@ -34,6 +38,32 @@ fn main() {
         }
     };
     write(generate(&rules));
+}
+
+/// The linker script that places the functions a short process runs
+/// together (`benches/layout/regenerate.py` writes it and says why), for the
+/// `arm` binary in every profile, so that the tests' link checks it too.
+/// Only where the linker is the toolchain's own for Linux (rust-lld, or
+/// GNU ld before Rust 1.90), both of which take a script that `INSERT`s:
+/// a linker chosen by hand (gold does not take it) or
+/// `ARMSCRIPT_PLAIN_LINK=1` links the default layout.
+fn hot_text_layout() {
+    const SCRIPT: &str = "benches/layout/hot-text.ld";
+    println!("cargo:rerun-if-changed={SCRIPT}");
+    println!("cargo:rerun-if-env-changed=ARMSCRIPT_PLAIN_LINK");
+    let var = |k: &str| std::env::var(k).unwrap_or_default();
+    let linux_gnu = var("CARGO_CFG_TARGET_OS") == "linux" && var("CARGO_CFG_TARGET_ENV") == "gnu";
+    let own_linker = std::env::var_os("RUSTC_LINKER").is_some()
+        || var("CARGO_ENCODED_RUSTFLAGS")
+            .split('\x1f')
+            .any(|f| f.contains("fuse-ld") || f.contains("linker"));
+    let path = std::path::Path::new(&var("CARGO_MANIFEST_DIR")).join(SCRIPT);
+    let plain = std::env::var_os("ARMSCRIPT_PLAIN_LINK").is_some_and(|v| v != "0");
+    // `-Wl,` splits at commas.
+    if linux_gnu && !own_linker && !plain && path.is_file() && !path.to_string_lossy().contains(',')
+    {
+        println!("cargo:rustc-link-arg-bin=arm=-Wl,-T,{}", path.display());
+    }
 }
 
 fn write(code: String) {

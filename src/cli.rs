@@ -733,10 +733,9 @@ fn home_first_at_home(e: Error, program: &compile::instr::Program, target: &Targ
     let (Target::Board(link, _), true) = (target, e.message.starts_with(HOME_FIRST)) else {
         return e;
     };
-    let home = program
-        .code
-        .iter()
-        .position(|i| matches!(i, compile::instr::Instr::Act(compile::instr::Action::Home)));
+    let home = program.code.iter().position(
+        |i| matches!(i, compile::instr::Instr::Act(a) if **a == compile::instr::Action::Home),
+    );
     let Some(pc) = home else {
         return e;
     };

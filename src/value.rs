@@ -3,7 +3,6 @@
 //! the operators and built-in functions that act on them. The compiler
 //! (constants), the check (known values) and the VM share these.
 
-use std::collections::BTreeMap;
 use std::fmt;
 use std::rc::Rc;
 
@@ -22,13 +21,73 @@ pub enum Value {
     Bool(bool),
     Str(Rc<str>),
     List(Rc<Vec<Value>>),
-    Map(Rc<BTreeMap<Key, Value>>),
+    Map(Rc<Map>),
 }
 
 /// A map's key: the result maps (poses, sweeps, lines) name their fields
 /// with static text, so building one allocates no key; a Rhai map's keys
 /// are owned.
 pub type Key = std::borrow::Cow<'static, str>;
+
+/// A map's entries, sorted by key, each key once: one allocation for a
+/// sweep reading's three fields or a pose's 25, where a `BTreeMap` took a
+/// node of eleven entries for the three (the readings of two sweeps were
+/// a tenth of a grasp's heap). Built as a `BTreeMap` is collected: a key
+/// given twice keeps its last value.
+#[derive(Clone, Default, PartialEq)]
+pub struct Map(Vec<(Key, Value)>);
+
+impl Map {
+    pub fn get(&self, key: &str) -> Option<&Value> {
+        self.0
+            .binary_search_by(|(k, _)| k.as_ref().cmp(key))
+            .ok()
+            .map(|i| &self.0[i].1)
+    }
+
+    /// The entries in key order.
+    pub fn iter(&self) -> impl ExactSizeIterator<Item = (&Key, &Value)> {
+        self.0.iter().map(|(k, v)| (k, v))
+    }
+
+    pub fn keys(&self) -> impl ExactSizeIterator<Item = &Key> {
+        self.0.iter().map(|(k, _)| k)
+    }
+
+    pub fn values(&self) -> impl ExactSizeIterator<Item = &Value> {
+        self.0.iter().map(|(_, v)| v)
+    }
+
+    pub fn len(&self) -> usize {
+        self.0.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+}
+
+impl FromIterator<(Key, Value)> for Map {
+    fn from_iter<I: IntoIterator<Item = (Key, Value)>>(entries: I) -> Map {
+        let mut v: Vec<(Key, Value)> = entries.into_iter().collect();
+        // Stable, so that of a key's entries the last given is last.
+        v.sort_by(|a, b| a.0.cmp(&b.0));
+        let mut out: Vec<(Key, Value)> = Vec::with_capacity(v.len());
+        for e in v {
+            match out.last_mut() {
+                Some(last) if last.0 == e.0 => *last = e,
+                _ => out.push(e),
+            }
+        }
+        Map(out)
+    }
+}
+
+impl fmt::Debug for Map {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_map().entries(self.iter()).finish()
+    }
+}
 
 /// Structural equality, but a shared list or map equals itself at once:
 /// the check compares its states at every pass of a loop, and a large

@@ -275,7 +275,7 @@ impl Compiler<'_> {
             Action::Line { .. } => c.else_block.as_ref(),
             _ => None,
         };
-        let at_line = self.emit(Instr::Act(action), span);
+        let at_line = self.emit(Instr::Act(Box::new(action)), span);
         if let Some(b) = else_block {
             let skip = self.emit(Instr::Jump(0), span);
             let h = self.here();
@@ -350,7 +350,7 @@ mod tests {
             Kind::Fail => matches!(i, Instr::Fail),
             Kind::Point => matches!(i, Instr::MakePoint(_)),
             Kind::Here => matches!(i, Instr::Pose),
-            Kind::Goto => matches!(i, Instr::Act(Action::Joints { .. })),
+            Kind::Goto => matches!(i, Instr::Act(a) if matches!(**a, Action::Joints { .. })),
             Kind::Home
             | Kind::Joints
             | Kind::Move

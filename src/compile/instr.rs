@@ -468,7 +468,7 @@ pub enum Instr {
     Report(String),
     // --- the arm ---
     /// A statement of the table: motion, sensing or a setting.
-    Act(Action),
+    Act(Box<Action>),
     /// Run an inline Rhai block (index into `Program::rhai`).
     Rhai(usize),
     /// Pop a message and stop the run with it as a runtime error.

@@ -906,7 +906,11 @@ impl<'a> Compiler<'a> {
             | Instr::JumpIfFalse(t)
             | Instr::JumpIfFalseKeep(t)
             | Instr::JumpIfTrueKeep(t) => *t = target,
-            Instr::Act(Action::Line { on_miss, .. }) => *on_miss = Some(target),
+            Instr::Act(a) => {
+                if let Action::Line { on_miss, .. } = &mut **a {
+                    *on_miss = Some(target);
+                }
+            }
             Instr::ForTest { exit, .. } | Instr::ForEach { exit, .. } => *exit = target,
             Instr::Def { end, .. } => *end = target,
             _ => {}

@@ -90,7 +90,7 @@ impl Compiler<'_> {
                         arg: Arg::Var(t),
                     });
                 }
-                self.emit(Instr::Act(Action::Joints { joints }), span);
+                self.emit(Instr::Act(Box::new(Action::Joints { joints })), span);
             }
             Kind::Here => {
                 self.emit(Instr::Pose, span);

@@ -619,7 +619,11 @@ impl Profile {
     pub fn rm101() -> Profile {
         let p = Profile::resolve(rm101_raw().clone(), &mut |_| Err(String::new()))
             .expect("built-in RM-101 profile resolves"); // ok: tested by profile::tests::builtin_parses
-        p.validate().expect("built-in RM-101 profile is valid"); // ok: tested by profile::tests::builtin_parses
+        // A constant's check: the tests' debug builds make it (and
+        // `builtin_parses` asserts it); a short process need not run its
+        // code (150 cache lines, of the 7 000 a grasp runs beyond
+        // `arm --version`'s, each read from memory once).
+        debug_assert!(p.validate().is_ok(), "built-in RM-101 profile is valid");
         p
     }
 
@@ -1302,6 +1306,7 @@ mod tests {
         // Made without parsing its text (`rm101::raw`), it is the profile
         // its text gives, bit for bit.
         assert_eq!(format!("{:?}", Profile::rm101()), format!("{p:?}"));
+        Profile::rm101().validate().unwrap();
     }
 
     #[test]

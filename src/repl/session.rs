@@ -632,7 +632,7 @@ impl Session {
         let ranged = program
             .code
             .iter()
-            .any(|i| matches!(i, Instr::Act(crate::compile::instr::Action::Range { .. })));
+            .any(|i| matches!(i, Instr::Act(a) if matches!(**a, crate::compile::instr::Action::Range { .. })));
         if ranged && let Some(r) = self.host.borrow().last_range() {
             out.push_str(&show::ranging(&r));
         }

@@ -109,7 +109,7 @@ fn from_dynamic_at(d: &Dynamic, depth: usize, sizes: &mut Sizes) -> Result<Value
                 from_dynamic_at(x, depth + 1, sizes)?,
             );
         }
-        return Ok(Value::Map(Rc::new(out)));
+        return Ok(Value::Map(Rc::new(out.into_iter().collect())));
     }
     Err(format!(
         "it is a Rhai `{}`, which `.arm` has no value for",

@@ -17,7 +17,7 @@
 //! on that difference (`Bounds`), and otherwise the increment is planned
 //! the exact way. So every step is the exact path's, bit for bit.
 
-use super::{ELBOW, Planar, SHOULDER, TrigEntry, limit_ok};
+use super::{ELBOW, Planar, SHOULDER, TrigEntry, TrigTable, limit_ok};
 use crate::kinematics::line::{Axis, END_TOLERANCE_MM, Extent, Increment, LineSpec};
 use crate::kinematics::{Joint, KinError, LinePlan, Steps, round_half_up};
 
@@ -571,9 +571,9 @@ struct Fast<'a> {
     /// The tables: an entry not made yet is made as it is read, so a line
     /// makes just the entries at the counters where it reads them (its
     /// start, and every `REFRESH` increments).
-    shoulder: &'a [TrigEntry],
+    shoulder: &'a TrigTable,
     elbow_first: i64,
-    elbow: &'a [TrigEntry],
+    elbow: &'a TrigTable,
     /// The turn tables (`Planar::turn_tables`): sin and cos of a turn by k
     /// shoulder steps (k from `shoulder_turn_first`) and by k elbow counts.
     shoulder_turn_first: i64,
@@ -678,7 +678,7 @@ impl<'a> Fast<'a> {
             && 64.0 * k_v.abs() < BELOW
             && 4000.0 / arm.step_elbow.abs() < BELOW
             && (4000.0 + arm.forearm_at(0, 0).abs()) / arm.step_wrist.abs() < BELOW;
-        let table_end = |first: i64, t: &[TrigEntry]| first.saturating_add(t.len() as i64 - 1);
+        let table_end = |first: i64, t: &TrigTable| first.saturating_add(t.len() as i64 - 1);
         let (h, r) = (arm.home_shoulder, arm.lim_shoulder);
         let shoulder_ok = counters_where(
             (r.0 - h) / arm.step_shoulder,
@@ -1697,9 +1697,18 @@ mod fast_tests {
         }
         // The line makes the entries at the counters it passes (and at a
         // few guessed shoulder counters), not a stretch about them.
-        let made = |t: &[TrigEntry], first: i64| -> Vec<i64> {
+        // Only the chunks about the line's counters are allocated.
+        for (t, name) in [(st, "shoulder"), (et, "elbow")] {
+            let all = t.len().div_ceil(64);
+            assert!(
+                t.chunks_made() * 2 < all,
+                "{name}: {} of {all} chunks allocated",
+                t.chunks_made()
+            );
+        }
+        let made = |t: &TrigTable, first: i64| -> Vec<i64> {
             (first..)
-                .zip(t)
+                .zip(t.iter())
                 .filter(|(_, e)| !e.get().0.is_nan())
                 .map(|(n, _)| n)
                 .collect()
@@ -1727,7 +1736,7 @@ mod fast_tests {
             let (s, c) = k.shoulder_sin_cos(n);
             assert_eq!((s.to_bits(), c.to_bits()), want_s[(n - sf) as usize], "{n}");
         }
-        let bits = |t: &[TrigEntry]| -> Vec<(u64, u64)> {
+        let bits = |t: &TrigTable| -> Vec<(u64, u64)> {
             t.iter()
                 .map(|e| e.get())
                 .map(|(s, c)| (s.to_bits(), c.to_bits()))

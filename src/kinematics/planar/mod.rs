@@ -40,7 +40,7 @@ const MAX_TRIG_TABLE: i64 = 1 << 20;
 /// Shoulder and elbow tables already made, most recent last: a run makes an
 /// `Arm` for the compiler, the simulator and the host, all of one profile,
 /// and they share one table of each (and the entries made in it).
-static TRIG_TABLES: std::sync::Mutex<Vec<(TableKey, TrigTable)>> =
+static TRIG_TABLES: std::sync::Mutex<Vec<(TableKey, SharedTable)>> =
     std::sync::Mutex::new(Vec::new());
 /// Tables kept (four a profile: the angles' and the turns', for the
 /// profiles a process uses at once).
@@ -49,7 +49,86 @@ const TRIG_TABLES_KEPT: usize = 16;
 /// sin and cos by counter, shared, each entry made when first asked for:
 /// a process uses a part of the range (the grasp about a fifth of it),
 /// and the whole cost 5 257 libm sin_cos for the RM-101.
-type TrigTable = std::sync::Arc<[TrigEntry]>;
+type SharedTable = std::sync::Arc<TrigTable>;
+
+/// Entries in one chunk of an angle's [`TrigTable`] (1 kB), as a shift.
+const CHUNK_BITS: u32 = 6;
+
+/// A trig table by index, in chunks allocated (every entry NaN) when an
+/// entry of theirs is first read. The RM-101's shoulder and elbow tables
+/// are 84 kB: written whole when made, they were a third of a short
+/// process's heap and a page fault for each of their pages, where a grasp
+/// reads entries of about a fifth of the counters, scattered; chunks made
+/// as they are read lie together on the heap. A turn table is one chunk
+/// (the planner reads it at every increment, as a slice).
+#[derive(Debug)]
+pub(crate) struct TrigTable {
+    len: usize,
+    bits: u32,
+    chunks: Box<[std::sync::OnceLock<Box<[TrigEntry]>>]>,
+}
+
+impl TrigTable {
+    /// A table of `len` entries in chunks of 2^`bits`.
+    fn new(len: usize, bits: u32) -> TrigTable {
+        TrigTable {
+            len,
+            bits,
+            chunks: (0..len.div_ceil(1 << bits))
+                .map(|_| std::sync::OnceLock::new())
+                .collect(),
+        }
+    }
+
+    pub(crate) fn len(&self) -> usize {
+        self.len
+    }
+
+    pub(crate) fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// The entry at `i`, its chunk allocated if not yet; `None` past the end.
+    #[inline(always)]
+    pub(crate) fn get(&self, i: usize) -> Option<&TrigEntry> {
+        if i >= self.len {
+            return None;
+        }
+        let c = i >> self.bits;
+        self.chunk(c).get(i - (c << self.bits))
+    }
+
+    /// The whole table as one slice, where it is one chunk (else empty).
+    pub(crate) fn whole(&self) -> &[TrigEntry] {
+        match &*self.chunks {
+            [_] => &self.chunk(0)[..self.len],
+            _ => &[],
+        }
+    }
+
+    /// Every entry in order (the tests read tables whole).
+    #[cfg(test)]
+    pub(crate) fn iter(&self) -> impl Iterator<Item = &TrigEntry> {
+        (0..self.len).filter_map(|i| self.get(i))
+    }
+
+    /// How many chunks are allocated so far.
+    #[cfg(test)]
+    pub(crate) fn chunks_made(&self) -> usize {
+        self.chunks.iter().filter(|c| c.get().is_some()).count()
+    }
+
+    #[inline(always)]
+    fn chunk(&self, c: usize) -> &[TrigEntry] {
+        self.chunks[c].get_or_init(
+            #[cold]
+            || {
+                let n = (1usize << self.bits).min(self.len - (c << self.bits));
+                (0..n).map(|_| TrigEntry::empty()).collect()
+            },
+        )
+    }
+}
 
 /// One counter's sine and cosine, libm's bits, or NaN until made.
 /// Atomics because the tables are shared between threads: each value is a
@@ -113,8 +192,8 @@ impl TrigEntry {
 
 /// Makes every entry of `t` (its first counter `first`) not made yet.
 #[cfg(test)]
-fn make_entries(t: &[TrigEntry], first: i64, deg: impl Fn(i64) -> f64) {
-    for (n, e) in (first..).zip(t) {
+fn make_entries(t: &TrigTable, first: i64, deg: impl Fn(i64) -> f64) {
+    for (n, e) in (first..).zip(t.iter()) {
         e.made(|| deg(n));
     }
 }
@@ -132,6 +211,8 @@ const TABLE_ELBOW_TURN: u8 = 3;
 /// increment seldom turns the shoulder or elbow more; the fast path reads
 /// the angle's own table beyond it.
 const MAX_TURN_STEPS: i64 = 64;
+/// A turn table in one chunk (2 `MAX_TURN_STEPS` + 1 entries at most).
+const TURN_BITS: u32 = 8;
 
 /// The planar arm of a profile.
 #[derive(Debug, Clone)]
@@ -174,24 +255,24 @@ pub struct Planar {
     /// sin and cos of every shoulder angle within the limits, by counter,
     /// each made when first asked for: the planner's hottest trig call
     /// becomes a lookup with the same bits.
-    shoulder_trig: TrigTable,
+    shoulder_trig: SharedTable,
     shoulder_first: i64,
     /// sin and cos of every elbow motor angle within the limits, by
     /// counter (the first counter, the table), for the straight-line
     /// planner's fast path: made when the arm plans its first line, so a
     /// process that plans none does not pay for it. Empty where too big.
-    elbow_trig: std::sync::OnceLock<(i64, TrigTable)>,
+    elbow_trig: std::sync::OnceLock<(i64, SharedTable)>,
     /// sin and cos of a turn by k shoulder steps and by k elbow counts
     /// (-k elbow steps of angle), |k| at most the first counter's size
     /// each: the fast path turns the last increment's sines by them
     /// instead of reading the angle's tables at every increment. Made on
     /// first use, each entry when first asked for.
-    turn_trig: std::sync::OnceLock<(i64, TrigTable, i64, TrigTable)>,
+    turn_trig: std::sync::OnceLock<(i64, SharedTable, i64, SharedTable)>,
 }
 
 /// sin and cos of the shoulder angle at every counter in `first..=last`,
 /// shared with every arm of the same profile.
-fn shoulder_table(arm: &Planar, first: i64, last: i64) -> TrigTable {
+fn shoulder_table(arm: &Planar, first: i64, last: i64) -> SharedTable {
     let key = (
         TABLE_SHOULDER,
         arm.home_shoulder.to_bits(),
@@ -199,12 +280,13 @@ fn shoulder_table(arm: &Planar, first: i64, last: i64) -> TrigTable {
         first,
         last,
     );
-    trig_table(key, first, last)
+    trig_table(key, first, last, CHUNK_BITS)
 }
 
 /// The trig table of an angle by counter, for `n` in `first..=last`, from
-/// the shared tables or made (its entries not yet) and kept.
-fn trig_table(key: TableKey, first: i64, last: i64) -> TrigTable {
+/// the shared tables or made (its entries not yet) and kept, in chunks of
+/// 2^`bits` entries.
+fn trig_table(key: TableKey, first: i64, last: i64, bits: u32) -> SharedTable {
     // A poisoned lock only means another thread panicked mid-insert: the
     // entries are whole either way.
     let mut kept = TRIG_TABLES
@@ -213,7 +295,8 @@ fn trig_table(key: TableKey, first: i64, last: i64) -> TrigTable {
     if let Some((_, t)) = kept.iter().find(|(k, _)| *k == key) {
         return t.clone();
     }
-    let table: TrigTable = (first..=last).map(|_| TrigEntry::empty()).collect();
+    let len = usize::try_from(last - first + 1).unwrap_or(0);
+    let table = std::sync::Arc::new(TrigTable::new(len, bits));
     if kept.len() == TRIG_TABLES_KEPT {
         kept.remove(0);
     }
@@ -317,7 +400,7 @@ impl Planar {
             min_forearm: profile.straight.min_forearm_deg,
             line_tolerance: profile.straight.line_tolerance_mm,
             joints,
-            shoulder_trig: std::sync::Arc::from(Vec::new()),
+            shoulder_trig: std::sync::Arc::new(TrigTable::new(0, CHUNK_BITS)),
             shoulder_first: first,
             elbow_trig: std::sync::OnceLock::new(),
             turn_trig: std::sync::OnceLock::new(),
@@ -330,12 +413,12 @@ impl Planar {
 
     /// The shoulder's table: its first counter and its entries (empty
     /// where the range was too big to keep).
-    pub(crate) fn shoulder_table(&self) -> (i64, &[TrigEntry]) {
+    pub(crate) fn shoulder_table(&self) -> (i64, &TrigTable) {
         (self.shoulder_first, &self.shoulder_trig)
     }
 
     /// The elbow's table as [`Planar::shoulder_table`]'s, made on first use.
-    pub(crate) fn elbow_table(&self) -> (i64, &[TrigEntry]) {
+    pub(crate) fn elbow_table(&self) -> (i64, &TrigTable) {
         let (first, table) = self.elbow_trig.get_or_init(|| {
             let (h, s) = (self.home_elbow, self.step_elbow);
             let r = self.lim_elbow;
@@ -344,10 +427,10 @@ impl Planar {
             let first = a.min(b).floor() as i64 - 1;
             let last = a.max(b).ceil() as i64 + 1;
             if last - first >= MAX_TRIG_TABLE {
-                return (first, std::sync::Arc::from(Vec::new()));
+                return (first, std::sync::Arc::new(TrigTable::new(0, CHUNK_BITS)));
             }
             let key = (TABLE_ELBOW, h.to_bits(), s.to_bits(), first, last);
-            (first, trig_table(key, first, last))
+            (first, trig_table(key, first, last, CHUNK_BITS))
         });
         (*first, table)
     }
@@ -365,12 +448,22 @@ impl Planar {
             let key = |kind: u8, step: f64, k: i64| (kind, 0, step.to_bits(), -k, k);
             (
                 -ks,
-                trig_table(key(TABLE_SHOULDER_TURN, self.step_shoulder, ks), -ks, ks),
+                trig_table(
+                    key(TABLE_SHOULDER_TURN, self.step_shoulder, ks),
+                    -ks,
+                    ks,
+                    TURN_BITS,
+                ),
                 -ke,
-                trig_table(key(TABLE_ELBOW_TURN, self.step_elbow, ke), -ke, ke),
+                trig_table(
+                    key(TABLE_ELBOW_TURN, self.step_elbow, ke),
+                    -ke,
+                    ke,
+                    TURN_BITS,
+                ),
             )
         });
-        (*fs, s, *fe, e)
+        (*fs, s.whole(), *fe, e.whole())
     }
 
     /// The wrist's line for the tool's: the paper's method plans the
