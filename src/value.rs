@@ -652,7 +652,7 @@ pub mod ops {
                 }
                 Ok(l[*n as usize].clone())
             }
-            (Value::Map(m), Value::Str(k)) => Ok(m.get(&**k).cloned().unwrap_or(Value::Nil)),
+            (Value::Map(m), Value::Str(k)) => Ok(m.get(k).cloned().unwrap_or(Value::Nil)),
             _ => Err(type_error(
                 format!("cannot index {} with {}", base.type_name(), i.type_name()),
                 "index a list with a whole number (`xs[0]`), a map with a string (`m[\"x\"]`)",
