@@ -741,8 +741,10 @@ impl<'a> Fast<'a> {
     }
 
     /// The shoulder's sine and cosine at counter `n`, made if not yet;
-    /// `None` past the table.
-    #[inline(always)]
+    /// `None` past the table. Out of line: a line reads the angle tables
+    /// every `REFRESH` increments, and the chunked tables' lookup inlined
+    /// in the loop made every increment dearer (22 instructions).
+    #[inline(never)]
     fn shoulder_at(&self, n: i64) -> Option<(f64, f64)> {
         let i = usize::try_from(n.wrapping_sub(self.shoulder_first)).ok()?;
         let e = self.shoulder.get(i)?;
@@ -750,7 +752,7 @@ impl<'a> Fast<'a> {
     }
 
     /// The elbow motor's angle's, as [`Fast::shoulder_at`].
-    #[inline(always)]
+    #[inline(never)]
     fn elbow_at(&self, n: i64) -> Option<(f64, f64)> {
         let i = usize::try_from(n.wrapping_sub(self.elbow_first)).ok()?;
         let e = self.elbow.get(i)?;
@@ -1699,7 +1701,7 @@ mod fast_tests {
         // few guessed shoulder counters), not a stretch about them.
         // Only the chunks about the line's counters are allocated.
         for (t, name) in [(st, "shoulder"), (et, "elbow")] {
-            let all = t.len().div_ceil(64);
+            let all = t.len().div_ceil(1 << super::super::CHUNK_BITS);
             assert!(
                 t.chunks_made() * 2 < all,
                 "{name}: {} of {all} chunks allocated",

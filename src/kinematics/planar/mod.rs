@@ -51,8 +51,8 @@ const TRIG_TABLES_KEPT: usize = 16;
 /// and the whole cost 5 257 libm sin_cos for the RM-101.
 type SharedTable = std::sync::Arc<TrigTable>;
 
-/// Entries in one chunk of an angle's [`TrigTable`] (1 kB), as a shift.
-const CHUNK_BITS: u32 = 6;
+/// Entries in one chunk of an angle's [`TrigTable`] (4 kB, a page), as a shift.
+const CHUNK_BITS: u32 = 8;
 
 /// A trig table by index, in chunks allocated (every entry NaN) when an
 /// entry of theirs is first read. The RM-101's shoulder and elbow tables
@@ -123,6 +123,11 @@ impl TrigTable {
         self.chunks[c].get_or_init(
             #[cold]
             || {
+                if self.bits == CHUNK_BITS {
+                    // An angle's chunk, whole: a copy of a constant, where
+                    // a loop of stores cost 4 instructions an entry.
+                    return Box::new([const { TrigEntry::empty() }; 1 << CHUNK_BITS]);
+                }
                 let n = (1usize << self.bits).min(self.len - (c << self.bits));
                 (0..n).map(|_| TrigEntry::empty()).collect()
             },
@@ -139,10 +144,12 @@ impl TrigTable {
 #[derive(Debug)]
 pub(crate) struct TrigEntry([AtomicU64; 2]);
 
+/// An entry's words until it is made.
+const NAN_BITS: u64 = f64::NAN.to_bits();
+
 impl TrigEntry {
-    fn empty() -> TrigEntry {
-        let nan = f64::NAN.to_bits();
-        TrigEntry([AtomicU64::new(nan), AtomicU64::new(nan)])
+    const fn empty() -> TrigEntry {
+        TrigEntry([AtomicU64::new(NAN_BITS), AtomicU64::new(NAN_BITS)])
     }
 
     /// sin and cos, either NaN where not made yet.
