@@ -23,6 +23,7 @@ mod homing;
 mod hostile;
 mod json;
 mod lang;
+mod layout;
 mod lsp;
 mod oracle;
 mod output;
