@@ -378,8 +378,7 @@ struct Checker<'a> {
     meet: Option<Meet>,
     /// By instruction: a top-level statement starts there.
     top: Vec<bool>,
-    /// The last `pose` value made and its counters (as the VM's memo).
-    pose_memo: Option<(Steps, Value)>,
+    pose_memo: crate::motion::results::PoseMemo,
     /// The snapshots' patch when nothing is patched (one for all).
     unpatched: Rc<Vec<(usize, Known)>>,
     /// The last such statement the only path passed, outside any call.
@@ -892,7 +891,7 @@ impl<'a> Checker<'a> {
             poses,
             passes: Default::default(),
             stopped: None,
-            pose_memo: None,
+            pose_memo: Default::default(),
             limit: Limit::default(),
             errors: vec![],
             cap,
@@ -1418,14 +1417,7 @@ impl Checker<'_> {
             }
             Instr::Pose => {
                 let v = match st.counters() {
-                    Some(c) => Known::Is(match &self.pose_memo {
-                        Some((at, v)) if *at == c => v.clone(),
-                        _ => {
-                            let v = Value::from(&PoseInfo::at(self.arm, &c));
-                            self.pose_memo = Some((c, v.clone()));
-                            v
-                        }
-                    }),
+                    Some(c) => Known::Is(self.pose_memo.value(self.arm, c)),
                     None => Known::Unknown,
                 };
                 st.stack.push(v);

@@ -55,6 +55,27 @@ impl PoseInfo {
     }
 }
 
+/// The last `pose` value made and the counters it was made at, for the
+/// VM and the check: a pose is a pure function of the arm and the
+/// counters, and a script reads several fields of one pose in a row (each
+/// read made a map of 25 fields).
+#[derive(Debug, Default)]
+pub struct PoseMemo(Option<(Steps, Value)>);
+
+impl PoseMemo {
+    /// The pose value at `at`, made again only where the counters moved.
+    pub fn value(&mut self, arm: &Arm, at: Steps) -> Value {
+        match &self.0 {
+            Some((c, v)) if *c == at => v.clone(),
+            _ => {
+                let v = Value::from(&PoseInfo::at(arm, &at));
+                self.0 = Some((at, v.clone()));
+                v
+            }
+        }
+    }
+}
+
 impl From<&PoseInfo> for Value {
     fn from(p: &PoseInfo) -> Value {
         Value::map(p.entries())

@@ -161,10 +161,8 @@ pub struct Vm<'p> {
     pub trace_line: Option<usize>,
     /// The debugger, if attached, and which instructions start a statement.
     debug: Option<(Box<dyn Stops + 'p>, Vec<bool>)>,
-    /// The last `pose` value and the counters it was made at: a pose is a
-    /// pure function of them (the arm is the host's, fixed), and a script
-    /// reads several fields of one pose in a row (a map of 25 fields each).
-    pose_memo: Option<(crate::kinematics::Steps, Value)>,
+    /// The last `pose` value (the arm is the host's, fixed).
+    pose_memo: crate::motion::results::PoseMemo,
 }
 
 impl<'p> Vm<'p> {
@@ -179,7 +177,7 @@ impl<'p> Vm<'p> {
             report: vec![],
             script: None,
             frames: vec![],
-            pose_memo: None,
+            pose_memo: Default::default(),
             trace_line: None,
             debug: None,
         }
@@ -483,15 +481,7 @@ impl<'p> Vm<'p> {
                 }
                 Instr::Pose => {
                     let host = self.exec.host.borrow();
-                    let at = host.counters();
-                    let v = match &self.pose_memo {
-                        Some((c, v)) if *c == at => v.clone(),
-                        _ => {
-                            let v = Value::from(&host.pose_info());
-                            self.pose_memo = Some((at, v.clone()));
-                            v
-                        }
-                    };
+                    let v = self.pose_memo.value(host.arm(), host.counters());
                     drop(host);
                     self.stack.push(v);
                 }

@@ -1701,7 +1701,7 @@ mod fast_tests {
         // few guessed shoulder counters), not a stretch about them.
         // Only the chunks about the line's counters are allocated.
         for (t, name) in [(st, "shoulder"), (et, "elbow")] {
-            let all = t.len().div_ceil(1 << super::super::CHUNK_BITS);
+            let all = t.len().div_ceil(super::super::CHUNK);
             assert!(
                 t.chunks_made() * 2 < all,
                 "{name}: {} of {all} chunks allocated",

@@ -51,8 +51,8 @@ const TRIG_TABLES_KEPT: usize = 16;
 /// and the whole cost 5 257 libm sin_cos for the RM-101.
 type SharedTable = std::sync::Arc<TrigTable>;
 
-/// Entries in one chunk of an angle's [`TrigTable`] (4 kB, a page), as a shift.
-const CHUNK_BITS: u32 = 8;
+/// Entries in one chunk of a [`TrigTable`]: 4 kB, a page.
+const CHUNK: usize = 256;
 
 /// A trig table by index, in chunks allocated (every entry NaN) when an
 /// entry of theirs is first read. The RM-101's shoulder and elbow tables
@@ -64,17 +64,14 @@ const CHUNK_BITS: u32 = 8;
 #[derive(Debug)]
 pub(crate) struct TrigTable {
     len: usize,
-    bits: u32,
-    chunks: Box<[std::sync::OnceLock<Box<[TrigEntry]>>]>,
+    chunks: Box<[std::sync::OnceLock<Box<[TrigEntry; CHUNK]>>]>,
 }
 
 impl TrigTable {
-    /// A table of `len` entries in chunks of 2^`bits`.
-    fn new(len: usize, bits: u32) -> TrigTable {
+    fn new(len: usize) -> TrigTable {
         TrigTable {
             len,
-            bits,
-            chunks: (0..len.div_ceil(1 << bits))
+            chunks: (0..len.div_ceil(CHUNK))
                 .map(|_| std::sync::OnceLock::new())
                 .collect(),
         }
@@ -94,8 +91,7 @@ impl TrigTable {
         if i >= self.len {
             return None;
         }
-        let c = i >> self.bits;
-        self.chunk(c).get(i - (c << self.bits))
+        Some(&self.chunk(i / CHUNK)[i % CHUNK])
     }
 
     /// The whole table as one slice, where it is one chunk (else empty).
@@ -119,18 +115,12 @@ impl TrigTable {
     }
 
     #[inline(always)]
-    fn chunk(&self, c: usize) -> &[TrigEntry] {
+    fn chunk(&self, c: usize) -> &[TrigEntry; CHUNK] {
+        // A copy of a constant, where a loop of stores cost 4 instructions
+        // an entry.
         self.chunks[c].get_or_init(
             #[cold]
-            || {
-                if self.bits == CHUNK_BITS {
-                    // An angle's chunk, whole: a copy of a constant, where
-                    // a loop of stores cost 4 instructions an entry.
-                    return Box::new([const { TrigEntry::empty() }; 1 << CHUNK_BITS]);
-                }
-                let n = (1usize << self.bits).min(self.len - (c << self.bits));
-                (0..n).map(|_| TrigEntry::empty()).collect()
-            },
+            || Box::new([const { TrigEntry::empty() }; CHUNK]),
         )
     }
 }
@@ -218,8 +208,8 @@ const TABLE_ELBOW_TURN: u8 = 3;
 /// increment seldom turns the shoulder or elbow more; the fast path reads
 /// the angle's own table beyond it.
 const MAX_TURN_STEPS: i64 = 64;
-/// A turn table in one chunk (2 `MAX_TURN_STEPS` + 1 entries at most).
-const TURN_BITS: u32 = 8;
+// A turn table is one chunk.
+const _: () = assert!((2 * MAX_TURN_STEPS as usize) < CHUNK);
 
 /// The planar arm of a profile.
 #[derive(Debug, Clone)]
@@ -287,13 +277,12 @@ fn shoulder_table(arm: &Planar, first: i64, last: i64) -> SharedTable {
         first,
         last,
     );
-    trig_table(key, first, last, CHUNK_BITS)
+    trig_table(key, first, last)
 }
 
 /// The trig table of an angle by counter, for `n` in `first..=last`, from
-/// the shared tables or made (its entries not yet) and kept, in chunks of
-/// 2^`bits` entries.
-fn trig_table(key: TableKey, first: i64, last: i64, bits: u32) -> SharedTable {
+/// the shared tables or made (its entries not yet) and kept.
+fn trig_table(key: TableKey, first: i64, last: i64) -> SharedTable {
     // A poisoned lock only means another thread panicked mid-insert: the
     // entries are whole either way.
     let mut kept = TRIG_TABLES
@@ -303,7 +292,7 @@ fn trig_table(key: TableKey, first: i64, last: i64, bits: u32) -> SharedTable {
         return t.clone();
     }
     let len = usize::try_from(last - first + 1).unwrap_or(0);
-    let table = std::sync::Arc::new(TrigTable::new(len, bits));
+    let table = std::sync::Arc::new(TrigTable::new(len));
     if kept.len() == TRIG_TABLES_KEPT {
         kept.remove(0);
     }
@@ -407,7 +396,7 @@ impl Planar {
             min_forearm: profile.straight.min_forearm_deg,
             line_tolerance: profile.straight.line_tolerance_mm,
             joints,
-            shoulder_trig: std::sync::Arc::new(TrigTable::new(0, CHUNK_BITS)),
+            shoulder_trig: std::sync::Arc::new(TrigTable::new(0)),
             shoulder_first: first,
             elbow_trig: std::sync::OnceLock::new(),
             turn_trig: std::sync::OnceLock::new(),
@@ -434,10 +423,10 @@ impl Planar {
             let first = a.min(b).floor() as i64 - 1;
             let last = a.max(b).ceil() as i64 + 1;
             if last - first >= MAX_TRIG_TABLE {
-                return (first, std::sync::Arc::new(TrigTable::new(0, CHUNK_BITS)));
+                return (first, std::sync::Arc::new(TrigTable::new(0)));
             }
             let key = (TABLE_ELBOW, h.to_bits(), s.to_bits(), first, last);
-            (first, trig_table(key, first, last, CHUNK_BITS))
+            (first, trig_table(key, first, last))
         });
         (*first, table)
     }
@@ -455,19 +444,9 @@ impl Planar {
             let key = |kind: u8, step: f64, k: i64| (kind, 0, step.to_bits(), -k, k);
             (
                 -ks,
-                trig_table(
-                    key(TABLE_SHOULDER_TURN, self.step_shoulder, ks),
-                    -ks,
-                    ks,
-                    TURN_BITS,
-                ),
+                trig_table(key(TABLE_SHOULDER_TURN, self.step_shoulder, ks), -ks, ks),
                 -ke,
-                trig_table(
-                    key(TABLE_ELBOW_TURN, self.step_elbow, ke),
-                    -ke,
-                    ke,
-                    TURN_BITS,
-                ),
+                trig_table(key(TABLE_ELBOW_TURN, self.step_elbow, ke), -ke, ke),
             )
         });
         (*fs, s.whole(), *fe, e.whole())
