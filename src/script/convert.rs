@@ -9,7 +9,6 @@ use crate::compile::rhai::sandbox::{
 };
 use crate::value::Value;
 use rhai::Dynamic;
-use std::collections::BTreeMap;
 use std::rc::Rc;
 
 /// A `.arm` value as a Rhai value.
@@ -96,7 +95,7 @@ fn from_dynamic_at(d: &Dynamic, depth: usize, sizes: &mut Sizes) -> Result<Value
     }
     if d.is_map() {
         let m = d.read_lock::<rhai::Map>();
-        let mut out = BTreeMap::new();
+        let mut out = Vec::new();
         for (k, x) in m.iter().flat_map(|m| m.iter()) {
             sizes.properties += 1;
             if sizes.properties > MAX_MAP_SIZE {
@@ -104,11 +103,12 @@ fn from_dynamic_at(d: &Dynamic, depth: usize, sizes: &mut Sizes) -> Result<Value
                     "it holds more than {MAX_MAP_SIZE} map properties, the limit"
                 ));
             }
-            out.insert(
+            out.push((
                 crate::value::Key::Owned(k.to_string()),
                 from_dynamic_at(x, depth + 1, sizes)?,
-            );
+            ));
         }
+        // `Map`'s collect sorts them (a key given twice keeps its last value).
         return Ok(Value::Map(Rc::new(out.into_iter().collect())));
     }
     Err(format!(
