@@ -205,10 +205,15 @@ pub fn read_bounded(path: &Path, limit: usize) -> Result<Vec<u8>, ReadError> {
     }
     let file = std::fs::File::open(path).map_err(ReadError::Io)?;
     // Checked again on the open file: the path may have changed in between.
-    if !file.metadata().map_err(ReadError::Io)?.is_file() {
+    let meta = file.metadata().map_err(ReadError::Io)?;
+    if !meta.is_file() {
         return Err(ReadError::NotAFile);
     }
-    let mut bytes = Vec::new();
+    // `take` hides the size from `read_to_end`, which would then read in
+    // doubling pieces from 32 bytes: room for the whole file (and the read
+    // that finds its end) makes it two reads.
+    let expected = usize::try_from(meta.len()).unwrap_or(usize::MAX);
+    let mut bytes = Vec::with_capacity(expected.min(limit).saturating_add(1));
     file.take(limit as u64 + 1)
         .read_to_end(&mut bytes)
         .map_err(ReadError::Io)?;

@@ -12,9 +12,10 @@ after a change that moves the grasp's work to other functions:
 It builds the release `arm`, runs the three processes under callgrind
 (Debian's valgrind) with mangled names, and writes one input-section pattern
 per function: the legacy mangling's hash (`17h…E`) and v0's crate hashes
-(`Cs…_`) become `*`, so the patterns hold across builds, profiles and
-checkouts. A pattern that no longer matches is harmless (that function
-stays in `.text`); docs/performance.md says what the layout is worth.
+(`Cs…_`) become `*`, and ThinLTO's `.llvm.<number>` suffix (new in every
+build) goes, so the patterns hold across builds, profiles and checkouts.
+A pattern that no longer matches is harmless (that function stays in
+`.text`); docs/performance.md says what the layout is worth.
 
 The functions come in the order of the runs (`--version`'s first, then
 what `check` adds, then `run`). A generic function's pattern matches all
@@ -48,15 +49,21 @@ def names_run(binary, args, tmp):
 
 def pattern(name):
     if name.startswith("_ZN"):
-        return re.sub(r"17h[0-9a-f]{16}E$", "*", name)
+        # ThinLTO renames a promoted local `….llvm.<number>`, the number new in each build.
+        return re.sub(r"17h[0-9a-f]{16}E(\.llvm\.\d+)?$", "*", name)
     if name.startswith("_R"):
-        return re.sub(r"Cs[0-9A-Za-z]+_", "Cs*_", name) + "*"
+        name = re.sub(r"\.llvm\.\d+$", "", name)
+        # A back-reference (`B<offset>_`) moves when a crate hash before it
+        # changes length.
+        name = re.sub(r"B[0-9A-Za-z]*_", "B*_", re.sub(r"Cs[0-9A-Za-z]+_", "Cs*_", name))
+        return name + "*"
     return None  # C functions: not in this binary's text
 
 
 def main():
     subprocess.run(["cargo", "build", "--release", "--bin", "arm"], cwd=ROOT, check=True)
-    binary = os.path.join(ROOT, "target", "release", "arm")
+    target = os.environ.get("CARGO_TARGET_DIR", os.path.join(ROOT, "target"))
+    binary = os.path.join(target, "release", "arm")
     pats, seen, names = [], set(), set()
     with tempfile.TemporaryDirectory() as tmp:
         for args in RUNS:

@@ -6,6 +6,7 @@ pub mod ast;
 mod recover;
 mod reuse;
 pub mod rhai_block;
+mod search;
 mod tree;
 
 use crate::diag::{Code, Error};
@@ -165,7 +166,7 @@ fn check_nesting(src: &str) -> Result<(), Failure> {
         match c {
             b'#' => {
                 // To the line's end (a comment is most of a commented script).
-                i = memchr::memchr(b'\n', &bytes[i..]).map_or(bytes.len(), |n| i + n);
+                i = search::find1(b'\n', &bytes[i..]).map_or(bytes.len(), |n| i + n);
                 continue;
             }
             b'"' => {

@@ -250,9 +250,9 @@ impl Reader<'_> {
     fn skip_until(&mut self, strings: &[&[u8]]) -> bool {
         let rest = &self.src[self.pos..];
         let found = match strings {
-            [[a]] => memchr::memchr(*a, rest),
-            [[a], [b]] => memchr::memchr2(*a, *b, rest),
-            [[a], [b], [c]] => memchr::memchr3(*a, *b, *c, rest),
+            [[a]] => super::search::find1(*a, rest),
+            [[a], [b]] => super::search::find2(*a, *b, rest),
+            [[a], [b], [c]] => super::search::find3(*a, *b, *c, rest),
             _ if strings.iter().all(|s| s.len() == 1) => {
                 rest.iter().position(|b| strings.iter().any(|s| s[0] == *b))
             }
