@@ -1153,15 +1153,13 @@ pub fn run(s: &Script, target: &Target, flags: RunFlags, say: Say) -> Result<(),
         ))),
         _ => None,
     };
-    let layout = crate::motion::record::TraceLayout::of(&arm);
-    let csv = match (&flags.trace, &trace_file) {
-        (Some(_), Some(f)) => Some(CsvTrace::new(Box::new(SharedFile(f.clone())), layout)),
-        (Some(_), None) => Some(CsvTrace::new(
-            Box::new(std::io::BufWriter::new(std::io::stdout())),
-            layout,
-        )),
-        (None, _) => None,
-    };
+    let csv = flags.trace.as_ref().map(|_| {
+        let out: Box<dyn std::io::Write> = match &trace_file {
+            Some(f) => Box::new(SharedFile(f.clone())),
+            None => Box::new(std::io::BufWriter::new(std::io::stdout())),
+        };
+        CsvTrace::new(out, crate::motion::record::TraceLayout::of(&arm))
+    });
     let opts = RunOptions {
         profile,
         sets,

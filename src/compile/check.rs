@@ -18,6 +18,7 @@
 //! that it says where it stopped ([`Coverage`]) and the rest is checked as
 //! it runs.
 
+use super::FastMap;
 use super::instr::{
     Action, Coverage, Grip, Instr, MAX_CALL_DEPTH, Passes, PoseSeen, Program, for_continues,
     for_item, too_deep,
@@ -31,7 +32,6 @@ use crate::motion::results::{LineOutcome, PoseInfo};
 use crate::motion::{self, Motors, Plan};
 use crate::value::{Value, ops};
 use crate::world::World;
-use std::collections::HashMap;
 use std::rc::Rc;
 
 mod collide;
@@ -353,9 +353,9 @@ struct Checker<'a> {
     arm: &'a Arm,
     steps: u64,
     planned: usize,
-    forks: HashMap<Place, ForkPoint>,
+    forks: FastMap<Place, ForkPoint>,
     /// The last states seen at each loop's head (a backward jump's target).
-    loops: HashMap<Place, Vec<State>>,
+    loops: FastMap<Place, Vec<State>>,
     poses: Vec<PoseSeen>,
     /// What each statement of the table did on the paths that ran it.
     passes: std::collections::BTreeMap<usize, Passes>,
@@ -883,8 +883,8 @@ impl<'a> Checker<'a> {
             arm,
             steps: 0,
             planned: 0,
-            forks: HashMap::new(),
-            loops: HashMap::new(),
+            forks: Default::default(),
+            loops: Default::default(),
             // The estimate reads neither (they were a good part of its
             // memory on a long script, and memory is its time there).
             fresh: poses.len(),

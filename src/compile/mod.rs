@@ -29,9 +29,15 @@ use crate::syntax::ast::*;
 use crate::value::Value;
 use crate::value::{Builtin, fmt_num};
 use instr::*;
-use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::rc::Rc;
+
+/// The compiler's and the check's hash maps, keyed by names, slots and
+/// places: aHash, where std's SipHash was 3 % of a short run's instructions
+/// (issue 26). Its keys are random per process, as SipHash's are.
+pub(crate) type FastMap<K, V> = std::collections::HashMap<K, V, ahash::RandomState>;
+/// A set hashed as [`FastMap`] is.
+pub(crate) type FastSet<K> = std::collections::HashSet<K, ahash::RandomState>;
 
 /// Most variables (including hidden temporaries) a script may have.
 pub const MAX_SLOTS: usize = 1 << 20;
@@ -734,8 +740,8 @@ struct Compiler<'a> {
     params: Vec<ParamInfo>,
     rhai: Vec<RhaiChunk>,
     /// Variables assigned exactly once, by a `let` with a constant value.
-    consts: HashMap<Slot, f64>,
-    assigned: HashMap<Slot, usize>,
+    consts: FastMap<Slot, f64>,
+    assigned: FastMap<Slot, usize>,
     temps: usize,
     /// Errors found so far, and how many to find before stopping.
     errors: Vec<Error>,
@@ -747,7 +753,7 @@ struct Compiler<'a> {
     /// The procedures (`def`), known before the script is compiled so a
     /// call may come before its definition; by name, their index.
     procs: Vec<ProcInfo>,
-    proc_names: HashMap<String, u16>,
+    proc_names: FastMap<String, u16>,
     /// Compiling a procedure's body: its first slot (the slots from there on
     /// are its locals).
     in_proc: Option<Slot>,
@@ -840,8 +846,8 @@ impl<'a> Compiler<'a> {
             names: resume::Names::default(),
             params: vec![],
             rhai: vec![],
-            consts: HashMap::new(),
-            assigned: HashMap::new(),
+            consts: Default::default(),
+            assigned: Default::default(),
             bound_in_proc: vec![],
             assigned_in_proc: vec![],
             temps: 0,
@@ -850,7 +856,7 @@ impl<'a> Compiler<'a> {
             rhai_state: rhai::RhaiState::default(),
             loops: vec![],
             procs: vec![],
-            proc_names: HashMap::new(),
+            proc_names: Default::default(),
             in_proc: None,
             nesting: 0,
             statements: vec![],

@@ -23,7 +23,7 @@ use std::cell::Cell;
 /// read through its name).
 #[derive(Debug, Default)]
 pub(super) struct Names {
-    map: HashMap<String, Slot>,
+    map: FastMap<String, Slot>,
     /// By slot: the last top-level statement that read or bound it.
     touch: Vec<Cell<u32>>,
     /// The top-level statement being compiled.
@@ -33,7 +33,7 @@ pub(super) struct Names {
     /// it meets the last compile was a string's clone and two hashings a
     /// slot of the document's end), and count only where bound `again`.
     floor: Option<Slot>,
-    again: std::collections::HashSet<String>,
+    again: FastSet<String>,
 }
 
 impl Names {
@@ -130,10 +130,10 @@ pub(super) struct TopMore {
 /// A compile's final state, for the next compile of the text edited.
 #[derive(Debug, Clone, Default)]
 pub struct Resumable {
-    names: HashMap<String, Slot>,
+    names: FastMap<String, Slot>,
     touch: Vec<u32>,
-    consts: HashMap<Slot, f64>,
-    assigned: HashMap<Slot, usize>,
+    consts: FastMap<Slot, f64>,
+    assigned: FastMap<Slot, usize>,
     log: Vec<Change>,
     temps: usize,
     more: Vec<TopMore>,

@@ -210,7 +210,8 @@ struct Known {
     next: Place,
     /// Each stretch's first place by its start and its first command,
     /// built at the first look ([`Known::find`]).
-    starts: OnceCell<HashMap<(Steps, Steps), Place>>,
+    // aHash: std's SipHash of two counters was 600 instructions a look-up.
+    starts: OnceCell<HashMap<(Steps, Steps), Place, ahash::RandomState>>,
 }
 
 /// Commands of the check's looked at past the next before a miss.
@@ -243,7 +244,7 @@ impl Known {
     /// are this command's wherever in the run it comes.
     fn find(&self, at: &Steps, steps: &Steps) -> Option<Place> {
         let starts = self.starts.get_or_init(|| {
-            let mut m = HashMap::new();
+            let mut m = HashMap::default();
             for (i, s) in self.clear.stretches.iter().enumerate() {
                 if s.lo < s.hi {
                     m.entry((s.start, s.cmds[s.lo])).or_insert(Place {

@@ -293,13 +293,31 @@ const REMEMBERED: usize = 32;
 const REMEMBERED_INCREMENTS: usize = 1 << 16;
 
 /// A line planned, by what it was planned from: the profile (an arm is
-/// made from its profile alone), the counters and the op (by its exact
-/// text: every float's bits that matter, -0.0 apart from 0.0).
+/// made from its profile alone), the counters and the op (to the bit:
+/// [`same_line`]).
 struct Remembered {
     profile: crate::profile::Profile,
     from: Steps,
-    op: String,
+    op: Op,
     plan: Plan,
+}
+
+/// Whether `a` and `b` are the same line to every float's bit: `==` takes
+/// -0.0 for 0.0, and a plan may tell them apart. Other ops are never the
+/// same (only lines are remembered).
+fn same_line(a: &Op, b: &Op) -> bool {
+    let bits = |op: &Op| match op {
+        Op::Line { at, d, bound, .. } => Some([
+            at.map_or(0, f64::to_bits),
+            d.to_bits(),
+            match bound {
+                LineBound::Max(v) | LineBound::To(v) => v.to_bits(),
+                LineBound::Count(_) | LineBound::Edge => 0,
+            },
+        ]),
+        _ => None,
+    };
+    a == b && bits(a).is_some() && bits(a) == bits(b)
 }
 
 thread_local! {
@@ -312,11 +330,10 @@ thread_local! {
 /// same arm, the same op), so the run takes the check's plan. `plan` is a
 /// pure function of these, so the plan taken is the one it would make.
 fn plan_line_once(arm: &Arm, from: &Steps, op: &Op) -> Result<Plan, KinError> {
-    let key = format!("{op:?}");
     let found = LINES.with(|l| {
         l.borrow()
             .iter()
-            .find(|r| r.from == *from && r.op == key && r.profile == arm.profile)
+            .find(|r| r.from == *from && same_line(&r.op, op) && r.profile == arm.profile)
             .map(|r| r.plan.clone())
     });
     if let Some(p) = found {
@@ -342,7 +359,7 @@ fn plan_line_once(arm: &Arm, from: &Steps, op: &Op) -> Result<Plan, KinError> {
             l.push_back(Remembered {
                 profile: arm.profile.clone(),
                 from: *from,
-                op: key,
+                op: op.clone(),
                 plan: p.clone(),
             });
         });
@@ -613,6 +630,47 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_remembered_line_is_the_same_to_the_bit() {
+        let line = |at: Option<f64>, d: f64, bound| Op::Line {
+            axis: Axis::Horizontal,
+            at,
+            d,
+            bound,
+            guard: None,
+        };
+        let a = line(Some(-10.0), 0.5, LineBound::Max(20.0));
+        assert!(same_line(&a, &a.clone()));
+        assert!(!same_line(
+            &a,
+            &line(Some(-10.0), 0.5, LineBound::Max(20.5))
+        ));
+        assert!(!same_line(&a, &line(None, 0.5, LineBound::Max(20.0))));
+        // `==` takes each pair for one line; the bits do not.
+        for (b, c) in [
+            (
+                line(Some(0.0), 0.5, LineBound::Max(20.0)),
+                line(Some(-0.0), 0.5, LineBound::Max(20.0)),
+            ),
+            (
+                line(Some(1.0), 0.0, LineBound::To(1.0)),
+                line(Some(1.0), -0.0, LineBound::To(1.0)),
+            ),
+            (
+                line(Some(1.0), 0.5, LineBound::To(0.0)),
+                line(Some(1.0), 0.5, LineBound::To(-0.0)),
+            ),
+        ] {
+            assert_eq!(b, c);
+            assert!(!same_line(&b, &c), "{b:?} {c:?}");
+            assert!(same_line(&c, &c.clone()));
+        }
+        assert!(
+            !same_line(&Op::Home, &Op::Home),
+            "only lines are remembered"
+        );
     }
 
     #[test]
