@@ -78,7 +78,10 @@ def main():
         f.write("   together before the rest of the text (see that script). */\n")
         f.write("SECTIONS\n{\n  .text.hot : {\n")
         for p in pats:
-            f.write(f"    *(.text.{p})\n")
+            # LLVM puts a `#[cold]` function (a vector's growth, a `OnceLock`'s
+            # first initialisation: what a short process runs once) in
+            # `.text.unlikely.<name>`.
+            f.write(f"    *(.text.{p} .text.unlikely.{p})\n")
         f.write("  }\n}\nINSERT BEFORE .text;\n")
     print(f"{len(pats)} patterns from {len(names)} functions -> {os.path.relpath(OUT, ROOT)}")
 
