@@ -99,5 +99,9 @@ fn the_arm_binary_keeps_its_hot_text_together() {
             (hot.addr..hot.addr + hot.size).contains(a) && name.contains("9armscript")
         })
         .count();
-    assert!(ours > 100, "{ours} of armscript's functions in .text.hot");
+    assert!(
+        ours > 100,
+        "{ours} of armscript's functions in .text.hot: write the patterns again for this \
+         build's symbol mangling (python3 benches/layout/regenerate.py)"
+    );
 }
