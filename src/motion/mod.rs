@@ -317,7 +317,7 @@ fn same_line(a: &Op, b: &Op) -> bool {
         ]),
         _ => None,
     };
-    a == b && bits(a).is_some() && bits(a) == bits(b)
+    a == b && matches!((bits(a), bits(b)), (Some(x), Some(y)) if x == y)
 }
 
 thread_local! {
